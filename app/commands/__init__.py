@@ -1,0 +1,1 @@
+"""One QUndoCommand per user edit, acting on the document only."""

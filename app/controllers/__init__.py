@@ -1,0 +1,1 @@
+"""Widget intents -> geometry calls -> commands; background workers for long stages."""

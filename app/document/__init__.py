@@ -1,0 +1,5 @@
+"""The scene's state, with no Qt and no VTK: see :class:`Document`."""
+
+from app.document.document import Document, DocumentState, KeyPose, SmoothingSettings, Timeline
+
+__all__ = ["Document", "DocumentState", "KeyPose", "SmoothingSettings", "Timeline"]

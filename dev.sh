@@ -1,0 +1,96 @@
+#!/usr/bin/env bash
+# DualPose developer entry point: sets everything up, then runs the app or the tests.
+#
+#   ./dev.sh run [FILE]   install what is missing, then start DualPose (demo character by default)
+#   ./dev.sh test [ARGS]  install what is missing, then ruff, import-linter and the whole pytest suite
+#   ./dev.sh setup        only install
+#
+# Python packages go into .venv beside this script.  On Debian/Ubuntu the Qt xcb libraries and
+# Xvfb are installed with apt-get when missing and we are root; otherwise the exact command to run
+# is printed.  Set PYTHON=/path/to/python3.x to choose the interpreter (3.10-3.13).
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+cd "$here"
+venv="$here/.venv"
+
+say() { printf '[dualpose] %s\n' "$*" >&2; }
+
+# Debian package names needed by Qt's xcb platform plugin, VTK's GL and the headless test tier.
+DEB_PACKAGES=(xvfb xauth libxcb-cursor0 libxkbcommon-x11-0 libxcb-icccm4 libxcb-image0 libxcb-keysyms1
+  libxcb-randr0 libxcb-render-util0 libxcb-xinerama0 libxcb-xkb1 libxcb-shape0 libxcb-xfixes0
+  libegl1 libgl1 libglx-mesa0 libgl1-mesa-dri libfontconfig1 libdbus-1-3 libxrender1 libxi6
+  libsm6 libice6 libxext6 libxt6)
+
+system_packages() {
+  [ "$(uname -s)" = "Linux" ] || return 0
+  command -v dpkg-query >/dev/null 2>&1 || { say "not a Debian-like system: install Xvfb and Qt's xcb libraries with your package manager"; return 0; }
+  local missing=()
+  for p in "${DEB_PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  [ ${#missing[@]} -eq 0 ] && return 0
+  if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1; then
+    say "installing system packages: ${missing[*]}"
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq >&2
+    apt-get install -y -qq --no-install-recommends "${missing[@]}" >&2
+  else
+    say "missing system packages: ${missing[*]}"
+    say "install them with:  sudo apt-get install ${missing[*]}"
+    say "(continuing; the GUI and its tests need them)"
+  fi
+}
+
+pick_python() {
+  if [ -n "${PYTHON:-}" ]; then echo "$PYTHON"; return; fi
+  for c in python3.13 python3.12 python3.11 python3.10 python3; do
+    if command -v "$c" >/dev/null 2>&1 && "$c" -c 'import sys; sys.exit(not ((3,10) <= sys.version_info[:2] <= (3,13)))' 2>/dev/null; then
+      echo "$c"; return
+    fi
+  done
+  say "no Python 3.10-3.13 found: install one (e.g. apt-get install python3 python3-venv) or set PYTHON="
+  exit 1
+}
+
+python_packages() {
+  local stamp="$venv/.dualpose-stamp" want
+  want="$(cat pyproject.toml | sha256sum | cut -d' ' -f1)"
+  if [ -x "$venv/bin/python" ] && [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+    return 0
+  fi
+  if [ ! -x "$venv/bin/python" ]; then
+    local py; py="$(pick_python)"
+    say "creating virtual environment with $py"
+    "$py" -m venv "$venv" || { say "python venv failed: on Debian/Ubuntu run  apt-get install python3-venv"; exit 1; }
+  fi
+  say "installing Python packages (first run takes a minute)"
+  "$venv/bin/python" -m pip install -q --upgrade pip >&2
+  "$venv/bin/python" -m pip install -q -e ".[test]" >&2
+  echo "$want" > "$stamp"
+}
+
+setup() { system_packages; python_packages; }
+
+cmd="${1:-run}"; [ $# -gt 0 ] && shift
+case "$cmd" in
+  setup) setup ;;
+  run)
+    setup
+    exec "$venv/bin/dualpose" "$@"
+    ;;
+  test)
+    setup
+    export QT_API=pyside6
+    say "ruff"
+    "$venv/bin/ruff" check app geometry widgets resources tests
+    say "import-linter"
+    "$venv/bin/lint-imports" --no-cache
+    say "pytest"
+    set +e
+    "$venv/bin/python" -m pytest "$@"
+    rc=$?
+    set -e
+    exit $rc
+    ;;
+  *) say "usage: ./dev.sh run [FILE] | ./dev.sh test [PYTEST ARGS] | ./dev.sh setup"; exit 2 ;;
+esac

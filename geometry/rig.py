@@ -1,0 +1,259 @@
+"""Joint hierarchies, poses and forward kinematics.
+
+A :class:`Rig` is what the skin binds to: joints with rest (dress-pose) frames ``D_j``, a parent
+per joint, and optionally the skin weights.  A :class:`Pose` gives each joint a rotation relative
+to its rest frame (and the roots a translation); :func:`forward_kinematics` turns it into world
+frames ``M_j``.  Linear blend skinning then moves a vertex by ``sum_j w_j M_j D_j^-1 v``.
+
+The same representation maps one-to-one onto a glTF skin (node TRS = ``D_parent^-1 D_j R_j``,
+inverse bind matrices = ``D_j^-1``) and onto BVH channels.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section IV: v' = sum_i w_i M_i D_i^-1 v.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial.transform import Rotation
+
+from geometry.errors import GeometryError
+from geometry.types import FloatArray, IntArray
+
+
+@dataclass(frozen=True, eq=False)
+class Rig:
+    """A joint hierarchy in its rest pose, with optional skin weights.
+
+    Parameters
+    ----------
+    names : tuple of str, length J
+        Unique joint names.
+    parents : (J,) int64
+        Parent index of each joint, ``-1`` for a root.  Parents come before their children.
+    rest_frames : (J, 4, 4) float64
+        World transform of each joint in the rest pose (``D_j``): translation = joint position,
+        rotation = the joint's local axes.
+    weights : (n_vertices, J) scipy.sparse.csr_array or None
+        Skin weights, non-negative, rows summing to one.
+    """
+
+    names: tuple[str, ...]
+    parents: IntArray
+    rest_frames: FloatArray
+    weights: sp.csr_array | None = field(default=None)
+
+    def __post_init__(self) -> None:
+        parents = np.asarray(self.parents, dtype=np.int64).copy()
+        frames = np.asarray(self.rest_frames, dtype=np.float64).copy()
+        n = len(self.names)
+        if parents.shape != (n,) or frames.shape != (n, 4, 4):
+            raise GeometryError(
+                f"rig arrays disagree: {n} names, parents {parents.shape}, frames {frames.shape}"
+            )
+        if len(set(self.names)) != n:
+            raise GeometryError("rig joint names must be unique")
+        if np.any(parents >= np.arange(n)) or np.any(parents < -1):
+            raise GeometryError("rig parents must come before their children (use Rig.sorted)")
+        parents.flags.writeable = False
+        frames.flags.writeable = False
+        object.__setattr__(self, "parents", parents)
+        object.__setattr__(self, "rest_frames", frames)
+        if self.weights is not None:
+            w = sp.csr_array(self.weights, dtype=np.float64)
+            if w.shape[1] != n:
+                raise GeometryError(f"weights have {w.shape[1]} columns for {n} joints")
+            object.__setattr__(self, "weights", w)
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.names)
+
+    @property
+    def positions(self) -> FloatArray:
+        """``(J, 3)`` rest positions of the joints."""
+        return self.rest_frames[:, :3, 3].copy()
+
+    @property
+    def roots(self) -> IntArray:
+        return np.flatnonzero(self.parents < 0).astype(np.int64)
+
+    def children(self, j: int) -> IntArray:
+        return np.flatnonzero(self.parents == j).astype(np.int64)
+
+    def index(self, name: str) -> int:
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise GeometryError(f"the rig has no joint named {name!r}") from None
+
+    def with_weights(self, weights: sp.csr_array | None) -> Rig:
+        return Rig(self.names, self.parents, self.rest_frames, weights)
+
+    @staticmethod
+    def sorted(
+        names: list[str] | tuple[str, ...],
+        parents: IntArray | list[int],
+        rest_frames: FloatArray,
+        weights: sp.csr_array | None = None,
+    ) -> Rig:
+        """Build a rig from joints in any order, reordering them so parents come first.
+
+        Raises
+        ------
+        GeometryError
+            If the hierarchy has a cycle or a parent index out of range.
+        """
+        parents = np.asarray(parents, dtype=np.int64)
+        n = len(names)
+        if np.any((parents < -1) | (parents >= n)):
+            raise GeometryError("a joint's parent index is out of range")
+        order: list[int] = []
+        depth = np.full(n, -1)
+        for j in range(n):
+            chain = []
+            k = j
+            while k >= 0 and depth[k] < 0:
+                if k in chain:
+                    raise GeometryError("the joint hierarchy has a cycle")
+                chain.append(k)
+                k = int(parents[k])
+            base = depth[k] if k >= 0 else -1
+            for i, c in enumerate(reversed(chain)):
+                depth[c] = base + 1 + i
+        order = sorted(range(n), key=lambda j: (depth[j], j))
+        new_index = np.empty(n, dtype=np.int64)
+        new_index[order] = np.arange(n)
+        new_parents = np.array(
+            [new_index[parents[j]] if parents[j] >= 0 else -1 for j in order], dtype=np.int64
+        )
+        w = None if weights is None else sp.csr_array(weights)[:, order]
+        return Rig(tuple(names[j] for j in order), new_parents, np.asarray(rest_frames)[order], w)
+
+
+@dataclass(frozen=True, eq=False)
+class Pose:
+    """Joint rotations relative to the rest frames, plus a translation of the roots.
+
+    Parameters
+    ----------
+    rotations : (J, 4) float64
+        Unit quaternions ``(x, y, z, w)`` (scipy's and glTF's order), each applied in the joint's
+        own rest axes.
+    translation : (3,) float64
+        World offset added to every root.
+    """
+
+    rotations: FloatArray
+    translation: FloatArray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        q = np.asarray(self.rotations, dtype=np.float64).copy()
+        t = np.asarray(self.translation, dtype=np.float64).reshape(3).copy()
+        if q.ndim != 2 or q.shape[1] != 4:
+            raise GeometryError(f"pose rotations must be (J, 4) quaternions, got {q.shape}")
+        norms = np.linalg.norm(q, axis=1, keepdims=True)
+        if np.any(~np.isfinite(q)) or np.any(norms < 1e-12):
+            raise GeometryError("pose rotations must be finite, non-zero quaternions")
+        q /= norms
+        q.flags.writeable = False
+        t.flags.writeable = False
+        object.__setattr__(self, "rotations", q)
+        object.__setattr__(self, "translation", t)
+
+    @staticmethod
+    def identity(n_joints: int) -> Pose:
+        q = np.zeros((n_joints, 4))
+        q[:, 3] = 1.0
+        return Pose(q)
+
+    def with_rotation(self, joint: int, quat: FloatArray) -> Pose:
+        q = self.rotations.copy()
+        q[joint] = quat
+        return Pose(q, self.translation)
+
+    def equals(self, other: Pose, *, atol: float = 0.0) -> bool:
+        # q and -q are the same rotation.
+        d = np.minimum(
+            np.abs(self.rotations - other.rotations).max(axis=1),
+            np.abs(self.rotations + other.rotations).max(axis=1),
+        )
+        return bool(np.all(d <= atol)) and bool(
+            np.allclose(self.translation, other.translation, atol=atol, rtol=0)
+        )
+
+
+def local_rest_transforms(rig: Rig) -> FloatArray:
+    """``(J, 4, 4)`` rest transform of each joint relative to its parent (``D_p^-1 D_j``)."""
+    local = rig.rest_frames.copy()
+    has_parent = rig.parents >= 0
+    if np.any(has_parent):
+        inv_parent = np.linalg.inv(rig.rest_frames[rig.parents[has_parent]])
+        local[has_parent] = inv_parent @ rig.rest_frames[has_parent]
+    return local
+
+
+def forward_kinematics(rig: Rig, pose: Pose) -> FloatArray:
+    """World frames ``M_j`` of every joint under a pose.
+
+    Parameters
+    ----------
+    rig : Rig
+    pose : Pose
+        ``pose.rotations`` must have one row per joint.
+
+    Returns
+    -------
+    (J, 4, 4) float64
+        ``M_j = M_parent (D_parent^-1 D_j) R_j``; roots: ``T(translation) D_j R_j``.
+        The identity pose gives back ``rig.rest_frames``.
+    """
+    n = rig.n_joints
+    if pose.rotations.shape[0] != n:
+        raise GeometryError(f"the pose has {pose.rotations.shape[0]} joints, the rig {n}")
+    rot = np.zeros((n, 4, 4))
+    rot[:, :3, :3] = Rotation.from_quat(pose.rotations).as_matrix()
+    rot[:, 3, 3] = 1.0
+    local = local_rest_transforms(rig) @ rot
+    roots = rig.parents < 0
+    local[roots, :3, 3] += pose.translation
+    world = np.empty_like(local)
+    # Parents precede children, so one pass in index order suffices; batching by depth keeps
+    # the Python loop to the depth of the tree rather than the number of joints.
+    depth = np.zeros(n, dtype=np.int64)
+    for j in range(n):
+        if rig.parents[j] >= 0:
+            depth[j] = depth[rig.parents[j]] + 1
+    for d in range(int(depth.max()) + 1 if n else 0):
+        idx = np.flatnonzero(depth == d)
+        if d == 0:
+            world[idx] = local[idx]
+        else:
+            world[idx] = world[rig.parents[idx]] @ local[idx]
+    return world
+
+
+def skinning_matrices(rig: Rig, pose: Pose) -> FloatArray:
+    """``(J, 4, 4)`` matrices ``M_j D_j^-1`` that move rest-pose points with joint ``j``."""
+    return forward_kinematics(rig, pose) @ np.linalg.inv(rig.rest_frames)
+
+
+def frames_from_positions(positions: FloatArray) -> FloatArray:
+    """Rest frames with identity rotation at the given joint positions.
+
+    Parameters
+    ----------
+    positions : (J, 3) float64
+
+    Returns
+    -------
+    (J, 4, 4) float64
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    frames = np.tile(np.eye(4), (positions.shape[0], 1, 1))
+    frames[:, :3, 3] = positions
+    return frames

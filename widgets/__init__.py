@@ -1,0 +1,4 @@
+"""Reusable Qt/pyvistaqt views: viewport, stroke capture, timeline dock, panels.
+
+Never imports app.
+"""
