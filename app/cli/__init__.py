@@ -48,7 +48,9 @@ def gui_parser() -> argparse.ArgumentParser:
         f"Subcommands: {', '.join(SUBCOMMANDS)} (dualpose COMMAND --help).",
     )
     parser.add_argument("file", nargs="?", help="mesh or project to open (default: demo character)")
-    parser.add_argument("--screenshot", metavar="OUT.png", help="render the window to a PNG and exit")
+    parser.add_argument(
+        "--screenshot", metavar="OUT.png", help="render the window to a PNG, exit"
+    )
     parser.add_argument("--size", default="1280x800", metavar="WxH", help="window size")
     parser.add_argument("--no-demo", action="store_true", help="start with an empty scene")
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
