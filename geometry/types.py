@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import numpy.typing as npt
 
@@ -11,3 +13,8 @@ FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 #: boolean masks.
 BoolArray = npt.NDArray[np.bool_]
+
+#: Progress callback of long computations: ``progress(fraction_done, message)``.  To cancel, the
+#: caller's callback raises :class:`geometry.errors.CancelledError`; the functions that take one are
+#: pure, so aborting them half-way leaves nothing changed.
+ProgressFn = Callable[[float, str], None]
