@@ -1,0 +1,308 @@
+"""Stroke processing and limb fitting for sketch-based key-pose editing.
+
+The user draws a limb's new curve on the plane through its start point parallel to the view
+plane, then (optionally) its shadow on the ground plane.  This module works on the strokes once
+they are 3D polylines (unprojection is :mod:`geometry.camera`'s job): it checks them, resamples and
+smooths them, fits the limb's joint chain to them with the bone lengths preserved, predicts the
+final curve from a partial stroke, rebuilds depth from the shadow, and gives the rotation of each
+bone as the change of its direction.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section III-B and Fig. 2: view-plane stroke, ground-plane shadow,
+rotation at each point from the change of tangent direction.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from geometry.errors import GeometryError
+from geometry.types import FloatArray
+
+logger = logging.getLogger(__name__)
+
+
+def polyline_length(points: FloatArray) -> float:
+    """Total length of a ``(p, d)`` polyline."""
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.shape[0] < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+
+
+def arc_parameters(points: FloatArray) -> FloatArray:
+    """``(p,)`` cumulative arc length of each point, from 0."""
+    pts = np.asarray(points, dtype=np.float64)
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(seg)])
+
+
+def resample_polyline(points: FloatArray, n: int) -> FloatArray:
+    """``n`` points evenly spaced by arc length along a ``(p, d)`` polyline (ends kept).
+
+    >>> resample_polyline(np.array([[0.0, 0.0], [2.0, 0.0]]), 3)[:, 0].tolist()
+    [0.0, 1.0, 2.0]
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if n < 2:
+        raise ValueError("resampling needs at least two points")
+    s = arc_parameters(pts)
+    if s[-1] <= 0.0:
+        return np.repeat(pts[:1], n, axis=0)
+    keep = np.concatenate([[True], np.diff(s) > 0])
+    s, pts = s[keep], pts[keep]
+    t = np.linspace(0.0, s[-1], n)
+    return np.stack([np.interp(t, s, pts[:, k]) for k in range(pts.shape[1])], axis=1)
+
+
+def smooth_polyline(points: FloatArray, *, iterations: int = 3, weight: float = 0.5) -> FloatArray:
+    """Laplacian smoothing of a polyline's interior points (ends fixed): removes hand jitter."""
+    out = np.array(points, dtype=np.float64)
+    for _ in range(iterations):
+        if out.shape[0] < 3:
+            break
+        mid = 0.5 * (out[:-2] + out[2:])
+        out[1:-1] += weight * (mid - out[1:-1])
+    return out
+
+
+@dataclass(frozen=True)
+class StrokeCheck:
+    """Whether a 2D stroke can pose a limb, and if not, a sentence saying why."""
+
+    ok: bool
+    reason: str = ""
+
+
+def check_stroke(
+    pixels: FloatArray, *, min_length: float = 12.0, max_turn_degrees: float = 150.0
+) -> StrokeCheck:
+    """Reject strokes that cannot be meant as a limb curve.
+
+    Parameters
+    ----------
+    pixels : (k, 2) float64
+        The stroke in screen pixels.
+    min_length : float
+        Shorter strokes count as a click.
+    max_turn_degrees : float
+        A turn sharper than this between stretches of the stroke means it doubles back.
+    """
+    pts = np.asarray(pixels, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[0] < 2 or polyline_length(pts) < min_length:
+        return StrokeCheck(False, "That was a click, not a stroke: drag along the new limb curve.")
+    # Compare directions over stretches of ~8% of the stroke, so pixel jitter is no reversal.
+    n = 25
+    sampled = resample_polyline(pts, n)
+    d = np.diff(sampled, axis=0)
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    gap = 2
+    cosines = np.einsum("ij,ij->i", d[:-gap], d[gap:])
+    if cosines.size and cosines.min() < np.cos(np.radians(max_turn_degrees)):
+        return StrokeCheck(
+            False, "The stroke doubles back on itself: draw the limb in one direction."
+        )
+    return StrokeCheck(True)
+
+
+def _advance_on_polyline(
+    curve: FloatArray, seg_start: int, s_start: float, center: FloatArray, radius: float
+) -> tuple[int, float, FloatArray] | None:
+    """First point of ``curve`` after (seg_start, s_start) at distance ``radius`` from center."""
+    for i in range(seg_start, curve.shape[0] - 1):
+        a, b = curve[i], curve[i + 1]
+        ab = b - a
+        ac = a - center
+        qa = float(ab @ ab)
+        if qa <= 0.0:
+            continue
+        qb = 2.0 * float(ab @ ac)
+        qc = float(ac @ ac) - radius * radius
+        disc = qb * qb - 4.0 * qa * qc
+        if disc < 0.0:
+            continue
+        root = np.sqrt(disc)
+        lo = s_start if i == seg_start else 0.0
+        for s in sorted(((-qb - root) / (2 * qa), (-qb + root) / (2 * qa))):
+            if lo - 1e-12 <= s <= 1.0:
+                return i, float(s), a + s * ab
+    return None
+
+
+def fit_chain_to_curve(
+    chain: FloatArray, curve: FloatArray, *, stretch: bool = False
+) -> FloatArray:
+    """Lay a joint chain along a curve.
+
+    Parameters
+    ----------
+    chain : (k, 3) float64
+        Current joint positions of the limb, from its start to its tip.
+    curve : (p, 3) float64
+        The new limb curve, starting at (or near) ``chain[0]``.
+    stretch : bool
+        ``False`` (default): bone lengths are preserved — each joint goes to the first point of
+        the curve at its bone's length from the previous joint, and beyond the curve's end the
+        chain continues straight along the curve's last direction.  ``True``: the joints are
+        spread along the curve at the same arc-length fractions as before, so the limb takes the
+        curve's length.
+
+    Returns
+    -------
+    (k, 3) float64
+        New joint positions; ``[0]`` stays at ``chain[0]``.
+    """
+    chain = np.asarray(chain, dtype=np.float64)
+    curve = np.asarray(curve, dtype=np.float64)
+    if chain.shape[0] < 2 or curve.shape[0] < 2:
+        raise GeometryError("fitting a limb needs a chain and a curve of at least two points")
+    # The stroke starts where the user pressed, which is on the limb; move it to the chain root.
+    curve = curve - curve[0] + chain[0]
+    lengths = np.linalg.norm(np.diff(chain, axis=0), axis=1)
+    if stretch:
+        frac = arc_parameters(chain) / max(lengths.sum(), 1e-12)
+        s = arc_parameters(curve)
+        t = frac * s[-1]
+        return np.stack([np.interp(t, s, curve[:, k]) for k in range(3)], axis=1)
+    out = np.empty_like(chain)
+    out[0] = chain[0]
+    seg, s_on = 0, 0.0
+    tail = curve[-1] - curve[-2]
+    tail_dir = tail / max(np.linalg.norm(tail), 1e-12)
+    on_curve = True
+    for j, length in enumerate(lengths, start=1):
+        hit = None
+        if on_curve:
+            hit = _advance_on_polyline(curve, seg, s_on, out[j - 1], float(length))
+        if hit is None:
+            on_curve = False
+            out[j] = out[j - 1] + tail_dir * length
+        else:
+            seg, s_on, out[j] = hit
+    return out
+
+
+def bone_rotations(old_chain: FloatArray, new_chain: FloatArray) -> Rotation:
+    """World rotations taking each bone's old direction to its new one (shortest arc).
+
+    Parameters
+    ----------
+    old_chain, new_chain : (k, 3) float64
+
+    Returns
+    -------
+    scipy.spatial.transform.Rotation of length ``k - 1``
+        The paper's "rotation at each point from the change of tangent direction": no twist
+        about the bone is added, so the roll stays stable.
+    """
+    a = np.diff(np.asarray(old_chain, dtype=np.float64), axis=0)
+    b = np.diff(np.asarray(new_chain, dtype=np.float64), axis=0)
+    a /= np.maximum(np.linalg.norm(a, axis=1, keepdims=True), 1e-12)
+    b /= np.maximum(np.linalg.norm(b, axis=1, keepdims=True), 1e-12)
+    return shortest_arc(a, b)
+
+
+def shortest_arc(a: FloatArray, b: FloatArray) -> Rotation:
+    """Rotations taking unit vectors ``a[i]`` to ``b[i]`` about ``a x b``, each ``(m, 3)``."""
+    cross = np.cross(a, b)
+    dot = np.einsum("ij,ij->i", a, b)
+    q = np.concatenate([cross, (1.0 + dot)[:, None]], axis=1)
+    # Opposite vectors: any axis perpendicular to a.
+    opposite = q[:, 3] < 1e-9
+    if np.any(opposite):
+        ax = np.cross(a[opposite], np.eye(3)[np.argmin(np.abs(a[opposite]), axis=1)])
+        ax /= np.linalg.norm(ax, axis=1, keepdims=True)
+        q[opposite] = np.concatenate([ax, np.zeros((ax.shape[0], 1))], axis=1)
+    return Rotation.from_quat(q / np.linalg.norm(q, axis=1, keepdims=True))
+
+
+def predict_chain(chain: FloatArray, partial_curve: FloatArray) -> FloatArray:
+    """Predicted final limb while a stroke is still being drawn.
+
+    Joints the partial stroke already reaches are fitted to it; the rest of the limb keeps its
+    shape and is turned by the rotation that takes its first remaining bone to the stroke's
+    current end direction.
+    """
+    chain = np.asarray(chain, dtype=np.float64)
+    curve = np.asarray(partial_curve, dtype=np.float64)
+    if curve.shape[0] < 2 or polyline_length(curve) <= 0.0:
+        return chain.copy()
+    curve = curve - curve[0] + chain[0]
+    lengths = np.linalg.norm(np.diff(chain, axis=0), axis=1)
+    out = chain.copy()
+    seg, s_on = 0, 0.0
+    reached = 0
+    for j, length in enumerate(lengths, start=1):
+        hit = _advance_on_polyline(curve, seg, s_on, out[j - 1], float(length))
+        if hit is None:
+            break
+        seg, s_on, out[j] = hit
+        reached = j
+    if reached < chain.shape[0] - 1:
+        tail = curve[-1] - out[reached]
+        if np.linalg.norm(tail) < 1e-12:
+            tail = curve[-1] - curve[-2]
+        tail /= max(np.linalg.norm(tail), 1e-12)
+        rest = chain[reached:] - chain[reached]
+        first = rest[1] / max(np.linalg.norm(rest[1]), 1e-12)
+        turn = shortest_arc(first[None], tail[None])[0]
+        out[reached:] = out[reached] + turn.apply(rest)
+    return out
+
+
+def project_to_ground(points: FloatArray, *, up: FloatArray, height: float) -> FloatArray:
+    """Shadow of points on the ground plane ``up . x = height`` (orthographic, along ``up``)."""
+    pts = np.asarray(points, dtype=np.float64)
+    u = np.asarray(up, dtype=np.float64)
+    u = u / np.linalg.norm(u)
+    return pts - np.outer(pts @ u - height, u)
+
+
+def reconstruct_from_shadow(
+    view_curve: FloatArray, eye: FloatArray, shadow: FloatArray, *, up: FloatArray,
+    parallel_direction: FloatArray | None = None,
+) -> FloatArray:
+    """Rebuild a 3D curve from its view-plane image and a ground-plane shadow stroke.
+
+    Each view-curve point keeps its place on the screen, so it slides along its viewing ray;
+    its depth is the one whose shadow (projection along ``up``) is nearest the shadow stroke's
+    point at the same arc-length fraction.
+
+    Parameters
+    ----------
+    view_curve : (p, 3) float64
+        The limb curve drawn on the view plane (already in 3D).
+    eye : (3,) float64
+        Camera position (perspective); ignored when ``parallel_direction`` is given.
+    shadow : (q, 3) float64
+        The stroke drawn on the ground plane, in 3D.
+    up : (3,) float64
+        The ground plane's normal.
+    parallel_direction : (3,) float64, optional
+        View direction of a parallel-projection camera.
+
+    Returns
+    -------
+    (p, 3) float64
+    """
+    curve = np.asarray(view_curve, dtype=np.float64)
+    sh = resample_polyline(np.asarray(shadow, dtype=np.float64), curve.shape[0])
+    u = np.asarray(up, dtype=np.float64)
+    u = u / np.linalg.norm(u)
+    if parallel_direction is not None:
+        dirs = np.tile(np.asarray(parallel_direction, dtype=np.float64), (curve.shape[0], 1))
+    else:
+        dirs = curve - np.asarray(eye, dtype=np.float64)
+    dirs /= np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-12)
+    # Horizontal parts: x_h(t) = (c + t d)_h; minimize |x_h(t) - s_h|^2 in t.
+    ch = curve - np.outer(curve @ u, u)
+    dh = dirs - np.outer(dirs @ u, u)
+    shh = sh - np.outer(sh @ u, u)
+    denom = np.einsum("ij,ij->i", dh, dh)
+    t = np.where(denom > 1e-12, np.einsum("ij,ij->i", shh - ch, dh) / np.maximum(denom, 1e-12), 0)
+    return curve + dirs * t[:, None]
