@@ -1,0 +1,415 @@
+"""Reading and writing BVH motion files (Biovision hierarchy + motion).
+
+A BVH file holds a joint tree with fixed offsets and, per frame, each joint's channels (Euler
+angles in the listed order, and positions for the root).  Its rest pose has every joint's axes
+parallel to the world's, so it maps onto a :class:`geometry.rig.Rig` with identity rest rotations
+and a :class:`geometry.animation.Clip` whose local rotations are the BVH rotations themselves.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section III-C ("each skeleton can be assigned a motion data").
+Meredith, Maddock (2001), "Motion capture file formats explained" (the BVH format).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import tempfile
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from geometry.animation import Clip
+from geometry.errors import DualPoseError
+from geometry.rig import Rig, forward_kinematics, frames_from_positions
+from geometry.types import FloatArray
+
+logger = logging.getLogger(__name__)
+
+_ROT = {"Xrotation": "X", "Yrotation": "Y", "Zrotation": "Z"}
+_POS = {"Xposition": 0, "Yposition": 1, "Zposition": 2}
+
+
+class BvhError(DualPoseError):
+    """A BVH file could not be read or written."""
+
+
+@dataclass(frozen=True, eq=False)
+class BvhMotion:
+    """What a BVH file holds.
+
+    Parameters
+    ----------
+    rig : Rig
+        The joints (End Sites are not joints), identity rest rotations, no weights.
+    clip : Clip
+        One sample per MOTION frame.
+    end_sites : (J, 3) float64
+        Offset of each joint's End Site from the joint (NaN for joints without one): the limb tip
+        direction of leaf joints, which retargeting needs.
+    channels : tuple of tuple of str
+        The channel names of each joint, in file order.
+    """
+
+    rig: Rig
+    clip: Clip
+    end_sites: FloatArray
+    channels: tuple[tuple[str, ...], ...]
+
+
+def read_bvh(path: str | Path) -> BvhMotion:
+    """Read a BVH file.
+
+    Channels may come in any order and any subset per joint (rotations become a quaternion in the
+    listed intrinsic order; root positions become the pose translation; positions of non-root
+    joints are ignored with a warning).  CRLF, LF and mixed line endings are accepted.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    BvhMotion
+
+    Raises
+    ------
+    BvhError
+        On an unknown channel, a broken hierarchy (unbalanced braces, missing OFFSET, no ROOT),
+        a frame count that disagrees with the data, or a truncated MOTION section.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-C.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise BvhError(f"{path.name}: cannot read the BVH file ({exc.strerror or exc})") from None
+    name = path.name
+    lines = text.splitlines()
+    motion_line = next((i for i, ln in enumerate(lines) if ln.strip().upper() == "MOTION"), None)
+    if motion_line is None:
+        raise BvhError(f"{name}: no MOTION section; is this a BVH file?")
+    toks = [(i + 1, t) for i, ln in enumerate(lines[:motion_line]) for t in ln.split()]
+    if not toks or toks[0][1].upper() != "HIERARCHY":
+        raise BvhError(f"{name}: the file must start with HIERARCHY")
+
+    names: list[str] = []
+    parents: list[int] = []
+    offsets: list[np.ndarray] = []
+    channels: list[tuple[str, ...]] = []
+    end_sites: dict[int, np.ndarray] = {}
+    stack: list[int] = []  # joint index per open brace, -2 for an End Site
+    pending: int | None = None  # joint (or -2) whose '{' is expected next
+    pos = 1
+
+    def need(k: int, what: str) -> list[str]:
+        nonlocal pos
+        if pos + k > len(toks):
+            raise BvhError(f"{name}: the hierarchy ends inside {what}")
+        vals = [t for _, t in toks[pos : pos + k]]
+        pos += k
+        return vals
+
+    def number(tok: str, lineno: int) -> float:
+        try:
+            return float(tok)
+        except ValueError:
+            raise BvhError(f"{name}, line {lineno}: expected a number, got {tok!r}") from None
+
+    while pos < len(toks):
+        lineno, tok = toks[pos]
+        pos += 1
+        key = tok.upper()
+        if key in ("ROOT", "JOINT"):
+            if pending is not None:
+                raise BvhError(f"{name}, line {lineno}: '{{' expected before {tok}")
+            if key == "ROOT" and stack:
+                raise BvhError(f"{name}, line {lineno}: ROOT inside another joint")
+            if key == "JOINT" and (not stack or stack[-1] < 0):
+                raise BvhError(f"{name}, line {lineno}: JOINT outside any joint")
+            (jname,) = need(1, tok)
+            if jname in names:
+                raise BvhError(f"{name}, line {lineno}: joint name {jname!r} used twice")
+            names.append(jname)
+            parents.append(stack[-1] if stack else -1)
+            offsets.append(np.full(3, np.nan))
+            channels.append(())
+            pending = len(names) - 1
+        elif key == "END":
+            (site,) = need(1, "End Site")
+            if site.upper() != "SITE" or not stack or stack[-1] < 0:
+                raise BvhError(f"{name}, line {lineno}: misplaced End {site}")
+            pending = -2 - stack[-1]  # encodes the owning joint
+        elif tok == "{":
+            if pending is None:
+                raise BvhError(f"{name}, line {lineno}: '{{' without a joint")
+            stack.append(pending)
+            pending = None
+        elif tok == "}":
+            if not stack:
+                raise BvhError(f"{name}, line {lineno}: unbalanced '}}' (broken hierarchy)")
+            j = stack.pop()
+            if j >= 0 and np.isnan(offsets[j][0]):
+                raise BvhError(f"{name}: joint {names[j]!r} has no OFFSET")
+        elif key == "OFFSET":
+            if not stack:
+                raise BvhError(f"{name}, line {lineno}: OFFSET outside any joint")
+            vals = np.array([number(v, lineno) for v in need(3, "OFFSET")])
+            if stack[-1] >= 0:
+                offsets[stack[-1]] = vals
+            else:
+                end_sites[-2 - stack[-1]] = vals
+        elif key == "CHANNELS":
+            if not stack or stack[-1] < 0:
+                raise BvhError(f"{name}, line {lineno}: CHANNELS outside a joint")
+            (count,) = need(1, "CHANNELS")
+            try:
+                k = int(count)
+            except ValueError:
+                raise BvhError(f"{name}, line {lineno}: bad channel count {count!r}") from None
+            chans = tuple(need(k, "CHANNELS"))
+            for c in chans:
+                if c not in _ROT and c not in _POS:
+                    raise BvhError(
+                        f"{name}, line {lineno}: unknown channel {c!r} of joint "
+                        f"{names[stack[-1]]!r} (BVH channels are X/Y/Z position and rotation)"
+                    )
+            if len(set(chans)) != len(chans):
+                raise BvhError(f"{name}, line {lineno}: a channel is listed twice")
+            channels[stack[-1]] = chans
+        else:
+            raise BvhError(f"{name}, line {lineno}: unexpected {tok!r} in the hierarchy")
+    if stack or pending is not None:
+        raise BvhError(f"{name}: the hierarchy has unclosed braces (broken hierarchy)")
+    if not names:
+        raise BvhError(f"{name}: the hierarchy has no ROOT joint")
+
+    # MOTION: "Frames: N", "Frame Time: dt", then N lines of numbers.
+    head = [ln.strip() for ln in lines[motion_line + 1 : motion_line + 3]]
+    try:
+        if not head[0].lower().startswith("frames:") or not head[1].lower().startswith(
+            "frame time:"
+        ):
+            raise ValueError
+        n_frames = int(head[0].split(":", 1)[1])
+        frame_time = float(head[1].split(":", 1)[1])
+    except (ValueError, IndexError):
+        raise BvhError(
+            f"{name}: MOTION must be followed by 'Frames: N' and 'Frame Time: T'"
+        ) from None
+    if frame_time <= 0 or n_frames < 0:
+        raise BvhError(f"{name}: bad frame count {n_frames} or frame time {frame_time}")
+    n_chan = sum(len(c) for c in channels)
+    rows = [ln for ln in lines[motion_line + 3 :] if ln.strip()]
+    if len(rows) < n_frames:
+        raise BvhError(
+            f"{name}: truncated MOTION: the header says {n_frames} frames, the file has "
+            f"{len(rows)}"
+        )
+    if len(rows) > n_frames:
+        raise BvhError(
+            f"{name}: frame count mismatch: the header says {n_frames} frames, the file has "
+            f"{len(rows)}"
+        )
+    try:
+        data = np.array(" ".join(rows).split(), dtype=np.float64)
+    except ValueError:
+        raise BvhError(f"{name}: the MOTION data holds something that is not a number") from None
+    if data.size != n_frames * n_chan:
+        raise BvhError(
+            f"{name}: truncated MOTION: {data.size} values for {n_frames} frames of "
+            f"{n_chan} channels"
+        )
+    data = data.reshape(n_frames, n_chan)
+
+    offs = np.array(offsets)
+    par = np.array(parents, dtype=np.int64)
+    world = offs.copy()
+    for j in range(len(names)):
+        if par[j] >= 0:
+            world[j] += world[par[j]]
+    rig = Rig(tuple(names), par, frames_from_positions(world))
+
+    quats = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (n_frames, len(names), 1))
+    translation = np.zeros((n_frames, 3))
+    col = 0
+    ignored = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # gimbal-lock notes are irrelevant here
+        for j, chans in enumerate(channels):
+            idx = np.arange(col, col + len(chans))
+            col += len(chans)
+            rot_cols = [i for i, c in zip(idx, chans) if c in _ROT]
+            if rot_cols:
+                order = "".join(_ROT[c] for c in chans if c in _ROT)
+                quats[:, j] = Rotation.from_euler(order, data[:, rot_cols], degrees=True).as_quat()
+            pos_cols = [(i, _POS[c]) for i, c in zip(idx, chans) if c in _POS]
+            if pos_cols and par[j] < 0:
+                local = np.tile(offs[j], (n_frames, 1))
+                for i, axis in pos_cols:
+                    local[:, axis] = data[:, i]
+                # Position channels replace the root's OFFSET (as Blender reads them).
+                translation = local - offs[j]
+            elif pos_cols:
+                ignored.append(names[j])
+    if ignored:
+        logger.warning("%s: position channels of non-root joints ignored: %s", name, ignored)
+    fps = 1.0 / frame_time
+    # Files store the frame time rounded (0.008333 for 120 fps): snap to the whole rate meant.
+    if abs(fps - round(fps)) < 1e-3 * fps:
+        fps = float(round(fps))
+    clip = Clip(path.stem, fps, np.arange(n_frames) / fps, quats, translation, rig.names)
+    es = np.full((len(names), 3), np.nan)
+    for j, v in end_sites.items():
+        es[j] = v
+    logger.debug("%s: %d joints, %d frames at %.3g fps", name, len(names), n_frames, fps)
+    return BvhMotion(rig, clip, es, tuple(channels))
+
+
+def _fmt(x: float) -> str:
+    s = f"{x:.6f}".rstrip("0").rstrip(".")
+    return "0" if s in ("-0", "") else s
+
+
+def bvh_text(
+    rig: Rig, clip: Clip, *, end_sites: FloatArray | None = None, order: str = "ZYX"
+) -> str:
+    """The BVH text of a rig's animation (see :func:`write_bvh`)."""
+    n = rig.n_joints
+    if clip.n_joints != n:
+        raise BvhError(f"the clip has {clip.n_joints} joints, the rig {n}")
+    if clip.n_frames == 0:
+        raise BvhError("the clip has no frames to write")
+    if sorted(order.upper()) != ["X", "Y", "Z"]:
+        raise BvhError(f"rotation order must be a permutation of XYZ, got {order!r}")
+    order = order.upper()
+    names = [nm.replace(" ", "_") or f"joint{j}" for j, nm in enumerate(rig.names)]
+    rest = rig.rest_frames
+    pos = rest[:, :3, 3]
+    offsets = pos.copy()
+    has_parent = rig.parents >= 0
+    offsets[has_parent] -= pos[rig.parents[has_parent]]
+    if end_sites is None:
+        end_sites = np.full((n, 3), np.nan)
+    # BVH rest axes are the world's; a joint's BVH rotation is its world rotation delta from the
+    # rest pose, taken relative to its parent's delta.  This reproduces every joint position.
+    rest_rot = Rotation.from_matrix(rest[:, :3, :3] / np.cbrt(np.linalg.det(rest[:, :3, :3]))[
+        :, None, None])
+    euler = np.empty((clip.n_frames, n, 3))
+    root_pos = np.empty((clip.n_frames, n, 3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        for t in range(clip.n_frames):
+            world = forward_kinematics(rig, clip.pose(t))
+            w_rot = Rotation.from_matrix(world[:, :3, :3] / np.cbrt(
+                np.linalg.det(world[:, :3, :3]))[:, None, None])
+            delta = w_rot * rest_rot.inv()
+            local = delta.as_quat()
+            if np.any(has_parent):
+                local[has_parent] = (
+                    delta[rig.parents[has_parent]].inv() * delta[has_parent]
+                ).as_quat()
+            euler[t] = Rotation.from_quat(local).as_euler(order, degrees=True)
+            root_pos[t] = world[:, :3, 3]
+    out: list[str] = ["HIERARCHY"]
+    children = [np.flatnonzero(rig.parents == j) for j in range(n)]
+    rot_names = " ".join(f"{a}rotation" for a in order)
+    column_of: list[tuple[int, str]] = []
+
+    def emit(j: int, depth: int) -> None:
+        ind = "\t" * depth
+        out.append(f"{ind}{'ROOT' if rig.parents[j] < 0 else 'JOINT'} {names[j]}")
+        out.append(f"{ind}{{")
+        out.append(f"{ind}\tOFFSET " + " ".join(_fmt(v) for v in offsets[j]))
+        if rig.parents[j] < 0:
+            out.append(f"{ind}\tCHANNELS 6 Xposition Yposition Zposition {rot_names}")
+            column_of.append((j, "pos"))
+        else:
+            out.append(f"{ind}\tCHANNELS 3 {rot_names}")
+        column_of.append((j, "rot"))
+        for c in children[j]:
+            emit(int(c), depth + 1)
+        if len(children[j]) == 0:
+            tip = end_sites[j]
+            if not np.all(np.isfinite(tip)):
+                # No tip known: continue the parent bone's direction by a third of its length.
+                tip = offsets[j] / 3.0 if rig.parents[j] >= 0 else np.array([0.0, 1.0, 0.0])
+            out.append(f"{ind}\tEnd Site")
+            out.append(f"{ind}\t{{")
+            out.append(f"{ind}\t\tOFFSET " + " ".join(_fmt(v) for v in tip))
+            out.append(f"{ind}\t}}")
+        out.append(f"{ind}}}")
+
+    for r in rig.roots:
+        emit(int(r), 0)
+    out.append("MOTION")
+    out.append(f"Frames: {clip.n_frames}")
+    out.append(f"Frame Time: {1.0 / clip.fps:.8f}")
+    for t in range(clip.n_frames):
+        vals: list[float] = []
+        for j, kind in column_of:
+            vals.extend(root_pos[t, j] if kind == "pos" else euler[t, j])
+        out.append(" ".join(_fmt(v) for v in vals))
+    return "\n".join(out) + "\n"
+
+
+def write_bvh(
+    path: str | Path,
+    rig: Rig,
+    clip: Clip,
+    *,
+    end_sites: FloatArray | None = None,
+    order: str = "ZYX",
+) -> None:
+    """Write a rig's animation as BVH, atomically (temporary file, then rename).
+
+    The BVH rest pose is the rig's rest pose with world-aligned axes; each frame's rotations are
+    the joints' world rotation deltas from the rest pose made local to the parent, so the written
+    file moves every joint exactly as :func:`geometry.rig.forward_kinematics` does.
+
+    Parameters
+    ----------
+    path : str or Path
+    rig : Rig
+    clip : Clip
+        ``clip.n_joints == rig.n_joints``.
+    end_sites : (J, 3) float64, optional
+        End Site offsets of leaf joints (NaN rows: a third of the parent bone, continued).
+    order : str
+        Euler order of the rotation channels (intrinsic), default ``"ZYX"`` as CMU files.
+
+    Raises
+    ------
+    BvhError
+        When the clip does not fit the rig or the file cannot be written.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-C.
+    """
+    path = Path(path)
+    text = bvh_text(rig, clip, end_sites=end_sites, order=order)
+    _atomic_write_text(path, text)
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise BvhError(f"cannot write {path}: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise BvhError(f"cannot write {path}: {exc.strerror or exc}") from None
