@@ -1,64 +1,657 @@
 """Reading triangle meshes from OBJ, PLY, STL, OFF and glTF/GLB files into arrays.
 
-Every failure raises :class:`geometry.errors.MeshReadError` naming the file and the problem.
+Every failure raises :class:`geometry.errors.MeshReadError` whose message names the file, says
+what is wrong and what to do.  OBJ, OFF and STL are parsed here, strictly and without a Python
+loop per record (pymeshlab's OBJ and OFF importers silently drop out-of-range faces, accept
+truncated files and skip NaN vertices); PLY goes through pymeshlab, checked against its header;
+glTF/GLB through :mod:`geometry.gltf_io`.
+
+:func:`open_mesh` is what the application calls: read, validate, repair, validate again.
 """
 
 from __future__ import annotations
 
 import logging
+import re
+import struct
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from geometry.errors import MeshReadError
+from geometry.errors import DualPoseError, MeshReadError
 from geometry.mesh import TriMesh
+from geometry.types import FloatArray, IntArray
 
 logger = logging.getLogger(__name__)
 
 #: File endings :func:`load_mesh` reads.
 MESH_SUFFIXES: tuple[str, ...] = (".obj", ".ply", ".stl", ".off", ".gltf", ".glb")
 
+#: Leading bytes of common files that are not meshes, for a helpful message.
+_FOREIGN_MAGIC: tuple[tuple[bytes, str], ...] = (
+    (b"\x89PNG\r\n\x1a\n", "a PNG image"),
+    (b"\xff\xd8\xff", "a JPEG image"),
+    (b"GIF8", "a GIF image"),
+    (b"%PDF", "a PDF document"),
+    (b"PK\x03\x04", "a ZIP archive"),
+    (b"\x1f\x8b", "a gzip archive"),
+    (b"BM", "a BMP image"),
+    (b"\x7fELF", "a program (ELF executable)"),
+    (b"Kaydara FBX Binary", "an FBX file"),
+)
+
+_FIX_HINT = "export the mesh again or open a different file"
+
+
+class _Bad(Exception):
+    """A problem found while parsing; :func:`load_mesh` adds the file name."""
+
+
+# --------------------------------------------------------------------------------------------
+# public API
+
 
 def load_mesh(path: str | Path) -> TriMesh:
     """Read a triangle mesh.
 
+    Polygons are triangulated as fans; the vertices are kept in file order and not welded.
+
     Parameters
     ----------
     path : str or Path
-        An ``.obj``, ``.ply``, ``.stl``, ``.off``, ``.gltf`` or ``.glb`` file.
+        An ``.obj``, ``.ply``, ``.stl``, ``.off``, ``.gltf`` or ``.glb`` file.  glTF files give
+        all their triangle primitives merged, in world coordinates.
 
     Returns
     -------
     TriMesh
         Vertices ``(n, 3) float64`` and faces ``(m, 3) int64`` as stored in the file
-        (no welding, no repair: see :mod:`geometry.repair`).
+        (no welding, no repair: see :mod:`geometry.repair`).  STL stores no shared vertices, so
+        its exactly equal corner positions are merged (first occurrence order).
 
     Raises
     ------
     MeshReadError
-        If the file is missing, unreadable, of an unknown type, or holds no triangles.
+        If the file is missing, empty, truncated, binary garbage, not a mesh, of an unknown type,
+        has indices out of range or non-finite coordinates, or holds no faces.  The message names
+        the file and the problem.
+
+    References
+    ----------
+    Input stage of Chen et al. 2009 (section III: the method starts from a closed triangle mesh).
     """
     path = Path(path)
+    where = str(path)
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES:
         raise MeshReadError(
-            f"{path.name}: unknown mesh type {suffix or '(none)'}; "
-            f"DualPose reads {', '.join(MESH_SUFFIXES)}"
+            f"{where}: unknown mesh type '{suffix or '(no extension)'}'; "
+            f"DualPose reads {', '.join(MESH_SUFFIXES)} files"
         )
+    if path.is_dir():
+        raise MeshReadError(f"{where}: is a folder, not a mesh file")
     if not path.is_file():
-        raise MeshReadError(f"{path}: no such file")
-    if suffix in (".gltf", ".glb"):
-        from geometry.gltf_io import read_gltf_mesh
+        raise MeshReadError(f"{where}: no such file; check the path")
+    try:
+        data = path.read_bytes()
+    except (OSError, MemoryError) as exc:
+        raise MeshReadError(f"{where}: cannot be read ({exc.__class__.__name__}: {exc})") from None
+    if not data.strip():
+        raise MeshReadError(f"{where}: the file is empty; {_FIX_HINT}")
+    for magic, what in _FOREIGN_MAGIC:
+        if data.startswith(magic):
+            raise MeshReadError(
+                f"{where}: this is {what}, not a mesh (although its name ends in {suffix}); "
+                "open a mesh file"
+            )
+    kind = _sniff(data, suffix)
+    try:
+        if kind == "obj":
+            vertices, faces = _parse_obj(data)
+        elif kind == "off":
+            vertices, faces = _parse_off(data)
+        elif kind == "stl":
+            vertices, faces = _parse_stl(data)
+        elif kind == "ply":
+            vertices, faces = _read_ply(path, data)
+        else:
+            from geometry.gltf_io import read_gltf_mesh
 
-        mesh = read_gltf_mesh(path)
+            gm = read_gltf_mesh(path)
+            vertices, faces = gm.vertices, gm.faces
+        _check_arrays(vertices, faces)
+    except _Bad as exc:
+        raise MeshReadError(f"{where}: {exc}") from None
+    except DualPoseError:
+        raise
+    except MemoryError:
+        raise MeshReadError(
+            f"{where}: too large or malformed to read (out of memory); {_FIX_HINT}"
+        ) from None
+    except Exception as exc:  # a garbage file must never become a traceback
+        logger.debug("unexpected failure reading %s", where, exc_info=True)
+        raise MeshReadError(
+            f"{where}: not a readable {kind.upper()} mesh ({exc.__class__.__name__}: {exc}); "
+            f"{_FIX_HINT}"
+        ) from None
+    if kind != suffix[1:] and not (kind == "gltf" and suffix == ".glb"):
+        logger.warning("%s: content is %s although named %s", where, kind.upper(), suffix)
+    return TriMesh(vertices, faces, path.stem)
+
+
+@dataclass(frozen=True, eq=False)
+class OpenedMesh:
+    """A mesh file as the application opens it.
+
+    Attributes
+    ----------
+    mesh : TriMesh
+        The repaired mesh (or the mesh as read when ``repair=False``).
+    report : ValidationReport
+        Validation of the mesh as read from the file.
+    repairs : tuple of RepairRecord
+        What the repair changed (empty when nothing was done).
+    vertex_map : (n_read,) int64
+        New index of each vertex of the file, ``-1`` where it was dropped.
+    final_report : ValidationReport
+        Validation of ``mesh``.
+    path : Path
+        The file.
+    """
+
+    mesh: TriMesh
+    report: Any
+    repairs: tuple[Any, ...]
+    vertex_map: IntArray
+    final_report: Any
+    path: Path
+
+
+def open_mesh(path: str | Path, *, repair: bool = True, **repair_options: Any) -> OpenedMesh:
+    """Read, validate and (optionally) repair a mesh file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A mesh file (see :func:`load_mesh`).
+    repair : bool
+        Run :func:`geometry.repair.repair_mesh` on the mesh as read.
+    **repair_options
+        Keyword options of :func:`geometry.repair.repair_mesh`.
+
+    Returns
+    -------
+    OpenedMesh
+
+    Raises
+    ------
+    MeshReadError
+        As :func:`load_mesh`.
+
+    References
+    ----------
+    Input stage of Chen et al. 2009 (section III).
+    """
+    from geometry.repair import repair_mesh
+    from geometry.validate import validate_mesh
+
+    path = Path(path)
+    mesh = load_mesh(path)
+    report = validate_mesh(mesh)
+    if repair:
+        result = repair_mesh(mesh, **repair_options)
+        final = validate_mesh(result.mesh) if result.records else report
+        vmap = result.vertex_map
+        return OpenedMesh(result.mesh, report, result.records, vmap, final, path)
+    vmap = np.arange(mesh.n_vertices, dtype=np.int64)
+    vmap.flags.writeable = False
+    return OpenedMesh(mesh, report, (), vmap, report, path)
+
+
+# --------------------------------------------------------------------------------------------
+# shared helpers
+
+
+def _sniff(data: bytes, suffix: str) -> str:
+    """The format of ``data``: by content where it is unambiguous, else by ``suffix``."""
+    head = data[:64].lstrip()
+    if head.startswith(b"ply") and head[3:4] in (b"\n", b"\r", b" "):
+        return "ply"
+    if data.startswith(b"glTF"):
+        return "gltf"
+    if re.match(rb"(ST)?C?N?4?n?OFF\b", head) and suffix != ".obj":
+        return "off"
+    return {".gltf": "gltf", ".glb": "gltf"}.get(suffix, suffix[1:])
+
+
+def _check_arrays(vertices: FloatArray, faces: IntArray) -> None:
+    if vertices.shape[0] == 0:
+        raise _Bad(f"no vertices found: this is not a mesh file; {_FIX_HINT}")
+    if faces.shape[0] == 0:
+        raise _Bad(
+            f"holds {vertices.shape[0]} vertices but no faces (a point cloud?); DualPose needs a "
+            "triangle surface: export the mesh with its faces"
+        )
+    bad = ~np.isfinite(vertices).all(axis=1)
+    if bad.any():
+        first = int(np.flatnonzero(bad)[0])
+        raise _Bad(
+            f"{_n(int(bad.sum()), 'vertex', 'vertices')} with NaN or infinite coordinates "
+            f"(first: vertex "
+            f"{first + 1}); fix or re-export the mesh"
+        )
+    if faces.min() < 0 or faces.max() >= vertices.shape[0]:
+        raise _Bad(
+            f"a face refers to vertex index {int(faces.max()) + 1 if faces.max() >= 0 else 0} "
+            f"but there are only {vertices.shape[0]} vertices; the file is damaged"
+        )
+
+
+def _n(count: int, one: str, many: str) -> str:
+    return f"{count} {one if count == 1 else many}"
+
+
+def _first_control_byte(buf: np.ndarray) -> int:
+    """Index of the first byte that never occurs in a text file, or -1."""
+    ctrl = ((buf < 32) & (buf != 9) & (buf != 10) & (buf != 11) & (buf != 12) & (buf != 13)) | (
+        buf == 127
+    )
+    hits = np.flatnonzero(ctrl)
+    return int(hits[0]) if hits.size else -1
+
+
+def _normalize_text(data: bytes, fmt: str) -> bytes:
+    """Unix line ends, spaces for tabs, comments removed, leading blanks stripped, final newline.
+
+    Raises :class:`_Bad` for binary data.
+    """
+    buf = np.frombuffer(data, dtype=np.uint8)
+    pos = _first_control_byte(buf)
+    if pos >= 0:
+        line = data.count(b"\n", 0, pos) + 1
+        raise _Bad(
+            f"binary data at byte {pos} (line {line}): this is not a text {fmt} file "
+            f"(damaged or not a mesh); {_FIX_HINT}"
+        )
+    text = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+    text = text.translate(_BLANKS)
+    text = re.sub(rb"#[^\n]*", b"", text)
+    text = re.sub(rb"(?m)^ +", b"", text)
+    if not text.endswith(b"\n"):
+        text += b"\n"
+    return text
+
+
+_BLANKS = bytes.maketrans(b"\t\x0b\x0c", b"   ")
+
+
+def _last_line_if_cut(data: bytes) -> str | None:
+    """The last line when the file does not end with a line break (a sign of truncation)."""
+    if data.endswith((b"\n", b"\r")):
+        return None
+    tail = data[data.rfind(b"\n") + 1 :].strip()
+    if not tail or tail.startswith(b"#"):
+        return None
+    return tail[:60].decode("utf-8", "replace")
+
+
+def _line_bounds(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end (index of the ``\\n``) of each line of a buffer ending with ``\\n``."""
+    ends = np.flatnonzero(buf == 10)
+    starts = np.empty_like(ends)
+    starts[0] = 0
+    starts[1:] = ends[:-1] + 1
+    return starts, ends
+
+
+def _tokens(buf: np.ndarray, n_lines: int) -> tuple[list[bytes], np.ndarray]:
+    """Whitespace tokens of ``buf`` (lines ending in ``\\n``) and the token count of each line."""
+    ws = (buf == 32) | (buf == 10)
+    start = ~ws
+    start[1:] &= ws[:-1]
+    nl = buf == 10
+    line_of = np.cumsum(nl) - nl
+    counts = np.bincount(line_of[start], minlength=n_lines)[:n_lines]
+    return buf.tobytes().split(), counts
+
+
+def _to_float(tokens: list[bytes], what: str, line_of_token: Any) -> FloatArray:
+    try:
+        return np.array(tokens).astype(np.float64)
+    except (ValueError, OverflowError):
+        for i, t in enumerate(tokens):
+            try:
+                float(t)
+            except ValueError:
+                raise _Bad(
+                    f"line {line_of_token(i)}: '{t[:30].decode('utf-8', 'replace')}' is not a "
+                    f"number ({what}); the file is damaged or not a mesh"
+                ) from None
+        raise
+
+
+def _to_int(tokens: list[bytes], what: str, line_of_token: Any) -> IntArray:
+    try:
+        return np.array(tokens).astype(np.int64)
+    except (ValueError, OverflowError):
+        for i, t in enumerate(tokens):
+            try:
+                v = int(t)
+                if abs(v) >= 2**62:
+                    raise ValueError
+            except ValueError:
+                raise _Bad(
+                    f"line {line_of_token(i)}: '{t[:30].decode('utf-8', 'replace')}' is not a "
+                    f"valid {what}; the file is damaged or not a mesh"
+                ) from None
+        raise
+
+
+def _fan(flat: IntArray, first: IntArray, k: IntArray) -> IntArray:
+    """Fan triangulation of polygons ``flat[first[p] : first[p] + k[p]]`` (all ``k >= 3``)."""
+    if k.size and (k == 3).all():
+        return flat.reshape(-1, 3)
+    n_tri = k - 2
+    poly = np.repeat(np.arange(k.size), n_tri)
+    j = np.arange(poly.size) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
+    s = first[poly]
+    return np.stack([flat[s], flat[s + j + 1], flat[s + j + 2]], axis=1)
+
+
+# --------------------------------------------------------------------------------------------
+# OBJ
+
+
+def _parse_obj(data: bytes) -> tuple[FloatArray, IntArray]:
+    """Strict OBJ reader: ``v`` and ``f`` records (``f`` with ``v/vt/vn`` and negative indices)."""
+    cut = _last_line_if_cut(data)
+    text = _normalize_text(data.replace(b"\\\r\n", b" ").replace(b"\\\n", b" "), "OBJ")
+    buf = np.frombuffer(text, dtype=np.uint8)
+    starts, ends = _line_bounds(buf)
+    n_lines = starts.size
+    c0 = buf[starts]
+    nxt = buf[np.minimum(starts + 1, buf.size - 1)]
+    sep = (starts == ends) | (nxt == 32) | (nxt == 10)
+    nonempty = starts < ends
+    is_v = nonempty & (c0 == ord("v")) & sep
+    is_f = nonempty & (c0 == ord("f")) & sep
+    n_v_lines, n_f_lines = int(is_v.sum()), int(is_f.sum())
+    if n_v_lines == 0 and n_f_lines == 0:
+        raise _Bad(
+            "no vertex (v) or face (f) lines: this is not an OBJ mesh (a text file of another "
+            "kind?); open a mesh file"
+        )
+    if cut is not None:
+        raise _Bad(
+            f"the file ends in the middle of a line ('{cut}', no final line break): it looks "
+            "truncated (cut off while saving or copying); export or download it again"
+        )
+    lengths = ends - starts + 1
+    line_no = np.arange(1, n_lines + 1)
+
+    # vertices: blank out the keyword, keep only v lines, parse every token at once
+    work = buf.copy()
+    work[starts[is_v | is_f]] = 32
+    vbuf = work[np.repeat(is_v, lengths)]
+    vtok, vcount = _tokens(vbuf, n_v_lines)
+    v_line_no = line_no[is_v]
+    short = np.flatnonzero(vcount < 3)
+    if short.size:
+        i = int(short[0])
+        raise _Bad(
+            f"line {v_line_no[i]}: a vertex needs 3 coordinates, found {vcount[i]}; "
+            "the file is damaged or truncated"
+        )
+    v_first = np.cumsum(vcount) - vcount
+    tok_line_v = np.repeat(v_line_no, vcount)
+    vals = _to_float(vtok, "vertex coordinate", lambda i: tok_line_v[i])
+    if (vcount == 3).all():
+        vertices = vals.reshape(-1, 3)
     else:
-        mesh = _load_with_pymeshlab(path)
-    if mesh.n_faces == 0:
-        raise MeshReadError(f"{path.name}: the file holds no triangles")
-    return mesh
+        vertices = vals[v_first[:, None] + np.arange(3)]
+
+    # faces: drop the /vt/vn parts, resolve relative indices, fan-triangulate polygons
+    fbuf = work[np.repeat(is_f, lengths)].tobytes()
+    fbuf = re.sub(rb"/[^ \n]*", b"", fbuf)
+    farr = np.frombuffer(fbuf, dtype=np.uint8)
+    ftok, fcount = _tokens(farr, n_f_lines)
+    f_line_no = line_no[is_f]
+    short = np.flatnonzero(fcount < 3)
+    if short.size:
+        i = int(short[0])
+        raise _Bad(
+            f"line {f_line_no[i]}: a face needs at least 3 vertices, found {fcount[i]}; "
+            "the file is damaged or truncated"
+        )
+    tok_line_f = np.repeat(f_line_no, fcount)
+    raw = _to_int(ftok, "vertex index", lambda i: tok_line_f[i])
+    n_vertices = vertices.shape[0]
+    # OBJ spec: a negative index counts back from the last vertex defined *before* the face
+    v_before = np.cumsum(is_v)[is_f]
+    before = np.repeat(v_before, fcount)
+    idx = np.where(raw > 0, raw - 1, before + raw)
+    bad = (raw == 0) | (idx < 0) | (idx >= n_vertices)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        r = int(raw[i])
+        if r == 0:
+            why = "vertex index 0 is not valid (OBJ indices start at 1)"
+        elif r < 0:
+            why = f"relative index {r} points before the first vertex ({before[i]} defined so far)"
+        else:
+            why = f"refers to vertex {r} but the file has only {n_vertices} vertices"
+        raise _Bad(f"line {tok_line_f[i]}: a face {why}; the file is damaged")
+    f_first = np.cumsum(fcount) - fcount
+    faces = _fan(idx, f_first, fcount)
+    return vertices, faces
 
 
-def _load_with_pymeshlab(path: Path) -> TriMesh:
+# --------------------------------------------------------------------------------------------
+# OFF
+
+
+def _parse_off(data: bytes) -> tuple[FloatArray, IntArray]:
+    """OFF / COFF / NOFF text files: header, counts, vertex lines, ``k i1 .. ik`` face lines."""
+    cut = _last_line_if_cut(data)
+    if re.match(rb"\s*\S*OFF\s+BINARY", data[:64]):
+        raise _Bad("binary OFF is not supported; save the mesh as text OFF, OBJ or PLY")
+    text = _normalize_text(data, "OFF")
+    text = re.sub(rb"\n+", b"\n", text).lstrip(b"\n")
+    m = re.match(rb"(ST)?C?N?4?n?OFF *\n?", text)
+    if m is None:
+        raise _Bad("does not start with 'OFF': not an OFF mesh; open a mesh file")
+    if b"4" in m.group(0) or b"n" in m.group(0):
+        raise _Bad("only 3D OFF files are supported")
+    text = text[m.end() :]
+    first_nl = text.find(b"\n")
+    head = text[:first_nl].split()
+    try:
+        nv, nf = int(head[0]), int(head[1])
+    except (IndexError, ValueError):
+        raise _Bad("the vertex/face count line after 'OFF' is missing or damaged") from None
+    if nv < 0 or nf < 0:
+        raise _Bad("negative vertex or face count in the header")
+    body = np.frombuffer(text[first_nl + 1 :], dtype=np.uint8)
+    if body.size == 0:
+        raise _Bad(f"the header declares {nv} vertices and {nf} faces but no data follows")
+    starts, _ = _line_bounds(body)
+    n_lines = starts.size
+    if n_lines < nv + nf:
+        raise _Bad(
+            f"the header declares {nv} vertices and {nf} faces ({nv + nf} lines) but only "
+            f"{n_lines} data lines follow: the file is truncated; export it again"
+        )
+    if cut is not None and n_lines == nv + nf:
+        raise _Bad(
+            f"the file ends in the middle of a line ('{cut}'): it looks truncated; export it again"
+        )
+    toks, counts = _tokens(body, n_lines)
+    counts = counts[: nv + nf]
+    toks = toks[: int(counts.sum())]
+    first = np.cumsum(counts) - counts
+    vcount, fcount = counts[:nv], counts[nv:]
+    short = np.flatnonzero(vcount < 3)
+    if short.size:
+        raise _Bad(f"vertex {int(short[0]) + 1} has fewer than 3 coordinates; the file is damaged")
+    tok_line = np.repeat(np.arange(1, nv + nf + 1) + 2, counts)
+    nvt = int(vcount.sum())
+    vals = _to_float(toks[:nvt], "vertex coordinate", lambda i: tok_line[i])
+    vertices = vals[first[:nv, None] + np.arange(3)] if nv else np.zeros((0, 3))
+    if nf == 0:
+        return vertices, np.zeros((0, 3), dtype=np.int64)
+    ints = _to_int_or_float_tail(toks[nvt:], fcount)
+    ffirst = first[nv:] - nvt
+    k = ints[ffirst]
+    bad = (k < 3) | (k + 1 > fcount)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        why = "a face needs at least 3" if k[i] < 3 else "its line lists fewer indices"
+        raise _Bad(f"face {i + 1} declares {int(k[i])} vertices but {why}; the file is damaged")
+    # gather the k indices of each face, skipping the count (and any trailing colour values)
+    rel = np.arange(int(k.sum())) - np.repeat(np.cumsum(k) - k, k)
+    flat = ints[np.repeat(ffirst + 1, k) + rel]
+    faces = _fan(flat, np.cumsum(k) - k, k)
+    if faces.size and (faces.min() < 0 or faces.max() >= nv):
+        raise _Bad(
+            f"a face refers to vertex {int(faces.max())} (0-based) but the file has {nv} "
+            "vertices; the file is damaged"
+        )
+    return vertices, faces
+
+
+def _to_int_or_float_tail(tokens: list[bytes], counts: np.ndarray) -> IntArray:
+    """Integers of OFF face lines; colour values after the indices may be floats (then -1)."""
+    arr = np.array(tokens)
+    try:
+        return arr.astype(np.int64)
+    except (ValueError, OverflowError):
+        vals = np.array(tokens).astype(np.float64)
+        out = np.where(vals == np.round(vals), vals, -1).astype(np.int64)
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# STL
+
+_STL_RECORD = np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("attr", "<u2")])
+
+
+def _parse_stl(data: bytes) -> tuple[FloatArray, IntArray]:
+    """Binary or ASCII STL; equal corner positions are merged (STL stores no connectivity)."""
+    if len(data) >= 84:
+        (n,) = struct.unpack_from("<I", data, 80)
+        if len(data) == 84 + 50 * n:
+            tri = np.frombuffer(data, dtype=_STL_RECORD, count=n, offset=84)["v"]
+            return _weld_corners(tri.reshape(-1, 3).astype(np.float64))
+    else:
+        n = -1
+    if data.lstrip().startswith(b"solid") and _first_control_byte(
+        np.frombuffer(data[:4096], dtype=np.uint8)
+    ) < 0:
+        return _parse_stl_ascii(data)
+    if n >= 0 and len(data) < 84 + 50 * n:
+        raise _Bad(
+            f"the binary STL header says {n} triangles ({84 + 50 * n} bytes) but the file has "
+            f"{len(data)} bytes: it is truncated or not an STL file; export it again"
+        )
+    if n >= 0:
+        raise _Bad(
+            f"not a valid STL file: its size ({len(data)} bytes) does not match the {n} "
+            "triangles its header declares; the file is damaged or not a mesh"
+        )
+    raise _Bad(f"too short to be an STL file ({len(data)} bytes); {_FIX_HINT}")
+
+
+def _parse_stl_ascii(data: bytes) -> tuple[FloatArray, IntArray]:
+    text = _normalize_text(data, "STL")
+    coords = re.findall(rb"(?m)^vertex +(\S+) +(\S+) +(\S+) *$", text)
+    n_facets = len(re.findall(rb"(?m)^endfacet\b", text))
+    if not coords:
+        raise _Bad("an ASCII STL file with no 'vertex' lines: not a mesh")
+    if len(coords) % 3 or len(coords) != 3 * n_facets or not re.search(
+        rb"(?m)^endsolid\b", text
+    ):
+        raise _Bad(
+            "the ASCII STL file is incomplete (a facet without 3 vertices or no 'endsolid'): "
+            "it is truncated or damaged; export it again"
+        )
+    flat = [c for row in coords for c in row]
+    vals = _to_float(flat, "vertex coordinate", lambda i: f"of vertex {i // 3 + 1}")
+    return _weld_corners(vals.reshape(-1, 3))
+
+
+def _weld_corners(corners: FloatArray) -> tuple[FloatArray, IntArray]:
+    if corners.shape[0] == 0:
+        return corners, np.zeros((0, 3), dtype=np.int64)
+    _, first, inverse = np.unique(corners, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    return corners[first[order]], rank[inverse.reshape(-1)].reshape(-1, 3).astype(np.int64)
+
+
+# --------------------------------------------------------------------------------------------
+# PLY
+
+_PLY_SIZES = {
+    "char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2,
+    "uint16": 2, "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4,
+    "double": 8, "float64": 8,
+}
+
+
+def _read_ply(path: Path, data: bytes) -> tuple[FloatArray, IntArray]:
+    """PLY through pymeshlab, after checking the header and, for binary files, the size."""
+    end = data.find(b"end_header")
+    if end < 0:
+        raise _Bad("the PLY header has no 'end_header': the file is truncated or damaged")
+    header = data[:end].decode("ascii", "replace").replace("\r", "").split("\n")
+    body_start = data.find(b"\n", end) + 1
+    fmt = ""
+    elements: list[tuple[str, int, list[tuple[str, ...]]]] = []
+    for line in header:
+        w = line.split()
+        if not w:
+            continue
+        if w[0] == "format" and len(w) > 1:
+            fmt = w[1]
+        elif w[0] == "element" and len(w) == 3:
+            try:
+                elements.append((w[1], int(w[2]), []))
+            except ValueError:
+                raise _Bad(f"bad PLY header line '{line.strip()}'") from None
+        elif w[0] == "property" and elements:
+            elements[-1][2].append(tuple(w[1:]))
+    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
+        raise _Bad(f"unknown PLY format '{fmt}' in the header")
+    counts = {name: n for name, n, _ in elements}
+    nv, nf = counts.get("vertex", 0), counts.get("face", 0)
+    if nv == 0:
+        raise _Bad("the PLY header declares no vertices: not a mesh")
+    if nf == 0:
+        raise _Bad(
+            f"holds {nv} vertices but no faces (a point cloud?); DualPose needs a triangle "
+            "surface: export the mesh with its faces"
+        )
+    if fmt != "ascii":
+        need = 0
+        for _name, n, props in elements:
+            size = 0
+            for p in props:
+                if p[0] == "list" and len(p) >= 3:
+                    # a face needs its count and at least 3 indices
+                    size += _PLY_SIZES.get(p[1], 1) + 3 * _PLY_SIZES.get(p[2], 4)
+                else:
+                    size += _PLY_SIZES.get(p[0], 1)
+            need += n * size
+        have = len(data) - body_start
+        if have < need:
+            raise _Bad(
+                f"the PLY header declares {nv} vertices and {nf} faces (at least {need} bytes) "
+                f"but only {have} bytes follow: the file is truncated; export it again"
+            )
     import pymeshlab
 
     ms = pymeshlab.MeshSet()
@@ -66,8 +659,15 @@ def _load_with_pymeshlab(path: Path) -> TriMesh:
         ms.load_new_mesh(str(path))
     except pymeshlab.PyMeshLabException as exc:
         detail = " ".join(str(exc).split())
-        raise MeshReadError(f"{path.name}: not a readable mesh ({detail})") from None
+        detail = detail.split("Error details:")[-1].strip()
+        raise _Bad(f"not a readable PLY mesh ({detail}); {_FIX_HINT}") from None
     m = ms.current_mesh()
     vertices = np.asarray(m.vertex_matrix(), dtype=np.float64)
     faces = np.asarray(m.face_matrix(), dtype=np.int64)
-    return TriMesh(vertices, faces, path.stem)
+    if vertices.shape[0] != nv:
+        # pymeshlab skips vertices whose coordinates are not finite numbers
+        raise _Bad(
+            f"{nv - vertices.shape[0]} of {nv} vertices could not be read (NaN or infinite "
+            "coordinates); fix or re-export the mesh"
+        )
+    return vertices, faces

@@ -1,0 +1,467 @@
+"""Validation report of a triangle mesh: topology, defects and measures, all vectorized.
+
+The later stages (skeleton extraction, skin binding, smoothing) assume a closed, consistently and
+outward oriented 2-manifold; this report says how far a loaded mesh is from that, in numbers and in
+sentences a user can act on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from geometry.mesh import TriMesh
+from geometry.types import FloatArray, IntArray
+
+__all__ = ["EdgeTopology", "ValidationReport", "edge_topology", "validate_mesh"]
+
+#: A face whose area is at most this times the squared bounding-box diagonal counts as zero area.
+ZERO_AREA_RELATIVE = 1e-14
+
+
+@dataclass(frozen=True)
+class ValidationReport:
+    """What :func:`validate_mesh` found.
+
+    Counts are plain ints; ``None`` marks a value that is not defined for this mesh (e.g. genus of
+    an open or non-manifold surface).  Components are vertex-connected (faces sharing a vertex
+    belong to one part), as in pymeshlab's topological measures.
+
+    Attributes
+    ----------
+    n_vertices, n_faces, n_edges : int
+        Counts (edges are undirected and unique, over faces without a repeated index).
+    n_components : int
+        Connected parts made of faces.
+    component_sizes : tuple of int
+        Faces in each part, largest first.
+    n_boundary_edges : int
+        Edges with exactly one face.
+    n_holes : int
+        Boundary loops (connected sets of boundary edges).
+    n_nonmanifold_edges : int
+        Edges with more than two faces.
+    n_nonmanifold_vertices : int
+        Vertices whose faces form more than one fan (e.g. two cones touching at their tips).
+    n_degenerate_faces : int
+        Faces with a repeated vertex index or zero area.
+    n_duplicate_faces : int
+        Extra copies of faces that use the same three vertices as another face.
+    n_duplicate_vertices : int
+        Extra copies of vertices at exactly the same position as another vertex.
+    n_unreferenced_vertices : int
+        Vertices that belong to no face.
+    n_nonfinite_vertices : int
+        Vertices with a NaN or infinite coordinate.
+    bbox_min, bbox_max : tuple of 3 float
+        Corners of the bounding box of the finite vertices.
+    bbox_diagonal : float
+        Its length.
+    watertight : bool
+        Every edge has exactly two faces (and there is at least one face).
+    consistently_oriented : bool
+        Every two-face edge is traversed in opposite directions by its faces.
+    n_inconsistent_edges : int
+        Two-face edges traversed in the same direction by both faces.
+    n_closed_components : int
+        Parts with no boundary or non-manifold edge.
+    n_inverted_components : int
+        Closed parts with negative signed volume (inside out).
+    outward : bool or None
+        Every closed part has positive signed volume; ``None`` without closed parts.
+    signed_volume : float
+        Sum over faces of the signed tetrahedron volumes (meaningful for closed parts).
+    volume : float or None
+        Enclosed volume when the mesh is watertight and consistently oriented.
+    surface_area : float
+        Sum of face areas.
+    genus : int or None
+        Total genus of a watertight, oriented 2-manifold (sum over parts); ``None`` otherwise.
+    euler_characteristic : int
+        ``V - E + F`` over referenced vertices.
+    """
+
+    n_vertices: int
+    n_faces: int
+    n_edges: int
+    n_components: int
+    component_sizes: tuple[int, ...]
+    n_boundary_edges: int
+    n_holes: int
+    n_nonmanifold_edges: int
+    n_nonmanifold_vertices: int
+    n_degenerate_faces: int
+    n_duplicate_faces: int
+    n_duplicate_vertices: int
+    n_unreferenced_vertices: int
+    n_nonfinite_vertices: int
+    bbox_min: tuple[float, float, float]
+    bbox_max: tuple[float, float, float]
+    bbox_diagonal: float
+    watertight: bool
+    consistently_oriented: bool
+    n_inconsistent_edges: int
+    n_closed_components: int
+    n_inverted_components: int
+    outward: bool | None
+    signed_volume: float
+    volume: float | None
+    surface_area: float
+    genus: int | None
+    euler_characteristic: int
+
+    def to_dict(self) -> dict[str, Any]:
+        """All fields as JSON-ready plain types (tuples become lists)."""
+        d = asdict(self)
+        for k, v in d.items():
+            if isinstance(v, tuple):
+                d[k] = list(v)
+        d["problems"] = self.problems()
+        return d
+
+    @property
+    def is_clean(self) -> bool:
+        """No problem worth telling the user about."""
+        return not self.problems()
+
+    def problems(self) -> list[str]:
+        """Plain sentences, one per problem, each saying what to do; empty for a clean mesh."""
+        out: list[str] = []
+        if self.n_faces == 0:
+            out.append("The mesh has no faces: open a triangle mesh, not a point cloud.")
+            return out
+        if self.n_nonfinite_vertices:
+            out.append(
+                f"{_n(self.n_nonfinite_vertices, 'vertex has', 'vertices have')} NaN or infinite "
+                "coordinates: fix the mesh in a modeling tool and export it again."
+            )
+        if self.n_boundary_edges:
+            out.append(
+                f"The surface is not closed: {_n(self.n_holes, 'hole', 'holes')} "
+                f"({_n(self.n_boundary_edges, 'boundary edge', 'boundary edges')}). Repair fills "
+                "small holes; close larger ones in a modeling tool."
+            )
+        if self.n_nonmanifold_edges:
+            out.append(
+                f"{_n(self.n_nonmanifold_edges, 'edge is', 'edges are')} shared by more than two "
+                "faces (non-manifold): fix them in a modeling tool (e.g. MeshLab's 'Repair "
+                "non-manifold edges')."
+            )
+        if self.n_nonmanifold_vertices:
+            out.append(
+                f"{_n(self.n_nonmanifold_vertices, 'vertex joins', 'vertices join')} surface "
+                "pieces that touch only at a point (non-manifold): separate or merge them in a "
+                "modeling tool."
+            )
+        if self.n_degenerate_faces:
+            out.append(
+                f"{_n(self.n_degenerate_faces, 'face has', 'faces have')} zero area or a repeated "
+                "vertex: repair drops them."
+            )
+        if self.n_duplicate_faces:
+            out.append(
+                f"{_n(self.n_duplicate_faces, 'face duplicates', 'faces duplicate')} another face: "
+                "repair drops them."
+            )
+        if self.n_duplicate_vertices:
+            out.append(
+                f"{_n(self.n_duplicate_vertices, 'vertex sits', 'vertices sit')} exactly on "
+                "another vertex: repair welds them (check the result: welding can join parts "
+                "that only touch)."
+            )
+        if self.n_unreferenced_vertices:
+            out.append(
+                f"{_n(self.n_unreferenced_vertices, 'vertex belongs', 'vertices belong')} to no "
+                "face: repair drops them."
+            )
+        if not self.consistently_oriented:
+            out.append(
+                "Faces are not consistently oriented "
+                f"({_n(self.n_inconsistent_edges, 'edge', 'edges')} where neighbouring faces "
+                "disagree): repair re-orients them."
+            )
+        if self.n_inverted_components:
+            out.append(
+                f"{_n(self.n_inverted_components, 'closed part is', 'closed parts are')} inside "
+                "out (normals point inward): repair flips them."
+            )
+        if self.n_components > 1:
+            out.append(
+                f"The mesh is made of {self.n_components} separate parts (largest: "
+                f"{self.component_sizes[0]} of {self.n_faces} faces): the skeleton and skinning "
+                "work best on one connected surface; join the parts in a modeling tool if posing "
+                "looks wrong."
+            )
+        return out
+
+    def summary(self) -> str:
+        """One line for a status bar."""
+        parts = [
+            f"{self.n_vertices:,} vertices",
+            f"{self.n_faces:,} faces",
+            _n(self.n_components, "part", "parts"),
+        ]
+        if self.watertight:
+            parts.append("closed" + (f", genus {self.genus}" if self.genus is not None else ""))
+        else:
+            parts.append(f"open ({_n(self.n_holes, 'hole', 'holes')})")
+        k = len(self.problems())
+        parts.append("no problems" if k == 0 else _n(k, "problem", "problems"))
+        return " · ".join(parts)
+
+
+def _n(count: int, one: str, many: str) -> str:
+    return f"{count} {one if count == 1 else many}"
+
+
+@dataclass(frozen=True, eq=False)
+class EdgeTopology:
+    """Half-edges of a mesh grouped by undirected edge (shared by validation and repair).
+
+    Attributes
+    ----------
+    he_face : (h,) int64
+        Face of each half-edge, in edge-sorted order.
+    he_from, he_to : (h,) int64
+        Its vertices (``from -> to`` in the face's winding).
+    he_edge : (h,) int64
+        Index of its undirected edge, ``0 .. n_edges-1``.
+    edge_count : (n_edges,) int64
+        Faces per edge.
+    edges : (n_edges, 2) int64
+        Vertices of each edge, smaller index first.
+    """
+
+    he_face: IntArray
+    he_from: IntArray
+    he_to: IntArray
+    he_edge: IntArray
+    edge_count: IntArray
+    edges: IntArray
+
+
+def edge_topology(faces: IntArray, n_vertices: int) -> EdgeTopology:
+    """Group the half-edges of ``faces`` by undirected edge.
+
+    Faces with a repeated index still contribute their proper edges; their self-edges are left
+    out.
+
+    Parameters
+    ----------
+    faces : (m, 3) int64
+    n_vertices : int
+
+    Returns
+    -------
+    EdgeTopology
+    """
+    m = faces.shape[0]
+    a = faces.reshape(-1)
+    b = faces[:, [1, 2, 0]].reshape(-1)
+    f = np.repeat(np.arange(m, dtype=np.int64), 3)
+    keep = a != b
+    a, b, f = a[keep], b[keep], f[keep]
+    lo = np.minimum(a, b)
+    hi = np.maximum(a, b)
+    key = lo * np.int64(n_vertices) + hi
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    new = np.ones(key.size, dtype=bool)
+    new[1:] = key[1:] != key[:-1]
+    he_edge = np.cumsum(new) - 1
+    starts = np.flatnonzero(new)
+    counts = np.diff(np.append(starts, key.size))
+    edges = np.stack([lo[order][starts], hi[order][starts]], axis=1)
+    return EdgeTopology(f[order], a[order], b[order], he_edge, counts, edges)
+
+
+def face_areas(vertices: FloatArray, faces: IntArray) -> FloatArray:
+    """Area of each face, ``(m,)``."""
+    p0, p1, p2 = (vertices[faces[:, k]] for k in range(3))
+    return 0.5 * np.linalg.norm(np.cross(p1 - p0, p2 - p0), axis=1)
+
+
+def signed_volumes(vertices: FloatArray, faces: IntArray, center: FloatArray) -> FloatArray:
+    """Signed volume of the tetrahedron (center, face) of each face, ``(m,)``."""
+    p0, p1, p2 = (vertices[faces[:, k]] - center for k in range(3))
+    return np.einsum("ij,ij->i", p0, np.cross(p1, p2)) / 6.0
+
+
+def face_components(faces: IntArray, n_vertices: int) -> tuple[int, IntArray]:
+    """Vertex-connected parts: their number and the part of each face, ``(m,)``."""
+    m = faces.shape[0]
+    if m == 0:
+        return 0, np.zeros(0, dtype=np.int64)
+    # bipartite face-vertex graph: parts of faces that share a vertex
+    rows = np.repeat(np.arange(m), 3)
+    g = sp.coo_matrix((np.ones(3 * m, dtype=np.int8), (rows, faces.reshape(-1) + m)),
+                      shape=(m + n_vertices, m + n_vertices)).tocsr()
+    _, labels = connected_components(g, directed=False)
+    face_label = labels[:m]
+    uniq, face_label = np.unique(face_label, return_inverse=True)
+    return int(uniq.size), face_label.astype(np.int64)
+
+
+def _count_row_duplicates(rows: np.ndarray) -> int:
+    if rows.shape[0] < 2:
+        return 0
+    order = np.lexsort(rows.T[::-1])
+    s = rows[order]
+    return int(np.all(s[1:] == s[:-1], axis=1).sum())
+
+
+def _nonmanifold_vertices(faces: IntArray, topo: EdgeTopology, n_vertices: int) -> int:
+    """Vertices whose incident corners form more than one edge-connected fan."""
+    m = faces.shape[0]
+    if m == 0:
+        return 0
+    # corner of vertex x in face f is 3 f + (position of x in f)
+    def corner(face: IntArray, vert: IntArray) -> IntArray:
+        pos = np.argmax(faces[face] == vert[:, None], axis=1)
+        return 3 * face + pos
+
+    same = topo.he_edge[1:] == topo.he_edge[:-1]
+    i = np.flatnonzero(same)
+    j = i + 1
+    fi, fj = topo.he_face[i], topo.he_face[j]
+    ea = topo.edges[topo.he_edge[i], 0]
+    eb = topo.edges[topo.he_edge[i], 1]
+    src = np.concatenate([corner(fi, ea), corner(fi, eb)])
+    dst = np.concatenate([corner(fj, ea), corner(fj, eb)])
+    g = sp.coo_matrix((np.ones(src.size, dtype=np.int8), (src, dst)), shape=(3 * m, 3 * m))
+    _, labels = connected_components(g.tocsr(), directed=False)
+    corner_vertex = faces.reshape(-1)
+    # corners of a face with a repeated index are not a fan of their own
+    fan = np.unique(corner_vertex.astype(np.int64) * np.int64(3 * m) + labels)
+    fans_per_vertex = np.bincount(fan // (3 * m), minlength=n_vertices)
+    return int((fans_per_vertex > 1).sum())
+
+
+def validate_mesh(mesh: TriMesh) -> ValidationReport:
+    """Check a mesh for everything the later stages rely on.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+        Any mesh; NaN coordinates and out-of-range-free faces are assumed (as :class:`TriMesh`
+        from :func:`geometry.meshio.load_mesh` guarantees), but NaN positions are counted.
+
+    Returns
+    -------
+    ValidationReport
+
+    Notes
+    -----
+    Runs in O(m log m) with numpy sorts and ``scipy.sparse.csgraph`` (about 0.1 s at 100k faces).
+
+    References
+    ----------
+    Chen et al. 2009, section III: the input is a closed manifold character mesh.
+    """
+    v = mesh.vertices
+    f = mesh.faces
+    n, m = mesh.n_vertices, mesh.n_faces
+    finite = np.isfinite(v).all(axis=1)
+    n_nonfinite = int((~finite).sum())
+    vf = v[finite]
+    if vf.shape[0]:
+        lo, hi = vf.min(axis=0), vf.max(axis=0)
+    else:
+        lo = hi = np.zeros(3)
+    diag = float(np.linalg.norm(hi - lo))
+    center = 0.5 * (lo + hi)
+
+    referenced = np.zeros(n, dtype=bool)
+    referenced[f.reshape(-1)] = True
+    n_unref = int(n - referenced.sum())
+
+    repeated = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 0] == f[:, 2])
+    with np.errstate(invalid="ignore", over="ignore"):
+        areas = face_areas(v, f) if m else np.zeros(0)
+        vols = signed_volumes(v, f, center) if m else np.zeros(0)
+    zero = ~(areas > ZERO_AREA_RELATIVE * diag * diag)
+    n_degenerate = int((repeated | zero).sum())
+    n_dup_faces = _count_row_duplicates(np.sort(f, axis=1))
+    n_dup_vertices = _count_row_duplicates(vf)
+
+    topo = edge_topology(f, n)
+    n_edges = int(topo.edge_count.size)
+    n_boundary = int((topo.edge_count == 1).sum())
+    n_nm_edges = int((topo.edge_count > 2).sum())
+
+    # orientation: a two-face edge is consistent when its half-edges run opposite ways
+    two = topo.edge_count[topo.he_edge] == 2
+    first_of_pair = np.flatnonzero(two[:-1] & (topo.he_edge[1:] == topo.he_edge[:-1]))
+    n_inconsistent = int(
+        (topo.he_from[first_of_pair] == topo.he_from[first_of_pair + 1]).sum()
+    )
+
+    # holes: connected sets of boundary edges
+    bedges = topo.edges[topo.edge_count == 1]
+    if n_boundary:
+        g = sp.coo_matrix((np.ones(n_boundary, dtype=np.int8), (bedges[:, 0], bedges[:, 1])),
+                          shape=(n, n)).tocsr()
+        _, blab = connected_components(g, directed=False)
+        n_holes = int(np.unique(blab[bedges[:, 0]]).size)
+    else:
+        n_holes = 0
+
+    n_comp, face_label = face_components(f, n)
+    sizes = np.sort(np.bincount(face_label, minlength=n_comp))[::-1] if n_comp else np.zeros(0)
+
+    # closed parts: no boundary or non-manifold edge
+    open_he = topo.edge_count[topo.he_edge] != 2
+    open_comp = np.zeros(n_comp, dtype=bool)
+    open_comp[face_label[topo.he_face[open_he]]] = True
+    comp_vol = np.bincount(face_label, weights=np.nan_to_num(vols), minlength=n_comp)
+    closed = ~open_comp
+    n_closed = int(closed.sum())
+    n_inverted = int((closed & (comp_vol < 0)).sum())
+    outward = bool(n_inverted == 0 and (comp_vol[closed] > 0).all()) if n_closed else None
+
+    watertight = bool(m > 0 and n_boundary == 0 and n_nm_edges == 0)
+    oriented = n_inconsistent == 0
+    n_nm_vertices = _nonmanifold_vertices(f, topo, n) if m else 0
+    n_ref = int(referenced.sum())
+    euler = n_ref - n_edges + m
+    genus = None
+    if watertight and oriented and n_nm_vertices == 0 and not repeated.any():
+        twice = 2 * n_comp - euler
+        genus = twice // 2 if twice % 2 == 0 else None
+    signed_volume = float(np.nansum(vols))
+    volume = signed_volume if (watertight and oriented) else None
+
+    return ValidationReport(
+        n_vertices=n,
+        n_faces=m,
+        n_edges=n_edges,
+        n_components=n_comp,
+        component_sizes=tuple(int(s) for s in sizes),
+        n_boundary_edges=n_boundary,
+        n_holes=n_holes,
+        n_nonmanifold_edges=n_nm_edges,
+        n_nonmanifold_vertices=n_nm_vertices,
+        n_degenerate_faces=n_degenerate,
+        n_duplicate_faces=n_dup_faces,
+        n_duplicate_vertices=n_dup_vertices,
+        n_unreferenced_vertices=n_unref,
+        n_nonfinite_vertices=n_nonfinite,
+        bbox_min=(float(lo[0]), float(lo[1]), float(lo[2])),
+        bbox_max=(float(hi[0]), float(hi[1]), float(hi[2])),
+        bbox_diagonal=diag,
+        watertight=watertight,
+        consistently_oriented=oriented,
+        n_inconsistent_edges=n_inconsistent,
+        n_closed_components=n_closed,
+        n_inverted_components=n_inverted,
+        outward=outward,
+        signed_volume=signed_volume,
+        volume=volume,
+        surface_area=float(np.nansum(areas)),
+        genus=genus,
+        euler_characteristic=int(euler),
+    )
