@@ -1,0 +1,106 @@
+"""Opening mesh files: read, validate and repair (geometry), then one undoable command."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from PySide6.QtGui import QUndoStack
+
+from app.commands.open_mesh import OpenMeshCommand
+from app.document.document import Document
+from geometry.mesh import TriMesh
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class LoadedMesh:
+    """A mesh as read from a file, with the validation report and the repairs made."""
+
+    path: Path
+    mesh: TriMesh
+    report: Any = None
+    repairs: tuple[Any, ...] = ()
+
+
+def read_mesh_file(path: str | Path) -> LoadedMesh:
+    """Read, validate and repair a mesh file.
+
+    Raises
+    ------
+    geometry.errors.DualPoseError
+        With a message naming the file and the problem.
+    """
+    path = Path(path)
+    from geometry import meshio
+
+    open_mesh = getattr(meshio, "open_mesh", None)
+    if open_mesh is not None:
+        try:
+            opened = open_mesh(path, repair=True)
+        except ImportError as exc:  # validation/repair modules not installed in this checkout
+            logger.warning("mesh validation unavailable (%s): reading without it", exc)
+        else:
+            report = getattr(opened, "final_report", None) or getattr(opened, "report", None)
+            repairs = tuple(getattr(opened, "repairs", ()) or ())
+            return LoadedMesh(path, opened.mesh, report, repairs)
+    return LoadedMesh(path, meshio.load_mesh(path))
+
+
+def report_summary(report: Any) -> str:
+    """One line about a validation report ('' when there is none)."""
+    if report is None:
+        return ""
+    summary = getattr(report, "summary", None)
+    return str(summary() if callable(summary) else summary or "")
+
+
+def report_problems(report: Any) -> list[str]:
+    """The problems a validation report lists (holes, several parts, ...)."""
+    if report is None:
+        return []
+    problems = getattr(report, "problems", None)
+    if problems is None:
+        return []
+    out = problems() if callable(problems) else problems
+    return [str(p) for p in out]
+
+
+class MeshController:
+    """Turns "open this file" into an :class:`OpenMeshCommand` on the undo stack."""
+
+    def __init__(self, document: Document, undo_stack: QUndoStack) -> None:
+        self.document = document
+        self.undo_stack = undo_stack
+
+    def open_file(self, path: str | Path) -> LoadedMesh:
+        """Read ``path`` and make it the document's mesh (one undo step).
+
+        Raises
+        ------
+        geometry.errors.DualPoseError
+            When the file cannot be read; the document is left as it was.
+        """
+        loaded = read_mesh_file(path)
+        self.push(loaded)
+        return loaded
+
+    def push(self, loaded: LoadedMesh) -> OpenMeshCommand:
+        cmd = OpenMeshCommand(
+            self.document,
+            loaded.path.resolve(),
+            loaded.mesh,
+            report=loaded.report,
+            repairs=loaded.repairs,
+        )
+        self.undo_stack.push(cmd)
+        logger.info(
+            "opened %s: %d vertices, %d faces",
+            loaded.path,
+            loaded.mesh.n_vertices,
+            loaded.mesh.n_faces,
+        )
+        return cmd

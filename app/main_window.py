@@ -1,0 +1,399 @@
+"""The main window: composition root of document, undo stack, viewport, timeline and controllers."""
+
+from __future__ import annotations
+
+import enum
+import logging
+from pathlib import Path
+
+from PySide6.QtCore import QByteArray, QSettings, Qt, Signal
+from PySide6.QtGui import (
+    QAction,
+    QActionGroup,
+    QCloseEvent,
+    QDragEnterEvent,
+    QDropEvent,
+    QKeySequence,
+    QUndoStack,
+)
+from PySide6.QtWidgets import (
+    QFileDialog,
+    QLabel,
+    QMainWindow,
+    QMenu,
+    QMessageBox,
+    QStyle,
+    QToolBar,
+    QToolButton,
+    QWidget,
+)
+
+from app import __version__
+from app import settings as st
+from app.controllers.mesh_controller import MeshController, report_problems, report_summary
+from app.controllers.sketch_controller import SketchController
+from app.controllers.timeline_controller import TimelineController
+from app.document.document import Document
+from geometry.errors import DualPoseError
+from geometry.meshio import MESH_SUFFIXES
+from widgets.timeline import TimelineDock
+from widgets.viewport import Viewport
+
+logger = logging.getLogger(__name__)
+
+MESH_FILTER = (
+    "Meshes (" + " ".join(f"*{s}" for s in MESH_SUFFIXES) + ");;All files (*)"
+)
+
+
+class Mode(enum.Enum):
+    """What a left drag in the viewport does."""
+
+    NAVIGATE = "navigate"
+    SKETCH = "sketch"
+
+
+def _mesh_path_of(urls: list) -> Path | None:
+    for url in urls:
+        if url.isLocalFile():
+            p = Path(url.toLocalFile())
+            if p.suffix.lower() in MESH_SUFFIXES and p.is_file():
+                return p
+    return None
+
+
+class MainWindow(QMainWindow):
+    """DualPose's main window.
+
+    Parameters
+    ----------
+    settings : QSettings, optional
+        Where layout and recent files live (default: :func:`app.settings.open_settings`).
+    restore_layout : bool
+        Restore the saved window geometry and dock layout (off for screenshots and tests that
+        need a known layout).
+
+    Signals
+    -------
+    mode_changed(str)
+        ``"navigate"`` or ``"sketch"``.
+    error_shown(str)
+        An error dialog was opened with this message.
+    """
+
+    mode_changed = Signal(str)
+    error_shown = Signal(str)
+
+    def __init__(
+        self,
+        *,
+        settings: QSettings | None = None,
+        restore_layout: bool = True,
+        parent: QWidget | None = None,
+    ) -> None:
+        super().__init__(parent)
+        self.setObjectName("DualPoseMainWindow")
+        self.settings = settings if settings is not None else st.open_settings()
+        self.persist_layout = restore_layout
+        self.document = Document()
+        self.undo_stack = QUndoStack(self)
+        self._mode = Mode.NAVIGATE
+        self.error_box: QMessageBox | None = None
+
+        self.viewport = Viewport(self)
+        self.setCentralWidget(self.viewport)
+        self.timeline_dock = TimelineDock(self)
+        self.addDockWidget(Qt.DockWidgetArea.BottomDockWidgetArea, self.timeline_dock)
+
+        self.mesh_controller = MeshController(self.document, self.undo_stack)
+        self.timeline_controller = TimelineController(
+            self.document, self.timeline_dock.timeline, self.undo_stack
+        )
+        self.sketch_controller = SketchController(
+            self.viewport.strokes, status=lambda m: self.statusBar().showMessage(m, 4000)
+        )
+
+        self._make_actions()
+        self._make_menus()
+        self._make_toolbar()
+        self._make_status_bar()
+
+        self.document.mesh_changed.connect(self._on_mesh_changed)
+        self.undo_stack.cleanChanged.connect(self._on_clean_changed)
+        self.setAcceptDrops(True)
+        self._update_title()
+        self._on_mesh_changed()
+        if restore_layout:
+            self._restore_layout()
+
+    # -- construction ----------------------------------------------------------------------------
+    def _make_actions(self) -> None:
+        self.act_open = QAction("&Open…", self)
+        self.act_open.setShortcut(QKeySequence.StandardKey.Open)
+        self.act_open.triggered.connect(self.open_dialog)
+        self.act_quit = QAction("&Quit", self)
+        self.act_quit.setShortcut(QKeySequence.StandardKey.Quit)
+        self.act_quit.setMenuRole(QAction.MenuRole.QuitRole)
+        self.act_quit.triggered.connect(self.close)
+
+        self.act_undo = self.undo_stack.createUndoAction(self, "&Undo")
+        self.act_undo.setShortcut(QKeySequence("Ctrl+Z"))
+        self.act_redo = self.undo_stack.createRedoAction(self, "&Redo")
+        self.act_redo.setShortcuts([QKeySequence("Ctrl+Shift+Z"), QKeySequence("Ctrl+Y")])
+
+        self.act_reset_view = QAction("&Reset View", self)
+        self.act_reset_view.setShortcut(QKeySequence("Home"))
+        self.act_reset_view.triggered.connect(self.viewport.reset_view)
+        self.act_grid = QAction("Show &Grid", self, checkable=True)
+        self.act_grid.setShortcut(QKeySequence("G"))
+        self.act_grid.setChecked(st.bool_value(self.settings, st.KEY_GRID, True))
+        self.act_grid.toggled.connect(self._on_grid_toggled)
+        self.act_axes = QAction("Show &Axes", self, checkable=True)
+        self.act_axes.setChecked(st.bool_value(self.settings, st.KEY_AXES, True))
+        self.act_axes.toggled.connect(self._on_axes_toggled)
+        self.viewport.set_grid_visible(self.act_grid.isChecked())
+        self.viewport.set_axes_visible(self.act_axes.isChecked())
+
+        self.mode_group = QActionGroup(self)
+        self.mode_group.setExclusive(True)
+        self.act_navigate = QAction("&Navigate", self, checkable=True)
+        self.act_navigate.setShortcut(QKeySequence("Ctrl+1"))
+        self.act_navigate.setToolTip("Navigate: drag to orbit, middle-drag to pan, wheel to zoom")
+        self.act_sketch = QAction("&Sketch", self, checkable=True)
+        self.act_sketch.setShortcut(QKeySequence("Ctrl+2"))
+        self.act_sketch.setToolTip("Sketch: left-drag draws a stroke; Esc cancels")
+        for a in (self.act_navigate, self.act_sketch):
+            self.mode_group.addAction(a)
+        self.act_navigate.setChecked(True)
+        self.act_navigate.triggered.connect(lambda: self.set_mode(Mode.NAVIGATE))
+        self.act_sketch.triggered.connect(lambda: self.set_mode(Mode.SKETCH))
+
+        icon = self.style().standardIcon
+        sp = QStyle.StandardPixmap
+        self.act_open.setIcon(icon(sp.SP_DialogOpenButton))
+        self.act_undo.setIcon(icon(sp.SP_ArrowBack))
+        self.act_redo.setIcon(icon(sp.SP_ArrowForward))
+        self.act_reset_view.setIcon(icon(sp.SP_BrowserReload))
+
+        self.act_about = QAction("&About DualPose", self)
+        self.act_about.setMenuRole(QAction.MenuRole.AboutRole)
+        self.act_about.triggered.connect(self._about)
+
+    def _make_menus(self) -> None:
+        mb = self.menuBar()
+        m_file = mb.addMenu("&File")
+        m_file.addAction(self.act_open)
+        self.recent_menu = QMenu("Open &Recent", self)
+        self.recent_menu.aboutToShow.connect(self.rebuild_recent_menu)
+        m_file.addMenu(self.recent_menu)
+        m_file.addSeparator()
+        m_file.addAction(self.act_quit)
+        m_edit = mb.addMenu("&Edit")
+        m_edit.addAction(self.act_undo)
+        m_edit.addAction(self.act_redo)
+        m_view = mb.addMenu("&View")
+        m_view.addAction(self.act_reset_view)
+        m_view.addSeparator()
+        m_view.addAction(self.act_grid)
+        m_view.addAction(self.act_axes)
+        m_view.addSeparator()
+        m_view.addAction(self.timeline_dock.toggleViewAction())
+        m_mode = mb.addMenu("&Mode")
+        m_mode.addAction(self.act_navigate)
+        m_mode.addAction(self.act_sketch)
+        m_help = mb.addMenu("&Help")
+        m_help.addAction(self.act_about)
+        self.rebuild_recent_menu()
+
+    def _make_toolbar(self) -> None:
+        tb = QToolBar("Tools", self)
+        tb.setObjectName("ToolsToolBar")
+        tb.setMovable(True)
+        for act in (self.act_open, self.act_undo, self.act_redo):
+            # icon-only: the undo action's text grows with the command's name
+            button = QToolButton(tb)
+            button.setDefaultAction(act)
+            button.setToolButtonStyle(Qt.ToolButtonStyle.ToolButtonIconOnly)
+            tb.addWidget(button)
+            if act is self.act_open:
+                tb.addSeparator()
+        tb.addSeparator()
+        tb.addAction(self.act_navigate)
+        tb.addAction(self.act_sketch)
+        tb.addSeparator()
+        tb.addAction(self.act_reset_view)
+        self.addToolBar(Qt.ToolBarArea.TopToolBarArea, tb)
+        self.toolbar = tb
+
+    def _make_status_bar(self) -> None:
+        sb = self.statusBar()
+        self.counts_label = QLabel(self)
+        self.problems_label = QLabel(self)
+        self.problems_label.setStyleSheet("color: #d08000;")
+        self.mode_label = QLabel(self)
+        sb.addPermanentWidget(self.problems_label)
+        sb.addPermanentWidget(self.counts_label)
+        sb.addPermanentWidget(self.mode_label)
+        self._update_mode_label()
+
+    # -- layout persistence ----------------------------------------------------------------------
+    def _restore_layout(self) -> None:
+        geometry = self.settings.value(st.KEY_GEOMETRY)
+        state = self.settings.value(st.KEY_STATE)
+        if isinstance(geometry, QByteArray | bytes) and geometry:
+            self.restoreGeometry(QByteArray(geometry))
+        if isinstance(state, QByteArray | bytes) and state:
+            self.restoreState(QByteArray(state))
+
+    def save_layout(self) -> None:
+        self.settings.setValue(st.KEY_GEOMETRY, self.saveGeometry())
+        self.settings.setValue(st.KEY_STATE, self.saveState())
+        self.settings.setValue(st.KEY_GRID, self.act_grid.isChecked())
+        self.settings.setValue(st.KEY_AXES, self.act_axes.isChecked())
+        self.settings.sync()
+
+    def closeEvent(self, event: QCloseEvent) -> None:
+        self.timeline_dock.timeline.set_playing(False)
+        if self.persist_layout:
+            self.save_layout()
+        self.viewport.close_plotter()
+        self.timeline_controller.disconnect()
+        super().closeEvent(event)
+
+    # -- files -----------------------------------------------------------------------------------
+    def open_file(self, path: str | Path) -> bool:
+        """Open a mesh file as one undoable step; on error show a dialog and keep the document."""
+        try:
+            self.mesh_controller.open_file(path)
+        except DualPoseError as exc:
+            self.show_error("Cannot open file", str(exc))
+            return False
+        st.add_recent_file(self.settings, path)
+        self.settings.setValue(st.KEY_LAST_DIR, str(Path(path).resolve().parent))
+        self.rebuild_recent_menu()
+        return True
+
+    def open_dialog(self) -> None:
+        start = str(self.settings.value(st.KEY_LAST_DIR) or Path.home())
+        path, _ = QFileDialog.getOpenFileName(self, "Open mesh", start, MESH_FILTER)
+        if path:
+            self.open_file(path)
+
+    def rebuild_recent_menu(self) -> None:
+        self.recent_menu.clear()
+        files = st.recent_files(self.settings)
+        for i, p in enumerate(files, start=1):
+            act = self.recent_menu.addAction(f"&{i % 10} {p.name}")
+            act.setToolTip(str(p))
+            act.setData(str(p))
+            act.triggered.connect(lambda _checked=False, p=p: self.open_file(p))
+        if files:
+            self.recent_menu.addSeparator()
+            self.recent_menu.addAction("Clear Recent", self._clear_recent)
+        else:
+            self.recent_menu.addAction("(none)").setEnabled(False)
+
+    def _clear_recent(self) -> None:
+        st.clear_recent_files(self.settings)
+        self.rebuild_recent_menu()
+
+    def dragEnterEvent(self, event: QDragEnterEvent) -> None:
+        if event.mimeData().hasUrls() and _mesh_path_of(event.mimeData().urls()) is not None:
+            event.acceptProposedAction()
+        else:
+            event.ignore()
+
+    def dropEvent(self, event: QDropEvent) -> None:
+        path = _mesh_path_of(event.mimeData().urls()) if event.mimeData().hasUrls() else None
+        if path is None:
+            event.ignore()
+            return
+        event.acceptProposedAction()
+        self.open_file(path)
+
+    def show_error(self, title: str, message: str) -> None:
+        """A window-modal error dialog that does not block the caller."""
+        logger.warning("%s: %s", title, message)
+        box = QMessageBox(QMessageBox.Icon.Warning, title, message, QMessageBox.StandardButton.Ok,
+                          self)
+        box.setWindowModality(Qt.WindowModality.WindowModal)
+        box.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
+        box.open()
+        self.error_box = box
+        box.finished.connect(self._forget_error_box)
+        self.error_shown.emit(message)
+
+    def _forget_error_box(self) -> None:
+        self.error_box = None
+
+    # -- view ------------------------------------------------------------------------------------
+    def _on_mesh_changed(self) -> None:
+        s = self.document.state
+        mesh = s.mesh
+        self.viewport.set_mesh(
+            None if mesh is None else mesh.vertices, None if mesh is None else mesh.faces
+        )
+        if mesh is None:
+            self.counts_label.setText("No mesh")
+            self.problems_label.clear()
+            self.problems_label.setToolTip("")
+        else:
+            text = f"{mesh.n_vertices:,} vertices, {mesh.n_faces:,} faces"
+            summary = report_summary(s.report)
+            if summary and f"{mesh.n_vertices:,}" in summary:
+                text = summary  # the report's summary already gives the counts
+            elif summary:
+                text = f"{text} · {summary}"
+            self.counts_label.setText(text)
+            problems = report_problems(s.report)
+            if problems:
+                self.problems_label.setText(
+                    f"⚠ {problems[0]}" + (f" (+{len(problems) - 1} more)" if len(problems) > 1
+                                          else "")
+                )
+                self.problems_label.setToolTip("\n".join(problems))
+                self.statusBar().showMessage("Mesh problems: " + "; ".join(problems), 10000)
+            else:
+                self.problems_label.clear()
+                self.problems_label.setToolTip("")
+        self._update_title()
+
+    def _on_clean_changed(self, clean: bool) -> None:
+        self.setWindowModified(not clean)
+
+    def _update_title(self) -> None:
+        p = self.document.state.source_path
+        name = p.name if p is not None else "untitled"
+        self.setWindowTitle(f"{name}[*] — DualPose")
+
+    def _on_grid_toggled(self, on: bool) -> None:
+        self.viewport.set_grid_visible(on)
+
+    def _on_axes_toggled(self, on: bool) -> None:
+        self.viewport.set_axes_visible(on)
+
+    # -- modes -----------------------------------------------------------------------------------
+    @property
+    def mode(self) -> Mode:
+        return self._mode
+
+    def set_mode(self, mode: Mode) -> None:
+        if mode == self._mode:
+            return
+        self._mode = mode
+        (self.act_sketch if mode is Mode.SKETCH else self.act_navigate).setChecked(True)
+        self.viewport.set_sketch_mode(mode is Mode.SKETCH)
+        self._update_mode_label()
+        self.mode_changed.emit(mode.value)
+
+    def _update_mode_label(self) -> None:
+        self.mode_label.setText(f"Mode: {self._mode.value.capitalize()}")
+
+    def _about(self) -> None:
+        QMessageBox.about(
+            self,
+            "About DualPose",
+            f"<b>DualPose {__version__}</b><p>Pose and animate a 3D character by drawing.<br>"
+            "After Chen, Wu, Lin, Su (2009), <i>Skeleton Constrained Dual-Resolution Modeling "
+            "for Sketch-Based Deformation</i>.</p>",
+        )

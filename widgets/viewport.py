@@ -1,0 +1,345 @@
+"""The 3D viewport: a pyvistaqt ``QtInteractor`` showing the character, a ground grid and axes.
+
+Built for per-frame updates on software GL (Mesa llvmpipe): points are float32, normals are ours
+(so :meth:`Viewport.update_points` changes arrays in place and the mapper re-uploads them — no
+``smooth_shading`` copy, no normals filter), and anti-aliasing (FXAA) is switched off while the user
+drags the camera.  A :class:`widgets.stroke_capture.StrokeCapture` overlay covers the view; in
+sketch mode it takes the mouse and the VTK interactor style is switched off, so the camera stays
+still under a stroke.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+import pyvista as pv
+from PySide6.QtCore import QSize, Signal
+from PySide6.QtGui import QResizeEvent
+from PySide6.QtWidgets import QSizePolicy, QWidget
+from pyvistaqt import QtInteractor
+from vtkmodules.vtkInteractionStyle import vtkInteractorStyleUser
+
+from geometry.camera import AXES, CameraState, guess_up_axis
+from geometry.normals import NormalsOperator, normals_precompute
+from geometry.types import FloatArray, IntArray
+from widgets.stroke_capture import StrokeCapture
+
+logger = logging.getLogger(__name__)
+
+MESH_COLOR = (0.80, 0.74, 0.68)  # warm clay: shading reads well, no colour cast on the skin
+GRID_COLOR = (0.62, 0.64, 0.68)
+BACKGROUND_BOTTOM = (0.20, 0.21, 0.23)
+BACKGROUND_TOP = (0.47, 0.50, 0.55)
+VIEW_ANGLE = 30.0
+#: default view: slightly above and to the side of the front, as a turntable shot
+ELEVATION_DEG = 12.0
+AZIMUTH_DEG = 25.0
+
+
+def nice_step(length: float) -> float:
+    """A 1-2-5 step that cuts ``length`` into about ten cells."""
+    if not length > 0:
+        return 1.0
+    raw = length / 10.0
+    e = 10.0 ** math.floor(math.log10(raw))
+    return next(m * e for m in (1.0, 2.0, 5.0, 10.0) if m * e >= raw)
+
+
+def ground_grid(lower: FloatArray, upper: FloatArray, up: str) -> pv.PolyData:
+    """Grid lines on the ground plane under a bounding box.
+
+    The plane lies at the box's lowest point along ``up``; it spans twice the box's footprint,
+    in 1-2-5 world-unit steps, centred under the box.
+    """
+    ui = AXES[up]
+    a, b = (i for i in range(3) if i != ui)
+    centre = (np.asarray(lower) + np.asarray(upper)) / 2.0
+    span = float(max(upper[a] - lower[a], upper[b] - lower[b], 1e-9)) * 2.0
+    step = nice_step(span)
+    n = max(1, math.ceil(span / step / 2.0))
+    ca, cb = (round(centre[i] / step) * step for i in (a, b))
+    ticks = np.arange(-n, n + 1) * step
+    pts: list[np.ndarray] = []
+    for t in ticks:
+        for fixed, moving, c_fixed, c_moving in ((a, b, ca, cb), (b, a, cb, ca)):
+            p0 = np.zeros(3)
+            p0[ui] = lower[ui]
+            p0[fixed] = c_fixed + t
+            p1 = p0.copy()
+            p0[moving] = c_moving - n * step
+            p1[moving] = c_moving + n * step
+            pts += [p0, p1]
+    points = np.asarray(pts, dtype=np.float32)
+    k = len(points) // 2
+    lines = np.column_stack([np.full(k, 2), 2 * np.arange(k), 2 * np.arange(k) + 1]).ravel()
+    return pv.PolyData(points, lines=lines)
+
+
+class _Interactor(QtInteractor):
+    """A QtInteractor that leaves file drops to the window (which opens them as documents)."""
+
+    def sizeHint(self) -> QSize:
+        return QSize(640, 480)
+
+
+class Viewport(QWidget):
+    """The character's 3D view with a stroke-capture overlay.
+
+    Signals
+    -------
+    camera_changed()
+        The camera moved (user interaction ended, or :meth:`reset_view`).
+    """
+
+    camera_changed = Signal()
+
+    def __init__(self, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Expanding)
+        self.plotter = _Interactor(self, multi_samples=0, auto_update=False)
+        self.plotter.setAcceptDrops(False)
+        self.plotter.set_background(BACKGROUND_BOTTOM, top=BACKGROUND_TOP)
+        self.plotter.enable_lightkit()
+        self.plotter.camera.view_angle = VIEW_ANGLE
+        self._renderer = self.plotter.renderer
+        self._renderer.SetUseFXAA(True)
+        self.plotter.add_axes(interactive=False, line_width=2, labels_off=False)
+        iren = self.plotter.iren
+        # pyvista binds 'q' to closing the plotter and VTK's style binds w/s/e/3/...:
+        # keys belong to the window's actions here.
+        iren.clear_key_event_callbacks()
+        iren.interactor.RemoveObservers("CharEvent")
+        iren.interactor.AddObserver("StartInteractionEvent", self._on_interaction_start)
+        iren.interactor.AddObserver("EndInteractionEvent", self._on_interaction_end)
+        self._navigate_style = iren.interactor.GetInteractorStyle()
+        self._still_style = vtkInteractorStyleUser()
+
+        self.strokes = StrokeCapture(self.camera_state, self.plotter)
+        self.strokes.stroke_started.connect(self._on_stroke_started)
+
+        self._poly: pv.PolyData | None = None
+        self._normals_op: NormalsOperator | None = None
+        self._grid_actor = None
+        self._grid_visible = True
+        self._axes_visible = True
+        self._up = "y"
+        self._bounds: tuple[FloatArray, FloatArray] | None = None
+        self._sketch = False
+
+    # -- layout --------------------------------------------------------------------------------
+    def resizeEvent(self, event: QResizeEvent) -> None:
+        super().resizeEvent(event)
+        self.plotter.setGeometry(self.rect())
+        self.strokes.setGeometry(self.plotter.rect())
+
+    def sizeHint(self) -> QSize:
+        return QSize(640, 480)
+
+    # -- mesh ------------------------------------------------------------------------------------
+    @property
+    def up_axis(self) -> str:
+        return self._up
+
+    @property
+    def mesh_data(self) -> pv.PolyData | None:
+        """The rendered polydata (float32 points, ``Normals`` point array), or None."""
+        return self._poly
+
+    def set_mesh(self, vertices: FloatArray | None, faces: IntArray | None) -> None:
+        """Show a new mesh (None clears the view) and frame it."""
+        self.plotter.remove_actor("mesh", render=False)
+        self._remove_grid()
+        self._poly = None
+        self._normals_op = None
+        if vertices is None or faces is None or len(faces) == 0:
+            self._bounds = None
+            self.render()
+            return
+        v = np.asarray(vertices, dtype=np.float64)
+        f = np.asarray(faces, dtype=np.int64)
+        self._normals_op = normals_precompute(f, len(v))
+        poly = pv.PolyData.from_regular_faces(v.astype(np.float32), f)
+        poly.point_data["Normals"] = self._normals_op(v).astype(np.float32)
+        poly.point_data.active_normals_name = "Normals"
+        self._poly = poly
+        self.plotter.add_mesh(
+            poly,
+            name="mesh",
+            color=MESH_COLOR,
+            smooth_shading=False,  # True renders a copy: in-place updates would never show
+            interpolation="gouraud",
+            specular=0.15,
+            specular_power=20.0,
+            diffuse=0.85,
+            ambient=0.12,
+            render=False,
+            reset_camera=False,
+        )
+        self._up = guess_up_axis(v)
+        self._bounds = (v.min(axis=0), v.max(axis=0))
+        self._add_grid()
+        self.reset_view()
+
+    def update_points(self, points: FloatArray, normals: FloatArray | None = None) -> None:
+        """Move the mesh's vertices in place (same connectivity), for per-frame deformation.
+
+        Parameters
+        ----------
+        points : (n, 3) float
+            New positions.
+        normals : (n, 3) float, optional
+            Their unit normals; computed from ``points`` (sparse, precomputed) when omitted.
+        """
+        if self._poly is None or self._normals_op is None:
+            raise RuntimeError("update_points() needs a mesh: call set_mesh() first")
+        pts = np.asarray(points)
+        if pts.shape != (self._poly.n_points, 3):
+            raise ValueError(f"points must have shape ({self._poly.n_points}, 3), got {pts.shape}")
+        if normals is None:
+            normals = self._normals_op(pts)
+        vtk_points = self._poly.GetPoints()
+        self._poly.points[:] = pts  # writes into the VTK array: no new buffer
+        vtk_points.Modified()
+        nrm = self._poly.point_data["Normals"]
+        nrm[:] = normals
+        self._poly.GetPointData().GetNormals().Modified()
+        self._poly.Modified()
+        self.render()
+
+    # -- grid and axes ---------------------------------------------------------------------------
+    def _add_grid(self) -> None:
+        if self._bounds is None:
+            return
+        grid = ground_grid(*self._bounds, self._up)
+        self._grid_actor = self.plotter.add_mesh(
+            grid,
+            name="ground_grid",
+            color=GRID_COLOR,
+            opacity=0.55,
+            line_width=1,
+            lighting=False,
+            pickable=False,
+            render=False,
+            reset_camera=False,
+        )
+        self._grid_actor.SetVisibility(self._grid_visible)
+
+    def _remove_grid(self) -> None:
+        if self._grid_actor is not None:
+            self.plotter.remove_actor(self._grid_actor, render=False)
+            self._grid_actor = None
+
+    @property
+    def grid_visible(self) -> bool:
+        return self._grid_visible
+
+    def set_grid_visible(self, visible: bool) -> None:
+        self._grid_visible = bool(visible)
+        if self._grid_actor is not None:
+            self._grid_actor.SetVisibility(self._grid_visible)
+        self.render()
+
+    @property
+    def axes_visible(self) -> bool:
+        return self._axes_visible
+
+    def set_axes_visible(self, visible: bool) -> None:
+        self._axes_visible = bool(visible)
+        if visible:
+            self.plotter.show_axes()
+        else:
+            self.plotter.hide_axes()
+        self.render()
+
+    # -- camera ----------------------------------------------------------------------------------
+    def reset_view(self) -> None:
+        """Frame the mesh from the front, a little above and to the side, ``up`` pointing up."""
+        cam = self.plotter.camera
+        cam.view_angle = VIEW_ANGLE
+        cam.parallel_projection = False
+        if self._bounds is None:
+            lower, upper = np.full(3, -1.0), np.full(3, 1.0)
+        else:
+            lower, upper = self._bounds
+        centre = (lower + upper) / 2.0
+        up = np.zeros(3)
+        up[AXES[self._up]] = 1.0
+        # the front of a Y-up character faces +Z; of a Z-up one (Blender's convention) -Y
+        front = np.array([0.0, 0.0, 1.0]) if self._up == "y" else np.array([0.0, -1.0, 0.0])
+        side = np.cross(up, front)
+        el, az = math.radians(ELEVATION_DEG), math.radians(AZIMUTH_DEG)
+        direction = math.cos(el) * (math.cos(az) * front + math.sin(az) * side) + math.sin(el) * up
+        radius = max(float(np.linalg.norm(upper - lower)) / 2.0, 1e-6)
+        distance = radius / math.sin(math.radians(VIEW_ANGLE) / 2.0) * 0.82
+        cam.focal_point = tuple(centre)
+        cam.position = tuple(centre + direction * distance)
+        cam.up = tuple(up)
+        self._renderer.ResetCameraClippingRange()
+        self.render()
+        self.camera_changed.emit()
+
+    def camera_state(self) -> CameraState:
+        """The current camera and viewport size (widget pixels)."""
+        cam = self.plotter.camera
+        w, h = self.plotter.width(), self.plotter.height()
+        return CameraState(
+            position=tuple(float(x) for x in cam.position),
+            focal_point=tuple(float(x) for x in cam.focal_point),
+            view_up=tuple(float(x) for x in cam.up),
+            view_angle=float(cam.view_angle),
+            width=max(1, int(w)),
+            height=max(1, int(h)),
+            parallel_projection=bool(cam.parallel_projection),
+            parallel_scale=float(cam.parallel_scale),
+        )
+
+    def set_camera_state(self, state: CameraState) -> None:
+        cam = self.plotter.camera
+        cam.position = state.position
+        cam.focal_point = state.focal_point
+        cam.up = state.view_up
+        cam.view_angle = state.view_angle
+        cam.parallel_projection = state.parallel_projection
+        cam.parallel_scale = state.parallel_scale
+        self._renderer.ResetCameraClippingRange()
+        self.render()
+        self.camera_changed.emit()
+
+    # -- modes -----------------------------------------------------------------------------------
+    @property
+    def sketch_mode(self) -> bool:
+        return self._sketch
+
+    def set_sketch_mode(self, sketch: bool) -> None:
+        """Sketch: the overlay takes the mouse and the camera is locked.  Else: navigate."""
+        self._sketch = bool(sketch)
+        iren = self.plotter.iren.interactor
+        iren.SetInteractorStyle(self._still_style if sketch else self._navigate_style)
+        self.strokes.set_active(sketch)
+
+    def _on_stroke_started(self) -> None:
+        logger.debug("stroke started; camera locked")
+
+    def _on_interaction_start(self, *_args: object) -> None:
+        self._renderer.SetUseFXAA(False)
+
+    def _on_interaction_end(self, *_args: object) -> None:
+        self._renderer.SetUseFXAA(True)
+        self.render()
+        self.camera_changed.emit()
+
+    # -- rendering -------------------------------------------------------------------------------
+    def render(self) -> None:
+        """Render now (does nothing before the widget is first shown)."""
+        self.plotter.render()
+
+    def screenshot(self) -> np.ndarray:
+        """The 3D image without overlays, ``(h, w, 3) uint8``."""
+        return np.asarray(self.plotter.screenshot(return_img=True))
+
+    def close_plotter(self) -> None:
+        """Release the render window (call once, when the window closes)."""
+        self.strokes.set_active(False)
+        self.plotter.close()
