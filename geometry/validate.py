@@ -15,9 +15,16 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from geometry.mesh import TriMesh
-from geometry.types import FloatArray, IntArray
+from geometry.types import BoolArray, FloatArray, IntArray
 
-__all__ = ["EdgeTopology", "ValidationReport", "edge_topology", "validate_mesh"]
+__all__ = [
+    "EdgeTopology",
+    "ValidationReport",
+    "duplicate_vertex_map",
+    "edge_topology",
+    "validate_mesh",
+    "weldable_vertices",
+]
 
 #: A face whose area is at most this times the squared bounding-box diagonal counts as zero area.
 ZERO_AREA_RELATIVE = 1e-14
@@ -53,6 +60,9 @@ class ValidationReport:
         Extra copies of faces that use the same three vertices as another face.
     n_duplicate_vertices : int
         Extra copies of vertices at exactly the same position as another vertex.
+    n_weldable_vertices : int
+        Those of them that lie on open edges (seams) or in no face, which welding merges
+        (coincident vertices inside closed surfaces are left apart).
     n_unreferenced_vertices : int
         Vertices that belong to no face.
     n_nonfinite_vertices : int
@@ -97,6 +107,7 @@ class ValidationReport:
     n_degenerate_faces: int
     n_duplicate_faces: int
     n_duplicate_vertices: int
+    n_weldable_vertices: int
     n_unreferenced_vertices: int
     n_nonfinite_vertices: int
     bbox_min: tuple[float, float, float]
@@ -167,11 +178,11 @@ class ValidationReport:
                 f"{_n(self.n_duplicate_faces, 'face duplicates', 'faces duplicate')} another face: "
                 "repair drops them."
             )
-        if self.n_duplicate_vertices:
+        if self.n_weldable_vertices:
             out.append(
-                f"{_n(self.n_duplicate_vertices, 'vertex sits', 'vertices sit')} exactly on "
-                "another vertex: repair welds them (check the result: welding can join parts "
-                "that only touch)."
+                f"{_n(self.n_weldable_vertices, 'vertex', 'vertices')} on open edges "
+                f"{'sits' if self.n_weldable_vertices == 1 else 'sit'} exactly on another "
+                "vertex (split seams): repair welds them."
             )
         if self.n_unreferenced_vertices:
             out.append(
@@ -207,8 +218,10 @@ class ValidationReport:
         ]
         if self.watertight:
             parts.append("closed" + (f", genus {self.genus}" if self.genus is not None else ""))
-        else:
+        elif self.n_holes:
             parts.append(f"open ({_n(self.n_holes, 'hole', 'holes')})")
+        if self.n_nonmanifold_edges or self.n_nonmanifold_vertices:
+            parts.append("non-manifold")
         k = len(self.problems())
         parts.append("no problems" if k == 0 else _n(k, "problem", "problems"))
         return " · ".join(parts)
@@ -306,6 +319,66 @@ def face_components(faces: IntArray, n_vertices: int) -> tuple[int, IntArray]:
     return int(uniq.size), face_label.astype(np.int64)
 
 
+def duplicate_vertex_map(
+    vertices: FloatArray, candidates: BoolArray | None = None, *, tolerance: float = 0.0
+) -> IntArray:
+    """Lowest index of the group of coincident vertices each vertex belongs to.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+    candidates : (n,) bool, optional
+        Only these vertices are grouped (the others map to themselves).
+    tolerance : float
+        Vertices closer than this are coincident (``0``: exactly equal positions).
+
+    Returns
+    -------
+    (n,) int64
+        ``rep[i] == i`` for the first vertex of each group.
+    """
+    n = vertices.shape[0]
+    finite = np.isfinite(vertices).all(axis=1)
+    if candidates is not None:
+        finite &= candidates
+    rep = np.arange(n, dtype=np.int64)
+    idx = np.flatnonzero(finite)
+    if idx.size < 2:
+        return rep
+    if tolerance <= 0:
+        pts = vertices[idx]
+        order = np.lexsort(pts.T[::-1])
+        s = pts[order]
+        new = np.ones(order.size, dtype=bool)
+        new[1:] = np.any(s[1:] != s[:-1], axis=1)
+        group = np.cumsum(new) - 1
+        first = np.full(int(group[-1]) + 1, np.iinfo(np.int64).max)
+        np.minimum.at(first, group, idx[order])
+        rep[idx[order]] = first[group]
+        return rep
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(vertices[idx]).query_pairs(tolerance, output_type="ndarray")
+    if pairs.size == 0:
+        return rep
+    g = sp.coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])),
+                      shape=(idx.size, idx.size))
+    _, lab = connected_components(g.tocsr(), directed=False)
+    first = np.full(int(lab.max()) + 1, np.iinfo(np.int64).max)
+    np.minimum.at(first, lab, idx)
+    rep[idx] = first[lab]
+    return rep
+
+
+def weldable_vertices(mesh: TriMesh, topo: EdgeTopology | None = None) -> BoolArray:
+    """Vertices on a boundary edge or in no face: the ones welding can safely merge, ``(n,)``."""
+    topo = topo if topo is not None else edge_topology(mesh.faces, mesh.n_vertices)
+    out = np.ones(mesh.n_vertices, dtype=bool)
+    out[mesh.faces.reshape(-1)] = False
+    out[topo.edges[topo.edge_count == 1].reshape(-1)] = True
+    return out
+
+
 def _count_row_duplicates(rows: np.ndarray) -> int:
     if rows.shape[0] < 2:
         return 0
@@ -389,6 +462,8 @@ def validate_mesh(mesh: TriMesh) -> ValidationReport:
     n_dup_vertices = _count_row_duplicates(vf)
 
     topo = edge_topology(f, n)
+    weld_rep = duplicate_vertex_map(v, weldable_vertices(mesh, topo))
+    n_weldable = int((weld_rep != np.arange(n)).sum())
     n_edges = int(topo.edge_count.size)
     n_boundary = int((topo.edge_count == 1).sum())
     n_nm_edges = int((topo.edge_count > 2).sum())
@@ -448,6 +523,7 @@ def validate_mesh(mesh: TriMesh) -> ValidationReport:
         n_degenerate_faces=n_degenerate,
         n_duplicate_faces=n_dup_faces,
         n_duplicate_vertices=n_dup_vertices,
+        n_weldable_vertices=n_weldable,
         n_unreferenced_vertices=n_unref,
         n_nonfinite_vertices=n_nonfinite,
         bbox_min=(float(lo[0]), float(lo[1]), float(lo[2])),
