@@ -1,0 +1,344 @@
+"""The per-frame deformation pipeline: pose -> skin -> smooth -> rebuild -> normals.
+
+Four methods, so the user (and the benchmark) can compare:
+
+- ``LBS``: linear blend skinning of the fine mesh;
+- ``DQS``: dual-quaternion skinning of the fine mesh;
+- ``TAUBIN_FULL``: LBS of the fine mesh, then Taubin smoothing of the whole fine mesh;
+- ``DUAL_RESOLUTION`` (the paper): LBS of the coarse mesh, Taubin on the coarse mesh only, the
+  fine mesh rebuilt from it through the displacement map.
+
+Everything that depends only on the rest pose (skinning blend matrices, Laplacian patterns, the
+displacement binding, normal incidences) is built once by :func:`deform_precompute`;
+:func:`deform_solve` is sparse products and gathers.
+
+The displacement map of ``DUAL_RESOLUTION`` is bound to the *smoothed* rest coarse mesh (the same
+Taubin filter applied to the unposed coarse mesh), so that the rest pose reproduces the fine mesh
+exactly and only what the pose changes gets smoothed.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), sections IV (skinning), IV-B (smoothing), IV-D (dual resolution).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from geometry.displacement import (
+    DisplacementMap,
+    closest_point_on_triangles,
+    displacement_bind,
+    displacement_rebuild,
+    fast_vertex_normals,
+    incidence_matrix,
+)
+from geometry.errors import GeometryError
+from geometry.mesh import TriMesh
+from geometry.rig import Pose, Rig, skinning_matrices
+from geometry.smoothing import (
+    PAPER_LAMBDA,
+    PAPER_MU,
+    TaubinData,
+    check_parameters,
+    taubin_precompute,
+    taubin_solve,
+)
+from geometry.types import FloatArray, ProgressFn
+
+logger = logging.getLogger(__name__)
+
+#: ``skin(matrices (J, 4, 4)) -> (n, 3)`` positions.
+SkinFn = Callable[[FloatArray], FloatArray]
+#: ``factory(rest_vertices (n, 3), weights (n, J) csr, kind "lbs" | "dqs") -> SkinFn``.
+SkinFactory = Callable[[FloatArray, sp.csr_array, str], SkinFn]
+
+
+class Method(str, Enum):
+    """How a pose becomes a fine mesh."""
+
+    LBS = "lbs"
+    DQS = "dqs"
+    TAUBIN_FULL = "taubin_full"
+    DUAL_RESOLUTION = "dual_resolution"
+
+
+@dataclass(frozen=True)
+class DeformSettings:
+    """Options of the per-frame pipeline.
+
+    Parameters
+    ----------
+    method : Method
+    iterations : int
+        Taubin λ/μ pairs per frame.
+    lam, mu : float
+        Taubin steps (paper: 0.5, -0.526).
+    """
+
+    method: Method = Method.DUAL_RESOLUTION
+    iterations: int = 10
+    lam: float = PAPER_LAMBDA
+    mu: float = PAPER_MU
+
+    def __post_init__(self) -> None:
+        check_parameters(self.lam, self.mu, self.iterations)
+
+
+def default_skin_factory(vertices: FloatArray, weights: sp.csr_array, kind: str) -> SkinFn:
+    """Skinning from :mod:`geometry.skinning` (LBS or DQS)."""
+    from geometry import skinning
+
+    if kind == "lbs":
+        lbs = skinning.lbs_precompute(vertices, weights)
+        return lambda m: skinning.lbs_solve(lbs, m)
+    if kind == "dqs":
+        dqs = skinning.dqs_precompute(vertices, weights)
+        return lambda m: skinning.dqs_solve(dqs, m)
+    raise GeometryError(f"unknown skinning kind {kind!r}")
+
+
+def transfer_weights(
+    mesh: TriMesh, weights: sp.csr_array, points: FloatArray, *, max_influences: int = 4
+) -> sp.csr_array:
+    """Skin weights at arbitrary points: interpolated at their closest point on the mesh.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+        The mesh that carries ``weights``.
+    weights : (n, J) sparse
+    points : (k, 3) float64
+        E.g. the coarse mesh's vertices.
+    max_influences : int
+        Keep the largest this many per point, renormalized to sum to one.
+
+    Returns
+    -------
+    (k, J) scipy.sparse.csr_array
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section IV-D (the coarse mesh is skinned with the fine mesh's rig).
+    """
+    w = sp.csr_array(weights, dtype=np.float64)
+    p = np.asarray(points, dtype=np.float64)
+    f = mesh.faces
+    v = mesh.vertices
+    kc = int(min(8, f.shape[0]))
+    _, cand = cKDTree(v[f].mean(axis=1)).query(p, k=kc)
+    cand = np.asarray(cand).reshape(p.shape[0], kc)
+    tri = f[cand.ravel()]
+    pp = np.repeat(p, kc, axis=0)
+    q, bary = closest_point_on_triangles(pp, v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]])
+    d = ((pp - q) ** 2).sum(axis=1).reshape(-1, kc)
+    best = np.argmin(d, axis=1)
+    rows = np.arange(p.shape[0])
+    face = cand[rows, best]
+    b = bary.reshape(-1, kc, 3)[rows, best]
+    interp = sp.csr_array(
+        (b.ravel(), (np.repeat(rows, 3), f[face].ravel())), shape=(p.shape[0], v.shape[0])
+    )
+    out = sp.csr_array(interp @ w)
+    return prune_weights(out, max_influences=max_influences)
+
+
+def prune_weights(weights: sp.csr_array, *, max_influences: int = 4) -> sp.csr_array:
+    """Keep the ``max_influences`` largest weights of each row, renormalized to sum to one."""
+    w = sp.csr_array(weights, dtype=np.float64)
+    w.eliminate_zeros()
+    n, j = w.shape
+    counts = np.diff(w.indptr)
+    rows = np.repeat(np.arange(n), counts)
+    order = np.lexsort((-w.data, rows))
+    rank = np.arange(w.nnz) - np.repeat(w.indptr[:-1], counts)
+    keep_sorted = rank < max_influences
+    keep = order[keep_sorted]
+    r = rows[keep]
+    out = sp.csr_array((w.data[keep], (r, w.indices[keep])), shape=(n, j))
+    sums = np.asarray(out.sum(axis=1)).ravel()
+    scale = np.divide(1.0, sums, out=np.zeros_like(sums), where=sums > 0)
+    return sp.csr_array(sp.diags_array(scale) @ out)
+
+
+@dataclass(frozen=True, eq=False)
+class DeformData:
+    """Everything the per-frame path needs, built once.
+
+    Parameters
+    ----------
+    fine, coarse : TriMesh
+        Rest meshes (``coarse`` may be ``None`` for methods that do not use it).
+    rig : Rig
+    settings : DeformSettings
+    coarse_weights : (nc, J) csr_array or None
+    dmap : DisplacementMap or None
+    """
+
+    fine: TriMesh
+    rig: Rig
+    settings: DeformSettings
+    coarse: TriMesh | None
+    coarse_weights: sp.csr_array | None
+    dmap: DisplacementMap | None
+    skin_fine: SkinFn = field(repr=False)
+    skin_coarse: SkinFn | None = field(repr=False)
+    taubin: TaubinData | None = field(repr=False)
+    fine_incidence: sp.csr_array = field(repr=False)
+
+
+@dataclass(frozen=True, eq=False)
+class DeformResult:
+    """One frame.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Fine positions.
+    normals : (n, 3) float64
+        Fine unit vertex normals.
+    coarse_vertices : (nc, 3) float64 or None
+        The smoothed coarse mesh (``DUAL_RESOLUTION`` only), e.g. to draw while dragging.
+    """
+
+    vertices: FloatArray
+    normals: FloatArray
+    coarse_vertices: FloatArray | None = None
+
+
+def deform_precompute(
+    fine: TriMesh,
+    rig: Rig,
+    *,
+    settings: DeformSettings | None = None,
+    coarse: TriMesh | None = None,
+    dmap: DisplacementMap | None = None,
+    coarse_weights: sp.csr_array | None = None,
+    skin_factory: SkinFactory | None = None,
+    progress: ProgressFn | None = None,
+) -> DeformData:
+    """Build the per-frame pipeline of one character and method.
+
+    Parameters
+    ----------
+    fine : TriMesh
+        The character in its rest pose.
+    rig : Rig
+        With skin weights for the fine mesh's vertices.
+    settings : DeformSettings, optional
+    coarse : TriMesh, optional
+        The skeleton-constrained coarse mesh (:func:`geometry.simplify.simplify_with_skeleton`);
+        required for ``DUAL_RESOLUTION``.
+    dmap : DisplacementMap, optional
+        A binding of ``fine`` to ``coarse``; by default one is made against the smoothed rest
+        coarse mesh (see the module notes).
+    coarse_weights : (nc, J) sparse, optional
+        Default: the fine weights interpolated at the coarse vertices (:func:`transfer_weights`).
+    skin_factory : SkinFactory, optional
+        Default: :func:`default_skin_factory` (:mod:`geometry.skinning`).
+    progress : ProgressFn, optional
+        May raise :class:`CancelledError`.
+
+    Returns
+    -------
+    DeformData
+
+    Raises
+    ------
+    GeometryError
+        If the rig has no weights for the mesh, or ``DUAL_RESOLUTION`` is asked without a coarse
+        mesh.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), sections IV, IV-B, IV-D.
+    """
+    s = settings or DeformSettings()
+    if rig.weights is None or rig.weights.shape[0] != fine.n_vertices:
+        raise GeometryError("the rig has no skin weights for this mesh: bind the skin first")
+    factory = skin_factory or default_skin_factory
+    if progress is not None:
+        progress(0.0, "preparing the deformation")
+    kind = "dqs" if s.method == Method.DQS else "lbs"
+    skin_fine = factory(fine.vertices, rig.weights, kind)
+    taubin: TaubinData | None = None
+    skin_coarse: SkinFn | None = None
+    cw = None
+    dm = None
+    if s.method == Method.TAUBIN_FULL:
+        taubin = taubin_precompute(fine.faces, fine.n_vertices)
+    elif s.method == Method.DUAL_RESOLUTION:
+        if coarse is None:
+            raise GeometryError("dual-resolution deformation needs a coarse mesh: simplify first")
+        cw = (
+            transfer_weights(fine, rig.weights, coarse.vertices)
+            if coarse_weights is None
+            else sp.csr_array(coarse_weights)
+        )
+        if cw.shape != (coarse.n_vertices, rig.n_joints):
+            raise GeometryError("coarse weights do not match the coarse mesh and the rig")
+        skin_coarse = factory(coarse.vertices, cw, "lbs")
+        taubin = taubin_precompute(coarse.faces, coarse.n_vertices)
+        if progress is not None:
+            progress(0.3, "binding the fine mesh to the coarse mesh")
+        if dmap is None:
+            base = taubin_solve(taubin, coarse.vertices, iterations=s.iterations, lam=s.lam,
+                                mu=s.mu)
+            dm = displacement_bind(fine.vertices, base, coarse.faces)
+        else:
+            if dmap.n_fine != fine.n_vertices or dmap.n_coarse != coarse.n_vertices:
+                raise GeometryError("the displacement map belongs to other meshes: bind again")
+            dm = dmap
+    inc = incidence_matrix(fine.faces, fine.n_vertices)
+    if progress is not None:
+        progress(1.0, "deformation ready")
+    return DeformData(fine, rig, s, coarse, cw, dm, skin_fine, skin_coarse, taubin, inc)
+
+
+def deform_solve(
+    data: DeformData, pose: Pose | FloatArray, *, with_normals: bool = True
+) -> DeformResult:
+    """One frame of the pipeline.
+
+    Parameters
+    ----------
+    data : DeformData
+    pose : Pose or (J, 4, 4) float64
+        A pose, or the skinning matrices ``M_j D_j^-1`` directly.
+    with_normals : bool
+        Compute the fine normals (False leaves zeros, e.g. for metrics).
+
+    Returns
+    -------
+    DeformResult
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), sections IV, IV-B, IV-D.
+    """
+    mats = skinning_matrices(data.rig, pose) if isinstance(pose, Pose) else np.asarray(pose)
+    s = data.settings
+    coarse_v = None
+    if s.method in (Method.LBS, Method.DQS):
+        fine_v = np.asarray(data.skin_fine(mats))
+    elif s.method == Method.TAUBIN_FULL:
+        assert data.taubin is not None
+        fine_v = taubin_solve(data.taubin, data.skin_fine(mats), iterations=s.iterations,
+                              lam=s.lam, mu=s.mu)
+    else:
+        assert data.taubin is not None and data.skin_coarse is not None and data.dmap is not None
+        coarse_v = taubin_solve(data.taubin, data.skin_coarse(mats), iterations=s.iterations,
+                                lam=s.lam, mu=s.mu)
+        fine_v = displacement_rebuild(data.dmap, coarse_v)
+    if with_normals:
+        normals = fast_vertex_normals(data.fine_incidence, data.fine.faces, fine_v)
+    else:
+        normals = np.zeros_like(fine_v)
+    return DeformResult(fine_v, normals, coarse_v)

@@ -1,0 +1,329 @@
+"""Measures of deformation quality: joint artifacts and detail preservation.
+
+- *Joint artifact*: the local volume of the surface patch around a joint (a fan of tetrahedra from
+  the joint to the patch's faces) and how much a pose changes it (LBS collapses an elbow, a 90°
+  twist pinches a wrist into a candy wrapper); plus the sharpest crease there (largest angle
+  between adjacent face normals) and the number of folded faces (adjacent normals more than 90°
+  apart: the surface folded over itself).
+- *Detail preservation*: the Laplacian (differential) coordinates of vertices away from the
+  joints, compared with the rest pose's after undoing each region's rigid motion (per-bone
+  Procrustes); full-mesh smoothing erases them, the dual-resolution pipeline should not.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), sections IV-B and IV-D (the artifacts smoothing removes, and the detail
+the dual structure keeps); Sorkine et al. (2004), "Laplacian surface editing" (differential
+coordinates).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial.transform import Rotation
+
+from geometry.errors import GeometryError
+from geometry.rig import Pose, Rig
+from geometry.smoothing import mesh_edges
+from geometry.types import BoolArray, FloatArray, IntArray
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class JointArtifact:
+    """Artifact measures of one joint in one pose.
+
+    Parameters
+    ----------
+    volume_change : float
+        ``(V_posed - V_rest) / V_rest`` of the joint's local volume (negative: collapse).
+    max_crease_deg : float
+        Largest growth, over the region's edges, of the angle between the two adjacent face
+        normals (the sharpest crease the pose made; the model's own sharp edges do not count).
+    folded_faces : int
+        Faces of the region that got an adjacent face more than 90° away (folded over).
+    """
+
+    volume_change: float
+    max_crease_deg: float
+    folded_faces: int
+
+
+def joint_region(
+    rig: Rig,
+    vertices: FloatArray,
+    joint: int,
+    *,
+    radius_fraction: float = 0.4,
+) -> BoolArray:
+    """Vertices around a joint: within a fraction of its parent bone's length.
+
+    Parameters
+    ----------
+    rig : Rig
+        With weights; only vertices influenced by the joint, its parent or its children count
+        (so that a nearby body part does not join the elbow's patch).
+    vertices : (n, 3) float64
+        Rest positions.
+    joint : int
+    radius_fraction : float
+
+    Returns
+    -------
+    (n,) bool
+
+    Raises
+    ------
+    GeometryError
+        If the region holds no vertex.
+    """
+    pos = rig.positions
+    p = int(rig.parents[joint])
+    kids = rig.children(joint)
+    # Size by the parent bone (the upper arm for an elbow, the forearm for a wrist); a root joint
+    # by its longest child bone.
+    length = float(np.linalg.norm(pos[joint] - pos[p])) if p >= 0 else 0.0
+    if length <= 0 and kids.size:
+        length = float(np.linalg.norm(pos[kids] - pos[joint], axis=1).max())
+    if length <= 0:
+        raise GeometryError(f"joint {rig.names[joint]} has no bone to size its region")
+    d = np.linalg.norm(vertices - pos[joint], axis=1)
+    if rig.weights is not None:
+        family = [joint, *([p] if p >= 0 else []), *kids.tolist()]
+        infl = np.asarray(rig.weights[:, family].sum(axis=1)).ravel() > 0
+    else:
+        infl = np.ones(d.shape[0], dtype=bool)
+    if not infl.any():
+        raise GeometryError(f"no vertex is skinned to joint {rig.names[joint]} or its neighbours")
+    # A thick limb (a neck) has its surface farther from the joint than a fraction of a short
+    # bone: the region reaches at least one and a half times the nearest skin distance.
+    radius = max(radius_fraction * length, 1.5 * float(d[infl].min()))
+    near = (d <= radius) & infl
+    if not near.any():
+        raise GeometryError(f"no vertex lies around joint {rig.names[joint]}")
+    return near
+
+
+def local_volume(vertices: FloatArray, faces: IntArray, centre: FloatArray) -> float:
+    """Signed volume of the tetrahedron fan from ``centre`` to ``faces``."""
+    a = vertices[faces[:, 0]] - centre
+    b = vertices[faces[:, 1]] - centre
+    c = vertices[faces[:, 2]] - centre
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+
+def _region_faces(faces: IntArray, region: BoolArray) -> IntArray:
+    return faces[region[faces].all(axis=1)]
+
+
+def _dihedral(vertices: FloatArray, faces: IntArray) -> tuple[FloatArray, IntArray, IntArray]:
+    """Angle (degrees) between the normals of each pair of faces sharing an edge."""
+    a = vertices[faces[:, 0]]
+    n = np.cross(vertices[faces[:, 1]] - a, vertices[faces[:, 2]] - a)
+    ln = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.divide(n, ln, out=np.zeros_like(n), where=ln > 0)
+    m = faces.shape[0]
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    e.sort(axis=1)
+    fid = np.tile(np.arange(m), 3)
+    key = e[:, 0] * (int(faces.max()) + 1) + e[:, 1]
+    order = np.argsort(key, kind="stable")
+    key, fid = key[order], fid[order]
+    same = key[1:] == key[:-1]
+    f1, f2 = fid[:-1][same], fid[1:][same]
+    cosang = np.clip(np.einsum("ij,ij->i", n[f1], n[f2]), -1.0, 1.0)
+    return np.degrees(np.arccos(cosang)), f1, f2
+
+
+def joint_artifact(
+    rest_vertices: FloatArray,
+    posed_vertices: FloatArray,
+    faces: IntArray,
+    region: BoolArray,
+    rest_centre: FloatArray,
+    posed_centre: FloatArray,
+) -> JointArtifact:
+    """Volume change, sharpest crease and folded faces of a joint's patch.
+
+    Parameters
+    ----------
+    rest_vertices, posed_vertices : (n, 3) float64
+    faces : (m, 3) int64
+    region : (n,) bool
+        From :func:`joint_region`.
+    rest_centre, posed_centre : (3,) float64
+        The joint's position at rest and in the pose (the fan's apex).
+
+    Returns
+    -------
+    JointArtifact
+    """
+    rf = _region_faces(np.asarray(faces), region)
+    if rf.shape[0] == 0:
+        raise GeometryError("the joint region holds no face")
+    v0 = local_volume(rest_vertices, rf, np.asarray(rest_centre))
+    v1 = local_volume(posed_vertices, rf, np.asarray(posed_centre))
+    change = (v1 - v0) / abs(v0) if abs(v0) > 0 else 0.0
+    a0, f1, f2 = _dihedral(np.asarray(rest_vertices), rf)
+    a1, _, _ = _dihedral(np.asarray(posed_vertices), rf)
+    if a0.size == 0:
+        return JointArtifact(float(change), 0.0, 0)
+    # A crease the pose made: the dihedral angle grew; the model's own sharp edges do not count.
+    grown = a1 - a0
+    folded = np.zeros(rf.shape[0], dtype=bool)
+    new_fold = (a1 > 90.0) & (a0 <= 90.0)
+    folded[f1[new_fold]] = True
+    folded[f2[new_fold]] = True
+    return JointArtifact(float(change), float(max(grown.max(), 0.0)), int(folded.sum()))
+
+
+def rigid_groups(
+    rig: Rig,
+    vertices: FloatArray,
+    *,
+    min_weight: float = 0.95,
+    clearance_fraction: float = 0.35,
+    min_size: int = 12,
+) -> list[IntArray]:
+    """Vertices away from every joint, grouped by the bone that moves them.
+
+    Parameters
+    ----------
+    rig : Rig
+        With weights.
+    vertices : (n, 3) float64
+        Rest positions.
+    min_weight : float
+        A vertex belongs to a group when its largest weight is at least this.
+    clearance_fraction : float
+        ... and it is farther from every *weighted* joint than this fraction of its bone's length.
+    min_size : int
+        Smaller groups are dropped (Procrustes needs a few points).
+
+    Returns
+    -------
+    list of (k,) int64
+    """
+    if rig.weights is None:
+        raise GeometryError("the rig has no skin weights")
+    w = sp.csr_array(rig.weights)
+    dense_max = np.asarray(w.max(axis=1).toarray()).ravel()
+    dominant = np.asarray(w.argmax(axis=1)).ravel()
+    pos = rig.positions
+    bone_len = np.zeros(rig.n_joints)
+    for j in range(rig.n_joints):
+        kids = rig.children(j)
+        if kids.size:
+            bone_len[j] = np.linalg.norm(pos[kids] - pos[j], axis=1).max()
+        elif rig.parents[j] >= 0:
+            bone_len[j] = np.linalg.norm(pos[j] - pos[rig.parents[j]])
+    used = np.asarray(w.sum(axis=0)).ravel() > 0
+    from scipy.spatial import cKDTree
+
+    d_joint, _ = cKDTree(pos[used]).query(vertices)
+    ok = (dense_max >= min_weight) & (d_joint >= clearance_fraction * bone_len[dominant])
+    groups = []
+    for j in np.unique(dominant[ok]):
+        idx = np.flatnonzero(ok & (dominant == j))
+        if idx.size >= min_size:
+            groups.append(idx.astype(np.int64))
+    return groups
+
+
+def differential_coordinates(vertices: FloatArray, faces: IntArray) -> FloatArray:
+    """Uniform Laplacian coordinates ``δ_i = v_i - mean of its neighbours``, ``(n, 3)``."""
+    n = vertices.shape[0]
+    e = mesh_edges(faces, n)
+    adj = sp.csr_array(
+        (np.ones(2 * len(e)), (e.ravel(), e[:, ::-1].ravel())), shape=(n, n)
+    )
+    deg = np.asarray(adj.sum(axis=1)).ravel()
+    mean = np.divide(adj @ vertices, deg[:, None], out=vertices.copy(), where=deg[:, None] > 0)
+    return vertices - mean
+
+
+def _kabsch(p: FloatArray, q: FloatArray) -> FloatArray:
+    """Rotation ``R`` minimizing ``|R (p - p̄) - (q - q̄)|``."""
+    pc = p - p.mean(axis=0)
+    qc = q - q.mean(axis=0)
+    u, _, vt = np.linalg.svd(pc.T @ qc)
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    return vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+
+
+def detail_error(
+    rest_vertices: FloatArray,
+    posed_vertices: FloatArray,
+    faces: IntArray,
+    groups: list[IntArray],
+) -> float:
+    """Relative error of the differential coordinates away from the joints, rigid motion removed.
+
+    Parameters
+    ----------
+    rest_vertices, posed_vertices : (n, 3) float64
+    faces : (m, 3) int64
+    groups : list of (k,) int64
+        From :func:`rigid_groups`.
+
+    Returns
+    -------
+    float
+        ``sqrt(Σ_g Σ_i |δ'_i - R_g δ_i|² / Σ_g Σ_i |δ_i|²)`` with ``R_g`` the Procrustes rotation of
+        group ``g`` from rest to pose.
+    """
+    if not groups:
+        raise GeometryError("no vertex lies away from the joints to measure detail on")
+    d0 = differential_coordinates(np.asarray(rest_vertices), faces)
+    d1 = differential_coordinates(np.asarray(posed_vertices), faces)
+    num = 0.0
+    den = 0.0
+    for idx in groups:
+        r = _kabsch(rest_vertices[idx], posed_vertices[idx])
+        diff = d1[idx] - d0[idx] @ r.T
+        num += float((diff**2).sum())
+        den += float((d0[idx] ** 2).sum())
+    return float(np.sqrt(num / den)) if den > 0 else 0.0
+
+
+def scripted_pose(rig: Rig, joint: int, angle_deg: float, *, twist: bool = False) -> Pose:
+    """A test pose: one joint bent (or twisted about its bone) by an angle, the rest at rest.
+
+    Parameters
+    ----------
+    rig : Rig
+    joint : int
+        The joint that rotates (its descendants follow).
+    angle_deg : float
+    twist : bool
+        Rotate about the bone from the joint to its child (a forearm twist); otherwise about an
+        axis across it (an elbow or knee bend).
+
+    Returns
+    -------
+    Pose
+    """
+    pos = rig.positions
+    kids = rig.children(joint)
+    if kids.size:
+        far = kids[np.argmax(np.linalg.norm(pos[kids] - pos[joint], axis=1))]
+        bone = pos[far] - pos[joint]
+    elif rig.parents[joint] >= 0:
+        bone = pos[joint] - pos[rig.parents[joint]]
+    else:
+        raise GeometryError("a lone joint has no bone to bend about")
+    bone = bone / max(np.linalg.norm(bone), 1e-300)
+    if twist:
+        axis = bone
+    else:
+        up = np.array([0.0, 1.0, 0.0]) if abs(bone[1]) < 0.9 else np.array([0.0, 0.0, 1.0])
+        axis = np.cross(bone, up)
+        axis /= np.linalg.norm(axis)
+    # Rest frames may carry rotations: express the world axis in the joint's rest axes.
+    local_axis = rig.rest_frames[joint, :3, :3].T @ axis
+    rot = Rotation.from_rotvec(np.radians(angle_deg) * local_axis).as_quat()
+    return Pose.identity(rig.n_joints).with_rotation(joint, rot)

@@ -1,0 +1,510 @@
+"""The fine mesh stored as a displacement map over the coarse mesh, and rebuilt from it.
+
+Each fine vertex ``x`` is bound to a coarse face ``(a, b, c)`` with vertex normals
+``(n_a, n_b, n_c)`` as ``(face, u, v, d)`` such that
+
+    x = (1-u-v) a + u b + v c + d · normalize((1-u-v) n_a + u n_b + v n_c).
+
+Taking the closest point's barycentrics and the offset along the interpolated normal does not
+satisfy this equation exactly (errors ~1e-3 of the bbox diagonal were measured, DESIGN.md §4), so
+``(u, v, d)`` are solved for with a few Newton steps, starting from the exact closest point on the
+nearest face (k-d tree on face centroids, exact projection onto the k candidate triangles).  A
+vertex whose solution lies on no candidate face (outside every triangle) is bound to its nearest
+coarse vertex through a moving-least-squares plane fitted to that vertex's coarse neighbourhood
+with Gaussian weights, in the plane's local frame.  Both bindings are exact at the bind pose.
+
+The rebuild is one CSR product ``B @ [V_c | N_c]`` (barycentrics times positions and normals),
+a normalization and an axpy, plus the few MLS frames.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section IV-D (displacement map from the coarse to the fine mesh, MLS
+hyperplane for vertices that project onto no face); D. Levin (1998), "The approximation power of
+moving least-squares".
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from geometry.errors import GeometryError
+from geometry.types import FloatArray, IntArray, ProgressFn
+
+logger = logging.getLogger(__name__)
+
+#: How far outside a triangle (in barycentric units) a Newton solution may land and still count
+#: as projecting onto that face.  A little slack keeps vertices over an edge on a face instead of
+#: sending them to the MLS fallback; the rebuild formula is exact for any (u, v).
+OUTSIDE_TOLERANCE = 0.02
+
+
+@dataclass(frozen=True, eq=False)
+class DisplacementMap:
+    """A fine mesh bound to a coarse one.
+
+    Parameters
+    ----------
+    n_fine, n_coarse : int
+    coarse_faces : (mc, 3) int64
+    face : (nf,) int64
+        Coarse face of each fine vertex, ``-1`` for vertices bound through an MLS plane.
+    bary : (nf, 3) float64
+        Barycentric coordinates ``(1-u-v, u, v)`` on that face (zeros for MLS vertices).
+    offset : (nf,) float64
+        ``d``, the signed distance along the interpolated unit normal.
+    blend : (nf, nc) scipy.sparse.csr_array
+        Row ``i`` holds ``bary[i]`` at the face's corners.
+    incidence : (nc, mc) scipy.sparse.csr_array
+        Face -> vertex incidence of the coarse mesh (for its normals).
+    mls_vertices : (q,) int64
+        Fine vertices bound through an MLS plane.
+    mls_anchor : (q,) int64
+        Index into ``mls_centres`` of each of them.
+    mls_centres : (a,) int64
+        Coarse vertices the MLS planes are fitted at.
+    mls_weights : (a, nc) scipy.sparse.csr_array
+        Gaussian weights of each plane's neighbourhood, rows summing to one.
+    mls_reference : (a,) int64
+        A neighbour of each centre that fixes the in-plane axis.
+    mls_local : (q, 3) float64
+        Coordinates of the MLS vertices in their plane's frame (tangent, bitangent, normal).
+    """
+
+    n_fine: int
+    n_coarse: int
+    coarse_faces: IntArray
+    face: IntArray
+    bary: FloatArray
+    offset: FloatArray
+    blend: sp.csr_array
+    incidence: sp.csr_array
+    mls_vertices: IntArray
+    mls_anchor: IntArray
+    mls_centres: IntArray
+    mls_weights: sp.csr_array
+    mls_reference: IntArray
+    mls_local: FloatArray
+
+    @property
+    def n_mls(self) -> int:
+        return int(self.mls_vertices.size)
+
+
+# --------------------------------------------------------------------------------------------
+# helpers
+# --------------------------------------------------------------------------------------------
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    # Written out: np.cross is several times slower on long (n, 3) arrays.
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
+    return np.einsum("...i,...i->...", a, b)
+
+
+def _normalize(a: FloatArray) -> FloatArray:
+    length = np.sqrt(_dot(a, a))[..., None]
+    return np.divide(a, length, out=np.zeros_like(a), where=length > 0)
+
+
+def incidence_matrix(faces: IntArray, n_vertices: int) -> sp.csr_array:
+    """``(n, m)`` face -> vertex incidence (1 where a vertex is a corner of a face)."""
+    f = np.asarray(faces, dtype=np.int64)
+    m = f.shape[0]
+    return sp.csr_array(
+        (np.ones(3 * m), (f.ravel(), np.repeat(np.arange(m), 3))), shape=(n_vertices, m)
+    )
+
+
+def fast_vertex_normals(
+    incidence: sp.csr_array, faces: IntArray, vertices: FloatArray
+) -> FloatArray:
+    """Area-weighted unit vertex normals through a precomputed incidence matrix.
+
+    Parameters
+    ----------
+    incidence : (n, m) scipy.sparse.csr_array
+        From :func:`incidence_matrix`.
+    faces : (m, 3) int64
+    vertices : (n, 3) float64
+
+    Returns
+    -------
+    (n, 3) float64
+        Unit normals (zero for a vertex in no face).
+    """
+    v = vertices
+    a = v[faces[:, 0]]
+    fn = _cross(v[faces[:, 1]] - a, v[faces[:, 2]] - a)
+    return _normalize(incidence @ fn)
+
+
+def closest_point_on_triangles(
+    p: FloatArray, a: FloatArray, b: FloatArray, c: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Exact closest points on triangles, row by row (Ericson's Voronoi-region test).
+
+    Parameters
+    ----------
+    p, a, b, c : (k, 3) float64
+        Query points and triangle corners.
+
+    Returns
+    -------
+    point : (k, 3) float64
+    bary : (k, 3) float64
+        Barycentric coordinates of ``point`` with respect to ``(a, b, c)``.
+    """
+    ab = b - a
+    ac = c - a
+    ap = p - a
+    d1 = _dot(ab, ap)
+    d2 = _dot(ac, ap)
+    bp = p - b
+    d3 = _dot(ab, bp)
+    d4 = _dot(ac, bp)
+    cp = p - c
+    d5 = _dot(ab, cp)
+    d6 = _dot(ac, cp)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = va + vb + vc
+        v = np.where(denom != 0, vb / denom, 1.0 / 3.0)
+        w = np.where(denom != 0, vc / denom, 1.0 / 3.0)
+        # Later assignments win: apply Ericson's regions in reverse order of his tests.
+        e_bc = d4 - d3
+        e_cb = d5 - d6
+        m = (va <= 0) & (e_bc >= 0) & (e_cb >= 0)
+        t = e_bc / (e_bc + e_cb)
+        v = np.where(m, 1.0 - t, v)
+        w = np.where(m, t, w)
+        m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+        t = d2 / (d2 - d6)
+        v = np.where(m, 0.0, v)
+        w = np.where(m, t, w)
+        m = (d6 >= 0) & (d5 <= d6)
+        v = np.where(m, 0.0, v)
+        w = np.where(m, 1.0, w)
+        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+        t = d1 / (d1 - d3)
+        v = np.where(m, t, v)
+        w = np.where(m, 0.0, w)
+        m = (d3 >= 0) & (d4 <= d3)
+        v = np.where(m, 1.0, v)
+        w = np.where(m, 0.0, w)
+        m = (d1 <= 0) & (d2 <= 0)
+        v = np.where(m, 0.0, v)
+        w = np.where(m, 0.0, w)
+    v = np.nan_to_num(v, nan=1.0 / 3.0)
+    w = np.nan_to_num(w, nan=1.0 / 3.0)
+    point = a + v[:, None] * ab + w[:, None] * ac
+    bary = np.stack([1.0 - v - w, v, w], axis=1)
+    return point, bary
+
+
+def _solve3(jac: FloatArray, rhs: FloatArray) -> FloatArray:
+    """Solve many 3x3 systems by Cramer's rule (faster than batched LAPACK for tiny systems)."""
+    c0, c1, c2 = jac[:, :, 0], jac[:, :, 1], jac[:, :, 2]
+    x12 = _cross(c1, c2)
+    det = _dot(c0, x12)
+    safe = np.where(np.abs(det) > 1e-300, det, 1.0)
+    x0 = _dot(rhs, x12) / safe
+    x1 = _dot(c0, _cross(rhs, c2)) / safe
+    x2 = _dot(c0, _cross(c1, rhs)) / safe
+    out = np.stack([x0, x1, x2], axis=1)
+    out[np.abs(det) <= 1e-300] = 0.0
+    return out
+
+
+def _newton(
+    x: FloatArray,
+    a: FloatArray,
+    b: FloatArray,
+    c: FloatArray,
+    na: FloatArray,
+    nb: FloatArray,
+    nc: FloatArray,
+    uv: FloatArray,
+    *,
+    steps: int,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Solve ``a + u e1 + v e2 + d n̂(u, v) = x`` for ``(u, v, d)`` row by row."""
+    e1 = b - a
+    e2 = c - a
+    dn1 = nb - na
+    dn2 = nc - na
+    u = uv[:, 0].copy()
+    v = uv[:, 1].copy()
+    base = a + u[:, None] * e1 + v[:, None] * e2
+    n = na + u[:, None] * dn1 + v[:, None] * dn2
+    d = _dot(x - base, _normalize(n))
+    for _ in range(steps):
+        n = na + u[:, None] * dn1 + v[:, None] * dn2
+        ln = np.sqrt(_dot(n, n))
+        ln = np.where(ln > 1e-300, ln, 1.0)
+        nh = n / ln[:, None]
+        f = a + u[:, None] * e1 + v[:, None] * e2 + d[:, None] * nh - x
+        # d n̂ / du = (I - n̂ n̂ᵀ) (n_b - n_a) / |n|
+        g1 = (dn1 - _dot(nh, dn1)[:, None] * nh) / ln[:, None]
+        g2 = (dn2 - _dot(nh, dn2)[:, None] * nh) / ln[:, None]
+        jac = np.stack([e1 + d[:, None] * g1, e2 + d[:, None] * g2, nh], axis=2)
+        delta = _solve3(jac, -f)
+        # Damp wild steps (a vertex far outside its face): they are rejected afterwards anyway.
+        delta[:, :2] = np.clip(delta[:, :2], -1.0, 1.0)
+        u += delta[:, 0]
+        v += delta[:, 1]
+        d += delta[:, 2]
+    n = na + u[:, None] * dn1 + v[:, None] * dn2
+    res = a + u[:, None] * e1 + v[:, None] * e2 + d[:, None] * _normalize(n) - x
+    return np.stack([u, v], axis=1), d, np.sqrt(_dot(res, res))
+
+
+# --------------------------------------------------------------------------------------------
+# binding
+# --------------------------------------------------------------------------------------------
+
+
+def displacement_bind(
+    fine_vertices: FloatArray,
+    coarse_vertices: FloatArray,
+    coarse_faces: IntArray,
+    *,
+    candidates: int = 8,
+    newton_steps: int = 6,
+    mls_neighbours: int = 10,
+    progress: ProgressFn | None = None,
+) -> DisplacementMap:
+    """Bind every fine vertex to the coarse mesh.
+
+    Parameters
+    ----------
+    fine_vertices : (nf, 3) float64
+        The fine mesh in the pose the binding is made in (usually the rest pose).
+    coarse_vertices : (nc, 3) float64
+        The coarse mesh in the same pose.
+    coarse_faces : (mc, 3) int64
+    candidates : int
+        Number of nearest face centroids whose triangles are tried for each vertex.
+    newton_steps : int
+        Newton iterations of the ``(u, v, d)`` solve (quadratic convergence: 4-6 reach round-off).
+    mls_neighbours : int
+        Coarse vertices in each MLS plane's neighbourhood.
+    progress : ProgressFn, optional
+        ``progress(fraction, message)``; it may raise :class:`CancelledError`.
+
+    Returns
+    -------
+    DisplacementMap
+
+    Raises
+    ------
+    GeometryError
+        If the coarse mesh is empty or the arrays have wrong shapes.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section IV-D; Levin (1998).
+    """
+    x = np.ascontiguousarray(fine_vertices, dtype=np.float64)
+    cv = np.ascontiguousarray(coarse_vertices, dtype=np.float64)
+    cf = np.ascontiguousarray(coarse_faces, dtype=np.int64)
+    if x.ndim != 2 or x.shape[1] != 3 or cv.ndim != 2 or cv.shape[1] != 3:
+        raise GeometryError("fine and coarse vertices must have shape (n, 3)")
+    if cf.ndim != 2 or cf.shape[1] != 3 or cf.shape[0] == 0:
+        raise GeometryError("the coarse mesh has no faces: simplify to a larger target")
+    nf, nc = x.shape[0], cv.shape[0]
+    if progress is not None:
+        progress(0.0, "binding the fine mesh to the coarse mesh")
+    inc = incidence_matrix(cf, nc)
+    cn = fast_vertex_normals(inc, cf, cv)
+    centroids = cv[cf].mean(axis=1)
+    k = int(min(candidates, cf.shape[0]))
+    tree = cKDTree(centroids)
+    _, cand = tree.query(x, k=k)
+    cand = np.asarray(cand, dtype=np.int64).reshape(nf, k)
+    # Exact closest point over the candidates, all at once.
+    tri = cf[cand.ravel()]
+    xp = np.repeat(x, k, axis=0)
+    q, bary_all = closest_point_on_triangles(xp, cv[tri[:, 0]], cv[tri[:, 1]], cv[tri[:, 2]])
+    dist = np.sqrt(_dot(xp - q, xp - q)).reshape(nf, k)
+    order = np.argsort(dist, axis=1, kind="stable")
+    bary_all = bary_all.reshape(nf, k, 3)
+    if progress is not None:
+        progress(0.4, "solving the displacement offsets")
+
+    face = np.full(nf, -1, dtype=np.int64)
+    uv = np.zeros((nf, 2))
+    off = np.zeros(nf)
+    pending = np.arange(nf)
+    rows = np.arange(nf)
+    # Try candidate faces nearest first; most vertices settle on the first.
+    for rank in range(k):
+        if pending.size == 0:
+            break
+        fi = cand[pending, order[pending, rank]]
+        b0 = bary_all[pending, order[pending, rank]]
+        t = cf[fi]
+        sol, d, res = _newton(
+            x[pending], cv[t[:, 0]], cv[t[:, 1]], cv[t[:, 2]],
+            cn[t[:, 0]], cn[t[:, 1]], cn[t[:, 2]], b0[:, 1:], steps=newton_steps,
+        )
+        w0 = 1.0 - sol[:, 0] - sol[:, 1]
+        inside = (
+            (np.minimum(np.minimum(sol[:, 0], sol[:, 1]), w0) >= -OUTSIDE_TOLERANCE)
+            & np.isfinite(res)
+            & (res <= 1e-9 * (1.0 + np.abs(d)))
+        )
+        ok = pending[inside]
+        face[ok] = fi[inside]
+        uv[ok] = sol[inside]
+        off[ok] = d[inside]
+        pending = pending[~inside]
+        if progress is not None:
+            progress(0.4 + 0.4 * (rank + 1) / k, "solving the displacement offsets")
+    del rows
+    bound = np.flatnonzero(face >= 0)
+    bary = np.zeros((nf, 3))
+    bary[bound, 0] = 1.0 - uv[bound, 0] - uv[bound, 1]
+    bary[bound, 1] = uv[bound, 0]
+    bary[bound, 2] = uv[bound, 1]
+    blend = sp.csr_array(
+        (bary[bound].ravel(), (np.repeat(bound, 3), cf[face[bound]].ravel())), shape=(nf, nc)
+    )
+
+    # MLS fallback for the rest.
+    mls_v = pending
+    centres_of = np.zeros(0, dtype=np.int64)
+    anchor = np.zeros(0, dtype=np.int64)
+    local = np.zeros((0, 3))
+    weights = sp.csr_array((0, nc))
+    reference = np.zeros(0, dtype=np.int64)
+    if mls_v.size:
+        vtree = cKDTree(cv)
+        _, nearest = vtree.query(x[mls_v], k=1)
+        centres_of, anchor = np.unique(np.asarray(nearest, dtype=np.int64), return_inverse=True)
+        weights, reference = _mls_setup(cv, centres_of, vtree, mls_neighbours)
+        origin, frame = _mls_frames(weights, reference, cv, cn[centres_of])
+        rel = x[mls_v] - origin[anchor]
+        local = np.einsum("kij,kj->ki", frame[anchor], rel)
+        logger.info("%d of %d fine vertices bound through MLS planes", mls_v.size, nf)
+    dm = DisplacementMap(
+        nf, nc, cf.copy(), face, bary, off, blend, inc,
+        mls_v.astype(np.int64), anchor.astype(np.int64), centres_of, weights, reference, local,
+    )
+    for arr in (dm.coarse_faces, dm.face, dm.bary, dm.offset, dm.mls_vertices, dm.mls_anchor,
+                dm.mls_centres, dm.mls_reference, dm.mls_local):
+        arr.flags.writeable = False
+    if progress is not None:
+        progress(1.0, "binding done")
+    return dm
+
+
+def _mls_setup(
+    cv: FloatArray, centres: IntArray, tree: cKDTree, k: int
+) -> tuple[sp.csr_array, IntArray]:
+    kk = int(min(k, cv.shape[0]))
+    dist, nb = tree.query(cv[centres], k=kk)
+    dist = np.asarray(dist).reshape(centres.size, kk)
+    nb = np.asarray(nb, dtype=np.int64).reshape(centres.size, kk)
+    # Gaussian weights with the width set by the neighbourhood's own spread (Levin's θ).
+    h = np.maximum(dist[:, -1:], 1e-12)
+    w = np.exp(-((dist / h) ** 2) * 2.0)
+    w /= w.sum(axis=1, keepdims=True)
+    weights = sp.csr_array(
+        (w.ravel(), (np.repeat(np.arange(centres.size), kk), nb.ravel())),
+        shape=(centres.size, cv.shape[0]),
+    )
+    # The nearest other vertex fixes the tangent direction; it moves with the mesh.
+    reference = nb[:, 1] if kk > 1 else nb[:, 0]
+    return weights, reference
+
+
+def _mls_frames(
+    weights: sp.csr_array, reference: IntArray, cv: FloatArray, centre_normals: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Origin ``(a, 3)`` and orthonormal frames ``(a, 3, 3)`` (rows t1, t2, n) of MLS planes."""
+    origin = weights @ cv
+    w = weights.tocoo()
+    rel = cv[w.col] - origin[w.row]
+    cov = np.zeros((origin.shape[0], 3, 3))
+    np.add.at(cov, w.row, w.data[:, None, None] * rel[:, :, None] * rel[:, None, :])
+    _, vecs = np.linalg.eigh(cov)
+    n = vecs[:, :, 0]
+    # Orient the plane with the surface normal there (eigenvectors have no sign).
+    flip = _dot(n, centre_normals) < 0
+    n[flip] *= -1.0
+    t = cv[reference] - origin
+    t = t - _dot(t, n)[:, None] * n
+    t = _normalize(t)
+    degenerate = _dot(t, t) < 0.5
+    if np.any(degenerate):
+        alt = np.where(np.abs(n[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+        t2 = alt - _dot(alt, n)[:, None] * n
+        t[degenerate] = _normalize(t2)[degenerate]
+    b = _cross(n, t)
+    return origin, np.stack([t, b, n], axis=1)
+
+
+# --------------------------------------------------------------------------------------------
+# rebuild
+# --------------------------------------------------------------------------------------------
+
+
+def displacement_rebuild(
+    dmap: DisplacementMap,
+    coarse_vertices: FloatArray,
+    *,
+    coarse_normals: FloatArray | None = None,
+) -> FloatArray:
+    """Rebuild the fine vertices from (deformed) coarse vertices.
+
+    Parameters
+    ----------
+    dmap : DisplacementMap
+        From :func:`displacement_bind`.
+    coarse_vertices : (nc, 3) float64
+    coarse_normals : (nc, 3) float64, optional
+        Unit vertex normals of the coarse mesh if already computed (area-weighted, as
+        :func:`fast_vertex_normals` makes them); computed here otherwise.
+
+    Returns
+    -------
+    (nf, 3) float64
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section IV-D.
+    """
+    cv = np.asarray(coarse_vertices, dtype=np.float64)
+    if cv.shape != (dmap.n_coarse, 3):
+        raise GeometryError(f"expected ({dmap.n_coarse}, 3) coarse vertices, got {cv.shape}")
+    cn = (
+        fast_vertex_normals(dmap.incidence, dmap.coarse_faces, cv)
+        if coarse_normals is None
+        else coarse_normals
+    )
+    both = dmap.blend @ np.hstack([cv, cn])
+    n = both[:, 3:]
+    length = np.sqrt(_dot(n, n))
+    scale = np.divide(dmap.offset, length, out=np.zeros_like(length), where=length > 0)
+    out = both[:, :3]
+    out += scale[:, None] * n
+    if dmap.n_mls:
+        origin, frame = _mls_frames(dmap.mls_weights, dmap.mls_reference, cv, cn[dmap.mls_centres])
+        out[dmap.mls_vertices] = origin[dmap.mls_anchor] + np.einsum(
+            "kji,kj->ki", frame[dmap.mls_anchor], dmap.mls_local
+        )
+    return out

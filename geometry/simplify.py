@@ -1,0 +1,344 @@
+"""Skeleton-constrained simplification of the character into the coarse mesh of the dual structure.
+
+The paper's cost is ``Q' = w1 Q + w2 S + w3 E``: the quadric error plus a term for the distance
+to the skeleton and one for the distance to the skeleton's end points (DeCoro & Rusinkiewicz), so
+that thin limbs and limb tips survive a strong reduction.
+
+Choice (measured, see ``tests/bench/bench_dualres.py``): we run pymeshlab's quadric edge collapse
+with per-vertex quality weighting, and feed the S and E terms as that quality.  Reading vcglib,
+``qualityweight=True`` multiplies each vertex quadric by ``1 + 99 q²`` (q the quality rescaled
+to ``[0, 1]``), which is a *multiplicative* weighting of the QEM, not the paper's additive terms,
+and it does nothing on flat regions (zero quadric) unless ``planarquadric=True`` adds a small planar
+quadric to every face — so we always set it.  An own additive QEM written with numpy/scipy would
+need a priority queue of edge collapses driven from Python, one collapse at a time: ~50k collapses
+for a 100k-face mesh cost tens of seconds there, against ~1 s for pymeshlab's C++ (the target is
+≤ 2 s).  The multiplicative form has the effect the paper wants — collapses near the skeleton
+(thin limbs) and near its ends (tips) cost up to 100 times more — and the limb check below
+verifies the result instead of trusting the weights.
+
+A coarse mesh that lost a limb is useless for the dual structure (its fine vertices would bind to
+the body), so :func:`simplify_with_skeleton` measures how far the fine surface near every skeleton
+end lies from the coarse surface and raises when a limb collapsed.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section IV-D; Garland & Heckbert (1997), "Surface simplification using
+quadric error metrics"; DeCoro & Rusinkiewicz (2005), "Pose-independent simplification of
+articulated meshes".
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from geometry.displacement import closest_point_on_triangles
+from geometry.errors import GeometryError
+from geometry.mesh import TriMesh
+from geometry.rig import Rig
+from geometry.types import FloatArray, IntArray, ProgressFn
+
+logger = logging.getLogger(__name__)
+
+#: A limb counts as collapsed when fine vertices at its tip lie farther from the coarse surface
+#: than this many times the tip's own thickness.
+LIMB_TOLERANCE = 1.5
+
+
+@dataclass(frozen=True, eq=False)
+class SimplifyResult:
+    """A coarse mesh and how well it keeps the fine one.
+
+    Parameters
+    ----------
+    coarse : TriMesh
+    hausdorff : float
+        Largest distance of a fine vertex to the coarse surface.
+    mean_distance : float
+        Mean distance of the fine vertices to the coarse surface.
+    limb_errors : (e,) float64
+        Per skeleton end: largest distance of the fine tip vertices to the coarse surface over the
+        tip's thickness (``> LIMB_TOLERANCE``: collapsed).
+    """
+
+    coarse: TriMesh
+    hausdorff: float
+    mean_distance: float
+    limb_errors: FloatArray
+
+
+def default_target(n_faces: int) -> int:
+    """The default coarse size: 3% of the faces (the paper's 2-5%), at least 500 faces."""
+    return int(max(500, round(0.03 * n_faces)))
+
+
+def skeleton_quality(
+    vertices: FloatArray,
+    skeleton_points: FloatArray,
+    end_points: FloatArray,
+    *,
+    w_skeleton: float = 1.0,
+    w_ends: float = 1.0,
+) -> FloatArray:
+    """Per-vertex importance from the skeleton: the S and E terms of ``Q'``.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+    skeleton_points : (p, 3) float64
+        Samples along the skeleton curves.
+    end_points : (e, 3) float64
+        Skeleton end points (limb tips); may be empty.
+    w_skeleton, w_ends : float
+        ``w2`` and ``w3``.
+
+    Returns
+    -------
+    (n,) float64
+        ``w2 S + w3 E`` with ``S = 1 - d_skel / max d_skel`` (near the skeleton: a thin limb) and
+        ``E = exp(-(d_end / σ)²)``, σ a tenth of the largest skeleton distance.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    sk = np.asarray(skeleton_points, dtype=np.float64).reshape(-1, 3)
+    if sk.shape[0] == 0:
+        raise GeometryError("the skeleton has no points: extract the skeleton first")
+    d_s, _ = cKDTree(sk).query(v)
+    d_max = max(float(d_s.max()), 1e-300)
+    q = w_skeleton * (1.0 - d_s / d_max)
+    ends = np.asarray(end_points, dtype=np.float64).reshape(-1, 3)
+    if ends.shape[0]:
+        d_e, _ = cKDTree(ends).query(v)
+        sigma = 0.1 * d_max
+        q = q + w_ends * np.exp(-((d_e / sigma) ** 2))
+    return q
+
+
+def surface_distance(
+    points: FloatArray, vertices: FloatArray, faces: IntArray, *, candidates: int = 8
+) -> FloatArray:
+    """Distance of points to a triangle mesh (k nearest face centroids, exact projection).
+
+    Parameters
+    ----------
+    points : (k, 3) float64
+    vertices : (n, 3) float64
+    faces : (m, 3) int64
+    candidates : int
+
+    Returns
+    -------
+    (k,) float64
+    """
+    p = np.asarray(points, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    k = int(min(candidates, f.shape[0]))
+    cen = vertices[f].mean(axis=1)
+    _, cand = cKDTree(cen).query(p, k=k)
+    cand = np.asarray(cand).reshape(p.shape[0], k)
+    tri = f[cand.ravel()]
+    pp = np.repeat(p, k, axis=0)
+    q, _ = closest_point_on_triangles(pp, vertices[tri[:, 0]], vertices[tri[:, 1]],
+                                      vertices[tri[:, 2]])
+    return np.sqrt(((pp - q) ** 2).sum(axis=1)).reshape(-1, k).min(axis=1)
+
+
+def limb_errors(
+    fine: TriMesh,
+    coarse: TriMesh,
+    end_points: FloatArray,
+    *,
+    tip_vertices: int = 24,
+) -> FloatArray:
+    """How much of each limb tip the coarse mesh lost, in units of the tip's thickness.
+
+    Parameters
+    ----------
+    fine, coarse : TriMesh
+    end_points : (e, 3) float64
+    tip_vertices : int
+        Fine vertices nearest each end that make up its tip.
+
+    Returns
+    -------
+    (e,) float64
+        ``max_i dist(tip_i, coarse) / thickness`` with ``thickness`` the median distance of the tip
+        vertices to the end point (at least 0.1% of the bbox diagonal).
+    """
+    ends = np.asarray(end_points, dtype=np.float64).reshape(-1, 3)
+    if ends.shape[0] == 0:
+        return np.zeros(0)
+    k = int(min(tip_vertices, fine.n_vertices))
+    dist, idx = cKDTree(fine.vertices).query(ends, k=k)
+    dist = np.asarray(dist).reshape(-1, k)
+    idx = np.asarray(idx).reshape(-1, k)
+    thick = np.maximum(np.median(dist, axis=1), 1e-3 * fine.bbox_diagonal)
+    d = surface_distance(fine.vertices[idx.ravel()], coarse.vertices, coarse.faces)
+    return d.reshape(-1, k).max(axis=1) / thick
+
+
+def _qem(
+    mesh: TriMesh, target: int, quality: FloatArray | None
+) -> TriMesh:
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    if quality is None:
+        m = pymeshlab.Mesh(vertex_matrix=mesh.vertices, face_matrix=mesh.faces)
+    else:
+        m = pymeshlab.Mesh(
+            vertex_matrix=mesh.vertices, face_matrix=mesh.faces, v_scalar_array=quality
+        )
+    ms.add_mesh(m)
+    # Every parameter, every time: pymeshlab keeps filter parameters between calls.
+    ms.meshing_decimation_quadric_edge_collapse(
+        targetfacenum=int(target),
+        targetperc=0.0,
+        qualitythr=0.3,
+        preserveboundary=True,
+        boundaryweight=1.0,
+        preservenormal=True,
+        preservetopology=True,
+        optimalplacement=True,
+        planarquadric=True,
+        planarweight=0.001,
+        qualityweight=quality is not None,
+        autoclean=True,
+        selected=False,
+    )
+    out = ms.current_mesh()
+    return TriMesh(
+        np.array(out.vertex_matrix(), dtype=np.float64),
+        np.array(out.face_matrix(), dtype=np.int64),
+        (mesh.name + "_coarse") if mesh.name else "coarse",
+    )
+
+
+def simplify_with_skeleton(
+    mesh: TriMesh,
+    skeleton_points: FloatArray,
+    end_points: FloatArray,
+    *,
+    target_faces: int | None = None,
+    w_skeleton: float = 1.0,
+    w_ends: float = 1.0,
+    use_skeleton: bool = True,
+    check_limbs: bool = True,
+    progress: ProgressFn | None = None,
+) -> SimplifyResult:
+    """Simplify a character to a coarse mesh that keeps every limb.
+
+    Parameters
+    ----------
+    mesh : TriMesh
+        The fine mesh.
+    skeleton_points : (p, 3) float64
+        Samples along the skeleton curves (any skeleton: extracted linkages or rig bones).
+    end_points : (e, 3) float64
+        The skeleton's end points (limb tips).
+    target_faces : int, optional
+        Coarse face count.  Default: :func:`default_target`, grown (×1.5, up to 25% of the faces)
+        until every limb survives.  An explicit target is used as given.
+    w_skeleton, w_ends : float
+        ``w2`` and ``w3`` of the cost (``w1 = 1``).
+    use_skeleton : bool
+        False runs the plain QEM (for comparison).
+    check_limbs : bool
+        Measure the limb tips and raise when one collapsed.
+    progress : ProgressFn, optional
+        May raise :class:`CancelledError` to abort (nothing is changed).
+
+    Returns
+    -------
+    SimplifyResult
+
+    Raises
+    ------
+    GeometryError
+        "target too small to keep the limbs" when a limb collapsed at the requested target, or
+        when the target is not smaller than the mesh.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section IV-D.
+    """
+    if mesh.n_faces < 8:
+        raise GeometryError("the mesh is too small to simplify")
+    if target_faces is not None and not 4 <= target_faces < mesh.n_faces:
+        raise GeometryError(
+            f"the coarse target must lie between 4 and {mesh.n_faces - 1} faces, got {target_faces}"
+        )
+    quality = (
+        skeleton_quality(mesh.vertices, skeleton_points, end_points,
+                         w_skeleton=w_skeleton, w_ends=w_ends)
+        if use_skeleton
+        else None
+    )
+    if quality is not None and np.ptp(quality) <= 0:
+        # vcglib rescales by (max - min): a constant quality would give NaN quadrics.
+        quality = None
+    auto = target_faces is None
+    target = default_target(mesh.n_faces) if auto else int(target_faces)
+    target = min(target, mesh.n_faces - 1)
+    limit = max(target, int(0.25 * mesh.n_faces))
+    attempt = 0
+    while True:
+        if progress is not None:
+            progress(min(0.9, 0.2 * attempt), f"simplifying to {target} faces")
+        coarse = _qem(mesh, target, quality)
+        errs = (
+            limb_errors(mesh, coarse, end_points)
+            if check_limbs
+            else np.zeros(np.asarray(end_points).reshape(-1, 3).shape[0])
+        )
+        bad = np.flatnonzero(errs > LIMB_TOLERANCE)
+        if bad.size == 0:
+            break
+        if not auto or target >= limit:
+            raise GeometryError(
+                f"target too small to keep the limbs: at {target} faces {bad.size} limb tip(s) "
+                f"collapsed (worst {errs.max():.1f}x its thickness); raise the coarse size"
+            )
+        target = min(limit, int(target * 1.5))
+        attempt += 1
+    d = surface_distance(mesh.vertices, coarse.vertices, coarse.faces)
+    if progress is not None:
+        progress(1.0, "simplification done")
+    logger.info("coarse mesh %d faces (from %d), hausdorff %.3g", coarse.n_faces, mesh.n_faces,
+                d.max())
+    return SimplifyResult(coarse, float(d.max()), float(d.mean()), errs)
+
+
+def rig_skeleton_points(rig: Rig, *, per_bone: int = 8) -> tuple[FloatArray, FloatArray]:
+    """Skeleton samples and end points of a rig's bones, for :func:`simplify_with_skeleton`.
+
+    Bones from a joint that carries no skin weight (a ground-plane root, IK helpers) are left
+    out; ends are the leaf joints.
+
+    Parameters
+    ----------
+    rig : Rig
+    per_bone : int
+
+    Returns
+    -------
+    points : (p, 3) float64
+    ends : (e, 3) float64
+    """
+    pos = rig.positions
+    if rig.weights is not None:
+        used = np.asarray(rig.weights.sum(axis=0)).ravel() > 0
+    else:
+        used = np.ones(rig.n_joints, dtype=bool)
+    t = np.linspace(0.0, 1.0, per_bone)[:, None]
+    pts = [pos[used]]
+    for j in range(rig.n_joints):
+        p = int(rig.parents[j])
+        if p >= 0 and used[p]:
+            pts.append(pos[p] + t * (pos[j] - pos[p]))
+    has_child = np.zeros(rig.n_joints, dtype=bool)
+    has_child[rig.parents[rig.parents >= 0]] = True
+    leaf = ~has_child & ((rig.parents >= 0) & used[np.maximum(rig.parents, 0)])
+    return np.concatenate(pts), pos[leaf]
