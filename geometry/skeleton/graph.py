@@ -72,6 +72,8 @@ class Skeleton:
     vertex_param : (n,) float64
         For each mesh vertex, the arc-length fraction in ``[0, 1]`` along its linkage (from
         ``start`` to ``end``).
+    notes : tuple of str
+        Human-readable remarks on how the skeleton was made (default empty).
     """
 
     nodes: FloatArray
@@ -80,6 +82,8 @@ class Skeleton:
     root: int
     vertex_linkage: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     vertex_param: FloatArray = field(default_factory=lambda: np.zeros(0))
+    #: what the extraction did to the input (welding, parts joined or ignored, branches pruned).
+    notes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         nodes = np.asarray(self.nodes, dtype=np.float64).reshape(-1, 3).copy()
@@ -105,6 +109,7 @@ class Skeleton:
         object.__setattr__(self, "linkages", tuple(self.linkages))
         object.__setattr__(self, "vertex_linkage", vl)
         object.__setattr__(self, "vertex_param", vp)
+        object.__setattr__(self, "notes", tuple(str(n) for n in self.notes))
 
     @property
     def n_nodes(self) -> int:

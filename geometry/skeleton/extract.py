@@ -1,0 +1,763 @@
+"""Automatic curve-skeleton extraction from a character mesh.
+
+The paper's structure is kept — end points are geodesic extrema selected by a watershed with a
+persistence threshold, joint points are where more than two links meet, connection points are
+centred in the shape and links are refined to follow it — but the core that produces them is a
+*geodesic level-set (Reeb) graph* rather than the paper's Voronoi candidates, domain balls,
+repulsive force field and snake.
+
+Why this core
+-------------
+* Voronoi/medial candidates and force fields are fragile on real meshes (noise spikes, thin fins,
+  inward-facing or open pieces).  Laplacian contraction (Au et al. 2008) was tried here: the
+  cotangent Laplacian blows up, the contraction must be stopped by hand (area ratio ~0.01) and the
+  connectivity surgery is slow in Python.  Level sets of a geodesic distance need none of that:
+  one Dijkstra run and a connected-components pass, both in scipy and linear in the mesh size.
+* Orientation does not matter (no normals are used), so inward-facing meshes work as they are.
+* Holes only open a ring; they do not create medial sheets or spurious cycles.
+* Each level-set component of a tube is a ring around it: its centroid lies on the tube's axis
+  even when the ring is tilted, which gives the "connection points centred in the shape".
+
+Steps (each reported to ``progress``)
+-------------------------------------
+1. *Repair*: vertices are welded; separate parts (eyes, teeth, limbs modelled as separate
+   pieces) are bridged into the body when they touch it (within ``bridge_tol``), others ignored.
+2. *Refine*: edges longer than half a band are split (low-poly meshes) so bands are rings.
+3. *Geodesics*: Dijkstra on the edge graph from a diameter end (a limb tip found by a double
+   sweep).
+4. *Reeb graph*: bands of width ``band_width`` of the distance, split into connected components;
+   components are the graph's nodes, edges between components of adjacent bands its arcs.  Merges
+   (the arcs that close cycles: handles, touching limbs) are cut, so the result is a tree.
+5. *End points*: the leaves of the tree are the maxima of the geodesic distance; the watershed
+   merges a basin into its neighbour when its persistence (tip distance minus the distance of
+   the saddle where it joins) is below ``end_persistence``; the longest branch survives.
+6. *Links*: chains of component centroids between ends and joints, smoothed (the snake's
+   internal energy) and pulled to the centre of their cross-sections.
+7. *Connection points*: at bends (turning angle over a window) and, on long straight limbs, at
+   the narrowest cross-section near the middle (elbows, knees).
+8. *Correspondence*: every vertex gets the linkage and arc fraction of its component.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section III-A; Lazarus & Verroust (1999) "Level set diagrams of
+polyhedral objects"; Edelsbrunner, Letscher, Zomorodian (2002) topological persistence.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse import csgraph
+from scipy.spatial import cKDTree
+
+from geometry.errors import GeometryError
+from geometry.mesh import TriMesh
+from geometry.skeleton.graph import Linkage, NodeKind, Skeleton
+from geometry.types import BoolArray, FloatArray, IntArray, ProgressFn
+
+logger = logging.getLogger(__name__)
+
+#: Names of the steps, in the order they are reported to ``progress``.
+STEPS: tuple[str, ...] = (
+    "repair",
+    "refine",
+    "geodesics",
+    "reeb graph",
+    "end points",
+    "links",
+    "connection points",
+    "correspondence",
+)
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    vertices: FloatArray  # (N, 3) refined vertices; the first n_welded are the welded input
+    faces: IntArray
+    weld: IntArray  # (n_input,) input vertex -> welded index
+    in_body: BoolArray  # (N,) vertex belongs to the skeletonized body
+    graph: sp.csr_array  # (N, N) edge lengths incl. bridges between touching parts
+    notes: tuple[str, ...]
+
+
+def _report(progress: ProgressFn | None, step: int, detail: str = "") -> None:
+    if progress is not None:
+        progress(step / len(STEPS), STEPS[step] + (f": {detail}" if detail else ""))
+
+
+def _unique_edges(faces: IntArray) -> IntArray:
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    key = e[:, 0] * (int(e.max()) + 1 if e.size else 1) + e[:, 1]
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    keep = np.ones(key.shape[0], dtype=bool)
+    keep[1:] = key[1:] != key[:-1]
+    return e[order[keep]]
+
+
+def _check_fit(mesh: TriMesh) -> None:
+    if mesh.n_vertices == 0 or mesh.n_faces == 0:
+        raise GeometryError("the mesh is empty: load a closed character mesh to skeletonize")
+    v = mesh.vertices
+    if not np.all(np.isfinite(v)):
+        raise GeometryError("the mesh has non-finite vertex coordinates; repair it first")
+    if mesh.faces.min() < 0 or mesh.faces.max() >= mesh.n_vertices:
+        raise GeometryError("the mesh has faces referring to missing vertices")
+    used = v[np.unique(mesh.faces)]
+    if used.shape[0] < 4 or mesh.n_faces < 4:
+        raise GeometryError(
+            f"the mesh has only {mesh.n_faces} triangle(s): a skeleton needs a solid shape"
+        )
+    sv = np.linalg.svd(used - used.mean(axis=0), compute_uv=False)
+    if sv[0] <= 0 or sv[2] / sv[0] < 1e-3:
+        raise GeometryError(
+            "the mesh is flat (no thickness): a skeleton needs a solid, closed shape"
+        )
+
+
+def _weld(
+    vertices: FloatArray, faces: IntArray, tol: float
+) -> tuple[FloatArray, IntArray, IntArray]:
+    keys = np.round(vertices / tol).astype(np.int64)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    # Keep first-occurrence order so the welded index of a vertex is stable.
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    weld = rank[inverse].astype(np.int64)
+    new_v = vertices[first[order]]
+    new_f = weld[faces]
+    good = (
+        (new_f[:, 0] != new_f[:, 1]) & (new_f[:, 1] != new_f[:, 2]) & (new_f[:, 2] != new_f[:, 0])
+    )
+    return new_v, new_f[good], weld
+
+
+def _refine(vertices: FloatArray, faces: IntArray, max_edge: float) -> tuple[FloatArray, IntArray]:
+    e = _unique_edges(faces)
+    if np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1).max() <= max_edge:
+        return vertices, faces
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=vertices, face_matrix=faces.astype(np.int32)))
+    # Midpoint subdivision keeps the input vertices first, in order (checked), so the welded
+    # indices stay valid in the refined mesh.
+    for _ in range(6):
+        try:
+            ms.meshing_surface_subdivision_midpoint(
+                iterations=1, threshold=pymeshlab.PureValue(max_edge), selected=False
+            )
+        except pymeshlab.PyMeshLabException:
+            # Non-manifold input: split every face 1-to-4 instead (same vertex order rule).
+            return _split_all(vertices, faces, max_edge)
+        m = ms.current_mesh()
+        v, f = m.vertex_matrix(), m.face_matrix().astype(np.int64)
+        e = _unique_edges(f)
+        if (
+            v.shape[0] > 400_000
+            or np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1).max() <= max_edge
+        ):
+            break
+    return np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)
+
+
+def _split_all(
+    vertices: FloatArray, faces: IntArray, max_edge: float
+) -> tuple[FloatArray, IntArray]:
+    v, f = vertices, faces
+    while v.shape[0] < 200_000:
+        e = _unique_edges(f)
+        if np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1).max() <= max_edge:
+            break
+        n = v.shape[0]
+        key = e[:, 0] * n + e[:, 1]
+        mid = n + np.arange(e.shape[0])
+
+        def m_of(
+            a: IntArray, b: IntArray, key: IntArray = key, mid: IntArray = mid, n: int = n
+        ) -> IntArray:
+            lo, hi = np.minimum(a, b), np.maximum(a, b)
+            return mid[np.searchsorted(key, lo * n + hi)]
+
+        m01, m12, m20 = m_of(f[:, 0], f[:, 1]), m_of(f[:, 1], f[:, 2]), m_of(f[:, 2], f[:, 0])
+        v = np.concatenate([v, 0.5 * (v[e[:, 0]] + v[e[:, 1]])])
+        f = np.concatenate(
+            [
+                np.stack([f[:, 0], m01, m20], 1),
+                np.stack([f[:, 1], m12, m01], 1),
+                np.stack([f[:, 2], m20, m12], 1),
+                np.stack([m01, m12, m20], 1),
+            ]
+        )
+    return v, f
+
+
+def _manifold_faces(faces: IntArray) -> BoolArray:
+    """Mask of the faces to keep so that no edge has more than two faces."""
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    n = int(faces.max()) + 1
+    key = e[:, 0] * n + e[:, 1]
+    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    bad_edge = cnt[inv.reshape(-1)] > 2
+    bad_face = bad_edge.reshape(3, -1).any(axis=0)
+    return ~bad_face
+
+
+def _prepare(
+    mesh: TriMesh, band: float, bridge_tol: float, progress: ProgressFn | None
+) -> _Prepared:
+    diag = mesh.bbox_diagonal
+    notes: list[str] = []
+    _report(progress, 0)
+    f0 = mesh.faces
+    keep = _manifold_faces(f0)
+    if not keep.all():
+        notes.append(f"dropped {int((~keep).sum())} faces on non-manifold edges")
+        f0 = f0[keep]
+    _report(progress, 1)
+    # Refine before welding: seams of coincident-but-distinct vertices stay manifold for the
+    # subdivision, and the midpoints made on both sides of a seam weld together afterwards.
+    v, f = _refine(mesh.vertices, f0, 0.75 * band)
+    if v.shape[0] > mesh.n_vertices:
+        notes.append(f"split long edges: {mesh.n_vertices} -> {v.shape[0]} vertices")
+    n_ref = v.shape[0]
+    v, f, weld = _weld(v, f, 1e-7 * diag)
+    welded_input = mesh.n_vertices - np.unique(weld[: mesh.n_vertices]).size
+    if welded_input:
+        notes.append(f"welded {welded_input} duplicate vertices")
+    del n_ref
+    weld = weld[: mesh.n_vertices]
+    e = _unique_edges(f)
+    n = v.shape[0]
+    adj = sp.coo_array((np.ones(e.shape[0]), (e[:, 0], e[:, 1])), shape=(n, n))
+    n_comp, comp = csgraph.connected_components(adj, directed=False)
+    referenced = np.zeros(n, dtype=bool)
+    referenced[f.ravel()] = True
+    # Part sizes by area: the body is the largest; parts touching the body (or a part already
+    # joined to it) are bridged by short edges so geodesics and level sets flow through them.
+    fa = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    area = np.bincount(comp[f[:, 0]], weights=fa, minlength=n_comp)
+    body = np.zeros(n_comp, dtype=bool)
+    body[int(np.argmax(area))] = True
+    bridges: list[IntArray] = []
+    tol = bridge_tol * diag
+    if n_comp > 1:
+        ref_idx = np.flatnonzero(referenced)
+        tree = cKDTree(v[ref_idx])
+        dist, nb = tree.query(v[ref_idx], k=8, distance_upper_bound=tol)
+        ii = np.repeat(ref_idx, 8).reshape(-1, 8)
+        ok = np.isfinite(dist)
+        jj = np.where(ok, ref_idx[np.minimum(nb, ref_idx.size - 1)], -1)
+        pairs = np.stack([ii[ok], jj[ok]], axis=1)
+        pairs = pairs[comp[pairs[:, 0]] != comp[pairs[:, 1]]]
+        changed = True
+        while changed and pairs.size:
+            changed = False
+            ca, cb = comp[pairs[:, 0]], comp[pairs[:, 1]]
+            link = body[ca] ^ body[cb]
+            if np.any(link):
+                new = np.unique(np.where(body[ca[link]], cb[link], ca[link]))
+                body[new] = True
+                changed = True
+        if pairs.size:
+            keep_p = body[comp[pairs[:, 0]]] & body[comp[pairs[:, 1]]]
+            bridges.append(pairs[keep_p])
+        joined = int(body.sum()) - 1
+        ignored = int(((~body) & (area > 0)).sum())
+        notes.append(
+            f"{n_comp} parts: body = largest part"
+            + (f", {joined} touching part(s) joined" if joined else "")
+            + (
+                f", {ignored} separate part(s) ignored (mapped to the nearest limb)"
+                if ignored
+                else ""
+            )
+        )
+    all_e = np.concatenate([e, *bridges]) if bridges else e
+    w = np.linalg.norm(v[all_e[:, 0]] - v[all_e[:, 1]], axis=1)
+    w = np.maximum(w, 1e-12 * diag)  # a zero weight would read as a missing edge
+    graph = sp.csr_array(
+        (
+            np.concatenate([w, w]),
+            (
+                np.concatenate([all_e[:, 0], all_e[:, 1]]),
+                np.concatenate([all_e[:, 1], all_e[:, 0]]),
+            ),
+        ),
+        shape=(n, n),
+    )
+    in_body = body[comp] & referenced
+    return _Prepared(v, f, weld, in_body, graph, tuple(notes))
+
+
+def _vertex_areas(v: FloatArray, f: IntArray) -> FloatArray:
+    fa = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    return np.bincount(f.ravel(), weights=np.repeat(fa / 3.0, 3), minlength=v.shape[0])
+
+
+def _centre_of_mass(mesh: TriMesh) -> FloatArray:
+    v, f = mesh.vertices, mesh.faces
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    vol = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+    total = vol.sum()
+    scale = mesh.bbox_diagonal**3
+    if abs(total) > 1e-6 * scale:
+        return ((a + b + c) / 4.0 * vol[:, None]).sum(axis=0) / total
+    # Open or badly oriented: fall back to the surface centroid.
+    fa = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    return ((a + b + c) / 3.0 * fa[:, None]).sum(axis=0) / max(fa.sum(), 1e-300)
+
+
+def _resample(points: FloatArray, spacing: float) -> FloatArray:
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] <= 0:
+        return points[[0, -1]]
+    m = max(2, int(np.ceil(s[-1] / spacing)) + 1)
+    t = np.linspace(0.0, s[-1], m)
+    return np.stack([np.interp(t, s, points[:, k]) for k in range(3)], axis=1)
+
+
+def _smooth(points: FloatArray, iterations: int) -> FloatArray:
+    p = points.copy()
+    for _ in range(iterations):
+        if p.shape[0] < 3:
+            break
+        p[1:-1] = 0.5 * p[1:-1] + 0.25 * (p[:-2] + p[2:])
+    return p
+
+
+def extract_skeleton(
+    mesh: TriMesh,
+    *,
+    band_width: float = 0.015,
+    end_persistence: float = 0.04,
+    bridge_tol: float = 0.01,
+    bend_angle_deg: float = 30.0,
+    split_straight_limbs: bool = True,
+    progress: ProgressFn | None = None,
+) -> Skeleton:
+    """Extract a curve skeleton (end points, joints, connection points, linkages).
+
+    Parameters
+    ----------
+    mesh : TriMesh
+        A closed (or nearly closed) character mesh; several parts and small holes are allowed.
+    band_width : float
+        Width of the geodesic level-set bands, as a fraction of the bounding-box diagonal.
+    end_persistence : float
+        Minimum persistence of an end point (length of its limb from where it joins the rest),
+        as a fraction of the bounding-box diagonal.  Smaller keeps more, shorter limbs.
+    bridge_tol : float
+        Separate parts closer than this (fraction of the diagonal) to the body are joined to it.
+    bend_angle_deg : float
+        A bend of a linkage sharper than this (over a window of a few limb widths) becomes a
+        connection point.
+    split_straight_limbs : bool
+        Add a connection point at the narrowest cross-section near the middle of long limbs
+        (elbows, knees) that have no bend.
+    progress : callable, optional
+        ``progress(fraction, message)`` before each step; raise
+        :class:`~geometry.errors.CancelledError` in it to cancel.
+
+    Returns
+    -------
+    Skeleton
+        Root = the joint nearest the centre of mass; ``vertex_linkage`` / ``vertex_param`` for
+        every input vertex; ``notes`` say what was repaired, joined, ignored and pruned.
+
+    Raises
+    ------
+    GeometryError
+        If the mesh is empty, flat, or too small to have a skeleton.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-A.
+    """
+    _check_fit(mesh)
+    diag = mesh.bbox_diagonal
+    band = band_width * diag
+    prep = _prepare(mesh, band, bridge_tol, progress)
+    v, graph = prep.vertices, prep.graph
+    notes = list(prep.notes)
+    body_idx = np.flatnonzero(prep.in_body)
+
+    # --- geodesics from a diameter end (double sweep): a limb tip, never a saddle.
+    _report(progress, 2)
+    d0 = csgraph.dijkstra(graph, directed=False, indices=int(body_idx[0]))
+    d0[~prep.in_body] = -1.0
+    source = int(np.argmax(d0))
+    f = csgraph.dijkstra(graph, directed=False, indices=source)
+    f[~prep.in_body] = np.inf
+    if not np.all(np.isfinite(f[body_idx])):
+        raise GeometryError("the mesh body is not connected; repair it before skeletonizing")
+
+    # --- Reeb graph of the banded distance.
+    _report(progress, 3)
+    n = v.shape[0]
+    b = np.full(n, -1, dtype=np.int64)
+    b[body_idx] = np.floor(f[body_idx] / band).astype(np.int64)
+    gc = graph.tocoo()
+    ei, ej = gc.row, gc.col
+    ok = (b[ei] >= 0) & (b[ej] >= 0)
+    ei, ej = ei[ok], ej[ok]
+    same = b[ei] == b[ej]
+    intra = sp.coo_array((np.ones(int(same.sum())), (ei[same], ej[same])), shape=(n, n))
+    _, label = csgraph.connected_components(intra, directed=False)
+    # Compact labels over body vertices only.
+    lab_body, label_b = np.unique(label[body_idx], return_inverse=True)
+    del lab_body
+    node_of = np.full(n, -1, dtype=np.int64)
+    node_of[body_idx] = label_b.reshape(-1)
+    k = int(node_of.max()) + 1
+    area = _vertex_areas(v, prep.faces)
+    area[area <= 0] = 1e-12 * diag * diag
+    wsum = np.bincount(node_of[body_idx], weights=area[body_idx], minlength=k)
+    cen = (
+        np.stack(
+            [
+                np.bincount(node_of[body_idx], weights=area[body_idx] * v[body_idx, c], minlength=k)
+                for c in range(3)
+            ],
+            axis=1,
+        )
+        / wsum[:, None]
+    )
+    fnode = np.bincount(node_of[body_idx], weights=area[body_idx] * f[body_idx], minlength=k) / wsum
+    fmax = np.full(k, -np.inf)
+    np.maximum.at(fmax, node_of[body_idx], f[body_idx])
+    nband = np.zeros(k, dtype=np.int64)
+    nband[node_of[body_idx]] = b[body_idx]
+    cross = ~same
+    a_n, b_n = node_of[ei[cross]], node_of[ej[cross]]
+    lower = nband[a_n] < nband[b_n]
+    lo = np.where(lower, a_n, b_n)
+    hi = np.where(lower, b_n, a_n)
+    pair_key = lo * k + hi
+    uk, counts = np.unique(pair_key, return_counts=True)
+    lo_u, hi_u = uk // k, uk % k
+    # Each component's parent: the lower-band neighbour it shares most edges with.  The other
+    # lower neighbours are merges: the arcs that close cycles (handles, touching limbs): cut.
+    parent = np.full(k, -1, dtype=np.int64)
+    # prefer the highest band below (adjacent band), then the most shared edges
+    best_band = np.full(k, -1, dtype=np.int64)
+    np.maximum.at(best_band, hi_u, nband[lo_u])
+    cand = nband[lo_u] == best_band[hi_u]
+    order = np.lexsort((-counts[cand], hi_u[cand]))
+    hc, lc = hi_u[cand][order], lo_u[cand][order]
+    firsts = np.ones(hc.shape[0], dtype=bool)
+    firsts[1:] = hc[1:] != hc[:-1]
+    parent[hc[firsts]] = lc[firsts]
+    root_node = int(node_of[source])
+    orphans = np.flatnonzero(parent < 0)
+    orphans = orphans[orphans != root_node]
+    if orphans.size:
+        # Cannot happen for an exact distance field; guard against ties at band edges.
+        tree = cKDTree(cen)
+        for o in orphans[np.argsort(fnode[orphans])]:
+            _, cands = tree.query(cen[o], k=min(8, k))
+            cands = [c for c in np.atleast_1d(cands) if fnode[c] < fnode[o]]
+            parent[o] = cands[0] if cands else root_node
+    n_cut = int(uk.shape[0] - (k - 1))
+    if n_cut > 0:
+        notes.append(f"cut {n_cut} level-set merge(s) to make the skeleton a tree")
+
+    # --- end points: persistence-based watershed on the tree of components.
+    _report(progress, 4)
+    rep, alive = _prune(parent, fmax, fnode, root_node, end_persistence * diag)
+    n_leaves_before = int(np.sum(np.bincount(parent[parent >= 0], minlength=k) == 0))
+
+    # --- links between ends and joints.
+    _report(progress, 5)
+    children: list[list[int]] = [[] for _ in range(k)]
+    for c in np.flatnonzero(alive & (parent >= 0)):
+        children[int(parent[c])].append(int(c))
+    deg = np.array([len(children[i]) + (1 if parent[i] >= 0 else 0) for i in range(k)])
+    is_node = alive & (deg != 2)
+    node_ids = np.flatnonzero(is_node)
+    node_index = np.full(k, -1, dtype=np.int64)
+    node_index[node_ids] = np.arange(node_ids.size)
+    n_ends = int(np.sum(deg[node_ids] == 1))
+    notes.append(
+        f"end points by persistence >= {end_persistence:g} of the diagonal: "
+        f"{n_ends} kept of {n_leaves_before + 1} geodesic extrema"
+    )
+    chains: list[list[int]] = []
+    stack = [root_node]
+    while stack:
+        s = stack.pop()
+        for c in children[s]:
+            chain = [s, c]
+            while not is_node[chain[-1]]:
+                chain.append(children[chain[-1]][0])
+            chains.append(chain)
+            stack.append(chain[-1])
+    if not chains:
+        raise GeometryError("no skeleton could be found: the shape is too small or too round")
+    spacing = 0.5 * band
+    link_pts: list[FloatArray] = []
+    comp_chain = np.full(k, -1, dtype=np.int64)
+    comp_s = np.zeros(k)
+    for ci, chain in enumerate(chains):
+        pts = cen[chain]
+        # Arc fraction of each chain component along the raw chain (correspondence).
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        frac = s / s[-1] if s[-1] > 0 else np.linspace(0, 1, len(chain))
+        inner = np.asarray(chain[1:-1], dtype=np.int64)
+        comp_chain[inner] = ci
+        comp_s[inner] = frac[1:-1]
+        smooth = _smooth(pts, 3 if len(chain) > 4 else 0)
+        link_pts.append(_resample(smooth, spacing))
+    link_pts = [_centre_chain(p, v[body_idx], band) for p in link_pts]
+    # Nodes sit on the chains' ends: an end/joint is the mean of its chains' endpoints.
+    node_pos = cen[node_ids].copy()
+    acc = np.zeros_like(node_pos)
+    cnt = np.zeros(node_ids.size)
+    for chain, pts in zip(chains, link_pts):
+        for nid, p in ((chain[0], pts[0]), (chain[-1], pts[-1])):
+            acc[node_index[nid]] += p
+            cnt[node_index[nid]] += 1
+    node_pos = acc / np.maximum(cnt, 1)[:, None]
+    for chain, pts in zip(chains, link_pts):
+        pts[0] = node_pos[node_index[chain[0]]]
+        pts[-1] = node_pos[node_index[chain[-1]]]
+    kinds = np.where(deg[node_ids] == 1, NodeKind.END, NodeKind.JOINT).astype(np.int64)
+
+    # --- connection points at bends and along long straight limbs.
+    _report(progress, 6)
+    radius = _component_radius(v, node_of, body_idx, cen, k)
+    links: list[Linkage] = []
+    # piecewise map chain -> (linkage index, s0, s1) for correspondence
+    pieces: list[list[tuple[int, float, float]]] = []
+    nodes_list = [p for p in node_pos]
+    kinds_list = [int(x) for x in kinds]
+    for chain, pts in zip(chains, link_pts):
+        cuts = _connection_cuts(
+            pts,
+            chain,
+            cen,
+            radius,
+            diag,
+            np.deg2rad(bend_angle_deg),
+            split_straight_limbs,
+            kinds_list[node_index[chain[-1]]] == NodeKind.END,
+        )
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        total = s[-1] if s[-1] > 0 else 1.0
+        bounds = [0, *cuts, pts.shape[0] - 1]
+        ends = [int(node_index[chain[0]])]
+        for c in cuts:
+            nodes_list.append(pts[c].copy())
+            kinds_list.append(int(NodeKind.CONNECTION))
+            ends.append(len(nodes_list) - 1)
+        ends.append(int(node_index[chain[-1]]))
+        plist = []
+        for j in range(len(bounds) - 1):
+            sub = pts[bounds[j] : bounds[j + 1] + 1]
+            if sub.shape[0] < 2:
+                sub = pts[[bounds[j], bounds[j + 1]]]
+            links.append(Linkage(ends[j], ends[j + 1], sub))
+            plist.append((len(links) - 1, s[bounds[j]] / total, s[bounds[j + 1]] / total))
+        pieces.append(plist)
+    nodes_arr = np.asarray(nodes_list, dtype=np.float64).reshape(-1, 3)
+    kinds_arr = np.asarray(kinds_list, dtype=np.int64)
+
+    # --- correspondence: vertex -> component -> chain (or node) -> linkage and arc fraction.
+    _report(progress, 7)
+    comp_link = np.full(k, -1, dtype=np.int64)
+    comp_param = np.zeros(k)
+    for ci, plist in enumerate(pieces):
+        members = np.flatnonzero(comp_chain == ci)
+        sv = comp_s[members]
+        for li, s0, s1 in plist:
+            sel = (sv >= s0) & (sv <= s1)
+            comp_link[members[sel]] = li
+            comp_param[members[sel]] = (sv[sel] - s0) / max(s1 - s0, 1e-12)
+    # nodes: the linkage that arrives at them from the root side, else the first leaving one
+    for li, lk in enumerate(links):
+        for nid, t in ((lk.end, 1.0), (lk.start, 0.0)):
+            if nid < node_ids.size:
+                c = node_ids[nid]
+                if comp_link[c] < 0:
+                    comp_link[c], comp_param[c] = li, t
+    comp_link_r = comp_link[rep]
+    comp_param_r = comp_param[rep]
+    vl_ref = np.full(n, -1, dtype=np.int64)
+    vp_ref = np.zeros(n)
+    vl_ref[body_idx] = comp_link_r[node_of[body_idx]]
+    vp_ref[body_idx] = comp_param_r[node_of[body_idx]]
+    n_in = mesh.n_vertices
+    vl = vl_ref[prep.weld]
+    vp = vp_ref[prep.weld]
+    missing = vl < 0
+    if np.any(missing):
+        samples, s_link, s_par = [], [], []
+        for li, lk in enumerate(links):
+            seg = np.linalg.norm(np.diff(lk.points, axis=0), axis=1)
+            s = np.concatenate([[0.0], np.cumsum(seg)])
+            samples.append(lk.points)
+            s_link.append(np.full(lk.points.shape[0], li))
+            s_par.append(s / s[-1] if s[-1] > 0 else np.zeros_like(s))
+        tree = cKDTree(np.concatenate(samples))
+        _, idx = tree.query(mesh.vertices[missing])
+        vl[missing] = np.concatenate(s_link)[idx]
+        vp[missing] = np.concatenate(s_par)[idx]
+    assert vl.shape == (n_in,)
+
+    com = _centre_of_mass(mesh)
+    cand = np.flatnonzero(kinds_arr == NodeKind.JOINT)
+    if cand.size == 0:
+        cand = np.arange(nodes_arr.shape[0])
+    root = int(cand[np.argmin(np.linalg.norm(nodes_arr[cand] - com, axis=1))])
+    logger.debug("skeleton: %d nodes, %d linkages; %s", nodes_arr.shape[0], len(links), notes)
+    return Skeleton(nodes_arr, kinds_arr, tuple(links), root, vl, np.clip(vp, 0, 1), tuple(notes))
+
+
+def _prune(
+    parent: IntArray, fmax: FloatArray, fnode: FloatArray, root: int, tau: float
+) -> tuple[IntArray, BoolArray]:
+    """Persistence watershed on the component tree.
+
+    Returns ``rep`` (each component -> the surviving component its vertices now belong to) and
+    the ``alive`` mask.  A leaf branch whose persistence (its tip's distance minus its saddle's)
+    is below ``tau`` merges into the saddle; among siblings all below ``tau`` the longest stays.
+    """
+    k = parent.shape[0]
+    alive = np.ones(k, dtype=bool)
+    rep = np.arange(k)
+    n_child = np.bincount(parent[parent >= 0], minlength=k)
+    # tip distance of the subtree, propagated leaf -> root in decreasing distance order
+    order = np.argsort(-fnode)
+    while True:
+        n_child_alive = np.zeros(k, dtype=np.int64)
+        ap = parent[alive & (parent >= 0)]
+        np.add.at(n_child_alive, ap, 1)
+        leaves = np.flatnonzero(alive & (n_child_alive == 0))
+        leaves = leaves[leaves != root]
+        # walk each leaf up to its saddle (first ancestor with >= 2 alive children)
+        branches: dict[int, list[tuple[float, list[int]]]] = {}
+        for leaf in leaves:
+            path = [int(leaf)]
+            a = int(parent[leaf])
+            while a >= 0 and a != root and n_child_alive[a] < 2:
+                path.append(a)
+                a = int(parent[a])
+            if a < 0 or (a == root and n_child_alive[a] < 2):
+                continue  # the trunk from the source: never pruned
+            pers = float(fmax[leaf] - fnode[a])
+            branches.setdefault(a, []).append((pers, path))
+        changed = False
+        for a, lst in branches.items():
+            short = [(p, path) for p, path in lst if p < tau]
+            if not short:
+                continue
+            if len(short) == n_child_alive[a]:
+                short.sort(key=lambda t: t[0])
+                short = short[:-1]  # the longest of the siblings continues the limb
+            for _, path in short:
+                alive[path] = False
+                rep[path] = a
+                changed = True
+        if not changed:
+            break
+    del n_child, order
+    # resolve chains of representatives
+    for _ in range(64):
+        nxt = rep[rep]
+        if np.array_equal(nxt, rep):
+            break
+        rep = nxt
+    return rep, alive
+
+
+def _component_radius(
+    v: FloatArray, node_of: IntArray, body_idx: IntArray, cen: FloatArray, k: int
+) -> FloatArray:
+    d = np.linalg.norm(v[body_idx] - cen[node_of[body_idx]], axis=1)
+    cnt = np.bincount(node_of[body_idx], minlength=k)
+    return np.bincount(node_of[body_idx], weights=d, minlength=k) / np.maximum(cnt, 1)
+
+
+def _centre_chain(points: FloatArray, surface: FloatArray, band: float) -> FloatArray:
+    """Pull interior chain points towards the centre of their cross-section.
+
+    The external force of the paper's snake: each point moves, perpendicular to the chain, by
+    the mean offset of the surface points around it within its cross-section slab.
+    """
+    if points.shape[0] < 3:
+        return points
+    p = points.copy()
+    tree = cKDTree(surface)
+    t = np.gradient(p, axis=0)
+    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
+    dist, _ = tree.query(p[1:-1])
+    radius = np.maximum(dist * 1.6, band)
+    for i, (q, r) in enumerate(zip(p[1:-1], radius), start=1):
+        idx = tree.query_ball_point(q, r)
+        if len(idx) < 6:
+            continue
+        s = surface[idx] - q
+        along = s @ t[i]
+        slab = np.abs(along) < 0.5 * band
+        if slab.sum() < 6:
+            continue
+        off = s[slab].mean(axis=0)
+        off -= (off @ t[i]) * t[i]
+        if np.linalg.norm(off) < 0.5 * r:
+            p[i] = q + 0.5 * off
+    return _smooth(p, 2)
+
+
+def _connection_cuts(
+    pts: FloatArray,
+    chain: list[int],
+    cen: FloatArray,
+    radius: FloatArray,
+    diag: float,
+    angle: float,
+    split_straight: bool,
+    to_end: bool,
+) -> list[int]:
+    m = pts.shape[0]
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    length = s[-1]
+    if m < 7 or length < 0.08 * diag:
+        return []
+    # window: a few limb widths, from the cross-section radius along the chain
+    r_chain = np.interp(
+        np.linspace(0, 1, m), np.linspace(0, 1, len(chain)), radius[np.asarray(chain)]
+    )
+    win = max(0.03 * diag, float(np.median(r_chain)) * 1.5)
+    cuts: list[int] = []
+    ang = np.zeros(m)
+    for i in range(1, m - 1):
+        lo = np.searchsorted(s, s[i] - win)
+        hi = np.searchsorted(s, s[i] + win, side="right") - 1
+        if lo >= i or hi <= i:
+            continue
+        a, b = pts[i] - pts[lo], pts[hi] - pts[i]
+        na, nb = np.linalg.norm(a), np.linalg.norm(b)
+        if na > 0 and nb > 0:
+            ang[i] = np.arccos(np.clip(a @ b / (na * nb), -1, 1))
+    margin = 1.2 * win
+    ok = (s > margin) & (s < length - margin)
+    cand = np.flatnonzero(ok & (ang > angle))
+    while cand.size:
+        i = int(cand[np.argmax(ang[cand])])
+        cuts.append(i)
+        cand = cand[np.abs(s[cand] - s[i]) > 2 * win]
+    if split_straight and not cuts and to_end and length > 0.2 * diag:
+        # elbow / knee: narrowest cross-section in the middle third of a long limb
+        mid = np.flatnonzero((s > 0.35 * length) & (s < 0.65 * length))
+        if mid.size:
+            cuts.append(int(mid[np.argmin(r_chain[mid])]))
+    return sorted(cuts)
