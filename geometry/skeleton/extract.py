@@ -80,6 +80,7 @@ class _Prepared:
     weld: IntArray  # (n_input,) input vertex -> welded index
     in_body: BoolArray  # (N,) vertex belongs to the skeletonized body
     graph: sp.csr_array  # (N, N) edge lengths incl. bridges between touching parts
+    normals: FloatArray  # (N, 3) outward unit vertex normals (each part oriented by its volume)
     notes: tuple[str, ...]
 
 
@@ -292,7 +293,21 @@ def _prepare(
         shape=(n, n),
     )
     in_body = body[comp] & referenced
-    return _Prepared(v, f, weld, in_body, graph, tuple(notes))
+    # Outward normals: a part with negative signed volume faces inward; flip it.
+    a, bb, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    fn = np.cross(bb - a, c - a)
+    vol = np.bincount(
+        comp[f[:, 0]], weights=np.einsum("ij,ij->i", a, np.cross(bb, c)), minlength=n_comp
+    )
+    flip = vol[comp[f[:, 0]]] < 0
+    fn[flip] *= -1
+    if np.any(vol[body] < 0):
+        notes.append("inward-facing part(s) found: treated as outward")
+    vn = np.zeros_like(v)
+    for j in range(3):
+        np.add.at(vn, f[:, j], fn)
+    vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-300)
+    return _Prepared(v, f, weld, in_body, graph, vn, tuple(notes))
 
 
 def _vertex_areas(v: FloatArray, f: IntArray) -> FloatArray:
@@ -516,6 +531,9 @@ def extract_skeleton(
         smooth = _smooth(pts, 3 if len(chain) > 4 else 0)
         link_pts.append(_resample(smooth, spacing))
     link_pts = [_centre_chain(p, v[body_idx], band) for p in link_pts]
+    link_pts, n_moved = _keep_inside(link_pts, v[body_idx], prep.normals[body_idx], diag)
+    if n_moved:
+        notes.append(f"{n_moved} link point(s) outside the surface moved to medial centres")
     # Nodes sit on the chains' ends: an end/joint is the mean of its chains' endpoints.
     node_pos = cen[node_ids].copy()
     acc = np.zeros_like(node_pos)
@@ -714,6 +732,41 @@ def _centre_chain(points: FloatArray, surface: FloatArray, band: float) -> Float
         if np.linalg.norm(off) < 0.5 * r:
             p[i] = q + 0.5 * off
     return _smooth(p, 2)
+
+
+def _keep_inside(
+    links: list[FloatArray], surface: FloatArray, normals: FloatArray, diag: float
+) -> tuple[list[FloatArray], int]:
+    """Move chain points that lie outside the surface to the medial ball centre nearby.
+
+    Outside = on the outer side of the nearest vertex's normal.  The replacement is the centre
+    of the largest ball touching the surface at that vertex and empty of other vertices (the
+    shrinking-ball construction, Ma, Bae, Choi 2012), which is inside and centred.
+    """
+    tree = cKDTree(surface)
+    pts = np.concatenate(links)
+    _, near = tree.query(pts)
+    out = np.einsum("ij,ij->i", pts - surface[near], normals[near]) > 0
+    if not np.any(out):
+        return links, 0
+    q = surface[near[out]]
+    n = normals[near[out]]
+    r = np.full(q.shape[0], 0.25 * diag)
+    for _ in range(24):
+        c = q - n * r[:, None]
+        d, x = tree.query(c)
+        xs = surface[x]
+        dq = q - xs
+        den = 2.0 * np.einsum("ij,ij->i", dq, n)
+        shrink = (d < r * (1 - 1e-6)) & (den > 1e-12 * diag) & (x != near[out])
+        if not np.any(shrink):
+            break
+        r_new = np.einsum("ij,ij->i", dq, dq) / np.where(den > 0, den, 1.0)
+        r = np.where(shrink, np.minimum(r, r_new), r)
+    pts = pts.copy()
+    pts[np.flatnonzero(out)] = q - n * r[:, None]
+    split = np.cumsum([p.shape[0] for p in links])[:-1]
+    return [p.copy() for p in np.split(pts, split)], int(out.sum())
 
 
 def _connection_cuts(
