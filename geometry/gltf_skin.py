@@ -1,0 +1,531 @@
+"""Reading skins and animations of glTF 2.0 files as a :class:`Rig` and :class:`Clip` s.
+
+The skin's joints become the rig's joints (parent = nearest ancestor node that is also a joint),
+rest frames ``D_j`` are the inverse of the inverse bind matrices, and the weights come from
+``JOINTS_0``/``WEIGHTS_0`` of every primitive, merged in the vertex order of
+:func:`geometry.gltf_io.read_gltf_mesh`.  Animations are evaluated through the whole node tree
+(TRS channels, ``LINEAR``/``STEP``/``CUBICSPLINE``), sampled at a fixed rate and turned into
+per-joint local rotations in the rest axes plus a root translation (the :class:`Pose` model).
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section IV: v' = sum_i w_i M_i D_i^-1 v.
+Khronos glTF 2.0 specification, sections 3.7.3 (skins) and 3.11 (animations).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import logging
+import struct
+import urllib.parse
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial.transform import Rotation
+
+from geometry.animation import Clip, slerp
+from geometry.errors import MeshReadError
+from geometry.gltf_io import read_accessor, read_gltf_mesh
+from geometry.mesh import TriMesh
+from geometry.rig import Rig, local_rest_transforms
+from geometry.types import FloatArray, IntArray
+
+logger = logging.getLogger(__name__)
+
+
+class GltfSkinError(MeshReadError):
+    """A glTF file has no usable skin or animation."""
+
+
+_NORMALIZED_SCALE = {5121: 255.0, 5123: 65535.0, 5120: 127.0, 5122: 32767.0}
+
+
+class _Obj:
+    """Attribute view of a JSON object: missing keys read as ``None``, as pygltflib's fields."""
+
+    def __init__(self, d: dict) -> None:
+        self.__dict__.update({k: _wrap(v) for k, v in d.items()})
+
+    def __getattr__(self, name: str):
+        return None
+
+
+def _wrap(v):
+    if isinstance(v, dict):
+        return _Obj(v)
+    if isinstance(v, list):
+        return [_wrap(x) for x in v]
+    return v
+
+
+class _Gltf:
+    """The few parts of a glTF document this module reads, parsed with the standard library.
+
+    pygltflib decodes every JSON object into dataclasses, which takes seconds for an animation
+    library with thousands of accessors; plain ``json`` takes milliseconds.  The attribute names
+    are pygltflib's, so :func:`geometry.gltf_io.read_accessor` works on it unchanged.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self._path = path
+        try:
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise MeshReadError(
+                f"{path.name}: cannot read the file ({exc.strerror or exc})"
+            ) from None
+        self._blob: bytes | None = None
+        try:
+            if raw[:4] == b"glTF":
+                _, _, total = struct.unpack_from("<4sII", raw, 0)
+                pos, doc = 12, None
+                while pos + 8 <= min(total, len(raw)):
+                    length, kind = struct.unpack_from("<II", raw, pos)
+                    chunk = raw[pos + 8 : pos + 8 + length]
+                    if kind == 0x4E4F534A:
+                        doc = json.loads(chunk.decode("utf-8"))
+                    elif kind == 0x004E4942:
+                        self._blob = chunk
+                    pos += 8 + length
+                if doc is None:
+                    raise ValueError("no JSON chunk")
+            else:
+                doc = json.loads(raw.decode("utf-8"))
+        except (ValueError, UnicodeDecodeError, struct.error) as exc:
+            raise MeshReadError(f"{path.name}: not a readable glTF file ({exc})") from None
+        for key in ("accessors", "bufferViews", "buffers", "nodes", "meshes", "skins",
+                    "animations", "scenes"):
+            setattr(self, key, _wrap(doc.get(key, [])))
+        self.scene = doc.get("scene")
+        self._cache: dict[str, bytes] = {}
+
+    def binary_blob(self) -> bytes | None:
+        return self._blob
+
+    def get_data_from_buffer_uri(self, uri: str) -> bytes | None:
+        if uri not in self._cache:
+            if uri.startswith("data:"):
+                self._cache[uri] = base64.b64decode(uri.split(",", 1)[1])
+            else:
+                target = self._path.parent / urllib.parse.unquote(uri)
+                try:
+                    self._cache[uri] = target.read_bytes()
+                except OSError as exc:
+                    raise MeshReadError(
+                        f"{self._path.name}: cannot read its buffer {uri!r} ({exc.strerror})"
+                    ) from None
+        return self._cache[uri]
+
+
+def _load(path: Path) -> _Gltf:
+    return _Gltf(path)
+
+
+def _node_trs(node) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Translation (3,), rotation quaternion xyzw (4,), scale (3,) of a node's rest transform."""
+    if node.matrix:
+        m = np.asarray(node.matrix, dtype=np.float64).reshape(4, 4).T
+        s = np.linalg.norm(m[:3, :3], axis=0)
+        r = m[:3, :3] / np.where(s > 0, s, 1.0)
+        if np.linalg.det(r) < 0:
+            s[0] = -s[0]
+            r[:, 0] = -r[:, 0]
+        return m[:3, 3].copy(), Rotation.from_matrix(r).as_quat(), s
+    t = np.asarray(node.translation or (0.0, 0.0, 0.0), dtype=np.float64)
+    q = np.asarray(node.rotation or (0.0, 0.0, 0.0, 1.0), dtype=np.float64)
+    s = np.asarray(node.scale or (1.0, 1.0, 1.0), dtype=np.float64)
+    return t, q / np.linalg.norm(q), s
+
+
+def _compose(t: FloatArray, q: FloatArray, s: FloatArray) -> FloatArray:
+    """``(..., 4, 4)`` matrices ``T R S`` from ``(..., 3)``, ``(..., 4)``, ``(..., 3)``."""
+    shape = t.shape[:-1]
+    m = np.zeros((*shape, 4, 4))
+    m[..., :3, :3] = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(*shape, 3, 3)
+    m[..., :3, :3] *= s[..., None, :]
+    m[..., :3, 3] = t
+    m[..., 3, 3] = 1.0
+    return m
+
+
+@dataclass(frozen=True)
+class _Structure:
+    parent_node: IntArray  # (n_nodes,) parent node index, -1 for none
+    order: tuple[int, ...]  # nodes of the default scene, parents first
+    joint_nodes: tuple[int, ...]  # rig joint i <- node joint_nodes[i], in rig order
+    names: tuple[str, ...]
+    inverse_bind: FloatArray  # (J, 4, 4) per joint_nodes entry
+
+
+def _structure(gltf, path: Path) -> _Structure:
+    n = len(gltf.nodes)
+    parent = np.full(n, -1, dtype=np.int64)
+    for i, node in enumerate(gltf.nodes):
+        for c in node.children or []:
+            parent[c] = i
+    if not gltf.skins:
+        raise GltfSkinError(
+            f"{path.name}: the glTF file has no skin (no skeleton): open it as a plain mesh and "
+            "rig it automatically instead"
+        )
+    scene_index = gltf.scene if gltf.scene is not None else 0
+    roots = gltf.scenes[scene_index].nodes if gltf.scenes else list(np.flatnonzero(parent < 0))
+    order: list[int] = []
+    stack = list(reversed(roots))
+    while stack:
+        i = stack.pop()
+        order.append(i)
+        stack.extend(reversed(gltf.nodes[i].children or []))
+    # Union of the joints of every skin, each with its inverse bind matrix.
+    ibm: dict[int, FloatArray] = {}
+    for skin in gltf.skins:
+        if skin.inverseBindMatrices is not None:
+            mats = read_accessor(gltf, skin.inverseBindMatrices, path).astype(np.float64)
+            mats = mats.reshape(-1, 4, 4).transpose(0, 2, 1)  # column-major in the file
+        else:
+            mats = np.tile(np.eye(4), (len(skin.joints), 1, 1))
+        if mats.shape[0] != len(skin.joints):
+            raise GltfSkinError(f"{path.name}: a skin has {len(skin.joints)} joints but "
+                                f"{mats.shape[0]} inverse bind matrices")
+        for j, m in zip(skin.joints, mats):
+            if not 0 <= j < n:
+                raise GltfSkinError(f"{path.name}: a skin joint refers to a missing node")
+            ibm.setdefault(int(j), m)
+    in_scene = set(order)
+    joints = [i for i in order if i in ibm] + [i for i in ibm if i not in in_scene]
+    names: list[str] = []
+    for i in joints:
+        base = gltf.nodes[i].name or f"node{i}"
+        nm, k = base, 1
+        while nm in names:
+            k += 1
+            nm = f"{base}.{k}"
+        names.append(nm)
+    return _Structure(parent, tuple(order), tuple(joints), tuple(names),
+                      np.stack([ibm[i] for i in joints]))
+
+
+def _joint_parents(st: _Structure) -> IntArray:
+    index = {node: j for j, node in enumerate(st.joint_nodes)}
+    parents = np.full(len(st.joint_nodes), -1, dtype=np.int64)
+    for j, node in enumerate(st.joint_nodes):
+        p = int(st.parent_node[node])
+        while p >= 0 and p not in index:
+            p = int(st.parent_node[p])
+        parents[j] = index.get(p, -1)
+    return parents
+
+
+def _skinned_primitives(gltf, path: Path):
+    """Yield ``(node_index, primitive)`` in the order :func:`read_gltf_mesh` merges them."""
+    scene_index = gltf.scene if gltf.scene is not None else 0
+    roots = gltf.scenes[scene_index].nodes if gltf.scenes else list(range(len(gltf.nodes)))
+    stack = list(roots)
+    while stack:
+        ni = stack.pop()
+        node = gltf.nodes[ni]
+        if node.mesh is not None:
+            for prim in gltf.meshes[node.mesh].primitives:
+                if prim.mode not in (None, 4) or prim.attributes.POSITION is None:
+                    continue
+                yield ni, prim
+        stack.extend(node.children or [])
+
+
+def _weights_of(gltf, acc_index: int, path: Path) -> FloatArray:
+    acc = gltf.accessors[acc_index]
+    w = read_accessor(gltf, acc_index, path).astype(np.float64)
+    if acc.componentType in _NORMALIZED_SCALE:
+        w /= _NORMALIZED_SCALE[acc.componentType]
+    return w
+
+
+def read_gltf_rig(path: str | Path) -> tuple[TriMesh, Rig]:
+    """The skinned mesh and its rig from a glTF file.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.gltf`` or ``.glb`` with at least one skin.
+
+    Returns
+    -------
+    mesh : TriMesh
+        As :func:`geometry.gltf_io.read_gltf_mesh` returns it (bind pose, all primitives).
+    rig : Rig
+        Skin joints ordered parents-first, ``rest_frames = inverse(inverseBindMatrices)``,
+        weights ``(n_vertices, J)`` with rows summing to one.  Vertices of a primitive without
+        weights follow the nearest joint above their node (or the first root) rigidly.
+
+    Raises
+    ------
+    GltfSkinError
+        When the file has no skin, or its skin data are inconsistent.
+    MeshReadError
+        When the file cannot be read.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section IV; glTF 2.0 specification 3.7.3.
+    """
+    path = Path(path)
+    gltf = _load(path)
+    st = _structure(gltf, path)
+    mesh = read_gltf_mesh(path)
+    rest = np.linalg.inv(st.inverse_bind)
+    parents = _joint_parents(st)
+    joint_of_node = {node: j for j, node in enumerate(st.joint_nodes)}
+    rows: list[IntArray] = []
+    cols: list[IntArray] = []
+    vals: list[FloatArray] = []
+    blocks: list[FloatArray] = []
+    offset = 0
+    for ni, prim in _skinned_primitives(gltf, path):
+        count = gltf.accessors[prim.attributes.POSITION].count
+        blocks.append(read_accessor(gltf, prim.attributes.POSITION, path))
+        skin = gltf.nodes[ni].skin
+        vids = np.arange(offset, offset + count)
+        got = False
+        if skin is not None:
+            skin_joints = np.array(
+                [joint_of_node[int(j)] for j in gltf.skins[skin].joints], dtype=np.int64)
+            for k in range(4):
+                ja = getattr(prim.attributes, f"JOINTS_{k}", None)
+                wa = getattr(prim.attributes, f"WEIGHTS_{k}", None)
+                if ja is None or wa is None:
+                    continue
+                ji = read_accessor(gltf, ja, path).astype(np.int64)
+                wv = _weights_of(gltf, wa, path)
+                if ji.shape != wv.shape or ji.shape[0] != count:
+                    raise GltfSkinError(f"{path.name}: JOINTS_{k} and WEIGHTS_{k} disagree")
+                if ji.size and (ji.min() < 0 or ji.max() >= skin_joints.size):
+                    raise GltfSkinError(f"{path.name}: a JOINTS_{k} index is out of range")
+                keep = wv > 0
+                rows.append(np.repeat(vids, ji.shape[1])[keep.ravel()])
+                cols.append(skin_joints[ji][keep])
+                vals.append(wv[keep])
+                got = True
+        if not got:
+            p = ni
+            while p >= 0 and p not in joint_of_node:
+                p = int(st.parent_node[p])
+            j = joint_of_node.get(p, int(np.flatnonzero(parents < 0)[0]))
+            rows.append(vids)
+            cols.append(np.full(count, j))
+            vals.append(np.ones(count))
+        offset += count
+    if offset != mesh.n_vertices or not np.allclose(
+            np.concatenate(blocks), mesh.vertices, atol=1e-5 * max(mesh.bbox_diagonal, 1.0)):
+        raise GltfSkinError(f"{path.name}: the skinned primitives do not line up with the mesh "
+                            "(node transforms on skinned meshes are not supported)")
+    w = sp.coo_array(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(offset, len(st.joint_nodes)),
+    ).tocsr()
+    w.sum_duplicates()
+    sums = np.asarray(w.sum(axis=1)).ravel()
+    empty = np.flatnonzero(sums <= 0)
+    if empty.size:
+        logger.warning("%s: %d vertices have no weight; bound to the root", path.name, empty.size)
+        root = int(np.flatnonzero(parents < 0)[0])
+        w = (w + sp.csr_array((np.ones(empty.size), (empty, np.full(empty.size, root))),
+                              shape=w.shape)).tocsr()
+        sums[empty] = 1.0
+    w = sp.csr_array(sp.diags_array(1.0 / sums) @ w)
+    rig = Rig.sorted(list(st.names), parents, rest, w)
+    logger.debug("%s: %d joints, %d vertices", path.name, rig.n_joints, mesh.n_vertices)
+    return mesh, rig
+
+
+def _sample(interp: str, times: FloatArray, values: FloatArray, at: FloatArray,
+            rotation: bool) -> FloatArray:
+    """Evaluate one animation sampler at ``at`` (clamped to its key range)."""
+    k = times.size
+    if interp == "CUBICSPLINE":
+        vals = values.reshape(k, 3, -1)
+        a_in, v, b_out = vals[:, 0], vals[:, 1], vals[:, 2]
+    else:
+        v = values.reshape(k, -1)
+    if k == 1:
+        return np.repeat(v[:1], at.size, axis=0)
+    i = np.clip(np.searchsorted(times, at, side="right") - 1, 0, k - 2)
+    dt = times[i + 1] - times[i]
+    s = np.clip((at - times[i]) / dt, 0.0, 1.0)
+    if interp == "STEP":
+        out = np.where((at >= times[i + 1])[:, None], v[i + 1], v[i])
+    elif interp == "CUBICSPLINE":
+        s2, s3 = s * s, s * s * s
+        h = [2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2]
+        out = (h[0][:, None] * v[i] + (h[1] * dt)[:, None] * b_out[i]
+               + h[2][:, None] * v[i + 1] + (h[3] * dt)[:, None] * a_in[i + 1])
+        if rotation:
+            out /= np.linalg.norm(out, axis=1, keepdims=True)
+    elif rotation:
+        out = slerp(v[i], v[i + 1], s)
+    else:
+        out = (1 - s)[:, None] * v[i] + s[:, None] * v[i + 1]
+    return out
+
+
+def _infer_fps(inputs: list[FloatArray]) -> float:
+    steps = np.concatenate([np.diff(t) for t in inputs if t.size > 1] or [np.zeros(0)])
+    steps = steps[steps > 1e-6]
+    if steps.size == 0:
+        return 30.0
+    fps = 1.0 / float(np.median(steps))
+    return float(round(fps)) if abs(fps - round(fps)) < 0.01 * fps else fps
+
+
+def read_gltf_animations(path: str | Path, rig: Rig, *, fps: float | None = None) -> list[Clip]:
+    """The animations of a glTF file as clips of ``rig``.
+
+    Parameters
+    ----------
+    path : str or Path
+    rig : Rig
+        The rig of the same file (:func:`read_gltf_rig`); joints are matched by name.
+    fps : float, optional
+        Sample rate; by default the key spacing of the file (snapped to a whole rate).
+
+    Returns
+    -------
+    list of Clip
+        One per glTF animation, samples from its first to its last key time (times start at 0).
+        Translations of non-root joints and scales are not part of the pose model and are
+        dropped (logged).
+
+    Raises
+    ------
+    GltfSkinError
+        When the file has no skin, or the rig's joints are not the file's.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-C; glTF 2.0 specification 3.11.
+    """
+    path = Path(path)
+    gltf = _load(path)
+    st = _structure(gltf, path)
+    node_of_name = dict(zip(st.names, st.joint_nodes))
+    missing = [nm for nm in rig.names if nm not in node_of_name]
+    if missing:
+        raise GltfSkinError(f"{path.name}: the rig's joints {missing[:3]} are not in this file")
+    joint_nodes = np.array([node_of_name[nm] for nm in rig.names])
+    n_nodes = len(gltf.nodes)
+    rest_trs = [_node_trs(nd) for nd in gltf.nodes]
+    lrest = local_rest_transforms(rig)
+    parsed = []
+    for ai, anim in enumerate(gltf.animations or []):
+        samplers = []
+        for ch in anim.channels or []:
+            if ch.target is None or ch.target.node is None or ch.target.path not in (
+                    "translation", "rotation", "scale"):
+                continue  # morph weights and pointer extensions are not part of a rig pose
+            if not 0 <= ch.target.node < n_nodes:
+                raise GltfSkinError(f"{path.name}: an animation channel targets a missing node")
+            smp = anim.samplers[ch.sampler]
+            t_in = read_accessor(gltf, smp.input, path).astype(np.float64).ravel()
+            out = read_accessor(gltf, smp.output, path).astype(np.float64)
+            acc = gltf.accessors[smp.output]
+            if acc.normalized and acc.componentType in _NORMALIZED_SCALE:
+                out /= _NORMALIZED_SCALE[acc.componentType]
+            if t_in.size == 0:
+                continue
+            samplers.append((ch.target.node, ch.target.path, smp.interpolation or "LINEAR",
+                             t_in, out))
+        name = anim.name or f"Animation {ai}"
+        if not samplers:
+            logger.warning("%s: animation %r has no node channels; skipped", path.name, name)
+            continue
+        parsed.append((name, samplers))
+    # One rate for the whole file: a two-key clip ("Rest Pose") says nothing about the rate.
+    file_rate = fps or _infer_fps([s[3] for _, smps in parsed for s in smps])
+    clips: list[Clip] = []
+    for name, samplers in parsed:
+        rate = file_rate
+        t0 = min(float(s[3][0]) for s in samplers)
+        t1 = max(float(s[3][-1]) for s in samplers)
+        count = round((t1 - t0) * rate) + 1
+        at = t0 + np.arange(count) / rate
+        trs = {i: [np.tile(x, (count, 1)) for x in rest_trs[i]] for i in range(n_nodes)}
+        for node, what, interp, t_in, out in samplers:
+            slot = {"translation": 0, "rotation": 1, "scale": 2}[what]
+            trs[node][slot] = _sample(interp, t_in, out, at, what == "rotation")
+        world = np.zeros((n_nodes, count, 4, 4))
+        for i in st.order:
+            local = _compose(*trs[i])
+            p = st.parent_node[i]
+            world[i] = local if p < 0 else world[p] @ local
+        target = world[joint_nodes]  # (J, T, 4, 4): M_j must equal the node's world transform
+        rot = np.zeros((count, rig.n_joints, 4))
+        ours = np.zeros_like(target)
+        for j in range(rig.n_joints):
+            p = rig.parents[j]
+            base = rig.rest_frames[j] if p < 0 else ours[p] @ lrest[j]
+            rel = np.linalg.solve(np.broadcast_to(base, target[j].shape), target[j])
+            r = Rotation.from_matrix(_orthonormal(rel[:, :3, :3]))
+            rot[:, j] = r.as_quat()
+            m = np.broadcast_to(base, target[j].shape).copy()
+            m[:, :3, :3] = m[:, :3, :3] @ r.as_matrix()
+            if p < 0:
+                m[:, :3, 3] = target[j][:, :3, 3]
+            ours[j] = m
+        root = int(rig.roots[0])
+        translation = target[root][:, :3, 3] - rig.rest_frames[root][:3, 3]
+        translation += _moved_joint_offset(rig, target, ours, path.name, name)
+        # Keep consecutive quaternions on one hemisphere so sample-to-sample slerps are short.
+        flip = np.sum(rot[1:] * rot[:-1], axis=2) < 0
+        sign = np.cumprod(np.where(flip, -1.0, 1.0), axis=0)
+        rot[1:] *= sign[..., None]
+        clips.append(Clip(name, rate, at - t0, rot, translation, rig.names))
+        logger.debug("%s: clip %r, %d samples at %g fps", path.name, name, count, rate)
+    return clips
+
+
+def _moved_joint_offset(rig: Rig, target: FloatArray, ours: FloatArray, file: str,
+                        clip: str) -> FloatArray:
+    """Root offset that carries a translated joint below the root to its animated place.
+
+    Blender rigs often keep a static ``root`` and animate the translation of the ``Hips`` joint
+    below it.  The pose model translates roots only; when every joint between the root and the
+    translated joint has a single child, moving the root by the joint's offset moves exactly that
+    chain, so the skin (which the chain above the hips does not carry) follows the file.
+    """
+    residual = target[:, :, :3, 3] - ours[:, :, :3, 3]  # (J, T, 3)
+    scale = max(float(np.ptp(rig.positions, axis=0).max()), 1e-12)
+    moved = np.flatnonzero(np.abs(residual).max(axis=(1, 2)) > 1e-7 * scale)
+    if moved.size == 0:
+        return np.zeros((*target.shape[1:2], 3))
+    k = int(moved[0])
+    chain, p = [], int(rig.parents[k])
+    while p >= 0:
+        chain.append(p)
+        p = int(rig.parents[p])
+    simple = chain and chain[-1] == int(rig.roots[0]) and all(
+        rig.children(c).size == 1 for c in chain)
+    others = [int(m) for m in moved if m != k and not _is_below(rig, int(m), k)]
+    if not simple or others:
+        logger.warning("%s: clip %r translates joints below the root; those translations are "
+                       "dropped", file, clip)
+        return np.zeros((*target.shape[1:2], 3))
+    return residual[k]
+
+
+def _is_below(rig: Rig, j: int, k: int) -> bool:
+    while j >= 0:
+        if j == k:
+            return True
+        j = int(rig.parents[j])
+    return False
+
+
+def _orthonormal(m: FloatArray) -> FloatArray:
+    """Nearest rotations of ``(..., 3, 3)`` matrices (polar decomposition by SVD)."""
+    u, _, vt = np.linalg.svd(m)
+    d = np.sign(np.linalg.det(u @ vt))
+    u[..., :, 2] *= d[..., None]
+    return u @ vt
