@@ -20,8 +20,9 @@ Why this core
 
 Steps (each reported to ``progress``)
 -------------------------------------
-1. *Repair*: vertices are welded; separate parts (eyes, teeth, limbs modelled as separate
-   pieces) are bridged into the body when they touch it (within ``bridge_tol``), others ignored.
+1. *Repair*: :func:`geometry.repair.repair_mesh` (weld, orient, fill small holes), faces on
+   non-manifold edges dropped; separate parts (eyes, teeth, limbs modelled as separate pieces)
+   are bridged into the body when they touch it (within ``bridge_tol``), others ignored.
 2. *Refine*: edges longer than half a band are split (low-poly meshes) so bands are rings.
 3. *Geodesics*: Dijkstra on the edge graph from a diameter end (a limb tip found by a double
    sweep).
@@ -55,6 +56,7 @@ from scipy.spatial import cKDTree
 
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
+from geometry.repair import repair_mesh
 from geometry.skeleton.graph import Linkage, NodeKind, Skeleton
 from geometry.types import BoolArray, FloatArray, IntArray, ProgressFn
 
@@ -214,7 +216,6 @@ def _prepare(
 ) -> _Prepared:
     diag = mesh.bbox_diagonal
     notes: list[str] = []
-    _report(progress, 0)
     f0 = mesh.faces
     keep = _manifold_faces(f0)
     if not keep.all():
@@ -396,11 +397,16 @@ def extract_skeleton(
     Chen, Wu, Lin, Su (2009), section III-A.
     """
     _check_fit(mesh)
+    input_mesh = mesh
+    _report(progress, 0)
+    repaired = repair_mesh(mesh)
+    mesh = repaired.mesh
+    _check_fit(mesh)
     diag = mesh.bbox_diagonal
     band = band_width * diag
     prep = _prepare(mesh, band, bridge_tol, progress)
     v, graph = prep.vertices, prep.graph
-    notes = list(prep.notes)
+    notes = [r.message for r in repaired.records] + list(prep.notes)
     body_idx = np.flatnonzero(prep.in_body)
 
     # --- geodesics from a diameter end (double sweep): a limb tip, never a saddle.
@@ -612,7 +618,6 @@ def extract_skeleton(
     vp_ref = np.zeros(n)
     vl_ref[body_idx] = comp_link_r[node_of[body_idx]]
     vp_ref[body_idx] = comp_param_r[node_of[body_idx]]
-    n_in = mesh.n_vertices
     vl = vl_ref[prep.weld]
     vp = vp_ref[prep.weld]
     missing = vl < 0
@@ -628,7 +633,16 @@ def extract_skeleton(
         _, idx = tree.query(mesh.vertices[missing])
         vl[missing] = np.concatenate(s_link)[idx]
         vp[missing] = np.concatenate(s_par)[idx]
-    assert vl.shape == (n_in,)
+    # back to the input's vertex indices (repair may weld or drop vertices)
+    vmap = repaired.vertex_map
+    vl_in = np.where(vmap >= 0, vl[np.maximum(vmap, 0)], -1)
+    vp_in = np.where(vmap >= 0, vp[np.maximum(vmap, 0)], 0.0)
+    if np.any(vmap < 0):
+        samples = np.concatenate([lk.points for lk in links])
+        s_link = np.concatenate([np.full(lk.points.shape[0], i) for i, lk in enumerate(links)])
+        _, idx = cKDTree(samples).query(input_mesh.vertices[vmap < 0])
+        vl_in[vmap < 0] = s_link[idx]
+    vl, vp = vl_in, vp_in
 
     com = _centre_of_mass(mesh)
     cand = np.flatnonzero(kinds_arr == NodeKind.JOINT)
