@@ -1,0 +1,413 @@
+"""Bones from the skeleton: each linkage's curve sampled into a chain of joints with rest frames.
+
+The rig built here has
+
+- one ``root`` joint at ``skeleton.root`` (a hub, it carries no skin weight);
+- for every linkage, walked away from the root, joints ``L{l}_0 .. L{l}_{k-1}`` at the starts of
+  its ``k`` bones (``L{l}_0`` sits on the linkage's first node), chained parent to child;
+- a tip joint ``E{node}`` at every end node, closing the last bone of its linkage (no weight).
+
+At a node where several linkages leave, each outgoing chain starts with its own joint (all at the
+node, all children of the incoming chain's last joint), so posing one limb never drags its
+siblings.  Each joint's rest frame has its local ``+y`` axis along the curve tangent at the joint
+(Blender's bone convention) and a roll carried along the chain by parallel transport (the minimal
+rotation between consecutive tangents), so the frames do not twist along a limb.
+
+Sampling uses :func:`geometry.skeleton.curves.fit_limb_curve` when that module is present, and an
+arc-length resampling of the linkage polyline otherwise (:func:`_sample_linkage` is the one place
+that decides).
+
+References
+----------
+Chen, Wu, Lin, Su (2009), sections III-B (limb curves; rotation from the change of tangent
+direction) and IV (dress-pose frames D_i).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from geometry.errors import GeometryError
+from geometry.rig import Pose, Rig, forward_kinematics
+from geometry.skeleton.graph import NodeKind, Skeleton
+from geometry.types import FloatArray, IntArray
+
+logger = logging.getLogger(__name__)
+
+#: Default bone count bounds per linkage.
+MIN_BONES, MAX_BONES = 1, 6
+#: A bone is added for every this much turning of the limb curve (radians).
+TURN_PER_BONE = np.pi / 6
+
+
+@dataclass(frozen=True, eq=False)
+class SkeletonBones:
+    """A rig built from a skeleton, with the joint <-> linkage correspondence.
+
+    Attributes
+    ----------
+    rig : Rig
+    joint_linkage : (J,) int64
+        Linkage each joint lies on, ``-1`` for the root hub.
+    joint_param : (J,) float64
+        Arc-length fraction of the joint along its linkage, from the linkage's ``start`` node
+        to its ``end`` node (so a linkage walked end -> start has decreasing params).
+    chains : tuple of (k_l + 1,) int64 arrays
+        Per linkage (indexed like ``skeleton.linkages``), the joints along it in parent -> child
+        order, including the joint that closes the last bone (a tip, or the first joint of a
+        child chain, or -1 where a linkage was dropped to break a cycle: then the chain is empty).
+    reversed_linkage : (L,) bool
+        True where the linkage was walked from ``end`` to ``start``.
+    """
+
+    rig: Rig
+    joint_linkage: IntArray
+    joint_param: FloatArray
+    chains: tuple[IntArray, ...]
+    reversed_linkage: np.ndarray
+
+
+def _try_curve_sampler():  # pragma: no cover - depends on the other stage being present
+    try:
+        from geometry.skeleton import curves  # type: ignore[attr-defined]
+    except ImportError:
+        return None
+    return getattr(curves, "fit_limb_curve", None)
+
+
+def _polyline_sample(points: FloatArray, ts: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Positions and unit tangents at arc-length fractions ``ts`` of a polyline."""
+    seg = np.diff(points, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    keep = seg_len > 1e-12 * max(float(seg_len.max(initial=0.0)), 1e-300)
+    if not np.any(keep):
+        raise GeometryError("a skeleton linkage has zero length; merge its two nodes")
+    pts = np.vstack([points[:1], points[1:][keep]])
+    seg = np.diff(pts, axis=0)
+    seg_len = np.linalg.norm(seg, axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg_len)])
+    s /= s[-1]
+    pos = np.column_stack([np.interp(ts, s, pts[:, c]) for c in range(3)])
+    # Tangent: central difference over a window of a few percent of the length, which smooths
+    # the kinks of a raw polyline without needing a fitted curve.
+    h = 0.05
+    lo = np.column_stack([np.interp(np.clip(ts - h, 0, 1), s, pts[:, c]) for c in range(3)])
+    hi = np.column_stack([np.interp(np.clip(ts + h, 0, 1), s, pts[:, c]) for c in range(3)])
+    tan = hi - lo
+    tan /= np.maximum(np.linalg.norm(tan, axis=1, keepdims=True), 1e-300)
+    return pos, tan
+
+
+def _sample_linkage(points: FloatArray, ts: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Positions ``(k, 3)`` and unit tangents ``(k, 3)`` at arc-length fractions ``ts``."""
+    fit = _try_curve_sampler()
+    if fit is not None:
+        try:
+            curve = fit(points)
+            pos, tan = _curve_sample(curve, ts)
+            return pos, tan
+        except Exception as exc:  # the curve module is young: fall back, but say so
+            logger.warning("limb curve fit failed (%s); using the polyline", exc)
+    return _polyline_sample(points, ts)
+
+
+def _curve_sample(curve: object, ts: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Sample a ``LimbCurve`` by arc-length fraction (duck-typed on its public methods)."""
+    to_param = getattr(curve, "param_at_arclength", None)
+    u = to_param(ts) if to_param is not None else ts
+    pos = np.asarray(curve.evaluate(u), dtype=np.float64).reshape(-1, 3)  # type: ignore[attr-defined]
+    tan = np.asarray(curve.tangent(u), dtype=np.float64).reshape(-1, 3)  # type: ignore[attr-defined]
+    tan /= np.maximum(np.linalg.norm(tan, axis=1, keepdims=True), 1e-300)
+    return pos, tan
+
+
+def default_bone_count(points: FloatArray, reference_length: float) -> int:
+    """Bones a linkage needs: one per ``reference_length`` of length and one per 30° of turning.
+
+    Parameters
+    ----------
+    points : (p, 3) float64
+        The linkage polyline.
+    reference_length : float
+        Length that one straight bone may span (a fraction of the skeleton's size).
+    """
+    seg = np.diff(points, axis=0)
+    length = float(np.linalg.norm(seg, axis=1).sum())
+    _, tan = _polyline_sample(points, np.linspace(0, 1, 17))
+    turn = float(np.arccos(np.clip(np.einsum("ij,ij->i", tan[:-1], tan[1:]), -1, 1)).sum())
+    n_len = int(np.ceil(length / max(reference_length, 1e-300) - 1e-9))
+    n_turn = int(np.ceil(turn / TURN_PER_BONE - 1e-9))
+    return int(np.clip(max(n_len, n_turn, 1), MIN_BONES, MAX_BONES))
+
+
+def minimal_rotation(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``(..., 3, 3)`` rotations taking unit vectors ``a`` to ``b`` with no twist about them."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    a2 = a.reshape(-1, 3)
+    b2 = b.reshape(-1, 3)
+    axis = np.cross(a2, b2)
+    s = np.linalg.norm(axis, axis=1)
+    c = np.einsum("ij,ij->i", a2, b2)
+    angle = np.arctan2(s, c)
+    # Antiparallel vectors: any axis perpendicular to a is minimal; pick a stable one.
+    anti = (s < 1e-12) & (c < 0)
+    if np.any(anti):
+        helper = np.where(np.abs(a2[anti, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+        axis[anti] = np.cross(a2[anti], helper)
+    norm = np.linalg.norm(axis, axis=1, keepdims=True)
+    axis = np.where(norm > 1e-300, axis / np.maximum(norm, 1e-300), 0.0)
+    rot = Rotation.from_rotvec(axis * angle[:, None]).as_matrix()
+    return rot.reshape((*a.shape[:-1], 3, 3))
+
+
+def _frame_from_axis(y: FloatArray, parent_rot: FloatArray | None) -> FloatArray:
+    """Rotation whose +y is ``y``: parallel transport of ``parent_rot`` (or a fixed seed)."""
+    if parent_rot is None:
+        return minimal_rotation(np.array([0.0, 1.0, 0.0]), y)
+    return minimal_rotation(parent_rot[:, 1], y) @ parent_rot
+
+
+def build_bones(
+    skeleton: Skeleton,
+    *,
+    bones_per_linkage: int | dict[int, int] | None = None,
+) -> SkeletonBones:
+    """Sample every skeleton linkage into a chain of bones.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    bones_per_linkage : int or dict of int -> int, optional
+        Bones per linkage: one count for all, or per linkage index (others get the default).
+        Default: from the limb's length and curvature (:func:`default_bone_count`).
+
+    Returns
+    -------
+    SkeletonBones
+
+    Raises
+    ------
+    GeometryError
+        If the skeleton has no linkages or a bone count is not positive.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-B (limb curves) and IV.
+    """
+    if not skeleton.linkages:
+        raise GeometryError("the skeleton has no linkages; extract a skeleton first")
+    n_links = len(skeleton.linkages)
+    ext = np.ptp(np.vstack([lk.points for lk in skeleton.linkages]), axis=0)
+    reference = 0.2 * float(np.linalg.norm(ext))
+
+    def count(link: int) -> int:
+        if isinstance(bones_per_linkage, dict) and link in bones_per_linkage:
+            k = int(bones_per_linkage[link])
+        elif isinstance(bones_per_linkage, int | np.integer):
+            k = int(bones_per_linkage)
+        else:
+            k = default_bone_count(skeleton.linkages[link].points, reference)
+        if k < 1:
+            raise GeometryError(f"linkage {link} needs at least one bone, got {k}")
+        return k
+
+    adjacency: list[list[tuple[int, int]]] = [[] for _ in range(skeleton.n_nodes)]
+    for li, lk in enumerate(skeleton.linkages):
+        adjacency[lk.start].append((li, lk.end))
+        adjacency[lk.end].append((li, lk.start))
+
+    names: list[str] = ["root"]
+    parents: list[int] = [-1]
+    rots: list[FloatArray] = []
+    pos: list[FloatArray] = [skeleton.nodes[skeleton.root]]
+    j_link: list[int] = [-1]
+    j_param: list[float] = [0.0]
+    chains: list[IntArray] = [np.zeros(0, dtype=np.int64)] * n_links
+    reversed_link = np.zeros(n_links, dtype=bool)
+    # The joint whose bone ends at each node (the hub for the root).
+    node_joint = {skeleton.root: 0}
+    visited_link = np.zeros(n_links, dtype=bool)
+    queue = deque([skeleton.root])
+    seen_node = {skeleton.root}
+    root_rot: FloatArray | None = None
+    pending_tip: list[tuple[int, int]] = []  # (linkage, node) of ends to close
+    while queue:
+        node = queue.popleft()
+        for li, other in sorted(adjacency[node]):
+            if visited_link[li]:
+                continue
+            visited_link[li] = True
+            if other in seen_node:
+                logger.warning("skeleton linkage %d closes a cycle; it gets no bones", li)
+                continue
+            lk = skeleton.linkages[li]
+            rev = lk.start != node
+            reversed_link[li] = rev
+            pts = lk.points[::-1] if rev else lk.points
+            k = count(li)
+            ts = np.linspace(0.0, 1.0, k + 1)
+            p, _ = _sample_linkage(pts, ts)
+            p[0] = skeleton.nodes[node]
+            p[-1] = skeleton.nodes[other]
+            # Bone axis = chord direction: then a joint's +y points exactly at its child, which
+            # makes posing by positions and the bind-time bone segments agree.
+            chord = np.diff(p, axis=0)
+            chord /= np.maximum(np.linalg.norm(chord, axis=1, keepdims=True), 1e-300)
+            parent = node_joint[node]
+            chain = []
+            prot = rots[parent - 1] if parent > 0 else root_rot
+            for b in range(k):
+                rot = _frame_from_axis(chord[b], prot)
+                if parent == 0 and root_rot is None:
+                    root_rot = rot
+                names.append(f"L{li}_{b}")
+                parents.append(parent)
+                rots.append(rot)
+                pos.append(p[b])
+                j_link.append(li)
+                j_param.append(float(1.0 - ts[b]) if rev else float(ts[b]))
+                parent = len(names) - 1
+                chain.append(parent)
+                prot = rot
+            chains[li] = np.array(chain, dtype=np.int64)
+            node_joint[other] = parent
+            seen_node.add(other)
+            queue.append(other)
+            if skeleton.kinds[other] == NodeKind.END or len(adjacency[other]) == 1:
+                pending_tip.append((li, other))
+    for li, node in pending_tip:
+        last = int(chains[li][-1])
+        names.append(f"E{node}")
+        parents.append(last)
+        rots.append(rots[last - 1])
+        pos.append(skeleton.nodes[node])
+        j_link.append(li)
+        j_param.append(0.0 if reversed_link[li] else 1.0)
+    # Close every chain with the joint at its far end (a tip or the first joint of a child
+    # chain; all of them sit on the far node).
+    parents_arr = np.array(parents, dtype=np.int64)
+    full_chains = []
+    for li in range(n_links):
+        c = chains[li]
+        if c.size:
+            kids = np.flatnonzero(parents_arr == c[-1])
+            c = np.append(c, kids[0] if kids.size else -1)
+        full_chains.append(c.astype(np.int64))
+    frames = np.tile(np.eye(4), (len(names), 1, 1))
+    frames[0, :3, :3] = root_rot if root_rot is not None else np.eye(3)
+    frames[1:, :3, :3] = np.array(rots)
+    frames[:, :3, 3] = np.array(pos)
+    unreached = int((~visited_link).sum())
+    if unreached:
+        logger.warning(
+            "%d skeleton linkages are not connected to the root; they get no bones", unreached
+        )
+    rig = Rig(tuple(names), parents_arr, frames)
+    return SkeletonBones(
+        rig=rig,
+        joint_linkage=np.array(j_link, dtype=np.int64),
+        joint_param=np.array(j_param),
+        chains=tuple(full_chains),
+        reversed_linkage=reversed_link,
+    )
+
+
+def rig_from_skeleton(
+    skeleton: Skeleton, *, bones_per_linkage: int | dict[int, int] | None = None
+) -> Rig:
+    """The rig of :func:`build_bones` (without the correspondence tables).
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    bones_per_linkage : int or dict of int -> int, optional
+
+    Returns
+    -------
+    Rig
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), sections III-B and IV.
+    """
+    return build_bones(skeleton, bones_per_linkage=bones_per_linkage).rig
+
+
+def pose_from_chain_positions(
+    rig: Rig,
+    chain_joints: IntArray | list[int],
+    new_positions: FloatArray,
+    *,
+    base_pose: Pose | None = None,
+) -> Pose:
+    """Rotate a chain of joints so its joints reach new positions (bone directions only).
+
+    Each bone ``chain[i] -> chain[i+1]`` is turned by the minimal rotation from its current to
+    its new direction (no twist about the bone), in parent-to-child order, so the result is the
+    paper's "rotation from the change of tangent direction".  Bone lengths are kept; only the
+    directions of ``new_positions`` matter.  When ``chain[0]`` is a root, the root translation
+    moves it to ``new_positions[0]``.
+
+    Parameters
+    ----------
+    rig : Rig
+    chain_joints : (k + 1,) int
+        Joints, each the parent of the next.
+    new_positions : (k + 1, 3) float64
+        Target world positions of those joints.
+    base_pose : Pose, optional
+        Pose to start from (default: the rest pose); joints off the chain keep their rotation.
+
+    Returns
+    -------
+    Pose
+
+    Raises
+    ------
+    GeometryError
+        If the joints are not a parent -> child chain or the shapes disagree.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-B.
+    """
+    chain = np.asarray(chain_joints, dtype=np.int64)
+    target = np.asarray(new_positions, dtype=np.float64)
+    if chain.ndim != 1 or chain.size < 2 or target.shape != (chain.size, 3):
+        raise GeometryError(
+            f"a chain needs k+1 >= 2 joints and (k+1, 3) positions, got {chain.shape}, "
+            f"{target.shape}"
+        )
+    if np.any((chain < 0) | (chain >= rig.n_joints)):
+        raise GeometryError("a chain joint index is outside the rig")
+    if np.any(rig.parents[chain[1:]] != chain[:-1]):
+        raise GeometryError("the chain's joints must each be the parent of the next")
+    pose = base_pose if base_pose is not None else Pose.identity(rig.n_joints)
+    quats = pose.rotations.copy()
+    translation = pose.translation.copy()
+    if rig.parents[chain[0]] < 0:
+        world = forward_kinematics(rig, pose)
+        translation = translation + target[0] - world[chain[0], :3, 3]
+        pose = Pose(quats, translation)
+    for i in range(chain.size - 1):
+        j, c = int(chain[i]), int(chain[i + 1])
+        world = forward_kinematics(rig, pose)
+        cur = world[c, :3, 3] - world[j, :3, 3]
+        new = target[i + 1] - target[i]
+        if np.linalg.norm(cur) < 1e-12 or np.linalg.norm(new) < 1e-12:
+            continue
+        delta = minimal_rotation(cur / np.linalg.norm(cur), new / np.linalg.norm(new))
+        # M_j = A R_j with A = M_parent D_parent^-1 D_j; want M_j' = delta M_j on rotations.
+        mj = world[j, :3, :3]
+        local = Rotation.from_quat(quats[j]).as_matrix()
+        a_rot = mj @ local.T
+        new_local = a_rot.T @ delta @ mj
+        quats[j] = Rotation.from_matrix(new_local).as_quat()
+        pose = Pose(quats, translation)
+    return pose

@@ -1,0 +1,339 @@
+"""Linear blend skinning and dual-quaternion skinning with a precompute/solve split.
+
+Both methods move rest-pose (dress-pose) vertices with the per-joint matrices
+``S_j = M_j D_j^-1`` of :func:`geometry.rig.skinning_matrices`.
+
+- LBS: ``v' = sum_j w_j S_j v``.  The precompute folds weights and homogeneous rest positions into
+  one sparse ``(n, 4J)`` matrix ``A`` (``A[i, 4j+b] = w_ij vh_i[b]``); a frame is then one sparse
+  product ``A @ S`` with the ``(4J, 3)`` stack of the transposed top rows of the ``S_j``.
+- DQS (Kavan et al. 2007): each ``S_j`` becomes a unit dual quaternion; a vertex blends its joints'
+  dual quaternions, each sign-aligned with the vertex's dominant joint (antipodality), normalizes
+  and applies the result.  The signs depend on the frame but only through the pairs (dominant
+  joint, other joint) that occur in the weights, so the blend is again one sparse product whose
+  values are the weights times a per-frame gather of pair signs.
+
+No Python loop over vertices or influences runs per frame.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section IV: v' = sum_i w_i M_i D_i^-1 v.
+Kavan, Collins, Zara, O'Sullivan (2007), "Skinning with Dual Quaternions", I3D.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from geometry.errors import GeometryError
+from geometry.types import FloatArray, IntArray
+
+logger = logging.getLogger(__name__)
+
+
+def _check_inputs(vertices: FloatArray, weights: sp.csr_array) -> tuple[FloatArray, sp.csr_array]:
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise GeometryError(f"vertices must be (n, 3), got {v.shape}")
+    w = sp.csr_array(weights, dtype=np.float64)
+    if w.shape[0] != v.shape[0]:
+        raise GeometryError(
+            f"the weights have {w.shape[0]} rows for {v.shape[0]} vertices; bind the skin again"
+        )
+    w = w.copy()
+    w.sum_duplicates()
+    w.eliminate_zeros()
+    w.sort_indices()
+    if np.any(w.data < 0):
+        raise GeometryError("skin weights must be non-negative; bind the skin again")
+    # Rows are renormalized: weights read from files sum to one only to ~1e-6, which would
+    # break the exact rest pose.
+    s = np.asarray(w.sum(axis=1)).ravel()
+    counts = np.diff(w.indptr)
+    w.data /= np.repeat(np.where(s > 0, s, 1.0), counts)
+    return v, w
+
+
+def _check_matrices(matrices: FloatArray, n_joints: int) -> FloatArray:
+    m = np.asarray(matrices, dtype=np.float64)
+    if m.shape != (n_joints, 4, 4):
+        raise GeometryError(f"expected ({n_joints}, 4, 4) skinning matrices, got {m.shape}")
+    return m
+
+
+def padded_influences(weights: sp.csr_array) -> tuple[IntArray, FloatArray]:
+    """Weights as fixed-width slots, largest first.
+
+    Parameters
+    ----------
+    weights : (n, J) sparse
+
+    Returns
+    -------
+    joints : (n, k) int64
+        Joint of each slot (``k`` = the largest influence count); unused slots repeat the
+        dominant joint.
+    values : (n, k) float64
+        Weight of each slot, 0 for unused slots.
+    """
+    w = sp.csr_array(weights, dtype=np.float64)
+    n = w.shape[0]
+    counts = np.diff(w.indptr)
+    k = int(counts.max()) if n else 0
+    k = max(k, 1)
+    rows = np.repeat(np.arange(n), counts)
+    # Order each row's entries by descending weight: sort by (row, -value).
+    order = np.lexsort((-w.data, rows))
+    slot = np.arange(w.nnz) - np.repeat(w.indptr[:-1], counts)
+    joints = np.zeros((n, k), dtype=np.int64)
+    values = np.zeros((n, k))
+    joints[rows, slot] = w.indices[order]
+    values[rows, slot] = w.data[order]
+    # Unused slots point at the dominant joint so gathers stay in range and signs stay +1.
+    unused = np.arange(k)[None, :] >= counts[:, None]
+    joints[unused] = np.broadcast_to(joints[:, :1], joints.shape)[unused]
+    return joints, values
+
+
+@dataclass(frozen=True, eq=False)
+class LbsData:
+    """Precomputed linear blend skinning of one mesh and weight matrix.
+
+    Attributes
+    ----------
+    blend : (n, 4J) scipy.sparse.csr_array
+        ``w_ij`` times the homogeneous rest position of vertex ``i`` in columns ``4j..4j+3``.
+    n_joints : int
+    """
+
+    blend: sp.csr_array
+    n_joints: int
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.blend.shape[0])
+
+
+def lbs_precompute(vertices: FloatArray, weights: sp.csr_array) -> LbsData:
+    """Precompute linear blend skinning.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Rest-pose positions.
+    weights : (n, J) sparse
+        Non-negative skin weights; each non-empty row is rescaled to sum to one.
+
+    Returns
+    -------
+    LbsData
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section IV.
+    """
+    v, w = _check_inputs(vertices, weights)
+    n, n_joints = w.shape
+    counts = np.diff(w.indptr)
+    rows = np.repeat(np.arange(n), counts)
+    vh = np.hstack([v, np.ones((n, 1))])
+    data = (w.data[:, None] * vh[rows]).ravel()
+    cols = (4 * w.indices[:, None] + np.arange(4)[None, :]).ravel()
+    indptr = np.concatenate([[0], np.cumsum(4 * counts)])
+    blend = sp.csr_array((data, cols, indptr), shape=(n, 4 * n_joints))
+    return LbsData(blend=blend, n_joints=n_joints)
+
+
+def stack_matrices(matrices: FloatArray) -> FloatArray:
+    """``(4J, 3)`` stack ``S[4j+b, a] = matrices[j, a, b]`` that :func:`lbs_solve` multiplies by."""
+    m = np.asarray(matrices, dtype=np.float64)
+    return np.ascontiguousarray(m[:, :3, :].transpose(0, 2, 1).reshape(-1, 3))
+
+
+def lbs_solve(data: LbsData, matrices: FloatArray) -> FloatArray:
+    """Deform the mesh by linear blend skinning.
+
+    Parameters
+    ----------
+    data : LbsData
+    matrices : (J, 4, 4) float64
+        ``M_j D_j^-1`` per joint (:func:`geometry.rig.skinning_matrices`).
+
+    Returns
+    -------
+    (n, 3) float64
+        Deformed positions.
+    """
+    m = _check_matrices(matrices, data.n_joints)
+    return np.asarray(data.blend @ stack_matrices(m))
+
+
+def lbs_reference(vertices: FloatArray, weights: sp.csr_array, matrices: FloatArray) -> FloatArray:
+    """The plain numpy form of LBS: a loop over influence slots (baseline and cross-check).
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+    weights : (n, J) sparse
+    matrices : (J, 4, 4) float64
+
+    Returns
+    -------
+    (n, 3) float64
+    """
+    v, w = _check_inputs(vertices, weights)
+    m = _check_matrices(matrices, w.shape[1])
+    joints, values = padded_influences(w)
+    out = np.zeros_like(v)
+    for k in range(joints.shape[1]):
+        mk = m[joints[:, k]]
+        out += values[:, k, None] * (np.einsum("nab,nb->na", mk[:, :3, :3], v) + mk[:, :3, 3])
+    return out
+
+
+# --------------------------------------------------------------------------- dual quaternions
+
+
+def _quat_mul(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Hamilton product of ``(..., 4)`` quaternions stored ``(w, x, y, z)``."""
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def matrices_to_dual_quaternions(matrices: FloatArray) -> FloatArray:
+    """Unit dual quaternions of rigid ``(J, 4, 4)`` transforms.
+
+    Returns
+    -------
+    (J, 8) float64
+        Real part ``(w, x, y, z)`` then dual part ``(w, x, y, z)``.  Any scale or shear in the
+        matrices is dropped (DQS blends rigid motions only).
+    """
+    from scipy.spatial.transform import Rotation
+
+    m = np.asarray(matrices, dtype=np.float64)
+    # Project onto the nearest rotation so slightly non-orthogonal input stays well defined.
+    u, _, vt = np.linalg.svd(m[:, :3, :3])
+    r = u @ vt
+    det = np.linalg.det(r)
+    if np.any(det < 0):
+        raise GeometryError("DQS needs rotations; a skinning matrix is a reflection")
+    xyzw = Rotation.from_matrix(r).as_quat()
+    qr = np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
+    t = np.concatenate([np.zeros((m.shape[0], 1)), m[:, :3, 3]], axis=1)
+    qd = 0.5 * _quat_mul(t, qr)
+    return np.concatenate([qr, qd], axis=1)
+
+
+@dataclass(frozen=True, eq=False)
+class DqsData:
+    """Precomputed dual-quaternion skinning.
+
+    Attributes
+    ----------
+    vertices : (n, 3) float64
+        Rest positions.
+    weights : (n, J) csr_array
+        Canonical weights (sorted indices, no zeros).
+    pair_a, pair_b : (P,) int64
+        The distinct (dominant joint, joint) pairs that occur in the weights.
+    entry_pair : (nnz,) int64
+        Pair index of each stored weight.
+    """
+
+    vertices: FloatArray
+    weights: sp.csr_array
+    pair_a: IntArray
+    pair_b: IntArray
+    entry_pair: IntArray
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.weights.shape[1])
+
+
+def dqs_precompute(vertices: FloatArray, weights: sp.csr_array) -> DqsData:
+    """Precompute dual-quaternion skinning.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+    weights : (n, J) sparse
+
+    Returns
+    -------
+    DqsData
+
+    References
+    ----------
+    Kavan et al. (2007), "Skinning with Dual Quaternions".
+    """
+    v, w = _check_inputs(vertices, weights)
+    n, n_joints = w.shape
+    counts = np.diff(w.indptr)
+    rows = np.repeat(np.arange(n), counts)
+    dominant = np.zeros(n, dtype=np.int64)
+    if w.nnz:
+        # argmax per row without a loop: the entry with the largest (row, value) in each row.
+        order = np.lexsort((w.data, rows))
+        last = np.cumsum(counts) - 1
+        has = counts > 0
+        dominant[has] = w.indices[order[last[has]]]
+    key = dominant[rows] * n_joints + w.indices
+    uniq, entry_pair = np.unique(key, return_inverse=True)
+    v.flags.writeable = False
+    return DqsData(
+        vertices=v,
+        weights=w,
+        pair_a=(uniq // n_joints).astype(np.int64),
+        pair_b=(uniq % n_joints).astype(np.int64),
+        entry_pair=entry_pair.astype(np.int64).ravel(),
+    )
+
+
+def dqs_solve(data: DqsData, matrices: FloatArray) -> FloatArray:
+    """Deform the mesh by dual-quaternion skinning.
+
+    Parameters
+    ----------
+    data : DqsData
+    matrices : (J, 4, 4) float64
+        Rigid ``M_j D_j^-1`` per joint.
+
+    Returns
+    -------
+    (n, 3) float64
+    """
+    m = _check_matrices(matrices, data.n_joints)
+    dq = matrices_to_dual_quaternions(m)
+    # Antipodality: flip a joint's quaternion when it lies in the other hemisphere from the
+    # vertex's dominant joint, so the blend takes the short way round.
+    sign = np.where(np.einsum("pi,pi->p", dq[data.pair_a, :4], dq[data.pair_b, :4]) < 0, -1.0, 1.0)
+    w = data.weights
+    signed = sp.csr_array((w.data * sign[data.entry_pair], w.indices, w.indptr), shape=w.shape)
+    b = np.asarray(signed @ dq)
+    norm = np.linalg.norm(b[:, :4], axis=1, keepdims=True)
+    if np.any(norm < 1e-12):
+        raise GeometryError("DQS blend vanished at a vertex (opposite rotations of equal weight)")
+    b /= norm
+    r, d = b[:, :4], b[:, 4:]
+    rw, rv = r[:, :1], r[:, 1:]
+    dw, dv = d[:, :1], d[:, 1:]
+    v = data.vertices
+    # Rotation of v by unit quaternion r: v + 2 rv x (rv x v + rw v).
+    rotated = v + 2.0 * np.cross(rv, np.cross(rv, v) + rw * v)
+    # Translation of a unit dual quaternion: 2 (rw dv - dw rv + rv x dv).
+    trans = 2.0 * (rw * dv - dw * rv + np.cross(rv, dv))
+    return rotated + trans
