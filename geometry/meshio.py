@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 import re
 import struct
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -604,6 +605,8 @@ _PLY_SIZES = {
 
 def _read_ply(path: Path, data: bytes) -> tuple[FloatArray, IntArray]:
     """PLY through pymeshlab, after checking the header and, for binary files, the size."""
+    if not data.startswith(b"ply"):
+        raise _Bad("not a PLY file (it does not start with 'ply'); open a mesh file")
     end = data.find(b"end_header")
     if end < 0:
         raise _Bad("the PLY header has no 'end_header': the file is truncated or damaged")
@@ -656,7 +659,13 @@ def _read_ply(path: Path, data: bytes) -> tuple[FloatArray, IntArray]:
 
     ms = pymeshlab.MeshSet()
     try:
-        ms.load_new_mesh(str(path))
+        if path.suffix.lower() == ".ply":
+            ms.load_new_mesh(str(path))
+        else:  # pymeshlab picks its importer by suffix
+            with tempfile.TemporaryDirectory() as tmp:
+                copy = Path(tmp) / "mesh.ply"
+                copy.write_bytes(data)
+                ms.load_new_mesh(str(copy))
     except pymeshlab.PyMeshLabException as exc:
         detail = " ".join(str(exc).split())
         detail = detail.split("Error details:")[-1].strip()

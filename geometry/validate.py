@@ -90,7 +90,8 @@ class ValidationReport:
     surface_area : float
         Sum of face areas.
     genus : int or None
-        Total genus of a watertight, oriented 2-manifold (sum over parts); ``None`` otherwise.
+        Total genus (sum over parts) of a watertight 2-manifold, from Euler's formula assuming it
+        is orientable; ``None`` otherwise.
     euler_characteristic : int
         ``V - E + F`` over referenced vertices.
     """
@@ -322,27 +323,29 @@ def face_components(faces: IntArray, n_vertices: int) -> tuple[int, IntArray]:
 def duplicate_vertex_map(
     vertices: FloatArray, candidates: BoolArray | None = None, *, tolerance: float = 0.0
 ) -> IntArray:
-    """Lowest index of the group of coincident vertices each vertex belongs to.
+    """The vertex each vertex is welded into (itself when it is not welded).
+
+    Coincident vertices form groups; within a group, the ``candidates`` and the first other
+    vertex merge into the lowest-index one of them, and the remaining non-candidates stay apart.
+    With candidates = vertices on open edges, a seam split closes up (also where it meets a
+    vertex inside a surface), while two closed surfaces touching at a point stay separate.
 
     Parameters
     ----------
     vertices : (n, 3) float64
     candidates : (n,) bool, optional
-        Only these vertices are grouped (the others map to themselves).
+        Vertices that may always merge; default all.
     tolerance : float
         Vertices closer than this are coincident (``0``: exactly equal positions).
 
     Returns
     -------
     (n,) int64
-        ``rep[i] == i`` for the first vertex of each group.
+        ``rep[i] == i`` for every vertex that survives; others give the survivor's index.
     """
     n = vertices.shape[0]
-    finite = np.isfinite(vertices).all(axis=1)
-    if candidates is not None:
-        finite &= candidates
     rep = np.arange(n, dtype=np.int64)
-    idx = np.flatnonzero(finite)
+    idx = np.flatnonzero(np.isfinite(vertices).all(axis=1))
     if idx.size < 2:
         return rep
     if tolerance <= 0:
@@ -351,22 +354,26 @@ def duplicate_vertex_map(
         s = pts[order]
         new = np.ones(order.size, dtype=bool)
         new[1:] = np.any(s[1:] != s[:-1], axis=1)
-        group = np.cumsum(new) - 1
-        first = np.full(int(group[-1]) + 1, np.iinfo(np.int64).max)
-        np.minimum.at(first, group, idx[order])
-        rep[idx[order]] = first[group]
-        return rep
-    from scipy.spatial import cKDTree
+        group = np.empty(idx.size, dtype=np.int64)
+        group[order] = np.cumsum(new) - 1
+    else:
+        from scipy.spatial import cKDTree
 
-    pairs = cKDTree(vertices[idx]).query_pairs(tolerance, output_type="ndarray")
-    if pairs.size == 0:
-        return rep
-    g = sp.coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])),
-                      shape=(idx.size, idx.size))
-    _, lab = connected_components(g.tocsr(), directed=False)
-    first = np.full(int(lab.max()) + 1, np.iinfo(np.int64).max)
-    np.minimum.at(first, lab, idx)
-    rep[idx] = first[lab]
+        pairs = cKDTree(vertices[idx]).query_pairs(tolerance, output_type="ndarray")
+        if pairs.size == 0:
+            return rep
+        g = sp.coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])),
+                          shape=(idx.size, idx.size))
+        _, group = connected_components(g.tocsr(), directed=False)
+    n_groups = int(group.max()) + 1
+    big = np.iinfo(np.int64).max
+    cand = np.ones(idx.size, dtype=bool) if candidates is None else candidates[idx]
+    first_other = np.full(n_groups, big)
+    np.minimum.at(first_other, group[~cand], idx[~cand])
+    merge = cand | (idx == first_other[group])
+    target = np.full(n_groups, big)
+    np.minimum.at(target, group[merge], idx[merge])
+    rep[idx[merge]] = target[group[merge]]
     return rep
 
 
@@ -504,7 +511,8 @@ def validate_mesh(mesh: TriMesh) -> ValidationReport:
     n_ref = int(referenced.sum())
     euler = n_ref - n_edges + m
     genus = None
-    if watertight and oriented and n_nm_vertices == 0 and not repeated.any():
+    # Euler's formula needs a closed 2-manifold, not a consistent orientation (as pymeshlab)
+    if watertight and n_nm_vertices == 0 and not repeated.any():
         twice = 2 * n_comp - euler
         genus = twice // 2 if twice % 2 == 0 else None
     signed_volume = float(np.nansum(vols))
