@@ -19,6 +19,8 @@ from geometry.errors import DualPoseError
 #: subcommand name -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "info": ("app.cli.info", "print the validation report of a mesh file"),
+    "skeleton": ("app.cli.skeleton", "extract a skeleton from a mesh (JSON, RigNet txt)"),
+    "eval-rig": ("app.cli.eval_rig", "score a rig or skeleton against a ground-truth rig"),
 }
 
 EXIT_USAGE = 2

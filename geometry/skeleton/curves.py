@@ -22,6 +22,7 @@ import numpy as np
 from scipy.interpolate import BSpline, make_lsq_spline
 
 from geometry.errors import GeometryError
+from geometry.skeleton.graph import Skeleton
 from geometry.types import FloatArray
 
 logger = logging.getLogger(__name__)
@@ -277,3 +278,23 @@ def fit_limb_curve(
     ctrl = np.asarray(spl.c, dtype=np.float64)
     ctrl[0], ctrl[-1] = pts[0], pts[-1]  # clamped: the end control points are the ends
     return LimbCurve(knots, ctrl, np.ones(c), k)
+
+
+def limb_curves(skeleton: Skeleton, *, ctrl_spacing: float | None = None) -> tuple[LimbCurve, ...]:
+    """One NURBS curve per linkage of a skeleton, in linkage order.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    ctrl_spacing : float, optional
+        Arc length per control point; default 4% of the skeleton's bounding-box diagonal, so
+        a limb's control-point count grows with its length (as the paper asks).
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-B.
+    """
+    if ctrl_spacing is None:
+        pts = np.concatenate([skeleton.nodes, *[lk.points for lk in skeleton.linkages]])
+        ctrl_spacing = 0.04 * float(np.linalg.norm(pts.max(0) - pts.min(0)))
+    return tuple(fit_limb_curve(lk.points, ctrl_spacing=ctrl_spacing) for lk in skeleton.linkages)

@@ -1,0 +1,91 @@
+"""``dualpose eval-rig PRED GT --mesh MESH [--json]``: score a skeleton against a ground truth.
+
+PRED and GT are RigNet ``.txt`` rigs, our skeleton ``.json`` files or glTF (``.glb``/``.gltf``)
+skins.  The report is built from independent blocks (see :data:`BLOCKS`): each takes the loaded
+inputs and returns a dict of figures; a new block (e.g. skinning metrics) is one more entry.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from geometry.errors import DualPoseError
+from geometry.mesh import TriMesh
+from geometry.meshio import load_mesh
+from geometry.rig import Rig
+from geometry.rig_metrics import inside_fraction, rig_metrics, topology_metrics
+from geometry.rignet import read_rignet
+from geometry.skeleton import Skeleton, skeleton_from_dict
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """What every metrics block gets."""
+
+    pred: Rig | Skeleton
+    gt: Rig | Skeleton
+    mesh: TriMesh
+
+
+def load_rig_like(path: str | Path, *, n_vertices: int | None = None) -> Rig | Skeleton:
+    """A rig or skeleton from ``.txt`` (RigNet), ``.json`` (skeleton) or ``.glb``/``.gltf``."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if not path.is_file():
+        raise DualPoseError(f"{path}: no such file")
+    if suffix == ".txt":
+        return read_rignet(path, n_vertices=n_vertices)
+    if suffix == ".json":
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise DualPoseError(f"{path.name}: cannot read the skeleton JSON ({exc})") from None
+        return skeleton_from_dict(data)
+    if suffix in (".glb", ".gltf"):
+        from geometry.gltf_skin import read_gltf_rig
+
+        return read_gltf_rig(path)[1]
+    raise DualPoseError(
+        f"{path.name}: unknown rig type {suffix or '(none)'}; use .txt, .json, .glb"
+    )
+
+
+def skeleton_block(inp: Inputs) -> dict[str, Any]:
+    """CD-J2J/J2B/B2B, the prediction's topology and its inside fraction."""
+    out: dict[str, Any] = dict(rig_metrics(inp.pred, inp.gt, inp.mesh))
+    out.update({f"topology_{k}": v for k, v in topology_metrics(inp.pred).items()})
+    out["inside_fraction"] = inside_fraction(inp.pred, inp.mesh)[0]
+    return out
+
+
+#: name -> block; a block returns a flat dict of JSON-ready figures.
+BLOCKS: dict[str, Callable[[Inputs], dict[str, Any]]] = {"skeleton": skeleton_block}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("pred", help="predicted rig: RigNet .txt, skeleton .json or .glb")
+    parser.add_argument("gt", help="ground-truth rig: RigNet .txt, skeleton .json or .glb")
+    parser.add_argument("--mesh", required=True, help="the mesh both rigs belong to")
+    parser.add_argument("--json", action="store_true", help="print the report as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    mesh = load_mesh(args.mesh)
+    pred = load_rig_like(args.pred, n_vertices=mesh.n_vertices)
+    gt = load_rig_like(args.gt, n_vertices=mesh.n_vertices)
+    inp = Inputs(pred, gt, mesh)
+    report: dict[str, dict[str, Any]] = {name: block(inp) for name, block in BLOCKS.items()}
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        for name, figures in report.items():
+            body = ", ".join(
+                f"{k}={v:.4f}" if isinstance(v, float) else f"{k}={v}" for k, v in figures.items()
+            )
+            print(f"{name}: {body}")
+    return 0
