@@ -71,6 +71,21 @@ python_packages() {
 
 setup() { system_packages; python_packages; }
 
+# The Khronos glTF validator (npm gltf-validator) judges exported files in the tests; it goes into
+# .tools/ (gitignored).  Without npm the export test skips and says why.
+gltf_validator() {
+  local dir="$here/.tools/gltf-validator"
+  [ -d "$dir/node_modules/gltf-validator" ] && return 0
+  if ! command -v npm >/dev/null 2>&1 || ! command -v node >/dev/null 2>&1; then
+    say "npm/node missing: the glTF export test will skip the Khronos validator (install nodejs npm)"
+    return 0
+  fi
+  say "installing the Khronos glTF validator into .tools/gltf-validator"
+  mkdir -p "$dir"
+  npm install --prefix "$dir" --no-audit --no-fund --silent gltf-validator >&2 ||
+    say "npm install gltf-validator failed: the glTF export test will fail until it is installed"
+}
+
 cmd="${1:-run}"; [ $# -gt 0 ] && shift
 case "$cmd" in
   setup) setup ;;
@@ -80,6 +95,7 @@ case "$cmd" in
     ;;
   test)
     setup
+    gltf_validator
     export QT_API=pyside6
     say "ruff"
     "$venv/bin/ruff" check app geometry widgets resources tests

@@ -1,0 +1,337 @@
+"""glTF 2.0 export (.glb / .gltf) of a skinned character and its animation clips.
+
+The rig maps one-to-one onto a glTF skin: one node per joint with the rest transform relative to
+its parent (``D_parent^-1 D_j``) as TRS, inverse bind matrices ``D_j^-1``, and per vertex the four
+largest weights (``JOINTS_0`` / ``WEIGHTS_0``).  Each :class:`geometry.animation.Clip` becomes one
+animation with a rotation channel per joint (rest rotation times the pose rotation) and a
+translation channel per root, so any glTF viewer plays what :func:`geometry.rig.forward_kinematics`
+computes.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section IV: v' = sum_i w_i M_i D_i^-1 v (linear blend skinning).
+Khronos glTF 2.0 specification, sections 3.7.3 (skins) and 3.11 (animations).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import logging
+import os
+import struct
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pygltflib
+import scipy.sparse as sp
+from scipy.spatial.transform import Rotation
+
+from geometry.animation import Clip
+from geometry.errors import DualPoseError
+from geometry.mesh import TriMesh
+from geometry.rig import Rig, local_rest_transforms
+from geometry.types import FloatArray
+
+logger = logging.getLogger(__name__)
+
+_FLOAT, _UBYTE, _USHORT, _UINT = 5126, 5121, 5123, 5125
+_ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
+MAX_INFLUENCES = 4
+
+
+class ExportError(DualPoseError):
+    """A file could not be exported."""
+
+
+def vertex_normals(mesh: TriMesh) -> FloatArray:
+    """``(n, 3)`` unit area-weighted vertex normals (``(0, 0, 1)`` for isolated vertices)."""
+    v, f = mesh.vertices, mesh.faces
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(n, f[:, k], fn)
+    length = np.linalg.norm(n, axis=1)
+    bad = length <= 1e-30
+    n[bad] = (0.0, 0.0, 1.0)
+    length[bad] = 1.0
+    return n / length[:, None]
+
+
+def top_influences(weights: sp.csr_array, k: int = MAX_INFLUENCES) -> tuple[np.ndarray, FloatArray]:
+    """The ``k`` largest weights of every vertex, renormalized to sum to one.
+
+    Parameters
+    ----------
+    weights : (n, J) csr_array
+    k : int
+
+    Returns
+    -------
+    joints : (n, k) int64
+        Joint indices, unused slots 0.
+    values : (n, k) float64
+        Weights, largest first, unused slots 0, rows summing to one (a vertex with no weight
+        gets joint 0 with weight 1).
+    """
+    w = sp.csr_array(weights)
+    w.sum_duplicates()
+    n = w.shape[0]
+    counts = np.diff(w.indptr)
+    rows = np.repeat(np.arange(n), counts)
+    keep = w.data > 0
+    rows, cols, vals = rows[keep], w.indices[keep], w.data[keep]
+    order = np.lexsort((-vals, rows))
+    rows, cols, vals = rows[order], cols[order], vals[order]
+    starts = np.searchsorted(rows, np.arange(n))
+    rank = np.arange(rows.size) - starts[rows]
+    sel = rank < k
+    joints = np.zeros((n, k), dtype=np.int64)
+    values = np.zeros((n, k))
+    joints[rows[sel], rank[sel]] = cols[sel]
+    values[rows[sel], rank[sel]] = vals[sel]
+    total = values.sum(axis=1)
+    empty = total <= 0
+    values[empty, 0] = 1.0
+    total[empty] = 1.0
+    return joints, values / total[:, None]
+
+
+def _float32_weights(values: FloatArray) -> np.ndarray:
+    """Weights as float32 whose sum is 1 to float32 precision (the validator checks it)."""
+    w = values.astype(np.float32)
+    residual = 1.0 - w.astype(np.float64).sum(axis=1)
+    w[:, 0] = (w[:, 0].astype(np.float64) + residual).astype(np.float32)
+    return w
+
+
+class _Buffer:
+    """Accumulates buffer views and accessors, 4-byte aligned."""
+
+    def __init__(self, gltf: pygltflib.GLTF2) -> None:
+        self.gltf = gltf
+        self.chunks: list[bytes] = []
+        self.size = 0
+
+    def add(self, array: np.ndarray, kind: str, component: int, *, target: int | None = None,
+            bounds: bool = False, normalized: bool = False) -> int:
+        data = np.ascontiguousarray(array).tobytes()
+        pad = (-self.size) % 4
+        if pad:
+            self.chunks.append(b"\0" * pad)
+            self.size += pad
+        self.gltf.bufferViews.append(pygltflib.BufferView(
+            buffer=0, byteOffset=self.size, byteLength=len(data), target=target))
+        self.chunks.append(data)
+        self.size += len(data)
+        count = int(array.shape[0])
+        acc = pygltflib.Accessor(bufferView=len(self.gltf.bufferViews) - 1, byteOffset=0,
+                                 componentType=component, count=count, type=kind,
+                                 normalized=True if normalized else None)
+        if bounds:
+            flat = array.reshape(count, -1).astype(np.float64)
+            acc.min = [float(x) for x in flat.min(axis=0)]
+            acc.max = [float(x) for x in flat.max(axis=0)]
+        self.gltf.accessors.append(acc)
+        return len(self.gltf.accessors) - 1
+
+    def blob(self) -> bytes:
+        pad = (-self.size) % 4
+        return b"".join(self.chunks) + b"\0" * pad
+
+
+def _decompose(m: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Translation, unit quaternion (xyzw) and scale of ``(J, 4, 4)`` rest transforms."""
+    lin = m[:, :3, :3]
+    scale = np.linalg.norm(lin, axis=1)
+    u, _, vt = np.linalg.svd(lin / scale[:, None, :])
+    rot = u @ vt
+    q = Rotation.from_matrix(rot).as_quat()
+    return m[:, :3, 3].copy(), q, scale
+
+
+def _quat_mul(a: FloatArray, b: FloatArray) -> FloatArray:
+    return (Rotation.from_quat(a) * Rotation.from_quat(b)).as_quat()
+
+
+def gltf_document(
+    mesh: TriMesh, rig: Rig, clips: Sequence[Clip] = ()
+) -> tuple[pygltflib.GLTF2, bytes]:
+    """The glTF document and its binary buffer (see :func:`export_gltf`)."""
+    n, nj = mesh.n_vertices, rig.n_joints
+    if rig.weights is None:
+        raise ExportError("the rig has no skin weights: bind the skin before exporting")
+    if rig.weights.shape[0] != n:
+        raise ExportError(f"the rig's weights have {rig.weights.shape[0]} rows for a mesh of "
+                          f"{n} vertices: bind the skin again")
+    if nj > 65535:
+        raise ExportError("glTF skins are limited to 65535 joints")
+    for c in clips:
+        if c.n_joints != nj:
+            raise ExportError(f"clip {c.name!r} has {c.n_joints} joints, the rig {nj}")
+    gltf = pygltflib.GLTF2(asset=pygltflib.Asset(version="2.0", generator="DualPose"))
+    buf = _Buffer(gltf)
+    pos = mesh.vertices.astype(np.float32)
+    a_pos = buf.add(pos, "VEC3", _FLOAT, target=_ARRAY_BUFFER, bounds=True)
+    a_nrm = buf.add(vertex_normals(mesh).astype(np.float32), "VEC3", _FLOAT,
+                    target=_ARRAY_BUFFER)
+    idx_type = (np.uint16, _USHORT) if n <= 65535 else (np.uint32, _UINT)
+    a_idx = buf.add(mesh.faces.reshape(-1).astype(idx_type[0]), "SCALAR", idx_type[1],
+                    target=_ELEMENT_ARRAY_BUFFER)
+    joints, values = top_influences(rig.weights)
+    j_type = (np.uint8, _UBYTE) if nj <= 256 else (np.uint16, _USHORT)
+    a_jnt = buf.add(joints.astype(j_type[0]), "VEC4", j_type[1], target=_ARRAY_BUFFER)
+    a_wgt = buf.add(_float32_weights(values), "VEC4", _FLOAT, target=_ARRAY_BUFFER)
+    ibm = np.linalg.inv(rig.rest_frames)
+    # glTF matrices are column-major; the last row must be exactly (0, 0, 0, 1).
+    ibm[:, 3, :] = (0.0, 0.0, 0.0, 1.0)
+    a_ibm = buf.add(ibm.transpose(0, 2, 1).reshape(nj, 16).astype(np.float32), "MAT4", _FLOAT)
+
+    local = local_rest_transforms(rig)
+    t_rest, q_rest, s_rest = _decompose(local)
+    for j in range(nj):
+        node = pygltflib.Node(name=rig.names[j], translation=[float(x) for x in t_rest[j]],
+                              rotation=[float(x) for x in q_rest[j]],
+                              children=[int(c) for c in rig.children(j)] or None)
+        if np.abs(s_rest[j] - 1.0).max() > 1e-6:
+            node.scale = [float(x) for x in s_rest[j]]
+        gltf.nodes.append(node)
+    mesh_node = nj
+    gltf.nodes.append(pygltflib.Node(name=mesh.name or "mesh", mesh=0, skin=0))
+    gltf.meshes.append(pygltflib.Mesh(name=mesh.name or "mesh", primitives=[pygltflib.Primitive(
+        attributes=pygltflib.Attributes(POSITION=a_pos, NORMAL=a_nrm, JOINTS_0=a_jnt,
+                                        WEIGHTS_0=a_wgt),
+        indices=a_idx, mode=4)]))
+    roots = [int(r) for r in rig.roots]
+    gltf.skins.append(pygltflib.Skin(name="skeleton", joints=list(range(nj)),
+                                     inverseBindMatrices=a_ibm,
+                                     skeleton=roots[0] if len(roots) == 1 else None))
+    gltf.scenes.append(pygltflib.Scene(name="Scene", nodes=[mesh_node, *roots]))
+    gltf.scene = 0
+
+    for clip in clips:
+        if clip.n_frames == 0:
+            continue
+        times = clip.times - clip.times[0]
+        a_t = buf.add(times.astype(np.float32), "SCALAR", _FLOAT, bounds=True)
+        anim = pygltflib.Animation(name=clip.name or "Animation", samplers=[], channels=[])
+        q = _quat_mul(np.repeat(q_rest[None], clip.n_frames, axis=0).reshape(-1, 4),
+                      clip.rotations.reshape(-1, 4)).reshape(clip.n_frames, nj, 4)
+        # Same hemisphere sample to sample, so engines that lerp quaternions take the short way.
+        flip = np.sum(q[1:] * q[:-1], axis=2) < 0
+        q[1:] *= np.cumprod(np.where(flip, -1.0, 1.0), axis=0)[..., None]
+        for j in range(nj):
+            a_q = buf.add(q[:, j].astype(np.float32), "VEC4", _FLOAT)
+            anim.samplers.append(pygltflib.AnimationSampler(input=a_t, output=a_q,
+                                                            interpolation="LINEAR"))
+            anim.channels.append(pygltflib.AnimationChannel(
+                sampler=len(anim.samplers) - 1,
+                target=pygltflib.AnimationChannelTarget(node=j, path="rotation")))
+        for r in roots:
+            tr = (t_rest[r][None] + clip.translations).astype(np.float32)
+            a_tr = buf.add(tr, "VEC3", _FLOAT)
+            anim.samplers.append(pygltflib.AnimationSampler(input=a_t, output=a_tr,
+                                                            interpolation="LINEAR"))
+            anim.channels.append(pygltflib.AnimationChannel(
+                sampler=len(anim.samplers) - 1,
+                target=pygltflib.AnimationChannelTarget(node=r, path="translation")))
+        gltf.animations.append(anim)
+    blob = buf.blob()
+    gltf.buffers.append(pygltflib.Buffer(byteLength=len(blob)))
+    return gltf, blob
+
+
+def _glb_bytes(doc: dict, blob: bytes) -> bytes:
+    js = json.dumps(doc, separators=(",", ":")).encode("utf-8")
+    js += b" " * ((-len(js)) % 4)
+    bin_chunk = blob + b"\0" * ((-len(blob)) % 4)
+    total = 12 + 8 + len(js) + 8 + len(bin_chunk)
+    return b"".join([
+        struct.pack("<4sII", b"glTF", 2, total),
+        struct.pack("<II", len(js), 0x4E4F534A), js,
+        struct.pack("<II", len(bin_chunk), 0x004E4942), bin_chunk,
+    ])
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise ExportError(f"cannot write {path}: {exc.strerror or exc} (choose another folder)"
+                          ) from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise ExportError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
+def export_gltf(
+    path: str | Path,
+    mesh: TriMesh,
+    rig: Rig,
+    clips: Sequence[Clip] = (),
+    *,
+    binary: bool | None = None,
+    separate_buffer: bool = False,
+) -> Path:
+    """Write a skinned character with its animations as glTF 2.0.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file, ``.glb`` or ``.gltf``.
+    mesh : TriMesh
+        The rest-pose (dress-pose) mesh.
+    rig : Rig
+        With weights ``(n_vertices, J)``; the four largest per vertex are kept, renormalized.
+    clips : sequence of Clip
+        Each becomes one animation (per-joint rotation channels, root translation channels).
+    binary : bool, optional
+        GLB container (default: when the suffix is ``.glb``).
+    separate_buffer : bool
+        For ``.gltf``: write the buffer beside it as ``<stem>.bin`` instead of embedding it as
+        base64.
+
+    Returns
+    -------
+    Path
+        The written file.  It is written to a temporary file and renamed, so an existing file is
+        never left half-written.
+
+    Raises
+    ------
+    ExportError
+        When the rig has no weights that fit the mesh, or the file cannot be written.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section IV; glTF 2.0 specification 3.7.3, 3.11.
+    """
+    path = Path(path)
+    if binary is None:
+        binary = path.suffix.lower() == ".glb"
+    if not path.parent.is_dir():
+        raise ExportError(f"cannot write {path}: the folder {path.parent} does not exist")
+    gltf, blob = gltf_document(mesh, rig, clips)
+    if binary:
+        doc = json.loads(gltf.to_json())
+        _atomic_write(path, _glb_bytes(doc, blob))
+    else:
+        if separate_buffer:
+            bin_path = path.with_suffix(".bin")
+            _atomic_write(bin_path, blob)
+            gltf.buffers[0].uri = bin_path.name
+        else:
+            gltf.buffers[0].uri = ("data:application/octet-stream;base64,"
+                                   + base64.b64encode(blob).decode("ascii"))
+        _atomic_write(path, gltf.to_json(indent=1).encode("utf-8"))
+    logger.info("exported %s: %d vertices, %d joints, %d clips", path.name, mesh.n_vertices,
+                rig.n_joints, len(clips))
+    return path

@@ -1,0 +1,219 @@
+"""glTF export: the Khronos validator finds no error; round trips through two readers."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pygltflib
+import pytest
+import scipy.sparse as sp
+from scipy.spatial.transform import Rotation
+
+from geometry.animation import Clip
+from geometry.gltf_export import ExportError, export_gltf, top_influences
+from geometry.gltf_io import read_accessor, read_gltf_mesh
+from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
+from geometry.mesh import TriMesh
+from geometry.rig import Rig, skinning_matrices
+
+REPO = Path(__file__).resolve().parents[2]
+VALIDATOR_MODULES = Path(os.environ.get("DUALPOSE_GLTF_VALIDATOR",
+                                        REPO / ".tools" / "gltf-validator" / "node_modules"))
+VALIDATE_JS = r"""
+const fs = require('fs'), path = require('path');
+const validator = require('gltf-validator');
+const file = process.argv[2];
+validator.validateBytes(new Uint8Array(fs.readFileSync(file)), {
+  uri: file,
+  externalResourceFunction: (uri) => new Promise((resolve, reject) => {
+    try { resolve(new Uint8Array(fs.readFileSync(path.join(path.dirname(file),
+                                                            decodeURIComponent(uri))))); }
+    catch (e) { reject(e.toString()); }
+  }),
+}).then((r) => console.log(JSON.stringify(r))).catch((e) => { console.error(e); process.exit(3); });
+"""
+
+
+def validate(path: Path, tmp_path: Path) -> dict:
+    """The Khronos glTF validator's report of ``path``."""
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("node is not installed: the Khronos glTF validator (npm gltf-validator) "
+                    "cannot run here")
+    if not (VALIDATOR_MODULES / "gltf-validator").is_dir():
+        pytest.fail(f"the glTF validator is missing from {VALIDATOR_MODULES}: run ./dev.sh test "
+                    "(it installs npm gltf-validator into .tools/)")
+    script = tmp_path / "validate.js"
+    script.write_text(VALIDATE_JS)
+    run = subprocess.run([node, str(script), str(path)], capture_output=True, text=True,
+                         env={**os.environ, "NODE_PATH": str(VALIDATOR_MODULES)}, timeout=120,
+                         check=False)
+    assert run.returncode == 0, run.stderr
+    return json.loads(run.stdout)
+
+
+def lbs(vertices: np.ndarray, weights: np.ndarray, skin: np.ndarray) -> np.ndarray:
+    moved = np.einsum("jab,nb->nja", skin[:, :3, :3], vertices) + skin[None, :, :3, 3]
+    return np.einsum("nj,nja->na", weights, moved)
+
+
+@pytest.fixture(scope="module")
+def fox(shared_data: Path):
+    path = shared_data / "gltf" / "m2m_fox_animations.glb"
+    mesh, rig = read_gltf_rig(path)
+    clips = [c for c in read_gltf_animations(path, rig) if c.name in ("Walk", "Jump")]
+    return mesh, rig, clips
+
+
+def _tiny_character() -> tuple[TriMesh, Rig, Clip]:
+    """A bent prism with a 3-joint chain; rest frames rotated, 6 influences on some vertices."""
+    rng = np.random.default_rng(7)
+    ring = np.array([[1, 0, 0], [-0.5, 0, 0.8], [-0.5, 0, -0.8]], dtype=float)
+    verts = np.concatenate([ring + np.array([0, y, 0]) for y in range(4)])
+    faces = []
+    for k in range(3):
+        for i in range(3):
+            a, b = k * 3 + i, k * 3 + (i + 1) % 3
+            faces += [[a, b, b + 3], [a, b + 3, a + 3]]
+    faces += [[0, 2, 1], [9, 10, 11]]
+    mesh = TriMesh(verts, np.array(faces), "prism")
+    frames = np.tile(np.eye(4), (3, 1, 1))
+    frames[:, :3, :3] = Rotation.random(3, random_state=rng).as_matrix()
+    frames[:, :3, 3] = [[0, 0, 0], [0, 1.5, 0], [0, 3, 0]]
+    dense = rng.random((12, 3)) ** 3
+    w = sp.csr_array(dense / dense.sum(axis=1, keepdims=True))
+    rig = Rig(("base", "mid", "tip"), np.array([-1, 0, 1]), frames, w)
+    q = Rotation.random(5 * 3, random_state=rng).as_quat().reshape(5, 3, 4)
+    clip = Clip("wiggle", 12.0, np.arange(5) / 12, q, rng.normal(size=(5, 3)) * 0.1, rig.names)
+    return mesh, rig, clip
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".gltf", "_bin.gltf"])
+def test_validator_reports_zero_errors(fox, tmp_path: Path, suffix: str) -> None:
+    mesh, rig, clips = fox
+    out = tmp_path / f"fox{suffix}"
+    export_gltf(out, mesh, rig, clips, separate_buffer=suffix == "_bin.gltf")
+    if suffix == "_bin.gltf":
+        assert (tmp_path / "fox_bin.bin").is_file()
+    report = validate(out, tmp_path)
+    issues = report["issues"]
+    assert issues["numErrors"] == 0, issues["messages"][:5]
+    assert issues["numWarnings"] == 0, issues["messages"][:5]
+    info = report["info"]
+    assert info["animationCount"] == 2 and info["hasSkins"] and info["totalVertexCount"] == (
+        mesh.n_vertices)
+
+
+def test_validator_tiny_character_with_many_influences(tmp_path: Path) -> None:
+    mesh, rig, clip = _tiny_character()
+    out = tmp_path / "tiny.glb"
+    export_gltf(out, mesh, rig, [clip])
+    assert validate(out, tmp_path)["issues"]["numErrors"] == 0
+
+
+def test_round_trip_through_our_reader(fox, tmp_path: Path) -> None:
+    mesh, rig, clips = fox
+    out = tmp_path / "fox.glb"
+    export_gltf(out, mesh, rig, clips)
+    mesh2, rig2 = read_gltf_rig(out)
+    diag = mesh.bbox_diagonal
+    np.testing.assert_allclose(mesh2.vertices, mesh.vertices, atol=1e-6 * diag)
+    np.testing.assert_array_equal(mesh2.faces, mesh.faces)
+    assert rig2.names == rig.names
+    np.testing.assert_array_equal(rig2.parents, rig.parents)
+    np.testing.assert_allclose(rig2.rest_frames, rig.rest_frames, atol=1e-5)
+    np.testing.assert_allclose(rig2.weights.toarray(), rig.weights.toarray(), atol=1e-6)
+    back = {c.name: c for c in read_gltf_animations(out, rig2)}
+    for clip in clips:
+        c2 = back[clip.name]
+        assert c2.n_frames == clip.n_frames and c2.fps == clip.fps
+        for k in (0, clip.n_frames // 2, clip.n_frames - 1):
+            a = lbs(mesh.vertices, rig.weights.toarray(), skinning_matrices(rig, clip.pose(k)))
+            b = lbs(mesh2.vertices, rig2.weights.toarray(),
+                    skinning_matrices(rig2, c2.pose(k)))
+            assert np.abs(a - b).max() < 1e-5 * diag
+
+
+def test_round_trip_through_pygltflib(tmp_path: Path) -> None:
+    mesh, rig, clip = _tiny_character()
+    out = tmp_path / "tiny.gltf"
+    export_gltf(out, mesh, rig, [clip])
+    g = pygltflib.GLTF2().load(str(out))
+    skin = g.skins[0]
+    assert [g.nodes[j].name for j in skin.joints] == list(rig.names)
+    ibm = read_accessor(g, skin.inverseBindMatrices, out).reshape(-1, 4, 4).transpose(0, 2, 1)
+    np.testing.assert_allclose(ibm, np.linalg.inv(rig.rest_frames), atol=1e-6)
+    prim = g.meshes[0].primitives[0]
+    pos = read_accessor(g, prim.attributes.POSITION, out)
+    np.testing.assert_allclose(pos, mesh.vertices, atol=1e-6)
+    assert g.accessors[prim.attributes.POSITION].max == pytest.approx(pos.max(axis=0).tolist())
+    ji = read_accessor(g, prim.attributes.JOINTS_0, out).astype(int)
+    wv = read_accessor(g, prim.attributes.WEIGHTS_0, out).astype(float)
+    np.testing.assert_allclose(wv.sum(axis=1), 1.0, atol=1e-6)
+    dense = np.zeros((mesh.n_vertices, rig.n_joints))
+    np.add.at(dense, (np.repeat(np.arange(mesh.n_vertices), 4), ji.ravel()), wv.ravel())
+    # Only the 4 largest of the 3 weights survive (all here), renormalized.
+    _, top = top_influences(rig.weights)
+    np.testing.assert_allclose(np.sort(dense, axis=1)[:, ::-1][:, :3], top[:, :3], atol=1e-6)
+    # An animated frame, evaluated from the file's node TRS with the glTF formula.
+    anim = g.animations[0]
+    k = 3
+    trs = {j: [np.array(g.nodes[j].translation), np.array(g.nodes[j].rotation)]
+           for j in range(rig.n_joints)}
+    for ch in anim.channels:
+        vals = read_accessor(g, anim.samplers[ch.sampler].output, out).astype(float)
+        trs[ch.target.node][0 if ch.target.path == "translation" else 1] = vals[k]
+    world = {}
+    for j in range(rig.n_joints):
+        m = np.eye(4)
+        m[:3, :3] = Rotation.from_quat(trs[j][1]).as_matrix()
+        m[:3, 3] = trs[j][0]
+        world[j] = m if rig.parents[j] < 0 else world[int(rig.parents[j])] @ m
+    skin_m = np.stack([world[j] @ ibm[j] for j in range(rig.n_joints)])
+    ours = lbs(mesh.vertices, dense, skinning_matrices(rig, clip.pose(k)))
+    theirs = lbs(pos.astype(float), dense, skin_m)
+    assert np.abs(ours - theirs).max() < 1e-5
+    assert np.abs(ours - mesh.vertices).max() > 0.1  # really posed
+
+
+def test_top_influences_keeps_largest_and_normalizes() -> None:
+    w = sp.csr_array(np.array([[0.1, 0.3, 0.05, 0.25, 0.2, 0.1], [0, 0, 0, 0, 0, 0.0],
+                               [0, 1.0, 0, 0, 0, 0]]))
+    joints, values = top_influences(w)
+    np.testing.assert_array_equal(joints[0], [1, 3, 4, 0])
+    np.testing.assert_allclose(values[0], np.array([0.3, 0.25, 0.2, 0.1]) / 0.85)
+    np.testing.assert_allclose(values[1], [1, 0, 0, 0])
+    np.testing.assert_allclose(values.sum(axis=1), 1.0)
+
+
+def test_export_overwrites_atomically(tmp_path: Path) -> None:
+    mesh, rig, clip = _tiny_character()
+    out = tmp_path / "x.glb"
+    out.write_bytes(b"old")
+    export_gltf(out, mesh, rig, [clip])
+    assert read_gltf_mesh(out).n_vertices == mesh.n_vertices
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.glb"]  # no temporary left
+
+
+def test_bad_output_is_a_clear_error(tmp_path: Path) -> None:
+    mesh, rig, _ = _tiny_character()
+    with pytest.raises(ExportError, match="does not exist"):
+        export_gltf(tmp_path / "nope" / "x.glb", mesh, rig)
+    # A folder where the file should go: the rename fails, and the folder is left as it was.
+    (tmp_path / "taken.glb").mkdir()
+    (tmp_path / "taken.glb" / "keep.txt").write_text("mine")
+    with pytest.raises(ExportError, match="cannot write"):
+        export_gltf(tmp_path / "taken.glb", mesh, rig)
+    assert (tmp_path / "taken.glb" / "keep.txt").read_text() == "mine"
+    with pytest.raises(ExportError, match="no skin weights"):
+        export_gltf(tmp_path / "y.glb", mesh, rig.with_weights(None))
+    two_joints = np.tile(np.array([0, 0, 0, 1.0]), (1, 2, 1))
+    with pytest.raises(ExportError, match="2 joints, the rig 3"):
+        export_gltf(tmp_path / "y.glb", mesh, rig, [Clip("bad", 24, [0.0], two_joints,
+                                                         np.zeros((1, 3)))])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken.glb"]
