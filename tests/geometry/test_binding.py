@@ -1,0 +1,175 @@
+"""Automatic skin binding (domain balls and bone heat) on real meshes with their GT skeletons."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.spatial.transform import Rotation
+
+import geometry.binding as binding
+from geometry.binding import bind_skin, bind_skin_result, cotangent_stiffness
+from geometry.errors import CancelledError, GeometryError
+from geometry.mesh import TriMesh
+from geometry.meshio import load_mesh
+from geometry.rig import Pose, Rig, frames_from_positions, skinning_matrices
+from geometry.rignet import read_rignet
+from geometry.skin_metrics import ground_truth_bindable, influence_precision_recall
+from geometry.skinning import lbs_precompute, lbs_solve
+
+pytestmark = pytest.mark.shared_data
+
+
+def load_pair(shared_data, name: str) -> tuple[TriMesh, Rig]:
+    mesh = load_mesh(shared_data / "meshes" / f"{name}.obj")
+    rig = read_rignet(shared_data / "rigs" / f"{name}_rig.txt", n_vertices=mesh.n_vertices)
+    return mesh, rig
+
+
+@pytest.fixture(scope="module")
+def human(shared_data):
+    mesh, rig = load_pair(shared_data, "m2m_human_male")
+    mask = ground_truth_bindable(rig)
+    results = {m: bind_skin_result(mesh, rig, method=m, bindable=mask) for m in ("domain", "heat")}
+    return mesh, rig, results
+
+
+def assert_valid(w: sp.csr_array, n: int, n_joints: int, k: int = 4) -> None:
+    assert w.shape == (n, n_joints)
+    assert np.all(w.data > 0)
+    assert np.abs(np.asarray(w.sum(axis=1)).ravel() - 1.0).max() < 1e-12
+    assert np.diff(w.indptr).max() <= k
+    assert np.diff(w.indptr).min() >= 1
+
+
+@pytest.mark.parametrize("method", ["domain", "heat"])
+def test_weights_are_valid_and_zero_weight_joints_stay_empty(human, method) -> None:
+    mesh, rig, results = human
+    w = results[method].weights
+    assert_valid(w, mesh.n_vertices, rig.n_joints)
+    col = np.asarray(w.sum(axis=0)).ravel()
+    assert np.all(col[~ground_truth_bindable(rig)] == 0)  # root on the floor, leaf tips
+    assert results[method].filled_vertices == 0
+
+
+@pytest.mark.parametrize("method", ["domain", "heat"])
+def test_influences_match_the_artist_weights(human, method) -> None:
+    _mesh, rig, results = human
+    precision, recall = influence_precision_recall(results[method].weights, rig.weights)
+    assert precision >= 0.8
+    assert recall >= 0.7
+
+
+def subtree(rig: Rig, j: int) -> np.ndarray:
+    inside = np.zeros(rig.n_joints, dtype=bool)
+    inside[j] = True
+    for k in range(j + 1, rig.n_joints):  # parents come first
+        inside[k] = inside[rig.parents[k]]
+    return inside
+
+
+@pytest.mark.parametrize("method", ["domain", "heat"])
+def test_bending_the_elbow_moves_the_forearm_rigidly_and_not_the_other_arm(human, method) -> None:
+    mesh, rig, results = human
+    w = results[method].weights
+    elbow = rig.index("lowerarm_l")
+    q = Rotation.from_euler("x", 70, degrees=True).as_quat()
+    m = skinning_matrices(rig, Pose.identity(rig.n_joints).with_rotation(elbow, q))
+    moved = lbs_solve(lbs_precompute(mesh.vertices, w), m)
+    gt = rig.weights.toarray()
+    # Forearm and hand, away from the elbow: the artist skin has them wholly on the subtree.
+    fore = subtree(rig, elbow)
+    e = rig.positions[elbow]
+    hand = rig.positions[rig.index("hand_l")]
+    far = np.linalg.norm(mesh.vertices - e, axis=1) > 0.5 * np.linalg.norm(hand - e)
+    forearm = (gt[:, fore].sum(axis=1) > 1 - 1e-6) & far
+    assert forearm.sum() > 100
+    rigid = mesh.vertices[forearm] @ m[elbow, :3, :3].T + m[elbow, :3, 3]
+    tol = 1e-9 * mesh.bbox_diagonal
+    assert np.abs(moved[forearm] - rigid).max() <= tol
+    # The right arm does not move at all.
+    right = gt[:, subtree(rig, rig.index("clavicle_r"))].sum(axis=1) > 1 - 1e-6
+    assert right.sum() > 100
+    assert np.abs(moved[right] - mesh.vertices[right]).max() <= tol
+
+
+def test_binding_is_deterministic(shared_data) -> None:
+    mesh, rig = load_pair(shared_data, "m2m_fox")
+    mask = ground_truth_bindable(rig)
+    for method in ("domain", "heat"):
+        a = bind_skin(mesh, rig, method=method, bindable=mask)
+        b = bind_skin(mesh, rig, method=method, bindable=mask)
+        assert (a != b).nnz == 0
+
+
+def test_separate_parts_are_bound_and_reported(shared_data) -> None:
+    mesh, rig = load_pair(shared_data, "m2m_fox")  # body plus two separate eyes
+    for method in ("domain", "heat"):
+        res = bind_skin_result(mesh, rig, method=method, bindable=ground_truth_bindable(rig))
+        assert_valid(res.weights, mesh.n_vertices, rig.n_joints)
+        assert any("3 separate parts" in note for note in res.notes)
+
+
+def test_max_influences_is_honoured(shared_data) -> None:
+    mesh, rig = load_pair(shared_data, "m2m_fox")
+    w = bind_skin(mesh, rig, method="heat", max_influences=2, bindable=ground_truth_bindable(rig))
+    assert_valid(w, mesh.n_vertices, rig.n_joints, k=2)
+
+
+def test_grouped_heat_solves_agree_with_one_solve_per_bone(shared_data, monkeypatch) -> None:
+    mesh, rig = load_pair(shared_data, "m2m_trex")
+    mask = ground_truth_bindable(rig)
+    grouped = bind_skin_result(mesh, rig, method="heat", bindable=mask)
+    monkeypatch.setattr(binding, "HEAT_GROUP_SEPARATION", 0)
+    exact = bind_skin_result(mesh, rig, method="heat", bindable=mask)
+    assert grouped.timings["solves"] < exact.timings["solves"]
+    l1 = np.asarray(abs(grouped.weights - exact.weights).sum(axis=1)).ravel()
+    assert l1.mean() < 0.02
+    assert np.quantile(l1, 0.99) < 0.2
+
+
+def test_degenerate_triangles_and_loose_vertices_are_handled(shared_data) -> None:
+    mesh, rig = load_pair(shared_data, "m2m_fox")
+    v = np.vstack([mesh.vertices, mesh.vertices[:1]])  # one vertex used by no triangle
+    f0 = mesh.faces[0]
+    degenerate = np.array([[f0[0], f0[1], f0[1]], [f0[0], f0[1], f0[0]]])  # zero-area faces
+    bad = TriMesh(v, np.vstack([mesh.faces, degenerate]))
+    k, _ = cotangent_stiffness(bad.vertices, bad.faces)
+    assert np.all(np.isfinite(k.data))
+    res = bind_skin_result(bad, rig, method="heat", bindable=ground_truth_bindable(rig))
+    assert_valid(res.weights, bad.n_vertices, rig.n_joints)
+    assert res.filled_vertices == 1
+    assert any("1 vertices got no weight" in note for note in res.notes)
+
+
+def test_bad_input_gives_clear_errors(shared_data) -> None:
+    mesh, rig = load_pair(shared_data, "m2m_fox")
+    with pytest.raises(GeometryError, match="no skeleton"):
+        bind_skin(mesh, None)
+    far = Rig(
+        rig.names,
+        rig.parents,
+        rig.rest_frames + np.pad(np.full((1, 3, 1), 50.0), ((0, 0), (0, 1), (3, 0))),
+    )
+    assert np.allclose(far.positions - rig.positions, 50.0)
+    with pytest.raises(GeometryError, match="outside the mesh"):
+        bind_skin(mesh, far)
+    with pytest.raises(GeometryError, match="unknown binding method"):
+        bind_skin(mesh, rig, method="magic")
+    lone = Rig(("a",), np.array([-1]), frames_from_positions(np.zeros((1, 3))))
+    with pytest.raises(GeometryError, match="no bones"):
+        bind_skin(mesh, lone)
+
+
+def test_progress_reports_and_cancels(shared_data) -> None:
+    mesh, rig = load_pair(shared_data, "m2m_fox")
+    seen: list[float] = []
+    bind_skin(mesh, rig, method="domain", progress=lambda f, _m: seen.append(f))
+    assert seen[0] == 0.0 and seen[-1] == 1.0 and np.all(np.diff(seen) >= 0)
+
+    def cancel(fraction: float, _message: str) -> None:
+        if fraction > 0.3:
+            raise CancelledError("cancelled")
+
+    with pytest.raises(CancelledError):
+        bind_skin(mesh, rig, method="heat", progress=cancel)
