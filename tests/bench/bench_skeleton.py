@@ -1,0 +1,169 @@
+"""Benchmark of skeleton extraction on every shared mesh: time per step, topology, centredness,
+and the RigNet chamfer metrics against the shared ground-truth rigs.
+
+Run: ``python -m tests.bench.bench_skeleton [NAME ...]`` (needs ../shared/data).  Timings are
+of a 2-core machine shared with other work: read them as rough, and compare the ``x dijkstra``
+column (time over one scipy Dijkstra sweep of the same mesh, measured in the same run) to see
+our cost independent of the machine's load.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from itertools import pairwise
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse import csgraph
+
+from geometry.meshio import load_mesh
+from geometry.rig_metrics import inside_fraction, rig_metrics, topology_metrics
+from geometry.rignet import read_rignet
+from geometry.skeleton import NodeKind, extract_skeleton, skeleton_to_rig
+from geometry.skeleton.extract import STEPS
+
+DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
+#: CGAL 5.5 mean-curvature skeleton on the six shared rigs (from issue 3), longest side = 1.
+CGAL_MEAN = {"cd_b2b": 0.039, "cd_j2b": 0.039}
+FLOOR_B2B, AIM_B2B = 0.035, 0.022
+#: end points we expect per mesh (limbs that read as such), for the table's check column.
+EXPECTED_ENDS = {
+    "human_man_smpl": (5, 5),
+    "m2m_human_male": (5, 5),
+    "spot": (5, 9),
+    "cat": (5, 8),
+    "armadillo_29k": (5, 8),
+    "hand_closed": (6, 6),
+    "dino_cgal": (5, 9),
+    "camel_cgal": (6, 7),
+    "elephant_cgal": (6, 9),
+    "teddy_bear_cgal": (5, 7),
+    "diplodocus_cgal": (6, 6),
+    "scorpion_100k": (11, 14),
+    "m2m_fox": (6, 8),
+    "m2m_trex": (5, 8),
+}
+
+
+def _dijkstra_time(mesh) -> float:
+    f = mesh.faces
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    w = np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1)
+    g = sp.csr_array((w, (e[:, 0], e[:, 1])), shape=(mesh.n_vertices,) * 2)
+    t = time.perf_counter()
+    csgraph.dijkstra(g, directed=False, indices=0)
+    return time.perf_counter() - t
+
+
+def bench_one(path: Path) -> dict:
+    mesh = load_mesh(path)
+    marks: list[tuple[float, str]] = []
+
+    def progress(_frac: float, msg: str) -> None:
+        marks.append((time.perf_counter(), msg.split(":")[0]))
+
+    t0 = time.perf_counter()
+    skel = extract_skeleton(mesh, progress=progress)
+    total = time.perf_counter() - t0
+    marks.append((t0 + total, "end"))
+    steps: dict[str, float] = dict.fromkeys(STEPS, 0.0)
+    for (ta, name), (tb, _) in pairwise(marks):
+        steps[name] = steps.get(name, 0.0) + tb - ta
+    row = {
+        "name": path.stem,
+        "faces": mesh.n_faces,
+        "time": total,
+        "steps": steps,
+        "x_dijkstra": total / max(_dijkstra_time(mesh), 1e-6),
+        "ends": int(np.sum(skel.kinds == NodeKind.END)),
+        "joints": int(np.sum(skel.kinds == NodeKind.JOINT)),
+        "conn": int(np.sum(skel.kinds == NodeKind.CONNECTION)),
+        "tree": topology_metrics(skel)["is_tree"],
+        "inside": inside_fraction(skel, mesh)[0],
+    }
+    rig_path = DATA / "rigs" / f"{path.stem}_rig.txt"
+    if rig_path.is_file():
+        gt = read_rignet(rig_path, n_vertices=mesh.n_vertices)
+        row.update(rig_metrics(skeleton_to_rig(skel), gt, mesh))
+    return row
+
+
+def main(argv: list[str]) -> int:
+    if not (DATA / "meshes").is_dir():
+        print(f"skipped: {DATA} is absent (the shared test data sits beside the checkout)")
+        return 0
+    paths = sorted((DATA / "meshes").glob("*.obj"))
+    if argv:
+        paths = [p for p in paths if p.stem in argv]
+    short = {
+        "repair": "rep",
+        "refine": "ref",
+        "geodesics": "geo",
+        "reeb graph": "reeb",
+        "end points": "ends",
+        "links": "link",
+        "connection points": "conn",
+        "correspondence": "corr",
+    }
+    head = (
+        f"{'mesh':18s} {'faces':>6s} {'time s':>6s} {'x dijk':>6s} "
+        + " ".join(f"{short[s]:>5s}" for s in STEPS)
+        + f" {'ends':>4s} {'exp':>5s} {'jnt':>3s} {'con':>3s} {'tree':>4s} {'inside':>6s}"
+        + f" {'J2J':>6s} {'J2B':>6s} {'B2B':>6s} {'target':>7s}"
+    )
+    print(head)
+    rows = []
+    for p in paths:
+        r = bench_one(p)
+        rows.append(r)
+        exp = EXPECTED_ENDS.get(r["name"])
+        exp_s = f"{exp[0]}-{exp[1]}" if exp else "-"
+        limit = 8.0 if r["faces"] > 75_000 else 5.0 if r["faces"] > 30_000 else None
+        target = "-" if limit is None else ("ok" if r["time"] <= limit else f">{limit:g}s")
+        metrics = (
+            f" {r['cd_j2j']:6.4f} {r['cd_j2b']:6.4f} {r['cd_b2b']:6.4f}"
+            if "cd_b2b" in r
+            else f" {'':6s} {'':6s} {'':6s}"
+        )
+        print(
+            f"{r['name']:18s} {r['faces']:6d} {r['time']:6.2f} {r['x_dijkstra']:6.0f} "
+            + " ".join(f"{r['steps'][s]:5.2f}" for s in STEPS)
+            + f" {r['ends']:4d} {exp_s:>5s} {r['joints']:3d} {r['conn']:3d}"
+            + f" {'yes' if r['tree'] else 'NO':>4s} {r['inside']:6.3f}{metrics} {target:>7s}",
+            flush=True,
+        )
+    scored = [r for r in rows if "cd_b2b" in r]
+    print()
+    print(
+        f"inside fraction: min {min(r['inside'] for r in rows):.3f}, "
+        f"meshes below 0.95: {[r['name'] for r in rows if r['inside'] < 0.95]}"
+    )
+    bad = [
+        r["name"]
+        for r in rows
+        if r["name"] in EXPECTED_ENDS
+        and not EXPECTED_ENDS[r["name"]][0] <= r["ends"] <= EXPECTED_ENDS[r["name"]][1]
+    ]
+    print(f"end points outside the expected range: {bad}")
+    if scored:
+        for key in ("cd_j2j", "cd_j2b", "cd_b2b"):
+            vals = np.array([r[key] for r in scored])
+            no_panda = np.array([r[key] for r in scored if r["name"] != "panda3d_panda"])
+            ref = CGAL_MEAN.get(key)
+            print(
+                f"mean {key.upper():7s} over {len(vals)} rigs: ours {vals.mean():.4f}"
+                + (f" (without panda {no_panda.mean():.4f})" if no_panda.size else "")
+                + (f"   CGAL MCS {ref:.3f}" if ref else "")
+            )
+        b2b = float(np.mean([r["cd_b2b"] for r in scored]))
+        print(
+            f"CD-B2B floor {FLOOR_B2B} -> {'met' if b2b <= FLOOR_B2B else 'MISSED'}; "
+            f"aim {AIM_B2B} -> {'met' if b2b <= AIM_B2B else 'not yet'}"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
