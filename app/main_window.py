@@ -14,6 +14,7 @@ from PySide6.QtGui import (
     QDragEnterEvent,
     QDropEvent,
     QKeySequence,
+    QShowEvent,
     QUndoStack,
 )
 from PySide6.QtWidgets import (
@@ -99,6 +100,7 @@ class MainWindow(QMainWindow):
         self.undo_stack = QUndoStack(self)
         self._mode = Mode.NAVIGATE
         self.error_box: QMessageBox | None = None
+        self._shown_once = False
 
         self.viewport = Viewport(self)
         self.setCentralWidget(self.viewport)
@@ -252,6 +254,12 @@ class MainWindow(QMainWindow):
         self.settings.setValue(st.KEY_AXES, self.act_axes.isChecked())
         self.settings.sync()
 
+    def showEvent(self, event: QShowEvent) -> None:
+        super().showEvent(event)
+        if not self._shown_once:
+            self._shown_once = True
+            self.viewport.setFocus(Qt.FocusReason.OtherFocusReason)
+
     def closeEvent(self, event: QCloseEvent) -> None:
         self.timeline_dock.timeline.set_playing(False)
         if self.persist_layout:
@@ -347,12 +355,12 @@ class MainWindow(QMainWindow):
             self.counts_label.setText(text)
             problems = report_problems(s.report)
             if problems:
+                n = len(problems)
                 self.problems_label.setText(
-                    f"⚠ {problems[0]}" + (f" (+{len(problems) - 1} more)" if len(problems) > 1
-                                          else "")
+                    f"⚠ {n} mesh problem{'s' if n > 1 else ''} (hover for details)"
                 )
-                self.problems_label.setToolTip("\n".join(problems))
-                self.statusBar().showMessage("Mesh problems: " + "; ".join(problems), 10000)
+                self.problems_label.setToolTip("\n\n".join(problems))
+                self.statusBar().showMessage(problems[0], 15000)
             else:
                 self.problems_label.clear()
                 self.problems_label.setToolTip("")

@@ -128,6 +128,9 @@ class StrokeCapture(QWidget):
 
     # -- events --------------------------------------------------------------------------------
     def mousePressEvent(self, event: QMouseEvent) -> None:
+        if not self._active:
+            event.ignore()
+            return
         if event.button() != Qt.MouseButton.LeftButton or self._drawing:
             event.accept()  # other buttons do nothing in sketch mode: the camera stays put
             return

@@ -182,6 +182,7 @@ class TimelineWidget(QWidget):
         lay.addLayout(top)
         lay.addWidget(self.key_track)
 
+        self._frame = 1
         self._timer = QTimer(self)
         self._timer.timeout.connect(self._advance)
         self.loop = True
@@ -201,7 +202,7 @@ class TimelineWidget(QWidget):
     # -- programmatic setters (no signals) ---------------------------------------------------------
     @property
     def frame(self) -> int:
-        return self.slider.value()
+        return self._frame
 
     @property
     def frame_range(self) -> tuple[int, int]:
@@ -220,7 +221,8 @@ class TimelineWidget(QWidget):
         with QSignalBlocker(self.slider), QSignalBlocker(self.frame_spin):
             self.slider.setValue(int(frame))
             self.frame_spin.setValue(self.slider.value())
-        self.key_track.set_current(self.slider.value())
+        self._frame = self.slider.value()
+        self.key_track.set_current(self._frame)
 
     def set_range(self, start: int, end: int) -> None:
         """Show a frame range without emitting ``range_changed``."""
@@ -260,10 +262,10 @@ class TimelineWidget(QWidget):
         return max(1, round(1000.0 / self.fps_spin.value()))
 
     def _on_user_frame(self, frame: int) -> None:
-        before = self.slider.value()
+        before = self._frame
         self.set_frame(frame)
-        if self.slider.value() != before:
-            self.frame_changed.emit(self.slider.value())
+        if self._frame != before:
+            self.frame_changed.emit(self._frame)
 
     def _on_user_range(self, _value: int) -> None:
         start, end = self.start_spin.value(), self.end_spin.value()

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 import pyvista as pv
-from PySide6.QtCore import QSize, Signal
+from PySide6.QtCore import QSize, Qt, Signal
 from PySide6.QtGui import QResizeEvent
 from PySide6.QtWidgets import QSizePolicy, QWidget
 from pyvistaqt import QtInteractor
@@ -118,6 +118,10 @@ class Viewport(QWidget):
 
         self.strokes = StrokeCapture(self.camera_state, self.plotter)
         self.strokes.stroke_started.connect(self._on_stroke_started)
+        # keyboard focus on the view goes to the overlay (Esc cancels a stroke there); the
+        # window's shortcuts (Ctrl+Z, ...) stay live because the overlay claims no shortcuts
+        self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
+        self.setFocusProxy(self.strokes)
 
         self._poly: pv.PolyData | None = None
         self._normals_op: NormalsOperator | None = None

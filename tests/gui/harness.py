@@ -1,0 +1,133 @@
+"""Fixtures that own Qt window lifetimes for the widgets, gui and rendering tiers.
+
+Every window is shown at a fixed size (a hidden QtInteractor screenshots at 300x300), closed at
+the end of its test (which closes its plotter), and the test fails if it leaves threads behind.
+GUI tests must really run: without an X server (pytest-xvfb provides one) they fail, never skip.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PySide6.QtCore import QSettings
+from PySide6.QtGui import QGuiApplication, QImage
+from PySide6.QtWidgets import QApplication, QWidget
+
+#: fixed sizes: small enough to render fast in software GL, large enough to see the character
+WINDOW_SIZE = (800, 600)
+VIEWPORT_SIZE = (480, 360)
+
+
+def _require_x_server() -> None:
+    platform = QGuiApplication.platformName()
+    if platform != "xcb":
+        pytest.fail(
+            f"GUI tests need Qt's xcb platform on an X server (pytest-xvfb starts Xvfb), "
+            f"got {platform!r}: install xvfb (./dev.sh setup) and do not pass --no-xvfb",
+            pytrace=False,
+        )
+
+
+@pytest.fixture
+def x_server(qapp: QApplication) -> QApplication:
+    _require_x_server()
+    return qapp
+
+
+@pytest.fixture
+def no_leaked_threads() -> Iterator[None]:
+    before = {t.ident for t in threading.enumerate()}
+    yield
+    leaked = [t for t in threading.enumerate() if t.ident not in before and t.is_alive()]
+    assert not leaked, f"test left threads running: {leaked}"
+
+
+@pytest.fixture(scope="session")
+def demo_loaded():
+    import resources
+    from app.controllers.mesh_controller import read_mesh_file
+
+    return read_mesh_file(resources.demo_character_path())
+
+
+@pytest.fixture
+def test_settings(tmp_path: Path) -> QSettings:
+    return QSettings(str(tmp_path / "window.ini"), QSettings.Format.IniFormat)
+
+
+def settle(qtbot, ms: int = 30) -> None:
+    """Let Qt process layout and paint events."""
+    qtbot.wait(ms)
+
+
+def grab(widget: QWidget) -> np.ndarray:
+    """A widget's pixels (3D view and overlays included) as ``(h, w, 3) uint8``."""
+    img = widget.grab().toImage().convertToFormat(QImage.Format.Format_RGB888)
+    w, h = img.width(), img.height()
+    buf = np.frombuffer(img.constBits(), dtype=np.uint8, count=img.bytesPerLine() * h)
+    return buf.reshape(h, img.bytesPerLine())[:, : 3 * w].reshape(h, w, 3).copy()
+
+
+@pytest.fixture
+def make_window(x_server, qtbot, test_settings, no_leaked_threads):
+    """Factory of shown main windows (fixed size, own settings file); all closed at the end."""
+    from app.main_window import MainWindow
+
+    windows: list[MainWindow] = []
+
+    def make(*, settings: QSettings | None = None, restore_layout: bool = False,
+             size: tuple[int, int] = WINDOW_SIZE) -> MainWindow:
+        w = MainWindow(settings=settings or test_settings, restore_layout=restore_layout)
+        w.persist_layout = restore_layout
+        if not restore_layout:
+            w.resize(*size)
+        w.show()
+        qtbot.waitExposed(w)
+        settle(qtbot)
+        windows.append(w)
+        return w
+
+    yield make
+    for w in windows:
+        w.close()
+        w.deleteLater()
+    qtbot.wait(1)
+
+
+@pytest.fixture
+def window(make_window, demo_loaded, qtbot):
+    """A main window showing the demo character, navigate mode."""
+    w = make_window()
+    w.mesh_controller.push(demo_loaded)
+    w.undo_stack.clear()  # tests start from a clean stack holding the demo
+    settle(qtbot)
+    return w
+
+
+@pytest.fixture
+def viewport(x_server, qtbot, demo_loaded, no_leaked_threads):
+    """A bare Viewport at a fixed size showing the demo character."""
+    from widgets.viewport import Viewport
+
+    vp = Viewport()
+    vp.resize(*VIEWPORT_SIZE)
+    vp.show()
+    qtbot.waitExposed(vp)
+    vp.set_mesh(demo_loaded.mesh.vertices, demo_loaded.mesh.faces)
+    settle(qtbot)
+    yield vp
+    vp.close_plotter()
+    vp.close()
+    vp.deleteLater()
+    qtbot.wait(1)
+
+
+def activate(qtbot, window: QWidget) -> None:
+    """Give a window keyboard focus, so that its shortcuts fire (no window manager on Xvfb)."""
+    window.raise_()
+    window.windowHandle().requestActivate()
+    qtbot.waitUntil(window.isActiveWindow, timeout=3000)

@@ -1,0 +1,105 @@
+"""Timeline dock: every user intent emits its signal; programmatic setters stay silent."""
+
+from __future__ import annotations
+
+from PySide6.QtCore import QPoint, Qt
+
+from widgets.timeline import TimelineDock, TimelineWidget
+
+_keep: list[TimelineDock] = []
+
+
+def _widget(qtbot) -> TimelineWidget:
+    dock = TimelineDock()
+    _keep[:] = [dock]  # qtbot.addWidget keeps no strong reference
+    qtbot.addWidget(dock)
+    dock.resize(700, 80)
+    dock.show()
+    qtbot.waitExposed(dock)
+    return dock.timeline
+
+
+def test_slider_and_spin_box_emit_frame_changed(x_server, qtbot) -> None:
+    tl = _widget(qtbot)
+    with qtbot.waitSignal(tl.frame_changed) as sig:
+        tl.slider.setValue(42)
+    assert sig.args == [42]
+    assert tl.frame_spin.value() == 42 and tl.key_track._current == 42
+    with qtbot.waitSignal(tl.frame_changed) as sig:
+        tl.frame_spin.setValue(7)
+    assert sig.args == [7] and tl.slider.value() == 7
+
+
+def test_setters_do_not_emit(x_server, qtbot) -> None:
+    tl = _widget(qtbot)
+    with qtbot.assertNotEmitted(tl.frame_changed), qtbot.assertNotEmitted(tl.range_changed):
+        tl.set_range(10, 50)
+        tl.set_frame(30)
+        tl.set_fps(30.0)
+    assert tl.frame_range == (10, 50) and tl.frame == 30 and tl.fps == 30.0
+    tl.set_frame(500)  # clamped to the range
+    assert tl.frame == 50
+
+
+def test_range_edit_emits_and_clamps_the_frame(x_server, qtbot) -> None:
+    tl = _widget(qtbot)
+    tl.set_frame(100)
+    with qtbot.waitSignal(tl.range_changed) as sig:
+        tl.end_spin.setValue(60)
+    assert sig.args == [1, 60]
+    assert tl.frame == 60 and tl.slider.maximum() == 60 and tl.start_spin.maximum() == 60
+    with qtbot.waitSignal(tl.range_changed) as sig:
+        tl.start_spin.setValue(20)
+    assert sig.args == [20, 60] and tl.end_spin.minimum() == 20
+
+
+def test_fps_edit_emits(x_server, qtbot) -> None:
+    tl = _widget(qtbot)
+    with qtbot.waitSignal(tl.fps_changed) as sig:
+        tl.fps_spin.setValue(60.0)
+    assert sig.args == [60.0]
+
+
+def test_play_button_plays_and_loops(x_server, qtbot) -> None:
+    tl = _widget(qtbot)
+    tl.set_range(1, 3)
+    tl.set_fps(200.0)
+    frames: list[int] = []
+    tl.frame_changed.connect(frames.append)
+    with qtbot.waitSignal(tl.play_toggled) as sig:
+        qtbot.mouseClick(tl.play_button, Qt.MouseButton.LeftButton)
+    assert sig.args == [True] and tl.playing
+    qtbot.waitUntil(lambda: len(frames) >= 4, timeout=3000)
+    with qtbot.waitSignal(tl.play_toggled) as sig:
+        qtbot.mouseClick(tl.play_button, Qt.MouseButton.LeftButton)
+    assert sig.args == [False] and not tl.playing
+    assert frames[:4] == [2, 3, 1, 2]  # wraps from the end frame to the start frame
+
+
+def test_playback_without_loop_stops_at_the_end(x_server, qtbot) -> None:
+    tl = _widget(qtbot)
+    tl.set_range(1, 3)
+    tl.set_fps(200.0)
+    tl.loop = False
+    with qtbot.waitSignals([tl.play_toggled, tl.play_toggled], timeout=3000):
+        tl.set_playing(True)
+    assert not tl.playing and tl.frame == 3
+
+
+def test_key_track_draws_markers_and_clicks_ask_for_frames(x_server, qtbot) -> None:
+    tl = _widget(qtbot)
+    tl.set_range(1, 101)
+    tl.set_keys([51, 1, 101, 51, 500])
+    track = tl.key_track
+    assert track.keys == (1, 51, 101, 500)
+    rects = dict(track.marker_rects())
+    assert sorted(rects) == [1, 51, 101]  # frame 500 is outside the range: not drawn
+    mid = rects[51].center()
+    assert abs(mid.x() - track.width() / 2) <= 1.0
+    # the marker is painted: its centre pixel has the key colour
+    img = track.grab().toImage()
+    c = img.pixelColor(int(mid.x()), int(mid.y()))
+    assert (c.red(), c.green()) > (200, 150) and c.blue() < 100
+    with qtbot.waitSignal(tl.frame_changed) as sig:
+        qtbot.mouseClick(track, Qt.MouseButton.LeftButton, pos=QPoint(int(mid.x()), 5))
+    assert sig.args == [51]
