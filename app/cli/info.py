@@ -42,7 +42,11 @@ _ROWS: tuple[tuple[str, str], ...] = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("mesh", help="mesh file (OBJ, PLY, STL, OFF, glTF/GLB)")
+    parser.add_argument(
+        "mesh",
+        nargs="+",
+        help="mesh file (OBJ, PLY, STL, OFF, glTF/GLB); with several files --json prints a list",
+    )
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     parser.add_argument(
         "--no-repair-preview",
@@ -52,16 +56,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    data = collect(Path(args.mesh), repair_preview=not args.no_repair_preview)
+    paths = [args.mesh] if isinstance(args.mesh, str | Path) else list(args.mesh)
+    preview = not args.no_repair_preview
+    if len(paths) == 1:
+        data = collect(Path(paths[0]), repair_preview=preview)
+        text = json.dumps(_json_safe(data), indent=2, allow_nan=False) if args.json \
+            else format_table(data)
+        return _emit(text)
+    # several files: report each readable one, name each unreadable one on stderr, exit 2 if any
+    reports, failed = [], False
+    for p in paths:
+        try:
+            reports.append(collect(Path(p), repair_preview=preview))
+        except MeshReadError as exc:
+            print(f"dualpose info: error: {exc}", file=sys.stderr)
+            failed = True
     if args.json:
-        text = json.dumps(_json_safe(data), indent=2, allow_nan=False)
+        text = json.dumps(_json_safe(reports), indent=2, allow_nan=False)
     else:
-        text = format_table(data)
+        text = "\n\n".join(format_table(d) for d in reports)
+    _emit(text)
+    return 2 if failed else 0
+
+
+def _emit(text: str) -> int:
     try:
         print(text)
         sys.stdout.flush()
     except BrokenPipeError:  # `dualpose info x.obj | head`
-        return 0
+        pass
     return 0
 
 
