@@ -1,0 +1,625 @@
+"""Project files (``.dualpose``): the whole :class:`DocumentState` in a versioned zip, no pickle.
+
+Layout: ``manifest.json`` (format name, version, every scalar and string field) plus one ``.npy``
+file per array (``np.save``/``np.load`` with ``allow_pickle=False``).  Loading checks every field
+(types, shapes, dtypes, index ranges, known version) and raises :class:`ProjectError` naming the
+first bad one, so a corrupt, truncated or hand-edited file gives a clear message and no crash.
+
+Saving is atomic: the zip is written to a temporary file in the same folder, flushed and fsynced,
+then renamed over the old file (``os.replace``), so a crash or a full disk mid-save leaves the
+previous project intact.  The same format serves the autosave recovery file
+(:func:`recovery_path`).
+"""
+
+from __future__ import annotations
+
+import io
+import itertools
+import json
+import logging
+import math
+import os
+import sys
+import tempfile
+import zipfile
+from dataclasses import asdict, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from app.document.document import (
+    DocumentState,
+    KeyPose,
+    SmoothingSettings,
+    Timeline,
+)
+from geometry.easing import EASING_NAMES
+from geometry.errors import DualPoseError
+from geometry.mesh import TriMesh
+from geometry.rig import Pose, Rig
+from geometry.skeleton import Skeleton
+
+logger = logging.getLogger(__name__)
+
+FORMAT = "dualpose-project"
+VERSION = 1
+SUFFIX = ".dualpose"
+MANIFEST = "manifest.json"
+#: The fields of DocumentState this version stores (a test checks none is forgotten).
+STORED_FIELDS = ("source_path", "mesh", "report", "repairs", "skeleton", "rig", "pose", "keys",
+                 "timeline", "smoothing", "view")
+
+
+class ProjectError(DualPoseError):
+    """A project file could not be read or written."""
+
+
+# --------------------------------------------------------------------------- saving
+
+
+class _Writer:
+    def __init__(self, zf: zipfile.ZipFile) -> None:
+        self.zf = zf
+        self.arrays: dict[str, dict[str, Any]] = {}
+
+    def array(self, name: str, a: np.ndarray) -> str:
+        a = np.ascontiguousarray(a)
+        if a.dtype == object:
+            raise ProjectError(f"internal: array {name} is not numeric")
+        buf = io.BytesIO()
+        np.save(buf, a, allow_pickle=False)
+        member = f"arrays/{name}.npy"
+        # Large arrays barely compress; storing them keeps saves fast.
+        method = zipfile.ZIP_STORED if a.nbytes > 4_000_000 else zipfile.ZIP_DEFLATED
+        self.zf.writestr(member, buf.getvalue(), compress_type=method)
+        self.arrays[name] = {"dtype": a.dtype.str, "shape": list(a.shape)}
+        return name
+
+
+def _skeleton_record(w: _Writer, skeleton: Skeleton) -> dict[str, Any]:
+    try:
+        from geometry.skeleton.io import skeleton_to_dict
+    except ImportError:  # pragma: no cover - the io module ships with the skeleton stage
+        skeleton_to_dict = None
+    if skeleton_to_dict is not None:
+        d = skeleton_to_dict(skeleton)
+        d.pop("vertex_linkage", None)
+        d.pop("vertex_param", None)
+    else:  # pragma: no cover
+        d = {"nodes": skeleton.nodes.tolist(), "kinds": skeleton.kinds.tolist(),
+             "root": int(skeleton.root),
+             "linkages": [{"start": lk.start, "end": lk.end, "points": lk.points.tolist()}
+                          for lk in skeleton.linkages]}
+    # Per-vertex arrays go to .npy: exact (the dict rounds vertex_param) and compact.
+    w.array("skeleton_vertex_linkage", skeleton.vertex_linkage)
+    w.array("skeleton_vertex_param", skeleton.vertex_param)
+    return d
+
+
+def _report_record(report: Any) -> dict[str, Any] | None:
+    if report is None:
+        return None
+    if hasattr(report, "__dataclass_fields__"):
+        d = asdict(report)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+    logger.warning("project: a report of type %s is not stored", type(report).__name__)
+    return None
+
+
+def _repair_records(repairs: tuple[Any, ...]) -> list[dict[str, Any]]:
+    out = []
+    for r in repairs:
+        if hasattr(r, "__dataclass_fields__"):
+            d = asdict(r)
+        elif isinstance(r, dict):
+            d = dict(r)
+        else:
+            d = {"message": str(r)}
+        out.append({k: v for k, v in d.items() if isinstance(v, (str, int, float, bool))})
+    return out
+
+
+def _encode(state: DocumentState, zf: zipfile.ZipFile, extra: dict[str, Any]) -> None:
+    w = _Writer(zf)
+    m: dict[str, Any] = {"format": FORMAT, "version": VERSION, **extra}
+    m["source_path"] = None if state.source_path is None else str(state.source_path)
+    if state.mesh is not None:
+        m["mesh"] = {"name": state.mesh.name,
+                     "vertices": w.array("mesh_vertices", state.mesh.vertices),
+                     "faces": w.array("mesh_faces", state.mesh.faces)}
+    else:
+        m["mesh"] = None
+    m["report"] = _report_record(state.report)
+    m["repairs"] = _repair_records(state.repairs)
+    m["skeleton"] = None if state.skeleton is None else _skeleton_record(w, state.skeleton)
+    if state.rig is not None:
+        rig = state.rig
+        rec: dict[str, Any] = {"names": list(rig.names),
+                               "parents": w.array("rig_parents", rig.parents),
+                               "rest_frames": w.array("rig_rest_frames", rig.rest_frames),
+                               "weights": None}
+        if rig.weights is not None:
+            wt = sp.csr_array(rig.weights)
+            rec["weights"] = {"shape": list(wt.shape),
+                              "data": w.array("rig_weights_data", wt.data.astype(np.float64)),
+                              "indices": w.array("rig_weights_indices",
+                                                 wt.indices.astype(np.int64)),
+                              "indptr": w.array("rig_weights_indptr", wt.indptr.astype(np.int64))}
+        m["rig"] = rec
+    else:
+        m["rig"] = None
+    m["pose"] = None if state.pose is None else {
+        "rotations": w.array("pose_rotations", state.pose.rotations),
+        "translation": [float(x) for x in state.pose.translation]}
+    if state.keys:
+        m["keys"] = {
+            "frames": [int(f) for f, _ in state.keys],
+            "easings": [k.easing for _, k in state.keys],
+            "rotations": w.array("key_rotations", np.stack([k.pose.rotations
+                                                            for _, k in state.keys])),
+            "translations": w.array("key_translations", np.stack([k.pose.translation
+                                                                  for _, k in state.keys])),
+        }
+    else:
+        m["keys"] = None
+    m["timeline"] = asdict(state.timeline)
+    m["smoothing"] = asdict(state.smoothing)
+    m["view"] = None if state.view is None else [[float(x) for x in v] for v in state.view]
+    m["arrays"] = w.arrays
+    zf.writestr(MANIFEST, json.dumps(m, indent=1, allow_nan=False))
+
+
+def save_project(path: str | Path, state: DocumentState, *, _extra: dict | None = None) -> Path:
+    """Save ``state`` as a ``.dualpose`` project, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        The project file; the ``.dualpose`` suffix is added when missing.
+    state : DocumentState
+
+    Returns
+    -------
+    Path
+        The written file.
+
+    Raises
+    ------
+    ProjectError
+        When the folder is missing or not writable, or the disk is full; the previous file at
+        ``path`` is then left as it was.
+    """
+    path = Path(path)
+    if path.suffix.lower() != SUFFIX:
+        path = path.with_name(path.name + SUFFIX)
+    if not path.parent.is_dir():
+        raise ProjectError(f"cannot save {path}: the folder {path.parent} does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise ProjectError(f"cannot save {path}: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED,
+                                 compresslevel=1) as zf:
+                _encode(state, zf, _extra or {})
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise ProjectError(f"cannot save {path}: {exc.strerror or exc} (the previous file, if "
+                           "any, is unchanged)") from None
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    _fsync_dir(path.parent)
+    logger.info("saved project %s", path)
+    return path
+
+
+def _fsync_dir(folder: Path) -> None:
+    # Makes the rename itself durable on POSIX; Windows cannot open folders.
+    if os.name != "posix":
+        return
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+# --------------------------------------------------------------------------- loading
+
+
+class _Reader:
+    def __init__(self, zf: zipfile.ZipFile, manifest: dict, name: str) -> None:
+        self.zf = zf
+        self.name = name
+        arrays = manifest.get("arrays")
+        self.meta = arrays if isinstance(arrays, dict) else {}
+
+    def fail(self, msg: str) -> ProjectError:
+        return ProjectError(f"{self.name} is damaged or was edited by hand: {msg}")
+
+    def array(self, ref: Any, what: str, dtype: str, ndim: int,
+              shape: tuple[int | None, ...] | None = None) -> np.ndarray:
+        if not isinstance(ref, str) or ref not in self.meta:
+            raise self.fail(f"{what}: no array recorded")
+        try:
+            raw = self.zf.read(f"arrays/{ref}.npy")
+            a = np.load(io.BytesIO(raw), allow_pickle=False)
+        except KeyError:
+            raise self.fail(f"{what}: the array file is missing") from None
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+            raise self.fail(f"{what}: the array cannot be read ({exc})") from None
+        if a.dtype.kind != dtype or a.ndim != ndim:
+            raise self.fail(f"{what}: expected a {ndim}-d {_KIND[dtype]} array, got "
+                            f"{a.ndim}-d {a.dtype}")
+        if shape is not None and any(s is not None and s != g for s, g in zip(shape, a.shape)):
+            raise self.fail(f"{what}: shape {a.shape} does not fit (expected {shape})")
+        if dtype == "f" and not np.all(np.isfinite(a)):
+            raise self.fail(f"{what}: holds NaN or infinite values")
+        return a.astype(np.float64 if dtype == "f" else np.int64, copy=False)
+
+
+_KIND = {"f": "float", "i": "integer"}
+
+
+def _obj(r: _Reader, d: Any, what: str) -> dict:
+    if not isinstance(d, dict):
+        raise r.fail(f"'{what}' must be an object")
+    return d
+
+
+def _number(r: _Reader, v: Any, what: str, *, integer: bool = False) -> float | int:
+    ok = isinstance(v, int) if integer else isinstance(v, (int, float))
+    if isinstance(v, bool) or not ok or not math.isfinite(v):
+        raise r.fail(f"'{what}' must be a{'n integer' if integer else ' finite number'}")
+    return v
+
+
+def _settings(r: _Reader, d: Any, cls: type, what: str):
+    d = _obj(r, d, what)
+    kwargs = {}
+    for f in fields(cls):
+        if f.name not in d:
+            continue  # a field added after this file was written keeps its default
+        v, default = d[f.name], getattr(cls(), f.name)
+        if isinstance(default, bool):
+            if not isinstance(v, bool):
+                raise r.fail(f"'{what}.{f.name}' must be true or false")
+        elif isinstance(default, int):
+            v = _number(r, v, f"{what}.{f.name}", integer=True)
+        elif isinstance(default, float):
+            v = float(_number(r, v, f"{what}.{f.name}"))
+        elif isinstance(default, str) and not isinstance(v, str):
+            raise r.fail(f"'{what}.{f.name}' must be a string")
+        kwargs[f.name] = v
+    unknown = set(d) - {f.name for f in fields(cls)}
+    if unknown:
+        logger.warning("project: unknown %s settings ignored: %s", what, sorted(unknown))
+    return cls(**kwargs)
+
+
+def _quats(r: _Reader, q: np.ndarray, what: str) -> None:
+    n = np.linalg.norm(q, axis=-1)
+    if np.any(np.abs(n - 1.0) > 1e-6):
+        raise r.fail(f"{what}: rotations must be unit quaternions")
+
+
+def _decode(r: _Reader, m: dict) -> DocumentState:
+    src = m.get("source_path")
+    if src is not None and not isinstance(src, str):
+        raise r.fail("'source_path' must be a string or null")
+    mesh = None
+    if m.get("mesh") is not None:
+        md = _obj(r, m["mesh"], "mesh")
+        v = r.array(md.get("vertices"), "mesh vertices", "f", 2, (None, 3))
+        f = r.array(md.get("faces"), "mesh faces", "i", 2, (None, 3))
+        if f.size and (f.min() < 0 or f.max() >= v.shape[0]):
+            raise r.fail("mesh faces refer to vertices that do not exist")
+        name = md.get("name", "")
+        if not isinstance(name, str):
+            raise r.fail("'mesh.name' must be a string")
+        mesh = TriMesh(v, f, name)
+    n_vertices = None if mesh is None else mesh.n_vertices
+
+    report = None
+    if m.get("report") is not None:
+        from geometry.validate import ValidationReport
+
+        rd = _obj(r, m["report"], "report")
+        try:
+            report = ValidationReport(**{k: tuple(v) if isinstance(v, list) else v
+                                         for k, v in rd.items()})
+        except TypeError:
+            # The report is derived data; a file from another version may list other fields.
+            logger.warning("project: the stored mesh report does not fit this version; dropped")
+    repairs_raw = m.get("repairs", [])
+    if not isinstance(repairs_raw, list):
+        raise r.fail("'repairs' must be a list")
+    repairs = tuple(_repair(r, d) for d in repairs_raw)
+
+    skeleton = None
+    if m.get("skeleton") is not None:
+        sd = dict(_obj(r, m["skeleton"], "skeleton"))
+        vl = r.array("skeleton_vertex_linkage", "skeleton vertex_linkage", "i", 1)
+        vp = r.array("skeleton_vertex_param", "skeleton vertex_param", "f", 1, vl.shape)
+        if n_vertices is not None and vl.size not in (0, n_vertices):
+            raise r.fail("the skeleton's vertex correspondence does not fit the mesh")
+        sd["vertex_linkage"] = vl.tolist()
+        sd["vertex_param"] = vp.tolist()
+        try:
+            from geometry.skeleton.io import skeleton_from_dict
+
+            skeleton = skeleton_from_dict(sd)
+        except DualPoseError as exc:
+            raise r.fail(f"skeleton: {exc}") from None
+        if vp.size:
+            # The dict path rounds the parameters; the .npy holds them exactly.
+            from dataclasses import replace
+
+            skeleton = replace(skeleton, vertex_param=vp)
+
+    rig = None
+    if m.get("rig") is not None:
+        rd = _obj(r, m["rig"], "rig")
+        names = rd.get("names")
+        if not isinstance(names, list) or not all(isinstance(x, str) for x in names):
+            raise r.fail("'rig.names' must be a list of strings")
+        nj = len(names)
+        parents = r.array(rd.get("parents"), "rig parents", "i", 1, (nj,))
+        frames = r.array(rd.get("rest_frames"), "rig rest frames", "f", 3, (nj, 4, 4))
+        weights = None
+        if rd.get("weights") is not None:
+            wd = _obj(r, rd["weights"], "rig.weights")
+            shape = wd.get("shape")
+            if (not isinstance(shape, list) or len(shape) != 2 or shape[1] != nj
+                    or not isinstance(shape[0], int) or shape[0] < 0):
+                raise r.fail("'rig.weights.shape' must be [n_vertices, n_joints]")
+            if n_vertices is not None and shape[0] != n_vertices:
+                raise r.fail(f"the rig's weights have {shape[0]} rows for {n_vertices} vertices")
+            data = r.array(wd.get("data"), "rig weights", "f", 1)
+            ind = r.array(wd.get("indices"), "rig weight indices", "i", 1, data.shape)
+            ptr = r.array(wd.get("indptr"), "rig weight pointers", "i", 1, (shape[0] + 1,))
+            if (ptr[0] != 0 or ptr[-1] != data.size or np.any(np.diff(ptr) < 0)
+                    or (ind.size and (ind.min() < 0 or ind.max() >= nj))):
+                raise r.fail("the rig's weight matrix is inconsistent")
+            if np.any(data < 0):
+                raise r.fail("the rig has negative weights")
+            weights = sp.csr_array((data, ind, ptr), shape=tuple(shape))
+        try:
+            rig = Rig(tuple(names), parents, frames, weights)
+        except DualPoseError as exc:
+            raise r.fail(f"rig: {exc}") from None
+        if np.any(np.abs(np.linalg.det(frames[:, :3, :3])) < 1e-12):
+            raise r.fail("a rig rest frame is singular")
+
+    def joints_of(what: str) -> int:
+        if rig is None:
+            raise r.fail(f"{what} is stored but the project has no rig")
+        return rig.n_joints
+
+    pose = None
+    if m.get("pose") is not None:
+        pd = _obj(r, m["pose"], "pose")
+        q = r.array(pd.get("rotations"), "pose rotations", "f", 2, (joints_of("a pose"), 4))
+        _quats(r, q, "pose")
+        pose = Pose(q, _vec3(r, pd.get("translation"), "pose.translation"))
+
+    keys: tuple[tuple[int, KeyPose], ...] = ()
+    if m.get("keys") is not None:
+        kd = _obj(r, m["keys"], "keys")
+        frames_k = kd.get("frames")
+        easings = kd.get("easings")
+        if not isinstance(frames_k, list) or not all(
+                isinstance(f, int) and not isinstance(f, bool) for f in frames_k):
+            raise r.fail("'keys.frames' must be a list of integers")
+        if any(b <= a for a, b in itertools.pairwise(frames_k)):
+            raise r.fail("'keys.frames' must be sorted and distinct")
+        if not isinstance(easings, list) or len(easings) != len(frames_k):
+            raise r.fail("'keys.easings' must name one easing per key")
+        for e in easings:
+            if e not in EASING_NAMES:
+                raise r.fail(f"unknown easing {e!r} (known: {', '.join(EASING_NAMES)})")
+        nk, nj = len(frames_k), joints_of("a key-pose")
+        kq = r.array(kd.get("rotations"), "key rotations", "f", 3, (nk, nj, 4))
+        kt = r.array(kd.get("translations"), "key translations", "f", 2, (nk, 3))
+        _quats(r, kq, "key-poses")
+        keys = tuple((f, KeyPose(Pose(kq[i], kt[i]), e))
+                     for i, (f, e) in enumerate(zip(frames_k, easings)))
+
+    timeline = _settings(r, m.get("timeline", {}), Timeline, "timeline")
+    if timeline.end < timeline.start or timeline.fps <= 0:
+        raise r.fail("the timeline range or fps is invalid")
+    smoothing = _settings(r, m.get("smoothing", {}), SmoothingSettings, "smoothing")
+    view = None
+    if m.get("view") is not None:
+        vw = m["view"]
+        if not isinstance(vw, list) or len(vw) != 3:
+            raise r.fail("'view' must be [position, focal point, up]")
+        view = tuple(tuple(float(x) for x in _vec3(r, v, "view")) for v in vw)
+    return DocumentState(
+        source_path=None if src is None else Path(src), mesh=mesh, report=report,
+        repairs=repairs, skeleton=skeleton, rig=rig, pose=pose, keys=keys, timeline=timeline,
+        smoothing=smoothing, view=view)
+
+
+def _vec3(r: _Reader, v: Any, what: str) -> np.ndarray:
+    if not isinstance(v, list) or len(v) != 3:
+        raise r.fail(f"'{what}' must be three numbers")
+    return np.array([_number(r, x, what) for x in v], dtype=np.float64)
+
+
+def _repair(r: _Reader, d: Any):
+    d = _obj(r, d, "repairs[]")
+    try:
+        from geometry.repair import RepairRecord
+    except ImportError:  # pragma: no cover
+        return d
+    name, count, message = d.get("name"), d.get("count"), d.get("message")
+    if not isinstance(name, str) or not isinstance(message, str):
+        raise r.fail("a repair record needs a name and a message")
+    _number(r, count, "repairs[].count", integer=True)
+    return RepairRecord(name, count, message)
+
+
+def read_manifest(path: str | Path) -> dict[str, Any]:
+    """The manifest of a project file (format, version, and e.g. ``recovery_of``)."""
+    path = Path(path)
+    with _open_zip(path) as zf:
+        return _manifest(zf, path.name)
+
+
+def _open_zip(path: Path) -> zipfile.ZipFile:
+    try:
+        return zipfile.ZipFile(path, "r")
+    except FileNotFoundError:
+        raise ProjectError(f"{path}: no such project file") from None
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        raise ProjectError(f"{path.name} is not a DualPose project or is truncated ({exc})"
+                           ) from None
+
+
+def _manifest(zf: zipfile.ZipFile, name: str) -> dict[str, Any]:
+    try:
+        m = json.loads(zf.read(MANIFEST).decode("utf-8"))
+    except KeyError:
+        raise ProjectError(f"{name} is not a DualPose project (no {MANIFEST})") from None
+    except (ValueError, UnicodeDecodeError, zipfile.BadZipFile, OSError, EOFError) as exc:
+        raise ProjectError(f"{name} is damaged: its manifest cannot be read ({exc})") from None
+    if not isinstance(m, dict) or m.get("format") != FORMAT:
+        raise ProjectError(f"{name} is not a DualPose project (format is not {FORMAT!r})")
+    v = m.get("version")
+    if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+        raise ProjectError(f"{name}: the project version {v!r} is invalid")
+    if v > VERSION:
+        raise ProjectError(f"{name} was saved by a newer DualPose (project version {v}; this "
+                           f"one reads up to {VERSION}): update DualPose to open it")
+    return m
+
+
+def load_project(path: str | Path) -> DocumentState:
+    """Load a ``.dualpose`` project, checking every field.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    DocumentState
+
+    Raises
+    ------
+    ProjectError
+        For a missing, truncated, corrupt, hand-edited or newer-version file, with a message
+        naming what is wrong.
+    """
+    path = Path(path)
+    with _open_zip(path) as zf:
+        m = _manifest(zf, path.name)
+        r = _Reader(zf, m, path.name)
+        try:
+            state = _decode(r, m)
+        except ProjectError:
+            raise
+        except (zipfile.BadZipFile, EOFError, OSError) as exc:
+            raise ProjectError(f"{path.name} is truncated or damaged ({exc})") from None
+        except (TypeError, ValueError, KeyError, AttributeError) as exc:
+            raise r.fail(f"unexpected content ({type(exc).__name__}: {exc})") from None
+    logger.info("loaded project %s", path)
+    return state
+
+
+def states_equal(a: DocumentState, b: DocumentState) -> bool:
+    """Whether two states hold the same data (arrays compared exactly)."""
+    def same(x: Any, y: Any) -> bool:
+        if x is None or y is None:
+            return x is y
+        if isinstance(x, TriMesh):
+            return isinstance(y, TriMesh) and x.equals(y) and x.name == y.name
+        if isinstance(x, Rig):
+            wx, wy = x.weights, y.weights
+            return (x.names == y.names and np.array_equal(x.parents, y.parents)
+                    and np.array_equal(x.rest_frames, y.rest_frames)
+                    and (wx is None) == (wy is None)
+                    and (wx is None or (wx.shape == wy.shape and (wx != wy).nnz == 0)))
+        if isinstance(x, Pose):
+            return (np.array_equal(x.rotations, y.rotations)
+                    and np.array_equal(x.translation, y.translation))
+        if isinstance(x, Skeleton):
+            return (np.array_equal(x.nodes, y.nodes) and np.array_equal(x.kinds, y.kinds)
+                    and x.root == y.root and len(x.linkages) == len(y.linkages)
+                    and all(p.start == q.start and p.end == q.end
+                            and np.array_equal(p.points, q.points)
+                            for p, q in zip(x.linkages, y.linkages))
+                    and np.array_equal(x.vertex_linkage, y.vertex_linkage)
+                    and np.array_equal(x.vertex_param, y.vertex_param)
+                    and x.notes == y.notes)
+        if isinstance(x, KeyPose):
+            return x.easing == y.easing and same(x.pose, y.pose)
+        if isinstance(x, tuple) and isinstance(y, tuple):
+            return len(x) == len(y) and all(same(p, q) for p, q in zip(x, y))
+        return bool(x == y)
+
+    return all(same(getattr(a, f), getattr(b, f)) for f in STORED_FIELDS)
+
+
+# --------------------------------------------------------------------------- recovery
+
+
+def config_dir() -> Path:
+    """DualPose's settings folder: ``$DUALPOSE_CONFIG_DIR`` or the platform's config folder."""
+    env = os.environ.get("DUALPOSE_CONFIG_DIR")
+    if env:
+        return Path(env)
+    if sys.platform == "win32":
+        base = Path(os.environ.get("APPDATA", Path.home() / "AppData" / "Roaming"))
+        return base / "DualPose"
+    if sys.platform == "darwin":
+        return Path.home() / "Library" / "Application Support" / "DualPose"
+    return Path(os.environ.get("XDG_CONFIG_HOME", Path.home() / ".config")) / "dualpose"
+
+
+def recovery_path() -> Path:
+    """Where autosave writes the recovery project."""
+    return config_dir() / "recovery" / f"autosave{SUFFIX}"
+
+
+def save_recovery(state: DocumentState, *, original: str | Path | None = None) -> Path:
+    """Autosave ``state`` to :func:`recovery_path` (atomically), noting the project it came from."""
+    target = recovery_path()
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ProjectError(f"cannot create the recovery folder {target.parent}: "
+                           f"{exc.strerror or exc}") from None
+    return save_project(target, state,
+                        _extra={"recovery_of": None if original is None else str(original)})
+
+
+def find_recovery() -> tuple[Path, Path | None] | None:
+    """The recovery file left by a previous session and the project it belongs to, if any."""
+    target = recovery_path()
+    if not target.is_file():
+        return None
+    try:
+        original = read_manifest(target).get("recovery_of")
+    except ProjectError:
+        logger.warning("the recovery file %s is damaged; ignored", target)
+        return None
+    return target, (Path(original) if isinstance(original, str) else None)
+
+
+def discard_recovery() -> None:
+    """Delete the recovery file (after a clean save or when the user declines it)."""
+    recovery_path().unlink(missing_ok=True)
