@@ -915,7 +915,7 @@ def bind_skin_result(
     timings["finish"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_all
     for note in notes:
-        logger.warning("%s", note)
+        logger.info("%s", note)
     logger.info(
         "%s binding of %d vertices to %d bones: %.2f s", method, n, bones.n, timings["total"]
     )
@@ -966,11 +966,16 @@ def bind_skin(
     ----------
     Chen, Wu, Lin, Su (2009), section IV-A; Baran, Popović (2007), section 4.
     """
-    return bind_skin_result(
+    result = bind_skin_result(
         mesh,
         rig,
         method=method,
         max_influences=max_influences,
         bindable=bindable,
         progress=progress,
-    ).weights
+    )
+    # This entry point returns only the weights, so what the binding had to work around goes
+    # to the log (bind_skin_result hands the notes to the caller instead).
+    for note in result.notes:
+        logger.warning("%s", note)
+    return result.weights

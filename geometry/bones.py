@@ -13,9 +13,10 @@ siblings.  Each joint's rest frame has its local ``+y`` axis along the curve tan
 (Blender's bone convention) and a roll carried along the chain by parallel transport (the minimal
 rotation between consecutive tangents), so the frames do not twist along a limb.
 
-Sampling uses :func:`geometry.skeleton.curves.fit_limb_curve` when that module is present, and an
-arc-length resampling of the linkage polyline otherwise (:func:`_sample_linkage` is the one place
-that decides).
+Joint positions are samples of the linkage's NURBS limb curve
+(:func:`geometry.skeleton.curves.fit_limb_curve`) at equal arc-length steps; a linkage whose curve
+cannot be fit falls back to an arc-length resampling of its polyline (:func:`_sample_linkage` is
+the one place that decides).
 
 References
 ----------
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import logging
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,12 +74,12 @@ class SkeletonBones:
     reversed_linkage: np.ndarray
 
 
-def _try_curve_sampler():  # pragma: no cover - depends on the other stage being present
+def _try_curve_sampler() -> Callable[[FloatArray], object] | None:
     try:
-        from geometry.skeleton import curves  # type: ignore[attr-defined]
-    except ImportError:
+        from geometry.skeleton.curves import fit_limb_curve
+    except ImportError:  # pragma: no cover - the curve module ships with the skeleton stage
         return None
-    return getattr(curves, "fit_limb_curve", None)
+    return fit_limb_curve
 
 
 def _polyline_sample(points: FloatArray, ts: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -111,18 +113,16 @@ def _sample_linkage(points: FloatArray, ts: FloatArray) -> tuple[FloatArray, Flo
             curve = fit(points)
             pos, tan = _curve_sample(curve, ts)
             return pos, tan
-        except Exception as exc:  # the curve module is young: fall back, but say so
+        except (GeometryError, ValueError) as exc:  # a degenerate chain: say so, use the points
             logger.warning("limb curve fit failed (%s); using the polyline", exc)
     return _polyline_sample(points, ts)
 
 
 def _curve_sample(curve: object, ts: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Sample a ``LimbCurve`` by arc-length fraction (duck-typed on its public methods)."""
-    to_param = getattr(curve, "param_at_arclength", None)
-    u = to_param(ts) if to_param is not None else ts
+    """Sample a :class:`geometry.skeleton.curves.LimbCurve` at arc-length fractions ``ts``."""
+    u = curve.param_at_length(np.asarray(ts) * curve.length)  # type: ignore[attr-defined]
     pos = np.asarray(curve.evaluate(u), dtype=np.float64).reshape(-1, 3)  # type: ignore[attr-defined]
     tan = np.asarray(curve.tangent(u), dtype=np.float64).reshape(-1, 3)  # type: ignore[attr-defined]
-    tan /= np.maximum(np.linalg.norm(tan, axis=1, keepdims=True), 1e-300)
     return pos, tan
 
 

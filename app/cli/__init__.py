@@ -21,6 +21,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "info": ("app.cli.info", "print the validation report of a mesh file"),
     "skeleton": ("app.cli.skeleton", "extract a skeleton from a mesh (JSON, RigNet txt)"),
     "eval-rig": ("app.cli.eval_rig", "score a rig or skeleton against a ground-truth rig"),
+    "rig": ("app.cli.rig", "bind a mesh's skin to its skeleton, write a RigNet rig"),
 }
 
 EXIT_USAGE = 2

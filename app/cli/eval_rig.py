@@ -63,8 +63,21 @@ def skeleton_block(inp: Inputs) -> dict[str, Any]:
     return out
 
 
+def skin_block(inp: Inputs) -> dict[str, Any]:
+    """Skin metrics (influence precision/recall, L1, pose distance) when both rigs have weights."""
+    from geometry.skin_metrics import skin_metrics_report
+
+    rigs = (inp.pred, inp.gt)
+    if not all(isinstance(r, Rig) and r.weights is not None for r in rigs):
+        return {"skipped": "both rigs need skin weights"}
+    return dict(skin_metrics_report(inp.pred, inp.gt, inp.mesh))  # type: ignore[arg-type]
+
+
 #: name -> block; a block returns a flat dict of JSON-ready figures.
-BLOCKS: dict[str, Callable[[Inputs], dict[str, Any]]] = {"skeleton": skeleton_block}
+BLOCKS: dict[str, Callable[[Inputs], dict[str, Any]]] = {
+    "skeleton": skeleton_block,
+    "skin": skin_block,
+}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
