@@ -1,0 +1,190 @@
+"""Running long geometry stages off the GUI thread, with progress and Cancel.
+
+A job is a function ``fn(progress) -> result`` where ``progress`` is a
+:data:`geometry.types.ProgressFn`; geometry functions take one and report ``(fraction, message)``.
+Cancel works the geometry package's way: the next ``progress`` call raises
+:class:`geometry.errors.CancelledError` inside the job, and since stage functions are pure, nothing
+has changed.  Results come back to the GUI thread through Qt signals, so only the GUI thread ever
+touches the document or the plotter: the ``on_success`` callback is where a controller pushes its
+undo command, and a failed or cancelled job never reaches it.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+from PySide6.QtCore import QObject, Qt, Signal
+from PySide6.QtWidgets import QProgressDialog, QWidget
+
+from geometry.errors import CancelledError, DualPoseError
+from geometry.types import ProgressFn
+
+logger = logging.getLogger(__name__)
+
+#: Minimum time between two progress signals (the job may report far more often).
+PROGRESS_INTERVAL_S = 0.05
+#: Dialog steps: QProgressDialog takes integers.
+_STEPS = 1000
+
+
+class Worker(QObject):
+    """One background job.
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(progress) -> result``, run in a worker thread.  It must not touch Qt widgets, the
+        plotter or the document.
+    name : str
+        For logs and the thread's name.
+
+    Signals
+    -------
+    progressed(float, str)
+        Fraction done in [0, 1] and a message (throttled to one every 50 ms).
+    succeeded(object)
+        The job's result.
+    failed(str)
+        The message of the :class:`DualPoseError` it raised (or of an unexpected error).
+    cancelled()
+        The job stopped at a progress call after :meth:`cancel`.
+    finished()
+        After any of the three above; the thread has ended.
+    """
+
+    progressed = Signal(float, str)
+    succeeded = Signal(object)
+    failed = Signal(str)
+    cancelled = Signal()
+    finished = Signal()
+
+    # the thread hands its outcome to the GUI thread through this queued signal
+    _done = Signal(str, object)
+
+    def __init__(
+        self, fn: Callable[[ProgressFn], Any], *, name: str = "job", parent: QObject | None = None
+    ) -> None:
+        super().__init__(parent)
+        self._fn = fn
+        self.name = name
+        self._cancel = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._last_emit = 0.0
+        self.outcome: str | None = None  # "succeeded" | "failed" | "cancelled"
+        self.result: Any = None
+        self.error: str | None = None
+        self._done.connect(self._on_done, Qt.ConnectionType.QueuedConnection)
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self.outcome is None
+
+    def start(self) -> Worker:
+        if self._thread is not None:
+            raise RuntimeError(f"worker {self.name!r} was already started")
+        self._thread = threading.Thread(target=self._run, name=f"dualpose-{self.name}",
+                                        daemon=True)
+        self._thread.start()
+        return self
+
+    def cancel(self) -> None:
+        """Ask the job to stop at its next progress report."""
+        if not self._cancel.is_set():
+            logger.info("cancelling %s", self.name)
+        self._cancel.set()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Join the thread (the outcome signals still need the event loop); True if it ended."""
+        if self._thread is None:
+            return True
+        self._thread.join(timeout)
+        return not self._thread.is_alive()
+
+    # -- worker thread ---------------------------------------------------------------------------
+    def _progress(self, fraction: float, message: str = "") -> None:
+        if self._cancel.is_set():
+            raise CancelledError(f"{self.name} was cancelled; nothing was changed")
+        now = time.monotonic()
+        if now - self._last_emit >= PROGRESS_INTERVAL_S or fraction >= 1.0:
+            self._last_emit = now
+            self.progressed.emit(float(min(max(fraction, 0.0), 1.0)), str(message))
+
+    def _run(self) -> None:
+        t0 = time.perf_counter()
+        try:
+            self._progress(0.0, "")
+            result = self._fn(self._progress)
+        except CancelledError as exc:
+            self._done.emit("cancelled", str(exc))
+        except DualPoseError as exc:
+            self._done.emit("failed", str(exc))
+        except Exception as exc:  # a bug, not a user error: keep the app alive, log it all
+            logger.exception("%s failed unexpectedly", self.name)
+            self._done.emit("failed", f"{self.name} failed unexpectedly: {exc!r} (see the log)")
+        else:
+            logger.info("%s done in %.2f s", self.name, time.perf_counter() - t0)
+            self._done.emit("succeeded", result)
+
+    # -- GUI thread ------------------------------------------------------------------------------
+    def _on_done(self, outcome: str, payload: object) -> None:
+        if self._thread is not None:
+            self._thread.join()
+        self.outcome = outcome
+        if outcome == "succeeded":
+            self.result = payload
+            self.succeeded.emit(payload)
+        elif outcome == "cancelled":
+            self.error = str(payload)
+            self.cancelled.emit()
+        else:
+            self.error = str(payload)
+            self.failed.emit(self.error)
+        self.finished.emit()
+
+
+def run_with_progress(
+    parent: QWidget,
+    title: str,
+    fn: Callable[[ProgressFn], Any],
+    *,
+    on_success: Callable[[Any], None],
+    on_error: Callable[[str], None] | None = None,
+    min_duration_ms: int = 300,
+) -> Worker:
+    """Run ``fn`` in the background with a window-modal progress dialog that has Cancel.
+
+    ``on_success(result)`` runs on the GUI thread (push the undo command there); ``on_error``
+    gets a failure's message (cancelling is not an error and calls neither).  The dialog appears
+    only if the job takes longer than ``min_duration_ms``.
+    """
+    dialog = QProgressDialog(title, "Cancel", 0, _STEPS, parent)
+    dialog.setWindowTitle(title)
+    dialog.setWindowModality(Qt.WindowModality.WindowModal)
+    dialog.setMinimumDuration(min_duration_ms)
+    dialog.setAutoClose(False)
+    dialog.setAutoReset(False)
+    dialog.setValue(0)
+    worker = Worker(fn, name=title, parent=parent)
+    worker.dialog = dialog  # type: ignore[attr-defined]
+
+    def on_progress(fraction: float, message: str) -> None:
+        dialog.setValue(round(fraction * _STEPS))
+        if message:
+            dialog.setLabelText(f"{title}: {message}")
+
+    def on_finished() -> None:
+        dialog.canceled.disconnect(worker.cancel)
+        dialog.close()
+        dialog.deleteLater()
+
+    worker.progressed.connect(on_progress)
+    dialog.canceled.connect(worker.cancel)
+    worker.succeeded.connect(on_success)
+    if on_error is not None:
+        worker.failed.connect(on_error)
+    worker.finished.connect(on_finished)
+    return worker.start()
