@@ -356,6 +356,7 @@ def extract_skeleton(
     bridge_tol: float = 0.01,
     bend_angle_deg: float = 30.0,
     split_straight_limbs: bool = True,
+    joint_merge: float = 1.5,
     progress: ProgressFn | None = None,
 ) -> Skeleton:
     """Extract a curve skeleton (end points, joints, connection points, linkages).
@@ -377,6 +378,9 @@ def extract_skeleton(
     split_straight_limbs : bool
         Add a connection point at the narrowest cross-section near the middle of long limbs
         (elbows, knees) that have no bend.
+    joint_merge : float
+        Two joints linked by a chain shorter than this many cross-section radii become one
+        (level sets reach the branches of one junction a little apart); ``0`` disables it.
     progress : callable, optional
         ``progress(fraction, message)`` before each step; raise
         :class:`~geometry.errors.CancelledError` in it to cancel.
@@ -493,6 +497,12 @@ def extract_skeleton(
     _report(progress, 4)
     rep, alive = _prune(parent, fmax, fnode, root_node, end_persistence * diag)
     n_leaves_before = int(np.sum(np.bincount(parent[parent >= 0], minlength=k) == 0))
+    radius = _component_radius(v, node_of, body_idx, cen, k)
+    parent, rep, alive, cen, n_merged = _merge_close_joints(
+        parent, rep, alive, cen, wsum, radius, fnode, joint_merge
+    )
+    if n_merged:
+        notes.append(f"merged {n_merged} joint(s) closer than {joint_merge:g} limb radii")
 
     # --- links between ends and joints.
     _report(progress, 5)
@@ -538,8 +548,6 @@ def extract_skeleton(
         link_pts.append(_resample(smooth, spacing))
     link_pts = [_centre_chain(p, v[body_idx], band) for p in link_pts]
     link_pts, n_moved = _keep_inside(link_pts, v[body_idx], prep.normals[body_idx], diag)
-    if n_moved:
-        notes.append(f"{n_moved} link point(s) outside the surface moved to medial centres")
     # Nodes sit on the chains' ends: an end/joint is the mean of its chains' endpoints.
     node_pos = cen[node_ids].copy()
     acc = np.zeros_like(node_pos)
@@ -552,11 +560,43 @@ def extract_skeleton(
     for chain, pts in zip(chains, link_pts):
         pts[0] = node_pos[node_index[chain[0]]]
         pts[-1] = node_pos[node_index[chain[-1]]]
+    # Joints at the meeting point of their limbs' axes rather than at a junction component's
+    # centroid, which leans towards the side the level sets reached first.
+    for jn in np.flatnonzero(deg[node_ids] >= 3):
+        c = node_ids[jn]
+        r = max(float(radius[c]), band)
+        inc = [(i, ch[0] == c) for i, ch in enumerate(chains) if c in (ch[0], ch[-1])]
+        new_pos = _axes_meeting_point(
+            node_pos[jn], [link_pts[i] if at_start else link_pts[i][::-1] for i, at_start in inc], r
+        )
+        delta = new_pos - node_pos[jn]
+        node_pos[jn] = new_pos
+        for i, at_start in inc:
+            pts = link_pts[i] if at_start else link_pts[i][::-1]
+            seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+            sa = np.concatenate([[0.0], np.cumsum(seg)])
+            fall = np.clip(1.0 - sa / (3.0 * r), 0.0, 1.0)
+            if fall[-1] > 0:
+                fall = 1.0 - sa / sa[-1] if sa[-1] > 0 else fall
+            pts += fall[:, None] * delta  # a view of link_pts[i]: updates it in place
+    link_pts, n_moved2 = _keep_inside(link_pts, v[body_idx], prep.normals[body_idx], diag)
+    if n_moved2:
+        acc[:] = 0.0
+        for chain, pts in zip(chains, link_pts):
+            acc[node_index[chain[0]]] += pts[0]
+            acc[node_index[chain[-1]]] += pts[-1]
+        node_pos = acc / np.maximum(cnt, 1)[:, None]
+        for chain, pts in zip(chains, link_pts):
+            pts[0] = node_pos[node_index[chain[0]]]
+            pts[-1] = node_pos[node_index[chain[-1]]]
+    if n_moved + n_moved2:
+        notes.append(
+            f"{n_moved + n_moved2} link point(s) outside the surface moved to medial centres"
+        )
     kinds = np.where(deg[node_ids] == 1, NodeKind.END, NodeKind.JOINT).astype(np.int64)
 
     # --- connection points at bends and along long straight limbs.
     _report(progress, 6)
-    radius = _component_radius(v, node_of, body_idx, cen, k)
     links: list[Linkage] = []
     # piecewise map chain -> (linkage index, s0, s1) for correspondence
     pieces: list[list[tuple[int, float, float]]] = []
@@ -708,6 +748,84 @@ def _prune(
             break
         rep = nxt
     return rep, alive
+
+
+def _merge_close_joints(
+    parent: IntArray,
+    rep: IntArray,
+    alive: BoolArray,
+    cen: FloatArray,
+    wsum: FloatArray,
+    radius: FloatArray,
+    fnode: FloatArray,
+    factor: float,
+) -> tuple[IntArray, IntArray, BoolArray, FloatArray, int]:
+    """Contract short joint-to-joint chains of the component tree into one joint."""
+    parent, rep, alive, cen = parent.copy(), rep.copy(), alive.copy(), cen.copy()
+    wsum = wsum.copy()
+    k = parent.shape[0]
+    merged = 0
+    if factor <= 0:
+        return parent, rep, alive, cen, 0
+    while True:
+        n_child = np.zeros(k, dtype=np.int64)
+        np.add.at(n_child, parent[alive & (parent >= 0)], 1)
+        deg = n_child + (parent >= 0)
+        junctions = np.flatnonzero(alive & (deg >= 3))
+        done = False
+        for b in junctions[np.argsort(-fnode[junctions])]:
+            path = [int(b)]
+            a = int(parent[b])
+            length = float(np.linalg.norm(cen[b] - cen[a])) if a >= 0 else np.inf
+            while a >= 0 and deg[a] == 2:
+                path.append(a)
+                nxt = int(parent[a])
+                if nxt < 0:
+                    break
+                length += float(np.linalg.norm(cen[a] - cen[nxt]))
+                a = nxt
+            if a < 0 or deg[a] < 3:
+                continue
+            if length >= factor * max(radius[a], radius[b]):
+                continue
+            group = [a, *path]
+            w = wsum[group]
+            cen[a] = (cen[group] * w[:, None]).sum(axis=0) / w.sum()
+            wsum[a] = w.sum()
+            kids = np.flatnonzero(alive & (parent == b))
+            parent[kids] = a
+            alive[path] = False
+            rep[path] = a
+            rep[np.isin(rep, path)] = a
+            merged += 1
+            done = True
+            break
+        if not done:
+            break
+    return parent, rep, alive, cen, merged
+
+
+def _axes_meeting_point(x0: FloatArray, chains: list[FloatArray], r: float) -> FloatArray:
+    """Least-squares meeting point of lines fitted to each chain's first part (from ``r`` to
+    ``4 r`` along it), pulled weakly towards ``x0`` so parallel limbs stay put along them."""
+    a = 0.1 * len(chains) * np.eye(3)
+    b = a @ x0
+    for pts in chains:
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        sel = (s >= r) & (s <= 4.0 * r)
+        if sel.sum() < 2:
+            continue
+        q = pts[sel]
+        m = q.mean(axis=0)
+        d = np.linalg.svd(q - m, full_matrices=False)[2][0]
+        p = np.eye(3) - np.outer(d, d)
+        a += p
+        b += p @ m
+    x = np.linalg.solve(a, b)
+    if np.linalg.norm(x - x0) > 2.0 * r:
+        return x0
+    return x
 
 
 def _component_radius(
