@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,10 @@ def _load(path: Path):
     import pygltflib
 
     try:
-        gltf = pygltflib.GLTF2().load(str(path))
+        with warnings.catch_warnings():
+            # pygltflib warns (rather than fails) on buffers it cannot identify
+            warnings.simplefilter("ignore")
+            gltf = pygltflib.GLTF2().load(str(path))
     except Exception as exc:  # pygltflib raises many types on bad input
         raise MeshReadError(f"{path.name}: not a readable glTF file ({exc})") from None
     if gltf is None:
@@ -28,12 +32,27 @@ def _load(path: Path):
 
 def read_accessor(gltf, index: int, path: Path) -> np.ndarray:
     """The data of accessor ``index`` as a numpy array of shape ``(count, size)``."""
+    if not 0 <= index < len(gltf.accessors):
+        raise MeshReadError(f"{path.name}: accessor {index} does not exist; the file is damaged")
     acc = gltf.accessors[index]
+    if acc.componentType not in _COMPONENT_DTYPES or acc.type not in _TYPE_SIZES:
+        raise MeshReadError(f"{path.name}: accessor {index} has an invalid type")
+    if acc.bufferView is None or not 0 <= acc.bufferView < len(gltf.bufferViews):
+        raise MeshReadError(f"{path.name}: accessor {index} has no data (sparse or missing "
+                            "bufferView); re-export the file")
     view = gltf.bufferViews[acc.bufferView]
-    data = gltf.get_data_from_buffer_uri(gltf.buffers[view.buffer].uri) if gltf.buffers[
-        view.buffer].uri else gltf.binary_blob()
+    if not 0 <= view.buffer < len(gltf.buffers):
+        raise MeshReadError(f"{path.name}: buffer {view.buffer} does not exist")
+    uri = gltf.buffers[view.buffer].uri
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        data = gltf.get_data_from_buffer_uri(uri) if uri else gltf.binary_blob()
     if data is None:
-        raise MeshReadError(f"{path.name}: buffer {view.buffer} has no data")
+        where = f" ('{uri}')" if uri and not uri.startswith("data:") else ""
+        raise MeshReadError(
+            f"{path.name}: the data of buffer {view.buffer}{where} is missing; keep the .bin "
+            "file beside the .gltf file"
+        )
     dtype = np.dtype(_COMPONENT_DTYPES[acc.componentType])
     size = _TYPE_SIZES[acc.type]
     stride = view.byteStride or dtype.itemsize * size
@@ -80,10 +99,17 @@ def read_gltf_mesh(path: str | Path) -> TriMesh:
     scene_index = gltf.scene if gltf.scene is not None else 0
     roots = gltf.scenes[scene_index].nodes if gltf.scenes else list(range(len(gltf.nodes)))
     stack = [(r, np.eye(4)) for r in roots]
+    visited: set[int] = set()
     while stack:
         ni, parent = stack.pop()
+        if ni in visited or not 0 <= ni < len(gltf.nodes):
+            # a node hierarchy must be a forest; a cycle or a dangling index means damage
+            raise MeshReadError(f"{path.name}: node {ni} is listed twice or does not exist")
+        visited.add(ni)
         node = gltf.nodes[ni]
         world = parent @ node_matrix(node)
+        if node.mesh is not None and not 0 <= node.mesh < len(gltf.meshes):
+            raise MeshReadError(f"{path.name}: node {ni} refers to a missing mesh {node.mesh}")
         if node.mesh is not None:
             # A skinned mesh is placed by its joints, not its node (glTF spec 3.7.3).
             place = np.eye(4) if node.skin is not None else world

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import base64
+import json
 import struct
 from pathlib import Path
 
@@ -305,3 +307,55 @@ def test_truncated_shared_obj_anywhere(shared_data, tmp_path):
 
 def test_suffix_list_is_what_the_docs_promise():
     assert set(MESH_SUFFIXES) == {".obj", ".ply", ".stl", ".off", ".gltf", ".glb"}
+
+
+# --------------------------------------------------------------------------------------------
+# glTF files made here: one triangle, and ways a file can be damaged
+
+_TRI = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32).tobytes() + np.array(
+    [0, 1, 2], np.uint16).tobytes() + b"\0\0"
+
+
+def gltf_doc(uri: str | None = None, **changes) -> str:
+    uri = uri or "data:application/octet-stream;base64," + base64.b64encode(_TRI).decode()
+    d = {
+        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0, "translation": [0, 0, 5]}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+        "buffers": [{"byteLength": len(_TRI), "uri": uri}],
+        "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36},
+                        {"buffer": 0, "byteOffset": 36, "byteLength": 6}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"},
+                      {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"}],
+    }
+    d.update(changes)
+    return json.dumps(d)
+
+
+def test_gltf_embedded_and_external_buffers(tmp_path):
+    mesh = load_mesh(write(tmp_path, "tri.gltf", gltf_doc()))
+    np.testing.assert_array_equal(mesh.faces, [[0, 1, 2]])
+    np.testing.assert_allclose(mesh.vertices[:, 2], 5.0)  # node translation applied
+    write(tmp_path, "tri.bin", _TRI)
+    ext = load_mesh(write(tmp_path, "ext.gltf", gltf_doc("tri.bin")))
+    np.testing.assert_allclose(ext.vertices, mesh.vertices)
+
+
+@pytest.mark.parametrize(
+    ("name", "doc", "words"),
+    [
+        ("missing_bin.gltf", gltf_doc("gone.bin"), "gone.bin"),
+        ("cycle.gltf", gltf_doc(nodes=[{"mesh": 0, "children": [1]}, {"children": [0]}]),
+         "node 0"),
+        ("bad_mesh.gltf", gltf_doc(nodes=[{"mesh": 4}]), "missing mesh"),
+        ("bad_accessor.gltf", gltf_doc(meshes=[{"primitives": [{"attributes": {"POSITION": 9}}]}]),
+         "accessor 9"),
+        ("no_triangles.gltf", gltf_doc(meshes=[{"primitives": [
+            {"attributes": {"POSITION": 0}, "mode": 0}]}]), "no triangle"),
+    ],
+    ids=["missing_bin", "cycle", "bad_mesh", "bad_accessor", "no_triangles"],
+)
+def test_damaged_gltf(tmp_path, name, doc, words):
+    with pytest.raises(MeshReadError) as info:
+        load_mesh(write(tmp_path, name, doc))
+    assert name in str(info.value) and words in str(info.value)
