@@ -34,11 +34,12 @@ from scipy.spatial import cKDTree
 
 from geometry.displacement import (
     DisplacementMap,
+    NormalOperator,
     closest_point_on_triangles,
     displacement_bind,
     displacement_rebuild,
     fast_vertex_normals,
-    incidence_matrix,
+    normal_operator,
 )
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
@@ -51,7 +52,7 @@ from geometry.smoothing import (
     taubin_precompute,
     taubin_solve,
 )
-from geometry.types import FloatArray, ProgressFn
+from geometry.types import FloatArray, IntArray, ProgressFn
 
 logger = logging.getLogger(__name__)
 
@@ -81,15 +82,23 @@ class DeformSettings:
         Taubin λ/μ pairs per frame.
     lam, mu : float
         Taubin steps (paper: 0.5, -0.526).
+    keep_radius : float
+        After smoothing, pull each smoothed vertex this fraction of the way back to its rest
+        distance from its bone (0: plain Taubin; 1: the full radius).  This is the paper's
+        domain-surface constraint with the rest pose's radius profile: Taubin rounds a bent
+        elbow off and a twist pinches a wrist, both lose volume that this restores.
     """
 
     method: Method = Method.DUAL_RESOLUTION
     iterations: int = 10
     lam: float = PAPER_LAMBDA
     mu: float = PAPER_MU
+    keep_radius: float = 1.0
 
     def __post_init__(self) -> None:
         check_parameters(self.lam, self.mu, self.iterations)
+        if not 0.0 <= self.keep_radius <= 1.0:
+            raise GeometryError(f"keep_radius must lie in [0, 1], got {self.keep_radius}")
 
 
 def default_skin_factory(vertices: FloatArray, weights: sp.csr_array, kind: str) -> SkinFn:
@@ -142,7 +151,9 @@ def transfer_weights(
     best = np.argmin(d, axis=1)
     rows = np.arange(p.shape[0])
     face = cand[rows, best]
-    b = bary.reshape(-1, kc, 3)[rows, best]
+    # Round-off can leave a barycentric at -1e-17: weights must stay non-negative.
+    b = np.clip(bary.reshape(-1, kc, 3)[rows, best], 0.0, None)
+    b /= b.sum(axis=1, keepdims=True)
     interp = sp.csr_array(
         (b.ravel(), (np.repeat(rows, 3), f[face].ravel())), shape=(p.shape[0], v.shape[0])
     )
@@ -153,6 +164,7 @@ def transfer_weights(
 def prune_weights(weights: sp.csr_array, *, max_influences: int = 4) -> sp.csr_array:
     """Keep the ``max_influences`` largest weights of each row, renormalized to sum to one."""
     w = sp.csr_array(weights, dtype=np.float64)
+    w.data = np.clip(w.data, 0.0, None)
     w.eliminate_zeros()
     n, j = w.shape
     counts = np.diff(w.indptr)
@@ -166,6 +178,116 @@ def prune_weights(weights: sp.csr_array, *, max_influences: int = 4) -> sp.csr_a
     sums = np.asarray(out.sum(axis=1)).ravel()
     scale = np.divide(1.0, sums, out=np.zeros_like(sums), where=sums > 0)
     return sp.csr_array(sp.diags_array(scale) @ out)
+
+
+@dataclass(frozen=True, eq=False)
+class RadiusConstraint:
+    """Each constrained vertex's bone segment and its distance from it in the reference pose.
+
+    Parameters
+    ----------
+    vertices : (k,) int64
+    bone_a, bone_b : (k,) int64
+        The joints at the two ends of the vertex's bone.
+    radius : (k,) float64
+    strength : float
+    """
+
+    vertices: IntArray
+    bone_a: IntArray
+    bone_b: IntArray
+    radius: FloatArray
+    strength: float
+
+
+def _segment_distance(
+    p: FloatArray, a: FloatArray, b: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    ab = b - a
+    t = np.einsum("...i,...i->...", p - a, ab) / np.maximum(
+        np.einsum("...i,...i->...", ab, ab), 1e-300
+    )
+    t = np.clip(t, 0.0, 1.0)
+    foot = a + t[..., None] * ab
+    return np.linalg.norm(p - foot, axis=-1), foot
+
+
+def radius_precompute(
+    vertices: FloatArray, weights: sp.csr_array, rig: Rig, *, strength: float = 1.0
+) -> RadiusConstraint:
+    """Bind vertices to the nearest bone among those of their influencing joints.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The reference shape whose radii are kept (the smoothed rest coarse mesh, or the rest
+        mesh).
+    weights : (n, J) sparse
+    rig : Rig
+    strength : float
+
+    Returns
+    -------
+    RadiusConstraint
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section IV-B (domain surface around the skeleton).
+    """
+    pos = rig.positions
+    bones = [(int(p), j) for j, p in enumerate(rig.parents) if p >= 0]
+    if not bones:
+        raise GeometryError("the rig has no bone")
+    ba = np.array([b[0] for b in bones])
+    bb = np.array([b[1] for b in bones])
+    w = sp.csr_array(weights)
+    # A bone is a candidate for a vertex when either end joint moves the vertex.
+    infl = sp.csr_array(w[:, ba]) + sp.csr_array(w[:, bb])
+    coo = infl.tocoo()
+    rows, cols = coo.row, coo.col
+    d, _ = _segment_distance(vertices[rows], pos[ba[cols]], pos[bb[cols]])
+    n = vertices.shape[0]
+    best = np.full(n, np.inf)
+    best_bone = np.full(n, -1, dtype=np.int64)
+    order = np.lexsort((d, rows))
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = rows[order][1:] != rows[order][:-1]
+    pick = order[first]
+    best[rows[pick]] = d[pick]
+    best_bone[rows[pick]] = cols[pick]
+    vid = np.flatnonzero(best_bone >= 0)
+    return RadiusConstraint(
+        vid.astype(np.int64), ba[best_bone[vid]], bb[best_bone[vid]], best[vid], float(strength)
+    )
+
+
+def radius_apply(rc: RadiusConstraint, vertices: FloatArray, matrices: FloatArray,
+                 rig: Rig) -> FloatArray:
+    """Pull vertices towards their reference distance from their posed bone.
+
+    Parameters
+    ----------
+    rc : RadiusConstraint
+    vertices : (n, 3) float64
+        Smoothed posed positions; not modified.
+    matrices : (J, 4, 4) float64
+        Skinning matrices of the pose (they carry the joints to their posed positions).
+    rig : Rig
+
+    Returns
+    -------
+    (n, 3) float64
+    """
+    pos = rig.positions
+    posed = np.einsum("jab,jb->ja", matrices[:, :3, :3], pos) + matrices[:, :3, 3]
+    v = vertices[rc.vertices]
+    dist, foot = _segment_distance(v, posed[rc.bone_a], posed[rc.bone_b])
+    radial = v - foot
+    scale = np.divide(rc.radius, dist, out=np.ones_like(dist), where=dist > 0)
+    target = foot + scale[:, None] * radial
+    out = np.array(vertices, copy=True)
+    out[rc.vertices] = v + rc.strength * (target - v)
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -191,7 +313,8 @@ class DeformData:
     skin_fine: SkinFn = field(repr=False)
     skin_coarse: SkinFn | None = field(repr=False)
     taubin: TaubinData | None = field(repr=False)
-    fine_incidence: sp.csr_array = field(repr=False)
+    fine_normals: NormalOperator = field(repr=False)
+    radius: RadiusConstraint | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -272,8 +395,11 @@ def deform_precompute(
     skin_coarse: SkinFn | None = None
     cw = None
     dm = None
+    radius = None
     if s.method == Method.TAUBIN_FULL:
         taubin = taubin_precompute(fine.faces, fine.n_vertices)
+        if s.keep_radius > 0:
+            radius = radius_precompute(fine.vertices, rig.weights, rig, strength=s.keep_radius)
     elif s.method == Method.DUAL_RESOLUTION:
         if coarse is None:
             raise GeometryError("dual-resolution deformation needs a coarse mesh: simplify first")
@@ -288,18 +414,19 @@ def deform_precompute(
         taubin = taubin_precompute(coarse.faces, coarse.n_vertices)
         if progress is not None:
             progress(0.3, "binding the fine mesh to the coarse mesh")
+        base = taubin_solve(taubin, coarse.vertices, iterations=s.iterations, lam=s.lam, mu=s.mu)
+        if s.keep_radius > 0:
+            radius = radius_precompute(base, cw, rig, strength=s.keep_radius)
         if dmap is None:
-            base = taubin_solve(taubin, coarse.vertices, iterations=s.iterations, lam=s.lam,
-                                mu=s.mu)
             dm = displacement_bind(fine.vertices, base, coarse.faces)
         else:
             if dmap.n_fine != fine.n_vertices or dmap.n_coarse != coarse.n_vertices:
                 raise GeometryError("the displacement map belongs to other meshes: bind again")
             dm = dmap
-    inc = incidence_matrix(fine.faces, fine.n_vertices)
+    inc = normal_operator(fine.faces, fine.n_vertices)
     if progress is not None:
         progress(1.0, "deformation ready")
-    return DeformData(fine, rig, s, coarse, cw, dm, skin_fine, skin_coarse, taubin, inc)
+    return DeformData(fine, rig, s, coarse, cw, dm, skin_fine, skin_coarse, taubin, inc, radius)
 
 
 def deform_solve(
@@ -332,13 +459,17 @@ def deform_solve(
         assert data.taubin is not None
         fine_v = taubin_solve(data.taubin, data.skin_fine(mats), iterations=s.iterations,
                               lam=s.lam, mu=s.mu)
+        if data.radius is not None:
+            fine_v = radius_apply(data.radius, fine_v, mats, data.rig)
     else:
         assert data.taubin is not None and data.skin_coarse is not None and data.dmap is not None
         coarse_v = taubin_solve(data.taubin, data.skin_coarse(mats), iterations=s.iterations,
                                 lam=s.lam, mu=s.mu)
+        if data.radius is not None:
+            coarse_v = radius_apply(data.radius, coarse_v, mats, data.rig)
         fine_v = displacement_rebuild(data.dmap, coarse_v)
     if with_normals:
-        normals = fast_vertex_normals(data.fine_incidence, data.fine.faces, fine_v)
+        normals = fast_vertex_normals(data.fine_normals, fine_v)
     else:
         normals = np.zeros_like(fine_v)
     return DeformResult(fine_v, normals, coarse_v)

@@ -40,7 +40,7 @@ logger = logging.getLogger(__name__)
 #: How far outside a triangle (in barycentric units) a Newton solution may land and still count
 #: as projecting onto that face.  A little slack keeps vertices over an edge on a face instead of
 #: sending them to the MLS fallback; the rebuild formula is exact for any (u, v).
-OUTSIDE_TOLERANCE = 0.02
+OUTSIDE_TOLERANCE = 0.05
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,8 +59,8 @@ class DisplacementMap:
         ``d``, the signed distance along the interpolated unit normal.
     blend : (nf, nc) scipy.sparse.csr_array
         Row ``i`` holds ``bary[i]`` at the face's corners.
-    incidence : (nc, mc) scipy.sparse.csr_array
-        Face -> vertex incidence of the coarse mesh (for its normals).
+    normals : NormalOperator
+        Normal operators of the coarse mesh.
     mls_vertices : (q,) int64
         Fine vertices bound through an MLS plane.
     mls_anchor : (q,) int64
@@ -82,7 +82,7 @@ class DisplacementMap:
     bary: FloatArray
     offset: FloatArray
     blend: sp.csr_array
-    incidence: sp.csr_array
+    normals: NormalOperator
     mls_vertices: IntArray
     mls_anchor: IntArray
     mls_centres: IntArray
@@ -118,25 +118,54 @@ def _normalize(a: FloatArray) -> FloatArray:
     return np.divide(a, length, out=np.zeros_like(a), where=length > 0)
 
 
-def incidence_matrix(faces: IntArray, n_vertices: int) -> sp.csr_array:
-    """``(n, m)`` face -> vertex incidence (1 where a vertex is a corner of a face)."""
-    f = np.asarray(faces, dtype=np.int64)
-    m = f.shape[0]
-    return sp.csr_array(
-        (np.ones(3 * m), (f.ravel(), np.repeat(np.arange(m), 3))), shape=(n_vertices, m)
-    )
-
-
-def fast_vertex_normals(
-    incidence: sp.csr_array, faces: IntArray, vertices: FloatArray
-) -> FloatArray:
-    """Area-weighted unit vertex normals through a precomputed incidence matrix.
+@dataclass(frozen=True, eq=False)
+class NormalOperator:
+    """Sparse operators that give area-weighted vertex normals of one connectivity.
 
     Parameters
     ----------
+    edges : (2m, n) scipy.sparse.csr_array
+        Rows ``f`` and ``m + f`` give the edge vectors ``v1 - v0`` and ``v2 - v0`` of face ``f``.
     incidence : (n, m) scipy.sparse.csr_array
-        From :func:`incidence_matrix`.
-    faces : (m, 3) int64
+        Face -> vertex incidence.
+    """
+
+    edges: sp.csr_array
+    incidence: sp.csr_array
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.incidence.shape[0])
+
+
+def normal_operator(faces: IntArray, n_vertices: int) -> NormalOperator:
+    """Build the normal operators of a connectivity once (see :func:`fast_vertex_normals`)."""
+    f = np.asarray(faces, dtype=np.int64)
+    m = f.shape[0]
+    inc = sp.csr_array(
+        (np.ones(3 * m), (f.ravel(), np.repeat(np.arange(m), 3))), shape=(n_vertices, m)
+    )
+    # Rows 0..m-1: v1 - v0; rows m..2m-1: v2 - v0 (two contiguous blocks for the cross product).
+    rows = np.repeat(np.arange(2 * m), 2)
+    cols = np.concatenate(
+        [np.stack([f[:, 1], f[:, 0]], axis=1).ravel(), np.stack([f[:, 2], f[:, 0]], axis=1).ravel()]
+    )
+    vals = np.tile([1.0, -1.0], 2 * m)
+    edges = sp.csr_array((vals, (rows, cols)), shape=(2 * m, n_vertices))
+    return NormalOperator(edges, inc)
+
+
+def fast_vertex_normals(op: NormalOperator, vertices: FloatArray) -> FloatArray:
+    """Area-weighted unit vertex normals: two CSR products and a cross product.
+
+    One sparse product gives both edge vectors of every face (faster than three fancy-index
+    gathers and two subtractions), the cross product is written out, and the incidence product
+    sums the area-weighted face normals at the vertices.
+
+    Parameters
+    ----------
+    op : NormalOperator
+        From :func:`normal_operator` for the same connectivity.
     vertices : (n, 3) float64
 
     Returns
@@ -144,10 +173,15 @@ def fast_vertex_normals(
     (n, 3) float64
         Unit normals (zero for a vertex in no face).
     """
-    v = vertices
-    a = v[faces[:, 0]]
-    fn = _cross(v[faces[:, 1]] - a, v[faces[:, 2]] - a)
-    return _normalize(incidence @ fn)
+    e = op.edges @ vertices
+    m = e.shape[0] // 2
+    fn = _cross(e[:m], e[m:])
+    n = op.incidence @ fn
+    length2 = np.einsum("ij,ij->i", n, n)
+    inv = np.zeros_like(length2)
+    np.divide(1.0, np.sqrt(length2, out=length2), out=inv, where=length2 > 0)
+    n *= inv[:, None]
+    return n
 
 
 def closest_point_on_triangles(
@@ -282,7 +316,7 @@ def displacement_bind(
     coarse_vertices: FloatArray,
     coarse_faces: IntArray,
     *,
-    candidates: int = 8,
+    candidates: int = 16,
     newton_steps: int = 6,
     mls_neighbours: int = 10,
     progress: ProgressFn | None = None,
@@ -328,8 +362,8 @@ def displacement_bind(
     nf, nc = x.shape[0], cv.shape[0]
     if progress is not None:
         progress(0.0, "binding the fine mesh to the coarse mesh")
-    inc = incidence_matrix(cf, nc)
-    cn = fast_vertex_normals(inc, cf, cv)
+    inc = normal_operator(cf, nc)
+    cn = fast_vertex_normals(inc, cv)
     centroids = cv[cf].mean(axis=1)
     k = int(min(candidates, cf.shape[0]))
     tree = cKDTree(centroids)
@@ -350,6 +384,8 @@ def displacement_bind(
     off = np.zeros(nf)
     pending = np.arange(nf)
     rows = np.arange(nf)
+    # Converged means round-off level relative to the coarse mesh's size.
+    res_tol = 1e-10 * float(np.linalg.norm(np.ptp(cv, axis=0)) or 1.0)
     # Try candidate faces nearest first; most vertices settle on the first.
     for rank in range(k):
         if pending.size == 0:
@@ -365,7 +401,7 @@ def displacement_bind(
         inside = (
             (np.minimum(np.minimum(sol[:, 0], sol[:, 1]), w0) >= -OUTSIDE_TOLERANCE)
             & np.isfinite(res)
-            & (res <= 1e-9 * (1.0 + np.abs(d)))
+            & (res <= res_tol)
         )
         ok = pending[inside]
         face[ok] = fi[inside]
@@ -492,7 +528,7 @@ def displacement_rebuild(
     if cv.shape != (dmap.n_coarse, 3):
         raise GeometryError(f"expected ({dmap.n_coarse}, 3) coarse vertices, got {cv.shape}")
     cn = (
-        fast_vertex_normals(dmap.incidence, dmap.coarse_faces, cv)
+        fast_vertex_normals(dmap.normals, cv)
         if coarse_normals is None
         else coarse_normals
     )
@@ -500,8 +536,8 @@ def displacement_rebuild(
     n = both[:, 3:]
     length = np.sqrt(_dot(n, n))
     scale = np.divide(dmap.offset, length, out=np.zeros_like(length), where=length > 0)
-    out = both[:, :3]
-    out += scale[:, None] * n
+    # A fresh contiguous array: later gathers (normals) on a strided view are much slower.
+    out = both[:, :3] + scale[:, None] * n
     if dmap.n_mls:
         origin, frame = _mls_frames(dmap.mls_weights, dmap.mls_reference, cv, cn[dmap.mls_centres])
         out[dmap.mls_vertices] = origin[dmap.mls_anchor] + np.einsum(

@@ -71,8 +71,13 @@ class SimplifyResult:
 
 
 def default_target(n_faces: int) -> int:
-    """The default coarse size: 3% of the faces (the paper's 2-5%), at least 500 faces."""
-    return int(max(500, round(0.03 * n_faces)))
+    """The default coarse size: 3% of the faces (the paper's 2-5%), at least 2000 faces.
+
+    The floor matters for low-poly characters: at 500 faces a 7k-face mannequin's hands and feet
+    are a few triangles each, the coarse Taubin then shrinks them and the fine detail rides on
+    long offsets (measured in ``tests/bench/bench_dualres.py``).  Never more than half the faces.
+    """
+    return int(min(max(2000, round(0.03 * n_faces)), n_faces // 2))
 
 
 def skeleton_quality(

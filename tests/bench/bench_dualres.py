@@ -1,0 +1,350 @@
+"""Dual-resolution smoothing: deformation quality table and per-frame speed.
+
+    python -m tests.bench.bench_dualres [--quick] [--characters a,b,c]
+
+Quality (scripted poses: elbow 90°, knee 120°, forearm twist 90°, neck bend 60°) for LBS, DQS,
+full-resolution Taubin and dual-resolution on real characters from ../shared/data: joint volume
+change, sharpest new crease and folded faces around the joint, detail error away from joints,
+time per frame.  Characters with ground-truth rigs (m2m_*) always; human_man_smpl and
+armadillo_29k when the skeleton extractor and the skin binder (geometry.binding.bind_skin) are
+importable.
+
+Speed: a 110k-vertex fine mesh (m2m_human_male, midpoint-subdivided twice, weights averaged at
+the new vertices, vertices renumbered in surface order) with a ~5k-vertex coarse mesh and 10
+Taubin iterations: median per-frame time of each method, the ratio to full-resolution Taubin, a
+breakdown of the dual-resolution path, simplification time of 100k-face meshes and displacement
+binding time of 100k fine vertices.  The machine has 2 cores shared with other work: timings are
+noisy, compare ratios within one run.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), sections IV-B, IV-C, IV-D.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+
+from geometry.deform import DeformSettings, Method, deform_precompute, deform_solve
+from geometry.deform_metrics import (
+    detail_error,
+    joint_artifact,
+    joint_region,
+    rigid_groups,
+    scripted_pose,
+)
+from geometry.displacement import displacement_bind, displacement_rebuild, fast_vertex_normals
+from geometry.mesh import TriMesh
+from geometry.meshio import load_mesh
+from geometry.refit import refit_weights
+from geometry.rig import Rig, forward_kinematics, skinning_matrices
+from geometry.rignet import read_rignet
+from geometry.simplify import (
+    limb_errors,
+    rig_skeleton_points,
+    simplify_with_skeleton,
+)
+from geometry.smoothing import mesh_edges, taubin_solve
+
+DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
+
+#: (label, joint, angle in degrees, twist) per character with a ground-truth rig.
+POSES: dict[str, list[tuple[str, str, float, bool]]] = {
+    "m2m_human_male": [
+        ("elbow 90", "lowerarm_l", 90, False),
+        ("knee 120", "calf_l", 120, False),
+        ("twist 90", "hand_l", 90, True),
+        ("neck 60", "neck_01", 60, False),
+    ],
+    "m2m_trex": [
+        ("elbow 90", "Front_Leg_Lower_L", 90, False),
+        ("knee 120", "Back_Leg_Lower_L", 120, False),
+        ("twist 90", "Hand_L", 90, True),
+        ("neck 60", "Head", 60, False),
+    ],
+    "m2m_fox": [
+        ("elbow 90", "Front_Leg_Lower_L", 90, False),
+        ("knee 120", "Back_Leg_Lower_L", 120, False),
+        ("twist 90", "Front_Leg_Ankle_L", 90, True),
+        ("neck 60", "Head", 60, False),
+    ],
+    "m2m_shark": [
+        ("fin 90", "front_fin_1_l", 90, False),
+        ("tail 60", "tail_4", 60, False),
+        ("fin twist 90", "front_fin_1_l", 90, True),
+        ("neck 40", "head", 40, False),
+    ],
+}
+
+
+#: (label, method, keep_radius): the four methods, the smoothing ones with and without the
+#: rest-radius constraint.
+CONFIGS: list[tuple[str, Method, float]] = [
+    ("lbs", Method.LBS, 0.0),
+    ("dqs", Method.DQS, 0.0),
+    ("taubin_full_plain", Method.TAUBIN_FULL, 0.0),
+    ("taubin_full", Method.TAUBIN_FULL, 1.0),
+    ("dual_plain", Method.DUAL_RESOLUTION, 0.0),
+    ("dual", Method.DUAL_RESOLUTION, 1.0),
+]
+
+
+def median_ms(fn: Callable[[], object], repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return 1e3 * float(np.median(times))
+
+
+def load_gt(name: str) -> tuple[TriMesh, Rig]:
+    mesh = load_mesh(DATA / "meshes" / f"{name}.obj")
+    rig = read_rignet(DATA / "rigs" / f"{name}_rig.txt", n_vertices=mesh.n_vertices)
+    return mesh, rig
+
+
+def subdivide(mesh: TriMesh, weights: sp.csr_array) -> tuple[TriMesh, sp.csr_array]:
+    """Midpoint subdivision (1 -> 4 faces) with weights averaged at edge midpoints."""
+    n = mesh.n_vertices
+    f = mesh.faces
+    e = mesh_edges(f, n)
+    key = e[:, 0] * n + e[:, 1]
+    mid = 0.5 * (mesh.vertices[e[:, 0]] + mesh.vertices[e[:, 1]])
+
+    def eid(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return n + np.searchsorted(key, np.minimum(a, b) * n + np.maximum(a, b))
+
+    a, b, c = f.T
+    ab, bc, ca = eid(a, b), eid(b, c), eid(c, a)
+    nf = np.stack(
+        [np.c_[a, ab, ca], np.c_[ab, b, bc], np.c_[ca, bc, c], np.c_[ab, bc, ca]], axis=1
+    ).reshape(-1, 3)
+    avg = sp.csr_array(
+        (np.full(2 * len(e), 0.5), (np.repeat(np.arange(len(e)), 2), e.ravel())),
+        shape=(len(e), n),
+    )
+    w = sp.csr_array(sp.vstack([weights, avg @ weights]))
+    v = np.vstack([mesh.vertices, mid])
+    # Renumber vertices in order of first use so that memory order follows the surface, as in
+    # a scanned or modelled mesh (block order would make every gather a cache miss).
+    _, first = np.unique(nf.ravel(), return_index=True)
+    order = np.argsort(first, kind="stable")
+    new = np.empty(v.shape[0], dtype=np.int64)
+    new[order] = np.arange(v.shape[0])
+    return TriMesh(v[order], new[nf], mesh.name + "_sub"), sp.csr_array(w[order])
+
+
+def quality(name: str, mesh: TriMesh, rig: Rig, poses, *, iterations: int) -> list[dict]:
+    pts, ends = rig_skeleton_points(rig)
+    t = time.perf_counter()
+    simp = simplify_with_skeleton(mesh, pts, ends)
+    t_simp = time.perf_counter() - t
+    coarse = simp.coarse
+    print(
+        f"\n== {name}: {mesh.n_vertices} vertices / {mesh.n_faces} faces; coarse "
+        f"{coarse.n_vertices} v / {coarse.n_faces} f (auto target, {t_simp:.2f} s), "
+        f"coarse-to-fine hausdorff {simp.hausdorff / mesh.bbox_diagonal:.4f} diag, "
+        f"worst limb tip {simp.limb_errors.max():.2f}x thickness"
+    )
+    datas = {}
+    for label, m, keep in CONFIGS:
+        datas[label] = deform_precompute(
+            mesh, rig, coarse=coarse,
+            settings=DeformSettings(method=m, iterations=iterations, keep_radius=keep),
+        )
+    rest = deform_solve(datas["dual"], np.tile(np.eye(4), (rig.n_joints, 1, 1)))
+    err = np.abs(rest.vertices - mesh.vertices).max() / mesh.bbox_diagonal
+    dm = datas["dual"].dmap
+    assert dm is not None
+    print(f"   dual-res rest round trip max error {err:.2e} diag; {dm.n_mls} MLS-bound vertices")
+    groups = rigid_groups(rig, mesh.vertices)
+    print(f"   detail measured on {sum(g.size for g in groups)} vertices in {len(groups)} bones")
+    print(
+        f"   {'pose':14s} {'method':16s} {'dV %':>8s} {'crease°':>8s} {'folds':>6s} "
+        f"{'detail':>7s} {'ms':>6s}"
+    )
+    rows = []
+    for label, joint_name, angle, twist in poses:
+        j = rig.index(joint_name)
+        pose = scripted_pose(rig, j, angle, twist=twist)
+        mats = skinning_matrices(rig, pose)
+        fk = forward_kinematics(rig, pose)
+        region = joint_region(rig, mesh.vertices, j)
+        for m, d in datas.items():
+            res = deform_solve(d, mats)
+            ms = median_ms(lambda d=d, mats=mats: deform_solve(d, mats), 5)
+            art = joint_artifact(
+                mesh.vertices, res.vertices, mesh.faces, region, rig.positions[j], fk[j, :3, 3]
+            )
+            det = detail_error(mesh.vertices, res.vertices, mesh.faces, groups)
+            rows.append(
+                dict(character=name, pose=label, method=m, dv=art.volume_change,
+                     crease=art.max_crease_deg, folds=art.folded_faces, detail=det, ms=ms)
+            )
+            print(
+                f"   {label:14s} {m:16s} {100 * art.volume_change:+8.1f} "
+                f"{art.max_crease_deg:8.1f} {art.folded_faces:6d} {det:7.3f} {ms:6.1f}"
+            )
+    # Refit: bake the dual-resolution key-poses into LBS weights.
+    key = [scripted_pose(rig, rig.index(p[1]), p[2], twist=p[3]) for p in poses]
+    mats = np.stack([skinning_matrices(rig, p) for p in key])
+    targets = np.stack([deform_solve(datas["dual"], m).vertices for m in mats])
+    t = time.perf_counter()
+    ref = refit_weights(mesh.vertices, rig.weights, mats, targets, rig=rig)
+    print(
+        f"   refit to the dual-res key-poses ({time.perf_counter() - t:.2f} s, "
+        f"{ref.refitted} vertices): residual rms {ref.rms_before / mesh.bbox_diagonal:.2e} -> "
+        f"{ref.rms_after / mesh.bbox_diagonal:.2e} diag, max "
+        f"{ref.max_before / mesh.bbox_diagonal:.2e} -> {ref.max_after / mesh.bbox_diagonal:.2e}"
+    )
+    return rows
+
+
+def summary(rows: list[dict]) -> None:
+    print("\n== summary over all characters and poses (mean |dV|, mean crease, folds, detail)")
+    for label, _, _ in CONFIGS:
+        r = [x for x in rows if x["method"] == label]
+        if not r:
+            continue
+        print(
+            f"   {label:16s} |dV| {100 * np.mean([abs(x['dv']) for x in r]):6.1f} %  "
+            f"crease {np.mean([x['crease'] for x in r]):6.1f}°  folds "
+            f"{sum(x['folds'] for x in r):4d}  detail {np.mean([x['detail'] for x in r]):.3f}"
+        )
+    by = {(x["character"], x["pose"], x["method"]): x for x in rows}
+    keys = sorted({(x["character"], x["pose"]) for x in rows})
+    for dual, full in (("dual", "taubin_full"), ("dual_plain", "taubin_full_plain")):
+        vol_ok = sum(abs(by[(*k, dual)]["dv"]) <= abs(by[(*k, full)]["dv"]) for k in keys)
+        vol_lbs = sum(abs(by[(*k, dual)]["dv"]) < abs(by[(*k, "lbs")]["dv"]) for k in keys)
+        det_ok = sum(
+            by[(*k, dual)]["detail"] <= 0.5 * by[(*k, full)]["detail"] for k in keys
+        )
+        print(
+            f"   floors {dual} vs {full}: |dV| <= full Taubin's in {vol_ok}/{len(keys)}, "
+            f"< LBS's in {vol_lbs}/{len(keys)}; detail <= half of full Taubin's in "
+            f"{det_ok}/{len(keys)}"
+        )
+
+
+def speed(iterations: int, repeat: int) -> None:
+    mesh, rig = load_gt("m2m_human_male")
+    w = rig.weights
+    for _ in range(2):
+        mesh, w = subdivide(mesh, w)
+    rig = rig.with_weights(w)
+    print(f"\n== speed: {mesh.n_vertices} fine vertices / {mesh.n_faces} faces")
+    pts, ends = rig_skeleton_points(rig)
+    t = time.perf_counter()
+    simp = simplify_with_skeleton(mesh, pts, ends, target_faces=10000)
+    t_simp = time.perf_counter() - t
+    coarse = simp.coarse
+    print(f"   simplification {mesh.n_faces} -> {coarse.n_faces} faces ({coarse.n_vertices} v): "
+          f"{t_simp:.2f} s (includes the limb check)")
+    t = time.perf_counter()
+    dm = displacement_bind(mesh.vertices, coarse.vertices, coarse.faces)
+    t_bind = time.perf_counter() - t
+    print(f"   displacement binding of {mesh.n_vertices} fine vertices: {t_bind:.2f} s "
+          f"({dm.n_mls} MLS)")
+    poses = [
+        skinning_matrices(rig, scripted_pose(rig, rig.index(j), a, twist=tw))
+        for j, a, tw in [("lowerarm_l", 90, False), ("calf_l", 120, False),
+                         ("hand_l", 90, True), ("neck_01", 60, False)]
+    ]
+    times = {}
+    for m in Method:
+        d = deform_precompute(mesh, rig, settings=DeformSettings(method=m, iterations=iterations),
+                              coarse=coarse)
+        deform_solve(d, poses[0])
+        k = iter(range(10**9))
+        times[m] = median_ms(lambda d=d, k=k: deform_solve(d, poses[next(k) % 4]), repeat)
+        if m == Method.DUAL_RESOLUTION:
+            dual = d
+    full = times[Method.TAUBIN_FULL]
+    for m, ms in times.items():
+        print(f"   {m.value:16s} {ms:7.1f} ms/frame median   full-res Taubin / this = "
+              f"{full / ms:5.1f}x")
+    mats = poses[0]
+    assert dual.skin_coarse is not None and dual.taubin is not None and dual.dmap is not None
+    c = dual.skin_coarse(mats)
+    cs = taubin_solve(dual.taubin, c, iterations=iterations)
+    fv = displacement_rebuild(dual.dmap, cs)
+    print("   dual-resolution breakdown (median ms): "
+          f"skin coarse {median_ms(lambda: dual.skin_coarse(mats), repeat):.2f}, "
+          f"Taubin coarse {median_ms(lambda: taubin_solve(dual.taubin, c), repeat):.2f}, "
+          f"rebuild fine {median_ms(lambda: displacement_rebuild(dual.dmap, cs), repeat):.2f}, "
+          "fine normals "
+          f"{median_ms(lambda: fast_vertex_normals(dual.fine_normals, fv), repeat):.2f}")
+    ok16 = times[Method.DUAL_RESOLUTION] <= 16.0
+    ok5 = full / times[Method.DUAL_RESOLUTION] >= 5.0
+    print(f"   floors: dual-res <= 16 ms: {'yes' if ok16 else 'NO'}; >= 5x faster than full-res "
+          f"Taubin: {'yes' if ok5 else 'NO'}; peer (Blender 3.4 Corrective Smooth, 10 it., 112k "
+          f"vertices, measured by the issue on this machine): ~97-116 ms")
+    for name in ("lucy_100k", "scorpion_100k"):
+        m100 = load_mesh(DATA / "meshes" / f"{name}.obj")
+        sk = skeleton_for(m100)
+        if sk is None:
+            continue
+        spts, sends = sk
+        t = time.perf_counter()
+        r = simplify_with_skeleton(m100, spts, sends, target_faces=int(0.05 * m100.n_faces),
+                                   check_limbs=False)
+        t1 = time.perf_counter() - t
+        t = time.perf_counter()
+        plain = simplify_with_skeleton(m100, spts, sends, target_faces=int(0.05 * m100.n_faces),
+                                       use_skeleton=False, check_limbs=False)
+        t2 = time.perf_counter() - t
+        le_s = limb_errors(m100, r.coarse, sends)
+        le_p = limb_errors(m100, plain.coarse, sends)
+        print(f"   {name} {m100.n_faces} faces -> {r.coarse.n_faces}: skeleton-weighted "
+              f"{t1:.2f} s (hausdorff {r.hausdorff / m100.bbox_diagonal:.4f}, worst tip "
+              f"{le_s.max():.2f}), plain QEM {t2:.2f} s (hausdorff "
+              f"{plain.hausdorff / m100.bbox_diagonal:.4f}, worst tip {le_p.max():.2f})")
+
+
+def skeleton_for(mesh: TriMesh) -> tuple[np.ndarray, np.ndarray] | None:
+    """Skeleton samples and end points from the extractor, or None when it is unavailable."""
+    try:
+        from geometry.skeleton.extract import extract_skeleton
+        from geometry.skeleton.graph import NodeKind
+    except ImportError:
+        print(f"   ({mesh.name}: no skeleton extractor, skipped)")
+        return None
+    t = time.perf_counter()
+    sk = extract_skeleton(mesh)
+    pts = np.concatenate([link.points for link in sk.linkages])
+    ends = sk.nodes[sk.kinds == NodeKind.END]
+    print(f"   ({mesh.name}: skeleton extracted in {time.perf_counter() - t:.1f} s, "
+          f"{len(sk.linkages)} linkages, {ends.shape[0]} ends)")
+    return pts, ends
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--characters", default="m2m_trex,m2m_fox,m2m_shark,m2m_human_male")
+    ap.add_argument("--iterations", type=int, default=10)
+    ap.add_argument("--quick", action="store_true", help="fewer repeats")
+    ap.add_argument("--no-speed", action="store_true")
+    args = ap.parse_args(argv)
+    if not (DATA / "meshes").is_dir():
+        print(f"shared data not found at {DATA}: nothing to measure")
+        return 0
+    rows: list[dict] = []
+    for name in args.characters.split(","):
+        mesh, rig = load_gt(name)
+        rows += quality(name, mesh, rig, POSES[name], iterations=args.iterations)
+    summary(rows)
+    if not args.no_speed:
+        speed(args.iterations, 10 if args.quick else 30)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

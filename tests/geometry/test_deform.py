@@ -1,0 +1,139 @@
+"""The per-frame pipeline and the deformation quality it reaches (paper IV, IV-B, IV-D)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from geometry.deform import (
+    DeformSettings,
+    Method,
+    deform_precompute,
+    deform_solve,
+    prune_weights,
+    transfer_weights,
+)
+from geometry.deform_metrics import (
+    detail_error,
+    joint_artifact,
+    joint_region,
+    rigid_groups,
+    scripted_pose,
+)
+from geometry.errors import GeometryError
+from geometry.meshio import load_mesh
+from geometry.rig import forward_kinematics, skinning_matrices
+from geometry.rignet import read_rignet
+from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
+
+
+@pytest.fixture(scope="module")
+def trex(shared_data):
+    mesh = load_mesh(shared_data / "meshes" / "m2m_trex.obj")
+    rig = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt", n_vertices=mesh.n_vertices)
+    pts, ends = rig_skeleton_points(rig)
+    coarse = simplify_with_skeleton(mesh, pts, ends).coarse
+    datas = {
+        m: deform_precompute(mesh, rig, settings=DeformSettings(method=m), coarse=coarse)
+        for m in Method
+    }
+    return mesh, rig, coarse, datas
+
+
+def _reference_lbs(vertices: np.ndarray, weights: sp.csr_array, mats: np.ndarray) -> np.ndarray:
+    w = weights.toarray()
+    w /= w.sum(axis=1, keepdims=True)  # the files' rows sum to one within 2e-6
+    vh = np.hstack([vertices, np.ones((len(vertices), 1))])
+    moved = np.einsum("jab,nb->nja", mats[:, :3, :], vh)
+    return np.einsum("nj,nja->na", w, moved)
+
+
+def _measure(trex, method: Method, joint: str, angle: float, twist: bool):
+    mesh, rig, _, datas = trex
+    j = rig.index(joint)
+    pose = scripted_pose(rig, j, angle, twist=twist)
+    out = deform_solve(datas[method], pose)
+    fk = forward_kinematics(rig, pose)
+    region = joint_region(rig, mesh.vertices, j)
+    art = joint_artifact(mesh.vertices, out.vertices, mesh.faces, region, rig.positions[j],
+                         fk[j, :3, 3])
+    det = detail_error(mesh.vertices, out.vertices, mesh.faces, rigid_groups(rig, mesh.vertices))
+    return out, art, det
+
+
+@pytest.mark.shared_data
+def test_rest_pose_round_trips_for_every_method_but_full_smoothing(trex) -> None:
+    mesh, rig, _, datas = trex
+    rest = np.tile(np.eye(4), (rig.n_joints, 1, 1))
+    for m in (Method.LBS, Method.DQS, Method.DUAL_RESOLUTION):
+        out = deform_solve(datas[m], rest)
+        assert np.abs(out.vertices - mesh.vertices).max() <= 1e-6 * mesh.bbox_diagonal, m
+        np.testing.assert_allclose(np.linalg.norm(out.normals, axis=1), 1.0, atol=1e-9)
+    # Full-resolution smoothing changes even the rest pose: the detail it erases.
+    full = deform_solve(datas[Method.TAUBIN_FULL], rest)
+    assert np.abs(full.vertices - mesh.vertices).max() > 1e-3 * mesh.bbox_diagonal
+
+
+@pytest.mark.shared_data
+def test_lbs_path_matches_a_reference_lbs(trex) -> None:
+    mesh, rig, _, datas = trex
+    mats = skinning_matrices(rig, scripted_pose(rig, rig.index("Front_Leg_Lower_L"), 70))
+    out = deform_solve(datas[Method.LBS], mats).vertices
+    np.testing.assert_allclose(out, _reference_lbs(mesh.vertices, rig.weights, mats), atol=1e-12)
+
+
+@pytest.mark.shared_data
+def test_dual_resolution_reduces_the_twist_artifact(trex) -> None:
+    _, lbs, _ = _measure(trex, Method.LBS, "Hand_L", 90, True)
+    _, dual, _ = _measure(trex, Method.DUAL_RESOLUTION, "Hand_L", 90, True)
+    assert abs(dual.volume_change) < 0.75 * abs(lbs.volume_change)
+    assert dual.max_crease_deg < 0.75 * lbs.max_crease_deg
+    assert dual.folded_faces <= lbs.folded_faces
+
+
+@pytest.mark.shared_data
+def test_full_smoothing_reduces_the_elbow_crease(trex) -> None:
+    _, lbs, _ = _measure(trex, Method.LBS, "Front_Leg_Lower_L", 90, False)
+    _, full, _ = _measure(trex, Method.TAUBIN_FULL, "Front_Leg_Lower_L", 90, False)
+    assert full.max_crease_deg < lbs.max_crease_deg
+    assert full.folded_faces <= lbs.folded_faces
+
+
+@pytest.mark.shared_data
+def test_dual_resolution_keeps_twice_the_detail_of_full_smoothing(trex) -> None:
+    for joint, angle, twist in [("Front_Leg_Lower_L", 90, False), ("Head", 60, False)]:
+        _, _, full = _measure(trex, Method.TAUBIN_FULL, joint, angle, twist)
+        out, _, dual = _measure(trex, Method.DUAL_RESOLUTION, joint, angle, twist)
+        assert dual <= 0.5 * full, joint
+        assert out.coarse_vertices is not None
+
+
+@pytest.mark.shared_data
+def test_dual_resolution_needs_a_coarse_mesh(trex) -> None:
+    mesh, rig, _, _ = trex
+    with pytest.raises(GeometryError, match="coarse mesh"):
+        deform_precompute(mesh, rig, settings=DeformSettings(method=Method.DUAL_RESOLUTION))
+    with pytest.raises(GeometryError, match="skin weights"):
+        deform_precompute(mesh, rig.with_weights(None))
+
+
+def test_bad_settings_are_refused() -> None:
+    with pytest.raises(GeometryError):
+        DeformSettings(lam=0.5, mu=-0.4)
+    with pytest.raises(GeometryError):
+        DeformSettings(keep_radius=2.0)
+
+
+@pytest.mark.shared_data
+def test_transferred_weights_are_a_valid_skin(trex) -> None:
+    mesh, rig, coarse, _ = trex
+    w = transfer_weights(mesh, rig.weights, coarse.vertices)
+    assert w.shape == (coarse.n_vertices, rig.n_joints)
+    assert w.data.min() >= 0
+    np.testing.assert_allclose(np.asarray(w.sum(axis=1)).ravel(), 1.0, atol=1e-12)
+    assert np.diff(w.indptr).max() <= 4
+    # At the fine vertices themselves the transfer gives the fine weights back.
+    back = transfer_weights(mesh, rig.weights, mesh.vertices[:200])
+    ref = prune_weights(sp.csr_array(rig.weights[:200]))
+    assert abs(back - ref).max() < 1e-9

@@ -1,0 +1,108 @@
+"""The displacement map of the fine mesh over the coarse mesh (paper IV-D)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from geometry.displacement import (
+    closest_point_on_triangles,
+    displacement_bind,
+    displacement_rebuild,
+    fast_vertex_normals,
+    normal_operator,
+)
+from geometry.errors import GeometryError
+from geometry.meshio import load_mesh
+from geometry.rignet import read_rignet
+from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
+from tests.geometry.test_smoothing import icosphere
+
+
+def _rigid(points: np.ndarray, seed: int = 0) -> np.ndarray:
+    rot = Rotation.from_rotvec(np.random.default_rng(seed).normal(size=3)).as_matrix()
+    return points @ rot.T + np.array([0.3, -1.0, 2.0])
+
+
+def test_closest_point_matches_dense_sampling() -> None:
+    rng = np.random.default_rng(3)
+    a, b, c = rng.normal(size=(3, 3))
+    p = rng.normal(size=(200, 3)) * 2
+    q, bary = closest_point_on_triangles(p, *(np.broadcast_to(x, p.shape) for x in (a, b, c)))
+    np.testing.assert_allclose(bary.sum(axis=1), 1.0)
+    assert bary.min() >= -1e-12
+    np.testing.assert_allclose(bary @ np.stack([a, b, c]), q, atol=1e-12)
+    s = np.linspace(0, 1, 301)
+    uu, vv = np.meshgrid(s, s)
+    keep = (uu + vv) <= 1
+    samples = a + uu[keep][:, None] * (b - a) + vv[keep][:, None] * (c - a)
+    d_dense = np.linalg.norm(p[:, None] - samples[None], axis=2).min(axis=1)
+    d_exact = np.linalg.norm(p - q, axis=1)
+    assert np.all(d_exact <= d_dense + 1e-12)
+    assert np.all(d_dense - d_exact < 0.02)
+
+
+def test_sphere_round_trips_and_moves_rigidly_with_the_coarse_mesh() -> None:
+    fine, _ = icosphere(4)
+    rng = np.random.default_rng(4)
+    fine = fine * (1.0 + 0.02 * rng.standard_normal((fine.shape[0], 1)))
+    cv, cf = icosphere(1)
+    cv = cv * 0.98
+    dm = displacement_bind(fine, cv, cf)
+    diag = float(np.linalg.norm(np.ptp(fine, axis=0)))
+    rest = displacement_rebuild(dm, cv)
+    assert np.abs(rest - fine).max() <= 1e-6 * diag
+    moved = displacement_rebuild(dm, _rigid(cv))
+    np.testing.assert_allclose(moved, _rigid(fine), atol=1e-9)
+    # The naive binding (closest point + offset along the interpolated normal) would be far off.
+    assert np.abs(dm.offset).max() > 1e-3
+
+
+def test_vertices_beyond_an_open_coarse_mesh_bind_through_mls_planes() -> None:
+    g = np.linspace(-1, 1, 9)
+    xx, yy = np.meshgrid(g, g)
+    cv = np.stack([xx.ravel(), yy.ravel(), 0.05 * np.sin(3 * xx.ravel())], axis=1)
+    idx = np.arange(81).reshape(9, 9)
+    cf = np.concatenate([
+        np.stack([idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:]], -1).reshape(-1, 3),
+        np.stack([idx[:-1, :-1], idx[1:, 1:], idx[1:, :-1]], -1).reshape(-1, 3),
+    ])
+    rng = np.random.default_rng(5)
+    fine = rng.uniform(-1.4, 1.4, size=(400, 3)) * np.array([1, 1, 0.1])
+    dm = displacement_bind(fine, cv, cf)
+    outside = np.abs(fine[:, :2]).max(axis=1) > 1.2
+    assert dm.n_mls > 0
+    assert set(np.flatnonzero(outside)) <= set(dm.mls_vertices.tolist())
+    np.testing.assert_allclose(displacement_rebuild(dm, cv), fine, atol=1e-9)
+    np.testing.assert_allclose(displacement_rebuild(dm, _rigid(cv, 1)), _rigid(fine, 1), atol=1e-9)
+
+
+def test_fast_normals_match_the_definition() -> None:
+    v, f = icosphere(2)
+    n = fast_vertex_normals(normal_operator(f, v.shape[0]), v)
+    # On a sphere the area-weighted normal is close to the radial direction.
+    assert np.einsum("ij,ij->i", n, v).min() > 0.995
+    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0)
+
+
+def test_wrong_inputs_are_refused() -> None:
+    v, f = icosphere(1)
+    with pytest.raises(GeometryError):
+        displacement_bind(v, v, np.zeros((0, 3), dtype=np.int64))
+    dm = displacement_bind(v, v, f)
+    with pytest.raises(GeometryError):
+        displacement_rebuild(dm, v[:-1])
+
+
+@pytest.mark.shared_data
+def test_real_character_round_trips_within_1e_6_of_the_diagonal(shared_data) -> None:
+    mesh = load_mesh(shared_data / "meshes" / "m2m_trex.obj")
+    rig = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt", n_vertices=mesh.n_vertices)
+    pts, ends = rig_skeleton_points(rig)
+    coarse = simplify_with_skeleton(mesh, pts, ends).coarse
+    dm = displacement_bind(mesh.vertices, coarse.vertices, coarse.faces)
+    err = np.abs(displacement_rebuild(dm, coarse.vertices) - mesh.vertices).max()
+    assert err <= 1e-6 * mesh.bbox_diagonal
+    assert dm.n_mls < 0.2 * mesh.n_vertices
+    assert np.all(dm.face[dm.mls_vertices] == -1)

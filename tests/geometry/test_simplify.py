@@ -1,0 +1,71 @@
+"""Skeleton-constrained simplification (paper IV-D)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from geometry.errors import GeometryError
+from geometry.meshio import load_mesh
+from geometry.rignet import read_rignet
+from geometry.simplify import (
+    LIMB_TOLERANCE,
+    default_target,
+    rig_skeleton_points,
+    simplify_with_skeleton,
+    skeleton_quality,
+    surface_distance,
+)
+
+
+@pytest.fixture(scope="module")
+def trex(shared_data):
+    mesh = load_mesh(shared_data / "meshes" / "m2m_trex.obj")
+    rig = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt", n_vertices=mesh.n_vertices)
+    return mesh, rig
+
+
+def test_quality_is_highest_near_the_skeleton_and_its_ends() -> None:
+    v = np.array([[0.0, 0, 0], [0, 1.0, 0], [10.0, 0.1, 0], [5.0, 3.0, 0]])
+    skel = np.stack([np.linspace(0, 10, 50), np.zeros(50), np.zeros(50)], axis=1)
+    q = skeleton_quality(v, skel, np.array([[10.0, 0, 0]]))
+    assert q[2] > q[0] > q[1] > q[3]
+
+
+@pytest.mark.shared_data
+def test_simplification_keeps_the_shape_and_the_limbs(trex) -> None:
+    mesh, rig = trex
+    pts, ends = rig_skeleton_points(rig)
+    before = mesh.vertices.copy()
+    res = simplify_with_skeleton(mesh, pts, ends, target_faces=1000)
+    np.testing.assert_array_equal(mesh.vertices, before)
+    assert abs(res.coarse.n_faces - 1000) <= 20
+    assert res.hausdorff < 0.03 * mesh.bbox_diagonal
+    assert res.mean_distance < 0.003 * mesh.bbox_diagonal
+    assert res.limb_errors.shape == (ends.shape[0],)
+    assert res.limb_errors.max() <= LIMB_TOLERANCE
+    d = surface_distance(mesh.vertices, res.coarse.vertices, res.coarse.faces)
+    assert d.max() == pytest.approx(res.hausdorff)
+
+
+@pytest.mark.shared_data
+def test_default_target_grows_until_every_limb_survives(trex) -> None:
+    mesh, rig = trex
+    pts, ends = rig_skeleton_points(rig)
+    res = simplify_with_skeleton(mesh, pts, ends)
+    assert abs(res.coarse.n_faces - default_target(mesh.n_faces)) <= 20
+    assert res.limb_errors.max() <= LIMB_TOLERANCE
+    # A target below what the limbs need grows (x1.5 steps) rather than failing.
+    small = simplify_with_skeleton(mesh, pts, ends, target_faces=None, w_ends=0.0, w_skeleton=0.0)
+    assert small.limb_errors.max() <= LIMB_TOLERANCE
+    assert res.limb_errors.max() <= LIMB_TOLERANCE
+
+
+@pytest.mark.shared_data
+def test_a_target_too_small_for_the_limbs_is_an_error(trex) -> None:
+    mesh, rig = trex
+    pts, ends = rig_skeleton_points(rig)
+    with pytest.raises(GeometryError, match="target too small to keep the limbs"):
+        simplify_with_skeleton(mesh, pts, ends, target_faces=200)
+    with pytest.raises(GeometryError, match="between 4 and"):
+        simplify_with_skeleton(mesh, pts, ends, target_faces=mesh.n_faces)
