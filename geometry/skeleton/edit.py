@@ -3,7 +3,8 @@
 These are the adjustments the paper's system lets the user make after automatic extraction;
 they are cheap (no mesh work) so a GUI can call them on every edit and keep the old value for
 undo.  Node kinds are recomputed from the degrees after a change of topology (degree 1 -> end,
-more than 2 -> joint, 2 -> connection), and the vertex correspondence is carried over.
+more than 2 -> joint, 2 -> connection; only a node made by :func:`split_linkage` keeps the kind
+asked for), and the vertex correspondence is carried over.
 
 References
 ----------
@@ -39,8 +40,8 @@ def _kinds_from_degree(n: int, links: tuple[Linkage, ...], old: IntArray) -> Int
     kinds = old.copy()
     kinds[deg == 1] = NodeKind.END
     kinds[deg > 2] = NodeKind.JOINT
-    # a node of degree 2 stays what it was unless it was an end (then it is a connection)
-    kinds[(deg == 2) & (old == NodeKind.END)] = NodeKind.CONNECTION
+    # a node of degree 2 is a connection point (a joint is where more than two links meet)
+    kinds[deg == 2] = NodeKind.CONNECTION
     return kinds
 
 
