@@ -245,6 +245,8 @@ class DqsData:
     ----------
     vertices : (n, 3) float64
         Rest positions.
+    vertices_t : (3, n) float64
+        The same, transposed (contiguous coordinate rows for the per-frame arithmetic).
     weights : (n, J) csr_array
         Canonical weights (sorted indices, no zeros).
     pair_a, pair_b : (P,) int64
@@ -254,6 +256,7 @@ class DqsData:
     """
 
     vertices: FloatArray
+    vertices_t: FloatArray
     weights: sp.csr_array
     pair_a: IntArray
     pair_b: IntArray
@@ -294,8 +297,11 @@ def dqs_precompute(vertices: FloatArray, weights: sp.csr_array) -> DqsData:
     key = dominant[rows] * n_joints + w.indices
     uniq, entry_pair = np.unique(key, return_inverse=True)
     v.flags.writeable = False
+    vt = np.ascontiguousarray(v.T)
+    vt.flags.writeable = False
     return DqsData(
         vertices=v,
+        vertices_t=vt,
         weights=w,
         pair_a=(uniq // n_joints).astype(np.int64),
         pair_b=(uniq % n_joints).astype(np.int64),
@@ -323,17 +329,22 @@ def dqs_solve(data: DqsData, matrices: FloatArray) -> FloatArray:
     sign = np.where(np.einsum("pi,pi->p", dq[data.pair_a, :4], dq[data.pair_b, :4]) < 0, -1.0, 1.0)
     w = data.weights
     signed = sp.csr_array((w.data * sign[data.entry_pair], w.indices, w.indptr), shape=w.shape)
-    b = np.asarray(signed @ dq)
-    norm = np.linalg.norm(b[:, :4], axis=1, keepdims=True)
-    if np.any(norm < 1e-12):
+    # Component-wise from here: (8, n) rows are contiguous, and explicit cross products avoid
+    # np.cross's temporaries (it was half the frame time at 100k vertices).
+    b = np.ascontiguousarray(np.asarray(signed @ dq).T)
+    norm2 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2] + b[3] * b[3]
+    if np.any(norm2 < 1e-24):
         raise GeometryError("DQS blend vanished at a vertex (opposite rotations of equal weight)")
-    b /= norm
-    r, d = b[:, :4], b[:, 4:]
-    rw, rv = r[:, :1], r[:, 1:]
-    dw, dv = d[:, :1], d[:, 1:]
-    v = data.vertices
+    b *= 1.0 / np.sqrt(norm2)
+    rw, rx, ry, rz, dw, dx, dy, dz = b
+    vx, vy, vz = data.vertices_t
     # Rotation of v by unit quaternion r: v + 2 rv x (rv x v + rw v).
-    rotated = v + 2.0 * np.cross(rv, np.cross(rv, v) + rw * v)
+    cx = ry * vz - rz * vy + rw * vx
+    cy = rz * vx - rx * vz + rw * vy
+    cz = rx * vy - ry * vx + rw * vz
     # Translation of a unit dual quaternion: 2 (rw dv - dw rv + rv x dv).
-    trans = 2.0 * (rw * dv - dw * rv + np.cross(rv, dv))
-    return rotated + trans
+    out = np.empty((vx.shape[0], 3))
+    out[:, 0] = vx + 2.0 * (ry * cz - rz * cy) + 2.0 * (rw * dx - dw * rx + ry * dz - rz * dy)
+    out[:, 1] = vy + 2.0 * (rz * cx - rx * cz) + 2.0 * (rw * dy - dw * ry + rz * dx - rx * dz)
+    out[:, 2] = vz + 2.0 * (rx * cy - ry * cx) + 2.0 * (rw * dz - dw * rz + rx * dy - ry * dx)
+    return out

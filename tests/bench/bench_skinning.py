@@ -1,0 +1,164 @@
+"""Per-frame LBS and DQS times at 100k and 1M vertices (4 influences), against plain numpy forms.
+
+Run: ``python -m tests.bench.bench_skinning [--sizes 100000 1000000] [--repeat 15]``.
+
+Variants (all give the same positions; checked in the run):
+
+- ``loop``: numpy loop over the 4 influence slots, gathering each vertex's matrix (the baseline);
+- ``einsum``: gather all slots, blend the matrices per vertex with einsum, apply;
+- ``csr``: :func:`geometry.skinning.lbs_solve` — one precomputed ``(n, 4J)`` CSR times ``(4J, 3)``;
+- ``csr-3n``: the ``(3n, 12J)`` CSR times the flattened ``(12J,)`` matrices (one mat-vec);
+- ``csr-f32``: the ``(n, 4J)`` product in float32.
+
+Times are the minimum and median of ``--repeat`` frames with fresh random poses.  The machine is
+shared and noisy: the minimum is the fairer figure of what the code costs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial.transform import Rotation
+
+from geometry.skinning import (
+    dqs_precompute,
+    dqs_solve,
+    lbs_precompute,
+    lbs_solve,
+    matrices_to_dual_quaternions,
+    padded_influences,
+    stack_matrices,
+)
+
+N_JOINTS = 60
+K = 4
+
+
+def synthetic(n: int, rng: np.random.Generator) -> tuple[np.ndarray, sp.csr_array]:
+    """Points along a chain of joints, each weighted to 4 consecutive joints (as in a limb)."""
+    s = rng.random(n) * (N_JOINTS - K)
+    v = np.column_stack([s, rng.normal(size=n) * 0.3, rng.normal(size=n) * 0.3])
+    first = np.floor(s).astype(np.int64)
+    cols = first[:, None] + np.arange(K)[None, :]
+    w = np.exp(-((s[:, None] - cols - 0.5) ** 2))
+    w /= w.sum(axis=1, keepdims=True)
+    return v, sp.csr_array(
+        (w.ravel(), cols.ravel(), np.arange(0, n * K + 1, K)), shape=(n, N_JOINTS)
+    )
+
+
+def random_matrices(rng: np.random.Generator) -> np.ndarray:
+    m = np.tile(np.eye(4), (N_JOINTS, 1, 1))
+    m[:, :3, :3] = Rotation.from_rotvec(rng.normal(size=(N_JOINTS, 3)) * 0.5).as_matrix()
+    m[:, :3, 3] = rng.normal(size=(N_JOINTS, 3))
+    return m
+
+
+def timed(fn: Callable[[np.ndarray], np.ndarray], mats: list[np.ndarray]) -> tuple[float, float]:
+    fn(mats[0])  # warm up
+    ts = []
+    for m in mats:
+        t0 = time.perf_counter()
+        fn(m)
+        ts.append(time.perf_counter() - t0)
+    return float(np.min(ts)) * 1e3, float(np.median(ts)) * 1e3
+
+
+def run(n: int, repeat: int, rng: np.random.Generator) -> None:
+    v, w = synthetic(n, rng)
+    mats = [random_matrices(rng) for _ in range(repeat)]
+    joints, values = padded_influences(w)
+    vh = np.hstack([v, np.ones((n, 1))])
+
+    def loop(m: np.ndarray) -> np.ndarray:
+        out = np.zeros((n, 3))
+        for k in range(K):
+            mk = m[joints[:, k], :3, :]
+            out += values[:, k, None] * np.einsum("nab,nb->na", mk, vh)
+        return out
+
+    def einsum(m: np.ndarray) -> np.ndarray:
+        blended = np.einsum("nk,nkab->nab", values, m[joints][:, :, :3, :])
+        return np.einsum("nab,nb->na", blended, vh)
+
+    t0 = time.perf_counter()
+    data = lbs_precompute(v, w)
+    t_pre = time.perf_counter() - t0
+    blend = data.blend
+
+    def csr(m: np.ndarray) -> np.ndarray:
+        return lbs_solve(data, m)
+
+    # (3n, 12J): row 3i+a, column 12j+4a+b holds w_ij vh_i[b].
+    coo = blend.tocoo()
+    j4, b = np.divmod(coo.col, 4)
+    rows = (3 * coo.row[:, None] + np.arange(3)[None, :]).ravel()
+    cols = (12 * j4[:, None] + 4 * np.arange(3)[None, :] + b[:, None]).ravel()
+    big = sp.csr_array((np.repeat(coo.data, 3), (rows, cols)), shape=(3 * n, 12 * N_JOINTS))
+
+    def csr3n(m: np.ndarray) -> np.ndarray:
+        return (big @ np.ascontiguousarray(m[:, :3, :]).reshape(-1)).reshape(n, 3)
+
+    blend32 = blend.astype(np.float32)
+
+    def csr32(m: np.ndarray) -> np.ndarray:
+        return blend32 @ stack_matrices(m).astype(np.float32)
+
+    ref = loop(mats[0])
+    for name, fn in (("einsum", einsum), ("csr", csr), ("csr-3n", csr3n)):
+        err = np.abs(fn(mats[0]) - ref).max()
+        assert err < 1e-9, f"{name} disagrees with the loop by {err}"
+    assert np.abs(csr32(mats[0]) - ref).max() < 1e-3 * np.abs(ref).max()
+
+    base_min, base_med = timed(loop, mats)
+    print(f"\nLBS, {n:,} vertices, {N_JOINTS} joints, {K} influences (precompute {t_pre:.2f} s)")
+    print(f"  {'variant':10s} {'min ms':>9s} {'median ms':>10s} {'loop/variant':>13s}")
+    print(f"  {'loop':10s} {base_min:9.2f} {base_med:10.2f} {1.0:13.1f}")
+    for name, fn in (("einsum", einsum), ("csr", csr), ("csr-3n", csr3n), ("csr-f32", csr32)):
+        tmin, tmed = timed(fn, mats)
+        print(f"  {name:10s} {tmin:9.2f} {tmed:10.2f} {base_min / tmin:13.1f}")
+
+    # DQS: slot loop baseline vs the sparse sign-gather form.
+    ddata = dqs_precompute(v, w)
+
+    def dqs_loop(m: np.ndarray) -> np.ndarray:
+        dq = matrices_to_dual_quaternions(m)
+        first = dq[joints[:, 0]]
+        acc = np.zeros((n, 8))
+        for k in range(K):
+            q = dq[joints[:, k]]
+            sgn = np.where(np.einsum("ni,ni->n", q[:, :4], first[:, :4]) < 0, -1.0, 1.0)
+            acc += (values[:, k] * sgn)[:, None] * q
+        acc /= np.linalg.norm(acc[:, :4], axis=1, keepdims=True)
+        rw, rv, dw, dv = acc[:, :1], acc[:, 1:4], acc[:, 4:5], acc[:, 5:]
+        rot = v + 2.0 * np.cross(rv, np.cross(rv, v) + rw * v)
+        return rot + 2.0 * (rw * dv - dw * rv + np.cross(rv, dv))
+
+    def dqs(m: np.ndarray) -> np.ndarray:
+        return dqs_solve(ddata, m)
+
+    assert np.abs(dqs(mats[0]) - dqs_loop(mats[0])).max() < 1e-9
+    dmin, dmed = timed(dqs_loop, mats)
+    qmin, qmed = timed(dqs, mats)
+    print(f"DQS, {n:,} vertices")
+    print(f"  {'loop':10s} {dmin:9.2f} {dmed:10.2f} {1.0:13.1f}")
+    print(f"  {'csr-sign':10s} {qmin:9.2f} {qmed:10.2f} {dmin / qmin:13.1f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000])
+    parser.add_argument("--repeat", type=int, default=15)
+    args = parser.parse_args()
+    rng = np.random.default_rng(0)
+    print("targets: LBS <= 4 ms at 100k, <= 50 ms at 1M (machine shared: noisy)")
+    for n in args.sizes:
+        run(n, args.repeat, rng)
+
+
+if __name__ == "__main__":
+    main()
