@@ -184,7 +184,7 @@ def run_gui(args: argparse.Namespace) -> int:
     window.show()
     path = _initial_path(args)
     if path is not None:
-        window.open_file(path)
+        window.open_file(path, background=True)
     return int(app.exec())  # type: ignore[attr-defined]
 
 
@@ -194,6 +194,17 @@ def run_screenshot(args: argparse.Namespace, size: tuple[int, int]) -> int:
     if out.suffix.lower() != ".png":
         print(f"dualpose: error: --screenshot needs a .png file name, got {out}", file=sys.stderr)
         return EXIT_USAGE
+    from app.controllers.mesh_controller import read_mesh_file
+    from geometry.errors import DualPoseError
+
+    path = _initial_path(args)
+    loaded = None
+    if path is not None:
+        try:  # before any X server or window: a bad file fails fast
+            loaded = read_mesh_file(path)
+        except DualPoseError as exc:
+            print(f"dualpose --screenshot: error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
     xvfb: PrivateXvfb | None = None
     if sys.platform.startswith("linux") and (
         not has_window_system() or _qpa_platform() in _HEADLESS_PLATFORMS
@@ -211,30 +222,24 @@ def run_screenshot(args: argparse.Namespace, size: tuple[int, int]) -> int:
                 return EXIT_FAILED
         os.environ["QT_QPA_PLATFORM"] = "xcb"
     try:
-        return _render_screenshot(args, size, out)
+        return _render_screenshot(loaded, size, out)
     finally:
         if xvfb is not None:
             xvfb.__exit__()
 
 
-def _render_screenshot(args: argparse.Namespace, size: tuple[int, int], out: Path) -> int:
+def _render_screenshot(loaded: object, size: tuple[int, int], out: Path) -> int:
     import numpy as np
 
     from app.main_window import MainWindow
-    from geometry.errors import DualPoseError
 
     app = _application()
     window = MainWindow(restore_layout=False)
     try:
         window.resize(*size)
         window.show()
-        path = _initial_path(args)
-        if path is not None:
-            try:
-                window.mesh_controller.open_file(path)
-            except DualPoseError as exc:
-                print(f"dualpose --screenshot: error: {exc}", file=sys.stderr)
-                return EXIT_USAGE
+        if loaded is not None:
+            window.mesh_controller.push(loaded)  # type: ignore[arg-type]
         image = grab_window(window)
         if image.width() != size[0] or image.height() != size[1]:
             logger.warning(
@@ -246,7 +251,7 @@ def _render_screenshot(args: argparse.Namespace, size: tuple[int, int], out: Pat
             print(f"dualpose --screenshot: cannot write {out}", file=sys.stderr)
             return EXIT_FAILED
         vp = window.viewport.screenshot()
-        if path is not None and float(np.std(vp)) < 1.0:
+        if loaded is not None and float(np.std(vp)) < 1.0:
             print(f"dualpose --screenshot: the 3D view rendered blank ({out})", file=sys.stderr)
             return EXIT_FAILED
         print(f"wrote {out} ({image.width()}x{image.height()})")

@@ -31,9 +31,16 @@ from PySide6.QtWidgets import (
 
 from app import __version__
 from app import settings as st
-from app.controllers.mesh_controller import MeshController, report_problems, report_summary
+from app.controllers.mesh_controller import (
+    LoadedMesh,
+    MeshController,
+    read_mesh_file,
+    report_problems,
+    report_summary,
+)
 from app.controllers.sketch_controller import SketchController
 from app.controllers.timeline_controller import TimelineController
+from app.controllers.worker import Worker, run_with_progress
 from app.document.document import Document
 from geometry.errors import DualPoseError
 from geometry.meshio import MESH_SUFFIXES
@@ -80,10 +87,13 @@ class MainWindow(QMainWindow):
         ``"navigate"`` or ``"sketch"``.
     error_shown(str)
         An error dialog was opened with this message.
+    file_opened(str)
+        A mesh file became the document (its path).
     """
 
     mode_changed = Signal(str)
     error_shown = Signal(str)
+    file_opened = Signal(str)
 
     def __init__(
         self,
@@ -101,6 +111,8 @@ class MainWindow(QMainWindow):
         self._mode = Mode.NAVIGATE
         self.error_box: QMessageBox | None = None
         self._shown_once = False
+        self._closing = False
+        self.open_worker: Worker | None = None
 
         self.viewport = Viewport(self)
         self.setCentralWidget(self.viewport)
@@ -261,6 +273,10 @@ class MainWindow(QMainWindow):
             self.viewport.setFocus(Qt.FocusReason.OtherFocusReason)
 
     def closeEvent(self, event: QCloseEvent) -> None:
+        self._closing = True
+        if self.open_worker is not None and self.open_worker.running:
+            self.open_worker.cancel()
+            self.open_worker.wait(30.0)
         self.timeline_dock.timeline.set_playing(False)
         if self.persist_layout:
             self.save_layout()
@@ -269,23 +285,54 @@ class MainWindow(QMainWindow):
         super().closeEvent(event)
 
     # -- files -----------------------------------------------------------------------------------
-    def open_file(self, path: str | Path) -> bool:
-        """Open a mesh file as one undoable step; on error show a dialog and keep the document."""
+    def open_file(self, path: str | Path, *, background: bool = False) -> bool:
+        """Open a mesh file as one undoable step; on error show a dialog and keep the document.
+
+        With ``background`` the file is read in a worker thread behind a progress dialog (the
+        window stays responsive for big meshes); the result arrives as ``file_opened`` or
+        ``error_shown``, and the return value only says whether reading started.
+        """
+        if background:
+            return self._open_in_background(Path(path))
         try:
-            self.mesh_controller.open_file(path)
+            loaded = read_mesh_file(path)
         except DualPoseError as exc:
             self.show_error("Cannot open file", str(exc))
             return False
-        st.add_recent_file(self.settings, path)
-        self.settings.setValue(st.KEY_LAST_DIR, str(Path(path).resolve().parent))
-        self.rebuild_recent_menu()
+        self._finish_open(loaded)
         return True
+
+    def _open_in_background(self, path: Path) -> bool:
+        if self.open_worker is not None and self.open_worker.running:
+            self.statusBar().showMessage("Still opening the previous file…", 4000)
+            return False
+        self.statusBar().showMessage(f"Opening {path.name}…")
+        self.open_worker = run_with_progress(
+            self,
+            f"Opening {path.name}",
+            lambda _progress: read_mesh_file(path),
+            on_success=self._finish_open,
+            on_error=lambda msg: self.show_error("Cannot open file", msg),
+            busy=True,
+        )
+        self.open_worker.cancelled.connect(lambda: self.statusBar().showMessage("Cancelled", 3000))
+        return True
+
+    def _finish_open(self, loaded: LoadedMesh) -> None:
+        if self._closing:
+            return
+        self.mesh_controller.push(loaded)
+        st.add_recent_file(self.settings, loaded.path)
+        self.settings.setValue(st.KEY_LAST_DIR, str(loaded.path.resolve().parent))
+        self.rebuild_recent_menu()
+        self.statusBar().showMessage(f"Opened {loaded.path.name}", 3000)
+        self.file_opened.emit(str(loaded.path))
 
     def open_dialog(self) -> None:
         start = str(self.settings.value(st.KEY_LAST_DIR) or Path.home())
         path, _ = QFileDialog.getOpenFileName(self, "Open mesh", start, MESH_FILTER)
         if path:
-            self.open_file(path)
+            self.open_file(path, background=True)
 
     def rebuild_recent_menu(self) -> None:
         self.recent_menu.clear()
@@ -294,7 +341,7 @@ class MainWindow(QMainWindow):
             act = self.recent_menu.addAction(f"&{i % 10} {p.name}")
             act.setToolTip(str(p))
             act.setData(str(p))
-            act.triggered.connect(lambda _checked=False, p=p: self.open_file(p))
+            act.triggered.connect(lambda _checked=False, p=p: self.open_file(p, background=True))
         if files:
             self.recent_menu.addSeparator()
             self.recent_menu.addAction("Clear Recent", self._clear_recent)
@@ -317,7 +364,7 @@ class MainWindow(QMainWindow):
             event.ignore()
             return
         event.acceptProposedAction()
-        self.open_file(path)
+        self.open_file(path, background=True)
 
     def show_error(self, title: str, message: str) -> None:
         """A window-modal error dialog that does not block the caller."""

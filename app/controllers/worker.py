@@ -133,6 +133,9 @@ class Worker(QObject):
     def _on_done(self, outcome: str, payload: object) -> None:
         if self._thread is not None:
             self._thread.join()
+        if outcome == "succeeded" and self._cancel.is_set():
+            # the job never reported progress after Cancel: drop its result all the same
+            outcome, payload = "cancelled", f"{self.name} was cancelled; nothing was changed"
         self.outcome = outcome
         if outcome == "succeeded":
             self.result = payload
@@ -154,14 +157,16 @@ def run_with_progress(
     on_success: Callable[[Any], None],
     on_error: Callable[[str], None] | None = None,
     min_duration_ms: int = 300,
+    busy: bool = False,
 ) -> Worker:
     """Run ``fn`` in the background with a window-modal progress dialog that has Cancel.
 
     ``on_success(result)`` runs on the GUI thread (push the undo command there); ``on_error``
     gets a failure's message (cancelling is not an error and calls neither).  The dialog appears
-    only if the job takes longer than ``min_duration_ms``.
+    only if the job takes longer than ``min_duration_ms``; ``busy`` shows an indeterminate bar
+    (for jobs that report no progress).
     """
-    dialog = QProgressDialog(title, "Cancel", 0, _STEPS, parent)
+    dialog = QProgressDialog(title, "Cancel", 0, 0 if busy else _STEPS, parent)
     dialog.setWindowTitle(title)
     dialog.setWindowModality(Qt.WindowModality.WindowModal)
     dialog.setMinimumDuration(min_duration_ms)
@@ -172,7 +177,8 @@ def run_with_progress(
     worker.dialog = dialog  # type: ignore[attr-defined]
 
     def on_progress(fraction: float, message: str) -> None:
-        dialog.setValue(round(fraction * _STEPS))
+        if not busy:
+            dialog.setValue(round(fraction * _STEPS))
         if message:
             dialog.setLabelText(f"{title}: {message}")
 

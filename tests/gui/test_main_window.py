@@ -102,12 +102,24 @@ def _drop(target, path: Path) -> tuple[bool, bool]:
 def test_dropping_a_mesh_file_opens_it(window, qtbot, tmp_path) -> None:
     path = _obj(tmp_path / "dropped.obj")
     # dropped on the 3D view, handled by the window (pyvistaqt would add the file as an actor)
-    accepted = _drop(window.viewport.strokes, path)
+    with qtbot.waitSignal(window.file_opened, timeout=10000):
+        accepted = _drop(window.viewport.strokes, path)
     assert accepted == (True, True)
     assert window.document.state.source_path == path.resolve()
     assert window.viewport.mesh_data.n_points == 4
     actors = window.viewport.plotter.renderer.actors
     assert {n for n, a in actors.items() if not a.IsA("vtkActor2D")} == {"mesh", "ground_grid"}
+
+
+def test_dropping_a_broken_file_shows_the_error(window, qtbot, tmp_path) -> None:
+    bad = tmp_path / "garbage.ply"
+    bad.write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 99\n" + bytes(40))
+    before = window.document.state
+    with qtbot.waitSignal(window.error_shown, timeout=10000) as sig:
+        _drop(window, bad)
+    assert "garbage.ply" in sig.args[0]
+    assert window.document.state is before and window.undo_stack.count() == 0
+    window.error_box.accept()
 
 
 def test_dropping_something_else_is_refused(window, tmp_path) -> None:
@@ -178,7 +190,8 @@ def test_layout_and_recent_files_persist(make_window, qtbot, tmp_path) -> None:
     w2.rebuild_recent_menu()
     opened = [a for a in w2.recent_menu.actions() if a.data()]
     assert [a.data() for a in opened] == [str((tmp_path / "r.obj").resolve())]
-    opened[0].trigger()
+    with qtbot.waitSignal(w2.file_opened, timeout=10000):
+        opened[0].trigger()
     assert w2.document.state.source_path == (tmp_path / "r.obj").resolve()
 
 
