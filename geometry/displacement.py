@@ -42,6 +42,9 @@ logger = logging.getLogger(__name__)
 #: sending them to the MLS fallback; the rebuild formula is exact for any (u, v).
 OUTSIDE_TOLERANCE = 0.05
 
+#: Candidate faces of the first binding round (most vertices settle on the nearest one or two).
+FIRST_CANDIDATES = 4
+
 
 @dataclass(frozen=True, eq=False)
 class DisplacementMap:
@@ -311,6 +314,63 @@ def _newton(
 # --------------------------------------------------------------------------------------------
 
 
+def _bind_round(
+    x: FloatArray,
+    cv: FloatArray,
+    cf: IntArray,
+    cn: FloatArray,
+    tree: cKDTree,
+    pending: IntArray,
+    k: int,
+    skip: int,
+    face: IntArray,
+    uv: FloatArray,
+    off: FloatArray,
+    *,
+    newton_steps: int,
+    res_tol: float,
+) -> IntArray:
+    """Try the ``k`` nearest faces (by centroid) of each pending vertex, nearest first, except
+    the ``skip`` nearest already tried; fill ``face``/``uv``/``off``; return the still pending."""
+    xs = x[pending]
+    _, cand = tree.query(xs, k=k)
+    cand = np.asarray(cand, dtype=np.int64).reshape(pending.size, k)[:, skip:]
+    kk = cand.shape[1]
+    if kk == 0:
+        return pending
+    # Exact closest point over the candidates, all at once.
+    tri = cf[cand.ravel()]
+    xp = np.repeat(xs, kk, axis=0)
+    q, bary_all = closest_point_on_triangles(xp, cv[tri[:, 0]], cv[tri[:, 1]], cv[tri[:, 2]])
+    dist = np.sqrt(_dot(xp - q, xp - q)).reshape(-1, kk)
+    order = np.argsort(dist, axis=1, kind="stable")
+    bary_all = bary_all.reshape(-1, kk, 3)
+    local = np.arange(pending.size)
+    for rank in range(kk):
+        if local.size == 0:
+            break
+        col = order[local, rank]
+        fi = cand[local, col]
+        b0 = bary_all[local, col]
+        t = cf[fi]
+        sol, d, res = _newton(
+            xs[local], cv[t[:, 0]], cv[t[:, 1]], cv[t[:, 2]],
+            cn[t[:, 0]], cn[t[:, 1]], cn[t[:, 2]], b0[:, 1:], steps=newton_steps,
+        )
+        w0 = 1.0 - sol[:, 0] - sol[:, 1]
+        inside = (
+            (np.minimum(np.minimum(sol[:, 0], sol[:, 1]), w0) >= -OUTSIDE_TOLERANCE)
+            & np.isfinite(res)
+            & (res <= res_tol)
+        )
+        ok = pending[local[inside]]
+        face[ok] = fi[inside]
+        uv[ok] = sol[inside]
+        off[ok] = d[inside]
+        local = local[~inside]
+    return pending[local]
+
+
 def displacement_bind(
     fine_vertices: FloatArray,
     coarse_vertices: FloatArray,
@@ -331,7 +391,8 @@ def displacement_bind(
         The coarse mesh in the same pose.
     coarse_faces : (mc, 3) int64
     candidates : int
-        Number of nearest face centroids whose triangles are tried for each vertex.
+        Number of nearest face centroids whose triangles are tried for a vertex that none of the
+        first ``FIRST_CANDIDATES`` takes.
     newton_steps : int
         Newton iterations of the ``(u, v, d)`` solve (quadratic convergence: 4-6 reach round-off).
     mls_neighbours : int
@@ -365,52 +426,29 @@ def displacement_bind(
     inc = normal_operator(cf, nc)
     cn = fast_vertex_normals(inc, cv)
     centroids = cv[cf].mean(axis=1)
-    k = int(min(candidates, cf.shape[0]))
     tree = cKDTree(centroids)
-    _, cand = tree.query(x, k=k)
-    cand = np.asarray(cand, dtype=np.int64).reshape(nf, k)
-    # Exact closest point over the candidates, all at once.
-    tri = cf[cand.ravel()]
-    xp = np.repeat(x, k, axis=0)
-    q, bary_all = closest_point_on_triangles(xp, cv[tri[:, 0]], cv[tri[:, 1]], cv[tri[:, 2]])
-    dist = np.sqrt(_dot(xp - q, xp - q)).reshape(nf, k)
-    order = np.argsort(dist, axis=1, kind="stable")
-    bary_all = bary_all.reshape(nf, k, 3)
-    if progress is not None:
-        progress(0.4, "solving the displacement offsets")
-
     face = np.full(nf, -1, dtype=np.int64)
     uv = np.zeros((nf, 2))
     off = np.zeros(nf)
-    pending = np.arange(nf)
-    rows = np.arange(nf)
     # Converged means round-off level relative to the coarse mesh's size.
     res_tol = 1e-10 * float(np.linalg.norm(np.ptp(cv, axis=0)) or 1.0)
-    # Try candidate faces nearest first; most vertices settle on the first.
-    for rank in range(k):
+    pending = np.arange(nf)
+    # Two rounds: a few candidate faces settle almost every vertex; the rest (concave spots,
+    # long offsets) try many more.  Projecting every vertex on many faces would cost most of the
+    # binding time.
+    rounds = sorted({int(min(FIRST_CANDIDATES, candidates, cf.shape[0])),
+                     int(min(candidates, cf.shape[0]))})
+    tried = 0
+    for r_i, k in enumerate(rounds):
         if pending.size == 0:
             break
-        fi = cand[pending, order[pending, rank]]
-        b0 = bary_all[pending, order[pending, rank]]
-        t = cf[fi]
-        sol, d, res = _newton(
-            x[pending], cv[t[:, 0]], cv[t[:, 1]], cv[t[:, 2]],
-            cn[t[:, 0]], cn[t[:, 1]], cn[t[:, 2]], b0[:, 1:], steps=newton_steps,
+        pending = _bind_round(
+            x, cv, cf, cn, tree, pending, k, tried, face, uv, off,
+            newton_steps=newton_steps, res_tol=res_tol,
         )
-        w0 = 1.0 - sol[:, 0] - sol[:, 1]
-        inside = (
-            (np.minimum(np.minimum(sol[:, 0], sol[:, 1]), w0) >= -OUTSIDE_TOLERANCE)
-            & np.isfinite(res)
-            & (res <= res_tol)
-        )
-        ok = pending[inside]
-        face[ok] = fi[inside]
-        uv[ok] = sol[inside]
-        off[ok] = d[inside]
-        pending = pending[~inside]
+        tried = k
         if progress is not None:
-            progress(0.4 + 0.4 * (rank + 1) / k, "solving the displacement offsets")
-    del rows
+            progress(0.3 + 0.5 * (r_i + 1) / len(rounds), "solving the displacement offsets")
     bound = np.flatnonzero(face >= 0)
     bary = np.zeros((nf, 3))
     bary[bound, 0] = 1.0 - uv[bound, 0] - uv[bound, 1]

@@ -332,15 +332,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--iterations", type=int, default=10)
     ap.add_argument("--quick", action="store_true", help="fewer repeats")
     ap.add_argument("--no-speed", action="store_true")
+    ap.add_argument("--speed-only", action="store_true")
     args = ap.parse_args(argv)
     if not (DATA / "meshes").is_dir():
         print(f"shared data not found at {DATA}: nothing to measure")
         return 0
     rows: list[dict] = []
-    for name in args.characters.split(","):
+    for name in [] if args.speed_only else args.characters.split(","):
         mesh, rig = load_gt(name)
         rows += quality(name, mesh, rig, POSES[name], iterations=args.iterations)
-    summary(rows)
+    if rows:
+        summary(rows)
     if not args.no_speed:
         speed(args.iterations, 10 if args.quick else 30)
     return 0
