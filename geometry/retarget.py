@@ -1,0 +1,531 @@
+"""Retargeting motion (BVH, glTF clips) from one skeleton onto another.
+
+Correspondence is found from the rest poses alone, by topology and limb direction: the hips
+(first joint below the root that branches into legs and spine), the chest (where the spine
+branches into neck and arms), the end-effector chains (legs, arms, hands, neck/head), their side
+(sign along the lateral axis) and the body frame (up = hips to chest, forward = the feet).  Along
+each chain, target bones are matched to the source bone they overlap most in normalized arc
+length.  The result is a plain ``{target joint: source joint or None}`` dict the user can edit.
+
+Rotations are transferred as world-space rotation deltas from the rest pose.  In the default
+``"rest"`` mode each mapped joint's delta is expressed relative to its rest direction (conjugated
+by the rotation that aligns the target's rest bone with the source's), so the source's rest pose
+gives exactly the target's rest pose and every mapped limb turns by the same angle about the
+corresponding axis.  ``"direction"`` mode instead makes mapped limbs point where the source's do
+(the target takes on the source's rest pose too).
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section III-C ("each skeleton can be assigned a motion data").
+Gleicher (1998), "Retargetting motion to new characters".
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from geometry.animation import Clip
+from geometry.errors import DualPoseError
+from geometry.rig import Pose, Rig, local_rest_transforms
+from geometry.types import FloatArray, IntArray
+
+logger = logging.getLogger(__name__)
+
+MODES = ("rest", "direction")
+
+
+class RetargetError(DualPoseError):
+    """Two skeletons could not be put in correspondence, or a mapping is invalid."""
+
+
+# --------------------------------------------------------------------------- landmarks
+
+
+@dataclass(frozen=True)
+class _Landmarks:
+    hips: int
+    chest: int
+    frame: FloatArray  # (3, 3) columns: left, up, forward
+    leg_height: float
+    segments: dict[str, tuple[list[int], FloatArray]]  # name -> (joints on path, node positions)
+    keys: dict[str, int]  # key joint per name ("hips", "chest", "wrist_l", ...)
+
+
+def _children(rig: Rig) -> list[list[int]]:
+    ch: list[list[int]] = [[] for _ in range(rig.n_joints)]
+    for j, p in enumerate(rig.parents):
+        if p >= 0:
+            ch[int(p)].append(j)
+    return ch
+
+
+def _subtree_sizes(rig: Rig) -> IntArray:
+    size = np.ones(rig.n_joints, dtype=np.int64)
+    for j in range(rig.n_joints - 1, -1, -1):
+        if rig.parents[j] >= 0:
+            size[rig.parents[j]] += size[j]
+    return size
+
+
+def _tip_points(rig: Rig, end_sites: FloatArray | None) -> FloatArray:
+    """Tip position of every joint's own bone end for leaves (end site or the joint itself)."""
+    tips = rig.positions
+    if end_sites is not None:
+        es = np.asarray(end_sites, dtype=np.float64)
+        ok = np.all(np.isfinite(es), axis=1)
+        tips = tips.copy()
+        tips[ok] = tips[ok] + es[ok]
+    return tips
+
+
+def _farthest_leaf(rig: Rig, children: list[list[int]], start: int, origin: FloatArray,
+                   tips: FloatArray) -> int:
+    stack, best, best_d = [start], start, -1.0
+    while stack:
+        j = stack.pop()
+        if not children[j]:
+            d = float(np.linalg.norm(tips[j] - origin))
+            if d > best_d:
+                best, best_d = j, d
+        stack.extend(children[j])
+    return best
+
+
+def _path(rig: Rig, a: int, b: int) -> list[int]:
+    """Joints from ``a`` down to its descendant ``b``, both included."""
+    out = [b]
+    while out[-1] != a:
+        p = int(rig.parents[out[-1]])
+        if p < 0:
+            raise RetargetError("internal: joint is not below the segment start")
+        out.append(p)
+    return out[::-1]
+
+
+def _landmarks(rig: Rig, end_sites: FloatArray | None, what: str) -> _Landmarks:
+    children = _children(rig)
+    size = _subtree_sizes(rig)
+    pos = rig.positions
+    tips = _tip_points(rig, end_sites)
+    roots = rig.roots
+    j = int(roots[np.argmax(size[roots])])
+    while len(children[j]) == 1:
+        j = children[j][0]
+    if len(children[j]) < 3:
+        raise RetargetError(
+            f"the {what} skeleton has no hips (a joint branching into two legs and a spine): "
+            "automatic correspondence needs a biped; map the joints by hand")
+    hips = j
+    by_size = sorted(children[hips], key=lambda c: -size[c])
+    spine_child, legs = by_size[0], by_size[1:3]
+    j = spine_child
+    while len(children[j]) < 3:
+        if not children[j]:
+            raise RetargetError(f"the {what} skeleton's spine does not branch into neck and "
+                                "arms: map the joints by hand")
+        j = max(children[j], key=lambda c: size[c])
+    chest = j
+    up = pos[chest] - pos[hips]
+    if np.linalg.norm(up) < 1e-12:
+        raise RetargetError(f"the {what} skeleton's hips and chest coincide")
+    up /= np.linalg.norm(up)
+    branch_tip = {c: _farthest_leaf(rig, children, c, pos[chest], tips) for c in children[chest]}
+    neck = max(children[chest], key=lambda c: float(np.dot(tips[branch_tip[c]] - pos[chest],
+                                                           up)))
+    arms = sorted((c for c in children[chest] if c != neck), key=lambda c: -size[c])[:2]
+    if len(arms) < 2:
+        raise RetargetError(f"the {what} skeleton has fewer than two arms")
+    leg_tip = {c: _farthest_leaf(rig, children, c, pos[hips], tips) for c in legs}
+    fwd = np.zeros(3)
+    for c in legs:
+        path = _path(rig, hips, leg_tip[c])
+        ankle = path[-3] if len(path) >= 3 else path[0]
+        d = tips[leg_tip[c]] - pos[ankle]
+        fwd += d - np.dot(d, up) * up
+    arm_tip = {c: _farthest_leaf(rig, children, c, pos[chest], tips) for c in arms}
+    lateral = tips[arm_tip[arms[0]]] - tips[arm_tip[arms[1]]]
+    lateral -= np.dot(lateral, up) * up
+    if np.linalg.norm(fwd) < 1e-9 * max(np.linalg.norm(lateral), 1e-12):
+        fwd = np.cross(lateral, up)  # flat feet: any consistent choice (the sides may swap)
+        logger.warning("%s skeleton: feet give no forward direction", what)
+    fwd /= np.linalg.norm(fwd)
+    left = np.cross(up, fwd)
+    left /= np.linalg.norm(left)
+    fwd = np.cross(left, up)
+    frame = np.stack([left, up, fwd], axis=1)
+
+    def side(point: FloatArray, base: FloatArray) -> str:
+        return "l" if np.dot(point - base, left) > 0 else "r"
+
+    segments: dict[str, tuple[list[int], FloatArray]] = {}
+    keys = {"hips": hips, "chest": chest}
+
+    def add(name: str, start: int, end: int, with_tip: bool) -> None:
+        joints = _path(rig, start, end)
+        nodes = [pos[k] for k in joints]
+        if with_tip and not np.allclose(tips[end], pos[end]):
+            nodes.append(tips[end])
+        segments[name] = (joints, np.array(nodes))
+
+    add("spine", hips, chest, False)
+    add("neck", chest, _farthest_leaf(rig, children, neck, pos[chest], tips), True)
+    for c in legs:
+        add(f"leg_{side(tips[leg_tip[c]], pos[hips])}", hips, leg_tip[c], True)
+    for c in arms:
+        s = side(tips[arm_tip[c]], pos[chest])
+        path = _path(rig, chest, arm_tip[c])
+        wrist = next((k for k in path[1:-1] if len(children[k]) >= 2), None)
+        if wrist is None:
+            add(f"arm_{s}", chest, arm_tip[c], True)
+        else:
+            keys[f"wrist_{s}"] = wrist
+            add(f"arm_{s}", chest, wrist, False)
+            add(f"hand_{s}", wrist, arm_tip[c], True)
+    if sorted(k for k in segments if k.startswith("leg")) != ["leg_l", "leg_r"] or sorted(
+            k for k in segments if k.startswith("arm")) != ["arm_l", "arm_r"]:
+        raise RetargetError(f"the {what} skeleton's limbs are not one left and one right of "
+                            "each kind: map the joints by hand")
+    leg_height = float(np.mean([np.dot(pos[hips] - tips[leg_tip[c]], up) for c in legs]))
+    return _Landmarks(hips, chest, frame, max(leg_height, 1e-12), segments, keys)
+
+
+def _params(nodes: FloatArray) -> FloatArray:
+    seg = np.linalg.norm(np.diff(nodes, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    return cum / cum[-1] if cum[-1] > 0 else cum
+
+
+def auto_correspondence(
+    source: Rig,
+    target: Rig,
+    *,
+    source_end_sites: FloatArray | None = None,
+) -> dict[str, str | None]:
+    """Match the joints of ``target`` to those of ``source`` from their rest poses.
+
+    Parameters
+    ----------
+    source : Rig
+        The motion's skeleton (e.g. :attr:`geometry.bvh.BvhMotion.rig`).
+    target : Rig
+        The character's rig.
+    source_end_sites : (J_source, 3) float64, optional
+        End Site offsets of the source's leaves (BVH), the tips of its end bones.
+
+    Returns
+    -------
+    dict
+        ``{target joint name: source joint name or None}`` for every target joint, in the
+        target's order.  Unmapped joints (fingers, tail, helper joints) follow their parent.
+
+    Raises
+    ------
+    RetargetError
+        When either skeleton is not a recognizable biped (no hips/chest branching, not two legs
+        and two arms).
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-C.
+    """
+    ls = _landmarks(source, source_end_sites, "motion")
+    lt = _landmarks(target, None, "character")
+    mapping: dict[str, str | None] = dict.fromkeys(target.names)
+    for key, tj in lt.keys.items():
+        if key in ls.keys:
+            mapping[target.names[tj]] = source.names[ls.keys[key]]
+    for name, (tjoints, tnodes) in lt.segments.items():
+        if name not in ls.segments:
+            continue
+        sjoints, snodes = ls.segments[name]
+        tp, sp_ = _params(tnodes), _params(snodes)
+        # Bones k >= 1: the start's own bone belongs to the key joint mapped above.
+        for k in range(1, min(len(tjoints), len(tp) - 1)):
+            j = tjoints[k]
+            if mapping[target.names[j]] is not None:
+                continue
+            a, b = tp[k], tp[k + 1]
+            best, best_overlap = None, 0.0
+            for m in range(1, min(len(sjoints), len(sp_) - 1)):
+                lo, hi = max(a, sp_[m]), min(b, sp_[m + 1])
+                if hi - lo > best_overlap:
+                    best, best_overlap = sjoints[m], hi - lo
+            # A bone must share at least half of itself (or of the source bone) to take its
+            # motion; tiny helper bones stay unmapped and follow their parent.
+            if best is not None and best_overlap >= 0.5 * min(
+                    b - a, float(np.diff(sp_)[sjoints.index(best)])):
+                mapping[target.names[j]] = source.names[best]
+    logger.debug("correspondence: %d of %d target joints mapped",
+                 sum(v is not None for v in mapping.values()), target.n_joints)
+    return mapping
+
+
+# --------------------------------------------------------------------------- transfer
+
+
+@dataclass(frozen=True, eq=False)
+class Retargeter:
+    """Everything precomputed to retarget poses of ``source`` onto ``target``.
+
+    Build it with :func:`prepare_retarget`; apply it with :func:`retarget_pose`,
+    :func:`retarget_clip` or :func:`retarget_keys`.
+    """
+
+    source: Rig
+    target: Rig
+    mapping: dict[str, str | None]
+    mode: str
+    source_of: IntArray  # (J_target,) source joint index or -1
+    align: FloatArray  # (3, 3) source body frame -> target body frame
+    offset: FloatArray  # (J_target, 3, 3) C_j: target rest bone -> aligned source rest bone
+    scale: float  # target / source leg height, for the root translation
+    source_hips: int
+    target_rest_rot: FloatArray  # (J_target, 3, 3)
+    source_rest_rot: FloatArray  # (J_source, 3, 3)
+
+
+def _rot_part(frames: FloatArray) -> FloatArray:
+    u, _, vt = np.linalg.svd(frames[..., :3, :3])
+    d = np.sign(np.linalg.det(u @ vt))
+    u[..., :, 2] *= d[..., None]
+    return u @ vt
+
+
+def _minimal_rotation(a: FloatArray, b: FloatArray) -> FloatArray:
+    a = a / np.linalg.norm(a)
+    b = b / np.linalg.norm(b)
+    axis = np.cross(a, b)
+    s, c = np.linalg.norm(axis), float(np.dot(a, b))
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        perp = np.cross(a, [1.0, 0, 0]) if abs(a[0]) < 0.9 else np.cross(a, [0, 1.0, 0])
+        return Rotation.from_rotvec(np.pi * perp / np.linalg.norm(perp)).as_matrix()
+    return Rotation.from_rotvec(axis / s * np.arctan2(s, c)).as_matrix()
+
+
+def prepare_retarget(
+    source: Rig,
+    target: Rig,
+    mapping: Mapping[str, str | None] | None = None,
+    *,
+    source_end_sites: FloatArray | None = None,
+    mode: str = "rest",
+) -> Retargeter:
+    """Precompute the transfer of ``source`` poses onto ``target``.
+
+    Parameters
+    ----------
+    source, target : Rig
+    mapping : dict, optional
+        ``{target joint: source joint or None}``; by default :func:`auto_correspondence`.
+        Names missing from it are unmapped.
+    source_end_sites : (J_source, 3) float64, optional
+        BVH End Site offsets (tips of the source's leaf bones).
+    mode : {"rest", "direction"}
+        ``"rest"``: the source's rest pose maps to the target's rest pose, and each mapped
+        joint rotates by the source joint's delta expressed relative to its rest direction.
+        ``"direction"``: mapped limbs point along the source's limbs.
+
+    Returns
+    -------
+    Retargeter
+
+    Raises
+    ------
+    RetargetError
+        On an unknown joint name in ``mapping`` or an unknown mode.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-C.
+    """
+    if mode not in MODES:
+        raise RetargetError(f"unknown retarget mode {mode!r}: use one of {', '.join(MODES)}")
+    if mapping is None:
+        mapping = auto_correspondence(source, target, source_end_sites=source_end_sites)
+    unknown_t = [t for t in mapping if t not in target.names]
+    unknown_s = [s for s in mapping.values() if s is not None and s not in source.names]
+    if unknown_t or unknown_s:
+        raise RetargetError(
+            "the joint mapping names joints that do not exist: "
+            + ", ".join([f"character {n!r}" for n in unknown_t[:3]]
+                        + [f"motion {n!r}" for n in unknown_s[:3]]))
+    src_index = {n: i for i, n in enumerate(source.names)}
+    source_of = np.array([src_index[mapping[n]] if mapping.get(n) is not None else -1
+                          for n in target.names], dtype=np.int64)
+    try:
+        ls = _landmarks(source, source_end_sites, "motion")
+        lt = _landmarks(target, None, "character")
+        align = lt.frame @ ls.frame.T
+        scale = lt.leg_height / ls.leg_height
+        source_hips = ls.hips
+    except RetargetError as exc:
+        logger.warning("retarget: no body frame (%s); axes taken as they are", exc)
+        align, scale, source_hips = np.eye(3), 1.0, int(source.roots[0])
+    s_tips = _tip_points(source, source_end_sites)
+    t_pos, s_pos = target.positions, source.positions
+    offset = np.tile(np.eye(3), (target.n_joints, 1, 1))
+    children = _children(target)
+    s_parent = source.parents
+    for j in np.flatnonzero(source_of >= 0):
+        s = int(source_of[j])
+        # The first mapped joint down each branch, whose source lies below s, pins a direction.
+        pairs_t, pairs_s = [], []
+        stack = list(children[j])
+        while stack:
+            k = stack.pop()
+            sk = int(source_of[k])
+            below = sk >= 0 and _is_descendant(s_parent, sk, s)
+            if below:
+                u, v = t_pos[k] - t_pos[j], align @ (s_pos[sk] - s_pos[s])
+                if np.linalg.norm(u) > 1e-9 and np.linalg.norm(v) > 1e-9:
+                    pairs_t.append(u / np.linalg.norm(u))
+                    pairs_s.append(v / np.linalg.norm(v))
+                    continue
+            stack.extend(children[k])
+        if not pairs_t and not children[j]:
+            # A leaf: its bone continues the parent's; the source leaf may have an end site.
+            p = int(target.parents[j])
+            u = t_pos[j] - t_pos[p] if p >= 0 else np.zeros(3)
+            v = align @ (s_tips[s] - s_pos[s])
+            if np.linalg.norm(u) > 1e-9 and np.linalg.norm(v) > 1e-9:
+                pairs_t.append(u / np.linalg.norm(u))
+                pairs_s.append(v / np.linalg.norm(v))
+        if len(pairs_t) == 1:
+            offset[j] = _minimal_rotation(pairs_t[0], pairs_s[0])
+        elif len(pairs_t) > 1:
+            r, _ = Rotation.align_vectors(np.array(pairs_s), np.array(pairs_t))
+            offset[j] = r.as_matrix()
+    return Retargeter(source, target, dict(mapping), mode, source_of, align, offset, scale,
+                      source_hips, _rot_part(target.rest_frames), _rot_part(source.rest_frames))
+
+
+def _is_descendant(parents: IntArray, k: int, a: int) -> bool:
+    while k >= 0:
+        if k == a:
+            return True
+        k = int(parents[k])
+    return False
+
+
+def _batched_world(rig: Rig, rotations: FloatArray, translations: FloatArray) -> FloatArray:
+    """``(T, J, 4, 4)`` world frames of many poses at once (as forward_kinematics)."""
+    t = rotations.shape[0]
+    rot = np.zeros((t, rig.n_joints, 4, 4))
+    rot[..., :3, :3] = Rotation.from_quat(rotations.reshape(-1, 4)).as_matrix().reshape(
+        t, rig.n_joints, 3, 3)
+    rot[..., 3, 3] = 1.0
+    local = local_rest_transforms(rig)[None] @ rot
+    world = np.empty_like(local)
+    for j in range(rig.n_joints):
+        p = rig.parents[j]
+        if p < 0:
+            world[:, j] = local[:, j]
+            world[:, j, :3, 3] += translations
+        else:
+            world[:, j] = world[:, p] @ local[:, j]
+    return world
+
+
+def _retarget_arrays(rt: Retargeter, rotations: FloatArray,
+                     translations: FloatArray) -> tuple[FloatArray, FloatArray]:
+    src, tgt = rt.source, rt.target
+    if rotations.shape[1] != src.n_joints:
+        raise RetargetError(f"the motion has {rotations.shape[1]} joints, its skeleton "
+                            f"{src.n_joints}")
+    world = _batched_world(src, rotations, translations)
+    t = rotations.shape[0]
+    # World rotation delta of every source joint from its rest orientation.
+    delta_s = _rot_part(world) @ np.swapaxes(rt.source_rest_rot, 1, 2)[None]
+    a, a_t = rt.align, rt.align.T
+    delta = np.empty((t, tgt.n_joints, 3, 3))
+    eye = np.broadcast_to(np.eye(3), (t, 3, 3))
+    for j in range(tgt.n_joints):
+        s = rt.source_of[j]
+        p = tgt.parents[j]
+        if s < 0:
+            delta[:, j] = eye if p < 0 else delta[:, p]
+            continue
+        d = a @ delta_s[:, s] @ a_t
+        c = rt.offset[j]
+        delta[:, j] = c.T @ d @ c if rt.mode == "rest" else d @ c
+    parent_delta = np.where((tgt.parents >= 0)[None, :, None, None],
+                            delta[:, np.maximum(tgt.parents, 0)], eye[:, None])
+    r = rt.target_rest_rot[None]
+    local = np.swapaxes(r, 2, 3) @ np.swapaxes(parent_delta, 2, 3) @ delta @ r
+    quats = Rotation.from_matrix(local.reshape(-1, 3, 3)).as_quat().reshape(t, tgt.n_joints, 4)
+    hips = world[:, rt.source_hips, :3, 3] - src.rest_frames[rt.source_hips, :3, 3]
+    trans = rt.scale * hips @ a.T
+    return quats, trans
+
+
+def retarget_pose(rt: Retargeter, pose: Pose) -> Pose:
+    """The target pose for one source pose.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-C.
+    """
+    q, t = _retarget_arrays(rt, pose.rotations[None], pose.translation[None])
+    return Pose(q[0], t[0])
+
+
+def retarget_clip(rt: Retargeter, clip: Clip, *, frames: Sequence[int] | None = None) -> Clip:
+    """Retarget a whole clip (or the given sample indices) onto the target rig.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-C.
+    """
+    idx = np.arange(clip.n_frames) if frames is None else np.asarray(frames, dtype=np.int64)
+    if idx.size and (idx.min() < 0 or idx.max() >= clip.n_frames):
+        raise RetargetError(f"frame index out of range (the motion has {clip.n_frames} frames)")
+    q, t = _retarget_arrays(rt, clip.rotations[idx], clip.translations[idx])
+    times = clip.times[idx]
+    return Clip(clip.name, clip.fps, times, q, t, rt.target.names)
+
+
+def retarget_keys(
+    rt: Retargeter,
+    clip: Clip,
+    frames: Sequence[int],
+    *,
+    timeline_fps: float,
+    start: int = 1,
+) -> tuple[tuple[int, Pose], ...]:
+    """Key-poses for the timeline from chosen motion frames.
+
+    Parameters
+    ----------
+    rt : Retargeter
+    clip : Clip
+        The source motion.
+    frames : sequence of int
+        Sample indices of ``clip`` to make keys of.
+    timeline_fps : float
+        Rate of the timeline; a sample at ``clip.times[i]`` lands on frame
+        ``start + round((clip.times[i] - clip.times[0]) * timeline_fps)``.
+    start : int
+        Timeline frame of the clip's first sample.
+
+    Returns
+    -------
+    tuple of (frame, Pose)
+        Sorted by frame; samples landing on the same frame keep the first.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-C.
+    """
+    sub = retarget_clip(rt, clip, frames=sorted(set(int(f) for f in frames)))
+    out: dict[int, Pose] = {}
+    for i in range(sub.n_frames):
+        f = start + round((sub.times[i] - clip.times[0]) * timeline_fps)
+        out.setdefault(int(f), sub.pose(i))
+    return tuple(sorted(out.items()))

@@ -1,0 +1,151 @@
+"""Retargeting CMU BVH motion onto the human characters (GT rig and glTF rig)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from geometry.bvh import read_bvh
+from geometry.gltf_skin import read_gltf_rig
+from geometry.retarget import (
+    RetargetError,
+    auto_correspondence,
+    prepare_retarget,
+    retarget_clip,
+    retarget_keys,
+    retarget_pose,
+)
+from geometry.rig import Pose, Rig, forward_kinematics, frames_from_positions
+from geometry.rignet import read_rignet
+
+EXPECTED = {
+    "cmu_131_01": {"pelvis": "Hips", "thigh_l": "LeftHip", "calf_l": "LeftKnee",
+                   "foot_l": "LeftAnkle", "thigh_r": "RightHip", "calf_r": "RightKnee",
+                   "upperarm_l": "LeftShoulder", "lowerarm_l": "LeftElbow",
+                   "hand_l": "LeftWrist", "upperarm_r": "RightShoulder",
+                   "lowerarm_r": "RightElbow", "hand_r": "RightWrist", "head": "Head",
+                   "spine_03": "Chest2"},
+    "cmu_01_01_30fps": {"pelvis": "Hips", "thigh_l": "LeftUpLeg", "calf_l": "LeftLeg",
+                        "foot_l": "LeftFoot", "thigh_r": "RightUpLeg", "calf_r": "RightLeg",
+                        "upperarm_l": "LeftArm", "lowerarm_l": "LeftForeArm",
+                        "hand_l": "LeftHand", "upperarm_r": "RightArm",
+                        "lowerarm_r": "RightForeArm", "hand_r": "RightHand", "head": "Head",
+                        "spine_03": "Spine1"},
+}
+# Bones (joint, child) whose direction we follow.
+LIMBS = [("thigh_l", "calf_l"), ("calf_l", "foot_l"), ("thigh_r", "calf_r"),
+         ("upperarm_l", "lowerarm_l"), ("lowerarm_l", "hand_l"), ("lowerarm_r", "hand_r")]
+
+
+@pytest.fixture(scope="module", params=["rignet", "gltf"])
+def human(request, shared_data: Path) -> Rig:
+    if request.param == "rignet":
+        return read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt")
+    return read_gltf_rig(shared_data / "gltf" / "m2m_human_male.glb")[1]
+
+
+@pytest.fixture(scope="module")
+def motions(shared_data: Path) -> dict:
+    return {s: read_bvh(shared_data / "motion" / f"{s}.bvh") for s in EXPECTED}
+
+
+@pytest.mark.parametrize("stem", list(EXPECTED))
+def test_correspondence_by_topology_and_direction(human: Rig, motions: dict, stem: str) -> None:
+    m = motions[stem]
+    mapping = auto_correspondence(m.rig, human, source_end_sites=m.end_sites)
+    assert list(mapping) == list(human.names)
+    for t, s in EXPECTED[stem].items():
+        assert mapping[t] == s, (t, mapping[t], s)
+    # Helper joints of the target with nothing like them stay unmapped.
+    assert mapping["root"] is None and mapping["thumb_01_l"] is None
+
+
+def _bone_dirs(rig: Rig, pose: Pose, bones: list[tuple[int, int]]) -> np.ndarray:
+    p = forward_kinematics(rig, pose)[:, :3, 3]
+    d = np.array([p[b] - p[a] for a, b in bones])
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1, 1)))
+
+
+@pytest.mark.parametrize("stem", list(EXPECTED))
+def test_rest_pose_maps_to_rest_pose(human: Rig, motions: dict, stem: str) -> None:
+    m = motions[stem]
+    rt = prepare_retarget(m.rig, human, source_end_sites=m.end_sites)
+    out = retarget_pose(rt, Pose.identity(m.rig.n_joints))
+    assert out.equals(Pose.identity(human.n_joints), atol=1e-9)
+    np.testing.assert_allclose(forward_kinematics(human, out), human.rest_frames, atol=1e-9)
+
+
+@pytest.mark.parametrize("stem", list(EXPECTED))
+def test_limbs_follow_the_motion(human: Rig, motions: dict, stem: str) -> None:
+    m = motions[stem]
+    frames = [0, 150, 333, 500]
+    tb = [(human.index(a), human.index(b)) for a, b in LIMBS]
+    mapping = auto_correspondence(m.rig, human, source_end_sites=m.end_sites)
+    sb = [(m.rig.index(mapping[a]), m.rig.index(mapping[b])) for a, b in LIMBS]
+    rest_t = _bone_dirs(human, Pose.identity(human.n_joints), tb)
+    rest_s = _bone_dirs(m.rig, Pose.identity(m.rig.n_joints), sb)
+    rt = prepare_retarget(m.rig, human, mapping, source_end_sites=m.end_sites)
+    rtd = prepare_retarget(m.rig, human, mapping, source_end_sites=m.end_sites, mode="direction")
+    clip = retarget_clip(rt, m.clip, frames=frames)
+    clip_d = retarget_clip(rtd, m.clip, frames=frames)
+    assert clip.n_frames == len(frames) and clip.joint_names == human.names
+    moved = []
+    for i, f in enumerate(frames):
+        src = _bone_dirs(m.rig, m.clip.pose(f), sb)
+        # "rest": every limb turns away from its rest direction by the source limb's angle.
+        tgt = _bone_dirs(human, clip.pose(i), tb)
+        np.testing.assert_allclose(_angle(tgt, rest_t), _angle(src, rest_s), atol=1e-3)
+        # "direction": every limb points where the source limb points, in the body frame of
+        # the target (both are Y-up and face +Z up to a few degrees).
+        tgt_d = _bone_dirs(human, clip_d.pose(i), tb)
+        assert _angle(tgt_d, src @ rtd.align.T).max() < 1e-3
+        assert _angle(tgt_d, src).max() < 15.0
+        moved.append(_angle(src, rest_s).max())
+    assert max(moved) > 20.0  # the motion really moves the limbs
+    # The hips travel like the source's, scaled by leg length.
+    hips_t = [forward_kinematics(human, clip.pose(i))[human.index("pelvis"), :3, 3]
+              for i in range(len(frames))]
+    hips_s = [forward_kinematics(m.rig, m.clip.pose(f))[0, :3, 3] for f in frames]
+    ratio = np.linalg.norm(hips_t[-1] - hips_t[0]) / np.linalg.norm(hips_s[-1] - hips_s[0])
+    assert ratio == pytest.approx(rt.scale, rel=1e-9)
+    assert 0.02 < rt.scale < 0.2  # CMU inches-ish (x 1/0.45 ...) onto a 1.8 m character
+
+
+def test_keys_on_the_timeline(shared_data: Path, motions: dict) -> None:
+    m = motions["cmu_131_01"]
+    human = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt")
+    rt = prepare_retarget(m.rig, human, source_end_sites=m.end_sites)
+    keys = retarget_keys(rt, m.clip, [0, 120, 240, 241], timeline_fps=24.0, start=1)
+    # 120 fps motion on a 24 fps timeline: samples 240 and 241 land on the same frame.
+    assert [f for f, _ in keys] == [1, 25, 49]
+    assert keys[0][1].equals(retarget_pose(rt, m.clip.pose(0)), atol=1e-12)
+
+
+def test_edited_mapping_and_bad_mappings(shared_data: Path, motions: dict) -> None:
+    m = motions["cmu_131_01"]
+    human = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt")
+    mapping = auto_correspondence(m.rig, human, source_end_sites=m.end_sites)
+    mapping["lowerarm_l"] = None  # the user unmaps the left forearm: it follows the upper arm
+    rt = prepare_retarget(m.rig, human, mapping, source_end_sites=m.end_sites)
+    out = retarget_pose(rt, m.clip.pose(300))
+    assert out.rotations[human.index("lowerarm_l")] == pytest.approx([0, 0, 0, 1], abs=1e-9)
+    with pytest.raises(RetargetError, match="'elbow_x'"):
+        prepare_retarget(m.rig, human, {"elbow_x": "Hips"})
+    with pytest.raises(RetargetError, match="motion 'Nope'"):
+        prepare_retarget(m.rig, human, {"pelvis": "Nope"})
+    with pytest.raises(RetargetError, match="mode"):
+        prepare_retarget(m.rig, human, mapping, mode="mirror")
+
+
+def test_not_a_biped_is_a_clear_error(motions: dict) -> None:
+    chain = Rig(("a", "b", "c"), np.array([-1, 0, 1]),
+                frames_from_positions(np.array([[0, 0, 0], [0, 1, 0], [0, 2, 0.0]])))
+    m = motions["cmu_131_01"]
+    with pytest.raises(RetargetError, match="no hips"):
+        auto_correspondence(m.rig, chain, source_end_sites=m.end_sites)
