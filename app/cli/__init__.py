@@ -22,6 +22,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "skeleton": ("app.cli.skeleton", "extract a skeleton from a mesh (JSON, RigNet txt)"),
     "eval-rig": ("app.cli.eval_rig", "score a rig or skeleton against a ground-truth rig"),
     "rig": ("app.cli.rig", "bind a mesh's skin to its skeleton, write a RigNet rig"),
+    "export": ("app.cli.export", "export a project or a mesh (rigged automatically) as glTF"),
 }
 
 EXIT_USAGE = 2

@@ -1,0 +1,84 @@
+"""``dualpose export``: projects with keys, bare meshes rigged automatically, clear errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from app.document.project_io import save_project
+from geometry.animation import pose_at
+from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
+from geometry.meshio import load_mesh
+from geometry.rig import Pose, Rig, skinning_matrices
+from tests.app.test_project_io import make_state
+from tests.geometry.test_gltf_export import validate
+
+
+def _lbs(vertices: np.ndarray, rig: Rig, pose: Pose) -> np.ndarray:
+    s = skinning_matrices(rig, pose)
+    moved = np.einsum("jab,nb->nja", s[:, :3, :3], vertices) + s[None, :, :3, 3]
+    return np.einsum("nj,nja->na", rig.weights.toarray(), moved)
+
+
+def test_project_exports_rig_and_keys(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    state = make_state()
+    proj = save_project(tmp_path / "walk.dualpose", state)
+    out = tmp_path / "walk.glb"
+    assert main(["export", str(proj), "-o", str(out)]) == 0
+    assert "3 joints, 1 clip (48 frames)" in capsys.readouterr().out
+    assert validate(out, tmp_path)["issues"]["numErrors"] == 0
+    mesh, rig = read_gltf_rig(out)
+    (clip,) = read_gltf_animations(out, rig)
+    tl = state.timeline
+    assert clip.n_frames == tl.end - tl.start + 1 and clip.fps == tl.fps
+    frames = [f for f, _ in state.keys]
+    poses = [k.pose for _, k in state.keys]
+    easings = [k.easing for _, k in state.keys]
+    diag = state.mesh.bbox_diagonal
+    for f in (1, 12, 20, 30, 40):  # keys and in-betweens, as the timeline shows them
+        want = _lbs(state.mesh.vertices, state.rig, pose_at(frames, poses, easings, f))
+        got = _lbs(mesh.vertices, rig, clip.pose(f - tl.start))
+        assert np.abs(got - want).max() < 1e-5 * diag
+
+
+def test_bare_mesh_is_rigged_automatically(shared_data: Path, tmp_path: Path) -> None:
+    src = shared_data / "meshes" / "m2m_fox.obj"
+    out = tmp_path / "fox.gltf"
+    assert main(["export", str(src), "-o", str(out)]) == 0
+    assert validate(out, tmp_path)["issues"]["numErrors"] == 0
+    mesh, rig = read_gltf_rig(out)
+    np.testing.assert_allclose(mesh.vertices, load_mesh(src).vertices, atol=1e-5)
+    assert rig.n_joints > 10
+    np.testing.assert_allclose(np.asarray(rig.weights.sum(axis=1)).ravel(), 1.0, atol=1e-6)
+    assert read_gltf_animations(out, rig) == []  # the rest pose only
+
+
+def test_single_joint_fallback(shared_data: Path, tmp_path: Path) -> None:
+    out = tmp_path / "spot.glb"
+    assert main(["export", str(shared_data / "meshes" / "spot.obj"), "-o", str(out),
+                 "--rig", "none"]) == 0
+    mesh, rig = read_gltf_rig(out)
+    assert rig.n_joints == 1 and rig.weights.shape == (mesh.n_vertices, 1)
+
+
+@pytest.mark.parametrize(
+    ("output", "message"),
+    [("x.fbx", "must end in .glb or .gltf"), ("missing/x.glb", "does not exist")],
+)
+def test_bad_output_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                     output: str, message: str) -> None:
+    proj = save_project(tmp_path / "p.dualpose", make_state())
+    assert main(["export", str(proj), "-o", str(tmp_path / output)]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_corrupt_project_is_a_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    bad = tmp_path / "bad.dualpose"
+    bad.write_bytes(b"PK\x03\x04 not really")
+    assert main(["export", str(bad), "-o", str(tmp_path / "x.glb")]) == 2
+    err = capsys.readouterr().err
+    assert "dualpose export: error:" in err and "bad.dualpose" in err
+    assert not (tmp_path / "x.glb").exists()
