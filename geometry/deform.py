@@ -33,8 +33,11 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from geometry.displacement import (
+    CarriedNormals,
     DisplacementMap,
     NormalOperator,
+    carried_normals,
+    carried_normals_precompute,
     closest_point_on_triangles,
     displacement_bind,
     displacement_rebuild,
@@ -87,6 +90,10 @@ class DeformSettings:
         distance from its bone (0: plain Taubin; 1: the full radius).  This is the paper's
         domain-surface constraint with the rest pose's radius profile: Taubin rounds a bent
         elbow off and a twist pinches a wrist, both lose volume that this restores.
+    carried_normals : bool
+        ``DUAL_RESOLUTION`` only: turn the rest normals of the fine mesh with the coarse
+        surface (:func:`geometry.displacement.carried_normals`, faster, approximate where the
+        coarse mesh stretches) instead of recomputing them from the fine faces.
     """
 
     method: Method = Method.DUAL_RESOLUTION
@@ -94,6 +101,7 @@ class DeformSettings:
     lam: float = PAPER_LAMBDA
     mu: float = PAPER_MU
     keep_radius: float = 1.0
+    carried_normals: bool = True
 
     def __post_init__(self) -> None:
         check_parameters(self.lam, self.mu, self.iterations)
@@ -315,6 +323,7 @@ class DeformData:
     taubin: TaubinData | None = field(repr=False)
     fine_normals: NormalOperator = field(repr=False)
     radius: RadiusConstraint | None = field(default=None, repr=False)
+    carried: CarriedNormals | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -395,6 +404,7 @@ def deform_precompute(
     skin_coarse: SkinFn | None = None
     cw = None
     dm = None
+    bound_to = fine.vertices
     radius = None
     if s.method == Method.TAUBIN_FULL:
         taubin = taubin_precompute(fine.faces, fine.n_vertices)
@@ -417,16 +427,25 @@ def deform_precompute(
         base = taubin_solve(taubin, coarse.vertices, iterations=s.iterations, lam=s.lam, mu=s.mu)
         if s.keep_radius > 0:
             radius = radius_precompute(base, cw, rig, strength=s.keep_radius)
+        bound_to = base
         if dmap is None:
             dm = displacement_bind(fine.vertices, base, coarse.faces)
         else:
             if dmap.n_fine != fine.n_vertices or dmap.n_coarse != coarse.n_vertices:
                 raise GeometryError("the displacement map belongs to other meshes: bind again")
             dm = dmap
+            bound_to = coarse.vertices
     inc = normal_operator(fine.faces, fine.n_vertices)
+    carried = None
+    if dm is not None and s.carried_normals:
+        carried = carried_normals_precompute(
+            dm, fast_vertex_normals(inc, fine.vertices), bound_to
+        )
     if progress is not None:
         progress(1.0, "deformation ready")
-    return DeformData(fine, rig, s, coarse, cw, dm, skin_fine, skin_coarse, taubin, inc, radius)
+    return DeformData(
+        fine, rig, s, coarse, cw, dm, skin_fine, skin_coarse, taubin, inc, radius, carried
+    )
 
 
 def deform_solve(
@@ -467,7 +486,11 @@ def deform_solve(
                                 lam=s.lam, mu=s.mu)
         if data.radius is not None:
             coarse_v = radius_apply(data.radius, coarse_v, mats, data.rig)
-        fine_v = displacement_rebuild(data.dmap, coarse_v)
+        coarse_n = fast_vertex_normals(data.dmap.normals, coarse_v)
+        fine_v = displacement_rebuild(data.dmap, coarse_v, coarse_normals=coarse_n)
+        if with_normals and data.carried is not None:
+            return DeformResult(fine_v, carried_normals(data.carried, coarse_v, coarse_n),
+                                coarse_v)
     if with_normals:
         normals = fast_vertex_normals(data.fine_normals, fine_v)
     else:

@@ -582,3 +582,108 @@ def displacement_rebuild(
             "kji,kj->ki", frame[dmap.mls_anchor], dmap.mls_local
         )
     return out
+
+
+# --------------------------------------------------------------------------------------------
+# normals carried by the coarse mesh
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class CarriedNormals:
+    """Fine normals as rest normals rotated with the coarse surface around them.
+
+    Parameters
+    ----------
+    rest_normals : (nf, 3) float64
+        Fine unit normals in the pose the binding was made in.
+    blend : (nf, nc) scipy.sparse.csr_array
+        Barycentric weights of each fine vertex's coarse face (MLS vertices: 1 at their
+        plane's centre vertex).
+    reference : (nc,) int64
+        A neighbour of each coarse vertex that fixes its tangent direction.
+    rest_frames : (nc, 3, 3) float64
+        Orthonormal frames (rows: tangent, bitangent, normal) of the coarse vertices at rest.
+    """
+
+    rest_normals: FloatArray
+    blend: sp.csr_array
+    reference: IntArray
+    rest_frames: FloatArray
+
+
+def _vertex_frames(
+    cv: FloatArray, cn: FloatArray, reference: IntArray
+) -> FloatArray:
+    t = cv[reference] - cv
+    t = t - _dot(t, cn)[:, None] * cn
+    t = _normalize(t)
+    return np.stack([t, _cross(cn, t), cn], axis=1)
+
+
+def carried_normals_precompute(
+    dmap: DisplacementMap, fine_rest_normals: FloatArray, coarse_rest_vertices: FloatArray
+) -> CarriedNormals:
+    """Precompute :func:`carried_normals` for a binding.
+
+    Parameters
+    ----------
+    dmap : DisplacementMap
+    fine_rest_normals : (nf, 3) float64
+    coarse_rest_vertices : (nc, 3) float64
+        The coarse mesh the binding was made against.
+
+    Returns
+    -------
+    CarriedNormals
+    """
+    cv = np.asarray(coarse_rest_vertices, dtype=np.float64)
+    cn = fast_vertex_normals(dmap.normals, cv)
+    f = dmap.coarse_faces
+    # Each coarse vertex's reference neighbour: the next corner of the first face it is in.
+    reference = np.zeros(dmap.n_coarse, dtype=np.int64)
+    reference[f[::-1, 0]] = f[::-1, 1]
+    reference[f[::-1, 1]] = f[::-1, 2]
+    reference[f[::-1, 2]] = f[::-1, 0]
+    blend = dmap.blend
+    if dmap.n_mls:
+        extra = sp.csr_array(
+            (np.ones(dmap.n_mls), (dmap.mls_vertices, dmap.mls_centres[dmap.mls_anchor])),
+            shape=blend.shape,
+        )
+        blend = sp.csr_array(blend + extra)
+    return CarriedNormals(
+        np.ascontiguousarray(fine_rest_normals, dtype=np.float64),
+        blend,
+        reference,
+        _vertex_frames(cv, cn, reference),
+    )
+
+
+def carried_normals(
+    data: CarriedNormals, coarse_vertices: FloatArray, coarse_normals: FloatArray
+) -> FloatArray:
+    """Approximate fine normals: the rest normals turned by the blended coarse-vertex rotations.
+
+    Cheaper than recomputing the fine normals from the fine faces (a product with a
+    ``(nf, nc)`` matrix of three entries per row instead of two with ``(2mf, nf)`` and
+    ``(nf, mf)``); exact under a rigid motion, an approximation where the coarse surface
+    stretches (the benchmark reports the angle to the exact normals).
+
+    Parameters
+    ----------
+    data : CarriedNormals
+    coarse_vertices, coarse_normals : (nc, 3) float64
+        The posed (smoothed) coarse mesh and its unit vertex normals.
+
+    Returns
+    -------
+    (nf, 3) float64
+        Unit normals.
+    """
+    frames = _vertex_frames(coarse_vertices, coarse_normals, data.reference)
+    # R = F_posedᵀ F_rest maps a rest vector to the posed one.
+    rot = np.einsum("kai,kaj->kij", frames, data.rest_frames).reshape(-1, 9)
+    m = (data.blend @ rot).reshape(-1, 3, 3)
+    n = np.einsum("kij,kj->ki", m, data.rest_normals)
+    return _normalize(n)

@@ -5,9 +5,9 @@
 Quality (scripted poses: elbow 90°, knee 120°, forearm twist 90°, neck bend 60°) for LBS, DQS,
 full-resolution Taubin and dual-resolution on real characters from ../shared/data: joint volume
 change, sharpest new crease and folded faces around the joint, detail error away from joints,
-time per frame.  Characters with ground-truth rigs (m2m_*) always; human_man_smpl and
-armadillo_29k when the skeleton extractor and the skin binder (geometry.binding.bind_skin) are
-importable.
+time per frame.  Characters with ground-truth rigs (m2m_*), and human_man_smpl and
+armadillo_29k through the skeleton extractor and the skin binder (geometry.binding.bind_skin),
+posed on the limbs the extractor found.
 
 Speed: a 110k-vertex fine mesh (m2m_human_male, midpoint-subdivided twice, weights averaged at
 the new vertices, vertices renumbered in surface order) with a ~5k-vertex coarse mesh and 10
@@ -109,6 +109,68 @@ def load_gt(name: str) -> tuple[TriMesh, Rig]:
     mesh = load_mesh(DATA / "meshes" / f"{name}.obj")
     rig = read_rignet(DATA / "rigs" / f"{name}_rig.txt", n_vertices=mesh.n_vertices)
     return mesh, rig
+
+
+def load_extracted(name: str) -> tuple[TriMesh, Rig, list] | None:
+    """Mesh, extracted-and-bound rig and generic scripted poses, or None without the stages.
+
+    Poses on the limbs found by the extractor (no joint names to go by): the longest limb bent
+    90° at half its length ("elbow"), the second longest bent 120° there ("knee"), the longest
+    twisted 90° at three quarters ("twist"), and the limb reaching highest bent 60° at a third
+    ("neck").
+    """
+    try:
+        from geometry.binding import bind_skin
+        from geometry.skeleton.extract import extract_skeleton
+        from geometry.skeleton.graph import NodeKind
+        from geometry.skeleton.io import skeleton_to_rig
+    except ImportError as exc:
+        print(f"\n== {name}: skipped ({exc})")
+        return None
+    mesh = load_mesh(DATA / "meshes" / f"{name}.obj")
+    t = time.perf_counter()
+    sk = extract_skeleton(mesh)
+    rig = skeleton_to_rig(sk)
+    t1 = time.perf_counter()
+    rig = rig.with_weights(bind_skin(mesh, rig))
+    print(f"\n(   {name}: skeleton {t1 - t:.1f} s, {rig.n_joints} joints; binding "
+          f"{time.perf_counter() - t1:.1f} s)")
+    kinds = {f"node{i}": int(k) for i, k in enumerate(sk.kinds)}
+    pos = rig.positions
+    limbs = []
+    for j, nm in enumerate(rig.names):
+        if kinds.get(nm) != NodeKind.END:
+            continue
+        chain = [j]
+        while rig.parents[chain[-1]] >= 0:
+            p = int(rig.parents[chain[-1]])
+            chain.append(p)
+            if kinds.get(rig.names[p]) == NodeKind.JOINT or rig.parents[p] < 0:
+                break
+        chain = chain[::-1]
+        if len(chain) < 4:
+            continue
+        seg = np.linalg.norm(np.diff(pos[chain], axis=0), axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(seg)])
+        limbs.append((float(arc[-1]), chain, arc / arc[-1]))
+    if len(limbs) < 2:
+        print(f"   {name}: fewer than two limbs found, skipped")
+        return None
+    limbs.sort(key=lambda x: -x[0])
+
+    def at(limb: tuple, frac: float) -> str:
+        _, chain, arc = limb
+        k = int(np.argmin(np.abs(arc[1:-1] - frac))) + 1
+        return rig.names[chain[k]]
+
+    top = max(limbs, key=lambda x: pos[x[1][-1], 1])
+    poses = [
+        ("elbow 90", at(limbs[0], 0.5), 90, False),
+        ("knee 120", at(limbs[1], 0.5), 120, False),
+        ("twist 90", at(limbs[0], 0.75), 90, True),
+        ("neck 60", at(top, 0.33), 60, False),
+    ]
+    return mesh, rig, poses
 
 
 def subdivide(mesh: TriMesh, weights: sp.csr_array) -> tuple[TriMesh, sp.csr_array]:
@@ -267,6 +329,17 @@ def speed(iterations: int, repeat: int) -> None:
         times[m] = median_ms(lambda d=d, k=k: deform_solve(d, poses[next(k) % 4]), repeat)
         if m == Method.DUAL_RESOLUTION:
             dual = d
+    d = deform_precompute(mesh, rig, coarse=coarse, settings=DeformSettings(
+        method=Method.DUAL_RESOLUTION, iterations=iterations, carried_normals=False))
+    exact = deform_solve(d, poses[0])
+    k2 = iter(range(10**9))
+    times_exact = median_ms(lambda: deform_solve(d, poses[next(k2) % 4]), repeat)
+    approx = deform_solve(dual, poses[0])
+    ang = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", exact.normals, approx.normals),
+                                       -1, 1)))
+    print(f"   dual-res with exact fine normals (from the fine faces) {times_exact:.1f} ms/frame;"
+          f" carried normals differ from exact by {np.median(ang):.2f}° median, "
+          f"{np.percentile(ang, 99):.1f}° p99, {ang.max():.1f}° max (elbow 90 pose)")
     full = times[Method.TAUBIN_FULL]
     for m, ms in times.items():
         print(f"   {m.value:16s} {ms:7.1f} ms/frame median   full-res Taubin / this = "
@@ -328,7 +401,11 @@ def skeleton_for(mesh: TriMesh) -> tuple[np.ndarray, np.ndarray] | None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--characters", default="m2m_trex,m2m_fox,m2m_shark,m2m_human_male")
+    ap.add_argument(
+        "--characters",
+        default="m2m_trex,m2m_fox,m2m_shark,m2m_human_male,human_man_smpl,armadillo_29k",
+        help="m2m_* use their ground-truth rigs; others the extractor and the binder",
+    )
     ap.add_argument("--iterations", type=int, default=10)
     ap.add_argument("--quick", action="store_true", help="fewer repeats")
     ap.add_argument("--no-speed", action="store_true")
@@ -339,8 +416,13 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     rows: list[dict] = []
     for name in [] if args.speed_only else args.characters.split(","):
-        mesh, rig = load_gt(name)
-        rows += quality(name, mesh, rig, POSES[name], iterations=args.iterations)
+        if name in POSES:
+            mesh, rig = load_gt(name)
+            rows += quality(name, mesh, rig, POSES[name], iterations=args.iterations)
+        else:
+            loaded = load_extracted(name)
+            if loaded is not None:
+                rows += quality(name, *loaded, iterations=args.iterations)
     if rows:
         summary(rows)
     if not args.no_speed:
