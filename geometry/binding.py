@@ -91,6 +91,10 @@ HEAT_GROUP_DISTANCE = 0.2
 #: Nearest bones looked at per vertex (visibility uses the first 3; the heat-group attribution
 #: all of them).
 ATTRIBUTION_CANDIDATES = 8
+#: Precision of the heat factorization and solves (weights need no more than float32 gives).
+HEAT_DTYPE = np.float64
+#: A bone this many times nearer than the next skips the inside-sample visibility test.
+CLEAR_RATIO = 2.5
 #: Soft threshold of the final weights, as a fraction of each vertex's largest weight.
 RELATIVE_FLOOR = 0.02
 #: Weights below this are dropped before pruning to max_influences.
@@ -335,6 +339,7 @@ def _visible(
     tree: cKDTree,
     surf: FloatArray,
     surf_normal: FloatArray,
+    clear: BoolArray | None = None,
 ) -> BoolArray:
     """Whether each point ``p`` sees its bone point ``q`` from inside the surface.
 
@@ -342,20 +347,31 @@ def _visible(
     ``p -> q`` must be inside: each sample's nearest surface vertex must face away from it.  A
     ray-mesh intersection would be exact; this local test needs only one k-d tree query per
     sample and catches the cases that matter for binding (a bone seen through the gap between
-    two limbs).
+    two limbs).  Points marked ``clear`` (their bone is much nearer than any other) get the
+    normal test only: a bone seen across a gap between limbs lies in front of the surface,
+    which the normal test already rejects, and the sample test was most of the binding time.
     """
     d = p - q
     ok = np.einsum("ij,ij->i", d, normal) > -1e-12 * np.linalg.norm(d, axis=1)
     ok |= np.linalg.norm(normal, axis=1) == 0
+    test = ok if clear is None else ok & ~clear
     for frac in (0.25, 0.5, 0.75):
-        idx = np.flatnonzero(ok)
+        idx = np.flatnonzero(test)
         if idx.size == 0:
             break
         s = p[idx] + frac * (q[idx] - p[idx])
         _, near = tree.query(s, workers=-1)
         inside = np.einsum("ij,ij->i", s - surf[near], surf_normal[near]) <= 0
         ok[idx[~inside]] = False
+        test[idx[~inside]] = False
     return ok
+
+
+def _clear_nearest(dist: FloatArray, k: int) -> BoolArray:
+    """Rows whose ``k``-th candidate bone is the nearest by a wide margin (see :func:`_visible`)."""
+    if k > 0 or dist.shape[1] < 2:
+        return np.zeros(dist.shape[0], dtype=bool)
+    return dist[:, 1] > CLEAR_RATIO * dist[:, 0]
 
 
 def _ball_radii(bones: Bones, tree: cKDTree, samples: int = 16) -> tuple[FloatArray, FloatArray]:
@@ -510,7 +526,8 @@ def _heat(
             break
         b = cand[todo, k]
         q = bones.start[b] + par[todo, k, None] * (bones.end[b] - bones.start[b])
-        vis = _visible(v[todo], normals[todo], q, tree, surf, surf_n)
+        clear = _clear_nearest(dist[todo], k)
+        vis = _visible(v[todo], normals[todo], q, tree, surf, surf_n, clear)
         chosen[todo[vis]] = b[vis]
         chosen_d[todo[vis]] = dist[todo[vis], k]
         todo = todo[~vis]
@@ -537,7 +554,7 @@ def _heat(
     h[sel] = HEAT_SHARPNESS / np.maximum(chosen_d[sel], 1e-3 * scale) ** 2
     idx = np.flatnonzero(used)
     a = (k_mat + sp.diags_array(mass * h)).tocsc()[idx][:, idx]
-    a = sp.csc_array(a)
+    a = sp.csc_array(a, dtype=HEAT_DTYPE)
     try:
         lu = spla.splu(
             a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
@@ -559,7 +576,7 @@ def _heat(
     for g, members in enumerate(groups):
         group_of[members] = g
     rhs[loc, group_of[own[idx[loc]]]] = (mass * h)[idx[loc]]
-    x = lu.solve(rhs)
+    x = lu.solve(rhs.astype(HEAT_DTYPE)).astype(np.float64)
     if not np.all(np.isfinite(x)):
         raise GeometryError("the bone-heat solve gave non-finite weights; repair the mesh")
     timings["solve"] = time.perf_counter() - t0
@@ -684,7 +701,8 @@ def _domain(
             continue
         b = cand[idx, k]
         q = bones.start[b] + par[idx, k, None] * (bones.end[b] - bones.start[b])
-        covered[idx, k] = _visible(cen[idx], fn[idx], q, tree, v[used], vnorm[used])
+        clear = _clear_nearest(dist[idx], k)
+        covered[idx, k] = _visible(cen[idx], fn[idx], q, tree, v[used], vnorm[used], clear)
     timings["covering"] = time.perf_counter() - t0
     _report(progress, 0.4, "geodesic costs")
     t0 = time.perf_counter()
@@ -693,7 +711,12 @@ def _domain(
     rho = np.maximum(r_at[:, 0], 1e-12)
     length = np.linalg.norm(cen[fa] - cen[fb], axis=1) / (0.5 * (rho[fa] + rho[fb]))
     length = np.maximum(length, 1e-9)  # csgraph treats explicit zeros as missing edges
-    graph = sp.coo_array((length, (fa, fb)), shape=(m, m)).tocsr()
+    # Both directions stored, searched as directed: csgraph would otherwise build the
+    # transpose on every one of the per-bone searches.
+    graph = sp.coo_array(
+        (np.concatenate([length, length]), (np.concatenate([fa, fb]), np.concatenate([fb, fa]))),
+        shape=(m, m),
+    ).tocsr()
     best_cost = np.full(m, np.inf)
     best_bone = np.full(m, -1, dtype=np.int64)
     seed_bone_rows = [np.flatnonzero(covered[:, k]) for k in range(n_cand)]
@@ -703,7 +726,7 @@ def _domain(
         seeds = np.unique(seed_face[seed_bone == s])
         if seeds.size == 0:
             continue
-        geo = dijkstra(graph, directed=False, indices=seeds, min_only=True, limit=TOPOLOGY_LIMIT)
+        geo = dijkstra(graph, directed=True, indices=seeds, min_only=True, limit=TOPOLOGY_LIMIT)
         reach = np.flatnonzero(np.isfinite(geo))
         # C_geometry of bone s at the reached faces (exact, not only for the candidates).
         d, t = _closest_on_segments(
@@ -725,7 +748,7 @@ def _domain(
         src = np.flatnonzero(~unbound)
         if src.size:
             _, _, origin = dijkstra(
-                graph, directed=False, indices=src, min_only=True, return_predecessors=True
+                graph, directed=True, indices=src, min_only=True, return_predecessors=True
             )
             grow = unbound & (origin >= 0)
             best_bone[grow] = best_bone[origin[grow]]
@@ -743,7 +766,7 @@ def _domain(
     fw = np.repeat(area2, 3)
     vote = sp.coo_array((fw, (f.ravel(), np.repeat(best_bone, 3))), shape=(n, bones.n)).tocsr()
     vote.sum_duplicates()
-    seg = np.asarray(vote.argmax(axis=1)).ravel()
+    seg = _row_argmax(vote)
     w = _blend_across_joints(v, rig, bones, seg, radii, used)
     if SMOOTH_STEPS:
         # A few Jacobi steps of the uniform Laplacian on the surface: spreads influences over
@@ -757,6 +780,18 @@ def _domain(
             w.eliminate_zeros()
     timings["blend"] = time.perf_counter() - t0
     return w
+
+
+def _row_argmax(m: sp.csr_array) -> IntArray:
+    """Column of each row's largest entry (ties: lowest column; empty rows: 0), vectorized."""
+    n = m.shape[0]
+    counts = np.diff(m.indptr)
+    rows = np.repeat(np.arange(n), counts)
+    order = np.lexsort((m.indices, -m.data, rows))
+    out = np.zeros(n, dtype=np.int64)
+    has = counts > 0
+    out[has] = m.indices[order[m.indptr[:-1][has]]]
+    return out
 
 
 def _smoothstep(x: FloatArray) -> FloatArray:
