@@ -173,3 +173,28 @@ def test_progress_reports_and_cancels(shared_data) -> None:
 
     with pytest.raises(CancelledError):
         bind_skin(mesh, rig, method="heat", progress=cancel)
+
+
+def test_bones_from_an_extracted_skeleton_bind_and_pose(shared_data) -> None:
+    from geometry.bones import build_bones
+    from geometry.skeleton import extract_skeleton
+
+    mesh = load_mesh(shared_data / "meshes" / "m2m_fox.obj")
+    bones = build_bones(extract_skeleton(mesh))
+    rig = bones.rig
+    for method in ("domain", "heat"):
+        w = bind_skin(mesh, rig, method=method)
+        assert_valid(w, mesh.n_vertices, rig.n_joints)
+        col = np.asarray(w.sum(axis=0)).ravel()
+        # The root hub and the tip joints define no bone, so they carry nothing.
+        tips = [j for j, name in enumerate(rig.names) if name.startswith("E") or name == "root"]
+        assert np.all(col[tips] == 0)
+        assert np.count_nonzero(col) >= 0.8 * (rig.n_joints - len(tips))
+    # Turning the first joint of one limb chain moves only the vertices that limb carries.
+    chain = max(bones.chains, key=len)
+    q = Rotation.from_euler("z", 40, degrees=True).as_quat()
+    m = skinning_matrices(rig, Pose.identity(rig.n_joints).with_rotation(int(chain[0]), q))
+    moved = np.linalg.norm(lbs_solve(lbs_precompute(mesh.vertices, w), m) - mesh.vertices, axis=1)
+    on_limb = np.asarray(w[:, subtree(rig, int(chain[0]))].sum(axis=1)).ravel() > 0
+    assert moved[~on_limb].max() <= 1e-12 * mesh.bbox_diagonal
+    assert moved[on_limb].max() > 1e-3 * mesh.bbox_diagonal
