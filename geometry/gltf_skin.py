@@ -161,6 +161,17 @@ class _Structure:
     inverse_bind: FloatArray  # (J, 4, 4) per joint_nodes entry
 
 
+def gltf_has_skin(path: str | Path) -> bool:
+    """Whether a glTF file has a skin (a skeleton to read with :func:`read_gltf_rig`).
+
+    Raises
+    ------
+    MeshReadError
+        When the file cannot be read as glTF.
+    """
+    return bool(_load(Path(path)).skins)
+
+
 def _structure(gltf, path: Path) -> _Structure:
     n = len(gltf.nodes)
     parent = np.full(n, -1, dtype=np.int64)
@@ -221,19 +232,25 @@ def _joint_parents(st: _Structure) -> IntArray:
 
 
 def _skinned_primitives(gltf, path: Path):
-    """Yield ``(node_index, primitive)`` in the order :func:`read_gltf_mesh` merges them."""
+    """Yield ``(node_index, world_matrix, primitive)`` in :func:`read_gltf_mesh`'s order.
+
+    ``world_matrix`` places the primitive's vertices as read_gltf_mesh does (identity for a
+    skinned node, whose transform glTF ignores).
+    """
     scene_index = gltf.scene if gltf.scene is not None else 0
     roots = gltf.scenes[scene_index].nodes if gltf.scenes else list(range(len(gltf.nodes)))
-    stack = list(roots)
+    stack = [(r, np.eye(4)) for r in roots]
     while stack:
-        ni = stack.pop()
+        ni, parent = stack.pop()
         node = gltf.nodes[ni]
+        world = parent @ _compose(*(x[None] for x in _node_trs(node)))[0]
         if node.mesh is not None:
+            place = np.eye(4) if node.skin is not None else world
             for prim in gltf.meshes[node.mesh].primitives:
                 if prim.mode not in (None, 4) or prim.attributes.POSITION is None:
                     continue
-                yield ni, prim
-        stack.extend(node.children or [])
+                yield ni, place, prim
+        stack.extend((c, world) for c in (node.children or []))
 
 
 def _weights_of(gltf, acc_index: int, path: Path) -> FloatArray:
@@ -284,9 +301,10 @@ def read_gltf_rig(path: str | Path) -> tuple[TriMesh, Rig]:
     vals: list[FloatArray] = []
     blocks: list[FloatArray] = []
     offset = 0
-    for ni, prim in _skinned_primitives(gltf, path):
+    for ni, place, prim in _skinned_primitives(gltf, path):
         count = gltf.accessors[prim.attributes.POSITION].count
-        blocks.append(read_accessor(gltf, prim.attributes.POSITION, path))
+        block = read_accessor(gltf, prim.attributes.POSITION, path).astype(np.float64)
+        blocks.append(block @ place[:3, :3].T + place[:3, 3])
         skin = gltf.nodes[ni].skin
         vids = np.arange(offset, offset + count)
         got = False
@@ -320,8 +338,8 @@ def read_gltf_rig(path: str | Path) -> tuple[TriMesh, Rig]:
         offset += count
     if offset != mesh.n_vertices or not np.allclose(
             np.concatenate(blocks), mesh.vertices, atol=1e-5 * max(mesh.bbox_diagonal, 1.0)):
-        raise GltfSkinError(f"{path.name}: the skinned primitives do not line up with the mesh "
-                            "(node transforms on skinned meshes are not supported)")
+        raise GltfSkinError(f"{path.name}: the skinned primitives do not line up with the "
+                            "merged mesh; the file's layout is not supported")
     w = sp.coo_array(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
         shape=(offset, len(st.joint_nodes)),

@@ -1,7 +1,8 @@
 """``dualpose export PROJECT_OR_MESH -o OUT.glb|.gltf``: the skinned character as glTF 2.0.
 
 A ``.dualpose`` project exports its mesh, rig and key-poses (interpolated over the timeline's
-frame range as one animation clip).  A bare mesh (OBJ, PLY, STL, OFF, glTF) is rigged
+frame range as one animation clip).  A rigged glTF is re-exported with its skin and clips.  A bare
+mesh (OBJ, PLY, STL, OFF, glTF) is rigged
 automatically (skeleton extraction, bones, skin binding) and exported in its rest pose;
 ``--rig none`` exports it bound to a single root joint instead.
 """
@@ -20,6 +21,7 @@ from app.document.project_io import SUFFIX, load_project
 from geometry.animation import keys_to_clip
 from geometry.errors import DualPoseError
 from geometry.gltf_export import export_gltf
+from geometry.gltf_skin import gltf_has_skin, read_gltf_animations, read_gltf_rig
 from geometry.mesh import TriMesh
 from geometry.meshio import load_mesh
 from geometry.rig import Rig, frames_from_positions
@@ -79,6 +81,9 @@ def run(args: argparse.Namespace) -> int:
                 [f for f, _ in state.keys], [k.pose for _, k in state.keys],
                 [k.easing for _, k in state.keys], start=tl.start, end=tl.end, fps=tl.fps,
                 name=args.clip_name, joint_names=rig.names))
+    elif src.suffix.lower() in (".glb", ".gltf") and gltf_has_skin(src):
+        mesh, rig = read_gltf_rig(src)
+        clips = read_gltf_animations(src, rig)
     else:
         mesh, rig = load_mesh(src), None
     if rig is None:

@@ -82,3 +82,21 @@ def test_corrupt_project_is_a_clear_error(tmp_path: Path, capsys: pytest.Capture
     err = capsys.readouterr().err
     assert "dualpose export: error:" in err and "bad.dualpose" in err
     assert not (tmp_path / "x.glb").exists()
+
+
+def test_rigged_gltf_keeps_its_skin_and_clips(shared_data: Path, tmp_path: Path) -> None:
+    src = shared_data / "gltf" / "m2m_bird.glb"
+    out = tmp_path / "bird.glb"
+    assert main(["export", str(src), "-o", str(out)]) == 0
+    report = validate(out, tmp_path)
+    assert report["issues"]["numErrors"] == 0
+    mesh0, rig0 = read_gltf_rig(src)
+    mesh, rig = read_gltf_rig(out)
+    assert rig.names == rig0.names and rig.n_joints == 55
+    clips0 = {c.name: c for c in read_gltf_animations(src, rig0)}
+    clips = {c.name: c for c in read_gltf_animations(out, rig)}
+    assert {k: c.n_frames for k, c in clips.items()} == {k: c.n_frames for k, c in clips0.items()}
+    f = clips["Flap"].n_frames // 2
+    a = _lbs(mesh0.vertices, rig0, clips0["Flap"].pose(f))
+    b = _lbs(mesh.vertices, rig, clips["Flap"].pose(f))
+    assert np.abs(a - b).max() < 1e-5 * mesh0.bbox_diagonal

@@ -201,3 +201,37 @@ def test_rig_of_another_file_is_refused(shared_data: Path) -> None:
     _, shark = read_gltf_rig(shared_data / "gltf" / "m2m_shark.glb")
     with pytest.raises(GltfSkinError, match="not in this file"):
         read_gltf_animations(shared_data / "gltf" / "m2m_bird.glb", shark)
+
+
+def test_unskinned_prop_follows_its_parent_joint(tmp_path: Path) -> None:
+    """A prop mesh under a joint node (a hat on the head) moves rigidly with that joint."""
+    import scipy.sparse as sp
+
+    from geometry.gltf_export import export_gltf
+    from geometry.mesh import TriMesh
+    from geometry.rig import frames_from_positions
+
+    verts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
+    mesh = TriMesh(verts, np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]), "tet")
+    rig = Rig(("hip", "head"), np.array([-1, 0]),
+              frames_from_positions(np.array([[0, 0, 0], [0, 2, 0.0]])),
+              sp.csr_array(np.array([[1, 0], [1, 0], [0, 1], [0.5, 0.5]])))
+    src = tmp_path / "a.gltf"
+    export_gltf(src, mesh, rig)
+    g = pygltflib.GLTF2().load(str(src))
+    prim = g.meshes[0].primitives[0]
+    g.meshes.append(pygltflib.Mesh(primitives=[pygltflib.Primitive(
+        attributes=pygltflib.Attributes(POSITION=prim.attributes.POSITION),
+        indices=prim.indices)]))
+    g.nodes.append(pygltflib.Node(name="hat", mesh=1, translation=[0.0, 0.5, 0.0]))
+    g.nodes[1].children = [len(g.nodes) - 1]  # under the head joint
+    g.save(str(tmp_path / "b.gltf"))
+    merged, rig2 = read_gltf_rig(tmp_path / "b.gltf")
+    assert merged.equals(read_gltf_mesh(tmp_path / "b.gltf")) and merged.n_vertices == 8
+    hat = np.flatnonzero(merged.vertices[:, 1] > 2.4)
+    body = np.setdiff1d(np.arange(8), hat)
+    assert hat.size == 4
+    np.testing.assert_allclose(merged.vertices[hat], verts + np.array([0, 2.5, 0]), atol=1e-6)
+    w = rig2.weights.toarray()
+    np.testing.assert_allclose(w[hat], [[0, 1]] * 4)
+    np.testing.assert_allclose(w[body], rig.weights.toarray(), atol=1e-6)
