@@ -269,6 +269,6 @@ def grab_window(window: object, *, settle_ms: int = 50) -> object:
     timer.start()
     while timer.elapsed() < settle_ms:
         QCoreApplication.processEvents()
-    window.viewport.render()  # type: ignore[attr-defined]
+    window.viewport.render_still()  # type: ignore[attr-defined]
     QCoreApplication.processEvents()
     return window.grab().toImage()  # type: ignore[attr-defined]

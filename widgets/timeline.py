@@ -146,7 +146,7 @@ class TimelineWidget(QWidget):
         super().__init__(parent)
         self.play_button = QToolButton(self)
         self.play_button.setCheckable(True)
-        self.play_button.setToolTip("Play / pause (Space)")
+        self.play_button.setToolTip("Play / pause")
         self.play_button.setIcon(self.style().standardIcon(QStyle.StandardPixmap.SP_MediaPlay))
         self.slider = QSlider(Qt.Orientation.Horizontal, self)
         self.frame_spin = QSpinBox(self)

@@ -2,10 +2,12 @@
 
 Built for per-frame updates on software GL (Mesa llvmpipe): points are float32, normals are ours
 (so :meth:`Viewport.update_points` changes arrays in place and the mapper re-uploads them — no
-``smooth_shading`` copy, no normals filter), and anti-aliasing (FXAA) is switched off while the user
-drags the camera.  A :class:`widgets.stroke_capture.StrokeCapture` overlay covers the view; in
-sketch mode it takes the mouse and the VTK interactor style is switched off, so the camera stays
-still under a stroke.
+``smooth_shading`` copy, no normals filter), and anti-aliasing is a still-frame refinement: frames
+rendered while the user drags the camera or while the mesh moves are drawn without it, and one
+FXAA frame follows when things have been still for :data:`STILL_DELAY_MS` (FXAA costs several
+times a plain frame on llvmpipe at 1280x720).  A :class:`widgets.stroke_capture.StrokeCapture`
+overlay covers the view; in sketch mode it takes the mouse and the VTK interactor style is switched
+off, so the camera stays still under a stroke.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import math
 
 import numpy as np
 import pyvista as pv
-from PySide6.QtCore import QSize, Qt, Signal
+from PySide6.QtCore import QSize, Qt, QTimer, Signal
 from PySide6.QtGui import QResizeEvent
 from PySide6.QtWidgets import QSizePolicy, QWidget
 from pyvistaqt import QtInteractor
@@ -29,13 +31,15 @@ from widgets.stroke_capture import StrokeCapture
 logger = logging.getLogger(__name__)
 
 MESH_COLOR = (0.80, 0.74, 0.68)  # warm clay: shading reads well, no colour cast on the skin
-GRID_COLOR = (0.62, 0.64, 0.68)
+GRID_COLOR = (0.44, 0.46, 0.50)
 BACKGROUND_BOTTOM = (0.20, 0.21, 0.23)
 BACKGROUND_TOP = (0.47, 0.50, 0.55)
 VIEW_ANGLE = 30.0
 #: default view: slightly above and to the side of the front, as a turntable shot
 ELEVATION_DEG = 12.0
 AZIMUTH_DEG = 25.0
+#: quiet time after the last moving frame before the anti-aliased still frame is drawn
+STILL_DELAY_MS = 250
 
 
 def nice_step(length: float) -> float:
@@ -105,6 +109,10 @@ class Viewport(QWidget):
         self.plotter.camera.view_angle = VIEW_ANGLE
         self._renderer = self.plotter.renderer
         self._renderer.SetUseFXAA(True)
+        self._still_timer = QTimer(self)
+        self._still_timer.setSingleShot(True)
+        self._still_timer.setInterval(STILL_DELAY_MS)
+        self._still_timer.timeout.connect(self.render_still)
         self.plotter.add_axes(interactive=False, line_width=2, labels_off=False)
         iren = self.plotter.iren
         # pyvista binds 'q' to closing the plotter and VTK's style binds w/s/e/3/...:
@@ -209,7 +217,6 @@ class Viewport(QWidget):
         nrm = self._poly.point_data["Normals"]
         nrm[:] = normals
         self._poly.GetPointData().GetNormals().Modified()
-        self._poly.Modified()
         self.render()
 
     # -- grid and axes ---------------------------------------------------------------------------
@@ -220,8 +227,7 @@ class Viewport(QWidget):
         self._grid_actor = self.plotter.add_mesh(
             grid,
             name="ground_grid",
-            color=GRID_COLOR,
-            opacity=0.55,
+            color=GRID_COLOR,  # opaque: a translucent pass costs a third of a frame here
             line_width=1,
             lighting=False,
             pickable=False,
@@ -327,23 +333,36 @@ class Viewport(QWidget):
         logger.debug("stroke started; camera locked")
 
     def _on_interaction_start(self, *_args: object) -> None:
+        self._still_timer.stop()
         self._renderer.SetUseFXAA(False)
 
     def _on_interaction_end(self, *_args: object) -> None:
-        self._renderer.SetUseFXAA(True)
-        self.render()
+        self._still_timer.start()
         self.camera_changed.emit()
 
     # -- rendering -------------------------------------------------------------------------------
     def render(self) -> None:
-        """Render now (does nothing before the widget is first shown)."""
+        """Render a fast frame now; an anti-aliased one follows when the view stays still.
+
+        Does nothing before the widget is first shown.
+        """
+        self._renderer.SetUseFXAA(False)
+        self.plotter.render()
+        self._still_timer.start()
+
+    def render_still(self) -> None:
+        """Render the anti-aliased still frame now (screenshots call this)."""
+        self._still_timer.stop()
+        self._renderer.SetUseFXAA(True)
         self.plotter.render()
 
     def screenshot(self) -> np.ndarray:
-        """The 3D image without overlays, ``(h, w, 3) uint8``."""
+        """The 3D image without overlays, ``(h, w, 3) uint8`` (the anti-aliased still frame)."""
+        self.render_still()
         return np.asarray(self.plotter.screenshot(return_img=True))
 
     def close_plotter(self) -> None:
         """Release the render window (call once, when the window closes)."""
+        self._still_timer.stop()
         self.strokes.set_active(False)
         self.plotter.close()

@@ -65,7 +65,16 @@ def settle(qtbot, ms: int = 30) -> None:
 
 
 def grab(widget: QWidget) -> np.ndarray:
-    """A widget's pixels (3D view and overlays included) as ``(h, w, 3) uint8``."""
+    """A widget's pixels (3D view and overlays included) as ``(h, w, 3) uint8``.
+
+    The 3D views inside are brought to their anti-aliased still frame first, so that the picture
+    does not depend on how long the test took.
+    """
+    from widgets.viewport import Viewport
+
+    views = [widget] if isinstance(widget, Viewport) else widget.findChildren(Viewport)
+    for v in views:
+        v.render_still()
     img = widget.grab().toImage().convertToFormat(QImage.Format.Format_RGB888)
     w, h = img.width(), img.height()
     buf = np.frombuffer(img.constBits(), dtype=np.uint8, count=img.bytesPerLine() * h)
