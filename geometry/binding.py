@@ -9,10 +9,10 @@ joint marked bindable gets a short bone continuing its parent bone.
 
 1. *Domain balls*: each bone is sampled densely; the ball at a sample has the radius of the
    largest empty ball there (distance to the nearest vertex).  Their union is the control surface.
-2. *Covering range*: a face is covered by a bone when its centroid lies within
-   ``(1 + COVER_MARGIN)`` ball radii of the bone *and* it sees the bone (outward normal pointing
-   away, the segment from the face to the bone staying inside the surface — the visibility test
-   shared with bone heat).
+2. *Covering range*: a vertex is covered by a bone when it lies within ``(1 + COVER_MARGIN)``
+   ball radii of the bone *and* it sees the bone (outward normal pointing away, the segment
+   from the vertex to the bone staying inside the surface — the visibility test shared with
+   bone heat); a face is covered by a bone that covers at least two of its corners.
 3. *Cost*: ``E(f, b) = C_topology(f, b) + λ C_geometry(f, b)``.  ``C_topology`` is the
    *normalized geodesic distance* from face ``f`` to bone ``b``'s covering range: Dijkstra over the
    face adjacency graph with edge lengths divided by the local ball radius (so one unit is about
@@ -90,7 +90,7 @@ HEAT_GROUP_SEPARATION = 6
 HEAT_GROUP_DISTANCE = 0.2
 #: Nearest bones looked at per vertex (visibility uses the first 3; the heat-group attribution
 #: all of them).
-ATTRIBUTION_CANDIDATES = 8
+ATTRIBUTION_CANDIDATES = 4
 #: Precision of the heat factorization and solves (weights need no more than float32 gives).
 HEAT_DTYPE = np.float64
 #: A bone this many times nearer than the next skips the inside-sample visibility test.
@@ -686,15 +686,21 @@ def _domain(
     area2 = np.linalg.norm(fn, axis=1)
     fn = np.where(area2[:, None] > 0, fn / np.maximum(area2[:, None], 1e-300), 0.0)
     cen = v[f].mean(axis=1)
+    # Nearest bones and covering are found at the vertices (half as many as faces); a face is
+    # covered by a bone that covers at least two of its corners.
     n_cand = min(4, bones.n)
-    cand, dist, par = _nearest_bones(cen, bones, n_cand)
+    vidx = np.flatnonzero(used)
+    cand = np.zeros((n, n_cand), dtype=np.int64)
+    dist = np.zeros((n, n_cand))
+    par = np.zeros((n, n_cand))
+    cand[vidx], dist[vidx], par[vidx] = _nearest_bones(v[vidx], bones, n_cand)
     r_at = _interp_radius(radii, ts, cand, par)
     timings["domain balls"] = time.perf_counter() - t0
     _report(progress, 0.2, "covering ranges")
     t0 = time.perf_counter()
     vnorm = vertex_normals(v, f)
-    covered = np.zeros(cand.shape, dtype=bool)
-    within = dist <= (1.0 + COVER_MARGIN) * r_at
+    covered_v = np.zeros(cand.shape, dtype=bool)
+    within = (dist <= (1.0 + COVER_MARGIN) * r_at) & used[:, None]
     for k in range(n_cand):
         idx = np.flatnonzero(within[:, k])
         if idx.size == 0:
@@ -702,13 +708,20 @@ def _domain(
         b = cand[idx, k]
         q = bones.start[b] + par[idx, k, None] * (bones.end[b] - bones.start[b])
         clear = _clear_nearest(dist[idx], k)
-        covered[idx, k] = _visible(cen[idx], fn[idx], q, tree, v[used], vnorm[used], clear)
+        covered_v[idx, k] = _visible(v[idx], vnorm[idx], q, tree, v[used], vnorm[used], clear)
+    corner_face = np.repeat(np.arange(m), 3 * n_cand)
+    corner_bone = cand[f].reshape(-1)
+    corner_cov = covered_v[f].reshape(-1)
+    key = corner_face[corner_cov] * np.int64(bones.n) + corner_bone[corner_cov]
+    uniq, count = np.unique(key, return_counts=True)
+    seed_key = uniq[count >= 2]
+    seed_face, seed_bone = seed_key // bones.n, seed_key % bones.n
     timings["covering"] = time.perf_counter() - t0
     _report(progress, 0.4, "geodesic costs")
     t0 = time.perf_counter()
     fa, fb = _face_adjacency(f, n)
-    # Local thickness: the ball radius of the face's nearest bone.
-    rho = np.maximum(r_at[:, 0], 1e-12)
+    # Local thickness: the ball radius of the nearest bone, averaged over the face's corners.
+    rho = np.maximum(r_at[f, 0].mean(axis=1), 1e-12)
     length = np.linalg.norm(cen[fa] - cen[fb], axis=1) / (0.5 * (rho[fa] + rho[fb]))
     length = np.maximum(length, 1e-9)  # csgraph treats explicit zeros as missing edges
     # Both directions stored, searched as directed: csgraph would otherwise build the
@@ -719,11 +732,11 @@ def _domain(
     ).tocsr()
     best_cost = np.full(m, np.inf)
     best_bone = np.full(m, -1, dtype=np.int64)
-    seed_bone_rows = [np.flatnonzero(covered[:, k]) for k in range(n_cand)]
-    seed_face = np.concatenate(seed_bone_rows)
-    seed_bone = np.concatenate([cand[r, k] for k, r in enumerate(seed_bone_rows)])
+    order = np.argsort(seed_bone, kind="stable")
+    seed_face, seed_bone = seed_face[order], seed_bone[order]
+    bounds = np.searchsorted(seed_bone, np.arange(bones.n + 1))
     for s in range(bones.n):
-        seeds = np.unique(seed_face[seed_bone == s])
+        seeds = seed_face[bounds[s] : bounds[s + 1]]
         if seeds.size == 0:
             continue
         geo = dijkstra(graph, directed=True, indices=seeds, min_only=True, limit=TOPOLOGY_LIMIT)
@@ -755,7 +768,7 @@ def _domain(
         rest = best_bone < 0
         if np.any(rest):
             # Nearest by plain distance: ball radii mean little on a part the balls miss.
-            best_bone[rest] = cand[rest, 0]
+            best_bone[rest] = _nearest_bones(cen[rest], bones, 1)[0][:, 0]
             _, lab = connected_components(graph, directed=False)
             parts = np.unique(lab[rest]).size
             notes.append(
