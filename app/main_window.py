@@ -400,6 +400,12 @@ class MainWindow(QMainWindow):
             elif summary:
                 text = f"{text} · {summary}"
             self.counts_label.setText(text)
+            repaired = [str(getattr(r, "message", r)) for r in s.repairs]
+            self.counts_label.setToolTip(
+                "Repairs made on loading:\n" + "\n".join(repaired) if repaired else ""
+            )
+            if repaired:
+                self.statusBar().showMessage("Repaired on loading: " + "; ".join(repaired), 10000)
             problems = report_problems(s.report)
             if problems:
                 n = len(problems)

@@ -12,6 +12,7 @@ from PySide6.QtGui import QUndoStack
 from app.commands.open_mesh import OpenMeshCommand
 from app.document.document import Document
 from geometry.mesh import TriMesh
+from geometry.meshio import open_mesh
 
 logger = logging.getLogger(__name__)
 
@@ -35,19 +36,8 @@ def read_mesh_file(path: str | Path) -> LoadedMesh:
         With a message naming the file and the problem.
     """
     path = Path(path)
-    from geometry import meshio
-
-    open_mesh = getattr(meshio, "open_mesh", None)
-    if open_mesh is not None:
-        try:
-            opened = open_mesh(path, repair=True)
-        except ImportError as exc:  # validation/repair modules not installed in this checkout
-            logger.warning("mesh validation unavailable (%s): reading without it", exc)
-        else:
-            report = getattr(opened, "final_report", None) or getattr(opened, "report", None)
-            repairs = tuple(getattr(opened, "repairs", ()) or ())
-            return LoadedMesh(path, opened.mesh, report, repairs)
-    return LoadedMesh(path, meshio.load_mesh(path))
+    opened = open_mesh(path, repair=True)
+    return LoadedMesh(path, opened.mesh, opened.final_report, tuple(opened.repairs))
 
 
 def report_summary(report: Any) -> str:

@@ -215,3 +215,14 @@ def test_window_pixels_show_the_character(window) -> None:
     # the clay-coloured body fills part of the centre; the background is a blue-grey gradient
     clay = (centre[..., 0].astype(int) - centre[..., 2].astype(int) > 12) & (centre[..., 0] > 120)
     assert clay.mean() > 0.05
+
+
+def test_repairs_made_on_loading_are_reported(make_window, tmp_path) -> None:
+    w = make_window()
+    # the tetrahedron with one face listed twice: repair drops the duplicate
+    path = _obj(tmp_path / "dup.obj", TETRA + "f 2 3 4\n")
+    assert w.open_file(path)
+    assert w.document.state.mesh.n_faces == 4
+    assert w.document.state.repairs
+    assert "Repairs made on loading" in w.counts_label.toolTip()
+    assert "duplicate" in w.counts_label.toolTip().lower()
