@@ -9,11 +9,13 @@ repulsive force field and snake.
 Why this core
 -------------
 * Voronoi/medial candidates and force fields are fragile on real meshes (noise spikes, thin fins,
-  inward-facing or open pieces).  Laplacian contraction (Au et al. 2008) was tried here: the
-  cotangent Laplacian blows up, the contraction must be stopped by hand (area ratio ~0.01) and the
-  connectivity surgery is slow in Python.  Level sets of a geodesic distance need none of that:
-  one Dijkstra run and a connected-components pass, both in scipy and linear in the mesh size.
-* Orientation does not matter (no normals are used), so inward-facing meshes work as they are.
+  inward-facing or open pieces).  Laplacian contraction (Au et al. 2008), as measured on these
+  meshes (issue 3): the cotangent Laplacian blows up, the contraction must be stopped by hand
+  (area ratio ~0.01) and the connectivity surgery is slow in Python.  Level sets of a geodesic
+  distance need none of that: Dijkstra runs and connected-components passes, all in scipy and
+  linear in the mesh size.
+* The graph does not depend on orientation; the normals used to keep points inside are
+  oriented per part by its signed volume, so inward-facing meshes work as they are.
 * Holes only open a ring; they do not create medial sheets or spurious cycles.
 * Each level-set component of a tube is a ring around it: its centroid lies on the tube's axis
   even when the ring is tilted, which gives the "connection points centred in the shape".
@@ -27,13 +29,20 @@ Steps (each reported to ``progress``)
 3. *Geodesics*: Dijkstra on the edge graph from a diameter end (a limb tip found by a double
    sweep).
 4. *Reeb graph*: bands of width ``band_width`` of the distance, split into connected components;
-   components are the graph's nodes, edges between components of adjacent bands its arcs.  Merges
-   (the arcs that close cycles: handles, touching limbs) are cut, so the result is a tree.
-5. *End points*: the leaves of the tree are the maxima of the geodesic distance; the watershed
+   components are the graph's nodes, edges between components of adjacent bands its arcs.
+5. *End points*: the leaves of that tree are the maxima of the geodesic distance; the watershed
    merges a basin into its neighbour when its persistence (tip distance minus the distance of
    the saddle where it joins) is below ``end_persistence``; the longest branch survives.
-6. *Links*: chains of component centroids between ends and joints, smoothed (the snake's
-   internal energy) and pulled to the centre of their cross-sections.
+   Second pass (``multi_source``): the Reeb graph of the distance to the *nearest* end point, so
+   each limb is swept from its own tip and limbs meet where their fronts meet (a single far
+   source tilts the level sets across a thick body: a cow seen from one hoof).  A minimum
+   spanning tree cuts cycles (handles, touching limbs); leaves that are not end points (caps
+   around maxima of the distance) are folded away.  Joints closer than ``joint_merge`` limb
+   radii are merged (the level sets reach the branches of one junction a little apart).
+6. *Links*: chains of component centroids between ends and joints, low-pass smoothed (the
+   snake's internal energy), pulled to the centre of their cross-sections (its external
+   force); joints go where their limbs' axes meet, ends out to the limb's tip; points that end
+   up outside the surface move to the shrinking-ball medial centre nearby.
 7. *Connection points*: at bends (turning angle over a window) and, on long straight limbs, at
    the narrowest cross-section near the middle (elbows, knees).
 8. *Correspondence*: every vertex gets the linkage and arc fraction of its component.
@@ -357,6 +366,9 @@ def extract_skeleton(
     bend_angle_deg: float = 30.0,
     split_straight_limbs: bool = True,
     joint_merge: float = 1.5,
+    multi_source: bool = True,
+    smooth_iterations: int = 20,
+    end_reach: float = 0.75,
     progress: ProgressFn | None = None,
 ) -> Skeleton:
     """Extract a curve skeleton (end points, joints, connection points, linkages).
@@ -381,6 +393,14 @@ def extract_skeleton(
     joint_merge : float
         Two joints linked by a chain shorter than this many cross-section radii become one
         (level sets reach the branches of one junction a little apart); ``0`` disables it.
+    multi_source : bool
+        Build the final graph from the distance to the nearest end point (second pass) rather
+        than from the single far source that found the end points.
+    smooth_iterations : int
+        Laplacian smoothing passes over each linkage chain (half-band spacing).
+    end_reach : float
+        How far an end point moves from its last level-set centroid towards the limb's tip
+        vertex (0 = stay, 1 = on the surface).
     progress : callable, optional
         ``progress(fraction, message)`` before each step; raise
         :class:`~geometry.errors.CancelledError` in it to cancel.
@@ -410,6 +430,7 @@ def extract_skeleton(
     band = band_width * diag
     prep = _prepare(mesh, band, bridge_tol, progress)
     v, graph = prep.vertices, prep.graph
+    n = v.shape[0]
     notes = [r.message for r in repaired.records] + list(prep.notes)
     body_idx = np.flatnonzero(prep.in_body)
 
@@ -425,78 +446,54 @@ def extract_skeleton(
 
     # --- Reeb graph of the banded distance.
     _report(progress, 3)
-    n = v.shape[0]
-    b = np.full(n, -1, dtype=np.int64)
-    b[body_idx] = np.floor(f[body_idx] / band).astype(np.int64)
-    gc = graph.tocoo()
-    ei, ej = gc.row, gc.col
-    ok = (b[ei] >= 0) & (b[ej] >= 0)
-    ei, ej = ei[ok], ej[ok]
-    same = b[ei] == b[ej]
-    intra = sp.coo_array((np.ones(int(same.sum())), (ei[same], ej[same])), shape=(n, n))
-    _, label = csgraph.connected_components(intra, directed=False)
-    # Compact labels over body vertices only.
-    lab_body, label_b = np.unique(label[body_idx], return_inverse=True)
-    del lab_body
-    node_of = np.full(n, -1, dtype=np.int64)
-    node_of[body_idx] = label_b.reshape(-1)
-    k = int(node_of.max()) + 1
     area = _vertex_areas(v, prep.faces)
     area[area <= 0] = 1e-12 * diag * diag
-    wsum = np.bincount(node_of[body_idx], weights=area[body_idx], minlength=k)
-    cen = (
-        np.stack(
-            [
-                np.bincount(node_of[body_idx], weights=area[body_idx] * v[body_idx, c], minlength=k)
-                for c in range(3)
-            ],
-            axis=1,
-        )
-        / wsum[:, None]
-    )
-    fnode = np.bincount(node_of[body_idx], weights=area[body_idx] * f[body_idx], minlength=k) / wsum
-    fmax = np.full(k, -np.inf)
-    np.maximum.at(fmax, node_of[body_idx], f[body_idx])
-    nband = np.zeros(k, dtype=np.int64)
-    nband[node_of[body_idx]] = b[body_idx]
-    cross = ~same
-    a_n, b_n = node_of[ei[cross]], node_of[ej[cross]]
-    lower = nband[a_n] < nband[b_n]
-    lo = np.where(lower, a_n, b_n)
-    hi = np.where(lower, b_n, a_n)
-    pair_key = lo * k + hi
-    uk, counts = np.unique(pair_key, return_counts=True)
-    lo_u, hi_u = uk // k, uk % k
-    # Each component's parent: the lower-band neighbour it shares most edges with.  The other
-    # lower neighbours are merges: the arcs that close cycles (handles, touching limbs): cut.
-    parent = np.full(k, -1, dtype=np.int64)
-    # prefer the highest band below (adjacent band), then the most shared edges
-    best_band = np.full(k, -1, dtype=np.int64)
-    np.maximum.at(best_band, hi_u, nband[lo_u])
-    cand = nband[lo_u] == best_band[hi_u]
-    order = np.lexsort((-counts[cand], hi_u[cand]))
-    hc, lc = hi_u[cand][order], lo_u[cand][order]
-    firsts = np.ones(hc.shape[0], dtype=bool)
-    firsts[1:] = hc[1:] != hc[:-1]
-    parent[hc[firsts]] = lc[firsts]
-    root_node = int(node_of[source])
+    rb = _reeb(f, v, area, graph, body_idx, band)
+    k = rb.k
+    parent = _single_source_tree(rb)
+    root_node = int(rb.node_of[source])
     orphans = np.flatnonzero(parent < 0)
     orphans = orphans[orphans != root_node]
     if orphans.size:
         # Cannot happen for an exact distance field; guard against ties at band edges.
-        tree = cKDTree(cen)
-        for o in orphans[np.argsort(fnode[orphans])]:
-            _, cands = tree.query(cen[o], k=min(8, k))
-            cands = [c for c in np.atleast_1d(cands) if fnode[c] < fnode[o]]
+        tree = cKDTree(rb.cen)
+        for o in orphans[np.argsort(rb.fnode[orphans])]:
+            _, cands = tree.query(rb.cen[o], k=min(8, k))
+            cands = [c for c in np.atleast_1d(cands) if rb.fnode[c] < rb.fnode[o]]
             parent[o] = cands[0] if cands else root_node
-    n_cut = int(uk.shape[0] - (k - 1))
-    if n_cut > 0:
-        notes.append(f"cut {n_cut} level-set merge(s) to make the skeleton a tree")
 
     # --- end points: persistence-based watershed on the tree of components.
     _report(progress, 4)
-    rep, alive = _prune(parent, fmax, fnode, root_node, end_persistence * diag)
+    rep, alive = _prune(parent, rb.fmax, rb.fnode, root_node, end_persistence * diag)
     n_leaves_before = int(np.sum(np.bincount(parent[parent >= 0], minlength=k) == 0))
+    n_child = np.bincount(parent[alive & (parent >= 0)], minlength=k)
+    leaf_comps = np.flatnonzero(alive & (n_child == 0))
+    leaf_comps = leaf_comps[leaf_comps != root_node]
+    # the tip of each kept limb: its farthest vertex from the source
+    order = np.lexsort((f[body_idx], rb.node_of[body_idx]))
+    last = np.ones(order.size, dtype=bool)
+    last[:-1] = rb.node_of[body_idx][order][1:] != rb.node_of[body_idx][order][:-1]
+    tip_of = np.full(k, -1, dtype=np.int64)
+    tip_of[rb.node_of[body_idx][order][last]] = body_idx[order][last]
+    tips = np.concatenate([[source], tip_of[leaf_comps]]).astype(np.int64)
+
+    if multi_source and tips.size >= 2:
+        # Second pass: distance to the nearest end point.  Every limb is swept from its own tip,
+        # so its level sets are its cross-sections, and limbs meet where their fronts meet —
+        # free of the tilt a single far source gives the body (a cow's legs seen from a hoof).
+        f = csgraph.dijkstra(graph, directed=False, indices=tips, min_only=True)
+        f[~prep.in_body] = np.inf
+        rb = _reeb(f, v, area, graph, body_idx, band)
+        k = rb.k
+        parent, rep, alive, n_cut = _multi_source_tree(
+            rb, rb.node_of[tips], int(rb.node_of[tips[0]])
+        )
+        root_node = int(rb.node_of[tips[0]])
+    else:
+        n_cut = int(rb.lo_u.shape[0] - (k - 1))
+    if n_cut > 0:
+        notes.append(f"cut {n_cut} level-set merge(s) to make the skeleton a tree")
+    node_of, cen, wsum, fnode = rb.node_of, rb.cen, rb.wsum, rb.fnode
     radius = _component_radius(v, node_of, body_idx, cen, k)
     parent, rep, alive, cen, n_merged = _merge_close_joints(
         parent, rep, alive, cen, wsum, radius, fnode, joint_merge
@@ -544,10 +541,12 @@ def extract_skeleton(
         inner = np.asarray(chain[1:-1], dtype=np.int64)
         comp_chain[inner] = ci
         comp_s[inner] = frac[1:-1]
-        smooth = _smooth(pts, 3 if len(chain) > 4 else 0)
-        link_pts.append(_resample(smooth, spacing))
+        # Where level-set fronts meet, consecutive centroids can zig-zag across the body: a
+        # low-pass over the resampled chain (the snake's internal energy) removes that ripple
+        # and keeps bends longer than a few bands.
+        link_pts.append(_smooth(_resample(pts, spacing), smooth_iterations))
     link_pts = [_centre_chain(p, v[body_idx], band) for p in link_pts]
-    link_pts, n_moved = _keep_inside(link_pts, v[body_idx], prep.normals[body_idx], diag)
+    link_pts, n_moved = _keep_inside_smooth(link_pts, v[body_idx], prep.normals[body_idx], diag)
     # Nodes sit on the chains' ends: an end/joint is the mean of its chains' endpoints.
     node_pos = cen[node_ids].copy()
     acc = np.zeros_like(node_pos)
@@ -579,7 +578,23 @@ def extract_skeleton(
             if fall[-1] > 0:
                 fall = 1.0 - sa / sa[-1] if sa[-1] > 0 else fall
             pts += fall[:, None] * delta  # a view of link_pts[i]: updates it in place
-    link_pts, n_moved2 = _keep_inside(link_pts, v[body_idx], prep.normals[body_idx], diag)
+    # End points out to their limb's tip: the last component's centroid sits about half a
+    # band inside it, and animation rigs put the end joint at the extremity.
+    if end_reach > 0:
+        end_tip = {int(rb.node_of[t]): int(t) for t in tips}
+        for ci, chain in enumerate(chains):
+            for at_start in (True, False):
+                c = chain[0] if at_start else chain[-1]
+                if deg[c] != 1 or c not in end_tip:
+                    continue
+                pts = link_pts[ci] if not at_start else link_pts[ci][::-1]
+                tip = v[end_tip[c]]
+                e = pts[-1] + end_reach * (tip - pts[-1])
+                ext = _resample(np.stack([pts[-1], e]), spacing)[1:]
+                pts = np.concatenate([pts, ext])
+                link_pts[ci] = pts if not at_start else pts[::-1].copy()
+                node_pos[node_index[c]] = e
+    link_pts, n_moved2 = _keep_inside_smooth(link_pts, v[body_idx], prep.normals[body_idx], diag)
     if n_moved2:
         acc[:] = 0.0
         for chain, pts in zip(chains, link_pts):
@@ -691,6 +706,136 @@ def extract_skeleton(
     root = int(cand[np.argmin(np.linalg.norm(nodes_arr[cand] - com, axis=1))])
     logger.debug("skeleton: %d nodes, %d linkages; %s", nodes_arr.shape[0], len(links), notes)
     return Skeleton(nodes_arr, kinds_arr, tuple(links), root, vl, np.clip(vp, 0, 1), tuple(notes))
+
+
+@dataclass(frozen=True)
+class _Reeb:
+    node_of: IntArray  # (N,) component of each vertex, -1 outside the body
+    k: int
+    cen: FloatArray  # (k, 3) area-weighted centroids
+    wsum: FloatArray  # (k,) areas
+    fnode: FloatArray  # (k,) mean distance
+    fmax: FloatArray  # (k,) largest distance
+    nband: IntArray  # (k,) band index
+    lo_u: IntArray  # adjacent component pairs (lower band, higher band) ...
+    hi_u: IntArray
+    counts: IntArray  # ... and how many mesh edges join them
+
+
+def _reeb(
+    f: FloatArray,
+    v: FloatArray,
+    area: FloatArray,
+    graph: sp.csr_array,
+    body_idx: IntArray,
+    band: float,
+) -> _Reeb:
+    """Band the distance ``f`` and split each band into connected components."""
+    n = v.shape[0]
+    b = np.full(n, -1, dtype=np.int64)
+    b[body_idx] = np.floor(f[body_idx] / band).astype(np.int64)
+    gc = graph.tocoo()
+    ei, ej = gc.row, gc.col
+    ok = (b[ei] >= 0) & (b[ej] >= 0)
+    ei, ej = ei[ok], ej[ok]
+    same = b[ei] == b[ej]
+    intra = sp.coo_array((np.ones(int(same.sum())), (ei[same], ej[same])), shape=(n, n))
+    _, label = csgraph.connected_components(intra, directed=False)
+    _, label_b = np.unique(label[body_idx], return_inverse=True)
+    node_of = np.full(n, -1, dtype=np.int64)
+    node_of[body_idx] = label_b.reshape(-1)
+    k = int(node_of.max()) + 1
+    nb = node_of[body_idx]
+    ab = area[body_idx]
+    wsum = np.bincount(nb, weights=ab, minlength=k)
+    cen = (
+        np.stack(
+            [np.bincount(nb, weights=ab * v[body_idx, c], minlength=k) for c in range(3)], axis=1
+        )
+        / wsum[:, None]
+    )
+    fnode = np.bincount(nb, weights=ab * f[body_idx], minlength=k) / wsum
+    fmax = np.full(k, -np.inf)
+    np.maximum.at(fmax, nb, f[body_idx])
+    nband = np.zeros(k, dtype=np.int64)
+    nband[nb] = b[body_idx]
+    cross = ~same
+    a_n, b_n = node_of[ei[cross]], node_of[ej[cross]]
+    lower = nband[a_n] < nband[b_n]
+    lo = np.where(lower, a_n, b_n)
+    hi = np.where(lower, b_n, a_n)
+    uk, counts = np.unique(lo * k + hi, return_counts=True)
+    return _Reeb(node_of, k, cen, wsum, fnode, fmax, nband, uk // k, uk % k, counts)
+
+
+def _single_source_tree(rb: _Reeb) -> IntArray:
+    """Each component's parent: the lower-band neighbour it shares most edges with.
+
+    The other lower neighbours are merges — the arcs that close cycles (handles, touching
+    limbs) — and are cut.
+    """
+    k, lo_u, hi_u, counts = rb.k, rb.lo_u, rb.hi_u, rb.counts
+    parent = np.full(k, -1, dtype=np.int64)
+    best_band = np.full(k, -1, dtype=np.int64)
+    np.maximum.at(best_band, hi_u, rb.nband[lo_u])
+    cand = rb.nband[lo_u] == best_band[hi_u]
+    order = np.lexsort((-counts[cand], hi_u[cand]))
+    hc, lc = hi_u[cand][order], lo_u[cand][order]
+    firsts = np.ones(hc.shape[0], dtype=bool)
+    firsts[1:] = hc[1:] != hc[:-1]
+    parent[hc[firsts]] = lc[firsts]
+    return parent
+
+
+def _multi_source_tree(
+    rb: _Reeb, end_comps: IntArray, root: int
+) -> tuple[IntArray, IntArray, BoolArray, int]:
+    """Tree of the components of a distance to several ends, rooted at ``root``.
+
+    A minimum spanning tree of the component adjacency (centroid distances) cuts cycles;
+    leaves that are not ends (caps around maxima of the distance, e.g. the middle of a back
+    where fronts meet) are folded into their neighbours until only ends are leaves.
+
+    Returns ``parent``, ``rep`` (component -> surviving component), ``alive``, cycles cut.
+    """
+    k = rb.k
+    w = np.linalg.norm(rb.cen[rb.lo_u] - rb.cen[rb.hi_u], axis=1) + 1e-12
+    g = sp.coo_array((w, (rb.lo_u, rb.hi_u)), shape=(k, k)).tocsr()
+    mst = csgraph.minimum_spanning_tree(g)
+    n_cut = int(rb.lo_u.shape[0] - mst.nnz)
+    mst = (mst + mst.T).tocsr()
+    indptr, indices = mst.indptr, mst.indices
+    is_end = np.zeros(k, dtype=bool)
+    is_end[end_comps] = True
+    alive = np.ones(k, dtype=bool)
+    rep = np.arange(k)
+    deg = np.diff(indptr).astype(np.int64)
+    stack = [int(c) for c in np.flatnonzero((deg <= 1) & ~is_end)]
+    while stack:
+        c = stack.pop()
+        if not alive[c] or is_end[c] or deg[c] > 1:
+            continue
+        nbrs = [int(x) for x in indices[indptr[c] : indptr[c + 1]] if alive[x]]
+        alive[c] = False
+        if nbrs:
+            rep[c] = nbrs[0]
+            deg[nbrs[0]] -= 1
+            if deg[nbrs[0]] <= 1 and not is_end[nbrs[0]]:
+                stack.append(nbrs[0])
+    for _ in range(64):
+        nxt = rep[rep]
+        if np.array_equal(nxt, rep):
+            break
+        rep = nxt
+    parent = np.full(k, -1, dtype=np.int64)
+    order, pred = csgraph.breadth_first_order(mst, root, directed=False, return_predecessors=True)
+    del order
+    has = (pred >= 0) & alive
+    parent[has] = pred[has]
+    unreached = alive & (pred < 0)
+    unreached[root] = False
+    alive[unreached] = False  # disconnected from the root (cannot happen on a connected body)
+    return parent, rep, alive, n_cut
 
 
 def _prune(
@@ -899,6 +1044,22 @@ def _keep_inside(
     pts[np.flatnonzero(out)] = q - n * r[:, None]
     split = np.cumsum([p.shape[0] for p in links])[:-1]
     return [p.copy() for p in np.split(pts, split)], int(out.sum())
+
+
+def _keep_inside_smooth(
+    links: list[FloatArray], surface: FloatArray, normals: FloatArray, diag: float
+) -> tuple[list[FloatArray], int]:
+    """:func:`_keep_inside`, then smoothing that moved points into the chain, a few rounds
+    (a lone point moved to a medial centre would make a spike)."""
+    total = 0
+    for _ in range(4):
+        links, moved = _keep_inside(links, surface, normals, diag)
+        total += moved
+        if not moved:
+            break
+        links = [_smooth(p, 4) for p in links]
+    links, moved = _keep_inside(links, surface, normals, diag)
+    return links, total + moved
 
 
 def _connection_cuts(
