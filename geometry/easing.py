@@ -147,8 +147,8 @@ def ease(name: str, t: FloatArray | float) -> FloatArray:
 
     Examples
     --------
-    >>> float(ease("SINE_IN_OUT", 0.5))
-    0.5
+    >>> ease("CUBIC_IN", [0.0, 0.5, 1.0]).tolist()
+    [0.0, 0.125, 1.0]
     """
     f = _FUNCTIONS[check_easing(name)]
     tt = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0)

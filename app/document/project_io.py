@@ -309,6 +309,20 @@ def _settings(r: _Reader, d: Any, cls: type, what: str):
     return cls(**kwargs)
 
 
+def _exact_pose(q: np.ndarray, t: np.ndarray) -> Pose:
+    """A Pose holding exactly the saved quaternions.
+
+    Pose normalizes its input, which can move an already unit quaternion by an ulp; a saved
+    pose came out of a Pose, so its numbers are kept bit for bit (load(save(x)) == x).
+    """
+    pose = Pose(q, t)
+    if np.allclose(pose.rotations, q, rtol=0, atol=1e-15):
+        exact = np.array(q, dtype=np.float64)
+        exact.flags.writeable = False
+        object.__setattr__(pose, "rotations", exact)
+    return pose
+
+
 def _quats(r: _Reader, q: np.ndarray, what: str) -> None:
     n = np.linalg.norm(q, axis=-1)
     if np.any(np.abs(n - 1.0) > 1e-6):
@@ -413,7 +427,7 @@ def _decode(r: _Reader, m: dict) -> DocumentState:
         pd = _obj(r, m["pose"], "pose")
         q = r.array(pd.get("rotations"), "pose rotations", "f", 2, (joints_of("a pose"), 4))
         _quats(r, q, "pose")
-        pose = Pose(q, _vec3(r, pd.get("translation"), "pose.translation"))
+        pose = _exact_pose(q, _vec3(r, pd.get("translation"), "pose.translation"))
 
     keys: tuple[tuple[int, KeyPose], ...] = ()
     if m.get("keys") is not None:
@@ -434,7 +448,7 @@ def _decode(r: _Reader, m: dict) -> DocumentState:
         kq = r.array(kd.get("rotations"), "key rotations", "f", 3, (nk, nj, 4))
         kt = r.array(kd.get("translations"), "key translations", "f", 2, (nk, 3))
         _quats(r, kq, "key-poses")
-        keys = tuple((f, KeyPose(Pose(kq[i], kt[i]), e))
+        keys = tuple((f, KeyPose(_exact_pose(kq[i], kt[i]), e))
                      for i, (f, e) in enumerate(zip(frames_k, easings)))
 
     timeline = _settings(r, m.get("timeline", {}), Timeline, "timeline")

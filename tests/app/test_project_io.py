@@ -269,3 +269,23 @@ def test_recovery_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     assert states_equal(load_project(path), state)
     discard_recovery()
     assert find_recovery() is None
+
+
+def test_full_disk_mid_save_keeps_previous_file(tmp_path: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    import errno
+
+    old = make_state(seed=4)
+    target = save_project(tmp_path / "p.dualpose", old)
+    before = target.read_bytes()
+
+    def full(fd: int) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(ProjectError, match=r"No space left on device.*unchanged"):
+        save_project(target, make_state(seed=5))
+    monkeypatch.undo()
+    assert target.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.dualpose"]  # temporary removed
+    assert states_equal(load_project(target), old)

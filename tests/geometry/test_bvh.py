@@ -157,3 +157,16 @@ def test_unwritable_path_is_a_clear_error(tmp_path: Path) -> None:
     m = read_bvh(_write(tmp_path, SMALL))
     with pytest.raises(BvhError, match="cannot write"):
         write_bvh(tmp_path / "missing" / "x.bvh", m.rig, m.clip)
+
+
+def test_positions_of_inner_joints_are_ignored_with_a_warning(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    text = SMALL.replace("CHANNELS 1 Xrotation", "CHANNELS 4 Xposition Yposition Zposition "
+                         "Xrotation").replace("0 0 0 0 0 0\n", "0 0 0 0 0 0 9 9 9\n").replace(
+                         "40 50 60\n", "40 50 7 7 7 60\n")
+    with caplog.at_level("WARNING", logger="geometry.bvh"):
+        m = read_bvh(_write(tmp_path, text))
+    assert "leg" in caplog.text and "ignored" in caplog.text
+    assert (Rotation.from_quat(m.clip.rotations[1, 2]) * Rotation.from_euler(
+        "X", [60], degrees=True).inv()).magnitude() < 1e-12
+    np.testing.assert_allclose(m.rig.positions[2], [3, 1, 3])
