@@ -100,6 +100,8 @@ def test_validator_reports_zero_errors(fox, tmp_path: Path, suffix: str) -> None
     export_gltf(out, mesh, rig, clips, separate_buffer=suffix == "_bin.gltf")
     if suffix == "_bin.gltf":
         assert (tmp_path / "fox_bin.bin").is_file()
+    mesh2, rig2 = read_gltf_rig(out)  # embedded, side .bin and GLB all read back
+    assert rig2.names == rig.names and mesh2.n_vertices == mesh.n_vertices
     report = validate(out, tmp_path)
     issues = report["issues"]
     assert issues["numErrors"] == 0, issues["messages"][:5]
