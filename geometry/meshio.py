@@ -2,9 +2,10 @@
 
 Every failure raises :class:`geometry.errors.MeshReadError` whose message names the file, says
 what is wrong and what to do.  OBJ, OFF and STL are parsed here, strictly and without a Python
-loop per record (pymeshlab's OBJ and OFF importers silently drop out-of-range faces, accept
-truncated files and skip NaN vertices); PLY goes through pymeshlab, checked against its header;
-glTF/GLB through :mod:`geometry.gltf_io`.
+loop per record: pymeshlab's OBJ and OFF importers silently drop out-of-range faces, accept
+truncated files and skip NaN vertices, and its PLY importer was seen to crash the process in a long
+test session.  PLY is parsed here too (ASCII and binary, fast path for equal-size faces);
+glTF/GLB goes through :mod:`geometry.gltf_io`.
 
 :func:`open_mesh` is what the application calls: read, validate, repair, validate again.
 """
@@ -14,7 +15,6 @@ from __future__ import annotations
 import logging
 import re
 import struct
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -222,7 +222,7 @@ def _sniff(data: bytes, suffix: str) -> str:
         return "ply"
     if data.startswith(b"glTF"):
         return "gltf"
-    if re.match(rb"(ST)?C?N?4?n?OFF\b", head) and suffix != ".obj":
+    if re.match(rb"(?:ST|C|N|4|n)*OFF\b", head) and suffix != ".obj":
         return "off"
     return {".gltf": "gltf", ".glb": "gltf"}.get(suffix, suffix[1:])
 
@@ -243,7 +243,10 @@ def _check_arrays(vertices: FloatArray, faces: IntArray) -> None:
             f"(first: vertex "
             f"{first + 1}); fix or re-export the mesh"
         )
-    if faces.min() < 0 or faces.max() >= vertices.shape[0]:
+    if faces.min() < 0:
+        raise _Bad(f"a face refers to a negative vertex index ({int(faces.min())}); the file "
+                   "is damaged")
+    if faces.max() >= vertices.shape[0]:
         raise _Bad(
             f"a face refers to vertex index {int(faces.max()) + 1 if faces.max() >= 0 else 0} "
             f"but there are only {vertices.shape[0]} vertices; the file is damaged"
@@ -318,7 +321,7 @@ def _tokens(buf: np.ndarray, n_lines: int) -> tuple[list[bytes], np.ndarray]:
     return buf.tobytes().split(), counts
 
 
-def _to_float(tokens: list[bytes], what: str, line_of_token: Any) -> FloatArray:
+def _to_float(tokens: list[bytes], what: str, where: Any) -> FloatArray:
     try:
         return np.array(tokens).astype(np.float64)
     except (ValueError, OverflowError):
@@ -327,13 +330,13 @@ def _to_float(tokens: list[bytes], what: str, line_of_token: Any) -> FloatArray:
                 float(t)
             except ValueError:
                 raise _Bad(
-                    f"line {line_of_token(i)}: '{t[:30].decode('utf-8', 'replace')}' is not a "
+                    f"{where(i)}: '{t[:30].decode('utf-8', 'replace')}' is not a "
                     f"number ({what}); the file is damaged or not a mesh"
                 ) from None
         raise
 
 
-def _to_int(tokens: list[bytes], what: str, line_of_token: Any) -> IntArray:
+def _to_int(tokens: list[bytes], what: str, where: Any) -> IntArray:
     try:
         return np.array(tokens).astype(np.int64)
     except (ValueError, OverflowError):
@@ -344,7 +347,7 @@ def _to_int(tokens: list[bytes], what: str, line_of_token: Any) -> IntArray:
                     raise ValueError
             except ValueError:
                 raise _Bad(
-                    f"line {line_of_token(i)}: '{t[:30].decode('utf-8', 'replace')}' is not a "
+                    f"{where(i)}: '{t[:30].decode('utf-8', 'replace')}' is not a "
                     f"valid {what}; the file is damaged or not a mesh"
                 ) from None
         raise
@@ -407,7 +410,7 @@ def _parse_obj(data: bytes) -> tuple[FloatArray, IntArray]:
         )
     v_first = np.cumsum(vcount) - vcount
     tok_line_v = np.repeat(v_line_no, vcount)
-    vals = _to_float(vtok, "vertex coordinate", lambda i: tok_line_v[i])
+    vals = _to_float(vtok, "vertex coordinate", lambda i: f"line {tok_line_v[i]}")
     if (vcount == 3).all():
         vertices = vals.reshape(-1, 3)
     else:
@@ -427,7 +430,7 @@ def _parse_obj(data: bytes) -> tuple[FloatArray, IntArray]:
             "the file is damaged or truncated"
         )
     tok_line_f = np.repeat(f_line_no, fcount)
-    raw = _to_int(ftok, "vertex index", lambda i: tok_line_f[i])
+    raw = _to_int(ftok, "vertex index", lambda i: f"line {tok_line_f[i]}")
     n_vertices = vertices.shape[0]
     # OBJ spec: a negative index counts back from the last vertex defined *before* the face
     v_before = np.cumsum(is_v)[is_f]
@@ -460,7 +463,7 @@ def _parse_off(data: bytes) -> tuple[FloatArray, IntArray]:
         raise _Bad("binary OFF is not supported; save the mesh as text OFF, OBJ or PLY")
     text = _normalize_text(data, "OFF")
     text = re.sub(rb"\n+", b"\n", text).lstrip(b"\n")
-    m = re.match(rb"(ST)?C?N?4?n?OFF *\n?", text)
+    m = re.match(rb"(?:ST|C|N|4|n)*OFF *\n?", text)
     if m is None:
         raise _Bad("does not start with 'OFF': not an OFF mesh; open a mesh file")
     if b"4" in m.group(0) or b"n" in m.group(0):
@@ -498,7 +501,7 @@ def _parse_off(data: bytes) -> tuple[FloatArray, IntArray]:
         raise _Bad(f"vertex {int(short[0]) + 1} has fewer than 3 coordinates; the file is damaged")
     tok_line = np.repeat(np.arange(1, nv + nf + 1) + 2, counts)
     nvt = int(vcount.sum())
-    vals = _to_float(toks[:nvt], "vertex coordinate", lambda i: tok_line[i])
+    vals = _to_float(toks[:nvt], "vertex coordinate", lambda i: f"line {tok_line[i]}")
     vertices = vals[first[:nv, None] + np.arange(3)] if nv else np.zeros((0, 3))
     if nf == 0:
         return vertices, np.zeros((0, 3), dtype=np.int64)
@@ -579,104 +582,224 @@ def _parse_stl_ascii(data: bytes) -> tuple[FloatArray, IntArray]:
             "it is truncated or damaged; export it again"
         )
     flat = [c for row in coords for c in row]
-    vals = _to_float(flat, "vertex coordinate", lambda i: f"of vertex {i // 3 + 1}")
+    vals = _to_float(flat, "vertex coordinate", lambda i: f"vertex {i // 3 + 1}")
     return _weld_corners(vals.reshape(-1, 3))
 
 
 def _weld_corners(corners: FloatArray) -> tuple[FloatArray, IntArray]:
-    if corners.shape[0] == 0:
+    """Merge equal corner positions, numbering vertices in order of first occurrence."""
+    n = corners.shape[0]
+    if n == 0:
         return corners, np.zeros((0, 3), dtype=np.int64)
-    _, first, inverse = np.unique(corners, axis=0, return_index=True, return_inverse=True)
-    order = np.argsort(first, kind="stable")
-    rank = np.empty_like(order)
-    rank[order] = np.arange(order.size)
-    return corners[first[order]], rank[inverse.reshape(-1)].reshape(-1, 3).astype(np.int64)
+    order = np.lexsort(corners.T[::-1])  # a lexsort is several times faster than unique(axis=0)
+    s = corners[order]
+    new = np.ones(n, dtype=bool)
+    new[1:] = np.any(s[1:] != s[:-1], axis=1)
+    group = np.cumsum(new) - 1
+    first = np.full(int(group[-1]) + 1, n, dtype=np.int64)
+    np.minimum.at(first, group, order)
+    rank = np.empty(first.size, dtype=np.int64)
+    by_first = np.argsort(first, kind="stable")
+    rank[by_first] = np.arange(first.size)
+    index = np.empty(n, dtype=np.int64)
+    index[order] = rank[group]
+    return corners[first[by_first]], index.reshape(-1, 3)
 
 
 # --------------------------------------------------------------------------------------------
 # PLY
 
-_PLY_SIZES = {
-    "char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2,
-    "uint16": 2, "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4,
-    "double": 8, "float64": 8,
+_PLY_TYPES = {
+    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
+    "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
 }
 
 
-def _read_ply(path: Path, data: bytes) -> tuple[FloatArray, IntArray]:
-    """PLY through pymeshlab, after checking the header and, for binary files, the size."""
+@dataclass
+class _PlyElement:
+    name: str
+    count: int
+    # (name, scalar type) or (name, count type, item type) for a list property
+    props: list[tuple[str, ...]]
+
+    @property
+    def lists(self) -> list[int]:
+        return [i for i, p in enumerate(self.props) if len(p) == 3]
+
+
+def _ply_header(data: bytes) -> tuple[str, list[_PlyElement], int]:
     if not data.startswith(b"ply"):
         raise _Bad("not a PLY file (it does not start with 'ply'); open a mesh file")
-    end = data.find(b"end_header")
-    if end < 0:
+    m = re.search(rb"end_header[ \t]*\r?\n", data[:65536])
+    if m is None:
         raise _Bad("the PLY header has no 'end_header': the file is truncated or damaged")
-    header = data[:end].decode("ascii", "replace").replace("\r", "").split("\n")
-    body_start = data.find(b"\n", end) + 1
     fmt = ""
-    elements: list[tuple[str, int, list[tuple[str, ...]]]] = []
-    for line in header:
-        w = line.split()
-        if not w:
+    elements: list[_PlyElement] = []
+    for raw in data[: m.start()].decode("ascii", "replace").splitlines()[1:]:
+        w = raw.split()
+        if not w or w[0] in ("comment", "obj_info"):
             continue
-        if w[0] == "format" and len(w) > 1:
+        bad = _Bad(f"bad PLY header line '{raw.strip()[:60]}'; the file is damaged")
+        if w[0] == "format" and len(w) >= 2:
             fmt = w[1]
         elif w[0] == "element" and len(w) == 3:
             try:
-                elements.append((w[1], int(w[2]), []))
+                elements.append(_PlyElement(w[1], int(w[2]), []))
             except ValueError:
-                raise _Bad(f"bad PLY header line '{line.strip()}'") from None
+                raise bad from None
+            if elements[-1].count < 0:
+                raise bad
         elif w[0] == "property" and elements:
-            elements[-1][2].append(tuple(w[1:]))
+            if w[1] == "list" and len(w) == 5 and w[2] in _PLY_TYPES and w[3] in _PLY_TYPES:
+                elements[-1].props.append((w[4], w[2], w[3]))
+            elif len(w) == 3 and w[1] in _PLY_TYPES:
+                elements[-1].props.append((w[2], w[1]))
+            else:
+                raise bad
+        else:
+            raise bad
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
-        raise _Bad(f"unknown PLY format '{fmt}' in the header")
-    counts = {name: n for name, n, _ in elements}
-    nv, nf = counts.get("vertex", 0), counts.get("face", 0)
-    if nv == 0:
-        raise _Bad("the PLY header declares no vertices: not a mesh")
-    if nf == 0:
-        raise _Bad(
-            f"holds {nv} vertices but no faces (a point cloud?); DualPose needs a triangle "
-            "surface: export the mesh with its faces"
-        )
-    if fmt != "ascii":
-        need = 0
-        for _name, n, props in elements:
-            size = 0
-            for p in props:
-                if p[0] == "list" and len(p) >= 3:
-                    # a face needs its count and at least 3 indices
-                    size += _PLY_SIZES.get(p[1], 1) + 3 * _PLY_SIZES.get(p[2], 4)
-                else:
-                    size += _PLY_SIZES.get(p[0], 1)
-            need += n * size
-        have = len(data) - body_start
-        if have < need:
-            raise _Bad(
-                f"the PLY header declares {nv} vertices and {nf} faces (at least {need} bytes) "
-                f"but only {have} bytes follow: the file is truncated; export it again"
-            )
-    import pymeshlab
+        raise _Bad(f"unknown PLY format '{fmt}' in the header; the file is damaged")
+    return fmt, elements, m.end()
 
-    ms = pymeshlab.MeshSet()
-    try:
-        if path.suffix.lower() == ".ply":
-            ms.load_new_mesh(str(path))
-        else:  # pymeshlab picks its importer by suffix
-            with tempfile.TemporaryDirectory() as tmp:
-                copy = Path(tmp) / "mesh.ply"
-                copy.write_bytes(data)
-                ms.load_new_mesh(str(copy))
-    except pymeshlab.PyMeshLabException as exc:
-        detail = " ".join(str(exc).split())
-        detail = detail.split("Error details:")[-1].strip()
-        raise _Bad(f"not a readable PLY mesh ({detail}); {_FIX_HINT}") from None
-    m = ms.current_mesh()
-    vertices = np.asarray(m.vertex_matrix(), dtype=np.float64)
-    faces = np.asarray(m.face_matrix(), dtype=np.int64)
-    if vertices.shape[0] != nv:
-        # pymeshlab skips vertices whose coordinates are not finite numbers
+
+def _read_ply(path: Path, data: bytes) -> tuple[FloatArray, IntArray]:
+    """ASCII and binary PLY: ``vertex`` x/y/z and ``face`` vertex_indices lists (polygons ok)."""
+    fmt, elements, start = _ply_header(data)
+    names = [e.name for e in elements]
+    if "vertex" not in names or elements[names.index("vertex")].count == 0:
+        raise _Bad("the PLY header declares no vertices: not a mesh")
+    vert = elements[names.index("vertex")]
+    vprops = [p[0] for p in vert.props]
+    if not {"x", "y", "z"} <= set(vprops) or vert.lists:
+        raise _Bad("the PLY vertices have no x, y, z properties: not a mesh")
+    face = elements[names.index("face")] if "face" in names else None
+    if face is None or face.count == 0:
         raise _Bad(
-            f"{nv - vertices.shape[0]} of {nv} vertices could not be read (NaN or infinite "
-            "coordinates); fix or re-export the mesh"
+            f"holds {vert.count} vertices but no faces (a point cloud?); DualPose needs a "
+            "triangle surface: export the mesh with its faces"
         )
+    fl = [i for i in face.lists if face.props[i][0] in ("vertex_indices", "vertex_index")]
+    if not fl:
+        raise _Bad("the PLY faces have no vertex_indices list; the file is damaged")
+    if fmt == "ascii":
+        return _read_ply_ascii(data[start:], elements, vert, face, fl[0])
+    return _read_ply_binary(data, start, "<" if fmt.endswith("little_endian") else ">",
+                            elements, vert, face, fl[0])
+
+
+def _read_ply_ascii(body: bytes, elements: list[_PlyElement], vert: _PlyElement,
+                    face: _PlyElement, li: int) -> tuple[FloatArray, IntArray]:
+    text = _normalize_text(body, "PLY")
+    text = re.sub(rb"\n+", b"\n", text).lstrip(b"\n")
+    buf = np.frombuffer(text, dtype=np.uint8)
+    if buf.size == 0:
+        raise _Bad("the PLY file has a header but no data: it is truncated")
+    starts, _ = _line_bounds(buf)
+    need = sum(e.count for e in elements)
+    if starts.size < need:
+        raise _Bad(
+            f"the PLY header declares {vert.count} vertices and {face.count} faces but the "
+            "file ends early: it is truncated; export it again"
+        )
+    toks, counts = _tokens(buf, starts.size)
+    first = np.cumsum(counts) - counts
+    line0 = 0
+    vertices = faces = None
+    for e in elements:
+        rows = slice(line0, line0 + e.count)
+        if e is vert:
+            cols = [[p[0] for p in e.props].index(c) for c in ("x", "y", "z")]
+            if (counts[rows] < len(e.props)).any():
+                raise _Bad("a PLY vertex line has too few values; the file is damaged")
+            take = (first[rows, None] + np.asarray(cols)).reshape(-1)
+            vals = _to_float([toks[i] for i in take], "vertex coordinate",
+                             lambda i: f"vertex {i // 3 + 1}")
+            vertices = vals.reshape(-1, 3)
+        elif e is face:
+            if any(len(p) == 3 for p in e.props[:li]):
+                raise _Bad("unsupported PLY face layout (a list before vertex_indices)")
+            pos = first[rows] + li
+            c = counts[rows]
+            kk = _to_int([toks[i] for i in pos], "face size", lambda i: f"face {i + 1}")
+            if ((kk < 3) | (kk + li + 1 > c)).any():
+                raise _Bad("a PLY face has fewer than 3 vertices or a short line; the file "
+                           "is damaged")
+            rel = np.arange(int(kk.sum())) - np.repeat(np.cumsum(kk) - kk, kk)
+            take = np.repeat(pos + 1, kk) + rel
+            flat = _to_int([toks[i] for i in take], "vertex index", lambda i: "a face")
+            faces = _fan(flat, np.cumsum(kk) - kk, kk)
+        line0 += e.count
+    assert vertices is not None and faces is not None
     return vertices, faces
+
+
+def _read_ply_binary(data: bytes, start: int, endian: str, elements: list[_PlyElement],
+                     vert: _PlyElement, face: _PlyElement, li: int
+                     ) -> tuple[FloatArray, IntArray]:
+    offset = start
+    vertices = faces = None
+    truncated = _Bad(
+        f"the PLY header declares {vert.count} vertices and {face.count} faces but the file "
+        "ends early: it is truncated; export it again"
+    )
+    for e in elements:
+        if not e.lists:
+            dt = np.dtype([(f"p{i}", endian + _PLY_TYPES[p[1]]) for i, p in enumerate(e.props)])
+            if offset + dt.itemsize * e.count > len(data):
+                raise truncated
+            if e is vert:
+                rec = np.frombuffer(data, dtype=dt, count=e.count, offset=offset)
+                names = [p[0] for p in e.props]
+                vertices = np.stack(
+                    [rec[f"p{names.index(c)}"].astype(np.float64) for c in ("x", "y", "z")],
+                    axis=1)
+            offset += dt.itemsize * e.count
+            continue
+        if e is not face:
+            raise _Bad(f"unsupported PLY element '{e.name}' with a list property")
+        faces, offset = _ply_binary_faces(data, offset, endian, e, li, truncated)
+    assert vertices is not None and faces is not None
+    return vertices, faces
+
+
+def _ply_binary_faces(data: bytes, offset: int, endian: str, e: _PlyElement, li: int,
+                      truncated: _Bad) -> tuple[IntArray, int]:
+    """Face records; fast when every face has the same size, one pass per face otherwise."""
+    if len(e.lists) != 1:
+        raise _Bad("unsupported PLY face layout (several list properties)")
+    pre = np.dtype([(f"p{i}", endian + _PLY_TYPES[p[1]]) for i, p in enumerate(e.props[:li])])
+    post = np.dtype([(f"q{i}", endian + _PLY_TYPES[p[1]])
+                     for i, p in enumerate(e.props[li + 1:])])
+    cnt_t = np.dtype(endian + _PLY_TYPES[e.props[li][1]])
+    idx_t = np.dtype(endian + _PLY_TYPES[e.props[li][2]])
+    if offset + pre.itemsize + cnt_t.itemsize > len(data):
+        raise truncated
+    k = int(np.frombuffer(data, dtype=cnt_t, count=1, offset=offset + pre.itemsize)[0])
+    if k >= 3:
+        rec_t = np.dtype([("pre", pre), ("k", cnt_t), ("i", idx_t, (k,)), ("post", post)])
+        if offset + rec_t.itemsize * e.count <= len(data):
+            rec = np.frombuffer(data, dtype=rec_t, count=e.count, offset=offset)
+            if (rec["k"] == k).all():
+                flat = rec["i"].astype(np.int64).reshape(-1)
+                kk = np.full(e.count, k, dtype=np.int64)
+                return _fan(flat, np.arange(e.count) * k, kk), offset + rec_t.itemsize * e.count
+    # mixed polygon sizes: walk the records (rare in practice)
+    sizes, flat_parts = [], []
+    for _ in range(e.count):
+        o = offset + pre.itemsize
+        if o + cnt_t.itemsize > len(data):
+            raise truncated
+        kf = int(np.frombuffer(data, dtype=cnt_t, count=1, offset=o)[0])
+        o += cnt_t.itemsize
+        if kf < 3:
+            raise _Bad("a PLY face has fewer than 3 vertices; the file is damaged")
+        if o + kf * idx_t.itemsize + post.itemsize > len(data):
+            raise truncated
+        flat_parts.append(np.frombuffer(data, dtype=idx_t, count=kf, offset=o))
+        sizes.append(kf)
+        offset = o + kf * idx_t.itemsize + post.itemsize
+    kk = np.asarray(sizes, dtype=np.int64)
+    flat = np.concatenate(flat_parts).astype(np.int64)
+    return _fan(flat, np.cumsum(kk) - kk, kk), offset

@@ -378,13 +378,17 @@ def _fill_holes(
     """New vertices and faces closing boundary loops of at most ``max_edges`` edges.
 
     pymeshlab's close-holes filter (ear clipping with a self-intersection check) where it
-    applies; it refuses meshes with non-manifold edges, and then each simple loop is closed by a
+    applies; it refuses meshes with non-manifold edges, so there each simple loop is closed by a
     fan around its centroid (one new vertex per hole).
     """
     topo = edge_topology(faces, vertices.shape[0])
     none = (np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
     if not (topo.edge_count == 1).any():
         return none
+    if (topo.edge_count > 2).any():
+        # pymeshlab refuses such meshes, and after its refusal (an exception from inside the
+        # filter) a later pymeshlab call was seen to crash the process: never ask it
+        return _fan_fill(vertices, topo, max_edges)
     import pymeshlab
 
     ms = pymeshlab.MeshSet()

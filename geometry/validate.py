@@ -248,6 +248,8 @@ class EdgeTopology:
         Faces per edge.
     edges : (n_edges, 2) int64
         Vertices of each edge, smaller index first.
+    he_corner : (h,) int64
+        Corner ``3 * face + k`` of ``he_from`` (its position ``k`` in the face).
     """
 
     he_face: IntArray
@@ -256,6 +258,7 @@ class EdgeTopology:
     he_edge: IntArray
     edge_count: IntArray
     edges: IntArray
+    he_corner: IntArray
 
 
 def edge_topology(faces: IntArray, n_vertices: int) -> EdgeTopology:
@@ -277,8 +280,9 @@ def edge_topology(faces: IntArray, n_vertices: int) -> EdgeTopology:
     a = faces.reshape(-1)
     b = faces[:, [1, 2, 0]].reshape(-1)
     f = np.repeat(np.arange(m, dtype=np.int64), 3)
+    c = np.arange(3 * m, dtype=np.int64)
     keep = a != b
-    a, b, f = a[keep], b[keep], f[keep]
+    a, b, f, c = a[keep], b[keep], f[keep], c[keep]
     lo = np.minimum(a, b)
     hi = np.maximum(a, b)
     key = lo * np.int64(n_vertices) + hi
@@ -290,7 +294,7 @@ def edge_topology(faces: IntArray, n_vertices: int) -> EdgeTopology:
     starts = np.flatnonzero(new)
     counts = np.diff(np.append(starts, key.size))
     edges = np.stack([lo[order][starts], hi[order][starts]], axis=1)
-    return EdgeTopology(f[order], a[order], b[order], he_edge, counts, edges)
+    return EdgeTopology(f[order], a[order], b[order], he_edge, counts, edges, c[order])
 
 
 def face_areas(vertices: FloatArray, faces: IntArray) -> FloatArray:
@@ -399,24 +403,23 @@ def _nonmanifold_vertices(faces: IntArray, topo: EdgeTopology, n_vertices: int) 
     m = faces.shape[0]
     if m == 0:
         return 0
-    # corner of vertex x in face f is 3 f + (position of x in f)
-    def corner(face: IntArray, vert: IntArray) -> IntArray:
-        pos = np.argmax(faces[face] == vert[:, None], axis=1)
-        return 3 * face + pos
-
+    # corners of a half-edge: its start is he_corner, its end the next corner of the same face
+    start = topo.he_corner
+    end = 3 * (start // 3) + (start % 3 + 1) % 3
     same = topo.he_edge[1:] == topo.he_edge[:-1]
     i = np.flatnonzero(same)
     j = i + 1
-    fi, fj = topo.he_face[i], topo.he_face[j]
-    ea = topo.edges[topo.he_edge[i], 0]
-    eb = topo.edges[topo.he_edge[i], 1]
-    src = np.concatenate([corner(fi, ea), corner(fi, eb)])
-    dst = np.concatenate([corner(fj, ea), corner(fj, eb)])
+    # pair the corners of the same vertex: equal direction -> start with start, else crossed
+    parallel = topo.he_from[i] == topo.he_from[j]
+    src = np.concatenate([start[i], end[i]])
+    dst = np.concatenate([np.where(parallel, start[j], end[j]),
+                          np.where(parallel, end[j], start[j])])
     g = sp.coo_matrix((np.ones(src.size, dtype=np.int8), (src, dst)), shape=(3 * m, 3 * m))
     _, labels = connected_components(g.tocsr(), directed=False)
-    corner_vertex = faces.reshape(-1)
-    # corners of a face with a repeated index are not a fan of their own
-    fan = np.unique(corner_vertex.astype(np.int64) * np.int64(3 * m) + labels)
+    # corners of faces with a repeated index are left out: such a face is no part of a fan
+    ok = np.repeat((faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2])
+                   & (faces[:, 0] != faces[:, 2]), 3)
+    fan = np.unique(faces.reshape(-1)[ok] * np.int64(3 * m) + labels[ok])
     fans_per_vertex = np.bincount(fan // (3 * m), minlength=n_vertices)
     return int((fans_per_vertex > 1).sum())
 

@@ -144,11 +144,42 @@ def test_obj_pentagon_is_fan_triangulated(tmp_path):
 
 
 def test_off_polygons_and_colour_columns(tmp_path):
-    text = "COFF\n# comment\n4 1 0\n0 0 0 255 0 0 255\n1 0 0 0 255 0 255\n1 1 0 0 0 255 255\n" \
+    text = "NCOFF\n# comment\n4 1 0\n0 0 0 255 0 0 255\n1 0 0 0 255 0 255\n1 1 0 0 0 255 255\n" \
         "0 1 0 9 9 9 255\n4 0 1 2 3 0.5 0.5 0.5\n"
     mesh = load_mesh(write(tmp_path, "q.off", text))
     np.testing.assert_array_equal(mesh.faces, [[0, 1, 2], [0, 2, 3]])
     np.testing.assert_array_equal(mesh.vertices[2], [1, 1, 0])
+
+
+def test_ply_layouts(tmp_path):
+    # big-endian doubles with normals, faces with a uint8 index list and a trailing property,
+    # triangles and a quad mixed (the record-by-record path)
+    head = (
+        b"ply\nformat binary_big_endian 1.0\ncomment made by a test\n"
+        b"element vertex 4\nproperty double x\nproperty double y\nproperty double z\n"
+        b"property float nx\nproperty float ny\nproperty float nz\n"
+        b"element face 2\nproperty list uchar uchar vertex_indices\nproperty int flags\n"
+        b"element extra 1\nproperty short s\nend_header\n"
+    )
+    quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=float)
+    body = b"".join(struct.pack(">3d3f", *p, 0, 0, 1) for p in quad)
+    body += struct.pack(">B4Bi", 4, 0, 1, 2, 3, 7) + struct.pack(">B3Bi", 3, 0, 2, 3, 7)
+    body += struct.pack(">h", 5)
+    mesh = load_mesh(write(tmp_path, "be.ply", head + body))
+    np.testing.assert_array_equal(mesh.vertices, quad)
+    np.testing.assert_array_equal(mesh.faces, [[0, 1, 2], [0, 2, 3], [0, 2, 3]])
+
+
+def test_ply_ascii_with_extra_properties(tmp_path):
+    text = (
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float nx\nproperty float x\n"
+        "property float y\nproperty float z\nproperty uchar red\n"
+        "element face 1\nproperty uchar flags\nproperty list uchar int vertex_index\n"
+        "end_header\n0 1 2 3 255\n0 4 5 6 255\n0 7 8 9 255\n9 3 2 1 0\n"
+    )
+    mesh = load_mesh(write(tmp_path, "x.ply", text))
+    np.testing.assert_array_equal(mesh.vertices, [[1, 2, 3], [4, 5, 6], [7, 8, 9]])
+    np.testing.assert_array_equal(mesh.faces, [[2, 1, 0]])
 
 
 def test_content_wins_over_a_wrong_suffix(tmp_path):
@@ -246,8 +277,11 @@ BAD_FILES: list[tuple[str, str | bytes, str]] = [
     ("random.ply", RANDOM, "not a PLY file"),
     ("cut.ply", ply_binary(V, F)[:-7], "truncated"),
     ("cut_header.ply", ply_binary(V, F)[:60], "end_header"),
-    ("out_of_range.ply", ply_binary(V, np.array([[0, 1, 2], [0, 1, 8]])), "bad vertex index"),
-    ("negative.ply", ply_binary(V, np.array([[0, 1, 2], [0, -1, 1]])), "bad vertex index"),
+    ("out_of_range.ply", ply_binary(V, np.array([[0, 1, 2], [0, 1, 8]])), "only 8 vertices"),
+    ("negative.ply", ply_binary(V, np.array([[0, 1, 2], [0, -1, 1]])), "negative vertex index"),
+    ("cut_ascii.ply", ply_ascii(V, F)[:-30], "truncated"),
+    ("short_face.ply", ply_ascii(V, F).replace("3 0 2 1\n", "3 0 2\n"), "short line"),
+    ("bad_header.ply", b"ply\nformat ascii 1.0\nelement vertex x\nend_header\n", "header"),
     ("nan.ply", ply_ascii(np.array([[0, 0, 0], [np.nan, 0, 0], [0, 1, 0]]),
                           np.array([[0, 1, 2]])), "NaN"),
     ("points.ply", ply_ascii(V, np.zeros((0, 3), int)), "no faces"),
