@@ -489,8 +489,8 @@ def deform_solve(
         coarse_n = fast_vertex_normals(data.dmap.normals, coarse_v)
         fine_v = displacement_rebuild(data.dmap, coarse_v, coarse_normals=coarse_n)
         if with_normals and data.carried is not None:
-            return DeformResult(fine_v, carried_normals(data.carried, coarse_v, coarse_n),
-                                coarse_v)
+            fine_n = carried_normals(data.carried, coarse_v, coarse_n)
+            return DeformResult(fine_v, fine_n, coarse_v)
     if with_normals:
         normals = fast_vertex_normals(data.fine_normals, fine_v)
     else:

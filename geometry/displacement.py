@@ -684,6 +684,12 @@ def carried_normals(
     frames = _vertex_frames(coarse_vertices, coarse_normals, data.reference)
     # R = F_posedᵀ F_rest maps a rest vector to the posed one.
     rot = np.einsum("kai,kaj->kij", frames, data.rest_frames).reshape(-1, 9)
-    m = (data.blend @ rot).reshape(-1, 3, 3)
-    n = np.einsum("kij,kj->ki", m, data.rest_normals)
+    m = data.blend @ rot
+    r = data.rest_normals
+    n = np.empty_like(r)
+    # (M r) written out: einsum over (nf, 3, 3) is several times slower here.
+    n[:, 0] = m[:, 0] * r[:, 0] + m[:, 1] * r[:, 1] + m[:, 2] * r[:, 2]
+    n[:, 1] = m[:, 3] * r[:, 0] + m[:, 4] * r[:, 1] + m[:, 5] * r[:, 2]
+    n[:, 2] = m[:, 6] * r[:, 0] + m[:, 7] * r[:, 1] + m[:, 8] * r[:, 2]
     return _normalize(n)
+

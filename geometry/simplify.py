@@ -308,7 +308,8 @@ def simplify_with_skeleton(
             )
         target = min(limit, int(target * 1.5))
         attempt += 1
-    d = surface_distance(mesh.vertices, coarse.vertices, coarse.faces)
+    # Four candidate faces suffice for a report figure (the limb check above uses eight).
+    d = surface_distance(mesh.vertices, coarse.vertices, coarse.faces, candidates=4)
     if progress is not None:
         progress(1.0, "simplification done")
     logger.info("coarse mesh %d faces (from %d), hausdorff %.3g", coarse.n_faces, mesh.n_faces,

@@ -406,6 +406,45 @@ def project_to_polyline(points: FloatArray, polyline: FloatArray) -> tuple[Float
     return foot, param
 
 
+def pick_limb(
+    reference_curve: FloatArray, limb_curves: list[FloatArray], *, max_distance: float
+) -> int:
+    """The limb a reference curve was drawn beside: the one with the smallest median distance.
+
+    Parameters
+    ----------
+    reference_curve : (q, 3) float64
+    limb_curves : list of (p, 3) float64
+        Skeleton curves of the limbs (linkage points).
+    max_distance : float
+        Farther than this from every limb (median over the curve's points) is an error.
+
+    Returns
+    -------
+    int
+        Index into ``limb_curves``.
+
+    Raises
+    ------
+    GeometryError
+        When the curve lies far from every limb.
+    """
+    ref = np.asarray(reference_curve, dtype=np.float64).reshape(-1, 3)
+    if ref.shape[0] < 2 or not limb_curves:
+        raise GeometryError("a reference curve needs at least two points and a skeleton")
+    med = []
+    for curve in limb_curves:
+        foot, _ = project_to_polyline(ref, curve)
+        med.append(float(np.median(np.linalg.norm(ref - foot, axis=1))))
+    best = int(np.argmin(med))
+    if med[best] > max_distance:
+        raise GeometryError(
+            f"the reference curve is far from every limb (nearest {med[best]:.3g}, limit "
+            f"{max_distance:.3g}): draw it beside the limb you want to shape"
+        )
+    return best
+
+
 @dataclass(frozen=True, eq=False)
 class RadiusProfile:
     """Radius around a skeleton curve as a function of arc-length fraction.

@@ -106,3 +106,22 @@ def test_real_character_round_trips_within_1e_6_of_the_diagonal(shared_data) -> 
     assert err <= 1e-6 * mesh.bbox_diagonal
     assert dm.n_mls < 0.2 * mesh.n_vertices
     assert np.all(dm.face[dm.mls_vertices] == -1)
+
+
+def test_cancelling_the_binding_raises_and_changes_nothing() -> None:
+    from geometry.errors import CancelledError
+
+    fine, _ = icosphere(3)
+    cv, cf = icosphere(1)
+    before = fine.copy()
+    calls = []
+
+    def cancel(fraction: float, message: str) -> None:
+        calls.append(fraction)
+        if fraction > 0.2:
+            raise CancelledError("cancelled")
+
+    with pytest.raises(CancelledError):
+        displacement_bind(fine, cv, cf, progress=cancel)
+    assert calls and calls[0] == 0.0
+    np.testing.assert_array_equal(fine, before)

@@ -44,7 +44,7 @@ def test_simplification_keeps_the_shape_and_the_limbs(trex) -> None:
     assert res.mean_distance < 0.003 * mesh.bbox_diagonal
     assert res.limb_errors.shape == (ends.shape[0],)
     assert res.limb_errors.max() <= LIMB_TOLERANCE
-    d = surface_distance(mesh.vertices, res.coarse.vertices, res.coarse.faces)
+    d = surface_distance(mesh.vertices, res.coarse.vertices, res.coarse.faces, candidates=4)
     assert d.max() == pytest.approx(res.hausdorff)
 
 

@@ -168,3 +168,14 @@ def test_constrained_region_must_hold_vertices() -> None:
     v, f = cylinder()
     with pytest.raises(GeometryError, match="no vertex"):
         constrained_precompute(v, f, np.zeros(v.shape[0], dtype=bool))
+
+
+def test_the_reference_curve_picks_its_limb_or_is_refused() -> None:
+    from geometry.smoothing import pick_limb
+
+    arm = np.array([[0.0, 0, 0], [6.0, 0, 0]])
+    leg = np.array([[0.0, 0, 0], [0.0, -6.0, 0]])
+    ref = np.stack([np.linspace(1, 5, 10), np.full(10, 1.2), np.zeros(10)], axis=1)
+    assert pick_limb(ref, [leg, arm], max_distance=3.0) == 1
+    with pytest.raises(GeometryError, match="far from every limb"):
+        pick_limb(ref + np.array([0, 40.0, 0]), [leg, arm], max_distance=3.0)
