@@ -86,19 +86,21 @@ def load_mesh(path: str | Path) -> TriMesh:
     path = Path(path)
     where = str(path)
     suffix = path.suffix.lower()
+    if path.is_dir():
+        raise MeshReadError(f"{where}: is a folder, not a mesh file")
     if suffix not in MESH_SUFFIXES:
         raise MeshReadError(
             f"{where}: unknown mesh type '{suffix or '(no extension)'}'; "
             f"DualPose reads {', '.join(MESH_SUFFIXES)} files"
         )
-    if path.is_dir():
-        raise MeshReadError(f"{where}: is a folder, not a mesh file")
     if not path.is_file():
         raise MeshReadError(f"{where}: no such file; check the path")
     try:
         data = path.read_bytes()
     except (OSError, MemoryError) as exc:
         raise MeshReadError(f"{where}: cannot be read ({exc.__class__.__name__}: {exc})") from None
+    if data.startswith(b"\xef\xbb\xbf"):  # a UTF-8 byte-order mark would hide the first record
+        data = data[3:]
     if not data.strip():
         raise MeshReadError(f"{where}: the file is empty; {_FIX_HINT}")
     for magic, what in _FOREIGN_MAGIC:

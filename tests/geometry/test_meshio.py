@@ -129,6 +129,11 @@ def test_obj_polygons_slashes_comments_crlf_and_extra_records(tmp_path):
     assert r.watertight and r.consistently_oriented and r.n_faces == 6
 
 
+def test_obj_with_byte_order_mark(tmp_path):
+    mesh = load_mesh(write(tmp_path, "bom.obj", b"\xef\xbb\xbf" + obj_text(V, F).encode()))
+    assert mesh.n_vertices == 8 and mesh.n_faces == 12
+
+
 def test_obj_negative_indices_are_relative_to_the_vertices_so_far(tmp_path):
     text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\nv 5 5 5\nv 6 5 5\nf -5 -1 -2\nf 1 -3 5\n"
     mesh = load_mesh(write(tmp_path, "n.obj", text))
