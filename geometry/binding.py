@@ -296,18 +296,23 @@ def _closest_on_segments(p: FloatArray, bones: Bones) -> tuple[FloatArray, Float
 def _nearest_bones(p: FloatArray, bones: Bones, k: int) -> tuple[IntArray, FloatArray, FloatArray]:
     """The ``k`` nearest bones of each point: indices, distances, parameters ``(n, k)``.
 
-    Candidates come from a k-d tree over dense samples of the bones (the bones owning the
-    ``SAMPLE_CANDIDATES`` nearest samples); distances to the candidates are exact.  Checking
-    all bones per point costs ``n * S`` and was the slowest step at 100k vertices.
+    Candidates come from a k-d tree over samples of the bones (the bones owning the nearest
+    few samples); distances to the candidates are exact.  Checking all bones per point costs
+    ``n * S`` and was the slowest step at 100k vertices.  A row with fewer distinct candidates
+    than ``k`` repeats its nearest bone.
     """
     n = p.shape[0]
     k = min(k, bones.n)
-    per_bone = 16
-    ts = np.linspace(0.0, 1.0, per_bone)
-    samples = bones.start[:, None, :] + ts[None, :, None] * (bones.end - bones.start)[:, None, :]
-    owner = np.repeat(np.arange(bones.n), per_bone)
-    n_query = min(owner.size, max(2 * k, 8))
-    _, near = cKDTree(samples.reshape(-1, 3)).query(p, k=n_query, workers=-1)
+    # Samples spaced evenly over all bones (2 to 16 per bone), so a long bone near the point
+    # does not crowd every other bone out of the nearest samples.
+    length = np.linalg.norm(bones.end - bones.start, axis=1)
+    spacing = max(float(length.sum()) / (6.0 * bones.n), 1e-300)
+    per = np.clip(np.ceil(length / spacing).astype(np.int64) + 1, 2, 16)
+    owner = np.repeat(np.arange(bones.n), per)
+    ts = np.concatenate([np.linspace(0.0, 1.0, c) for c in per])
+    samples = bones.start[owner] + ts[:, None] * (bones.end - bones.start)[owner]
+    n_query = min(owner.size, max(3 * k, 12))
+    _, near = cKDTree(samples).query(p, k=n_query, workers=-1)
     cand = owner[np.asarray(near).reshape(n, n_query)]
     cand.sort(axis=1)
     a = bones.start[cand]
@@ -590,11 +595,17 @@ def _heat(
     cand_group = group_of[bones.joint[cand[vr]]]
     match = cand_group == cc[:, None]
     first = np.argmax(match, axis=1)
-    joint = np.where(
-        match[np.arange(rr.size), first],
-        bones.joint[cand[vr, first]],
-        member[cc, own[vr]],
-    )
+    found = match[np.arange(rr.size), first]
+    joint = np.where(found, bones.joint[cand[vr, first]], member[cc, own[vr]])
+    # Entries whose vertex has no candidate in the group: the group's nearest bone, exactly.
+    miss = np.flatnonzero(~found)
+    for g in np.unique(cc[miss]):
+        e = miss[cc[miss] == g]
+        segs = np.flatnonzero(np.isin(bones.joint, groups[g]))
+        d, _ = _closest_on_segments(
+            v[vr[e]], Bones(bones.start[segs], bones.end[segs], bones.joint[segs])
+        )
+        joint[e] = bones.joint[segs[np.argmin(d, axis=1)]]
     return sp.csr_array((x[rr, cc], (idx[rr], joint)), shape=(n, rig.n_joints))
 
 

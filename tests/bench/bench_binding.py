@@ -104,13 +104,15 @@ def large() -> None:
         mesh, w = subdivide(mesh, w)
     mask = ground_truth_bindable(rig)
     for method in METHODS:
+        c0 = time.process_time()
         res = bind_skin_result(mesh, rig, method=method, bindable=mask)
+        cpu = time.process_time() - c0
         met = skin_metrics(mesh, rig, res.weights, w, np.random.default_rng(0), n_poses=3)
         solves = f", {int(res.timings['solves'])} heat solves" if "solves" in res.timings else ""
         print(
             f"human_male x16 ({mesh.n_vertices} v, {mesh.n_faces} f) {method:6s} "
-            f"total {res.timings['total']:.2f} s  [{steps(res.timings)}{solves}]  "
-            f"P {met['precision']:.3f} R {met['recall']:.3f}"
+            f"total {res.timings['total']:.2f} s wall, {cpu:.2f} s CPU  "
+            f"[{steps(res.timings)}{solves}]  P {met['precision']:.3f} R {met['recall']:.3f}"
         )
     try:
         from geometry.bones import rig_from_skeleton
@@ -123,12 +125,27 @@ def large() -> None:
     skel_rig = rig_from_skeleton(extract_skeleton(mesh))
     t_skel = time.perf_counter() - t0
     for method in METHODS:
+        c0 = time.process_time()
         res = bind_skin_result(mesh, skel_rig, method=method)
+        cpu = time.process_time() - c0
         print(
             f"scorpion_100k ({mesh.n_vertices} v, {mesh.n_faces} f, {skel_rig.n_joints} joints, "
-            f"skeleton {t_skel:.1f} s) {method:6s} total {res.timings['total']:.2f} s  "
-            f"[{steps(res.timings)}]"
+            f"skeleton {t_skel:.1f} s) {method:6s} total {res.timings['total']:.2f} s wall, "
+            f"{cpu:.2f} s CPU  [{steps(res.timings)}]"
         )
+
+
+def load_probe() -> str:
+    """A fixed workload (sparse LU of a 200x200 grid Laplacian) to show how busy the machine is."""
+    import scipy.sparse.linalg as spla
+
+    g = 200
+    lap1 = sp.diags_array([-np.ones(g - 1), 2 * np.ones(g), -np.ones(g - 1)], offsets=[-1, 0, 1])
+    eye = sp.eye_array(g)
+    a = sp.csc_array(sp.kron(lap1, eye) + sp.kron(eye, lap1) + 1e-3 * sp.eye_array(g * g))
+    t0, c0 = time.perf_counter(), time.process_time()
+    spla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    return f"{time.perf_counter() - t0:.2f} s wall / {time.process_time() - c0:.2f} s CPU"
 
 
 def main() -> int:
@@ -138,9 +155,11 @@ def main() -> int:
     if not (DATA / "rigs").is_dir():
         print(f"skipped: {DATA} is absent", file=sys.stderr)
         return 0
+    print(f"load probe (40k grid LU): {load_probe()}")
     gt_table()
     if not args.skip_large:
         large()
+    print(f"load probe (40k grid LU): {load_probe()}")
     return 0
 
 
