@@ -221,7 +221,7 @@ def _manifold_faces(faces: IntArray) -> BoolArray:
 
 
 def _prepare(
-    mesh: TriMesh, band: float, bridge_tol: float, progress: ProgressFn | None
+    mesh: TriMesh, band: float, bridge_tol: float, attach_tol: float, progress: ProgressFn | None
 ) -> _Prepared:
     diag = mesh.bbox_diagonal
     notes: list[str] = []
@@ -278,11 +278,34 @@ def _prepare(
         if pairs.size:
             keep_p = body[comp[pairs[:, 0]]] & body[comp[pairs[:, 1]]]
             bridges.append(pairs[keep_p])
+        n_touch = int(body.sum()) - 1
+        # Second tier: parts a little apart (low-poly limbs stuck into a body, gaps of a few
+        # percent) are attached at their closest points, nearest part first.
+        far = attach_tol * diag
+        rest = [c for c in np.flatnonzero(~body & (area > 0))]
+        while rest:
+            body_tree = cKDTree(v[body[comp] & referenced])
+            body_ids = np.flatnonzero(body[comp] & referenced)
+            best = None
+            for c in rest:
+                vi = np.flatnonzero((comp == c) & referenced)
+                d, j = body_tree.query(v[vi])
+                if best is None or d.min() < best[0]:
+                    best = (float(d.min()), c, vi, d, j)
+            if best is None or best[0] > far:
+                break
+            _, c, vi, d, j = best
+            close = np.argsort(d)[: min(8, d.size)]
+            close = close[d[close] <= max(far, 1e-12)]
+            bridges.append(np.stack([vi[close], body_ids[j[close]]], axis=1))
+            body[c] = True
+            rest.remove(c)
         joined = int(body.sum()) - 1
         ignored = int(((~body) & (area > 0)).sum())
         notes.append(
             f"{n_comp} parts: body = largest part"
-            + (f", {joined} touching part(s) joined" if joined else "")
+            + (f", {n_touch} touching part(s) joined" if n_touch else "")
+            + (f", {joined - n_touch} near part(s) attached" if joined > n_touch else "")
             + (
                 f", {ignored} separate part(s) ignored (mapped to the nearest limb)"
                 if ignored
@@ -363,6 +386,7 @@ def extract_skeleton(
     band_width: float = 0.015,
     end_persistence: float = 0.04,
     bridge_tol: float = 0.01,
+    attach_tol: float = 0.05,
     bend_angle_deg: float = 30.0,
     split_straight_limbs: bool = True,
     joint_merge: float = 1.5,
@@ -384,6 +408,9 @@ def extract_skeleton(
         as a fraction of the bounding-box diagonal.  Smaller keeps more, shorter limbs.
     bridge_tol : float
         Separate parts closer than this (fraction of the diagonal) to the body are joined to it.
+    attach_tol : float
+        Parts farther than ``bridge_tol`` but within this (fraction of the diagonal) are
+        attached to the body at their closest points; farther parts are ignored.
     bend_angle_deg : float
         A bend of a linkage sharper than this (over a window of a few limb widths) becomes a
         connection point.
@@ -428,7 +455,7 @@ def extract_skeleton(
     _check_fit(mesh)
     diag = mesh.bbox_diagonal
     band = band_width * diag
-    prep = _prepare(mesh, band, bridge_tol, progress)
+    prep = _prepare(mesh, band, bridge_tol, attach_tol, progress)
     v, graph = prep.vertices, prep.graph
     n = v.shape[0]
     notes = [r.message for r in repaired.records] + list(prep.notes)
