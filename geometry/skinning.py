@@ -143,8 +143,18 @@ def lbs_precompute(vertices: FloatArray, weights: sp.csr_array) -> LbsData:
     data = (w.data[:, None] * vh[rows]).ravel()
     cols = (4 * w.indices[:, None] + np.arange(4)[None, :]).ravel()
     indptr = np.concatenate([[0], np.cumsum(4 * counts)])
-    blend = sp.csr_array((data, cols, indptr), shape=(n, 4 * n_joints))
+    blend = _csr_int32(data, cols, indptr, (n, 4 * n_joints))
     return LbsData(blend=blend, n_joints=n_joints)
+
+
+def _csr_int32(
+    data: FloatArray, indices: IntArray, indptr: IntArray, shape: tuple[int, int]
+) -> sp.csr_array:
+    """A CSR matrix with 32-bit indices when they fit: less memory traffic per frame."""
+    if indptr[-1] < np.iinfo(np.int32).max and shape[1] < np.iinfo(np.int32).max:
+        indices = indices.astype(np.int32)
+        indptr = indptr.astype(np.int32)
+    return sp.csr_array((data, indices, indptr), shape=shape)
 
 
 def stack_matrices(matrices: FloatArray) -> FloatArray:
@@ -348,3 +358,35 @@ def dqs_solve(data: DqsData, matrices: FloatArray) -> FloatArray:
     out[:, 1] = vy + 2.0 * (rz * cx - rx * cz) + 2.0 * (rw * dy - dw * ry + rz * dx - rx * dz)
     out[:, 2] = vz + 2.0 * (rx * cy - ry * cx) + 2.0 * (rw * dz - dw * rz + rx * dy - ry * dx)
     return out
+
+
+#: Skinning methods of :func:`skin_precompute`.
+SKINNING_METHODS = ("lbs", "dqs")
+
+
+def skin_precompute(
+    vertices: FloatArray, weights: sp.csr_array, *, method: str = "lbs"
+) -> LbsData | DqsData:
+    """Precompute LBS (``"lbs"``) or dual-quaternion skinning (``"dqs"``): the switch.
+
+    Returns
+    -------
+    LbsData or DqsData
+        For :func:`skin_solve`.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section IV; Kavan et al. (2007).
+    """
+    if method == "lbs":
+        return lbs_precompute(vertices, weights)
+    if method == "dqs":
+        return dqs_precompute(vertices, weights)
+    raise GeometryError(f"unknown skinning method {method!r}; use 'lbs' or 'dqs'")
+
+
+def skin_solve(data: LbsData | DqsData, matrices: FloatArray) -> FloatArray:
+    """Deformed ``(n, 3)`` positions for ``(J, 4, 4)`` skinning matrices, by the data's method."""
+    if isinstance(data, DqsData):
+        return dqs_solve(data, matrices)
+    return lbs_solve(data, matrices)

@@ -18,6 +18,8 @@ from geometry.skinning import (
     lbs_reference,
     lbs_solve,
     padded_influences,
+    skin_precompute,
+    skin_solve,
 )
 
 
@@ -143,6 +145,18 @@ def test_dqs_keeps_volume_better_than_lbs_under_a_90_degree_twist() -> None:
     assert v0 > 0
     assert lbs_ratio < 0.95  # the candy-wrapper loss LBS is known for
     assert abs(dqs_ratio - 1.0) < 0.25 * abs(lbs_ratio - 1.0)
+
+
+def test_the_method_switch_dispatches_and_rejects_unknown_names() -> None:
+    rng = np.random.default_rng(5)
+    v = rng.normal(size=(50, 3))
+    w = random_weights(rng, 50, 3, 2)
+    m = random_rigid(rng, 3)
+    assert np.array_equal(skin_solve(skin_precompute(v, w), m), lbs_solve(lbs_precompute(v, w), m))
+    dqs = skin_solve(skin_precompute(v, w, method="dqs"), m)
+    assert np.array_equal(dqs, dqs_solve(dqs_precompute(v, w), m))
+    with pytest.raises(GeometryError, match="unknown skinning method"):
+        skin_precompute(v, w, method="cor")
 
 
 def test_bad_shapes_raise_clear_errors() -> None:
