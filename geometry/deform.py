@@ -48,6 +48,7 @@ from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
 from geometry.rig import Pose, Rig, skinning_matrices
 from geometry.smoothing import (
+    NO_VERTEX,
     PAPER_LAMBDA,
     PAPER_MU,
     TaubinData,
@@ -345,6 +346,17 @@ class DeformResult:
     coarse_vertices: FloatArray | None = None
 
 
+def _region(region: FloatArray | None, fine: TriMesh) -> FloatArray | None:
+    if region is None:
+        return None
+    r = np.asarray(region, dtype=np.float64)
+    if r.shape != (fine.n_vertices,):
+        raise GeometryError(f"the smoothing region needs one value per vertex ({fine.n_vertices})")
+    if not np.any(r > 0):
+        raise GeometryError(NO_VERTEX)
+    return r
+
+
 def deform_precompute(
     fine: TriMesh,
     rig: Rig,
@@ -353,6 +365,7 @@ def deform_precompute(
     coarse: TriMesh | None = None,
     dmap: DisplacementMap | None = None,
     coarse_weights: sp.csr_array | None = None,
+    region: FloatArray | None = None,
     skin_factory: SkinFactory | None = None,
     progress: ProgressFn | None = None,
 ) -> DeformData:
@@ -373,6 +386,10 @@ def deform_precompute(
         coarse mesh (see the module notes).
     coarse_weights : (nc, J) sparse, optional
         Default: the fine weights interpolated at the coarse vertices (:func:`transfer_weights`).
+    region : (n,) float64, optional
+        Smoothing strength per fine vertex in ``[0, 1]`` (e.g. joints or a user selection with
+        a fall-off from :func:`geometry.smoothing.region_falloff`); the coarse mesh takes the
+        strength of its nearest fine vertex.  Default: smooth everywhere.
     skin_factory : SkinFactory, optional
         Default: :func:`default_skin_factory` (:mod:`geometry.skinning`).
     progress : ProgressFn, optional
@@ -385,8 +402,8 @@ def deform_precompute(
     Raises
     ------
     GeometryError
-        If the rig has no weights for the mesh, or ``DUAL_RESOLUTION`` is asked without a coarse
-        mesh.
+        If the rig has no weights for the mesh, ``DUAL_RESOLUTION`` is asked without a coarse
+        mesh, or the region holds no vertex.
 
     References
     ----------
@@ -407,7 +424,7 @@ def deform_precompute(
     bound_to = fine.vertices
     radius = None
     if s.method == Method.TAUBIN_FULL:
-        taubin = taubin_precompute(fine.faces, fine.n_vertices)
+        taubin = taubin_precompute(fine.faces, fine.n_vertices, weights=_region(region, fine))
         if s.keep_radius > 0:
             radius = radius_precompute(fine.vertices, rig.weights, rig, strength=s.keep_radius)
     elif s.method == Method.DUAL_RESOLUTION:
@@ -421,7 +438,11 @@ def deform_precompute(
         if cw.shape != (coarse.n_vertices, rig.n_joints):
             raise GeometryError("coarse weights do not match the coarse mesh and the rig")
         skin_coarse = factory(coarse.vertices, cw, "lbs")
-        taubin = taubin_precompute(coarse.faces, coarse.n_vertices)
+        coarse_region = None
+        if region is not None:
+            _, near = cKDTree(fine.vertices).query(coarse.vertices)
+            coarse_region = _region(region, fine)[near]  # type: ignore[index]
+        taubin = taubin_precompute(coarse.faces, coarse.n_vertices, weights=coarse_region)
         if progress is not None:
             progress(0.3, "binding the fine mesh to the coarse mesh")
         base = taubin_solve(taubin, coarse.vertices, iterations=s.iterations, lam=s.lam, mu=s.mu)

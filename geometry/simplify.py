@@ -20,6 +20,14 @@ A coarse mesh that lost a limb is useless for the dual structure (its fine verti
 the body), so :func:`simplify_with_skeleton` measures how far the fine surface near every skeleton
 end lies from the coarse surface and raises when a limb collapsed.
 
+Measured here (``tests/bench/bench_dualres.py``; 2 shared cores, load 3-5, so times vary 2x):
+with an automatic target grown from 500 faces until every limb tip survives, m2m_trex needed 1686
+faces with the plain QEM and 1124 with the skeleton terms; at 5% of scorpion_100k the worst limb tip
+lost 0.62 of its thickness with the plain QEM and 0.39 with the skeleton terms, at the price of
+a larger global Hausdorff distance on lucy_100k (0.027 against 0.013 of the diagonal: the error
+budget moves away from the limbs).  100k faces -> 5k took 2.4-4.4 s with or without the terms
+(pymeshlab alone 2.5-7.5 s under that load; ~1 s quiet per the issue).
+
 References
 ----------
 Chen, Wu, Lin, Su (2009), section IV-D; Garland & Heckbert (1997), "Surface simplification using

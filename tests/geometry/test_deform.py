@@ -155,3 +155,19 @@ def test_carried_normals_are_exact_at_rest_and_under_a_rigid_motion(trex) -> Non
         out = deform_solve(datas[Method.DUAL_RESOLUTION], mats)
         exact = fast_vertex_normals(op, out.vertices)
         np.testing.assert_allclose(out.normals, exact, atol=1e-6)
+
+
+@pytest.mark.shared_data
+def test_a_smoothing_region_limits_what_moves(trex) -> None:
+    mesh, rig, coarse, datas = trex
+    j = rig.index("Front_Leg_Lower_L")
+    region = joint_region(rig, mesh.vertices, j, radius_fraction=1.0).astype(float)
+    data = deform_precompute(mesh, rig, coarse=coarse, region=region,
+                             settings=DeformSettings(method=Method.TAUBIN_FULL, keep_radius=0))
+    mats = skinning_matrices(rig, scripted_pose(rig, j, 90))
+    lbs = deform_solve(datas[Method.LBS], mats).vertices
+    out = deform_solve(data, mats).vertices
+    np.testing.assert_array_equal(out[region == 0], lbs[region == 0])
+    assert np.abs(out[region > 0] - lbs[region > 0]).max() > 1e-4 * mesh.bbox_diagonal
+    with pytest.raises(GeometryError, match="no vertex"):
+        deform_precompute(mesh, rig, coarse=coarse, region=np.zeros(mesh.n_vertices))
