@@ -24,17 +24,30 @@ joint marked bindable gets a short bone continuing its parent bone.
 4. *Vertices take weights from their bound faces* (area-weighted vote), then are *blended across
    joints*: around a joint, weight moves from the parent bone to the child bone with a smoothstep
    of the signed distance to the joint's bisector plane, over a band of ``BLEND_WIDTH`` ball
-   radii (capped at half the shorter bone).  Both sides of a joint use the same function of the
-   same plane, so the weights are continuous where the face labels change.
+   radii (capped at ``BLEND_CAP`` times the shorter bone).  Both sides of a joint use the same
+   function of the same plane, so the weights are continuous where the face labels change.
+   One Jacobi step of the uniform surface Laplacian then softens the seams between labels of
+   bones that meet at a branching joint (it never crosses between separate parts).
+5. The final weights get a soft threshold (each loses ``RELATIVE_FLOOR`` times its vertex's
+   largest weight) and are pruned to ``max_influences`` and renormalized (both methods).
 
-A face whose component holds no covered face (a separate part: an eye, a button) falls back to
-its nearest bone by Euclidean cost, and the result says so.
+The constants were set on the six GT rigs of ``../shared/data/rigs`` (benchmark
+``tests/bench/bench_binding.py``).
+
+A face out of reach of every covering range takes the label of the nearest bound face on its
+own part of the surface; a separate part with no bound face at all (an eye, a button, a shell
+of clothing outside the balls) binds to its nearest bones by Euclidean distance, and the result
+says so.
 
 **Bone heat** (``method="heat"``, Baran & Popović 2007): ``(K + M H) w_b = M H p_b`` per bindable
 joint, with the cotangent stiffness ``K`` (intrinsically mollified so degenerate triangles keep
 finite cotangents), lumped mass ``M``, ``H_ii = 1 / d_i^2`` for the nearest visible bone at
-distance ``d_i`` and ``p_b`` its indicator.  The matrix is the same for all bones: one sparse LU
-(``MMD_AT_PLUS_A`` ordering, symmetric mode) and one multi-right-hand-side solve.
+distance ``d_i`` and ``p_b`` its indicator (``c = HEAT_SHARPNESS`` = 3, sharper than Pinocchio's
+1, matches the artist weights better).  The matrix is the same for all bones: one sparse LU
+(``MMD_AT_PLUS_A`` ordering, symmetric mode).  By linearity, bones far apart (in the joint tree
+and in space) share one right-hand side, and each vertex gives a shared solution to the group's
+bone nearest to it: 21 solves instead of 59 on the human rig, mean L1 difference to one solve
+per bone below 0.03 on all six GT rigs (``HEAT_GROUP_SEPARATION = 0`` solves per bone).
 
 Both methods return weights that are non-negative, sum to one per vertex, and have at most
 ``max_influences`` entries per row (the smallest pruned, the rest renormalized).  No vertex is
@@ -81,6 +94,8 @@ BLEND_WIDTH = 2.0
 OUTSIDE_LIMIT = 0.25
 #: Pinocchio's c in H = c / d^2: larger gives more local (sharper) weights.
 HEAT_SHARPNESS = 3.0
+#: ... capped at this fraction of the shorter of the two bones.
+BLEND_CAP = 1.0
 #: Surface smoothing steps after the joint blend of the domain method.
 SMOOTH_STEPS = 1
 #: Bones solved together in one heat solve are at least this many joint-tree hops apart
@@ -862,7 +877,7 @@ def _blend_across_joints(
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
         joint_pos = bones.start[s]
         x = np.einsum("ij,ij->i", v[idx] - joint_pos, normal)
-        h = np.minimum(BLEND_WIDTH * radii[s, 0], 0.5 * np.minimum(length[s], length[pb]))
+        h = np.minimum(BLEND_WIDTH * radii[s, 0], BLEND_CAP * np.minimum(length[s], length[pb]))
         g = _smoothstep(0.5 + 0.5 * x / np.maximum(h, 1e-300))
         w_par = 1.0 - g
         w_own[idx] -= w_par
@@ -896,7 +911,8 @@ def _blend_across_joints(
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
         x = np.einsum("ij,ij->i", v[idx] - bones.end[s], normal)
         h = np.minimum(
-            BLEND_WIDTH * radii[child_bone, 0], 0.5 * np.minimum(length[s], length[child_bone])
+            BLEND_WIDTH * radii[child_bone, 0],
+            BLEND_CAP * np.minimum(length[s], length[child_bone]),
         )
         g = _smoothstep(0.5 + 0.5 * x / np.maximum(h, 1e-300))
         w_own[idx] -= g
