@@ -23,7 +23,9 @@ import numpy as np
 
 from geometry.errors import DualPoseError, MeshReadError
 from geometry.mesh import TriMesh
+from geometry.repair import RepairRecord, repair_mesh
 from geometry.types import FloatArray, IntArray
+from geometry.validate import ValidationReport, validate_mesh
 
 logger = logging.getLogger(__name__)
 
@@ -165,10 +167,10 @@ class OpenedMesh:
     """
 
     mesh: TriMesh
-    report: Any
-    repairs: tuple[Any, ...]
+    report: ValidationReport
+    repairs: tuple[RepairRecord, ...]
     vertex_map: IntArray
-    final_report: Any
+    final_report: ValidationReport
     path: Path
 
 
@@ -197,9 +199,6 @@ def open_mesh(path: str | Path, *, repair: bool = True, **repair_options: Any) -
     ----------
     Input stage of Chen et al. 2009 (section III).
     """
-    from geometry.repair import repair_mesh
-    from geometry.validate import validate_mesh
-
     path = Path(path)
     mesh = load_mesh(path)
     report = validate_mesh(mesh)

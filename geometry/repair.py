@@ -238,7 +238,12 @@ def remap_vertex_data(data: np.ndarray, vertex_map: IntArray, n_new: int) -> np.
     Returns
     -------
     (n_new, ...) array
-        The row of the first original vertex mapped to each new vertex.
+        The row of the first original vertex mapped to each new vertex (zeros for vertices the
+        repair added, e.g. hole centres).
+
+    References
+    ----------
+    Chen et al. 2009, section IV (skin weights indexed to the mesh vertices).
     """
     out = np.zeros((n_new, *data.shape[1:]), dtype=data.dtype)
     ok = vertex_map >= 0

@@ -275,6 +275,10 @@ def edge_topology(faces: IntArray, n_vertices: int) -> EdgeTopology:
     Returns
     -------
     EdgeTopology
+
+    References
+    ----------
+    Chen et al. 2009, section III: the mesh connectivity every later stage walks.
     """
     m = faces.shape[0]
     a = faces.reshape(-1)
@@ -346,6 +350,10 @@ def duplicate_vertex_map(
     -------
     (n,) int64
         ``rep[i] == i`` for every vertex that survives; others give the survivor's index.
+
+    References
+    ----------
+    Chen et al. 2009, section III (input mesh preparation).
     """
     n = vertices.shape[0]
     rep = np.arange(n, dtype=np.int64)
