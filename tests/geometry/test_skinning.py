@@ -167,3 +167,32 @@ def test_bad_shapes_raise_clear_errors() -> None:
     data = lbs_precompute(v, sp.csr_array(np.ones((3, 1))))
     with pytest.raises(GeometryError, match="skinning matrices"):
         lbs_solve(data, np.zeros((2, 4, 4)))
+
+
+@pytest.mark.shared_data
+def test_a_rigged_gltf_character_skins_with_its_own_weights(shared_data) -> None:
+    from geometry.gltf_skin import read_gltf_rig
+
+    mesh, rig = read_gltf_rig(shared_data / "gltf" / "m2m_fox.glb")
+    tol = 1e-9 * mesh.bbox_diagonal
+    for method in ("lbs", "dqs"):
+        data = skin_precompute(mesh.vertices, rig.weights, method=method)
+        rest = skin_solve(data, skinning_matrices(rig, Pose.identity(rig.n_joints)))
+        assert np.abs(rest - mesh.vertices).max() <= tol
+    # Turning one joint moves exactly the vertices it (or its subtree) carries.
+    j = int(np.argmax(np.asarray(rig.weights.sum(axis=0)).ravel()[1:])) + 1
+    inside = np.zeros(rig.n_joints, dtype=bool)
+    inside[j] = True
+    for k in range(j + 1, rig.n_joints):
+        inside[k] = inside[rig.parents[k]]
+    pose = Pose.identity(rig.n_joints).with_rotation(
+        j, Rotation.from_euler("y", 30, degrees=True).as_quat()
+    )
+    moved = np.linalg.norm(
+        lbs_solve(lbs_precompute(mesh.vertices, rig.weights), skinning_matrices(rig, pose))
+        - mesh.vertices,
+        axis=1,
+    )
+    carried = np.asarray(rig.weights[:, inside].sum(axis=1)).ravel() > 1e-6
+    assert moved[~carried].max() <= tol
+    assert moved[carried].max() > 1e-3 * mesh.bbox_diagonal
