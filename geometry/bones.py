@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import logging
 from collections import deque
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +35,7 @@ from scipy.spatial.transform import Rotation
 
 from geometry.errors import GeometryError
 from geometry.rig import Pose, Rig, forward_kinematics
+from geometry.skeleton.curves import LimbCurve, fit_limb_curve
 from geometry.skeleton.graph import NodeKind, Skeleton
 from geometry.types import FloatArray, IntArray
 
@@ -62,7 +62,8 @@ class SkeletonBones:
     chains : tuple of (k_l + 1,) int64 arrays
         Per linkage (indexed like ``skeleton.linkages``), the joints along it in parent -> child
         order, including the joint that closes the last bone (a tip, or the first joint of a
-        child chain, or -1 where a linkage was dropped to break a cycle: then the chain is empty).
+        child chain).  Empty for a linkage that got no bones (it closed a cycle or is not
+        connected to the root).
     reversed_linkage : (L,) bool
         True where the linkage was walked from ``end`` to ``start``.
     """
@@ -72,14 +73,6 @@ class SkeletonBones:
     joint_param: FloatArray
     chains: tuple[IntArray, ...]
     reversed_linkage: np.ndarray
-
-
-def _try_curve_sampler() -> Callable[[FloatArray], object] | None:
-    try:
-        from geometry.skeleton.curves import fit_limb_curve
-    except ImportError:  # pragma: no cover - the curve module ships with the skeleton stage
-        return None
-    return fit_limb_curve
 
 
 def _polyline_sample(points: FloatArray, ts: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -107,22 +100,19 @@ def _polyline_sample(points: FloatArray, ts: FloatArray) -> tuple[FloatArray, Fl
 
 def _sample_linkage(points: FloatArray, ts: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Positions ``(k, 3)`` and unit tangents ``(k, 3)`` at arc-length fractions ``ts``."""
-    fit = _try_curve_sampler()
-    if fit is not None:
-        try:
-            curve = fit(points)
-            pos, tan = _curve_sample(curve, ts)
-            return pos, tan
-        except (GeometryError, ValueError) as exc:  # a degenerate chain: say so, use the points
-            logger.warning("limb curve fit failed (%s); using the polyline", exc)
-    return _polyline_sample(points, ts)
+    try:
+        curve = fit_limb_curve(points)
+    except (GeometryError, ValueError) as exc:  # a degenerate chain: say so, use the points
+        logger.warning("limb curve fit failed (%s); using the polyline", exc)
+        return _polyline_sample(points, ts)
+    return _curve_sample(curve, ts)
 
 
-def _curve_sample(curve: object, ts: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Sample a :class:`geometry.skeleton.curves.LimbCurve` at arc-length fractions ``ts``."""
-    u = curve.param_at_length(np.asarray(ts) * curve.length)  # type: ignore[attr-defined]
-    pos = np.asarray(curve.evaluate(u), dtype=np.float64).reshape(-1, 3)  # type: ignore[attr-defined]
-    tan = np.asarray(curve.tangent(u), dtype=np.float64).reshape(-1, 3)  # type: ignore[attr-defined]
+def _curve_sample(curve: LimbCurve, ts: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Sample a limb curve at arc-length fractions ``ts``."""
+    u = curve.param_at_length(np.asarray(ts) * curve.length)
+    pos = np.asarray(curve.evaluate(u), dtype=np.float64).reshape(-1, 3)
+    tan = np.asarray(curve.tangent(u), dtype=np.float64).reshape(-1, 3)
     return pos, tan
 
 
