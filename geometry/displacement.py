@@ -117,8 +117,10 @@ def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 def _normalize(a: FloatArray) -> FloatArray:
-    length = np.sqrt(_dot(a, a))[..., None]
-    return np.divide(a, length, out=np.zeros_like(a), where=length > 0)
+    length2 = _dot(a, a)
+    # Zero vectors stay zero: 1/sqrt(tiny) times 0.
+    inv = 1.0 / np.sqrt(np.maximum(length2, 1e-300))
+    return a * inv[..., None]
 
 
 @dataclass(frozen=True, eq=False)

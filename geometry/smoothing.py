@@ -111,6 +111,12 @@ class TaubinData:
         made there, this one stays untouched).
     rows, cols : (nnz,) int64
         Row (into ``active``) and column (vertex) of each stored entry, in CSR data order.
+    step : (a, n) scipy.sparse.csr_array
+        Pattern of one whole λ or μ step ``v_act <- (1 - t s) v_act + t s W v`` (the
+        neighbours plus the vertex itself), so that a step is one sparse product.
+    step_offdiag, step_diag : int64 arrays
+        Positions in ``step``'s data of the entries of ``matrix`` (in its data order) and of the
+        diagonal (one per active row).
     """
 
     n_vertices: int
@@ -119,6 +125,9 @@ class TaubinData:
     matrix: sp.csr_array
     rows: IntArray
     cols: IntArray
+    step: sp.csr_array
+    step_offdiag: IntArray
+    step_diag: IntArray
 
 
 def region_falloff(
@@ -239,11 +248,25 @@ def taubin_precompute(
     indptr = np.zeros(active.size + 1, dtype=np.int64)
     np.cumsum(np.bincount(r, minlength=active.size), out=indptr[1:])
     mat = sp.csr_array((np.ones(r.size), c, indptr), shape=(active.size, n_vertices))
-    for a in (active, r, c):
+    # The step pattern: the same entries plus the diagonal, in (row, col) order.
+    r2 = np.concatenate([r, np.arange(active.size)])
+    c2 = np.concatenate([c, active])
+    kind = np.concatenate([np.arange(r.size), -1 - np.arange(active.size)])
+    order2 = np.lexsort((c2, r2))
+    r2, c2, kind = r2[order2], c2[order2], kind[order2]
+    indptr2 = np.zeros(active.size + 1, dtype=np.int64)
+    np.cumsum(np.bincount(r2, minlength=active.size), out=indptr2[1:])
+    step = sp.csr_array((np.ones(r2.size), c2, indptr2), shape=(active.size, n_vertices))
+    pos = np.arange(r2.size)
+    offdiag = np.empty(r.size, dtype=np.int64)
+    offdiag[kind[kind >= 0]] = pos[kind >= 0]
+    diag = np.empty(active.size, dtype=np.int64)
+    diag[-1 - kind[kind < 0]] = pos[kind < 0]
+    for a in (active, r, c, offdiag, diag):
         a.flags.writeable = False
     strength = strength_all[active]
     strength.flags.writeable = False
-    return TaubinData(n_vertices, active, strength, mat, r, c)
+    return TaubinData(n_vertices, active, strength, mat, r, c, step, offdiag, diag)
 
 
 def laplacian_weights(data: TaubinData, vertices: FloatArray) -> sp.csr_array:
@@ -260,6 +283,13 @@ def laplacian_weights(data: TaubinData, vertices: FloatArray) -> sp.csr_array:
         ``W[i, j] = (1/|v_i - v_j|) / Σ_k 1/|v_i - v_k|``; ``(W v)_i`` is the weighted mean of
         the neighbours of active vertex ``i``.
     """
+    m = data.matrix
+    # Same pattern, new data array: no rebuild, no index sorting.
+    return sp.csr_array((_weight_data(data, vertices), m.indices, m.indptr), shape=m.shape)
+
+
+def _weight_data(data: TaubinData, vertices: FloatArray) -> FloatArray:
+    """The data array of :func:`laplacian_weights` (in ``data.matrix``'s order)."""
     v = vertices
     act = data.active
     d = v[act[data.rows]] - v[data.cols]
@@ -268,9 +298,16 @@ def laplacian_weights(data: TaubinData, vertices: FloatArray) -> sp.csr_array:
     w = 1.0 / np.maximum(length, 1e-12 * (1.0 + float(length.max(initial=0.0))))
     sums = np.bincount(data.rows, weights=w, minlength=act.size)
     w /= sums[data.rows]
-    m = data.matrix
-    # Same pattern, new data array: no rebuild, no index sorting.
-    return sp.csr_array((w, m.indices, m.indptr), shape=m.shape)
+    return w
+
+
+def _step_matrix(data: TaubinData, w: FloatArray, t: FloatArray) -> sp.csr_array:
+    """``(1 - t_i) δ_ij + t_i W_ij`` on the step pattern, ``t`` per active row."""
+    vals = np.empty(data.step.nnz)
+    vals[data.step_offdiag] = t[data.rows] * w
+    vals[data.step_diag] = 1.0 - t
+    st = data.step
+    return sp.csr_array((vals, st.indices, st.indptr), shape=st.shape)
 
 
 def taubin_solve(
@@ -317,22 +354,19 @@ def taubin_solve(
         raise GeometryError(f"expected ({data.n_vertices}, 3) vertices, got {v.shape}")
     if iterations == 0:
         return v
-    w = laplacian_weights(data, v)
+    w = _weight_data(data, v)
     act = data.active
-    s = data.strength[:, None]
-    full = act.size == data.n_vertices
-    sl = s * lam
-    sm = s * mu
+    # v_i += λ s_i (Σ_j w_ij v_j - v_i), then the same with μ: each step is one product with
+    # (1 - t s_i) I + t s_i W, no elementwise passes over the vertices.
+    a_lam = _step_matrix(data, w, lam * data.strength)
+    a_mu = _step_matrix(data, w, mu * data.strength)
+    if act.size == data.n_vertices:
+        for _ in range(iterations):
+            v = a_mu @ (a_lam @ v)
+        return v
     for _ in range(iterations):
-        # v_i += λ s_i (Σ_j w_ij v_j - v_i), then the same with μ.
-        if full:
-            v += sl * (w @ v - v)
-            v += sm * (w @ v - v)
-        else:
-            va = v[act]
-            v[act] = va + sl * (w @ v - va)
-            va = v[act]
-            v[act] = va + sm * (w @ v - va)
+        v[act] = a_lam @ v
+        v[act] = a_mu @ v
     return v
 
 
