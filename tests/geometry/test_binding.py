@@ -198,3 +198,13 @@ def test_bones_from_an_extracted_skeleton_bind_and_pose(shared_data) -> None:
     on_limb = np.asarray(w[:, subtree(rig, int(chain[0]))].sum(axis=1)).ravel() > 0
     assert moved[~on_limb].max() <= 1e-12 * mesh.bbox_diagonal
     assert moved[on_limb].max() > 1e-3 * mesh.bbox_diagonal
+
+
+def test_inward_facing_mesh_binds_like_the_outward_one(shared_data) -> None:
+    mesh, rig = load_pair(shared_data, "m2m_trex")
+    flipped = TriMesh(mesh.vertices, mesh.faces[:, ::-1].copy())
+    mask = ground_truth_bindable(rig)
+    for method in ("domain", "heat"):
+        a = bind_skin(mesh, rig, method=method, bindable=mask)
+        b = bind_skin(flipped, rig, method=method, bindable=mask)
+        assert np.abs((a - b).toarray()).max() < 1e-9
