@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.cli import info
+from app.cli import info, main
 from geometry.meshio import load_mesh
 from tests.conftest import REPO
 from tests.geometry.data.mesh_sources import read_mesh_table
@@ -64,29 +64,29 @@ def test_json_for_every_shared_mesh_in_one_interpreter(shared_data):
         check_report(path, data, table[path.name])
 
 
-@pytest.mark.parametrize("name", ["m2m_trex.obj", "scorpion_100k.obj"])
-def test_json_for_one_mesh(shared_data, name):
+def test_json_for_one_mesh(shared_data):
+    name = "scorpion_100k.obj"  # the largest
     path = shared_data / "meshes" / name
     proc = run_info(path, "--json")
     assert proc.returncode == 0, proc.stderr
     check_report(path, json.loads(proc.stdout), read_mesh_table(shared_data)[name])
 
 
-def test_several_files_with_a_bad_one_exit_2(shared_data, tmp_path):
+def test_several_files_with_a_bad_one_exit_2(shared_data, tmp_path, capsys):
     bad = tmp_path / "bad.stl"
     bad.write_bytes(b"solid x\nfacet normal 0 0 1\n")
     good = shared_data / "meshes" / "ant_vtk.obj"
-    proc = run_info(good, bad, "--json")
-    assert proc.returncode == 2
-    assert [r["file"] for r in json.loads(proc.stdout)] == [str(good)]
-    assert proc.stderr.count("\n") == 1 and "bad.stl" in proc.stderr
+    assert main(["info", str(good), str(bad), "--json"]) == 2
+    out, err = capsys.readouterr()
+    assert [r["file"] for r in json.loads(out)] == [str(good)]
+    assert err.count("\n") == 1 and "bad.stl" in err
 
 
-def test_table_output_lists_problems(shared_data):
-    proc = run_info(shared_data / "meshes" / "m2m_human_male.obj")
-    assert proc.returncode == 0, proc.stderr
-    assert "boundary edges         26" in proc.stdout
-    assert "Problems:" in proc.stdout and "not closed" in proc.stdout
+def test_table_output_lists_problems(shared_data, capsys):
+    assert main(["info", str(shared_data / "meshes" / "m2m_human_male.obj")]) == 0
+    out = capsys.readouterr().out
+    assert "boundary edges         26" in out
+    assert "Problems:" in out and "not closed" in out and "Repairs on open: filled" in out
 
 
 @pytest.mark.parametrize("kind", ["truncated", "random"])
@@ -110,10 +110,10 @@ def test_unreadable_file_exits_2_with_one_line(tmp_path, shared_data, kind):
     assert ("truncated" if kind == "truncated" else "binary data") in lines[0]
 
 
-def test_missing_file_exits_2(tmp_path):
-    proc = run_info(tmp_path / "nope.ply")
-    assert proc.returncode == 2 and "no such file" in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1
+def test_missing_file_exits_2(tmp_path, capsys):
+    assert main(["info", str(tmp_path / "nope.ply")]) == 2
+    err = capsys.readouterr().err
+    assert "nope.ply: no such file" in err and len(err.strip().splitlines()) == 1
 
 
 def test_collect_and_table_in_process(tmp_path, capsys):
