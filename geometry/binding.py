@@ -387,11 +387,30 @@ def _visible(
     return ok
 
 
-def _clear_nearest(dist: FloatArray, k: int) -> BoolArray:
-    """Rows whose ``k``-th candidate bone is the nearest by a wide margin (see :func:`_visible`)."""
+def _clear_nearest(cand: IntArray, dist: FloatArray, k: int, touching: BoolArray) -> BoolArray:
+    """Rows whose ``k``-th candidate bone has no rival (see :func:`_visible`).
+
+    A rival is another candidate within ``CLEAR_RATIO`` times the distance that does not touch
+    the nearest bone: bones meeting at a joint are seen alike, so only a bone of another limb
+    makes the inside-sample test worth its cost.
+    """
     if k > 0 or dist.shape[1] < 2:
         return np.zeros(dist.shape[0], dtype=bool)
-    return dist[:, 1] > CLEAR_RATIO * dist[:, 0]
+    near = dist[:, 1:] <= CLEAR_RATIO * dist[:, :1]
+    rival = near & ~touching[cand[:, :1], cand[:, 1:]]
+    return ~np.any(rival, axis=1)
+
+
+def bones_touching(bones: Bones) -> BoolArray:
+    """``(S, S)`` whether two bones share an end point (or are the same bone)."""
+    ends = np.concatenate([bones.start, bones.end])
+    scale = max(float(np.ptp(ends, axis=0).max(initial=0.0)), 1e-300)
+    tol = 1e-9 * scale
+    out = np.eye(bones.n, dtype=bool)
+    for a in (bones.start, bones.end):
+        for b in (bones.start, bones.end):
+            out |= np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2) <= tol
+    return out
 
 
 def _ball_radii(bones: Bones, tree: cKDTree, samples: int = 16) -> tuple[FloatArray, FloatArray]:
@@ -540,13 +559,14 @@ def _heat(
     t0 = time.perf_counter()
     chosen = np.full(n, -1, dtype=np.int64)
     chosen_d = np.zeros(n)
+    touching = bones_touching(bones)
     todo = np.flatnonzero(used)
     for k in range(min(3, cand.shape[1])):
         if todo.size == 0:
             break
         b = cand[todo, k]
         q = bones.start[b] + par[todo, k, None] * (bones.end[b] - bones.start[b])
-        clear = _clear_nearest(dist[todo], k)
+        clear = _clear_nearest(cand[todo], dist[todo], k, touching)
         vis = _visible(v[todo], normals[todo], q, tree, surf, surf_n, clear)
         chosen[todo[vis]] = b[vis]
         chosen_d[todo[vis]] = dist[todo[vis], k]
@@ -725,6 +745,7 @@ def _domain(
     _report(progress, 0.2, "covering ranges")
     t0 = time.perf_counter()
     vnorm = vertex_normals(v, f)
+    touching = bones_touching(bones)
     covered_v = np.zeros(cand.shape, dtype=bool)
     within = (dist <= (1.0 + COVER_MARGIN) * r_at) & used[:, None]
     for k in range(n_cand):
@@ -733,7 +754,7 @@ def _domain(
             continue
         b = cand[idx, k]
         q = bones.start[b] + par[idx, k, None] * (bones.end[b] - bones.start[b])
-        clear = _clear_nearest(dist[idx], k)
+        clear = _clear_nearest(cand[idx], dist[idx], k, touching)
         covered_v[idx, k] = _visible(v[idx], vnorm[idx], q, tree, v[used], vnorm[used], clear)
     corner_face = np.repeat(np.arange(m), 3 * n_cand)
     corner_bone = cand[f].reshape(-1)
