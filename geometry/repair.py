@@ -137,13 +137,11 @@ def repair_mesh(
         n_welded = int((rep != np.arange(n0)).sum())
         if n_welded:
             faces = rep[faces]
-            what = "duplicate vertices" if weld_tolerance == 0 else "vertices closer than "
-            if weld_tolerance:
-                what += f"{weld_tolerance:g}"
-            records.append(
-                RepairRecord("weld", n_welded, f"welded {n_welded} {what}".replace(
-                    "1 duplicate vertices", "1 duplicate vertex"))
-            )
+            if weld_tolerance == 0:
+                what = _plural(n_welded, "duplicate vertex", "duplicate vertices")
+            else:
+                what = _plural(n_welded, "vertex", "vertices") + f" within {weld_tolerance:g}"
+            records.append(RepairRecord("weld", n_welded, f"welded {what}"))
 
     if drop_degenerate and faces.shape[0]:
         bad = _degenerate(vertices, faces, mesh.bbox_diagonal)

@@ -57,6 +57,16 @@ def test_weld_tolerance():
     assert names(repair_mesh(mesh, fill_holes_max_edges=0, orient=False)) == []
     res = repair_mesh(mesh, weld_tolerance=1e-4)
     assert record(res, "weld").count == 28 and res.mesh.n_vertices == 8
+    assert record(res, "weld").message == "welded 28 vertices within 0.0001"
+    assert_closed_and_outward(res.mesh)
+
+
+def test_one_welded_vertex_is_singular():
+    v = np.concatenate([V, V[6:7]])
+    f = F.copy()
+    f[f == 6] = np.where(np.arange(f.size).reshape(f.shape)[f == 6] % 2 == 0, 6, 8)
+    res = repair_mesh(TriMesh(v, f))
+    assert record(res, "weld").message == "welded 1 duplicate vertex"
     assert_closed_and_outward(res.mesh)
 
 
