@@ -390,14 +390,15 @@ def _visible(
 def _clear_nearest(cand: IntArray, dist: FloatArray, k: int, touching: BoolArray) -> BoolArray:
     """Rows whose ``k``-th candidate bone has no rival (see :func:`_visible`).
 
-    A rival is another candidate within ``CLEAR_RATIO`` times the distance that does not touch
-    the nearest bone: bones meeting at a joint are seen alike, so only a bone of another limb
+    A rival is another candidate within ``CLEAR_RATIO`` times the distance of the ``k``-th that
+    does not touch it: bones meeting at a joint are seen alike, so only a bone of another limb
     makes the inside-sample test worth its cost.
     """
-    if k > 0 or dist.shape[1] < 2:
-        return np.zeros(dist.shape[0], dtype=bool)
-    near = dist[:, 1:] <= CLEAR_RATIO * dist[:, :1]
-    rival = near & ~touching[cand[:, :1], cand[:, 1:]]
+    if dist.shape[1] < 2:
+        return np.ones(dist.shape[0], dtype=bool)
+    others = np.delete(np.arange(dist.shape[1]), k)
+    near = dist[:, others] <= CLEAR_RATIO * dist[:, k : k + 1]
+    rival = near & ~touching[cand[:, k : k + 1], cand[:, others]]
     return ~np.any(rival, axis=1)
 
 
