@@ -642,11 +642,18 @@ def carried_normals_precompute(
     cv = np.asarray(coarse_rest_vertices, dtype=np.float64)
     cn = fast_vertex_normals(dmap.normals, cv)
     f = dmap.coarse_faces
-    # Each coarse vertex's reference neighbour: the next corner of the first face it is in.
-    reference = np.zeros(dmap.n_coarse, dtype=np.int64)
-    reference[f[::-1, 0]] = f[::-1, 1]
-    reference[f[::-1, 1]] = f[::-1, 2]
-    reference[f[::-1, 2]] = f[::-1, 0]
+    # Each coarse vertex's reference neighbour fixes its tangent: the neighbour whose edge is
+    # most perpendicular to the normal (an edge along the normal would give an unstable frame).
+    corner = f.ravel()
+    nxt = np.roll(f, -1, axis=1).ravel()
+    e = cv[nxt] - cv[corner]
+    tangential = e - _dot(e, cn[corner])[:, None] * cn[corner]
+    score = _dot(tangential, tangential) / np.maximum(_dot(e, e), 1e-300)
+    order = np.lexsort((-score, corner))
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = corner[order][1:] != corner[order][:-1]
+    reference = np.arange(dmap.n_coarse, dtype=np.int64)
+    reference[corner[order[first]]] = nxt[order[first]]
     blend = dmap.blend
     if dmap.n_mls:
         extra = sp.csr_array(
