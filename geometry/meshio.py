@@ -113,20 +113,10 @@ def load_mesh(path: str | Path) -> TriMesh:
             )
     kind = _sniff(data, suffix)
     try:
-        if kind == "obj":
-            vertices, faces = _parse_obj(data)
-        elif kind == "off":
-            vertices, faces = _parse_off(data)
-        elif kind == "stl":
-            vertices, faces = _parse_stl(data)
-        elif kind == "ply":
-            vertices, faces = _read_ply(path, data)
-        else:
-            from geometry.gltf_io import read_gltf_mesh
-
-            gm = read_gltf_mesh(path)
-            vertices, faces = gm.vertices, gm.faces
-        _check_arrays(vertices, faces)
+        # damaged numbers may overflow or turn NaN in casts: _check_arrays reports them
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            vertices, faces = _read_arrays(path, data, kind)
+            _check_arrays(vertices, faces)
     except _Bad as exc:
         raise MeshReadError(f"{where}: {exc}") from None
     except DualPoseError:
@@ -214,6 +204,21 @@ def open_mesh(path: str | Path, *, repair: bool = True, **repair_options: Any) -
 
 # --------------------------------------------------------------------------------------------
 # shared helpers
+
+
+def _read_arrays(path: Path, data: bytes, kind: str) -> tuple[FloatArray, IntArray]:
+    if kind == "obj":
+        return _parse_obj(data)
+    if kind == "off":
+        return _parse_off(data)
+    if kind == "stl":
+        return _parse_stl(data)
+    if kind == "ply":
+        return _read_ply(path, data)
+    from geometry.gltf_io import read_gltf_mesh
+
+    gm = read_gltf_mesh(path)
+    return gm.vertices, gm.faces
 
 
 def _sniff(data: bytes, suffix: str) -> str:

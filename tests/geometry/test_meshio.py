@@ -13,7 +13,7 @@ import pytest
 from geometry.errors import DualPoseError, MeshReadError
 from geometry.meshio import MESH_SUFFIXES, load_mesh, open_mesh
 from geometry.validate import validate_mesh
-from tests.geometry.data.mesh_sources import cube, read_mesh_table
+from tests.geometry.data.mesh_sources import cube, read_mesh_table, torus
 
 # --------------------------------------------------------------------------------------------
 # writers for test files (independent of the readers under test)
@@ -398,3 +398,42 @@ def test_damaged_gltf(tmp_path, name, doc, words):
     with pytest.raises(MeshReadError) as info:
         load_mesh(write(tmp_path, name, doc))
     assert name in str(info.value) and words in str(info.value)
+
+
+@pytest.mark.parametrize("fmt", ["obj", "ply", "a.ply", "stl", "a.stl", "off", "gltf"])
+def test_damaged_files_never_escape_as_other_errors(tmp_path, fmt):
+    # seeded random damage: flipped bytes, cuts, inserted noise or tokens; each file either reads
+    # as a valid mesh or raises MeshReadError naming it - nothing else
+    v, f = torus(6, 5)
+    make = {"obj": lambda: obj_text(v, f), "ply": lambda: ply_binary(v, f),
+            "a.ply": lambda: ply_ascii(v, f), "stl": lambda: stl_binary(v, f),
+            "a.stl": lambda: stl_ascii(v, f), "off": lambda: off_text(v, f),
+            "gltf": gltf_doc}[fmt]
+    data = make()
+    data = data.encode() if isinstance(data, str) else data
+    rng = np.random.default_rng(sum(fmt.encode()))
+    outcomes = {"read": 0, "error": 0}
+    for k in range(30):
+        b = bytearray(data)
+        op = k % 4
+        i = int(rng.integers(len(b)))
+        if op == 0:
+            for j in rng.integers(0, len(b), 3):
+                b[j] = int(rng.integers(256))
+        elif op == 1:
+            b = b[:i]
+        elif op == 2:
+            b[i:i] = rng.integers(0, 256, 8, dtype=np.uint8).tobytes()
+        else:
+            b[i:i] = [b"-1", b"99999", b"nan", b"\n", b"1e400", b"0"][k % 6]
+        p = write(tmp_path, f"damaged_{k}.{fmt.split('.')[-1]}", bytes(b))
+        try:
+            mesh = load_mesh(p)
+        except MeshReadError as exc:
+            assert p.name in str(exc) and "\n" not in str(exc)
+            outcomes["error"] += 1
+            continue
+        assert mesh.n_faces > 0 and np.isfinite(mesh.vertices).all()
+        assert 0 <= mesh.faces.min() and mesh.faces.max() < mesh.n_vertices
+        outcomes["read"] += 1
+    assert outcomes["error"] >= 10  # the damage is real: most files must be refused
