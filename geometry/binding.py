@@ -45,9 +45,11 @@ finite cotangents), lumped mass ``M``, ``H_ii = 1 / d_i^2`` for the nearest visi
 distance ``d_i`` and ``p_b`` its indicator (``c = HEAT_SHARPNESS`` = 3, sharper than Pinocchio's
 1, matches the artist weights better).  The matrix is the same for all bones: one sparse LU
 (``MMD_AT_PLUS_A`` ordering, symmetric mode).  By linearity, bones far apart (in the joint tree
-and in space) share one right-hand side, and each vertex gives a shared solution to the group's
-bone nearest to it: 21 solves instead of 59 on the human rig, mean L1 difference to one solve
-per bone below 0.03 on all six GT rigs (``HEAT_GROUP_SEPARATION = 0`` solves per bone).
+and in limb radii) share one right-hand side, and each vertex gives a shared solution to the
+group's bone nearest to it: 17 solves instead of 59 on the human GT rig, 41 instead of 119 on
+scorpion_100k's extracted rig; the mean per-vertex L1 difference to one solve per bone was at
+most 0.015 on those and the six GT rigs, though a few vertices where two far bones both reach
+can differ more (``HEAT_GROUP_SEPARATION = 0`` solves per bone, exactly).
 
 Both methods return weights that are non-negative, sum to one per vertex, and have at most
 ``max_influences`` entries per row (the smallest pruned, the rest renormalized).  No vertex is
@@ -101,8 +103,8 @@ SMOOTH_STEPS = 1
 #: Bones solved together in one heat solve are at least this many joint-tree hops apart
 #: (0: one solve per bone, exact but several times slower at 100k vertices).
 HEAT_GROUP_SEPARATION = 6
-#: ... and at least this many bbox diagonals apart in space (bone to bone).
-HEAT_GROUP_DISTANCE = 0.2
+#: ... and at least this many limb radii apart in space (bone to bone).
+HEAT_GROUP_RADII = 8.0
 #: Nearest bones looked at per vertex (visibility uses the first 3; the heat-group attribution
 #: all of them).
 ATTRIBUTION_CANDIDATES = 4
@@ -610,7 +612,7 @@ def _heat(
     t0 = time.perf_counter()
     cols = np.unique(bones.joint)
     own = np.where(chosen >= 0, bones.joint[np.maximum(chosen, 0)], bones.joint[cand[:, 0]])
-    groups, member = _heat_groups(rig, bones, cols, HEAT_GROUP_SEPARATION, scale_of(v[used]))
+    groups, member = _heat_groups(rig, bones, cols, HEAT_GROUP_SEPARATION, tree)
     rhs = np.zeros((idx.size, len(groups)))
     loc = np.flatnonzero(sel[idx])
     group_of = np.full(rig.n_joints, -1)
@@ -645,23 +647,18 @@ def _heat(
     return sp.csr_array((x[rr, cc], (idx[rr], joint)), shape=(n, rig.n_joints))
 
 
-def scale_of(points: FloatArray) -> float:
-    """Bounding-box diagonal of a point set (1 for an empty set)."""
-    if points.shape[0] == 0:
-        return 1.0
-    return max(float(np.linalg.norm(np.ptp(points, axis=0))), 1e-300)
-
-
 def _heat_groups(
-    rig: Rig, bones: Bones, cols: IntArray, separation: int, size: float
+    rig: Rig, bones: Bones, cols: IntArray, separation: int, tree: cKDTree
 ) -> tuple[list[IntArray], IntArray]:
     """Joints grouped for shared heat solves: members far apart in the tree and in space.
 
     One heat solve per group instead of per bone: by linearity a group's solution is the sum
-    of its members' weights, and since each member's heat fades within a few bones, a vertex
-    can tell them apart by which member is near it.  Members of a group are ``>= separation``
-    joint-tree hops and ``>= HEAT_GROUP_DISTANCE`` bbox diagonals apart (bone to bone).
-    ``separation <= 0`` gives one group per joint (the exact per-bone solve).
+    of its members' weights.  The heat of a bone fades along the surface over a few limb
+    radii (``H = c / d^2`` screens it at a length of about ``d / sqrt(c)``), so members at least
+    ``HEAT_GROUP_RADII`` radii apart (bone to bone, the larger radius of the two) and
+    ``separation`` joint-tree hops apart barely overlap, and a vertex can tell them apart by
+    which member is near it.  ``separation <= 0`` gives one group per joint (the exact
+    per-bone solve).
 
     Returns
     -------
@@ -671,9 +668,10 @@ def _heat_groups(
     """
     n = rig.n_joints
     child = np.flatnonzero(rig.parents >= 0)
-    tree = sp.coo_array((np.ones(child.size), (child, rig.parents[child])), shape=(n, n))
-    hops = shortest_path(tree, directed=False, unweighted=True)
-    # Bone-to-bone distance between joints (over all their bones), from 8 samples per bone.
+    tree_graph = sp.coo_array((np.ones(child.size), (child, rig.parents[child])), shape=(n, n))
+    hops = shortest_path(tree_graph, directed=False, unweighted=True)
+    # Bone-to-bone distance between joints (over all their bones), from 8 samples per bone;
+    # a joint's radius is the largest domain-ball radius along its bones.
     ts = np.linspace(0.0, 1.0, 8)
     pts = bones.start[:, None, :] + ts[None, :, None] * (bones.end - bones.start)[:, None, :]
     flat = pts.reshape(-1, 3)
@@ -681,11 +679,14 @@ def _heat_groups(
     d = np.sqrt(((flat[:, None, :] - flat[None, :, :]) ** 2).sum(axis=2))
     jd = np.full((n, n), np.inf)
     np.minimum.at(jd, (owner[:, None], owner[None, :]), d)
+    radius = np.zeros(n)
+    np.maximum.at(radius, owner, tree.query(flat, workers=-1)[0])
+    reach = HEAT_GROUP_RADII * radius
     groups: list[list[int]] = []
     for j in cols:
         for g in groups:
             far_tree = np.all(hops[j, g] >= separation)
-            far_space = np.all(jd[j, g] >= HEAT_GROUP_DISTANCE * size)
+            far_space = np.all(jd[j, g] >= np.maximum(reach[j], reach[g]))
             if separation > 0 and far_tree and far_space:
                 g.append(int(j))
                 break
