@@ -137,6 +137,10 @@ class MainWindow(QMainWindow):
         self.setAcceptDrops(True)
         self._update_title()
         self._on_mesh_changed()
+        # the rig stage installs its own Rig menu and dock (app/controllers/rig_controller.py)
+        from app.controllers.rig_controller import RigController
+
+        self.rig_controller = RigController(self)
         if restore_layout:
             self._restore_layout()
 

@@ -1,0 +1,197 @@
+"""Undo commands of the rig stage: skeleton extraction and editing, skin binding, FK posing.
+
+Each command computes its new value in ``__init__`` (so a geometry error surfaces before anything
+is pushed and the document stays as it was) and applies it in ``redo()`` through
+:class:`app.commands.base.DocumentCommand`, which keeps the states before and after.
+
+A skeleton edit makes a bound rig stale (its bones were sampled from the old linkages), so every
+command that sets the skeleton clears the rig, its pose and the key-poses made with it; undo brings
+them back.
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+from PySide6.QtGui import QUndoCommand
+
+from app.commands.base import DocumentCommand
+from app.document.document import Document
+from geometry.mesh import TriMesh
+from geometry.rig import Pose, Rig
+from geometry.skeleton import (
+    Skeleton,
+    delete_linkage,
+    delete_node,
+    merge_nodes,
+    move_node,
+    set_root,
+    split_linkage,
+)
+from geometry.types import FloatArray
+
+_MOVE_NODE_ID = 3001
+_ROTATE_BONE_ID = 3002
+
+#: drags get a serial number: moves of one drag merge, the next drag of the same node does not
+_drag_serial = itertools.count(1)
+
+
+def new_drag_id() -> int:
+    """A fresh id for one mouse drag (pass it to every :class:`MoveNodeCommand` of the drag)."""
+    return next(_drag_serial)
+
+
+class SetSkeletonCommand(DocumentCommand):
+    """Make ``skeleton`` the document's skeleton; the rig built on the old one is cleared."""
+
+    def __init__(self, document: Document, skeleton: Skeleton | None, text: str) -> None:
+        super().__init__(document, text, skeleton=skeleton, rig=None, pose=None, keys=())
+        self.skeleton = skeleton
+
+
+class ExtractSkeletonCommand(SetSkeletonCommand):
+    """The result of Rig > Extract Skeleton."""
+
+    def __init__(self, document: Document, skeleton: Skeleton) -> None:
+        super().__init__(document, skeleton, "Extract skeleton")
+
+
+def _current_skeleton(document: Document) -> Skeleton:
+    sk = document.state.skeleton
+    if sk is None:
+        from geometry.errors import GeometryError
+
+        raise GeometryError("there is no skeleton to edit: run Rig > Extract Skeleton first")
+    return sk
+
+
+class MoveNodeCommand(SetSkeletonCommand):
+    """Move one node (its linkages bend along).  Moves of one drag merge into one undo step."""
+
+    def __init__(
+        self, document: Document, node: int, position: FloatArray, *, drag_id: int = 0
+    ) -> None:
+        sk = move_node(_current_skeleton(document), node, position)
+        super().__init__(document, sk, f"Move node {node}")
+        self.node = int(node)
+        self.drag_id = int(drag_id)
+
+    def id(self) -> int:
+        return _MOVE_NODE_ID
+
+    def mergeWith(self, other: QUndoCommand) -> bool:
+        if (
+            not isinstance(other, MoveNodeCommand)
+            or other.after is None
+            or other.node != self.node
+            or other.drag_id != self.drag_id
+            or self.drag_id == 0
+        ):
+            return False
+        self.after = other.after
+        self.changes = other.changes
+        self.skeleton = other.skeleton
+        return True
+
+
+class DeleteNodeCommand(SetSkeletonCommand):
+    def __init__(self, document: Document, node: int) -> None:
+        super().__init__(
+            document, delete_node(_current_skeleton(document), node), f"Delete node {node}"
+        )
+
+
+class DeleteLinkCommand(SetSkeletonCommand):
+    def __init__(self, document: Document, linkage: int) -> None:
+        super().__init__(
+            document, delete_linkage(_current_skeleton(document), linkage),
+            f"Delete link {linkage}",
+        )
+
+
+class MergeNodesCommand(SetSkeletonCommand):
+    def __init__(self, document: Document, keep: int, other: int) -> None:
+        super().__init__(
+            document, merge_nodes(_current_skeleton(document), keep, other),
+            f"Merge nodes {keep} and {other}",
+        )
+
+
+class SplitLinkCommand(SetSkeletonCommand):
+    def __init__(self, document: Document, linkage: int, param: float = 0.5) -> None:
+        super().__init__(
+            document, split_linkage(_current_skeleton(document), linkage, float(param)),
+            f"Split link {linkage}",
+        )
+
+
+class SetRootCommand(SetSkeletonCommand):
+    """Re-root the skeleton (the rig's hierarchy hangs from the root, so a bound rig is stale)."""
+
+    def __init__(self, document: Document, node: int) -> None:
+        super().__init__(
+            document, set_root(_current_skeleton(document), node), f"Set root to node {node}"
+        )
+
+
+class BindSkinCommand(DocumentCommand):
+    """Store a bound rig; the pose starts at rest and old key-poses (of another rig) go."""
+
+    def __init__(self, document: Document, rig: Rig, text: str = "Bind skin") -> None:
+        super().__init__(document, text, rig=rig, pose=Pose.identity(rig.n_joints), keys=())
+        self.rig = rig
+
+
+class ImportRigCommand(DocumentCommand):
+    """A rigged character from a file: its mesh, its own rig and weights (no extracted skeleton)."""
+
+    def __init__(self, document: Document, path: Path, mesh: TriMesh, rig: Rig) -> None:
+        super().__init__(
+            document,
+            f"Import rigged {path.name}",
+            source_path=path,
+            mesh=mesh,
+            report=None,
+            repairs=(),
+            skeleton=None,
+            rig=rig,
+            pose=Pose.identity(rig.n_joints),
+            keys=(),
+        )
+
+
+class RotateBoneCommand(DocumentCommand):
+    """Set one joint's local rotation (FK); consecutive rotations of the same joint merge."""
+
+    def __init__(self, document: Document, joint: int, quat: FloatArray) -> None:
+        rig = document.state.rig
+        if rig is None:
+            from geometry.errors import GeometryError
+
+            raise GeometryError("there is no rig to pose: run Rig > Bind Skin first")
+        pose = document.state.pose or Pose.identity(rig.n_joints)
+        new = pose.with_rotation(int(joint), np.asarray(quat, dtype=np.float64))
+        super().__init__(document, f"Rotate {rig.names[int(joint)]}", pose=new)
+        self.joint = int(joint)
+
+    def id(self) -> int:
+        return _ROTATE_BONE_ID
+
+    def mergeWith(self, other: QUndoCommand) -> bool:
+        if not isinstance(other, RotateBoneCommand) or other.after is None:
+            return False
+        if other.joint != self.joint:
+            return False
+        self.after = other.after
+        self.changes = other.changes
+        return True
+
+
+class ResetPoseCommand(DocumentCommand):
+    def __init__(self, document: Document) -> None:
+        rig = document.state.rig
+        n = 0 if rig is None else rig.n_joints
+        super().__init__(document, "Reset pose", pose=None if rig is None else Pose.identity(n))

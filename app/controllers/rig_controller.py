@@ -1,0 +1,778 @@
+"""The rig stage in the window: extract and edit the skeleton, bind the skin, pose bones by FK.
+
+:class:`RigController` installs a *Rig* menu and the Rig dock (:class:`widgets.rig_panel.RigPanel`)
+into a :class:`app.main_window.MainWindow`, draws the skeleton and bones with
+:class:`widgets.skeleton_view.SkeletonView`, and turns clicks, drags, keys and panel intents into
+the undo commands of :mod:`app.commands.rig_commands`.  Long stages (extraction, binding) run in a
+:class:`app.controllers.worker.Worker` behind a progress dialog with Cancel; only their success
+pushes a command, so a failed or cancelled run leaves the document as it was.
+
+Mouse (navigate mode; sketch mode keeps the mouse for strokes):
+
+- a click (press and release within a few pixels) picks the nearest skeleton node or link, or,
+  with a rig, the nearest bone; in the weight view a click on the mesh lists that vertex's
+  influences; Shift+click adds a second node (for *Merge Nodes*);
+- with *Edit Skeleton* on, a press on a node drags it in the view plane (one undo step per drag);
+- any other drag orbits the camera as usual.
+
+The skin follows the pose through linear blend skinning: :func:`geometry.skinning.lbs_precompute`
+once per (mesh, rig), :func:`geometry.skinning.lbs_solve` per pose, and an in-place point update
+of the viewport.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from PySide6.QtCore import QEvent, QObject, QPointF, Qt
+from PySide6.QtGui import QAction, QKeySequence, QMouseEvent
+from PySide6.QtWidgets import QApplication, QFileDialog, QMenu
+from scipy.spatial.transform import Rotation
+
+from app.commands.rig_commands import (
+    BindSkinCommand,
+    DeleteLinkCommand,
+    DeleteNodeCommand,
+    ExtractSkeletonCommand,
+    ImportRigCommand,
+    MergeNodesCommand,
+    MoveNodeCommand,
+    ResetPoseCommand,
+    RotateBoneCommand,
+    SetRootCommand,
+    SplitLinkCommand,
+    new_drag_id,
+)
+from app.controllers.worker import Worker, run_with_progress
+from geometry.binding import bind_skin_result
+from geometry.bones import rig_from_skeleton
+from geometry.errors import DualPoseError
+from geometry.gltf_skin import gltf_has_skin, read_gltf_rig
+from geometry.rig import Pose, Rig, forward_kinematics, skinning_matrices
+from geometry.skeleton import NodeKind, Skeleton, extract_skeleton
+from geometry.skinning import LbsData, lbs_precompute, lbs_solve
+from geometry.types import FloatArray
+from widgets.rig_panel import RigPanel
+from widgets.skeleton_view import SkeletonView, pick_point, pick_polyline, pick_vertex
+
+if TYPE_CHECKING:
+    from app.main_window import MainWindow
+
+logger = logging.getLogger(__name__)
+
+#: one key press turns the selected bone by this much
+ROTATION_STEP_DEG = 5.0
+#: a press and release closer than this (pixels) is a click
+CLICK_TOLERANCE = 4.0
+GLTF_FILTER = "Rigged glTF (*.glb *.gltf);;All files (*)"
+ROTATE_HINT = ("←/→ turn about the view's up axis, ↑/↓ about its right axis, "
+               f"PgUp/PgDn roll ({ROTATION_STEP_DEG:g}° a step)")
+
+
+def rotated_local(rig: Rig, pose: Pose, joint: int, axis: FloatArray, degrees: float) -> FloatArray:
+    """Joint ``joint``'s new local quaternion after turning it by ``degrees`` about a world axis.
+
+    The joint's world frame is ``M_j = A R_j`` (``A`` from the parent chain and the rest frames);
+    turning it by ``Δ`` about its own origin gives ``R_j' = A^-1 Δ A R_j``.
+    """
+    world = forward_kinematics(rig, pose)
+    mj = world[joint, :3, :3]
+    local = Rotation.from_quat(pose.rotations[joint]).as_matrix()
+    a = mj @ local.T
+    ax = np.asarray(axis, dtype=np.float64)
+    ax = ax / np.linalg.norm(ax)
+    delta = Rotation.from_rotvec(np.radians(degrees) * ax).as_matrix()
+    new_local = np.linalg.inv(a) @ delta @ a @ local
+    return Rotation.from_matrix(new_local).as_quat()
+
+
+def skeleton_summary(skeleton: Skeleton | None) -> str:
+    if skeleton is None:
+        return "No skeleton"
+    counts = np.bincount(skeleton.kinds, minlength=3)
+    return (
+        f"Skeleton: {skeleton.n_nodes} nodes ({counts[NodeKind.END]} end, "
+        f"{counts[NodeKind.JOINT]} joint, {counts[NodeKind.CONNECTION]} connection), "
+        f"{len(skeleton.linkages)} links, root node {skeleton.root}"
+    )
+
+
+class RigController(QObject):
+    """Rig menu, Rig dock, skeleton view, picking, posing.  Construct once per main window.
+
+    Parameters
+    ----------
+    window : MainWindow
+        Provides ``document``, ``undo_stack``, ``viewport``, ``show_error`` and the menu bar.
+    """
+
+    def __init__(self, window: MainWindow) -> None:
+        super().__init__(window)
+        self.window = window
+        self.document = window.document
+        self.undo_stack = window.undo_stack
+        self.viewport = window.viewport
+        self.view = SkeletonView(self.viewport)
+        self.panel = RigPanel(window)
+        window.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.panel)
+        self.worker: Worker | None = None
+        self.selected_nodes: list[int] = []
+        self.selected_link: int | None = None
+        self.link_param = 0.5
+        self.selected_joint: int | None = None
+        self.picked_vertex: int | None = None
+        self.shown_points: FloatArray | None = None  # what the viewport shows (posed or rest)
+        self._lbs: LbsData | None = None
+        self._lbs_key: tuple[Any, Any] | None = None
+        self._press: QPointF | None = None
+        self._drag: tuple[int, int, FloatArray, FloatArray] | None = None
+        self._make_actions()
+        self._make_menu()
+        self._connect()
+        self._on_mesh_changed()
+
+    # -- construction ----------------------------------------------------------------------------
+    def _action(
+        self, text: str, slot: Callable[..., Any], shortcut: str | None = None,
+        *, checkable: bool = False, checked: bool = False, view_shortcut: bool = True,
+    ) -> QAction:
+        act = QAction(text, self.window, checkable=checkable)
+        if checkable:
+            act.setChecked(checked)
+            act.toggled.connect(slot)
+        else:
+            act.triggered.connect(lambda _checked=False: slot())
+        if shortcut:
+            act.setShortcut(QKeySequence(shortcut))
+            if view_shortcut:
+                # keys that mean something else in the dock's lists and spin boxes only act
+                # while the 3D view has the focus
+                act.setShortcutContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
+                self.viewport.addAction(act)
+        return act
+
+    def _make_actions(self) -> None:
+        a = self._action
+        self.act_extract = a("&Extract Skeleton", self.extract_skeleton, "Ctrl+Shift+E",
+                             view_shortcut=False)
+        self.act_bind = a("&Bind Skin", self.bind_skin, "Ctrl+Shift+B", view_shortcut=False)
+        self.act_import = a("&Import Rigged glTF…", self.import_dialog)
+        self.act_show = a("Show &Skeleton", self._on_show_toggled, "K", checkable=True,
+                          checked=True)
+        self.act_xray = a("&X-Ray", self.set_xray, "X", checkable=True, checked=True)
+        self.act_edit = a("Ed&it Skeleton", self._on_edit_toggled, "E", checkable=True)
+        self.act_edit.setToolTip("Drag skeleton nodes in the view plane; click picks nodes/links")
+        self.act_delete = a("&Delete Node/Link", self.delete_selected, "Delete")
+        self.act_merge = a("&Merge Nodes", self.merge_selected, "M")
+        self.act_split = a("S&plit Link", self.split_selected, "J")
+        self.act_root = a("Set &Root", self.set_root_selected, "R")
+        self.act_weights = a("&Weight View", self.set_weight_view, "W", checkable=True)
+        self.act_rest = a("Show Rest P&ose", self.set_show_rest, "P", checkable=True)
+        self.act_reset_pose = a("Reset Pose", self.reset_pose)
+        self.rotate_actions: dict[str, QAction] = {}
+        for key, (label, axis, sign) in {
+            "Left": ("Turn Left", "up", -1.0),
+            "Right": ("Turn Right", "up", 1.0),
+            "Up": ("Tilt Up", "right", -1.0),
+            "Down": ("Tilt Down", "right", 1.0),
+            "PgUp": ("Roll Left", "forward", -1.0),
+            "PgDown": ("Roll Right", "forward", 1.0),
+        }.items():
+            self.rotate_actions[key] = a(
+                label, lambda axis=axis, sign=sign: self.rotate_selected(axis, sign), key
+            )
+
+    def _make_menu(self) -> None:
+        menu = QMenu("&Rig", self.window)
+        for act in (self.act_extract, self.act_bind, self.act_import):
+            menu.addAction(act)
+        menu.addSeparator()
+        for act in (self.act_show, self.act_xray, self.act_weights, self.act_rest):
+            menu.addAction(act)
+        menu.addSeparator()
+        menu.addAction(self.act_edit)
+        for act in (self.act_delete, self.act_merge, self.act_split, self.act_root):
+            menu.addAction(act)
+        menu.addSeparator()
+        rot = menu.addMenu("Rotate Selected &Bone")
+        for act in self.rotate_actions.values():
+            rot.addAction(act)
+        menu.addAction(self.act_reset_pose)
+        menu.addSeparator()
+        menu.addAction(self.panel.toggleViewAction())
+        self.menu = menu
+        mb = self.window.menuBar()
+        help_action = next(
+            (x for x in mb.actions() if x.text().replace("&", "") == "Help"), None
+        )
+        if help_action is None:
+            mb.addMenu(menu)
+        else:
+            mb.insertMenu(help_action, menu)
+
+    def _connect(self) -> None:
+        d = self.document
+        d.mesh_changed.connect(self._on_mesh_changed)
+        d.skeleton_changed.connect(self._on_skeleton_changed)
+        d.rig_changed.connect(self._on_rig_changed)
+        d.pose_changed.connect(self._on_pose_changed)
+        p = self.panel
+        p.extract_requested.connect(self.extract_skeleton)
+        p.bind_requested.connect(self.bind_skin)
+        p.reset_pose_requested.connect(self.reset_pose)
+        p.bone_selected.connect(self._on_list_bone)
+        p.weight_view_toggled.connect(self.act_weights.setChecked)
+        p.rest_pose_toggled.connect(self.act_rest.setChecked)
+        p.rotation_edited.connect(self._on_rotation_edited)
+        self.viewport.plotter.installEventFilter(self)
+        self.window.installEventFilter(self)
+        self.window.file_opened.connect(self._on_file_opened)
+
+    # -- helpers ---------------------------------------------------------------------------------
+    def status(self, message: str, ms: int = 6000) -> None:
+        self.window.statusBar().showMessage(message, ms)
+
+    def _busy(self) -> bool:
+        if self.worker is not None and self.worker.running:
+            self.status("Still working on the previous rig step…")
+            return True
+        return False
+
+    # -- extraction ------------------------------------------------------------------------------
+    def extract_skeleton(self) -> Worker | None:
+        """Rig > Extract Skeleton in the background; one undo step when it succeeds."""
+        mesh = self.document.state.mesh
+        if mesh is None:
+            self.window.show_error("Cannot extract a skeleton", "Open a mesh first (File > Open).")
+            return None
+        if self._busy():
+            return None
+        self.status("Extracting the skeleton…", 0)
+
+        def done(skeleton: Skeleton) -> None:
+            if self.document.state.mesh is not mesh:
+                self.status("The mesh changed during extraction; the skeleton was dropped")
+                return
+            self.undo_stack.push(ExtractSkeletonCommand(self.document, skeleton))
+            notes = "; ".join(skeleton.notes)
+            self.status(skeleton_summary(skeleton) + (f" — {notes}" if notes else ""), 10000)
+
+        self.worker = run_with_progress(
+            self.window,
+            "Extracting skeleton",
+            lambda progress: extract_skeleton(mesh, progress=progress),
+            on_success=done,
+            on_error=lambda msg: self._failed("Cannot extract a skeleton", msg),
+        )
+        self.worker.cancelled.connect(
+            lambda: self.status("Skeleton extraction cancelled; nothing was changed")
+        )
+        return self.worker
+
+    def _failed(self, title: str, message: str) -> None:
+        self.status(f"{title}: {message}", 10000)
+        self.window.show_error(title, message)
+
+    # -- binding ---------------------------------------------------------------------------------
+    def bind_skin(self) -> Worker | None:
+        """Rig > Bind Skin: bones from the skeleton (or the loaded rig's joints), then weights."""
+        s = self.document.state
+        if s.mesh is None:
+            self.window.show_error("Cannot bind the skin", "Open a mesh first (File > Open).")
+            return None
+        if s.skeleton is None and s.rig is None:
+            self._failed(
+                "Cannot bind the skin",
+                "There is no skeleton to bind to: run Rig > Extract Skeleton first "
+                "(or import a rigged glTF).",
+            )
+            return None
+        if self._busy():
+            return None
+        mesh, skeleton, old_rig = s.mesh, s.skeleton, s.rig
+        method = self.panel.method()
+        bones = self.panel.bones_per_limb()
+        k = self.panel.max_influences()
+
+        def job(progress: Callable[[float, str], None]) -> tuple[Rig, tuple[str, ...]]:
+            if skeleton is not None:
+                rig = rig_from_skeleton(skeleton, bones_per_linkage=bones)
+            else:
+                assert old_rig is not None
+                rig = old_rig.with_weights(None)
+            result = bind_skin_result(mesh, rig, method=method, max_influences=k,
+                                      progress=progress)
+            return rig.with_weights(result.weights), result.notes
+
+        def done(out: tuple[Rig, tuple[str, ...]]) -> None:
+            rig, notes = out
+            now = self.document.state
+            if now.mesh is not mesh or now.skeleton is not skeleton:
+                self.status("The mesh or skeleton changed during binding; the result was dropped")
+                return
+            self.undo_stack.push(BindSkinCommand(self.document, rig, f"Bind skin ({method})"))
+            msg = f"Bound {mesh.n_vertices:,} vertices to {rig.n_joints} joints ({method})"
+            if notes:
+                msg += " — " + "; ".join(notes)
+            self.panel.set_skeleton_text(skeleton_summary(skeleton) + "\n" + msg)
+            self.status(msg, 10000)
+
+        self.status(f"Binding the skin ({method})…", 0)
+        self.worker = run_with_progress(
+            self.window, "Binding skin", job, on_success=done,
+            on_error=lambda msg: self._failed("Cannot bind the skin", msg),
+        )
+        self.worker.cancelled.connect(
+            lambda: self.status("Skin binding cancelled; nothing was changed")
+        )
+        return self.worker
+
+    # -- rigged glTF -----------------------------------------------------------------------------
+    def import_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self.window, "Import rigged glTF", "", GLTF_FILTER)
+        if path:
+            self.import_rigged(path)
+
+    def import_rigged(self, path: str | Path) -> bool:
+        """Load a rigged glTF with its own skeleton and weights (one undo step)."""
+        path = Path(path)
+        QApplication.setOverrideCursor(Qt.CursorShape.WaitCursor)
+        try:
+            mesh, rig = read_gltf_rig(path)
+        except DualPoseError as exc:
+            self._failed("Cannot import the rig", str(exc))
+            return False
+        finally:
+            QApplication.restoreOverrideCursor()
+        self.undo_stack.push(ImportRigCommand(self.document, path.resolve(), mesh, rig))
+        self.status(f"Loaded {path.name} with its own rig: {rig.n_joints} joints, "
+                    f"{mesh.n_vertices:,} weighted vertices", 10000)
+        return True
+
+    def _on_file_opened(self, path: str) -> None:
+        # the shell's File > Open reads meshes only; a skinned glTF also brings its own rig
+        p = Path(path)
+        if p.suffix.lower() not in (".glb", ".gltf"):
+            return
+        try:
+            skinned = gltf_has_skin(p)
+        except DualPoseError:
+            return
+        if skinned:
+            self.import_rigged(p)
+
+    # -- document -> view ------------------------------------------------------------------------
+    def _skeleton_shown(self) -> bool:
+        s = self.document.state
+        return self.act_show.isChecked() and (s.rig is None or self.act_edit.isChecked())
+
+    def _bones_shown(self) -> bool:
+        return self.act_show.isChecked() and not (
+            self.act_edit.isChecked() and self.document.state.skeleton is not None
+        )
+
+    def _on_mesh_changed(self) -> None:
+        self.picked_vertex = None
+        self.panel.set_influences("")
+        self._on_skeleton_changed()
+        self._on_rig_changed()
+
+    def _on_skeleton_changed(self) -> None:
+        sk = self.document.state.skeleton
+        if sk is None:
+            self.selected_nodes, self.selected_link = [], None
+        else:
+            self.selected_nodes = [i for i in self.selected_nodes if i < sk.n_nodes]
+            if self.selected_link is not None and self.selected_link >= len(sk.linkages):
+                self.selected_link = None
+        self.panel.set_skeleton_text(skeleton_summary(sk))
+        self.panel.skeleton_label.setToolTip("\n".join(sk.notes) if sk is not None else "")
+        self._draw_skeleton()
+
+    def _draw_skeleton(self, render: bool = True) -> None:
+        self.view.set_skeleton(
+            self.document.state.skeleton, selected_nodes=self.selected_nodes,
+            selected_link=self.selected_link, render=False,
+        )
+        self.view.set_visible(skeleton=self._skeleton_shown(), bones=self._bones_shown(),
+                              render=False)
+        self.view.refresh_mesh(render=False)  # X-ray opacity depends on what is shown
+        if render:
+            self.viewport.render()
+
+    def _on_rig_changed(self) -> None:
+        s = self.document.state
+        rig = s.rig
+        self.panel.set_bones(() if rig is None else rig.names)
+        if rig is None or self.selected_joint is None or self.selected_joint >= rig.n_joints:
+            self.selected_joint = None
+        self.panel.select_bone(self.selected_joint)
+        if not self._lbs_current():
+            self._lbs, self._lbs_key = None, None
+            if (
+                rig is not None and rig.weights is not None and s.mesh is not None
+                and rig.weights.shape[0] == s.mesh.n_vertices
+            ):
+                self._lbs = lbs_precompute(s.mesh.vertices, rig.weights)
+                self._lbs_key = (s.mesh, rig)
+        for act in (self.act_weights, self.act_rest, self.act_reset_pose,
+                    *self.rotate_actions.values()):
+            act.setEnabled(rig is not None)
+        self._draw_skeleton(render=False)
+        self._on_pose_changed()
+
+    def _lbs_current(self) -> bool:
+        s = self.document.state
+        key = self._lbs_key
+        return key is not None and key[0] is s.mesh and key[1] is s.rig
+
+    def _current_pose(self) -> Pose | None:
+        s = self.document.state
+        if s.rig is None:
+            return None
+        pose = s.pose
+        if pose is None or pose.rotations.shape[0] != s.rig.n_joints:
+            return Pose.identity(s.rig.n_joints)
+        return pose
+
+    def _on_pose_changed(self) -> None:
+        """Skin, bones, weights and sliders follow the pose (or the rest pose when asked)."""
+        s = self.document.state
+        mesh, rig = s.mesh, s.rig
+        if mesh is None:
+            self.shown_points = None
+            self.view.set_bones(None, None)
+            return
+        pose = self._current_pose()
+        show_rest = self.act_rest.isChecked()
+        points = mesh.vertices
+        if rig is not None and pose is not None:
+            shown_pose = Pose.identity(rig.n_joints) if show_rest else pose
+            frames = forward_kinematics(rig, shown_pose)
+            if self._lbs is not None and self._lbs_current() and not show_rest:
+                points = lbs_solve(self._lbs, skinning_matrices(rig, shown_pose))
+            self.view.set_bones(frames[:, :3, 3], rig.parents, selected=self.selected_joint,
+                                render=False)
+        else:
+            self.view.set_bones(None, None, render=False)
+        self.view.set_visible(skeleton=self._skeleton_shown(), bones=self._bones_shown(),
+                              render=False)
+        self._sync_sliders()
+        self._update_weights(render=False)
+        if self.viewport.mesh_data is not None and (
+            self.shown_points is not points or rig is not None
+        ):
+            self.viewport.update_points(points)  # renders
+        else:
+            self.viewport.render()
+        self.shown_points = points
+
+    def _sync_sliders(self) -> None:
+        pose = self._current_pose()
+        j = self.selected_joint
+        if pose is None or j is None:
+            self.panel.set_rotation(None)
+            return
+        self.panel.set_rotation(Rotation.from_quat(pose.rotations[j]).as_euler("xyz",
+                                                                                 degrees=True))
+
+    def _update_weights(self, render: bool = True) -> None:
+        rig = self.document.state.rig
+        if not self.act_weights.isChecked() or rig is None or rig.weights is None:
+            self.view.set_weights(None, render=render)
+            return
+        n = rig.weights.shape[0]
+        if self.selected_joint is None:
+            values = np.zeros(n)
+        else:
+            values = np.asarray(rig.weights[:, [self.selected_joint]].toarray()).ravel()
+        self.view.set_weights(values, render=render)
+
+    # -- toggles ---------------------------------------------------------------------------------
+    def set_xray(self, on: bool) -> None:
+        if self.act_xray.isChecked() != bool(on):
+            self.act_xray.setChecked(bool(on))
+            return
+        self.view.set_xray(on)
+
+    def _on_show_toggled(self, _on: bool) -> None:
+        self._draw_skeleton()
+        self.view.refresh_mesh()
+
+    def _on_edit_toggled(self, on: bool) -> None:
+        self._draw_skeleton()
+        self.view.refresh_mesh()
+        if on:
+            self.status("Edit skeleton: drag a node to move it; click picks a node or link "
+                        "(Shift+click a second node); Delete, M merge, J split, R root", 10000)
+
+    def set_weight_view(self, on: bool) -> None:
+        if self.act_weights.isChecked() != bool(on):
+            self.act_weights.setChecked(bool(on))
+            return
+        with _Blocked(self.panel.weight_check):
+            self.panel.weight_check.setChecked(on)
+        self._update_weights()
+        if on:
+            self.status("Weight view: pick a bone (list or click); click the mesh for a "
+                        "vertex's influences")
+
+    def set_show_rest(self, on: bool) -> None:
+        if self.act_rest.isChecked() != bool(on):
+            self.act_rest.setChecked(bool(on))
+            return
+        with _Blocked(self.panel.rest_check):
+            self.panel.rest_check.setChecked(on)
+        self._on_pose_changed()
+
+    # -- selection -------------------------------------------------------------------------------
+    def select_joint(self, joint: int | None) -> None:
+        rig = self.document.state.rig
+        if rig is None or joint is None or not 0 <= joint < rig.n_joints:
+            joint = None
+        self.selected_joint = joint
+        self.panel.select_bone(joint)
+        self._on_pose_changed()
+        if joint is not None:
+            assert rig is not None
+            self.status(f"Bone {rig.names[joint]}: {ROTATE_HINT}", 10000)
+
+    def _on_list_bone(self, row: int) -> None:
+        self.select_joint(row if row >= 0 else None)
+        # the arrow keys turn the bone now, rather than walk the list
+        self.viewport.setFocus(Qt.FocusReason.OtherFocusReason)
+
+    def select_nodes(self, nodes: list[int], link: int | None = None, param: float = 0.5) -> None:
+        self.selected_nodes = list(nodes)[-2:]
+        self.selected_link = link
+        self.link_param = float(param)
+        self._draw_skeleton()
+
+    def pick(self, x: float, y: float, *, add: bool = False) -> str:
+        """What a click at widget pixel ``(x, y)`` selects: ``"node"``, ``"link"``, ``"bone"``,
+        ``"vertex"`` or ``""``."""
+        s = self.document.state
+        cam = self.viewport.camera_state()
+        px = (float(x), float(y))
+        sk = s.skeleton
+        if sk is not None and self._skeleton_shown():
+            node = pick_point(sk.nodes, cam, px)
+            if node is not None:
+                nodes = [*self.selected_nodes, node] if add and node not in self.selected_nodes \
+                    else [node]
+                self.select_nodes(nodes)
+                kind = NodeKind(int(sk.kinds[node])).name.lower()
+                self.status(f"Node {node} ({kind}) selected"
+                            + (" — M merges the two selected nodes" if len(nodes) > 1 else ""))
+                return "node"
+            hit = pick_polyline([lk.points for lk in sk.linkages], cam, px)
+            if hit is not None:
+                self.select_nodes([], hit[0], hit[1])
+                self.status(f"Link {hit[0]} selected (J splits it here, Delete removes it)")
+                return "link"
+        rig = s.rig
+        if rig is not None and self._bones_shown() and self.view.bone_segments is not None:
+            hit = pick_polyline(list(self.view.bone_segments), cam, px)
+            if hit is not None:
+                child = np.flatnonzero(rig.parents >= 0)[hit[0]]
+                self.select_joint(int(rig.parents[child]))
+                return "bone"
+        if rig is not None and self.act_weights.isChecked() and self.shown_points is not None:
+            v = pick_vertex(self.shown_points, cam, px)
+            if v is not None:
+                self.show_influences(v)
+                return "vertex"
+        if self.selected_nodes or self.selected_link is not None:
+            self.select_nodes([])
+        return ""
+
+    def influences(self, vertex: int) -> list[tuple[str, float]]:
+        rig = self.document.state.rig
+        if rig is None or rig.weights is None:
+            return []
+        w = rig.weights
+        lo, hi = w.indptr[vertex], w.indptr[vertex + 1]
+        pairs = sorted(zip(w.indices[lo:hi], w.data[lo:hi], strict=True), key=lambda t: -t[1])
+        return [(rig.names[int(j)], float(x)) for j, x in pairs if x > 0]
+
+    def show_influences(self, vertex: int) -> None:
+        self.picked_vertex = int(vertex)
+        infl = self.influences(vertex)
+        text = f"Vertex {vertex}: " + (
+            ", ".join(f"{n} {w:.3f}" for n, w in infl) if infl else "no weights"
+        )
+        self.panel.set_influences(text)
+        self.status(text)
+
+    # -- skeleton edits --------------------------------------------------------------------------
+    def _push(self, make: Callable[[], Any]) -> bool:
+        try:
+            cmd = make()
+        except DualPoseError as exc:
+            self.status(str(exc), 8000)
+            return False
+        self.undo_stack.push(cmd)
+        return True
+
+    def delete_selected(self) -> bool:
+        if self.selected_link is not None:
+            link = self.selected_link
+            ok = self._push(lambda: DeleteLinkCommand(self.document, link))
+        elif self.selected_nodes:
+            node = self.selected_nodes[-1]
+            ok = self._push(lambda: DeleteNodeCommand(self.document, node))
+        else:
+            self.status("Select a node or link first (click it with Edit Skeleton on)")
+            return False
+        if ok:
+            self.select_nodes([])
+        return ok
+
+    def merge_selected(self) -> bool:
+        if len(self.selected_nodes) != 2:
+            self.status("Merge needs two nodes: click one, Shift+click the other")
+            return False
+        a, b = self.selected_nodes
+        ok = self._push(lambda: MergeNodesCommand(self.document, a, b))
+        if ok:
+            # nodes after the removed one move down by one
+            self.select_nodes([a - 1 if b < a else a])
+        return ok
+
+    def split_selected(self) -> bool:
+        if self.selected_link is None:
+            self.status("Select a link first to split it with a new joint")
+            return False
+        link, t = self.selected_link, float(np.clip(self.link_param, 0.05, 0.95))
+        ok = self._push(lambda: SplitLinkCommand(self.document, link, t))
+        if ok:
+            sk = self.document.state.skeleton
+            self.select_nodes([] if sk is None else [sk.n_nodes - 1])
+        return ok
+
+    def set_root_selected(self) -> bool:
+        if not self.selected_nodes:
+            self.status("Select the node to make the root")
+            return False
+        node = self.selected_nodes[-1]
+        return self._push(lambda: SetRootCommand(self.document, node))
+
+    # -- FK posing -------------------------------------------------------------------------------
+    def rotate_selected(self, axis: str, sign: float, degrees: float = ROTATION_STEP_DEG) -> bool:
+        """Turn the selected bone about the view's ``"up"``, ``"right"`` or ``"forward"`` axis."""
+        s = self.document.state
+        rig, j = s.rig, self.selected_joint
+        if rig is None or j is None:
+            self.status("Select a bone first (in the Rig dock or by clicking it)")
+            return False
+        right, up, forward = self.viewport.camera_state().frame()
+        world_axis = {"up": up, "right": right, "forward": forward}[axis]
+        pose = self._current_pose()
+        assert pose is not None
+        q = rotated_local(rig, pose, j, world_axis, sign * degrees)
+        if self.act_rest.isChecked():
+            self.set_show_rest(False)
+        return self._push(lambda: RotateBoneCommand(self.document, j, q))
+
+    def _on_rotation_edited(self, joint: int, x: float, y: float, z: float) -> None:
+        rig = self.document.state.rig
+        if rig is None or not 0 <= joint < rig.n_joints:
+            return
+        self.selected_joint = joint
+        q = Rotation.from_euler("xyz", [x, y, z], degrees=True).as_quat()
+        self._push(lambda: RotateBoneCommand(self.document, joint, q))
+
+    def reset_pose(self) -> bool:
+        if self.document.state.rig is None:
+            return False
+        return self._push(lambda: ResetPoseCommand(self.document))
+
+    # -- mouse -----------------------------------------------------------------------------------
+    def eventFilter(self, obj: QObject, event: QEvent) -> bool:
+        et = event.type()
+        if obj is self.window:
+            if et == QEvent.Type.Close and self.worker is not None and self.worker.running:
+                self.worker.cancel()
+                self.worker.wait(30.0)
+            return False
+        if obj is not self.viewport.plotter or self.viewport.sketch_mode:
+            return False
+        if et == QEvent.Type.MouseButtonPress:
+            return self._mouse_press(event)  # type: ignore[arg-type]
+        if et == QEvent.Type.MouseMove and self._drag is not None:
+            self._drag_to(event.position())  # type: ignore[attr-defined]
+            return True
+        if et == QEvent.Type.MouseButtonRelease:
+            return self._mouse_release(event)  # type: ignore[arg-type]
+        return False
+
+    def _mouse_press(self, event: QMouseEvent) -> bool:
+        if event.button() != Qt.MouseButton.LeftButton:
+            return False
+        pos = event.position()
+        self._press = QPointF(pos)
+        sk = self.document.state.skeleton
+        if self.act_edit.isChecked() and sk is not None and self._skeleton_shown():
+            cam = self.viewport.camera_state()
+            node = pick_point(sk.nodes, cam, (pos.x(), pos.y()))
+            if node is not None:
+                self.start_drag(node)
+                return True
+        return False
+
+    def _mouse_release(self, event: QMouseEvent) -> bool:
+        if event.button() != Qt.MouseButton.LeftButton:
+            return False
+        if self._drag is not None:
+            self.end_drag()
+            self._press = None
+            return True
+        press, self._press = self._press, None
+        pos = event.position()
+        if press is not None and (pos - press).manhattanLength() <= CLICK_TOLERANCE:
+            add = bool(event.modifiers() & Qt.KeyboardModifier.ShiftModifier)
+            self.pick(pos.x(), pos.y(), add=add)
+        return False
+
+    def start_drag(self, node: int) -> None:
+        """Begin moving ``node`` in the plane through it parallel to the screen."""
+        sk = self.document.state.skeleton
+        assert sk is not None
+        _, _, forward = self.viewport.camera_state().frame()
+        self._drag = (int(node), new_drag_id(), sk.nodes[node].copy(), forward)
+        self.select_nodes([int(node)])
+
+    def _drag_to(self, pos: QPointF) -> None:
+        self.drag_to(pos.x(), pos.y())
+
+    def drag_to(self, x: float, y: float) -> None:
+        if self._drag is None:
+            return
+        node, drag_id, origin, normal = self._drag
+        cam = self.viewport.camera_state()
+        p = cam.unproject_to_plane(np.array([[x, y]]), point=origin, normal=normal)[0]
+        if np.all(np.isfinite(p)):
+            self._push(lambda: MoveNodeCommand(self.document, node, p, drag_id=drag_id))
+
+    def end_drag(self) -> None:
+        if self._drag is not None:
+            node = self._drag[0]
+            self._drag = None
+            self.status(f"Moved node {node}")
+
+
+class _Blocked:
+    """``with _Blocked(widget):`` — no signals from it inside."""
+
+    def __init__(self, obj: QObject) -> None:
+        self.obj = obj
+
+    def __enter__(self) -> None:
+        self._was = self.obj.blockSignals(True)
+
+    def __exit__(self, *_exc: object) -> None:
+        self.obj.blockSignals(self._was)

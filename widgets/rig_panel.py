@@ -1,0 +1,197 @@
+"""The Rig dock: skeleton and binding buttons, binding options, bone list, weight and pose view.
+
+Views subscribe, never mutate: the panel only emits intents (``extract_requested``,
+``bone_selected(j)``, ``rotation_edited(j, x, y, z)`` ...) and shows what it is told
+(:meth:`RigPanel.set_bones`, :meth:`RigPanel.set_influences`, ...).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+
+from PySide6.QtCore import QSignalBlocker, Qt, Signal
+from PySide6.QtWidgets import (
+    QCheckBox,
+    QComboBox,
+    QDockWidget,
+    QFormLayout,
+    QGroupBox,
+    QHBoxLayout,
+    QLabel,
+    QListWidget,
+    QPushButton,
+    QSlider,
+    QSpinBox,
+    QVBoxLayout,
+    QWidget,
+)
+
+logger = logging.getLogger(__name__)
+
+#: binding methods offered (the geometry names and what the user reads)
+METHODS: tuple[tuple[str, str], ...] = (("domain", "Domain balls (paper)"), ("heat", "Bone heat"))
+
+
+class RigPanel(QDockWidget):
+    """Dock with the rig stage's controls.
+
+    Signals
+    -------
+    extract_requested(), bind_requested(), reset_pose_requested()
+    bone_selected(int)
+        A joint was picked in the list (``-1``: none).
+    weight_view_toggled(bool), rest_pose_toggled(bool)
+    rotation_edited(int, float, float, float)
+        The joint and its new local rotation as XYZ Euler angles in degrees (slider gizmo).
+    """
+
+    extract_requested = Signal()
+    bind_requested = Signal()
+    reset_pose_requested = Signal()
+    bone_selected = Signal(int)
+    weight_view_toggled = Signal(bool)
+    rest_pose_toggled = Signal(bool)
+    rotation_edited = Signal(int, float, float, float)
+
+    def __init__(self, parent: QWidget | None = None) -> None:
+        super().__init__("Rig", parent)
+        self.setObjectName("RigDock")
+        body = QWidget(self)
+        lay = QVBoxLayout(body)
+        lay.setContentsMargins(6, 6, 6, 6)
+
+        self.extract_button = QPushButton("Extract Skeleton", body)
+        self.extract_button.clicked.connect(self.extract_requested)
+        lay.addWidget(self.extract_button)
+        self.skeleton_label = QLabel("No skeleton", body)
+        self.skeleton_label.setWordWrap(True)
+        lay.addWidget(self.skeleton_label)
+
+        bind_box = QGroupBox("Skin binding", body)
+        form = QFormLayout(bind_box)
+        self.method_combo = QComboBox(bind_box)
+        for key, label in METHODS:
+            self.method_combo.addItem(label, key)
+        form.addRow("Method", self.method_combo)
+        self.bones_spin = QSpinBox(bind_box)
+        self.bones_spin.setRange(0, 12)
+        self.bones_spin.setSpecialValueText("auto")
+        self.bones_spin.setToolTip("Bones per limb (linkage); auto follows the limb's bending")
+        form.addRow("Bones per limb", self.bones_spin)
+        self.influences_spin = QSpinBox(bind_box)
+        self.influences_spin.setRange(1, 8)
+        self.influences_spin.setValue(4)
+        form.addRow("Max influences", self.influences_spin)
+        self.bind_button = QPushButton("Bind Skin", bind_box)
+        self.bind_button.clicked.connect(self.bind_requested)
+        form.addRow(self.bind_button)
+        lay.addWidget(bind_box)
+
+        lay.addWidget(QLabel("Bones", body))
+        self.bone_list = QListWidget(body)
+        self.bone_list.currentRowChanged.connect(self._on_row)
+        lay.addWidget(self.bone_list, 1)
+
+        view_row = QHBoxLayout()
+        self.weight_check = QCheckBox("Weights", body)
+        self.weight_check.setToolTip("Colour the mesh by the selected bone's weights (W); "
+                                     "click the mesh to list a vertex's influences")
+        self.weight_check.toggled.connect(self.weight_view_toggled)
+        self.rest_check = QCheckBox("Rest pose", body)
+        self.rest_check.setToolTip("Show the rest (dress) pose instead of the current pose (P)")
+        self.rest_check.toggled.connect(self.rest_pose_toggled)
+        view_row.addWidget(self.weight_check)
+        view_row.addWidget(self.rest_check)
+        lay.addLayout(view_row)
+
+        self.influence_label = QLabel("", body)
+        self.influence_label.setWordWrap(True)
+        self.influence_label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+        lay.addWidget(self.influence_label)
+
+        rot_box = QGroupBox("Rotate bone (local X / Y / Z, degrees)", body)
+        rot_form = QFormLayout(rot_box)
+        self.rotation_sliders: list[QSlider] = []
+        for axis in "XYZ":
+            s = QSlider(Qt.Orientation.Horizontal, rot_box)
+            s.setRange(-180, 180)
+            s.setSingleStep(5)
+            s.setPageStep(15)
+            s.valueChanged.connect(self._on_slider)
+            rot_form.addRow(axis, s)
+            self.rotation_sliders.append(s)
+        self.reset_button = QPushButton("Reset Pose", rot_box)
+        self.reset_button.clicked.connect(self.reset_pose_requested)
+        rot_form.addRow(self.reset_button)
+        lay.addWidget(rot_box)
+        self.setWidget(body)
+        self._joint = -1
+        self.set_bones(())
+
+    # -- options ---------------------------------------------------------------------------------
+    def method(self) -> str:
+        return str(self.method_combo.currentData())
+
+    def set_method(self, method: str) -> None:
+        i = self.method_combo.findData(method)
+        if i >= 0:
+            self.method_combo.setCurrentIndex(i)
+
+    def bones_per_limb(self) -> int | None:
+        """Bones per linkage, None for automatic."""
+        v = self.bones_spin.value()
+        return None if v == 0 else int(v)
+
+    def max_influences(self) -> int:
+        return int(self.influences_spin.value())
+
+    # -- display ---------------------------------------------------------------------------------
+    def set_skeleton_text(self, text: str) -> None:
+        self.skeleton_label.setText(text)
+
+    def set_bones(self, names: Sequence[str]) -> None:
+        with QSignalBlocker(self.bone_list):
+            self.bone_list.clear()
+            self.bone_list.addItems(list(names))
+        self._joint = -1
+        has = bool(names)
+        for w in (*self.rotation_sliders, self.reset_button, self.weight_check):
+            w.setEnabled(has)
+        self.set_rotation(None)
+
+    def select_bone(self, joint: int | None) -> None:
+        """Show ``joint`` as selected (no signal)."""
+        j = -1 if joint is None else int(joint)
+        self._joint = j
+        with QSignalBlocker(self.bone_list):
+            self.bone_list.setCurrentRow(j)
+        for s in self.rotation_sliders:
+            s.setEnabled(j >= 0)
+
+    @property
+    def selected_bone(self) -> int:
+        return self._joint
+
+    def set_rotation(self, euler_deg: Sequence[float] | None) -> None:
+        """Show a joint's local rotation on the sliders (no signal)."""
+        vals = (0.0, 0.0, 0.0) if euler_deg is None else tuple(euler_deg)
+        for s, v in zip(self.rotation_sliders, vals, strict=True):
+            with QSignalBlocker(s):
+                s.setValue(round(float(v)))
+
+    def set_influences(self, text: str) -> None:
+        self.influence_label.setText(text)
+
+    # -- intents ---------------------------------------------------------------------------------
+    def _on_row(self, row: int) -> None:
+        self._joint = row
+        for s in self.rotation_sliders:
+            s.setEnabled(row >= 0)
+        self.bone_selected.emit(int(row))
+
+    def _on_slider(self, _value: int) -> None:
+        if self._joint < 0:
+            return
+        x, y, z = (float(s.value()) for s in self.rotation_sliders)
+        self.rotation_edited.emit(self._joint, x, y, z)
