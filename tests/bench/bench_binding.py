@@ -63,7 +63,10 @@ def subdivide(mesh: TriMesh, weights: sp.csr_array) -> tuple[TriMesh, sp.csr_arr
 
 
 def steps(timings: dict[str, float]) -> str:
-    return ", ".join(f"{k} {v:.2f}" for k, v in timings.items() if k not in ("total", "solves"))
+    out = ", ".join(f"{k} {v:.2f}" for k, v in timings.items() if k not in ("total", "solves"))
+    if "solves" in timings:
+        out += f"; {int(timings['solves'])} heat solves"
+    return out
 
 
 def gt_table() -> None:
@@ -108,11 +111,10 @@ def large() -> None:
         res = bind_skin_result(mesh, rig, method=method, bindable=mask)
         cpu = time.process_time() - c0
         met = skin_metrics(mesh, rig, res.weights, w, np.random.default_rng(0), n_poses=3)
-        solves = f", {int(res.timings['solves'])} heat solves" if "solves" in res.timings else ""
         print(
             f"human_male x16 ({mesh.n_vertices} v, {mesh.n_faces} f) {method:6s} "
             f"total {res.timings['total']:.2f} s wall, {cpu:.2f} s CPU  "
-            f"[{steps(res.timings)}{solves}]  P {met['precision']:.3f} R {met['recall']:.3f}"
+            f"[{steps(res.timings)}]  P {met['precision']:.3f} R {met['recall']:.3f}"
         )
     try:
         from geometry.bones import rig_from_skeleton
