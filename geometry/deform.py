@@ -14,7 +14,14 @@ displacement binding, normal incidences) is built once by :func:`deform_precompu
 
 The displacement map of ``DUAL_RESOLUTION`` is bound to the *smoothed* rest coarse mesh (the same
 Taubin filter applied to the unposed coarse mesh), so that the rest pose reproduces the fine mesh
-exactly and only what the pose changes gets smoothed.
+exactly and only what the pose changes gets smoothed.  After the smoothing, each vertex can be
+pulled back to its reference distance from its bone (``keep_radius``, the paper's domain-surface
+constraint with the rest radius profile), which restores the volume Taubin takes from a bent or
+twisted joint.  The fine normals of ``DUAL_RESOLUTION`` are by default the rest normals turned
+with the coarse surface (``carried_normals``): one product with the displacement map's blend
+matrix instead of recomputing them from 2x as many fine faces; exact under rigid motion, within
+0.5-1° for 99% of the vertices of a 110k-vertex character at a 90° elbow (the rest: where the
+skinned surface folds).
 
 References
 ----------
