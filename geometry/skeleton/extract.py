@@ -389,7 +389,7 @@ def extract_skeleton(
     attach_tol: float = 0.05,
     bend_angle_deg: float = 30.0,
     split_straight_limbs: bool = True,
-    joint_merge: float = 1.5,
+    joint_merge: float = 0.75,
     multi_source: bool = True,
     smooth_iterations: int = 20,
     end_reach: float = 0.75,
@@ -653,7 +653,7 @@ def extract_skeleton(
             diag,
             np.deg2rad(bend_angle_deg),
             split_straight_limbs,
-            kinds_list[node_index[chain[-1]]] == NodeKind.END,
+            NodeKind.END in (kinds_list[node_index[chain[-1]]], kinds_list[node_index[chain[0]]]),
         )
         seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -1121,16 +1121,25 @@ def _connection_cuts(
         na, nb = np.linalg.norm(a), np.linalg.norm(b)
         if na > 0 and nb > 0:
             ang[i] = np.arccos(np.clip(a @ b / (na * nb), -1, 1))
-    margin = 1.2 * win
+    margin = 0.8 * win
     ok = (s > margin) & (s < length - margin)
     cand = np.flatnonzero(ok & (ang > angle))
     while cand.size:
         i = int(cand[np.argmax(ang[cand])])
         cuts.append(i)
         cand = cand[np.abs(s[cand] - s[i]) > 2 * win]
-    if split_straight and not cuts and to_end and length > 0.2 * diag:
-        # elbow / knee: narrowest cross-section in the middle third of a long limb
-        mid = np.flatnonzero((s > 0.35 * length) & (s < 0.65 * length))
+    in_middle = [c for c in cuts if 0.3 * length < s[c] < 0.7 * length]
+    if split_straight and not in_middle and to_end and length > 0.2 * diag:
+        # elbow / knee on a long limb with no bend in its middle (a bend at a wrist or ankle
+        # does not count)
+        # (a knee is narrower than the thigh above and the calf below it: take the local
+        # minimum of the cross-section radius nearest the middle, else the middle itself)
+        mid = np.flatnonzero((s > 0.3 * length) & (s < 0.7 * length))
+        mid = mid[[all(abs(s[m] - s[c]) > win for c in cuts) for m in mid]] if cuts else mid
         if mid.size:
-            cuts.append(int(mid[np.argmin(r_chain[mid])]))
+            r = np.convolve(r_chain, np.ones(5) / 5.0, mode="same")
+            lm = mid[(mid > 2) & (mid < m - 3)]
+            lm = lm[(r[lm] <= r[lm - 2]) & (r[lm] <= r[lm + 2])]
+            pick = lm if lm.size else mid
+            cuts.append(int(pick[np.argmin(np.abs(s[pick] - 0.5 * length))]))
     return sorted(cuts)
