@@ -99,13 +99,30 @@ def _polyline_sample(points: FloatArray, ts: FloatArray) -> tuple[FloatArray, Fl
 
 
 def _sample_linkage(points: FloatArray, ts: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Positions ``(k, 3)`` and unit tangents ``(k, 3)`` at arc-length fractions ``ts``."""
-    try:
-        curve = fit_limb_curve(points)
-    except (GeometryError, ValueError) as exc:  # a degenerate chain: say so, use the points
-        logger.warning("limb curve fit failed (%s); using the polyline", exc)
-        return _polyline_sample(points, ts)
-    return _curve_sample(curve, ts)
+    """Positions ``(k, 3)`` and unit tangents ``(k, 3)`` at arc-length fractions ``ts``.
+
+    The limb curve is used when its fit is sane: repeated points are dropped first (they make
+    the chord-length least squares ill-posed), and a curve more than half again as long as
+    the polyline is an overshooting fit, so the polyline is used instead (and logged).
+    """
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    poly_length = float(seg.sum())
+    keep = np.concatenate([[True], seg > 1e-9 * max(poly_length, 1e-300)])
+    pts = points[keep]
+    if pts.shape[0] >= 2:
+        try:
+            curve = fit_limb_curve(pts)
+        except (GeometryError, ValueError) as exc:  # a degenerate chain: say so, use the points
+            logger.warning("limb curve fit failed (%s); using the polyline", exc)
+        else:
+            if curve.length <= 1.5 * poly_length:
+                return _curve_sample(curve, ts)
+            logger.warning(
+                "limb curve overshoots (length %.3g for a %.3g polyline); using the polyline",
+                curve.length,
+                poly_length,
+            )
+    return _polyline_sample(points, ts)
 
 
 def _curve_sample(curve: LimbCurve, ts: FloatArray) -> tuple[FloatArray, FloatArray]:

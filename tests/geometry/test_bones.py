@@ -104,3 +104,26 @@ def test_bad_input() -> None:
     empty = Skeleton(np.zeros((1, 3)), np.array([NodeKind.END]), (), 0)
     with pytest.raises(GeometryError, match="no linkages"):
         rig_from_skeleton(empty)
+
+
+def test_joints_stay_on_the_limb_when_its_chain_has_repeated_points() -> None:
+    # A linkage chain as the extractor gave it on m2m_fox: repeated and jittered points, which
+    # make a least-squares curve overshoot far away; the bones must stay on the chain.
+    pts = np.array(
+        [
+            [-0.029, 1.405, 0.949],
+            [-0.116, 1.389, 1.189],
+            [-0.116, 1.389, 1.189],
+            [-0.111, 1.393, 1.205],
+            [-0.105, 1.391, 1.188],
+            [-0.099, 1.390, 1.199],
+            [-0.108, 1.386, 1.209],
+            [-0.108, 1.386, 1.209],
+            [0.106, 1.360, 1.207],
+        ]
+    )
+    sk = Skeleton(pts[[0, -1]], np.array([NodeKind.JOINT, NodeKind.END]), (Linkage(0, 1, pts),), 0)
+    rig = rig_from_skeleton(sk, bones_per_linkage=4)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    slack = 0.1 * np.linalg.norm(hi - lo)
+    assert np.all(rig.positions >= lo - slack) and np.all(rig.positions <= hi + slack)
