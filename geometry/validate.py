@@ -447,7 +447,7 @@ def validate_mesh(mesh: TriMesh) -> ValidationReport:
 
     Notes
     -----
-    Runs in O(m log m) with numpy sorts and ``scipy.sparse.csgraph`` (about 0.1 s at 100k faces).
+    Runs in O(m log m) with numpy sorts and ``scipy.sparse.csgraph`` (about 0.2 s at 100k faces).
 
     References
     ----------
