@@ -136,6 +136,10 @@ def _curve_sample(curve: LimbCurve, ts: FloatArray) -> tuple[FloatArray, FloatAr
 def default_bone_count(points: FloatArray, reference_length: float) -> int:
     """Bones a linkage needs: one per ``reference_length`` of length and one per 30° of turning.
 
+    The turning is measured between chords of eight equal arc-length pieces (so jitter of the
+    extracted chain does not count), and no bone gets shorter than a quarter of
+    ``reference_length`` (a short, wiggly linkage does not become a stack of tiny bones).
+
     Parameters
     ----------
     points : (p, 3) float64
@@ -145,11 +149,15 @@ def default_bone_count(points: FloatArray, reference_length: float) -> int:
     """
     seg = np.diff(points, axis=0)
     length = float(np.linalg.norm(seg, axis=1).sum())
-    _, tan = _polyline_sample(points, np.linspace(0, 1, 17))
-    turn = float(np.arccos(np.clip(np.einsum("ij,ij->i", tan[:-1], tan[1:]), -1, 1)).sum())
-    n_len = int(np.ceil(length / max(reference_length, 1e-300) - 1e-9))
+    ref = max(reference_length, 1e-300)
+    pos, _ = _polyline_sample(points, np.linspace(0, 1, 9))
+    chord = np.diff(pos, axis=0)
+    chord /= np.maximum(np.linalg.norm(chord, axis=1, keepdims=True), 1e-300)
+    turn = float(np.arccos(np.clip(np.einsum("ij,ij->i", chord[:-1], chord[1:]), -1, 1)).sum())
+    n_len = int(np.ceil(length / ref - 1e-9))
     n_turn = int(np.ceil(turn / TURN_PER_BONE - 1e-9))
-    return int(np.clip(max(n_len, n_turn, 1), MIN_BONES, MAX_BONES))
+    n_max = max(1, int(np.ceil(4.0 * length / ref - 1e-9)))
+    return int(np.clip(min(max(n_len, n_turn, 1), n_max), MIN_BONES, MAX_BONES))
 
 
 def minimal_rotation(a: FloatArray, b: FloatArray) -> FloatArray:
