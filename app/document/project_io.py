@@ -103,9 +103,18 @@ def _report_record(report: Any) -> dict[str, Any] | None:
         return None
     if hasattr(report, "__dataclass_fields__"):
         d = asdict(report)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+        # JSON has no NaN/inf; a report of a broken mesh may hold them (as "not defined").
+        return {k: _finite_or_none(list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
     logger.warning("project: a report of type %s is not stored", type(report).__name__)
     return None
+
+
+def _finite_or_none(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, list):
+        return [_finite_or_none(x) for x in v]
+    return v
 
 
 def _repair_records(repairs: tuple[Any, ...]) -> list[dict[str, Any]]:
@@ -168,7 +177,12 @@ def _encode(state: DocumentState, zf: zipfile.ZipFile, extra: dict[str, Any]) ->
     m["smoothing"] = asdict(state.smoothing)
     m["view"] = None if state.view is None else [[float(x) for x in v] for v in state.view]
     m["arrays"] = w.arrays
-    zf.writestr(MANIFEST, json.dumps(m, indent=1, allow_nan=False))
+    try:
+        text = json.dumps(m, indent=1, allow_nan=False)
+    except ValueError:
+        raise ProjectError("cannot save: the scene holds NaN or infinite numbers (in the "
+                           "skeleton, pose or settings); fix or remove them first") from None
+    zf.writestr(MANIFEST, text)
 
 
 def save_project(path: str | Path, state: DocumentState, *, _extra: dict | None = None) -> Path:

@@ -289,3 +289,16 @@ def test_full_disk_mid_save_keeps_previous_file(tmp_path: Path,
     assert target.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p.dualpose"]  # temporary removed
     assert states_equal(load_project(target), old)
+
+
+def test_non_finite_numbers(tmp_path: Path) -> None:
+    state = make_state()
+    report = replace(state.report, signed_volume=float("nan"), bbox_min=(float("inf"), 0.0, 0.0))
+    back = load_project(save_project(tmp_path / "r.dualpose", replace(state, report=report)))
+    assert back.report.signed_volume is None and back.report.bbox_min == (None, 0.0, 0.0)
+    target = save_project(tmp_path / "v.dualpose", state)
+    before = target.read_bytes()
+    with pytest.raises(ProjectError, match="NaN or infinite"):
+        save_project(target, replace(state, view=((float("nan"), 0.0, 0.0),) * 3))
+    assert target.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.dualpose", "v.dualpose"]
