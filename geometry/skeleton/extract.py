@@ -393,6 +393,7 @@ def extract_skeleton(
     multi_source: bool = True,
     smooth_iterations: int = 20,
     end_reach: float = 0.75,
+    thickness_smoothing: float = 2.0,
     progress: ProgressFn | None = None,
 ) -> Skeleton:
     """Extract a curve skeleton (end points, joints, connection points, linkages).
@@ -425,6 +426,8 @@ def extract_skeleton(
         than from the single far source that found the end points.
     smooth_iterations : int
         Laplacian smoothing passes over each linkage chain (half-band spacing).
+    thickness_smoothing : float
+        Width of the Gaussian smoothing of each linkage, in local inscribed radii (``0``: off).
     end_reach : float
         How far an end point moves from its last level-set centroid towards the limb's tip
         vertex (0 = stay, 1 = on the surface).
@@ -572,6 +575,9 @@ def extract_skeleton(
         # low-pass over the resampled chain (the snake's internal energy) removes that ripple
         # and keeps bends longer than a few bands.
         link_pts.append(_smooth(_resample(pts, spacing), smooth_iterations))
+    if thickness_smoothing > 0:
+        surf_tree = cKDTree(v[body_idx])
+        link_pts = [_thick_smooth(p, surf_tree, thickness_smoothing) for p in link_pts]
     link_pts = [_centre_chain(p, v[body_idx], band) for p in link_pts]
     link_pts, n_moved = _keep_inside_smooth(link_pts, v[body_idx], prep.normals[body_idx], diag)
     # Nodes sit on the chains' ends: an end/joint is the mean of its chains' endpoints.
@@ -1036,6 +1042,26 @@ def _centre_chain(points: FloatArray, surface: FloatArray, band: float) -> Float
         if np.linalg.norm(off) < 0.5 * r:
             p[i] = q + 0.5 * off
     return _smooth(p, 2)
+
+
+def _thick_smooth(points: FloatArray, tree: cKDTree, factor: float) -> FloatArray:
+    """Gaussian smoothing along the chain with a width set by the local thickness.
+
+    Where fronts of the level sets meet inside a thick body the centroid chain wanders by up
+    to the body's radius; a kernel of ``factor`` times the inscribed radius removes that and
+    leaves a thin limb's bends (small radius, small kernel) as they are.
+    """
+    m = points.shape[0]
+    if m < 4:
+        return points
+    r, _ = tree.query(points)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    sigma = np.maximum(factor * r, 1e-12)
+    w = np.exp(-0.5 * ((s[:, None] - s[None, :]) / sigma[:, None]) ** 2)
+    sm = (w @ points) / w.sum(axis=1, keepdims=True)
+    # fade out near the ends, where the kernel is one-sided and would pull them inwards
+    alpha = np.clip(np.minimum(s, s[-1] - s) / (2.0 * sigma), 0.0, 1.0)[:, None]
+    return points + alpha * (sm - points)
 
 
 def _keep_inside(
