@@ -20,6 +20,7 @@ from geometry.types import BoolArray, FloatArray, IntArray
 from geometry.validate import (
     ZERO_AREA_RELATIVE,
     EdgeTopology,
+    duplicate_faces,
     duplicate_vertex_map,
     edge_topology,
     face_areas,
@@ -125,7 +126,15 @@ def repair_mesh(
     """
     n0 = mesh.n_vertices
     vertices = mesh.vertices
-    faces = mesh.faces.copy()
+    faces = mesh.faces
+    cached: list[tuple[IntArray, EdgeTopology]] = []
+
+    def topo_of(f: IntArray) -> EdgeTopology:
+        # each step replaces ``faces`` when it changes it, so identity tells a stale topology
+        # (the cache holds the array itself, so its identity cannot be reused meanwhile)
+        if not cached or cached[0][0] is not f:
+            cached[:] = [(f, edge_topology(f, vertices.shape[0]))]
+        return cached[0][1]
     records: list[RepairRecord] = []
     # representative of each original vertex (itself unless welded)
     rep = np.arange(n0, dtype=np.int64)
@@ -133,7 +142,8 @@ def repair_mesh(
     if weld and n0:
         # only vertices on open edges (seams) or in no face: welding vertices inside a closed
         # surface never closes anything and makes non-manifold edges where parts touch
-        rep = duplicate_vertex_map(vertices, weldable_vertices(mesh), tolerance=weld_tolerance)
+        rep = duplicate_vertex_map(vertices, weldable_vertices(mesh, topo_of(faces)),
+                                   tolerance=weld_tolerance)
         n_welded = int((rep != np.arange(n0)).sum())
         if n_welded:
             faces = rep[faces]
@@ -154,7 +164,7 @@ def repair_mesh(
                 "(zero area or a repeated vertex)"))
 
     if drop_duplicate_faces and faces.shape[0]:
-        dup = _duplicate_faces(faces)
+        dup = duplicate_faces(faces)
         k = int(dup.sum())
         if k:
             faces = faces[~dup]
@@ -183,12 +193,13 @@ def repair_mesh(
 
     flipped = np.zeros(faces.shape[0], dtype=bool)
     if orient and faces.shape[0]:
-        flipped ^= _consistent_flips(faces, vertices.shape[0])
+        flipped ^= _consistent_flips(faces, topo_of(faces))
         faces = _apply_flips(faces, flipped)
     n_before_fill = faces.shape[0]
 
     if fill_holes_max_edges > 0 and faces.shape[0]:
-        new_vertices, new_faces = _fill_holes(vertices, faces, fill_holes_max_edges)
+        new_vertices, new_faces = _fill_holes(vertices, faces, fill_holes_max_edges,
+                                              topo_of(faces))
         if new_faces.shape[0]:
             vertices = np.concatenate([vertices, new_vertices])
             holes = _count_loops(new_faces, vertices.shape[0])
@@ -199,12 +210,12 @@ def repair_mesh(
                 f"filled {_plural(holes, 'hole', 'holes')} with "
                 f"{_plural(new_faces.shape[0], 'new face', 'new faces')}"))
             if orient:
-                more = _consistent_flips(faces, vertices.shape[0])
+                more = _consistent_flips(faces, topo_of(faces))
                 faces = _apply_flips(faces, more)
                 flipped ^= more
 
     if orient and faces.shape[0]:
-        outward = _outward_flips(vertices, faces)
+        outward = _outward_flips(vertices, faces, topo_of(faces))
         faces = _apply_flips(faces, outward)
         flipped ^= outward
         # count input faces only: filled faces are new, whatever their final orientation
@@ -264,19 +275,6 @@ def _degenerate(vertices: FloatArray, faces: IntArray, diag: float) -> BoolArray
     return repeated | ~(area > ZERO_AREA_RELATIVE * diag * diag)
 
 
-def _duplicate_faces(faces: IntArray) -> BoolArray:
-    """Faces using the same vertex set as an earlier face."""
-    s = np.sort(faces, axis=1)
-    order = np.lexsort(s.T[::-1])
-    ss = s[order]
-    same = np.zeros(order.size, dtype=bool)
-    same[1:] = np.all(ss[1:] == ss[:-1], axis=1)
-    # within a group of equal faces (stable order) all but the first are duplicates
-    dup = np.zeros(faces.shape[0], dtype=bool)
-    dup[order[same]] = True
-    return dup
-
-
 def _apply_flips(faces: IntArray, flip: BoolArray) -> IntArray:
     if not flip.any():
         return faces
@@ -285,7 +283,7 @@ def _apply_flips(faces: IntArray, flip: BoolArray) -> IntArray:
     return out
 
 
-def _consistent_flips(faces: IntArray, n_vertices: int) -> BoolArray:
+def _consistent_flips(faces: IntArray, topo: EdgeTopology) -> BoolArray:
     """Faces to flip so every edge-connected part is consistently oriented.
 
     A spanning forest of the face graph over two-face edges fixes each face's flip relative to
@@ -294,11 +292,10 @@ def _consistent_flips(faces: IntArray, n_vertices: int) -> BoolArray:
     rather than the many.
     """
     m = faces.shape[0]
-    topo = edge_topology(faces, n_vertices)
     two = topo.edge_count[topo.he_edge] == 2
     i = np.flatnonzero(two[:-1] & (topo.he_edge[1:] == topo.he_edge[:-1]))
-    if i.size == 0:
-        return np.zeros(m, dtype=bool)
+    if i.size == 0 or not (topo.he_from[i] == topo.he_from[i + 1]).any():
+        return np.zeros(m, dtype=bool)  # already consistent: nothing to propagate
     fa, fb = topo.he_face[i], topo.he_face[i + 1]
     # same direction along the shared edge -> the two faces disagree
     rel = (topo.he_from[i] == topo.he_from[i + 1]).astype(np.int8) + 1  # 1 agree, 2 disagree
@@ -342,10 +339,9 @@ def _consistent_flips(faces: IntArray, n_vertices: int) -> BoolArray:
     return flip
 
 
-def _outward_flips(vertices: FloatArray, faces: IntArray) -> BoolArray:
+def _outward_flips(vertices: FloatArray, faces: IntArray, topo: EdgeTopology) -> BoolArray:
     """Faces of closed edge-connected parts with negative signed volume (all their faces)."""
     m = faces.shape[0]
-    topo = edge_topology(faces, vertices.shape[0])
     two = topo.edge_count[topo.he_edge] == 2
     i = np.flatnonzero(two[:-1] & (topo.he_edge[1:] == topo.he_edge[:-1]))
     fa, fb = topo.he_face[i], topo.he_face[i + 1]
@@ -376,7 +372,7 @@ def _count_loops(faces: IntArray, n_vertices: int) -> int:
 
 
 def _fill_holes(
-    vertices: FloatArray, faces: IntArray, max_edges: int
+    vertices: FloatArray, faces: IntArray, max_edges: int, topo: EdgeTopology
 ) -> tuple[FloatArray, IntArray]:
     """New vertices and faces closing boundary loops of at most ``max_edges`` edges.
 
@@ -384,7 +380,6 @@ def _fill_holes(
     applies; it refuses meshes with non-manifold edges, so there each simple loop is closed by a
     fan around its centroid (one new vertex per hole).
     """
-    topo = edge_topology(faces, vertices.shape[0])
     none = (np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64))
     if not (topo.edge_count == 1).any():
         return none

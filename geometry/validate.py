@@ -20,6 +20,7 @@ from geometry.types import BoolArray, FloatArray, IntArray
 __all__ = [
     "EdgeTopology",
     "ValidationReport",
+    "duplicate_faces",
     "duplicate_vertex_map",
     "edge_topology",
     "validate_mesh",
@@ -398,6 +399,36 @@ def weldable_vertices(mesh: TriMesh, topo: EdgeTopology | None = None) -> BoolAr
     return out
 
 
+def duplicate_faces(faces: IntArray) -> BoolArray:
+    """Faces that use the same three vertices as an earlier face (either orientation), ``(m,)``.
+
+    References
+    ----------
+    Chen et al. 2009, section III (input mesh preparation).
+    """
+    m = faces.shape[0]
+    dup = np.zeros(m, dtype=bool)
+    if m < 2:
+        return dup
+    s = np.sort(faces, axis=1)
+    top = int(s[:, 2].max()) + 1
+    if top < 2**21:
+        # one int64 key per face sorts several times faster than a 3-column lexsort
+        key = (s[:, 0] * top + s[:, 1]) * top + s[:, 2]
+        order = np.argsort(key, kind="stable")
+        k = key[order]
+        same = np.zeros(m, dtype=bool)
+        same[1:] = k[1:] == k[:-1]
+    else:
+        order = np.lexsort(s.T[::-1])
+        ss = s[order]
+        same = np.zeros(m, dtype=bool)
+        same[1:] = np.all(ss[1:] == ss[:-1], axis=1)
+    # stable order: within a group of equal faces all but the first are duplicates
+    dup[order[same]] = True
+    return dup
+
+
 def _count_row_duplicates(rows: np.ndarray) -> int:
     if rows.shape[0] < 2:
         return 0
@@ -476,7 +507,7 @@ def validate_mesh(mesh: TriMesh) -> ValidationReport:
         vols = signed_volumes(v, f, center) if m else np.zeros(0)
     zero = ~(areas > ZERO_AREA_RELATIVE * diag * diag)
     n_degenerate = int((repeated | zero).sum())
-    n_dup_faces = _count_row_duplicates(np.sort(f, axis=1))
+    n_dup_faces = int(duplicate_faces(f).sum())
     n_dup_vertices = _count_row_duplicates(vf)
 
     topo = edge_topology(f, n)
