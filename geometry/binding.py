@@ -84,37 +84,45 @@ from geometry.types import BoolArray, FloatArray, IntArray, ProgressFn
 logger = logging.getLogger(__name__)
 
 METHODS = ("domain", "heat")
-#: A face is covered by a bone within this many ball radii beyond the ball.
+
+# Domain binding.  The values were set on the six GT rigs (tests/bench/bench_binding.py).
+#: A vertex is covered by a bone within this many ball radii beyond the ball.
 COVER_MARGIN = 0.35
 #: Normalized geodesic search radius of the topology term (in ball radii).
 TOPOLOGY_LIMIT = 4.0
 #: λ of E = C_topology + λ C_geometry.
 GEOMETRY_WEIGHT = 1.0
-#: Half-width of the blend band across a joint, in ball radii at the joint.
+#: Half-width of the blend band across a joint, in ball radii at the joint ...
 BLEND_WIDTH = 2.0
-#: A joint farther than this many bbox diagonals outside the mesh's box is a misplaced rig.
-OUTSIDE_LIMIT = 0.25
-#: Pinocchio's c in H = c / d^2: larger gives more local (sharper) weights.
-HEAT_SHARPNESS = 3.0
 #: ... capped at this fraction of the shorter of the two bones.
 BLEND_CAP = 1.0
-#: Surface smoothing steps after the joint blend of the domain method.
+#: Surface smoothing steps after the joint blend.
 SMOOTH_STEPS = 1
+
+# Bone heat.
+#: Pinocchio's c in H = c / d^2: larger gives more local (sharper) weights.
+HEAT_SHARPNESS = 3.0
 #: Bones solved together in one heat solve are at least this many joint-tree hops apart
-#: (0: one solve per bone, exact but several times slower at 100k vertices).
+#: (0: one solve per bone, exact but about three times slower).
 HEAT_GROUP_SEPARATION = 6
 #: ... and at least this many limb radii apart in space (bone to bone).
 HEAT_GROUP_RADII = 8.0
-#: Nearest bones looked at per vertex (visibility uses the first 3; the heat-group attribution
-#: all of them).
+#: Nearest bones looked at per vertex (visibility tries the first 3; the heat-group
+#: attribution looks at all of them).
 ATTRIBUTION_CANDIDATES = 4
-#: Precision of the heat factorization and solves (weights need no more than float32 gives).
+#: Precision of the heat factorization and solves (float32 was not faster here).
 HEAT_DTYPE = np.float64
-#: A bone this many times nearer than the next skips the inside-sample visibility test.
+
+# Both.
+#: A joint farther than this many bbox diagonals outside the mesh's box is a misplaced rig.
+OUTSIDE_LIMIT = 0.25
+#: Another limb's bone within this factor of a candidate's distance makes the visibility
+#: test sample the segment (see _visible).
 CLEAR_RATIO = 2.5
 #: Soft threshold of the final weights, as a fraction of each vertex's largest weight.
 RELATIVE_FLOOR = 0.02
-#: Weights below this are dropped before pruning to max_influences.
+#: Weights below this are dropped (weights are O(1); in the final pruning, relative to the
+#: vertex's largest).
 WEIGHT_FLOOR = 1e-4
 
 
