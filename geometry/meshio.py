@@ -316,15 +316,37 @@ def _line_bounds(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return starts, ends
 
 
-def _tokens(buf: np.ndarray, n_lines: int) -> tuple[list[bytes], np.ndarray]:
-    """Whitespace tokens of ``buf`` (lines ending in ``\\n``) and the token count of each line."""
+def _token_counts(buf: np.ndarray, n_lines: int) -> np.ndarray:
+    """Number of whitespace-separated tokens on each line of ``buf`` (lines end in ``\\n``)."""
     ws = (buf == 32) | (buf == 10)
     start = ~ws
     start[1:] &= ws[:-1]
     nl = buf == 10
     line_of = np.cumsum(nl) - nl
-    counts = np.bincount(line_of[start], minlength=n_lines)[:n_lines]
-    return buf.tobytes().split(), counts
+    return np.bincount(line_of[start], minlength=n_lines)[:n_lines]
+
+
+def _tokens(buf: np.ndarray, n_lines: int) -> tuple[list[bytes], np.ndarray]:
+    """Whitespace tokens of ``buf`` (lines ending in ``\\n``) and the token count of each line."""
+    return buf.tobytes().split(), _token_counts(buf, n_lines)
+
+
+def _numbers(text: bytes, dtype: type, expected: int, what: str, where: Any) -> np.ndarray:
+    """All whitespace-separated numbers of ``text`` (``expected`` of them), parsed in C.
+
+    ``np.fromstring`` is several times faster than converting a token list; on any mismatch the
+    token list is parsed instead, which names the first bad token.
+    """
+    if expected == 0:
+        return np.zeros(0, dtype=dtype)
+    try:
+        out = np.fromstring(text, dtype=dtype, sep=" ")
+        if out.size == expected:
+            return out
+    except ValueError:
+        pass
+    tokens = text.split()
+    return _to_float(tokens, what, where) if dtype is np.float64 else _to_int(tokens, what, where)
 
 
 def _to_float(tokens: list[bytes], what: str, where: Any) -> FloatArray:
@@ -405,7 +427,7 @@ def _parse_obj(data: bytes) -> tuple[FloatArray, IntArray]:
     work = buf.copy()
     work[starts[is_v | is_f]] = 32
     vbuf = work[np.repeat(is_v, lengths)]
-    vtok, vcount = _tokens(vbuf, n_v_lines)
+    vcount = _token_counts(vbuf, n_v_lines)
     v_line_no = line_no[is_v]
     short = np.flatnonzero(vcount < 3)
     if short.size:
@@ -416,7 +438,8 @@ def _parse_obj(data: bytes) -> tuple[FloatArray, IntArray]:
         )
     v_first = np.cumsum(vcount) - vcount
     tok_line_v = np.repeat(v_line_no, vcount)
-    vals = _to_float(vtok, "vertex coordinate", lambda i: f"line {tok_line_v[i]}")
+    vals = _numbers(vbuf.tobytes(), np.float64, int(vcount.sum()), "vertex coordinate",
+                    lambda i: f"line {tok_line_v[i]}")
     if (vcount == 3).all():
         vertices = vals.reshape(-1, 3)
     else:
@@ -426,7 +449,7 @@ def _parse_obj(data: bytes) -> tuple[FloatArray, IntArray]:
     fbuf = work[np.repeat(is_f, lengths)].tobytes()
     fbuf = re.sub(rb"/[^ \n]*", b"", fbuf)
     farr = np.frombuffer(fbuf, dtype=np.uint8)
-    ftok, fcount = _tokens(farr, n_f_lines)
+    fcount = _token_counts(farr, n_f_lines)
     f_line_no = line_no[is_f]
     short = np.flatnonzero(fcount < 3)
     if short.size:
@@ -436,7 +459,8 @@ def _parse_obj(data: bytes) -> tuple[FloatArray, IntArray]:
             "the file is damaged or truncated"
         )
     tok_line_f = np.repeat(f_line_no, fcount)
-    raw = _to_int(ftok, "vertex index", lambda i: f"line {tok_line_f[i]}")
+    raw = _numbers(fbuf, np.int64, int(fcount.sum()), "vertex index",
+                   lambda i: f"line {tok_line_f[i]}")
     n_vertices = vertices.shape[0]
     # OBJ spec: a negative index counts back from the last vertex defined *before* the face
     v_before = np.cumsum(is_v)[is_f]
