@@ -14,6 +14,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
 from geometry.types import BoolArray, FloatArray, IntArray
 
@@ -476,6 +477,11 @@ def validate_mesh(mesh: TriMesh) -> ValidationReport:
     -------
     ValidationReport
 
+    Raises
+    ------
+    GeometryError
+        If a face refers to a vertex the mesh does not have.
+
     Notes
     -----
     Runs in O(m log m) with numpy sorts and ``scipy.sparse.csgraph`` (about 0.2 s at 100k faces).
@@ -487,6 +493,11 @@ def validate_mesh(mesh: TriMesh) -> ValidationReport:
     v = mesh.vertices
     f = mesh.faces
     n, m = mesh.n_vertices, mesh.n_faces
+    if m and (f.min() < 0 or f.max() >= n):
+        raise GeometryError(
+            f"the mesh's faces refer to vertex {int(f.max()) if f.max() >= n else int(f.min())} "
+            f"but it has {n} vertices; it cannot be validated"
+        )
     finite = np.isfinite(v).all(axis=1)
     n_nonfinite = int((~finite).sum())
     vf = v[finite]

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
 from geometry.meshio import load_mesh
 from geometry.validate import ValidationReport, validate_mesh
@@ -158,3 +159,8 @@ def test_named_facts_from_the_brief(shared_data):
     diplo = validate_mesh(load_mesh(shared_data / "meshes" / "diplodocus_cgal.obj"))
     assert diplo.n_duplicate_vertices == 2 and diplo.n_weldable_vertices == 0
     assert diplo.problems() == []  # coincident vertices inside a closed surface are harmless
+
+
+def test_out_of_range_faces_are_an_error_not_a_crash():
+    with pytest.raises(GeometryError, match="refer to vertex 8 but it has 8 vertices"):
+        validate_mesh(TriMesh(V, np.concatenate([F, [[0, 1, 8]]])))
