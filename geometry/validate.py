@@ -470,8 +470,8 @@ def validate_mesh(mesh: TriMesh) -> ValidationReport:
     Parameters
     ----------
     mesh : TriMesh
-        Any mesh; NaN coordinates and out-of-range-free faces are assumed (as :class:`TriMesh`
-        from :func:`geometry.meshio.load_mesh` guarantees), but NaN positions are counted.
+        Any mesh whose faces index its vertices; NaN/inf positions are counted (a mesh from
+        :func:`geometry.meshio.load_mesh` has none).
 
     Returns
     -------
