@@ -101,13 +101,16 @@ def _report(progress: ProgressFn | None, step: int, detail: str = "") -> None:
 
 
 def _unique_edges(faces: IntArray) -> IntArray:
+    """``(E, 2)`` unique undirected edges, sorted (a sort of int keys: faster than np.unique)."""
     e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    key = e[:, 0] * (int(e.max()) + 1 if e.size else 1) + e[:, 1]
-    order = np.argsort(key, kind="stable")
-    key = key[order]
+    if e.size == 0:
+        return e
+    mult = int(e.max()) + 1
+    key = np.sort(e[:, 0] * mult + e[:, 1])
     keep = np.ones(key.shape[0], dtype=bool)
     keep[1:] = key[1:] != key[:-1]
-    return e[order[keep]]
+    key = key[keep]
+    return np.stack([key // mult, key % mult], axis=1)
 
 
 def _check_fit(mesh: TriMesh) -> None:
@@ -159,10 +162,10 @@ def _refine(vertices: FloatArray, faces: IntArray, max_edge: float) -> tuple[Flo
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=vertices, face_matrix=faces.astype(np.int32)))
     # Midpoint subdivision keeps the input vertices first, in order (checked), so the welded
     # indices stay valid in the refined mesh.
-    for _ in range(6):
+    for _ in range(2):
         try:
             ms.meshing_surface_subdivision_midpoint(
-                iterations=1, threshold=pymeshlab.PureValue(max_edge), selected=False
+                iterations=4, threshold=pymeshlab.PureValue(max_edge), selected=False
             )
         except pymeshlab.PyMeshLabException:
             # Non-manifold input: split every face 1-to-4 instead (same vertex order rule).
@@ -578,7 +581,10 @@ def extract_skeleton(
     if thickness_smoothing > 0:
         surf_tree = cKDTree(v[body_idx])
         link_pts = [_thick_smooth(p, surf_tree, thickness_smoothing) for p in link_pts]
-    link_pts = [_centre_chain(p, v[body_idx], band) for p in link_pts]
+    # the centring needs the surface only at the chain's scale: a thinned copy is as good
+    stride = max(1, body_idx.size // 20_000)
+    thin = v[body_idx[::stride]]
+    link_pts = [_centre_chain(p, thin, band * max(1.0, np.sqrt(stride))) for p in link_pts]
     link_pts, n_moved = _keep_inside_smooth(link_pts, v[body_idx], prep.normals[body_idx], diag)
     # Nodes sit on the chains' ends: an end/joint is the mean of its chains' endpoints.
     node_pos = cen[node_ids].copy()
