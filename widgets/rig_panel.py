@@ -21,6 +21,7 @@ from PySide6.QtWidgets import (
     QLabel,
     QListWidget,
     QPushButton,
+    QScrollArea,
     QSlider,
     QSpinBox,
     QVBoxLayout,
@@ -57,7 +58,7 @@ class RigPanel(QDockWidget):
     def __init__(self, parent: QWidget | None = None) -> None:
         super().__init__("Rig", parent)
         self.setObjectName("RigDock")
-        body = QWidget(self)
+        body = QWidget()
         lay = QVBoxLayout(body)
         lay.setContentsMargins(6, 6, 6, 6)
 
@@ -125,7 +126,12 @@ class RigPanel(QDockWidget):
         self.reset_button.clicked.connect(self.reset_pose_requested)
         rot_form.addRow(self.reset_button)
         lay.addWidget(rot_box)
-        self.setWidget(body)
+        # in a scroll area, so the dock never forces a small window taller
+        scroll = QScrollArea(self)
+        scroll.setWidgetResizable(True)
+        scroll.setFrameShape(QScrollArea.Shape.NoFrame)
+        scroll.setWidget(body)
+        self.setWidget(scroll)
         self._joint = -1
         self.set_bones(())
 

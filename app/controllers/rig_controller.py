@@ -119,6 +119,9 @@ class RigController(QObject):
         self.view = SkeletonView(self.viewport)
         self.panel = RigPanel(window)
         window.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.panel)
+        # hidden until the rig stage is used (a restored layout may show it), so a window that
+        # only views a mesh keeps its whole width for the 3D view
+        self.panel.hide()
         self.worker: Worker | None = None
         self.selected_nodes: list[int] = []
         self.selected_link: int | None = None
@@ -258,6 +261,7 @@ class RigController(QObject):
                 self.status("The mesh changed during extraction; the skeleton was dropped")
                 return
             self.undo_stack.push(ExtractSkeletonCommand(self.document, skeleton))
+            self.panel.show()
             notes = "; ".join(skeleton.notes)
             self.status(skeleton_summary(skeleton) + (f" — {notes}" if notes else ""), 10000)
 
@@ -315,6 +319,7 @@ class RigController(QObject):
                 self.status("The mesh or skeleton changed during binding; the result was dropped")
                 return
             self.undo_stack.push(BindSkinCommand(self.document, rig, f"Bind skin ({method})"))
+            self.panel.show()
             msg = f"Bound {mesh.n_vertices:,} vertices to {rig.n_joints} joints ({method})"
             if notes:
                 msg += " — " + "; ".join(notes)
@@ -349,6 +354,7 @@ class RigController(QObject):
         finally:
             QApplication.restoreOverrideCursor()
         self.undo_stack.push(ImportRigCommand(self.document, path.resolve(), mesh, rig))
+        self.panel.show()
         self.status(f"Loaded {path.name} with its own rig: {rig.n_joints} joints, "
                     f"{mesh.n_vertices:,} weighted vertices", 10000)
         return True
@@ -719,6 +725,10 @@ class RigController(QObject):
         if self.act_edit.isChecked() and sk is not None and self._skeleton_shown():
             cam = self.viewport.camera_state()
             node = pick_point(sk.nodes, cam, (pos.x(), pos.y()))
+            if node is not None and event.modifiers() & Qt.KeyboardModifier.ShiftModifier:
+                self._press = None  # Shift+click adds the node to the selection (for Merge)
+                self.pick(pos.x(), pos.y(), add=True)
+                return True
             if node is not None:
                 self.start_drag(node)
                 return True
