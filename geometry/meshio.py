@@ -17,15 +17,17 @@ import re
 import struct
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from geometry.errors import DualPoseError, MeshReadError
 from geometry.mesh import TriMesh
-from geometry.repair import RepairRecord, repair_mesh
 from geometry.types import FloatArray, IntArray
-from geometry.validate import ValidationReport, validate_mesh
+
+if TYPE_CHECKING:  # imported where used: load_mesh alone needs no scipy
+    from geometry.repair import RepairRecord
+    from geometry.validate import ValidationReport
 
 logger = logging.getLogger(__name__)
 
@@ -189,6 +191,9 @@ def open_mesh(path: str | Path, *, repair: bool = True, **repair_options: Any) -
     ----------
     Input stage of Chen et al. 2009 (section III).
     """
+    from geometry.repair import repair_mesh
+    from geometry.validate import validate_mesh
+
     path = Path(path)
     mesh = load_mesh(path)
     report = validate_mesh(mesh)
