@@ -358,3 +358,32 @@ def test_rigged_gltf_opens_with_its_own_rig_and_poses(make_window, qtbot, shared
     assert rc.import_rigged(path)
     assert w.document.state.rig.n_joints == 49 and w.document.state.pose.equals(
         type(state.pose).identity(49))
+
+
+def test_binding_a_skeleton_outside_the_mesh_says_why(window, qtbot) -> None:
+    from app.commands.rig_commands import SetSkeletonCommand
+    from geometry.skeleton import Linkage, Skeleton
+
+    sk = _extracted(window, qtbot)
+    shift = np.array([0.0, 0.0, 10.0 * window.document.state.mesh.bbox_diagonal])
+    away = Skeleton(sk.nodes + shift, sk.kinds,
+                    tuple(Linkage(lk.start, lk.end, lk.points + shift) for lk in sk.linkages),
+                    sk.root, sk.vertex_linkage, sk.vertex_param)
+    window.undo_stack.push(SetSkeletonCommand(window.document, away, "Move skeleton away"))
+    before, count = window.document.state, window.undo_stack.count()
+    with qtbot.waitSignal(window.error_shown, timeout=30000) as sig:
+        worker = window.rig_controller.bind_skin()
+    assert _finish(qtbot, worker) == "failed"
+    assert "outside the mesh" in sig.args[0]
+    assert window.document.state is before and window.undo_stack.count() == count
+
+
+def test_binding_a_mesh_of_several_parts_says_what_was_done(make_window, qtbot,
+                                                             shared_data) -> None:
+    w = make_window()
+    assert w.open_file(shared_data / "meshes" / "m2m_fox.obj")
+    parts = int(w.document.state.report.n_components)
+    assert parts > 1
+    rig = _bound(w, qtbot)
+    assert rig is not None and rig.weights.shape[0] == w.document.state.mesh.n_vertices
+    assert f"{parts} separate parts" in w.statusBar().currentMessage()
