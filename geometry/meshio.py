@@ -605,7 +605,7 @@ def _parse_stl(data: bytes) -> tuple[FloatArray, IntArray]:
 
 def _parse_stl_ascii(data: bytes) -> tuple[FloatArray, IntArray]:
     text = _normalize_text(data, "STL")
-    coords = re.findall(rb"(?m)^vertex +(\S+) +(\S+) +(\S+) *$", text)
+    coords = re.findall(rb"(?m)^vertex +(\S+ +\S+ +\S+) *$", text)
     n_facets = len(re.findall(rb"(?m)^endfacet\b", text))
     if not coords:
         raise _Bad("an ASCII STL file with no 'vertex' lines: not a mesh")
@@ -616,8 +616,8 @@ def _parse_stl_ascii(data: bytes) -> tuple[FloatArray, IntArray]:
             "the ASCII STL file is incomplete (a facet without 3 vertices or no 'endsolid'): "
             "it is truncated or damaged; export it again"
         )
-    flat = [c for row in coords for c in row]
-    vals = _to_float(flat, "vertex coordinate", lambda i: f"vertex {i // 3 + 1}")
+    vals = _numbers(b" ".join(coords), np.float64, 3 * len(coords), "vertex coordinate",
+                    lambda i: f"vertex {i // 3 + 1}")
     return _weld_corners(vals.reshape(-1, 3))
 
 

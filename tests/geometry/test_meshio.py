@@ -293,6 +293,8 @@ BAD_FILES: list[tuple[str, str | bytes, str]] = [
     ("random.stl", RANDOM, "not an STL"),
     ("cut.stl", stl_binary(V, F)[:-30], "truncated"),
     ("cut_ascii.stl", stl_ascii(V, F)[:-60], "truncated"),
+    ("bad_number.stl", stl_ascii(V, F).replace("vertex 1.0 0.0 0.0", "vertex 1.0 O.0 0.0", 1),
+     "not a number"),
     ("cut.off", off_text(V, F)[:-20], "truncated"),
     ("out_of_range.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n", "refers to vertex"),
     ("nan.off", "OFF\n3 1 0\n0 0 0\n1 0 nan\n0 1 0\n3 0 1 2\n", "NaN"),
