@@ -17,8 +17,6 @@ from geometry.rignet import read_rignet
 from geometry.skin_metrics import ground_truth_bindable, influence_precision_recall
 from geometry.skinning import lbs_precompute, lbs_solve
 
-pytestmark = pytest.mark.shared_data
-
 
 def load_pair(shared_data, name: str) -> tuple[TriMesh, Rig]:
     mesh = load_mesh(shared_data / "meshes" / f"{name}.obj")
@@ -42,6 +40,7 @@ def assert_valid(w: sp.csr_array, n: int, n_joints: int, k: int = 4) -> None:
     assert np.diff(w.indptr).min() >= 1
 
 
+@pytest.mark.shared_data
 @pytest.mark.parametrize("method", ["domain", "heat"])
 def test_weights_are_valid_and_zero_weight_joints_stay_empty(human, method) -> None:
     mesh, rig, results = human
@@ -52,6 +51,7 @@ def test_weights_are_valid_and_zero_weight_joints_stay_empty(human, method) -> N
     assert results[method].filled_vertices == 0
 
 
+@pytest.mark.shared_data
 @pytest.mark.parametrize("method", ["domain", "heat"])
 def test_influences_match_the_artist_weights(human, method) -> None:
     _mesh, rig, results = human
@@ -68,6 +68,7 @@ def subtree(rig: Rig, j: int) -> np.ndarray:
     return inside
 
 
+@pytest.mark.shared_data
 @pytest.mark.parametrize("method", ["domain", "heat"])
 def test_bending_the_elbow_moves_the_forearm_rigidly_and_not_the_other_arm(human, method) -> None:
     mesh, rig, results = human
@@ -93,6 +94,7 @@ def test_bending_the_elbow_moves_the_forearm_rigidly_and_not_the_other_arm(human
     assert np.abs(moved[right] - mesh.vertices[right]).max() <= tol
 
 
+@pytest.mark.shared_data
 def test_binding_is_deterministic(shared_data) -> None:
     mesh, rig = load_pair(shared_data, "m2m_fox")
     mask = ground_truth_bindable(rig)
@@ -102,6 +104,7 @@ def test_binding_is_deterministic(shared_data) -> None:
         assert (a != b).nnz == 0
 
 
+@pytest.mark.shared_data
 def test_separate_parts_are_bound_and_reported(shared_data) -> None:
     mesh, rig = load_pair(shared_data, "m2m_fox")  # body plus two separate eyes
     for method in ("domain", "heat"):
@@ -110,12 +113,14 @@ def test_separate_parts_are_bound_and_reported(shared_data) -> None:
         assert any("3 separate parts" in note for note in res.notes)
 
 
+@pytest.mark.shared_data
 def test_max_influences_is_honoured(shared_data) -> None:
     mesh, rig = load_pair(shared_data, "m2m_fox")
     w = bind_skin(mesh, rig, method="heat", max_influences=2, bindable=ground_truth_bindable(rig))
     assert_valid(w, mesh.n_vertices, rig.n_joints, k=2)
 
 
+@pytest.mark.shared_data
 def test_grouped_heat_solves_agree_with_one_solve_per_bone(shared_data, monkeypatch) -> None:
     mesh, rig = load_pair(shared_data, "m2m_trex")
     mask = ground_truth_bindable(rig)
@@ -128,6 +133,7 @@ def test_grouped_heat_solves_agree_with_one_solve_per_bone(shared_data, monkeypa
     assert np.quantile(l1, 0.99) < 0.2
 
 
+@pytest.mark.shared_data
 def test_degenerate_triangles_and_loose_vertices_are_handled(shared_data) -> None:
     mesh, rig = load_pair(shared_data, "m2m_fox")
     v = np.vstack([mesh.vertices, mesh.vertices[:1]])  # one vertex used by no triangle
@@ -142,6 +148,7 @@ def test_degenerate_triangles_and_loose_vertices_are_handled(shared_data) -> Non
     assert any("1 vertices got no weight" in note for note in res.notes)
 
 
+@pytest.mark.shared_data
 def test_bad_input_gives_clear_errors(shared_data) -> None:
     mesh, rig = load_pair(shared_data, "m2m_fox")
     with pytest.raises(GeometryError, match="no skeleton"):
@@ -161,6 +168,7 @@ def test_bad_input_gives_clear_errors(shared_data) -> None:
         bind_skin(mesh, lone)
 
 
+@pytest.mark.shared_data
 def test_progress_reports_and_cancels(shared_data) -> None:
     mesh, rig = load_pair(shared_data, "m2m_fox")
     seen: list[float] = []
@@ -175,6 +183,7 @@ def test_progress_reports_and_cancels(shared_data) -> None:
         bind_skin(mesh, rig, method="heat", progress=cancel)
 
 
+@pytest.mark.shared_data
 def test_bones_from_an_extracted_skeleton_bind_and_pose(shared_data) -> None:
     from geometry.bones import build_bones
     from geometry.skeleton import extract_skeleton
@@ -200,6 +209,7 @@ def test_bones_from_an_extracted_skeleton_bind_and_pose(shared_data) -> None:
     assert moved[on_limb].max() > 1e-3 * mesh.bbox_diagonal
 
 
+@pytest.mark.shared_data
 def test_inward_facing_mesh_binds_like_the_outward_one(shared_data) -> None:
     mesh, rig = load_pair(shared_data, "m2m_trex")
     flipped = TriMesh(mesh.vertices, mesh.faces[:, ::-1].copy())
@@ -208,3 +218,100 @@ def test_inward_facing_mesh_binds_like_the_outward_one(shared_data) -> None:
         a = bind_skin(mesh, rig, method=method, bindable=mask)
         b = bind_skin(flipped, rig, method=method, bindable=mask)
         assert np.abs((a - b).toarray()).max() < 1e-9
+
+
+def tube(start, end, radius: float, n_around: int = 24, n_along: int = 30):
+    """A capped cylinder from ``start`` to ``end`` (faces outward)."""
+    start, end = np.asarray(start, float), np.asarray(end, float)
+    axis = end - start
+    length = np.linalg.norm(axis)
+    z = axis / length
+    x = np.cross(z, [0.0, 0.0, 1.0] if abs(z[2]) < 0.9 else [1.0, 0.0, 0.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    ang = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
+    s = np.linspace(0, 1, n_along)
+    ring = radius * (np.cos(ang)[:, None] * x + np.sin(ang)[:, None] * y)
+    v = (start + s[:, None, None] * axis + ring[None, :, :]).reshape(-1, 3)
+    v = np.vstack([v, start, end])
+    i, j = np.meshgrid(np.arange(n_along - 1), np.arange(n_around), indexing="ij")
+    a = i * n_around + j
+    b = i * n_around + (j + 1) % n_around
+    faces = [np.stack([a, b, b + n_around], -1), np.stack([a, b + n_around, a + n_around], -1)]
+    faces = np.concatenate([f.reshape(-1, 3) for f in faces])
+    bottom, top, last = len(v) - 2, len(v) - 1, (n_along - 1) * n_around
+    jj = np.arange(n_around)
+    caps = np.concatenate(
+        [
+            np.stack([np.full(n_around, bottom), (jj + 1) % n_around, jj], -1),
+            np.stack([np.full(n_around, top), last + jj, last + (jj + 1) % n_around], -1),
+        ]
+    )
+    faces = np.concatenate([faces, caps])
+    # Orient outward whatever the frame's handedness did.
+    vol = np.einsum("ij,ij->i", v[faces[:, 0]], np.cross(v[faces[:, 1]], v[faces[:, 2]])).sum()
+    return v, faces if vol > 0 else faces[:, ::-1]
+
+
+def two_arm_figure() -> tuple[TriMesh, Rig]:
+    """A torso tube and two arm tubes (three separate closed parts) with a 9-joint rig."""
+    parts = [
+        tube([0, 0, 0], [0, 0, 3], 0.5),
+        tube([0.5, 0, 2.5], [3.5, 0, 2.5], 0.2),
+        tube([-0.5, 0, 2.5], [-3.5, 0, 2.5], 0.2),
+    ]
+    verts, faces, offset = [], [], 0
+    for v, f in parts:
+        verts.append(v)
+        faces.append(f + offset)
+        offset += len(v)
+    names = (
+        "hips",
+        "chest",
+        "head",
+        "shoulder_l",
+        "elbow_l",
+        "wrist_l",
+        "shoulder_r",
+        "elbow_r",
+        "wrist_r",
+    )
+    parents = np.array([-1, 0, 1, 1, 3, 4, 1, 6, 7])
+    pos = np.array(
+        [
+            [0, 0, 0.2],
+            [0, 0, 2.5],
+            [0, 0, 3.0],
+            [0.3, 0, 2.5],
+            [2.0, 0, 2.5],
+            [3.4, 0, 2.5],
+            [-0.3, 0, 2.5],
+            [-2.0, 0, 2.5],
+            [-3.4, 0, 2.5],
+        ]
+    )
+    rig = Rig(names, parents, frames_from_positions(pos))
+    return TriMesh(np.vstack(verts), np.vstack(faces)), rig
+
+
+@pytest.mark.parametrize("method", ["domain", "heat"])
+def test_synthetic_figure_elbow_moves_the_forearm_rigidly(method) -> None:
+    mesh, rig = two_arm_figure()
+    res = bind_skin_result(mesh, rig, method=method)
+    w = res.weights
+    assert_valid(w, mesh.n_vertices, rig.n_joints)
+    assert any("3 separate parts" in note for note in res.notes)
+    elbow = rig.index("elbow_l")
+    q = Rotation.from_euler("y", 60, degrees=True).as_quat()
+    m = skinning_matrices(rig, Pose.identity(rig.n_joints).with_rotation(elbow, q))
+    moved = lbs_solve(lbs_precompute(mesh.vertices, w), m)
+    x = mesh.vertices[:, 0]
+    forearm = x > 2.0 + 0.6  # beyond the elbow by three arm radii
+    rigid = mesh.vertices[forearm] @ m[elbow, :3, :3].T + m[elbow, :3, 3]
+    tol = 1e-9 * mesh.bbox_diagonal
+    assert np.abs(moved[forearm] - rigid).max() <= tol
+    other = x < -0.5  # the right arm
+    assert np.abs(moved[other] - mesh.vertices[other]).max() <= tol
+    # The torso does not follow the left elbow either.
+    torso = np.abs(x) < 0.45
+    assert np.abs(moved[torso] - mesh.vertices[torso]).max() <= tol
