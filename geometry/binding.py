@@ -135,7 +135,8 @@ class BindResult:
     weights : (n, J) scipy.sparse.csr_array
     method : str
     timings : dict of str -> float
-        Seconds per step.
+        Seconds per step and ``"total"``; for bone heat also ``"solves"``, the number of
+        right-hand sides solved.
     notes : tuple of str
         What a user should know (separate parts bound by distance, vertices filled in ...).
     filled_vertices : int
