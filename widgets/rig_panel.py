@@ -28,10 +28,22 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
+from geometry.skeleton import NodeKind
+from widgets.skeleton_view import KIND_COLORS
+
 logger = logging.getLogger(__name__)
 
 #: binding methods offered (the geometry names and what the user reads)
 METHODS: tuple[tuple[str, str], ...] = (("domain", "Domain balls (paper)"), ("heat", "Bone heat"))
+
+
+def _legend_html() -> str:
+    parts = []
+    for kind in (NodeKind.END, NodeKind.JOINT, NodeKind.CONNECTION):
+        r, g, b = KIND_COLORS[int(kind)]
+        parts.append(f'<span style="color:#{r:02x}{g:02x}{b:02x}">&#9679;</span> '
+                     f"{kind.name.lower()}")
+    return "&nbsp;&nbsp;".join(parts)
 
 
 class RigPanel(QDockWidget):
@@ -68,6 +80,9 @@ class RigPanel(QDockWidget):
         self.skeleton_label = QLabel("No skeleton", body)
         self.skeleton_label.setWordWrap(True)
         lay.addWidget(self.skeleton_label)
+        self.legend_label = QLabel(_legend_html(), body)
+        self.legend_label.setToolTip("Node colours in the 3D view; the root is ringed in white")
+        lay.addWidget(self.legend_label)
 
         bind_box = QGroupBox("Skin binding", body)
         form = QFormLayout(bind_box)

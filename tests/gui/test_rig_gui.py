@@ -387,3 +387,47 @@ def test_binding_a_mesh_of_several_parts_says_what_was_done(make_window, qtbot,
     rig = _bound(w, qtbot)
     assert rig is not None and rig.weights.shape[0] == w.document.state.mesh.n_vertices
     assert f"{parts} separate parts" in w.statusBar().currentMessage()
+
+
+def test_panel_options_reach_the_binding_and_the_slider_gizmo_poses(window, qtbot) -> None:
+    _extracted(window, qtbot)
+    rc = window.rig_controller
+    rc.panel.bones_spin.setValue(2)
+    rc.panel.influences_spin.setValue(2)
+    rc.panel.bind_button.click()
+    assert _finish(qtbot, rc.worker) == "succeeded", rc.worker.error
+    state = window.document.state
+    rig = state.rig
+    for link in range(len(state.skeleton.linkages)):
+        chain = [n for n in rig.names if n.startswith(f"L{link}_")]
+        assert chain == [f"L{link}_0", f"L{link}_1"]
+    assert np.diff(rig.weights.indptr).max() <= 2
+    # the sliders set the selected joint's local rotation; a slider drag is one undo step
+    joint, _ = _arm_root_joint(state, +1.0)
+    rc.panel.bone_list.setCurrentRow(joint)
+    count = window.undo_stack.count()
+    for v in (10, 20, 40):
+        rc.panel.rotation_sliders[2].setValue(v)
+    assert window.undo_stack.count() == count + 1
+    q = window.document.state.pose.rotations[joint]
+    np.testing.assert_allclose(Rotation.from_quat(q).as_euler("xyz", degrees=True), [0, 0, 40],
+                               atol=1e-9)
+    assert np.abs(rc.shown_points - state.mesh.vertices).max() > 0.01
+    rc.panel.reset_button.click()
+    assert window.document.state.pose.equals(type(state.pose).identity(rig.n_joints))
+    assert [s.value() for s in rc.panel.rotation_sliders] == [0, 0, 0]
+
+
+def test_delete_key_in_the_view_deletes_the_selected_link(window, qtbot) -> None:
+    sk = _extracted(window, qtbot)
+    rc = window.rig_controller
+    rc.act_edit.setChecked(True)
+    rc.select_nodes([], 0, 0.5)
+    activate(qtbot, window)
+    window.viewport.setFocus()
+    settle(qtbot)
+    qtbot.keyClick(QApplication.focusWidget(), Qt.Key.Key_Delete)
+    assert len(window.document.state.skeleton.linkages) == len(sk.linkages) - 1
+    assert window.undo_stack.undoText() == "Delete link 0"
+    qtbot.keyClick(QApplication.focusWidget(), Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert window.document.state.skeleton is sk
