@@ -526,9 +526,7 @@ def _parse_off(data: bytes) -> tuple[FloatArray, IntArray]:
         raise _Bad(
             f"the file ends in the middle of a line ('{cut}'): it looks truncated; export it again"
         )
-    toks, counts = _tokens(body, n_lines)
-    counts = counts[: nv + nf]
-    toks = toks[: int(counts.sum())]
+    counts = _token_counts(body, n_lines)[: nv + nf]
     first = np.cumsum(counts) - counts
     vcount, fcount = counts[:nv], counts[nv:]
     short = np.flatnonzero(vcount < 3)
@@ -536,11 +534,17 @@ def _parse_off(data: bytes) -> tuple[FloatArray, IntArray]:
         raise _Bad(f"vertex {int(short[0]) + 1} has fewer than 3 coordinates; the file is damaged")
     tok_line = np.repeat(np.arange(1, nv + nf + 1) + 2, counts)
     nvt = int(vcount.sum())
-    vals = _to_float(toks[:nvt], "vertex coordinate", lambda i: f"line {tok_line[i]}")
+    split = int(starts[nv]) if nv < n_lines else body.size
+    stop = int(starts[nv + nf]) if nv + nf < n_lines else body.size
+    vals = _numbers(body[:split].tobytes(), np.float64, nvt, "vertex coordinate",
+                    lambda i: f"line {tok_line[i]}")
     vertices = vals[first[:nv, None] + np.arange(3)] if nv else np.zeros((0, 3))
     if nf == 0:
         return vertices, np.zeros((0, 3), dtype=np.int64)
-    ints = _to_int_or_float_tail(toks[nvt:], fcount)
+    # face lines may carry colour values (floats) after the indices: read all as floats
+    fvals = _numbers(body[split:stop].tobytes(), np.float64, int(fcount.sum()), "face value",
+                     lambda i: f"line {tok_line[nvt + i]}")
+    ints = np.where(fvals == np.round(fvals), fvals, -1).astype(np.int64)
     ffirst = first[nv:] - nvt
     k = ints[ffirst]
     bad = (k < 3) | (k + 1 > fcount)
@@ -552,23 +556,14 @@ def _parse_off(data: bytes) -> tuple[FloatArray, IntArray]:
     rel = np.arange(int(k.sum())) - np.repeat(np.cumsum(k) - k, k)
     flat = ints[np.repeat(ffirst + 1, k) + rel]
     faces = _fan(flat, np.cumsum(k) - k, k)
-    if faces.size and (faces.min() < 0 or faces.max() >= nv):
+    if faces.size and faces.min() < 0:
+        raise _Bad("a face index is negative or not a whole number; the file is damaged")
+    if faces.size and faces.max() >= nv:
         raise _Bad(
             f"a face refers to vertex {int(faces.max())} (0-based) but the file has {nv} "
             "vertices; the file is damaged"
         )
     return vertices, faces
-
-
-def _to_int_or_float_tail(tokens: list[bytes], counts: np.ndarray) -> IntArray:
-    """Integers of OFF face lines; colour values after the indices may be floats (then -1)."""
-    arr = np.array(tokens)
-    try:
-        return arr.astype(np.int64)
-    except (ValueError, OverflowError):
-        vals = np.array(tokens).astype(np.float64)
-        out = np.where(vals == np.round(vals), vals, -1).astype(np.int64)
-        return out
 
 
 # --------------------------------------------------------------------------------------------

@@ -297,6 +297,7 @@ BAD_FILES: list[tuple[str, str | bytes, str]] = [
      "not a number"),
     ("cut.off", off_text(V, F)[:-20], "truncated"),
     ("out_of_range.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n", "refers to vertex"),
+    ("fraction.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1.5 2\n", "not a whole number"),
     ("nan.off", "OFF\n3 1 0\n0 0 0\n1 0 nan\n0 1 0\n3 0 1 2\n", "NaN"),
     ("no_counts.off", "OFF\n", "count"),
     ("random.off", RANDOM, "binary data"),
