@@ -390,3 +390,23 @@ def skin_solve(data: LbsData | DqsData, matrices: FloatArray) -> FloatArray:
     if isinstance(data, DqsData):
         return dqs_solve(data, matrices)
     return lbs_solve(data, matrices)
+
+
+def joint_weight_field(weights: sp.csr_array, joint: int) -> FloatArray:
+    """``(n,)`` weight of one joint at every vertex (for a colour-mapped weight view)."""
+    w = sp.csr_array(weights)
+    if not 0 <= joint < w.shape[1]:
+        raise GeometryError(f"joint {joint} is outside the rig's {w.shape[1]} joints")
+    return np.asarray(w[:, [joint]].toarray()).ravel()
+
+
+def vertex_influences(weights: sp.csr_array, vertex: int) -> tuple[IntArray, FloatArray]:
+    """Joints ``(k,)`` and weights ``(k,)`` that move one vertex, largest first."""
+    w = sp.csr_array(weights)
+    if not 0 <= vertex < w.shape[0]:
+        raise GeometryError(f"vertex {vertex} is outside the mesh's {w.shape[0]} vertices")
+    lo, hi = w.indptr[vertex], w.indptr[vertex + 1]
+    joints = w.indices[lo:hi].astype(np.int64)
+    values = w.data[lo:hi].astype(np.float64)
+    order = np.lexsort((joints, -values))
+    return joints[order], values[order]

@@ -14,12 +14,14 @@ from geometry.rignet import read_rignet
 from geometry.skinning import (
     dqs_precompute,
     dqs_solve,
+    joint_weight_field,
     lbs_precompute,
     lbs_reference,
     lbs_solve,
     padded_influences,
     skin_precompute,
     skin_solve,
+    vertex_influences,
 )
 
 
@@ -43,6 +45,15 @@ def test_lbs_matches_the_loop_over_influences() -> None:
     w = random_weights(rng, 500, 7, 4)
     m = random_rigid(rng, 7)
     assert np.abs(lbs_solve(lbs_precompute(v, w), m) - lbs_reference(v, w, m)).max() < 1e-12
+
+
+def test_weight_view_helpers() -> None:
+    w = sp.csr_array(np.array([[0.2, 0.8, 0.0], [0.0, 0.0, 1.0]]))
+    assert joint_weight_field(w, 1).tolist() == [0.8, 0.0]
+    joints, values = vertex_influences(w, 0)
+    assert joints.tolist() == [1, 0] and values.tolist() == [0.8, 0.2]
+    with pytest.raises(GeometryError, match="outside"):
+        vertex_influences(w, 2)
 
 
 def test_padded_influences_sorted_largest_first() -> None:
