@@ -252,11 +252,34 @@ def fit_limb_curve(
         u = (u - u[0]) / (u[-1] - u[0])
     p = pts.shape[0]
     k = int(min(degree, p - 1))
+    auto = n_ctrl is None
     if n_ctrl is None:
         length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
         spacing = ctrl_spacing if ctrl_spacing and ctrl_spacing > 0 else length / 6.0
         n_ctrl = k + 1 + int(length // spacing) - 1 if length > spacing else k + 1
+        # a least-squares fit, not an interpolation: at most one control point per two data
+        # points, so jitter in the chain is smoothed rather than followed
+        n_ctrl = min(n_ctrl, max(k + 1, (p + 1) // 2))
     c = int(np.clip(n_ctrl, k + 1, p))
+    curve = _fit(pts, u, c, k)
+    if auto:
+        # Guard: a fit longer than the polyline (or leaving its bounding box) overshoots;
+        # fewer control points give a stiffer curve.
+        poly_len = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        slack = 0.05 * float(np.linalg.norm(hi - lo))
+        while c > k + 1:
+            q = curve(np.linspace(0.0, 1.0, 8 * c))
+            inside = np.all(q >= lo - slack) and np.all(q <= hi + slack)
+            if curve.length <= 1.1 * poly_len and inside:
+                break
+            c -= 1
+            curve = _fit(pts, u, c, k)
+    return curve
+
+
+def _fit(pts: FloatArray, u: FloatArray, c: int, k: int) -> LimbCurve:
+    p = pts.shape[0]
     # Averaging knot placement (NURBS Book eq. 9.69): every span holds data points, which is
     # the Schoenberg-Whitney condition make_lsq_spline needs.
     n_int = c - k - 1

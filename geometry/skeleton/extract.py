@@ -649,6 +649,8 @@ def extract_skeleton(
         )
     kinds = np.where(deg[node_ids] == 1, NodeKind.END, NodeKind.JOINT).astype(np.int64)
 
+    link_pts = [_clean_chain(p, spacing) for p in link_pts]
+
     # --- connection points at bends and along long straight limbs.
     _report(progress, 6)
     links: list[Linkage] = []
@@ -1068,6 +1070,33 @@ def _thick_smooth(points: FloatArray, tree: cKDTree, factor: float) -> FloatArra
     # fade out near the ends, where the kernel is one-sided and would pull them inwards
     alpha = np.clip(np.minimum(s, s[-1] - s) / (2.0 * sigma), 0.0, 1.0)[:, None]
     return points + alpha * (sm - points)
+
+
+def _clean_chain(points: FloatArray, spacing: float) -> FloatArray:
+    """Drop repeated points and spikes (a point where the chain turns back by more than
+    120 degrees), then resample evenly; the two ends stay where they are."""
+    p = points
+    for _ in range(8):
+        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        keep = np.ones(p.shape[0], dtype=bool)
+        keep[1:-1] = seg[:-1] > 1e-9 * max(float(seg.sum()), 1e-300)
+        p = p[keep]
+        if p.shape[0] < 3:
+            break
+        d = np.diff(p, axis=0)
+        d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+        cos = np.einsum("ij,ij->i", d[1:], d[:-1])
+        spikes = np.flatnonzero(cos < -0.5) + 1
+        if spikes.size == 0:
+            break
+        keep = np.ones(p.shape[0], dtype=bool)
+        keep[spikes[::2]] = False  # every other one: neighbouring spikes are one fold
+        p = p[keep]
+    if p.shape[0] < 2:
+        p = points[[0, -1]]
+    out = _smooth(_resample(p, spacing), 2)
+    out[0], out[-1] = points[0], points[-1]
+    return out
 
 
 def _keep_inside(

@@ -107,3 +107,18 @@ def test_limb_curves_follow_each_linkage() -> None:
     q = c(np.linspace(0, 1, 50))
     assert np.abs(q[:, 2] - q[:, 0] ** 2).max() < 2e-3  # on the parabola z = x^2
     assert np.abs(q[:, 1]).max() < 1e-12
+
+
+def test_default_fit_of_a_jittered_chain_with_repeats_does_not_overshoot() -> None:
+    rng = np.random.default_rng(3)
+    base = np.linspace([0, 0, 0], [1, 0, 0], 12)
+    pts = base + rng.normal(scale=0.03, size=base.shape)
+    pts = np.repeat(pts, 2, axis=0)[1:]  # every point twice (as a chain with pile-ups)
+    c = fit_limb_curve(pts)
+    poly = np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()
+    q = c.sample(200)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    slack = 0.05 * np.linalg.norm(hi - lo)
+    assert c.length <= 1.1 * poly
+    assert np.all(q >= lo - slack) and np.all(q <= hi + slack)
+    assert c.control_points.shape[0] <= 6  # a least-squares fit, not an interpolation
