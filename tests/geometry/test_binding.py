@@ -95,6 +95,23 @@ def test_bending_the_elbow_moves_the_forearm_rigidly_and_not_the_other_arm(human
 
 
 @pytest.mark.shared_data
+@pytest.mark.parametrize("method", ["domain", "heat"])
+def test_no_vertex_binds_across_to_the_wrong_limb(human, method) -> None:
+    _mesh, rig, results = human
+    w = results[method].weights.toarray()
+    gt = rig.weights.toarray()
+    # Left-leg vertices (wholly left leg in the artist skin) get nothing from the right leg.
+    left_leg = gt[:, subtree(rig, rig.index("thigh_l"))].sum(axis=1) > 1 - 1e-6
+    assert left_leg.sum() > 100
+    assert w[left_leg][:, subtree(rig, rig.index("thigh_r"))].sum() == 0
+    # Arm vertices get nothing from the torso.
+    arm = gt[:, subtree(rig, rig.index("upperarm_l"))].sum(axis=1) > 1 - 1e-6
+    torso = [rig.index(n) for n in ("pelvis", "spine_01", "spine_02", "spine_03")]
+    assert arm.sum() > 100
+    assert w[arm][:, torso].sum() == 0
+
+
+@pytest.mark.shared_data
 def test_binding_is_deterministic(shared_data) -> None:
     mesh, rig = load_pair(shared_data, "m2m_fox")
     mask = ground_truth_bindable(rig)
