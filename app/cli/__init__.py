@@ -35,13 +35,15 @@ def _configure_logging(verbose: bool) -> None:
     )
 
 
-def _subcommand_parser() -> argparse.ArgumentParser:
+def _subcommand_parser(command: str) -> argparse.ArgumentParser:
+    """The parser of one subcommand; only its module is imported (start-up stays quick)."""
     parser = argparse.ArgumentParser(prog="dualpose", description="DualPose command-line tools")
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module, help_text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
-        importlib.import_module(module).add_arguments(p)
+        if name == command:
+            importlib.import_module(module).add_arguments(p)
     return parser
 
 
@@ -66,7 +68,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args_list = list(sys.argv[1:] if argv is None else argv)
     first = next((a for a in args_list if not a.startswith("-")), None)
     if first in SUBCOMMANDS:
-        parser = _subcommand_parser()
+        parser = _subcommand_parser(first)
         args = parser.parse_args(args_list)
         _configure_logging(args.verbose)
         module = importlib.import_module(SUBCOMMANDS[args.command][0])
