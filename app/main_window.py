@@ -124,7 +124,8 @@ class MainWindow(QMainWindow):
             self.document, self.timeline_dock.timeline, self.undo_stack
         )
         self.sketch_controller = SketchController(
-            self.viewport.strokes, status=lambda m: self.statusBar().showMessage(m, 4000)
+            self.viewport.strokes, status=lambda m: self.statusBar().showMessage(m, 4000),
+            document=self.document, undo_stack=self.undo_stack, viewport=self.viewport,
         )
 
         self._make_actions()
@@ -219,6 +220,7 @@ class MainWindow(QMainWindow):
         m_mode = mb.addMenu("&Mode")
         m_mode.addAction(self.act_navigate)
         m_mode.addAction(self.act_sketch)
+        m_mode.addAction(self.sketch_controller.act_stretch)
         m_help = mb.addMenu("&Help")
         m_help.addAction(self.act_about)
         self.rebuild_recent_menu()
@@ -448,6 +450,7 @@ class MainWindow(QMainWindow):
         self._mode = mode
         (self.act_sketch if mode is Mode.SKETCH else self.act_navigate).setChecked(True)
         self.viewport.set_sketch_mode(mode is Mode.SKETCH)
+        self.sketch_controller.set_active(mode is Mode.SKETCH)
         self._update_mode_label()
         self.mode_changed.emit(mode.value)
 

@@ -147,8 +147,9 @@ def fit_chain_to_curve(
         The new limb curve, starting at (or near) ``chain[0]``.
     stretch : bool
         ``False`` (default): bone lengths are preserved — each joint goes to the first point of
-        the curve at its bone's length from the previous joint, and beyond the curve's end the
-        chain continues straight along the curve's last direction.  ``True``: the joints are
+        the curve at its bone's length from the previous joint; the first joint the curve cannot
+        reach points at the curve's end, and the chain continues straight from there (along
+        the curve's last direction when its end is too close to give one).  ``True``: the joints are
         spread along the curve at the same arc-length fractions as before, so the limb takes the
         curve's length.
 
@@ -180,6 +181,13 @@ def fit_chain_to_curve(
         if on_curve:
             hit = _advance_on_polyline(curve, seg, s_on, out[j - 1], float(length))
         if hit is None:
+            if on_curve:
+                # The first joint the curve cannot reach points at the curve's end: a pixel
+                # stroke's last segment is too short to give a direction (its end is not).
+                to_end = curve[-1] - out[j - 1]
+                reach = float(np.linalg.norm(to_end))
+                if reach > 0.25 * length:
+                    tail_dir = to_end / reach
             on_curve = False
             out[j] = out[j - 1] + tail_dir * length
         else:
@@ -266,6 +274,7 @@ def project_to_ground(points: FloatArray, *, up: FloatArray, height: float) -> F
 def reconstruct_from_shadow(
     view_curve: FloatArray, eye: FloatArray, shadow: FloatArray, *, up: FloatArray,
     parallel_direction: FloatArray | None = None,
+    along_rays: bool = False,
 ) -> FloatArray:
     """Rebuild a 3D curve from its view-plane image and a ground-plane shadow stroke.
 
@@ -285,6 +294,11 @@ def reconstruct_from_shadow(
         The ground plane's normal.
     parallel_direction : (3,) float64, optional
         View direction of a parallel-projection camera.
+    along_rays : bool
+        Refine each depth to where the shadow of the point's viewing ray crosses the shadow
+        stroke (the crossing nearest the arc-fraction estimate).  The view curve and its shadow
+        are foreshortened differently, so equal arc fractions are only a first guess; the
+        crossing is exact for a shadow drawn right.
 
     Returns
     -------
@@ -305,4 +319,256 @@ def reconstruct_from_shadow(
     shh = sh - np.outer(sh @ u, u)
     denom = np.einsum("ij,ij->i", dh, dh)
     t = np.where(denom > 1e-12, np.einsum("ij,ij->i", shh - ch, dh) / np.maximum(denom, 1e-12), 0)
+    if along_rays:
+        t = _ray_shadow_crossings(ch, dh, np.asarray(shadow, dtype=np.float64), u, t)
     return curve + dirs * t[:, None]
+
+
+def _ray_shadow_crossings(
+    ch: FloatArray, dh: FloatArray, shadow: FloatArray, u: FloatArray, guess: FloatArray
+) -> FloatArray:
+    """Ray parameters where the rays' ground lines ``ch + t dh`` cross the shadow polyline."""
+    e1 = np.cross(u, np.eye(3)[int(np.argmin(np.abs(u)))])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(u, e1)
+    basis = np.stack([e1, e2], axis=1)  # (3, 2)
+    o, d = ch @ basis, dh @ basis  # (p, 2)
+    sh = shadow @ basis
+    a, b = sh[:-1], sh[1:]  # (q, 2)
+    ab = b - a
+    # o + t d = a + s ab  ->  solve 2x2 per (point, segment) by Cramer's rule
+    det = d[:, None, 0] * (-ab[None, :, 1]) - d[:, None, 1] * (-ab[None, :, 0])
+    rhs = a[None] - o[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (rhs[..., 0] * (-ab[None, :, 1]) - rhs[..., 1] * (-ab[None, :, 0])) / det
+        s = (d[:, None, 0] * rhs[..., 1] - d[:, None, 1] * rhs[..., 0]) / det
+    ok = (np.abs(det) > 1e-12) & (s >= -1e-9) & (s <= 1 + 1e-9) & np.isfinite(t)
+    gap = np.where(ok, np.abs(t - guess[:, None]), np.inf)
+    j = np.argmin(gap, axis=1)
+    rows = np.arange(len(o))
+    has = np.isfinite(gap[rows, j])
+    return np.where(has, t[rows, j], guess)
+
+
+# -- limbs of a rig, picking on screen, whole-chain strokes ------------------------------------
+
+
+def limb_chains(parents: FloatArray) -> tuple[np.ndarray, ...]:
+    """The limbs of a joint hierarchy: maximal runs of joints with one child each.
+
+    A limb starts at a root or at a child of a branching joint and follows single children down
+    to a joint with no child or several (a hand, a chest).  The bone into a limb's first joint
+    belongs to its parent, so posing a limb never moves its siblings.  Runs of a single joint
+    are no limbs (nothing to draw along).
+
+    Parameters
+    ----------
+    parents : (J,) int
+        Parent of each joint, ``-1`` for a root; parents come before their children.
+
+    Returns
+    -------
+    tuple of (k,) int64 arrays, k >= 2
+        Joint indices of each limb, from its start to its tip, each the parent of the next.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-B: the user picks a limb (a skeleton linkage).
+    """
+    par = np.asarray(parents, dtype=np.int64)
+    n = par.shape[0]
+    counts = np.bincount(par[par >= 0], minlength=n)
+    children: list[list[int]] = [[] for _ in range(n)]
+    for j in range(n):
+        if par[j] >= 0:
+            children[int(par[j])].append(j)
+    starts = [j for j in range(n) if par[j] < 0 or counts[par[j]] >= 2]
+    limbs: list[np.ndarray] = []
+    for s in starts:
+        chain = [s]
+        while counts[chain[-1]] == 1:
+            chain.append(children[chain[-1]][0])
+        if len(chain) >= 2:
+            limbs.append(np.asarray(chain, dtype=np.int64))
+    return tuple(limbs)
+
+
+@dataclass(frozen=True)
+class ScreenPick:
+    """The polyline nearest a pixel and the snapped point on it.
+
+    Attributes
+    ----------
+    index : int
+        Which polyline.
+    segment : int
+        Its segment holding the snapped point (from point ``segment`` to ``segment + 1``).
+    t : float
+        Position of the snapped point on that segment, in [0, 1].
+    point : (2,) float64
+        The snapped point, in pixels.
+    distance : float
+        Pixels from the query to the snapped point.
+    """
+
+    index: int
+    segment: int
+    t: float
+    point: FloatArray
+    distance: float
+
+    @property
+    def nearest_vertex(self) -> int:
+        """The polyline point nearest the snapped point (along the segment)."""
+        return self.segment + int(self.t > 0.5)
+
+
+def pick_on_screen(
+    polylines: list[FloatArray] | tuple[FloatArray, ...],
+    pixel: FloatArray,
+    *,
+    radius: float = 12.0,
+) -> ScreenPick | None:
+    """Snap a pixel to the nearest of several screen polylines.
+
+    Parameters
+    ----------
+    polylines : sequence of (k, 2) float64
+        Projected limbs (NaN points, behind the eye, are skipped).
+    pixel : (2,) float64
+    radius : float
+        Farther than this (pixels) from every polyline: no pick.
+
+    Returns
+    -------
+    ScreenPick or None
+    """
+    p = np.asarray(pixel, dtype=np.float64).reshape(2)
+    best: ScreenPick | None = None
+    for k, line in enumerate(polylines):
+        pts = np.asarray(line, dtype=np.float64).reshape(-1, 2)
+        if pts.shape[0] < 2:
+            continue
+        a, b = pts[:-1], pts[1:]
+        ab = b - a
+        den = np.einsum("ij,ij->i", ab, ab)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(den > 0, den, 1.0), 0, 1)
+        q = a + t[:, None] * ab
+        d = np.linalg.norm(q - p, axis=1)
+        d[~np.isfinite(d)] = np.inf
+        i = int(np.argmin(d))
+        if d[i] <= radius and (best is None or d[i] < best.distance):
+            best = ScreenPick(k, i, float(t[i]), q[i].copy(), float(d[i]))
+    return best
+
+
+def _signed_angle(a: FloatArray, b: FloatArray, normal: FloatArray) -> float:
+    """Angle from ``a`` to ``b`` about ``normal`` (radians, in (-pi, pi])."""
+    return float(np.arctan2(np.cross(a, b) @ normal, a @ b))
+
+
+def _point_at_arc(curve: FloatArray, s: float) -> FloatArray:
+    arc = arc_parameters(curve)
+    s = float(np.clip(s, 0.0, arc[-1]))
+    return np.array([np.interp(s, arc, curve[:, k]) for k in range(curve.shape[1])])
+
+
+def _fitted_arc_end(curve: FloatArray, point: FloatArray) -> float:
+    """Arc length along ``curve`` of its point nearest ``point``."""
+    a, b = curve[:-1], curve[1:]
+    ab = b - a
+    den = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    t = np.clip(np.einsum("ij,ij->i", point - a, ab) / den, 0, 1)
+    d = np.linalg.norm(a + t[:, None] * ab - point, axis=1)
+    i = int(np.argmin(d))
+    return float(arc_parameters(curve)[i] + t[i] * np.sqrt(den[i]))
+
+
+def extend_chain(
+    chain: np.ndarray,
+    positions: FloatArray,
+    parents: np.ndarray,
+    limbs: tuple[np.ndarray, ...] | list[np.ndarray],
+    curve: FloatArray,
+    *,
+    normal: FloatArray,
+    margin: float = 0.3,
+    stretch: bool = False,
+) -> np.ndarray:
+    """Grow a chain into child limbs while a stroke runs on past its end (whole-chain strokes).
+
+    The chain is fitted to the curve; when more than ``margin`` of a child limb's length of
+    curve is left beyond the fitted tip, the child limb that best matches the rest of the
+    curve is appended — its turn from the chain's last bone closest to the curve's turn there
+    (both measured about ``normal``, the view direction) and its length closest to the curve
+    left — and so on (spine, then arm, then hand...).
+
+    Parameters
+    ----------
+    chain : (k,) int
+        Joints of the picked limb from the start joint to its tip.
+    positions : (J, 3) float64
+        Current world positions of all joints.
+    parents : (J,) int
+        Parent of each joint.
+    limbs : sequence of (m,) int
+        :func:`limb_chains` of the rig.
+    curve : (p, 3) float64
+        The stroke on the view plane, starting at (or near) ``positions[chain[0]]``.
+    normal : (3,) float64
+        View direction (the normal of the drawing plane).
+    margin : float
+        Fraction of a child limb's length the stroke must run past the tip to take it.
+    stretch : bool
+        Never grows a stretched chain (the stroke's length is then the limb's).
+
+    Returns
+    -------
+    (k',) int64, k' >= k
+        The chain, possibly continued through child limbs.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-B.
+    """
+    out = np.asarray(chain, dtype=np.int64)
+    pos = np.asarray(positions, dtype=np.float64)
+    crv = np.asarray(curve, dtype=np.float64)
+    if stretch or crv.shape[0] < 2 or out.size < 2:
+        return out
+    crv = crv - crv[0] + pos[out[0]]
+    nrm = np.asarray(normal, dtype=np.float64)
+    nrm = nrm / np.linalg.norm(nrm)
+    total = polyline_length(crv)
+    par = np.asarray(parents, dtype=np.int64)
+    while True:
+        kids = [lb for lb in limbs if par[lb[0]] == out[-1]]
+        if not kids:
+            return out
+        fitted = fit_chain_to_curve(pos[out], crv)
+        s_tip = _fitted_arc_end(crv, fitted[-1])
+        left = total - s_tip
+        last_old = pos[out[-1]] - pos[out[-2]]
+        last_new = fitted[-1] - fitted[-2]
+        best, best_err = None, np.inf
+        for kid in kids:
+            path = np.concatenate([pos[out[-1:]], pos[kid]])
+            chord = path[-1] - path[0]
+            length = polyline_length(path)
+            if length <= 0 or left < margin * length:
+                continue
+            ahead = _point_at_arc(crv, s_tip + min(left, length)) - fitted[-1]
+            want = _signed_angle(last_new, ahead, nrm)
+            have = _signed_angle(last_old, chord, nrm)
+            # The child meant is the one turning off the chain as the stroke does, and as long
+            # as the rest of the stroke: a raised arm turns less than the rest pose's, so the
+            # length keeps a spine-to-hand stroke off the neck.
+            turn_err = abs(float(np.angle(np.exp(1j * (want - have))))) / (np.pi / 2)
+            err = turn_err + min(abs(left - length) / length, 2.0)
+            if err < best_err:
+                best, best_err = kid, err
+        if best is None:
+            return out
+        out = np.concatenate([out, best])
+

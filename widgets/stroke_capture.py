@@ -56,11 +56,20 @@ class StrokeCapture(QWidget):
         ``camera`` the :class:`CameraState` at the stroke's start.
     stroke_cancelled()
         Esc during a stroke, or sketch mode left while drawing.
+    stroke_moved(points)
+        The stroke being drawn grew: all its points so far, ``(k, 2) float64``.
+    hover_moved(x, y)
+        The pointer moved with no button down (only with mouse tracking on).
+    stroke_clicked(x, y)
+        The left button went up too close to where it went down to be a stroke.
     """
 
     stroke_started = Signal()
     stroke_finished = Signal(object, object)
     stroke_cancelled = Signal()
+    stroke_moved = Signal(object)
+    hover_moved = Signal(float, float)
+    stroke_clicked = Signal(float, float)
 
     def __init__(self, camera_provider: Callable[[], CameraState], parent: QWidget) -> None:
         super().__init__(parent)
@@ -150,6 +159,10 @@ class StrokeCapture(QWidget):
             if (p.x(), p.y()) != self._points[-1]:
                 self._points.append((p.x(), p.y()))
                 self.update()
+                self.stroke_moved.emit(self.current_points())
+        elif self._active:
+            p = event.position()
+            self.hover_moved.emit(p.x(), p.y())
         event.accept()
 
     def mouseReleaseEvent(self, event: QMouseEvent) -> None:
@@ -168,6 +181,7 @@ class StrokeCapture(QWidget):
         if len(points) < 2 or length < MIN_STROKE_LENGTH or camera is None:
             logger.debug("click without drag (%.1f px): not a stroke", length)
             self.update()
+            self.stroke_clicked.emit(p.x(), p.y())
             return
         self._shown = points
         self.update()

@@ -1,17 +1,73 @@
-"""Strokes from the viewport: for now recorded and reported (what they do comes with posing)."""
+"""Sketch posing in the window: hover a limb, draw its new curve, then draw its shadow for depth.
+
+:class:`SketchController` listens to the viewport's :class:`widgets.stroke_capture.StrokeCapture`
+in sketch mode and turns strokes into :class:`app.commands.sketch_commands.SketchPoseCommand`:
+
+1. hovering highlights the limb (a run of the current pose's joints, :func:`limb_chains`) under
+   the cursor and snaps to the nearest point on it;
+2. pressing there picks the limb and its start joint (the limb's joint nearest the snap);
+3. dragging draws on the plane through the start joint parallel to the view plane; the
+   predicted limb (:func:`geometry.sketch.predict_chain`) and its end point are drawn live;
+   a stroke running on past the limb's tip continues into a child limb (whole-chain strokes);
+4. release lays the chain along the stroke (bone lengths kept, or the Stretch toggle) and pushes
+   one undo command; the skin follows through the rig stage's ``pose_changed`` handler (LBS);
+5. the limb's shadow on the ground appears; a stroke starting near it sets the depth
+   (:func:`geometry.sketch.reconstruct_from_shadow`) and merges into the same undo command.
+
+Esc cancels a stroke (and hides the shadow).  A stroke that starts on no limb, a click, a stroke
+that doubles back, or one that leaves the view says why in the status bar and changes nothing.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section III-B and Fig. 2.
+"""
 
 from __future__ import annotations
 
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from PySide6.QtCore import QEvent, QObject, Qt
+from PySide6.QtGui import QAction, QKeyEvent, QUndoStack
 
-from geometry.camera import CameraState
+from app.commands.sketch_commands import SketchPoseCommand, new_stroke_id
+from app.document.document import Document
+from geometry.bones import pose_from_chain_positions
+from geometry.camera import AXES, CameraState
+from geometry.errors import DualPoseError
+from geometry.rig import Pose, Rig, forward_kinematics
+from geometry.sketch import (
+    ScreenPick,
+    check_stroke,
+    extend_chain,
+    fit_chain_to_curve,
+    limb_chains,
+    pick_on_screen,
+    polyline_length,
+    predict_chain,
+    project_to_ground,
+    reconstruct_from_shadow,
+    resample_polyline,
+    smooth_polyline,
+)
+from geometry.types import FloatArray
+from widgets.sketch_overlay import NavigationPopup, SketchGuides
 from widgets.stroke_capture import StrokeCapture
 
+if TYPE_CHECKING:
+    from widgets.viewport import Viewport
+
 logger = logging.getLogger(__name__)
+
+#: pixels from a limb (or the shadow) within which the cursor snaps to it
+PICK_RADIUS = 14.0
+#: a stroke is resampled to about this many pixels per point before smoothing
+STROKE_SPACING_PX = 2.0
+#: never more points than this in a stroke curve (keeps a move under a millisecond)
+MAX_CURVE_POINTS = 400
 
 
 @dataclass(frozen=True)
@@ -22,26 +78,495 @@ class Stroke:
     camera: CameraState
 
 
-class SketchController:
-    """Receives ``stroke_finished``/``stroke_cancelled`` intents from a :class:`StrokeCapture`."""
+# -- pure steps (no widgets): also what the benchmark times ---------------------------------------
+def stroke_curve(
+    pixels: FloatArray, camera: CameraState, *, point: FloatArray, normal: FloatArray
+) -> FloatArray:
+    """A pixel stroke as a smooth 3D polyline on the plane through ``point`` normal to ``normal``.
+
+    Returns
+    -------
+    (p, 3) float64
+        Resampled about every :data:`STROKE_SPACING_PX` pixels and lightly smoothed (hand
+        jitter); points whose ray misses the plane are dropped.
+    """
+    px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+    n = int(np.clip(polyline_length(px) / STROKE_SPACING_PX, 2, MAX_CURVE_POINTS))
+    if px.shape[0] >= 2:
+        px = smooth_polyline(resample_polyline(px, n), iterations=2)
+    pts = camera.unproject_to_plane(px, point=point, normal=normal)
+    return pts[np.all(np.isfinite(pts), axis=1)]
+
+
+def joint_positions(rig: Rig, pose: Pose) -> FloatArray:
+    """``(J, 3)`` world positions of the joints in a pose."""
+    return forward_kinematics(rig, pose)[:, :3, 3]
+
+
+def chain_pose(
+    rig: Rig,
+    pose: Pose,
+    chain: np.ndarray,
+    curve: FloatArray,
+    *,
+    stretch: bool = False,
+) -> tuple[Pose, FloatArray]:
+    """The pose that lays ``chain`` along ``curve`` (and the chain's fitted joint positions)."""
+    pos = joint_positions(rig, pose)
+    fitted = fit_chain_to_curve(pos[chain], curve, stretch=stretch)
+    return pose_from_chain_positions(rig, chain, fitted, base_pose=pose), fitted
+
+
+@dataclass
+class _Drag:
+    """The stroke being drawn."""
+
+    depth: bool
+    camera: CameraState
+    chain: np.ndarray  # joints of the picked limb from the start joint (view strokes)
+    plane_point: FloatArray
+    plane_normal: FloatArray
+
+
+@dataclass
+class _Shadow:
+    """The last view-plane stroke, waiting for its ground stroke."""
+
+    stroke_id: int
+    chain: np.ndarray
+    view_curve: FloatArray  # (p, 3), starts at the chain's start joint
+    camera: CameraState
+    pose: Pose  # the pose that stroke (and any depth stroke since) made
+    pixels: np.ndarray  # the shadow on screen
+
+
+class SketchController(QObject):
+    """Receives the stroke overlay's intents; with a document and undo stack, poses the rig.
+
+    Parameters
+    ----------
+    capture : StrokeCapture
+        The viewport's stroke overlay.
+    status : callable, optional
+        Shows a status-bar message.
+    document, undo_stack : optional
+        Where poses go.  Without them strokes are only recorded (:attr:`strokes`).
+    viewport : Viewport, optional
+        Gives the up axis (ground plane) and takes the navigation pop-up's camera moves.
+    """
 
     def __init__(
-        self, capture: StrokeCapture, *, status: Callable[[str], None] | None = None
+        self,
+        capture: StrokeCapture,
+        *,
+        status: Callable[[str], None] | None = None,
+        document: Document | None = None,
+        undo_stack: QUndoStack | None = None,
+        viewport: Viewport | None = None,
     ) -> None:
+        super().__init__(capture)
         self.capture = capture
         self.strokes: list[Stroke] = []
         self._status = status or (lambda _msg: None)
+        self.document = document
+        self.undo_stack = undo_stack
+        self.viewport = viewport
+        self.guides = SketchGuides(capture)
+        self.navigation = NavigationPopup(capture)
+        self.navigation.move(8, 8)
+        self.navigation.setVisible(False)
+        self.navigation.rotate_requested.connect(self.orbit)
+        self.navigation.zoom_requested.connect(self.zoom)
+        self.act_stretch = QAction("S&tretch Limbs", capture, checkable=True)
+        self.act_stretch.setToolTip(
+            "Sketch: spread the limb over the whole stroke instead of keeping it to its length"
+        )
+        self.last_message = ""
+        self._drag: _Drag | None = None
+        self._shadow: _Shadow | None = None
+        self._hover: ScreenPick | None = None
+        self._limbs_key: object = None
+        self._limbs: tuple[np.ndarray, ...] = ()
+        self._pos_key: tuple[object, object] | None = None
+        self._pos: FloatArray | None = None
+        capture.setMouseTracking(True)
+        capture.installEventFilter(self)
+        capture.stroke_started.connect(self._on_started)
+        capture.stroke_moved.connect(self._on_moved)
         capture.stroke_finished.connect(self._on_finished)
         capture.stroke_cancelled.connect(self._on_cancelled)
+        capture.stroke_clicked.connect(self._on_clicked)
+        capture.hover_moved.connect(self._on_hover)
+        if document is not None:
+            document.pose_changed.connect(self._on_pose_changed)
+            document.rig_changed.connect(self.reset)
+            document.mesh_changed.connect(self.reset)
 
+    # -- public state ----------------------------------------------------------------------------
     @property
     def last_stroke(self) -> Stroke | None:
         return self.strokes[-1] if self.strokes else None
 
+    @property
+    def stretch(self) -> bool:
+        return self.act_stretch.isChecked()
+
+    @property
+    def shadow_pixels(self) -> np.ndarray | None:
+        """The limb's shadow on screen while a depth stroke may follow, else None."""
+        return None if self._shadow is None else self._shadow.pixels
+
+    @property
+    def limbs(self) -> tuple[np.ndarray, ...]:
+        """Joint chains of the rig's limbs (:func:`geometry.sketch.limb_chains`)."""
+        rig = self._rig()
+        if rig is None:
+            return ()
+        if self._limbs_key is not rig:
+            self._limbs_key, self._limbs = rig, limb_chains(rig.parents)
+        return self._limbs
+
+    def status(self, message: str) -> None:
+        self.last_message = message
+        self._status(message)
+
+    def reset(self) -> None:
+        """Forget the shadow and the guides (new rig or mesh, Esc)."""
+        self._drag = None
+        self._shadow = None
+        self._hover = None
+        self.guides.clear()
+
+    def set_active(self, active: bool) -> None:
+        """Sketch mode entered or left: the navigation pop-up shows only in sketch mode."""
+        self.navigation.setVisible(bool(active) and self.document is not None)
+        if not active:
+            self.reset()
+
+    # -- document helpers ------------------------------------------------------------------------
+    def _rig(self) -> Rig | None:
+        return None if self.document is None else self.document.state.rig
+
+    def _pose(self) -> Pose | None:
+        s = self.document.state if self.document is not None else None
+        if s is None or s.rig is None:
+            return None
+        if s.pose is None or s.pose.rotations.shape[0] != s.rig.n_joints:
+            return Pose.identity(s.rig.n_joints)
+        return s.pose
+
+    def _positions(self) -> FloatArray | None:
+        rig, pose = self._rig(), self._pose()
+        if rig is None or pose is None:
+            return None
+        if self._pos_key is None or self._pos_key[0] is not rig or self._pos_key[1] is not pose:
+            self._pos_key, self._pos = (rig, pose), joint_positions(rig, pose)
+        return self._pos
+
+    def _ground(self) -> tuple[FloatArray, float]:
+        """Up vector and height of the ground plane (the grid under the rest mesh)."""
+        axis = AXES[self.viewport.up_axis] if self.viewport is not None else 1
+        up = np.zeros(3)
+        up[axis] = 1.0
+        mesh = self.document.state.mesh if self.document is not None else None
+        height = float(mesh.vertices[:, axis].min()) if mesh is not None else 0.0
+        return up, height
+
+    def _camera(self) -> CameraState:
+        if self.viewport is not None:
+            return self.viewport.camera_state()
+        return self.capture._camera_provider()
+
+    def _limb_pixels(self, camera: CameraState) -> list[np.ndarray]:
+        pos = self._positions()
+        if pos is None:
+            return []
+        return [camera.project(pos[limb]) for limb in self.limbs]
+
+    def _ready(self) -> bool:
+        if self.document is None or self.undo_stack is None:
+            return False
+        if self._rig() is None:
+            self.status(
+                "Sketching poses a rig: bind the skin (Rig > Bind Skin) or import a rigged "
+                "character first."
+            )
+            return False
+        return True
+
+    # -- hover -----------------------------------------------------------------------------------
+    def _on_hover(self, x: float, y: float) -> None:
+        if self.document is None or self._rig() is None or self._drag is not None:
+            return
+        camera = self._camera()
+        p = np.array([x, y])
+        if self._near_shadow(p):
+            self._hover = None
+            self.guides.clear("highlight")
+            self.guides.set_markers(snap=self._snap_to(self._shadow.pixels, p))
+            return
+        lines = self._limb_pixels(camera)
+        pick = pick_on_screen(lines, p, radius=PICK_RADIUS)
+        self._hover = pick
+        if pick is None:
+            self.guides.clear("highlight")
+            self.guides.set_markers()
+        else:
+            self.guides.set_line("highlight", lines[pick.index])
+            self.guides.set_markers(snap=pick.point)
+
+    def _near_shadow(self, p: np.ndarray) -> bool:
+        if self._shadow is None:
+            return False
+        pick = pick_on_screen([self._shadow.pixels], p, radius=PICK_RADIUS)
+        return pick is not None
+
+    @staticmethod
+    def _snap_to(line: np.ndarray, p: np.ndarray) -> np.ndarray | None:
+        pick = pick_on_screen([line], p, radius=np.inf)
+        return None if pick is None else pick.point
+
+    # -- strokes ---------------------------------------------------------------------------------
+    def _on_started(self) -> None:
+        self._drag = None
+        if not self._ready():
+            return
+        pts = self.capture.current_points()
+        if len(pts) == 0:
+            return
+        p = pts[0]
+        camera = self._camera()
+        _, _, forward = camera.frame()
+        if self._near_shadow(p):
+            up, height = self._ground()
+            self._drag = _Drag(True, camera, self._shadow.chain, up * height, up)
+            self.guides.clear("highlight")
+            return
+        lines = self._limb_pixels(camera)
+        pick = pick_on_screen(lines, p, radius=PICK_RADIUS)
+        if pick is None:
+            self.status("No limb here: start the stroke on a limb (it lights up under the cursor).")
+            self.guides.clear()
+            return
+        limb = self.limbs[pick.index]
+        start = min(pick.nearest_vertex, len(limb) - 2)
+        chain = limb[start:]
+        pos = self._positions()
+        assert pos is not None
+        self._drag = _Drag(False, camera, chain, pos[chain[0]].copy(), forward)
+        self.guides.set_line("highlight", lines[pick.index])
+        self.guides.set_markers(snap=camera.project(pos[chain[0]])[0])
+        self.guides.clear("shadow")
+
+    def _on_moved(self, pixels: np.ndarray) -> None:
+        drag = self._drag
+        if drag is None or len(pixels) < 2:
+            return
+        try:
+            chain3d = self._preview(drag, pixels)
+        except DualPoseError:
+            return
+        if chain3d is None:
+            return
+        px = drag.camera.project(chain3d)
+        self.guides.set_line("predicted", px)
+        self.guides.set_markers(snap=self.guides.snap_point, end=px[-1])
+
+    def preview_chain(self, pixels: np.ndarray) -> FloatArray | None:
+        """The predicted chain (world positions) for a partial stroke, or None (no stroke)."""
+        return None if self._drag is None else self._preview(self._drag, pixels)
+
+    def _preview(self, drag: _Drag, pixels: np.ndarray) -> FloatArray | None:
+        rig, pos = self._rig(), self._positions()
+        if rig is None or pos is None:
+            return None
+        if drag.depth:
+            curve = self._depth_curve(drag, pixels)
+            if curve is None:
+                return None
+            return fit_chain_to_curve(
+                joint_positions(rig, self._shadow.pose)[self._shadow.chain], curve,
+                stretch=self.stretch,
+            )
+        curve = stroke_curve(pixels, drag.camera, point=drag.plane_point, normal=drag.plane_normal)
+        if len(curve) < 2:
+            return None
+        chain = extend_chain(drag.chain, pos, rig.parents, self.limbs, curve,
+                             normal=drag.plane_normal, stretch=self.stretch)
+        if self.stretch:
+            return fit_chain_to_curve(pos[chain], curve, stretch=True)
+        return predict_chain(pos[chain], curve)
+
     def _on_finished(self, points: np.ndarray, camera: CameraState) -> None:
         self.strokes.append(Stroke(points, camera))
-        length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
-        self._status(f"Stroke captured: {len(points)} points, {length:.0f} px")
+        drag, self._drag = self._drag, None
+        self.guides.clear("predicted")
+        self.guides.set_markers()
+        if self.document is None or self.undo_stack is None:
+            length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+            self.status(f"Stroke captured: {len(points)} points, {length:.0f} px")
+            return
+        if drag is None:
+            if self._rig() is not None:
+                self.status(
+                    "No limb here: start the stroke on a limb (it lights up under the cursor); "
+                    "the pose is unchanged."
+                )
+            self._restore_shadow()
+            return
+        check = check_stroke(points)
+        if not check.ok:
+            self.status(check.reason + " The pose is unchanged.")
+            self._restore_shadow()
+            return
+        w, h = camera.width, camera.height
+        inside = (points[:, 0] >= 0) & (points[:, 0] < w) & (points[:, 1] >= 0) & (
+            points[:, 1] < h)
+        if not inside.all():
+            self.status("The stroke left the view: keep it inside the window. The pose is "
+                        "unchanged.")
+            self._restore_shadow()
+            return
+        try:
+            if drag.depth:
+                self._finish_depth(drag, points)
+            else:
+                self._finish_view(drag, points)
+        except DualPoseError as exc:
+            self.status(f"Cannot pose from this stroke: {exc}")
+            self._restore_shadow()
+
+    def _finish_view(self, drag: _Drag, points: np.ndarray) -> None:
+        rig, pose, pos = self._rig(), self._pose(), self._positions()
+        assert rig is not None and pose is not None and pos is not None
+        curve = stroke_curve(points, drag.camera, point=drag.plane_point, normal=drag.plane_normal)
+        if len(curve) < 2:
+            self.status("The stroke does not meet the drawing plane; the pose is unchanged.")
+            return
+        chain = extend_chain(drag.chain, pos, rig.parents, self.limbs, curve,
+                             normal=drag.plane_normal, stretch=self.stretch)
+        new_pose, _ = chain_pose(rig, pose, chain, curve, stretch=self.stretch)
+        curve = curve - curve[0] + pos[chain[0]]
+        stroke_id = new_stroke_id()
+        name = rig.names[int(chain[0])]
+        if len(chain) > len(drag.chain):
+            name = f"{name}–{rig.names[int(chain[-1])]}"
+        cmd = SketchPoseCommand(self.document, new_pose, limb=name, stroke_id=stroke_id)
+        self._shadow = None  # the push below emits pose_changed
+        self.undo_stack.push(cmd)
+        self._set_shadow(_Shadow(stroke_id, chain, curve, drag.camera, new_pose, np.zeros((0, 2))))
+        self.status(
+            f"Posed {name} ({len(chain) - 1} bones). Draw along its shadow on the ground to set "
+            "its depth, or Ctrl+Z to undo."
+        )
+
+    def _depth_curve(self, drag: _Drag, pixels: np.ndarray) -> FloatArray | None:
+        shadow = self._shadow
+        rig = self._rig()
+        if shadow is None or rig is None:
+            return None
+        ground = stroke_curve(pixels, drag.camera, point=drag.plane_point,
+                              normal=drag.plane_normal)
+        if len(ground) < 2:
+            return None
+        up, height = self._ground()
+        start = joint_positions(rig, shadow.pose)[shadow.chain[0]]
+        ground = ground - ground[0] + project_to_ground(start[None], up=up, height=height)[0]
+        cam = shadow.camera
+        _, _, forward = cam.frame()
+        return reconstruct_from_shadow(
+            shadow.view_curve, np.asarray(cam.position), ground, up=up, along_rays=True,
+            parallel_direction=forward if cam.parallel_projection else None,
+        )
+
+    def _finish_depth(self, drag: _Drag, points: np.ndarray) -> None:
+        shadow = self._shadow
+        rig = self._rig()
+        assert shadow is not None and rig is not None
+        curve = self._depth_curve(drag, points)
+        if curve is None:
+            self.status("The stroke misses the ground plane; the pose is unchanged.")
+            self._restore_shadow()
+            return
+        new_pose, _ = chain_pose(rig, shadow.pose, shadow.chain, curve, stretch=self.stretch)
+        cmd = SketchPoseCommand(
+            self.document, new_pose, limb=rig.names[int(shadow.chain[0])],
+            stroke_id=shadow.stroke_id, depth=True,
+        )
+        self._shadow = None
+        self.undo_stack.push(cmd)
+        shadow.pose = new_pose
+        self._set_shadow(shadow)
+        self.status(f"Set the depth of {rig.names[int(shadow.chain[0])]}.")
+
+    def _set_shadow(self, shadow: _Shadow) -> None:
+        rig = self._rig()
+        assert rig is not None
+        up, height = self._ground()
+        chain3d = joint_positions(rig, shadow.pose)[shadow.chain]
+        ground = project_to_ground(chain3d, up=up, height=height)
+        shadow.pixels = self._camera().project(ground)
+        self._shadow = shadow
+        self.guides.set_line("shadow", shadow.pixels)
+
+    def _restore_shadow(self) -> None:
+        if self._shadow is not None:
+            self.guides.set_line("shadow", self._shadow.pixels)
+
+    def _on_clicked(self, _x: float, _y: float) -> None:
+        self._drag = None
+        self.guides.clear("predicted")
+        if self.document is not None and self._rig() is not None:
+            self.status(check_stroke(np.zeros((1, 2))).reason + " The pose is unchanged.")
 
     def _on_cancelled(self) -> None:
-        self._status("Stroke cancelled")
+        self._drag = None
+        self.guides.clear("predicted")
+        self.guides.set_markers()
+        self.status("Stroke cancelled; the pose is unchanged.")
+
+    def _on_pose_changed(self) -> None:
+        # an undo, a key-pose or an FK edit: the shadow no longer belongs to the pose
+        if self._shadow is not None and self.document is not None:
+            if self.document.state.pose is not self._shadow.pose:
+                self._shadow = None
+                self.guides.clear("shadow")
+
+    def eventFilter(self, obj: QObject, event: QEvent) -> bool:
+        if (
+            obj is self.capture
+            and event.type() == QEvent.Type.KeyPress
+            and isinstance(event, QKeyEvent)
+            and event.key() == Qt.Key.Key_Escape
+            and self._drag is None
+        ):
+            self.reset()
+        return False
+
+    # -- navigation pop-up -----------------------------------------------------------------------
+    def orbit(self, azimuth: float, elevation: float) -> None:
+        """Orbit the viewport's camera (degrees) about the focal point."""
+        if self.viewport is None:
+            return
+        cam = self.viewport.plotter.camera
+        cam.Azimuth(float(azimuth))
+        cam.Elevation(float(elevation))
+        cam.OrthogonalizeViewUp()
+        self._after_camera_move()
+
+    def zoom(self, factor: float) -> None:
+        """Dolly the viewport's camera towards the focal point (``factor`` > 1 zooms in)."""
+        if self.viewport is None:
+            return
+        self.viewport.plotter.camera.Dolly(float(factor))
+        self._after_camera_move()
+
+    def _after_camera_move(self) -> None:
+        assert self.viewport is not None
+        self.viewport.plotter.renderer.ResetCameraClippingRange()
+        self.viewport.render()
+        self.viewport.camera_changed.emit()
+        if self._shadow is not None:
+            self._set_shadow(self._shadow)
+        self.guides.clear("highlight", "predicted")
+        self.guides.set_markers()

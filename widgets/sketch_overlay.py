@@ -1,0 +1,185 @@
+"""Guides of sketch posing drawn over the viewport: the limb under the cursor, the predicted limb,
+its end point and the limb's shadow on the ground; and a small navigation pop-up.
+
+:class:`SketchGuides` is a transparent, mouse-transparent widget laid over a
+:class:`widgets.stroke_capture.StrokeCapture` (it follows the overlay's size).  It paints screen
+polylines with QPainter, so a preview frame costs a repaint of the overlay only, never a 3D
+render.  Everything is given in widget pixels; what to show is decided by the sketch controller.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section III-B and Fig. 2 (limb highlight, predicted curve, shadow,
+navigation pop-up).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+from PySide6.QtCore import QEvent, QObject, QPointF, Qt, Signal
+from PySide6.QtGui import QColor, QPainter, QPaintEvent, QPen, QPolygonF
+from PySide6.QtWidgets import QFrame, QGridLayout, QToolButton, QWidget
+
+logger = logging.getLogger(__name__)
+
+#: the limb under the cursor (cyan: distinct from the orange stroke and the clay skin)
+HIGHLIGHT_COLOR = QColor(0, 200, 255)
+#: the predicted final limb and its end point
+PREDICTED_COLOR = QColor(60, 230, 90)
+#: the limb's shadow on the ground plane
+SHADOW_COLOR = QColor(190, 80, 255)
+SNAP_COLOR = QColor(255, 255, 255)
+LINE_WIDTH = 3.0
+MARKER_RADIUS = 5.0
+
+GUIDES = ("highlight", "predicted", "shadow")
+
+
+def _polygon(points: np.ndarray) -> QPolygonF:
+    return QPolygonF([QPointF(float(x), float(y)) for x, y in points])
+
+
+class SketchGuides(QWidget):
+    """Screen-space guides of the sketch stage, over a stroke-capture overlay.
+
+    Parameters
+    ----------
+    parent : QWidget
+        The widget covered (usually the :class:`StrokeCapture`); the guides follow its size.
+    """
+
+    def __init__(self, parent: QWidget) -> None:
+        super().__init__(parent)
+        self.setAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents)
+        self.setAttribute(Qt.WidgetAttribute.WA_NoSystemBackground)
+        self.setAttribute(Qt.WidgetAttribute.WA_TranslucentBackground)
+        self.setFocusPolicy(Qt.FocusPolicy.NoFocus)
+        self._lines: dict[str, np.ndarray | None] = dict.fromkeys(GUIDES)
+        self._snap: np.ndarray | None = None
+        self._end: np.ndarray | None = None
+        self.setGeometry(parent.rect())
+        parent.installEventFilter(self)
+        self.show()
+
+    def eventFilter(self, obj: QObject, event: QEvent) -> bool:
+        if obj is self.parent() and event.type() == QEvent.Type.Resize:
+            self.setGeometry(self.parentWidget().rect())
+        return False
+
+    # -- state -----------------------------------------------------------------------------------
+    def line(self, name: str) -> np.ndarray | None:
+        """The ``(k, 2)`` pixels of a guide (``"highlight"``, ``"predicted"``, ``"shadow"``)."""
+        return self._lines[name]
+
+    @property
+    def snap_point(self) -> np.ndarray | None:
+        return self._snap
+
+    @property
+    def end_point(self) -> np.ndarray | None:
+        return self._end
+
+    def set_line(self, name: str, points: np.ndarray | None) -> None:
+        """Show (or with None hide) a guide polyline, ``(k, 2)`` pixels."""
+        if name not in self._lines:
+            raise ValueError(f"unknown guide {name!r}; one of {GUIDES}")
+        pts = None if points is None else np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if pts is not None:
+            pts = pts[np.all(np.isfinite(pts), axis=1)]
+        self._lines[name] = pts if pts is not None and len(pts) >= 2 else None
+        self.update()
+
+    def set_markers(self, *, snap: np.ndarray | None = None, end: np.ndarray | None = None) -> None:
+        """The snapped cursor point on the highlighted limb and the predicted end point."""
+        self._snap = None if snap is None else np.asarray(snap, dtype=np.float64).reshape(2)
+        self._end = None if end is None else np.asarray(end, dtype=np.float64).reshape(2)
+        self.update()
+
+    def clear(self, *names: str) -> None:
+        """Hide the named guides (all of them, markers included, when none is named)."""
+        for name in names or GUIDES:
+            self._lines[name] = None
+        if not names:
+            self._snap = self._end = None
+        self.update()
+
+    # -- painting --------------------------------------------------------------------------------
+    def paintEvent(self, event: QPaintEvent) -> None:
+        empty = all(v is None for v in self._lines.values())
+        if empty and self._snap is None and self._end is None:
+            return
+        painter = QPainter(self)
+        painter.setRenderHint(QPainter.RenderHint.Antialiasing)
+        styles = {
+            "shadow": (SHADOW_COLOR, Qt.PenStyle.DashLine),
+            "highlight": (HIGHLIGHT_COLOR, Qt.PenStyle.SolidLine),
+            "predicted": (PREDICTED_COLOR, Qt.PenStyle.SolidLine),
+        }
+        for name in ("shadow", "highlight", "predicted"):
+            pts = self._lines[name]
+            if pts is None:
+                continue
+            color, style = styles[name]
+            pen = QPen(color, LINE_WIDTH, style)
+            pen.setCapStyle(Qt.PenCapStyle.RoundCap)
+            pen.setJoinStyle(Qt.PenJoinStyle.RoundJoin)
+            painter.setPen(pen)
+            painter.drawPolyline(_polygon(pts))
+        for point, color in ((self._end, PREDICTED_COLOR), (self._snap, SNAP_COLOR)):
+            if point is None:
+                continue
+            painter.setPen(QPen(QColor(0, 0, 0), 1.5))
+            painter.setBrush(color)
+            painter.drawEllipse(QPointF(*point), MARKER_RADIUS, MARKER_RADIUS)
+        painter.end()
+
+
+class NavigationPopup(QFrame):
+    """A small pad of rotate and zoom buttons (the paper's Fig. 2a), for sketch mode.
+
+    Signals
+    -------
+    rotate_requested(azimuth, elevation)
+        Degrees to orbit the camera about the focal point.
+    zoom_requested(factor)
+        Above 1 zooms in.
+    """
+
+    rotate_requested = Signal(float, float)
+    zoom_requested = Signal(float)
+
+    #: degrees per click and zoom factor per click
+    STEP_DEG = 15.0
+    ZOOM = 1.2
+
+    def __init__(self, parent: QWidget) -> None:
+        super().__init__(parent)
+        self.setObjectName("SketchNavigationPopup")
+        self.setFrameShape(QFrame.Shape.StyledPanel)
+        self.setAutoFillBackground(True)
+        grid = QGridLayout(self)
+        grid.setContentsMargins(3, 3, 3, 3)
+        grid.setSpacing(1)
+        self.buttons: dict[str, QToolButton] = {}
+        specs = [
+            ("up", "▲", 0, 1, "Orbit up", lambda: self.rotate_requested.emit(0.0, self.STEP_DEG)),
+            ("left", "◀", 1, 0, "Orbit left",
+             lambda: self.rotate_requested.emit(-self.STEP_DEG, 0.0)),
+            ("right", "▶", 1, 2, "Orbit right",
+             lambda: self.rotate_requested.emit(self.STEP_DEG, 0.0)),
+            ("down", "▼", 2, 1, "Orbit down",
+             lambda: self.rotate_requested.emit(0.0, -self.STEP_DEG)),
+            ("zoom_in", "+", 0, 3, "Zoom in", lambda: self.zoom_requested.emit(self.ZOOM)),
+            ("zoom_out", "−", 2, 3, "Zoom out", lambda: self.zoom_requested.emit(1 / self.ZOOM)),
+        ]
+        for name, text, row, col, tip, slot in specs:
+            b = QToolButton(self)
+            b.setText(text)
+            b.setToolTip(tip)
+            b.setAutoRepeat(True)
+            b.setFixedSize(22, 22)
+            b.clicked.connect(slot)
+            grid.addWidget(b, row, col)
+            self.buttons[name] = b
+        self.adjustSize()
