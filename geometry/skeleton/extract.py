@@ -643,13 +643,20 @@ def extract_skeleton(
         for chain, pts in zip(chains, link_pts):
             pts[0] = node_pos[node_index[chain[0]]]
             pts[-1] = node_pos[node_index[chain[-1]]]
-    if n_moved + n_moved2:
-        notes.append(
-            f"{n_moved + n_moved2} link point(s) outside the surface moved to medial centres"
-        )
     kinds = np.where(deg[node_ids] == 1, NodeKind.END, NodeKind.JOINT).astype(np.int64)
 
     link_pts = [_clean_chain(p, spacing) for p in link_pts]
+    # the cleaning's resampling can cut a thin limb's bend: put such points back inside (the
+    # ends are nodes, placed already)
+    cleaned, n_moved3 = _keep_inside(link_pts, v[body_idx], prep.normals[body_idx], diag)
+    for old_pts, new_pts in zip(link_pts, cleaned):
+        new_pts[0], new_pts[-1] = old_pts[0], old_pts[-1]
+    link_pts = cleaned
+    if n_moved + n_moved2 + n_moved3:
+        notes.append(
+            f"{n_moved + n_moved2 + n_moved3} link point(s) outside the surface moved to "
+            "medial centres"
+        )
 
     # --- connection points at bends and along long straight limbs.
     _report(progress, 6)
