@@ -114,3 +114,92 @@ def test_depth_from_shadow_recovers_a_3d_curve() -> None:
     rebuilt = reconstruct_from_shadow(on_view_plane, eye, shadow, up=up)
     assert np.abs(rebuilt - target).max() < 1e-9
     assert polyline_length(rebuilt) == pytest.approx(polyline_length(target))
+
+
+# -- limbs, screen picking, whole-chain strokes, depth along the rays --------------------------
+T_PARENTS = np.array([-1, 0, 1, 2, 3, 2, 5, 2, 7])  # body 0-1-2, arms 3-4 and 5-6, neck 7-8
+T_POSITIONS = np.array(
+    [[0, 0, 0], [0, 1, 0], [0, 2, 0], [1, 2, 0], [2, 2, 0], [-1, 2, 0], [-2, 2, 0],
+     [0, 2.5, 0], [0, 3, 0]], float,
+)
+
+
+def test_limb_chains_split_at_branching_joints() -> None:
+    from geometry.sketch import limb_chains
+
+    limbs = [c.tolist() for c in limb_chains(T_PARENTS)]
+    assert limbs == [[0, 1, 2], [3, 4], [5, 6], [7, 8]]
+    # each limb is a parent -> child chain
+    for c in limb_chains(T_PARENTS):
+        assert np.all(T_PARENTS[c[1:]] == c[:-1])
+
+
+def test_pick_on_screen_snaps_to_the_nearest_polyline() -> None:
+    from geometry.sketch import pick_on_screen
+
+    lines = [np.array([[0.0, 0.0], [100.0, 0.0]]), np.array([[0.0, 50.0], [0.0, 150.0]])]
+    pick = pick_on_screen(lines, np.array([30.0, 6.0]), radius=10)
+    assert pick is not None and pick.index == 0 and pick.segment == 0
+    np.testing.assert_allclose(pick.point, [30.0, 0.0])
+    assert pick.t == pytest.approx(0.3) and pick.distance == pytest.approx(6.0)
+    assert pick.nearest_vertex == 0
+    assert pick_on_screen(lines, np.array([60.0, 60.0]), radius=10) is None
+    far = pick_on_screen(lines, np.array([4.0, 140.0]), radius=10)
+    assert far is not None and far.index == 1 and far.nearest_vertex == 1
+
+
+@pytest.mark.parametrize(("side", "child"), [(1.0, [3, 4]), (-1.0, [5, 6])])
+def test_a_stroke_past_the_body_continues_into_the_arm_it_follows(side: float, child) -> None:
+    from geometry.sketch import extend_chain, limb_chains
+
+    limbs = limb_chains(T_PARENTS)
+    # up the body, then off to one side, as far as the arm reaches
+    curve = np.array([[0.0, 0, 0], [0, 2, 0], [side * 2.0, 2.0, 0]])
+    out = extend_chain(np.array([0, 1, 2]), T_POSITIONS, T_PARENTS, limbs, curve,
+                       normal=np.array([0.0, 0, -1]))
+    assert out.tolist() == [0, 1, 2, *child]
+    # a stroke that ends at the chest does not grow
+    short = extend_chain(np.array([0, 1, 2]), T_POSITIONS, T_PARENTS, limbs, curve[:2],
+                         normal=np.array([0.0, 0, -1]))
+    assert short.tolist() == [0, 1, 2]
+
+
+def test_a_raised_arm_is_told_from_the_neck_by_its_length() -> None:
+    from geometry.sketch import extend_chain, limb_chains
+
+    limbs = limb_chains(T_PARENTS)
+    # body, then up and to the right for two units: the arm raised at 60 degrees
+    d = np.array([np.cos(np.radians(60)), np.sin(np.radians(60)), 0.0])
+    curve = np.array([[0.0, 0, 0], [0, 2, 0], [0, 2, 0] + 2.0 * d])
+    out = extend_chain(np.array([0, 1, 2]), T_POSITIONS, T_PARENTS, limbs, curve,
+                       normal=np.array([0.0, 0, -1]))
+    assert out.tolist() == [0, 1, 2, 3, 4]
+
+
+def test_fit_points_the_first_unreached_joint_at_the_curve_end() -> None:
+    chain = straight_chain(3, 2.0)
+    # the last short segment points away from where the curve ends up
+    curve = np.array([[0.0, 0, 0], [0, 1.0, 0], [0.3, 1.4, 0], [0.31, 1.39, 0]])
+    out = fit_chain_to_curve(chain, curve)
+    assert np.allclose(np.linalg.norm(np.diff(out, axis=0), axis=1), 1.0)
+    direction = (out[2] - out[1]) / np.linalg.norm(out[2] - out[1])
+    to_end = (curve[-1] - out[1]) / np.linalg.norm(curve[-1] - out[1])
+    np.testing.assert_allclose(direction, to_end, atol=1e-12)
+
+
+def test_depth_along_rays_is_exact_where_arc_fractions_are_not() -> None:
+    up = np.array([0.0, 1.0, 0.0])
+    eye = np.array([3.0, 4.0, 8.0])
+    # a bent limb whose depth changes unevenly along it: its image and shadow are
+    # foreshortened differently, so equal arc fractions do not correspond
+    target = np.concatenate([
+        np.column_stack([np.linspace(0, 1, 15), np.full(15, 1.5), np.linspace(0, -0.1, 15)]),
+        np.column_stack([np.full(15, 1.0), np.full(15, 1.5), np.linspace(-0.1, -2.0, 15)])[1:],
+    ])
+    d = target - eye
+    on_plane = eye + d * ((0.0 - eye[2]) / d[:, 2])[:, None]
+    shadow = project_to_ground(target, up=up, height=0.0)
+    by_fraction = reconstruct_from_shadow(on_plane, eye, shadow, up=up)
+    by_rays = reconstruct_from_shadow(on_plane, eye, shadow, up=up, along_rays=True)
+    assert np.abs(by_rays - target).max() < 1e-9
+    assert np.abs(by_fraction - target).max() > 0.05
