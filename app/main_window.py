@@ -142,6 +142,12 @@ class MainWindow(QMainWindow):
         from app.controllers.rig_controller import RigController
 
         self.rig_controller = RigController(self)
+        # keys, playback (Animation menu), project files and motion interchange (File menu)
+        from app.controllers.animation_controller import AnimationController
+        from app.controllers.project_controller import ProjectController
+
+        self.animation_controller = AnimationController(self)
+        self.project_controller = ProjectController(self)
         if restore_layout:
             self._restore_layout()
 
@@ -298,6 +304,8 @@ class MainWindow(QMainWindow):
         window stays responsive for big meshes); the result arrives as ``file_opened`` or
         ``error_shown``, and the return value only says whether reading started.
         """
+        if Path(path).suffix.lower() == ".dualpose" and hasattr(self, "project_controller"):
+            return self.project_controller.open_project(path)
         if background:
             return self._open_in_background(Path(path))
         try:
@@ -431,6 +439,9 @@ class MainWindow(QMainWindow):
     def _update_title(self) -> None:
         p = self.document.state.source_path
         name = p.name if p is not None else "untitled"
+        project = getattr(getattr(self, "project_controller", None), "path", None)
+        if project is not None:
+            name = project.name
         self.setWindowTitle(f"{name}[*] — DualPose")
 
     def _on_grid_toggled(self, on: bool) -> None:

@@ -8,6 +8,7 @@ the user asks for.  Playback is a QTimer that advances the shown frame and emits
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Iterable
 
 from PySide6.QtCore import QPointF, QRectF, QSignalBlocker, QSize, Qt, QTimer, Signal
@@ -186,6 +187,10 @@ class TimelineWidget(QWidget):
         self._timer = QTimer(self)
         self._timer.timeout.connect(self._advance)
         self.loop = True
+        #: advance by wall-clock time during playback, dropping frames when drawing is slower
+        #: than the frame rate (off: one frame a tick)
+        self.drop_frames = False
+        self._clock_start = (0.0, 0)  # (perf_counter at play or fps change, frames played since)
 
         self.set_range(1, 120)
         self.set_fps(24.0)
@@ -249,6 +254,7 @@ class TimelineWidget(QWidget):
             self.fps_spin.setValue(float(fps))
         if self.playing:
             self._timer.setInterval(self._interval_ms())
+            self._clock_start = (time.perf_counter(), 0)
 
     def set_keys(self, frames: Iterable[int]) -> None:
         self.key_track.set_keys(frames)
@@ -275,6 +281,7 @@ class TimelineWidget(QWidget):
     def _on_user_fps(self, fps: float) -> None:
         if self.playing:
             self._timer.setInterval(self._interval_ms())
+            self._clock_start = (time.perf_counter(), 0)
         self.fps_changed.emit(float(fps))
 
     def _on_play_toggled(self, checked: bool) -> None:
@@ -282,19 +289,33 @@ class TimelineWidget(QWidget):
         icon = sp.SP_MediaPause if checked else sp.SP_MediaPlay
         self.play_button.setIcon(self.style().standardIcon(icon))
         if checked:
+            self._clock_start = (time.perf_counter(), 0)
             self._timer.start(self._interval_ms())
         else:
             self._timer.stop()
         self.play_toggled.emit(checked)
 
+    def _frames_due(self) -> int:
+        """Frames the clock has moved on since the last tick (0 when the timer fired early)."""
+        t0, played = self._clock_start
+        due = int((time.perf_counter() - t0) * self.fps_spin.value())
+        self._clock_start = (t0, max(played, due))
+        return max(0, due - played)
+
     def _advance(self) -> None:
         start, end = self.frame_range
-        nxt = self.frame + 1
+        step = self._frames_due() if self.drop_frames else 1
+        if step == 0:
+            return
+        nxt = self.frame + step
         if nxt > end:
             if not self.loop:
+                if self.frame != end:
+                    self.set_frame(end)
+                    self.frame_changed.emit(end)
                 self.set_playing(False)
                 return
-            nxt = start
+            nxt = start + (nxt - end - 1) % (end - start + 1)
         self.set_frame(nxt)
         self.frame_changed.emit(nxt)
 

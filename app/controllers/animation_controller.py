@@ -1,0 +1,388 @@
+"""Key-poses on the timeline, eased in-betweens on the skinned mesh, and playback.
+
+:class:`AnimationController` installs an *Animation* menu into a :class:`app.main_window.MainWindow`
+and gives the timeline dock its behaviour, with Blender's keys (each also in the menu and in the
+key track's tooltip):
+
+========================  =====================================================================
+I                         insert (or replace) a key-pose at the current frame from the pose
+Alt+I; X / Delete         delete the key at the current frame (X / Delete while the timeline
+                          has the focus: in the 3D view those keys belong to the rig stage)
+Up / Down                 jump to the next / previous key (timeline focus; Blender's habit)
+Shift+Left / Shift+Right  jump to the first / last frame (timeline focus)
+Ctrl+C / Ctrl+V           copy the current pose / paste it (also into the key at this frame)
+Space                     play / pause (at the timeline's fps, looping, dropping frames when
+                          drawing is slower than the rate; the achieved fps is in the status bar)
+drag a key marker         move the key (one undo step)
+right click a marker      the key's easing: Constant, Linear, Sine/Quad/Cubic/Expo In/Out/In-Out
+========================  =====================================================================
+
+Scrubbing or playing sets the document's pose to the in-between at the current frame
+(:func:`geometry.animation.pose_at`, paper III-C); the rig stage skins the mesh from it
+(:func:`geometry.skinning.lbs_solve` with the rig's precomputed data, in-place point update).
+Moving the current frame is navigation, not an edit: it makes no undo step.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
+
+from PySide6.QtCore import QObject, QPoint, Qt
+from PySide6.QtGui import QAction, QActionGroup, QKeySequence
+from PySide6.QtWidgets import QMenu
+
+from app.commands.key_commands import (
+    DeleteKeyCommand,
+    InsertKeyCommand,
+    MoveKeyCommand,
+    PastePoseCommand,
+    SetKeyEasingCommand,
+    key_at,
+    next_key,
+    previous_key,
+)
+from geometry.animation import pose_at
+from geometry.easing import EASING_NAMES
+from geometry.errors import DualPoseError
+from geometry.rig import Pose
+from widgets.key_editing import KeyTrackEditor
+
+if TYPE_CHECKING:
+    from app.main_window import MainWindow
+
+logger = logging.getLogger(__name__)
+
+#: how often the achieved playback rate is shown (seconds)
+FPS_REPORT_S = 0.5
+
+TRACK_TIP = (
+    "Key-poses. I: insert key · X / Del (here) or Alt+I: delete key · ↑ / ↓: next / previous key "
+    "· drag a key to move it · right-click a key: easing · Ctrl+C / Ctrl+V: copy / paste pose · "
+    "Space: play / pause"
+)
+
+
+def easing_label(name: str) -> str:
+    """Blender's wording of an easing name: ``"SINE_IN_OUT"`` -> ``"Sine In-Out"``."""
+    parts = name.split("_")
+    if len(parts) == 1:
+        return parts[0].capitalize()
+    kind = parts[0].capitalize()
+    rest = "-".join(p.capitalize() for p in parts[1:])
+    return f"{kind} {rest}"
+
+
+class AnimationController(QObject):
+    """Keys, in-betweens and playback in the main window.  Construct once per window."""
+
+    def __init__(self, window: MainWindow) -> None:
+        super().__init__(window)
+        self.window = window
+        self.document = window.document
+        self.undo_stack = window.undo_stack
+        self.timeline = window.timeline_dock.timeline
+        self.timeline.drop_frames = True
+        self.clipboard: Pose | None = None
+        self._shown_frame = self.document.state.timeline.current
+        self._play_times: list[float] = []
+        self._last_report = 0.0
+        self.achieved_fps: float | None = None
+        self.editor = KeyTrackEditor(self.timeline.key_track)
+        self.editor.key_moved.connect(self.move_key)
+        self.editor.key_menu_requested.connect(self._show_easing_menu)
+        self.timeline.key_track.setToolTip(TRACK_TIP)
+        self.timeline.play_button.setToolTip("Play / pause (Space)")
+        self.timeline.play_toggled.connect(self._on_play_toggled)
+        self._make_actions()
+        self._make_menu()
+        self.document.timeline_changed.connect(self._on_timeline_changed)
+        self.document.keys_changed.connect(self._update_actions)
+        self.document.pose_changed.connect(self._update_actions)
+        self.document.rig_changed.connect(self._update_actions)
+        self._update_actions()
+
+    # -- construction ----------------------------------------------------------------------------
+    def _action(self, text: str, slot: Callable[[], Any], shortcuts: tuple[str, ...] = (),
+                tip: str = "", *, timeline_only: bool = False) -> QAction:
+        act = QAction(text, self.window)
+        act.triggered.connect(lambda _checked=False: slot())
+        if shortcuts:
+            act.setShortcuts([QKeySequence(s) for s in shortcuts])
+        if timeline_only:
+            # keys the rig stage uses in the 3D view (X, Delete, arrows) act on keys only while
+            # the timeline dock has the focus
+            act.setShortcutContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
+            self.window.timeline_dock.addAction(act)
+        else:
+            self.window.addAction(act)
+        keys = " / ".join(shortcuts)
+        act.setToolTip(f"{tip or text} ({keys})" if keys else (tip or text))
+        act.setStatusTip(act.toolTip())
+        return act
+
+    def _make_actions(self) -> None:
+        a = self._action
+        self.act_insert = a("&Insert Key", self.insert_key, ("I",),
+                            "Key the current pose at the current frame")
+        self.act_delete = a("&Delete Key", self.delete_key, ("Alt+I",),
+                            "Delete the key at the current frame (X / Del on the timeline)")
+        self.act_delete_tl = a("Delete Key (timeline)", self.delete_key, ("X", "Delete"),
+                               timeline_only=True)
+        self.act_next = a("&Next Key", self.jump_next, ("Up",), "Jump to the next key",
+                          timeline_only=True)
+        self.act_prev = a("&Previous Key", self.jump_previous, ("Down",),
+                          "Jump to the previous key", timeline_only=True)
+        self.act_first = a("&First Frame", self.jump_start, ("Shift+Left",), timeline_only=True)
+        self.act_last = a("&Last Frame", self.jump_end, ("Shift+Right",), timeline_only=True)
+        self.act_copy = a("&Copy Pose", self.copy_pose, ("Ctrl+C",))
+        self.act_paste = a("&Paste Pose", self.paste_pose, ("Ctrl+V",),
+                           "Paste the copied pose (into the key at this frame too)")
+        self.act_play = a("P&lay / Pause", self.toggle_play, ("Space",))
+        self.act_loop = QAction("&Loop", self.window, checkable=True)
+        self.act_loop.setChecked(self.document.state.timeline.loop)
+        self.act_loop.toggled.connect(self.set_loop)
+        self.easing_group = QActionGroup(self)
+        self.easing_group.setExclusive(True)
+        self.easing_actions: dict[str, QAction] = {}
+        for name in EASING_NAMES:
+            act = QAction(easing_label(name), self.window, checkable=True)
+            act.setData(name)
+            act.triggered.connect(lambda _checked=False, name=name: self.set_easing(name))
+            self.easing_group.addAction(act)
+            self.easing_actions[name] = act
+
+    def _make_menu(self) -> None:
+        menu = QMenu("&Animation", self.window)
+        for act in (self.act_insert, self.act_delete):
+            menu.addAction(act)
+        self.easing_menu = menu.addMenu("Key &Easing")
+        self.easing_menu.setToolTipsVisible(True)
+        for act in self.easing_actions.values():
+            self.easing_menu.addAction(act)
+        self.easing_menu.aboutToShow.connect(self._check_easing)
+        menu.addSeparator()
+        for act in (self.act_prev, self.act_next, self.act_first, self.act_last):
+            menu.addAction(act)
+        menu.addSeparator()
+        menu.addAction(self.act_copy)
+        menu.addAction(self.act_paste)
+        menu.addSeparator()
+        menu.addAction(self.act_play)
+        menu.addAction(self.act_loop)
+        menu.setToolTipsVisible(True)
+        mb = self.window.menuBar()
+        # before the stage menus (Rig stays next to Help), else before Help
+        titles = {m.text(): m for m in mb.actions()}
+        anchor = titles.get("&Rig") or titles.get("&Help")
+        if anchor is not None:
+            mb.insertMenu(anchor, menu)
+        else:
+            mb.addMenu(menu)
+        self.menu = menu
+
+    # -- state -----------------------------------------------------------------------------------
+    @property
+    def frame(self) -> int:
+        return self.document.state.timeline.current
+
+    def current_pose(self) -> Pose | None:
+        """The pose shown now (the rest pose of the rig when none was set)."""
+        s = self.document.state
+        if s.rig is None:
+            return s.pose
+        if s.pose is None or s.pose.rotations.shape[0] != s.rig.n_joints:
+            return Pose.identity(s.rig.n_joints)
+        return s.pose
+
+    def _update_actions(self) -> None:
+        s = self.document.state
+        has_key = key_at(s.keys, self.frame) is not None
+        self.act_insert.setEnabled(self.current_pose() is not None)
+        self.act_delete.setEnabled(has_key)
+        self.act_delete_tl.setEnabled(has_key)
+        self.act_copy.setEnabled(self.current_pose() is not None)
+        self.act_paste.setEnabled(self.clipboard is not None)
+        self.easing_menu.setEnabled(has_key)
+        self.act_loop.setChecked(s.timeline.loop)
+
+    def _check_easing(self) -> None:
+        key = key_at(self.document.state.keys, self.frame)
+        for name, act in self.easing_actions.items():
+            act.setChecked(key is not None and key.easing == name)
+
+    def status(self, message: str, ms: int = 4000) -> None:
+        self.window.statusBar().showMessage(message, ms)
+
+    # -- key edits (each one undo step) ----------------------------------------------------------
+    def insert_key(self) -> bool:
+        pose = self.current_pose()
+        if pose is None:
+            self.status("Nothing to key: bind a rig first (Rig menu)")
+            return False
+        self.undo_stack.push(InsertKeyCommand(self.document, self.frame, pose))
+        self.status(f"Key-pose at frame {self.frame}")
+        return True
+
+    def delete_key(self, frame: int | None = None) -> bool:
+        frame = self.frame if frame is None else int(frame)
+        if key_at(self.document.state.keys, frame) is None:
+            self.status(f"No key at frame {frame}")
+            return False
+        self.undo_stack.push(DeleteKeyCommand(self.document, frame))
+        return True
+
+    def move_key(self, source: int, target: int) -> bool:
+        t = self.document.state.timeline
+        target = min(max(int(target), t.start), t.end)
+        if target == source or key_at(self.document.state.keys, source) is None:
+            return False
+        self.undo_stack.push(MoveKeyCommand(self.document, source, target))
+        self.status(f"Moved key {source} → {target}")
+        return True
+
+    def set_easing(self, easing: str, frame: int | None = None) -> bool:
+        frame = self.frame if frame is None else int(frame)
+        key = key_at(self.document.state.keys, frame)
+        if key is None or key.easing == easing:
+            return False
+        self.undo_stack.push(SetKeyEasingCommand(self.document, frame, easing))
+        return True
+
+    def copy_pose(self) -> bool:
+        self.clipboard = self.current_pose()
+        self._update_actions()
+        if self.clipboard is not None:
+            self.status(f"Copied the pose of frame {self.frame}")
+        return self.clipboard is not None
+
+    def paste_pose(self) -> bool:
+        s = self.document.state
+        pose = self.clipboard
+        if pose is None:
+            return False
+        if s.rig is not None and pose.rotations.shape[0] != s.rig.n_joints:
+            self.window.show_error("Cannot paste the pose",
+                                   f"the copied pose has {pose.rotations.shape[0]} joints but the "
+                                   f"rig has {s.rig.n_joints}: copy a pose of this rig")
+            return False
+        self.undo_stack.push(PastePoseCommand(self.document, pose, self.frame))
+        return True
+
+    def easing_menu_for(self, frame: int) -> QMenu:
+        """The context menu of the key at ``frame``: its easing, and Delete."""
+        key = key_at(self.document.state.keys, frame)
+        menu = QMenu(self.timeline)
+        menu.setToolTipsVisible(True)
+        title = menu.addAction(f"Key at frame {frame}: in-between easing")
+        title.setEnabled(False)
+        group = QActionGroup(menu)
+        for name in EASING_NAMES:
+            act = menu.addAction(easing_label(name))
+            act.setCheckable(True)
+            act.setChecked(key is not None and key.easing == name)
+            act.setData(name)
+            group.addAction(act)
+            act.triggered.connect(lambda _c=False, name=name: self.set_easing(name, frame))
+        menu.addSeparator()
+        menu.addAction("Delete Key", lambda: self.delete_key(frame))
+        return menu
+
+    def _show_easing_menu(self, frame: int, pos: QPoint) -> None:
+        menu = self.easing_menu_for(frame)
+        menu.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
+        menu.popup(pos)
+
+    # -- navigation ------------------------------------------------------------------------------
+    def go_to(self, frame: int) -> None:
+        """Make ``frame`` current (navigation: no undo step); the widget follows the document."""
+        t = self.document.state.timeline
+        frame = min(max(int(frame), t.start), t.end)
+        if frame != t.current:
+            self.document.apply(timeline=replace(t, current=frame))
+
+    def jump_next(self) -> bool:
+        f = next_key(self.document.state.keys, self.frame)
+        if f is not None:
+            self.go_to(f)
+        return f is not None
+
+    def jump_previous(self) -> bool:
+        f = previous_key(self.document.state.keys, self.frame)
+        if f is not None:
+            self.go_to(f)
+        return f is not None
+
+    def jump_start(self) -> None:
+        self.go_to(self.document.state.timeline.start)
+
+    def jump_end(self) -> None:
+        self.go_to(self.document.state.timeline.end)
+
+    def _on_timeline_changed(self) -> None:
+        t = self.document.state.timeline
+        if t.current != self._shown_frame:
+            self._shown_frame = t.current
+            self.show_frame(t.current)
+            if self.timeline.playing:
+                self._count_played_frame()
+        self._update_actions()
+
+    def interpolated_pose(self, frame: float) -> Pose | None:
+        """The in-between at ``frame`` (paper III-C), or None without usable keys."""
+        s = self.document.state
+        if not s.keys or s.rig is None:
+            return None
+        frames = [f for f, _ in s.keys]
+        poses = [k.pose for _, k in s.keys]
+        if any(p.rotations.shape[0] != s.rig.n_joints for p in poses):
+            return None  # keys of another rig (the rig was rebuilt): leave the pose alone
+        try:
+            return pose_at(frames, poses, [k.easing for _, k in s.keys], frame)
+        except DualPoseError as exc:
+            logger.warning("cannot interpolate the keys: %s", exc)
+            return None
+
+    def show_frame(self, frame: int) -> None:
+        """Pose the character at ``frame`` from the keys (the rig stage skins and draws it)."""
+        pose = self.interpolated_pose(frame)
+        if pose is not None and pose is not self.document.state.pose:
+            self.document.apply(pose=pose)
+
+    # -- playback --------------------------------------------------------------------------------
+    def toggle_play(self) -> None:
+        self.timeline.set_playing(not self.timeline.playing)
+
+    def set_loop(self, on: bool) -> None:
+        t = self.document.state.timeline
+        self.timeline.loop = bool(on)
+        if t.loop != bool(on):
+            self.document.apply(timeline=replace(t, loop=bool(on)))
+
+    def _on_play_toggled(self, playing: bool) -> None:
+        self._play_times = [time.perf_counter()]
+        self._last_report = self._play_times[0]
+        if not playing:
+            if self.achieved_fps is not None:
+                self.status(f"Stopped · played at {self.achieved_fps:.1f} fps "
+                            f"(target {self.timeline.fps:g})", 6000)
+        else:
+            self.achieved_fps = None
+            self.status(f"Playing at {self.timeline.fps:g} fps…", 0)
+
+    def _count_played_frame(self) -> None:
+        now = time.perf_counter()
+        self._play_times.append(now)
+        # the rate over the last second of shown frames
+        while len(self._play_times) > 2 and now - self._play_times[0] > 1.0:
+            self._play_times.pop(0)
+        span = now - self._play_times[0]
+        if span > 0 and len(self._play_times) > 1:
+            self.achieved_fps = (len(self._play_times) - 1) / span
+        if now - self._last_report >= FPS_REPORT_S and self.achieved_fps is not None:
+            self._last_report = now
+            self.status(f"Playing: {self.achieved_fps:.1f} fps (target "
+                        f"{self.timeline.fps:g}; late frames are dropped)", 0)

@@ -1,0 +1,501 @@
+"""Project files, autosave and recovery, and motion interchange in the main window.
+
+:class:`ProjectController` adds to the *File* menu:
+
+- *Open Project…* (Ctrl+Shift+O; ``.dualpose`` files given to the shell's File > Open come here
+  too), *Save Project* (Ctrl+S), *Save Project As…* (Ctrl+Shift+S).  The title shows the project's
+  name and ``*`` while the undo stack is not at its saved state.  Saving is atomic
+  (:func:`app.document.project_io.save_project`); a failed save or load shows a dialog and keeps
+  the document as it was.
+- A Save / Discard / Cancel prompt before opening a project over unsaved work and before the
+  window is closed by the user (title-bar button, File > Quit).  Closing from code (tests,
+  ``--screenshot``) does not ask.
+- Autosave every :data:`AUTOSAVE_MS` to the recovery file while there are unsaved changes; at the
+  next start the recovery file is offered (Restore / Discard).
+- *Export glTF…*, *Export BVH…* of the keys sampled at every frame; *Import BVH Motion…* (joint
+  mapping dialog, retargeting, keys on the timeline) and *Import glTF Animation…* — each import
+  one undo step.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from PySide6.QtCore import QEvent, QObject, Qt, QTimer
+from PySide6.QtGui import QAction, QCloseEvent, QGuiApplication, QKeySequence
+from PySide6.QtWidgets import QFileDialog, QInputDialog, QMenu, QMessageBox
+
+from app.commands.key_commands import ReplaceKeysCommand
+from app.document import project_io
+from app.document.document import KeyPose
+from geometry.animation import Clip, keys_to_clip
+from geometry.bvh import BvhMotion, read_bvh, write_bvh
+from geometry.errors import DualPoseError
+from geometry.gltf_export import export_gltf
+from geometry.gltf_skin import read_gltf_animations
+from geometry.retarget import auto_correspondence, prepare_retarget, retarget_keys
+from widgets.mapping_dialog import MappingDialog
+
+if TYPE_CHECKING:
+    from app.main_window import MainWindow
+
+logger = logging.getLogger(__name__)
+
+#: autosave interval while there are unsaved changes
+AUTOSAVE_MS = 3 * 60 * 1000
+PROJECT_FILTER = f"DualPose projects (*{project_io.SUFFIX});;All files (*)"
+GLTF_FILTER = "glTF binary (*.glb);;glTF (*.gltf)"
+BVH_FILTER = "BVH motion (*.bvh);;All files (*)"
+RIGGED_FILTER = "Rigged glTF (*.glb *.gltf);;All files (*)"
+#: imported motion is dense: straight in-betweens follow it (slow-in/out would stutter)
+IMPORTED_EASING = "LINEAR"
+
+
+def sample_indices(clip: Clip, *, step: int, timeline_fps: float) -> list[int]:
+    """Motion samples one key every ``step`` timeline frames apart, the last sample included."""
+    per_frame = clip.fps / float(timeline_fps)
+    n_frames = int(np.floor(clip.duration * timeline_fps + 1e-9))
+    at = np.arange(0, n_frames + 1, max(1, int(step)), dtype=np.float64) * per_frame
+    idx = np.minimum(np.round(at).astype(np.int64), clip.n_frames - 1)
+    return sorted({*idx.tolist(), clip.n_frames - 1})
+
+
+class ProjectController(QObject):
+    """File > project, autosave/recovery, glTF/BVH import and export.  One per main window."""
+
+    def __init__(self, window: MainWindow) -> None:
+        super().__init__(window)
+        self.window = window
+        self.document = window.document
+        self.undo_stack = window.undo_stack
+        self.path: Path | None = None
+        self.prompt_box: QMessageBox | None = None
+        self.recovery_box: QMessageBox | None = None
+        self.mapping_dialog: MappingDialog | None = None
+        self._quitting = False
+        self._wrote_recovery = False
+        self._autosaved_index: int | None = None
+        self._make_actions()
+        self._make_menu()
+        # File > Quit asks before closing (a close from code does not: see eventFilter)
+        window.act_quit.triggered.disconnect(window.close)
+        window.act_quit.triggered.connect(self.quit)
+        window.installEventFilter(self)
+        self.autosave_timer = QTimer(self)
+        self.autosave_timer.setInterval(AUTOSAVE_MS)
+        self.autosave_timer.timeout.connect(self.autosave)
+        self.autosave_timer.start()
+        self.document.rig_changed.connect(self._update_actions)
+        self.document.keys_changed.connect(self._update_actions)
+        self._update_actions()
+        if project_io.find_recovery() is not None:
+            QTimer.singleShot(0, self.offer_recovery)
+
+    # -- construction ----------------------------------------------------------------------------
+    def _action(self, text: str, slot, shortcut: str | None = None, tip: str = "") -> QAction:
+        act = QAction(text, self.window)
+        act.triggered.connect(lambda _checked=False: slot())
+        if shortcut:
+            act.setShortcut(QKeySequence(shortcut))
+            self.window.addAction(act)
+        act.setToolTip(tip or text)
+        act.setStatusTip(tip or text)
+        return act
+
+    def _make_actions(self) -> None:
+        a = self._action
+        self.act_open = a("Open &Project…", self.open_dialog, "Ctrl+Shift+O",
+                          "Open a .dualpose project")
+        self.act_save = a("&Save Project", self.save, "Ctrl+S", "Save the project (.dualpose)")
+        self.act_save_as = a("Save Project &As…", self.save_as, "Ctrl+Shift+S")
+        self.act_export_gltf = a("&Export glTF…", self.export_gltf_dialog, "Ctrl+E",
+                                 "The skinned character and its animation as glTF 2.0")
+        self.act_export_bvh = a("Export &BVH…", self.export_bvh_dialog, None,
+                                "The skeleton's animation as BVH motion")
+        self.act_import_bvh = a("Import BVH &Motion…", self.import_bvh_dialog, None,
+                                "Retarget a BVH motion onto the rig; its frames become keys")
+        self.act_import_gltf = a("Import glTF A&nimation…", self.import_gltf_dialog, None,
+                                 "The animation clips of a rigged glTF with this rig")
+
+    def _make_menu(self) -> None:
+        m_file: QMenu = self.window.menuBar().actions()[0].menu()
+        before = self.window.act_quit
+        # Quit is preceded by a separator; put ours before that separator
+        acts = m_file.actions()
+        i = acts.index(before)
+        anchor = acts[i - 1] if i > 0 and acts[i - 1].isSeparator() else before
+        m_file.insertAction(acts[1] if len(acts) > 1 else anchor, self.act_open)
+        for act in (self.act_save, self.act_save_as):
+            m_file.insertAction(anchor, act)
+        m_file.insertSeparator(anchor)
+        for act in (self.act_import_bvh, self.act_import_gltf):
+            m_file.insertAction(anchor, act)
+        m_file.insertSeparator(anchor)
+        for act in (self.act_export_gltf, self.act_export_bvh):
+            m_file.insertAction(anchor, act)
+        m_file.insertSeparator(anchor)
+        m_file.setToolTipsVisible(True)
+        self.file_menu = m_file
+
+    def _update_actions(self) -> None:
+        rig = self.document.state.rig
+        self.act_import_bvh.setEnabled(rig is not None)
+        self.act_import_gltf.setEnabled(rig is not None)
+        self.act_export_gltf.setEnabled(rig is not None and self.document.state.mesh is not None)
+        self.act_export_bvh.setEnabled(rig is not None)
+
+    def status(self, message: str, ms: int = 5000) -> None:
+        self.window.statusBar().showMessage(message, ms)
+
+    def _error(self, title: str, message: str) -> None:
+        self.window.show_error(title, message)
+
+    def _start_dir(self) -> str:
+        if self.path is not None:
+            return str(self.path.parent)
+        return str(self.window.settings.value("files/last_dir") or Path.home())
+
+    # -- project files ---------------------------------------------------------------------------
+    @property
+    def modified(self) -> bool:
+        return not self.undo_stack.isClean()
+
+    def _set_path(self, path: Path | None) -> None:
+        self.path = path
+        self.window._update_title()
+
+    def save(self) -> bool:
+        """Save to the project's file (asks for one the first time); False if not saved."""
+        if self.path is None:
+            return self.save_as()
+        return self.save_to(self.path)
+
+    def save_as(self, path: str | Path | None = None) -> bool:
+        if path is None:
+            start = str(self.path) if self.path is not None else str(
+                Path(self._start_dir()) / f"untitled{project_io.SUFFIX}")
+            path, _ = QFileDialog.getSaveFileName(self.window, "Save project", start,
+                                                  PROJECT_FILTER)
+            if not path:
+                return False
+        return self.save_to(Path(path))
+
+    def save_to(self, path: Path) -> bool:
+        QGuiApplication.setOverrideCursor(Qt.CursorShape.WaitCursor)
+        try:
+            written = project_io.save_project(path, self.document.state)
+        except DualPoseError as exc:
+            self._error("Cannot save the project", str(exc))
+            return False
+        finally:
+            QGuiApplication.restoreOverrideCursor()
+        self.undo_stack.setClean()
+        self._set_path(written)
+        self._drop_recovery()
+        self.status(f"Saved {written.name}")
+        return True
+
+    def open_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self.window, "Open project", self._start_dir(),
+                                              PROJECT_FILTER)
+        if path:
+            self.open_project(path)
+
+    def open_project(self, path: str | Path, *, ask: bool = True) -> bool:
+        """Make the project at ``path`` the document (after the unsaved-work prompt).
+
+        A file that cannot be read shows a dialog and leaves the document as it was.
+        """
+        if ask and not self.maybe_save("opening another project"):
+            return False
+        path = Path(path)
+        QGuiApplication.setOverrideCursor(Qt.CursorShape.WaitCursor)
+        try:
+            state = project_io.load_project(path)
+        except DualPoseError as exc:
+            self._error("Cannot open the project", str(exc))
+            return False
+        finally:
+            QGuiApplication.restoreOverrideCursor()
+        self._replace_document(state)
+        self.undo_stack.setClean()
+        self._set_path(path)
+        self.status(f"Opened {path.name}")
+        return True
+
+    def _replace_document(self, state: project_io.DocumentState) -> None:
+        self.window.timeline_dock.timeline.set_playing(False)
+        self.undo_stack.clear()  # the old edits belong to the old document
+        self.document.restore(state)
+
+    def maybe_save(self, doing: str = "closing") -> bool:
+        """Ask Save / Discard / Cancel when there is unsaved work; False means do not go on."""
+        if not self.modified:
+            return True
+        name = self.path.name if self.path is not None else "The scene"
+        box = QMessageBox(QMessageBox.Icon.Warning, "Unsaved changes",
+                          f"{name} has unsaved changes. Save them before {doing}?",
+                          QMessageBox.StandardButton.Save | QMessageBox.StandardButton.Discard
+                          | QMessageBox.StandardButton.Cancel, self.window)
+        box.setDefaultButton(QMessageBox.StandardButton.Save)
+        self.prompt_box = box
+        try:
+            answer = box.exec()
+        finally:
+            self.prompt_box = None
+            box.deleteLater()
+        if answer == QMessageBox.StandardButton.Save:
+            return self.save()
+        return answer == QMessageBox.StandardButton.Discard
+
+    def quit(self) -> None:
+        """File > Quit: close the window, asking about unsaved work first."""
+        self._quitting = True
+        try:
+            self.window.close()
+        finally:
+            self._quitting = False
+
+    def eventFilter(self, obj: QObject, event: QEvent) -> bool:
+        if obj is self.window and event.type() == QEvent.Type.Close:
+            assert isinstance(event, QCloseEvent)
+            # only a close the user asked for prompts: code closing windows (tests, screenshots)
+            # must not block on a dialog
+            if (event.spontaneous() or self._quitting) and not self.maybe_save("closing"):
+                event.ignore()
+                return True
+            self.autosave_timer.stop()
+            self._drop_recovery()
+        return False
+
+    # -- autosave and recovery -------------------------------------------------------------------
+    def autosave(self) -> Path | None:
+        """Write the recovery file when there is unsaved work not yet autosaved."""
+        if not self.modified:
+            return None
+        if (self._wrote_recovery and self._autosaved_index == self.undo_stack.index()
+                and project_io.recovery_path().is_file()):
+            return None
+        try:
+            out = project_io.save_recovery(self.document.state, original=self.path)
+        except DualPoseError as exc:
+            self.status(f"Autosave failed: {exc}", 10000)
+            return None
+        self._wrote_recovery = True
+        self._autosaved_index = self.undo_stack.index()
+        self.status(f"Autosaved to {out}", 3000)
+        return out
+
+    def _drop_recovery(self) -> None:
+        if self._wrote_recovery:
+            project_io.discard_recovery()
+            self._wrote_recovery = False
+
+    def offer_recovery(self) -> QMessageBox | None:
+        """Offer the recovery file of a session that did not end cleanly (non-blocking)."""
+        found = project_io.find_recovery()
+        if found is None or self.recovery_box is not None:
+            return None
+        rec, original = found
+        of = f" of {original.name}" if original is not None else ""
+        box = QMessageBox(QMessageBox.Icon.Question, "Recover unsaved work",
+                          f"DualPose found unsaved work{of} from a session that did not end "
+                          "cleanly. Restore it?", QMessageBox.StandardButton.NoButton,
+                          self.window)
+        self.restore_button = box.addButton("Restore", QMessageBox.ButtonRole.AcceptRole)
+        self.discard_button = box.addButton("Discard", QMessageBox.ButtonRole.DestructiveRole)
+        box.setWindowModality(Qt.WindowModality.WindowModal)
+        box.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
+
+        def answered() -> None:
+            self.recovery_box = None
+            if box.clickedButton() is self.restore_button:
+                self.restore_recovery(rec, original)
+            else:
+                project_io.discard_recovery()
+
+        box.finished.connect(answered)
+        self.recovery_box = box
+        box.open()
+        return box
+
+    def restore_recovery(self, rec: Path, original: Path | None) -> bool:
+        try:
+            state = project_io.load_project(rec)
+        except DualPoseError as exc:
+            self._error("Cannot restore the unsaved work", str(exc))
+            return False
+        self._replace_document(state)
+        # unsaved until the user saves: an empty macro makes the stack differ from its clean state
+        self.undo_stack.setClean()
+        self.undo_stack.beginMacro("Restore unsaved work")
+        self.undo_stack.endMacro()
+        self._set_path(original)
+        project_io.discard_recovery()
+        self.status("Restored the unsaved work; save it to keep it")
+        return True
+
+    # -- export ----------------------------------------------------------------------------------
+    def animation_clip(self) -> Clip | None:
+        """The keys sampled at every frame of the range (None without keys)."""
+        s = self.document.state
+        if not s.keys or s.rig is None:
+            return None
+        t = s.timeline
+        return keys_to_clip([f for f, _ in s.keys], [k.pose for _, k in s.keys],
+                            [k.easing for _, k in s.keys], start=t.start, end=t.end, fps=t.fps,
+                            name="DualPose", joint_names=s.rig.names)
+
+    def _save_name(self, title: str, suffix: str, filt: str) -> str:
+        stem = self.path.stem if self.path is not None else "character"
+        path, _ = QFileDialog.getSaveFileName(self.window, title,
+                                              str(Path(self._start_dir()) / f"{stem}{suffix}"),
+                                              filt)
+        return path
+
+    def export_gltf_dialog(self) -> None:
+        path = self._save_name("Export glTF", ".glb", GLTF_FILTER)
+        if path:
+            self.export_gltf(path)
+
+    def export_gltf(self, path: str | Path) -> bool:
+        s = self.document.state
+        if s.mesh is None or s.rig is None:
+            self._error("Cannot export glTF", "there is no rigged character: open a mesh and "
+                        "bind its skin first (Rig menu)")
+            return False
+        QGuiApplication.setOverrideCursor(Qt.CursorShape.WaitCursor)
+        try:
+            clip = self.animation_clip()
+            out = export_gltf(path, s.mesh, s.rig, [] if clip is None else [clip])
+        except DualPoseError as exc:
+            self._error("Cannot export glTF", str(exc))
+            return False
+        finally:
+            QGuiApplication.restoreOverrideCursor()
+        self.status(f"Exported {out.name}" + ("" if clip is None else
+                                              f" ({clip.n_frames} frames)"))
+        return True
+
+    def export_bvh_dialog(self) -> None:
+        path = self._save_name("Export BVH", ".bvh", BVH_FILTER)
+        if path:
+            self.export_bvh(path)
+
+    def export_bvh(self, path: str | Path) -> bool:
+        s = self.document.state
+        clip = self.animation_clip()
+        if s.rig is None or clip is None:
+            self._error("Cannot export BVH", "there are no key-poses: key a pose first (I)")
+            return False
+        try:
+            write_bvh(path, s.rig, clip)
+        except DualPoseError as exc:
+            self._error("Cannot export BVH", str(exc))
+            return False
+        self.status(f"Exported {Path(path).name} ({clip.n_frames} frames)")
+        return True
+
+    # -- import ----------------------------------------------------------------------------------
+    def import_bvh_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self.window, "Import BVH motion", self._start_dir(),
+                                              BVH_FILTER)
+        if path:
+            self.import_bvh(path)
+
+    def import_bvh(self, path: str | Path) -> MappingDialog | None:
+        """Read a BVH, propose a joint mapping and open the mapping dialog (non-blocking).
+
+        Accepting the dialog retargets the motion and replaces the keys (one undo step).
+        """
+        rig = self.document.state.rig
+        if rig is None:
+            self._error("Cannot import BVH", "there is no rig to move: bind the skin or import "
+                        "a rigged glTF first (Rig menu)")
+            return None
+        try:
+            motion = read_bvh(path)
+            mapping = auto_correspondence(motion.rig, rig, source_end_sites=motion.end_sites)
+        except DualPoseError as exc:
+            self._error("Cannot import BVH", str(exc))
+            return None
+        dialog = MappingDialog(rig.names, motion.rig.names, mapping,
+                               motion_frames=motion.clip.n_frames, motion_fps=motion.clip.fps,
+                               parent=self.window)
+        dialog.start_spin.setValue(self.document.state.timeline.start)
+        dialog.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
+        dialog.accepted.connect(lambda: self.finish_bvh_import(motion, dialog, Path(path).name))
+        dialog.finished.connect(self._forget_mapping_dialog)
+        self.mapping_dialog = dialog
+        dialog.open()
+        return dialog
+
+    def _forget_mapping_dialog(self) -> None:
+        self.mapping_dialog = None
+
+    def finish_bvh_import(self, motion: BvhMotion, dialog: MappingDialog, name: str) -> bool:
+        s = self.document.state
+        if s.rig is None:
+            return False
+        fps = s.timeline.fps
+        try:
+            rt = prepare_retarget(motion.rig, s.rig, dialog.mapping(),
+                                  source_end_sites=motion.end_sites, mode=dialog.mode)
+            idx = sample_indices(motion.clip, step=dialog.step, timeline_fps=fps)
+            keys = retarget_keys(rt, motion.clip, idx, timeline_fps=fps, start=dialog.start)
+        except DualPoseError as exc:
+            self._error("Cannot import BVH", str(exc))
+            return False
+        self.retargeter = rt
+        self.undo_stack.push(ReplaceKeysCommand(
+            self.document, tuple((f, KeyPose(p, IMPORTED_EASING)) for f, p in keys),
+            f"Import motion {name}"))
+        self.status(f"Imported {name}: {len(keys)} keys, frames {keys[0][0]}–{keys[-1][0]}")
+        return True
+
+    def import_gltf_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self.window, "Import glTF animation",
+                                              self._start_dir(), RIGGED_FILTER)
+        if path:
+            self.import_gltf_animation(path)
+
+    def import_gltf_animation(self, path: str | Path, *, clip_index: int | None = None,
+                              step: int = 1) -> bool:
+        """Keys from an animation of a rigged glTF whose joints match the rig (by name)."""
+        s = self.document.state
+        if s.rig is None:
+            self._error("Cannot import the animation", "there is no rig: import the rigged glTF "
+                        "first (Rig > Import Rigged glTF…)")
+            return False
+        try:
+            clips = read_gltf_animations(path, s.rig, fps=s.timeline.fps)
+        except DualPoseError as exc:
+            self._error("Cannot import the animation", str(exc))
+            return False
+        if not clips:
+            self._error("Cannot import the animation", f"{Path(path).name} has no animations")
+            return False
+        if clip_index is None:
+            clip_index = 0
+            if len(clips) > 1:
+                names = [f"{c.name} ({c.duration:.2f} s)" for c in clips]
+                item, ok = QInputDialog.getItem(self.window, "Import glTF animation",
+                                                "Animation:", names, 0, False)
+                if not ok:
+                    return False
+                clip_index = names.index(item)
+        clip = clips[clip_index]
+        start = s.timeline.start
+        fps = s.timeline.fps
+        idx = sample_indices(clip, step=step, timeline_fps=fps)
+        keys: dict[int, KeyPose] = {}
+        for i in idx:
+            f = start + round((clip.times[i] - clip.times[0]) * fps)
+            keys.setdefault(int(f), KeyPose(clip.pose(i), IMPORTED_EASING))
+        self.undo_stack.push(ReplaceKeysCommand(self.document, tuple(sorted(keys.items())),
+                                                f"Import animation {clip.name}"))
+        self.status(f"Imported {clip.name}: {len(keys)} keys")
+        return True

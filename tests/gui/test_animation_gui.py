@@ -1,0 +1,224 @@
+"""Keys on the timeline in the window: I / X / arrows / drag / Ctrl+C,V / easing menu, undo, the
+eased in-between on the skinned mesh (paper III-C), and playback that drops frames."""
+
+from __future__ import annotations
+
+import itertools
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PySide6.QtCore import QPoint, Qt
+from scipy.spatial.transform import Rotation, Slerp
+
+from app.commands.key_commands import key_at
+from geometry.easing import ease
+from geometry.gltf_skin import read_gltf_rig
+from geometry.rig import Pose, skinning_matrices
+from geometry.skinning import lbs_reference
+from tests.gui.harness import activate, settle
+
+
+@pytest.fixture(scope="module")
+def human(shared_data: Path):
+    return read_gltf_rig(shared_data / "gltf" / "m2m_human_male.glb")
+
+
+@pytest.fixture
+def rigged(make_window, human, qtbot):
+    """A window with the rigged human (7.4k vertices, 66 joints) at rest, frame 1, clean stack."""
+    w = make_window()
+    mesh, rig = human
+    w.document.apply(mesh=mesh, rig=rig, pose=Pose.identity(rig.n_joints))
+    w.undo_stack.clear()
+    settle(qtbot)
+    return w
+
+
+def _posed(rig, **degrees_about_z: float) -> Pose:
+    pose = Pose.identity(rig.n_joints)
+    for name, deg in degrees_about_z.items():
+        pose = pose.with_rotation(rig.index(name), Rotation.from_euler(
+            "xz", [0.3 * deg, deg], degrees=True).as_quat())
+    return pose
+
+
+def _scrub(w, frame: int, qtbot) -> None:
+    w.timeline_dock.timeline.slider.setValue(frame)  # as a drag of the slider does
+    settle(qtbot, 5)
+    assert w.document.state.timeline.current == frame
+
+
+def _key_three(w, qtbot) -> list[Pose]:
+    rig = w.document.state.rig
+    poses = [_posed(rig, upperarm_l=0.0), _posed(rig, upperarm_l=80.0, lowerarm_l=30.0),
+             _posed(rig, upperarm_l=-40.0, lowerarm_l=90.0)]
+    activate(qtbot, w)
+    for frame, pose in zip((1, 11, 31), poses, strict=True):
+        _scrub(w, frame, qtbot)
+        w.document.apply(pose=pose)  # posing (the rig stage's FK does the same)
+        w.viewport.setFocus()
+        qtbot.keyClick(w.viewport, Qt.Key.Key_I)
+    return poses
+
+
+def _expected(keys: list[tuple[int, Pose, str]], frame: float) -> np.ndarray:
+    """theta(t) = w(t) theta_b + (1 - w(t)) theta_e by slerp, with the easing of key b."""
+    for (fb, pb, eb), (fe, pe, _) in itertools.pairwise(keys):
+        if fb <= frame <= fe:
+            s = (frame - fb) / (fe - fb)
+            w_b = 1.0 - float(ease(eb, s))  # the weight of the earlier key
+            out = []
+            for qb, qe in zip(pb.rotations, pe.rotations, strict=True):
+                sl = Slerp([0.0, 1.0], Rotation.from_quat([qb, qe]))
+                out.append(sl(1.0 - w_b).as_quat())
+            return np.array(out)
+    raise AssertionError(frame)
+
+
+def _same_rotations(a: np.ndarray, b: np.ndarray) -> float:
+    d = np.minimum(np.abs(a - b).max(axis=1), np.abs(a + b).max(axis=1))
+    return float(d.max())
+
+
+def test_three_keys_scrub_and_play_follow_the_eased_slerp(rigged, qtbot) -> None:
+    w = rigged
+    poses = _key_three(w, qtbot)
+    s = w.document.state
+    assert s.key_frames() == (1, 11, 31)
+    assert w.timeline_dock.timeline.key_track.keys == (1, 11, 31)  # markers on the track
+    assert w.undo_stack.count() == 3 and w.isWindowModified()
+    # the second segment eases as the key's context menu says
+    menu = w.animation_controller.easing_menu_for(11)
+    act = next(a for a in menu.actions() if a.text() == "Cubic In")
+    act.trigger()
+    assert key_at(w.document.state.keys, 11).easing == "CUBIC_IN"
+    keys = [(1, poses[0], "SINE_IN_OUT"), (11, poses[1], "CUBIC_IN"), (31, poses[2], "SINE_IN_OUT")]
+
+    mesh, rig = s.mesh, s.rig
+    for frame in (4, 11, 17, 26):
+        _scrub(w, frame, qtbot)
+        got = w.document.state.pose.rotations
+        assert _same_rotations(got, _expected(keys, frame)) < 1e-9
+        # the skin shows that pose (LBS of the interpolated pose, uploaded as float32)
+        shown = np.asarray(w.viewport.mesh_data.points, dtype=np.float64)
+        want = lbs_reference(mesh.vertices, rig.weights,
+                             skinning_matrices(rig, w.document.state.pose))
+        assert np.abs(shown - want).max() < 1e-5 * mesh.bbox_diagonal
+    # between keys the arm is really between: not at either key's rotation
+    _scrub(w, 6, qtbot)
+    arm = rig.index("upperarm_l")
+    q = w.document.state.pose.rotations[arm]
+    ang = [np.degrees((Rotation.from_quat(q) * Rotation.from_quat(p.rotations[arm]).inv())
+                      .magnitude()) for p in poses[:2]]
+    assert min(ang) > 10.0
+    # and at a key exactly the key
+    _scrub(w, 11, qtbot)
+    assert w.document.state.pose.equals(poses[1])
+
+    # play: every frame shown during playback is the formula's pose of that frame
+    _scrub(w, 1, qtbot)
+    seen: list[tuple[int, np.ndarray]] = []
+    w.document.pose_changed.connect(lambda: seen.append(
+        (w.document.state.timeline.current, w.document.state.pose.rotations)))
+    w.timeline_dock.timeline.set_range(1, 31)
+    activate(qtbot, w)
+    w.viewport.setFocus()
+    qtbot.keyClick(w.viewport, Qt.Key.Key_Space)
+    assert w.timeline_dock.timeline.playing
+    qtbot.waitUntil(lambda: any(f > 20 for f, _ in seen), timeout=10000)
+    qtbot.keyClick(w.viewport, Qt.Key.Key_Space)
+    assert not w.timeline_dock.timeline.playing
+    inside = [(f, q) for f, q in seen if f not in (1, 11, 31)]
+    assert len(inside) >= 3
+    for f, q in inside:
+        assert _same_rotations(q, _expected(keys, f)) < 1e-9
+    assert w.undo_stack.count() == 4  # scrubbing and playing made no undo steps
+
+
+def test_key_shortcuts_drag_copy_paste_and_undo(rigged, qtbot) -> None:
+    w = rigged
+    ac = w.animation_controller
+    poses = _key_three(w, qtbot)
+    tl = w.timeline_dock.timeline
+    # arrows on the timeline: Down = previous key, Up = next key (Blender)
+    tl.slider.setFocus()
+    _scrub(w, 20, qtbot)
+    qtbot.keyClick(tl.slider, Qt.Key.Key_Down)
+    assert w.document.state.timeline.current == 11
+    qtbot.keyClick(tl.slider, Qt.Key.Key_Up)
+    assert w.document.state.timeline.current == 31
+    qtbot.keyClick(tl.slider, Qt.Key.Key_Up)  # no key after the last: stays
+    assert w.document.state.timeline.current == 31
+    # X on the timeline deletes the key at the current frame; Ctrl+Z brings it back
+    qtbot.keyClick(tl.slider, Qt.Key.Key_X)
+    assert w.document.state.key_frames() == (1, 11)
+    qtbot.keyClick(tl.slider, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    assert w.document.state.key_frames() == (1, 11, 31)
+    qtbot.keyClick(tl.slider, Qt.Key.Key_Delete)
+    assert w.document.state.key_frames() == (1, 11)
+    w.undo_stack.undo()
+
+    # drag the marker of frame 11 to about frame 21
+    track = tl.key_track
+    rects = dict(track.marker_rects())
+    start = rects[11].center().toPoint()
+    end = QPoint(round(track.x_of_frame(21)), start.y())
+    qtbot.mousePress(track, Qt.MouseButton.LeftButton, pos=start)
+    for k in range(1, 6):
+        qtbot.mouseMove(track, QPoint(start.x() + (end.x() - start.x()) * k // 5, start.y()))
+    qtbot.mouseRelease(track, Qt.MouseButton.LeftButton, pos=end)
+    settle(qtbot, 5)
+    frames = w.document.state.key_frames()
+    assert len(frames) == 3 and frames[0] == 1 and frames[2] == 31
+    assert abs(frames[1] - 21) <= 1 and w.undo_stack.undoText().startswith("Move key 11")
+    assert key_at(w.document.state.keys, frames[1]).pose.equals(poses[1])
+    w.undo_stack.undo()
+    assert w.document.state.key_frames() == (1, 11, 31)
+    w.undo_stack.redo()
+    assert w.document.state.key_frames() == frames
+    w.undo_stack.undo()
+
+    # Ctrl+C at frame 31, Ctrl+V at frame 1 (a key): the pose and the key take the copy
+    activate(qtbot, w)
+    _scrub(w, 31, qtbot)
+    w.viewport.setFocus()
+    qtbot.keyClick(w.viewport, Qt.Key.Key_C, Qt.KeyboardModifier.ControlModifier)
+    _scrub(w, 1, qtbot)
+    assert w.document.state.pose.equals(poses[0])
+    qtbot.keyClick(w.viewport, Qt.Key.Key_V, Qt.KeyboardModifier.ControlModifier)
+    assert w.document.state.pose.equals(poses[2])
+    assert key_at(w.document.state.keys, 1).pose.equals(poses[2])
+    w.undo_stack.undo()
+    assert key_at(w.document.state.keys, 1).pose.equals(poses[0])
+    # Alt+I in the 3D view deletes the key at the current frame (X there is the rig's X-ray)
+    qtbot.keyClick(w.viewport, Qt.Key.Key_I, Qt.KeyboardModifier.AltModifier)
+    assert w.document.state.key_frames() == (11, 31)
+    assert ac.act_delete.toolTip().endswith("(Alt+I)")
+    assert "I: insert key" in track.toolTip()
+
+
+def test_playback_drops_frames_instead_of_slowing_down(rigged, qtbot) -> None:
+    w = rigged
+    _key_three(w, qtbot)
+    tl = w.timeline_dock.timeline
+    w.document.apply(timeline=w.document.state.timeline.__class__(1, 5000, 200.0, 1, True))
+    settle(qtbot)
+    assert tl.fps == 200.0
+    seen: list[tuple[float, int]] = []
+    w.document.timeline_changed.connect(
+        lambda: seen.append((time.perf_counter(), w.document.state.timeline.current)))
+    w.animation_controller.toggle_play()
+    qtbot.wait(800)
+    w.animation_controller.toggle_play()
+    (t0, f0), (t1, f1) = seen[0], seen[-1]
+    rate = (f1 - f0) / (t1 - t0)
+    steps = np.diff([f for _, f in seen])
+    # the clock, not the drawing, sets the pace: frames advance at ~200 fps of wall time even
+    # though drawing a frame here takes longer than 5 ms (so some frames are skipped)
+    assert 0.7 * 200 < rate < 1.2 * 200, rate
+    assert steps.max() > 1 and steps.min() >= 1
+    assert w.animation_controller.achieved_fps is not None
+    assert w.animation_controller.achieved_fps < rate
+    assert "fps" in w.statusBar().currentMessage()

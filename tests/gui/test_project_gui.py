@@ -1,0 +1,271 @@
+"""Project files in the window (save, open, modified marker, unsaved-work prompt, autosave and
+recovery, bad files) and motion interchange (BVH import through the mapping dialog, glTF
+animation import, glTF export)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PySide6.QtCore import QTimer
+from PySide6.QtWidgets import QApplication, QMessageBox
+
+from app.document import project_io
+from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
+from geometry.meshio import load_mesh
+from geometry.retarget import prepare_retarget, retarget_pose
+from geometry.rig import Pose
+from geometry.rignet import read_rignet
+from tests.gui.harness import settle
+
+
+@pytest.fixture(scope="module")
+def human(shared_data: Path):
+    return read_gltf_rig(shared_data / "gltf" / "m2m_human_male.glb")
+
+
+def _with_keys(w, human, qtbot):
+    mesh, rig = human
+    w.document.apply(mesh=mesh, rig=rig, pose=Pose.identity(rig.n_joints))
+    w.undo_stack.clear()
+    ac = w.animation_controller
+    for frame, deg in ((1, 0.0), (12, 40.0)):
+        ac.go_to(frame)
+        pose = Pose.identity(rig.n_joints).with_rotation(
+            rig.index("upperarm_r"), [0.0, 0.0, np.sin(np.radians(deg) / 2), np.cos(
+                np.radians(deg) / 2)])
+        w.document.apply(pose=pose)
+        ac.insert_key()
+    ac.set_easing("EXPO_IN_OUT", 12)
+    settle(qtbot)
+
+
+def _answer_prompt(pc, button: QMessageBox.StandardButton, log: list[str]) -> None:
+    """Click ``button`` of the unsaved-work prompt as soon as it is up (it runs a local loop)."""
+
+    def click() -> None:
+        box = pc.prompt_box
+        if box is None or not box.isVisible():
+            QTimer.singleShot(10, click)
+            return
+        log.append(box.text())
+        box.button(button).click()
+
+    QTimer.singleShot(10, click)
+
+
+def test_save_and_open_round_trip_with_title_marker(make_window, human, qtbot, tmp_path) -> None:
+    w = make_window()
+    _with_keys(w, human, qtbot)
+    pc = w.project_controller
+    assert w.isWindowModified()
+    assert pc.save_as(tmp_path / "walk")  # the dialog-free path of File > Save As
+    path = tmp_path / "walk.dualpose"
+    assert path.is_file() and pc.path == path
+    assert not w.isWindowModified() and w.windowTitle().startswith("walk.dualpose[*]")
+    w.animation_controller.delete_key(12)
+    assert w.isWindowModified()
+    w.undo_stack.undo()
+    assert not w.isWindowModified()  # back at the saved state
+
+    w2 = make_window()
+    assert w2.open_file(path)  # the shell's File > Open hands projects to the project controller
+    assert project_io.states_equal(w2.document.state, w.document.state)
+    assert w2.document.state.key_frames() == (1, 12)
+    assert w2.document.state.keys[1][1].easing == "EXPO_IN_OUT"
+    assert w2.windowTitle().startswith("walk.dualpose") and not w2.isWindowModified()
+    assert w2.undo_stack.count() == 0
+    # the opened keys drive the skin: frame 12 shows the key's pose
+    w2.animation_controller.go_to(12)
+    assert w2.document.state.pose.equals(w.document.state.keys[1][1].pose)
+    # Ctrl+S saves to the same file again
+    w2.animation_controller.insert_key()
+    assert w2.isWindowModified() and w2.project_controller.save()
+    assert not w2.isWindowModified()
+    assert project_io.load_project(path).key_frames() == (1, 12)
+
+
+def test_close_prompt_cancel_keeps_the_window_and_discard_closes(make_window, human, qtbot) -> None:
+    w = make_window()
+    _with_keys(w, human, qtbot)
+    pc = w.project_controller
+    log: list[str] = []
+    _answer_prompt(pc, QMessageBox.StandardButton.Cancel, log)
+    w.act_quit.trigger()  # File > Quit
+    assert log and "unsaved changes" in log[0]
+    assert w.isVisible() and w.document.state.key_frames() == (1, 12)
+    _answer_prompt(pc, QMessageBox.StandardButton.Discard, log)
+    w.act_quit.trigger()
+    assert len(log) == 2 and not w.isVisible()
+
+
+def test_opening_over_unsaved_work_asks_and_cancel_keeps_it(make_window, human, qtbot,
+                                                            tmp_path) -> None:
+    w = make_window()
+    _with_keys(w, human, qtbot)
+    project_io.save_project(tmp_path / "other.dualpose", project_io.DocumentState())
+    before = w.document.state
+    log: list[str] = []
+    _answer_prompt(w.project_controller, QMessageBox.StandardButton.Cancel, log)
+    assert not w.project_controller.open_project(tmp_path / "other.dualpose")
+    assert log and w.document.state is before
+
+
+def test_corrupt_or_unwritable_project_shows_an_error_and_keeps_everything(
+        make_window, human, qtbot, tmp_path) -> None:
+    w = make_window()
+    _with_keys(w, human, qtbot)
+    before, count = w.document.state, w.undo_stack.count()
+    bad = tmp_path / "broken.dualpose"
+    bad.write_bytes(b"PK\x03\x04 this is not a zip at all")
+    w.undo_stack.setClean()  # nothing unsaved: no prompt before opening
+    messages: list[str] = []
+    w.error_shown.connect(messages.append)
+    assert not w.open_file(bad)
+    assert messages and "broken.dualpose" in messages[-1]
+    assert w.error_box is not None and w.error_box.isVisible()
+    w.error_box.done(0)
+    assert w.document.state is before and w.undo_stack.count() == count
+    # a save into a missing folder: a dialog, the work is still unsaved
+    w.animation_controller.delete_key(12)
+    assert not w.project_controller.save_as(tmp_path / "nope" / "x.dualpose")
+    assert "does not exist" in messages[-1] and w.isWindowModified()
+    w.error_box.done(0)
+
+
+def test_autosave_and_recovery_offer(make_window, human, qtbot, tmp_path) -> None:
+    w = make_window()
+    _with_keys(w, human, qtbot)
+    pc = w.project_controller
+    assert pc.autosave_timer.isActive() and pc.autosave_timer.interval() >= 60_000
+    rec = pc.autosave()
+    try:
+        assert rec == project_io.recovery_path() and rec.is_file()
+        assert str(rec).startswith(str(project_io.config_dir()))  # the tests' folder
+        assert pc.autosave() is None  # nothing new since
+        saved_state = w.document.state
+        # a new window (next start after a crash) offers it; Restore brings the work back
+        w2 = make_window()
+        qtbot.waitUntil(lambda: w2.project_controller.recovery_box is not None, timeout=3000)
+        box = w2.project_controller.recovery_box
+        assert "unsaved work" in box.text()
+        w2.project_controller.restore_button.click()
+        settle(qtbot)
+        assert project_io.states_equal(w2.document.state, saved_state)
+        assert w2.isWindowModified()  # restored work is unsaved until saved
+        assert project_io.find_recovery() is None
+    finally:
+        project_io.discard_recovery()
+    # a clean close removes the window's own recovery file
+    w.project_controller.autosave()
+    assert project_io.recovery_path().is_file()
+    w.close()
+    assert not project_io.recovery_path().exists()
+
+
+def test_bvh_import_through_the_mapping_dialog(make_window, shared_data, qtbot) -> None:
+    w = make_window()
+    mesh = load_mesh(shared_data / "meshes" / "m2m_human_male.obj")
+    rig = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt", n_vertices=mesh.n_vertices)
+    w.document.apply(mesh=mesh, rig=rig, pose=Pose.identity(rig.n_joints))
+    w.undo_stack.clear()
+    pc = w.project_controller
+    motion_path = shared_data / "motion" / "cmu_01_01_30fps.bvh"
+    dialog = pc.import_bvh(motion_path)
+    assert dialog is not None and dialog.isVisible()
+    mapping = dialog.mapping()
+    assert mapping["thigh_l"] == "LeftUpLeg" and mapping["head"] == "Head"  # automatic
+    dialog.set_source("head", None)  # an edit in the dialog
+    assert dialog.mode == "rest"
+    dialog.step_spin.setValue(6)
+    dialog.buttons.button(dialog.buttons.StandardButton.Ok).click()
+    settle(qtbot)
+    s = w.document.state
+    assert w.undo_stack.undoText() == "Import motion cmu_01_01_30fps.bvh"
+    from geometry.bvh import read_bvh
+
+    motion = read_bvh(motion_path)
+    frames = s.key_frames()
+    n_expected = int(motion.clip.duration * s.timeline.fps) // 6 + 1
+    assert abs(len(frames) - n_expected) <= 1 and frames[0] == 1
+    assert np.all(np.diff(frames) <= 6) and s.timeline.end >= frames[-1]
+    assert all(k.easing == "LINEAR" for _, k in s.keys)
+    # the first key is the motion's first frame retargeted with the edited mapping; in rest
+    # mode the motion's rest pose maps onto the rig's rest pose
+    edited = dict(mapping, head=None)
+    rt = prepare_retarget(motion.rig, rig, edited, source_end_sites=motion.end_sites)
+    assert s.keys[0][1].pose.equals(retarget_pose(rt, motion.clip.pose(0)), atol=1e-9)
+    assert retarget_pose(rt, Pose.identity(motion.rig.n_joints)).equals(
+        Pose.identity(rig.n_joints), atol=1e-9)
+    # the head, unmapped, keeps its rest rotation in every key
+    h = rig.index("head")
+    assert all(np.allclose(np.abs(k.pose.rotations[h]), [0, 0, 0, 1]) for _, k in s.keys)
+    w.undo_stack.undo()
+    assert w.document.state.keys == ()
+
+
+def test_bvh_import_without_a_rig_or_onto_a_non_biped_says_why(make_window, shared_data,
+                                                                qtbot) -> None:
+    w = make_window()
+    messages: list[str] = []
+    w.error_shown.connect(messages.append)
+    assert w.project_controller.import_bvh(shared_data / "motion" / "cmu_131_01.bvh") is None
+    assert "no rig" in messages[-1]
+    w.error_box.done(0)
+    fox = read_rignet(shared_data / "rigs" / "m2m_shark_rig.txt")
+    w.document.apply(rig=fox, pose=Pose.identity(fox.n_joints))
+    assert w.project_controller.import_bvh(shared_data / "motion" / "cmu_131_01.bvh") is None
+    assert "biped" in messages[-1] and w.document.state.keys == ()
+    w.error_box.done(0)
+
+
+def test_gltf_animation_import_and_gltf_export(make_window, shared_data, qtbot,
+                                               tmp_path) -> None:
+    w = make_window()
+    path = shared_data / "gltf" / "m2m_fox_animations.glb"
+    mesh, rig = read_gltf_rig(path)
+    w.document.apply(mesh=mesh, rig=rig, pose=Pose.identity(rig.n_joints))
+    w.undo_stack.clear()
+    pc = w.project_controller
+    clips = read_gltf_animations(path, rig, fps=w.document.state.timeline.fps)
+    i = next(k for k, c in enumerate(clips) if c.name == "Walk")
+    assert pc.import_gltf_animation(path, clip_index=i)
+    s = w.document.state
+    walk = clips[i]
+    assert len(s.keys) == walk.n_frames and s.key_frames()[0] == s.timeline.start
+    assert s.keys[3][1].pose.equals(walk.pose(3))
+    assert w.undo_stack.undoText() == "Import animation Walk"
+    # File > Export glTF: the keys sampled at every frame of the range
+    out = tmp_path / "fox_walk.glb"
+    w.document.apply(timeline=type(s.timeline)(s.timeline.start, s.key_frames()[-1],
+                                               s.timeline.fps, 1, True))
+    assert pc.export_gltf(out)
+    back_mesh, back_rig = read_gltf_rig(out)
+    assert back_rig.n_joints == rig.n_joints and back_mesh.n_vertices == mesh.n_vertices
+    got = read_gltf_animations(out, back_rig)
+    assert len(got) == 1 and got[0].n_frames == s.key_frames()[-1] - s.timeline.start + 1
+    k = 5
+    np.testing.assert_allclose(np.abs(np.sum(got[0].rotations[k] * walk.rotations[k], axis=1)),
+                               1.0, atol=1e-5)
+    # an unwritable path: a clear dialog
+    messages: list[str] = []
+    w.error_shown.connect(messages.append)
+    assert not pc.export_gltf(tmp_path / "missing" / "x.glb")
+    assert messages and w.error_box is not None
+    w.error_box.done(0)
+    assert w.document.state.keys == s.keys
+
+
+def test_file_menu_lists_project_and_interchange_actions(make_window, qtbot) -> None:
+    w = make_window()
+    texts = [a.text() for a in w.project_controller.file_menu.actions() if not a.isSeparator()]
+    for t in ("Open &Project…", "&Save Project", "Save Project &As…", "Import BVH &Motion…",
+              "Import glTF A&nimation…", "&Export glTF…", "Export &BVH…", "&Quit"):
+        assert t in texts
+    assert texts[-1] == "&Quit"
+    pc = w.project_controller
+    assert pc.act_save.shortcut().toString() == "Ctrl+S"
+    assert pc.act_save_as.shortcut().toString() == "Ctrl+Shift+S"
+    assert not pc.act_import_bvh.isEnabled()  # no rig yet
+    assert QApplication.activeModalWidget() is None
