@@ -753,6 +753,8 @@ def extract_skeleton(
         cand = np.arange(nodes_arr.shape[0])
     root = int(cand[np.argmin(np.linalg.norm(nodes_arr[cand] - com, axis=1))])
     logger.debug("skeleton: %d nodes, %d linkages; %s", nodes_arr.shape[0], len(links), notes)
+    if progress is not None:
+        progress(1.0, "done")
     return Skeleton(nodes_arr, kinds_arr, tuple(links), root, vl, np.clip(vp, 0, 1), tuple(notes))
 
 

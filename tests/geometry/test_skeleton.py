@@ -98,7 +98,7 @@ def test_progress_reports_steps_and_cancel_propagates(plus) -> None:
         seen.append(frac)
 
     extract_skeleton(plus, progress=progress)
-    assert seen == sorted(seen) and seen[0] == 0.0 and len(seen) >= 8
+    assert seen == sorted(seen) and seen[0] == 0.0 and seen[-1] == 1.0 and len(seen) >= 9
 
     def cancel(frac: float, _msg: str) -> None:
         if frac > 0.3:
