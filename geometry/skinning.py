@@ -104,20 +104,28 @@ class LbsData:
 
     Attributes
     ----------
-    blend : (n, 4J) scipy.sparse.csr_array
-        ``w_ij`` times the homogeneous rest position of vertex ``i`` in columns ``4j..4j+3``.
+    blend : scipy.sparse.csr_array
+        ``(3n, 12J)`` (default): row ``3i+a``, column ``3(4j+b)+a`` holds ``w_ij vh_i[b]``
+        (``vh`` the homogeneous rest position), so a frame is one mat-vec with the flattened
+        :func:`stack_matrices`.  ``(n, 4J)`` when ``compact``: columns ``4j..4j+3`` hold
+        ``w_ij vh_i``, and a frame is a product with the ``(4J, 3)`` stack (3x less memory,
+        slower by up to a third at 1M vertices here).
     n_joints : int
+    compact : bool
     """
 
     blend: sp.csr_array
     n_joints: int
+    compact: bool = False
 
     @property
     def n_vertices(self) -> int:
-        return int(self.blend.shape[0])
+        return int(self.blend.shape[0] // (1 if self.compact else 3))
 
 
-def lbs_precompute(vertices: FloatArray, weights: sp.csr_array) -> LbsData:
+def lbs_precompute(
+    vertices: FloatArray, weights: sp.csr_array, *, compact: bool = False
+) -> LbsData:
     """Precompute linear blend skinning.
 
     Parameters
@@ -126,6 +134,9 @@ def lbs_precompute(vertices: FloatArray, weights: sp.csr_array) -> LbsData:
         Rest-pose positions.
     weights : (n, J) sparse
         Non-negative skin weights; each non-empty row is rescaled to sum to one.
+    compact : bool
+        Store the ``(n, 4J)`` form (4 values per vertex and influence instead of 12, see
+        :class:`LbsData`): for very large meshes when memory matters more than speed.
 
     Returns
     -------
@@ -144,7 +155,19 @@ def lbs_precompute(vertices: FloatArray, weights: sp.csr_array) -> LbsData:
     cols = (4 * w.indices[:, None] + np.arange(4)[None, :]).ravel()
     indptr = np.concatenate([[0], np.cumsum(4 * counts)])
     blend = _csr_int32(data, cols, indptr, (n, 4 * n_joints))
-    return LbsData(blend=blend, n_joints=n_joints)
+    if compact:
+        return LbsData(blend=blend, n_joints=n_joints, compact=True)
+    # blend kron I3: row 3i+a repeats row i of the compact form with columns 3c+a, so a frame
+    # is one mat-vec with the flattened (4J, 3) stack of stack_matrices.  Built as three
+    # re-indexed copies stacked and rows interleaved (scipy's kron sorted, 12 s at 1M vertices).
+    copies = [
+        sp.csr_array((data, 3 * blend.indices + a, blend.indptr), shape=(n, 12 * n_joints))
+        for a in range(3)
+    ]
+    perm = (np.arange(3)[None, :] * n + np.arange(n)[:, None]).ravel()
+    big = sp.csr_array(sp.vstack(copies, format="csr")[perm])
+    big = _csr_int32(big.data, big.indices, big.indptr, big.shape)
+    return LbsData(blend=big, n_joints=n_joints, compact=False)
 
 
 def _csr_int32(
@@ -178,7 +201,9 @@ def lbs_solve(data: LbsData, matrices: FloatArray) -> FloatArray:
         Deformed positions.
     """
     m = _check_matrices(matrices, data.n_joints)
-    return np.asarray(data.blend @ stack_matrices(m))
+    if data.compact:
+        return np.asarray(data.blend @ stack_matrices(m))
+    return np.asarray(data.blend @ stack_matrices(m).reshape(-1)).reshape(-1, 3)
 
 
 def lbs_reference(vertices: FloatArray, weights: sp.csr_array, matrices: FloatArray) -> FloatArray:

@@ -6,9 +6,11 @@ Variants (all give the same positions; checked in the run):
 
 - ``loop``: numpy loop over the 4 influence slots, gathering each vertex's matrix (the baseline);
 - ``einsum``: gather all slots, blend the matrices per vertex with einsum, apply;
-- ``csr``: :func:`geometry.skinning.lbs_solve` — one precomputed ``(n, 4J)`` CSR times ``(4J, 3)``;
-- ``csr-3n``: the ``(3n, 12J)`` CSR times the flattened ``(12J,)`` matrices (one mat-vec);
-- ``csr-f32``: the ``(n, 4J)`` product in float32.
+- ``csr``: :func:`geometry.skinning.lbs_solve` as shipped — the precomputed ``(3n, 12J)`` CSR
+  times the flattened ``(12J,)`` matrices (one mat-vec);
+- ``csr-compact``: ``lbs_precompute(..., compact=True)`` — ``(n, 4J)`` CSR times ``(4J, 3)``
+  (3x less memory);
+- ``csr-f32``: the compact product in float32.
 
 Times are the minimum and median of ``--repeat`` frames with fresh random poses.  The machine is
 shared and noisy: the minimum is the fairer figure of what the code costs.
@@ -88,39 +90,38 @@ def run(n: int, repeat: int, rng: np.random.Generator) -> None:
     t0 = time.perf_counter()
     data = lbs_precompute(v, w)
     t_pre = time.perf_counter() - t0
-    blend = data.blend
+    compact = lbs_precompute(v, w, compact=True)
 
     def csr(m: np.ndarray) -> np.ndarray:
         return lbs_solve(data, m)
 
-    # (3n, 12J): row 3i+a, column 12j+4a+b holds w_ij vh_i[b].
-    coo = blend.tocoo()
-    j4, b = np.divmod(coo.col, 4)
-    rows = (3 * coo.row[:, None] + np.arange(3)[None, :]).ravel()
-    cols = (12 * j4[:, None] + 4 * np.arange(3)[None, :] + b[:, None]).ravel()
-    big = sp.csr_array((np.repeat(coo.data, 3), (rows, cols)), shape=(3 * n, 12 * N_JOINTS))
+    def csr_compact(m: np.ndarray) -> np.ndarray:
+        return lbs_solve(compact, m)
 
-    def csr3n(m: np.ndarray) -> np.ndarray:
-        return (big @ np.ascontiguousarray(m[:, :3, :]).reshape(-1)).reshape(n, 3)
-
-    blend32 = blend.astype(np.float32)
+    blend32 = compact.blend.astype(np.float32)
 
     def csr32(m: np.ndarray) -> np.ndarray:
         return blend32 @ stack_matrices(m).astype(np.float32)
 
     ref = loop(mats[0])
-    for name, fn in (("einsum", einsum), ("csr", csr), ("csr-3n", csr3n)):
+    for name, fn in (("einsum", einsum), ("csr", csr), ("csr-compact", csr_compact)):
         err = np.abs(fn(mats[0]) - ref).max()
         assert err < 1e-9, f"{name} disagrees with the loop by {err}"
     assert np.abs(csr32(mats[0]) - ref).max() < 1e-3 * np.abs(ref).max()
 
     base_min, base_med = timed(loop, mats)
-    print(f"\nLBS, {n:,} vertices, {N_JOINTS} joints, {K} influences (precompute {t_pre:.2f} s)")
-    print(f"  {'variant':10s} {'min ms':>9s} {'median ms':>10s} {'loop/variant':>13s}")
-    print(f"  {'loop':10s} {base_min:9.2f} {base_med:10.2f} {1.0:13.1f}")
-    for name, fn in (("einsum", einsum), ("csr", csr), ("csr-3n", csr3n), ("csr-f32", csr32)):
+    mb = (data.blend.data.nbytes + data.blend.indices.nbytes) / 2**20
+    mbc = (compact.blend.data.nbytes + compact.blend.indices.nbytes) / 2**20
+    print(
+        f"\nLBS, {n:,} vertices, {N_JOINTS} joints, {K} influences (precompute {t_pre:.2f} s, "
+        f"{mb:.0f} MB; compact {mbc:.0f} MB)"
+    )
+    print(f"  {'variant':12s} {'min ms':>9s} {'median ms':>10s} {'loop/variant':>13s}")
+    print(f"  {'loop':12s} {base_min:9.2f} {base_med:10.2f} {1.0:13.1f}")
+    variants = (("einsum", einsum), ("csr", csr), ("csr-compact", csr_compact), ("csr-f32", csr32))
+    for name, fn in variants:
         tmin, tmed = timed(fn, mats)
-        print(f"  {name:10s} {tmin:9.2f} {tmed:10.2f} {base_min / tmin:13.1f}")
+        print(f"  {name:12s} {tmin:9.2f} {tmed:10.2f} {base_min / tmin:13.1f}")
 
     # DQS: slot loop baseline vs the sparse sign-gather form.
     ddata = dqs_precompute(v, w)
@@ -145,8 +146,8 @@ def run(n: int, repeat: int, rng: np.random.Generator) -> None:
     dmin, dmed = timed(dqs_loop, mats)
     qmin, qmed = timed(dqs, mats)
     print(f"DQS, {n:,} vertices")
-    print(f"  {'loop':10s} {dmin:9.2f} {dmed:10.2f} {1.0:13.1f}")
-    print(f"  {'csr-sign':10s} {qmin:9.2f} {qmed:10.2f} {dmin / qmin:13.1f}")
+    print(f"  {'loop':12s} {dmin:9.2f} {dmed:10.2f} {1.0:13.1f}")
+    print(f"  {'csr-sign':12s} {qmin:9.2f} {qmed:10.2f} {dmin / qmin:13.1f}")
 
 
 def main() -> None:

@@ -44,7 +44,9 @@ def test_lbs_matches_the_loop_over_influences() -> None:
     v = rng.normal(size=(500, 3))
     w = random_weights(rng, 500, 7, 4)
     m = random_rigid(rng, 7)
-    assert np.abs(lbs_solve(lbs_precompute(v, w), m) - lbs_reference(v, w, m)).max() < 1e-12
+    ref = lbs_reference(v, w, m)
+    assert np.abs(lbs_solve(lbs_precompute(v, w), m) - ref).max() < 1e-12
+    assert np.abs(lbs_solve(lbs_precompute(v, w, compact=True), m) - ref).max() < 1e-12
 
 
 def test_weight_view_helpers() -> None:
