@@ -210,6 +210,7 @@ class SkeletonView:
         #: what is drawn, for tests and picking
         self.skeleton: Skeleton | None = None
         self.bone_segments: FloatArray | None = None  # (B, 2, 3)
+        self._bone_key: tuple[int, bytes] | None = None
 
     # -- state -----------------------------------------------------------------------------------
     @property
@@ -304,9 +305,14 @@ class SkeletonView:
         self, positions: FloatArray | None, parents: IntArray | None, *,
         selected: int | None = None, render: bool = True,
     ) -> None:
-        """Draw a rig's bones (each joint to its parent) at ``positions`` ``(J, 3)``."""
+        """Draw a rig's bones (each joint to its parent) at ``positions`` ``(J, 3)``.
+
+        A new pose of the same rig moves the existing actors' points in place (posing calls
+        this on every key press); only the selected bone's highlight is rebuilt.
+        """
         if positions is None or parents is None:
             self.bone_segments = None
+            self._bone_key = None
             self._set_actor("bones", None)
             self._set_actor("joints", None)
             self._set_actor("sel_bone", None)
@@ -317,13 +323,23 @@ class SkeletonView:
             seg = np.stack([pos[par[child]], pos[child]], axis=1)
             self.bone_segments = seg
             vis = self._bones_visible
-            lines = _lines_poly(list(seg))
-            self._set_actor(
-                "bones", None if lines is None else _actor(lines, color=BONE_COLOR, line_width=2.0),
-                vis,
-            )
-            self._set_actor("joints", _actor(pv.PolyData(pos.astype(np.float32)),
-                                             color=(0.3, 0.75, 1.0), point_size=6.0), vis)
+            key = (len(pos), par.tobytes())
+            bones, joints = self._actors.get("bones"), self._actors.get("joints")
+            if key == getattr(self, "_bone_key", None) and bones is not None and joints is not None:
+                for actor, pts in ((bones, seg.reshape(-1, 3)), (joints, pos)):
+                    poly = actor.mapper.dataset
+                    poly.points[:] = pts.astype(np.float32)
+                    poly.GetPoints().Modified()
+            else:
+                lines = _lines_poly(list(seg))
+                self._set_actor(
+                    "bones",
+                    None if lines is None else _actor(lines, color=BONE_COLOR, line_width=2.0),
+                    vis,
+                )
+                self._set_actor("joints", _actor(pv.PolyData(pos.astype(np.float32)),
+                                                 color=(0.3, 0.75, 1.0), point_size=6.0), vis)
+                self._bone_key = key
             sel_poly = None
             if selected is not None and 0 <= selected < len(pos):
                 kids = np.flatnonzero(par == selected)

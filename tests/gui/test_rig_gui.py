@@ -13,6 +13,7 @@ from PySide6.QtGui import QMouseEvent
 from PySide6.QtWidgets import QApplication
 from scipy.spatial.transform import Rotation
 
+from geometry.rig import forward_kinematics
 from geometry.skeleton import NodeKind
 from tests.gui.harness import activate, grab, settle
 from widgets.skeleton_view import KIND_COLORS
@@ -64,7 +65,7 @@ def _projected(window, points: np.ndarray) -> np.ndarray:
 
 def test_rig_menu_and_dock(window, qtbot) -> None:
     titles = [a.text().replace("&", "") for a in window.menuBar().actions()]
-    assert titles.index("Rig") == titles.index("Help") - 1
+    assert titles.index("Mode") < titles.index("Rig") < titles.index("Help")
     rc = window.rig_controller
     items = {a.text().replace("&", "") for a in rc.menu.actions()}
     assert {"Extract Skeleton", "Bind Skin", "Import Rigged glTF…", "X-Ray", "Edit Skeleton",
@@ -279,6 +280,11 @@ def test_keyboard_fk_moves_one_hand_and_not_the_other(window, qtbot) -> None:
     np.testing.assert_allclose(shown[rigid], (rest[rigid] - centre) @ turn.T + centre, atol=1e-5)
     moved = np.linalg.norm(shown - rest, axis=1)
     assert moved[right_hand].mean() > 0.05 * state.mesh.bbox_diagonal
+    # the drawn bones are at the posed joints (moved in place, key after key)
+    posed = forward_kinematics(rig, window.document.state.pose)[:, :3, 3]
+    drawn = np.asarray(rc.view.actor("bones").mapper.dataset.points).reshape(-1, 2, 3)
+    np.testing.assert_allclose(drawn[:, 1], posed[rig.parents >= 0], atol=1e-5)
+    np.testing.assert_allclose(drawn[:, 0], posed[rig.parents[rig.parents >= 0]], atol=1e-5)
     assert moved[left_hand].max() < 1e-5
     # the bone list and sliders follow, and the rest-pose toggle shows the rest pose
     assert rc.panel.bone_list.currentRow() == joint
