@@ -31,6 +31,7 @@ from collections.abc import Callable
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 from PySide6.QtCore import QObject, QPoint, Qt
 from PySide6.QtGui import QAction, QActionGroup, QKeySequence
 from PySide6.QtWidgets import QMenu
@@ -45,11 +46,14 @@ from app.commands.key_commands import (
     next_key,
     previous_key,
 )
-from geometry.animation import pose_at
+from geometry.animation import pose_at, sample_keys
 from geometry.easing import EASING_NAMES
 from geometry.errors import DualPoseError
-from geometry.rig import Pose
+from geometry.rig import Pose, forward_kinematics, skinning_matrices
+from geometry.skinning import LbsData, lbs_precompute, lbs_solve
+from geometry.types import FloatArray
 from widgets.key_editing import KeyTrackEditor
+from widgets.onion import OnionSkin
 
 if TYPE_CHECKING:
     from app.main_window import MainWindow
@@ -97,9 +101,19 @@ class AnimationController(QObject):
         self.timeline.key_track.setToolTip(TRACK_TIP)
         self.timeline.play_button.setToolTip("Play / pause (Space)")
         self.timeline.play_toggled.connect(self._on_play_toggled)
+        self.onion = OnionSkin(window.viewport)
+        self._lbs: tuple[Any, Any, LbsData] | None = None  # (mesh, rig, data)
+        self._trail_key: tuple[Any, ...] | None = None
+        self._trail: FloatArray | None = None
+        self._ghost_key: tuple[Any, ...] | None = None
+        self._in_frame = False
         self._make_actions()
         self._make_menu()
         self.document.timeline_changed.connect(self._on_timeline_changed)
+        self.document.keys_changed.connect(self.refresh_overlays)
+        self.document.pose_changed.connect(self._refresh_trail_later)
+        self.document.mesh_changed.connect(self.refresh_overlays)
+        self.document.rig_changed.connect(self.refresh_overlays)
         self.document.keys_changed.connect(self._update_actions)
         self.document.pose_changed.connect(self._update_actions)
         self.document.rig_changed.connect(self._update_actions)
@@ -145,6 +159,16 @@ class AnimationController(QObject):
         self.act_loop = QAction("&Loop", self.window, checkable=True)
         self.act_loop.setChecked(self.document.state.timeline.loop)
         self.act_loop.toggled.connect(self.set_loop)
+        self.act_onion = QAction("&Onion Skin", self.window, checkable=True)
+        self.act_onion.setToolTip("Ghosts of the previous (red) and next (green) key-poses")
+        self.act_onion.setShortcut(QKeySequence("Alt+O"))
+        self.window.addAction(self.act_onion)
+        self.act_onion.toggled.connect(lambda _on: self.refresh_overlays())
+        self.act_trail = QAction("Motion &Trail", self.window, checkable=True)
+        self.act_trail.setToolTip("The path of the selected bone's joint over the frame range")
+        self.act_trail.setShortcut(QKeySequence("Alt+T"))
+        self.window.addAction(self.act_trail)
+        self.act_trail.toggled.connect(lambda _on: self.refresh_overlays())
         self.easing_group = QActionGroup(self)
         self.easing_group.setExclusive(True)
         self.easing_actions: dict[str, QAction] = {}
@@ -183,6 +207,11 @@ class AnimationController(QObject):
         else:
             mb.addMenu(menu)
         self.menu = menu
+        view = titles.get("&View")
+        if view is not None and view.menu() is not None:
+            view.menu().addSeparator()
+            view.menu().addAction(self.act_onion)
+            view.menu().addAction(self.act_trail)
 
     # -- state -----------------------------------------------------------------------------------
     @property
@@ -326,7 +355,15 @@ class AnimationController(QObject):
         t = self.document.state.timeline
         if t.current != self._shown_frame:
             self._shown_frame = t.current
-            self.show_frame(t.current)
+            # overlays first, so that the pose's redraw shows them (one render a frame)
+            drawn = self.refresh_overlays(render=False)
+            self._in_frame = True
+            try:
+                posed = self.show_frame(t.current)
+            finally:
+                self._in_frame = False
+            if drawn and not posed:
+                self.window.viewport.render()
             if self.timeline.playing:
                 self._count_played_frame()
         self._update_actions()
@@ -346,11 +383,16 @@ class AnimationController(QObject):
             logger.warning("cannot interpolate the keys: %s", exc)
             return None
 
-    def show_frame(self, frame: int) -> None:
-        """Pose the character at ``frame`` from the keys (the rig stage skins and draws it)."""
+    def show_frame(self, frame: int) -> bool:
+        """Pose the character at ``frame`` from the keys (the rig stage skins and draws it).
+
+        Returns whether the pose changed.
+        """
         pose = self.interpolated_pose(frame)
         if pose is not None and pose is not self.document.state.pose:
             self.document.apply(pose=pose)
+            return True
+        return False
 
     # -- playback --------------------------------------------------------------------------------
     def toggle_play(self) -> None:
@@ -386,3 +428,80 @@ class AnimationController(QObject):
             self._last_report = now
             self.status(f"Playing: {self.achieved_fps:.1f} fps (target "
                         f"{self.timeline.fps:g}; late frames are dropped)", 0)
+
+    # -- onion skin and motion trail ---------------------------------------------------------------
+    def _lbs_data(self) -> LbsData | None:
+        s = self.document.state
+        if s.mesh is None or s.rig is None or s.rig.weights is None or (
+                s.rig.weights.shape[0] != s.mesh.n_vertices):
+            return None
+        if self._lbs is None or self._lbs[0] is not s.mesh or self._lbs[1] is not s.rig:
+            self._lbs = (s.mesh, s.rig, lbs_precompute(s.mesh.vertices, s.rig.weights))
+        return self._lbs[2]
+
+    def ghost_frames(self) -> tuple[int | None, int | None]:
+        """The key frames whose poses are ghosted: the last before and the first after now."""
+        keys = self.document.state.keys
+        return previous_key(keys, self.frame), next_key(keys, self.frame)
+
+    def trail_joint(self) -> int | None:
+        rc = getattr(self.window, "rig_controller", None)
+        joint = getattr(rc, "selected_joint", None)
+        rig = self.document.state.rig
+        return joint if rig is not None and joint is not None and joint < rig.n_joints else None
+
+    def joint_trail(self, joint: int) -> FloatArray | None:
+        """World positions ``(F, 3)`` of ``joint`` at every frame of the range (None: no keys)."""
+        s = self.document.state
+        if not s.keys or s.rig is None:
+            return None
+        t = s.timeline
+        key = (s.keys, s.rig, t.start, t.end, joint)
+        if self._trail_key == key:
+            return self._trail
+        poses = [k.pose for _, k in s.keys]
+        if any(p.rotations.shape[0] != s.rig.n_joints for p in poses):
+            return None
+        frames = np.arange(t.start, t.end + 1, dtype=np.float64)
+        q, tr = sample_keys([f for f, _ in s.keys], poses, [k.easing for _, k in s.keys], frames)
+        out = np.array([forward_kinematics(s.rig, Pose(q[i], tr[i]))[joint, :3, 3]
+                        for i in range(len(frames))])
+        self._trail_key, self._trail = key, out
+        return out
+
+    def _refresh_trail_later(self) -> None:
+        # the bone selection has no signal of its own; a pose redraw follows every selection
+        if self.act_trail.isChecked() and not self._in_frame:
+            self.refresh_overlays()
+
+    def refresh_overlays(self, *, render: bool = True) -> bool:
+        """Redraw the ghosts and the trail for the current frame (or clear them when off).
+
+        Returns whether anything was drawn or removed (then the view needs a render).
+        """
+        s = self.document.state
+        onion, trail_on = self.act_onion.isChecked(), self.act_trail.isChecked()
+        if not onion and not trail_on:
+            if not self.onion.shown:
+                return False  # the playback path: nothing to do, no extra render
+            self._ghost_key = None
+            self.onion.clear(render=render)
+            return True
+        ghost_key = (self.ghost_frames(), s.keys, s.mesh, s.rig) if onion else None
+        if ghost_key != self._ghost_key:
+            self._ghost_key = ghost_key
+            ghosts: list[FloatArray | None] = [None, None]
+            data = self._lbs_data() if onion else None
+            if data is not None:
+                for i, f in enumerate(self.ghost_frames()):
+                    k = None if f is None else key_at(s.keys, f)
+                    if k is not None and k.pose.rotations.shape[0] == s.rig.n_joints:
+                        ghosts[i] = lbs_solve(data, skinning_matrices(s.rig, k.pose))
+            faces = None if s.mesh is None else s.mesh.faces
+            self.onion.set_ghosts(ghosts[0], ghosts[1], faces, render=False)
+        joint = self.trail_joint()
+        trail = self.joint_trail(joint) if trail_on and joint is not None else None
+        self.onion.set_trail(trail, self.frame - s.timeline.start, render=False)
+        if render:
+            self.window.viewport.render()
+        return True

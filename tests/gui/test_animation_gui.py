@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from app.commands.key_commands import key_at
 from geometry.easing import ease
 from geometry.gltf_skin import read_gltf_rig
-from geometry.rig import Pose, skinning_matrices
+from geometry.rig import Pose, forward_kinematics, skinning_matrices
 from geometry.skinning import lbs_reference
 from tests.gui.harness import activate, settle
 
@@ -222,3 +222,46 @@ def test_playback_drops_frames_instead_of_slowing_down(rigged, qtbot) -> None:
     assert w.animation_controller.achieved_fps is not None
     assert w.animation_controller.achieved_fps < rate
     assert "fps" in w.statusBar().currentMessage()
+
+
+def test_onion_skin_ghosts_the_neighbour_keys_and_the_trail_follows_a_joint(rigged, qtbot) -> None:
+    w = rigged
+    ac = w.animation_controller
+    poses = _key_three(w, qtbot)
+    s = w.document.state
+    mesh, rig = s.mesh, s.rig
+    view_menu = next(a.menu() for a in w.menuBar().actions() if a.text() == "&View")
+    assert ac.act_onion in view_menu.actions() and ac.act_trail in view_menu.actions()
+
+    def skinned(pose: Pose) -> np.ndarray:
+        return lbs_reference(mesh.vertices, rig.weights, skinning_matrices(rig, pose))
+
+    _scrub(w, 6, qtbot)
+    ac.act_onion.setChecked(True)
+    shown = ac.onion.shown
+    tol = 1e-9 * mesh.bbox_diagonal
+    assert np.abs(shown["onion_previous"] - skinned(poses[0])).max() < tol
+    assert np.abs(shown["onion_next"] - skinned(poses[1])).max() < tol
+    assert w.viewport.plotter.actors["onion_next"].prop.opacity < 0.5
+    _scrub(w, 11, qtbot)  # on a key: the keys either side
+    assert np.abs(ac.onion.shown["onion_previous"] - skinned(poses[0])).max() < tol
+    assert np.abs(ac.onion.shown["onion_next"] - skinned(poses[2])).max() < tol
+    _scrub(w, 31, qtbot)  # after the last key: only the previous ghost
+    assert "onion_next" not in ac.onion.shown and "onion_previous" in ac.onion.shown
+
+    hand = rig.index("hand_l")
+    w.rig_controller.select_joint(hand)
+    ac.act_trail.setChecked(True)
+    trail = ac.onion.shown["onion_trail"]
+    t = w.document.state.timeline
+    assert trail.shape == (t.end - t.start + 1, 3)
+    for f in (4, 11, 20):
+        pose = ac.interpolated_pose(f)
+        np.testing.assert_allclose(trail[f - t.start], forward_kinematics(rig, pose)[hand, :3, 3],
+                                   atol=1e-12)
+    _scrub(w, 20, qtbot)
+    np.testing.assert_allclose(ac.onion.shown["onion_current"][0], trail[20 - t.start])
+    ac.act_onion.setChecked(False)
+    ac.act_trail.setChecked(False)
+    assert ac.onion.shown == {}
+    assert not any(n.startswith("onion_") for n in w.viewport.plotter.actors)
