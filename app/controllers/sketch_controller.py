@@ -117,6 +117,47 @@ def chain_pose(
     return pose_from_chain_positions(rig, chain, fitted, base_pose=pose), fitted
 
 
+def predict_limb(
+    rig: Rig,
+    positions: FloatArray,
+    limbs: tuple[np.ndarray, ...],
+    chain: np.ndarray,
+    curve: FloatArray,
+    *,
+    normal: FloatArray,
+    stretch: bool = False,
+) -> FloatArray:
+    """The predicted limb for a partial view-plane stroke (world positions of its joints).
+
+    The chain grows into child limbs when the stroke runs past its tip
+    (:func:`geometry.sketch.extend_chain`); joints the stroke reaches are fitted to it, the rest
+    turn rigidly towards its end (:func:`geometry.sketch.predict_chain`).
+    """
+    full = extend_chain(chain, positions, rig.parents, limbs, curve, normal=normal,
+                        stretch=stretch)
+    if stretch:
+        return fit_chain_to_curve(positions[full], curve, stretch=True)
+    return predict_chain(positions[full], curve)
+
+
+def release_pose(
+    rig: Rig,
+    pose: Pose,
+    positions: FloatArray,
+    limbs: tuple[np.ndarray, ...],
+    chain: np.ndarray,
+    curve: FloatArray,
+    *,
+    normal: FloatArray,
+    stretch: bool = False,
+) -> tuple[Pose, np.ndarray]:
+    """The pose a finished view-plane stroke makes, and the (possibly grown) chain it posed."""
+    full = extend_chain(chain, positions, rig.parents, limbs, curve, normal=normal,
+                        stretch=stretch)
+    new_pose, _ = chain_pose(rig, pose, full, curve, stretch=stretch)
+    return new_pose, full
+
+
 @dataclass
 class _Drag:
     """The stroke being drawn."""
@@ -391,11 +432,8 @@ class SketchController(QObject):
         curve = stroke_curve(pixels, drag.camera, point=drag.plane_point, normal=drag.plane_normal)
         if len(curve) < 2:
             return None
-        chain = extend_chain(drag.chain, pos, rig.parents, self.limbs, curve,
-                             normal=drag.plane_normal, stretch=self.stretch)
-        if self.stretch:
-            return fit_chain_to_curve(pos[chain], curve, stretch=True)
-        return predict_chain(pos[chain], curve)
+        return predict_limb(rig, pos, self.limbs, drag.chain, curve, normal=drag.plane_normal,
+                            stretch=self.stretch)
 
     def _on_finished(self, points: np.ndarray, camera: CameraState) -> None:
         self.strokes.append(Stroke(points, camera))
@@ -443,9 +481,8 @@ class SketchController(QObject):
         if len(curve) < 2:
             self.status("The stroke does not meet the drawing plane; the pose is unchanged.")
             return
-        chain = extend_chain(drag.chain, pos, rig.parents, self.limbs, curve,
-                             normal=drag.plane_normal, stretch=self.stretch)
-        new_pose, _ = chain_pose(rig, pose, chain, curve, stretch=self.stretch)
+        new_pose, chain = release_pose(rig, pose, pos, self.limbs, drag.chain, curve,
+                                       normal=drag.plane_normal, stretch=self.stretch)
         curve = curve - curve[0] + pos[chain[0]]
         stroke_id = new_stroke_id()
         name = rig.names[int(chain[0])]

@@ -1,0 +1,191 @@
+"""Sketch posing latency on a 100k-vertex character: preview per mouse move, release to skin.
+
+Run: ``python -m tests.bench.bench_sketch [--levels 2] [--repeat 25]``.
+
+The character is the shared mannequin (``m2m_human_male``, 7k vertices, its 66-joint artist rig)
+refined by midpoint subdivision (each level splits every triangle in four; a new vertex takes the
+mean weights of its edge's ends), 2 levels = ~110k vertices.  The stroke is a left-arm curve
+projected with a 1280x720 camera, drawn point by point as mouse moves would deliver it.
+
+- **preview** (per mouse move; target <= 16 ms): the controller's own steps — stroke pixels to
+  the view-plane curve (:func:`stroke_curve`), whole-chain growth and the predicted limb
+  (:func:`predict_limb`), projection of the predicted limb to pixels.  Painting the overlay is a
+  QPainter polyline, not a 3D render, so it is left out.
+- **release** (target <= 50 ms, render excluded): the final curve, the pose
+  (:func:`release_pose`: fit with preserved lengths + :func:`pose_from_chain_positions`), the
+  skinning matrices and LBS of every vertex (:func:`lbs_solve`); printed again with the vertex
+  normals the viewport computes before uploading the points (a gather-bound step that suffers
+  most when the shared machine is loaded).
+- **baseline** (same run): the release path with the plain numpy LBS
+  (:func:`geometry.skinning.lbs_reference`) instead of the precomputed sparse product.
+
+Times are the median (and minimum) over ``--repeat`` runs.  The machine is shared (2 cores, other
+sessions running): the minimum is the fairer figure of what the code costs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+
+from app.controllers.sketch_controller import (
+    joint_positions,
+    predict_limb,
+    release_pose,
+    stroke_curve,
+)
+from geometry.camera import CameraState
+from geometry.meshio import load_mesh
+from geometry.normals import normals_precompute
+from geometry.rig import Pose, Rig, skinning_matrices
+from geometry.rignet import read_rignet
+from geometry.sketch import limb_chains, resample_polyline
+from geometry.skinning import lbs_precompute, lbs_reference, lbs_solve
+
+DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
+PREVIEW_BUDGET_MS = 16.0
+RELEASE_BUDGET_MS = 50.0
+
+
+def subdivide(
+    vertices: np.ndarray, faces: np.ndarray, weights: sp.csr_array
+) -> tuple[np.ndarray, np.ndarray, sp.csr_array]:
+    """One level of midpoint subdivision, weights carried linearly."""
+    n = len(vertices)
+    e = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    key = e[:, 0] * n + e[:, 1]
+    order = np.argsort(key, kind="stable")
+    sk = key[order]
+    first = np.concatenate([[True], sk[1:] != sk[:-1]])
+    ids = np.cumsum(first) - 1
+    edge_of = np.empty(len(key), dtype=np.int64)
+    edge_of[order] = ids
+    uniq = e[order][first]
+    mids = n + edge_of.reshape(-1, 3)  # midpoints of edges (0-1, 1-2, 2-0) of each face
+    v = np.vstack([vertices, 0.5 * (vertices[uniq[:, 0]] + vertices[uniq[:, 1]])])
+    a, b, c = faces.T
+    m01, m12, m20 = mids.T
+    f = np.concatenate([
+        np.column_stack([a, m01, m20]), np.column_stack([m01, b, m12]),
+        np.column_stack([m20, m12, c]), np.column_stack([m01, m12, m20]),
+    ])
+    k = len(uniq)
+    half = sp.csr_array(
+        (np.full(2 * k, 0.5), (np.repeat(np.arange(k), 2), uniq.ravel())), shape=(k, n)
+    )
+    w = sp.csr_array(sp.vstack([weights, half @ weights]))
+    return v, f, w
+
+
+def timed(fn: Callable[[int], object], repeat: int) -> tuple[float, float]:
+    fn(0)  # warm up
+    ts = []
+    for i in range(repeat):
+        t0 = time.perf_counter()
+        fn(i)
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts)) * 1e3, float(np.min(ts)) * 1e3
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--levels", type=int, default=2, help="midpoint subdivision levels")
+    ap.add_argument("--repeat", type=int, default=25)
+    args = ap.parse_args(argv)
+    mesh_path = DATA / "meshes" / "m2m_human_male.obj"
+    rig_path = DATA / "rigs" / "m2m_human_male_rig.txt"
+    if not mesh_path.exists():
+        print(f"skipped: shared data not found at {DATA} (the mannequin and its rig)")
+        return 0
+    mesh = load_mesh(mesh_path)
+    rig0 = read_rignet(rig_path, n_vertices=mesh.n_vertices)
+    v, f, w = mesh.vertices, mesh.faces, rig0.weights
+    for _ in range(args.levels):
+        v, f, w = subdivide(v, f, w)
+    rig = Rig(rig0.names, rig0.parents, rig0.rest_frames, w)
+    print(f"character: m2m_human_male subdivided x{args.levels}: {len(v)} vertices, "
+          f"{len(f)} faces, {rig.n_joints} joints")
+    lbs = lbs_precompute(v, rig.weights)
+    normals = normals_precompute(f, len(v))
+
+    pose = Pose.identity(rig.n_joints)
+    pos = joint_positions(rig, pose)
+    limbs = limb_chains(rig.parents)
+    chain = np.array([rig.index(n) for n in ("upperarm_l", "lowerarm_l", "hand_l")])
+    cam = CameraState((0.0, 1.2, 4.0), (0.0, 1.2, 0.0), (0.0, 1.0, 0.0), 30.0, 1280, 720)
+    _, _, forward = cam.frame()
+    # the new arm: raised and bent, 150 mouse positions along it
+    a, b = np.radians([60.0, 120.0])
+    l1 = np.linalg.norm(pos[chain[1]] - pos[chain[0]])
+    l2 = np.linalg.norm(pos[chain[2]] - pos[chain[1]])
+    elbow = pos[chain[0]] + l1 * np.array([np.cos(a), np.sin(a), 0.0])
+    hand = elbow + l2 * np.array([np.cos(b), np.sin(b), 0.0])
+    pixels = np.round(cam.project(resample_polyline(np.array([pos[chain[0]], elbow, hand]), 150)))
+    start = pos[chain[0]]
+
+    def preview(i: int) -> object:
+        k = 2 + (i * 37) % (len(pixels) - 2)  # partial strokes of every length
+        curve = stroke_curve(pixels[:k], cam, point=start, normal=forward)
+        predicted = predict_limb(rig, pos, limbs, chain, curve, normal=forward)
+        return cam.project(predicted)
+
+    def release(_i: int, skin: Callable[[np.ndarray], np.ndarray] | None = None,
+                with_normals: bool = False) -> np.ndarray:
+        curve = stroke_curve(pixels, cam, point=start, normal=forward)
+        new_pose, _ = release_pose(rig, pose, pos, limbs, chain, curve, normal=forward)
+        mats = skinning_matrices(rig, new_pose)
+        pts = lbs_solve(lbs, mats) if skin is None else skin(mats)
+        if with_normals:
+            normals(pts)
+        return pts
+
+    # the posed skin is right: the sketched hand's vertices moved, the far foot's did not
+    moved = np.linalg.norm(release(0) - v, axis=1)
+    hand_w = np.asarray(w[:, [rig.index("hand_l")]].toarray()).ravel() > 0.5
+    foot_w = np.asarray(w[:, [rig.index("foot_r")]].toarray()).ravel() > 0.5
+    if not (moved[hand_w].min() > 0.1 and moved[foot_w].max() < 1e-9):
+        print("FAILED: the released pose did not move the skin as sketched")
+        return 1
+
+    curve0 = stroke_curve(pixels, cam, point=start, normal=forward)
+    pose0, _ = release_pose(rig, pose, pos, limbs, chain, curve0, normal=forward)
+    mats0 = skinning_matrices(rig, pose0)
+    pts0 = lbs_solve(lbs, mats0)
+    parts = {
+        "curve + fit + pose": lambda _i: release_pose(
+            rig, pose, pos, limbs, chain, stroke_curve(pixels, cam, point=start, normal=forward),
+            normal=forward),
+        "skinning matrices": lambda _i: skinning_matrices(rig, pose0),
+        "LBS (sparse)": lambda _i: lbs_solve(lbs, mats0),
+        "vertex normals": lambda _i: normals(pts0),
+    }
+    p_med, p_min = timed(preview, args.repeat * 4)
+    r_med, r_min = timed(release, args.repeat)
+    n_med, n_min = timed(lambda i: release(i, with_normals=True), args.repeat)
+    b_med, b_min = timed(
+        lambda i: release(i, lambda m: lbs_reference(v, rig.weights, m)), max(5, args.repeat // 3)
+    )
+    print(f"preview per mouse move : median {p_med:7.2f} ms  min {p_min:7.2f} ms  "
+          f"(budget {PREVIEW_BUDGET_MS:.0f} ms, {p_med / PREVIEW_BUDGET_MS:.0%} of it)")
+    print(f"release to skin        : median {r_med:7.2f} ms  min {r_min:7.2f} ms  "
+          f"(budget {RELEASE_BUDGET_MS:.0f} ms, {r_med / RELEASE_BUDGET_MS:.0%} of it)")
+    print(f"  + viewport normals   : median {n_med:7.2f} ms  min {n_min:7.2f} ms  "
+          "(geometry.normals, what Viewport.update_points adds before the upload)")
+    print(f"baseline (numpy LBS)   : median {b_med:7.2f} ms  min {b_min:7.2f} ms  "
+          f"(release is {b_med / r_med:.1f}x faster)")
+    for name, fn in parts.items():
+        med, low = timed(fn, args.repeat)
+        print(f"  of which {name:<20}: median {med:7.2f} ms  min {low:7.2f} ms")
+    ok = p_med <= PREVIEW_BUDGET_MS and r_med <= RELEASE_BUDGET_MS
+    print("within budget" if ok else "OVER BUDGET (shared machine: rerun to check the noise)")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
