@@ -4,20 +4,24 @@ A job is a function ``fn(progress) -> result`` where ``progress`` is a
 :data:`geometry.types.ProgressFn`; geometry functions take one and report ``(fraction, message)``.
 Cancel works the geometry package's way: the next ``progress`` call raises
 :class:`geometry.errors.CancelledError` inside the job, and since stage functions are pure, nothing
-has changed.  Results come back to the GUI thread through Qt signals, so only the GUI thread ever
-touches the document or the plotter: the ``on_success`` callback is where a controller pushes its
-undo command, and a failed or cancelled job never reaches it.
+has changed.
+
+The job thread makes no Qt call at all: it puts progress and its outcome on a queue that a timer
+on the GUI thread drains.  So only the GUI thread touches Qt, the document and the plotter: the
+``on_success`` callback is where a controller pushes its undo command, and a failed or cancelled
+job never reaches it.
 """
 
 from __future__ import annotations
 
 import logging
+import queue
 import threading
 import time
 from collections.abc import Callable
 from typing import Any
 
-from PySide6.QtCore import QObject, Qt, Signal
+from PySide6.QtCore import QObject, Qt, QTimer, Signal
 from PySide6.QtWidgets import QProgressDialog, QWidget
 
 from geometry.errors import CancelledError, DualPoseError
@@ -27,8 +31,32 @@ logger = logging.getLogger(__name__)
 
 #: Minimum time between two progress signals (the job may report far more often).
 PROGRESS_INTERVAL_S = 0.05
+#: How often the GUI thread looks at the job's queue.
+POLL_MS = 15
 #: Dialog steps: QProgressDialog takes integers.
 _STEPS = 1000
+
+
+_native_ready = False
+
+
+def prepare_native_libraries() -> None:
+    """Load pymeshlab and its plugins on the GUI thread, once, before any job runs.
+
+    pymeshlab loads its bundled plugin libraries (gnutls, tasn1, ...) when the first MeshSet is
+    made.  Done first in a worker thread, under Qt's xcb platform, their exit-time finalizers
+    corrupted the heap ("malloc_consolidate(): unaligned fastbin chunk detected" at exit in most
+    runs here); loaded on the main thread they do not.
+    """
+    global _native_ready
+    if _native_ready:
+        return
+    _native_ready = True
+    try:
+        import pymeshlab
+    except ImportError:  # pragma: no cover - a dependency, but the GUI can live without it
+        return
+    pymeshlab.MeshSet()
 
 
 class Worker(QObject):
@@ -62,9 +90,6 @@ class Worker(QObject):
     cancelled = Signal()
     finished = Signal()
 
-    # the thread hands its outcome to the GUI thread through this queued signal
-    _done = Signal(str, object)
-
     def __init__(
         self, fn: Callable[[ProgressFn], Any], *, name: str = "job", parent: QObject | None = None
     ) -> None:
@@ -77,7 +102,10 @@ class Worker(QObject):
         self.outcome: str | None = None  # "succeeded" | "failed" | "cancelled"
         self.result: Any = None
         self.error: str | None = None
-        self._done.connect(self._on_done, Qt.ConnectionType.QueuedConnection)
+        self._queue: queue.SimpleQueue[tuple[str, Any, Any]] = queue.SimpleQueue()
+        self._poll = QTimer(self)
+        self._poll.setInterval(POLL_MS)
+        self._poll.timeout.connect(self._drain)
 
     @property
     def running(self) -> bool:
@@ -86,9 +114,11 @@ class Worker(QObject):
     def start(self) -> Worker:
         if self._thread is not None:
             raise RuntimeError(f"worker {self.name!r} was already started")
+        prepare_native_libraries()
         self._thread = threading.Thread(target=self._run, name=f"dualpose-{self.name}",
                                         daemon=True)
         self._thread.start()
+        self._poll.start()
         return self
 
     def cancel(self) -> None:
@@ -111,7 +141,7 @@ class Worker(QObject):
         now = time.monotonic()
         if now - self._last_emit >= PROGRESS_INTERVAL_S or fraction >= 1.0:
             self._last_emit = now
-            self.progressed.emit(float(min(max(fraction, 0.0), 1.0)), str(message))
+            self._queue.put(("progress", float(min(max(fraction, 0.0), 1.0)), str(message)))
 
     def _run(self) -> None:
         t0 = time.perf_counter()
@@ -119,17 +149,31 @@ class Worker(QObject):
             self._progress(0.0, "")
             result = self._fn(self._progress)
         except CancelledError as exc:
-            self._done.emit("cancelled", str(exc))
+            self._queue.put(("done", "cancelled", str(exc)))
         except DualPoseError as exc:
-            self._done.emit("failed", str(exc))
+            self._queue.put(("done", "failed", str(exc)))
         except Exception as exc:  # a bug, not a user error: keep the app alive, log it all
             logger.exception("%s failed unexpectedly", self.name)
-            self._done.emit("failed", f"{self.name} failed unexpectedly: {exc!r} (see the log)")
+            msg = f"{self.name} failed unexpectedly: {exc!r} (see the log)"
+            self._queue.put(("done", "failed", msg))
         else:
             logger.info("%s done in %.2f s", self.name, time.perf_counter() - t0)
-            self._done.emit("succeeded", result)
+            self._queue.put(("done", "succeeded", result))
 
     # -- GUI thread ------------------------------------------------------------------------------
+    def _drain(self) -> None:
+        while True:
+            try:
+                kind, a, b = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            if kind == "progress":
+                self.progressed.emit(a, b)
+            else:
+                self._poll.stop()
+                self._on_done(a, b)
+                return
+
     def _on_done(self, outcome: str, payload: object) -> None:
         if self._thread is not None:
             self._thread.join()

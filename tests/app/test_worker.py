@@ -161,3 +161,26 @@ def test_failure_reports_through_on_error(qtbot) -> None:
     with qtbot.waitSignal(w.finished, timeout=5000):
         pass
     assert errors == ["no skeleton: the mesh has 3 parts"]
+
+
+def test_cancelling_a_real_geometry_stage(qtbot) -> None:
+    # skeleton extraction reports each step to its ProgressFn: Cancel stops it at the next one
+    import resources
+    from geometry.meshio import load_mesh
+    from geometry.skeleton import extract_skeleton
+    from geometry.skeleton.extract import STEPS
+
+    mesh = load_mesh(resources.demo_character_path())
+    messages: list[str] = []
+    w = Worker(lambda progress: extract_skeleton(mesh, progress=progress), name="skeleton")
+
+    def on_progress(fraction: float, message: str) -> None:
+        messages.append(message)
+        if fraction > 0.0:
+            w.cancel()
+
+    w.progressed.connect(on_progress)
+    with qtbot.waitSignal(w.finished, timeout=20000), qtbot.assertNotEmitted(w.succeeded):
+        w.start()
+    assert w.outcome == "cancelled"
+    assert any(m.split(":")[0] in STEPS for m in messages if m)
