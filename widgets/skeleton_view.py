@@ -364,9 +364,21 @@ class SkeletonView:
         if bones is not None:
             self._bones_visible = bool(bones)
         for name, actor in self._actors.items():
+            if name == "marker":
+                continue
             on = self._bones_visible if name in ("bones", "joints", "sel_bone") else \
                 self._skeleton_visible
             actor.SetVisibility(on)
+        if render:
+            self.viewport.render()
+
+    def set_marker(self, point: FloatArray | None, *, render: bool = True) -> None:
+        """Mark one point (the vertex picked in the weight view); None removes the mark."""
+        actor = None
+        if point is not None:
+            p = np.asarray(point, dtype=np.float32).reshape(1, 3)
+            actor = _actor(pv.PolyData(p), color=SELECTED_COLOR, point_size=NODE_SIZE)
+        self._set_actor("marker", actor, True)
         if render:
             self.viewport.render()
 

@@ -469,6 +469,11 @@ class RigController(QObject):
                               render=False)
         self._sync_sliders()
         self._update_weights(render=False)
+        v = self.picked_vertex
+        self.view.set_marker(
+            points[v] if v is not None and v < len(points) and self.act_weights.isChecked()
+            else None, render=False,
+        )
         if self.viewport.mesh_data is not None and (
             self.shown_points is not points or rig is not None
         ):
@@ -613,6 +618,8 @@ class RigController(QObject):
         )
         self.panel.set_influences(text)
         self.status(text)
+        if self.shown_points is not None and vertex < len(self.shown_points):
+            self.view.set_marker(self.shown_points[vertex])
 
     # -- skeleton edits --------------------------------------------------------------------------
     def _push(self, make: Callable[[], Any]) -> bool:

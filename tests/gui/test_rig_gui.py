@@ -331,6 +331,8 @@ def test_weight_view_colours_a_bone_and_lists_a_clicked_vertex(window, qtbot) ->
     infl = rc.influences(rc.picked_vertex)
     assert 1 <= len(infl) <= 4 and sum(w for _, w in infl) == pytest.approx(1.0)
     assert infl[0][0] in rc.panel.influence_label.text()
+    marker = rc.view.actor("marker")
+    np.testing.assert_allclose(marker.mapper.dataset.points[0], verts[picked], atol=1e-6)
     rc.act_weights.setChecked(False)
     assert not window.viewport.plotter.renderer.actors["mesh"].mapper.GetScalarVisibility()
 
@@ -362,8 +364,28 @@ def test_rigged_gltf_opens_with_its_own_rig_and_poses(make_window, qtbot, shared
     assert moved[head].max() < 1e-6
     # and the same through Rig > Import Rigged glTF (the dialog-free path)
     assert rc.import_rigged(path)
-    assert w.document.state.rig.n_joints == 49 and w.document.state.pose.equals(
+    imported = w.document.state.rig
+    assert imported.n_joints == 49 and w.document.state.pose.equals(
         type(state.pose).identity(49))
+    # Bind Skin with no extracted skeleton re-binds the file's own joints with our binding
+    rc.act_bind.trigger()
+    assert _finish(qtbot, rc.worker) == "succeeded", rc.worker.error
+    rebound = w.document.state.rig
+    assert rebound.names == imported.names
+    np.testing.assert_array_equal(rebound.rest_frames, imported.rest_frames)
+    assert (rebound.weights != imported.weights).nnz > 0
+    np.testing.assert_allclose(np.asarray(rebound.weights.sum(axis=1)).ravel(), 1.0, atol=1e-9)
+
+
+def test_cancelled_binding_changes_nothing(window, qtbot) -> None:
+    _extracted(window, qtbot)
+    before = window.document.state
+    rc = window.rig_controller
+    worker = rc.bind_skin()
+    worker.cancel()
+    assert _finish(qtbot, worker) == "cancelled"
+    assert window.document.state is before and window.document.state.rig is None
+    assert "cancelled" in window.statusBar().currentMessage()
 
 
 def test_binding_a_skeleton_outside_the_mesh_says_why(window, qtbot) -> None:
