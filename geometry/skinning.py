@@ -105,18 +105,18 @@ class LbsData:
     Attributes
     ----------
     blend : scipy.sparse.csr_array
-        ``(3n, 12J)`` (default): row ``3i+a``, column ``3(4j+b)+a`` holds ``w_ij vh_i[b]``
-        (``vh`` the homogeneous rest position), so a frame is one mat-vec with the flattened
-        :func:`stack_matrices`.  ``(n, 4J)`` when ``compact``: columns ``4j..4j+3`` hold
-        ``w_ij vh_i``, and a frame is a product with the ``(4J, 3)`` stack (3x less memory,
-        slower by up to a third at 1M vertices here).
+        ``(n, 4J)`` (default, ``compact``): columns ``4j..4j+3`` hold ``w_ij vh_i`` (``vh`` the
+        homogeneous rest position); a frame is its product with the ``(4J, 3)`` stack of
+        :func:`stack_matrices`.  ``(3n, 12J)`` when precomputed ``stacked``: row ``3i+a``,
+        column ``3(4j+b)+a`` holds ``w_ij vh_i[b]``; a frame is one mat-vec with the flattened
+        stack.
     n_joints : int
     compact : bool
     """
 
     blend: sp.csr_array
     n_joints: int
-    compact: bool = False
+    compact: bool = True
 
     @property
     def n_vertices(self) -> int:
@@ -124,7 +124,7 @@ class LbsData:
 
 
 def lbs_precompute(
-    vertices: FloatArray, weights: sp.csr_array, *, compact: bool = False
+    vertices: FloatArray, weights: sp.csr_array, *, stacked: bool = False
 ) -> LbsData:
     """Precompute linear blend skinning.
 
@@ -134,9 +134,10 @@ def lbs_precompute(
         Rest-pose positions.
     weights : (n, J) sparse
         Non-negative skin weights; each non-empty row is rescaled to sum to one.
-    compact : bool
-        Store the ``(n, 4J)`` form (4 values per vertex and influence instead of 12, see
-        :class:`LbsData`): for very large meshes when memory matters more than speed.
+    stacked : bool
+        Store the ``(3n, 12J)`` form instead of ``(n, 4J)`` (see :class:`LbsData`): one plain
+        mat-vec per frame, measured up to a third faster at 1M vertices here but not reliably
+        at 100k, with 3x the memory and a slower precompute.
 
     Returns
     -------
@@ -155,11 +156,11 @@ def lbs_precompute(
     cols = (4 * w.indices[:, None] + np.arange(4)[None, :]).ravel()
     indptr = np.concatenate([[0], np.cumsum(4 * counts)])
     blend = _csr_int32(data, cols, indptr, (n, 4 * n_joints))
-    if compact:
+    if not stacked:
         return LbsData(blend=blend, n_joints=n_joints, compact=True)
-    # blend kron I3: row 3i+a repeats row i of the compact form with columns 3c+a, so a frame
-    # is one mat-vec with the flattened (4J, 3) stack of stack_matrices.  Built as three
-    # re-indexed copies stacked and rows interleaved (scipy's kron sorted, 12 s at 1M vertices).
+    # Row 3i+a repeats row i of the compact form with columns 3c+a (blend kron I3), so a frame
+    # is one mat-vec with the flattened (4J, 3) stack of stack_matrices.  Three re-indexed
+    # copies stacked, rows interleaved (scipy's kron, which sorts, took 12 s at 1M vertices).
     copies = [
         sp.csr_array((data, 3 * blend.indices + a, blend.indptr), shape=(n, 12 * n_joints))
         for a in range(3)

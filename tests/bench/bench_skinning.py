@@ -6,11 +6,11 @@ Variants (all give the same positions; checked in the run):
 
 - ``loop``: numpy loop over the 4 influence slots, gathering each vertex's matrix (the baseline);
 - ``einsum``: gather all slots, blend the matrices per vertex with einsum, apply;
-- ``csr``: :func:`geometry.skinning.lbs_solve` as shipped — the precomputed ``(3n, 12J)`` CSR
-  times the flattened ``(12J,)`` matrices (one mat-vec);
-- ``csr-compact``: ``lbs_precompute(..., compact=True)`` — ``(n, 4J)`` CSR times ``(4J, 3)``
-  (3x less memory);
-- ``csr-f32``: the compact product in float32.
+- ``csr``: :func:`geometry.skinning.lbs_solve` as shipped — the precomputed ``(n, 4J)`` CSR
+  times the ``(4J, 3)`` stack of matrices;
+- ``csr-stacked``: ``lbs_precompute(..., stacked=True)`` — the ``(3n, 12J)`` CSR times the
+  flattened ``(12J,)`` stack (one mat-vec; 3x the memory);
+- ``csr-f32``: the default product in float32.
 
 Times are the minimum and median of ``--repeat`` frames with fresh random poses.  The machine is
 shared and noisy: the minimum is the fairer figure of what the code costs.
@@ -90,35 +90,37 @@ def run(n: int, repeat: int, rng: np.random.Generator) -> None:
     t0 = time.perf_counter()
     data = lbs_precompute(v, w)
     t_pre = time.perf_counter() - t0
-    compact = lbs_precompute(v, w, compact=True)
+    t0 = time.perf_counter()
+    stacked = lbs_precompute(v, w, stacked=True)
+    t_pre_stacked = time.perf_counter() - t0
 
     def csr(m: np.ndarray) -> np.ndarray:
         return lbs_solve(data, m)
 
-    def csr_compact(m: np.ndarray) -> np.ndarray:
-        return lbs_solve(compact, m)
+    def csr_stacked(m: np.ndarray) -> np.ndarray:
+        return lbs_solve(stacked, m)
 
-    blend32 = compact.blend.astype(np.float32)
+    blend32 = data.blend.astype(np.float32)
 
     def csr32(m: np.ndarray) -> np.ndarray:
         return blend32 @ stack_matrices(m).astype(np.float32)
 
     ref = loop(mats[0])
-    for name, fn in (("einsum", einsum), ("csr", csr), ("csr-compact", csr_compact)):
+    for name, fn in (("einsum", einsum), ("csr", csr), ("csr-stacked", csr_stacked)):
         err = np.abs(fn(mats[0]) - ref).max()
         assert err < 1e-9, f"{name} disagrees with the loop by {err}"
     assert np.abs(csr32(mats[0]) - ref).max() < 1e-3 * np.abs(ref).max()
 
     base_min, base_med = timed(loop, mats)
     mb = (data.blend.data.nbytes + data.blend.indices.nbytes) / 2**20
-    mbc = (compact.blend.data.nbytes + compact.blend.indices.nbytes) / 2**20
+    mbs = (stacked.blend.data.nbytes + stacked.blend.indices.nbytes) / 2**20
     print(
         f"\nLBS, {n:,} vertices, {N_JOINTS} joints, {K} influences (precompute {t_pre:.2f} s, "
-        f"{mb:.0f} MB; compact {mbc:.0f} MB)"
+        f"{mb:.0f} MB; stacked {t_pre_stacked:.2f} s, {mbs:.0f} MB)"
     )
     print(f"  {'variant':12s} {'min ms':>9s} {'median ms':>10s} {'loop/variant':>13s}")
     print(f"  {'loop':12s} {base_min:9.2f} {base_med:10.2f} {1.0:13.1f}")
-    variants = (("einsum", einsum), ("csr", csr), ("csr-compact", csr_compact), ("csr-f32", csr32))
+    variants = (("einsum", einsum), ("csr", csr), ("csr-stacked", csr_stacked), ("csr-f32", csr32))
     for name, fn in variants:
         tmin, tmed = timed(fn, mats)
         print(f"  {name:12s} {tmin:9.2f} {tmed:10.2f} {base_min / tmin:13.1f}")
