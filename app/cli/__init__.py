@@ -23,6 +23,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "eval-rig": ("app.cli.eval_rig", "score a rig or skeleton against a ground-truth rig"),
     "rig": ("app.cli.rig", "bind a mesh's skin to its skeleton, write a RigNet rig"),
     "export": ("app.cli.export", "export a project or a mesh (rigged automatically) as glTF"),
+    "render": ("app.cli.render", "render a project's animation to a PNG sequence"),
 }
 
 EXIT_USAGE = 2

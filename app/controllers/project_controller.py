@@ -24,9 +24,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from PySide6.QtCore import QEvent, QObject, Qt, QTimer
-from PySide6.QtGui import QAction, QCloseEvent, QGuiApplication, QKeySequence
-from PySide6.QtWidgets import QFileDialog, QInputDialog, QMenu, QMessageBox
+from PySide6.QtCore import QEvent, QObject, Qt, QTimer, Signal
+from PySide6.QtGui import QAction, QCloseEvent, QGuiApplication, QImage, QKeySequence
+from PySide6.QtWidgets import QFileDialog, QInputDialog, QMenu, QMessageBox, QProgressDialog
 
 from app.commands.key_commands import ReplaceKeysCommand
 from app.document import project_io
@@ -63,6 +63,79 @@ def sample_indices(clip: Clip, *, step: int, timeline_fps: float) -> list[int]:
     return sorted({*idx.tolist(), clip.n_frames - 1})
 
 
+class RenderJob(QObject):
+    """Render frames ``start..end`` of the window's view to PNGs, one frame per event-loop turn.
+
+    The plotter belongs to the GUI thread, so the frames are drawn there, each from a zero-delay
+    timer: the window stays responsive and the progress dialog's Cancel stops after the current
+    frame.  The current frame is put back at the end.
+
+    Signals
+    -------
+    finished(int)
+        The number of frames written (fewer when cancelled or failed).
+    """
+
+    finished = Signal(int)
+
+    def __init__(self, window: MainWindow, folder: Path, start: int, end: int) -> None:
+        super().__init__(window)
+        self.window = window
+        self.folder = folder
+        self.frames = list(range(start, end + 1))
+        self.written: list[Path] = []
+        self.error: str | None = None
+        self.done = False
+        self.cancelled = False
+        self._back_to = window.document.state.timeline.current
+        self._digits = max(4, len(str(end)))
+        self.dialog = QProgressDialog(f"Rendering {len(self.frames)} frames…", "Cancel", 0,
+                                      len(self.frames), window)
+        self.dialog.setWindowTitle("Render Animation")
+        self.dialog.setWindowModality(Qt.WindowModality.WindowModal)
+        self.dialog.setMinimumDuration(300)
+        self.dialog.setAutoClose(False)
+        self.dialog.setAutoReset(False)
+        self.dialog.canceled.connect(self.cancel)
+        self._timer = QTimer(self)
+        self._timer.setSingleShot(True)
+        self._timer.setInterval(0)
+        self._timer.timeout.connect(self._step)
+
+    def start(self) -> None:
+        self._timer.start()
+
+    def cancel(self) -> None:
+        self.cancelled = True
+
+    def _step(self) -> None:
+        i = len(self.written)
+        if self.cancelled or i >= len(self.frames):
+            self._finish()
+            return
+        frame = self.frames[i]
+        self.window.animation_controller.go_to(frame)
+        img = np.ascontiguousarray(self.window.viewport.screenshot())
+        h, w = img.shape[:2]
+        path = self.folder / f"frame_{frame:0{self._digits}d}.png"
+        if not QImage(img.data, w, h, 3 * w, QImage.Format.Format_RGB888).save(str(path), "PNG"):
+            self.error = f"cannot write {path}: check that the folder is writable"
+            self._finish()
+            return
+        self.written.append(path)
+        self.dialog.setValue(len(self.written))
+        self.dialog.setLabelText(f"Frame {frame} ({len(self.written)} of {len(self.frames)})")
+        self._timer.start()
+
+    def _finish(self) -> None:
+        self.done = True
+        self.dialog.canceled.disconnect(self.cancel)  # closing the dialog emits canceled
+        self.dialog.close()
+        self.dialog.deleteLater()
+        self.window.animation_controller.go_to(self._back_to)
+        self.finished.emit(len(self.written))
+
+
 class ProjectController(QObject):
     """File > project, autosave/recovery, glTF/BVH import and export.  One per main window."""
 
@@ -75,6 +148,7 @@ class ProjectController(QObject):
         self.prompt_box: QMessageBox | None = None
         self.recovery_box: QMessageBox | None = None
         self.mapping_dialog: MappingDialog | None = None
+        self.render_job: RenderJob | None = None
         self._quitting = False
         self._wrote_recovery = False
         self._autosaved_index: int | None = None
@@ -119,6 +193,8 @@ class ProjectController(QObject):
                                 "Retarget a BVH motion onto the rig; its frames become keys")
         self.act_import_gltf = a("Import glTF A&nimation…", self.import_gltf_dialog, None,
                                  "The animation clips of a rigged glTF with this rig")
+        self.act_render = a("&Render Animation…", self.render_dialog, "Ctrl+F12",
+                            "Every frame of the range as a PNG, from the current view")
 
     def _make_menu(self) -> None:
         m_file: QMenu = self.window.menuBar().actions()[0].menu()
@@ -134,7 +210,7 @@ class ProjectController(QObject):
         for act in (self.act_import_bvh, self.act_import_gltf):
             m_file.insertAction(anchor, act)
         m_file.insertSeparator(anchor)
-        for act in (self.act_export_gltf, self.act_export_bvh):
+        for act in (self.act_export_gltf, self.act_export_bvh, self.act_render):
             m_file.insertAction(anchor, act)
         m_file.insertSeparator(anchor)
         m_file.setToolTipsVisible(True)
@@ -146,6 +222,7 @@ class ProjectController(QObject):
         self.act_import_gltf.setEnabled(rig is not None)
         self.act_export_gltf.setEnabled(rig is not None and self.document.state.mesh is not None)
         self.act_export_bvh.setEnabled(rig is not None)
+        self.act_render.setEnabled(self.document.state.mesh is not None)
 
     def status(self, message: str, ms: int = 5000) -> None:
         self.window.statusBar().showMessage(message, ms)
@@ -398,6 +475,42 @@ class ProjectController(QObject):
             return False
         self.status(f"Exported {Path(path).name} ({clip.n_frames} frames)")
         return True
+
+    def render_dialog(self) -> None:
+        folder = QFileDialog.getExistingDirectory(self.window, "Render animation into folder",
+                                                  self._start_dir())
+        if folder:
+            self.render_animation(folder)
+
+    def render_animation(self, folder: str | Path, *, start: int | None = None,
+                         end: int | None = None) -> RenderJob | None:
+        """Render the frame range from the current view into ``folder`` (in steps, with Cancel)."""
+        if self.render_job is not None and not self.render_job.done:
+            self.status("Still rendering…")
+            return None
+        t = self.document.state.timeline
+        folder = Path(folder)
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            self._error("Cannot render", f"cannot create the folder {folder}: "
+                        f"{exc.strerror or exc}")
+            return None
+        self.window.timeline_dock.timeline.set_playing(False)
+        job = RenderJob(self.window, folder, t.start if start is None else start,
+                        t.end if end is None else end)
+
+        def done(n: int) -> None:
+            if job.error is not None:
+                self._error("Cannot render", job.error)
+            else:
+                word = "cancelled after" if job.cancelled else "wrote"
+                self.status(f"Render {word} {n} frames into {folder}", 8000)
+
+        job.finished.connect(done)
+        self.render_job = job
+        job.start()
+        return job
 
     # -- import ----------------------------------------------------------------------------------
     def import_bvh_dialog(self) -> None:

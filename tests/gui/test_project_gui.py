@@ -269,3 +269,34 @@ def test_file_menu_lists_project_and_interchange_actions(make_window, qtbot) -> 
     assert pc.act_save_as.shortcut().toString() == "Ctrl+Shift+S"
     assert not pc.act_import_bvh.isEnabled()  # no rig yet
     assert QApplication.activeModalWidget() is None
+
+
+def test_render_animation_writes_the_view_of_every_frame(make_window, human, qtbot,
+                                                         tmp_path) -> None:
+    from PySide6.QtGui import QImage
+
+    w = make_window()
+    _with_keys(w, human, qtbot)
+    w.animation_controller.go_to(7)
+    w.document.apply(timeline=type(w.document.state.timeline)(1, 12, 24.0, 7, True))
+    w.animation_controller.go_to(3)
+    job = w.project_controller.render_animation(tmp_path / "frames", start=7, end=12)
+    assert job is not None and job.frames == list(range(7, 13))
+    qtbot.waitUntil(lambda: job.done, timeout=30000)
+    files = sorted((tmp_path / "frames").glob("*.png"))
+    assert [f.name for f in files] == [f"frame_{k:04d}.png" for k in range(7, 13)]
+    vp = w.viewport.screenshot()
+    imgs = []
+    for f in (files[0], files[-1]):
+        img = QImage(str(f)).convertToFormat(QImage.Format.Format_RGB888)
+        assert (img.width(), img.height()) == (vp.shape[1], vp.shape[0])
+        buf = np.frombuffer(img.constBits(), np.uint8).reshape(img.height(), img.bytesPerLine())
+        imgs.append(buf[:, : 3 * img.width()].astype(np.int64))
+    assert np.abs(imgs[0] - imgs[1]).sum() > 1000  # the arm moved between the keys
+    assert w.document.state.timeline.current == 3  # back where the user was
+    assert "wrote 6 frames" in w.statusBar().currentMessage()
+    # Cancel stops after the current frame
+    job = w.project_controller.render_animation(tmp_path / "cut", start=1, end=12)
+    job.cancel()
+    qtbot.waitUntil(lambda: job.done, timeout=10000)
+    assert len(list((tmp_path / "cut").glob("*.png"))) < 12 and job.cancelled

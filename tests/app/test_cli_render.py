@@ -1,0 +1,65 @@
+"""``dualpose render``: a PNG per frame of a project's animation, off screen, clear errors."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from app.cli import main
+from app.cli.render import frame_poses
+from app.document.project_io import save_project
+from geometry.animation import pose_at
+from tests.app.test_project_io import make_state
+
+
+def _image(path: Path) -> np.ndarray:
+    return np.asarray(Image.open(path).convert("RGB")).astype(np.int64)
+
+
+def test_render_writes_one_png_per_frame_of_the_posed_mesh(tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture) -> None:
+    state = make_state()
+    proj = save_project(tmp_path / "tube.dualpose", state)
+    out = tmp_path / "frames"
+    assert main(["render", str(proj), "-o", str(out), "--size", "96x72", "--start", "10",
+                 "--end", "13"]) == 0
+    assert "4 frames (10..13) at 96x72" in capsys.readouterr().out
+    files = sorted(out.glob("*.png"))
+    assert [f.name for f in files] == [f"frame_{k:04d}.png" for k in (10, 11, 12, 13)]
+    imgs = [_image(f) for f in files]
+    assert all(i.shape == (72, 96, 3) for i in imgs)
+    assert all(i.std() > 5.0 for i in imgs)  # the tube is there, not a blank background
+    # the tube moves between frames (interpolated keys), so consecutive frames differ
+    assert all(np.abs(a - b).sum() > 0 for a, b in itertools.pairwise(imgs))
+    # the same frame renders the same picture
+    again = tmp_path / "again"
+    assert main(["render", str(proj), "-o", str(again), "--size", "96x72", "--start", "12",
+                 "--end", "12"]) == 0
+    assert np.abs(_image(again / "frame_0012.png") - imgs[2]).max() <= 1
+
+
+def test_frame_poses_are_the_interpolated_keys() -> None:
+    state = make_state()
+    frames = np.array([1.0, 5.0, 12.0, 20.0, 40.0])
+    got = frame_poses(state, frames)
+    keys = state.keys
+    for f, pose in zip(frames, got, strict=True):
+        want = pose_at([k for k, _ in keys], [kp.pose for _, kp in keys],
+                       [kp.easing for _, kp in keys], f)
+        assert pose.equals(want, atol=1e-12)
+
+
+def test_render_errors_are_one_clear_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main(["render", str(tmp_path / "none.dualpose"), "-o", str(tmp_path / "f")]) == 2
+    assert "none.dualpose" in capsys.readouterr().err
+    proj = save_project(tmp_path / "tube.dualpose", make_state())
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert main(["render", str(proj), "-o", str(blocker / "sub")]) == 2
+    assert "cannot create the output folder" in capsys.readouterr().err
+    assert main(["render", str(proj), "-o", str(tmp_path / "f"), "--size", "big"]) == 2
+    assert "--size must look like" in capsys.readouterr().err
