@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from PySide6.QtCore import QEvent, QObject, QPointF, Qt
+from PySide6.QtCore import QEvent, QObject, QPointF, QSignalBlocker, Qt
 from PySide6.QtGui import QAction, QKeySequence, QMouseEvent
 from PySide6.QtWidgets import QApplication, QFileDialog, QMenu
 from scipy.spatial.transform import Rotation
@@ -525,7 +525,7 @@ class RigController(QObject):
         if self.act_weights.isChecked() != bool(on):
             self.act_weights.setChecked(bool(on))
             return
-        with _Blocked(self.panel.weight_check):
+        with QSignalBlocker(self.panel.weight_check):
             self.panel.weight_check.setChecked(on)
         self._update_weights()
         if on:
@@ -536,7 +536,7 @@ class RigController(QObject):
         if self.act_rest.isChecked() != bool(on):
             self.act_rest.setChecked(bool(on))
             return
-        with _Blocked(self.panel.rest_check):
+        with QSignalBlocker(self.panel.rest_check):
             self.panel.rest_check.setChecked(on)
         self._on_pose_changed()
 
@@ -781,15 +781,3 @@ class RigController(QObject):
             self._drag = None
             self.status(f"Moved node {node}")
 
-
-class _Blocked:
-    """``with _Blocked(widget):`` — no signals from it inside."""
-
-    def __init__(self, obj: QObject) -> None:
-        self.obj = obj
-
-    def __enter__(self) -> None:
-        self._was = self.obj.blockSignals(True)
-
-    def __exit__(self, *_exc: object) -> None:
-        self.obj.blockSignals(self._was)
