@@ -20,6 +20,7 @@
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -260,7 +261,24 @@ class ProjectController(QObject):
                 return False
         return self.save_to(Path(path))
 
+    def _store_view(self) -> None:
+        # the camera is saved with the project; keeping it in the document is navigation, not an
+        # edit (no undo step, the saved state stays clean)
+        cam = self.window.viewport.camera_state()
+        view = (cam.position, cam.focal_point, cam.view_up)
+        if self.window.viewport.mesh_data is not None and view != self.document.state.view:
+            self.document.apply(view=view)
+
+    def _restore_view(self) -> None:
+        view = self.document.state.view
+        if view is None or self.window.viewport.mesh_data is None:
+            return
+        cam = self.window.viewport.camera_state()
+        self.window.viewport.set_camera_state(replace(
+            cam, position=tuple(view[0]), focal_point=tuple(view[1]), view_up=tuple(view[2])))
+
     def save_to(self, path: Path) -> bool:
+        self._store_view()
         QGuiApplication.setOverrideCursor(Qt.CursorShape.WaitCursor)
         try:
             written = project_io.save_project(path, self.document.state)
@@ -298,6 +316,7 @@ class ProjectController(QObject):
         finally:
             QGuiApplication.restoreOverrideCursor()
         self._replace_document(state)
+        self._restore_view()
         self.undo_stack.setClean()
         self._set_path(path)
         self.status(f"Opened {path.name}")
@@ -356,6 +375,7 @@ class ProjectController(QObject):
         if (self._wrote_recovery and self._autosaved_index == self.undo_stack.index()
                 and project_io.recovery_path().is_file()):
             return None
+        self._store_view()
         try:
             out = project_io.save_recovery(self.document.state, original=self.path)
         except DualPoseError as exc:
@@ -406,6 +426,7 @@ class ProjectController(QObject):
             self._error("Cannot restore the unsaved work", str(exc))
             return False
         self._replace_document(state)
+        self._restore_view()
         # unsaved until the user saves: an empty macro makes the stack differ from its clean state
         self.undo_stack.setClean()
         self.undo_stack.beginMacro("Restore unsaved work")

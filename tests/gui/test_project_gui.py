@@ -60,6 +60,9 @@ def test_save_and_open_round_trip_with_title_marker(make_window, human, qtbot, t
     _with_keys(w, human, qtbot)
     pc = w.project_controller
     assert w.isWindowModified()
+    default = np.array(w.viewport.camera_state().position)
+    w.viewport.plotter.camera.azimuth = 40.0  # a view of the user's own
+    assert np.linalg.norm(np.array(w.viewport.camera_state().position) - default) > 0.1
     assert pc.save_as(tmp_path / "walk")  # the dialog-free path of File > Save As
     path = tmp_path / "walk.dualpose"
     assert path.is_file() and pc.path == path
@@ -76,6 +79,11 @@ def test_save_and_open_round_trip_with_title_marker(make_window, human, qtbot, t
     assert w2.document.state.keys[1][1].easing == "EXPO_IN_OUT"
     assert w2.windowTitle().startswith("walk.dualpose") and not w2.isWindowModified()
     assert w2.undo_stack.count() == 0
+    # the view is saved with the project and restored
+    cam1, cam2 = w.viewport.camera_state(), w2.viewport.camera_state()
+    assert w.document.state.view is not None
+    np.testing.assert_allclose(cam2.position, cam1.position, rtol=1e-9)
+    np.testing.assert_allclose(cam2.focal_point, cam1.focal_point, rtol=1e-9)
     # the opened keys drive the skin: frame 12 shows the key's pose
     w2.animation_controller.go_to(12)
     assert w2.document.state.pose.equals(w.document.state.keys[1][1].pose)
@@ -248,6 +256,14 @@ def test_gltf_animation_import_and_gltf_export(make_window, shared_data, qtbot,
     k = 5
     np.testing.assert_allclose(np.abs(np.sum(got[0].rotations[k] * walk.rotations[k], axis=1)),
                                1.0, atol=1e-5)
+    # File > Export BVH of the same animation
+    from geometry.bvh import read_bvh
+
+    bvh = tmp_path / "fox_walk.bvh"
+    assert pc.export_bvh(bvh)
+    motion = read_bvh(bvh)
+    assert motion.rig.n_joints == rig.n_joints
+    assert motion.clip.n_frames == s.key_frames()[-1] - s.timeline.start + 1
     # an unwritable path: a clear dialog
     messages: list[str] = []
     w.error_shown.connect(messages.append)
