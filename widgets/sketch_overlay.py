@@ -23,8 +23,8 @@ from PySide6.QtWidgets import QFrame, QGridLayout, QToolButton, QWidget
 
 logger = logging.getLogger(__name__)
 
-#: the limb under the cursor (cyan: distinct from the orange stroke and the clay skin)
-HIGHLIGHT_COLOR = QColor(0, 200, 255)
+#: the limb under the cursor (yellow: apart from the rig view's cyan joints and the clay skin)
+HIGHLIGHT_COLOR = QColor(255, 230, 0)
 #: the predicted final limb and its end point
 PREDICTED_COLOR = QColor(60, 230, 90)
 #: the limb's shadow on the ground plane
@@ -41,16 +41,19 @@ def _polygon(points: np.ndarray) -> QPolygonF:
 
 
 class SketchGuides(QWidget):
-    """Screen-space guides of the sketch stage, over a stroke-capture overlay.
+    """Screen-space guides of the sketch stage, just under a stroke-capture overlay.
 
     Parameters
     ----------
-    parent : QWidget
-        The widget covered (usually the :class:`StrokeCapture`); the guides follow its size.
+    under : QWidget
+        The :class:`StrokeCapture` (or any overlay): the guides become its sibling stacked right
+        under it (so the stroke being drawn stays on top of the prediction) and follow its
+        geometry.
     """
 
-    def __init__(self, parent: QWidget) -> None:
-        super().__init__(parent)
+    def __init__(self, under: QWidget) -> None:
+        super().__init__(under.parentWidget())
+        self._under = under
         self.setAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents)
         self.setAttribute(Qt.WidgetAttribute.WA_NoSystemBackground)
         self.setAttribute(Qt.WidgetAttribute.WA_TranslucentBackground)
@@ -58,13 +61,14 @@ class SketchGuides(QWidget):
         self._lines: dict[str, np.ndarray | None] = dict.fromkeys(GUIDES)
         self._snap: np.ndarray | None = None
         self._end: np.ndarray | None = None
-        self.setGeometry(parent.rect())
-        parent.installEventFilter(self)
+        self.setGeometry(under.geometry())
+        under.installEventFilter(self)
+        self.stackUnder(under)
         self.show()
 
     def eventFilter(self, obj: QObject, event: QEvent) -> bool:
-        if obj is self.parent() and event.type() == QEvent.Type.Resize:
-            self.setGeometry(self.parentWidget().rect())
+        if obj is self._under and event.type() in (QEvent.Type.Resize, QEvent.Type.Move):
+            self.setGeometry(self._under.geometry())
         return False
 
     # -- state -----------------------------------------------------------------------------------
@@ -114,7 +118,8 @@ class SketchGuides(QWidget):
         styles = {
             "shadow": (SHADOW_COLOR, Qt.PenStyle.DashLine),
             "highlight": (HIGHLIGHT_COLOR, Qt.PenStyle.SolidLine),
-            "predicted": (PREDICTED_COLOR, Qt.PenStyle.SolidLine),
+            # dashed: the stroke underneath shows through where the prediction follows it
+            "predicted": (PREDICTED_COLOR, Qt.PenStyle.DashLine),
         }
         for name in ("shadow", "highlight", "predicted"):
             pts = self._lines[name]

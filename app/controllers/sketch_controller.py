@@ -396,8 +396,8 @@ class SketchController(QObject):
         assert pos is not None
         self._drag = _Drag(False, camera, chain, pos[chain[0]].copy(), forward)
         self.guides.set_line("highlight", lines[pick.index])
+        # the last limb's shadow stays until this stroke poses (a rejected one leaves it usable)
         self.guides.set_markers(snap=camera.project(pos[chain[0]])[0])
-        self.guides.clear("shadow")
 
     def _on_moved(self, pixels: np.ndarray) -> None:
         drag = self._drag
@@ -409,6 +409,11 @@ class SketchController(QObject):
             return
         if chain3d is None:
             return
+        if drag.depth:
+            # depth slides joints along their viewing rays, so the limb's image stays on the
+            # first stroke: what changes, and what to preview, is its shadow
+            up, height = self._ground()
+            chain3d = project_to_ground(chain3d, up=up, height=height)
         px = drag.camera.project(chain3d)
         self.guides.set_line("predicted", px)
         self.guides.set_markers(snap=self.guides.snap_point, end=px[-1])
@@ -438,7 +443,7 @@ class SketchController(QObject):
     def _on_finished(self, points: np.ndarray, camera: CameraState) -> None:
         self.strokes.append(Stroke(points, camera))
         drag, self._drag = self._drag, None
-        self.guides.clear("predicted")
+        self.guides.clear("predicted", "highlight")  # the limb lit at the press has moved
         self.guides.set_markers()
         if self.document is None or self.undo_stack is None:
             length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
