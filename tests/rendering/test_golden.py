@@ -51,9 +51,10 @@ def _error(img: np.ndarray, baseline: np.ndarray) -> float:
     return float(pv.compare_images(img, baseline))
 
 
-def _without_status_bar(window, img: np.ndarray) -> np.ndarray:
-    # The status bar's text is the validation report's summary, owned (and tested) elsewhere.
-    return img[: window.statusBar().y()]
+def _without_bars(window, img: np.ndarray) -> np.ndarray:
+    # The status bar's text is the validation report's summary and the menu bar grows a menu per
+    # stage: both are tested where they are made.  The rest of the window is compared.
+    return img[window.menuBar().height() : window.statusBar().y()]
 
 
 def _compare(name: str, img: np.ndarray) -> float:
@@ -72,7 +73,7 @@ def _compare(name: str, img: np.ndarray) -> float:
 
 def test_main_window_matches_the_baseline(window, qtbot) -> None:
     assert (window.width(), window.height()) == (800, 600)
-    img = _without_status_bar(window, grab(window))
+    img = _without_bars(window, grab(window))
     error = _compare("main_window_demo.png", img)
     assert error <= THRESHOLD, f"main window differs from the baseline: error {error:.1f}"
 
@@ -81,7 +82,7 @@ def test_baseline_comparison_detects_a_small_change(window, qtbot) -> None:
     # The same comparison must fail when the grid is switched off: the threshold is tight.
     window.viewport.set_grid_visible(False)
     settle(qtbot)
-    img = _without_status_bar(window, grab(window))
+    img = _without_bars(window, grab(window))
     error = _error(img, _read_png(BASELINE / "main_window_demo.png"))
     assert error > THRESHOLD, f"grid switched off scored only {error:.1f}"
 
