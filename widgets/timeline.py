@@ -250,11 +250,13 @@ class TimelineWidget(QWidget):
         self.set_frame(self.slider.value())
 
     def set_fps(self, fps: float) -> None:
+        changed = float(fps) != self.fps_spin.value()
         with QSignalBlocker(self.fps_spin):
             self.fps_spin.setValue(float(fps))
         if self.playing:
             self._timer.setInterval(self._interval_ms())
-            self._clock_start = (time.perf_counter(), 0)
+            if changed:  # the same rate again (a view refresh) must not restart the clock
+                self._clock_start = (time.perf_counter(), 0)
 
     def set_keys(self, frames: Iterable[int]) -> None:
         self.key_track.set_keys(frames)
