@@ -203,24 +203,27 @@ def test_playback_drops_frames_instead_of_slowing_down(rigged, qtbot) -> None:
     w = rigged
     _key_three(w, qtbot)
     tl = w.timeline_dock.timeline
-    w.document.apply(timeline=w.document.state.timeline.__class__(1, 5000, 200.0, 1, True))
+    fps = 20.0
+    w.document.apply(timeline=w.document.state.timeline.__class__(1, 5000, fps, 1, True))
     settle(qtbot)
-    assert tl.fps == 200.0
+    assert tl.fps == fps
     seen: list[tuple[float, int]] = []
     w.document.timeline_changed.connect(
         lambda: seen.append((time.perf_counter(), w.document.state.timeline.current)))
+    # a heavy character: drawing a frame takes longer than a frame period (50 ms)
+    w.document.pose_changed.connect(lambda: time.sleep(0.06))
     w.animation_controller.toggle_play()
-    qtbot.wait(800)
+    qtbot.wait(1500)
     w.animation_controller.toggle_play()
     (t0, f0), (t1, f1) = seen[0], seen[-1]
     rate = (f1 - f0) / (t1 - t0)
     steps = np.diff([f for _, f in seen])
-    # the clock, not the drawing, sets the pace: frames advance at ~200 fps of wall time even
-    # though drawing a frame here takes longer than 5 ms (so some frames are skipped)
-    assert 0.7 * 200 < rate < 1.2 * 200, rate
-    assert steps.max() > 1 and steps.min() >= 1
-    assert w.animation_controller.achieved_fps is not None
-    assert w.animation_controller.achieved_fps < rate
+    # the clock, not the drawing, sets the pace: the timeline moves 20 frames a second of wall
+    # time although fewer are drawn; the others are skipped
+    assert 0.9 * fps < rate < 1.1 * fps, rate
+    assert steps.min() >= 1 and steps.max() >= 2
+    achieved = w.animation_controller.achieved_fps
+    assert achieved is not None and achieved < 0.8 * fps
     assert "fps" in w.statusBar().currentMessage()
 
 
