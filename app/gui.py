@@ -175,11 +175,12 @@ def run_gui(args: argparse.Namespace) -> int:
         print(NO_DISPLAY_HELP, file=sys.stderr)
         return EXIT_USAGE
 
+    from app import settings as st
     from app.main_window import MainWindow
 
     app = _application()
     window = MainWindow()
-    if not window.settings.contains("window/geometry"):
+    if not window.settings.contains(st.KEY_GEOMETRY):
         window.resize(*size)
     window.show()
     path = _initial_path(args)

@@ -62,3 +62,29 @@ def test_screenshot_of_a_broken_file_exits_2_with_the_message(tmp_path: Path) ->
     assert res.returncode == 2
     assert "broken.stl" in res.stderr and "Traceback" not in res.stderr
     assert not (tmp_path / "x.png").exists()
+
+
+def test_dualpose_starts_the_window_on_the_demo_character(tmp_path: Path) -> None:
+    # the real start-up path (dualpose with no arguments) on the test session's X server
+    env = dict(os.environ, DUALPOSE_CONFIG_DIR=str(tmp_path / "cfg"), QT_QPA_PLATFORM="xcb")
+    assert env.get("DISPLAY"), "pytest-xvfb provides DISPLAY"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app", "-v"], cwd=REPO, env=env,
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )
+    lines: list[str] = []
+    try:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            lines.append(line)
+            if "opened" in line and "human_man_smpl.obj" in line:
+                break
+        assert proc.poll() is None, "".join(lines)
+    finally:
+        proc.terminate()
+        proc.wait(10)
+        if proc.stderr is not None:
+            proc.stderr.close()
+    opened = [ln for ln in lines if "opened" in ln and "human_man_smpl.obj" in ln]
+    assert opened and "6890 vertices" in opened[0], "".join(lines[-20:])
+    assert not any("Traceback" in ln for ln in lines)
