@@ -94,3 +94,31 @@ def test_a_pose_for_another_rig_is_refused(doc: Document) -> None:
         SketchPoseCommand(doc, Pose.identity(3), limb="j3", stroke_id=1)
     with pytest.raises(GeometryError, match="Bind Skin"):
         SketchPoseCommand(Document(), Pose.identity(7), limb="j3", stroke_id=1)
+
+
+def test_release_pose_grows_into_an_arm_and_stretch_aims_at_the_stroke_end(rig: Rig) -> None:
+    from app.controllers.sketch_controller import release_pose
+    from geometry.sketch import limb_chains
+
+    pose = Pose.identity(rig.n_joints)
+    pos = joint_positions(rig, pose)
+    limbs = limb_chains(rig.parents)
+    normal = np.array([0.0, 0.0, -1.0])
+    # up the body and on along the right arm, bent up: the chain grows into joints 3-4
+    curve = np.array([[0.0, 0, 0], [0, 2, 0], [1, 2, 0], [1, 3, 0]])
+    new, chain = release_pose(rig, pose, pos, limbs, np.array([0, 1, 2]), curve, normal=normal)
+    assert chain.tolist() == [0, 1, 2, 3, 4]
+    np.testing.assert_allclose(joint_positions(rig, new)[[3, 4]], [[1, 2, 0], [1, 3, 0]],
+                               atol=1e-9)
+    # one arm bone and a long hooked stroke: kept to length, the bone follows the hook's start;
+    # stretched, it aims at the stroke's end (a pose cannot scale bones: lengths stay)
+    hook = np.array([[1.0, 2, 0], [1.5, 2, 0], [1.5, 4, 0]])
+    kept, _ = release_pose(rig, pose, pos, limbs, np.array([3, 4]), hook, normal=normal)
+    spread, _ = release_pose(rig, pose, pos, limbs, np.array([3, 4]), hook, normal=normal,
+                             stretch=True)
+    d_kept = joint_positions(rig, kept)[4] - [1.0, 2, 0]
+    d_spread = joint_positions(rig, spread)[4] - [1.0, 2, 0]
+    assert np.linalg.norm(d_kept) == pytest.approx(1.0) and np.linalg.norm(d_spread) == (
+        pytest.approx(1.0))
+    np.testing.assert_allclose(d_kept, [0.5, np.sqrt(0.75), 0], atol=1e-9)
+    np.testing.assert_allclose(d_spread, np.array([0.5, 2.0, 0]) / np.hypot(0.5, 2.0), atol=1e-9)

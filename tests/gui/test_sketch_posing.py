@@ -83,7 +83,11 @@ def in_plane_target(window, chain: np.ndarray, turns_deg: list[float]) -> np.nda
 
 
 def screen_path(camera: CameraState, polyline: np.ndarray, n: int = 60) -> list[tuple[int, int]]:
-    px = camera.project(resample_polyline(polyline, n))
+    """Mouse positions along a 3D polyline: about ``n``, each vertex (a joint) among them."""
+    seg = np.linalg.norm(np.diff(polyline, axis=0), axis=1)
+    counts = np.maximum(2, np.round(n * seg / seg.sum()).astype(int))
+    pts = [resample_polyline(polyline[i:i + 2], c)[:-1] for i, c in enumerate(counts)]
+    px = camera.project(np.vstack([*pts, polyline[-1:]]))
     return [(round(float(x)), round(float(y))) for x, y in px]
 
 
@@ -153,7 +157,24 @@ def test_arm_stroke_poses_the_arm_in_the_view_plane_as_one_undo_step(human, qtbo
     assert sc.shadow_pixels is not None and sc.guides.line("shadow") is not None
     human.undo_stack.undo()
     assert human.document.state.pose is rest_pose
-    assert sc.guides.line("shadow") is None
+    assert sc.guides.line("shadow") is None and sc.shadow_pixels is None
+    human.undo_stack.redo()  # a redone pose is not the stroke's any more: no shadow comes back
+    assert sc.shadow_pixels is None
+
+
+def test_escape_after_a_stroke_hides_the_shadow(human, qtbot) -> None:
+    cam = look(human, elevation=30.0, azimuth=-30.0, height=0.9, distance=5.0)
+    chain = joints(human, ARM)
+    draw(qtbot, human.viewport.strokes, screen_path(cam, in_plane_target(human, chain, [60, 120])))
+    sc = human.sketch_controller
+    shadow = sc.shadow_pixels
+    assert shadow is not None
+    qtbot.keyClick(human.viewport.strokes, Qt.Key.Key_Escape)
+    assert sc.shadow_pixels is None and sc.guides.line("shadow") is None
+    # a stroke from where the shadow was is no depth stroke now: it poses the foot there
+    start = np.round(shadow[0]).astype(int)
+    draw(qtbot, human.viewport.strokes, [(start[0] + 3 * i, start[1]) for i in range(20)])
+    assert human.undo_stack.count() == 2 and "depth" not in human.undo_stack.undoText()
 
 
 def test_ground_stroke_sets_depth_and_merges_into_the_same_command(human, qtbot) -> None:
