@@ -100,6 +100,9 @@ class AnimationController(QObject):
         self.editor.key_menu_requested.connect(self._show_easing_menu)
         self.timeline.key_track.setToolTip(TRACK_TIP)
         self.timeline.play_button.setToolTip("Play / pause (Space)")
+        self.timeline.slider.setToolTip(
+            "Scrub: drag to show any frame · ←/→ a frame · ↑/↓ next / previous key · "
+            "Shift+←/→ first / last frame")
         self.timeline.play_toggled.connect(self._on_play_toggled)
         self.onion = OnionSkin(window.viewport)
         self._lbs: tuple[Any, Any, LbsData] | None = None  # (mesh, rig, data)

@@ -29,6 +29,7 @@ from PySide6.QtCore import QEvent, QObject, Qt, QTimer, Signal
 from PySide6.QtGui import QAction, QCloseEvent, QGuiApplication, QImage, QKeySequence
 from PySide6.QtWidgets import QFileDialog, QInputDialog, QMenu, QMessageBox, QProgressDialog
 
+from app import settings as st
 from app.commands.key_commands import ReplaceKeysCommand
 from app.document import project_io
 from app.document.document import KeyPose
@@ -234,7 +235,7 @@ class ProjectController(QObject):
     def _start_dir(self) -> str:
         if self.path is not None:
             return str(self.path.parent)
-        return str(self.window.settings.value("files/last_dir") or Path.home())
+        return str(self.window.settings.value(st.KEY_LAST_DIR) or Path.home())
 
     # -- project files ---------------------------------------------------------------------------
     @property
@@ -244,6 +245,12 @@ class ProjectController(QObject):
     def _set_path(self, path: Path | None) -> None:
         self.path = path
         self.window._update_title()
+
+    def _remember(self, path: Path) -> None:
+        # projects go into Open Recent beside meshes (the shell's open_file routes them here)
+        st.add_recent_file(self.window.settings, path)
+        self.window.settings.setValue(st.KEY_LAST_DIR, str(path.resolve().parent))
+        self.window.rebuild_recent_menu()
 
     def save(self) -> bool:
         """Save to the project's file (asks for one the first time); False if not saved."""
@@ -289,6 +296,7 @@ class ProjectController(QObject):
             QGuiApplication.restoreOverrideCursor()
         self.undo_stack.setClean()
         self._set_path(written)
+        self._remember(written)
         self._drop_recovery()
         self.status(f"Saved {written.name}")
         return True
@@ -319,6 +327,7 @@ class ProjectController(QObject):
         self._restore_view()
         self.undo_stack.setClean()
         self._set_path(path)
+        self._remember(path)
         self.status(f"Opened {path.name}")
         return True
 

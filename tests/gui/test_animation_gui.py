@@ -268,3 +268,22 @@ def test_onion_skin_ghosts_the_neighbour_keys_and_the_trail_follows_a_joint(rigg
     ac.act_trail.setChecked(False)
     assert ac.onion.shown == {}
     assert not any(n.startswith("onion_") for n in w.viewport.plotter.actors)
+
+
+def test_loop_off_stops_at_the_last_frame_and_space_toggles(rigged, qtbot) -> None:
+    w = rigged
+    ac = w.animation_controller
+    tl = w.timeline_dock.timeline
+    w.document.apply(timeline=w.document.state.timeline.__class__(1, 8, 100.0, 1, True))
+    ac.act_loop.setChecked(False)  # Animation > Loop
+    assert w.document.state.timeline.loop is False and tl.loop is False
+    assert w.undo_stack.count() == 0  # a view setting, not an edit
+    with qtbot.waitSignals([tl.play_toggled, tl.play_toggled], timeout=5000):
+        ac.act_play.trigger()
+    assert not tl.playing and w.document.state.timeline.current == 8
+    assert "Stopped" in w.statusBar().currentMessage()
+    ac.act_loop.setChecked(True)
+    ac.act_play.trigger()
+    qtbot.waitUntil(lambda: w.document.state.timeline.current < 8, timeout=5000)  # wrapped
+    ac.act_play.trigger()
+    assert not tl.playing

@@ -67,6 +67,9 @@ def test_save_and_open_round_trip_with_title_marker(make_window, human, qtbot, t
     path = tmp_path / "walk.dualpose"
     assert path.is_file() and pc.path == path
     assert not w.isWindowModified() and w.windowTitle().startswith("walk.dualpose[*]")
+    from app import settings as st
+
+    assert st.recent_files(w.settings)[0] == path  # File > Open Recent lists it
     w.animation_controller.delete_key(12)
     assert w.isWindowModified()
     w.undo_stack.undo()
@@ -213,13 +216,21 @@ def test_bvh_import_through_the_mapping_dialog(make_window, shared_data, qtbot) 
     assert w.document.state.keys == ()
 
 
-def test_bvh_import_without_a_rig_or_onto_a_non_biped_says_why(make_window, shared_data,
-                                                                qtbot) -> None:
+def test_bvh_import_without_a_rig_broken_or_onto_a_non_biped_says_why(
+        make_window, shared_data, qtbot, tmp_path) -> None:
     w = make_window()
     messages: list[str] = []
     w.error_shown.connect(messages.append)
     assert w.project_controller.import_bvh(shared_data / "motion" / "cmu_131_01.bvh") is None
     assert "no rig" in messages[-1]
+    w.error_box.done(0)
+    human = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt")
+    w.document.apply(rig=human, pose=Pose.identity(human.n_joints))
+    broken = tmp_path / "broken.bvh"
+    broken.write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Xposition Ypos"
+                      "ition Wiggle\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n0 0 0\n")
+    assert w.project_controller.import_bvh(broken) is None
+    assert "broken.bvh" in messages[-1] and w.document.state.keys == ()
     w.error_box.done(0)
     fox = read_rignet(shared_data / "rigs" / "m2m_shark_rig.txt")
     w.document.apply(rig=fox, pose=Pose.identity(fox.n_joints))
