@@ -103,6 +103,7 @@ def make_window(x_server, qtbot, test_settings, no_leaked_threads):
     yield make
     for w in windows:
         w.close()
+        assert getattr(w.viewport.plotter, "_closed", False), "window closed, plotter open"
         w.deleteLater()
     qtbot.wait(1)
 
