@@ -25,7 +25,7 @@ EXIT_FAILED = 1
 EXIT_USAGE = 2
 
 NO_DISPLAY_HELP = """\
-dualpose: no display found (DISPLAY and WAYLAND_DISPLAY are not set).
+dualpose: no display found (DISPLAY and WAYLAND_DISPLAY are not set, or no X server answers).
 DualPose is a desktop application and needs a graphical session. Either
   - start it from a desktop session (or over ssh -X), or
   - run it on a virtual X server:   xvfb-run -a ./dev.sh run
@@ -57,11 +57,25 @@ def _qpa_platform() -> str:
     return os.environ.get("QT_QPA_PLATFORM", "").split(":")[0].strip().lower()
 
 
+def _x_server_missing(display: str) -> bool:
+    """True when ``display`` is a local ``:N`` whose X socket does not exist (a stale DISPLAY)."""
+    m = re.fullmatch(r"(?:unix)?:(\d+)(?:\.\d+)?", display.strip())
+    return bool(m) and not os.path.exists(f"/tmp/.X11-unix/X{m.group(1)}")
+
+
 def has_window_system() -> bool:
     """Whether Qt can open windows here (always on Windows/macOS)."""
     if not sys.platform.startswith("linux"):
         return True
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if os.environ.get("WAYLAND_DISPLAY"):
+        return True
+    display = os.environ.get("DISPLAY", "")
+    if not display:
+        return False
+    if _x_server_missing(display):
+        logger.warning("DISPLAY=%s but no X server socket is there", display)
+        return False
+    return True
 
 
 def display_available() -> bool:
@@ -211,7 +225,7 @@ def run_screenshot(args: argparse.Namespace, size: tuple[int, int]) -> int:
         not has_window_system() or _qpa_platform() in _HEADLESS_PLATFORMS
     ):
         # The VTK viewport needs GL on a real X server; Qt's offscreen platform renders blank.
-        if not os.environ.get("DISPLAY"):
+        if not has_window_system() or not os.environ.get("DISPLAY"):
             if shutil.which("Xvfb") is None:
                 print(NO_XVFB_HELP, file=sys.stderr)
                 return EXIT_USAGE

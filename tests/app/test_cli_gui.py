@@ -44,6 +44,8 @@ def test_display_detection(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("QT_QPA_PLATFORM", "offscreen")
     assert gui.display_available()
     monkeypatch.delenv("QT_QPA_PLATFORM")
+    monkeypatch.setenv("DISPLAY", ":4711")  # stale: no X server socket there
+    assert not gui.display_available()
     monkeypatch.setenv("WAYLAND_DISPLAY", "wayland-0")
     assert gui.display_available()
 
