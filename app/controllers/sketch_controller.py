@@ -30,8 +30,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from PySide6.QtCore import QEvent, QObject, Qt
-from PySide6.QtGui import QAction, QKeyEvent, QUndoStack
+from PySide6.QtCore import QEvent, QObject, QPoint, Qt
+from PySide6.QtGui import QAction, QCursor, QKeyEvent, QUndoStack
 
 from app.commands.sketch_commands import SketchPoseCommand, new_stroke_id
 from app.document.document import Document
@@ -223,6 +223,8 @@ class SketchController(QObject):
             "Sketch: spread the limb over the whole stroke instead of keeping it to its length"
         )
         self.last_message = ""
+        #: after a view stroke, put the pointer on the limb's shadow (the paper's step to depth)
+        self.cursor_to_shadow = True
         self._drag: _Drag | None = None
         self._shadow: _Shadow | None = None
         self._hover: ScreenPick | None = None
@@ -497,6 +499,7 @@ class SketchController(QObject):
         self._shadow = None  # the push below emits pose_changed
         self.undo_stack.push(cmd)
         self._set_shadow(_Shadow(stroke_id, chain, curve, drag.camera, new_pose, np.zeros((0, 2))))
+        self._move_cursor_to_shadow()
         self.status(
             f"Posed {name} ({len(chain) - 1} bones). Draw along its shadow on the ground to set "
             "its depth, or Ctrl+Z to undo."
@@ -550,6 +553,15 @@ class SketchController(QObject):
         shadow.pixels = self._camera().project(ground)
         self._shadow = shadow
         self.guides.set_line("shadow", shadow.pixels)
+
+    def _move_cursor_to_shadow(self) -> None:
+        shadow = self._shadow
+        if not self.cursor_to_shadow or shadow is None or len(shadow.pixels) == 0:
+            return
+        x, y = shadow.pixels[0]
+        if not (0 <= x < self.capture.width() and 0 <= y < self.capture.height()):
+            return  # off screen: leave the pointer where the stroke ended
+        QCursor.setPos(self.capture.mapToGlobal(QPoint(round(float(x)), round(float(y)))))
 
     def _restore_shadow(self) -> None:
         if self._shadow is not None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from PySide6.QtCore import QPoint, Qt
+from PySide6.QtGui import QCursor
 
 from app.commands.rig_commands import BindSkinCommand
 from app.main_window import Mode
@@ -37,6 +38,8 @@ def human(make_window, shared_data, qtbot):
     w.undo_stack.push(BindSkinCommand(w.document, rig))
     w.undo_stack.clear()
     w.set_mode(Mode.SKETCH)
+    # a real pointer moved over the window would mix its events into the synthetic strokes
+    w.sketch_controller.cursor_to_shadow = False
     settle(qtbot)
     return w
 
@@ -189,7 +192,9 @@ def test_ground_stroke_sets_depth_and_merges_into_the_same_command(human, qtbot)
         flat.append(flat[-1] + length * np.array(d) / np.linalg.norm(d))
     target = positions(human, pose_from_chain_positions(rig, chain, np.array(flat)))[chain]
     overlay = human.viewport.strokes
+    human.sketch_controller.cursor_to_shadow = True
     draw(qtbot, overlay, screen_path(cam, target))
+    human.sketch_controller.cursor_to_shadow = False
     after_first = positions(human)[chain]
     size = limb_length(target)
     err_view = view_plane_error(cam, after_first, target) / size
@@ -200,6 +205,11 @@ def test_ground_stroke_sets_depth_and_merges_into_the_same_command(human, qtbot)
     shown = human.sketch_controller.shadow_pixels
     start = screen_path(cam, shadow)[0]
     assert np.linalg.norm(shown[0] - start) < 2.0  # the shadow starts under the start joint
+    # ... and the pointer was put there, ready for the depth stroke
+    cursor = overlay.mapFromGlobal(QCursor.pos())
+    assert np.hypot(cursor.x() - shown[0][0], cursor.y() - shown[0][1]) <= 1.0
+    QCursor.setPos(overlay.screen().geometry().bottomRight())  # out of the synthetic stroke's way
+    settle(qtbot)
     draw(qtbot, overlay, screen_path(cam, shadow))
     got = positions(human)[chain]
     err3d = np.linalg.norm(got - target, axis=1) / size
