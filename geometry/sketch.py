@@ -22,7 +22,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from geometry.errors import GeometryError
-from geometry.types import FloatArray
+from geometry.types import FloatArray, IntArray
 
 logger = logging.getLogger(__name__)
 
@@ -353,7 +353,7 @@ def _ray_shadow_crossings(
 # -- limbs of a rig, picking on screen, whole-chain strokes ------------------------------------
 
 
-def limb_chains(parents: FloatArray) -> tuple[np.ndarray, ...]:
+def limb_chains(parents: IntArray) -> tuple[np.ndarray, ...]:
     """The limbs of a joint hierarchy: maximal runs of joints with one child each.
 
     A limb starts at a root or at a child of a branching joint and follows single children down
@@ -442,6 +442,10 @@ def pick_on_screen(
     Returns
     -------
     ScreenPick or None
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-B: the cursor snaps to the limb under it.
     """
     p = np.asarray(pixel, dtype=np.float64).reshape(2)
     best: ScreenPick | None = None
@@ -486,9 +490,9 @@ def _fitted_arc_end(curve: FloatArray, point: FloatArray) -> float:
 
 
 def extend_chain(
-    chain: np.ndarray,
+    chain: IntArray,
     positions: FloatArray,
-    parents: np.ndarray,
+    parents: IntArray,
     limbs: tuple[np.ndarray, ...] | list[np.ndarray],
     curve: FloatArray,
     *,
