@@ -26,7 +26,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from PySide6.QtCore import QEvent, QObject, Qt, QTimer, Signal
-from PySide6.QtGui import QAction, QCloseEvent, QGuiApplication, QImage, QKeySequence
+from PySide6.QtGui import (
+    QAction,
+    QCloseEvent,
+    QDragEnterEvent,
+    QDropEvent,
+    QGuiApplication,
+    QImage,
+    QKeySequence,
+)
 from PySide6.QtWidgets import QFileDialog, QInputDialog, QMenu, QMessageBox, QProgressDialog
 
 from app import settings as st
@@ -364,7 +372,27 @@ class ProjectController(QObject):
         finally:
             self._quitting = False
 
+    @staticmethod
+    def _dropped_project(event: QDropEvent | QDragEnterEvent) -> Path | None:
+        mime = event.mimeData()
+        if not mime.hasUrls():
+            return None
+        for url in mime.urls():
+            p = Path(url.toLocalFile()) if url.isLocalFile() else None
+            if p is not None and p.suffix.lower() == project_io.SUFFIX and p.is_file():
+                return p
+        return None
+
     def eventFilter(self, obj: QObject, event: QEvent) -> bool:
+        if obj is self.window and event.type() in (QEvent.Type.DragEnter, QEvent.Type.Drop):
+            assert isinstance(event, QDragEnterEvent | QDropEvent)
+            path = self._dropped_project(event)
+            if path is None:
+                return False  # meshes: the shell's own drop handling
+            event.acceptProposedAction()
+            if event.type() == QEvent.Type.Drop:
+                QTimer.singleShot(0, lambda: self.open_project(path))  # not inside the drop
+            return True
         if obj is self.window and event.type() == QEvent.Type.Close:
             assert isinstance(event, QCloseEvent)
             # only a close the user asked for prompts: code closing windows (tests, screenshots)

@@ -121,6 +121,14 @@ def test_opening_over_unsaved_work_asks_and_cancel_keeps_it(make_window, human, 
     _answer_prompt(w.project_controller, QMessageBox.StandardButton.Cancel, log)
     assert not w.project_controller.open_project(tmp_path / "other.dualpose")
     assert log and w.document.state is before
+    # dropped on the 3D view, a project opens (after the same question: Discard this time)
+    from tests.gui.test_main_window import _drop
+
+    _answer_prompt(w.project_controller, QMessageBox.StandardButton.Discard, log)
+    assert _drop(w.viewport.strokes, tmp_path / "other.dualpose") == (True, True)
+    qtbot.waitUntil(lambda: w.project_controller.path == tmp_path / "other.dualpose",
+                    timeout=5000)
+    assert len(log) == 2 and w.document.state.mesh is None and not w.isWindowModified()
 
 
 def test_corrupt_or_unwritable_project_shows_an_error_and_keeps_everything(
