@@ -99,6 +99,8 @@ class AnimationController(QObject):
         self.editor.key_moved.connect(self.move_key)
         self.editor.key_menu_requested.connect(self._show_easing_menu)
         self.timeline.key_track.setToolTip(TRACK_TIP)
+        # a click on the track gives the timeline the focus, so X / Delete / arrows act on keys
+        self.timeline.key_track.setFocusPolicy(Qt.FocusPolicy.ClickFocus)
         self.timeline.play_button.setToolTip("Play / pause (Space)")
         self.timeline.slider.setToolTip(
             "Scrub: drag to show any frame · ←/→ a frame · ↑/↓ next / previous key · "
@@ -370,6 +372,10 @@ class AnimationController(QObject):
             if self.timeline.playing:
                 self._count_played_frame()
         self._update_actions()
+
+    def adopt_frame(self, frame: int) -> None:
+        """Take ``frame`` as shown without posing it (a loaded document keeps its own pose)."""
+        self._shown_frame = int(frame)
 
     def interpolated_pose(self, frame: float) -> Pose | None:
         """The in-between at ``frame`` (paper III-C), or None without usable keys."""

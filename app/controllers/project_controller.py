@@ -342,6 +342,7 @@ class ProjectController(QObject):
     def _replace_document(self, state: project_io.DocumentState) -> None:
         self.window.timeline_dock.timeline.set_playing(False)
         self.undo_stack.clear()  # the old edits belong to the old document
+        self.window.animation_controller.adopt_frame(state.timeline.current)
         self.document.restore(state)
 
     def maybe_save(self, doing: str = "closing") -> bool:

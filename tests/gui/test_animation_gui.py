@@ -159,6 +159,14 @@ def test_key_shortcuts_drag_copy_paste_and_undo(rigged, qtbot) -> None:
     qtbot.keyClick(tl.slider, Qt.Key.Key_Delete)
     assert w.document.state.key_frames() == (1, 11)
     w.undo_stack.undo()
+    # a click on a key marker makes it current and gives the track the focus: X deletes it
+    w.viewport.setFocus()
+    qtbot.mouseClick(tl.key_track, Qt.MouseButton.LeftButton,
+                     pos=dict(tl.key_track.marker_rects())[11].center().toPoint())
+    assert w.document.state.timeline.current == 11 and tl.key_track.hasFocus()
+    qtbot.keyClick(tl.key_track, Qt.Key.Key_X)
+    assert w.document.state.key_frames() == (1, 31)
+    w.undo_stack.undo()
 
     # drag the marker of frame 11 to about frame 21
     track = tl.key_track

@@ -60,6 +60,9 @@ def test_save_and_open_round_trip_with_title_marker(make_window, human, qtbot, t
     _with_keys(w, human, qtbot)
     pc = w.project_controller
     assert w.isWindowModified()
+    rig = w.document.state.rig
+    odd = Pose.identity(rig.n_joints).with_rotation(rig.index("head"), [0.0, 0.3, 0.0, 0.95])
+    w.document.apply(pose=odd)  # posed but not keyed: the project keeps it
     default = np.array(w.viewport.camera_state().position)
     w.viewport.plotter.camera.azimuth = 40.0  # a view of the user's own
     assert np.linalg.norm(np.array(w.viewport.camera_state().position) - default) > 0.1
@@ -79,6 +82,7 @@ def test_save_and_open_round_trip_with_title_marker(make_window, human, qtbot, t
     assert w2.open_file(path)  # the shell's File > Open hands projects to the project controller
     assert project_io.states_equal(w2.document.state, w.document.state)
     assert w2.document.state.key_frames() == (1, 12)
+    assert w2.document.state.pose.equals(odd, atol=1e-12)  # the saved pose, not re-posed
     assert w2.document.state.keys[1][1].easing == "EXPO_IN_OUT"
     assert w2.windowTitle().startswith("walk.dualpose") and not w2.isWindowModified()
     assert w2.undo_stack.count() == 0
@@ -88,6 +92,7 @@ def test_save_and_open_round_trip_with_title_marker(make_window, human, qtbot, t
     np.testing.assert_allclose(cam2.position, cam1.position, rtol=1e-9)
     np.testing.assert_allclose(cam2.focal_point, cam1.focal_point, rtol=1e-9)
     # the opened keys drive the skin: frame 12 shows the key's pose
+    w2.animation_controller.go_to(5)
     w2.animation_controller.go_to(12)
     assert w2.document.state.pose.equals(w.document.state.keys[1][1].pose)
     # Ctrl+S saves to the same file again
