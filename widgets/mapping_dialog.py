@@ -11,6 +11,7 @@ import logging
 from collections.abc import Mapping, Sequence
 
 from PySide6.QtWidgets import (
+    QCheckBox,
     QComboBox,
     QDialog,
     QDialogButtonBox,
@@ -102,10 +103,17 @@ class MappingDialog(QDialog):
         self.start_spin.setRange(-100_000, 100_000)
         self.start_spin.setValue(1)
         self.start_spin.setToolTip("The timeline frame of the motion's first frame")
+        self.anchor_check = QCheckBox("Start where the character stands (feet on its ground)",
+                                      self)
+        self.anchor_check.setChecked(True)
+        self.anchor_check.setToolTip(
+            "Shift the whole motion so that its first key stands at the character's place: the "
+            "motion's own start position and hip height are replaced, its travel is kept")
         form = QFormLayout()
         form.addRow("Retarget", self.mode_combo)
         form.addRow("Key every", self.step_spin)
         form.addRow("Start at frame", self.start_spin)
+        form.addRow("Root motion", self.anchor_check)
 
         self.buttons = QDialogButtonBox(
             QDialogButtonBox.StandardButton.Ok | QDialogButtonBox.StandardButton.Cancel, self)
@@ -145,3 +153,7 @@ class MappingDialog(QDialog):
     @property
     def start(self) -> int:
         return self.start_spin.value()
+
+    @property
+    def anchored(self) -> bool:
+        return self.anchor_check.isChecked()

@@ -15,7 +15,7 @@ from app.document import project_io
 from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.meshio import load_mesh
 from geometry.retarget import prepare_retarget, retarget_pose
-from geometry.rig import Pose
+from geometry.rig import Pose, forward_kinematics
 from geometry.rignet import read_rignet
 from tests.gui.harness import settle
 
@@ -219,9 +219,21 @@ def test_bvh_import_through_the_mapping_dialog(make_window, shared_data, qtbot) 
     # mode the motion's rest pose maps onto the rig's rest pose
     edited = dict(mapping, head=None)
     rt = prepare_retarget(motion.rig, rig, edited, source_end_sites=motion.end_sites)
-    assert s.keys[0][1].pose.equals(retarget_pose(rt, motion.clip.pose(0)), atol=1e-9)
+    want = retarget_pose(rt, motion.clip.pose(0))
+    first = s.keys[0][1].pose
+    np.testing.assert_allclose(first.rotations, want.rotations, atol=1e-9)
     assert retarget_pose(rt, Pose.identity(motion.rig.n_joints)).equals(
         Pose.identity(rig.n_joints), atol=1e-9)
+    # "start where the character stands": one offset for all keys puts the first key's feet on
+    # the rest pose's ground and its root over the rest root; the travel is the motion's
+    rest = rig.rest_frames[:, :3, 3]
+    at0 = forward_kinematics(rig, first)[:, :3, 3]
+    assert at0[:, 1].min() == pytest.approx(rest[:, 1].min(), abs=1e-9)
+    np.testing.assert_allclose(at0[0, [0, 2]], rest[0, [0, 2]], atol=1e-9)
+    last = retarget_pose(rt, motion.clip.pose(motion.clip.n_frames - 1))
+    np.testing.assert_allclose(s.keys[-1][1].pose.translation - first.translation,
+                               last.translation - want.translation, atol=1e-9)
+    assert abs(want.translation[1]) > 0.5  # the raw motion floats at its own hip height
     # the head, unmapped, keeps its rest rotation in every key
     h = rig.index("head")
     assert all(np.allclose(np.abs(k.pose.rotations[h]), [0, 0, 0, 1]) for _, k in s.keys)
