@@ -17,7 +17,7 @@ from __future__ import annotations
 import logging
 
 import numpy as np
-from PySide6.QtCore import QEvent, QObject, QPointF, Qt, Signal
+from PySide6.QtCore import QEvent, QObject, QPointF, QRect, Qt, Signal
 from PySide6.QtGui import QColor, QPainter, QPaintEvent, QPen, QPolygonF
 from PySide6.QtWidgets import QFrame, QGridLayout, QToolButton, QWidget
 
@@ -84,6 +84,19 @@ class SketchGuides(QWidget):
     def end_point(self) -> np.ndarray | None:
         return self._end
 
+    def _dirty(self, *shapes: np.ndarray | None) -> None:
+        """Repaint only around these polylines/points (old and new): on software GL every
+        repainted pixel of an overlay is composited again over the 3D view."""
+        pts = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in shapes if p is not None]
+        pts = [p for p in pts if len(p)]
+        if not pts:
+            return
+        allp = np.vstack(pts)
+        margin = MARKER_RADIUS + LINE_WIDTH + 2.0
+        lo = np.floor(allp.min(axis=0) - margin)
+        hi = np.ceil(allp.max(axis=0) + margin)
+        self.update(QRect(int(lo[0]), int(lo[1]), int(hi[0] - lo[0]), int(hi[1] - lo[1])))
+
     def set_line(self, name: str, points: np.ndarray | None) -> None:
         """Show (or with None hide) a guide polyline, ``(k, 2)`` pixels."""
         if name not in self._lines:
@@ -91,22 +104,26 @@ class SketchGuides(QWidget):
         pts = None if points is None else np.asarray(points, dtype=np.float64).reshape(-1, 2)
         if pts is not None:
             pts = pts[np.all(np.isfinite(pts), axis=1)]
+        old = self._lines[name]
         self._lines[name] = pts if pts is not None and len(pts) >= 2 else None
-        self.update()
+        self._dirty(old, self._lines[name])
 
     def set_markers(self, *, snap: np.ndarray | None = None, end: np.ndarray | None = None) -> None:
         """The snapped cursor point on the highlighted limb and the predicted end point."""
+        old = (self._snap, self._end)
         self._snap = None if snap is None else np.asarray(snap, dtype=np.float64).reshape(2)
         self._end = None if end is None else np.asarray(end, dtype=np.float64).reshape(2)
-        self.update()
+        self._dirty(*old, self._snap, self._end)
 
     def clear(self, *names: str) -> None:
         """Hide the named guides (all of them, markers included, when none is named)."""
+        old = [self._lines[n] for n in names or GUIDES]
         for name in names or GUIDES:
             self._lines[name] = None
         if not names:
+            old += [self._snap, self._end]
             self._snap = self._end = None
-        self.update()
+        self._dirty(*old)
 
     # -- painting --------------------------------------------------------------------------------
     def paintEvent(self, event: QPaintEvent) -> None:

@@ -19,6 +19,16 @@ projected with a 1280x720 camera, drawn point by point as mouse moves would deli
 - **baseline** (same run): the release path with the plain numpy LBS
   (:func:`geometry.skinning.lbs_reference`) instead of the precomputed sparse product.
 
+With ``--window`` (run it under an X server: ``xvfb-run -a python -m tests.bench.bench_sketch
+--window``) the same character is loaded into the real main window and the stroke is sent as
+mouse events to the stroke overlay:
+
+- **move**: one mouse-move event through the overlay, the controller and the guides, and the
+  repaint of the overlay it schedules (``processEvents``); no 3D render is involved;
+- **release**: the release event through the controller, the undo command, and the rig stage's
+  pose handler (LBS, bones, in-place point and normal update), with ``Viewport.render`` stubbed
+  out — and again with the render, for reference.
+
 Times are the median (and minimum) over ``--repeat`` runs.  The machine is shared (2 cores, other
 sessions running): the minimum is the fairer figure of what the code costs.
 """
@@ -93,10 +103,113 @@ def timed(fn: Callable[[int], object], repeat: int) -> tuple[float, float]:
     return float(np.median(ts)) * 1e3, float(np.min(ts)) * 1e3
 
 
+def window_bench(v: np.ndarray, f: np.ndarray, rig: Rig, repeat: int) -> bool:
+    """Mouse events through the real window (needs an X server); True when within budget."""
+    import tempfile
+
+    from PySide6.QtCore import QPoint, QSettings, Qt
+    from PySide6.QtTest import QTest
+    from PySide6.QtWidgets import QApplication
+
+    from app.commands.open_mesh import OpenMeshCommand
+    from app.commands.rig_commands import BindSkinCommand
+    from app.main_window import MainWindow, Mode
+    from geometry.mesh import TriMesh
+
+    app = QApplication.instance() or QApplication([])
+    with tempfile.TemporaryDirectory() as tmp:
+        settings = QSettings(str(Path(tmp) / "bench.ini"), QSettings.Format.IniFormat)
+        win = MainWindow(settings=settings, restore_layout=False)
+        win.persist_layout = False
+        win.resize(1280, 860)
+        win.show()
+        app.processEvents()
+        win.undo_stack.push(OpenMeshCommand(win.document, None, TriMesh(v, f, "bench")))
+        win.undo_stack.push(BindSkinCommand(win.document, rig))
+        win.set_mode(Mode.SKETCH)
+        win.sketch_controller.cursor_to_shadow = False
+        vp = win.viewport
+        app.processEvents()
+        cam = vp.camera_state()
+        right, up, _ = cam.frame()
+        pos = joint_positions(rig, Pose.identity(rig.n_joints))
+        chain = [rig.index(n) for n in ("upperarm_l", "lowerarm_l", "hand_l")]
+        pts = [pos[chain[0]]]
+        for k, a in enumerate(np.radians([60.0, 120.0])):
+            length = np.linalg.norm(pos[chain[k + 1]] - pos[chain[k]])
+            pts.append(pts[-1] + length * (np.cos(a) * right + np.sin(a) * up))
+        path = [QPoint(round(float(x)), round(float(y)))
+                for x, y in cam.project(resample_polyline(np.array(pts), 120))]
+        overlay = vp.strokes
+        left = Qt.MouseButton.LeftButton
+        moves: list[float] = []
+        releases: list[float] = []
+        renders: list[float] = []
+        real_render = vp.render
+        for i in range(repeat):
+            win.undo_stack.undo() if win.undo_stack.canUndo() and i else None
+            app.processEvents()
+            QTest.mousePress(overlay, left, Qt.KeyboardModifier.NoModifier, path[0])
+            for p in path[1:]:
+                t0 = time.perf_counter()
+                QTest.mouseMove(overlay, p)
+                app.processEvents()
+                moves.append(time.perf_counter() - t0)
+            with_render = i % 2 == 1
+            if not with_render:
+                vp.render = lambda: None  # type: ignore[method-assign]
+            t0 = time.perf_counter()
+            QTest.mouseRelease(overlay, left, Qt.KeyboardModifier.NoModifier, path[-1])
+            dt = time.perf_counter() - t0
+            vp.render = real_render  # type: ignore[method-assign]
+            (renders if with_render else releases).append(dt)
+        ok = win.undo_stack.undoText().startswith("Sketch")
+        # baseline: the same moves with the sketch controller deaf to them (the stroke overlay
+        # alone repaints: Qt composites the GL view under it every time)
+        sc = win.sketch_controller
+        overlay.stroke_moved.disconnect(sc._on_moved)
+        base: list[float] = []
+        handler: list[float] = []
+        QTest.mousePress(overlay, left, Qt.KeyboardModifier.NoModifier, path[0])
+        for p in path[1:]:
+            t0 = time.perf_counter()
+            QTest.mouseMove(overlay, p)
+            app.processEvents()
+            base.append(time.perf_counter() - t0)
+        overlay.cancel()
+        overlay.stroke_moved.connect(sc._on_moved)
+        QTest.mousePress(overlay, left, Qt.KeyboardModifier.NoModifier, path[0])
+        for p in path[1:]:
+            t0 = time.perf_counter()
+            QTest.mouseMove(overlay, p)  # the handlers only: repaints wait for the event loop
+            handler.append(time.perf_counter() - t0)
+            app.processEvents()
+        overlay.cancel()
+        win.close()
+        app.processEvents()
+    b_med, h_med = float(np.median(base)) * 1e3, float(np.median(handler)) * 1e3
+    m_med, m_min = float(np.median(moves)) * 1e3, float(np.min(moves)) * 1e3
+    r_med, r_min = float(np.median(releases)) * 1e3, float(np.min(releases)) * 1e3
+    print(f"window: mouse move -> overlay repainted : median {m_med:7.2f} ms  min {m_min:7.2f} "
+          f"ms  ({len(moves)} moves)")
+    print(f"  of which the event handlers (preview): median {h_med:7.2f} ms; baseline, the "
+          f"stroke overlay alone repainted: median {b_med:7.2f} ms")
+    print(f"window: release -> skin updated (no render): median {r_med:7.2f} ms  min "
+          f"{r_min:7.2f} ms")
+    if renders:
+        print(f"window: release with the render           : median "
+              f"{float(np.median(renders)) * 1e3:7.2f} ms  (software GL, 1280x~700)")
+    if not ok:
+        print("FAILED: the strokes did not pose the arm in the window")
+    return ok and m_med <= PREVIEW_BUDGET_MS and r_med <= RELEASE_BUDGET_MS
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--levels", type=int, default=2, help="midpoint subdivision levels")
     ap.add_argument("--repeat", type=int, default=25)
+    ap.add_argument("--window", action="store_true",
+                    help="also send the stroke through the real window (needs an X server)")
     args = ap.parse_args(argv)
     mesh_path = DATA / "meshes" / "m2m_human_male.obj"
     rig_path = DATA / "rigs" / "m2m_human_male_rig.txt"
@@ -183,6 +296,8 @@ def main(argv: list[str] | None = None) -> int:
         med, low = timed(fn, args.repeat)
         print(f"  of which {name:<20}: median {med:7.2f} ms  min {low:7.2f} ms")
     ok = p_med <= PREVIEW_BUDGET_MS and r_med <= RELEASE_BUDGET_MS
+    if args.window:
+        ok = window_bench(v, f, rig, max(4, args.repeat // 4)) and ok
     print("within budget" if ok else "OVER BUDGET (shared machine: rerun to check the noise)")
     return 0 if ok else 1
 
