@@ -20,6 +20,7 @@
 from __future__ import annotations
 
 import logging
+import warnings
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -185,7 +186,12 @@ class ProjectController(QObject):
         self._make_actions()
         self._make_menu()
         # File > Quit asks before closing (a close from code does not: see eventFilter)
-        window.act_quit.triggered.disconnect(window.close)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # PySide6 warns when not connected
+            try:
+                window.act_quit.triggered.disconnect(window.close)
+            except (RuntimeError, TypeError):
+                logger.warning("File > Quit is not connected to close(); it will not ask first")
         window.act_quit.triggered.connect(self.quit)
         window.installEventFilter(self)
         self.autosave_timer = QTimer(self)
@@ -227,7 +233,8 @@ class ProjectController(QObject):
                             "Every frame of the range as a PNG, from the current view")
 
     def _make_menu(self) -> None:
-        m_file: QMenu = self.window.menuBar().actions()[0].menu()
+        menus = self.window.menuBar().actions()
+        m_file: QMenu = next((m.menu() for m in menus if m.text() == "&File"), menus[0].menu())
         before = self.window.act_quit
         # Quit is preceded by a separator; put ours before that separator
         acts = m_file.actions()
