@@ -9,9 +9,11 @@ still reaches the track (it moves the current frame to the key, as a click does)
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 
 from PySide6.QtCore import QEvent, QObject, QPoint, Qt, Signal
-from PySide6.QtGui import QContextMenuEvent, QMouseEvent
+from PySide6.QtGui import QContextMenuEvent, QHelpEvent, QMouseEvent
+from PySide6.QtWidgets import QToolTip
 
 from widgets.timeline import KeyTrack
 
@@ -41,6 +43,8 @@ class KeyTrackEditor(QObject):
         self._press: tuple[int, float] | None = None  # (key frame, press x)
         self._dragging = False
         self._shown_keys: tuple[int, ...] = ()
+        #: text of a marker's tooltip (frame -> text); None: the track's own tooltip
+        self.describe: Callable[[int], str] | None = None
         track.installEventFilter(self)
         track.setMouseTracking(False)
 
@@ -93,6 +97,13 @@ class KeyTrackEditor(QObject):
                 target = self.track.frame_at(event.position().x())
                 if target != source:
                     self.key_moved.emit(source, target)
+                return True
+            return False
+        if et == QEvent.Type.ToolTip and self.describe is not None:
+            assert isinstance(event, QHelpEvent)
+            f = self.marker_at(event.pos().x(), event.pos().y())
+            if f is not None:
+                QToolTip.showText(event.globalPos(), self.describe(f), self.track)
                 return True
             return False
         if et == QEvent.Type.ContextMenu:

@@ -98,6 +98,7 @@ class AnimationController(QObject):
         self.editor = KeyTrackEditor(self.timeline.key_track)
         self.editor.key_moved.connect(self.move_key)
         self.editor.key_menu_requested.connect(self._show_easing_menu)
+        self.editor.describe = self.describe_key
         self.timeline.key_track.setToolTip(TRACK_TIP)
         # a click on the track gives the timeline the focus, so X / Delete / arrows act on keys
         self.timeline.key_track.setFocusPolicy(Qt.FocusPolicy.ClickFocus)
@@ -305,6 +306,14 @@ class AnimationController(QObject):
             return False
         self.undo_stack.push(PastePoseCommand(self.document, pose, self.frame))
         return True
+
+    def describe_key(self, frame: int) -> str:
+        """A key marker's tooltip: its frame and the easing of the in-between after it."""
+        key = key_at(self.document.state.keys, frame)
+        if key is None:
+            return TRACK_TIP
+        return (f"Key at frame {frame}: {easing_label(key.easing)} to the next key "
+                "(drag to move, right-click for the easing)")
 
     def easing_menu_for(self, frame: int) -> QMenu:
         """The context menu of the key at ``frame``: its easing, and Delete."""

@@ -9,7 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PySide6.QtCore import QPoint, Qt
+from PySide6.QtCore import QEvent, QPoint, Qt
+from PySide6.QtGui import QHelpEvent
+from PySide6.QtWidgets import QApplication, QToolTip
 from scipy.spatial.transform import Rotation, Slerp
 
 from app.commands.key_commands import key_at
@@ -94,6 +96,7 @@ def test_three_keys_scrub_and_play_follow_the_eased_slerp(rigged, qtbot) -> None
     act = next(a for a in menu.actions() if a.text() == "Cubic In")
     act.trigger()
     assert key_at(w.document.state.keys, 11).easing == "CUBIC_IN"
+    assert w.animation_controller.describe_key(11).startswith("Key at frame 11: Cubic In")
     keys = [(1, poses[0], "SINE_IN_OUT"), (11, poses[1], "CUBIC_IN"), (31, poses[2], "SINE_IN_OUT")]
 
     mesh, rig = s.mesh, s.rig
@@ -171,6 +174,12 @@ def test_key_shortcuts_drag_copy_paste_and_undo(rigged, qtbot) -> None:
     # drag the marker of frame 11 to about frame 21
     track = tl.key_track
     rects = dict(track.marker_rects())
+    # hovering a marker tells its easing
+    centre = rects[11].center().toPoint()
+    QApplication.sendEvent(track, QHelpEvent(QEvent.Type.ToolTip, centre,
+                                             track.mapToGlobal(centre)))
+    assert QToolTip.text().startswith("Key at frame 11: Sine In-Out")
+    QToolTip.hideText()
     start = rects[11].center().toPoint()
     end = QPoint(round(track.x_of_frame(21)), start.y())
     qtbot.mousePress(track, Qt.MouseButton.LeftButton, pos=start)
