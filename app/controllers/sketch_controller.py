@@ -240,6 +240,8 @@ class SketchController(QObject):
         capture.stroke_cancelled.connect(self._on_cancelled)
         capture.stroke_clicked.connect(self._on_clicked)
         capture.hover_moved.connect(self._on_hover)
+        if viewport is not None:
+            viewport.camera_changed.connect(self._on_camera_changed)
         if document is not None:
             document.pose_changed.connect(self._on_pose_changed)
             document.rig_changed.connect(self.reset)
@@ -619,8 +621,11 @@ class SketchController(QObject):
         assert self.viewport is not None
         self.viewport.plotter.renderer.ResetCameraClippingRange()
         self.viewport.render()
-        self.viewport.camera_changed.emit()
-        if self._shadow is not None:
+        self.viewport.camera_changed.emit()  # -> _on_camera_changed
+
+    def _on_camera_changed(self) -> None:
+        # guides are screen pixels: the shadow is projected anew, the rest waits for the pointer
+        if self._shadow is not None and self._rig() is not None:
             self._set_shadow(self._shadow)
         self.guides.clear("highlight", "predicted")
         self.guides.set_markers()

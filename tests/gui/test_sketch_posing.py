@@ -288,5 +288,15 @@ def test_navigation_popup_orbits_and_zooms(human, qtbot) -> None:
     qtbot.mouseClick(sc.navigation.buttons["zoom_in"], LEFT)
     c = np.array(human.viewport.camera_state().position) - f
     assert np.linalg.norm(c) == pytest.approx(np.linalg.norm(b) / sc.navigation.ZOOM, rel=1e-6)
+    # a shadow on screen follows the camera
+    chain = joints(human, ARM)
+    cam = look(human, elevation=30.0, azimuth=-30.0, height=0.9, distance=5.0)
+    draw(qtbot, human.viewport.strokes, screen_path(cam, in_plane_target(human, chain, [60, 120])))
+    assert sc.shadow_pixels is not None, sc.last_message
+    qtbot.mouseClick(sc.navigation.buttons["up"], LEFT)
+    cam = human.viewport.camera_state()
+    height = float(human.document.state.mesh.vertices[:, 1].min())
+    ground = project_to_ground(positions(human)[chain], up=np.array([0.0, 1, 0]), height=height)
+    np.testing.assert_allclose(sc.shadow_pixels, cam.project(ground), atol=1e-6)
     human.set_mode(Mode.NAVIGATE)
     assert not sc.navigation.isVisible()
