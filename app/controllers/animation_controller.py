@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from PySide6.QtCore import QObject, QPoint, Qt
 from PySide6.QtGui import QAction, QActionGroup, QKeySequence
-from PySide6.QtWidgets import QMenu
+from PySide6.QtWidgets import QLabel, QMenu
 
 from app.commands.key_commands import (
     DeleteKeyCommand,
@@ -107,6 +107,11 @@ class AnimationController(QObject):
             "Scrub: drag to show any frame · ←/→ a frame · ↑/↓ next / previous key · "
             "Shift+←/→ first / last frame")
         self.timeline.play_toggled.connect(self._on_play_toggled)
+        self.fps_label = QLabel(window)
+        self.fps_label.setToolTip("Frames drawn per second during playback (the timeline keeps "
+                                  "its own rate: frames that cannot be drawn in time are skipped)")
+        self.fps_label.setVisible(False)
+        window.statusBar().addPermanentWidget(self.fps_label)
         self.onion = OnionSkin(window.viewport)
         self._lbs: tuple[Any, Any, LbsData] | None = None  # (mesh, rig, data)
         self._trail_key: tuple[Any, ...] | None = None
@@ -425,6 +430,8 @@ class AnimationController(QObject):
     def _on_play_toggled(self, playing: bool) -> None:
         self._play_times = [time.perf_counter()]
         self._last_report = self._play_times[0]
+        self.fps_label.setVisible(playing)
+        self.fps_label.setText(f"▶ – / {self.timeline.fps:g} fps")
         if not playing:
             if self.achieved_fps is not None:
                 self.status(f"Stopped · played at {self.achieved_fps:.1f} fps "
@@ -444,6 +451,7 @@ class AnimationController(QObject):
             self.achieved_fps = (len(self._play_times) - 1) / span
         if now - self._last_report >= FPS_REPORT_S and self.achieved_fps is not None:
             self._last_report = now
+            self.fps_label.setText(f"▶ {self.achieved_fps:.1f} / {self.timeline.fps:g} fps")
             self.status(f"Playing: {self.achieved_fps:.1f} fps (target "
                         f"{self.timeline.fps:g}; late frames are dropped)", 0)
 

@@ -231,7 +231,11 @@ def test_playback_drops_frames_instead_of_slowing_down(rigged, qtbot) -> None:
     w.document.pose_changed.connect(lambda: time.sleep(0.06))
     w.animation_controller.toggle_play()
     qtbot.wait(1500)
+    label = w.animation_controller.fps_label
+    assert label.isVisible() and label.text().endswith(" / 20 fps")
+    shown_rate = float(label.text().split()[1])
     w.animation_controller.toggle_play()
+    assert not label.isVisible()
     (t0, f0), (t1, f1) = seen[0], seen[-1]
     rate = (f1 - f0) / (t1 - t0)
     steps = np.diff([f for _, f in seen])
@@ -241,6 +245,7 @@ def test_playback_drops_frames_instead_of_slowing_down(rigged, qtbot) -> None:
     assert steps.min() >= 1 and steps.max() >= 2
     achieved = w.animation_controller.achieved_fps
     assert achieved is not None and achieved < 0.8 * fps
+    assert 0.0 < shown_rate < 0.8 * fps
     assert "fps" in w.statusBar().currentMessage()
 
 
