@@ -39,6 +39,7 @@ from geometry.bones import pose_from_chain_positions
 from geometry.camera import AXES, CameraState
 from geometry.errors import DualPoseError
 from geometry.rig import Pose, Rig, forward_kinematics
+from geometry.skeleton import fit_limb_curve
 from geometry.sketch import (
     ScreenPick,
     check_stroke,
@@ -68,6 +69,8 @@ PICK_RADIUS = 14.0
 STROKE_SPACING_PX = 2.0
 #: never more points than this in a stroke curve (keeps a move under a millisecond)
 MAX_CURVE_POINTS = 400
+#: pixels of stroke per NURBS control point: a hand-drawn elbow keeps its bend
+NURBS_SPACING_PX = 10.0
 
 
 @dataclass(frozen=True)
@@ -80,22 +83,47 @@ class Stroke:
 
 # -- pure steps (no widgets): also what the benchmark times ---------------------------------------
 def stroke_curve(
-    pixels: FloatArray, camera: CameraState, *, point: FloatArray, normal: FloatArray
+    pixels: FloatArray,
+    camera: CameraState,
+    *,
+    point: FloatArray,
+    normal: FloatArray,
+    nurbs: bool = False,
 ) -> FloatArray:
     """A pixel stroke as a smooth 3D polyline on the plane through ``point`` normal to ``normal``.
+
+    Parameters
+    ----------
+    pixels : (k, 2) float64
+    camera : CameraState
+    point, normal : (3,) float64
+        The drawing plane.
+    nurbs : bool
+        Also fit the stroke with a least-squares NURBS curve (a control point every
+        :data:`NURBS_SPACING_PX` pixels, :func:`geometry.skeleton.fit_limb_curve`) and sample
+        it: the paper's stroke curve, used for the final pose; the live preview skips it.
 
     Returns
     -------
     (p, 3) float64
         Resampled about every :data:`STROKE_SPACING_PX` pixels and lightly smoothed (hand
         jitter); points whose ray misses the plane are dropped.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-B.
     """
     px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
-    n = int(np.clip(polyline_length(px) / STROKE_SPACING_PX, 2, MAX_CURVE_POINTS))
+    length_px = polyline_length(px)
+    n = int(np.clip(length_px / STROKE_SPACING_PX, 2, MAX_CURVE_POINTS))
     if px.shape[0] >= 2:
         px = smooth_polyline(resample_polyline(px, n), iterations=2)
     pts = camera.unproject_to_plane(px, point=point, normal=normal)
-    return pts[np.all(np.isfinite(pts), axis=1)]
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if nurbs and len(pts) >= 4 and length_px > 2 * NURBS_SPACING_PX:
+        spacing = polyline_length(pts) * NURBS_SPACING_PX / length_px
+        pts = fit_limb_curve(pts, ctrl_spacing=spacing).sample(len(pts))
+    return pts
 
 
 def joint_positions(rig: Rig, pose: Pose) -> FloatArray:
@@ -486,7 +514,8 @@ class SketchController(QObject):
     def _finish_view(self, drag: _Drag, points: np.ndarray) -> None:
         rig, pose, pos = self._rig(), self._pose(), self._positions()
         assert rig is not None and pose is not None and pos is not None
-        curve = stroke_curve(points, drag.camera, point=drag.plane_point, normal=drag.plane_normal)
+        curve = stroke_curve(points, drag.camera, point=drag.plane_point, normal=drag.plane_normal,
+                             nurbs=True)
         if len(curve) < 2:
             self.status("The stroke does not meet the drawing plane; the pose is unchanged.")
             return
@@ -507,13 +536,15 @@ class SketchController(QObject):
             "its depth, or Ctrl+Z to undo."
         )
 
-    def _depth_curve(self, drag: _Drag, pixels: np.ndarray) -> FloatArray | None:
+    def _depth_curve(
+        self, drag: _Drag, pixels: np.ndarray, *, nurbs: bool = False
+    ) -> FloatArray | None:
         shadow = self._shadow
         rig = self._rig()
         if shadow is None or rig is None:
             return None
         ground = stroke_curve(pixels, drag.camera, point=drag.plane_point,
-                              normal=drag.plane_normal)
+                              normal=drag.plane_normal, nurbs=nurbs)
         if len(ground) < 2:
             return None
         up, height = self._ground()
@@ -530,7 +561,7 @@ class SketchController(QObject):
         shadow = self._shadow
         rig = self._rig()
         assert shadow is not None and rig is not None
-        curve = self._depth_curve(drag, points)
+        curve = self._depth_curve(drag, points, nurbs=True)
         if curve is None:
             self.status("The stroke misses the ground plane; the pose is unchanged.")
             self._restore_shadow()

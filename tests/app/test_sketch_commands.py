@@ -122,3 +122,25 @@ def test_release_pose_grows_into_an_arm_and_stretch_aims_at_the_stroke_end(rig: 
         pytest.approx(1.0))
     np.testing.assert_allclose(d_kept, [0.5, np.sqrt(0.75), 0], atol=1e-9)
     np.testing.assert_allclose(d_spread, np.array([0.5, 2.0, 0]) / np.hypot(0.5, 2.0), atol=1e-9)
+
+
+def test_the_release_curve_is_a_nurbs_fit_that_smooths_jitter() -> None:
+    cam = front_camera()
+    rng = np.random.default_rng(7)
+    t = np.linspace(0.0, 1.0, 120)
+    line = np.column_stack([1 + t, 2 + t, np.zeros_like(t)])
+    px = cam.project(line) + rng.normal(0.0, 1.2, (len(t), 2))  # a shaky hand
+    plane = dict(point=np.array([1.0, 2.0, 0.0]), normal=np.array([0.0, 0, -1]))
+    raw = stroke_curve(px, cam, **plane)
+    fitted = stroke_curve(px, cam, **plane, nurbs=True)
+    assert np.allclose(fitted[:, 2], 0.0, atol=1e-9) and len(fitted) == len(raw)
+    np.testing.assert_allclose(fitted[[0, -1]], raw[[0, -1]], atol=1e-6)
+
+    def off_line(p: np.ndarray) -> float:  # distance from the line x - y = -1
+        return float(np.abs(p[:, 0] - p[:, 1] + 1.0).mean() / np.sqrt(2))
+
+    def kinks(p: np.ndarray) -> float:  # how much the direction wobbles point to point
+        return float(np.linalg.norm(np.diff(p, 2, axis=0), axis=1).sum())
+
+    assert off_line(fitted) <= off_line(raw)  # no farther from what was meant
+    assert kinks(fitted) < 0.25 * kinks(raw)  # and far less wobbly

@@ -11,7 +11,7 @@ projected with a 1280x720 camera, drawn point by point as mouse moves would deli
   the view-plane curve (:func:`stroke_curve`), whole-chain growth and the predicted limb
   (:func:`predict_limb`), projection of the predicted limb to pixels.  Painting the overlay is a
   QPainter polyline, not a 3D render, so it is left out.
-- **release** (target <= 50 ms, render excluded): the final curve, the pose
+- **release** (target <= 50 ms, render excluded): the final curve (NURBS fit), the pose
   (:func:`release_pose`: fit with preserved lengths + :func:`pose_from_chain_positions`), the
   skinning matrices and LBS of every vertex (:func:`lbs_solve`); printed again with the vertex
   normals the viewport computes before uploading the points (a gather-bound step that suffers
@@ -250,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def release(_i: int, skin: Callable[[np.ndarray], np.ndarray] | None = None,
                 with_normals: bool = False) -> np.ndarray:
-        curve = stroke_curve(pixels, cam, point=start, normal=forward)
+        curve = stroke_curve(pixels, cam, point=start, normal=forward, nurbs=True)
         new_pose, _ = release_pose(rig, pose, pos, limbs, chain, curve, normal=forward)
         mats = skinning_matrices(rig, new_pose)
         pts = lbs_solve(lbs, mats) if skin is None else skin(mats)
@@ -266,14 +266,14 @@ def main(argv: list[str] | None = None) -> int:
         print("FAILED: the released pose did not move the skin as sketched")
         return 1
 
-    curve0 = stroke_curve(pixels, cam, point=start, normal=forward)
+    curve0 = stroke_curve(pixels, cam, point=start, normal=forward, nurbs=True)
     pose0, _ = release_pose(rig, pose, pos, limbs, chain, curve0, normal=forward)
     mats0 = skinning_matrices(rig, pose0)
     pts0 = lbs_solve(lbs, mats0)
     parts = {
-        "curve + fit + pose": lambda _i: release_pose(
-            rig, pose, pos, limbs, chain, stroke_curve(pixels, cam, point=start, normal=forward),
-            normal=forward),
+        "curve (NURBS) + pose": lambda _i: release_pose(
+            rig, pose, pos, limbs, chain,
+            stroke_curve(pixels, cam, point=start, normal=forward, nurbs=True), normal=forward),
         "skinning matrices": lambda _i: skinning_matrices(rig, pose0),
         "LBS (sparse)": lambda _i: lbs_solve(lbs, mats0),
         "vertex normals": lambda _i: normals(pts0),
