@@ -69,6 +69,8 @@ PICK_RADIUS = 14.0
 STROKE_SPACING_PX = 2.0
 #: never more points than this in a stroke curve (keeps a move under a millisecond)
 MAX_CURVE_POINTS = 400
+#: recent strokes kept for inspection (:attr:`SketchController.strokes`)
+MAX_KEPT_STROKES = 64
 #: pixels of stroke per NURBS control point: a hand-drawn elbow keeps its bend
 NURBS_SPACING_PX = 10.0
 
@@ -474,6 +476,7 @@ class SketchController(QObject):
 
     def _on_finished(self, points: np.ndarray, camera: CameraState) -> None:
         self.strokes.append(Stroke(points, camera))
+        del self.strokes[:-MAX_KEPT_STROKES]
         drag, self._drag = self._drag, None
         self.guides.clear("predicted", "highlight")  # the limb lit at the press has moved
         self.guides.set_markers()
