@@ -136,8 +136,9 @@ def lbs_precompute(
         Non-negative skin weights; each non-empty row is rescaled to sum to one.
     stacked : bool
         Store the ``(3n, 12J)`` form instead of ``(n, 4J)`` (see :class:`LbsData`): one plain
-        mat-vec per frame, measured up to a third faster at 1M vertices here but not reliably
-        at 100k, with 3x the memory and a slower precompute.
+        mat-vec per frame, with 3x the memory and a slower precompute.  Measured on a quiet
+        2-core machine (median per frame, 4 influences): compact 4.4 ms at 100k vertices and
+        44 ms at 1M, stacked 3.5 ms and 30 ms.  The GUI uses the stacked form.
 
     Returns
     -------

@@ -423,7 +423,9 @@ class RigController(QObject):
                 rig is not None and rig.weights is not None and s.mesh is not None
                 and rig.weights.shape[0] == s.mesh.n_vertices
             ):
-                self._lbs = lbs_precompute(s.mesh.vertices, rig.weights)
+                # The stacked form: one mat-vec per frame, the fastest measured here (3.5 ms at 100k
+                # vertices, 30 ms at 1M, 4 influences) for 3x the memory of the compact one.
+                self._lbs = lbs_precompute(s.mesh.vertices, rig.weights, stacked=True)
                 self._lbs_key = (s.mesh, rig)
         for act in (self.act_weights, self.act_rest, self.act_reset_pose,
                     *self.rotate_actions.values()):
