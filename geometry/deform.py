@@ -42,17 +42,15 @@ from scipy.spatial import cKDTree
 from geometry.displacement import (
     CarriedNormals,
     DisplacementMap,
-    NormalOperator,
     carried_normals,
     carried_normals_precompute,
     closest_point_on_triangles,
     displacement_bind,
     displacement_rebuild,
-    fast_vertex_normals,
-    normal_operator,
 )
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
+from geometry.normals import NormalsOperator, normals_precompute
 from geometry.rig import Pose, Rig, skinning_matrices
 from geometry.smoothing import (
     NO_VERTEX,
@@ -329,7 +327,7 @@ class DeformData:
     skin_fine: SkinFn = field(repr=False)
     skin_coarse: SkinFn | None = field(repr=False)
     taubin: TaubinData | None = field(repr=False)
-    fine_normals: NormalOperator = field(repr=False)
+    fine_normals: NormalsOperator = field(repr=False)
     radius: RadiusConstraint | None = field(default=None, repr=False)
     carried: CarriedNormals | None = field(default=None, repr=False)
 
@@ -463,11 +461,11 @@ def deform_precompute(
                 raise GeometryError("the displacement map belongs to other meshes: bind again")
             dm = dmap
             bound_to = coarse.vertices
-    inc = normal_operator(fine.faces, fine.n_vertices)
+    inc = normals_precompute(fine.faces, fine.n_vertices)
     carried = None
     if dm is not None and s.carried_normals:
         carried = carried_normals_precompute(
-            dm, fast_vertex_normals(inc, fine.vertices), bound_to
+            dm, inc(fine.vertices), bound_to
         )
     if progress is not None:
         progress(1.0, "deformation ready")
@@ -514,13 +512,13 @@ def deform_solve(
                                 lam=s.lam, mu=s.mu)
         if data.radius is not None:
             coarse_v = radius_apply(data.radius, coarse_v, mats, data.rig)
-        coarse_n = fast_vertex_normals(data.dmap.normals, coarse_v)
+        coarse_n = data.dmap.normals(coarse_v)
         fine_v = displacement_rebuild(data.dmap, coarse_v, coarse_normals=coarse_n)
         if with_normals and data.carried is not None:
             fine_n = carried_normals(data.carried, coarse_v, coarse_n)
             return DeformResult(fine_v, fine_n, coarse_v)
     if with_normals:
-        normals = fast_vertex_normals(data.fine_normals, fine_v)
+        normals = data.fine_normals(fine_v)
     else:
         normals = np.zeros_like(fine_v)
     return DeformResult(fine_v, normals, coarse_v)

@@ -33,6 +33,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
 from geometry.errors import GeometryError
+from geometry.normals import NormalsOperator, cross_rows, normals_precompute
 from geometry.types import FloatArray, IntArray, ProgressFn
 
 logger = logging.getLogger(__name__)
@@ -62,7 +63,7 @@ class DisplacementMap:
         ``d``, the signed distance along the interpolated unit normal.
     blend : (nf, nc) scipy.sparse.csr_array
         Row ``i`` holds ``bary[i]`` at the face's corners.
-    normals : NormalOperator
+    normals : NormalsOperator
         Normal operators of the coarse mesh.
     mls_vertices : (q,) int64
         Fine vertices bound through an MLS plane.
@@ -85,7 +86,7 @@ class DisplacementMap:
     bary: FloatArray
     offset: FloatArray
     blend: sp.csr_array
-    normals: NormalOperator
+    normals: NormalsOperator
     mls_vertices: IntArray
     mls_anchor: IntArray
     mls_centres: IntArray
@@ -103,15 +104,6 @@ class DisplacementMap:
 # --------------------------------------------------------------------------------------------
 
 
-def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
-    # Written out: np.cross is several times slower on long (n, 3) arrays.
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
-
-
 def _dot(a: FloatArray, b: FloatArray) -> FloatArray:
     return np.einsum("...i,...i->...", a, b)
 
@@ -121,72 +113,6 @@ def _normalize(a: FloatArray) -> FloatArray:
     # Zero vectors stay zero: 1/sqrt(tiny) times 0.
     inv = 1.0 / np.sqrt(np.maximum(length2, 1e-300))
     return a * inv[..., None]
-
-
-@dataclass(frozen=True, eq=False)
-class NormalOperator:
-    """Sparse operators that give area-weighted vertex normals of one connectivity.
-
-    Parameters
-    ----------
-    edges : (2m, n) scipy.sparse.csr_array
-        Rows ``f`` and ``m + f`` give the edge vectors ``v1 - v0`` and ``v2 - v0`` of face ``f``.
-    incidence : (n, m) scipy.sparse.csr_array
-        Face -> vertex incidence.
-    """
-
-    edges: sp.csr_array
-    incidence: sp.csr_array
-
-    @property
-    def n_vertices(self) -> int:
-        return int(self.incidence.shape[0])
-
-
-def normal_operator(faces: IntArray, n_vertices: int) -> NormalOperator:
-    """Build the normal operators of a connectivity once (see :func:`fast_vertex_normals`)."""
-    f = np.asarray(faces, dtype=np.int64)
-    m = f.shape[0]
-    inc = sp.csr_array(
-        (np.ones(3 * m), (f.ravel(), np.repeat(np.arange(m), 3))), shape=(n_vertices, m)
-    )
-    # Rows 0..m-1: v1 - v0; rows m..2m-1: v2 - v0 (two contiguous blocks for the cross product).
-    rows = np.repeat(np.arange(2 * m), 2)
-    cols = np.concatenate(
-        [np.stack([f[:, 1], f[:, 0]], axis=1).ravel(), np.stack([f[:, 2], f[:, 0]], axis=1).ravel()]
-    )
-    vals = np.tile([1.0, -1.0], 2 * m)
-    edges = sp.csr_array((vals, (rows, cols)), shape=(2 * m, n_vertices))
-    return NormalOperator(edges, inc)
-
-
-def fast_vertex_normals(op: NormalOperator, vertices: FloatArray) -> FloatArray:
-    """Area-weighted unit vertex normals: two CSR products and a cross product.
-
-    One sparse product gives both edge vectors of every face (faster than three fancy-index
-    gathers and two subtractions), the cross product is written out, and the incidence product
-    sums the area-weighted face normals at the vertices.
-
-    Parameters
-    ----------
-    op : NormalOperator
-        From :func:`normal_operator` for the same connectivity.
-    vertices : (n, 3) float64
-
-    Returns
-    -------
-    (n, 3) float64
-        Unit normals (zero for a vertex in no face).
-    """
-    e = op.edges @ vertices
-    m = e.shape[0] // 2
-    fn = _cross(e[:m], e[m:])
-    n = op.incidence @ fn
-    length2 = np.einsum("ij,ij->i", n, n)
-    inv = np.zeros_like(length2)
-    np.divide(1.0, np.sqrt(length2, out=length2), out=inv, where=length2 > 0)
-    n *= inv[:, None]
-    return n
 
 
 def closest_point_on_triangles(
@@ -257,12 +183,12 @@ def closest_point_on_triangles(
 def _solve3(jac: FloatArray, rhs: FloatArray) -> FloatArray:
     """Solve many 3x3 systems by Cramer's rule (faster than batched LAPACK for tiny systems)."""
     c0, c1, c2 = jac[:, :, 0], jac[:, :, 1], jac[:, :, 2]
-    x12 = _cross(c1, c2)
+    x12 = cross_rows(c1, c2)
     det = _dot(c0, x12)
     safe = np.where(np.abs(det) > 1e-300, det, 1.0)
     x0 = _dot(rhs, x12) / safe
-    x1 = _dot(c0, _cross(rhs, c2)) / safe
-    x2 = _dot(c0, _cross(c1, rhs)) / safe
+    x1 = _dot(c0, cross_rows(rhs, c2)) / safe
+    x2 = _dot(c0, cross_rows(c1, rhs)) / safe
     out = np.stack([x0, x1, x2], axis=1)
     out[np.abs(det) <= 1e-300] = 0.0
     return out
@@ -425,8 +351,8 @@ def displacement_bind(
     nf, nc = x.shape[0], cv.shape[0]
     if progress is not None:
         progress(0.0, "binding the fine mesh to the coarse mesh")
-    inc = normal_operator(cf, nc)
-    cn = fast_vertex_normals(inc, cv)
+    inc = normals_precompute(cf, nc)
+    cn = inc(cv)
     centroids = cv[cf].mean(axis=1)
     tree = cKDTree(centroids)
     face = np.full(nf, -1, dtype=np.int64)
@@ -530,7 +456,7 @@ def _mls_frames(
         alt = np.where(np.abs(n[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
         t2 = alt - _dot(alt, n)[:, None] * n
         t[degenerate] = _normalize(t2)[degenerate]
-    b = _cross(n, t)
+    b = cross_rows(n, t)
     return origin, np.stack([t, b, n], axis=1)
 
 
@@ -554,7 +480,7 @@ def displacement_rebuild(
     coarse_vertices : (nc, 3) float64
     coarse_normals : (nc, 3) float64, optional
         Unit vertex normals of the coarse mesh if already computed (area-weighted, as
-        :func:`fast_vertex_normals` makes them); computed here otherwise.
+        :class:`geometry.normals.NormalsOperator` makes them); computed here otherwise.
 
     Returns
     -------
@@ -568,7 +494,7 @@ def displacement_rebuild(
     if cv.shape != (dmap.n_coarse, 3):
         raise GeometryError(f"expected ({dmap.n_coarse}, 3) coarse vertices, got {cv.shape}")
     cn = (
-        fast_vertex_normals(dmap.normals, cv)
+        dmap.normals(cv)
         if coarse_normals is None
         else coarse_normals
     )
@@ -620,7 +546,7 @@ def _vertex_frames(
     t = cv[reference] - cv
     t = t - _dot(t, cn)[:, None] * cn
     t = _normalize(t)
-    return np.stack([t, _cross(cn, t), cn], axis=1)
+    return np.stack([t, cross_rows(cn, t), cn], axis=1)
 
 
 def carried_normals_precompute(
@@ -640,7 +566,7 @@ def carried_normals_precompute(
     CarriedNormals
     """
     cv = np.asarray(coarse_rest_vertices, dtype=np.float64)
-    cn = fast_vertex_normals(dmap.normals, cv)
+    cn = dmap.normals(cv)
     f = dmap.coarse_faces
     # Each coarse vertex's reference neighbour fixes its tangent: the neighbour whose edge is
     # most perpendicular to the normal (an edge along the normal would give an unstable frame).

@@ -1,7 +1,9 @@
 """Per-vertex normals, split into a precompute (connectivity) and a cheap per-frame solve.
 
 A deforming character needs fresh normals every frame; ``vtkPolyDataNormals`` takes ~25 ms at
-100k vertices here, whereas a sparse face-to-vertex sum over the face normals is a few ms.
+100k vertices here.  The operator below gets both edge vectors of every face from one sparse
+product (faster than three fancy-index gathers and two subtractions), writes the cross product
+out, and sums the area-weighted face normals at the vertices with a second sparse product.
 
 References
 ----------
@@ -18,33 +20,47 @@ import scipy.sparse as sp
 from geometry.types import FloatArray, IntArray
 
 
+def cross_rows(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cross product over the last axis, broadcasting (written out: np.cross is several times
+    slower on long ``(k, 3)`` arrays)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class NormalsOperator:
-    """Precomputed face-to-vertex incidence of a fixed connectivity.
+    """Sparse operators that give area-weighted unit vertex normals of one connectivity.
 
     Parameters
     ----------
-    faces : (m, 3) int64
-        Triangles.
-    incidence : (n, m) sparse csr float64
-        1 where vertex i is a corner of face j.
+    edges : (2m, n) scipy.sparse.csr_array
+        Rows ``f`` and ``m + f`` give the edge vectors ``v1 - v0`` and ``v2 - v0`` of face ``f``.
+    incidence : (n, m) scipy.sparse.csr_array
+        Face -> vertex incidence.
     """
 
-    faces: IntArray
-    incidence: sp.csr_matrix
+    edges: sp.csr_array
+    incidence: sp.csr_array
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.incidence.shape[0])
 
     def __call__(self, vertices: FloatArray) -> FloatArray:
-        """Area-weighted unit vertex normals of ``vertices`` (n, 3); isolated vertices get +Z."""
-        v = np.asarray(vertices, dtype=np.float64)
-        f = self.faces
+        """Unit normals ``(n, 3)`` of ``vertices`` ``(n, 3)``; a vertex in no face gets +Z."""
+        e = self.edges @ np.asarray(vertices, dtype=np.float64)
+        m = e.shape[0] // 2
         # The cross product's length is twice the face area: this weights by area for free.
-        fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-        vn = self.incidence @ fn
-        length = np.linalg.norm(vn, axis=1)
-        bad = length <= 1e-300
+        vn = self.incidence @ cross_rows(e[:m], e[m:])
+        length2 = np.einsum("ij,ij->i", vn, vn)
+        bad = length2 <= 1e-300
         vn[bad] = (0.0, 0.0, 1.0)
-        length[bad] = 1.0
-        return vn / length[:, None]
+        length2[bad] = 1.0
+        vn /= np.sqrt(length2)[:, None]
+        return vn
 
 
 def normals_precompute(faces: IntArray, n_vertices: int) -> NormalsOperator:
@@ -68,10 +84,15 @@ def normals_precompute(faces: IntArray, n_vertices: int) -> NormalsOperator:
     """
     f = np.asarray(faces, dtype=np.int64)
     m = f.shape[0]
-    rows = f.ravel()
-    cols = np.repeat(np.arange(m, dtype=np.int64), 3)
-    inc = sp.csr_matrix((np.ones(3 * m), (rows, cols)), shape=(n_vertices, m))
-    return NormalsOperator(f, inc)
+    inc = sp.csr_array(
+        (np.ones(3 * m), (f.ravel(), np.repeat(np.arange(m), 3))), shape=(n_vertices, m)
+    )
+    rows = np.repeat(np.arange(2 * m), 2)
+    cols = np.concatenate(
+        [np.stack([f[:, 1], f[:, 0]], axis=1).ravel(), np.stack([f[:, 2], f[:, 0]], axis=1).ravel()]
+    )
+    edges = sp.csr_array((np.tile([1.0, -1.0], 2 * m), (rows, cols)), shape=(2 * m, n_vertices))
+    return NormalsOperator(edges, inc)
 
 
 def vertex_normals(vertices: FloatArray, faces: IntArray) -> FloatArray:

@@ -45,7 +45,6 @@ from geometry.displacement import (
     carried_normals,
     displacement_bind,
     displacement_rebuild,
-    fast_vertex_normals,
 )
 from geometry.mesh import TriMesh
 from geometry.meshio import load_mesh
@@ -374,14 +373,14 @@ def speed(iterations: int, repeat: int) -> None:
     c = dual.skin_coarse(mats)
     cs = taubin_solve(dual.taubin, c, iterations=iterations)
     fv = displacement_rebuild(dual.dmap, cs)
-    cn = fast_vertex_normals(dual.dmap.normals, cs)
+    cn = dual.dmap.normals(cs)
     assert dual.carried is not None
     print("   dual-resolution breakdown (median ms): "
           f"skin coarse {median_ms(lambda: dual.skin_coarse(mats), repeat):.2f}, "
           f"Taubin coarse {median_ms(lambda: taubin_solve(dual.taubin, c), repeat):.2f}, "
           f"rebuild fine {median_ms(lambda: displacement_rebuild(dual.dmap, cs), repeat):.2f}, "
           "exact fine normals "
-          f"{median_ms(lambda: fast_vertex_normals(dual.fine_normals, fv), repeat):.2f}, "
+          f"{median_ms(lambda: dual.fine_normals(fv), repeat):.2f}, "
           "carried fine normals "
           f"{median_ms(lambda: carried_normals(dual.carried, cs, cn), repeat):.2f}")
     print(f"   load average while measuring: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")

@@ -144,16 +144,16 @@ def test_carried_normals_are_exact_at_rest_and_under_a_rigid_motion(trex) -> Non
     mesh, rig, _, datas = trex
     from scipy.spatial.transform import Rotation
 
-    from geometry.displacement import fast_vertex_normals, normal_operator
+    from geometry.normals import normals_precompute
 
-    op = normal_operator(mesh.faces, mesh.n_vertices)
+    op = normals_precompute(mesh.faces, mesh.n_vertices)
     rot = Rotation.from_rotvec([0.3, -0.5, 0.2]).as_matrix()
     rigid = np.tile(np.eye(4), (rig.n_joints, 1, 1))
     rigid[:, :3, :3] = rot
     rigid[:, :3, 3] = [0.1, 0.2, -0.3]
     for mats in (np.tile(np.eye(4), (rig.n_joints, 1, 1)), rigid):
         out = deform_solve(datas[Method.DUAL_RESOLUTION], mats)
-        exact = fast_vertex_normals(op, out.vertices)
+        exact = op(out.vertices)
         np.testing.assert_allclose(out.normals, exact, atol=1e-6)
 
 

@@ -10,11 +10,10 @@ from geometry.displacement import (
     closest_point_on_triangles,
     displacement_bind,
     displacement_rebuild,
-    fast_vertex_normals,
-    normal_operator,
 )
 from geometry.errors import GeometryError
 from geometry.meshio import load_mesh
+from geometry.normals import normals_precompute
 from geometry.rignet import read_rignet
 from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
 from tests.geometry.test_smoothing import icosphere
@@ -80,7 +79,7 @@ def test_vertices_beyond_an_open_coarse_mesh_bind_through_mls_planes() -> None:
 
 def test_fast_normals_match_the_definition() -> None:
     v, f = icosphere(2)
-    n = fast_vertex_normals(normal_operator(f, v.shape[0]), v)
+    n = normals_precompute(f, v.shape[0])(v)
     # On a sphere the area-weighted normal is close to the radial direction.
     assert np.einsum("ij,ij->i", n, v).min() > 0.995
     np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0)
