@@ -144,7 +144,9 @@ def rig_metrics(pred: Rig | Skeleton, gt: Rig | Skeleton, mesh: TriMesh) -> dict
     Xu et al. (2020), RigNet, section 6.
     """
     s = mesh_scale(mesh)
-    p = bones_of(pred)
+    # Joints without skin weight (a root on the floor, tip markers) deform nothing: they are left
+    # out on both sides alike, so a rig scored against itself gets zero.
+    p = bones_of(pred, skip_unweighted=True)
     g = bones_of(gt, skip_unweighted=True)
     if p.joints.shape[0] == 0 or g.joints.shape[0] == 0:
         raise GeometryError("both skeletons need at least one joint to be compared")

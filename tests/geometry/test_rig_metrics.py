@@ -125,3 +125,14 @@ def test_sample_bones_spacing() -> None:
     s = sample_bones(np.array([[[0, 0, 0], [1, 0, 0]]], float), 0.1)
     assert s.shape == (11, 3)
     assert np.allclose(np.diff(s[:, 0]), 0.1)
+
+
+def test_a_weighted_rig_scored_against_itself_gets_zero(shared_data) -> None:
+    from geometry.meshio import load_mesh
+    from geometry.rignet import read_rignet
+
+    mesh = load_mesh(shared_data / "meshes" / "m2m_fox.obj")
+    gt = read_rignet(shared_data / "rigs" / "m2m_fox_rig.txt", n_vertices=mesh.n_vertices)
+    m = rig_metrics(gt, gt, mesh)
+    assert m["cd_j2j"] == 0.0 and m["cd_j2b"] < 1e-12 and m["cd_b2b"] < 1e-12
+    assert m["pred_joints"] == m["gt_joints"] == 44
