@@ -142,6 +142,10 @@ class MainWindow(QMainWindow):
         from app.controllers.rig_controller import RigController
 
         self.rig_controller = RigController(self)
+        # method, Taubin settings, coarse mesh and skin refit (the Deformation dock)
+        from app.controllers.deform_controller import DeformController
+
+        self.deform_controller = DeformController(self)
         # keys, playback (Animation menu), project files and motion interchange (File menu)
         from app.controllers.animation_controller import AnimationController
         from app.controllers.project_controller import ProjectController

@@ -131,6 +131,9 @@ class RigController(QObject):
         self.shown_points: FloatArray | None = None  # what the viewport shows (posed or rest)
         self._lbs: LbsData | None = None
         self._lbs_key: tuple[Any, Any] | None = None
+        #: another deformation than LBS (app/controllers/deform_controller.py): called with the
+        #: pose, returns (points, normals) or None to fall back to LBS
+        self.deform_provider: Callable[[Pose], tuple[FloatArray, FloatArray] | None] | None = None
         self._press: QPointF | None = None
         self._drag: tuple[int, int, FloatArray, FloatArray] | None = None
         self._make_actions()
@@ -458,10 +461,17 @@ class RigController(QObject):
         pose = self._current_pose()
         show_rest = self.act_rest.isChecked()
         points = mesh.vertices
+        normals = None
         if rig is not None and pose is not None:
             shown_pose = Pose.identity(rig.n_joints) if show_rest else pose
             frames = forward_kinematics(rig, shown_pose)
-            if self._lbs is not None and self._lbs_current() and not show_rest:
+            deformed = (
+                None if self.deform_provider is None or show_rest
+                else self.deform_provider(shown_pose)
+            )
+            if deformed is not None:
+                points, normals = deformed
+            elif self._lbs is not None and self._lbs_current() and not show_rest:
                 points = lbs_solve(self._lbs, skinning_matrices(rig, shown_pose))
             self.view.set_bones(frames[:, :3, 3], rig.parents, selected=self.selected_joint,
                                 render=False)
@@ -479,10 +489,14 @@ class RigController(QObject):
         if self.viewport.mesh_data is not None and (
             self.shown_points is not points or rig is not None
         ):
-            self.viewport.update_points(points)  # renders
+            self.viewport.update_points(points, normals)  # renders
         else:
             self.viewport.render()
         self.shown_points = points
+
+    def refresh_skin(self) -> None:
+        """Show the current pose again (after the deformation method changed)."""
+        self._on_pose_changed()
 
     def _sync_sliders(self) -> None:
         pose = self._current_pose()

@@ -1,0 +1,110 @@
+"""Undo commands of the deformation stage: smoothing settings and the refitted skin weights.
+
+A settings edit is validated in ``__init__`` (so a bad λ/μ raises before anything is pushed and
+the document stays as it was); edits of one slider drag share a gesture id and merge into one
+undo step.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import scipy.sparse as sp
+from PySide6.QtGui import QUndoCommand
+
+from app.commands.base import DocumentCommand
+from app.document.document import Document, SmoothingSettings
+from geometry.deform import DeformSettings, Method
+from geometry.errors import DualPoseError, GeometryError
+from geometry.smoothing import check_parameters
+
+_SMOOTHING_ID = 6001
+
+#: the document's method names and the geometry's
+METHODS: dict[str, Method] = {
+    "LBS": Method.LBS,
+    "DQS": Method.DQS,
+    "TAUBIN_FULL": Method.TAUBIN_FULL,
+    "DUAL_RESOLUTION": Method.DUAL_RESOLUTION,
+}
+#: largest coarse size, as a fraction of the fine faces (simplification needs a smaller mesh)
+MAX_COARSE_FRACTION = 0.5
+
+
+def validate_smoothing(settings: SmoothingSettings) -> None:
+    """Raise :class:`DualPoseError` with a user-facing message unless ``settings`` is usable."""
+    if settings.method not in METHODS:
+        raise GeometryError(
+            f"unknown deformation method {settings.method!r}: choose one of {', '.join(METHODS)}"
+        )
+    try:
+        check_parameters(float(settings.lam), float(settings.mu), int(settings.iterations))
+    except DualPoseError as exc:
+        raise GeometryError(
+            f"{exc}. The Taubin filter needs λ in (0, 1), μ < -λ and a positive pass band "
+            f"1/λ + 1/μ (the paper: λ = 0.5, μ = -0.526); nothing was changed"
+        ) from None
+    if not 0.0 < settings.coarse_fraction <= MAX_COARSE_FRACTION:
+        raise GeometryError(
+            f"the coarse size must lie in (0, {100 * MAX_COARSE_FRACTION:g}] % of the faces, got "
+            f"{100 * settings.coarse_fraction:g} %; nothing was changed"
+        )
+
+
+def deform_settings(settings: SmoothingSettings) -> DeformSettings:
+    """The geometry pipeline's options for the document's settings (validated first)."""
+    validate_smoothing(settings)
+    return DeformSettings(
+        method=METHODS[settings.method],
+        iterations=int(settings.iterations),
+        lam=float(settings.lam),
+        mu=float(settings.mu),
+    )
+
+
+class SetSmoothingCommand(DocumentCommand):
+    """Change fields of ``document.smoothing``; edits with the same non-zero gesture id merge.
+
+    Raises
+    ------
+    DualPoseError
+        If the new settings are not usable (bad λ/μ, coarse size); nothing is pushed then.
+    """
+
+    def __init__(self, document: Document, *, gesture: int = 0, **fields: object) -> None:
+        new = dataclasses.replace(document.state.smoothing, **fields)
+        validate_smoothing(new)
+        names = ", ".join(sorted(fields)) or "settings"
+        super().__init__(document, f"Deformation {names}", smoothing=new)
+        self.settings = new
+        self.gesture = int(gesture)
+        self.fields = frozenset(fields)
+
+    def id(self) -> int:
+        return _SMOOTHING_ID
+
+    def mergeWith(self, other: QUndoCommand) -> bool:
+        if (
+            not isinstance(other, SetSmoothingCommand)
+            or other.after is None
+            or self.gesture == 0
+            or other.gesture != self.gesture
+            or other.fields != self.fields
+        ):
+            return False
+        self.after = other.after
+        self.changes = other.changes
+        self.settings = other.settings
+        return True
+
+
+class RefitWeightsCommand(DocumentCommand):
+    """Replace the rig's skin weights by refitted ones (paper IV-C); pose and keys stay."""
+
+    def __init__(self, document: Document, weights: sp.csr_array, text: str = "Refit skin") -> None:
+        rig = document.state.rig
+        if rig is None:
+            raise GeometryError("there is no rig to refit: bind the skin first")
+        if rig.weights is None or weights.shape != rig.weights.shape:
+            raise GeometryError("the refitted weights belong to another mesh or rig; refit again")
+        super().__init__(document, text, rig=rig.with_weights(sp.csr_array(weights)))

@@ -1,0 +1,420 @@
+"""The deformation stage in the window: method, Taubin settings, coarse mesh, refit.
+
+:class:`DeformController` installs the Deformation dock (:class:`widgets.deform_panel.DeformPanel`)
+and routes the skin through the chosen method.  For a method other than LBS the pipeline of
+:mod:`geometry.deform` is precomputed once per (mesh, rig, settings) in a background
+:class:`app.controllers.worker.Worker` (the dual-resolution method first simplifies the mesh with
+:func:`geometry.simplify.simplify_with_skeleton`; the coarse mesh is kept while only the Taubin
+settings change).  Until it is ready, or when it failed or was cancelled, the rig controller's
+LBS shows the pose; the document never changes because of a precompute.
+
+Each pose then costs one :func:`geometry.deform.deform_solve` and an in-place point update.  While
+the pose changes quickly (playback, a slider drag) and the fine mesh takes longer to draw than
+a frame allows, the coarse mesh is drawn instead and the fine one when the motion stops
+(issue 6, "the screen, too").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from PySide6.QtCore import QObject, Qt, QTimer
+
+from app.commands.deform_commands import (
+    RefitWeightsCommand,
+    SetSmoothingCommand,
+    deform_settings,
+)
+from app.controllers.worker import Worker, run_with_progress
+from geometry.deform import DeformData, DeformSettings, Method, deform_precompute, deform_solve
+from geometry.errors import DualPoseError, GeometryError
+from geometry.mesh import TriMesh
+from geometry.refit import RefitResult, refit_weights
+from geometry.rig import Pose, Rig, skinning_matrices
+from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
+from geometry.types import FloatArray
+from widgets.deform_panel import CoarseWireframe, DeformPanel
+
+if TYPE_CHECKING:
+    from app.main_window import MainWindow
+
+logger = logging.getLogger(__name__)
+
+#: small meshes keep at least this many coarse faces (every limb must survive the simplification)
+MIN_COARSE_FACES = 2000
+#: the fine mesh is shown again this long after the last quick pose change
+STILL_MS = 250
+#: pose changes closer than this count as motion (playback, drags)
+MOTION_GAP_S = 0.2
+
+
+def coarse_target(n_faces: int, fraction: float) -> int:
+    """Coarse face count for a fraction of ``n_faces``: at least :data:`MIN_COARSE_FACES`,
+    at most half the faces."""
+    return int(min(max(round(fraction * n_faces), MIN_COARSE_FACES), n_faces // 2))
+
+
+@dataclasses.dataclass(frozen=True)
+class Prepared:
+    """A finished precompute: the pipeline and the coarse mesh it used (or None)."""
+
+    data: DeformData
+    coarse: TriMesh | None
+    seconds: float
+
+
+class DeformController(QObject):
+    """Deformation dock, deformation pipeline, coarse wireframe, skin refit.
+
+    Parameters
+    ----------
+    window : MainWindow
+        Provides ``document``, ``undo_stack``, ``viewport``, ``rig_controller`` and
+        ``show_error``.
+    """
+
+    def __init__(self, window: MainWindow) -> None:
+        super().__init__(window)
+        self.window = window
+        self.document = window.document
+        self.undo_stack = window.undo_stack
+        self.viewport = window.viewport
+        self.rig_controller = window.rig_controller
+        self.panel = DeformPanel(window)
+        window.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.panel)
+        self.panel.hide()
+        self.wireframe = CoarseWireframe(self.viewport)
+        self.worker: Worker | None = None
+        self.refit_worker: Worker | None = None
+        self.prepared: Prepared | None = None
+        self._prepared_key: tuple[Any, ...] | None = None
+        self._job_key: tuple[Any, ...] | None = None
+        self._given_up_key: tuple[Any, ...] | None = None  # failed or cancelled: LBS until changed
+        self._coarse_cache: tuple[tuple[Any, ...], TriMesh] | None = None
+        self.last_refit: RefitResult | None = None
+        #: milliseconds of the last deform_solve (for the status line and benchmarks)
+        self.solve_ms: float = 0.0
+        self.fine_draw_ms: float = 0.0
+        self.showing_coarse = False
+        self._last_pose_time = 0.0
+        self._still = QTimer(self)
+        self._still.setSingleShot(True)
+        self._still.setInterval(STILL_MS)
+        self._still.timeout.connect(self._on_still)
+        self.rig_controller.deform_provider = self.points_for
+        self._connect()
+        self._show_settings()
+
+    def _connect(self) -> None:
+        d = self.document
+        d.mesh_changed.connect(self._refresh)
+        d.rig_changed.connect(self._refresh)
+        d.smoothing_changed.connect(self._on_smoothing_changed)
+        p = self.panel
+        p.setting_edited.connect(self.edit_setting)
+        p.show_coarse_toggled.connect(self.set_show_coarse)
+        p.refit_requested.connect(self.refit_skin)
+        self.rig_controller.menu.addAction(p.toggleViewAction())
+
+    # -- helpers ---------------------------------------------------------------------------------
+    def status(self, message: str, ms: int = 8000) -> None:
+        self.window.statusBar().showMessage(message, ms)
+
+    def _key(self) -> tuple[Any, ...] | None:
+        """What the pipeline depends on; None when LBS (or nothing to deform)."""
+        s = self.document.state
+        sm = s.smoothing
+        if sm.method == "LBS" or s.mesh is None or s.rig is None or s.rig.weights is None:
+            return None
+        if s.rig.weights.shape[0] != s.mesh.n_vertices:
+            return None
+        coarse = sm.coarse_fraction if sm.method == "DUAL_RESOLUTION" else None
+        return (s.mesh, s.rig, sm.method, sm.iterations, sm.lam, sm.mu, coarse)
+
+    @property
+    def ready(self) -> bool:
+        """The chosen method's pipeline is ready (always True for LBS)."""
+        key = self._key()
+        return key is None or (self.prepared is not None and self._prepared_key == key)
+
+    @property
+    def busy(self) -> bool:
+        return self.worker is not None and self.worker.running
+
+    # -- settings --------------------------------------------------------------------------------
+    def edit_setting(self, name: str, value: object, gesture: int = 0) -> bool:
+        """One panel edit as an undo command; a bad value shows a message and changes nothing."""
+        if getattr(self.document.state.smoothing, name) == value:
+            return False
+        try:
+            cmd = SetSmoothingCommand(self.document, gesture=gesture, **{name: value})
+        except DualPoseError as exc:
+            self.panel.set_message(f"Not applied: {exc}", error=True)
+            self.status(f"Deformation settings not applied: {exc}", 10000)
+            self._show_settings()
+            return False
+        self.panel.set_message("")
+        self.undo_stack.push(cmd)
+        return True
+
+    def _show_settings(self) -> None:
+        sm = self.document.state.smoothing
+        self.panel.set_settings(sm.method, sm.iterations, sm.lam, sm.mu, sm.coarse_fraction)
+
+    def _on_smoothing_changed(self) -> None:
+        self._show_settings()
+        self._given_up_key = None
+        self._refresh()
+        self.rig_controller.refresh_skin()  # the rig controller does not follow the settings
+
+    # -- the pipeline ----------------------------------------------------------------------------
+    def _refresh(self) -> None:
+        """Start (or schedule) the precompute the current state needs; show what is ready."""
+        key = self._key()
+        if key is None or key == self._prepared_key:
+            self._update_state_text()
+            self._update_wireframe()
+            return
+        self.wireframe.set_mesh(None, None)  # the old coarse mesh; LBS shows the skin meanwhile
+        self._set_coarse_only(False)
+        if self.busy:
+            if self._job_key != key and self.worker is not None:
+                self.worker.cancel()  # its finish starts the job for the new key
+            return
+        if key == self._given_up_key:
+            self._update_state_text()
+            return
+        self._start(key)
+
+    def _start(self, key: tuple[Any, ...]) -> None:
+        s = self.document.state
+        mesh, rig, sm = s.mesh, s.rig, s.smoothing
+        assert mesh is not None and rig is not None
+        try:
+            settings = deform_settings(sm)
+        except DualPoseError as exc:  # e.g. a project file with settings the filter rejects
+            self._failed(key, str(exc))
+            return
+        ckey = (mesh, rig, sm.coarse_fraction)
+        cache = self._coarse_cache
+        cached = cache[1] if cache is not None and cache[0] == ckey else None
+        target = coarse_target(mesh.n_faces, sm.coarse_fraction)
+
+        def job(progress: Callable[[float, str], None]) -> Prepared:
+            return prepare(mesh, rig, settings, target_faces=target, coarse=cached,
+                           progress=progress)
+
+        self._job_key = key
+        self.panel.set_state(f"Preparing {sm.method.replace('_', ' ').lower()}… (LBS meanwhile)")
+        self.worker = run_with_progress(
+            self.window, "Preparing the deformation", job,
+            on_success=lambda p: self._done(key, ckey, p),
+            on_error=lambda msg: self._failed(key, msg),
+        )
+        self.worker.cancelled.connect(lambda: self._cancelled(key))
+        self.worker.finished.connect(self._after_job)
+
+    def _done(self, key: tuple[Any, ...], ckey: tuple[Any, ...], prepared: Prepared) -> None:
+        if prepared.coarse is not None:
+            self._coarse_cache = (ckey, prepared.coarse)
+        self.prepared, self._prepared_key = prepared, key
+        if self._key() != key:
+            return  # the document moved on; _after_job starts the next one
+        self.wireframe.set_mesh(
+            None if prepared.coarse is None else prepared.coarse.vertices,
+            None if prepared.coarse is None else prepared.coarse.faces,
+        )
+        self.wireframe.set_visible(self.panel.show_coarse.isChecked())
+        self.rig_controller.refresh_skin()
+        self._update_state_text()
+        self.status(self.panel.state_label.text())
+
+    def _failed(self, key: tuple[Any, ...], message: str) -> None:
+        self._given_up_key = key
+        self.panel.set_message(f"{message}. Showing LBS instead.", error=True)
+        self.window.show_error("Cannot prepare the deformation",
+                               f"{message}.\n\nThe skin is shown with plain LBS meanwhile.")
+        self._update_state_text()
+
+    def _cancelled(self, key: tuple[Any, ...]) -> None:
+        if self._key() == key:  # cancelled by the user, not replaced by a newer job
+            self._given_up_key = key
+            self.status("Deformation preparation cancelled: showing LBS; change a setting to retry")
+            self._update_state_text()
+
+    def _after_job(self) -> None:
+        key = self._key()
+        if key is not None and key != self._prepared_key and key != self._given_up_key:
+            QTimer.singleShot(0, self._refresh)
+
+    def _update_state_text(self) -> None:
+        key = self._key()
+        sm = self.document.state.smoothing
+        if key is None:
+            self.panel.set_state("Showing: linear blend skinning")
+        elif self.ready and self.prepared is not None:
+            c = self.prepared.coarse
+            extra = f", coarse mesh {c.n_faces:,} faces" if c is not None else ""
+            self.panel.set_state(
+                f"Showing: {sm.method.replace('_', ' ').lower()}{extra} "
+                f"(prepared in {self.prepared.seconds:.2f} s, {self.solve_ms:.1f} ms a pose)"
+            )
+        elif key == self._given_up_key:
+            self.panel.set_state("Showing: LBS (the chosen method could not be prepared)")
+        else:
+            self.panel.set_state("Preparing… (LBS meanwhile)")
+
+    def points_for(self, pose: Pose) -> tuple[FloatArray, FloatArray] | None:
+        """The rig controller's hook: the deformed fine mesh of ``pose``, or None (use LBS)."""
+        if self.prepared is None or self._prepared_key is None or not self.ready:
+            return None
+        if self._key() is None:
+            return None
+        t = time.perf_counter()
+        result = deform_solve(self.prepared.data, pose)
+        self.solve_ms = 1e3 * (time.perf_counter() - t)
+        if result.coarse_vertices is not None:
+            self.wireframe.update_points(result.coarse_vertices)
+        self._track_motion()
+        return result.vertices, result.normals
+
+    # -- coarse while moving ---------------------------------------------------------------------
+    def _track_motion(self) -> None:
+        """Quick successive poses with a slow fine mesh: draw the coarse mesh until still."""
+        now = time.perf_counter()
+        moving = now - self._last_pose_time < MOTION_GAP_S
+        self._last_pose_time = now
+        fps = float(self.document.state.timeline.fps) or 24.0
+        slow = self.fine_draw_ms > 1e3 / fps
+        if moving and slow and self.wireframe.mesh_data is not None:
+            self._set_coarse_only(True)
+        self._still.start()
+
+    def _set_coarse_only(self, on: bool) -> None:
+        if on == self.showing_coarse:
+            return
+        self.showing_coarse = on
+        actor = self.viewport.plotter.actors.get("mesh")
+        if actor is not None:
+            actor.SetVisibility(not on)
+        self.wireframe.set_visible(on or self.panel.show_coarse.isChecked())
+
+    def _on_still(self) -> None:
+        if self.showing_coarse:
+            self._set_coarse_only(False)
+            self.viewport.render()
+        else:
+            self._measure_fine_draw()
+
+    def _measure_fine_draw(self) -> None:
+        t = time.perf_counter()
+        self.viewport.render()
+        self.fine_draw_ms = 1e3 * (time.perf_counter() - t)
+
+    def _update_wireframe(self) -> None:
+        p = self.prepared
+        if p is None or self._prepared_key != self._key() or p.coarse is None:
+            self.wireframe.set_mesh(None, None)
+            return
+        if self.wireframe.mesh_data is None:
+            self.wireframe.set_mesh(p.coarse.vertices, p.coarse.faces)
+        self.wireframe.set_visible(self.panel.show_coarse.isChecked())
+
+    def set_show_coarse(self, on: bool) -> None:
+        """Show the coarse mesh as a wireframe over the fine one (dual-resolution only)."""
+        if on and (self.prepared is None or self.prepared.coarse is None or not self.ready):
+            self.status("The coarse mesh exists for the dual-resolution method once it is ready")
+        self.wireframe.set_visible(on)
+        self.viewport.render()
+
+    # -- refit -----------------------------------------------------------------------------------
+    def refit_skin(self) -> Worker | None:
+        """Refit the skin weights so that plain LBS reproduces the key-poses as the chosen
+        method deforms them (paper IV-C); one undo step when it succeeds."""
+        s = self.document.state
+        title = "Cannot refit the skin"
+        if s.mesh is None or s.rig is None or s.rig.weights is None:
+            self.window.show_error(title, "Bind the skin first (Rig > Bind Skin).")
+            return None
+        if not s.keys:
+            self.window.show_error(title, "There are no key-poses: set keys on the timeline first.")
+            return None
+        if self._key() is None or not self.ready or self.prepared is None:
+            self.window.show_error(
+                title, "Choose a smoothing method (full-resolution Taubin or dual-resolution) and "
+                "wait until it is ready: the key-poses as it deforms them are the targets.")
+            return None
+        if self.refit_worker is not None and self.refit_worker.running:
+            self.status("Still refitting…")
+            return None
+        mesh, rig, data = s.mesh, s.rig, self.prepared.data
+        poses = [kp.pose for _, kp in s.keys]
+
+        def job(progress: Callable[[float, str], None]) -> RefitResult:
+            if any(p.rotations.shape[0] != rig.n_joints for p in poses):
+                raise GeometryError("a key-pose belongs to another rig; bind or key again")
+            mats = np.stack([skinning_matrices(rig, p) for p in poses])
+            progress(0.05, "deforming the key-poses")
+            targets = np.stack([deform_solve(data, m, with_normals=False).vertices for m in mats])
+            return refit_weights(mesh.vertices, rig.weights, mats, targets, rig=rig,
+                                 progress=lambda f, m="": progress(0.1 + 0.9 * f, m))
+
+        def done(result: RefitResult) -> None:
+            now = self.document.state
+            if now.rig is not rig or now.mesh is not mesh:
+                self.status("The rig changed during the refit; the result was dropped")
+                return
+            self.last_refit = result
+            diag = mesh.bbox_diagonal
+            self.undo_stack.push(RefitWeightsCommand(self.document, result.weights,
+                                                     f"Refit skin to {len(poses)} key-poses"))
+            self.status(
+                f"Refitted {result.refitted:,} vertices to {len(poses)} key-poses: residual rms "
+                f"{result.rms_before / diag:.2e} → {result.rms_after / diag:.2e}, max "
+                f"{result.max_before / diag:.2e} → {result.max_after / diag:.2e} of the bbox "
+                "diagonal. Choose LBS to see the baked skin.", 20000)
+
+        self.refit_worker = run_with_progress(
+            self.window, "Refitting the skin", job, on_success=done,
+            on_error=lambda msg: self.window.show_error(title, msg),
+        )
+        self.refit_worker.cancelled.connect(
+            lambda: self.status("Skin refit cancelled; nothing was changed")
+        )
+        return self.refit_worker
+
+
+def prepare(
+    mesh: TriMesh,
+    rig: Rig,
+    settings: DeformSettings,
+    *,
+    target_faces: int,
+    coarse: TriMesh | None = None,
+    progress: Callable[[float, str], None] | None = None,
+) -> Prepared:
+    """Simplify (dual-resolution, unless ``coarse`` is given) and precompute the pipeline.
+
+    Runs in a worker thread (pymeshlab through :class:`app.controllers.worker.Worker`).
+    """
+    t = time.perf_counter()
+    report = progress or (lambda _f, _m="": None)
+    if settings.method == Method.DUAL_RESOLUTION and coarse is None:
+        report(0.0, f"simplifying to {target_faces:,} faces")
+        pts, ends = rig_skeleton_points(rig)
+        coarse = simplify_with_skeleton(
+            mesh, pts, ends, target_faces=target_faces,
+            progress=lambda f, m="": report(0.7 * f, m),
+        ).coarse
+    if settings.method != Method.DUAL_RESOLUTION:
+        coarse = None
+    data = deform_precompute(
+        mesh, rig, settings=settings, coarse=coarse,
+        progress=lambda f, m="": report(0.7 + 0.3 * f, m),
+    )
+    return Prepared(data, coarse, time.perf_counter() - t)

@@ -1,0 +1,185 @@
+"""The Deformation dock through the real window: method switch, settings undo, refit, cancel.
+
+The character is Quaternius' T-rex with its artist rig (shared data, CC0): 3.5k vertices, so a
+dual-resolution precompute (simplification to 2000 faces included) takes a fraction of a second.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from app.commands.base import DocumentCommand
+from app.commands.rig_commands import BindSkinCommand, RotateBoneCommand
+from app.document.document import KeyPose
+from geometry.rig import Pose, skinning_matrices
+from geometry.rignet import read_rignet
+from geometry.skinning import lbs_precompute, lbs_solve
+from tests.gui.harness import settle
+
+BENT = (("Back_Leg_Upper_L", "x", 70.0), ("Spine_4", "z", 40.0))
+
+
+@pytest.fixture
+def trex(make_window, shared_data, qtbot):
+    w = make_window()
+    assert w.open_file(shared_data / "meshes" / "m2m_trex.obj")
+    rig = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt",
+                      n_vertices=w.document.state.mesh.n_vertices)
+    w.undo_stack.push(BindSkinCommand(w.document, rig))
+    w.undo_stack.clear()
+    settle(qtbot)
+    return w
+
+
+def bent_pose(rig) -> Pose:
+    pose = Pose.identity(rig.n_joints)
+    for name, axis, deg in BENT:
+        pose = pose.with_rotation(rig.index(name), Rotation.from_euler(axis, deg,
+                                                                        degrees=True).as_quat())
+    return pose
+
+
+def shown(w) -> np.ndarray:
+    return np.asarray(w.viewport.mesh_data.points, dtype=np.float64)
+
+
+def choose(w, qtbot, method: str) -> None:
+    dc = w.deform_controller
+    panel = dc.panel
+    panel.method.setCurrentIndex(panel.method.findData(method))
+    assert w.document.state.smoothing.method == method
+    qtbot.waitUntil(lambda: dc.ready and not dc.busy, timeout=20000)
+    settle(qtbot)
+
+
+def test_dual_resolution_changes_the_bent_pose_and_keeps_the_rest_pose(trex, qtbot):
+    w, dc = trex, trex.deform_controller
+    s = w.document.state
+    rest = s.mesh.vertices
+    diag = s.mesh.bbox_diagonal
+    choose(w, qtbot, "DUAL_RESOLUTION")
+    # rest pose: the displacement map rebuilds the fine mesh (float32 display precision)
+    assert dc.prepared is not None and dc.prepared.coarse is not None
+    assert np.abs(shown(w) - rest).max() <= 1e-6 * diag + 1e-6 * np.abs(rest).max()
+    assert dc.prepared.coarse.n_faces < s.mesh.n_faces
+    # a bent pose: differs from LBS by a visible amount near the joints, not everywhere
+    pose = bent_pose(s.rig)
+    w.undo_stack.push(DocumentCommand(w.document, "pose", pose=pose))
+    settle(qtbot)
+    lbs = lbs_solve(lbs_precompute(rest, s.rig.weights), skinning_matrices(s.rig, pose))
+    dual = shown(w)
+    diff = np.linalg.norm(dual - lbs, axis=1)
+    assert diff.max() > 5e-3 * diag
+    assert np.median(diff) < 1e-3 * diag  # far from the bent joints the skin is LBS's
+    normals = np.asarray(w.viewport.mesh_data.point_data["Normals"])
+    assert np.allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-3)
+    # back to LBS: the displayed points are LBS's again
+    choose(w, qtbot, "LBS")
+    assert np.abs(shown(w) - lbs).max() < 1e-5 * diag + 1e-6 * np.abs(lbs).max()
+    assert dc.solve_ms > 0.0
+
+
+def test_invalid_taubin_steps_give_a_message_and_change_nothing(trex, qtbot):
+    w, dc = trex, trex.deform_controller
+    before = w.document.state.smoothing
+    count = w.undo_stack.count()
+    dc.panel.mu.setValue(-0.4)  # |μ| < λ: 1/0.5 + 1/(-0.4) = -0.5, no low-pass filter
+    assert w.document.state.smoothing == before
+    assert w.undo_stack.count() == count
+    assert "pass band" in dc.panel.message.text()
+    assert dc.panel.mu.value() == pytest.approx(before.mu, abs=1e-3)  # the panel shows the document
+    # a good value afterwards clears the message and applies
+    dc.panel.mu.setValue(-0.6)
+    assert w.document.state.smoothing.mu == pytest.approx(-0.6)
+    assert dc.panel.message.text() == ""
+
+
+def test_settings_undo_redo_and_slider_drags_merge(trex, qtbot):
+    w, dc = trex, trex.deform_controller
+    p = dc.panel
+    old = w.document.state.smoothing
+    p.iterations.sliderPressed.emit()
+    for v in (12, 14, 17):
+        p.iterations.setValue(v)
+    p.iterations.sliderReleased.emit()
+    assert w.document.state.smoothing.iterations == 17
+    assert w.undo_stack.count() == 1  # one drag, one undo step
+    p.lam.setValue(0.4)
+    assert w.undo_stack.count() == 2
+    w.undo_stack.undo()
+    assert w.document.state.smoothing.lam == pytest.approx(old.lam)
+    assert p.lam.value() == pytest.approx(old.lam)
+    w.undo_stack.undo()
+    assert w.document.state.smoothing == old
+    assert p.iterations.value() == old.iterations
+    w.undo_stack.redo()
+    assert w.document.state.smoothing.iterations == 17
+
+
+def keyed(w, qtbot) -> None:
+    rig = w.document.state.rig
+    pose = bent_pose(rig)
+    half = Pose.identity(rig.n_joints).with_rotation(
+        rig.index("Back_Leg_Upper_L"), Rotation.from_euler("x", 35, degrees=True).as_quat())
+    w.undo_stack.push(DocumentCommand(
+        w.document, "keys", keys=((1, KeyPose(half)), (20, KeyPose(pose))), pose=pose))
+    settle(qtbot)
+
+
+def test_refit_gives_valid_weights_a_lower_residual_and_undoes(trex, qtbot):
+    w, dc = trex, trex.deform_controller
+    keyed(w, qtbot)
+    choose(w, qtbot, "DUAL_RESOLUTION")
+    old = w.document.state.rig
+    worker = dc.refit_skin()
+    assert worker is not None
+    qtbot.waitUntil(lambda: worker.outcome is not None, timeout=30000)
+    assert worker.outcome == "succeeded"
+    r = dc.last_refit
+    assert r.rms_after < r.rms_before
+    new = w.document.state.rig
+    assert new is not old
+    wt = new.weights.toarray()
+    assert wt.min() >= 0.0
+    np.testing.assert_allclose(wt.sum(axis=1), 1.0, atol=1e-9)
+    assert (wt > 0).sum(axis=1).max() <= 4
+    assert np.abs(wt - old.weights.toarray()).max() > 1e-3
+    assert "residual" in w.statusBar().currentMessage()
+    w.undo_stack.undo()
+    assert w.document.state.rig is old
+    # the refit is also one more step a redo brings back
+    w.undo_stack.redo()
+    np.testing.assert_array_equal(w.document.state.rig.weights.toarray(), wt)
+    qtbot.waitUntil(lambda: dc.ready and not dc.busy, timeout=20000)
+
+
+def test_cancel_leaves_the_document_unchanged(trex, qtbot):
+    w, dc = trex, trex.deform_controller
+    keyed(w, qtbot)
+    choose(w, qtbot, "DUAL_RESOLUTION")
+    state = w.document.state
+    count = w.undo_stack.count()
+    worker = dc.refit_skin()
+    worker.cancel()
+    qtbot.waitUntil(lambda: worker.outcome is not None, timeout=30000)
+    assert worker.outcome == "cancelled"
+    assert w.document.state is state
+    assert w.undo_stack.count() == count
+    # a cancelled precompute: LBS shows the pose, the settings stay as the user set them
+    w.undo_stack.push(RotateBoneCommand(w.document, state.rig.index("Spine_4"),
+                                        Rotation.from_euler("z", 10, degrees=True).as_quat()))
+    dc.panel.coarse.setValue(10.0)
+    prep = dc.worker
+    assert prep is not None and prep.running
+    prep.cancel()
+    qtbot.waitUntil(lambda: prep.outcome is not None, timeout=20000)
+    settle(qtbot)
+    assert prep.outcome == "cancelled"
+    assert not dc.ready and not dc.busy
+    s = w.document.state
+    assert s.smoothing.coarse_fraction == pytest.approx(0.10)
+    lbs = lbs_solve(lbs_precompute(s.mesh.vertices, s.rig.weights),
+                    skinning_matrices(s.rig, s.pose))
+    assert np.abs(shown(w) - lbs).max() < 1e-5 * s.mesh.bbox_diagonal + 1e-5

@@ -1,0 +1,251 @@
+"""The Deformation dock (method, Taubin λ/μ, iterations, coarse size) and the coarse wireframe.
+
+:class:`DeformPanel` only shows values and emits intents; a controller turns them into undo
+commands and calls :meth:`DeformPanel.set_settings` when the document changes.
+:class:`CoarseWireframe` draws a coarse mesh as a wireframe over the viewport's fine mesh.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pyvista as pv
+from PySide6.QtCore import QSignalBlocker, Qt, Signal
+from PySide6.QtWidgets import (
+    QCheckBox,
+    QComboBox,
+    QDockWidget,
+    QDoubleSpinBox,
+    QFormLayout,
+    QHBoxLayout,
+    QLabel,
+    QPushButton,
+    QSlider,
+    QSpinBox,
+    QVBoxLayout,
+    QWidget,
+)
+
+from geometry.types import FloatArray, IntArray
+
+if TYPE_CHECKING:
+    from widgets.viewport import Viewport
+
+logger = logging.getLogger(__name__)
+
+#: (document name, label) of each method, in the order the combo box lists them
+METHOD_LABELS: tuple[tuple[str, str], ...] = (
+    ("LBS", "Linear blend skinning"),
+    ("DQS", "Dual-quaternion skinning"),
+    ("TAUBIN_FULL", "Full-resolution Taubin"),
+    ("DUAL_RESOLUTION", "Dual-resolution (paper)"),
+)
+MAX_ITERATIONS = 50
+WIREFRAME_COLOR = "#1f5fbf"
+
+_gestures = itertools.count(1)
+
+
+class DeformPanel(QDockWidget):
+    """Settings of the deformation pipeline.
+
+    Signals
+    -------
+    setting_edited(str, object, int)
+        A field of the settings (``method``, ``iterations``, ``lam``, ``mu``,
+        ``coarse_fraction``), its new value and a gesture id (one per slider drag, 0 for a
+        single edit).
+    show_coarse_toggled(bool)
+    refit_requested()
+    """
+
+    setting_edited = Signal(str, object, int)
+    show_coarse_toggled = Signal(bool)
+    refit_requested = Signal()
+
+    def __init__(self, parent: QWidget | None = None) -> None:
+        super().__init__("Deformation", parent)
+        self.setObjectName("DeformDock")
+        body = QWidget(self)
+        form = QFormLayout()
+        self.method = QComboBox(body)
+        for name, label in METHOD_LABELS:
+            self.method.addItem(label, name)
+        self.method.setToolTip("How a pose becomes the displayed skin")
+        form.addRow("Method", self.method)
+
+        self.iterations = QSlider(Qt.Orientation.Horizontal, body)
+        self.iterations.setRange(0, MAX_ITERATIONS)
+        self.iterations_box = QSpinBox(body)
+        self.iterations_box.setRange(0, MAX_ITERATIONS)
+        row = QHBoxLayout()
+        row.addWidget(self.iterations, 1)
+        row.addWidget(self.iterations_box)
+        form.addRow("Iterations", row)
+
+        self.lam = QDoubleSpinBox(body)
+        self.lam.setRange(0.01, 0.99)
+        self.lam.setDecimals(3)
+        self.lam.setSingleStep(0.01)
+        self.lam.setToolTip("Taubin's shrinking step λ (paper: 0.5)")
+        self.mu = QDoubleSpinBox(body)
+        self.mu.setRange(-1.5, -0.01)
+        self.mu.setDecimals(3)
+        self.mu.setSingleStep(0.01)
+        self.mu.setToolTip("Taubin's inflating step μ; the pass band 1/λ + 1/μ must be positive "
+                           "(paper: -0.526)")
+        for box in (self.lam, self.mu):
+            box.setKeyboardTracking(False)  # one edit per Enter or focus change, not per key
+        form.addRow("λ", self.lam)
+        form.addRow("μ", self.mu)
+
+        self.coarse = QDoubleSpinBox(body)
+        self.coarse.setRange(0.5, 50.0)
+        self.coarse.setDecimals(1)
+        self.coarse.setSuffix(" % of faces")
+        self.coarse.setKeyboardTracking(False)
+        self.coarse.setToolTip("Target size of the coarse mesh (paper: 2-5 %; small meshes keep "
+                               "at least 2000 faces so that every limb survives)")
+        form.addRow("Coarse size", self.coarse)
+
+        self.show_coarse = QCheckBox("Show coarse mesh", body)
+        self.show_coarse.setToolTip("The coarse mesh as a wireframe over the fine one")
+        self.refit = QPushButton("Refit Skin to Key-Poses", body)
+        self.refit.setToolTip("Least-squares skin weights that make plain LBS reproduce the "
+                              "smoothed key-poses (paper IV-C)")
+        self.message = QLabel(body)
+        self.message.setWordWrap(True)
+        self.state_label = QLabel(body)
+        self.state_label.setWordWrap(True)
+
+        layout = QVBoxLayout(body)
+        layout.addLayout(form)
+        layout.addWidget(self.show_coarse)
+        layout.addWidget(self.refit)
+        layout.addWidget(self.state_label)
+        layout.addWidget(self.message)
+        layout.addStretch(1)
+        self.setWidget(body)
+
+        self._gesture = 0
+        self.method.currentIndexChanged.connect(
+            lambda _i: self.setting_edited.emit("method", self.method.currentData(), 0)
+        )
+        self.iterations.sliderPressed.connect(self._start_gesture)
+        self.iterations.sliderReleased.connect(self._end_gesture)
+        self.iterations.valueChanged.connect(self._on_iterations)
+        self.iterations_box.valueChanged.connect(self._on_iterations_box)
+        self.lam.valueChanged.connect(lambda v: self.setting_edited.emit("lam", float(v), 0))
+        self.mu.valueChanged.connect(lambda v: self.setting_edited.emit("mu", float(v), 0))
+        self.coarse.valueChanged.connect(
+            lambda v: self.setting_edited.emit("coarse_fraction", float(v) / 100.0, 0)
+        )
+        self.show_coarse.toggled.connect(self.show_coarse_toggled)
+        self.refit.clicked.connect(lambda _c=False: self.refit_requested.emit())
+
+    # -- intents ---------------------------------------------------------------------------------
+    def _start_gesture(self) -> None:
+        self._gesture = next(_gestures)
+
+    def _end_gesture(self) -> None:
+        self._gesture = 0
+
+    @property
+    def dragging(self) -> bool:
+        """A slider of the panel is being dragged."""
+        return self._gesture != 0
+
+    def _on_iterations(self, value: int) -> None:
+        with QSignalBlocker(self.iterations_box):
+            self.iterations_box.setValue(value)
+        self.setting_edited.emit("iterations", int(value), self._gesture)
+
+    def _on_iterations_box(self, value: int) -> None:
+        with QSignalBlocker(self.iterations):
+            self.iterations.setValue(value)
+        self.setting_edited.emit("iterations", int(value), 0)
+
+    # -- view ------------------------------------------------------------------------------------
+    def set_settings(
+        self, method: str, iterations: int, lam: float, mu: float, coarse_fraction: float
+    ) -> None:
+        """Show the document's settings (emits nothing)."""
+        widgets = (self.method, self.iterations, self.iterations_box, self.lam, self.mu,
+                   self.coarse)
+        blockers = [QSignalBlocker(w) for w in widgets]
+        i = self.method.findData(method)
+        self.method.setCurrentIndex(max(i, 0))
+        self.iterations.setValue(int(iterations))
+        self.iterations_box.setValue(int(iterations))
+        self.lam.setValue(float(lam))
+        self.mu.setValue(float(mu))
+        self.coarse.setValue(100.0 * float(coarse_fraction))
+        del blockers
+        smooth = method in ("TAUBIN_FULL", "DUAL_RESOLUTION")
+        for w in (self.iterations, self.iterations_box, self.lam, self.mu):
+            w.setEnabled(smooth)
+        self.coarse.setEnabled(method == "DUAL_RESOLUTION")
+
+    def set_message(self, text: str, *, error: bool = False) -> None:
+        self.message.setStyleSheet("color: #c03020;" if error else "")
+        self.message.setText(text)
+
+    def set_state(self, text: str) -> None:
+        self.state_label.setText(text)
+
+
+class CoarseWireframe:
+    """A coarse mesh drawn as a wireframe in a :class:`widgets.viewport.Viewport`.
+
+    Points move in place (:meth:`update_points`), like the fine mesh's.
+    """
+
+    NAME = "coarse_wireframe"
+
+    def __init__(self, viewport: Viewport) -> None:
+        self.viewport = viewport
+        self._poly: pv.PolyData | None = None
+        self._actor = None
+        self.visible = False
+
+    @property
+    def shown(self) -> bool:
+        return self._actor is not None and self.visible
+
+    @property
+    def mesh_data(self) -> pv.PolyData | None:
+        return self._poly
+
+    def set_mesh(self, vertices: FloatArray | None, faces: IntArray | None) -> None:
+        """A new coarse mesh (None removes it); does not render."""
+        plotter = self.viewport.plotter
+        plotter.remove_actor(self.NAME, render=False)
+        self._actor = None
+        self._poly = None
+        if vertices is None or faces is None:
+            return
+        poly = pv.PolyData.from_regular_faces(
+            np.asarray(vertices, dtype=np.float32), np.asarray(faces, dtype=np.int64)
+        )
+        self._poly = poly
+        self._actor = plotter.add_mesh(
+            poly, name=self.NAME, style="wireframe", color=WIREFRAME_COLOR, line_width=1,
+            lighting=False, pickable=False, render=False, reset_camera=False,
+        )
+        self._actor.SetVisibility(self.visible)
+
+    def set_visible(self, visible: bool) -> None:
+        """Show or hide; does not render."""
+        self.visible = bool(visible)
+        if self._actor is not None:
+            self._actor.SetVisibility(self.visible)
+
+    def update_points(self, points: FloatArray) -> None:
+        """Move the coarse vertices in place; does not render."""
+        if self._poly is None:
+            return
+        self._poly.points[:] = np.asarray(points, dtype=np.float32)
+        self._poly.GetPoints().Modified()
