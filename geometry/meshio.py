@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 import re
 import struct
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -345,10 +346,13 @@ def _numbers(text: bytes, dtype: type, expected: int, what: str, where: Any) -> 
     if expected == 0:
         return np.zeros(0, dtype=dtype)
     try:
-        out = np.fromstring(text, dtype=dtype, sep=" ")
+        # numpy < 2.3 only warns (DeprecationWarning) where it stops at a bad token.
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", DeprecationWarning)
+            out = np.fromstring(text, dtype=dtype, sep=" ")
         if out.size == expected:
             return out
-    except ValueError:
+    except (ValueError, DeprecationWarning):
         pass
     tokens = text.split()
     return _to_float(tokens, what, where) if dtype is np.float64 else _to_int(tokens, what, where)

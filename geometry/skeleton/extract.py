@@ -851,6 +851,8 @@ def _multi_source_tree(
     k = rb.k
     w = np.linalg.norm(rb.cen[rb.lo_u] - rb.cen[rb.hi_u], axis=1) + 1e-12
     g = sp.coo_array((w, (rb.lo_u, rb.hi_u)), shape=(k, k)).tocsr()
+    # scipy < 1.16's spanning tree takes 32-bit indices only.
+    g = sp.csr_array((g.data, g.indices.astype(np.int32), g.indptr.astype(np.int32)), shape=g.shape)
     mst = csgraph.minimum_spanning_tree(g)
     n_cut = int(rb.lo_u.shape[0] - mst.nnz)
     mst = (mst + mst.T).tocsr()
