@@ -210,6 +210,7 @@ class CoarseWireframe:
         self._poly: pv.PolyData | None = None
         self._actor = None
         self.visible = False
+        self.surface = False
 
     @property
     def shown(self) -> bool:
@@ -236,12 +237,28 @@ class CoarseWireframe:
             lighting=False, pickable=False, render=False, reset_camera=False,
         )
         self._actor.SetVisibility(self.visible)
+        self.set_surface(self.surface)
 
     def set_visible(self, visible: bool) -> None:
         """Show or hide; does not render."""
         self.visible = bool(visible)
         if self._actor is not None:
             self._actor.SetVisibility(self.visible)
+
+    def set_surface(self, surface: bool, color: str = "#d8c8b0") -> None:
+        """Draw shaded faces (a stand-in for the fine mesh while it moves) or the wireframe."""
+        self.surface = bool(surface)
+        if self._actor is None:
+            return
+        prop = self._actor.GetProperty()
+        if surface:
+            prop.SetRepresentationToSurface()
+            prop.SetColor(pv.Color(color).float_rgb)
+            prop.SetLighting(True)
+        else:
+            prop.SetRepresentationToWireframe()
+            prop.SetColor(pv.Color(WIREFRAME_COLOR).float_rgb)
+            prop.SetLighting(False)
 
     def update_points(self, points: FloatArray) -> None:
         """Move the coarse vertices in place; does not render."""

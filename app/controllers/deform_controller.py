@@ -101,6 +101,7 @@ class DeformController(QObject):
         self.solve_ms: float = 0.0
         self.fine_draw_ms: float = 0.0
         self.showing_coarse = False
+        self._offered = False
         self._last_pose_time = 0.0
         self._still = QTimer(self)
         self._still.setSingleShot(True)
@@ -175,6 +176,9 @@ class DeformController(QObject):
     # -- the pipeline ----------------------------------------------------------------------------
     def _refresh(self) -> None:
         """Start (or schedule) the precompute the current state needs; show what is ready."""
+        rig = self.document.state.rig
+        if rig is not None and rig.weights is not None and not self._offered:
+            QTimer.singleShot(0, self._offer_panel)  # after the rig controller shows its dock
         key = self._key()
         if key is None or key == self._prepared_key:
             self._update_state_text()
@@ -190,6 +194,17 @@ class DeformController(QObject):
             self._update_state_text()
             return
         self._start(key)
+
+    def _offer_panel(self) -> None:
+        """Once, when the Rig dock shows a bound rig: the Deformation dock as a tab behind it
+        (the 3D view keeps its size; the user may close the dock for good)."""
+        rig_panel = self.rig_controller.panel
+        if self._offered or not rig_panel.isVisible() or self.panel.isVisible():
+            return
+        self._offered = True
+        self.window.tabifyDockWidget(rig_panel, self.panel)
+        self.panel.show()
+        rig_panel.raise_()
 
     def _start(self, key: tuple[Any, ...]) -> None:
         s = self.document.state
@@ -302,7 +317,9 @@ class DeformController(QObject):
         actor = self.viewport.plotter.actors.get("mesh")
         if actor is not None:
             actor.SetVisibility(not on)
+        self.wireframe.set_surface(on)
         self.wireframe.set_visible(on or self.panel.show_coarse.isChecked())
+        logger.debug("drawing the %s mesh", "coarse" if on else "fine")
 
     def _on_still(self) -> None:
         if self.showing_coarse:

@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 from app.commands.base import DocumentCommand
 from app.commands.rig_commands import BindSkinCommand, RotateBoneCommand
 from app.document.document import KeyPose
+from geometry.deform import deform_solve
 from geometry.rig import Pose, skinning_matrices
 from geometry.rignet import read_rignet
 from geometry.skinning import lbs_precompute, lbs_solve
@@ -183,3 +184,37 @@ def test_cancel_leaves_the_document_unchanged(trex, qtbot):
     lbs = lbs_solve(lbs_precompute(s.mesh.vertices, s.rig.weights),
                     skinning_matrices(s.rig, s.pose))
     assert np.abs(shown(w) - lbs).max() < 1e-5 * s.mesh.bbox_diagonal + 1e-5
+
+
+def test_quick_poses_draw_the_coarse_mesh_while_the_fine_one_is_too_slow(trex, qtbot):
+    w, dc = trex, trex.deform_controller
+    choose(w, qtbot, "DUAL_RESOLUTION")
+    fine = w.viewport.plotter.actors["mesh"]
+    coarse = w.viewport.plotter.actors[dc.wireframe.NAME]
+    joint = w.document.state.rig.index("Spine_4")
+
+    def turn(deg: float) -> None:
+        w.undo_stack.push(RotateBoneCommand(w.document, joint, Rotation.from_euler(
+            "z", deg, degrees=True).as_quat()))
+
+    qtbot.wait(300)  # no motion before
+    dc.fine_draw_ms = 0.5  # a fine mesh drawn in time: it stays
+    turn(5.0)
+    turn(10.0)
+    assert not dc.showing_coarse and fine.GetVisibility()
+    qtbot.waitUntil(lambda: not dc._still.isActive(), timeout=3000)
+    qtbot.wait(300)
+    dc.fine_draw_ms = 1000.0  # slower than a frame at the timeline's fps
+    turn(15.0)
+    assert not dc.showing_coarse  # one change is not motion yet
+    turn(20.0)
+    assert dc.showing_coarse
+    assert not fine.GetVisibility() and coarse.GetVisibility()
+    assert coarse.GetProperty().GetRepresentationAsString() == "Surface"
+    # the coarse mesh follows the pose: it is the smoothed coarse mesh of the last solve
+    pts = np.asarray(dc.wireframe.mesh_data.points)
+    expect = deform_solve(dc.prepared.data, w.document.state.pose).coarse_vertices
+    assert np.abs(pts - expect).max() < 1e-5 * w.document.state.mesh.bbox_diagonal + 1e-5
+    qtbot.waitUntil(lambda: not dc.showing_coarse, timeout=3000)
+    assert fine.GetVisibility() and not coarse.GetVisibility()
+    assert coarse.GetProperty().GetRepresentationAsString() == "Wireframe"
