@@ -23,7 +23,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from PySide6.QtCore import QObject, Qt, QTimer
+from PySide6.QtCore import QEvent, QObject, Qt, QTimer
 
 from app.commands.deform_commands import (
     RefitWeightsCommand,
@@ -51,6 +51,8 @@ MIN_COARSE_FACES = 2000
 STILL_MS = 250
 #: pose changes closer than this count as motion (playback, drags)
 MOTION_GAP_S = 0.2
+#: the fine mesh's draw time is measured again after this long (the window may have grown)
+REMEASURE_S = 5.0
 
 
 def coarse_target(n_faces: int, fraction: float) -> int:
@@ -102,6 +104,7 @@ class DeformController(QObject):
         self.fine_draw_ms: float = 0.0
         self.showing_coarse = False
         self._offered = False
+        self._measured_at = -1e9
         self._last_pose_time = 0.0
         self._still = QTimer(self)
         self._still.setSingleShot(True)
@@ -121,6 +124,16 @@ class DeformController(QObject):
         p.show_coarse_toggled.connect(self.set_show_coarse)
         p.refit_requested.connect(self.refit_skin)
         self.rig_controller.menu.addAction(p.toggleViewAction())
+        self.window.installEventFilter(self)
+
+    def eventFilter(self, obj: QObject, event: QEvent) -> bool:
+        if obj is self.window and event.type() == QEvent.Type.Close:
+            # a closing window leaves no job behind (their results would land on a dead view)
+            for worker in (self.worker, self.refit_worker):
+                if worker is not None and worker.running:
+                    worker.cancel()
+                    worker.wait(30.0)
+        return False
 
     # -- helpers ---------------------------------------------------------------------------------
     def status(self, message: str, ms: int = 8000) -> None:
@@ -238,6 +251,7 @@ class DeformController(QObject):
         if prepared.coarse is not None:
             self._coarse_cache = (ckey, prepared.coarse)
         self.prepared, self._prepared_key = prepared, key
+        self._measured_at = -1e9  # a new mesh or method: time its frame at the next still
         if self._key() != key:
             return  # the document moved on; _after_job starts the next one
         self.wireframe.set_mesh(
@@ -325,13 +339,15 @@ class DeformController(QObject):
         if self.showing_coarse:
             self._set_coarse_only(False)
             self.viewport.render()
-        else:
+        elif time.perf_counter() - self._measured_at > REMEASURE_S:
             self._measure_fine_draw()
 
     def _measure_fine_draw(self) -> None:
+        """Time one fast frame of the fine mesh (an extra render: so not after every pose)."""
         t = time.perf_counter()
         self.viewport.render()
-        self.fine_draw_ms = 1e3 * (time.perf_counter() - t)
+        self._measured_at = time.perf_counter()
+        self.fine_draw_ms = 1e3 * (self._measured_at - t)
 
     def _update_wireframe(self) -> None:
         p = self.prepared

@@ -218,3 +218,29 @@ def test_quick_poses_draw_the_coarse_mesh_while_the_fine_one_is_too_slow(trex, q
     qtbot.waitUntil(lambda: not dc.showing_coarse, timeout=3000)
     assert fine.GetVisibility() and not coarse.GetVisibility()
     assert coarse.GetProperty().GetRepresentationAsString() == "Wireframe"
+
+
+def test_a_failed_precompute_shows_a_message_and_keeps_lbs(trex, qtbot, monkeypatch):
+    import app.controllers.deform_controller as dcm
+    from geometry.errors import GeometryError
+
+    def broken(*_args, **_kwargs):
+        raise GeometryError("target too small to keep the limbs: raise the coarse size")
+
+    monkeypatch.setattr(dcm, "simplify_with_skeleton", broken)
+    w, dc = trex, trex.deform_controller
+    pose = bent_pose(w.document.state.rig)
+    w.undo_stack.push(DocumentCommand(w.document, "pose", pose=pose))
+    messages: list[str] = []
+    w.error_shown.connect(messages.append)
+    state_rig = w.document.state.rig
+    dc.panel.method.setCurrentIndex(dc.panel.method.findData("DUAL_RESOLUTION"))
+    qtbot.waitUntil(lambda: bool(messages), timeout=20000)
+    assert "too small to keep the limbs" in messages[0]
+    assert "LBS" in dc.panel.message.text()
+    assert not dc.ready and not dc.busy
+    s = w.document.state
+    assert s.rig is state_rig and s.smoothing.method == "DUAL_RESOLUTION"
+    lbs = lbs_solve(lbs_precompute(s.mesh.vertices, s.rig.weights), skinning_matrices(s.rig, pose))
+    assert np.abs(shown(w) - lbs).max() < 1e-5 * s.mesh.bbox_diagonal + 1e-5
+    w.error_box.close()
