@@ -104,6 +104,7 @@ class DeformController(QObject):
         self.fine_draw_ms: float = 0.0
         self.showing_coarse = False
         self._offered = False
+        self._orbiting = False
         self._measured_at = -1e9
         self._last_pose_time = 0.0
         self._still = QTimer(self)
@@ -125,6 +126,10 @@ class DeformController(QObject):
         p.refit_requested.connect(self.refit_skin)
         self.rig_controller.menu.addAction(p.toggleViewAction())
         self.window.installEventFilter(self)
+        # a camera drag is motion too: the coarse mesh stands in while the fine one is too slow
+        iren = self.viewport.plotter.iren.interactor
+        iren.AddObserver("StartInteractionEvent", self._on_orbit_start)
+        iren.AddObserver("EndInteractionEvent", self._on_orbit_end)
 
     def eventFilter(self, obj: QObject, event: QEvent) -> bool:
         if obj is self.window and event.type() == QEvent.Type.Close:
@@ -318,10 +323,25 @@ class DeformController(QObject):
         now = time.perf_counter()
         moving = now - self._last_pose_time < MOTION_GAP_S
         self._last_pose_time = now
-        fps = float(self.document.state.timeline.fps) or 24.0
-        slow = self.fine_draw_ms > 1e3 / fps
-        if moving and slow and self.wireframe.mesh_data is not None:
+        if moving and self._fine_too_slow():
             self._set_coarse_only(True)
+        self._still.start()
+
+    def _fine_too_slow(self) -> bool:
+        """The fine mesh takes longer to draw than a frame at the timeline's rate, and a
+        ready coarse mesh can stand in."""
+        fps = float(self.document.state.timeline.fps) or 24.0
+        return (self.fine_draw_ms > 1e3 / fps and self.wireframe.mesh_data is not None
+                and self.ready and self._key() is not None)
+
+    def _on_orbit_start(self, *_args: object) -> None:
+        self._orbiting = True
+        self._still.stop()
+        if self._fine_too_slow():
+            self._set_coarse_only(True)
+
+    def _on_orbit_end(self, *_args: object) -> None:
+        self._orbiting = False
         self._still.start()
 
     def _set_coarse_only(self, on: bool) -> None:
@@ -336,6 +356,8 @@ class DeformController(QObject):
         logger.debug("drawing the %s mesh", "coarse" if on else "fine")
 
     def _on_still(self) -> None:
+        if self._orbiting:
+            return  # the end of the camera drag restarts the timer
         if self.showing_coarse:
             self._set_coarse_only(False)
             self.viewport.render()

@@ -244,3 +244,24 @@ def test_a_failed_precompute_shows_a_message_and_keeps_lbs(trex, qtbot, monkeypa
     lbs = lbs_solve(lbs_precompute(s.mesh.vertices, s.rig.weights), skinning_matrices(s.rig, pose))
     assert np.abs(shown(w) - lbs).max() < 1e-5 * s.mesh.bbox_diagonal + 1e-5
     w.error_box.close()
+
+
+def test_a_camera_drag_draws_the_coarse_mesh_while_the_fine_one_is_too_slow(trex, qtbot):
+    w, dc = trex, trex.deform_controller
+    choose(w, qtbot, "DUAL_RESOLUTION")
+    fine = w.viewport.plotter.actors["mesh"]
+    iren = w.viewport.plotter.iren.interactor
+    qtbot.wait(300)
+    dc.fine_draw_ms = 0.5
+    iren.InvokeEvent("StartInteractionEvent")
+    assert not dc.showing_coarse and fine.GetVisibility()
+    iren.InvokeEvent("EndInteractionEvent")
+    qtbot.waitUntil(lambda: not dc._still.isActive(), timeout=3000)
+    dc.fine_draw_ms = 1000.0
+    iren.InvokeEvent("StartInteractionEvent")
+    assert dc.showing_coarse and not fine.GetVisibility()
+    qtbot.wait(400)  # longer than the still delay: a drag in progress keeps the coarse mesh
+    assert dc.showing_coarse
+    iren.InvokeEvent("EndInteractionEvent")
+    qtbot.waitUntil(lambda: not dc.showing_coarse, timeout=3000)
+    assert fine.GetVisibility()
