@@ -265,3 +265,39 @@ def test_a_camera_drag_draws_the_coarse_mesh_while_the_fine_one_is_too_slow(trex
     iren.InvokeEvent("EndInteractionEvent")
     qtbot.waitUntil(lambda: not dc.showing_coarse, timeout=3000)
     assert fine.GetVisibility()
+
+
+def test_show_coarse_mesh_and_coarse_size(trex, qtbot):
+    w, dc = trex, trex.deform_controller
+    n_faces = w.document.state.mesh.n_faces
+    choose(w, qtbot, "DUAL_RESOLUTION")
+    dc.panel.show_coarse.setChecked(True)
+    actor = w.viewport.plotter.actors[dc.wireframe.NAME]
+    assert actor.GetVisibility()
+    assert actor.GetProperty().GetRepresentationAsString() == "Wireframe"
+    assert dc.wireframe.mesh_data.n_cells == dc.prepared.coarse.n_faces
+    dc.panel.coarse.setValue(40.0)  # above the 2000-face floor of this 7k-face character
+    qtbot.waitUntil(lambda: dc.ready and not dc.busy, timeout=20000)
+    settle(qtbot)
+    coarse = dc.prepared.coarse.n_faces
+    assert abs(coarse - 0.4 * n_faces) <= 0.01 * n_faces
+    actor = w.viewport.plotter.actors[dc.wireframe.NAME]
+    assert dc.wireframe.mesh_data.n_cells == coarse and actor.GetVisibility()
+    dc.panel.show_coarse.setChecked(False)
+    assert not actor.GetVisibility()
+    w.undo_stack.undo()  # back to the default size
+    qtbot.waitUntil(lambda: dc.ready and not dc.busy, timeout=20000)
+    assert dc.prepared.coarse.n_faces < coarse
+
+
+def test_the_dock_comes_as_a_tab_behind_the_rig_dock(trex, qtbot):
+    w, dc = trex, trex.deform_controller
+    rig_panel = w.rig_controller.panel
+    rig_panel.show()
+    assert not dc.panel.isVisible()  # the fixture's rig came while the Rig dock was hidden
+    rig = w.document.state.rig
+    w.undo_stack.push(BindSkinCommand(w.document, rig.with_weights(rig.weights)))
+    settle(qtbot)
+    assert dc.panel in w.tabifiedDockWidgets(rig_panel)
+    assert rig_panel.isVisible()  # the Rig dock stays in front
+    assert dc.panel.toggleViewAction() in w.rig_controller.menu.actions()
