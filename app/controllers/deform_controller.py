@@ -375,6 +375,7 @@ class DeformController(QObject):
         p = self.prepared
         if p is None or self._prepared_key != self._key() or p.coarse is None:
             self.wireframe.set_mesh(None, None)
+            self._set_coarse_only(False)  # nothing to stand in for the fine mesh
             return
         if self.wireframe.mesh_data is None:
             self.wireframe.set_mesh(p.coarse.vertices, p.coarse.faces)
