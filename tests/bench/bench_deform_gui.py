@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tests.bench.bench_playback import subdivide
+from tests.bench.bench_playback import human_characters, open_window
 
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
 SIZE = (1280, 720)
@@ -101,28 +101,9 @@ def main() -> int:
     if not (DATA / "gltf").is_dir():
         print("../shared/data is absent: nothing to measure")
         return 1
-    from PySide6.QtCore import QSettings
-    from PySide6.QtWidgets import QApplication
-
-    from app.main_window import MainWindow
-    from geometry.gltf_skin import read_gltf_rig
-    from geometry.mesh import TriMesh
-
-    app = QApplication.instance() or QApplication(sys.argv)
-    settings = QSettings(str(Path("/tmp") / "bench_deform_gui.ini"), QSettings.Format.IniFormat)
-    window = MainWindow(settings=settings, restore_layout=False)
-    window.resize(*SIZE)
-    window.show()
-    for _ in range(20):
-        app.processEvents()
-    mesh, rig = read_gltf_rig(DATA / "gltf" / "m2m_human_male.glb")
-    v, f, w = mesh.vertices, mesh.faces, rig.weights
-    for _ in range(2):
-        v, f, w = subdivide(v, f, w)
-    big = TriMesh(v, f, "human x16")
+    app, window = open_window("bench_deform_gui.ini")
     print(f"window {SIZE[0]}x{SIZE[1]}, playback {FPS:g} fps, {PLAY_S:g} s per method")
-    for name, m, r in (("m2m_human_male", mesh, rig), ("subdivided x16", big,
-                                                       rig.with_weights(w))):
+    for name, m, r in human_characters():
         print(f"\n{name}: {m.n_vertices:,} vertices, {m.n_faces:,} faces")
         print(f"   {'method':16s} {'prep s':>7s} {'pose ms':>8s} {'solve ms':>9s} "
               f"{'fine draw':>9s} {'play fps':>9s} coarse-while-playing")

@@ -99,31 +99,42 @@ def bench(app, window, mesh, rig) -> dict[str, float]:
             "interp_ms": interp, "skin_ms": skin, "draw_ms": draw}
 
 
-def main() -> int:
-    if not (DATA / "gltf").is_dir():
-        print("../shared/data is absent: nothing to measure")
-        return 1
+def open_window(ini_name: str):
+    """A shown main window with throw-away settings, and the QApplication."""
     from PySide6.QtCore import QSettings
     from PySide6.QtWidgets import QApplication
 
     from app.main_window import MainWindow
-    from geometry.gltf_skin import read_gltf_rig
-    from geometry.mesh import TriMesh
 
     app = QApplication.instance() or QApplication(sys.argv)
-    settings = QSettings(str(Path("/tmp") / "bench_playback.ini"), QSettings.Format.IniFormat)
+    settings = QSettings(str(Path("/tmp") / ini_name), QSettings.Format.IniFormat)
     window = MainWindow(settings=settings, restore_layout=False)
     window.resize(*SIZE)
     window.show()
     for _ in range(20):
         app.processEvents()
+    return app, window
+
+
+def human_characters() -> list[tuple[str, object, object]]:
+    """The rigged human mannequin and the same subdivided twice (~112k vertices), with rigs."""
+    from geometry.gltf_skin import read_gltf_rig
+    from geometry.mesh import TriMesh
+
     mesh, rig = read_gltf_rig(DATA / "gltf" / "m2m_human_male.glb")
     v, f, w = mesh.vertices, mesh.faces, rig.weights
     for _ in range(2):
         v, f, w = subdivide(v, f, w)
-    big = TriMesh(v, f, "human x16")
-    rows = [("m2m_human_male (baseline)", mesh, rig), ("subdivided x16", big,
-                                                       rig.with_weights(w))]
+    return [("m2m_human_male", mesh, rig), ("subdivided x16", TriMesh(v, f, "human x16"),
+                                            rig.with_weights(w))]
+
+
+def main() -> int:
+    if not (DATA / "gltf").is_dir():
+        print("../shared/data is absent: nothing to measure")
+        return 1
+    app, window = open_window("bench_playback.ini")
+    rows = human_characters()
     print(f"window {SIZE[0]}x{SIZE[1]}, target {FPS:g} fps, {PLAY_S:g} s of playback each")
     print(f"{'mesh':28s} {'verts':>8s} {'drawn fps':>10s} {'clock fps':>10s} "
           f"{'interp ms':>10s} {'skin ms':>8s} {'draw ms':>8s}")
