@@ -51,3 +51,14 @@ def _isolated_settings(tmp_path_factory: pytest.TempPathFactory) -> None:
     QSettings.setDefaultFormat(QSettings.Format.IniFormat)
     for scope in (QSettings.Scope.UserScope, QSettings.Scope.SystemScope):
         QSettings.setPath(QSettings.Format.IniFormat, scope, str(root / "qt"))
+
+
+#: Test folders that need an X server (Xvfb via pytest-xvfb): every test in them is a ``gui`` test.
+GUI_TIERS = ("gui", "rendering", "widgets")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    tiers = [REPO / "tests" / t for t in GUI_TIERS]
+    for item in items:
+        if any(item.path.is_relative_to(t) for t in tiers):
+            item.add_marker(pytest.mark.gui)

@@ -1,10 +1,4 @@
-"""Qt window fixtures (see tests/gui/harness.py); every test here is a ``gui`` test."""
-
-from __future__ import annotations
-
-from pathlib import Path
-
-import pytest
+"""Window fixtures of the rendering tier (tests/gui/harness.py); gui marker: tests/conftest.py."""
 
 from tests.gui.harness import (  # noqa: F401 - fixtures
     demo_loaded,
@@ -15,10 +9,3 @@ from tests.gui.harness import (  # noqa: F401 - fixtures
     window,
     x_server,
 )
-
-
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    here = Path(__file__).parent
-    for item in items:
-        if item.path.is_relative_to(here):  # the hook sees the whole session's items
-            item.add_marker(pytest.mark.gui)
