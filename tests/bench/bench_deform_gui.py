@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tests.bench.bench_playback import human_characters, open_window
+from tests.bench.bench_playback import human_characters, key_three_poses, open_window
 
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
 SIZE = (1280, 720)
@@ -39,25 +39,14 @@ def wait_ready(app, dc, limit_s: float = 120.0) -> float:
 
 
 def bench(app, window, mesh, rig) -> list[dict[str, float]]:
-    from scipy.spatial.transform import Rotation
 
     from app.commands.deform_commands import SetSmoothingCommand
-    from geometry.rig import Pose
 
     doc = window.document
     ac, dc = window.animation_controller, window.deform_controller
     window.undo_stack.push(SetSmoothingCommand(doc, method="LBS"))  # no precompute of the
     wait_ready(app, dc)  # previous method for the new mesh
-    doc.apply(mesh=mesh, rig=rig, pose=Pose.identity(rig.n_joints), keys=())
-    for frame, deg in ((1, 0.0), (30, 80.0), (60, -40.0)):
-        ac.go_to(frame)
-        pose = Pose.identity(rig.n_joints)
-        for name in ("upperarm_l", "upperarm_r", "thigh_l"):
-            pose = pose.with_rotation(rig.index(name), Rotation.from_euler(
-                "z", deg, degrees=True).as_quat())
-        doc.apply(pose=pose)
-        ac.insert_key()
-    doc.apply(timeline=type(doc.state.timeline)(1, 60, FPS, 1, True))
+    key_three_poses(window, mesh, rig)
     rows = []
     for method in METHODS:
         window.undo_stack.push(SetSmoothingCommand(doc, method=method))

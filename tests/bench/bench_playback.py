@@ -54,17 +54,14 @@ def median_ms(fn, repeat: int = 9) -> float:
     return statistics.median(times)
 
 
-def bench(app, window, mesh, rig) -> dict[str, float]:
+def key_three_poses(window, mesh, rig) -> None:
+    """Open ``mesh`` with ``rig`` and key three arm/leg poses at frames 1, 30 and 60."""
     from scipy.spatial.transform import Rotation
 
-    from geometry.animation import pose_at
-    from geometry.rig import Pose, skinning_matrices
-    from geometry.skinning import lbs_precompute, lbs_solve
+    from geometry.rig import Pose
 
-    doc = window.document
+    doc, ac = window.document, window.animation_controller
     doc.apply(mesh=mesh, rig=rig, pose=Pose.identity(rig.n_joints), keys=())
-    ac = window.animation_controller
-    poses = []
     for frame, deg in ((1, 0.0), (30, 80.0), (60, -40.0)):
         ac.go_to(frame)
         pose = Pose.identity(rig.n_joints)
@@ -73,8 +70,18 @@ def bench(app, window, mesh, rig) -> dict[str, float]:
                 "z", deg, degrees=True).as_quat())
         doc.apply(pose=pose)
         ac.insert_key()
-        poses.append(pose)
     doc.apply(timeline=type(doc.state.timeline)(1, 60, FPS, 1, True))
+
+
+def bench(app, window, mesh, rig) -> dict[str, float]:
+
+    from geometry.animation import pose_at
+    from geometry.rig import skinning_matrices
+    from geometry.skinning import lbs_precompute, lbs_solve
+
+    doc = window.document
+    ac = window.animation_controller
+    key_three_poses(window, mesh, rig)
     for _ in range(10):
         app.processEvents()
     frames = []
