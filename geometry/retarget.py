@@ -24,14 +24,15 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from geometry.animation import Clip
+from geometry.camera import AXES, guess_up_axis
 from geometry.errors import DualPoseError
-from geometry.rig import Pose, Rig, local_rest_transforms
+from geometry.rig import Pose, Rig, forward_kinematics, local_rest_transforms
 from geometry.types import FloatArray, IntArray
 
 logger = logging.getLogger(__name__)
@@ -287,6 +288,7 @@ class Retargeter:
     source_hips: int
     target_rest_rot: FloatArray  # (J_target, 3, 3)
     source_rest_rot: FloatArray  # (J_source, 3, 3)
+    target_up: FloatArray  # (3,) the target's up direction in its world frame
 
 
 def _rot_part(frames: FloatArray) -> FloatArray:
@@ -365,9 +367,13 @@ def prepare_retarget(
         align = lt.frame @ ls.frame.T
         scale = lt.leg_height / ls.leg_height
         source_hips = ls.hips
+        # The ground is a world plane: the axis nearest the body's hips-to-chest direction.
+        k = int(np.argmax(np.abs(lt.frame[:, 1])))
+        up = np.eye(3)[k] * np.sign(lt.frame[k, 1])
     except RetargetError as exc:
         logger.warning("retarget: no body frame (%s); axes taken as they are", exc)
         align, scale, source_hips = np.eye(3), 1.0, int(source.roots[0])
+        up = np.eye(3)[AXES[guess_up_axis(target.positions)]]
     s_tips = _tip_points(source, source_end_sites)
     t_pos, s_pos = target.positions, source.positions
     offset = np.tile(np.eye(3), (target.n_joints, 1, 1))
@@ -403,7 +409,8 @@ def prepare_retarget(
             r, _ = Rotation.align_vectors(np.array(pairs_s), np.array(pairs_t))
             offset[j] = r.as_matrix()
     return Retargeter(source, target, dict(mapping), mode, source_of, align, offset, scale,
-                      source_hips, _rot_part(target.rest_frames), _rot_part(source.rest_frames))
+                      source_hips, _rot_part(target.rest_frames), _rot_part(source.rest_frames),
+                      np.asarray(up, dtype=np.float64) / np.linalg.norm(up))
 
 
 def _is_descendant(parents: IntArray, k: int, a: int) -> bool:
@@ -491,6 +498,53 @@ def retarget_clip(rt: Retargeter, clip: Clip, *, frames: Sequence[int] | None = 
     return Clip(clip.name, clip.fps, times, q, t, rt.target.names)
 
 
+def anchor_keys(
+    rig: Rig,
+    keys: Sequence[tuple[int, Pose]],
+    *,
+    up: FloatArray | None = None,
+) -> tuple[tuple[int, Pose], ...]:
+    """Shift a motion's keys so that it starts where the rig stands, feet on its ground.
+
+    Retargeted root translations carry the motion's own start position and hip height (a CMU
+    clip puts its hips about a metre above its origin, which added to the character's rest
+    hips makes it float).  One offset for every key keeps the motion's travel: along the
+    ground it puts the first key's roots over the rest pose's roots; along ``up`` it puts the
+    first key's lowest joint at the rest pose's lowest joint (its feet on the character's
+    ground; a motion that climbs or steps down keeps doing so from there).
+
+    Parameters
+    ----------
+    rig : Rig
+    keys : sequence of (frame, Pose)
+    up : (3,) float64, optional
+        The rig's up direction; default: the axis :func:`geometry.camera.guess_up_axis` picks.
+
+    Returns
+    -------
+    tuple of (frame, Pose)
+        The same frames; poses differ from the input by one common root translation.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-C.
+    """
+    keys = tuple(keys)
+    if not keys:
+        return keys
+    if up is None:
+        up = np.eye(3)[AXES[guess_up_axis(rig.positions)]]
+    u = np.asarray(up, dtype=np.float64)
+    u = u / np.linalg.norm(u)
+    rest = rig.positions
+    roots = rig.roots
+    first = forward_kinematics(rig, keys[0][1])[:, :3, 3]
+    offset = rest[roots].mean(axis=0) - first[roots].mean(axis=0)
+    offset -= u * float(offset @ u)
+    offset += u * (float((rest @ u).min()) - float((first @ u).min()))
+    return tuple((f, replace(p, translation=p.translation + offset)) for f, p in keys)
+
+
 def retarget_keys(
     rt: Retargeter,
     clip: Clip,
@@ -498,6 +552,7 @@ def retarget_keys(
     *,
     timeline_fps: float,
     start: int = 1,
+    anchor: bool = True,
 ) -> tuple[tuple[int, Pose], ...]:
     """Key-poses for the timeline from chosen motion frames.
 
@@ -513,6 +568,9 @@ def retarget_keys(
         ``start + round((clip.times[i] - clip.times[0]) * timeline_fps)``.
     start : int
         Timeline frame of the clip's first sample.
+    anchor : bool
+        Start the motion where the target stands, feet on its ground (:func:`anchor_keys`);
+        False keeps the source's root position scaled into the target's frame.
 
     Returns
     -------
@@ -528,4 +586,5 @@ def retarget_keys(
     for i in range(sub.n_frames):
         f = start + round((sub.times[i] - clip.times[0]) * timeline_fps)
         out.setdefault(int(f), sub.pose(i))
-    return tuple(sorted(out.items()))
+    keys = tuple(sorted(out.items()))
+    return anchor_keys(rt.target, keys, up=rt.target_up) if anchor else keys

@@ -44,12 +44,10 @@ from app.document import project_io
 from app.document.document import KeyPose
 from geometry.animation import Clip, keys_to_clip
 from geometry.bvh import BvhMotion, read_bvh, write_bvh
-from geometry.camera import AXES, guess_up_axis
 from geometry.errors import DualPoseError
 from geometry.gltf_export import export_gltf
 from geometry.gltf_skin import read_gltf_animations
 from geometry.retarget import auto_correspondence, prepare_retarget, retarget_keys
-from geometry.rig import Pose, Rig, forward_kinematics
 from widgets.mapping_dialog import MappingDialog
 
 if TYPE_CHECKING:
@@ -74,24 +72,6 @@ def sample_indices(clip: Clip, *, step: int, timeline_fps: float) -> list[int]:
     at = np.arange(0, n_frames + 1, max(1, int(step)), dtype=np.float64) * per_frame
     idx = np.minimum(np.round(at).astype(np.int64), clip.n_frames - 1)
     return sorted({*idx.tolist(), clip.n_frames - 1})
-
-
-def anchored_keys(rig: Rig, keys: tuple[tuple[int, Pose], ...]) -> tuple[tuple[int, Pose], ...]:
-    """Shift a motion's keys so that the first one stands where the rig's rest pose stands.
-
-    Retargeted root translations carry the motion's own start position and hip height; one
-    offset for every key (its travel is kept) puts the first key's root over the rest pose's
-    root and its lowest joint at the rest pose's lowest height (feet on the character's ground).
-    """
-    if not keys:
-        return keys
-    rest = rig.rest_frames[:, :3, 3]
-    up = AXES[guess_up_axis(rest)]
-    first = forward_kinematics(rig, keys[0][1])[:, :3, 3]
-    roots = rig.roots
-    offset = rest[roots].mean(axis=0) - first[roots].mean(axis=0)
-    offset[up] = rest[:, up].min() - first[:, up].min()
-    return tuple((f, Pose(p.rotations, p.translation + offset)) for f, p in keys)
 
 
 class RenderJob(QObject):
@@ -644,9 +624,8 @@ class ProjectController(QObject):
             rt = prepare_retarget(motion.rig, s.rig, dialog.mapping(),
                                   source_end_sites=motion.end_sites, mode=dialog.mode)
             idx = sample_indices(motion.clip, step=dialog.step, timeline_fps=fps)
-            keys = retarget_keys(rt, motion.clip, idx, timeline_fps=fps, start=dialog.start)
-            if dialog.anchored:
-                keys = anchored_keys(s.rig, keys)
+            keys = retarget_keys(rt, motion.clip, idx, timeline_fps=fps, start=dialog.start,
+                                 anchor=dialog.anchored)
         except DualPoseError as exc:
             self._error("Cannot import BVH", str(exc))
             return False

@@ -121,10 +121,40 @@ def test_keys_on_the_timeline(shared_data: Path, motions: dict) -> None:
     m = motions["cmu_131_01"]
     human = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt")
     rt = prepare_retarget(m.rig, human, source_end_sites=m.end_sites)
-    keys = retarget_keys(rt, m.clip, [0, 120, 240, 241], timeline_fps=24.0, start=1)
+    keys = retarget_keys(rt, m.clip, [0, 120, 240, 241], timeline_fps=24.0, start=1,
+                         anchor=False)
     # 120 fps motion on a 24 fps timeline: samples 240 and 241 land on the same frame.
     assert [f for f, _ in keys] == [1, 25, 49]
     assert keys[0][1].equals(retarget_pose(rt, m.clip.pose(0)), atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["cmu_131_01", "cmu_01_01_30fps"])
+def test_keys_start_where_the_character_stands(shared_data: Path, motions: dict,
+                                               name: str) -> None:
+    m = motions[name]
+    human = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt")
+    rt = prepare_retarget(m.rig, human, source_end_sites=m.end_sites)
+    frames = list(range(0, m.clip.n_frames, max(1, m.clip.n_frames // 12)))
+    free = retarget_keys(rt, m.clip, frames, timeline_fps=24.0, anchor=False)
+    keys = retarget_keys(rt, m.clip, frames, timeline_fps=24.0)
+    assert [f for f, _ in keys] == [f for f, _ in free]
+    up = 1  # the GT rig is Y-up
+    rest = human.positions
+    pos = np.array([forward_kinematics(human, p)[:, :3, 3] for _, p in keys])
+    pos_free = np.array([forward_kinematics(human, p)[:, :3, 3] for _, p in free])
+    # Unanchored, the source's hip height comes on top of the character's: it floats.
+    assert pos_free[:, :, up].min() - rest[:, up].min() > 0.3
+    # Anchored: the first key's lowest joint is at the rest pose's lowest joint ...
+    assert pos[0, :, up].min() == pytest.approx(rest[:, up].min(), abs=1e-9)
+    # ... its first key's root stands over the rest root ...
+    root = human.roots[0]
+    ground = [0, 2]
+    np.testing.assert_allclose(pos[0, root, ground], rest[root, ground], atol=1e-9)
+    # ... and the motion itself (travel, limbs) is unchanged: one offset for every joint.
+    shift = pos - pos_free
+    np.testing.assert_allclose(shift, np.broadcast_to(shift[0, 0], shift.shape), atol=1e-9)
+    for (_, a), (_, b) in zip(keys, free, strict=True):
+        np.testing.assert_allclose(a.rotations, b.rotations, rtol=0, atol=1e-15)
 
 
 def test_edited_mapping_and_bad_mappings(shared_data: Path, motions: dict) -> None:
