@@ -4,8 +4,8 @@ A key-pose is a :class:`geometry.rig.Pose`.  Between two keys the in-between is
 ``theta(t) = (1 - w(t)) theta_b + w(t) theta_e`` with ``w`` an easing of
 :mod:`geometry.easing` (the paper's slow-in/slow-out by default), applied per joint on the
 rotation sphere (quaternion slerp along the shortest arc, so a limb never shrinks mid-way) and
-linearly to the root translation.  A :class:`Clip` is a pose per sample time, as BVH files and
-glTF animations hold them.
+linearly, with the same weight, to the root translation and the bone length factors.  A
+:class:`Clip` is a pose per sample time, as BVH files and glTF animations hold them.
 
 References
 ----------
@@ -47,6 +47,9 @@ class Clip:
         Root translation at every sample.
     joint_names : tuple of str
         Names of the ``J`` joints (empty when unknown).
+    stretches : (T, J) float64, optional
+        Bone length factor of every joint at every sample (:attr:`geometry.rig.Pose.stretch`);
+        default all ones.
     """
 
     name: str
@@ -55,6 +58,7 @@ class Clip:
     rotations: FloatArray
     translations: FloatArray
     joint_names: tuple[str, ...] = field(default=())
+    stretches: FloatArray | None = None
 
     def __post_init__(self) -> None:
         times = np.asarray(self.times, dtype=np.float64).reshape(-1).copy()
@@ -75,8 +79,19 @@ class Clip:
         if np.any(~np.isfinite(rot)) or np.any(norms < 1e-12) or np.any(~np.isfinite(tr)):
             raise GeometryError("clip rotations must be finite non-zero quaternions")
         rot /= norms
-        for a in (times, rot, tr):
+        if self.stretches is None:
+            st = np.ones(rot.shape[:2])
+        else:
+            st = np.array(self.stretches, dtype=np.float64)
+            if st.shape != rot.shape[:2]:
+                raise GeometryError(
+                    f"clip stretches must be (T={t}, J={rot.shape[1]}), got {st.shape}"
+                )
+            if np.any(~np.isfinite(st)) or np.any(st <= 0):
+                raise GeometryError("clip stretches must be finite positive length factors")
+        for a in (times, rot, tr, st):
             a.flags.writeable = False
+        object.__setattr__(self, "stretches", st)
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "rotations", rot)
         object.__setattr__(self, "translations", tr)
@@ -94,9 +109,14 @@ class Clip:
     def duration(self) -> float:
         return float(self.times[-1] - self.times[0]) if self.n_frames else 0.0
 
+    @property
+    def is_stretched(self) -> bool:
+        """Whether any bone length factor of any sample differs from one."""
+        return bool(np.any(self.stretches != 1.0))
+
     def pose(self, i: int) -> Pose:
         """The pose of sample ``i``."""
-        return Pose(self.rotations[i], self.translations[i])
+        return Pose(self.rotations[i], self.translations[i], self.stretches[i])
 
     def pose_at_time(self, time: float) -> Pose:
         """The pose at ``time`` seconds, slerped between the two nearest samples (clamped)."""
@@ -110,7 +130,8 @@ class Clip:
         s = (time - self.times[k]) / (self.times[k + 1] - self.times[k])
         q = slerp(self.rotations[k], self.rotations[k + 1], np.full(self.n_joints, s))
         tr = (1 - s) * self.translations[k] + s * self.translations[k + 1]
-        return Pose(q, tr)
+        st = (1 - s) * self.stretches[k] + s * self.stretches[k + 1]
+        return Pose(q, tr, st)
 
 
 def slerp(q0: FloatArray, q1: FloatArray, s: FloatArray | float) -> FloatArray:
@@ -169,6 +190,41 @@ def _check_keys(
     return f, eas
 
 
+def _sample(
+    frames: Sequence[float],
+    key_poses: Sequence[Pose],
+    easings: Sequence[str] | None,
+    at: FloatArray | Sequence[float],
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Rotations ``(F, J, 4)``, translations ``(F, 3)`` and stretches ``(F, J)`` at ``at``."""
+    f, eas = _check_keys(frames, key_poses, easings)
+    at = np.asarray(at, dtype=np.float64).reshape(-1)
+    rots = np.stack([p.rotations for p in key_poses])  # (K, J, 4)
+    trs = np.stack([p.translation for p in key_poses])  # (K, 3)
+    sts = np.stack([p.stretch for p in key_poses])  # (K, J)
+    k = np.clip(np.searchsorted(f, at, side="right") - 1, 0, f.size - 1)
+    out_q = rots[k].copy()
+    out_t = trs[k].copy()
+    out_s = sts[k].copy()
+    inside = (at > f[0]) & (at < f[-1]) & (at != f[k])
+    if np.any(inside):
+        ki = k[inside]
+        s = (at[inside] - f[ki]) / (f[ki + 1] - f[ki])
+        w = np.empty_like(s)
+        for name in set(eas[i] for i in ki):
+            sel = np.array([eas[i] == name for i in ki])
+            w[sel] = ease(name, s[sel])
+        j = rots.shape[1]
+        out_q[inside] = slerp(rots[ki], rots[ki + 1], np.repeat(w[:, None], j, axis=1))
+        out_t[inside] = (1.0 - w)[:, None] * trs[ki] + w[:, None] * trs[ki + 1]
+        out_s[inside] = (1.0 - w)[:, None] * sts[ki] + w[:, None] * sts[ki + 1]
+    last = at >= f[-1]
+    out_q[last] = rots[-1]
+    out_t[last] = trs[-1]
+    out_s[last] = sts[-1]
+    return out_q, out_t, out_s
+
+
 def sample_keys(
     frames: Sequence[float],
     key_poses: Sequence[Pose],
@@ -192,31 +248,36 @@ def sample_keys(
         Per-joint unit quaternions; at a key frame exactly that key's quaternions.
     translations : (F, 3) float64
 
+    See Also
+    --------
+    sample_key_poses : the same as poses, with the bone length factors.
+
     References
     ----------
     Chen, Wu, Lin, Su (2009), section III-C: theta(t) = w(t) theta_b + (1 - w(t)) theta_e.
     """
-    f, eas = _check_keys(frames, key_poses, easings)
-    at = np.asarray(at, dtype=np.float64).reshape(-1)
-    rots = np.stack([p.rotations for p in key_poses])  # (K, J, 4)
-    trs = np.stack([p.translation for p in key_poses])  # (K, 3)
-    k = np.clip(np.searchsorted(f, at, side="right") - 1, 0, f.size - 1)
-    out_q = rots[k].copy()
-    out_t = trs[k].copy()
-    inside = (at > f[0]) & (at < f[-1]) & (at != f[k])
-    if np.any(inside):
-        ki = k[inside]
-        s = (at[inside] - f[ki]) / (f[ki + 1] - f[ki])
-        w = np.empty_like(s)
-        for name in set(eas[i] for i in ki):
-            sel = np.array([eas[i] == name for i in ki])
-            w[sel] = ease(name, s[sel])
-        j = rots.shape[1]
-        out_q[inside] = slerp(rots[ki], rots[ki + 1], np.repeat(w[:, None], j, axis=1))
-        out_t[inside] = (1.0 - w)[:, None] * trs[ki] + w[:, None] * trs[ki + 1]
-    out_q[at >= f[-1]] = rots[-1]
-    out_t[at >= f[-1]] = trs[-1]
-    return out_q, out_t
+    q, t, _ = _sample(frames, key_poses, easings, at)
+    return q, t
+
+
+def sample_key_poses(
+    frames: Sequence[float],
+    key_poses: Sequence[Pose],
+    easings: Sequence[str] | None,
+    at: FloatArray | Sequence[float],
+) -> list[Pose]:
+    """The interpolated poses at many frames (rotations, translation and bone length factors).
+
+    The length factors are blended linearly with the same easing weight ``w(t)`` as the
+    rotations, so a key frame gives back its key's factors exactly.  Parameters as
+    :func:`sample_keys`.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-C.
+    """
+    q, t, st = _sample(frames, key_poses, easings, at)
+    return [Pose(q[i], t[i], st[i]) for i in range(q.shape[0])]
 
 
 def pose_at(
@@ -225,7 +286,7 @@ def pose_at(
     easings: Sequence[str] | None,
     frame: float,
 ) -> Pose:
-    """The interpolated pose at one frame (see :func:`sample_keys`).
+    """The interpolated pose at one frame (see :func:`sample_key_poses`).
 
     A key frame gives back its key-pose exactly; before the first key the first pose holds, after
     the last the last.
@@ -238,8 +299,7 @@ def pose_at(
     hit = np.flatnonzero(f == frame)
     if hit.size:
         return key_poses[int(hit[0])]
-    q, t = sample_keys(frames, key_poses, easings, [frame])
-    return Pose(q[0], t[0])
+    return sample_key_poses(frames, key_poses, easings, [frame])[0]
 
 
 def keys_to_clip(
@@ -264,5 +324,5 @@ def keys_to_clip(
     if end < start:
         raise GeometryError(f"the frame range {start}..{end} is empty")
     at = np.arange(start, end + 1, dtype=np.float64)
-    q, t = sample_keys(frames, key_poses, easings, at)
-    return Clip(name, float(fps), (at - start) / float(fps), q, t, joint_names)
+    q, t, st = _sample(frames, key_poses, easings, at)
+    return Clip(name, float(fps), (at - start) / float(fps), q, t, joint_names, st)

@@ -34,7 +34,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from geometry.errors import GeometryError
-from geometry.rig import Pose, Rig, forward_kinematics
+from geometry.rig import STRETCH_RANGE, Pose, Rig, forward_kinematics, local_rest_transforms
 from geometry.skeleton.curves import LimbCurve, fit_limb_curve
 from geometry.skeleton.graph import NodeKind, Skeleton
 from geometry.types import FloatArray, IntArray
@@ -360,14 +360,17 @@ def pose_from_chain_positions(
     new_positions: FloatArray,
     *,
     base_pose: Pose | None = None,
+    stretch: bool = False,
 ) -> Pose:
-    """Rotate a chain of joints so its joints reach new positions (bone directions only).
+    """Rotate (and optionally stretch) a chain of joints so its joints reach new positions.
 
     Each bone ``chain[i] -> chain[i+1]`` is turned by the minimal rotation from its current to
     its new direction (no twist about the bone), in parent-to-child order, so the result is the
-    paper's "rotation from the change of tangent direction".  Bone lengths are kept; only the
-    directions of ``new_positions`` matter.  When ``chain[0]`` is a root, the root translation
-    moves it to ``new_positions[0]``.
+    paper's "rotation from the change of tangent direction".  Without ``stretch`` the bone
+    lengths are kept (the chain keeps the base pose's length factors) and only the directions of
+    ``new_positions`` matter; with it each bone also takes the length factor
+    (:attr:`geometry.rig.Pose.stretch` of its child joint) that puts the child exactly on its
+    target.  When ``chain[0]`` is a root, the root translation moves it to ``new_positions[0]``.
 
     Parameters
     ----------
@@ -377,7 +380,12 @@ def pose_from_chain_positions(
     new_positions : (k + 1, 3) float64
         Target world positions of those joints.
     base_pose : Pose, optional
-        Pose to start from (default: the rest pose); joints off the chain keep their rotation.
+        Pose to start from (default: the rest pose); joints off the chain keep their rotation
+        and length factor.
+    stretch : bool
+        Also change the bone lengths so every joint after ``chain[0]`` reaches its target.
+        Factors are kept within :data:`geometry.rig.STRETCH_RANGE` (a target further away or
+        nearer than that is missed, and logged).
 
     Returns
     -------
@@ -406,16 +414,31 @@ def pose_from_chain_positions(
     pose = base_pose if base_pose is not None else Pose.identity(rig.n_joints)
     quats = pose.rotations.copy()
     translation = pose.translation.copy()
+    factors = pose.stretch.copy()
+    rest_length = np.linalg.norm(local_rest_transforms(rig)[:, :3, 3], axis=1)
     if rig.parents[chain[0]] < 0:
         world = forward_kinematics(rig, pose)
         translation = translation + target[0] - world[chain[0], :3, 3]
-        pose = Pose(quats, translation)
+        pose = Pose(quats, translation, factors)
+    lo, hi = STRETCH_RANGE
     for i in range(chain.size - 1):
         j, c = int(chain[i]), int(chain[i + 1])
         world = forward_kinematics(rig, pose)
         cur = world[c, :3, 3] - world[j, :3, 3]
-        new = target[i + 1] - target[i]
+        if stretch:
+            # From where the joint really is, so each child lands on its target exactly.
+            new = target[i + 1] - world[j, :3, 3]
+            want = float(np.linalg.norm(new))
+            if rest_length[c] > 1e-12 and want > 1e-12:
+                factor = want / rest_length[c]
+                if not lo <= factor <= hi:
+                    logger.warning("bone %s would stretch %.3gx; kept to [%g, %g]",
+                                   rig.names[c], factor, lo, hi)
+                factors[c] = float(np.clip(factor, lo, hi))
+        else:
+            new = target[i + 1] - target[i]
         if np.linalg.norm(cur) < 1e-12 or np.linalg.norm(new) < 1e-12:
+            pose = Pose(quats, translation, factors)
             continue
         delta = minimal_rotation(cur / np.linalg.norm(cur), new / np.linalg.norm(new))
         # M_j = A R_j with A = M_parent D_parent^-1 D_j; want M_j' = delta M_j on rotations.
@@ -424,5 +447,5 @@ def pose_from_chain_positions(
         a_rot = mj @ local.T
         new_local = a_rot.T @ delta @ mj
         quats[j] = Rotation.from_matrix(new_local).as_quat()
-        pose = Pose(quats, translation)
+        pose = Pose(quats, translation, factors)
     return pose

@@ -2,11 +2,13 @@
 
 A :class:`Rig` is what the skin binds to: joints with rest (dress-pose) frames ``D_j``, a parent
 per joint, and optionally the skin weights.  A :class:`Pose` gives each joint a rotation relative
-to its rest frame (and the roots a translation); :func:`forward_kinematics` turns it into world
-frames ``M_j``.  Linear blend skinning then moves a vertex by ``sum_j w_j M_j D_j^-1 v``.
+to its rest frame, a length factor of its bone (the offset from its parent), and the roots a
+translation; :func:`forward_kinematics` turns it into world frames ``M_j``.  Linear blend
+skinning then moves a vertex by ``sum_j w_j M_j D_j^-1 v``.
 
 The same representation maps one-to-one onto a glTF skin (node TRS = ``D_parent^-1 D_j R_j``,
-inverse bind matrices = ``D_j^-1``) and onto BVH channels.
+inverse bind matrices = ``D_j^-1``; a stretched bone's node translation is scaled) and onto BVH
+channels (a stretched joint gets position channels).
 
 References
 ----------
@@ -135,9 +137,13 @@ class Rig:
         return Rig(tuple(names[j] for j in order), new_parents, np.asarray(rest_frames)[order], w)
 
 
+#: Range a bone's length factor (:attr:`Pose.stretch`) may take.
+STRETCH_RANGE = (0.05, 20.0)
+
+
 @dataclass(frozen=True, eq=False)
 class Pose:
-    """Joint rotations relative to the rest frames, plus a translation of the roots.
+    """Joint rotations relative to the rest frames, bone length factors, and a root translation.
 
     Parameters
     ----------
@@ -146,10 +152,22 @@ class Pose:
         own rest axes.
     translation : (3,) float64
         World offset added to every root.
+    stretch : (J,) float64, optional
+        Length factor of each joint's rest offset from its parent (the translation of
+        ``D_parent^-1 D_j``), applied before the joint's rotation: ``2`` makes the bone that
+        ends at joint ``j`` twice as long.  Ignored for roots.  Default all ones.  Every
+        skinning matrix stays rigid (rotation + translation), so a stretched limb's skin
+        stretches in the blend zones of the weights.
+
+    Raises
+    ------
+    GeometryError
+        For non-finite or zero quaternions, or a stretch outside :data:`STRETCH_RANGE`.
     """
 
     rotations: FloatArray
     translation: FloatArray = field(default_factory=lambda: np.zeros(3))
+    stretch: FloatArray | None = None
 
     def __post_init__(self) -> None:
         q = np.asarray(self.rotations, dtype=np.float64).copy()
@@ -160,10 +178,26 @@ class Pose:
         if np.any(~np.isfinite(q)) or np.any(norms < 1e-12):
             raise GeometryError("pose rotations must be finite, non-zero quaternions")
         q /= norms
+        if self.stretch is None:
+            s = np.ones(q.shape[0])
+        else:
+            s = np.array(self.stretch, dtype=np.float64).reshape(-1)
+            if s.shape != (q.shape[0],):
+                raise GeometryError(
+                    f"pose stretch must have one factor per joint ({q.shape[0]}), got {s.shape}"
+                )
+            lo, hi = STRETCH_RANGE
+            if np.any(~np.isfinite(s)) or np.any((s < lo) | (s > hi)):
+                raise GeometryError(
+                    f"bone length factors must be finite and within [{lo:g}, {hi:g}], got "
+                    f"{s.min():.3g}..{s.max():.3g}: reset the stretch (1 = rest length)"
+                )
         q.flags.writeable = False
         t.flags.writeable = False
+        s.flags.writeable = False
         object.__setattr__(self, "rotations", q)
         object.__setattr__(self, "translation", t)
+        object.__setattr__(self, "stretch", s)
 
     @staticmethod
     def identity(n_joints: int) -> Pose:
@@ -171,10 +205,32 @@ class Pose:
         q[:, 3] = 1.0
         return Pose(q)
 
+    @property
+    def is_stretched(self) -> bool:
+        """Whether any bone length factor differs from one."""
+        return bool(np.any(self.stretch != 1.0))
+
     def with_rotation(self, joint: int, quat: FloatArray) -> Pose:
         q = self.rotations.copy()
         q[joint] = quat
-        return Pose(q, self.translation)
+        return Pose(q, self.translation, self.stretch)
+
+    def with_stretch(
+        self, factors: FloatArray | float, *, joints: IntArray | list[int] | None = None
+    ) -> Pose:
+        """The same pose with new bone length factors.
+
+        Parameters
+        ----------
+        factors : float or array
+            One factor for all the chosen joints, or one per chosen joint.
+        joints : (k,) int, optional
+            Joints whose factor changes (default: all).
+        """
+        s = np.array(self.stretch, dtype=np.float64)
+        idx = slice(None) if joints is None else np.asarray(joints, dtype=np.int64)
+        s[idx] = factors
+        return Pose(self.rotations, self.translation, s)
 
     def equals(self, other: Pose, *, atol: float = 0.0) -> bool:
         # q and -q are the same rotation.
@@ -182,8 +238,11 @@ class Pose:
             np.abs(self.rotations - other.rotations).max(axis=1),
             np.abs(self.rotations + other.rotations).max(axis=1),
         )
-        return bool(np.all(d <= atol)) and bool(
-            np.allclose(self.translation, other.translation, atol=atol, rtol=0)
+        return (
+            bool(np.all(d <= atol))
+            and bool(np.allclose(self.translation, other.translation, atol=atol, rtol=0))
+            and self.stretch.shape == other.stretch.shape
+            and bool(np.allclose(self.stretch, other.stretch, atol=atol, rtol=0))
         )
 
 
@@ -209,7 +268,8 @@ def forward_kinematics(rig: Rig, pose: Pose) -> FloatArray:
     Returns
     -------
     (J, 4, 4) float64
-        ``M_j = M_parent (D_parent^-1 D_j) R_j``; roots: ``T(translation) D_j R_j``.
+        ``M_j = M_parent S_j(D_parent^-1 D_j) R_j``, where ``S_j`` scales the translation of
+        the rest offset by ``pose.stretch[j]``; roots: ``T(translation) D_j R_j``.
         The identity pose gives back ``rig.rest_frames``.
     """
     n = rig.n_joints
@@ -218,8 +278,11 @@ def forward_kinematics(rig: Rig, pose: Pose) -> FloatArray:
     rot = np.zeros((n, 4, 4))
     rot[:, :3, :3] = Rotation.from_quat(pose.rotations).as_matrix()
     rot[:, 3, 3] = 1.0
-    local = local_rest_transforms(rig) @ rot
+    rest_local = local_rest_transforms(rig)
     roots = rig.parents < 0
+    if pose.is_stretched:
+        rest_local[~roots, :3, 3] *= pose.stretch[~roots, None]
+    local = rest_local @ rot
     local[roots, :3, 3] += pose.translation
     world = np.empty_like(local)
     # Parents precede children, so one pass in index order suffices; batching by depth keeps
