@@ -142,6 +142,8 @@ class MainWindow(QMainWindow):
         from app.controllers.rig_controller import RigController
 
         self.rig_controller = RigController(self)
+        # Reset Stretch acts on the limb of the bone selected in the Rig dock
+        self.sketch_controller.selected_joint = lambda: self.rig_controller.selected_joint
         # method, Taubin settings, coarse mesh and skin refit (the Deformation dock)
         from app.controllers.deform_controller import DeformController
 
@@ -231,6 +233,7 @@ class MainWindow(QMainWindow):
         m_mode.addAction(self.act_navigate)
         m_mode.addAction(self.act_sketch)
         m_mode.addAction(self.sketch_controller.act_stretch)
+        m_mode.addAction(self.sketch_controller.act_reset_stretch)
         m_help = mb.addMenu("&Help")
         m_help.addAction(self.act_about)
         self.rebuild_recent_menu()

@@ -1,15 +1,18 @@
-"""Undo command of sketch posing: one stroke poses one limb (or chain); its depth stroke merges.
+"""Undo commands of sketch posing: one stroke poses one limb (or chain); its depth stroke merges.
 
 The new pose is computed by the controller (so a geometry error surfaces before anything is
 pushed); the command applies it through :class:`app.commands.base.DocumentCommand`.  A view-plane
 stroke and the ground-plane stroke that sets its depth are one user edit, so the second command
 (same ``stroke_id``, ``depth=True``) merges into the first: one Ctrl+Z undoes both.
+:class:`ResetStretchCommand` undoes what the Stretch Limbs toggle did to the bone lengths.
 """
 
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 
+import numpy as np
 from PySide6.QtGui import QUndoCommand
 
 from app.commands.base import DocumentCommand
@@ -72,3 +75,38 @@ class SketchPoseCommand(DocumentCommand):
         self.pose = other.pose
         self.setText(f"Sketch {self.limb} (with depth)")
         return True
+
+
+class ResetStretchCommand(DocumentCommand):
+    """Give bones their rest lengths back (length factor 1), keeping every rotation.
+
+    Parameters
+    ----------
+    document : Document
+    joints : sequence of int, optional
+        Joints whose factor is reset (a limb); default all.
+    limb : str
+        Name shown in the undo menu when ``joints`` is given.
+
+    Raises
+    ------
+    GeometryError
+        Without a rig, or when nothing is stretched (so no empty step lands on the undo stack).
+    """
+
+    def __init__(
+        self, document: Document, joints: Sequence[int] | None = None, *, limb: str = ""
+    ) -> None:
+        rig = document.state.rig
+        if rig is None:
+            raise GeometryError("there is no rig to reset: bind the skin (Rig > Bind Skin) first")
+        pose = document.state.pose
+        if pose is None or pose.rotations.shape[0] != rig.n_joints:
+            pose = Pose.identity(rig.n_joints)
+        idx = None if joints is None else [int(j) for j in joints]
+        chosen = pose.stretch if idx is None else pose.stretch[idx]
+        if np.all(chosen == 1.0):
+            where = f"{limb} is" if idx is not None and limb else "no bone is"
+            raise GeometryError(f"{where} stretched: there is nothing to reset")
+        text = f"Reset stretch of {limb}" if idx is not None and limb else "Reset stretch"
+        super().__init__(document, text, pose=pose.with_stretch(1.0, joints=idx))

@@ -9,8 +9,10 @@ in sketch mode and turns strokes into :class:`app.commands.sketch_commands.Sketc
 3. dragging draws on the plane through the start joint parallel to the view plane; the
    predicted limb (:func:`geometry.sketch.predict_chain`) and its end point are drawn live;
    a stroke running on past the limb's tip continues into a child limb (whole-chain strokes);
-4. release lays the chain along the stroke (bone lengths kept, or the Stretch toggle) and pushes
-   one undo command; the skin follows through the rig stage's ``pose_changed`` handler (LBS);
+4. release lays the chain along the stroke and pushes one undo command; the skin follows through
+   the rig stage's ``pose_changed`` handler (LBS).  Bone lengths are kept, or with the Stretch
+   Limbs toggle the bones take the stroke's arc length (:attr:`geometry.rig.Pose.stretch`);
+   Reset Stretch gives them back their rest lengths;
 5. the limb's shadow on the ground appears; a stroke starting near it sets the depth
    (:func:`geometry.sketch.reconstruct_from_shadow`) and merges into the same undo command.
 
@@ -33,7 +35,7 @@ import numpy as np
 from PySide6.QtCore import QEvent, QObject, QPoint, Qt
 from PySide6.QtGui import QAction, QCursor, QKeyEvent, QUndoStack
 
-from app.commands.sketch_commands import SketchPoseCommand, new_stroke_id
+from app.commands.sketch_commands import ResetStretchCommand, SketchPoseCommand, new_stroke_id
 from app.document.document import Document
 from geometry.bones import pose_from_chain_positions
 from geometry.camera import AXES, CameraState
@@ -141,10 +143,33 @@ def chain_pose(
     *,
     stretch: bool = False,
 ) -> tuple[Pose, FloatArray]:
-    """The pose that lays ``chain`` along ``curve`` (and the chain's fitted joint positions)."""
+    """The pose that lays ``chain`` along ``curve`` (and the chain's fitted joint positions).
+
+    With ``stretch`` the joints are spread along the whole curve and the bones take the length
+    factors that put every joint there, so the limb's length becomes the curve's.
+    """
     pos = joint_positions(rig, pose)
     fitted = fit_chain_to_curve(pos[chain], curve, stretch=stretch)
-    return pose_from_chain_positions(rig, chain, fitted, base_pose=pose), fitted
+    new = pose_from_chain_positions(rig, chain, fitted, base_pose=pose, stretch=stretch)
+    return new, fitted
+
+
+def chain_length(rig: Rig, pose: Pose, chain: np.ndarray) -> float:
+    """Length of a joint chain (sum of its bones) in a pose."""
+    return polyline_length(joint_positions(rig, pose)[chain])
+
+
+def stretch_verb(rig: Rig, before: Pose, after: Pose, chain: np.ndarray) -> str | None:
+    """``"Stretched ... by 1.25x"``-style words for a chain's change of length, or None.
+
+    Returns a format string with one ``{}`` for the limb's name (None when the length changed
+    by less than half a percent).
+    """
+    old = chain_length(rig, before, chain)
+    ratio = chain_length(rig, after, chain) / old if old > 0 else 1.0
+    if abs(ratio - 1.0) < 5e-3:
+        return None
+    return f"{'Stretched' if ratio > 1 else 'Shortened'} {{}} by {ratio:.2f}x"
 
 
 def predict_limb(
@@ -252,6 +277,13 @@ class SketchController(QObject):
         self.act_stretch.setToolTip(
             "Sketch: spread the limb over the whole stroke instead of keeping it to its length"
         )
+        self.act_reset_stretch = QAction("&Reset Stretch", capture)
+        self.act_reset_stretch.setToolTip(
+            "Give the selected bone's limb (or, with none selected, every bone) its rest length"
+        )
+        self.act_reset_stretch.triggered.connect(lambda: self.reset_stretch())
+        #: the joint selected elsewhere (the Rig dock), whose limb Reset Stretch resets
+        self.selected_joint: Callable[[], int | None] = lambda: None
         self.last_message = ""
         #: after a view stroke, put the pointer on the limb's shadow (the paper's step to depth)
         self.cursor_to_shadow = True
@@ -534,9 +566,10 @@ class SketchController(QObject):
         self.undo_stack.push(cmd)
         self._set_shadow(_Shadow(stroke_id, chain, curve, drag.camera, new_pose, np.zeros((0, 2))))
         self._move_cursor_to_shadow()
+        verb = stretch_verb(rig, pose, new_pose, chain) if self.stretch else None
         self.status(
-            f"Posed {name} ({len(chain) - 1} bones). Draw along its shadow on the ground to set "
-            "its depth, or Ctrl+Z to undo."
+            f"{(verb or 'Posed {}').format(name)} ({len(chain) - 1} bones). Draw along its "
+            "shadow on the ground to set its depth, or Ctrl+Z to undo."
         )
 
     def _depth_curve(
@@ -574,11 +607,41 @@ class SketchController(QObject):
             self.document, new_pose, limb=rig.names[int(shadow.chain[0])],
             stroke_id=shadow.stroke_id, depth=True,
         )
+        before = shadow.pose
         self._shadow = None
         self.undo_stack.push(cmd)
         shadow.pose = new_pose
         self._set_shadow(shadow)
-        self.status(f"Set the depth of {rig.names[int(shadow.chain[0])]}.")
+        name = rig.names[int(shadow.chain[0])]
+        verb = stretch_verb(rig, before, new_pose, shadow.chain) if self.stretch else None
+        self.status(f"Set the depth of {name}" + (f"; {verb.format('it')}." if verb else "."))
+
+    def reset_stretch(self, joint: int | None = None) -> bool:
+        """Rest lengths for the limb holding ``joint`` (default: the selected one, else all).
+
+        One undo command; returns whether anything changed (the status bar says why not).
+        """
+        rig = self._rig()
+        if rig is None or self.document is None or self.undo_stack is None:
+            self.status("There is no rig to reset: bind the skin (Rig > Bind Skin) first.")
+            return False
+        if joint is None:
+            joint = self.selected_joint()
+        joints, limb = None, ""
+        if joint is not None and 0 <= joint < rig.n_joints:
+            for lb in self.limbs:
+                if joint in lb:
+                    # the bone into a limb's first joint belongs to its parent limb
+                    joints, limb = lb[1:], rig.names[int(lb[0])]
+                    break
+        try:
+            cmd = ResetStretchCommand(self.document, joints, limb=limb)
+        except DualPoseError as exc:
+            self.status(f"{str(exc)[0].upper()}{str(exc)[1:]}.")
+            return False
+        self.undo_stack.push(cmd)
+        self.status(f"{cmd.text()}: the bones have their rest lengths again (Ctrl+Z to undo).")
+        return True
 
     def _set_shadow(self, shadow: _Shadow) -> None:
         rig = self._rig()
