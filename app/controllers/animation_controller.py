@@ -46,7 +46,7 @@ from app.commands.key_commands import (
     next_key,
     previous_key,
 )
-from geometry.animation import pose_at, sample_keys
+from geometry.animation import pose_at, sample_key_poses
 from geometry.easing import EASING_NAMES
 from geometry.errors import DualPoseError
 from geometry.rig import Pose, forward_kinematics, skinning_matrices
@@ -489,9 +489,9 @@ class AnimationController(QObject):
         if any(p.rotations.shape[0] != s.rig.n_joints for p in poses):
             return None
         frames = np.arange(t.start, t.end + 1, dtype=np.float64)
-        q, tr = sample_keys([f for f, _ in s.keys], poses, [k.easing for _, k in s.keys], frames)
-        out = np.array([forward_kinematics(s.rig, Pose(q[i], tr[i]))[joint, :3, 3]
-                        for i in range(len(frames))])
+        sampled = sample_key_poses([f for f, _ in s.keys], poses, [k.easing for _, k in s.keys],
+                                   frames)
+        out = np.array([forward_kinematics(s.rig, p)[joint, :3, 3] for p in sampled])
         self._trail_key, self._trail = key, out
         return out
 
