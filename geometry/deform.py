@@ -51,6 +51,12 @@ from geometry.displacement import (
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
 from geometry.normals import NormalsOperator, normals_precompute
+from geometry.reference import (
+    ReferenceConstraint,
+    ReferenceData,
+    reference_precompute,
+    reference_solve,
+)
 from geometry.rig import Pose, Rig, skinning_matrices
 from geometry.smoothing import (
     NO_VERTEX,
@@ -330,6 +336,11 @@ class DeformData:
     fine_normals: NormalsOperator = field(repr=False)
     radius: RadiusConstraint | None = field(default=None, repr=False)
     carried: CarriedNormals | None = field(default=None, repr=False)
+    #: reference-curve constraints, applied after the smoothing (on the mesh that is smoothed)
+    references: tuple[ReferenceData, ...] = field(default=(), repr=False)
+    #: ``DUAL_RESOLUTION`` with a region: per fine vertex, how much of the rebuilt mesh (1) or
+    #: of the fine LBS (0) is shown, so that the skin outside the region is exactly LBS's
+    fine_region: FloatArray | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -362,6 +373,14 @@ def _region(region: FloatArray | None, fine: TriMesh) -> FloatArray | None:
     return r
 
 
+def _restrict_radius(rc: RadiusConstraint, active: IntArray) -> RadiusConstraint:
+    """The radius constraint of the smoothed (active) vertices only: a vertex the region
+    leaves alone must stay where skinning puts it."""
+    keep = np.isin(rc.vertices, active)
+    return RadiusConstraint(rc.vertices[keep], rc.bone_a[keep], rc.bone_b[keep],
+                            rc.radius[keep], rc.strength)
+
+
 def deform_precompute(
     fine: TriMesh,
     rig: Rig,
@@ -371,6 +390,7 @@ def deform_precompute(
     dmap: DisplacementMap | None = None,
     coarse_weights: sp.csr_array | None = None,
     region: FloatArray | None = None,
+    references: tuple[ReferenceConstraint, ...] | list[ReferenceConstraint] = (),
     skin_factory: SkinFactory | None = None,
     progress: ProgressFn | None = None,
 ) -> DeformData:
@@ -394,7 +414,14 @@ def deform_precompute(
     region : (n,) float64, optional
         Smoothing strength per fine vertex in ``[0, 1]`` (e.g. joints or a user selection with
         a fall-off from :func:`geometry.smoothing.region_falloff`); the coarse mesh takes the
-        strength of its nearest fine vertex.  Default: smooth everywhere.
+        strength of its nearest fine vertex.  Default: smooth everywhere.  Outside the region
+        the skin is LBS's (the radius constraint, too, acts on the region only; with
+        ``DUAL_RESOLUTION`` the fine mesh blends from the rebuilt mesh to the fine LBS by the
+        region's strength).
+    references : sequence of ReferenceConstraint
+        Reference-curve constraints (:mod:`geometry.reference`), held after the smoothing on
+        the smoothed mesh (the coarse mesh with ``DUAL_RESOLUTION``, the fine one with
+        ``TAUBIN_FULL``); the skinning-only methods ignore them.
     skin_factory : SkinFactory, optional
         Default: :func:`default_skin_factory` (:mod:`geometry.skinning`).
     progress : ProgressFn, optional
@@ -428,10 +455,15 @@ def deform_precompute(
     dm = None
     bound_to = fine.vertices
     radius = None
+    refs: tuple[ReferenceData, ...] = ()
+    fine_region = None
     if s.method == Method.TAUBIN_FULL:
         taubin = taubin_precompute(fine.faces, fine.n_vertices, weights=_region(region, fine))
         if s.keep_radius > 0:
             radius = radius_precompute(fine.vertices, rig.weights, rig, strength=s.keep_radius)
+            if region is not None:
+                radius = _restrict_radius(radius, taubin.active)
+        refs = tuple(reference_precompute(fine.vertices, fine.faces, rig, c) for c in references)
     elif s.method == Method.DUAL_RESOLUTION:
         if coarse is None:
             raise GeometryError("dual-resolution deformation needs a coarse mesh: simplify first")
@@ -453,6 +485,12 @@ def deform_precompute(
         base = taubin_solve(taubin, coarse.vertices, iterations=s.iterations, lam=s.lam, mu=s.mu)
         if s.keep_radius > 0:
             radius = radius_precompute(base, cw, rig, strength=s.keep_radius)
+            if region is not None:
+                radius = _restrict_radius(radius, taubin.active)
+        refs = tuple(reference_precompute(coarse.vertices, coarse.faces, rig, c)
+                     for c in references)
+        if region is not None:
+            fine_region = np.clip(_region(region, fine), 0.0, 1.0)  # type: ignore[arg-type]
         bound_to = base
         if dmap is None:
             dm = displacement_bind(fine.vertices, base, coarse.faces)
@@ -470,7 +508,8 @@ def deform_precompute(
     if progress is not None:
         progress(1.0, "deformation ready")
     return DeformData(
-        fine, rig, s, coarse, cw, dm, skin_fine, skin_coarse, taubin, inc, radius, carried
+        fine, rig, s, coarse, cw, dm, skin_fine, skin_coarse, taubin, inc, radius, carried,
+        refs, fine_region,
     )
 
 
@@ -506,14 +545,21 @@ def deform_solve(
                               lam=s.lam, mu=s.mu)
         if data.radius is not None:
             fine_v = radius_apply(data.radius, fine_v, mats, data.rig)
+        for ref in data.references:
+            fine_v = reference_solve(ref, fine_v, mats, data.rig)
     else:
         assert data.taubin is not None and data.skin_coarse is not None and data.dmap is not None
         coarse_v = taubin_solve(data.taubin, data.skin_coarse(mats), iterations=s.iterations,
                                 lam=s.lam, mu=s.mu)
         if data.radius is not None:
             coarse_v = radius_apply(data.radius, coarse_v, mats, data.rig)
+        for ref in data.references:
+            coarse_v = reference_solve(ref, coarse_v, mats, data.rig)
         coarse_n = data.dmap.normals(coarse_v)
         fine_v = displacement_rebuild(data.dmap, coarse_v, coarse_normals=coarse_n)
+        if data.fine_region is not None:
+            lbs = np.asarray(data.skin_fine(mats))
+            fine_v = lbs + data.fine_region[:, None] * (fine_v - lbs)
         if with_normals and data.carried is not None:
             fine_n = carried_normals(data.carried, coarse_v, coarse_n)
             return DeformResult(fine_v, fine_n, coarse_v)
