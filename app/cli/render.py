@@ -1,9 +1,10 @@
-"""``dualpose render PROJECT -o frames/``: the project's animation as a PNG sequence.
+"""``dualpose render PROJECT -o frames/`` (or ``-o walk.mp4``): the project's animation.
 
-Renders without a display (an off-screen VTK window: EGL or Mesa), one ``frame_NNNN.png`` per
-frame of the timeline's range (or ``--start``/``--end``), the key-poses interpolated as in the
-window (paper III-C) and the mesh skinned by linear blend skinning.  The camera is the project's
-saved view, or the window's default front view.
+Renders without a display (an off-screen VTK window: EGL or Mesa) every frame of the timeline's
+range (or ``--start``/``--end``), the key-poses interpolated as in the window (paper III-C) and
+the mesh skinned by linear blend skinning, into a folder of ``frame_NNNN.png`` or, when the output
+ends in a video suffix, one video file at the timeline's frame rate (:mod:`app.media`).  The camera
+is the project's saved view, or the window's default front view.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 
 from app.document.document import DocumentState
 from app.document.project_io import load_project
+from app.media import VIDEO_FORMATS, open_sink
 from geometry.animation import sample_keys
 from geometry.camera import AXES, guess_up_axis
 from geometry.errors import DualPoseError
@@ -35,8 +37,11 @@ ELEVATION_DEG, AZIMUTH_DEG = 12.0, 25.0
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("project", metavar="PROJECT", help="a .dualpose project")
-    parser.add_argument("-o", "--output", required=True, metavar="FOLDER",
-                        help="folder of the PNG frames (created if missing)")
+    parser.add_argument("-o", "--output", required=True, metavar="FOLDER_OR_VIDEO",
+                        help="folder of the PNG frames (created if missing), or a video file "
+                             f"({', '.join(VIDEO_FORMATS)})")
+    parser.add_argument("--fps", type=float,
+                        help="frame rate of a video (default: the timeline's)")
     parser.add_argument("--size", default="960x720", metavar="WxH", help="image size")
     parser.add_argument("--start", type=int, help="first frame (default: the timeline's)")
     parser.add_argument("--end", type=int, help="last frame (default: the timeline's)")
@@ -94,11 +99,6 @@ def run(args: argparse.Namespace) -> int:
     end = t.end if args.end is None else args.end
     if end < start:
         raise DualPoseError(f"the frame range {start}..{end} is empty")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise DualPoseError(f"cannot create the output folder {out}: {exc.strerror or exc}") \
-            from None
     t0 = time.perf_counter()
     mesh, rig = state.mesh, state.rig
     frames = np.arange(start, end + 1)
@@ -110,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
     poly = pv.PolyData.from_regular_faces(mesh.vertices.astype(np.float32), mesh.faces)
     poly.point_data["Normals"] = normals(mesh.vertices).astype(np.float32)
     poly.point_data.active_normals_name = "Normals"
+    digits = max(4, len(str(int(frames[-1]))))
+    sink = open_sink(out, fps=t.fps if args.fps is None else args.fps, digits=digits)
     plotter = pv.Plotter(off_screen=True, window_size=size)
     try:
         plotter.set_background((0.20, 0.21, 0.23), top=(0.47, 0.50, 0.55))
@@ -119,7 +121,6 @@ def run(args: argparse.Namespace) -> int:
         plotter.camera_position = list(state.view) if state.view is not None else list(
             default_view(mesh.vertices))
         plotter.reset_camera_clipping_range()
-        digits = max(4, len(str(int(frames[-1]))))
         for frame, pose in zip(frames, poses, strict=True):
             pts = mesh.vertices
             if lbs is not None and pose is not None:
@@ -129,11 +130,11 @@ def run(args: argparse.Namespace) -> int:
             poly.point_data["Normals"][:] = normals(pts)
             poly.GetPointData().GetNormals().Modified()
             plotter.render()
-            path = out / f"frame_{int(frame):0{digits}d}.png"
-            try:
-                plotter.screenshot(str(path))
-            except OSError as exc:
-                raise DualPoseError(f"cannot write {path}: {exc.strerror or exc}") from None
+            sink.write(int(frame), plotter.screenshot(return_img=True))
+        sink.close()
+    except BaseException:
+        sink.abort()
+        raise
     finally:
         plotter.close()
     print(f"{src.name}: {len(frames)} frames ({start}..{end}) at {size[0]}x{size[1]}, "

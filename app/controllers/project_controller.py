@@ -33,7 +33,6 @@ from PySide6.QtGui import (
     QDragEnterEvent,
     QDropEvent,
     QGuiApplication,
-    QImage,
     QKeySequence,
 )
 from PySide6.QtWidgets import QFileDialog, QInputDialog, QMenu, QMessageBox, QProgressDialog
@@ -42,6 +41,7 @@ from app import settings as st
 from app.commands.key_commands import ReplaceKeysCommand
 from app.document import project_io
 from app.document.document import KeyPose
+from app.media import VIDEO_FORMATS, FrameSink, is_video, open_sink
 from geometry.animation import Clip, keys_to_clip
 from geometry.bvh import BvhMotion, read_bvh, write_bvh
 from geometry.errors import DualPoseError
@@ -61,6 +61,7 @@ PROJECT_FILTER = f"DualPose projects (*{project_io.SUFFIX});;All files (*)"
 GLTF_FILTER = "glTF binary (*.glb);;glTF (*.gltf)"
 BVH_FILTER = "BVH motion (*.bvh);;All files (*)"
 RIGGED_FILTER = "Rigged glTF (*.glb *.gltf);;All files (*)"
+VIDEO_FILTER = "Videos (" + " ".join(f"*{x}" for x in VIDEO_FORMATS) + ")"
 #: imported motion is dense: straight in-betweens follow it (slow-in/out would stutter)
 IMPORTED_EASING = "LINEAR"
 
@@ -89,17 +90,17 @@ class RenderJob(QObject):
 
     finished = Signal(int)
 
-    def __init__(self, window: MainWindow, folder: Path, start: int, end: int) -> None:
+    def __init__(self, window: MainWindow, sink: FrameSink, start: int, end: int) -> None:
         super().__init__(window)
         self.window = window
-        self.folder = folder
+        self.sink = sink
         self.frames = list(range(start, end + 1))
         self.written: list[Path] = []
+        self.n_done = 0
         self.error: str | None = None
         self.done = False
         self.cancelled = False
         self._back_to = window.document.state.timeline.current
-        self._digits = max(4, len(str(end)))
         self.dialog = QProgressDialog(f"Rendering {len(self.frames)} frames…", "Cancel", 0,
                                       len(self.frames), window)
         self.dialog.setWindowTitle("Render Animation")
@@ -120,31 +121,40 @@ class RenderJob(QObject):
         self.cancelled = True
 
     def _step(self) -> None:
-        i = len(self.written)
+        i = self.n_done
         if self.cancelled or i >= len(self.frames):
             self._finish()
             return
         frame = self.frames[i]
         self.window.animation_controller.go_to(frame)
-        img = np.ascontiguousarray(self.window.viewport.screenshot())
-        h, w = img.shape[:2]
-        path = self.folder / f"frame_{frame:0{self._digits}d}.png"
-        if not QImage(img.data, w, h, 3 * w, QImage.Format.Format_RGB888).save(str(path), "PNG"):
-            self.error = f"cannot write {path}: check that the folder is writable"
+        try:
+            self.sink.write(frame, self.window.viewport.screenshot())
+        except DualPoseError as exc:
+            self.error = str(exc)
             self._finish()
             return
-        self.written.append(path)
-        self.dialog.setValue(len(self.written))
-        self.dialog.setLabelText(f"Frame {frame} ({len(self.written)} of {len(self.frames)})")
+        self.n_done += 1
+        self.dialog.setValue(self.n_done)
+        self.dialog.setLabelText(f"Frame {frame} ({self.n_done} of {len(self.frames)})")
         self._timer.start()
 
     def _finish(self) -> None:
         self.done = True
+        if self.error is None and not self.cancelled:
+            try:
+                self.written = self.sink.close()
+            except DualPoseError as exc:
+                self.error = str(exc)
+        if self.error is not None or self.cancelled:
+            # A cancelled video is not written at all (the old file stays); PNG frames
+            # already written stay, each a whole file.
+            self.sink.abort()
+            self.written = list(getattr(self.sink, "written", []))
         self.dialog.canceled.disconnect(self.cancel)  # closing the dialog emits canceled
         self.dialog.close()
         self.dialog.deleteLater()
         self.window.animation_controller.go_to(self._back_to)
-        self.finished.emit(len(self.written))
+        self.finished.emit(self.n_done)
 
 
 class ProjectController(QObject):
@@ -211,6 +221,9 @@ class ProjectController(QObject):
                                  "The animation clips of a rigged glTF with this rig")
         self.act_render = a("&Render Animation…", self.render_dialog, "Ctrl+F12",
                             "Every frame of the range as a PNG, from the current view")
+        self.act_render_video = a("Render &Video…", self.render_video_dialog, "Ctrl+Shift+F12",
+                                  "The frame range as a video file (MP4, WebM, MKV, MOV) at "
+                                  "the timeline's frame rate, from the current view")
 
     def _make_menu(self) -> None:
         menus = self.window.menuBar().actions()
@@ -227,7 +240,8 @@ class ProjectController(QObject):
         for act in (self.act_import_bvh, self.act_import_gltf):
             m_file.insertAction(anchor, act)
         m_file.insertSeparator(anchor)
-        for act in (self.act_export_gltf, self.act_export_bvh, self.act_render):
+        for act in (self.act_export_gltf, self.act_export_bvh, self.act_render,
+                    self.act_render_video):
             m_file.insertAction(anchor, act)
         m_file.insertSeparator(anchor)
         m_file.setToolTipsVisible(True)
@@ -240,6 +254,7 @@ class ProjectController(QObject):
         self.act_export_gltf.setEnabled(rig is not None and self.document.state.mesh is not None)
         self.act_export_bvh.setEnabled(rig is not None)
         self.act_render.setEnabled(self.document.state.mesh is not None)
+        self.act_render_video.setEnabled(self.document.state.mesh is not None)
 
     def status(self, message: str, ms: int = 5000) -> None:
         self.window.statusBar().showMessage(message, ms)
@@ -548,30 +563,43 @@ class ProjectController(QObject):
         if folder:
             self.render_animation(folder)
 
-    def render_animation(self, folder: str | Path, *, start: int | None = None,
+    def render_video_dialog(self) -> None:
+        path, _ = QFileDialog.getSaveFileName(self.window, "Render animation as video",
+                                              self._start_dir(), VIDEO_FILTER)
+        if path:
+            if not is_video(path):
+                path = str(Path(path).with_suffix(".mp4"))
+            self.render_animation(path)
+
+    def render_animation(self, output: str | Path, *, start: int | None = None,
                          end: int | None = None) -> RenderJob | None:
-        """Render the frame range from the current view into ``folder`` (in steps, with Cancel)."""
+        """Render the frame range from the current view into a folder of PNGs or, for a name
+        with a video suffix, a video at the timeline's rate (in steps, with Cancel)."""
         if self.render_job is not None and not self.render_job.done:
             self.status("Still rendering…")
             return None
         t = self.document.state.timeline
-        folder = Path(folder)
+        output = Path(output)
+        first, last = t.start if start is None else start, t.end if end is None else end
         try:
-            folder.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            self._error("Cannot render", f"cannot create the folder {folder}: "
-                        f"{exc.strerror or exc}")
+            sink = open_sink(output, fps=t.fps, digits=max(4, len(str(last))))
+        except DualPoseError as exc:
+            self._error("Cannot render", str(exc))
             return None
         self.window.timeline_dock.timeline.set_playing(False)
-        job = RenderJob(self.window, folder, t.start if start is None else start,
-                        t.end if end is None else end)
+        job = RenderJob(self.window, sink, first, last)
 
         def done(n: int) -> None:
             if job.error is not None:
                 self._error("Cannot render", job.error)
+            elif job.cancelled:
+                kept = ("nothing was written" if is_video(output)
+                        else f"{len(job.written)} frames are in {output}")
+                self.status(f"Render cancelled after {n} frames; {kept}", 8000)
+            elif is_video(output):
+                self.status(f"Rendered {n} frames into {output.name} at {t.fps:g} fps", 8000)
             else:
-                word = "cancelled after" if job.cancelled else "wrote"
-                self.status(f"Render {word} {n} frames into {folder}", 8000)
+                self.status(f"Render wrote {n} frames into {output}", 8000)
 
         job.finished.connect(done)
         self.render_job = job

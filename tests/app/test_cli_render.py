@@ -1,4 +1,4 @@
-"""``dualpose render``: a PNG per frame of a project's animation, off screen, clear errors."""
+"""``dualpose render``: PNG frames or a video of a project's animation, off screen, clear errors."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from app.cli import main
 from app.cli.render import frame_poses
 from app.document.project_io import save_project
 from geometry.animation import pose_at
+from tests.app.test_media import decode_video
 from tests.app.test_project_io import make_state
 
 
@@ -63,3 +64,25 @@ def test_render_errors_are_one_clear_line(tmp_path: Path, capsys: pytest.Capture
     assert "cannot create the output folder" in capsys.readouterr().err
     assert main(["render", str(proj), "-o", str(tmp_path / "f"), "--size", "big"]) == 2
     assert "--size must look like" in capsys.readouterr().err
+
+
+def test_render_to_a_video_file_that_ffmpeg_reads_back(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture) -> None:
+    proj = save_project(tmp_path / "tube.dualpose", make_state())
+    pngs = tmp_path / "frames"
+    assert main(["render", str(proj), "-o", str(pngs), "--size", "96x72", "--start", "10",
+                 "--end", "15"]) == 0
+    video = tmp_path / "tube.mp4"
+    assert main(["render", str(proj), "-o", str(video), "--size", "96x72", "--start", "10",
+                 "--end", "15", "--fps", "12"]) == 0
+    assert "6 frames (10..15)" in capsys.readouterr().out
+    meta, frames = decode_video(video)
+    frames = frames.astype(np.int64)
+    assert meta["size"] == (96, 72) and meta["fps"] == pytest.approx(12.0)
+    assert len(frames) == 6
+    # each video frame is the PNG of the same frame, up to the codec's loss
+    for frame, png in zip(frames, sorted(pngs.glob("*.png")), strict=True):
+        assert np.abs(frame - _image(png)).mean() < 4.0
+    # and the frames are not all the same picture
+    assert np.abs(frames[0] - frames[-1]).mean() > 1.0
+    assert not list(tmp_path.glob(".tube.*"))  # no temporary file left behind

@@ -352,3 +352,41 @@ def test_render_animation_writes_the_view_of_every_frame(make_window, human, qtb
     job.cancel()
     qtbot.waitUntil(lambda: job.done, timeout=10000)
     assert len(list((tmp_path / "cut").glob("*.png"))) < 12 and job.cancelled
+
+
+def test_render_video_is_the_view_of_every_frame_and_cancel_keeps_the_old_file(
+        make_window, human, qtbot, tmp_path) -> None:
+    from tests.app.test_media import decode_video
+
+    w = make_window()
+    _with_keys(w, human, qtbot)
+    w.document.apply(timeline=type(w.document.state.timeline)(1, 12, 12.0, 1, True))
+    pc = w.project_controller
+    assert pc.act_render_video.isEnabled()
+    video = tmp_path / "arm.mp4"
+    job = pc.render_animation(video, start=3, end=10)
+    assert job is not None
+    qtbot.waitUntil(lambda: job.done, timeout=30000)
+    assert job.error is None and job.written == [video]
+    meta, frames = decode_video(video)
+    vp = w.viewport.screenshot()
+    assert meta["fps"] == pytest.approx(12.0)  # the timeline's rate
+    assert frames.shape[0] == 8
+    assert frames.shape[1:3] == (vp.shape[0] + vp.shape[0] % 2, vp.shape[1] + vp.shape[1] % 2)
+    # the last video frame is the view at frame 10, up to the codec's loss
+    w.animation_controller.go_to(10)
+    view = w.viewport.screenshot().astype(np.int64)
+    got = frames[-1][: view.shape[0], : view.shape[1]].astype(np.int64)
+    assert np.abs(got - view).mean() < 4.0
+    assert np.abs(frames[0].astype(np.int64) - frames[-1]).mean() > 0.2  # the arm moved
+    assert "Rendered 8 frames into arm.mp4" in w.statusBar().currentMessage()
+    # A cancelled render leaves the previous video as it was, and no temporary file.
+    before = video.read_bytes()
+    job = pc.render_animation(video, start=1, end=12)
+    job.cancel()
+    qtbot.waitUntil(lambda: job.done, timeout=10000)
+    assert job.cancelled and video.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["arm.mp4"]
+    assert "nothing was written" in w.statusBar().currentMessage()
+    # An output folder that cannot exist is a message, not a crash.
+    assert pc.render_animation(tmp_path / "missing" / "x.mp4") is None
