@@ -55,6 +55,22 @@ class Timeline:
 
 
 @dataclass(frozen=True)
+class ReferenceCurve:
+    """A reference curve drawn beside a limb: the radius it sets along the limb (paper IV-B).
+
+    ``limb`` are the limb's joint indices (start to tip), ``params``/``radii`` the radius
+    profile (arc-length fraction along the limb, radius); ``points`` the drawn curve in the rest
+    pose, each point moving with the joint ``anchors`` names (for display).
+    """
+
+    limb: tuple[int, ...]
+    params: tuple[float, ...]
+    radii: tuple[float, ...]
+    points: tuple[tuple[float, float, float], ...] = ()
+    anchors: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
 class SmoothingSettings:
     """Settings of the deformation pipeline (paper IV-B, IV-D)."""
 
@@ -63,6 +79,10 @@ class SmoothingSettings:
     lam: float = 0.5
     mu: float = -0.526
     coarse_fraction: float = 0.04
+    region: str = "EVERYWHERE"  # EVERYWHERE | JOINTS | SELECTION
+    falloff: int = 3  # edge rings of the region's smooth border
+    selection: tuple[int, ...] = ()  # sorted vertex indices of the user's selection
+    references: tuple[ReferenceCurve, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ import scipy.sparse as sp
 from app.document.document import (
     DocumentState,
     KeyPose,
+    ReferenceCurve,
     SmoothingSettings,
     Timeline,
 )
@@ -44,7 +45,8 @@ from geometry.skeleton import Skeleton
 logger = logging.getLogger(__name__)
 
 FORMAT = "dualpose-project"
-VERSION = 1
+#: 2: the smoothing region (mode, fall-off, selected vertices) and reference curves
+VERSION = 2
 SUFFIX = ".dualpose"
 MANIFEST = "manifest.json"
 #: The fields of DocumentState this version stores (a test checks none is forgotten).
@@ -174,7 +176,7 @@ def _encode(state: DocumentState, zf: zipfile.ZipFile, extra: dict[str, Any]) ->
     else:
         m["keys"] = None
     m["timeline"] = asdict(state.timeline)
-    m["smoothing"] = asdict(state.smoothing)
+    m["smoothing"] = _smoothing_record(w, state.smoothing)
     m["view"] = None if state.view is None else [[float(x) for x in v] for v in state.view]
     m["arrays"] = w.arrays
     try:
@@ -183,6 +185,20 @@ def _encode(state: DocumentState, zf: zipfile.ZipFile, extra: dict[str, Any]) ->
         raise ProjectError("cannot save: the scene holds NaN or infinite numbers (in the "
                            "skeleton, pose or settings); fix or remove them first") from None
     zf.writestr(MANIFEST, text)
+
+
+def _smoothing_record(w: _Writer, sm: SmoothingSettings) -> dict[str, Any]:
+    """The scalar settings as they are; the selection as an array, the reference curves as lists
+    (a few dozen numbers each)."""
+    d = asdict(sm)
+    d.pop("references")
+    d["selection"] = w.array("smoothing_selection", np.asarray(sm.selection, dtype=np.int64))
+    d["references"] = [
+        {"limb": list(c.limb), "params": list(c.params), "radii": list(c.radii),
+         "points": [list(p) for p in c.points], "anchors": list(c.anchors)}
+        for c in sm.references
+    ]
+    return d
 
 
 def save_project(path: str | Path, state: DocumentState, *, _extra: dict | None = None) -> Path:
@@ -468,7 +484,7 @@ def _decode(r: _Reader, m: dict) -> DocumentState:
     timeline = _settings(r, m.get("timeline", {}), Timeline, "timeline")
     if timeline.end < timeline.start or timeline.fps <= 0:
         raise r.fail("the timeline range or fps is invalid")
-    smoothing = _settings(r, m.get("smoothing", {}), SmoothingSettings, "smoothing")
+    smoothing = _smoothing(r, m.get("smoothing", {}), n_vertices, rig)
     view = None
     if m.get("view") is not None:
         vw = m["view"]
@@ -479,6 +495,48 @@ def _decode(r: _Reader, m: dict) -> DocumentState:
         source_path=None if src is None else Path(src), mesh=mesh, report=report,
         repairs=repairs, skeleton=skeleton, rig=rig, pose=pose, keys=keys, timeline=timeline,
         smoothing=smoothing, view=view)
+
+
+def _smoothing(r: _Reader, d: Any, n_vertices: int | None, rig: Rig | None) -> SmoothingSettings:
+    """The smoothing settings; a version-1 file has no region (Everywhere) and no curves."""
+    from dataclasses import replace
+
+    d = dict(_obj(r, d, "smoothing"))
+    sel_ref = d.pop("selection", None)
+    refs_raw = d.pop("references", [])
+    sm = _settings(r, d, SmoothingSettings, "smoothing")
+    if sm.region not in ("EVERYWHERE", "JOINTS", "SELECTION"):
+        raise r.fail(f"unknown smoothing region {sm.region!r}")
+    if sm.falloff < 0:
+        raise r.fail("'smoothing.falloff' must be >= 0")
+    selection: tuple[int, ...] = ()
+    if sel_ref is not None:
+        sel = r.array(sel_ref, "smoothing selection", "i", 1)
+        if sel.size and (sel.min() < 0 or (n_vertices is not None and sel.max() >= n_vertices)):
+            raise r.fail("the smoothing selection refers to vertices that do not exist")
+        selection = tuple(int(i) for i in np.unique(sel))
+    if not isinstance(refs_raw, list):
+        raise r.fail("'smoothing.references' must be a list")
+    refs = []
+    for c in refs_raw:
+        c = _obj(r, c, "smoothing.references[]")
+        try:
+            limb = tuple(int(_number(r, j, "reference limb", integer=True)) for j in c["limb"])
+            params = tuple(float(_number(r, x, "reference params")) for x in c["params"])
+            radii = tuple(float(_number(r, x, "reference radii")) for x in c["radii"])
+            points = tuple(tuple(float(x) for x in _vec3(r, p, "reference points"))
+                           for p in c.get("points", []))
+            anchors = tuple(int(_number(r, j, "reference anchors", integer=True))
+                            for j in c.get("anchors", []))
+        except (KeyError, TypeError):
+            raise r.fail("a reference curve needs limb, params and radii lists") from None
+        nj = rig.n_joints if rig is not None else 0
+        if (len(limb) < 2 or len(params) < 2 or len(params) != len(radii)
+                or any(not 0 <= j < nj for j in limb + anchors)
+                or (anchors and len(anchors) != len(points))):
+            raise r.fail("a reference curve does not fit the rig")
+        refs.append(ReferenceCurve(limb, params, radii, points, anchors))
+    return replace(sm, selection=selection, references=tuple(refs))
 
 
 def _vec3(r: _Reader, v: Any, what: str) -> np.ndarray:
