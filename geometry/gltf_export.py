@@ -3,9 +3,9 @@
 The rig maps one-to-one onto a glTF skin: one node per joint with the rest transform relative to
 its parent (``D_parent^-1 D_j``) as TRS, inverse bind matrices ``D_j^-1``, and per vertex the four
 largest weights (``JOINTS_0`` / ``WEIGHTS_0``).  Each :class:`geometry.animation.Clip` becomes one
-animation with a rotation channel per joint (rest rotation times the pose rotation) and a
-translation channel per root, so any glTF viewer plays what :func:`geometry.rig.forward_kinematics`
-computes.
+animation with a rotation channel per joint (rest rotation times the pose rotation), a
+translation channel per root and per stretched joint (``stretch`` times the rest translation), so
+any glTF viewer plays what :func:`geometry.rig.forward_kinematics` computes.
 
 References
 ----------
@@ -237,6 +237,16 @@ def gltf_document(
             anim.channels.append(pygltflib.AnimationChannel(
                 sampler=len(anim.samplers) - 1,
                 target=pygltflib.AnimationChannelTarget(node=r, path="translation")))
+        # A stretched bone (Pose.stretch) scales its joint's rest offset from the parent: a
+        # translation channel for each joint stretched in any sample, the rest TRS otherwise.
+        for j in np.flatnonzero((rig.parents >= 0) & np.any(clip.stretches != 1.0, axis=0)):
+            tr = (clip.stretches[:, j, None] * t_rest[j][None]).astype(np.float32)
+            a_tr = buf.add(tr, "VEC3", _FLOAT)
+            anim.samplers.append(pygltflib.AnimationSampler(input=a_t, output=a_tr,
+                                                            interpolation="LINEAR"))
+            anim.channels.append(pygltflib.AnimationChannel(
+                sampler=len(anim.samplers) - 1,
+                target=pygltflib.AnimationChannelTarget(node=int(j), path="translation")))
         gltf.animations.append(anim)
     blob = buf.blob()
     gltf.buffers.append(pygltflib.Buffer(byteLength=len(blob)))
@@ -292,7 +302,8 @@ def export_gltf(
     rig : Rig
         With weights ``(n_vertices, J)``; the four largest per vertex are kept, renormalized.
     clips : sequence of Clip
-        Each becomes one animation (per-joint rotation channels, root translation channels).
+        Each becomes one animation (per-joint rotation channels, translation channels of the
+        roots and of the stretched joints).
     binary : bool, optional
         GLB container (default: when the suffix is ``.glb``).
     separate_buffer : bool
