@@ -4,6 +4,9 @@ A BVH file holds a joint tree with fixed offsets and, per frame, each joint's ch
 angles in the listed order, and positions for the root).  Its rest pose has every joint's axes
 parallel to the world's, so it maps onto a :class:`geometry.rig.Rig` with identity rest rotations
 and a :class:`geometry.animation.Clip` whose local rotations are the BVH rotations themselves.
+Position channels of a non-root joint replace its OFFSET; they carry a stretched bone
+(:attr:`geometry.rig.Pose.stretch`): written as ``stretch * OFFSET``, read back as the length
+ratio against the OFFSET.
 
 References
 ----------
@@ -25,7 +28,7 @@ from scipy.spatial.transform import Rotation
 
 from geometry.animation import Clip
 from geometry.errors import DualPoseError
-from geometry.rig import Rig, forward_kinematics, frames_from_positions
+from geometry.rig import STRETCH_RANGE, Rig, forward_kinematics, frames_from_positions
 from geometry.types import FloatArray
 
 logger = logging.getLogger(__name__)
@@ -65,8 +68,10 @@ def read_bvh(path: str | Path) -> BvhMotion:
     """Read a BVH file.
 
     Channels may come in any order and any subset per joint (rotations become a quaternion in the
-    listed intrinsic order; root positions become the pose translation; positions of non-root
-    joints are ignored with a warning).  CRLF, LF and mixed line endings are accepted.
+    listed intrinsic order; root positions become the pose translation; positions of a non-root
+    joint become its bone's length factor, the length of the position over the OFFSET's, with a
+    warning when they do not point along the OFFSET).  CRLF, LF and mixed line endings are
+    accepted.
 
     Parameters
     ----------
@@ -239,8 +244,10 @@ def read_bvh(path: str | Path) -> BvhMotion:
 
     quats = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (n_frames, len(names), 1))
     translation = np.zeros((n_frames, 3))
+    stretches = np.ones((n_frames, len(names)))
     col = 0
-    ignored = []
+    ignored: list[str] = []
+    sideways: list[str] = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # gimbal-lock notes are irrelevant here
         for j, chans in enumerate(channels):
@@ -251,21 +258,43 @@ def read_bvh(path: str | Path) -> BvhMotion:
                 order = "".join(_ROT[c] for c in chans if c in _ROT)
                 quats[:, j] = Rotation.from_euler(order, data[:, rot_cols], degrees=True).as_quat()
             pos_cols = [(i, _POS[c]) for i, c in zip(idx, chans) if c in _POS]
-            if pos_cols and par[j] < 0:
-                local = np.tile(offs[j], (n_frames, 1))
-                for i, axis in pos_cols:
-                    local[:, axis] = data[:, i]
-                # Position channels replace the root's OFFSET (as Blender reads them).
+            if not pos_cols:
+                continue
+            local = np.tile(offs[j], (n_frames, 1))
+            for i, axis in pos_cols:
+                local[:, axis] = data[:, i]
+            # Position channels replace the joint's OFFSET (as Blender reads them).
+            if par[j] < 0:
                 translation = local - offs[j]
-            elif pos_cols:
+                continue
+            rest_len = float(np.linalg.norm(offs[j]))
+            if rest_len <= 1e-12:
                 ignored.append(names[j])
+                continue
+            length = np.linalg.norm(local, axis=1)
+            factor = length / rest_len
+            # The file's numbers are rounded: a factor this near one is the rest length.
+            factor[np.abs(factor - 1.0) < 1e-5] = 1.0
+            along = np.einsum("ij,j->i", local, offs[j]) / np.maximum(length * rest_len, 1e-300)
+            if np.any(along < 1.0 - 1e-6):
+                sideways.append(names[j])
+            stretches[:, j] = np.clip(factor, *STRETCH_RANGE)
     if ignored:
-        logger.warning("%s: position channels of non-root joints ignored: %s", name, ignored)
+        logger.warning("%s: position channels of joints at their parent (zero OFFSET) ignored: "
+                       "%s", name, ignored)
+    if sideways:
+        logger.warning("%s: position channels of %s do not point along the OFFSET; only their "
+                       "length is kept (as the bone's stretch)", name, sideways)
+    if np.any(stretches != 1.0) and np.any(
+            (stretches == STRETCH_RANGE[0]) | (stretches == STRETCH_RANGE[1])):
+        logger.warning("%s: bone stretches beyond [%g, %g] were limited to it", name,
+                       *STRETCH_RANGE)
     fps = 1.0 / frame_time
     # Files store the frame time rounded (0.008333 for 120 fps): snap to the whole rate meant.
     if abs(fps - round(fps)) < 1e-3 * fps:
         fps = float(round(fps))
-    clip = Clip(path.stem, fps, np.arange(n_frames) / fps, quats, translation, rig.names)
+    clip = Clip(path.stem, fps, np.arange(n_frames) / fps, quats, translation, rig.names,
+                stretches)
     es = np.full((len(names), 3), np.nan)
     for j, v in end_sites.items():
         es[j] = v
@@ -304,6 +333,9 @@ def bvh_text(
         :, None, None])
     euler = np.empty((clip.n_frames, n, 3))
     root_pos = np.empty((clip.n_frames, n, 3))
+    # A stretched joint (any sample) gets position channels: its OFFSET scaled by the factor.
+    stretched = has_parent & np.any(clip.stretches != 1.0, axis=0)
+    joint_pos = clip.stretches[:, :, None] * offsets[None]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         for t in range(clip.n_frames):
@@ -331,6 +363,9 @@ def bvh_text(
         if rig.parents[j] < 0:
             out.append(f"{ind}\tCHANNELS 6 Xposition Yposition Zposition {rot_names}")
             column_of.append((j, "pos"))
+        elif stretched[j]:
+            out.append(f"{ind}\tCHANNELS 6 Xposition Yposition Zposition {rot_names}")
+            column_of.append((j, "offset"))
         else:
             out.append(f"{ind}\tCHANNELS 3 {rot_names}")
         column_of.append((j, "rot"))
@@ -355,7 +390,12 @@ def bvh_text(
     for t in range(clip.n_frames):
         vals: list[float] = []
         for j, kind in column_of:
-            vals.extend(root_pos[t, j] if kind == "pos" else euler[t, j])
+            if kind == "pos":
+                vals.extend(root_pos[t, j])
+            elif kind == "offset":
+                vals.extend(joint_pos[t, j])
+            else:
+                vals.extend(euler[t, j])
         out.append(" ".join(_fmt(v) for v in vals))
     return "\n".join(out) + "\n"
 
@@ -372,7 +412,9 @@ def write_bvh(
 
     The BVH rest pose is the rig's rest pose with world-aligned axes; each frame's rotations are
     the joints' world rotation deltas from the rest pose made local to the parent, so the written
-    file moves every joint exactly as :func:`geometry.rig.forward_kinematics` does.
+    file moves every joint exactly as :func:`geometry.rig.forward_kinematics` does.  A joint
+    whose bone is stretched in any frame also gets position channels (``stretch * OFFSET``);
+    an unstretched clip has position channels on the roots only.
 
     Parameters
     ----------

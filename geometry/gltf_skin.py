@@ -5,7 +5,9 @@ rest frames ``D_j`` are the inverse of the inverse bind matrices, and the weight
 ``JOINTS_0``/``WEIGHTS_0`` of every primitive, merged in the vertex order of
 :func:`geometry.gltf_io.read_gltf_mesh`.  Animations are evaluated through the whole node tree
 (TRS channels, ``LINEAR``/``STEP``/``CUBICSPLINE``), sampled at a fixed rate and turned into
-per-joint local rotations in the rest axes plus a root translation (the :class:`Pose` model).
+per-joint local rotations in the rest axes plus a root translation (the :class:`Pose` model); a
+joint translated along its rest offset from its parent in every sample becomes a stretched bone
+(:attr:`geometry.rig.Pose.stretch`, the length ratio against the rest offset).
 
 References
 ----------
@@ -31,7 +33,7 @@ from geometry.animation import Clip, slerp
 from geometry.errors import MeshReadError
 from geometry.gltf_io import read_accessor, read_gltf_mesh
 from geometry.mesh import TriMesh
-from geometry.rig import Rig, local_rest_transforms
+from geometry.rig import STRETCH_RANGE, Rig, local_rest_transforms
 from geometry.types import FloatArray, IntArray
 
 logger = logging.getLogger(__name__)
@@ -413,8 +415,10 @@ def read_gltf_animations(path: str | Path, rig: Rig, *, fps: float | None = None
     -------
     list of Clip
         One per glTF animation, samples from its first to its last key time (times start at 0).
-        Translations of non-root joints and scales are not part of the pose model and are
-        dropped (logged).
+        A non-root joint that stays on the line of its rest offset from its parent in every
+        sample takes the length ratio as its stretch; other translations of non-root joints
+        (beyond a moved hips joint, see :func:`_moved_joint_offset`) and scales are not part of
+        the pose model and are dropped (logged).
 
     Raises
     ------
@@ -480,10 +484,19 @@ def read_gltf_animations(path: str | Path, rig: Rig, *, fps: float | None = None
             world[i] = local if p < 0 else world[p] @ local
         target = world[joint_nodes]  # (J, T, 4, 4): M_j must equal the node's world transform
         rot = np.zeros((count, rig.n_joints, 4))
+        stretches = np.ones((count, rig.n_joints))
         ours = np.zeros_like(target)
         for j in range(rig.n_joints):
             p = rig.parents[j]
-            base = rig.rest_frames[j] if p < 0 else ours[p] @ lrest[j]
+            if p < 0:
+                base = rig.rest_frames[j]
+            else:
+                local = np.broadcast_to(lrest[j], target[j].shape).copy()
+                factor = _stretch_factor(ours[p], target[j], lrest[j][:3, 3])
+                if factor is not None:
+                    stretches[:, j] = factor
+                    local[:, :3, 3] *= factor[:, None]
+                base = ours[p] @ local
             rel = np.linalg.solve(np.broadcast_to(base, target[j].shape), target[j])
             r = Rotation.from_matrix(_orthonormal(rel[:, :3, :3]))
             rot[:, j] = r.as_quat()
@@ -499,9 +512,32 @@ def read_gltf_animations(path: str | Path, rig: Rig, *, fps: float | None = None
         flip = np.sum(rot[1:] * rot[:-1], axis=2) < 0
         sign = np.cumprod(np.where(flip, -1.0, 1.0), axis=0)
         rot[1:] *= sign[..., None]
-        clips.append(Clip(name, rate, at - t0, rot, translation, rig.names))
+        clips.append(Clip(name, rate, at - t0, rot, translation, rig.names, stretches))
         logger.debug("%s: clip %r, %d samples at %g fps", path.name, name, count, rate)
     return clips
+
+
+def _stretch_factor(parent: FloatArray, child: FloatArray, rest_offset: FloatArray
+                    ) -> FloatArray | None:
+    """``(T,)`` length factors of a joint's offset from its parent, or None (not a stretch).
+
+    A stretch keeps the joint on the line of its rest offset in the parent's axes; a joint that
+    leaves that line in any sample (a hips joint moved about) is a translation, not a stretch.
+    """
+    rest_len = float(np.linalg.norm(rest_offset))
+    if rest_len <= 1e-12:
+        return None
+    # The child's position in the parent's (animated) frame.
+    hom = np.linalg.solve(parent, child[:, :, 3:4])[:, :3, 0]
+    length = np.linalg.norm(hom, axis=1)
+    factor = length / rest_len
+    if np.all(np.abs(factor - 1.0) < 1e-5):
+        return None
+    along = (hom @ rest_offset) / np.maximum(length * rest_len, 1e-300)
+    if np.any(along < 1.0 - 1e-6):
+        return None
+    factor[np.abs(factor - 1.0) < 1e-6] = 1.0  # float32 files: rest length within rounding
+    return np.clip(factor, *STRETCH_RANGE)
 
 
 def _moved_joint_offset(rig: Rig, target: FloatArray, ours: FloatArray, file: str,

@@ -159,14 +159,17 @@ def test_unwritable_path_is_a_clear_error(tmp_path: Path) -> None:
         write_bvh(tmp_path / "missing" / "x.bvh", m.rig, m.clip)
 
 
-def test_positions_of_inner_joints_are_ignored_with_a_warning(
+def test_sideways_positions_of_inner_joints_keep_only_their_length_with_a_warning(
         tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     text = SMALL.replace("CHANNELS 1 Xrotation", "CHANNELS 4 Xposition Yposition Zposition "
                          "Xrotation").replace("0 0 0 0 0 0\n", "0 0 0 0 0 0 9 9 9\n").replace(
                          "40 50 60\n", "40 50 7 7 7 60\n")
     with caplog.at_level("WARNING", logger="geometry.bvh"):
         m = read_bvh(_write(tmp_path, text))
-    assert "leg" in caplog.text and "ignored" in caplog.text
+    assert "leg" in caplog.text and "only their length is kept" in caplog.text
+    # positions (0, 9, 9) and (7, 7, 7) against the OFFSET (2, -1, 0): the ratio of lengths
+    np.testing.assert_allclose(m.clip.stretches[:, 2], np.sqrt([162.0, 147.0]) / np.sqrt(5.0))
+    np.testing.assert_array_equal(m.clip.stretches[:, :2], 1.0)
     assert (Rotation.from_quat(m.clip.rotations[1, 2]) * Rotation.from_euler(
         "X", [60], degrees=True).inv()).magnitude() < 1e-12
     np.testing.assert_allclose(m.rig.positions[2], [3, 1, 3])
