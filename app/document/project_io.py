@@ -22,6 +22,7 @@ import os
 import sys
 import tempfile
 import zipfile
+import zlib
 from dataclasses import asdict, fields
 from pathlib import Path
 from typing import Any
@@ -46,7 +47,8 @@ logger = logging.getLogger(__name__)
 
 FORMAT = "dualpose-project"
 #: 2: the smoothing region (mode, fall-off, selected vertices) and reference curves
-VERSION = 2
+#: 3: bone length factors (Pose.stretch) of the pose and the key-poses
+VERSION = 3
 SUFFIX = ".dualpose"
 MANIFEST = "manifest.json"
 #: The fields of DocumentState this version stores (a test checks none is forgotten).
@@ -163,7 +165,8 @@ def _encode(state: DocumentState, zf: zipfile.ZipFile, extra: dict[str, Any]) ->
         m["rig"] = None
     m["pose"] = None if state.pose is None else {
         "rotations": w.array("pose_rotations", state.pose.rotations),
-        "translation": [float(x) for x in state.pose.translation]}
+        "translation": [float(x) for x in state.pose.translation],
+        "stretch": w.array("pose_stretch", state.pose.stretch)}
     if state.keys:
         m["keys"] = {
             "frames": [int(f) for f, _ in state.keys],
@@ -172,6 +175,8 @@ def _encode(state: DocumentState, zf: zipfile.ZipFile, extra: dict[str, Any]) ->
                                                             for _, k in state.keys])),
             "translations": w.array("key_translations", np.stack([k.pose.translation
                                                                   for _, k in state.keys])),
+            "stretches": w.array("key_stretches", np.stack([k.pose.stretch
+                                                            for _, k in state.keys])),
         }
     else:
         m["keys"] = None
@@ -288,7 +293,7 @@ class _Reader:
             a = np.load(io.BytesIO(raw), allow_pickle=False)
         except KeyError:
             raise self.fail(f"{what}: the array file is missing") from None
-        except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
             raise self.fail(f"{what}: the array cannot be read ({exc})") from None
         if a.dtype.kind != dtype or a.ndim != ndim:
             raise self.fail(f"{what}: expected a {ndim}-d {_KIND[dtype]} array, got "
@@ -339,13 +344,14 @@ def _settings(r: _Reader, d: Any, cls: type, what: str):
     return cls(**kwargs)
 
 
-def _exact_pose(q: np.ndarray, t: np.ndarray) -> Pose:
+def _exact_pose(q: np.ndarray, t: np.ndarray, stretch: np.ndarray | None = None) -> Pose:
     """A Pose holding exactly the saved quaternions.
 
     Pose normalizes its input, which can move an already unit quaternion by an ulp; a saved
     pose came out of a Pose, so its numbers are kept bit for bit (load(save(x)) == x).
+    ``stretch`` None (files before version 3): rest bone lengths.
     """
-    pose = Pose(q, t)
+    pose = Pose(q, t, stretch)
     if np.allclose(pose.rotations, q, rtol=0, atol=1e-15):
         exact = np.array(q, dtype=np.float64)
         exact.flags.writeable = False
@@ -457,7 +463,13 @@ def _decode(r: _Reader, m: dict) -> DocumentState:
         pd = _obj(r, m["pose"], "pose")
         q = r.array(pd.get("rotations"), "pose rotations", "f", 2, (joints_of("a pose"), 4))
         _quats(r, q, "pose")
-        pose = _exact_pose(q, _vec3(r, pd.get("translation"), "pose.translation"))
+        ps = None
+        if pd.get("stretch") is not None:  # version 3 on; before, bones kept their lengths
+            ps = r.array(pd["stretch"], "pose stretch", "f", 1, (q.shape[0],))
+        try:
+            pose = _exact_pose(q, _vec3(r, pd.get("translation"), "pose.translation"), ps)
+        except DualPoseError as exc:
+            raise r.fail(f"pose: {exc}") from None
 
     keys: tuple[tuple[int, KeyPose], ...] = ()
     if m.get("keys") is not None:
@@ -478,8 +490,14 @@ def _decode(r: _Reader, m: dict) -> DocumentState:
         kq = r.array(kd.get("rotations"), "key rotations", "f", 3, (nk, nj, 4))
         kt = r.array(kd.get("translations"), "key translations", "f", 2, (nk, 3))
         _quats(r, kq, "key-poses")
-        keys = tuple((f, KeyPose(_exact_pose(kq[i], kt[i]), e))
-                     for i, (f, e) in enumerate(zip(frames_k, easings)))
+        ks = None
+        if kd.get("stretches") is not None:  # version 3 on
+            ks = r.array(kd["stretches"], "key stretches", "f", 2, (nk, nj))
+        try:
+            keys = tuple((f, KeyPose(_exact_pose(kq[i], kt[i], None if ks is None else ks[i]), e))
+                         for i, (f, e) in enumerate(zip(frames_k, easings)))
+        except DualPoseError as exc:
+            raise r.fail(f"key-poses: {exc}") from None
 
     timeline = _settings(r, m.get("timeline", {}), Timeline, "timeline")
     if timeline.end < timeline.start or timeline.fps <= 0:
@@ -580,7 +598,8 @@ def _manifest(zf: zipfile.ZipFile, name: str) -> dict[str, Any]:
         m = json.loads(zf.read(MANIFEST).decode("utf-8"))
     except KeyError:
         raise ProjectError(f"{name} is not a DualPose project (no {MANIFEST})") from None
-    except (ValueError, UnicodeDecodeError, zipfile.BadZipFile, OSError, EOFError) as exc:
+    except (ValueError, UnicodeDecodeError, zipfile.BadZipFile, OSError, EOFError,
+            zlib.error) as exc:
         raise ProjectError(f"{name} is damaged: its manifest cannot be read ({exc})") from None
     if not isinstance(m, dict) or m.get("format") != FORMAT:
         raise ProjectError(f"{name} is not a DualPose project (format is not {FORMAT!r})")
@@ -618,7 +637,7 @@ def load_project(path: str | Path) -> DocumentState:
             state = _decode(r, m)
         except ProjectError:
             raise
-        except (zipfile.BadZipFile, EOFError, OSError) as exc:
+        except (zipfile.BadZipFile, EOFError, OSError, zlib.error) as exc:
             raise ProjectError(f"{path.name} is truncated or damaged ({exc})") from None
         except (TypeError, ValueError, KeyError, AttributeError) as exc:
             raise r.fail(f"unexpected content ({type(exc).__name__}: {exc})") from None
@@ -641,7 +660,8 @@ def states_equal(a: DocumentState, b: DocumentState) -> bool:
                     and (wx is None or (wx.shape == wy.shape and (wx != wy).nnz == 0)))
         if isinstance(x, Pose):
             return (np.array_equal(x.rotations, y.rotations)
-                    and np.array_equal(x.translation, y.translation))
+                    and np.array_equal(x.translation, y.translation)
+                    and np.array_equal(x.stretch, y.stretch))
         if isinstance(x, Skeleton):
             return (np.array_equal(x.nodes, y.nodes) and np.array_equal(x.kinds, y.kinds)
                     and x.root == y.root and len(x.linkages) == len(y.linkages)
