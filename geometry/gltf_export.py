@@ -7,6 +7,17 @@ animation with a rotation channel per joint (rest rotation times the pose rotati
 translation channel per root and per stretched joint (``stretch`` times the rest translation), so
 any glTF viewer plays what :func:`geometry.rig.forward_kinematics` computes.
 
+Optionally the first clip carries *corrective shapes* (``morph_frames``): at chosen samples the
+exact result of the deformation pipeline (Taubin or dual-resolution smoothing, which no engine
+runs) is stored as a morph target, the offset ``d`` in the bind pose that skinning turns into
+the missing correction: per vertex ``sum_j w_j M_j D_j^-1 (v + d) = e``, so
+``d = A^-1 (e - LBS(v))`` with ``A = sum_j w_j R_j`` the blended rotation, computed with the very
+four float32 weights the file carries.  A weights channel switches each shape on at its sample
+and blends neighbours linearly between them, so an engine shows the exact result at those
+samples and a blend of the two nearest corrections in between.  A shape is stored as a sparse
+accessor (only the vertices that move by more than 1e-5 of the bounding-box diagonal) when
+smoothing is limited to a region such as the joints, densely when most vertices move.
+
 References
 ----------
 Chen, Wu, Lin, Su (2009), section IV: v' = sum_i w_i M_i D_i^-1 v (linear blend skinning).
@@ -32,7 +43,7 @@ from scipy.spatial.transform import Rotation
 from geometry.animation import Clip
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
-from geometry.rig import Rig, local_rest_transforms
+from geometry.rig import Rig, local_rest_transforms, skinning_matrices
 from geometry.types import FloatArray
 
 logger = logging.getLogger(__name__)
@@ -156,8 +167,93 @@ def _quat_mul(a: FloatArray, b: FloatArray) -> FloatArray:
     return (Rotation.from_quat(a) * Rotation.from_quat(b)).as_quat()
 
 
+#: a corrective shape ignores vertex offsets below this fraction of the bounding-box diagonal
+MORPH_TOLERANCE = 1e-5
+
+
+def corrective_offsets(
+    vertices: FloatArray,
+    joints: np.ndarray,
+    values: FloatArray,
+    matrices: FloatArray,
+    target: FloatArray,
+) -> FloatArray:
+    """Bind-pose offsets that linear blend skinning turns into ``target``.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        Rest (bind) positions.
+    joints, values : (n, k) int, (n, k) float64
+        The influences a file carries (:func:`top_influences`).
+    matrices : (J, 4, 4) float64
+        Skinning matrices ``M_j D_j^-1`` of the pose.
+    target : (n, 3) float64
+        The deformed positions to reproduce.
+
+    Returns
+    -------
+    (n, 3) float64
+        ``d`` with ``sum_j w_j M_j D_j^-1 (v + d) = target``; zero where the blended rotation is
+        singular (opposite rotations cancelling out), which skinning cannot correct.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), sections IV and IV-C (keeping the smoothing's correction under
+    plain skinning).
+    """
+    blend = np.einsum("nk,nkab->nab", values, matrices[joints])
+    a, t = blend[:, :3, :3], blend[:, :3, 3]
+    lbs = np.einsum("nab,nb->na", a, vertices) + t
+    residual = np.asarray(target, dtype=np.float64) - lbs
+    det = np.linalg.det(a)
+    ok = np.abs(det) > 1e-6
+    out = np.zeros_like(residual)
+    out[ok] = np.linalg.solve(a[ok], residual[ok][:, :, None])[:, :, 0]
+    if not np.all(ok):
+        logger.warning("corrective shapes: %d vertices have a singular skin blend; left "
+                       "uncorrected", int((~ok).sum()))
+    return out
+
+
+def _target_accessor(buf: _Buffer, offsets: FloatArray, tol: float) -> int:
+    """A morph-target POSITION accessor: sparse, holding only the vertices that move (glTF
+    3.6.2.3), unless most of them move (a sparse entry costs an index more than a dense one)."""
+    gltf = buf.gltf
+    d = offsets.astype(np.float32)
+    moving = np.flatnonzero(np.abs(d).max(axis=1) > tol)
+    if moving.size > 0.75 * d.shape[0]:
+        return buf.add(d, "VEC3", _FLOAT, bounds=True)
+    if moving.size == 0:
+        moving = np.array([0])  # a sparse accessor needs one entry; it stores a zero
+    idx_acc = buf.add(moving.astype(np.uint32), "SCALAR", _UINT)
+    val_acc = buf.add(d[moving], "VEC3", _FLOAT)
+    # The two helper accessors only served to lay out buffer views; the sparse accessor
+    # references those views directly.
+    idx_view = gltf.accessors[idx_acc].bufferView
+    val_view = gltf.accessors[val_acc].bufferView
+    del gltf.accessors[val_acc]
+    del gltf.accessors[idx_acc]
+    dense = np.zeros_like(d)
+    dense[moving] = d[moving]
+    gltf.accessors.append(pygltflib.Accessor(
+        bufferView=None, byteOffset=None, componentType=_FLOAT, count=int(d.shape[0]),
+        type="VEC3",
+        min=[float(x) for x in dense.min(axis=0)], max=[float(x) for x in dense.max(axis=0)],
+        sparse=pygltflib.Sparse(
+            count=int(moving.size),
+            indices=pygltflib.AccessorSparseIndices(bufferView=idx_view, byteOffset=0,
+                                                    componentType=_UINT),
+            values=pygltflib.AccessorSparseValues(bufferView=val_view, byteOffset=0))))
+    return len(gltf.accessors) - 1
+
+
 def gltf_document(
-    mesh: TriMesh, rig: Rig, clips: Sequence[Clip] = ()
+    mesh: TriMesh,
+    rig: Rig,
+    clips: Sequence[Clip] = (),
+    *,
+    morph_frames: Sequence[tuple[int, FloatArray]] = (),
 ) -> tuple[pygltflib.GLTF2, bytes]:
     """The glTF document and its binary buffer (see :func:`export_gltf`)."""
     n, nj = mesh.n_vertices, rig.n_joints
@@ -171,6 +267,16 @@ def gltf_document(
     for c in clips:
         if c.n_joints != nj:
             raise ExportError(f"clip {c.name!r} has {c.n_joints} joints, the rig {nj}")
+    morph_frames = sorted(((int(i), np.asarray(e, dtype=np.float64)) for i, e in morph_frames),
+                          key=lambda item: item[0])
+    if morph_frames:
+        if not clips or clips[0].n_frames == 0:
+            raise ExportError("corrective shapes need an animation: key a pose first (I)")
+        idx = [i for i, _ in morph_frames]
+        if len(set(idx)) != len(idx) or idx[0] < 0 or idx[-1] >= clips[0].n_frames:
+            raise ExportError("corrective shapes must be at distinct samples of the animation")
+        if any(e.shape != (n, 3) or not np.all(np.isfinite(e)) for _, e in morph_frames):
+            raise ExportError(f"a corrective shape needs {n} finite vertex positions")
     gltf = pygltflib.GLTF2(asset=pygltflib.Asset(version="2.0", generator="DualPose"))
     buf = _Buffer(gltf)
     pos = mesh.vertices.astype(np.float32)
@@ -200,10 +306,23 @@ def gltf_document(
         gltf.nodes.append(node)
     mesh_node = nj
     gltf.nodes.append(pygltflib.Node(name=mesh.name or "mesh", mesh=0, skin=0))
-    gltf.meshes.append(pygltflib.Mesh(name=mesh.name or "mesh", primitives=[pygltflib.Primitive(
-        attributes=pygltflib.Attributes(POSITION=a_pos, NORMAL=a_nrm, JOINTS_0=a_jnt,
-                                        WEIGHTS_0=a_wgt),
-        indices=a_idx, mode=4)]))
+    targets = []
+    if morph_frames:
+        w32 = _float32_weights(values).astype(np.float64)
+        diag = float(np.linalg.norm(mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)))
+        for i, exact in morph_frames:
+            mats = skinning_matrices(rig, clips[0].pose(i))
+            d = corrective_offsets(mesh.vertices, joints, w32, mats, exact)
+            targets.append({"POSITION": _target_accessor(buf, d, MORPH_TOLERANCE * diag)})
+    gltf.meshes.append(pygltflib.Mesh(
+        name=mesh.name or "mesh",
+        primitives=[pygltflib.Primitive(
+            attributes=pygltflib.Attributes(POSITION=a_pos, NORMAL=a_nrm, JOINTS_0=a_jnt,
+                                            WEIGHTS_0=a_wgt),
+            indices=a_idx, mode=4, targets=targets or None)],
+        weights=[0.0] * len(targets) or None,
+        extras={"targetNames": [f"corrective_{i}" for i, _ in morph_frames]} if targets
+        else {}))
     roots = [int(r) for r in rig.roots]
     gltf.skins.append(pygltflib.Skin(name="skeleton", joints=list(range(nj)),
                                      inverseBindMatrices=a_ibm,
@@ -211,7 +330,7 @@ def gltf_document(
     gltf.scenes.append(pygltflib.Scene(name="Scene", nodes=[mesh_node, *roots]))
     gltf.scene = 0
 
-    for clip in clips:
+    for c, clip in enumerate(clips):
         if clip.n_frames == 0:
             continue
         times = clip.times - clip.times[0]
@@ -247,6 +366,18 @@ def gltf_document(
             anim.channels.append(pygltflib.AnimationChannel(
                 sampler=len(anim.samplers) - 1,
                 target=pygltflib.AnimationChannelTarget(node=int(j), path="translation")))
+        if c == 0 and targets:
+            # One-hot weights at each shape's sample; LINEAR blends neighbours in between
+            # and glTF holds the first/last values outside.
+            k = len(targets)
+            a_mt = buf.add(times[[i for i, _ in morph_frames]].astype(np.float32), "SCALAR",
+                           _FLOAT, bounds=True)
+            a_mw = buf.add(np.eye(k, dtype=np.float32).reshape(-1), "SCALAR", _FLOAT)
+            anim.samplers.append(pygltflib.AnimationSampler(input=a_mt, output=a_mw,
+                                                            interpolation="LINEAR"))
+            anim.channels.append(pygltflib.AnimationChannel(
+                sampler=len(anim.samplers) - 1,
+                target=pygltflib.AnimationChannelTarget(node=mesh_node, path="weights")))
         gltf.animations.append(anim)
     blob = buf.blob()
     gltf.buffers.append(pygltflib.Buffer(byteLength=len(blob)))
@@ -290,6 +421,7 @@ def export_gltf(
     *,
     binary: bool | None = None,
     separate_buffer: bool = False,
+    morph_frames: Sequence[tuple[int, FloatArray]] = (),
 ) -> Path:
     """Write a skinned character with its animations as glTF 2.0.
 
@@ -309,6 +441,9 @@ def export_gltf(
     separate_buffer : bool
         For ``.gltf``: write the buffer beside it as ``<stem>.bin`` instead of embedding it as
         base64.
+    morph_frames : sequence of (int, (n, 3) float64)
+        Corrective shapes: ``(sample index of clips[0], exact deformed positions)`` pairs (see
+        the module notes), e.g. the dual-resolution result at each key-pose.
 
     Returns
     -------
@@ -330,7 +465,7 @@ def export_gltf(
         binary = path.suffix.lower() == ".glb"
     if not path.parent.is_dir():
         raise ExportError(f"cannot write {path}: the folder {path.parent} does not exist")
-    gltf, blob = gltf_document(mesh, rig, clips)
+    gltf, blob = gltf_document(mesh, rig, clips, morph_frames=morph_frames)
     if binary:
         doc = json.loads(gltf.to_json())
         _atomic_write(path, _glb_bytes(doc, blob))

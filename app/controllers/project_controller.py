@@ -44,10 +44,12 @@ from app.document.document import KeyPose
 from app.media import VIDEO_FORMATS, FrameSink, is_video, open_sink
 from geometry.animation import Clip, keys_to_clip
 from geometry.bvh import BvhMotion, read_bvh, write_bvh
+from geometry.deform import deform_solve
 from geometry.errors import DualPoseError
 from geometry.gltf_export import export_gltf
 from geometry.gltf_skin import read_gltf_animations
 from geometry.retarget import auto_correspondence, prepare_retarget, retarget_keys
+from geometry.types import FloatArray
 from widgets.mapping_dialog import MappingDialog
 
 if TYPE_CHECKING:
@@ -213,6 +215,10 @@ class ProjectController(QObject):
         self.act_save_as = a("Save Project &As…", self.save_as, "Ctrl+Shift+S")
         self.act_export_gltf = a("&Export glTF…", self.export_gltf_dialog, "Ctrl+E",
                                  "The skinned character and its animation as glTF 2.0")
+        self.act_export_corrected = a(
+            "Export glTF with &Corrective Shapes…", self.export_corrected_dialog, "Ctrl+Shift+E",
+            "glTF whose key-poses show the Deformation dock's smoothed result exactly in any "
+            "engine: a morph target per key, switched on by the animation")
         self.act_export_bvh = a("Export &BVH…", self.export_bvh_dialog, None,
                                 "The skeleton's animation as BVH motion")
         self.act_import_bvh = a("Import BVH &Motion…", self.import_bvh_dialog, None,
@@ -240,8 +246,8 @@ class ProjectController(QObject):
         for act in (self.act_import_bvh, self.act_import_gltf):
             m_file.insertAction(anchor, act)
         m_file.insertSeparator(anchor)
-        for act in (self.act_export_gltf, self.act_export_bvh, self.act_render,
-                    self.act_render_video):
+        for act in (self.act_export_gltf, self.act_export_corrected, self.act_export_bvh,
+                    self.act_render, self.act_render_video):
             m_file.insertAction(anchor, act)
         m_file.insertSeparator(anchor)
         m_file.setToolTipsVisible(True)
@@ -252,6 +258,7 @@ class ProjectController(QObject):
         self.act_import_bvh.setEnabled(rig is not None)
         self.act_import_gltf.setEnabled(rig is not None)
         self.act_export_gltf.setEnabled(rig is not None and self.document.state.mesh is not None)
+        self.act_export_corrected.setEnabled(rig is not None and bool(self.document.state.keys))
         self.act_export_bvh.setEnabled(rig is not None)
         self.act_render.setEnabled(self.document.state.mesh is not None)
         self.act_render_video.setEnabled(self.document.state.mesh is not None)
@@ -519,24 +526,56 @@ class ProjectController(QObject):
         if path:
             self.export_gltf(path)
 
-    def export_gltf(self, path: str | Path) -> bool:
+    def export_gltf(self, path: str | Path, *, corrective: bool = False) -> bool:
+        """Write the character and its animation; with ``corrective``, a morph target per
+        key-pose in the timeline's range carries the chosen smoothing's exact result."""
         s = self.document.state
+        title = "Cannot export glTF"
         if s.mesh is None or s.rig is None:
-            self._error("Cannot export glTF", "there is no rigged character: open a mesh and "
+            self._error(title, "there is no rigged character: open a mesh and "
                         "bind its skin first (Rig menu)")
             return False
+        clip = self.animation_clip()
+        morphs: list[tuple[int, FloatArray]] = []
+        if corrective:
+            dc = self.window.deform_controller
+            if s.smoothing.method == "LBS":
+                self._error(title, "corrective shapes hold a smoothed result: choose a "
+                            "smoothing method in the Deformation dock first")
+                return False
+            if clip is None:
+                self._error(title, "corrective shapes are made at key-poses: key a pose "
+                            "first (I)")
+                return False
+            if not dc.ready or dc.prepared is None:
+                self._error(title, "the deformation is still being prepared: export again "
+                            "when the Deformation dock says it is ready")
+                return False
+            t = s.timeline
+            frames = [f for f in s.key_frames() if t.start <= f <= t.end]
+            for f in frames:
+                i = f - t.start
+                morphs.append((i, deform_solve(dc.prepared.data, clip.pose(i),
+                                               with_normals=False).vertices))
         QGuiApplication.setOverrideCursor(Qt.CursorShape.WaitCursor)
         try:
-            clip = self.animation_clip()
-            out = export_gltf(path, s.mesh, s.rig, [] if clip is None else [clip])
+            out = export_gltf(path, s.mesh, s.rig, [] if clip is None else [clip],
+                              morph_frames=morphs)
         except DualPoseError as exc:
-            self._error("Cannot export glTF", str(exc))
+            self._error(title, str(exc))
             return False
         finally:
             QGuiApplication.restoreOverrideCursor()
-        self.status(f"Exported {out.name}" + ("" if clip is None else
-                                              f" ({clip.n_frames} frames)"))
+        extra = "" if clip is None else f" ({clip.n_frames} frames"
+        if clip is not None:
+            extra += f", {len(morphs)} corrective shapes)" if corrective else ")"
+        self.status(f"Exported {out.name}{extra}")
         return True
+
+    def export_corrected_dialog(self) -> None:
+        path = self._save_name("Export glTF with corrective shapes", ".glb", GLTF_FILTER)
+        if path:
+            self.export_gltf(path, corrective=True)
 
     def export_bvh_dialog(self) -> None:
         path = self._save_name("Export BVH", ".bvh", BVH_FILTER)

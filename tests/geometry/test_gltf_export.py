@@ -219,3 +219,111 @@ def test_bad_output_is_a_clear_error(tmp_path: Path) -> None:
         export_gltf(tmp_path / "y.glb", mesh, rig, [Clip("bad", 24, [0.0], two_joints,
                                                          np.zeros((1, 3)))])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken.glb"]
+
+
+def _view_bytes(g: pygltflib.GLTF2, view: int) -> bytes:
+    bv = g.bufferViews[view]
+    blob = g.binary_blob()
+    return blob[(bv.byteOffset or 0):(bv.byteOffset or 0) + bv.byteLength]
+
+
+def _shape(g: pygltflib.GLTF2, index: int, path: Path) -> np.ndarray:
+    """A VEC3 morph target, dense or sparse (decoded by hand: zeros, then the listed values)."""
+    acc = g.accessors[index]
+    if acc.sparse is None:
+        return read_accessor(g, index, path).astype(float)
+    assert acc.bufferView is None
+    sp_ = acc.sparse
+    idx = np.frombuffer(_view_bytes(g, sp_.indices.bufferView), np.uint32)[: sp_.count]
+    val = np.frombuffer(_view_bytes(g, sp_.values.bufferView), np.float32)[: 3 * sp_.count]
+    out = np.zeros((acc.count, 3))
+    out[idx] = val.reshape(-1, 3)
+    return out
+
+
+@pytest.mark.parametrize("where", ["everywhere", "front half"])
+def test_corrective_shapes_give_the_exact_smoothed_result_in_any_reader(
+        fox, tmp_path: Path, where: str) -> None:
+    from geometry.deform import DeformSettings, Method, deform_precompute, deform_solve
+
+    mesh, rig, clips = fox
+    walk = next(c for c in clips if c.name == "Walk")
+    region = None
+    if where == "front half":  # smoothing limited to a region: the rest is plain skinning
+        z = mesh.vertices[:, 2]
+        region = (z > np.median(z)).astype(float)
+    data = deform_precompute(mesh, rig, settings=DeformSettings(method=Method.TAUBIN_FULL),
+                             region=region)
+    baked = [0, walk.n_frames // 3, walk.n_frames - 1]
+    exact = {i: deform_solve(data, walk.pose(i), with_normals=False).vertices for i in baked}
+    out = tmp_path / "fox_corrected.glb"
+    export_gltf(out, mesh, rig, [walk], morph_frames=list(exact.items()))
+    report = validate(out, tmp_path)
+    assert report["issues"]["numErrors"] == 0, report["issues"]["messages"][:5]
+    assert report["issues"]["numWarnings"] == 0, report["issues"]["messages"][:5]
+    # Our reader still reads the character and its clip (the shapes are extra).
+    mesh2, rig2 = read_gltf_rig(out)
+    assert mesh2.n_vertices == mesh.n_vertices and rig2.names == rig.names
+    assert [c.name for c in read_gltf_animations(out, rig2)] == ["Walk"]
+
+    # Evaluate the file with pygltflib and the glTF formulas: morph, then skin.
+    g = pygltflib.GLTF2().load(str(out))
+    prim = g.meshes[0].primitives[0]
+    assert len(prim.targets) == 3 and g.meshes[0].weights == [0.0, 0.0, 0.0]
+    shapes = np.stack([_shape(g, t["POSITION"], out) for t in prim.targets])
+    sparse = [g.accessors[t["POSITION"]].sparse for t in prim.targets]
+    if region is None:
+        assert all(s is None for s in sparse)  # every vertex moves: dense shapes
+    else:  # only the smoothed half (and its seam) is stored
+        assert all(s is not None and 0 < s.count < 0.75 * mesh.n_vertices for s in sparse)
+    pos = read_accessor(g, prim.attributes.POSITION, out).astype(float)
+    ji = read_accessor(g, prim.attributes.JOINTS_0, out).astype(int)
+    wv = read_accessor(g, prim.attributes.WEIGHTS_0, out).astype(float)
+    skin = g.skins[0]
+    ibm = read_accessor(g, skin.inverseBindMatrices, out).reshape(-1, 4, 4).transpose(0, 2, 1)
+    anim = g.animations[0]
+    weights_ch = [c for c in anim.channels if c.target.path == "weights"]
+    assert len(weights_ch) == 1 and weights_ch[0].target.node == rig.n_joints
+    w_sampler = anim.samplers[weights_ch[0].sampler]
+    w_times = read_accessor(g, w_sampler.input, out)[:, 0]
+    w_vals = read_accessor(g, w_sampler.output, out).reshape(len(w_times), -1)
+    np.testing.assert_allclose(w_times, (walk.times - walk.times[0])[baked], atol=1e-6)
+
+    def file_frame(k: int, morph: np.ndarray) -> np.ndarray:
+        trs = {j: [np.array(g.nodes[j].translation), np.array(g.nodes[j].rotation)]
+               for j in range(rig.n_joints)}
+        for ch in anim.channels:
+            if ch.target.path in ("translation", "rotation"):
+                vals = read_accessor(g, anim.samplers[ch.sampler].output, out).astype(float)
+                trs[ch.target.node][0 if ch.target.path == "translation" else 1] = vals[k]
+        world = {}
+        for j in range(rig.n_joints):
+            m = np.eye(4)
+            m[:3, :3] = Rotation.from_quat(trs[j][1]).as_matrix()
+            if g.nodes[j].scale is not None:
+                m[:3, :3] *= np.array(g.nodes[j].scale)[None, :]
+            m[:3, 3] = trs[j][0]
+            world[j] = m if rig.parents[j] < 0 else world[int(rig.parents[j])] @ m
+        skin_m = np.stack([world[j] @ ibm[j] for j in range(rig.n_joints)])
+        dense = np.zeros((mesh.n_vertices, rig.n_joints))
+        np.add.at(dense, (np.repeat(np.arange(mesh.n_vertices), 4), ji.ravel()), wv.ravel())
+        return lbs(pos + np.tensordot(morph, shapes, axes=1), dense, skin_m)
+
+    diag = mesh.bbox_diagonal
+    for s, k in enumerate(baked):
+        got = file_frame(k, w_vals[s])
+        assert np.abs(got - exact[k]).max() < 1e-4 * diag  # float32 file, exact result
+        plain = file_frame(k, np.zeros(3))
+        assert np.abs(plain - exact[k]).max() > 1e-3 * diag  # the shape is what corrects it
+
+
+def test_corrective_shapes_need_samples_of_the_clip(tmp_path: Path) -> None:
+    mesh, rig, clip = _tiny_character()
+    good = mesh.vertices + 0.01
+    with pytest.raises(ExportError, match="distinct samples"):
+        export_gltf(tmp_path / "a.glb", mesh, rig, [clip], morph_frames=[(9, good)])
+    with pytest.raises(ExportError, match="need an animation"):
+        export_gltf(tmp_path / "a.glb", mesh, rig, [], morph_frames=[(0, good)])
+    with pytest.raises(ExportError, match="finite vertex positions"):
+        export_gltf(tmp_path / "a.glb", mesh, rig, [clip], morph_frames=[(0, good[:3])])
+    assert not (tmp_path / "a.glb").exists()

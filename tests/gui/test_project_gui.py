@@ -390,3 +390,48 @@ def test_render_video_is_the_view_of_every_frame_and_cancel_keeps_the_old_file(
     assert "nothing was written" in w.statusBar().currentMessage()
     # An output folder that cannot exist is a message, not a crash.
     assert pc.render_animation(tmp_path / "missing" / "x.mp4") is None
+
+
+def test_export_with_corrective_shapes_bakes_the_smoothed_keys(make_window, human, qtbot,
+                                                               tmp_path) -> None:
+    import pygltflib
+
+    from geometry.deform import deform_solve
+    from geometry.gltf_export import top_influences
+    from geometry.gltf_io import read_accessor
+    from geometry.rig import skinning_matrices
+    from tests.gui.test_deform_gui import choose
+
+    w = make_window()
+    _with_keys(w, human, qtbot)
+    pc, dc = w.project_controller, w.deform_controller
+    errors: list[str] = []
+    w.error_shown.connect(errors.append)
+    out = tmp_path / "smooth.glb"
+    # With plain LBS there is nothing to bake: a message, no file.
+    assert not pc.export_gltf(out, corrective=True)
+    assert "choose a smoothing method" in errors[-1] and not out.exists()
+    choose(w, qtbot, "TAUBIN_FULL")
+    assert pc.act_export_corrected.isEnabled()
+    assert pc.export_gltf(out, corrective=True)
+    assert "2 corrective shapes" in w.statusBar().currentMessage()
+    s = w.document.state
+    g = pygltflib.GLTF2().load(str(out))
+    prim = g.meshes[0].primitives[0]
+    assert len(prim.targets) == 2  # one per key (frames 1 and 12)
+    weights_ch = [c for c in g.animations[0].channels if c.target.path == "weights"]
+    times = read_accessor(g, g.animations[0].samplers[weights_ch[0].sampler].input, out)[:, 0]
+    np.testing.assert_allclose(times, [0.0, 11 / s.timeline.fps], atol=1e-6)
+    # At the bent key, skinning (with the file's four weights) of rest + shape is what the
+    # window shows for that key with full-resolution Taubin.
+    shape = read_accessor(g, prim.targets[1]["POSITION"], out).astype(float)
+    pose = s.keys[1][1].pose
+    exact = deform_solve(dc.prepared.data, pose, with_normals=False).vertices
+    joints, values = top_influences(s.rig.weights)
+    mats = skinning_matrices(s.rig, pose)
+    blend = np.einsum("nk,nkab->nab", values, mats[joints])
+    moved = np.einsum("nab,nb->na", blend[:, :3, :3], s.mesh.vertices + shape) + blend[:, :3, 3]
+    diag = s.mesh.bbox_diagonal
+    assert np.abs(moved - exact).max() < 1e-4 * diag
+    plain = np.einsum("nab,nb->na", blend[:, :3, :3], s.mesh.vertices) + blend[:, :3, 3]
+    assert np.abs(plain - exact).max() > 1e-3 * diag  # the shape carries a real correction
