@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from geometry.camera import CameraState
 from geometry.errors import GeometryError
 from geometry.rig import Rig
 from geometry.sketch import limb_chains
@@ -325,3 +326,56 @@ def reference_solve(data: ReferenceData, vertices: FloatArray, matrices: FloatAr
     m = np.asarray(matrices, dtype=np.float64)[limb]
     posed = np.einsum("jab,jb->ja", m[:, :3, :3], rest) + m[:, :3, 3]
     return constrained_solve(data.system, vertices, posed, data.constraint.profile)
+
+
+def lift_to_limbs(
+    pixels: FloatArray, camera: CameraState, polylines: list[FloatArray]
+) -> FloatArray:
+    """A curve drawn on the screen, lifted to 3D at the depth of the limb nearest each point.
+
+    The curve is drawn on the view plane beside a limb; each of its pixels is put on the plane
+    parallel to the view plane through the point of the limbs' skeleton curves nearest it on
+    the screen, so that its 3D distance to the limb is its distance on the view plane.
+
+    Parameters
+    ----------
+    pixels : (q, 2) float64
+        Widget pixels of the drawn curve.
+    camera : CameraState
+    polylines : list of (k, 3) float64
+        The limbs' skeleton curves in the displayed pose.
+
+    Returns
+    -------
+    (q, 3) float64
+        NaN rows where no limb is in front of the camera.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section IV-B (a reference curve drawn beside the limb).
+    """
+    px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+    _, _, forward = camera.frame()
+    eye = np.asarray(camera.position, dtype=np.float64)
+    best = np.full(px.shape[0], np.inf)
+    depth = np.full(px.shape[0], np.nan)
+    for line in polylines:
+        pts = np.asarray(line, dtype=np.float64).reshape(-1, 3)
+        scr = camera.project(pts)
+        dep = (pts - eye) @ forward
+        for s in range(pts.shape[0] - 1):
+            a, b = scr[s], scr[s + 1]
+            if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+                continue
+            ab = b - a
+            den = float(ab @ ab)
+            t = np.zeros(px.shape[0]) if den == 0 else np.clip((px - a) @ ab / den, 0.0, 1.0)
+            d = np.linalg.norm(px - (a + t[:, None] * ab), axis=1)
+            better = d < best
+            best[better] = d[better]
+            depth[better] = dep[s] + t[better] * (dep[s + 1] - dep[s])
+    origins, dirs = camera.rays(px)
+    along = (origins - eye) @ forward
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = (depth - along) / (dirs @ forward)
+    return origins + dirs * t[:, None]

@@ -1,4 +1,5 @@
-"""The Deformation dock (method, Taubin λ/μ, iterations, coarse size) and the coarse wireframe.
+"""The Deformation dock (method, Taubin λ/μ, iterations, smoothing region, coarse size, the
+region and reference-curve tools) and the coarse wireframe.
 
 :class:`DeformPanel` only shows values and emits intents; a controller turns them into undo
 commands and calls :meth:`DeformPanel.set_settings` when the document changes.
@@ -44,6 +45,13 @@ METHOD_LABELS: tuple[tuple[str, str], ...] = (
     ("DUAL_RESOLUTION", "Dual-resolution (paper)"),
 )
 MAX_ITERATIONS = 50
+#: (document name, label) of each smoothing region
+REGION_LABELS: tuple[tuple[str, str], ...] = (
+    ("EVERYWHERE", "Everywhere"),
+    ("JOINTS", "Joints"),
+    ("SELECTION", "Selection"),
+)
+MAX_FALLOFF = 20
 WIREFRAME_COLOR = "#1f5fbf"
 
 _gestures = itertools.count(1)
@@ -60,11 +68,19 @@ class DeformPanel(QDockWidget):
         single edit).
     show_coarse_toggled(bool)
     refit_requested()
+    region_tool_toggled(bool)
+        The Select Region tool (lasso or brush over the mesh) on or off.
+    reference_tool_toggled(bool)
+        The Reference Curve tool (sketch mode) on or off.
+    clear_references_requested()
     """
 
     setting_edited = Signal(str, object, int)
     show_coarse_toggled = Signal(bool)
     refit_requested = Signal()
+    region_tool_toggled = Signal(bool)
+    reference_tool_toggled = Signal(bool)
+    clear_references_requested = Signal()
 
     def __init__(self, parent: QWidget | None = None) -> None:
         super().__init__("Deformation", parent)
@@ -111,6 +127,43 @@ class DeformPanel(QDockWidget):
                                "at least 2000 faces so that every limb survives)")
         form.addRow("Coarse size", self.coarse)
 
+        self.region = QComboBox(body)
+        for name, label in REGION_LABELS:
+            self.region.addItem(label, name)
+        self.region.setToolTip("Where the smoothing acts: the whole skin, around the joints, or "
+                               "the vertices you select (Select Region)")
+        form.addRow("Smooth", self.region)
+        self.falloff = QSpinBox(body)
+        self.falloff.setRange(0, MAX_FALLOFF)
+        self.falloff.setSuffix(" rings")
+        self.falloff.setKeyboardTracking(False)
+        self.falloff.setToolTip("Width of the region's smooth border, in edge rings")
+        form.addRow("Fall-off", self.falloff)
+        self.select_tool = QPushButton("Select Region", body)
+        self.select_tool.setCheckable(True)
+        self.select_tool.setToolTip("Drag a lasso (or brush) over the mesh: replaces the "
+                                    "selection; Shift adds, Ctrl removes")
+        self.select_shape = QComboBox(body)
+        self.select_shape.addItem("Lasso", "lasso")
+        self.select_shape.addItem("Brush", "brush")
+        row = QHBoxLayout()
+        row.addWidget(self.select_tool, 1)
+        row.addWidget(self.select_shape)
+        form.addRow("", row)
+        self.reference_tool = QPushButton("Reference Curve", body)
+        self.reference_tool.setCheckable(True)
+        self.reference_tool.setToolTip("Sketch mode: draw a curve beside a limb; the smoothed "
+                                       "limb keeps that silhouette (paper IV-B)")
+        self.clear_references = QPushButton("Clear", body)
+        self.clear_references.setToolTip("Clear Reference Curves")
+        row = QHBoxLayout()
+        row.addWidget(self.reference_tool, 1)
+        row.addWidget(self.clear_references)
+        form.addRow("", row)
+        self.region_label = QLabel(body)
+        self.region_label.setWordWrap(True)
+        form.addRow("", self.region_label)
+
         self.show_coarse = QCheckBox("Show coarse mesh", body)
         self.show_coarse.setToolTip("The coarse mesh as a wireframe over the fine one")
         self.refit = QPushButton("Refit Skin to Key-Poses", body)
@@ -144,6 +197,15 @@ class DeformPanel(QDockWidget):
             lambda v: self.setting_edited.emit("coarse_fraction", float(v) / 100.0, 0)
         )
         self.show_coarse.toggled.connect(self.show_coarse_toggled)
+        self.region.currentIndexChanged.connect(
+            lambda _i: self.setting_edited.emit("region", self.region.currentData(), 0)
+        )
+        self.falloff.valueChanged.connect(lambda v: self.setting_edited.emit("falloff", int(v), 0))
+        self.select_tool.toggled.connect(self.region_tool_toggled)
+        self.reference_tool.toggled.connect(self.reference_tool_toggled)
+        self.clear_references.clicked.connect(
+            lambda _c=False: self.clear_references_requested.emit()
+        )
         self.refit.clicked.connect(lambda _c=False: self.refit_requested.emit())
 
     # -- intents ---------------------------------------------------------------------------------
@@ -170,11 +232,12 @@ class DeformPanel(QDockWidget):
 
     # -- view ------------------------------------------------------------------------------------
     def set_settings(
-        self, method: str, iterations: int, lam: float, mu: float, coarse_fraction: float
+        self, method: str, iterations: int, lam: float, mu: float, coarse_fraction: float,
+        *, region: str = "EVERYWHERE", falloff: int = 3, selected: int = 0, references: int = 0,
     ) -> None:
         """Show the document's settings (emits nothing)."""
         widgets = (self.method, self.iterations, self.iterations_box, self.lam, self.mu,
-                   self.coarse)
+                   self.coarse, self.region, self.falloff)
         blockers = [QSignalBlocker(w) for w in widgets]
         i = self.method.findData(method)
         self.method.setCurrentIndex(max(i, 0))
@@ -183,11 +246,25 @@ class DeformPanel(QDockWidget):
         self.lam.setValue(float(lam))
         self.mu.setValue(float(mu))
         self.coarse.setValue(100.0 * float(coarse_fraction))
+        self.region.setCurrentIndex(max(self.region.findData(region), 0))
+        self.falloff.setValue(int(falloff))
         del blockers
+        self.falloff.setEnabled(region != "EVERYWHERE")
+        self.clear_references.setEnabled(references > 0)
+        self.region_label.setText(
+            f"{selected:,} vertices selected · {references} reference curve"
+            f"{'' if references == 1 else 's'}"
+        )
         smooth = method in ("TAUBIN_FULL", "DUAL_RESOLUTION")
         for w in (self.iterations, self.iterations_box, self.lam, self.mu):
             w.setEnabled(smooth)
         self.coarse.setEnabled(method == "DUAL_RESOLUTION")
+
+    def set_tool(self, name: str | None) -> None:
+        """Show which tool is on (``"region"``, ``"reference"`` or None); emits nothing."""
+        for button, tool in ((self.select_tool, "region"), (self.reference_tool, "reference")):
+            with QSignalBlocker(button):
+                button.setChecked(name == tool)
 
     def set_message(self, text: str, *, error: bool = False) -> None:
         self.message.setStyleSheet("color: #c03020;" if error else "")

@@ -1,4 +1,5 @@
-"""Undo commands of the deformation stage: smoothing settings and the refitted skin weights.
+"""Undo commands of the deformation stage: smoothing settings (region included), reference
+curves and the refitted skin weights.
 
 A settings edit is validated in ``__init__`` (so a bad λ/μ raises before anything is pushed and
 the document stays as it was); edits of one slider drag share a gesture id and merge into one
@@ -13,10 +14,11 @@ import scipy.sparse as sp
 from PySide6.QtGui import QUndoCommand
 
 from app.commands.base import DocumentCommand
-from app.document.document import Document, SmoothingSettings
+from app.document.document import Document, ReferenceCurve, SmoothingSettings
 from geometry.deform import DeformSettings, Method
 from geometry.errors import DualPoseError, GeometryError
-from geometry.smoothing import check_parameters
+from geometry.region import REGION_MODES
+from geometry.smoothing import NO_VERTEX, check_parameters
 
 _SMOOTHING_ID = 6001
 
@@ -29,6 +31,8 @@ METHODS: dict[str, Method] = {
 }
 #: largest coarse size, as a fraction of the fine faces (simplification needs a smaller mesh)
 MAX_COARSE_FRACTION = 0.5
+#: widest fall-off of a smoothing region, in edge rings
+MAX_FALLOFF = 20
 
 
 def validate_smoothing(settings: SmoothingSettings) -> None:
@@ -49,6 +53,18 @@ def validate_smoothing(settings: SmoothingSettings) -> None:
             f"the coarse size must lie in (0, {100 * MAX_COARSE_FRACTION:g}] % of the faces, got "
             f"{100 * settings.coarse_fraction:g} %; nothing was changed"
         )
+    if settings.region not in REGION_MODES:
+        raise GeometryError(
+            f"unknown smoothing region {settings.region!r}: choose one of {', '.join(REGION_MODES)}"
+        )
+    if not 0 <= int(settings.falloff) <= MAX_FALLOFF:
+        raise GeometryError(
+            f"the fall-off must lie between 0 and {MAX_FALLOFF} edge rings, got "
+            f"{settings.falloff}; nothing was changed"
+        )
+    if settings.region == "SELECTION" and not settings.selection:
+        raise GeometryError(f"{NO_VERTEX} (Select Region: drag a lasso over the mesh); nothing "
+                            "was changed")
 
 
 def deform_settings(settings: SmoothingSettings) -> DeformSettings:
@@ -96,6 +112,34 @@ class SetSmoothingCommand(DocumentCommand):
         self.changes = other.changes
         self.settings = other.settings
         return True
+
+
+class SelectRegionCommand(SetSmoothingCommand):
+    """A new smoothing selection (it becomes the region): one lasso or brush stroke."""
+
+    def __init__(self, document: Document, selection: tuple[int, ...], text: str) -> None:
+        super().__init__(document, region="SELECTION", selection=tuple(selection))
+        self.setText(text)
+
+
+class AddReferenceCurveCommand(DocumentCommand):
+    """One more reference curve on a limb (paper IV-B)."""
+
+    def __init__(self, document: Document, curve: ReferenceCurve, limb_name: str) -> None:
+        sm = document.state.smoothing
+        new = dataclasses.replace(sm, references=(*sm.references, curve))
+        super().__init__(document, f"Reference curve on {limb_name}", smoothing=new)
+
+
+class ClearReferenceCurvesCommand(DocumentCommand):
+    """Remove every reference curve."""
+
+    def __init__(self, document: Document) -> None:
+        sm = document.state.smoothing
+        if not sm.references:
+            raise GeometryError("there is no reference curve to clear")
+        super().__init__(document, "Clear reference curves",
+                         smoothing=dataclasses.replace(sm, references=()))
 
 
 class RefitWeightsCommand(DocumentCommand):

@@ -8,6 +8,13 @@ and routes the skin through the chosen method.  For a method other than LBS the 
 settings change).  Until it is ready, or when it failed or was cancelled, the rig controller's
 LBS shows the pose; the document never changes because of a precompute.
 
+The pipeline takes the smoothing region (Everywhere, around the joints, or the user's selection,
+with a smooth fall-off; :mod:`geometry.region`) and the reference curves
+(:mod:`geometry.reference`); the Select Region and Reference Curve tools
+(:mod:`app.controllers.region_controller`, :mod:`app.controllers.reference_controller`) edit them.
+A new coarse size is tried in the worker before it is applied: when the simplification loses a
+limb, a message says so and the settings and the coarse mesh stay as they were.
+
 Each pose then costs one :func:`geometry.deform.deform_solve` and an in-place point update.  While
 the pose changes quickly (playback, a slider drag) and the fine mesh takes longer to draw than
 a frame allows, the coarse mesh is drawn instead and the fine one when the motion stops
@@ -26,15 +33,19 @@ import numpy as np
 from PySide6.QtCore import QEvent, QObject, Qt, QTimer
 
 from app.commands.deform_commands import (
+    ClearReferenceCurvesCommand,
     RefitWeightsCommand,
     SetSmoothingCommand,
     deform_settings,
 )
 from app.controllers.worker import Worker, run_with_progress
+from app.document.document import ReferenceCurve, SmoothingSettings
 from geometry.deform import DeformData, DeformSettings, Method, deform_precompute, deform_solve
 from geometry.errors import DualPoseError, GeometryError
 from geometry.mesh import TriMesh
+from geometry.reference import ReferenceConstraint
 from geometry.refit import RefitResult, refit_weights
+from geometry.region import region_weights
 from geometry.rig import Pose, Rig, skinning_matrices
 from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
 from geometry.types import FloatArray
@@ -112,6 +123,11 @@ class DeformController(QObject):
         self._still.setInterval(STILL_MS)
         self._still.timeout.connect(self._on_still)
         self.rig_controller.deform_provider = self.points_for
+        from app.controllers.reference_controller import ReferenceController
+        from app.controllers.region_controller import RegionController
+
+        self.region_controller = RegionController(self)
+        self.reference_controller = ReferenceController(self)
         self._connect()
         self._show_settings()
 
@@ -124,6 +140,9 @@ class DeformController(QObject):
         p.setting_edited.connect(self.edit_setting)
         p.show_coarse_toggled.connect(self.set_show_coarse)
         p.refit_requested.connect(self.refit_skin)
+        p.region_tool_toggled.connect(self.region_controller.set_tool)
+        p.reference_tool_toggled.connect(self.reference_controller.set_tool)
+        p.clear_references_requested.connect(self.clear_references)
         self.rig_controller.menu.addAction(p.toggleViewAction())
         self.window.installEventFilter(self)
         # a camera drag is motion too: the coarse mesh stands in while the fine one is too slow
@@ -152,8 +171,7 @@ class DeformController(QObject):
             return None
         if s.rig.weights.shape[0] != s.mesh.n_vertices:
             return None
-        coarse = sm.coarse_fraction if sm.method == "DUAL_RESOLUTION" else None
-        return (s.mesh, s.rig, sm.method, sm.iterations, sm.lam, sm.mu, coarse)
+        return pipeline_key(s.mesh, s.rig, sm)
 
     @property
     def ready(self) -> bool:
@@ -167,23 +185,119 @@ class DeformController(QObject):
 
     # -- settings --------------------------------------------------------------------------------
     def edit_setting(self, name: str, value: object, gesture: int = 0) -> bool:
-        """One panel edit as an undo command; a bad value shows a message and changes nothing."""
+        """One panel edit as an undo command; a bad value shows a message and changes nothing.
+
+        A new coarse size of the running dual-resolution method is tried in the worker first
+        (:meth:`try_coarse_size`): it applies only if the simplification keeps every limb.
+        """
         if getattr(self.document.state.smoothing, name) == value:
             return False
         try:
             cmd = SetSmoothingCommand(self.document, gesture=gesture, **{name: value})
+            self._check_region(cmd.settings)
         except DualPoseError as exc:
-            self.panel.set_message(f"Not applied: {exc}", error=True)
-            self.status(f"Deformation settings not applied: {exc}", 10000)
-            self._show_settings()
+            self.reject(str(exc))
             return False
+        if name == "coarse_fraction" and self._key() is not None and \
+                cmd.settings.method == "DUAL_RESOLUTION":
+            return self.try_coarse_size(cmd)
         self.panel.set_message("")
         self.undo_stack.push(cmd)
         return True
 
+    def reject(self, message: str) -> None:
+        """A refused edit: the message in the dock and the status bar, the dock shows the
+        document again."""
+        self.panel.set_message(f"Not applied: {message}", error=True)
+        self.status(f"Deformation settings not applied: {message}", 10000)
+        self._show_settings()
+
+    def _check_region(self, sm: SmoothingSettings) -> None:
+        """Raise when the region holds no vertex (checked before anything changes)."""
+        s = self.document.state
+        if sm.region == "JOINTS" and s.mesh is not None and s.rig is not None and (
+                sm.region != s.smoothing.region):
+            region_weights("JOINTS", s.mesh.faces, s.mesh.vertices, rig=s.rig,
+                           falloff=sm.falloff)
+
+    def push(self, cmd: SetSmoothingCommand) -> None:
+        """Push a region or settings command made elsewhere (the region tool)."""
+        self.panel.set_message("")
+        self.undo_stack.push(cmd)
+
+    def clear_references(self) -> None:
+        """Clear Reference Curves: one undo step; nothing to clear says so."""
+        try:
+            cmd = ClearReferenceCurvesCommand(self.document)
+        except DualPoseError as exc:
+            self.status(f"{exc}.", 6000)
+            return
+        self.undo_stack.push(cmd)
+        self.status("Reference curves cleared", 4000)
+
     def _show_settings(self) -> None:
         sm = self.document.state.smoothing
-        self.panel.set_settings(sm.method, sm.iterations, sm.lam, sm.mu, sm.coarse_fraction)
+        self.panel.set_settings(sm.method, sm.iterations, sm.lam, sm.mu, sm.coarse_fraction,
+                                region=sm.region, falloff=sm.falloff,
+                                selected=len(sm.selection), references=len(sm.references))
+
+    # -- coarse size, tried before it is applied ------------------------------------------------
+    def try_coarse_size(self, cmd: SetSmoothingCommand) -> bool:
+        """Simplify to the new coarse size in the worker; push ``cmd`` when every limb survived,
+        else say why and keep the settings and the coarse mesh (issue 6, bad input)."""
+        s = self.document.state
+        mesh, rig, before = s.mesh, s.rig, s.smoothing
+        assert mesh is not None and rig is not None
+        if self.busy:
+            self.reject("the deformation is still being prepared: change the coarse size when "
+                        "it is ready")
+            return False
+        new = cmd.settings
+        key = pipeline_key(mesh, rig, new)
+        settings = deform_settings(new)
+        target = coarse_target(mesh.n_faces, new.coarse_fraction)
+
+        def job(progress: Callable[[float, str], None]) -> Prepared:
+            return prepare(mesh, rig, settings, target_faces=target, smoothing=new,
+                           progress=progress)
+
+        def done(prepared: Prepared) -> None:
+            if self.document.state.smoothing is not before or self.document.state.rig is not rig:
+                self.status("The settings changed while the coarse mesh was made; dropped")
+                return
+            self._coarse_cache = ((mesh, rig, new.coarse_fraction), prepared.coarse)
+            self.prepared, self._prepared_key = prepared, key
+            self._measured_at = -1e9
+            assert prepared.coarse is not None
+            self.wireframe.set_mesh(prepared.coarse.vertices, prepared.coarse.faces)
+            self.wireframe.set_visible(self.panel.show_coarse.isChecked())
+            self.panel.set_message("")
+            self.undo_stack.push(cmd)  # the key is ready: no second precompute
+            self.status(self.panel.state_label.text())
+
+        def failed(message: str) -> None:
+            self._show_settings()
+            self.panel.set_message(f"Coarse size not applied: {message}. The previous coarse "
+                                   "mesh is kept.", error=True)
+            self.window.show_error(
+                "Coarse size not applied",
+                f"{message}.\n\nThe coarse size stays at {100 * before.coarse_fraction:g} % and "
+                "the previous coarse mesh is kept.")
+            self._update_state_text()
+
+        def cancelled() -> None:
+            self._show_settings()
+            self.status("Coarse size change cancelled; the settings are unchanged")
+
+        self._job_key = key
+        self.panel.set_state(f"Trying a coarse mesh of {target:,} faces…")
+        self.worker = run_with_progress(
+            self.window, "Simplifying to the new coarse size", job,
+            on_success=done, on_error=failed,
+        )
+        self.worker.cancelled.connect(cancelled)
+        self.worker.finished.connect(self._after_job)
+        return True
 
     def _on_smoothing_changed(self) -> None:
         self._show_settings()
@@ -240,7 +354,7 @@ class DeformController(QObject):
 
         def job(progress: Callable[[float, str], None]) -> Prepared:
             return prepare(mesh, rig, settings, target_faces=target, coarse=cached,
-                           progress=progress)
+                           smoothing=sm, progress=progress)
 
         self._job_key = key
         self.panel.set_state(f"Preparing {sm.method.replace('_', ' ').lower()}… (LBS meanwhile)")
@@ -445,6 +559,26 @@ class DeformController(QObject):
         return self.refit_worker
 
 
+def pipeline_key(mesh: TriMesh | None, rig: Rig | None,
+                 sm: SmoothingSettings) -> tuple[Any, ...] | None:
+    """What the pipeline of these settings depends on; None for LBS (or nothing to deform)."""
+    if sm.method == "LBS" or mesh is None or rig is None or rig.weights is None:
+        return None
+    if rig.weights.shape[0] != mesh.n_vertices:
+        return None
+    coarse = sm.coarse_fraction if sm.method == "DUAL_RESOLUTION" else None
+    region: tuple[Any, ...] = (sm.region,)
+    if sm.region != "EVERYWHERE":
+        region += (sm.falloff, sm.selection if sm.region == "SELECTION" else None)
+    return (mesh, rig, sm.method, sm.iterations, sm.lam, sm.mu, coarse, region, sm.references)
+
+
+def reference_constraints(curves: tuple[ReferenceCurve, ...]) -> list[ReferenceConstraint]:
+    """The geometry's constraints of the document's reference curves."""
+    return [ReferenceConstraint(np.asarray(c.limb, dtype=np.int64), np.asarray(c.params),
+                                np.asarray(c.radii)) for c in curves]
+
+
 def prepare(
     mesh: TriMesh,
     rig: Rig,
@@ -452,12 +586,18 @@ def prepare(
     *,
     target_faces: int,
     coarse: TriMesh | None = None,
+    smoothing: SmoothingSettings | None = None,
     progress: Callable[[float, str], None] | None = None,
 ) -> Prepared:
     """Simplify (dual-resolution, unless ``coarse`` is given) and precompute the pipeline.
 
-    Runs in a worker thread (pymeshlab through :class:`app.controllers.worker.Worker`).
+    ``smoothing`` brings the region and the reference curves.  Runs in a worker thread
+    (pymeshlab through :class:`app.controllers.worker.Worker`).
     """
+    sm = smoothing or SmoothingSettings()
+    region = region_weights(sm.region, mesh.faces, mesh.vertices, rig=rig,
+                            selection=np.asarray(sm.selection, dtype=np.int64),
+                            falloff=int(sm.falloff))
     t = time.perf_counter()
     report = progress or (lambda _f, _m="": None)
     if settings.method == Method.DUAL_RESOLUTION and coarse is None:
@@ -470,7 +610,8 @@ def prepare(
     if settings.method != Method.DUAL_RESOLUTION:
         coarse = None
     data = deform_precompute(
-        mesh, rig, settings=settings, coarse=coarse,
+        mesh, rig, settings=settings, coarse=coarse, region=region,
+        references=reference_constraints(sm.references),
         progress=lambda f, m="": report(0.7 + 0.3 * f, m),
     )
     return Prepared(data, coarse, time.perf_counter() - t)

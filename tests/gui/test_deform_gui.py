@@ -168,10 +168,24 @@ def test_cancel_leaves_the_document_unchanged(trex, qtbot):
     assert worker.outcome == "cancelled"
     assert w.document.state is state
     assert w.undo_stack.count() == count
-    # a cancelled precompute: LBS shows the pose, the settings stay as the user set them
     w.undo_stack.push(RotateBoneCommand(w.document, state.rig.index("Spine_4"),
                                         Rotation.from_euler("z", 10, degrees=True).as_quat()))
+    # a cancelled coarse-size trial: the settings and the prepared pipeline stay
+    before = w.document.state.smoothing
     dc.panel.coarse.setValue(10.0)
+    prep = dc.worker
+    assert prep is not None and prep.running
+    prep.cancel()
+    qtbot.waitUntil(lambda: prep.outcome is not None, timeout=20000)
+    settle(qtbot)
+    assert prep.outcome == "cancelled"
+    assert w.document.state.smoothing is before
+    assert dc.ready and not dc.busy
+    assert dc.panel.coarse.value() == pytest.approx(100 * before.coarse_fraction)
+    # a cancelled precompute: LBS shows the pose, the settings stay as the user set them
+    choose(w, qtbot, "LBS")
+    dc.panel.coarse.setValue(10.0)  # no pipeline to try it on: applied as it is
+    dc.panel.method.setCurrentIndex(dc.panel.method.findData("DUAL_RESOLUTION"))
     prep = dc.worker
     assert prep is not None and prep.running
     prep.cancel()
@@ -181,6 +195,7 @@ def test_cancel_leaves_the_document_unchanged(trex, qtbot):
     assert not dc.ready and not dc.busy
     s = w.document.state
     assert s.smoothing.coarse_fraction == pytest.approx(0.10)
+    assert s.smoothing.method == "DUAL_RESOLUTION"
     lbs = lbs_solve(lbs_precompute(s.mesh.vertices, s.rig.weights),
                     skinning_matrices(s.rig, s.pose))
     assert np.abs(shown(w) - lbs).max() < 1e-5 * s.mesh.bbox_diagonal + 1e-5

@@ -1,0 +1,180 @@
+"""The Reference Curve tool (sketch mode): a curve drawn beside a limb sets the limb's radius.
+
+With the tool on, the window is in sketch mode and a :class:`widgets.region_select.ToolCapture`
+covers the viewport's posing overlay (posing strokes wait until the tool is off).  A finished
+curve is lifted to 3D beside the limbs (:func:`geometry.reference.lift_to_limbs`), its limb and
+radius profile found (:func:`geometry.reference.reference_from_curve`), and one undo command adds
+it to the document's reference curves; the deformation pipeline is rebuilt in the worker and then
+holds the smoothed limb at that radius in every pose.  A curve far from every limb says so and
+changes nothing.  The stored curves are drawn over the view (cyan, dashed), moving with their
+limb.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section IV-B (constrained smoothing with a reference curve).
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import TYPE_CHECKING
+
+import numpy as np
+from PySide6.QtCore import QObject
+
+from app.commands.deform_commands import AddReferenceCurveCommand
+from app.document.document import ReferenceCurve
+from geometry.camera import CameraState
+from geometry.errors import DualPoseError
+from geometry.reference import lift_to_limbs, reference_from_curve, rig_limbs
+from geometry.rig import Pose, forward_kinematics, skinning_matrices
+from geometry.sketch import resample_polyline, smooth_polyline
+from geometry.types import FloatArray
+from widgets.region_select import REFERENCE_COLOR, CurveOverlay, ToolCapture
+
+if TYPE_CHECKING:
+    from app.controllers.deform_controller import DeformController
+
+logger = logging.getLogger(__name__)
+
+#: pixels per point of a resampled reference stroke
+SPACING_PX = 3.0
+
+
+class ReferenceController(QObject):
+    """Reference Curve tool and the overlay of the stored curves.
+
+    Parameters
+    ----------
+    deform : DeformController
+    """
+
+    def __init__(self, deform: DeformController) -> None:
+        super().__init__(deform)
+        self.deform = deform
+        self.window = deform.window
+        self.document = deform.document
+        self.viewport = deform.viewport
+        vp = self.viewport
+        self.capture = ToolCapture(vp.camera_state, vp.plotter, vp.strokes, shape="line")
+        self.capture.color = REFERENCE_COLOR
+        self.overlay = CurveOverlay(vp.strokes)
+        self.active = False
+        self.last_message = ""
+        self.capture.stroke_finished.connect(self._on_stroke)
+        self.capture.stroke_clicked.connect(
+            lambda _x, _y: self.status("Drag a curve beside a limb; nothing changed.")
+        )
+        self.window.mode_changed.connect(self._on_mode_changed)
+        d = self.document
+        for signal in (d.smoothing_changed, d.pose_changed, d.rig_changed, d.mesh_changed):
+            signal.connect(self.refresh_overlay)
+        vp.camera_changed.connect(self.refresh_overlay)
+
+    def status(self, message: str) -> None:
+        self.last_message = message
+        self.deform.status(message, 10000)
+
+    # -- the tool --------------------------------------------------------------------------------
+    def set_tool(self, on: bool) -> None:
+        """Turn the tool on (switching to sketch mode) or off."""
+        on = bool(on)
+        if on and (self.document.state.rig is None or self.document.state.rig.weights is None):
+            self.status("Reference curves shape a limb of a bound rig: bind the skin first.")
+            on = False
+        if on == self.active:
+            self.deform.panel.set_tool("reference" if on else None)
+            return
+        self.active = on
+        if on:
+            self.deform.region_controller.set_tool(False)
+            from app.main_window import Mode
+
+            self.window.set_mode(Mode.SKETCH)
+        self.capture.set_active(on)
+        self.deform.panel.set_tool("reference" if on else None)
+        if on:
+            self.status("Reference Curve: draw a curve beside a limb where its outline should "
+                        "run; click the button again to pose")
+
+    def _on_mode_changed(self, mode: str) -> None:
+        if mode != "sketch" and self.active:
+            self.set_tool(False)
+
+    def _pose(self) -> Pose | None:
+        s = self.document.state
+        if s.rig is None:
+            return None
+        if s.pose is None or s.pose.rotations.shape[0] != s.rig.n_joints:
+            return Pose.identity(s.rig.n_joints)
+        return s.pose
+
+    def _on_stroke(self, points: np.ndarray, camera: CameraState) -> None:
+        s = self.document.state
+        rig, pose, poly = s.rig, self._pose(), self.viewport.mesh_data
+        if rig is None or pose is None or poly is None:
+            return
+        px = np.asarray(points, dtype=np.float64)
+        length = float(np.linalg.norm(np.diff(px, axis=0), axis=1).sum())
+        px = smooth_polyline(resample_polyline(px, max(2, int(length / SPACING_PX))),
+                             iterations=2)
+        frames = forward_kinematics(rig, pose)
+        joints = frames[:, :3, 3]
+        lines = [joints[c] for c in rig_limbs(rig)]
+        curve = lift_to_limbs(px, camera, lines)
+        curve = curve[np.all(np.isfinite(curve), axis=1)]
+        try:
+            constraint = reference_from_curve(
+                curve, rig, joints, np.asarray(poly.points, dtype=np.float64))
+        except DualPoseError as exc:
+            message = f"No reference curve added: {exc}."
+            self.deform.panel.set_message(message, error=True)
+            self.status(message)
+            return
+        mats = skinning_matrices(rig, pose)
+        limb = constraint.limb
+        near = np.argmin(np.linalg.norm(curve[:, None, :] - joints[limb][None], axis=2), axis=1)
+        anchors = limb[near]
+        inv = np.linalg.inv(mats[anchors])
+        rest = np.einsum("kab,kb->ka", inv[:, :3, :3], curve) + inv[:, :3, 3]
+        ref = ReferenceCurve(
+            limb=tuple(int(j) for j in limb),
+            params=tuple(float(x) for x in constraint.params),
+            radii=tuple(float(x) for x in constraint.radii),
+            points=tuple((float(a), float(b), float(c)) for a, b, c in rest),
+            anchors=tuple(int(j) for j in anchors),
+        )
+        name = f"{rig.names[int(limb[0])]}–{rig.names[int(limb[-1])]}"
+        self.deform.panel.set_message("")
+        self.document_push(AddReferenceCurveCommand(self.document, ref, name))
+        note = ""
+        if s.smoothing.method not in ("TAUBIN_FULL", "DUAL_RESOLUTION"):
+            note = " It acts with a smoothing method: choose Dual-resolution or Full-resolution."
+        self.status(f"Reference curve on {name}: radius {min(ref.radii):.3g}–{max(ref.radii):.3g}"
+                    f" along {100 * (ref.params[-1] - ref.params[0]):.0f} % of the limb.{note}")
+
+    def document_push(self, cmd: AddReferenceCurveCommand) -> None:
+        self.deform.undo_stack.push(cmd)
+
+    # -- overlay ---------------------------------------------------------------------------------
+    def screen_lines(self) -> list[FloatArray]:
+        """The stored curves in the current pose, in widget pixels."""
+        s = self.document.state
+        pose = self._pose()
+        refs = s.smoothing.references
+        if s.rig is None or pose is None or not refs:
+            return []
+        mats = skinning_matrices(s.rig, pose)
+        camera = self.viewport.camera_state()
+        out = []
+        for ref in refs:
+            if not ref.points or max(ref.anchors, default=0) >= s.rig.n_joints:
+                continue
+            m = mats[np.asarray(ref.anchors)]
+            p = np.asarray(ref.points, dtype=np.float64)
+            posed = np.einsum("kab,kb->ka", m[:, :3, :3], p) + m[:, :3, 3]
+            out.append(camera.project(posed))
+        return out
+
+    def refresh_overlay(self) -> None:
+        self.overlay.set_lines(self.screen_lines())

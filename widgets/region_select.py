@@ -1,0 +1,209 @@
+"""Tools over the viewport for the smoothing stage: the region lasso/brush, the region's vertex
+colours and the reference curves' overlay.
+
+- :class:`ToolCapture` is a :class:`widgets.stroke_capture.StrokeCapture` of its own, laid over
+  the viewport's sketch overlay while its tool is on (so the posing strokes never see it).  It
+  remembers the keyboard modifiers of the press (Shift adds to a selection, Ctrl removes) and
+  draws a lasso closed, a brush with its width.
+- :class:`RegionColors` tints the viewport's mesh by a per-vertex weight (the selection and its
+  fall-off), as vertex colours of the mesh itself, so they follow every pose.
+- :class:`CurveOverlay` paints screen polylines (the reference curves) over the viewport.
+
+Widgets only show and emit; what a stroke selects is decided by a controller.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section IV-B (smoothing region, reference curve).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+from PySide6.QtCore import QEvent, QObject, QPointF, Qt
+from PySide6.QtGui import QColor, QMouseEvent, QPainter, QPaintEvent, QPen, QPolygonF
+from PySide6.QtWidgets import QWidget
+
+from geometry.camera import CameraState
+from geometry.types import FloatArray
+from widgets.stroke_capture import STROKE_WIDTH, StrokeCapture
+
+if TYPE_CHECKING:
+    from widgets.viewport import Viewport
+
+logger = logging.getLogger(__name__)
+
+#: the selected region's tint (fully selected vertices), blended into the clay by the weight
+REGION_COLOR = (0.95, 0.35, 0.15)
+LASSO_COLOR = QColor(255, 90, 40)
+#: reference curves: cyan, apart from the sketch guides' yellow, green and purple
+REFERENCE_COLOR = QColor(40, 220, 240)
+COLOR_ARRAY = "RegionColors"
+
+
+def _polygon(points: np.ndarray) -> QPolygonF:
+    return QPolygonF([QPointF(float(x), float(y)) for x, y in points])
+
+
+class ToolCapture(StrokeCapture):
+    """A stroke overlay for one tool, stacked over the viewport's own overlay.
+
+    Parameters
+    ----------
+    camera_provider : callable
+        Returns the viewport's :class:`CameraState`.
+    parent : QWidget
+        The viewport's render widget (``viewport.plotter``).
+    follow : QWidget
+        The overlay to cover (``viewport.strokes``): this one takes its geometry.
+    shape : {"line", "lasso", "brush"}
+        How the stroke is drawn.
+    """
+
+    def __init__(self, camera_provider: Callable[[], CameraState], parent: QWidget,
+                 follow: QWidget, *, shape: str = "line") -> None:
+        super().__init__(camera_provider, parent)
+        self.shape = shape
+        self.brush_radius = 12.0
+        self.color = LASSO_COLOR
+        #: keyboard modifiers held when the stroke started
+        self.modifiers = Qt.KeyboardModifier.NoModifier
+        self._follow = follow
+        self.setGeometry(follow.geometry())
+        follow.installEventFilter(self)
+        self.hide()
+
+    def eventFilter(self, obj: QObject, event: QEvent) -> bool:
+        if obj is self._follow and event.type() in (QEvent.Type.Resize, QEvent.Type.Move):
+            self.setGeometry(self._follow.geometry())
+        return False
+
+    def set_active(self, active: bool) -> None:
+        """Shown on top and taking the mouse while the tool is on; hidden otherwise."""
+        if active:
+            self.setGeometry(self._follow.geometry())
+            self.show()
+            self.raise_()
+        super().set_active(active)
+        if not active:
+            self.hide()
+
+    def mousePressEvent(self, event: QMouseEvent) -> None:
+        if event.button() == Qt.MouseButton.LeftButton:
+            self.modifiers = event.modifiers()
+        super().mousePressEvent(event)
+
+    def paintEvent(self, event: QPaintEvent) -> None:
+        pts = self.shown_points()
+        if pts is None or len(pts) < 2:
+            return
+        painter = QPainter(self)
+        painter.setRenderHint(QPainter.RenderHint.Antialiasing)
+        width = 2 * self.brush_radius if self.shape == "brush" else STROKE_WIDTH
+        color = QColor(self.color)
+        if self.shape == "brush":
+            color.setAlpha(90)
+        pen = QPen(color, width)
+        pen.setCapStyle(Qt.PenCapStyle.RoundCap)
+        pen.setJoinStyle(Qt.PenJoinStyle.RoundJoin)
+        painter.setPen(pen)
+        if self.shape == "lasso":
+            painter.drawPolygon(_polygon(pts))
+        else:
+            painter.drawPolyline(_polygon(pts))
+        painter.end()
+
+
+class RegionColors:
+    """Per-vertex tint of the viewport's mesh (a weight in ``[0, 1]`` per vertex), or none.
+
+    The colours are a point array of the mesh's own polydata, so pose updates (in place) keep
+    them; a new mesh (:meth:`Viewport.set_mesh`) drops them until :meth:`show` is called again.
+    """
+
+    def __init__(self, viewport: Viewport) -> None:
+        self.viewport = viewport
+        self.weights: FloatArray | None = None
+
+    def colors(self) -> np.ndarray | None:
+        """The ``(n, 3) uint8`` colours shown, or None."""
+        poly = self.viewport.mesh_data
+        if poly is None or self.weights is None or COLOR_ARRAY not in poly.point_data:
+            return None
+        return np.asarray(poly.point_data[COLOR_ARRAY])
+
+    def show(self, weights: FloatArray | None) -> None:
+        """Tint by ``weights`` ``(n,)`` (None removes the tint); does not render."""
+        from widgets.viewport import MESH_COLOR
+
+        poly = self.viewport.mesh_data
+        actor = self.viewport.plotter.actors.get("mesh")
+        if poly is None or actor is None:
+            self.weights = None
+            return
+        mapper = actor.GetMapper()
+        if weights is None or np.asarray(weights).shape != (poly.n_points,):
+            self.weights = None
+            mapper.ScalarVisibilityOff()
+            return
+        w = np.clip(np.asarray(weights, dtype=np.float64), 0.0, 1.0)[:, None]
+        rgb = (1.0 - w) * np.asarray(MESH_COLOR) + w * np.asarray(REGION_COLOR)
+        poly.point_data[COLOR_ARRAY] = np.round(255 * rgb).astype(np.uint8)
+        self.weights = w[:, 0]
+        mapper.SetScalarModeToUsePointFieldData()
+        mapper.SelectColorArray(COLOR_ARRAY)
+        mapper.SetColorModeToDirectScalars()
+        mapper.ScalarVisibilityOn()
+
+
+class CurveOverlay(QWidget):
+    """Screen polylines over the viewport (mouse-transparent), e.g. the reference curves.
+
+    Parameters
+    ----------
+    under : QWidget
+        The overlay to follow (``viewport.strokes``); this one stacks right over it.
+    """
+
+    def __init__(self, under: QWidget) -> None:
+        super().__init__(under.parentWidget())
+        self._under = under
+        self.setAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents)
+        self.setAttribute(Qt.WidgetAttribute.WA_NoSystemBackground)
+        self.setAttribute(Qt.WidgetAttribute.WA_TranslucentBackground)
+        self.setFocusPolicy(Qt.FocusPolicy.NoFocus)
+        self.lines: list[np.ndarray] = []
+        self.setGeometry(under.geometry())
+        under.installEventFilter(self)
+        self.show()
+
+    def eventFilter(self, obj: QObject, event: QEvent) -> bool:
+        if obj is self._under and event.type() in (QEvent.Type.Resize, QEvent.Type.Move):
+            self.setGeometry(self._under.geometry())
+        return False
+
+    def set_lines(self, lines: list[np.ndarray]) -> None:
+        """Show these ``(k, 2)`` pixel polylines (NaN points dropped)."""
+        out = []
+        for line in lines:
+            pts = np.asarray(line, dtype=np.float64).reshape(-1, 2)
+            pts = pts[np.all(np.isfinite(pts), axis=1)]
+            if len(pts) >= 2:
+                out.append(pts)
+        self.lines = out
+        self.update()
+
+    def paintEvent(self, event: QPaintEvent) -> None:
+        if not self.lines:
+            return
+        painter = QPainter(self)
+        painter.setRenderHint(QPainter.RenderHint.Antialiasing)
+        pen = QPen(REFERENCE_COLOR, STROKE_WIDTH, Qt.PenStyle.DashLine)
+        pen.setCapStyle(Qt.PenCapStyle.RoundCap)
+        painter.setPen(pen)
+        for pts in self.lines:
+            painter.drawPolyline(_polygon(pts))
+        painter.end()
