@@ -142,8 +142,11 @@ class MainWindow(QMainWindow):
         from app.controllers.rig_controller import RigController
 
         self.rig_controller = RigController(self)
-        # Reset Stretch acts on the limb of the bone selected in the Rig dock
+        # Reset Stretch acts on the limb of the bone selected in the Rig dock (which shows it)
         self.sketch_controller.selected_joint = lambda: self.rig_controller.selected_joint
+        self.rig_controller.panel.stretch_provider = self.sketch_controller.stretch_of
+        self.rig_controller.panel.reset_stretch_requested.connect(
+            lambda: self.sketch_controller.reset_stretch())
         # method, Taubin settings, coarse mesh and skin refit (the Deformation dock)
         from app.controllers.deform_controller import DeformController
 

@@ -8,7 +8,7 @@ Views subscribe, never mutate: the panel only emits intents (``extract_requested
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from PySide6.QtCore import QSignalBlocker, Qt, Signal
 from PySide6.QtWidgets import (
@@ -51,7 +51,7 @@ class RigPanel(QDockWidget):
 
     Signals
     -------
-    extract_requested(), bind_requested(), reset_pose_requested()
+    extract_requested(), bind_requested(), reset_pose_requested(), reset_stretch_requested()
     bone_selected(int)
         A joint was picked in the list (``-1``: none).
     weight_view_toggled(bool), rest_pose_toggled(bool)
@@ -62,6 +62,7 @@ class RigPanel(QDockWidget):
     extract_requested = Signal()
     bind_requested = Signal()
     reset_pose_requested = Signal()
+    reset_stretch_requested = Signal()
     bone_selected = Signal(int)
     weight_view_toggled = Signal(bool)
     rest_pose_toggled = Signal(bool)
@@ -137,6 +138,20 @@ class RigPanel(QDockWidget):
             s.valueChanged.connect(self._on_slider)
             rot_form.addRow(axis, s)
             self.rotation_sliders.append(s)
+        stretch_row = QHBoxLayout()
+        self.stretch_label = QLabel("", rot_box)
+        self.stretch_label.setToolTip(
+            "Length of the bone ending at the selected joint over its rest length "
+            "(Mode > Stretch Limbs changes it when you sketch)"
+        )
+        self.reset_stretch_button = QPushButton("Reset Stretch", rot_box)
+        self.reset_stretch_button.setToolTip(
+            "Rest length for the selected bone's limb (every bone when none is selected)"
+        )
+        self.reset_stretch_button.clicked.connect(self.reset_stretch_requested)
+        stretch_row.addWidget(self.stretch_label, 1)
+        stretch_row.addWidget(self.reset_stretch_button)
+        rot_form.addRow("Stretch", stretch_row)
         self.reset_button = QPushButton("Reset Pose", rot_box)
         self.reset_button.clicked.connect(self.reset_pose_requested)
         rot_form.addRow(self.reset_button)
@@ -149,6 +164,8 @@ class RigPanel(QDockWidget):
         scroll.setWidget(body)
         self.setWidget(scroll)
         self._joint = -1
+        #: the selected joint's bone length factor (None: no pose); set by the application
+        self.stretch_provider: Callable[[int], float | None] | None = None
         self.set_bones(())
 
     # -- options ---------------------------------------------------------------------------------
@@ -178,7 +195,8 @@ class RigPanel(QDockWidget):
             self.bone_list.addItems(list(names))
         self._joint = -1
         has = bool(names)
-        for w in (*self.rotation_sliders, self.reset_button, self.weight_check):
+        for w in (*self.rotation_sliders, self.reset_button, self.reset_stretch_button,
+                  self.weight_check):
             w.setEnabled(has)
         self.set_rotation(None)
 
@@ -196,11 +214,23 @@ class RigPanel(QDockWidget):
         return self._joint
 
     def set_rotation(self, euler_deg: Sequence[float] | None) -> None:
-        """Show a joint's local rotation on the sliders (no signal)."""
+        """Show a joint's local rotation on the sliders (no signal), and its bone's stretch.
+
+        The stretch comes from :attr:`stretch_provider`: the rotation is shown on every pose
+        and selection change, and so is the length factor.
+        """
         vals = (0.0, 0.0, 0.0) if euler_deg is None else tuple(euler_deg)
         for s, v in zip(self.rotation_sliders, vals, strict=True):
             with QSignalBlocker(s):
                 s.setValue(round(float(v)))
+        factor = None
+        if self.stretch_provider is not None and self._joint >= 0:
+            factor = self.stretch_provider(self._joint)
+        self.set_stretch(factor)
+
+    def set_stretch(self, factor: float | None) -> None:
+        """Show the selected bone's length factor (``None``: no bone selected)."""
+        self.stretch_label.setText("" if factor is None else f"{factor:.2f}×")
 
     def set_influences(self, text: str) -> None:
         self.influence_label.setText(text)

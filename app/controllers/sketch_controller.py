@@ -616,6 +616,13 @@ class SketchController(QObject):
         verb = stretch_verb(rig, before, new_pose, shadow.chain) if self.stretch else None
         self.status(f"Set the depth of {name}" + (f"; {verb.format('it')}." if verb else "."))
 
+    def stretch_of(self, joint: int) -> float | None:
+        """The current pose's length factor of the bone ending at ``joint`` (None: no rig)."""
+        pose = self._pose()
+        if pose is None or not 0 <= joint < pose.stretch.shape[0]:
+            return None
+        return float(pose.stretch[joint])
+
     def reset_stretch(self, joint: int | None = None) -> bool:
         """Rest lengths for the limb holding ``joint`` (default: the selected one, else all).
 

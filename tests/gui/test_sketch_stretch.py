@@ -126,3 +126,22 @@ def test_reset_stretch_gives_the_selected_limb_its_rest_length(stretching, qtbot
     w.rig_controller.select_joint(None)
     act.trigger()  # no bone selected: every bone
     assert w.undo_stack.undoText() == "Reset stretch" and not w.document.state.pose.is_stretched
+
+
+def test_the_rig_dock_shows_the_selected_bones_stretch_and_resets_it(stretching, qtbot) -> None:
+    w = stretching
+    cam = look(w, elevation=10.0, azimuth=15.0)
+    chain = joints(w, ARM)
+    panel = w.rig_controller.panel
+    w.rig_controller.select_joint(int(chain[2]))
+    assert panel.stretch_label.text() == "1.00×"
+    draw(qtbot, w.viewport.strokes, screen_path(cam, long_stroke(w, chain, 1.4, 70.0)))
+    factor = float(w.document.state.pose.stretch[chain[2]])
+    assert factor > 1.3
+    assert panel.stretch_label.text() == f"{factor:.2f}×"  # follows the pose, no reselect
+    w.rig_controller.select_joint(0)
+    assert panel.stretch_label.text() == "1.00×"
+    w.rig_controller.select_joint(int(chain[2]))
+    qtbot.mouseClick(panel.reset_stretch_button, LEFT)
+    assert not w.document.state.pose.is_stretched and panel.stretch_label.text() == "1.00×"
+    assert w.undo_stack.undoText() == "Reset stretch of clavicle_l"
