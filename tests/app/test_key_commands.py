@@ -131,3 +131,18 @@ def test_previous_and_next_key() -> None:
     keys = tuple((f, KeyPose(_pose(0.0))) for f in (5, 10, 20))
     assert [previous_key(keys, f) for f in (1, 5, 6, 10, 25)] == [None, None, 5, 5, 20]
     assert [next_key(keys, f) for f in (1, 5, 6, 20, 25)] == [5, 10, 10, None, None]
+
+
+def test_keys_and_pastes_keep_bone_stretch(doc_stack) -> None:
+    doc, stack = doc_stack
+    long_arm = _pose(20.0).with_stretch([1.5, 0.8], joints=[1, 2])
+    stack.push(InsertKeyCommand(doc, 5, long_arm))
+    stack.push(InsertKeyCommand(doc, 20, _pose(0.0)))
+    stack.push(MoveKeyCommand(doc, 5, 8))
+    assert key_at(doc.state.keys, 8).pose.stretch.tolist() == [1.0, 1.5, 0.8]
+    stack.push(PastePoseCommand(doc, long_arm, 20))  # onto the unstretched key
+    assert key_at(doc.state.keys, 20).pose.stretch.tolist() == [1.0, 1.5, 0.8]
+    assert doc.state.pose.stretch.tolist() == [1.0, 1.5, 0.8]
+    stack.undo()
+    assert not key_at(doc.state.keys, 20).pose.is_stretched
+    assert not doc.state.pose.is_stretched
