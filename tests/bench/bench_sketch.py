@@ -16,6 +16,8 @@ projected with a 1280x720 camera, drawn point by point as mouse moves would deli
   skinning matrices and LBS of every vertex (:func:`lbs_solve`); printed again with the vertex
   normals the viewport computes before uploading the points (a gather-bound step that suffers
   most when the shared machine is loaded).
+- **release, Stretch Limbs**: the same release with the bones taking the stroke's length
+  (``stretch=True``), as a ratio to the release keeping lengths.
 - **baseline** (same run): the release path with the plain numpy LBS
   (:func:`geometry.skinning.lbs_reference`) instead of the precomputed sparse product.
 
@@ -249,9 +251,10 @@ def main(argv: list[str] | None = None) -> int:
         return cam.project(predicted)
 
     def release(_i: int, skin: Callable[[np.ndarray], np.ndarray] | None = None,
-                with_normals: bool = False) -> np.ndarray:
+                with_normals: bool = False, stretch: bool = False) -> np.ndarray:
         curve = stroke_curve(pixels, cam, point=start, normal=forward, nurbs=True)
-        new_pose, _ = release_pose(rig, pose, pos, limbs, chain, curve, normal=forward)
+        new_pose, _ = release_pose(rig, pose, pos, limbs, chain, curve, normal=forward,
+                                   stretch=stretch)
         mats = skinning_matrices(rig, new_pose)
         pts = lbs_solve(lbs, mats) if skin is None else skin(mats)
         if with_normals:
@@ -281,6 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     p_med, p_min = timed(preview, args.repeat * 4)
     r_med, r_min = timed(release, args.repeat)
     n_med, n_min = timed(lambda i: release(i, with_normals=True), args.repeat)
+    s_med, s_min = timed(lambda i: release(i, stretch=True), args.repeat)
     b_med, b_min = timed(
         lambda i: release(i, lambda m: lbs_reference(v, rig.weights, m)), max(5, args.repeat // 3)
     )
@@ -290,6 +294,8 @@ def main(argv: list[str] | None = None) -> int:
           f"(budget {RELEASE_BUDGET_MS:.0f} ms, {r_med / RELEASE_BUDGET_MS:.0%} of it)")
     print(f"  + viewport normals   : median {n_med:7.2f} ms  min {n_min:7.2f} ms  "
           "(geometry.normals, what Viewport.update_points adds before the upload)")
+    print(f"release, Stretch Limbs : median {s_med:7.2f} ms  min {s_min:7.2f} ms  "
+          f"({s_med / r_med:.2f}x the release keeping lengths)")
     print(f"baseline (numpy LBS)   : median {b_med:7.2f} ms  min {b_min:7.2f} ms  "
           f"(release is {b_med / r_med:.1f}x faster)")
     for name, fn in parts.items():
