@@ -20,7 +20,7 @@ import numpy as np
 from app.document.document import DocumentState
 from app.document.project_io import load_project
 from app.media import VIDEO_FORMATS, open_sink
-from geometry.animation import sample_keys
+from geometry.animation import sample_key_poses
 from geometry.camera import AXES, guess_up_axis
 from geometry.errors import DualPoseError
 from geometry.normals import normals_precompute
@@ -55,9 +55,8 @@ def frame_poses(state: DocumentState, frames: np.ndarray) -> list[Pose | None]:
     usable = [k for k in state.keys if k[1].pose.rotations.shape[0] == rig.n_joints]
     if not usable:
         return [state.pose] * len(frames)
-    q, t = sample_keys([f for f, _ in usable], [k.pose for _, k in usable],
-                       [k.easing for _, k in usable], frames)
-    return [Pose(q[i], t[i]) for i in range(len(frames))]
+    return list(sample_key_poses([f for f, _ in usable], [k.pose for _, k in usable],
+                                 [k.easing for _, k in usable], frames))
 
 
 def default_view(vertices: FloatArray) -> tuple[tuple[float, ...], ...]:
