@@ -260,11 +260,13 @@ class DeformPanel(QDockWidget):
             w.setEnabled(smooth)
         self.coarse.setEnabled(method == "DUAL_RESOLUTION")
 
-    def set_tool(self, name: str | None) -> None:
-        """Show which tool is on (``"region"``, ``"reference"`` or None); emits nothing."""
-        for button, tool in ((self.select_tool, "region"), (self.reference_tool, "reference")):
-            with QSignalBlocker(button):
-                button.setChecked(name == tool)
+    def set_tool_checked(self, name: str, on: bool) -> None:
+        """Show whether a tool (``"region"`` or ``"reference"``) is on.
+
+        A button that changes emits its ``toggled`` (menu actions follow it); the tool intents
+        are idempotent, so this does not loop."""
+        button = self.select_tool if name == "region" else self.reference_tool
+        button.setChecked(bool(on))
 
     def set_message(self, text: str, *, error: bool = False) -> None:
         self.message.setStyleSheet("color: #c03020;" if error else "")

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from PySide6.QtCore import QEvent, QObject, Qt, QTimer
+from PySide6.QtGui import QAction
 
 from app.commands.deform_commands import (
     ClearReferenceCurvesCommand,
@@ -143,12 +144,34 @@ class DeformController(QObject):
         p.region_tool_toggled.connect(self.region_controller.set_tool)
         p.reference_tool_toggled.connect(self.reference_controller.set_tool)
         p.clear_references_requested.connect(self.clear_references)
+        self._make_tool_actions()
         self.rig_controller.menu.addAction(p.toggleViewAction())
         self.window.installEventFilter(self)
         # a camera drag is motion too: the coarse mesh stands in while the fine one is too slow
         iren = self.viewport.plotter.iren.interactor
         iren.AddObserver("StartInteractionEvent", self._on_orbit_start)
         iren.AddObserver("EndInteractionEvent", self._on_orbit_end)
+
+    def _make_tool_actions(self) -> None:
+        """Select Region, Reference Curve and Clear Reference Curves in the Mode menu (the
+        dock's buttons do the same)."""
+        p = self.panel
+        self.act_select_region = QAction("Select &Region", self, checkable=True)
+        self.act_select_region.setToolTip(p.select_tool.toolTip())
+        self.act_select_region.toggled.connect(p.select_tool.setChecked)
+        p.select_tool.toggled.connect(self.act_select_region.setChecked)
+        self.act_reference = QAction("Reference &Curve", self, checkable=True)
+        self.act_reference.setToolTip(p.reference_tool.toolTip())
+        self.act_reference.toggled.connect(p.reference_tool.setChecked)
+        p.reference_tool.toggled.connect(self.act_reference.setChecked)
+        self.act_clear_references = QAction("C&lear Reference Curves", self)
+        self.act_clear_references.triggered.connect(self.clear_references)
+        menus = [a.menu() for a in self.window.menuBar().actions() if a.menu() is not None]
+        mode = next((m for m in menus if m.title().replace("&", "") == "Mode"), None)
+        target = mode if mode is not None else self.rig_controller.menu
+        target.addSeparator()
+        for act in (self.act_select_region, self.act_reference, self.act_clear_references):
+            target.addAction(act)
 
     def eventFilter(self, obj: QObject, event: QEvent) -> bool:
         if obj is self.window and event.type() == QEvent.Type.Close:

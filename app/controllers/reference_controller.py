@@ -83,7 +83,7 @@ class ReferenceController(QObject):
             self.status("Reference curves shape a limb of a bound rig: bind the skin first.")
             on = False
         if on == self.active:
-            self.deform.panel.set_tool("reference" if on else None)
+            self.deform.panel.set_tool_checked("reference", on)
             return
         self.active = on
         if on:
@@ -92,7 +92,7 @@ class ReferenceController(QObject):
 
             self.window.set_mode(Mode.SKETCH)
         self.capture.set_active(on)
-        self.deform.panel.set_tool("reference" if on else None)
+        self.deform.panel.set_tool_checked("reference", on)
         if on:
             self.status("Reference Curve: draw a curve beside a limb where its outline should "
                         "run; click the button again to pose")

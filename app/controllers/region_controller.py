@@ -75,11 +75,14 @@ class RegionController(QObject):
         if on and self.document.state.mesh is None:
             self.status("Open a mesh first.")
             on = False
+        if on == self.active:
+            self.deform.panel.set_tool_checked("region", on)
+            return
+        self.active = on
         if on:
             self.deform.reference_controller.set_tool(False)
-        self.active = on
         self.capture.set_active(on)
-        self.deform.panel.set_tool("region" if on else None)
+        self.deform.panel.set_tool_checked("region", on)
         self.refresh_colors()
         if on:
             self.status("Select Region: drag a lasso over the mesh (Shift adds, Ctrl removes); "

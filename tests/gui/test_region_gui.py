@@ -108,8 +108,13 @@ def test_a_lasso_selects_what_lies_inside_it_and_each_stroke_undoes(trex, qtbot)
     draw(qtbot, rc.capture, [(5, 5), (40, 5), (40, 30), (5, 30)])
     assert w.document.state is state
     assert "holds no vertex" in rc.last_message and "holds no vertex" in dc.panel.message.text()
-    qtbot.mouseClick(dc.panel.select_tool, LEFT)
-    assert not rc.active and not rc.capture.isVisible()
+    # the Mode menu's action is the same tool
+    assert dc.act_select_region.isChecked()
+    menus = {a.text().replace("&", ""): a.menu() for a in w.menuBar().actions() if a.menu()}
+    assert dc.act_select_region in menus["Mode"].actions()
+    assert dc.act_clear_references in menus["Mode"].actions()
+    dc.act_select_region.trigger()
+    assert not rc.active and not rc.capture.isVisible() and not dc.panel.select_tool.isChecked()
 
 
 def select_near(w, joint: str, radius_factor: float = 0.6) -> np.ndarray:
