@@ -20,6 +20,7 @@ from geometry.gltf_io import read_accessor, read_gltf_mesh
 from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.mesh import TriMesh
 from geometry.rig import Rig, skinning_matrices
+from tests.geometry.gltf_eval import GltfEval
 
 REPO = Path(__file__).resolve().parents[2]
 VALIDATOR_MODULES = Path(os.environ.get("DUALPOSE_GLTF_VALIDATOR",
@@ -162,23 +163,10 @@ def test_round_trip_through_pygltflib(tmp_path: Path) -> None:
     # Only the 4 largest of the 3 weights survive (all here), renormalized.
     _, top = top_influences(rig.weights)
     np.testing.assert_allclose(np.sort(dense, axis=1)[:, ::-1][:, :3], top[:, :3], atol=1e-6)
-    # An animated frame, evaluated from the file's node TRS with the glTF formula.
-    anim = g.animations[0]
+    # An animated frame, evaluated from the file's node TRS with the glTF formulas.
     k = 3
-    trs = {j: [np.array(g.nodes[j].translation), np.array(g.nodes[j].rotation)]
-           for j in range(rig.n_joints)}
-    for ch in anim.channels:
-        vals = read_accessor(g, anim.samplers[ch.sampler].output, out).astype(float)
-        trs[ch.target.node][0 if ch.target.path == "translation" else 1] = vals[k]
-    world = {}
-    for j in range(rig.n_joints):
-        m = np.eye(4)
-        m[:3, :3] = Rotation.from_quat(trs[j][1]).as_matrix()
-        m[:3, 3] = trs[j][0]
-        world[j] = m if rig.parents[j] < 0 else world[int(rig.parents[j])] @ m
-    skin_m = np.stack([world[j] @ ibm[j] for j in range(rig.n_joints)])
     ours = lbs(mesh.vertices, dense, skinning_matrices(rig, clip.pose(k)))
-    theirs = lbs(pos.astype(float), dense, skin_m)
+    theirs = GltfEval(out).vertices(k)
     assert np.abs(ours - theirs).max() < 1e-5
     assert np.abs(ours - mesh.vertices).max() > 0.1  # really posed
 
@@ -221,26 +209,6 @@ def test_bad_output_is_a_clear_error(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken.glb"]
 
 
-def _view_bytes(g: pygltflib.GLTF2, view: int) -> bytes:
-    bv = g.bufferViews[view]
-    blob = g.binary_blob()
-    return blob[(bv.byteOffset or 0):(bv.byteOffset or 0) + bv.byteLength]
-
-
-def _shape(g: pygltflib.GLTF2, index: int, path: Path) -> np.ndarray:
-    """A VEC3 morph target, dense or sparse (decoded by hand: zeros, then the listed values)."""
-    acc = g.accessors[index]
-    if acc.sparse is None:
-        return read_accessor(g, index, path).astype(float)
-    assert acc.bufferView is None
-    sp_ = acc.sparse
-    idx = np.frombuffer(_view_bytes(g, sp_.indices.bufferView), np.uint32)[: sp_.count]
-    val = np.frombuffer(_view_bytes(g, sp_.values.bufferView), np.float32)[: 3 * sp_.count]
-    out = np.zeros((acc.count, 3))
-    out[idx] = val.reshape(-1, 3)
-    return out
-
-
 @pytest.mark.parametrize("where", ["everywhere", "front half"])
 def test_corrective_shapes_give_the_exact_smoothed_result_in_any_reader(
         fox, tmp_path: Path, where: str) -> None:
@@ -267,53 +235,22 @@ def test_corrective_shapes_give_the_exact_smoothed_result_in_any_reader(
     assert [c.name for c in read_gltf_animations(out, rig2)] == ["Walk"]
 
     # Evaluate the file with pygltflib and the glTF formulas: morph, then skin.
-    g = pygltflib.GLTF2().load(str(out))
-    prim = g.meshes[0].primitives[0]
-    assert len(prim.targets) == 3 and g.meshes[0].weights == [0.0, 0.0, 0.0]
-    shapes = np.stack([_shape(g, t["POSITION"], out) for t in prim.targets])
-    sparse = [g.accessors[t["POSITION"]].sparse for t in prim.targets]
+    f = GltfEval(out)
+    assert len(f.prim.targets) == 3 and f.g.meshes[0].weights == [0.0, 0.0, 0.0]
+    sparse = [f.g.accessors[t["POSITION"]].sparse for t in f.prim.targets]
     if region is None:
         assert all(s is None for s in sparse)  # every vertex moves: dense shapes
     else:  # only the smoothed half (and its seam) is stored
         assert all(s is not None and 0 < s.count < 0.75 * mesh.n_vertices for s in sparse)
-    pos = read_accessor(g, prim.attributes.POSITION, out).astype(float)
-    ji = read_accessor(g, prim.attributes.JOINTS_0, out).astype(int)
-    wv = read_accessor(g, prim.attributes.WEIGHTS_0, out).astype(float)
-    skin = g.skins[0]
-    ibm = read_accessor(g, skin.inverseBindMatrices, out).reshape(-1, 4, 4).transpose(0, 2, 1)
-    anim = g.animations[0]
-    weights_ch = [c for c in anim.channels if c.target.path == "weights"]
-    assert len(weights_ch) == 1 and weights_ch[0].target.node == rig.n_joints
-    w_sampler = anim.samplers[weights_ch[0].sampler]
-    w_times = read_accessor(g, w_sampler.input, out)[:, 0]
-    w_vals = read_accessor(g, w_sampler.output, out).reshape(len(w_times), -1)
+    ((node, w_times, w_vals),) = f.channels("weights")
+    assert node == rig.n_joints  # the mesh node
+    w_vals = w_vals.reshape(len(w_times), -1)
     np.testing.assert_allclose(w_times, (walk.times - walk.times[0])[baked], atol=1e-6)
-
-    def file_frame(k: int, morph: np.ndarray) -> np.ndarray:
-        trs = {j: [np.array(g.nodes[j].translation), np.array(g.nodes[j].rotation)]
-               for j in range(rig.n_joints)}
-        for ch in anim.channels:
-            if ch.target.path in ("translation", "rotation"):
-                vals = read_accessor(g, anim.samplers[ch.sampler].output, out).astype(float)
-                trs[ch.target.node][0 if ch.target.path == "translation" else 1] = vals[k]
-        world = {}
-        for j in range(rig.n_joints):
-            m = np.eye(4)
-            m[:3, :3] = Rotation.from_quat(trs[j][1]).as_matrix()
-            if g.nodes[j].scale is not None:
-                m[:3, :3] *= np.array(g.nodes[j].scale)[None, :]
-            m[:3, 3] = trs[j][0]
-            world[j] = m if rig.parents[j] < 0 else world[int(rig.parents[j])] @ m
-        skin_m = np.stack([world[j] @ ibm[j] for j in range(rig.n_joints)])
-        dense = np.zeros((mesh.n_vertices, rig.n_joints))
-        np.add.at(dense, (np.repeat(np.arange(mesh.n_vertices), 4), ji.ravel()), wv.ravel())
-        return lbs(pos + np.tensordot(morph, shapes, axes=1), dense, skin_m)
-
     diag = mesh.bbox_diagonal
     for s, k in enumerate(baked):
-        got = file_frame(k, w_vals[s])
+        got = f.vertices(k, w_vals[s])
         assert np.abs(got - exact[k]).max() < 1e-4 * diag  # float32 file, exact result
-        plain = file_frame(k, np.zeros(3))
+        plain = f.vertices(k)
         assert np.abs(plain - exact[k]).max() > 1e-3 * diag  # the shape is what corrects it
 
 

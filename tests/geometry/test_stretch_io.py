@@ -12,9 +12,9 @@ from scipy.spatial.transform import Rotation
 from geometry.animation import Clip
 from geometry.bvh import bvh_text, read_bvh, write_bvh
 from geometry.gltf_export import export_gltf
-from geometry.gltf_io import read_accessor
 from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.rig import Rig, forward_kinematics, skinning_matrices
+from tests.geometry.gltf_eval import GltfEval
 from tests.geometry.test_gltf_export import _tiny_character, lbs, validate
 
 #: length factors of the tiny character's joints per sample (root, mid, tip)
@@ -67,36 +67,17 @@ def test_gltf_stretch_channels_evaluated_by_pygltflib(tmp_path: Path) -> None:
     export_gltf(out, mesh, rig, [clip])
     g = pygltflib.GLTF2().load(str(out))
     assert _translation_nodes(g) == [0, 1, 2]  # the root, and the two stretched joints
-    ibm = read_accessor(g, g.skins[0].inverseBindMatrices, out).reshape(-1, 4, 4)
-    ibm = ibm.transpose(0, 2, 1).astype(float)
-    prim = g.meshes[0].primitives[0]
-    ji = read_accessor(g, prim.attributes.JOINTS_0, out).astype(int)
-    wv = read_accessor(g, prim.attributes.WEIGHTS_0, out).astype(float)
-    dense = np.zeros((mesh.n_vertices, rig.n_joints))
-    np.add.at(dense, (np.repeat(np.arange(mesh.n_vertices), 4), ji.ravel()), wv.ravel())
-    anim = g.animations[0]
+    f = GltfEval(out)
     for k in (1, 2, 3):
-        trs = {j: [np.array(g.nodes[j].translation), np.array(g.nodes[j].rotation)]
-               for j in range(rig.n_joints)}
-        for ch in anim.channels:
-            vals = read_accessor(g, anim.samplers[ch.sampler].output, out).astype(float)
-            trs[ch.target.node][0 if ch.target.path == "translation" else 1] = vals[k]
-        world = {}
-        for j in range(rig.n_joints):
-            m = np.eye(4)
-            m[:3, :3] = Rotation.from_quat(trs[j][1]).as_matrix()
-            m[:3, 3] = trs[j][0]
-            world[j] = m if rig.parents[j] < 0 else world[int(rig.parents[j])] @ m
+        trs = f.node_trs(k)
         # the node translation of a stretched joint is its factor times the rest translation
         for j in (1, 2):
             rest_t = np.array(g.nodes[j].translation)
             np.testing.assert_allclose(trs[j][0], STRETCHES[k, j] * rest_t, rtol=1e-6)
         ours_pos = forward_kinematics(rig, clip.pose(k))[:, :3, 3]
-        theirs_pos = np.stack([world[j][:3, 3] for j in range(rig.n_joints)])
-        np.testing.assert_allclose(theirs_pos, ours_pos, atol=1e-5)
-        skin_m = np.stack([world[j] @ ibm[j] for j in range(rig.n_joints)])
-        ours = lbs(mesh.vertices, dense, skinning_matrices(rig, clip.pose(k)))
-        theirs = lbs(mesh.vertices, dense, skin_m)
+        np.testing.assert_allclose(f.world(k)[:, :3, 3], ours_pos, atol=1e-5)
+        ours = lbs(mesh.vertices, f.weights, skinning_matrices(rig, clip.pose(k)))
+        theirs = f.vertices(k)
         assert np.abs(ours - theirs).max() < 1e-5
 
 
