@@ -48,6 +48,8 @@ FAR_FACTOR = 3.0
 #: constrained vertices lie within this many times the limb's thickness of its skeleton curve
 #: (keeps stray parts, e.g. teeth next to a jaw, out of the limb's region)
 REGION_FACTOR = 3.0
+#: vertices sampled to measure the limbs' thickness when a curve is drawn
+THICKNESS_SAMPLES = 20000
 
 
 @dataclass(frozen=True, eq=False)
@@ -207,7 +209,10 @@ def reference_from_curve(
         raise GeometryError("the rig has no limb to draw a reference curve beside")
     pos = np.asarray(joint_positions, dtype=np.float64)
     lines = [pos[c] for c in limbs]
-    thick = limb_thickness(vertices, lines)
+    v = np.asarray(vertices, dtype=np.float64)
+    # A median thickness needs no 100k vertices: a spread-out sample of ~20k keeps the release
+    # of the stroke quick on a big mesh.
+    thick = limb_thickness(v[:: max(1, v.shape[0] // THICKNESS_SAMPLES)], lines)
     finite = thick[np.isfinite(thick)]
     if finite.size == 0:
         raise GeometryError("no limb of the rig holds mesh vertices: bind the skin first")
