@@ -5,27 +5,57 @@ Four methods, so the user (and the benchmark) can compare:
 - ``LBS``: linear blend skinning of the fine mesh;
 - ``DQS``: dual-quaternion skinning of the fine mesh;
 - ``TAUBIN_FULL``: LBS of the fine mesh, then Taubin smoothing of the whole fine mesh;
-- ``DUAL_RESOLUTION`` (the paper): LBS of the coarse mesh, Taubin on the coarse mesh only, the
-  fine mesh rebuilt from it through the displacement map.
+- ``DUAL_RESOLUTION`` (the paper): skin the coarse mesh, Taubin on the coarse mesh only, the
+  fine mesh made from it.
 
 Everything that depends only on the rest pose (skinning blend matrices, Laplacian patterns, the
 displacement binding, normal incidences) is built once by :func:`deform_precompute`;
 :func:`deform_solve` is sparse products and gathers.
 
-The displacement map of ``DUAL_RESOLUTION`` is bound to the *smoothed* rest coarse mesh (the same
-Taubin filter applied to the unposed coarse mesh), so that the rest pose reproduces the fine mesh
-exactly and only what the pose changes gets smoothed.  After the smoothing, each vertex can be
-pulled back to its reference distance from its bone (``keep_radius``, the paper's domain-surface
-constraint with the rest radius profile), which restores the volume Taubin takes from a bent or
-twisted joint.  The fine normals of ``DUAL_RESOLUTION`` are by default the rest normals turned
-with the coarse surface (``carried_normals``): one product with the displacement map's blend
-matrix instead of recomputing them from 2x as many fine faces; exact under rigid motion, within
-0.5-1° for 99% of the vertices of a 110k-vertex character at a 90° elbow (the rest: where the
-skinned surface folds).
+The coarse mesh is smoothed against its own smoothed rest shape (the same Taubin filter applied
+to the unposed coarse mesh), so that the rest pose reproduces the fine mesh exactly and only
+what the pose changes gets smoothed.  After the smoothing, each coarse vertex can be pulled back
+to its reference distance from its bone (``keep_radius``, the paper's domain-surface constraint
+with the rest radius profile), which restores the volume Taubin takes from a bent or twisted
+joint.
+
+How the fine mesh follows the smoothed coarse mesh (``DeformSettings.rebuild``), measured with
+``tests/bench/bench_dualres.py`` over 6 characters x 4 poses (elbow 90°, knee 120°, twist 90°,
+neck; mean |volume change| of the joint patch, poses with |dV| no worse than full-resolution
+Taubin's / better than LBS's, poses with detail error at most half of full Taubin's, mean
+sharpest new crease, folded faces; LBS: 39.7 %, crease 99°, 96 folds; full Taubin with the
+radius: 26.6 %, 102°, 142 folds, detail 0.458):
+
+- ``"displacement"``, the paper's rebuild: each fine vertex at its barycentric point of the
+  smoothed coarse face plus its offset along the interpolated normal.  With LBS: 35.8 %, 12/24,
+  14/24, 22/24, 80°, 77 folds (DQS coarse: 31.7 %).  It loses *more* volume than LBS at bent
+  joints (armadillo knee 120°: LBS -56 %, this -95 %; without any smoothing still -98 %): a
+  coarse triangle spanning the joint carries its fine vertices along its chord, which shortens
+  as the joint bends (the collapse of LBS, at the coarse scale), and the offsets along the
+  converging normals of the folded coarse surface cross each other.  Neither the coarse weights
+  (the same loss with coarse vertices placed on the fine LBS) nor the number of Taubin
+  iterations (the same at 0, 2, 5 and 10) explains it; a finer coarse mesh reduces it (4000
+  faces: -69 %) at the cost of detail and speed.
+- ``"correction"`` (default): the fine mesh is skinned itself and the coarse mesh's smoothing
+  correction (smoothed minus skinned coarse vertex, less its rest offset turned with the pose)
+  is interpolated onto it, delta-mush style.  The fine skin is the coarse mesh's skin
+  interpolated (weights = the coarse weights blended by the displacement map's barycentrics),
+  with dual quaternions (``skinning="dqs"``): 17.0 %, 19/24, 22/24, 19/24 (mean detail 0.111),
+  72°, 58 folds.  Blending dual quaternions moves the skin on arcs rather than chords; the
+  interpolated weights are smooth at the fine scale, so the fine mesh creases where the coarse
+  one does, not where the fine weights change (the fine mesh's own weights with DQS: 20.0 %,
+  but 96° and 93 folds, detail 18/24).  With LBS instead of DQS: 29.5 %, 13/24, 16/24.
+  Because the blend is linear in the weights it is made per coarse vertex and carried to the
+  fine mesh by the same float32 product as the correction and the normal frames.
+
+The fine normals of ``DUAL_RESOLUTION`` are by default the rest normals turned with the coarse
+surface (``carried_normals``): exact under rigid motion, within 0.5-1° for 99% of the vertices
+of a 110k-vertex character at a 90° elbow (the rest: where the skinned surface folds).
 
 References
 ----------
-Chen, Wu, Lin, Su (2009), sections IV (skinning), IV-B (smoothing), IV-D (dual resolution).
+Chen, Wu, Lin, Su (2009), sections IV (skinning), IV-B (smoothing), IV-D (dual resolution);
+Kavan et al. (2007), "Skinning with Dual Quaternions"; Mancewicz et al. (2014), "Delta Mush".
 """
 
 from __future__ import annotations
@@ -44,9 +74,11 @@ from geometry.displacement import (
     DisplacementMap,
     carried_normals,
     carried_normals_precompute,
+    carried_rotations,
     closest_point_on_triangles,
     displacement_bind,
     displacement_rebuild,
+    interpolation_matrix,
 )
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
@@ -58,6 +90,7 @@ from geometry.reference import (
     reference_solve,
 )
 from geometry.rig import Pose, Rig, skinning_matrices
+from geometry.skinning import hierarchy_signed_dual_quaternions
 from geometry.smoothing import (
     NO_VERTEX,
     PAPER_LAMBDA,
@@ -106,6 +139,15 @@ class DeformSettings:
         ``DUAL_RESOLUTION`` only: turn the rest normals of the fine mesh with the coarse
         surface (:func:`geometry.displacement.carried_normals`, faster, approximate where the
         coarse mesh stretches) instead of recomputing them from the fine faces.
+    rebuild : str
+        ``DUAL_RESOLUTION`` only: how the fine mesh follows the smoothed coarse mesh.
+        ``"correction"`` (default): the fine mesh is skinned itself and the coarse mesh's
+        smoothing correction is interpolated onto it; ``"displacement"``: the paper's rebuild
+        through the displacement map (offsets along the coarse normals).  See the module notes
+        for the measured difference.
+    skinning : str
+        ``DUAL_RESOLUTION`` only: ``"dqs"`` (default) or ``"lbs"``, the skinning of the coarse
+        mesh (and of the fine mesh with ``rebuild="correction"``).
     """
 
     method: Method = Method.DUAL_RESOLUTION
@@ -114,11 +156,26 @@ class DeformSettings:
     mu: float = PAPER_MU
     keep_radius: float = 1.0
     carried_normals: bool = True
+    rebuild: str = "correction"
+    skinning: str = "dqs"
 
     def __post_init__(self) -> None:
         check_parameters(self.lam, self.mu, self.iterations)
         if not 0.0 <= self.keep_radius <= 1.0:
             raise GeometryError(f"keep_radius must lie in [0, 1], got {self.keep_radius}")
+        if self.rebuild not in REBUILDS:
+            raise GeometryError(
+                f"unknown rebuild {self.rebuild!r}: choose one of {', '.join(REBUILDS)}"
+            )
+        if self.skinning not in ("lbs", "dqs"):
+            raise GeometryError(f"unknown skinning {self.skinning!r}: choose 'lbs' or 'dqs'")
+
+
+#: Precision of the per-frame fine-level arithmetic of ``rebuild="correction"``.
+FINE_DTYPE: type = np.float32
+
+#: How ``DUAL_RESOLUTION`` makes the fine mesh (:attr:`DeformSettings.rebuild`).
+REBUILDS = ("correction", "displacement")
 
 
 def default_skin_factory(vertices: FloatArray, weights: sp.csr_array, kind: str) -> SkinFn:
@@ -341,6 +398,13 @@ class DeformData:
     #: ``DUAL_RESOLUTION`` with a region: per fine vertex, how much of the rebuilt mesh (1) or
     #: of the fine LBS (0) is shown, so that the skin outside the region is exactly LBS's
     fine_region: FloatArray | None = field(default=None, repr=False)
+    #: ``rebuild="correction"``: the coarse-to-fine interpolation ``(nf, nc)`` (float32), the
+    #: rest smoothing offsets ``(nc, 3)`` (smoothed minus unsmoothed rest coarse mesh), and the
+    #: fine rest positions and normals as float32 coordinate rows ``(3, nf)``
+    interp: sp.csr_array | None = field(default=None, repr=False)
+    rest_delta: FloatArray | None = field(default=None, repr=False)
+    fine_rows: FloatArray | None = field(default=None, repr=False)
+    normal_rows: FloatArray | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -354,7 +418,8 @@ class DeformResult:
     normals : (n, 3) float64
         Fine unit vertex normals.
     coarse_vertices : (nc, 3) float64 or None
-        The smoothed coarse mesh (``DUAL_RESOLUTION`` only), e.g. to draw while dragging.
+        The smoothed coarse mesh (``DUAL_RESOLUTION`` only), e.g. to draw while dragging; with
+        ``rebuild="correction"`` with its rest detail given back (at rest: the coarse mesh).
     """
 
     vertices: FloatArray
@@ -457,6 +522,9 @@ def deform_precompute(
     radius = None
     refs: tuple[ReferenceData, ...] = ()
     fine_region = None
+    interp = None
+    rest_delta = None
+    fine_rows = None
     if s.method == Method.TAUBIN_FULL:
         taubin = taubin_precompute(fine.faces, fine.n_vertices, weights=_region(region, fine))
         if s.keep_radius > 0:
@@ -474,7 +542,7 @@ def deform_precompute(
         )
         if cw.shape != (coarse.n_vertices, rig.n_joints):
             raise GeometryError("coarse weights do not match the coarse mesh and the rig")
-        skin_coarse = factory(coarse.vertices, cw, "lbs")
+        skin_coarse = factory(coarse.vertices, cw, s.skinning)
         coarse_region = None
         if region is not None:
             _, near = cKDTree(fine.vertices).query(coarse.vertices)
@@ -499,17 +567,33 @@ def deform_precompute(
                 raise GeometryError("the displacement map belongs to other meshes: bind again")
             dm = dmap
             bound_to = coarse.vertices
+        if s.rebuild == "correction":
+            # The binding only supplies interpolation weights here; the frames the normals
+            # turn from are those of the smoothed rest coarse mesh, as the solve smooths.
+            bound_to = base
+            # float32 at the fine level: half the memory traffic of the per-frame product and
+            # arithmetic; the result is added to the float64 rest positions as a displacement
+            # that is exactly zero at rest, so the rest pose still round-trips exactly.
+            interp = _float32_csr(interpolation_matrix(dm), FINE_DTYPE)
+            rest_delta = base - coarse.vertices
+            fine_rows = np.ascontiguousarray(fine.vertices.T, dtype=FINE_DTYPE)
+            for a in (rest_delta, fine_rows):
+                a.flags.writeable = False
     inc = normals_precompute(fine.faces, fine.n_vertices)
     carried = None
+    normal_rows = None
     if dm is not None and s.carried_normals:
         carried = carried_normals_precompute(
             dm, inc(fine.vertices), bound_to
         )
+        if interp is not None:
+            normal_rows = np.ascontiguousarray(carried.rest_normals.T, dtype=FINE_DTYPE)
+            normal_rows.flags.writeable = False
     if progress is not None:
         progress(1.0, "deformation ready")
     return DeformData(
         fine, rig, s, coarse, cw, dm, skin_fine, skin_coarse, taubin, inc, radius, carried,
-        refs, fine_region,
+        refs, fine_region, interp, rest_delta, fine_rows, normal_rows,
     )
 
 
@@ -547,6 +631,8 @@ def deform_solve(
             fine_v = radius_apply(data.radius, fine_v, mats, data.rig)
         for ref in data.references:
             fine_v = reference_solve(ref, fine_v, mats, data.rig)
+    elif data.interp is not None:
+        return _correction_solve(data, mats, with_normals=with_normals)
     else:
         assert data.taubin is not None and data.skin_coarse is not None and data.dmap is not None
         coarse_v = taubin_solve(data.taubin, data.skin_coarse(mats), iterations=s.iterations,
@@ -568,3 +654,104 @@ def deform_solve(
     else:
         normals = np.zeros_like(fine_v)
     return DeformResult(fine_v, normals, coarse_v)
+
+
+def _smoothed_coarse(data: DeformData, mats: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Skinned and smoothed (radius, reference curves held) coarse vertices, both ``(nc, 3)``."""
+    assert data.taubin is not None and data.skin_coarse is not None
+    s = data.settings
+    skinned = np.asarray(data.skin_coarse(mats))
+    smooth = taubin_solve(data.taubin, skinned, iterations=s.iterations, lam=s.lam, mu=s.mu)
+    if data.radius is not None:
+        smooth = radius_apply(data.radius, smooth, mats, data.rig)
+    for ref in data.references:
+        smooth = reference_solve(ref, smooth, mats, data.rig)
+    return skinned, smooth
+
+
+def _float32_csr(m: sp.csr_array, dtype: type = np.float32) -> sp.csr_array:
+    """``m`` with float32 values and int32 indices (less memory traffic per product)."""
+    m = sp.csr_array(m)
+    return sp.csr_array(
+        (m.data.astype(dtype), m.indices.astype(np.int32), m.indptr.astype(np.int32)),
+        shape=m.shape,
+    )
+
+
+def _correction_solve(data: DeformData, mats: FloatArray, *, with_normals: bool) -> DeformResult:
+    """``DUAL_RESOLUTION`` with ``rebuild="correction"`` (see the module notes)."""
+    assert data.interp is not None and data.rest_delta is not None
+    assert data.fine_rows is not None and data.coarse_weights is not None
+    assert data.dmap is not None
+    skinned, smooth = _smoothed_coarse(data, mats)
+    cw = data.coarse_weights
+    n_j = mats.shape[0]
+    # The rest pose's smoothing offset, turned by each coarse vertex's blended skinning
+    # matrix: what the filter takes from the unposed shape (detail, not artifact) is given
+    # back, so only what the pose changed stays smoothed and the rest pose is exact.
+    lin = cw @ np.ascontiguousarray(mats[:, :3, :3]).reshape(n_j, 9)
+    rd = data.rest_delta
+    turned = np.empty_like(rd)
+    turned[:, 0] = lin[:, 0] * rd[:, 0] + lin[:, 1] * rd[:, 1] + lin[:, 2] * rd[:, 2]
+    turned[:, 1] = lin[:, 3] * rd[:, 0] + lin[:, 4] * rd[:, 1] + lin[:, 5] * rd[:, 2]
+    turned[:, 2] = lin[:, 6] * rd[:, 0] + lin[:, 7] * rd[:, 1] + lin[:, 8] * rd[:, 2]
+    delta = smooth - skinned - turned
+    # The fine skin is the coarse mesh's skin interpolated: its weights are the coarse weights
+    # blended by the interpolation, and a blend is linear in the weights, so the per-joint
+    # blend is made once per coarse vertex and carried to the fine vertices by the same
+    # product as the correction and the normal frames.
+    dqs = data.settings.skinning == "dqs"
+    if dqs:
+        skin = cw @ hierarchy_signed_dual_quaternions(mats, data.rig.parents)
+    else:
+        skin = cw @ np.ascontiguousarray(mats[:, :3, :]).reshape(n_j, 12)
+    k = 3 + skin.shape[1]
+    cols = [delta, skin]
+    carried = with_normals and data.carried is not None and data.normal_rows is not None
+    if carried:
+        assert data.carried is not None
+        cols.append(carried_rotations(data.carried, smooth, data.dmap.normals(smooth)))
+    # One float32 product, then coordinate rows: the arithmetic below runs on contiguous rows.
+    rows = np.ascontiguousarray((data.interp @ np.hstack(cols).astype(data.interp.dtype)).T)
+    x, y, z = data.fine_rows
+    if dqs:
+        rw, rx, ry, rz, dw, dx, dy, dz = rows[3:11]
+        scale = 1.0 / np.sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
+        rw, rx, ry, rz, dw, dx, dy, dz = (c * scale for c in (rw, rx, ry, rz, dw, dx, dy, dz))
+        # The motion of a unit dual quaternion minus the identity, as a displacement:
+        # 2 rv x (rv x v + rw v) + 2 (rw dv - dw rv + rv x dv); exactly zero at rest.
+        cx = ry * z - rz * y + rw * x
+        cy = rz * x - rx * z + rw * y
+        cz = rx * y - ry * x + rw * z
+        disp = (
+            2.0 * (ry * cz - rz * cy + rw * dx - dw * rx + ry * dz - rz * dy) + rows[0],
+            2.0 * (rz * cx - rx * cz + rw * dy - dw * ry + rz * dx - rx * dz) + rows[1],
+            2.0 * (rx * cy - ry * cx + rw * dz - dw * rz + rx * dy - ry * dx) + rows[2],
+        )
+    else:
+        # (M - [I | 0]) v: the blended matrix's motion as a displacement.
+        r = rows[3:15]
+        disp = (
+            (r[0] - 1.0) * x + r[1] * y + r[2] * z + r[3] + rows[0],
+            r[4] * x + (r[5] - 1.0) * y + r[6] * z + r[7] + rows[1],
+            r[8] * x + r[9] * y + (r[10] - 1.0) * z + r[11] + rows[2],
+        )
+    fine_v = np.array(data.fine.vertices, dtype=np.float64, copy=True)
+    for a in range(3):
+        fine_v[:, a] += disp[a]
+    if data.fine_region is not None:
+        lbs = np.asarray(data.skin_fine(mats))
+        fine_v = lbs + data.fine_region[:, None] * (fine_v - lbs)
+    if carried:
+        assert data.normal_rows is not None
+        m = rows[k:]
+        p, q, t = data.normal_rows
+        fine_n = np.empty_like(fine_v)
+        fine_n[:, 0] = m[0] * p + m[1] * q + m[2] * t
+        fine_n[:, 1] = m[3] * p + m[4] * q + m[5] * t
+        fine_n[:, 2] = m[6] * p + m[7] * q + m[8] * t
+        # Normalized in float64: unit length to round-off, as the other methods give.
+        fine_n /= np.sqrt(np.maximum(np.einsum("ij,ij->i", fine_n, fine_n), 1e-300))[:, None]
+    else:
+        fine_n = data.fine_normals(fine_v) if with_normals else np.zeros_like(fine_v)
+    return DeformResult(fine_v, fine_n, skinned + delta)

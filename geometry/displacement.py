@@ -580,6 +580,32 @@ def carried_normals_precompute(
     first[1:] = corner[order][1:] != corner[order][:-1]
     reference = np.arange(dmap.n_coarse, dtype=np.int64)
     reference[corner[order[first]]] = nxt[order[first]]
+    return CarriedNormals(
+        np.ascontiguousarray(fine_rest_normals, dtype=np.float64),
+        interpolation_matrix(dmap),
+        reference,
+        _vertex_frames(cv, cn, reference),
+    )
+
+
+def interpolation_matrix(dmap: DisplacementMap) -> sp.csr_array:
+    """Per-vertex fields of the coarse mesh interpolated at the fine vertices.
+
+    Parameters
+    ----------
+    dmap : DisplacementMap
+
+    Returns
+    -------
+    (nf, nc) scipy.sparse.csr_array
+        Row ``i``: the barycentric weights of fine vertex ``i`` on its coarse face, or 1 at the
+        centre of its MLS plane; rows sum to one (a partition of unity, so a constant field is
+        reproduced exactly).
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section IV-D.
+    """
     blend = dmap.blend
     if dmap.n_mls:
         extra = sp.csr_array(
@@ -587,12 +613,9 @@ def carried_normals_precompute(
             shape=blend.shape,
         )
         blend = sp.csr_array(blend + extra)
-    return CarriedNormals(
-        np.ascontiguousarray(fine_rest_normals, dtype=np.float64),
-        blend,
-        reference,
-        _vertex_frames(cv, cn, reference),
-    )
+    blend = sp.csr_array(blend)
+    blend.sort_indices()
+    return blend
 
 
 def carried_normals(
@@ -616,10 +639,26 @@ def carried_normals(
     (nf, 3) float64
         Unit normals.
     """
+    return carried_apply(data, data.blend @ carried_rotations(data, coarse_vertices,
+                                                                  coarse_normals))
+
+
+def carried_rotations(
+    data: CarriedNormals, coarse_vertices: FloatArray, coarse_normals: FloatArray
+) -> FloatArray:
+    """The rotation of each coarse vertex's frame from rest to pose, ``(nc, 9)`` row-major.
+
+    Blended at the fine vertices (``data.blend @ rotations``, possibly stacked with other
+    coarse fields into one product) and applied by :func:`carried_apply`.
+    """
     frames = _vertex_frames(coarse_vertices, coarse_normals, data.reference)
     # R = F_posedᵀ F_rest maps a rest vector to the posed one.
-    rot = np.einsum("kai,kaj->kij", frames, data.rest_frames).reshape(-1, 9)
-    m = data.blend @ rot
+    return np.einsum("kai,kaj->kij", frames, data.rest_frames).reshape(-1, 9)
+
+
+def carried_apply(data: CarriedNormals, blended: FloatArray) -> FloatArray:
+    """Unit fine normals from the blended rotations ``(nf, 9)`` of :func:`carried_rotations`."""
+    m = blended
     r = data.rest_normals
     n = np.empty_like(r)
     # (M r) written out: einsum over (nf, 3, 3) is several times slower here.

@@ -373,8 +373,29 @@ def dqs_solve(data: DqsData, matrices: FloatArray) -> FloatArray:
     if np.any(norm2 < 1e-24):
         raise GeometryError("DQS blend vanished at a vertex (opposite rotations of equal weight)")
     b *= 1.0 / np.sqrt(norm2)
-    rw, rx, ry, rz, dw, dx, dy, dz = b
-    vx, vy, vz = data.vertices_t
+    return apply_dual_quaternions(b, data.vertices_t)
+
+
+def apply_dual_quaternions(blend: FloatArray, vertices_t: FloatArray) -> FloatArray:
+    """Move points by unit dual quaternions, one per point.
+
+    Parameters
+    ----------
+    blend : (8, n) float64 (or a transposed view of ``(n, 8)``)
+        Unit dual quaternions ``(rw, rx, ry, rz, dw, dx, dy, dz)`` (real part of unit length).
+    vertices_t : (3, n) float64
+        The rest points, coordinate rows.
+
+    Returns
+    -------
+    (n, 3) float64
+
+    References
+    ----------
+    Kavan et al. (2007), "Skinning with Dual Quaternions".
+    """
+    rw, rx, ry, rz, dw, dx, dy, dz = blend
+    vx, vy, vz = vertices_t
     # Rotation of v by unit quaternion r: v + 2 rv x (rv x v + rw v).
     cx = ry * vz - rz * vy + rw * vx
     cy = rz * vx - rx * vz + rw * vy
@@ -385,6 +406,33 @@ def dqs_solve(data: DqsData, matrices: FloatArray) -> FloatArray:
     out[:, 1] = vy + 2.0 * (rz * cx - rx * cz) + 2.0 * (rw * dy - dw * ry + rz * dx - rx * dz)
     out[:, 2] = vz + 2.0 * (rx * cy - ry * cx) + 2.0 * (rw * dz - dw * rz + rx * dy - ry * dx)
     return out
+
+
+def hierarchy_signed_dual_quaternions(matrices: FloatArray, parents: IntArray) -> FloatArray:
+    """Unit dual quaternions of rigid matrices, each in its parent's hemisphere.
+
+    A blend of several joints' dual quaternions must take them with consistent signs (``q`` and
+    ``-q`` are the same motion).  :func:`dqs_solve` aligns them per vertex with the vertex's
+    dominant joint; aligning every joint with its parent instead gives one sign per joint for
+    all vertices, so that blends can be made once per coarse vertex and interpolated (adjacent
+    joints turn less than 180° relative to each other in any pose a body takes).
+
+    Parameters
+    ----------
+    matrices : (J, 4, 4) float64
+    parents : (J,) int64
+        Parents before children, ``-1`` for roots.
+
+    Returns
+    -------
+    (J, 8) float64
+    """
+    dq = matrices_to_dual_quaternions(np.asarray(matrices, dtype=np.float64))
+    q = dq[:, :4]
+    for j, p in enumerate(np.asarray(parents).tolist()):
+        if p >= 0 and float(q[j] @ q[p]) < 0.0:
+            dq[j] *= -1.0
+    return dq
 
 
 #: Skinning methods of :func:`skin_precompute`.

@@ -89,15 +89,20 @@ POSES: dict[str, list[tuple[str, str, float, bool]]] = {
 }
 
 
-#: (label, method, keep_radius): the four methods, the smoothing ones with and without the
-#: rest-radius constraint.
-CONFIGS: list[tuple[str, Method, float]] = [
-    ("lbs", Method.LBS, 0.0),
-    ("dqs", Method.DQS, 0.0),
-    ("taubin_full_plain", Method.TAUBIN_FULL, 0.0),
-    ("taubin_full", Method.TAUBIN_FULL, 1.0),
-    ("dual_plain", Method.DUAL_RESOLUTION, 0.0),
-    ("dual", Method.DUAL_RESOLUTION, 1.0),
+#: (label, method, keep_radius, other settings): the four methods, the smoothing ones with and
+#: without the rest-radius constraint, and the dual-resolution variants the module notes of
+#: geometry.deform compare (the paper's displacement rebuild with LBS, and with DQS).
+CONFIGS: list[tuple[str, Method, float, dict]] = [
+    ("lbs", Method.LBS, 0.0, {}),
+    ("dqs", Method.DQS, 0.0, {}),
+    ("taubin_full_plain", Method.TAUBIN_FULL, 0.0, {}),
+    ("taubin_full", Method.TAUBIN_FULL, 1.0, {}),
+    ("dual_plain", Method.DUAL_RESOLUTION, 0.0, {}),
+    ("dual", Method.DUAL_RESOLUTION, 1.0, {}),
+    ("dual_displ_lbs", Method.DUAL_RESOLUTION, 1.0, {"rebuild": "displacement",
+                                                     "skinning": "lbs"}),
+    ("dual_displ_dqs", Method.DUAL_RESOLUTION, 1.0, {"rebuild": "displacement"}),
+    ("dual_corr_lbs", Method.DUAL_RESOLUTION, 1.0, {"skinning": "lbs"}),
 ]
 
 
@@ -236,10 +241,10 @@ def quality(name: str, mesh: TriMesh, rig: Rig, poses, *, iterations: int) -> li
         f"worst limb tip {simp.limb_errors.max():.2f}x thickness"
     )
     datas = {}
-    for label, m, keep in CONFIGS:
+    for label, m, keep, extra in CONFIGS:
         datas[label] = deform_precompute(
             mesh, rig, coarse=coarse,
-            settings=DeformSettings(method=m, iterations=iterations, keep_radius=keep),
+            settings=DeformSettings(method=m, iterations=iterations, keep_radius=keep, **extra),
         )
     rest = deform_solve(datas["dual"], np.tile(np.eye(4), (rig.n_joints, 1, 1)))
     err = np.abs(rest.vertices - mesh.vertices).max() / mesh.bbox_diagonal
@@ -291,7 +296,7 @@ def quality(name: str, mesh: TriMesh, rig: Rig, poses, *, iterations: int) -> li
 
 def summary(rows: list[dict]) -> None:
     print("\n== summary over all characters and poses (mean |dV|, mean crease, folds, detail)")
-    for label, _, _ in CONFIGS:
+    for label, *_ in CONFIGS:
         r = [x for x in rows if x["method"] == label]
         if not r:
             continue
@@ -302,7 +307,9 @@ def summary(rows: list[dict]) -> None:
         )
     by = {(x["character"], x["pose"], x["method"]): x for x in rows}
     keys = sorted({(x["character"], x["pose"]) for x in rows})
-    for dual, full in (("dual", "taubin_full"), ("dual_plain", "taubin_full_plain")):
+    for dual, full in (("dual", "taubin_full"), ("dual_plain", "taubin_full_plain"),
+                       ("dual_displ_lbs", "taubin_full"), ("dual_displ_dqs", "taubin_full"),
+                       ("dual_corr_lbs", "taubin_full")):
         vol_ok = sum(abs(by[(*k, dual)]["dv"]) <= abs(by[(*k, full)]["dv"]) for k in keys)
         vol_lbs = sum(abs(by[(*k, dual)]["dv"]) < abs(by[(*k, "lbs")]["dv"]) for k in keys)
         det_ok = sum(

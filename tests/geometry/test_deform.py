@@ -151,10 +151,15 @@ def test_carried_normals_are_exact_at_rest_and_under_a_rigid_motion(trex) -> Non
     rigid = np.tile(np.eye(4), (rig.n_joints, 1, 1))
     rigid[:, :3, :3] = rot
     rigid[:, :3, 3] = [0.1, 0.2, -0.3]
-    for mats in (np.tile(np.eye(4), (rig.n_joints, 1, 1)), rigid):
+    rest_normals = op(mesh.vertices)
+    for mats, r, t in ((np.tile(np.eye(4), (rig.n_joints, 1, 1)), np.eye(3), np.zeros(3)),
+                       (rigid, rot, rigid[0, :3, 3])):
         out = deform_solve(datas[Method.DUAL_RESOLUTION], mats)
-        exact = op(out.vertices)
-        np.testing.assert_allclose(out.normals, exact, atol=1e-6)
+        # The fine level runs in float32: positions within 1e-6 of the diagonal of the rigid
+        # motion, normals those of the moved rest mesh to float32 precision.
+        moved = mesh.vertices @ r.T + t
+        assert np.abs(out.vertices - moved).max() <= 1e-6 * mesh.bbox_diagonal
+        np.testing.assert_allclose(out.normals, rest_normals @ r.T, atol=1e-6)
 
 
 @pytest.mark.shared_data
