@@ -678,6 +678,18 @@ def _float32_csr(m: sp.csr_array, dtype: type = np.float32) -> sp.csr_array:
     )
 
 
+def _quaternion_matrices(q: FloatArray) -> FloatArray:
+    """Rotation matrices ``(k, 9)`` (row-major) of non-zero quaternions ``(k, 4)`` ``(w, x, y, z)``
+    (normalized here)."""
+    q = q / np.sqrt(np.einsum("ij,ij->i", q, q))[:, None]
+    w, x, y, z = q.T
+    return np.stack([
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+    ], axis=1)
+
+
 def _correction_solve(data: DeformData, mats: FloatArray, *, with_normals: bool) -> DeformResult:
     """``DUAL_RESOLUTION`` with ``rebuild="correction"`` (see the module notes)."""
     assert data.interp is not None and data.rest_delta is not None
@@ -689,7 +701,13 @@ def _correction_solve(data: DeformData, mats: FloatArray, *, with_normals: bool)
     # The rest pose's smoothing offset, turned by each coarse vertex's blended skinning
     # matrix: what the filter takes from the unposed shape (detail, not artifact) is given
     # back, so only what the pose changed stays smoothed and the rest pose is exact.
-    lin = cw @ np.ascontiguousarray(mats[:, :3, :3]).reshape(n_j, 9)
+    dqs = data.settings.skinning == "dqs"
+    if dqs:
+        skin = cw @ hierarchy_signed_dual_quaternions(mats, data.rig.parents)
+        lin = _quaternion_matrices(skin[:, :4])
+    else:
+        skin = cw @ np.ascontiguousarray(mats[:, :3, :]).reshape(n_j, 12)
+        lin = skin.reshape(-1, 3, 4)[:, :, :3].reshape(-1, 9)
     rd = data.rest_delta
     turned = np.empty_like(rd)
     turned[:, 0] = lin[:, 0] * rd[:, 0] + lin[:, 1] * rd[:, 1] + lin[:, 2] * rd[:, 2]
@@ -700,11 +718,6 @@ def _correction_solve(data: DeformData, mats: FloatArray, *, with_normals: bool)
     # blended by the interpolation, and a blend is linear in the weights, so the per-joint
     # blend is made once per coarse vertex and carried to the fine vertices by the same
     # product as the correction and the normal frames.
-    dqs = data.settings.skinning == "dqs"
-    if dqs:
-        skin = cw @ hierarchy_signed_dual_quaternions(mats, data.rig.parents)
-    else:
-        skin = cw @ np.ascontiguousarray(mats[:, :3, :]).reshape(n_j, 12)
     k = 3 + skin.shape[1]
     cols = [delta, skin]
     carried = with_normals and data.carried is not None and data.normal_rows is not None

@@ -327,3 +327,68 @@ def scripted_pose(rig: Rig, joint: int, angle_deg: float, *, twist: bool = False
     local_axis = rig.rest_frames[joint, :3, :3].T @ axis
     rot = Rotation.from_rotvec(np.radians(angle_deg) * local_axis).as_quat()
     return Pose.identity(rig.n_joints).with_rotation(joint, rot)
+
+
+def limb_poses(rig: Rig, end_joints: list[str] | tuple[str, ...],
+               branch_joints: list[str] | tuple[str, ...]) -> list[tuple[str, str, float, bool]]:
+    """Scripted test poses on the limbs of a rig that has no joint names to go by.
+
+    The limbs are the chains from each end joint up to the first branch joint (or a root);
+    chains of fewer than four joints are left out.  The longest limb is bent 90° at half its
+    length ("elbow 90"), the second longest 120° there ("knee 120"), the longest twisted 90° at
+    three quarters ("twist 90"), and the limb reaching highest (+y) bent 60° at a third
+    ("neck 60").
+
+    Parameters
+    ----------
+    rig : Rig
+        E.g. :func:`geometry.skeleton.io.skeleton_to_rig` of an extracted skeleton.
+    end_joints, branch_joints : sequence of str
+        Names of the joints at limb tips and where limbs meet (an extracted skeleton's END and
+        JOINT nodes).
+
+    Returns
+    -------
+    list of (label, joint name, angle in degrees, twist)
+        For :func:`scripted_pose`.
+
+    Raises
+    ------
+    GeometryError
+        If fewer than two limbs are found.
+    """
+    ends = set(end_joints)
+    branches = set(branch_joints)
+    pos = rig.positions
+    limbs = []
+    for j, nm in enumerate(rig.names):
+        if nm not in ends:
+            continue
+        chain = [j]
+        while rig.parents[chain[-1]] >= 0:
+            p = int(rig.parents[chain[-1]])
+            chain.append(p)
+            if rig.names[p] in branches or rig.parents[p] < 0:
+                break
+        chain = chain[::-1]
+        if len(chain) < 4:
+            continue
+        seg = np.linalg.norm(np.diff(pos[chain], axis=0), axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(seg)])
+        limbs.append((float(arc[-1]), chain, arc / arc[-1]))
+    if len(limbs) < 2:
+        raise GeometryError("fewer than two limbs of four joints or more: no scripted poses")
+    limbs.sort(key=lambda x: -x[0])
+
+    def at(limb: tuple, frac: float) -> str:
+        _, chain, arc = limb
+        k = int(np.argmin(np.abs(arc[1:-1] - frac))) + 1
+        return rig.names[chain[k]]
+
+    top = max(limbs, key=lambda x: pos[x[1][-1], 1])
+    return [
+        ("elbow 90", at(limbs[0], 0.5), 90.0, False),
+        ("knee 120", at(limbs[1], 0.5), 120.0, False),
+        ("twist 90", at(limbs[0], 0.75), 90.0, True),
+        ("neck 60", at(top, 0.33), 60.0, False),
+    ]

@@ -38,6 +38,7 @@ from geometry.deform_metrics import (
     detail_error,
     joint_artifact,
     joint_region,
+    limb_poses,
     rigid_groups,
     scripted_pose,
 )
@@ -46,6 +47,7 @@ from geometry.displacement import (
     displacement_bind,
     displacement_rebuild,
 )
+from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
 from geometry.meshio import load_mesh
 from geometry.refit import refit_weights
@@ -160,40 +162,14 @@ def load_extracted(name: str) -> tuple[TriMesh, Rig, list] | None:
     print(f"\n(   {name}: skeleton {t1 - t:.1f} s, {rig.n_joints} joints; binding "
           f"{time.perf_counter() - t1:.1f} s)")
     kinds = {f"node{i}": int(k) for i, k in enumerate(sk.kinds)}
-    pos = rig.positions
-    limbs = []
-    for j, nm in enumerate(rig.names):
-        if kinds.get(nm) != NodeKind.END:
-            continue
-        chain = [j]
-        while rig.parents[chain[-1]] >= 0:
-            p = int(rig.parents[chain[-1]])
-            chain.append(p)
-            if kinds.get(rig.names[p]) == NodeKind.JOINT or rig.parents[p] < 0:
-                break
-        chain = chain[::-1]
-        if len(chain) < 4:
-            continue
-        seg = np.linalg.norm(np.diff(pos[chain], axis=0), axis=1)
-        arc = np.concatenate([[0.0], np.cumsum(seg)])
-        limbs.append((float(arc[-1]), chain, arc / arc[-1]))
-    if len(limbs) < 2:
-        print(f"   {name}: fewer than two limbs found, skipped")
+    try:
+        poses = limb_poses(
+            rig, [n for n, k in kinds.items() if k == NodeKind.END],
+            [n for n, k in kinds.items() if k == NodeKind.JOINT],
+        )
+    except GeometryError as exc:
+        print(f"   {name}: {exc}, skipped")
         return None
-    limbs.sort(key=lambda x: -x[0])
-
-    def at(limb: tuple, frac: float) -> str:
-        _, chain, arc = limb
-        k = int(np.argmin(np.abs(arc[1:-1] - frac))) + 1
-        return rig.names[chain[k]]
-
-    top = max(limbs, key=lambda x: pos[x[1][-1], 1])
-    poses = [
-        ("elbow 90", at(limbs[0], 0.5), 90, False),
-        ("knee 120", at(limbs[1], 0.5), 120, False),
-        ("twist 90", at(limbs[0], 0.75), 90, True),
-        ("neck 60", at(top, 0.33), 60, False),
-    ]
     return mesh, rig, poses
 
 
