@@ -6,7 +6,7 @@ colours and the reference curves' overlay.
   remembers the keyboard modifiers of the press (Shift adds to a selection, Ctrl removes) and
   draws a lasso closed, a brush with its width.
 - :class:`RegionColors` tints the viewport's mesh by a per-vertex weight (the selection and its
-  fall-off), as vertex colours of the mesh itself, so they follow every pose.
+  fall-off) as vertex colours on the mesh's own points, so they follow every pose.
 - :class:`CurveOverlay` paints screen polylines (the reference curves) over the viewport.
 
 Widgets only show and emit; what a stroke selects is decided by a controller.
@@ -23,6 +23,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
+import pyvista as pv
 from PySide6.QtCore import QEvent, QObject, QPointF, Qt
 from PySide6.QtGui import QColor, QMouseEvent, QPainter, QPaintEvent, QPen, QPolygonF
 from PySide6.QtWidgets import QWidget
@@ -120,43 +121,64 @@ class ToolCapture(StrokeCapture):
 class RegionColors:
     """Per-vertex tint of the viewport's mesh (a weight in ``[0, 1]`` per vertex), or none.
 
-    The colours are a point array of the mesh's own polydata, so pose updates (in place) keep
-    them; a new mesh (:meth:`Viewport.set_mesh`) drops them until :meth:`show` is called again.
+    The tint is an actor of its own over the faces the region touches.  It shares the mesh's
+    points and normals (the same VTK arrays), so every in-place pose update moves it too, and it
+    leaves the mesh actor's own colouring (the rig view's weight colours, X-ray) alone.  A new
+    mesh (:meth:`Viewport.set_mesh`) drops it until :meth:`show` is called again.
     """
+
+    NAME = "region_colors"
 
     def __init__(self, viewport: Viewport) -> None:
         self.viewport = viewport
         self.weights: FloatArray | None = None
+        self._poly: pv.PolyData | None = None
+
+    @property
+    def actor(self) -> pv.Actor | None:
+        return self.viewport.plotter.actors.get(self.NAME)
 
     def colors(self) -> np.ndarray | None:
-        """The ``(n, 3) uint8`` colours shown, or None."""
-        poly = self.viewport.mesh_data
-        if poly is None or self.weights is None or COLOR_ARRAY not in poly.point_data:
+        """The ``(n, 3) uint8`` colour of every vertex of the mesh, or None (no tint)."""
+        if self._poly is None or self.weights is None:
             return None
-        return np.asarray(poly.point_data[COLOR_ARRAY])
+        return np.asarray(self._poly.point_data[COLOR_ARRAY])
 
     def show(self, weights: FloatArray | None) -> None:
         """Tint by ``weights`` ``(n,)`` (None removes the tint); does not render."""
         from widgets.viewport import MESH_COLOR
 
-        poly = self.viewport.mesh_data
-        actor = self.viewport.plotter.actors.get("mesh")
-        if poly is None or actor is None:
-            self.weights = None
+        plotter = self.viewport.plotter
+        plotter.remove_actor(self.NAME, render=False)
+        self._poly = None
+        self.weights = None
+        mesh = self.viewport.mesh_data
+        if mesh is None or weights is None or np.asarray(weights).shape != (mesh.n_points,):
             return
-        mapper = actor.GetMapper()
-        if weights is None or np.asarray(weights).shape != (poly.n_points,):
-            self.weights = None
-            mapper.ScalarVisibilityOff()
+        w = np.clip(np.asarray(weights, dtype=np.float64), 0.0, 1.0)
+        faces = np.asarray(mesh.regular_faces)
+        touched = faces[w[faces].max(axis=1) > 0]
+        if touched.size == 0:
             return
-        w = np.clip(np.asarray(weights, dtype=np.float64), 0.0, 1.0)[:, None]
-        rgb = (1.0 - w) * np.asarray(MESH_COLOR) + w * np.asarray(REGION_COLOR)
+        rgb = (1.0 - w[:, None]) * np.asarray(MESH_COLOR) + w[:, None] * np.asarray(REGION_COLOR)
+        poly = pv.PolyData()
+        poly.SetPoints(mesh.GetPoints())  # shared: pose updates reach the tint
+        poly.SetPolys(pv.CellArray.from_regular_cells(touched))
         poly.point_data[COLOR_ARRAY] = np.round(255 * rgb).astype(np.uint8)
-        self.weights = w[:, 0]
-        mapper.SetScalarModeToUsePointFieldData()
-        mapper.SelectColorArray(COLOR_ARRAY)
-        mapper.SetColorModeToDirectScalars()
-        mapper.ScalarVisibilityOn()
+        normals = mesh.GetPointData().GetNormals()
+        if normals is not None:
+            poly.GetPointData().SetNormals(normals)
+        actor = plotter.add_mesh(
+            poly, name=self.NAME, scalars=COLOR_ARRAY, rgb=True, smooth_shading=False,
+            interpolation="gouraud", specular=0.15, diffuse=0.85, ambient=0.12,
+            pickable=False, render=False, reset_camera=False,
+        )
+        # drawn just in front of the coincident mesh faces
+        mapper = actor.GetMapper()
+        mapper.SetResolveCoincidentTopologyToPolygonOffset()
+        mapper.SetRelativeCoincidentTopologyPolygonOffsetParameters(-1.0, -1.0)
+        self._poly = poly
+        self.weights = w
 
 
 class CurveOverlay(QWidget):

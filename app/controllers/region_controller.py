@@ -135,7 +135,7 @@ class RegionController(QObject):
 
     # -- colours ---------------------------------------------------------------------------------
     def _on_mesh_changed(self) -> None:
-        self.colors.weights = None  # the viewport made a new mesh actor
+        self.colors.show(None)  # the viewport made a new mesh: its points are new
         self.refresh_colors()
 
     def refresh_colors(self) -> None:

@@ -73,6 +73,7 @@ def test_a_lasso_selects_what_lies_inside_it_and_each_stroke_undoes(trex, qtbot)
     cx, cy = w.viewport.plotter.width() // 2, w.viewport.plotter.height() // 2
     lasso = np.array([[cx - 60, cy - 50], [cx + 10, cy - 60], [cx + 20, cy + 40],
                       [cx - 50, cy + 30]], dtype=float)  # whole pixels, as the mouse moves
+    before_img = w.viewport.screenshot().astype(int)
     draw(qtbot, rc.capture, lasso)
     expect = expected_selection(w, lasso)
     sm = w.document.state.smoothing
@@ -88,6 +89,14 @@ def test_a_lasso_selects_what_lies_inside_it_and_each_stroke_undoes(trex, qtbot)
     assert np.all(colors[sel] == np.round(255 * np.asarray(REGION_COLOR)))
     weights = region_falloff(w.document.state.mesh.faces, w.document.state.mesh.n_vertices, sel)
     assert np.all(colors[weights == 0] == colors[weights == 0][0])  # the untinted clay
+    # and on the screen: the lasso's inside turns red, a corner of the view stays as it was
+    after_img = w.viewport.screenshot().astype(int)
+    x0, y0 = lasso.min(axis=0).astype(int) + 15
+    x1, y1 = lasso.max(axis=0).astype(int) - 15
+    redness = [float((img[y0:y1, x0:x1, 0] - img[y0:y1, x0:x1, 1]).mean())
+               for img in (before_img, after_img)]
+    assert redness[1] > redness[0] + 20
+    np.testing.assert_array_equal(after_img[:20, -20:], before_img[:20, -20:])
     # Shift adds a second lasso, Ctrl removes a third
     second = lasso + np.array([90.0, 0.0])
     draw(qtbot, rc.capture, second, Qt.KeyboardModifier.ShiftModifier)
