@@ -174,6 +174,9 @@ class DeformSettings:
 #: Precision of the per-frame fine-level arithmetic of ``rebuild="correction"``.
 FINE_DTYPE: type = np.float32
 
+#: Fine vertices per block of that arithmetic (the block's temporaries stay in the cache).
+FINE_BLOCK = 16384
+
 #: How ``DUAL_RESOLUTION`` makes the fine mesh (:attr:`DeformSettings.rebuild`).
 REBUILDS = ("correction", "displacement")
 
@@ -398,10 +401,11 @@ class DeformData:
     #: ``DUAL_RESOLUTION`` with a region: per fine vertex, how much of the rebuilt mesh (1) or
     #: of the fine LBS (0) is shown, so that the skin outside the region is exactly LBS's
     fine_region: FloatArray | None = field(default=None, repr=False)
-    #: ``rebuild="correction"``: the coarse-to-fine interpolation ``(nf, nc)`` (float32), the
+    #: ``rebuild="correction"``: the coarse-to-fine interpolation ``(nf, nc)`` (float32, in
+    #: blocks of rows ``(start, stop, matrix)``), the
     #: rest smoothing offsets ``(nc, 3)`` (smoothed minus unsmoothed rest coarse mesh), and the
     #: fine rest positions and normals as float32 coordinate rows ``(3, nf)``
-    interp: sp.csr_array | None = field(default=None, repr=False)
+    interp: tuple[tuple[int, int, sp.csr_array], ...] | None = field(default=None, repr=False)
     rest_delta: FloatArray | None = field(default=None, repr=False)
     fine_rows: FloatArray | None = field(default=None, repr=False)
     normal_rows: FloatArray | None = field(default=None, repr=False)
@@ -574,7 +578,11 @@ def deform_precompute(
             # float32 at the fine level: half the memory traffic of the per-frame product and
             # arithmetic; the result is added to the float64 rest positions as a displacement
             # that is exactly zero at rest, so the rest pose still round-trips exactly.
-            interp = _float32_csr(interpolation_matrix(dm), FINE_DTYPE)
+            full = _float32_csr(interpolation_matrix(dm), FINE_DTYPE)
+            interp = tuple(
+                (a, min(a + FINE_BLOCK, fine.n_vertices), sp.csr_array(full[a:a + FINE_BLOCK]))
+                for a in range(0, fine.n_vertices, FINE_BLOCK)
+            )
             rest_delta = base - coarse.vertices
             fine_rows = np.ascontiguousarray(fine.vertices.T, dtype=FINE_DTYPE)
             for a in (rest_delta, fine_rows):
@@ -690,6 +698,56 @@ def _quaternion_matrices(q: FloatArray) -> FloatArray:
     ], axis=1)
 
 
+def _fine_block(
+    coarse_fields: FloatArray,
+    interp: sp.csr_array,
+    rest_rows: FloatArray,
+    rest: FloatArray,
+    normal_rows: FloatArray | None,
+    dqs: bool,
+    k: int,
+    out_v: FloatArray,
+    out_n: FloatArray | None,
+) -> None:
+    """Fine positions (and carried normals) of one block of fine vertices, written in place."""
+    # One float32 product, then coordinate rows: the arithmetic below runs on contiguous rows.
+    rows = np.ascontiguousarray((interp @ coarse_fields).T)
+    x, y, z = rest_rows
+    if dqs:
+        rw, rx, ry, rz, dw, dx, dy, dz = rows[3:11]
+        # The motion of a unit dual quaternion minus the identity, as a displacement:
+        # 2 rv x (rv x v + rw v) + 2 (rw dv - dw rv + rv x dv), exactly zero at rest.  Every
+        # term is quadratic in the blend, so the blend is normalized by one factor 2/|r|² at
+        # the end instead of scaling its eight rows.
+        two = 2.0 / (rw * rw + rx * rx + ry * ry + rz * rz)
+        cx = ry * z - rz * y + rw * x
+        cy = rz * x - rx * z + rw * y
+        cz = rx * y - ry * x + rw * z
+        out_v[:, 0] = rest[:, 0] + (
+            two * (ry * cz - rz * cy + rw * dx - dw * rx + ry * dz - rz * dy) + rows[0])
+        out_v[:, 1] = rest[:, 1] + (
+            two * (rz * cx - rx * cz + rw * dy - dw * ry + rz * dx - rx * dz) + rows[1])
+        out_v[:, 2] = rest[:, 2] + (
+            two * (rx * cy - ry * cx + rw * dz - dw * rz + rx * dy - ry * dx) + rows[2])
+    else:
+        # (M - [I | 0]) v: the blended matrix's motion as a displacement.
+        r = rows[3:15]
+        out_v[:, 0] = rest[:, 0] + ((r[0] - 1.0) * x + r[1] * y + r[2] * z + r[3] + rows[0])
+        out_v[:, 1] = rest[:, 1] + (r[4] * x + (r[5] - 1.0) * y + r[6] * z + r[7] + rows[1])
+        out_v[:, 2] = rest[:, 2] + (r[8] * x + r[9] * y + (r[10] - 1.0) * z + r[11] + rows[2])
+    if out_n is not None and normal_rows is not None:
+        m = rows[k:]
+        p, q, t = normal_rows
+        nx = m[0] * p + m[1] * q + m[2] * t
+        ny = m[3] * p + m[4] * q + m[5] * t
+        nz = m[6] * p + m[7] * q + m[8] * t
+        inv = 1.0 / np.sqrt(np.maximum(nx * nx + ny * ny + nz * nz, 1e-30))
+        # Unit length to float32 precision (1e-7), which is what a renderer takes.
+        out_n[:, 0] = nx * inv
+        out_n[:, 1] = ny * inv
+        out_n[:, 2] = nz * inv
+
+
 def _correction_solve(data: DeformData, mats: FloatArray, *, with_normals: bool) -> DeformResult:
     """``DUAL_RESOLUTION`` with ``rebuild="correction"`` (see the module notes)."""
     assert data.interp is not None and data.rest_delta is not None
@@ -724,47 +782,19 @@ def _correction_solve(data: DeformData, mats: FloatArray, *, with_normals: bool)
     if carried:
         assert data.carried is not None
         cols.append(carried_rotations(data.carried, smooth, data.dmap.normals(smooth)))
-    # One float32 product, then coordinate rows: the arithmetic below runs on contiguous rows.
-    rows = np.ascontiguousarray((data.interp @ np.hstack(cols).astype(data.interp.dtype)).T)
-    x, y, z = data.fine_rows
-    if dqs:
-        rw, rx, ry, rz, dw, dx, dy, dz = rows[3:11]
-        scale = 1.0 / np.sqrt(rw * rw + rx * rx + ry * ry + rz * rz)
-        rw, rx, ry, rz, dw, dx, dy, dz = (c * scale for c in (rw, rx, ry, rz, dw, dx, dy, dz))
-        # The motion of a unit dual quaternion minus the identity, as a displacement:
-        # 2 rv x (rv x v + rw v) + 2 (rw dv - dw rv + rv x dv); exactly zero at rest.
-        cx = ry * z - rz * y + rw * x
-        cy = rz * x - rx * z + rw * y
-        cz = rx * y - ry * x + rw * z
-        disp = (
-            2.0 * (ry * cz - rz * cy + rw * dx - dw * rx + ry * dz - rz * dy) + rows[0],
-            2.0 * (rz * cx - rx * cz + rw * dy - dw * ry + rz * dx - rx * dz) + rows[1],
-            2.0 * (rx * cy - ry * cx + rw * dz - dw * rz + rx * dy - ry * dx) + rows[2],
-        )
-    else:
-        # (M - [I | 0]) v: the blended matrix's motion as a displacement.
-        r = rows[3:15]
-        disp = (
-            (r[0] - 1.0) * x + r[1] * y + r[2] * z + r[3] + rows[0],
-            r[4] * x + (r[5] - 1.0) * y + r[6] * z + r[7] + rows[1],
-            r[8] * x + r[9] * y + (r[10] - 1.0) * z + r[11] + rows[2],
-        )
-    fine_v = np.array(data.fine.vertices, dtype=np.float64, copy=True)
-    for a in range(3):
-        fine_v[:, a] += disp[a]
+    coarse_fields = np.hstack(cols).astype(data.interp[0][2].dtype)
+    n = data.fine.n_vertices
+    fine_v = np.empty((n, 3))
+    fine_n = np.empty((n, 3)) if carried else None
+    # Block by block, so that the product's rows, their transpose and the arithmetic stay in
+    # the cache (whole-mesh temporaries of 110k vertices do not: half the time went to memory).
+    for a, b, block in data.interp:
+        _fine_block(coarse_fields, block, data.fine_rows[:, a:b], data.fine.vertices[a:b],
+                    None if fine_n is None else data.normal_rows[:, a:b],  # type: ignore[index]
+                    dqs, k, fine_v[a:b], None if fine_n is None else fine_n[a:b])
     if data.fine_region is not None:
         lbs = np.asarray(data.skin_fine(mats))
         fine_v = lbs + data.fine_region[:, None] * (fine_v - lbs)
-    if carried:
-        assert data.normal_rows is not None
-        m = rows[k:]
-        p, q, t = data.normal_rows
-        fine_n = np.empty_like(fine_v)
-        fine_n[:, 0] = m[0] * p + m[1] * q + m[2] * t
-        fine_n[:, 1] = m[3] * p + m[4] * q + m[5] * t
-        fine_n[:, 2] = m[6] * p + m[7] * q + m[8] * t
-        # Normalized in float64: unit length to round-off, as the other methods give.
-        fine_n /= np.sqrt(np.maximum(np.einsum("ij,ij->i", fine_n, fine_n), 1e-300))[:, None]
-    else:
+    if fine_n is None:
         fine_n = data.fine_normals(fine_v) if with_normals else np.zeros_like(fine_v)
     return DeformResult(fine_v, fine_n, skinned + delta)

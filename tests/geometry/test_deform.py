@@ -69,7 +69,9 @@ def test_rest_pose_round_trips_for_every_method_but_full_smoothing(trex) -> None
     for m in (Method.LBS, Method.DQS, Method.DUAL_RESOLUTION):
         out = deform_solve(datas[m], rest)
         assert np.abs(out.vertices - mesh.vertices).max() <= 1e-6 * mesh.bbox_diagonal, m
-        np.testing.assert_allclose(np.linalg.norm(out.normals, axis=1), 1.0, atol=1e-9)
+        # Dual resolution's fine level runs in float32 (unit normals to 1e-7).
+        atol = 1e-6 if m == Method.DUAL_RESOLUTION else 1e-9
+        np.testing.assert_allclose(np.linalg.norm(out.normals, axis=1), 1.0, atol=atol)
     # Full-resolution smoothing changes even the rest pose: the detail it erases.
     full = deform_solve(datas[Method.TAUBIN_FULL], rest)
     assert np.abs(full.vertices - mesh.vertices).max() > 1e-3 * mesh.bbox_diagonal
