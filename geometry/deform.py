@@ -90,7 +90,7 @@ from geometry.reference import (
     reference_solve,
 )
 from geometry.rig import Pose, Rig, skinning_matrices
-from geometry.skinning import hierarchy_signed_dual_quaternions
+from geometry.skinning import apply_dual_quaternions, hierarchy_signed_dual_quaternions
 from geometry.smoothing import (
     NO_VERTEX,
     PAPER_LAMBDA,
@@ -664,11 +664,14 @@ def deform_solve(
     return DeformResult(fine_v, normals, coarse_v)
 
 
-def _smoothed_coarse(data: DeformData, mats: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _smoothed_coarse(
+    data: DeformData, mats: FloatArray, skinned: FloatArray | None = None
+) -> tuple[FloatArray, FloatArray]:
     """Skinned and smoothed (radius, reference curves held) coarse vertices, both ``(nc, 3)``."""
     assert data.taubin is not None and data.skin_coarse is not None
     s = data.settings
-    skinned = np.asarray(data.skin_coarse(mats))
+    if skinned is None:
+        skinned = np.asarray(data.skin_coarse(mats))
     smooth = taubin_solve(data.taubin, skinned, iterations=s.iterations, lam=s.lam, mu=s.mu)
     if data.radius is not None:
         smooth = radius_apply(data.radius, smooth, mats, data.rig)
@@ -753,19 +756,26 @@ def _correction_solve(data: DeformData, mats: FloatArray, *, with_normals: bool)
     assert data.interp is not None and data.rest_delta is not None
     assert data.fine_rows is not None and data.coarse_weights is not None
     assert data.dmap is not None
-    skinned, smooth = _smoothed_coarse(data, mats)
     cw = data.coarse_weights
     n_j = mats.shape[0]
-    # The rest pose's smoothing offset, turned by each coarse vertex's blended skinning
-    # matrix: what the filter takes from the unposed shape (detail, not artifact) is given
-    # back, so only what the pose changed stays smoothed and the rest pose is exact.
+    assert data.coarse is not None
+    cv = data.coarse.vertices
+    # The coarse mesh's skin, as per-vertex blends that the fine level interpolates too.
     dqs = data.settings.skinning == "dqs"
     if dqs:
         skin = cw @ hierarchy_signed_dual_quaternions(mats, data.rig.parents)
+        unit = skin / np.sqrt(np.einsum("ij,ij->i", skin[:, :4], skin[:, :4]))[:, None]
+        skinned = apply_dual_quaternions(unit.T, cv.T)
         lin = _quaternion_matrices(skin[:, :4])
     else:
         skin = cw @ np.ascontiguousarray(mats[:, :3, :]).reshape(n_j, 12)
-        lin = skin.reshape(-1, 3, 4)[:, :, :3].reshape(-1, 9)
+        m34 = skin.reshape(-1, 3, 4)
+        skinned = np.einsum("kab,kb->ka", m34[:, :, :3], cv) + m34[:, :, 3]
+        lin = m34[:, :, :3].reshape(-1, 9)
+    skinned, smooth = _smoothed_coarse(data, mats, skinned)
+    # The rest pose's smoothing offset, turned by each coarse vertex's blended skinning
+    # matrix: what the filter takes from the unposed shape (detail, not artifact) is given
+    # back, so only what the pose changed stays smoothed and the rest pose is exact.
     rd = data.rest_delta
     turned = np.empty_like(rd)
     turned[:, 0] = lin[:, 0] * rd[:, 0] + lin[:, 1] * rd[:, 1] + lin[:, 2] * rd[:, 2]

@@ -652,8 +652,9 @@ def carried_rotations(
     coarse fields into one product) and applied by :func:`carried_apply`.
     """
     frames = _vertex_frames(coarse_vertices, coarse_normals, data.reference)
-    # R = F_posedᵀ F_rest maps a rest vector to the posed one.
-    return np.einsum("kai,kaj->kij", frames, data.rest_frames).reshape(-1, 9)
+    # R = F_posedᵀ F_rest maps a rest vector to the posed one (batched matmul: several times
+    # faster than the einsum of the same product).
+    return np.matmul(frames.transpose(0, 2, 1), data.rest_frames).reshape(-1, 9)
 
 
 def carried_apply(data: CarriedNormals, blended: FloatArray) -> FloatArray:

@@ -117,6 +117,11 @@ class TaubinData:
     step_offdiag, step_diag : int64 arrays
         Positions in ``step``'s data of the entries of ``matrix`` (in its data order) and of the
         diagonal (one per active row).
+    edge_a, edge_b : (e,) int64
+        The distinct edges among the stored entries (an edge between two active vertices is
+        stored twice, once per direction).
+    entry_edge : (nnz,) int64
+        Edge of each stored entry: edge lengths are computed once per edge.
     """
 
     n_vertices: int
@@ -128,6 +133,9 @@ class TaubinData:
     step: sp.csr_array
     step_offdiag: IntArray
     step_diag: IntArray
+    edge_a: IntArray | None = None
+    edge_b: IntArray | None = None
+    entry_edge: IntArray | None = None
 
 
 def region_falloff(
@@ -262,11 +270,20 @@ def taubin_precompute(
     offdiag[kind[kind >= 0]] = pos[kind >= 0]
     diag = np.empty(active.size, dtype=np.int64)
     diag[-1 - kind[kind < 0]] = pos[kind < 0]
-    for a in (active, r, c, offdiag, diag):
+    # Each entry's undirected edge, so that a solve measures every edge once.
+    va = active[r]
+    lo = np.minimum(va, c)
+    hi = np.maximum(va, c)
+    ukey, entry_edge = np.unique(lo * n_vertices + hi, return_inverse=True)
+    edge_a = ukey // n_vertices
+    edge_b = ukey % n_vertices
+    entry_edge = entry_edge.ravel()
+    for a in (active, r, c, offdiag, diag, edge_a, edge_b, entry_edge):
         a.flags.writeable = False
     strength = strength_all[active]
     strength.flags.writeable = False
-    return TaubinData(n_vertices, active, strength, mat, r, c, step, offdiag, diag)
+    return TaubinData(n_vertices, active, strength, mat, r, c, step, offdiag, diag,
+                      edge_a, edge_b, entry_edge)
 
 
 def laplacian_weights(data: TaubinData, vertices: FloatArray) -> sp.csr_array:
@@ -292,10 +309,15 @@ def _weight_data(data: TaubinData, vertices: FloatArray) -> FloatArray:
     """The data array of :func:`laplacian_weights` (in ``data.matrix``'s order)."""
     v = vertices
     act = data.active
-    d = v[act[data.rows]] - v[data.cols]
+    if data.entry_edge is None:
+        d = v[act[data.rows]] - v[data.cols]
+    else:
+        d = v[data.edge_a] - v[data.edge_b]
     length = np.sqrt(np.einsum("ij,ij->i", d, d))
     # A zero-length edge (welded duplicates, a collapsed skin) must not make an infinite weight.
     w = 1.0 / np.maximum(length, 1e-12 * (1.0 + float(length.max(initial=0.0))))
+    if data.entry_edge is not None:
+        w = w[data.entry_edge]
     sums = np.bincount(data.rows, weights=w, minlength=act.size)
     w /= sums[data.rows]
     return w
