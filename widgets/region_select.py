@@ -168,15 +168,13 @@ class RegionColors:
         normals = mesh.GetPointData().GetNormals()
         if normals is not None:
             poly.GetPointData().SetNormals(normals)
-        actor = plotter.add_mesh(
+        # Drawn after the mesh on the very same points: the depth test (less-or-equal) keeps
+        # it in front without a polygon offset (whose mode is a global of VTK's mappers).
+        plotter.add_mesh(
             poly, name=self.NAME, scalars=COLOR_ARRAY, rgb=True, smooth_shading=False,
             interpolation="gouraud", specular=0.15, diffuse=0.85, ambient=0.12,
             pickable=False, render=False, reset_camera=False,
         )
-        # drawn just in front of the coincident mesh faces
-        mapper = actor.GetMapper()
-        mapper.SetResolveCoincidentTopologyToPolygonOffset()
-        mapper.SetRelativeCoincidentTopologyPolygonOffsetParameters(-1.0, -1.0)
         self._poly = poly
         self.weights = w
 
