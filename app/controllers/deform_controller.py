@@ -488,6 +488,9 @@ class DeformController(QObject):
         actor = self.viewport.plotter.actors.get("mesh")
         if actor is not None:
             actor.SetVisibility(not on)
+        tint = self.region_controller.colors.actor  # the region's tint lies on the fine mesh
+        if tint is not None:
+            tint.SetVisibility(not on)
         self.wireframe.set_surface(on)
         self.wireframe.set_visible(on or self.panel.show_coarse.isChecked())
         logger.debug("drawing the %s mesh", "coarse" if on else "fine")
