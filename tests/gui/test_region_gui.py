@@ -323,3 +323,30 @@ def test_region_and_reference_curves_survive_a_project_round_trip(trex, qtbot, t
     assert dc.panel.region.currentData() == "SELECTION" and dc.panel.falloff.value() == 5
     assert "1 reference curve" in dc.panel.region_label.text()
     assert len(dc.reference_controller.overlay.lines) == 1
+
+
+def test_the_joints_region_smooths_around_the_joints_only(trex, qtbot):
+    from geometry.region import region_weights
+
+    w, dc = trex, trex.deform_controller
+    s = w.document.state
+    choose(w, qtbot, "TAUBIN_FULL")
+    count = w.undo_stack.count()
+    dc.panel.region.setCurrentIndex(dc.panel.region.findData("JOINTS"))
+    assert w.document.state.smoothing.region == "JOINTS" and w.undo_stack.count() == count + 1
+    qtbot.waitUntil(lambda: dc.ready and not dc.busy, timeout=20000)
+    pose = bent_pose(s.rig)
+    w.undo_stack.push(DocumentCommand(w.document, "pose", pose=pose))
+    settle(qtbot)
+    lbs = lbs_solve(lbs_precompute(s.mesh.vertices, s.rig.weights), skinning_matrices(s.rig, pose))
+    weights = region_weights("JOINTS", s.mesh.faces, s.mesh.vertices, rig=s.rig,
+                             falloff=s.smoothing.falloff)
+    out = shown(w)
+    outside, core = weights == 0, weights == 1
+    assert 0 < core.sum() and outside.sum() > 0
+    np.testing.assert_array_equal(out[outside], lbs[outside].astype(np.float32))
+    assert np.abs(out[core] - lbs[core]).max() > 1e-3 * s.mesh.bbox_diagonal
+    # the region is tinted on the mesh: full colour on the core, none outside the fall-off
+    colors = dc.region_controller.colors.colors()
+    assert colors is not None and len({tuple(c) for c in colors[core]}) == 1
+    assert not np.array_equal(colors[core][0], colors[outside][0])
