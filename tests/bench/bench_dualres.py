@@ -28,12 +28,20 @@ import os
 import sys
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
 
-from geometry.deform import DeformSettings, Method, deform_precompute, deform_solve
+from geometry.deform import (
+    FINE_BLOCK,
+    DeformSettings,
+    Method,
+    _smoothed_coarse,
+    deform_precompute,
+    deform_solve,
+)
 from geometry.deform_metrics import (
     detail_error,
     joint_artifact,
@@ -42,11 +50,7 @@ from geometry.deform_metrics import (
     rigid_groups,
     scripted_pose,
 )
-from geometry.displacement import (
-    carried_normals,
-    displacement_bind,
-    displacement_rebuild,
-)
+from geometry.displacement import displacement_bind
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
 from geometry.meshio import load_mesh
@@ -298,7 +302,7 @@ def summary(rows: list[dict]) -> None:
         )
 
 
-def speed(iterations: int, repeat: int) -> None:
+def speed(iterations: int, repeat: int, *, quick: bool = False) -> None:
     mesh, rig = load_gt("m2m_human_male")
     w = rig.weights
     for _ in range(2):
@@ -352,20 +356,23 @@ def speed(iterations: int, repeat: int) -> None:
               f"{cpus[m]:6.1f} CPU median)   full-res Taubin / this = {full / ms:5.1f}x "
               f"(CPU: {cpus[Method.TAUBIN_FULL] / cpus[m]:5.1f}x)")
     mats = poses[0]
-    assert dual.skin_coarse is not None and dual.taubin is not None and dual.dmap is not None
-    c = dual.skin_coarse(mats)
-    cs = taubin_solve(dual.taubin, c, iterations=iterations)
-    fv = displacement_rebuild(dual.dmap, cs)
-    cn = dual.dmap.normals(cs)
-    assert dual.carried is not None
-    print("   dual-resolution breakdown (median ms): "
-          f"skin coarse {median_ms(lambda: dual.skin_coarse(mats), repeat):.2f}, "
-          f"Taubin coarse {median_ms(lambda: taubin_solve(dual.taubin, c), repeat):.2f}, "
-          f"rebuild fine {median_ms(lambda: displacement_rebuild(dual.dmap, cs), repeat):.2f}, "
-          "exact fine normals "
-          f"{median_ms(lambda: dual.fine_normals(fv), repeat):.2f}, "
-          "carried fine normals "
-          f"{median_ms(lambda: carried_normals(dual.carried, cs, cn), repeat):.2f}")
+    t_dual = times[Method.DUAL_RESOLUTION]
+    t_coarse = median_ms(lambda: _smoothed_coarse(dual, mats), repeat)
+    t_taubin = median_ms(lambda: taubin_solve(dual.taubin, dual.coarse.vertices,
+                                              iterations=iterations), repeat)
+    print(f"   dual-resolution breakdown (median ms): coarse skin + Taubin + radius {t_coarse:.2f}"
+          f" (Taubin alone {t_taubin:.2f}), fine level (interpolated skin, correction and "
+          f"carried normals, float32 in blocks of {FINE_BLOCK}) and the rest "
+          f"{t_dual - t_coarse:.2f}")
+    for label, extra in (("paper's displacement rebuild, LBS", {"rebuild": "displacement",
+                                                                "skinning": "lbs"}),
+                         ("correction with LBS", {"skinning": "lbs"})):
+        d = deform_precompute(mesh, rig, coarse=coarse, settings=DeformSettings(
+            method=Method.DUAL_RESOLUTION, iterations=iterations, **extra))
+        deform_solve(d, poses[0])
+        k3 = iter(range(10**9))
+        ms = median_ms(lambda d=d, k3=k3: deform_solve(d, poses[next(k3) % 4]), repeat)
+        print(f"   dual-resolution, {label}: {ms:.1f} ms/frame median ({LAST_CPU[0]:.1f} CPU)")
     print(f"   load average while measuring: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     ok16 = min(times[Method.DUAL_RESOLUTION], cpus[Method.DUAL_RESOLUTION]) <= 16.0
     ok5 = full / times[Method.DUAL_RESOLUTION] >= 5.0
@@ -379,20 +386,44 @@ def speed(iterations: int, repeat: int) -> None:
         if sk is None:
             continue
         spts, sends = sk
-        t = time.perf_counter()
-        r = simplify_with_skeleton(m100, spts, sends, target_faces=int(0.05 * m100.n_faces),
-                                   check_limbs=False)
-        t1 = time.perf_counter() - t
-        t = time.perf_counter()
-        plain = simplify_with_skeleton(m100, spts, sends, target_faces=int(0.05 * m100.n_faces),
-                                       use_skeleton=False, check_limbs=False)
-        t2 = time.perf_counter() - t
+        target = int(0.05 * m100.n_faces)
+        runs = 1 if quick else 3
+        w_s, c_s, r = timed_runs(partial(simplify_with_skeleton, m100, spts, sends,
+                                         target_faces=target), runs)
+        w_p, c_p, plain = timed_runs(partial(simplify_with_skeleton, m100, spts, sends,
+                                             target_faces=target, use_skeleton=False,
+                                             check_limbs=False), runs)
+        w_m, c_m, _ = timed_runs(partial(pymeshlab_default_qem, m100, target), runs)
         le_s = limb_errors(m100, r.coarse, sends)
         le_p = limb_errors(m100, plain.coarse, sends)
-        print(f"   {name} {m100.n_faces} faces -> {r.coarse.n_faces}: skeleton-weighted "
-              f"{t1:.2f} s (hausdorff {r.hausdorff / m100.bbox_diagonal:.4f}, worst tip "
-              f"{le_s.max():.2f}), plain QEM {t2:.2f} s (hausdorff "
-              f"{plain.hausdorff / m100.bbox_diagonal:.4f}, worst tip {le_p.max():.2f})")
+        print(f"   {name} {m100.n_faces} faces -> {r.coarse.n_faces} (median of {runs}, wall / "
+              f"CPU): skeleton-weighted with the limb check {w_s:.2f} / {c_s:.2f} s (hausdorff "
+              f"{r.hausdorff / m100.bbox_diagonal:.4f} diag, worst tip {le_s.max():.2f}x "
+              f"thickness), plain QEM {w_p:.2f} / {c_p:.2f} s (hausdorff "
+              f"{plain.hausdorff / m100.bbox_diagonal:.4f}, worst tip {le_p.max():.2f}); "
+              f"pymeshlab's QEM with its defaults alone {w_m:.2f} / {c_m:.2f} s: ours / it = "
+              f"{c_s / c_m:.2f} (CPU); floor <= 2 s: {'yes' if min(w_s, c_s) <= 2.0 else 'NO'}")
+
+
+def timed_runs(fn: Callable[[], object], runs: int) -> tuple[float, float, object]:
+    """Median wall and CPU seconds of ``runs`` calls, and the last result."""
+    walls, cpus, out = [], [], None
+    for _ in range(runs):
+        c, t = time.process_time(), time.perf_counter()
+        out = fn()
+        walls.append(time.perf_counter() - t)
+        cpus.append(time.process_time() - c)
+    return float(np.median(walls)), float(np.median(cpus)), out
+
+
+def pymeshlab_default_qem(mesh: TriMesh, target: int) -> object:
+    """pymeshlab's quadric edge collapse with its default parameters: the baseline."""
+    import pymeshlab
+
+    ms = pymeshlab.MeshSet()
+    ms.add_mesh(pymeshlab.Mesh(vertex_matrix=mesh.vertices, face_matrix=mesh.faces))
+    ms.meshing_decimation_quadric_edge_collapse(targetfacenum=int(target))
+    return ms.current_mesh().face_number()
 
 
 def skeleton_for(mesh: TriMesh) -> tuple[np.ndarray, np.ndarray] | None:
@@ -439,7 +470,7 @@ def main(argv: list[str] | None = None) -> int:
     if rows:
         summary(rows)
     if not args.no_speed:
-        speed(args.iterations, 10 if args.quick else 30)
+        speed(args.iterations, 10 if args.quick else 30, quick=args.quick)
     return 0
 
 

@@ -10,6 +10,7 @@ from geometry.displacement import (
     closest_point_on_triangles,
     displacement_bind,
     displacement_rebuild,
+    interpolation_matrix,
 )
 from geometry.errors import GeometryError
 from geometry.meshio import load_mesh
@@ -75,6 +76,31 @@ def test_vertices_beyond_an_open_coarse_mesh_bind_through_mls_planes() -> None:
     assert set(np.flatnonzero(outside)) <= set(dm.mls_vertices.tolist())
     np.testing.assert_allclose(displacement_rebuild(dm, cv), fine, atol=1e-9)
     np.testing.assert_allclose(displacement_rebuild(dm, _rigid(cv, 1)), _rigid(fine, 1), atol=1e-9)
+
+
+def test_the_interpolation_reproduces_linear_fields_on_faces_and_holds_mls_centres() -> None:
+    g = np.linspace(-1, 1, 9)
+    xx, yy = np.meshgrid(g, g)
+    cv = np.stack([xx.ravel(), yy.ravel(), np.zeros(81)], axis=1)
+    idx = np.arange(81).reshape(9, 9)
+    cf = np.concatenate([
+        np.stack([idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:]], -1).reshape(-1, 3),
+        np.stack([idx[:-1, :-1], idx[1:, 1:], idx[1:, :-1]], -1).reshape(-1, 3),
+    ])
+    rng = np.random.default_rng(8)
+    fine = rng.uniform(-1.3, 1.3, size=(300, 3)) * np.array([1, 1, 0.05])
+    dm = displacement_bind(fine, cv, cf)
+    b = interpolation_matrix(dm)
+    assert b.shape == (300, 81) and dm.n_mls > 0
+    np.testing.assert_allclose(b.sum(axis=1), 1.0, atol=1e-12)
+    # A linear field of the plane is reproduced at the foot of every face-bound vertex...
+    field = cv[:, :2] @ np.array([[2.0, -1.0], [0.5, 3.0]]) + np.array([0.2, -0.7])
+    on_face = np.setdiff1d(np.arange(300), dm.mls_vertices)
+    expect = fine[:, :2] @ np.array([[2.0, -1.0], [0.5, 3.0]]) + np.array([0.2, -0.7])
+    np.testing.assert_allclose((b @ field)[on_face], expect[on_face], atol=1e-9)
+    # ... and a vertex beyond the open border takes the value at its MLS plane's centre.
+    centre = dm.mls_centres[dm.mls_anchor]
+    np.testing.assert_allclose((b @ field)[dm.mls_vertices], field[centre], atol=1e-12)
 
 
 def test_fast_normals_match_the_definition() -> None:

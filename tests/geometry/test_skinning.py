@@ -12,12 +12,15 @@ from geometry.meshio import load_mesh
 from geometry.rig import Pose, Rig, frames_from_positions, skinning_matrices
 from geometry.rignet import read_rignet
 from geometry.skinning import (
+    apply_dual_quaternions,
     dqs_precompute,
     dqs_solve,
+    hierarchy_signed_dual_quaternions,
     joint_weight_field,
     lbs_precompute,
     lbs_reference,
     lbs_solve,
+    matrices_to_dual_quaternions,
     padded_influences,
     skin_precompute,
     skin_solve,
@@ -111,6 +114,32 @@ def test_dqs_takes_the_short_way_round_antipodal_quaternions() -> None:
     m[1, :3, :3] = Rotation.from_euler("z", -170, degrees=True).as_matrix()
     out = dqs_solve(dqs_precompute(v, w), m)
     assert np.allclose(out, [[-1.0, 0.0, 0.0]], atol=1e-12)
+
+
+def test_hierarchy_signs_put_each_joint_in_its_parents_hemisphere() -> None:
+    # A chain turned 100° per joint about z: scipy's quaternions (w >= 0) flip sign from the
+    # third joint on (300° > 180°); aligned with the parents, the blend of neighbours is the
+    # rotation half-way between them, as DQS's per-vertex alignment gives.
+    n = 5
+    m = np.tile(np.eye(4), (n, 1, 1))
+    for j in range(n):
+        m[j, :3, :3] = Rotation.from_euler("z", 100 * j, degrees=True).as_matrix()
+        m[j, :3, 3] = [j, 0.0, 0.0]
+    parents = np.arange(n) - 1
+    raw = matrices_to_dual_quaternions(m)
+    dq = hierarchy_signed_dual_quaternions(m, parents)
+    assert np.any(np.einsum("ij,ij->i", raw[1:, :4], raw[:-1, :4]) < 0)
+    assert np.all(np.einsum("ij,ij->i", dq[1:, :4], dq[:-1, :4]) > 0)
+    # The same motions: each row is the raw one or its negative.
+    np.testing.assert_allclose(np.abs(dq), np.abs(raw), atol=1e-15)
+    np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", dq[:, :4], raw[:, :4])), 1.0)
+    v = np.array([[1.0, 2.0, 0.5]])
+    for j in range(1, n):
+        w = sp.csr_array(np.eye(n)[[j]] * 0.5 + np.eye(n)[[j - 1]] * 0.5)
+        blend = (0.5 * (dq[j] + dq[j - 1]))[:, None]
+        blend = blend / np.linalg.norm(blend[:4])
+        np.testing.assert_allclose(apply_dual_quaternions(blend, v.T),
+                                   dqs_solve(dqs_precompute(v, w), m), atol=1e-12)
 
 
 def closed_cylinder(n_around: int = 32, n_along: int = 40, length: float = 4.0):
