@@ -14,69 +14,13 @@ import scipy.sparse as sp
 from PySide6.QtGui import QUndoCommand
 
 from app.commands.base import DocumentCommand
-from app.document.document import Document, ReferenceCurve, SmoothingSettings
-from geometry.deform import DeformSettings, Method
-from geometry.errors import DualPoseError, GeometryError
-from geometry.region import REGION_MODES
-from geometry.smoothing import NO_VERTEX, check_parameters
+from app.document.document import Document, ReferenceCurve
+from app.pipeline import (
+    validate_smoothing,
+)
+from geometry.errors import GeometryError
 
 _SMOOTHING_ID = 6001
-
-#: the document's method names and the geometry's
-METHODS: dict[str, Method] = {
-    "LBS": Method.LBS,
-    "DQS": Method.DQS,
-    "TAUBIN_FULL": Method.TAUBIN_FULL,
-    "DUAL_RESOLUTION": Method.DUAL_RESOLUTION,
-}
-#: largest coarse size, as a fraction of the fine faces (simplification needs a smaller mesh)
-MAX_COARSE_FRACTION = 0.5
-#: widest fall-off of a smoothing region, in edge rings
-MAX_FALLOFF = 20
-
-
-def validate_smoothing(settings: SmoothingSettings) -> None:
-    """Raise :class:`DualPoseError` with a user-facing message unless ``settings`` is usable."""
-    if settings.method not in METHODS:
-        raise GeometryError(
-            f"unknown deformation method {settings.method!r}: choose one of {', '.join(METHODS)}"
-        )
-    try:
-        check_parameters(float(settings.lam), float(settings.mu), int(settings.iterations))
-    except DualPoseError as exc:
-        raise GeometryError(
-            f"{exc}. The Taubin filter needs λ in (0, 1), μ < -λ and a positive pass band "
-            f"1/λ + 1/μ (the paper: λ = 0.5, μ = -0.526); nothing was changed"
-        ) from None
-    if not 0.0 < settings.coarse_fraction <= MAX_COARSE_FRACTION:
-        raise GeometryError(
-            f"the coarse size must lie in (0, {100 * MAX_COARSE_FRACTION:g}] % of the faces, got "
-            f"{100 * settings.coarse_fraction:g} %; nothing was changed"
-        )
-    if settings.region not in REGION_MODES:
-        raise GeometryError(
-            f"unknown smoothing region {settings.region!r}: choose one of {', '.join(REGION_MODES)}"
-        )
-    if not 0 <= int(settings.falloff) <= MAX_FALLOFF:
-        raise GeometryError(
-            f"the fall-off must lie between 0 and {MAX_FALLOFF} edge rings, got "
-            f"{settings.falloff}; nothing was changed"
-        )
-    if settings.region == "SELECTION" and not settings.selection:
-        raise GeometryError(f"{NO_VERTEX} (Select Region: drag a lasso over the mesh); nothing "
-                            "was changed")
-
-
-def deform_settings(settings: SmoothingSettings) -> DeformSettings:
-    """The geometry pipeline's options for the document's settings (validated first)."""
-    validate_smoothing(settings)
-    return DeformSettings(
-        method=METHODS[settings.method],
-        iterations=int(settings.iterations),
-        lam=float(settings.lam),
-        mu=float(settings.mu),
-    )
-
 
 class SetSmoothingCommand(DocumentCommand):
     """Change fields of ``document.smoothing``; edits with the same non-zero gesture id merge.

@@ -23,7 +23,6 @@ a frame allows, the coarse mesh is drawn instead and the fine one when the motio
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import time
 from collections.abc import Callable
@@ -37,18 +36,16 @@ from app.commands.deform_commands import (
     ClearReferenceCurvesCommand,
     RefitWeightsCommand,
     SetSmoothingCommand,
-    deform_settings,
 )
 from app.controllers.worker import Worker, run_with_progress
-from app.document.document import ReferenceCurve, SmoothingSettings
-from geometry.deform import DeformData, DeformSettings, Method, deform_precompute, deform_solve
+from app.document.document import SmoothingSettings
+from app.pipeline import Prepared, coarse_target, deform_settings, pipeline_key, prepare
+from geometry.deform import deform_solve
 from geometry.errors import DualPoseError, GeometryError
 from geometry.mesh import TriMesh
-from geometry.reference import ReferenceConstraint
 from geometry.refit import RefitResult, refit_weights
 from geometry.region import region_weights
-from geometry.rig import Pose, Rig, skinning_matrices
-from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
+from geometry.rig import Pose, skinning_matrices
 from geometry.types import FloatArray
 from widgets.deform_panel import CoarseWireframe, DeformPanel
 
@@ -57,29 +54,12 @@ if TYPE_CHECKING:
 
 logger = logging.getLogger(__name__)
 
-#: small meshes keep at least this many coarse faces (every limb must survive the simplification)
-MIN_COARSE_FACES = 2000
 #: the fine mesh is shown again this long after the last quick pose change
 STILL_MS = 250
 #: pose changes closer than this count as motion (playback, drags)
 MOTION_GAP_S = 0.2
 #: the fine mesh's draw time is measured again after this long (the window may have grown)
 REMEASURE_S = 5.0
-
-
-def coarse_target(n_faces: int, fraction: float) -> int:
-    """Coarse face count for a fraction of ``n_faces``: at least :data:`MIN_COARSE_FACES`,
-    at most half the faces."""
-    return int(min(max(round(fraction * n_faces), MIN_COARSE_FACES), n_faces // 2))
-
-
-@dataclasses.dataclass(frozen=True)
-class Prepared:
-    """A finished precompute: the pipeline and the coarse mesh it used (or None)."""
-
-    data: DeformData
-    coarse: TriMesh | None
-    seconds: float
 
 
 class DeformController(QObject):
@@ -583,61 +563,3 @@ class DeformController(QObject):
             lambda: self.status("Skin refit cancelled; nothing was changed")
         )
         return self.refit_worker
-
-
-def pipeline_key(mesh: TriMesh | None, rig: Rig | None,
-                 sm: SmoothingSettings) -> tuple[Any, ...] | None:
-    """What the pipeline of these settings depends on; None for LBS (or nothing to deform)."""
-    if sm.method == "LBS" or mesh is None or rig is None or rig.weights is None:
-        return None
-    if rig.weights.shape[0] != mesh.n_vertices:
-        return None
-    coarse = sm.coarse_fraction if sm.method == "DUAL_RESOLUTION" else None
-    region: tuple[Any, ...] = (sm.region,)
-    if sm.region != "EVERYWHERE":
-        region += (sm.falloff, sm.selection if sm.region == "SELECTION" else None)
-    return (mesh, rig, sm.method, sm.iterations, sm.lam, sm.mu, coarse, region, sm.references)
-
-
-def reference_constraints(curves: tuple[ReferenceCurve, ...]) -> list[ReferenceConstraint]:
-    """The geometry's constraints of the document's reference curves."""
-    return [ReferenceConstraint(np.asarray(c.limb, dtype=np.int64), np.asarray(c.params),
-                                np.asarray(c.radii)) for c in curves]
-
-
-def prepare(
-    mesh: TriMesh,
-    rig: Rig,
-    settings: DeformSettings,
-    *,
-    target_faces: int,
-    coarse: TriMesh | None = None,
-    smoothing: SmoothingSettings | None = None,
-    progress: Callable[[float, str], None] | None = None,
-) -> Prepared:
-    """Simplify (dual-resolution, unless ``coarse`` is given) and precompute the pipeline.
-
-    ``smoothing`` brings the region and the reference curves.  Runs in a worker thread
-    (pymeshlab through :class:`app.controllers.worker.Worker`).
-    """
-    sm = smoothing or SmoothingSettings()
-    region = region_weights(sm.region, mesh.faces, mesh.vertices, rig=rig,
-                            selection=np.asarray(sm.selection, dtype=np.int64),
-                            falloff=int(sm.falloff))
-    t = time.perf_counter()
-    report = progress or (lambda _f, _m="": None)
-    if settings.method == Method.DUAL_RESOLUTION and coarse is None:
-        report(0.0, f"simplifying to {target_faces:,} faces")
-        pts, ends = rig_skeleton_points(rig)
-        coarse = simplify_with_skeleton(
-            mesh, pts, ends, target_faces=target_faces,
-            progress=lambda f, m="": report(0.7 * f, m),
-        ).coarse
-    if settings.method != Method.DUAL_RESOLUTION:
-        coarse = None
-    data = deform_precompute(
-        mesh, rig, settings=settings, coarse=coarse, region=region,
-        references=reference_constraints(sm.references),
-        progress=lambda f, m="": report(0.7 + 0.3 * f, m),
-    )
-    return Prepared(data, coarse, time.perf_counter() - t)

@@ -236,13 +236,13 @@ def test_quick_poses_draw_the_coarse_mesh_while_the_fine_one_is_too_slow(trex, q
 
 
 def test_a_failed_precompute_shows_a_message_and_keeps_lbs(trex, qtbot, monkeypatch):
-    import app.controllers.deform_controller as dcm
+    import app.pipeline as pipeline
     from geometry.errors import GeometryError
 
     def broken(*_args, **_kwargs):
         raise GeometryError("target too small to keep the limbs: raise the coarse size")
 
-    monkeypatch.setattr(dcm, "simplify_with_skeleton", broken)
+    monkeypatch.setattr(pipeline, "simplify_with_skeleton", broken)
     w, dc = trex, trex.deform_controller
     pose = bent_pose(w.document.state.rig)
     w.undo_stack.push(DocumentCommand(w.document, "pose", pose=pose))

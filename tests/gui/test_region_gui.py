@@ -270,13 +270,13 @@ def test_a_reference_curve_far_from_every_limb_changes_nothing(trex, qtbot):
 
 def test_a_coarse_size_too_small_for_the_limbs_keeps_the_previous_coarse_mesh(trex, qtbot,
                                                                              monkeypatch):
-    import app.controllers.deform_controller as dcm
+    import app.pipeline as pipeline
 
     w, dc = trex, trex.deform_controller
     choose(w, qtbot, "DUAL_RESOLUTION")
     coarse, before = dc.prepared.coarse, w.document.state.smoothing
     count = w.undo_stack.count()
-    monkeypatch.setattr(dcm, "MIN_COARSE_FACES", 20)  # let the dock ask for a tiny mesh
+    monkeypatch.setattr(pipeline, "MIN_COARSE_FACES", 20)  # let the dock ask for a tiny mesh
     messages: list[str] = []
     w.error_shown.connect(messages.append)
     dc.panel.coarse.setValue(0.5)  # 35 faces: the limbs cannot survive
