@@ -2,7 +2,9 @@
 
 Renders without a display (an off-screen VTK window: EGL or Mesa) every frame of the timeline's
 range (or ``--start``/``--end``), the key-poses interpolated as in the window (paper III-C) and
-the mesh skinned by linear blend skinning, into a folder of ``frame_NNNN.png`` or, when the output
+the mesh deformed by the project's method (the Deformation dock's: LBS, DQS, full-resolution
+Taubin or dual-resolution, with its region and reference curves; ``--method`` overrides it),
+into a folder of ``frame_NNNN.png`` or, when the output
 ends in a video suffix, one video file at the timeline's frame rate (:mod:`app.media`).  The camera
 is the project's saved view, or the window's default front view.
 """
@@ -10,6 +12,7 @@ is the project's saved view, or the window's default front view.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import math
 import time
@@ -20,8 +23,10 @@ import numpy as np
 from app.document.document import DocumentState
 from app.document.project_io import load_project
 from app.media import VIDEO_FORMATS, open_sink
+from app.pipeline import METHODS, prepare_state
 from geometry.animation import sample_key_poses
 from geometry.camera import AXES, guess_up_axis
+from geometry.deform import deform_solve
 from geometry.errors import DualPoseError
 from geometry.normals import normals_precompute
 from geometry.rig import Pose, skinning_matrices
@@ -42,6 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"({', '.join(VIDEO_FORMATS)})")
     parser.add_argument("--fps", type=float,
                         help="frame rate of a video (default: the timeline's)")
+    parser.add_argument("--method", choices=tuple(METHODS),
+                        help="deformation method (default: the project's)")
     parser.add_argument("--size", default="960x720", metavar="WxH", help="image size")
     parser.add_argument("--start", type=int, help="first frame (default: the timeline's)")
     parser.add_argument("--end", type=int, help="last frame (default: the timeline's)")
@@ -102,9 +109,14 @@ def run(args: argparse.Namespace) -> int:
     mesh, rig = state.mesh, state.rig
     frames = np.arange(start, end + 1)
     poses = frame_poses(state, frames.astype(np.float64))
-    lbs = None
+    lbs = prepared = None
     if rig is not None and rig.weights is not None and rig.weights.shape[0] == mesh.n_vertices:
-        lbs = lbs_precompute(mesh.vertices, rig.weights)
+        if args.method is not None:
+            state = dataclasses.replace(state, smoothing=dataclasses.replace(
+                state.smoothing, method=args.method))
+        prepared = prepare_state(state)
+        if prepared is None:
+            lbs = lbs_precompute(mesh.vertices, rig.weights)
     normals = normals_precompute(mesh.faces, mesh.n_vertices)
     poly = pv.PolyData.from_regular_faces(mesh.vertices.astype(np.float32), mesh.faces)
     poly.point_data["Normals"] = normals(mesh.vertices).astype(np.float32)
@@ -121,12 +133,15 @@ def run(args: argparse.Namespace) -> int:
             default_view(mesh.vertices))
         plotter.reset_camera_clipping_range()
         for frame, pose in zip(frames, poses, strict=True):
-            pts = mesh.vertices
-            if lbs is not None and pose is not None:
+            pts, nrm = mesh.vertices, None
+            if pose is not None and prepared is not None:
+                result = deform_solve(prepared.data, pose)
+                pts, nrm = result.vertices, result.normals
+            elif pose is not None and lbs is not None:
                 pts = lbs_solve(lbs, skinning_matrices(rig, pose))
             poly.points[:] = pts
             poly.GetPoints().Modified()
-            poly.point_data["Normals"][:] = normals(pts)
+            poly.point_data["Normals"][:] = normals(pts) if nrm is None else nrm
             poly.GetPointData().GetNormals().Modified()
             plotter.render()
             sink.write(int(frame), plotter.screenshot(return_img=True))

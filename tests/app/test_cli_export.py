@@ -100,3 +100,44 @@ def test_rigged_gltf_keeps_its_skin_and_clips(shared_data: Path, tmp_path: Path)
     a = _lbs(mesh0.vertices, rig0, clips0["Flap"].pose(f))
     b = _lbs(mesh.vertices, rig, clips["Flap"].pose(f))
     assert np.abs(a - b).max() < 1e-5 * mesh0.bbox_diagonal
+
+
+def test_corrective_shapes_bake_the_projects_smoothing(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture) -> None:
+    import dataclasses
+
+    from app.pipeline import prepare_state
+    from geometry.deform import deform_solve
+    from tests.geometry.gltf_eval import GltfEval
+
+    state = make_state()
+    proj = save_project(tmp_path / "tube.dualpose", state)
+    out = tmp_path / "tube.glb"
+    assert main(["export", str(proj), "-o", str(out), "--corrective", "--method",
+                 "TAUBIN_FULL"]) == 0
+    assert "(48 frames, 3 corrective shapes)" in capsys.readouterr().out
+    assert validate(out, tmp_path)["issues"]["numErrors"] == 0
+    f = GltfEval(out)
+    ((_, times, weights),) = f.channels("weights")
+    keys = [k for k, _ in state.keys]  # 1, 12, 30 in the range 1..48
+    np.testing.assert_allclose(times, (np.array(keys) - 1) / state.timeline.fps, atol=1e-6)
+    smooth = prepare_state(dataclasses.replace(
+        state, smoothing=dataclasses.replace(state.smoothing, method="TAUBIN_FULL")))
+    diag = state.mesh.bbox_diagonal
+    for s, (frame, key) in enumerate(state.keys):
+        exact = deform_solve(smooth.data, key.pose, with_normals=False).vertices
+        got = f.vertices(frame - 1, weights.reshape(len(keys), -1)[s])
+        assert np.abs(got - exact).max() < 1e-4 * diag
+        assert np.abs(f.vertices(frame - 1) - exact).max() > 1e-3 * diag  # plain LBS is off
+
+
+def test_corrective_shapes_need_a_project_and_a_smoothing(shared_data: Path, tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture) -> None:
+    proj = save_project(tmp_path / "tube.dualpose", make_state())
+    out = tmp_path / "x.glb"
+    assert main(["export", str(proj), "-o", str(out), "--corrective", "--method", "LBS"]) == 2
+    assert "no smoothing to bake" in capsys.readouterr().err
+    mesh = shared_data / "meshes" / "m2m_fox.obj"
+    assert main(["export", str(mesh), "-o", str(out), "--corrective"]) == 2
+    assert "--corrective needs a project" in capsys.readouterr().err
+    assert not out.exists()

@@ -86,3 +86,19 @@ def test_render_to_a_video_file_that_ffmpeg_reads_back(tmp_path: Path,
     # and the frames are not all the same picture
     assert np.abs(frames[0] - frames[-1]).mean() > 1.0
     assert not list(tmp_path.glob(".tube.*"))  # no temporary file left behind
+
+
+def test_render_uses_the_projects_deformation_method(tmp_path: Path) -> None:
+    state = make_state()
+    assert state.smoothing.method == "DUAL_RESOLUTION"
+    proj = save_project(tmp_path / "tube.dualpose", state)
+    common = ["--size", "96x72", "--start", "12", "--end", "12"]
+    pictures = {}
+    for name, extra in (("project", []), ("again", []), ("lbs", ["--method", "LBS"]),
+                        ("taubin", ["--method", "TAUBIN_FULL"])):
+        assert main(["render", str(proj), "-o", str(tmp_path / name), *common, *extra]) == 0
+        pictures[name] = _image(tmp_path / name / "frame_0012.png")
+    assert np.abs(pictures["project"] - pictures["again"]).max() <= 1  # deterministic
+    # the smoothed methods draw a different surface from plain skinning at a posed key
+    assert np.abs(pictures["project"] - pictures["lbs"]).mean() > 0.05
+    assert np.abs(pictures["taubin"] - pictures["lbs"]).mean() > 0.05
