@@ -9,24 +9,29 @@ with per-vertex quality weighting, and feed the S and E terms as that quality.  
 ``qualityweight=True`` multiplies each vertex quadric by ``1 + 99 q²`` (q the quality rescaled
 to ``[0, 1]``), which is a *multiplicative* weighting of the QEM, not the paper's additive terms,
 and it does nothing on flat regions (zero quadric) unless ``planarquadric=True`` adds a small planar
-quadric to every face — so we always set it.  An own additive QEM written with numpy/scipy would
-need a priority queue of edge collapses driven from Python, one collapse at a time: ~50k collapses
-for a 100k-face mesh cost tens of seconds there, against ~1 s for pymeshlab's C++ (the target is
-≤ 2 s).  The multiplicative form has the effect the paper wants — collapses near the skeleton
-(thin limbs) and near its ends (tips) cost up to 100 times more — and the limb check below
-verifies the result instead of trusting the weights.
+quadric to every face — so we always set it.  Why not the additive form: pymeshlab cannot take
+extra additive costs, so ``w2 S + w3 E`` would need our own QEM, a priority queue of edge
+collapses updated one collapse at a time (~50k collapses for 100k faces) in Python, where the
+C++ filter does the whole reduction in 1.2-1.7 s.  The multiplicative form has the effect the
+paper wants — collapses near the skeleton (thin limbs) and near its ends (tips) cost up to 100
+times more — and the limb check below verifies the result instead of trusting the weights.
+Measured at 5 % of the faces (100k -> 4998): on scorpion_100k (8 legs, pincers) the worst limb
+tip lost 0.49 of its thickness with the skeleton terms and 1.07 with the plain QEM (Hausdorff
+distance 0.0074 against 0.0092 of the diagonal); on lucy_100k the tips are 0.47 against 0.58, at
+the price of a larger global Hausdorff distance (0.017 against 0.013: the error budget moves from
+the limbs to the robe).  On m2m_trex an automatic target grown from 500 faces until every limb
+tip survives needed 1686 faces with the plain QEM and 1124 with the skeleton terms.
 
-A coarse mesh that lost a limb is useless for the dual structure (its fine vertices would bind to
-the body), so :func:`simplify_with_skeleton` measures how far the fine surface near every skeleton
-end lies from the coarse surface and raises when a limb collapsed.
-
-Measured here (``tests/bench/bench_dualres.py``; 2 shared cores, load 3-5, so times vary 2x):
-with an automatic target grown from 500 faces until every limb tip survives, m2m_trex needed 1686
-faces with the plain QEM and 1124 with the skeleton terms; at 5% of scorpion_100k the worst limb tip
-lost 0.62 of its thickness with the plain QEM and 0.39 with the skeleton terms, at the price of
-a larger global Hausdorff distance on lucy_100k (0.027 against 0.013 of the diagonal: the error
-budget moves away from the limbs).  100k faces -> 5k took 2.4-4.4 s with or without the terms
-(pymeshlab alone 2.5-7.5 s under that load; ~1 s quiet per the issue).
+Speed, 100k faces -> 5k (profile): the skeleton quality 0.025 s, the transfer into pymeshlab
+0.012 s, the filter 1.2-1.7 s (90 % of the time), the Hausdorff report 0.09 s, the limb check
+0.02 s.  ``preservenormal`` (vcglib's check that a collapse flips no face normal) cost 20-28 %
+of the filter time for no measured gain: the coarse faces facing away from the fine surface were
+as few without it on eight characters (e.g. 26 against 27 of 4998 on lucy_100k, 1 of 2000 on
+armadillo_29k either way), and the limb tips and Hausdorff distances above are those without
+it, so it is off.  The bench prints the time against pymeshlab's QEM with its default
+parameters in the same run: ours / it came out between 1.0 and 1.7 in runs here (1.7 s against
+1.0 s for lucy_100k at load 0.3; the machine is shared, so absolute times vary by 1.5x with the
+load).
 
 References
 ----------
@@ -212,7 +217,8 @@ def _qem(
         qualitythr=0.3,
         preserveboundary=True,
         boundaryweight=1.0,
-        preservenormal=True,
+        # Off: 20-28 % of the filter's time for no measured gain (see the module notes).
+        preservenormal=False,
         preservetopology=True,
         optimalplacement=True,
         planarquadric=True,
