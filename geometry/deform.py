@@ -27,8 +27,8 @@ sharpest new crease, folded faces; LBS: 39.7 %, crease 99°, 96 folds; full Taub
 radius: 26.6 %, 102°, 142 folds, detail 0.458):
 
 - ``"displacement"``, the paper's rebuild: each fine vertex at its barycentric point of the
-  smoothed coarse face plus its offset along the interpolated normal.  With LBS: 35.8 %, 12/24,
-  14/24, 22/24, 80°, 77 folds (DQS coarse: 31.7 %).  It loses *more* volume than LBS at bent
+  smoothed coarse face plus its offset along the interpolated normal.  With LBS: 35.2 %, 12/24,
+  14/24, 22/24, 79°, 75 folds (DQS coarse: 31.2 %).  It loses *more* volume than LBS at bent
   joints (armadillo knee 120°: LBS -56 %, this -95 %; without any smoothing still -98 %): a
   coarse triangle spanning the joint carries its fine vertices along its chord, which shortens
   as the joint bends (the collapse of LBS, at the coarse scale), and the offsets along the
@@ -40,13 +40,20 @@ radius: 26.6 %, 102°, 142 folds, detail 0.458):
   correction (smoothed minus skinned coarse vertex, less its rest offset turned with the pose)
   is interpolated onto it, delta-mush style.  The fine skin is the coarse mesh's skin
   interpolated (weights = the coarse weights blended by the displacement map's barycentrics),
-  with dual quaternions (``skinning="dqs"``): 17.0 %, 19/24, 22/24, 19/24 (mean detail 0.111),
-  72°, 58 folds.  Blending dual quaternions moves the skin on arcs rather than chords; the
+  with dual quaternions (``skinning="dqs"``): 17.1 %, 18/24, 21/24, 19/24 (mean detail 0.111
+  against full Taubin's 0.458), 70°, 60 folds; without the radius constraint 19.3 %.
+  Blending dual quaternions moves the skin on arcs rather than chords; the
   interpolated weights are smooth at the fine scale, so the fine mesh creases where the coarse
   one does, not where the fine weights change (the fine mesh's own weights with DQS: 20.0 %,
-  but 96° and 93 folds, detail 18/24).  With LBS instead of DQS: 29.5 %, 13/24, 16/24.
+  but 96° and 93 folds, detail 18/24).  With LBS instead of DQS: 29.4 %, 13/24, 16/24.
   Because the blend is linear in the weights it is made per coarse vertex and carried to the
-  fine mesh by the same float32 product as the correction and the normal frames.
+  fine mesh by the same product as the correction and the normal frames, in float32 and in
+  blocks of 16k fine vertices that stay in the cache: 12.5 ms a frame at 110k fine / 5170
+  coarse vertices and 10 iterations (load 1.7; 9.5x faster than full-resolution Taubin; the
+  paper's rebuild 21 ms).  The poses still below a floor: armadillo elbow (-3.8 % against full
+  Taubin's -1.9 %), twist (+21 %: a bulge) and neck, fox knee (+13 %), trex twist and knee,
+  shark neck (volume); armadillo knee and twist, fox elbow and knee (detail: the fox's coarse
+  mesh has 419 vertices, so its interpolated weights are coarse).
 
 The fine normals of ``DUAL_RESOLUTION`` are by default the rest normals turned with the coarse
 surface (``carried_normals``): exact under rigid motion, within 0.5-1° for 99% of the vertices
