@@ -3,9 +3,11 @@
 The rig built here has
 
 - one ``root`` joint at ``skeleton.root`` (a hub, it carries no skin weight);
-- for every linkage, walked away from the root, joints ``L{l}_0 .. L{l}_{k-1}`` at the starts of
-  its ``k`` bones (``L{l}_0`` sits on the linkage's first node), chained parent to child;
-- a tip joint ``E{node}`` at every end node, closing the last bone of its linkage (no weight).
+- for every linkage, walked away from the root, joints ``<limb>_0 .. <limb>_{k-1}`` at the
+  starts of its ``k`` bones (``<limb>_0`` sits on the linkage's first node), chained parent to
+  child, where ``<limb>`` names the linkage by where it points (:func:`limb_labels`:
+  ``arm_l``, ``leg_r``, ``head``, ``tail``, ``spine`` ...);
+- a tip joint ``<limb>_tip`` at every end node, closing the last bone of its linkage (no weight).
 
 At a node where several linkages leave, each outgoing chain starts with its own joint (all at the
 node, all children of the incoming chain's last joint), so posing one limb never drags its
@@ -188,6 +190,133 @@ def _frame_from_axis(y: FloatArray, parent_rot: FloatArray | None) -> FloatArray
     return minimal_rotation(parent_rot[:, 1], y) @ parent_rot
 
 
+def _linkage_tree(skeleton: Skeleton) -> tuple[list[int], list[int], list[int]]:
+    """Breadth-first from the root: linkage order, the near and the far node of each (-1 when
+    the linkage is not reached or closes a cycle)."""
+    n_links = len(skeleton.linkages)
+    adjacency: list[list[tuple[int, int]]] = [[] for _ in range(skeleton.n_nodes)]
+    for li, lk in enumerate(skeleton.linkages):
+        adjacency[lk.start].append((li, lk.end))
+        adjacency[lk.end].append((li, lk.start))
+    near, far = [-1] * n_links, [-1] * n_links
+    order: list[int] = []
+    seen = {skeleton.root}
+    queue = deque([skeleton.root])
+    done = np.zeros(n_links, dtype=bool)
+    while queue:
+        node = queue.popleft()
+        for li, other in sorted(adjacency[node]):
+            if done[li]:
+                continue
+            done[li] = True
+            if other in seen:
+                continue
+            near[li], far[li] = node, other
+            order.append(li)
+            seen.add(other)
+            queue.append(other)
+    return order, near, far
+
+
+def limb_labels(skeleton: Skeleton) -> tuple[str, ...]:
+    """A readable, unique name per linkage, from where it points in the character's frame.
+
+    The character is taken as standing along the up axis of
+    :func:`geometry.camera.guess_up_axis` and facing +z (y-up) or -y (z-up), the conventions of
+    glTF and of Blender, so its left is +x.  A linkage leading to one end point is named by
+    the direction from where its limb leaves the body (the top of its run of one-end linkages)
+    to that end: up ``head``, down ``leg``, sideways ``arm``, forward
+    ``head``, backward ``tail``; arms and legs get ``_l``/``_r`` by side, and several on one
+    side are told apart front to back (``leg_l_front``, ``leg_l_back``; more than two are
+    numbered).  All linkages of one limb share its name (their joints are numbered on along
+    it); each linkage with several ends below it is a ``spine``.  Repeats get a number
+    (``head2``), nearest the root first.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+
+    Returns
+    -------
+    tuple of str
+        One per linkage (``"link{l}"`` for one not reached from the root).
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-A (end points, joint points and linkages).
+    """
+    from geometry.camera import AXES, guess_up_axis
+
+    n_links = len(skeleton.linkages)
+    order, near, far = _linkage_tree(skeleton)
+    points = np.vstack([lk.points for lk in skeleton.linkages] + [skeleton.nodes])
+    up_axis = AXES[guess_up_axis(points)]
+    up = np.eye(3)[up_axis]
+    side = np.array([1.0, 0.0, 0.0])
+    forward = np.cross(side, up)
+    # The end points below each reached linkage, and the parent linkage of each.
+    children: dict[int, list[int]] = {}
+    parent_link: dict[int, int] = {}
+    by_far = {far[li]: li for li in order}
+    for li in order:
+        children.setdefault(near[li], []).append(li)
+        if near[li] in by_far:
+            parent_link[li] = by_far[near[li]]
+    ends_below: dict[int, list[int]] = {}
+    for li in reversed(order):
+        below = [e for c in children.get(far[li], []) for e in ends_below[c]]
+        ends_below[li] = below or [far[li]]
+    # Each linkage belongs to a run: a spine linkage alone, or the linkages from where a limb
+    # leaves the body (a shoulder, a hip) down to its one end.  A run is named once.
+    top: dict[int, int] = {}
+    for li in order:
+        t = li
+        if len(ends_below[li]) == 1:
+            while t in parent_link and len(ends_below[parent_link[t]]) == 1:
+                t = parent_link[t]
+        top[li] = t
+    base: dict[int, tuple[str, float]] = {}  # run (its top linkage) -> (label, forward)
+    for t in dict.fromkeys(top[li] for li in order):
+        ends = ends_below[t]
+        if len(ends) > 1:
+            base[t] = ("spine", 0.0)
+            continue
+        d = skeleton.nodes[ends[0]] - skeleton.nodes[near[t]]
+        a_up, a_side, a_fwd = float(d @ up), float(d @ side), float(d @ forward)
+        if a_up > max(abs(a_side), abs(a_fwd)):
+            name = "head"
+        elif -a_up > max(abs(a_side), abs(a_fwd)):
+            name = "leg_l" if a_side > 0 else "leg_r"
+        elif abs(a_side) >= abs(a_fwd):
+            name = "arm_l" if a_side > 0 else "arm_r"
+        else:
+            name = "head" if a_fwd > 0 else "tail"
+        base[t] = (name, float(skeleton.nodes[ends[0]] @ forward))
+    # Several arms or legs on one side: front to back.
+    labels = {t: name for t, (name, _) in base.items()}
+    groups: dict[str, list[int]] = {}
+    for t, (name, _) in base.items():
+        if name[:3] in ("arm", "leg"):
+            groups.setdefault(name, []).append(t)
+    for name, group in groups.items():
+        if len(group) < 2:
+            continue
+        group.sort(key=lambda t: -base[t][1])
+        tags = ("front", "back") if len(group) == 2 else tuple(
+            str(i + 1) for i in range(len(group)))
+        for t, tag in zip(group, tags, strict=True):
+            labels[t] = f"{name}_{tag}"
+    unique: dict[int, str] = {}
+    used: dict[str, int] = {}
+    for t in labels:  # breadth-first: the run nearest the root keeps the plain name
+        used[labels[t]] = used.get(labels[t], 0) + 1
+        unique[t] = labels[t] if used[labels[t]] == 1 else f"{labels[t]}{used[labels[t]]}"
+    out = [f"link{li}" for li in range(n_links)]
+    for li in order:
+        out[li] = unique[top[li]]
+    return tuple(out)
+
+
 def build_bones(
     skeleton: Skeleton,
     *,
@@ -237,6 +366,8 @@ def build_bones(
         adjacency[lk.start].append((li, lk.end))
         adjacency[lk.end].append((li, lk.start))
 
+    labels = limb_labels(skeleton)
+    numbered: dict[str, int] = {}  # joints named so far per limb: a run's linkages continue
     names: list[str] = ["root"]
     parents: list[int] = [-1]
     rots: list[FloatArray] = []
@@ -281,7 +412,8 @@ def build_bones(
                 rot = _frame_from_axis(chord[b], prot)
                 if parent == 0 and root_rot is None:
                     root_rot = rot
-                names.append(f"L{li}_{b}")
+                names.append(f"{labels[li]}_{numbered.get(labels[li], 0)}")
+                numbered[labels[li]] = numbered.get(labels[li], 0) + 1
                 parents.append(parent)
                 rots.append(rot)
                 pos.append(p[b])
@@ -298,7 +430,7 @@ def build_bones(
                 pending_tip.append((li, other))
     for li, node in pending_tip:
         last = int(chains[li][-1])
-        names.append(f"E{node}")
+        names.append(f"{labels[li]}_tip")
         parents.append(last)
         rots.append(rots[last - 1])
         pos.append(skeleton.nodes[node])

@@ -213,7 +213,7 @@ def test_bones_from_an_extracted_skeleton_bind_and_pose(shared_data) -> None:
         assert_valid(w, mesh.n_vertices, rig.n_joints)
         col = np.asarray(w.sum(axis=0)).ravel()
         # The root hub and the tip joints define no bone, so they carry nothing.
-        tips = [j for j, name in enumerate(rig.names) if name.startswith("E") or name == "root"]
+        tips = [j for j, name in enumerate(rig.names) if name.endswith("_tip") or name == "root"]
         assert np.all(col[tips] == 0)
         assert np.count_nonzero(col) >= 0.8 * (rig.n_joints - len(tips))
     # Turning the first joint of one limb chain moves only the vertices that limb carries.

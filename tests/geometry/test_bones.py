@@ -127,3 +127,35 @@ def test_joints_stay_on_the_limb_when_its_chain_has_repeated_points() -> None:
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     slack = 0.1 * np.linalg.norm(hi - lo)
     assert np.all(rig.positions >= lo - slack) and np.all(rig.positions <= hi + slack)
+
+
+@pytest.mark.shared_data
+@pytest.mark.parametrize("name", ["human_man_smpl", "m2m_fox"])
+def test_limbs_are_named_by_where_they_point(shared_data, name: str) -> None:
+    from pathlib import Path
+
+    import resources
+    from geometry.bones import limb_labels
+    from geometry.meshio import load_mesh
+    from geometry.skeleton import extract_skeleton
+
+    path = (Path(resources.demo_character_path()) if name == "human_man_smpl"
+            else shared_data / "meshes" / f"{name}.obj")
+    skeleton = extract_skeleton(load_mesh(path))
+    labels = limb_labels(skeleton)
+    rig = build_bones(skeleton).rig
+    assert len(set(rig.names)) == rig.n_joints
+    tips = {n[: -len("_tip")]: rig.positions[i] for i, n in enumerate(rig.names)
+            if n.endswith("_tip")}
+    root = rig.positions[0]
+    if name == "human_man_smpl":  # Y-up, facing +z: the left hand is at +x
+        assert set(labels) == {"head", "spine", "arm_l", "arm_r", "leg_l", "leg_r"}
+        assert tips["arm_l"][0] > root[0] + 0.5 > root[0] - 0.5 > tips["arm_r"][0]
+        assert tips["head"][1] > root[1] + 0.6 and tips["leg_l"][1] < root[1] - 0.6
+        assert tips["leg_l"][0] > tips["leg_r"][0]
+    else:  # a quadruped along z: four legs down, told apart front to back, tail behind
+        legs = {k for k in tips if k.startswith("leg_")}
+        assert legs == {"leg_l_front", "leg_l_back", "leg_r_front", "leg_r_back"}
+        assert tips["leg_l_front"][2] > tips["leg_l_back"][2]
+        assert tips["leg_l_front"][0] > tips["leg_r_front"][0]
+        assert tips["head"][2] > root[2] > tips["tail"][2]

@@ -13,6 +13,7 @@ from PySide6.QtGui import QMouseEvent
 from PySide6.QtWidgets import QApplication
 from scipy.spatial.transform import Rotation
 
+from geometry.bones import limb_labels
 from geometry.rig import forward_kinematics
 from geometry.skeleton import NodeKind
 from tests.gui.harness import activate, grab, settle
@@ -237,7 +238,7 @@ def _arm_root_joint(state, side: float) -> tuple[int, np.ndarray]:
     ends = np.flatnonzero(sk.kinds == NodeKind.END)
     hand = int(ends[np.argmax(side * sk.nodes[ends, 0])])
     link = next(j for j, lk in enumerate(sk.linkages) if hand in (lk.start, lk.end))
-    joint = rig.index(f"L{link}_0")
+    joint = rig.index(f"{limb_labels(sk)[link]}_0")
     x = mesh.vertices[:, 0]
     extent = side * x.max() if side > 0 else side * x.min()
     verts = np.flatnonzero(side * x > 0.85 * extent)
@@ -426,9 +427,11 @@ def test_panel_options_reach_the_binding_and_the_slider_gizmo_poses(window, qtbo
     assert _finish(qtbot, rc.worker) == "succeeded", rc.worker.error
     state = window.document.state
     rig = state.rig
-    for link in range(len(state.skeleton.linkages)):
-        chain = [n for n in rig.names if n.startswith(f"L{link}_")]
-        assert chain == [f"L{link}_0", f"L{link}_1"]
+    labels = limb_labels(state.skeleton)
+    for label in set(labels):
+        runs = labels.count(label)  # linkages of one limb number their joints on
+        chain = [n for n in rig.names if n.rsplit("_", 1)[0] == label and n != f"{label}_tip"]
+        assert chain == [f"{label}_{k}" for k in range(2 * runs)]
     assert np.diff(rig.weights.indptr).max() <= 2
     # the sliders set the selected joint's local rotation; a slider drag is one undo step
     joint, _ = _arm_root_joint(state, +1.0)
