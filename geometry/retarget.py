@@ -5,7 +5,12 @@ Correspondence is found from the rest poses alone, by topology and limb directio
 branches into neck and arms), the end-effector chains (legs, arms, hands, neck/head), their side
 (sign along the lateral axis) and the body frame (up = hips to chest, forward = the feet).  Along
 each chain, target bones are matched to the source bone they overlap most in normalized arc
-length.  The result is a plain ``{target joint: source joint or None}`` dict the user can edit.
+length.  Skeletons that are not bipeds by these rules (a quadruped, a dinosaur with a tail,
+a fish) are matched another way: their leaves (feet, head, tail, ears, fins) pair up by where
+their tips lie in the body's box and where their branches point, both skeletons taken in one
+world frame (glTF and BVH: y up, facing +z), and every bone along the matched hub-to-leaf paths
+takes the source bone it overlaps most in arc length.  The result is a plain
+``{target joint: source joint or None}`` dict the user can edit.
 
 Rotations are transferred as world-space rotation deltas from the rest pose.  In the default
 ``"rest"`` mode each mapped joint's delta is expressed relative to its rest direction (conjugated
@@ -23,6 +28,7 @@ Gleicher (1998), "Retargetting motion to new characters".
 from __future__ import annotations
 
 import logging
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
@@ -201,6 +207,113 @@ def _params(nodes: FloatArray) -> FloatArray:
     return cum / cum[-1] if cum[-1] > 0 else cum
 
 
+def _map_segment(mapping: dict[str, str | None], source: Rig, target: Rig,
+                 tseg: tuple[list[int], FloatArray], sseg: tuple[list[int], FloatArray]) -> None:
+    """Map the bones of a target segment onto the source bones they overlap most, in
+    normalized arc length (the segment's first joint is a key joint, mapped elsewhere)."""
+    tjoints, tnodes = tseg
+    sjoints, snodes = sseg
+    tp, sp_ = _params(tnodes), _params(snodes)
+    for k in range(1, min(len(tjoints), len(tp) - 1)):
+        j = tjoints[k]
+        if mapping[target.names[j]] is not None:
+            continue
+        a, b = tp[k], tp[k + 1]
+        best, best_overlap = None, 0.0
+        for m in range(1, min(len(sjoints), len(sp_) - 1)):
+            lo, hi = max(a, sp_[m]), min(b, sp_[m + 1])
+            if hi - lo > best_overlap:
+                best, best_overlap = sjoints[m], hi - lo
+        # A bone must share at least half of itself (or of the source bone) to take its
+        # motion; tiny helper bones stay unmapped and follow their parent.
+        if best is not None and best_overlap >= 0.5 * min(
+                b - a, float(np.diff(sp_)[sjoints.index(best)])):
+            mapping[target.names[j]] = source.names[best]
+
+
+@dataclass(frozen=True)
+class _Body:
+    hub: int  # the first joint below the root that branches
+    size: float  # bounding-box diagonal of joints and tips
+    leaves: list[int]
+    paths: list[list[int]]  # hub ... leaf, per leaf
+    nodes: list[FloatArray]  # positions along each path, plus the leaf's tip
+    tip: FloatArray  # (L, 3) leaf tips relative to the box centre, in body sizes
+    direction: FloatArray  # (L, 3) unit: from where the leaf's branch leaves to its tip
+
+
+def _body(rig: Rig, end_sites: FloatArray | None) -> _Body:
+    """The hub, the size and every leaf's path of a skeleton in its rest pose."""
+    children = _children(rig)
+    size = _subtree_sizes(rig)
+    pos = rig.positions
+    tips = _tip_points(rig, end_sites)
+    roots = rig.roots
+    hub = int(roots[np.argmax(size[roots])])
+    while len(children[hub]) == 1:
+        hub = children[hub][0]
+    every = np.vstack([pos, tips])
+    body = max(float(np.linalg.norm(np.ptp(every, axis=0))), 1e-12)
+    centre = (every.min(axis=0) + every.max(axis=0)) / 2.0
+    leaves, paths, nodes, tip, direction = [], [], [], [], []
+    stack = [hub]
+    while stack:
+        j = stack.pop()
+        stack.extend(children[j])
+        if children[j] or j == hub:
+            continue
+        path = _path(rig, hub, j)
+        pts = [pos[k] for k in path]
+        if not np.allclose(tips[j], pos[j]):
+            pts.append(tips[j])
+        # The branch this leaf hangs on starts at its last ancestor with other children
+        # (zero-length joints on a node count as one place).
+        start = len(path) - 1
+        while start > 0 and (len(children[path[start - 1]]) == 1 or np.allclose(
+                pos[path[start - 1]], pos[path[start]])):
+            start -= 1
+        d = pts[-1] - pos[path[max(start - 1, 0)]]
+        if np.linalg.norm(d) < 1e-9 * body:
+            continue
+        leaves.append(j)
+        paths.append(path)
+        nodes.append(np.array(pts))
+        tip.append((pts[-1] - centre) / body)
+        direction.append(d / np.linalg.norm(d))
+    return _Body(hub, body, leaves, paths, nodes, np.array(tip).reshape(-1, 3),
+                 np.array(direction).reshape(-1, 3))
+
+
+def _generic_correspondence(source: Rig, target: Rig,
+                            source_end_sites: FloatArray | None) -> dict[str, str | None]:
+    """Match the skeletons' leaves (feet, head, tail, ears) by where their tips are and where
+    their branches point, both skeletons in one world frame; then map every bone along the
+    matched hub-to-leaf paths by arc length (any animal, not only bipeds)."""
+    from scipy.optimize import linear_sum_assignment
+
+    bs, bt = _body(source, source_end_sites), _body(target, None)
+    mapping: dict[str, str | None] = dict.fromkeys(target.names)
+    mapping[target.names[bt.hub]] = source.names[bs.hub]
+    if not bs.leaves or not bt.leaves:
+        raise RetargetError("the skeletons have no limbs to match: map the joints by hand")
+    place = np.linalg.norm(bt.tip[:, None] - bs.tip[None], axis=2)
+    turn = 1.0 - bt.direction @ bs.direction.T
+    cost = np.where((place < 0.25) & (turn < 0.8), place + 0.25 * turn, 1e6)
+    rows, cols = linear_sum_assignment(cost)
+    pairs = [(i, k) for i, k in zip(rows, cols, strict=True) if cost[i, k] < 1e6]
+    if not pairs:
+        raise RetargetError("no limb of the character lies like a limb of the motion's "
+                            "skeleton: map the joints by hand")
+    # Longest paths first: the spine takes the mapping of the paths that run its full length.
+    pairs.sort(key=lambda ik: -len(bt.paths[ik[0]]))
+    for i, k in pairs:
+        _map_segment(mapping, source, target, (bt.paths[i], bt.nodes[i]),
+                     (bs.paths[k], bs.nodes[k]))
+    logger.info("retarget: not bipeds; %d of %d character limbs matched by place and direction",
+                len(pairs), len(bt.leaves))
+    return mapping
+
+
 def auto_correspondence(
     source: Rig,
     target: Rig,
@@ -227,40 +340,25 @@ def auto_correspondence(
     Raises
     ------
     RetargetError
-        When either skeleton is not a recognizable biped (no hips/chest branching, not two legs
-        and two arms).
+        When no limb of one skeleton lies like a limb of the other (e.g. a bare chain of bones).
 
     References
     ----------
     Chen, Wu, Lin, Su (2009), section III-C.
     """
-    ls = _landmarks(source, source_end_sites, "motion")
-    lt = _landmarks(target, None, "character")
+    try:
+        ls = _landmarks(source, source_end_sites, "motion")
+        lt = _landmarks(target, None, "character")
+    except RetargetError as exc:
+        logger.info("retarget: %s; matching limbs by direction instead", exc)
+        return _generic_correspondence(source, target, source_end_sites)
     mapping: dict[str, str | None] = dict.fromkeys(target.names)
     for key, tj in lt.keys.items():
         if key in ls.keys:
             mapping[target.names[tj]] = source.names[ls.keys[key]]
     for name, (tjoints, tnodes) in lt.segments.items():
-        if name not in ls.segments:
-            continue
-        sjoints, snodes = ls.segments[name]
-        tp, sp_ = _params(tnodes), _params(snodes)
-        # Bones k >= 1: the start's own bone belongs to the key joint mapped above.
-        for k in range(1, min(len(tjoints), len(tp) - 1)):
-            j = tjoints[k]
-            if mapping[target.names[j]] is not None:
-                continue
-            a, b = tp[k], tp[k + 1]
-            best, best_overlap = None, 0.0
-            for m in range(1, min(len(sjoints), len(sp_) - 1)):
-                lo, hi = max(a, sp_[m]), min(b, sp_[m + 1])
-                if hi - lo > best_overlap:
-                    best, best_overlap = sjoints[m], hi - lo
-            # A bone must share at least half of itself (or of the source bone) to take its
-            # motion; tiny helper bones stay unmapped and follow their parent.
-            if best is not None and best_overlap >= 0.5 * min(
-                    b - a, float(np.diff(sp_)[sjoints.index(best)])):
-                mapping[target.names[j]] = source.names[best]
+        if name in ls.segments:
+            _map_segment(mapping, source, target, (tjoints, tnodes), ls.segments[name])
     logger.debug("correspondence: %d of %d target joints mapped",
                  sum(v is not None for v in mapping.values()), target.n_joints)
     return mapping
@@ -371,8 +469,11 @@ def prepare_retarget(
         k = int(np.argmax(np.abs(lt.frame[:, 1])))
         up = np.eye(3)[k] * np.sign(lt.frame[k, 1])
     except RetargetError as exc:
-        logger.warning("retarget: no body frame (%s); axes taken as they are", exc)
-        align, scale, source_hips = np.eye(3), 1.0, int(source.roots[0])
+        # Not bipeds: the two skeletons are taken in one world frame (glTF and BVH: y up,
+        # facing +z), the root motion scaled by body size.
+        logger.info("retarget: no biped body frame (%s); axes taken as they are", exc)
+        bs, bt = _body(source, source_end_sites), _body(target, None)
+        align, scale, source_hips = np.eye(3), bt.size / bs.size, bs.hub
         up = np.eye(3)[AXES[guess_up_axis(target.positions)]]
     s_tips = _tip_points(source, source_end_sites)
     t_pos, s_pos = target.positions, source.positions
@@ -406,7 +507,11 @@ def prepare_retarget(
         if len(pairs_t) == 1:
             offset[j] = _minimal_rotation(pairs_t[0], pairs_s[0])
         elif len(pairs_t) > 1:
-            r, _ = Rotation.align_vectors(np.array(pairs_s), np.array(pairs_t))
+            with warnings.catch_warnings():
+                # Nearly parallel pairs (legs hanging side by side) leave the roll about
+                # them loose; the best fit is still the rotation we want.
+                warnings.simplefilter("ignore", UserWarning)
+                r, _ = Rotation.align_vectors(np.array(pairs_s), np.array(pairs_t))
             offset[j] = r.as_matrix()
     return Retargeter(source, target, dict(mapping), mode, source_of, align, offset, scale,
                       source_hips, _rot_part(target.rest_frames), _rot_part(source.rest_frames),

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from geometry.bvh import read_bvh
-from geometry.gltf_skin import read_gltf_rig
+from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.retarget import (
     RetargetError,
     auto_correspondence,
@@ -173,9 +173,65 @@ def test_edited_mapping_and_bad_mappings(shared_data: Path, motions: dict) -> No
         prepare_retarget(m.rig, human, mapping, mode="mirror")
 
 
-def test_not_a_biped_is_a_clear_error(motions: dict) -> None:
+def test_a_skeleton_without_limbs_is_a_clear_error(motions: dict) -> None:
     chain = Rig(("a", "b", "c"), np.array([-1, 0, 1]),
                 frames_from_positions(np.array([[0, 0, 0], [0, 1, 0], [0, 2, 0.0]])))
     m = motions["cmu_131_01"]
-    with pytest.raises(RetargetError, match="no hips"):
+    with pytest.raises(RetargetError, match="no limbs"):
         auto_correspondence(m.rig, chain, source_end_sites=m.end_sites)
+
+
+def test_a_biped_motion_onto_a_dinosaur_maps_limbs_by_place(shared_data: Path,
+                                                            motions: dict) -> None:
+    # The T-rex has a tail and tiny arms, so it is no biped for the landmark rules; its limbs
+    # are matched by where their tips lie and where they point.
+    m = motions["cmu_131_01"]
+    trex = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt")
+    mapping = auto_correspondence(m.rig, trex, source_end_sites=m.end_sites)
+    want = {"Hips": "Hips", "Back_Leg_Lower_L": "LeftKnee", "Back_Leg_Lower_R": "RightKnee",
+            "Back_Leg_Foot_L": "LeftAnkle", "Hand_L": "LeftWrist", "Hand_R": "RightWrist",
+            "Head": "Head"}
+    for t, s in want.items():
+        assert mapping[t] == s, (t, mapping[t], s)
+    assert all(mapping[n] is None for n in trex.names if n.startswith("Tail"))
+    rt = prepare_retarget(m.rig, trex, mapping, source_end_sites=m.end_sites)
+    assert retarget_pose(rt, Pose.identity(m.rig.n_joints)).equals(
+        Pose.identity(trex.n_joints), atol=1e-9)
+
+
+def test_a_fox_clip_onto_an_extracted_fox_rig(shared_data: Path) -> None:
+    from geometry.bones import build_bones
+    from geometry.meshio import load_mesh
+    from geometry.skeleton import extract_skeleton
+
+    path = shared_data / "gltf" / "m2m_fox_animations.glb"
+    _, fox = read_gltf_rig(path)
+    walk = next(c for c in read_gltf_animations(path, fox) if c.name == "Walk")
+    ours = build_bones(extract_skeleton(load_mesh(shared_data / "meshes" / "m2m_fox.obj"))).rig
+    mapping = auto_correspondence(fox, ours)
+    for side in "lr":
+        for end, name in (("front", "Front"), ("back", "Back")):
+            lower = [n for n in ours.names if n.startswith(f"leg_{side}_{end}_")][-2]
+            assert mapping[lower].startswith(f"{name}_Leg_"), (lower, mapping[lower])
+            assert mapping[lower].endswith(f"_{side.upper()}")
+    assert mapping["tail_1"].startswith("Tail_") and mapping["root"] == "Hips"
+    # In rest mode every mapped leg bone turns from its rest direction as its source does.
+    rt = prepare_retarget(fox, ours, mapping)
+    clip = retarget_clip(rt, walk)
+    bones = [(ours.index(n), int(ours.children(ours.index(n))[0])) for n in ours.names
+             if n.startswith("leg_") and not n.endswith("_tip") and mapping[n] is not None
+             and ours.children(ours.index(n)).size]
+    bones = [(a, b) for a, b in bones
+             if np.linalg.norm(ours.positions[b] - ours.positions[a]) > 1e-6]
+    src = [(fox.index(mapping[ours.names[a]]), int(fox.children(fox.index(
+        mapping[ours.names[a]]))[0])) for a, _ in bones]
+    rest_t = _bone_dirs(ours, Pose.identity(ours.n_joints), bones)
+    turned = []
+    for i in range(0, walk.n_frames, 5):
+        t_dirs = _bone_dirs(ours, clip.pose(i), bones)
+        s_dirs = _bone_dirs(fox, walk.pose(i), src)
+        s_rest = _bone_dirs(fox, Pose.identity(fox.n_joints), src)
+        turned.append(_angle(s_dirs, s_rest).max())
+        # every mapped leg bone turns by its source bone's angle (within a degree)
+        np.testing.assert_allclose(_angle(t_dirs, rest_t), _angle(s_dirs, s_rest), atol=1.0)
+    assert max(turned) > 15.0  # the walk really swings the legs

@@ -241,7 +241,7 @@ def test_bvh_import_through_the_mapping_dialog(make_window, shared_data, qtbot) 
     assert w.document.state.keys == ()
 
 
-def test_bvh_import_without_a_rig_broken_or_onto_a_non_biped_says_why(
+def test_bvh_import_without_a_rig_broken_or_onto_a_rig_without_limbs_says_why(
         make_window, shared_data, qtbot, tmp_path) -> None:
     w = make_window()
     messages: list[str] = []
@@ -257,10 +257,13 @@ def test_bvh_import_without_a_rig_broken_or_onto_a_non_biped_says_why(
     assert w.project_controller.import_bvh(broken) is None
     assert "broken.bvh" in messages[-1] and w.document.state.keys == ()
     w.error_box.done(0)
-    fox = read_rignet(shared_data / "rigs" / "m2m_shark_rig.txt")
-    w.document.apply(rig=fox, pose=Pose.identity(fox.n_joints))
+    from geometry.rig import Rig, frames_from_positions
+
+    stick = Rig(("a", "b", "c"), np.array([-1, 0, 1]),
+                frames_from_positions(np.array([[0, 0, 0], [0, 1, 0], [0, 2, 0.0]])))
+    w.document.apply(rig=stick, pose=Pose.identity(stick.n_joints))
     assert w.project_controller.import_bvh(shared_data / "motion" / "cmu_131_01.bvh") is None
-    assert "biped" in messages[-1] and w.document.state.keys == ()
+    assert "no limbs" in messages[-1] and w.document.state.keys == ()
     w.error_box.done(0)
 
 
