@@ -47,7 +47,7 @@ from geometry.bvh import BvhMotion, read_bvh, write_bvh
 from geometry.deform import deform_solve
 from geometry.errors import DualPoseError
 from geometry.gltf_export import export_gltf
-from geometry.gltf_skin import read_gltf_animations
+from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.retarget import auto_correspondence, prepare_retarget, retarget_keys
 from geometry.types import FloatArray
 from widgets.mapping_dialog import MappingDialog
@@ -224,7 +224,8 @@ class ProjectController(QObject):
         self.act_import_bvh = a("Import BVH &Motion…", self.import_bvh_dialog, None,
                                 "Retarget a BVH motion onto the rig; its frames become keys")
         self.act_import_gltf = a("Import glTF A&nimation…", self.import_gltf_dialog, None,
-                                 "The animation clips of a rigged glTF with this rig")
+                                 "The animation clips of a rigged glTF (retargeted when its "
+                                 "skeleton is another)")
         self.act_render = a("&Render Animation…", self.render_dialog, "Ctrl+F12",
                             "Every frame of the range as a PNG, from the current view")
         self.act_render_video = a("Render &Video…", self.render_video_dialog, "Ctrl+Shift+F12",
@@ -664,16 +665,26 @@ class ProjectController(QObject):
             return None
         try:
             motion = read_bvh(path)
-            mapping = auto_correspondence(motion.rig, rig, source_end_sites=motion.end_sites)
         except DualPoseError as exc:
             self._error("Cannot import BVH", str(exc))
+            return None
+        return self._retarget_dialog(motion, Path(path).name, "Cannot import BVH")
+
+    def _retarget_dialog(self, motion: BvhMotion, name: str, title: str) -> MappingDialog | None:
+        """Propose a joint mapping of ``motion`` onto the rig in the (non-blocking) dialog."""
+        rig = self.document.state.rig
+        assert rig is not None
+        try:
+            mapping = auto_correspondence(motion.rig, rig, source_end_sites=motion.end_sites)
+        except DualPoseError as exc:
+            self._error(title, str(exc))
             return None
         dialog = MappingDialog(rig.names, motion.rig.names, mapping,
                                motion_frames=motion.clip.n_frames, motion_fps=motion.clip.fps,
                                parent=self.window)
         dialog.start_spin.setValue(self.document.state.timeline.start)
         dialog.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
-        dialog.accepted.connect(lambda: self.finish_bvh_import(motion, dialog, Path(path).name))
+        dialog.accepted.connect(lambda: self.finish_bvh_import(motion, dialog, name, title=title))
         dialog.finished.connect(self._forget_mapping_dialog)
         self.mapping_dialog = dialog
         dialog.open()
@@ -682,7 +693,8 @@ class ProjectController(QObject):
     def _forget_mapping_dialog(self) -> None:
         self.mapping_dialog = None
 
-    def finish_bvh_import(self, motion: BvhMotion, dialog: MappingDialog, name: str) -> bool:
+    def finish_bvh_import(self, motion: BvhMotion, dialog: MappingDialog, name: str, *,
+                          title: str = "Cannot import BVH") -> bool:
         s = self.document.state
         if s.rig is None:
             return False
@@ -694,7 +706,7 @@ class ProjectController(QObject):
             keys = retarget_keys(rt, motion.clip, idx, timeline_fps=fps, start=dialog.start,
                                  anchor=dialog.anchored)
         except DualPoseError as exc:
-            self._error("Cannot import BVH", str(exc))
+            self._error(title, str(exc))
             return False
         self.retargeter = rt
         self.undo_stack.push(ReplaceKeysCommand(
@@ -711,19 +723,28 @@ class ProjectController(QObject):
 
     def import_gltf_animation(self, path: str | Path, *, clip_index: int | None = None,
                               step: int = 1) -> bool:
-        """Keys from an animation of a rigged glTF whose joints match the rig (by name)."""
+        """Keys from an animation of a rigged glTF.
+
+        When the file's skeleton has the rig's joints (by name) its clip becomes keys directly;
+        otherwise the clip is retargeted onto the rig through the joint-mapping dialog, as a
+        BVH motion is (:mod:`geometry.retarget`), and True means the dialog is open.
+        """
         s = self.document.state
+        title = "Cannot import the animation"
         if s.rig is None:
-            self._error("Cannot import the animation", "there is no rig: import the rigged glTF "
+            self._error(title, "there is no rig: import the rigged glTF "
                         "first (Rig > Import Rigged glTF…)")
             return False
         try:
-            clips = read_gltf_animations(path, s.rig, fps=s.timeline.fps)
+            _, own = read_gltf_rig(path)
+            same = all(n in own.names for n in s.rig.names)
+            clips = read_gltf_animations(path, s.rig if same else own,
+                                         fps=s.timeline.fps if same else None)
         except DualPoseError as exc:
-            self._error("Cannot import the animation", str(exc))
+            self._error(title, str(exc))
             return False
         if not clips:
-            self._error("Cannot import the animation", f"{Path(path).name} has no animations")
+            self._error(title, f"{Path(path).name} has no animations")
             return False
         if clip_index is None:
             clip_index = 0
@@ -734,6 +755,11 @@ class ProjectController(QObject):
                 if not ok:
                     return False
                 clip_index = names.index(item)
+        if not same:
+            clip = clips[clip_index]
+            motion = BvhMotion(own, clip, np.full((own.n_joints, 3), np.nan), ())
+            return self._retarget_dialog(motion, f"{clip.name} ({Path(path).name})",
+                                         title) is not None
         clip = clips[clip_index]
         start = s.timeline.start
         fps = s.timeline.fps

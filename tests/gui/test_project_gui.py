@@ -438,3 +438,46 @@ def test_export_with_corrective_shapes_bakes_the_smoothed_keys(make_window, huma
     assert np.abs(moved - exact).max() < 1e-4 * diag
     plain = np.einsum("nab,nb->na", blend[:, :3, :3], s.mesh.vertices) + blend[:, :3, 3]
     assert np.abs(plain - exact).max() > 1e-3 * diag  # the shape carries a real correction
+
+
+def test_a_gltf_clip_of_another_skeleton_is_retargeted_through_the_mapping_dialog(
+        make_window, shared_data, qtbot) -> None:
+    from geometry.binding import bind_skin
+    from geometry.bones import build_bones
+    from geometry.retarget import auto_correspondence
+    from geometry.skeleton import extract_skeleton
+
+    w = make_window()
+    mesh = load_mesh(shared_data / "meshes" / "m2m_fox.obj")
+    rig = build_bones(extract_skeleton(mesh)).rig
+    rig = rig.with_weights(bind_skin(mesh, rig))
+    w.document.apply(mesh=mesh, rig=rig, pose=Pose.identity(rig.n_joints))
+    w.undo_stack.clear()
+    path = shared_data / "gltf" / "m2m_fox_animations.glb"
+    _, fox = read_gltf_rig(path)
+    clips = read_gltf_animations(path, fox)
+    walk = next(i for i, c in enumerate(clips) if c.name == "Walk")
+    pc = w.project_controller
+    assert pc.import_gltf_animation(path, clip_index=walk)  # opens the mapping dialog
+    dialog = pc.mapping_dialog
+    assert dialog is not None and dialog.isVisible()
+    assert dialog.mapping() == auto_correspondence(fox, rig)
+    assert dialog.mapping()["leg_l_front_3"] == "Front_Leg_Lower_L"
+    dialog.buttons.button(dialog.buttons.StandardButton.Ok).click()
+    settle(qtbot)
+    s = w.document.state
+    assert w.undo_stack.undoText().startswith("Import motion Walk")
+    assert len(s.keys) >= 5  # the dialog's default step over a one-second walk
+    # the legs swing: the front left lower leg turns by tens of degrees over the walk
+    j = rig.index("leg_l_front_3")
+    tip = int(rig.children(j)[0])
+    rest_dir = rig.positions[tip] - rig.positions[j]
+    turns = []
+    for _, key in s.keys:
+        p = forward_kinematics(rig, key.pose)[:, :3, 3]
+        d = p[tip] - p[j]
+        cos = d @ rest_dir / np.linalg.norm(d) / np.linalg.norm(rest_dir)
+        turns.append(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+    assert max(turns) > 10.0
+    w.undo_stack.undo()
+    assert w.document.state.keys == ()
