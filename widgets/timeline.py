@@ -8,6 +8,7 @@ the user asks for.  Playback is a QTimer that advances the shown frame and emits
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Iterable
 
@@ -184,8 +185,15 @@ class TimelineWidget(QWidget):
         lay.addWidget(self.key_track)
 
         self._frame = 1
+        # One single-shot precise timer, armed for the next frame's due time after each frame:
+        # a repeating timer at the frame period fires a hair early now and then, finds no
+        # frame due and so waits a whole period more (a 24 fps clip then drew ~21 fps on an
+        # idle machine).
         self._timer = QTimer(self)
+        self._timer.setSingleShot(True)
+        self._timer.setTimerType(Qt.TimerType.PreciseTimer)
         self._timer.timeout.connect(self._advance)
+        self._playing = False
         self.loop = True
         #: advance by wall-clock time during playback, dropping frames when drawing is slower
         #: than the frame rate (off: one frame a tick)
@@ -219,7 +227,7 @@ class TimelineWidget(QWidget):
 
     @property
     def playing(self) -> bool:
-        return self._timer.isActive()
+        return self._playing
 
     def set_frame(self, frame: int) -> None:
         """Show ``frame`` (clamped to the range) without emitting ``frame_changed``."""
@@ -253,10 +261,9 @@ class TimelineWidget(QWidget):
         changed = float(fps) != self.fps_spin.value()
         with QSignalBlocker(self.fps_spin):
             self.fps_spin.setValue(float(fps))
-        if self.playing:
-            self._timer.setInterval(self._interval_ms())
-            if changed:  # the same rate again (a view refresh) must not restart the clock
-                self._clock_start = (time.perf_counter(), 0)
+        if self.playing and changed:  # the same rate again (a view refresh) keeps the clock
+            self._clock_start = (time.perf_counter(), 0)
+            self._schedule()
 
     def set_keys(self, frames: Iterable[int]) -> None:
         self.key_track.set_keys(frames)
@@ -282,20 +289,33 @@ class TimelineWidget(QWidget):
 
     def _on_user_fps(self, fps: float) -> None:
         if self.playing:
-            self._timer.setInterval(self._interval_ms())
             self._clock_start = (time.perf_counter(), 0)
+            self._schedule()
         self.fps_changed.emit(float(fps))
 
     def _on_play_toggled(self, checked: bool) -> None:
         sp = QStyle.StandardPixmap
         icon = sp.SP_MediaPause if checked else sp.SP_MediaPlay
         self.play_button.setIcon(self.style().standardIcon(icon))
+        self._playing = bool(checked)
         if checked:
             self._clock_start = (time.perf_counter(), 0)
-            self._timer.start(self._interval_ms())
+            self._schedule()
         else:
             self._timer.stop()
         self.play_toggled.emit(checked)
+
+    def _schedule(self) -> None:
+        """Arm the timer for the next frame: its due time on the clock (drop_frames), or one
+        frame period from now."""
+        if not self._playing:
+            return
+        if not self.drop_frames:
+            self._timer.start(self._interval_ms())
+            return
+        t0, played = self._clock_start
+        due = t0 + (played + 1) / self.fps_spin.value()
+        self._timer.start(max(0, math.ceil(1000.0 * (due - time.perf_counter()) - 1e-6)))
 
     def _frames_due(self) -> int:
         """Frames the clock has moved on since the last tick (0 when the timer fired early)."""
@@ -305,6 +325,10 @@ class TimelineWidget(QWidget):
         return max(0, due - played)
 
     def _advance(self) -> None:
+        self._step()
+        self._schedule()
+
+    def _step(self) -> None:
         start, end = self.frame_range
         step = self._frames_due() if self.drop_frames else 1
         if step == 0:

@@ -103,3 +103,35 @@ def test_key_track_draws_markers_and_clicks_ask_for_frames(x_server, qtbot) -> N
     with qtbot.waitSignal(tl.frame_changed) as sig:
         qtbot.mouseClick(track, Qt.MouseButton.LeftButton, pos=QPoint(int(mid.x()), 5))
     assert sig.args == [51]
+
+
+def test_dropping_playback_arms_the_timer_for_each_frames_due_time(x_server, qtbot,
+                                                                    monkeypatch) -> None:
+    import widgets.timeline as timeline_module
+
+    now = [100.0]
+    monkeypatch.setattr(timeline_module.time, "perf_counter", lambda: now[0])
+    tl = _widget(qtbot)
+    tl.drop_frames = True
+    tl.set_range(1, 100)
+    tl.set_frame(1)
+    tl.set_fps(25.0)  # 40 ms a frame
+    frames: list[int] = []
+    tl.frame_changed.connect(frames.append)
+    tl.set_playing(True)
+    assert tl._timer.isSingleShot() and tl._timer.interval() == 40
+    # The timer fires a little early: no frame is due yet, and it is armed for the rest of
+    # the 40 ms, not a whole period more.
+    now[0] = 100.0395
+    tl._advance()
+    assert frames == [] and tl._timer.interval() == 1
+    now[0] = 100.0401
+    tl._advance()
+    assert frames == [2] and tl._timer.interval() == 40
+    # Drawing frame 2 took 100 ms: at 140 ms frame 4 is due (3 is dropped), 5 at 160 ms.
+    now[0] = 100.1401
+    tl._advance()
+    assert frames == [2, 4] and tl._timer.interval() == 20
+    assert tl.playing
+    tl.set_playing(False)
+    assert not tl.playing and not tl._timer.isActive()
