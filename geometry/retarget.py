@@ -114,15 +114,21 @@ def _path(rig: Rig, a: int, b: int) -> list[int]:
     return out[::-1]
 
 
+def _hub(rig: Rig, children: list[list[int]], size: IntArray) -> int:
+    """The first joint below the (largest) root that branches (a leaf if none does)."""
+    roots = rig.roots
+    j = int(roots[np.argmax(size[roots])])
+    while len(children[j]) == 1:
+        j = children[j][0]
+    return j
+
+
 def _landmarks(rig: Rig, end_sites: FloatArray | None, what: str) -> _Landmarks:
     children = _children(rig)
     size = _subtree_sizes(rig)
     pos = rig.positions
     tips = _tip_points(rig, end_sites)
-    roots = rig.roots
-    j = int(roots[np.argmax(size[roots])])
-    while len(children[j]) == 1:
-        j = children[j][0]
+    j = _hub(rig, children, size)
     if len(children[j]) < 3:
         raise RetargetError(
             f"the {what} skeleton has no hips (a joint branching into two legs and a spine): "
@@ -245,13 +251,9 @@ class _Body:
 def _body(rig: Rig, end_sites: FloatArray | None) -> _Body:
     """The hub, the size and every leaf's path of a skeleton in its rest pose."""
     children = _children(rig)
-    size = _subtree_sizes(rig)
     pos = rig.positions
     tips = _tip_points(rig, end_sites)
-    roots = rig.roots
-    hub = int(roots[np.argmax(size[roots])])
-    while len(children[hub]) == 1:
-        hub = children[hub][0]
+    hub = _hub(rig, children, _subtree_sizes(rig))
     every = np.vstack([pos, tips])
     body = max(float(np.linalg.norm(np.ptp(every, axis=0))), 1e-12)
     centre = (every.min(axis=0) + every.max(axis=0)) / 2.0

@@ -24,12 +24,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pyvista as pv
-from PySide6.QtCore import QEvent, QObject, QPointF, Qt
-from PySide6.QtGui import QColor, QMouseEvent, QPainter, QPaintEvent, QPen, QPolygonF
+from PySide6.QtCore import QEvent, QObject, Qt
+from PySide6.QtGui import QColor, QMouseEvent, QPainter, QPaintEvent, QPen
 from PySide6.QtWidgets import QWidget
 
 from geometry.camera import CameraState
 from geometry.types import FloatArray
+from widgets.sketch_overlay import screen_polygon
 from widgets.stroke_capture import STROKE_WIDTH, StrokeCapture
 
 if TYPE_CHECKING:
@@ -43,10 +44,6 @@ LASSO_COLOR = QColor(255, 90, 40)
 #: reference curves: cyan, apart from the sketch guides' yellow, green and purple
 REFERENCE_COLOR = QColor(40, 220, 240)
 COLOR_ARRAY = "RegionColors"
-
-
-def _polygon(points: np.ndarray) -> QPolygonF:
-    return QPolygonF([QPointF(float(x), float(y)) for x, y in points])
 
 
 class ToolCapture(StrokeCapture):
@@ -112,9 +109,9 @@ class ToolCapture(StrokeCapture):
         pen.setJoinStyle(Qt.PenJoinStyle.RoundJoin)
         painter.setPen(pen)
         if self.shape == "lasso":
-            painter.drawPolygon(_polygon(pts))
+            painter.drawPolygon(screen_polygon(pts))
         else:
-            painter.drawPolyline(_polygon(pts))
+            painter.drawPolyline(screen_polygon(pts))
         painter.end()
 
 
@@ -225,5 +222,5 @@ class CurveOverlay(QWidget):
         pen.setCapStyle(Qt.PenCapStyle.RoundCap)
         painter.setPen(pen)
         for pts in self.lines:
-            painter.drawPolyline(_polygon(pts))
+            painter.drawPolyline(screen_polygon(pts))
         painter.end()

@@ -36,7 +36,8 @@ MARKER_RADIUS = 5.0
 GUIDES = ("highlight", "predicted", "shadow")
 
 
-def _polygon(points: np.ndarray) -> QPolygonF:
+def screen_polygon(points: np.ndarray) -> QPolygonF:
+    """``(k, 2)`` pixel points as a Qt polygon (for ``drawPolyline`` / ``drawPolygon``)."""
     return QPolygonF([QPointF(float(x), float(y)) for x, y in points])
 
 
@@ -147,7 +148,7 @@ class SketchGuides(QWidget):
             pen.setCapStyle(Qt.PenCapStyle.RoundCap)
             pen.setJoinStyle(Qt.PenJoinStyle.RoundJoin)
             painter.setPen(pen)
-            painter.drawPolyline(_polygon(pts))
+            painter.drawPolyline(screen_polygon(pts))
         for point, color in ((self._end, PREDICTED_COLOR), (self._snap, SNAP_COLOR)):
             if point is None:
                 continue
