@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from app.document.document import DocumentState, ReferenceCurve, SmoothingSettings
-from geometry.deform import DeformData, DeformSettings, Method, deform_precompute
+from geometry.deform import REBUILDS, DeformData, DeformSettings, Method, deform_precompute
 from geometry.errors import DualPoseError, GeometryError
 from geometry.mesh import TriMesh
 from geometry.reference import ReferenceConstraint
@@ -65,6 +65,10 @@ def validate_smoothing(settings: SmoothingSettings) -> None:
             f"the coarse size must lie in (0, {100 * MAX_COARSE_FRACTION:g}] % of the faces, got "
             f"{100 * settings.coarse_fraction:g} %; nothing was changed"
         )
+    if settings.rebuild not in REBUILDS:
+        raise GeometryError(
+            f"unknown fine-mesh rebuild {settings.rebuild!r}: choose one of {', '.join(REBUILDS)}"
+        )
     if settings.region not in REGION_MODES:
         raise GeometryError(
             f"unknown smoothing region {settings.region!r}: choose one of {', '.join(REGION_MODES)}"
@@ -87,6 +91,7 @@ def deform_settings(settings: SmoothingSettings) -> DeformSettings:
         iterations=int(settings.iterations),
         lam=float(settings.lam),
         mu=float(settings.mu),
+        rebuild=settings.rebuild,
     )
 
 
@@ -116,7 +121,9 @@ def pipeline_key(mesh: TriMesh | None, rig: Rig | None,
     region: tuple[Any, ...] = (sm.region,)
     if sm.region != "EVERYWHERE":
         region += (sm.falloff, sm.selection if sm.region == "SELECTION" else None)
-    return (mesh, rig, sm.method, sm.iterations, sm.lam, sm.mu, coarse, region, sm.references)
+    rebuild = sm.rebuild if sm.method == "DUAL_RESOLUTION" else None
+    return (mesh, rig, sm.method, sm.iterations, sm.lam, sm.mu, coarse, region, sm.references,
+            rebuild)
 
 
 def reference_constraints(curves: tuple[ReferenceCurve, ...]) -> list[ReferenceConstraint]:

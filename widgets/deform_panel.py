@@ -44,6 +44,11 @@ METHOD_LABELS: tuple[tuple[str, str], ...] = (
     ("TAUBIN_FULL", "Full-resolution Taubin"),
     ("DUAL_RESOLUTION", "Dual-resolution (paper)"),
 )
+#: (document name, label) of the dual-resolution fine-mesh rebuilds
+REBUILD_LABELS: tuple[tuple[str, str], ...] = (
+    ("correction", "Coarse skin + smoothing correction"),
+    ("displacement", "Displacement map (paper)"),
+)
 MAX_ITERATIONS = 50
 #: (document name, label) of each smoothing region
 REGION_LABELS: tuple[tuple[str, str], ...] = (
@@ -64,8 +69,8 @@ class DeformPanel(QDockWidget):
     -------
     setting_edited(str, object, int)
         A field of the settings (``method``, ``iterations``, ``lam``, ``mu``,
-        ``coarse_fraction``), its new value and a gesture id (one per slider drag, 0 for a
-        single edit).
+        ``coarse_fraction``, ``rebuild``), its new value and a gesture id (one per slider drag,
+        0 for a single edit).
     show_coarse_toggled(bool)
     refit_requested()
     region_tool_toggled(bool)
@@ -117,6 +122,15 @@ class DeformPanel(QDockWidget):
             box.setKeyboardTracking(False)  # one edit per Enter or focus change, not per key
         form.addRow("λ", self.lam)
         form.addRow("μ", self.mu)
+
+        self.rebuild = QComboBox(body)
+        for name, label in REBUILD_LABELS:
+            self.rebuild.addItem(label, name)
+        self.rebuild.setToolTip(
+            "Dual resolution: how the fine mesh follows the smoothed coarse mesh. The coarse "
+            "skin plus the smoothing's correction keeps the joints' volume; the paper's "
+            "displacement map rebuilds every fine vertex on the coarse surface")
+        form.addRow("Fine mesh", self.rebuild)
 
         self.coarse = QDoubleSpinBox(body)
         self.coarse.setRange(0.5, 50.0)
@@ -187,6 +201,9 @@ class DeformPanel(QDockWidget):
         self.method.currentIndexChanged.connect(
             lambda _i: self.setting_edited.emit("method", self.method.currentData(), 0)
         )
+        self.rebuild.currentIndexChanged.connect(
+            lambda _i: self.setting_edited.emit("rebuild", self.rebuild.currentData(), 0)
+        )
         self.iterations.sliderPressed.connect(self._start_gesture)
         self.iterations.sliderReleased.connect(self._end_gesture)
         self.iterations.valueChanged.connect(self._on_iterations)
@@ -234,10 +251,11 @@ class DeformPanel(QDockWidget):
     def set_settings(
         self, method: str, iterations: int, lam: float, mu: float, coarse_fraction: float,
         *, region: str = "EVERYWHERE", falloff: int = 3, selected: int = 0, references: int = 0,
+        rebuild: str = "correction",
     ) -> None:
         """Show the document's settings (emits nothing)."""
         widgets = (self.method, self.iterations, self.iterations_box, self.lam, self.mu,
-                   self.coarse, self.region, self.falloff)
+                   self.coarse, self.region, self.falloff, self.rebuild)
         blockers = [QSignalBlocker(w) for w in widgets]
         i = self.method.findData(method)
         self.method.setCurrentIndex(max(i, 0))
@@ -248,6 +266,7 @@ class DeformPanel(QDockWidget):
         self.coarse.setValue(100.0 * float(coarse_fraction))
         self.region.setCurrentIndex(max(self.region.findData(region), 0))
         self.falloff.setValue(int(falloff))
+        self.rebuild.setCurrentIndex(max(self.rebuild.findData(rebuild), 0))
         del blockers
         self.falloff.setEnabled(region != "EVERYWHERE")
         self.clear_references.setEnabled(references > 0)
@@ -259,6 +278,7 @@ class DeformPanel(QDockWidget):
         for w in (self.iterations, self.iterations_box, self.lam, self.mu):
             w.setEnabled(smooth)
         self.coarse.setEnabled(method == "DUAL_RESOLUTION")
+        self.rebuild.setEnabled(method == "DUAL_RESOLUTION")
 
     def set_tool_checked(self, name: str, on: bool) -> None:
         """Show whether a tool (``"region"`` or ``"reference"``) is on.

@@ -242,7 +242,8 @@ class DeformController(QObject):
         sm = self.document.state.smoothing
         self.panel.set_settings(sm.method, sm.iterations, sm.lam, sm.mu, sm.coarse_fraction,
                                 region=sm.region, falloff=sm.falloff,
-                                selected=len(sm.selection), references=len(sm.references))
+                                selected=len(sm.selection), references=len(sm.references),
+                                rebuild=sm.rebuild)
 
     # -- coarse size, tried before it is applied ------------------------------------------------
     def try_coarse_size(self, cmd: SetSmoothingCommand) -> bool:

@@ -83,6 +83,9 @@ class SmoothingSettings:
     falloff: int = 3  # edge rings of the region's smooth border
     selection: tuple[int, ...] = ()  # sorted vertex indices of the user's selection
     references: tuple[ReferenceCurve, ...] = ()
+    #: dual resolution: how the fine mesh follows the smoothed coarse one ("correction": the
+    #: coarse skin plus the smoothing's correction; "displacement": the paper's rebuild)
+    rebuild: str = "correction"
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,7 @@ from app.document.document import (
     SmoothingSettings,
     Timeline,
 )
+from geometry.deform import REBUILDS
 from geometry.easing import EASING_NAMES
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
@@ -47,7 +48,8 @@ logger = logging.getLogger(__name__)
 
 FORMAT = "dualpose-project"
 #: 2: the smoothing region (mode, fall-off, selected vertices) and reference curves
-#: 3: bone length factors (Pose.stretch) of the pose and the key-poses
+#: 3: bone length factors (Pose.stretch) of the pose and the key-poses; ``smoothing.rebuild``
+#:    is optional (files without it load with the default, "correction")
 VERSION = 3
 SUFFIX = ".dualpose"
 MANIFEST = "manifest.json"
@@ -523,6 +525,8 @@ def _smoothing(r: _Reader, d: Any, n_vertices: int | None, rig: Rig | None) -> S
     sel_ref = d.pop("selection", None)
     refs_raw = d.pop("references", [])
     sm = _settings(r, d, SmoothingSettings, "smoothing")
+    if sm.rebuild not in REBUILDS:
+        raise r.fail(f"unknown fine-mesh rebuild {sm.rebuild!r}")
     if sm.region not in ("EVERYWHERE", "JOINTS", "SELECTION"):
         raise r.fail(f"unknown smoothing region {sm.region!r}")
     if sm.falloff < 0:

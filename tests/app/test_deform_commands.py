@@ -80,6 +80,11 @@ def test_deform_settings_map_the_document_names() -> None:
     validate_smoothing(SmoothingSettings())  # the defaults are the paper's and valid
     with pytest.raises(DualPoseError):
         deform_settings(dataclasses.replace(s, mu=-0.3))
+    assert deform_settings(s).rebuild == "correction"
+    assert deform_settings(dataclasses.replace(s, rebuild="displacement")).rebuild == (
+        "displacement")
+    with pytest.raises(DualPoseError, match="fine-mesh rebuild"):
+        deform_settings(dataclasses.replace(s, rebuild="morph"))
 
 
 def test_refit_command_replaces_only_the_weights_and_undoes(qapp) -> None:

@@ -78,7 +78,7 @@ def make_state(n_grid: int = 6, seed: int = 0) -> DocumentState:
               (30, KeyPose(pose(), "CUBIC_OUT"))),
         timeline=Timeline(start=1, end=48, fps=30.0, current=7, loop=False),
         smoothing=SmoothingSettings(method="DUAL_RESOLUTION", iterations=4, lam=0.6, mu=-0.63,
-                                    coarse_fraction=0.1),
+                                    coarse_fraction=0.1, rebuild="displacement"),
         view=((1.0, 2.0, 3.5), (0.0, 1.5, 0.0), (0.0, 1.0, 0.0)),
     )
 
@@ -151,6 +151,8 @@ def _npy(a: np.ndarray) -> bytes:
         (dict(manifest=lambda m: m["keys"].update(frames=[1, 30, 12])), "sorted"),
         (dict(manifest=lambda m: m["rig"].update(names=["a", "b"])), "rig parents"),
         (dict(manifest=lambda m: m["timeline"].update(fps="fast")), "timeline.fps"),
+        (dict(manifest=lambda m: m["smoothing"].update(rebuild="morph")),
+         "unknown fine-mesh rebuild 'morph'"),
         (dict(manifest=lambda m: m.update(view=[[0, 0], [0, 0, 0], [0, 1, 0]])), "view"),
         (dict(manifest=lambda m: m["rig"]["weights"].update(shape=[3, 3])), "rows"),
         (dict(drop="arrays/mesh_faces.npy"), "missing"),
@@ -302,3 +304,13 @@ def test_non_finite_numbers(tmp_path: Path) -> None:
         save_project(target, replace(state, view=((float("nan"), 0.0, 0.0),) * 3))
     assert target.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.dualpose", "v.dualpose"]
+
+
+def test_a_file_without_the_fine_mesh_rebuild_loads_the_default(tmp_path: Path) -> None:
+    good = save_project(tmp_path / "good.dualpose", make_state())
+    assert load_project(good).smoothing.rebuild == "displacement"
+    older = _rewrite(good, tmp_path / "older.dualpose",
+                     manifest=lambda m: m["smoothing"].pop("rebuild"))
+    state = load_project(older)
+    assert state.smoothing.rebuild == "correction"
+    assert state.smoothing.method == "DUAL_RESOLUTION" and state.smoothing.iterations == 4

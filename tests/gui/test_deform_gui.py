@@ -316,3 +316,32 @@ def test_the_dock_comes_as_a_tab_behind_the_rig_dock(trex, qtbot):
     assert dc.panel in w.tabifiedDockWidgets(rig_panel)
     assert rig_panel.isVisible()  # the Rig dock stays in front
     assert dc.panel.toggleViewAction() in w.rig_controller.menu.actions()
+
+
+def test_the_papers_displacement_rebuild_is_one_choice_away(trex, qtbot):
+    w, dc = trex, trex.deform_controller
+    choose(w, qtbot, "DUAL_RESOLUTION")
+    assert dc.prepared.data.settings.rebuild == "correction"
+    assert dc.panel.rebuild.isEnabled()
+    pose = bent_pose(w.document.state.rig)
+    w.undo_stack.push(DocumentCommand(w.document, "pose", pose=pose))
+    settle(qtbot)
+    corrected = shown(w).copy()
+    coarse = dc.prepared.coarse
+    panel = dc.panel
+    panel.rebuild.setCurrentIndex(panel.rebuild.findData("displacement"))
+    assert w.document.state.smoothing.rebuild == "displacement"
+    qtbot.waitUntil(lambda: dc.ready and not dc.busy, timeout=20000)
+    settle(qtbot)
+    assert dc.prepared.data.settings.rebuild == "displacement"
+    assert dc.prepared.coarse is coarse  # the same coarse mesh: no new simplification
+    diag = w.document.state.mesh.bbox_diagonal
+    assert np.abs(shown(w) - corrected).max() > 1e-3 * diag  # another fine mesh at the joint
+    w.undo_stack.undo()
+    qtbot.waitUntil(lambda: dc.ready and not dc.busy, timeout=20000)
+    settle(qtbot)
+    assert w.document.state.smoothing.rebuild == "correction"
+    assert panel.rebuild.currentData() == "correction"
+    np.testing.assert_allclose(shown(w), corrected, atol=1e-6 * diag)
+    choose(w, qtbot, "LBS")
+    assert not panel.rebuild.isEnabled()  # only dual resolution has a fine-mesh rebuild
