@@ -40,20 +40,41 @@ radius: 26.6 %, 102°, 142 folds, detail 0.458):
   correction (smoothed minus skinned coarse vertex, less its rest offset turned with the pose)
   is interpolated onto it, delta-mush style.  The fine skin is the coarse mesh's skin
   interpolated (weights = the coarse weights blended by the displacement map's barycentrics),
-  with dual quaternions (``skinning="dqs"``): 17.1 %, 18/24, 21/24, 19/24 (mean detail 0.111
-  against full Taubin's 0.458), 70°, 60 folds; without the radius constraint 19.3 %.
+  with dual quaternions (``skinning="dqs"``): 16.6 %, 20/24, 21/24, 20/24 (mean detail 0.105
+  against full Taubin's 0.458), 69°, 55 folds; without the radius constraint 19.4 %.
   Blending dual quaternions moves the skin on arcs rather than chords; the
   interpolated weights are smooth at the fine scale, so the fine mesh creases where the coarse
   one does, not where the fine weights change (the fine mesh's own weights with DQS: 20.0 %,
   but 96° and 93 folds, detail 18/24).  With LBS instead of DQS: 29.4 %, 13/24, 16/24.
+  Two refinements, measured together (before them: 17.1 %, 18/24, 21/24, 19/24, detail 0.111,
+  70°, 60 folds):
+
+  * the coarse weights are fitted so that their interpolation follows the fine weights
+    (:func:`fit_coarse_weights`, least squares held near the transferred weights; rms weight
+    error at the fine vertices 0.146 -> 0.141 on the trex).  Alone: 17.1 %, 18/24, 21/24,
+    19/24, detail 0.109, 71°, 60 folds (the armadillo's elbow -3.8 % -> -2.7 %; the male
+    human's knee was torn, detail 0.04 -> 0.54, while the fit's tiny weights on far joints
+    were kept: they are dropped below 0.02);
+  * the radius constraint gives back all of the radius the smoothing took but only a quarter
+    of what the dual-quaternion skin itself lacks (``SKIN_RADIUS_SHARE``): the rest radius is
+    measured to the nearest bone segment, which near a joint is not the axis the skin turned
+    the vertex about, and restoring all of it inflated the armadillo's twist (+21 % -> +4 %).
+    Alone (share 0): 16.7 %, 20/24, 21/24, 20/24, 65°, 51 folds, but the armadillo's elbow of
+    the tests' 1000-face coarse mesh -7 % -> -12 %; with the fit -5 %.
+
   Because the blend is linear in the weights it is made per coarse vertex and carried to the
   fine mesh by the same product as the correction and the normal frames, in float32 and in
-  blocks of 16k fine vertices that stay in the cache: 12.5 ms a frame at 110k fine / 5170
-  coarse vertices and 10 iterations (load 1.7; 9.5x faster than full-resolution Taubin; the
-  paper's rebuild 21 ms).  The poses still below a floor: armadillo elbow (-3.8 % against full
-  Taubin's -1.9 %), twist (+21 %: a bulge) and neck, fox knee (+13 %), trex twist and knee,
-  shark neck (volume); armadillo knee and twist, fox elbow and knee (detail: the fox's coarse
-  mesh has 419 vertices, so its interpolated weights are coarse).
+  blocks of 16k fine vertices that stay in the cache: 12.4 ms a frame at 110k fine / 5170
+  coarse vertices and 10 iterations (load 0.8; 7.0x faster than full-resolution Taubin in the
+  same run; the paper's rebuild 13.9 ms; the capped radius costs ~0.45 ms of it).  The poses
+  still below a floor: trex twist (+8 % against full Taubin's -1 %), fox knee (+18 %), shark
+  neck (+75 % against +67 %), armadillo elbow (-6 % against -1.9 %; its joint patches hold
+  12-29 fine vertices and 3 coarse ones, so they swing by several points with any change),
+  shark fin, the male human's neck and the armadillo's neck (volume not below LBS's: -66 %
+  against -65 %, -5 % against -0.4 %, +27 % against +17 %); fox elbow and knee, shark neck,
+  armadillo twist (detail: the fox's coarse mesh has 419 vertices for 833 fine ones, so its
+  interpolated weights are coarse; the armadillo's twist error sits in two groups that LBS
+  and DQS with the fine weights distort as much).
 
 The fine normals of ``DUAL_RESOLUTION`` are by default the rest normals turned with the coarse
 surface (``carried_normals``): exact under rigid motion, within 0.5-1° for 99% of the vertices
@@ -181,6 +202,13 @@ class DeformSettings:
 #: Precision of the per-frame fine-level arithmetic of ``rebuild="correction"``.
 FINE_DTYPE: type = np.float32
 
+#: Share of the radius the skin itself lost that :func:`radius_apply` restores after the
+#: smoothing (``DUAL_RESOLUTION``; all of what the smoothing took is restored).  Measured over
+#: the benchmark's 24 poses: 0 and 0.25 gave the same floor counts (0 the lower creases, 0.25
+#: the lower volume change and a margin on the refit test's residual), 0.5 one pose fewer,
+#: 1 (the full rest radius) two fewer.
+SKIN_RADIUS_SHARE = 0.25
+
 #: Fine vertices per block of that arithmetic (the block's temporaries stay in the cache).
 FINE_BLOCK = 16384
 
@@ -246,6 +274,59 @@ def transfer_weights(
     )
     out = sp.csr_array(interp @ w)
     return prune_weights(out, max_influences=max_influences)
+
+
+def fit_coarse_weights(
+    interp: sp.csr_array,
+    fine_weights: sp.csr_array,
+    initial: sp.csr_array,
+    *,
+    stiffness: float = 30.0,
+    min_weight: float = 0.02,
+    max_influences: int = 4,
+) -> sp.csr_array:
+    """Coarse skin weights whose interpolation at the fine vertices follows the fine weights.
+
+    Minimizes ``|interp C - fine_weights|² + stiffness |C - initial|²`` (one sparse
+    factorization, all joints at once), then drops weights below ``min_weight`` and keeps the
+    ``max_influences`` largest, renormalized.
+
+    Parameters
+    ----------
+    interp : (nf, nc) sparse
+        The coarse-to-fine interpolation (:func:`geometry.displacement.interpolation_matrix`).
+    fine_weights : (nf, J) sparse
+    initial : (nc, J) sparse
+        E.g. :func:`transfer_weights` at the coarse vertices; the fit stays near them.
+    stiffness : float
+        Against the fine-vertex residual; the diagonal of ``interpᵀ interp`` is about the
+        number of fine vertices per coarse vertex times a barycentric squared (~1-5).
+    min_weight : float
+        Fitted weights below this (and the negative ones) are dropped: tiny weights on joints
+        far away turn with those joints and tear the skin in poses that turn them much.
+    max_influences : int
+
+    Returns
+    -------
+    (nc, J) scipy.sparse.csr_array
+        Non-negative, rows summing to one (a row that loses every weight keeps ``initial``'s).
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section IV-D (the coarse mesh is skinned with the fine mesh's rig).
+    """
+    from scipy.sparse.linalg import splu
+
+    p = sp.csr_array(interp, dtype=np.float64)
+    c0 = sp.csr_array(initial, dtype=np.float64).toarray()
+    nc = p.shape[1]
+    a = sp.csc_array(p.T @ p + stiffness * sp.eye_array(nc))
+    rhs = (p.T @ sp.csr_array(fine_weights, dtype=np.float64)).toarray() + stiffness * c0
+    c = splu(a).solve(rhs)
+    c[c < min_weight] = 0.0
+    sums = c.sum(axis=1, keepdims=True)
+    c = np.divide(c, sums, out=c0, where=sums > 0)
+    return prune_weights(sp.csr_array(c), max_influences=max_influences)
 
 
 def prune_weights(weights: sp.csr_array, *, max_influences: int = 4) -> sp.csr_array:
@@ -349,7 +430,8 @@ def radius_precompute(
 
 
 def radius_apply(rc: RadiusConstraint, vertices: FloatArray, matrices: FloatArray,
-                 rig: Rig) -> FloatArray:
+                 rig: Rig, *, skinned: FloatArray | None = None,
+                 skin_share: float = SKIN_RADIUS_SHARE) -> FloatArray:
     """Pull vertices towards their reference distance from their posed bone.
 
     Parameters
@@ -360,6 +442,13 @@ def radius_apply(rc: RadiusConstraint, vertices: FloatArray, matrices: FloatArra
     matrices : (J, 4, 4) float64
         Skinning matrices of the pose (they carry the joints to their posed positions).
     rig : Rig
+    skinned : (n, 3) float64, optional
+        The positions before the smoothing.  When given, a vertex is pushed outwards to the
+        larger of its skinned and its smoothed distance from the bone (the radius the
+        smoothing took) plus ``skin_share`` of what remains to the reference radius (the
+        radius the skin itself lost); inwards it is still pulled to the reference radius.
+    skin_share : float
+        See ``skinned``: 1 restores the full reference radius, 0 only what the smoothing took.
 
     Returns
     -------
@@ -370,7 +459,17 @@ def radius_apply(rc: RadiusConstraint, vertices: FloatArray, matrices: FloatArra
     v = vertices[rc.vertices]
     dist, foot = _segment_distance(v, posed[rc.bone_a], posed[rc.bone_b])
     radial = v - foot
-    scale = np.divide(rc.radius, dist, out=np.ones_like(dist), where=dist > 0)
+    radius = rc.radius
+    if skinned is not None:
+        # The reference radius is measured to the nearest bone segment, which near a joint
+        # (a twist turning a curved chain of bones, say) is not the axis the skin turned the
+        # vertex about: restoring the full rest radius there inflates the joint (+21 % at the
+        # armadillo's twist).  What the skin itself lost is restored only in part.
+        skin_dist, _ = _segment_distance(skinned[rc.vertices], posed[rc.bone_a],
+                                         posed[rc.bone_b])
+        kept = np.maximum(skin_dist, dist)
+        radius = np.where(radius > kept, kept + skin_share * (radius - kept), radius)
+    scale = np.divide(radius, dist, out=np.ones_like(dist), where=dist > 0)
     target = foot + scale[:, None] * radial
     out = np.array(vertices, copy=True)
     out[rc.vertices] = v + rc.strength * (target - v)
@@ -553,7 +652,6 @@ def deform_precompute(
         )
         if cw.shape != (coarse.n_vertices, rig.n_joints):
             raise GeometryError("coarse weights do not match the coarse mesh and the rig")
-        skin_coarse = factory(coarse.vertices, cw, s.skinning)
         coarse_region = None
         if region is not None:
             _, near = cKDTree(fine.vertices).query(coarse.vertices)
@@ -562,14 +660,6 @@ def deform_precompute(
         if progress is not None:
             progress(0.3, "binding the fine mesh to the coarse mesh")
         base = taubin_solve(taubin, coarse.vertices, iterations=s.iterations, lam=s.lam, mu=s.mu)
-        if s.keep_radius > 0:
-            radius = radius_precompute(base, cw, rig, strength=s.keep_radius)
-            if region is not None:
-                radius = _restrict_radius(radius, taubin.active)
-        refs = tuple(reference_precompute(coarse.vertices, coarse.faces, rig, c)
-                     for c in references)
-        if region is not None:
-            fine_region = np.clip(_region(region, fine), 0.0, 1.0)  # type: ignore[arg-type]
         bound_to = base
         if dmap is None:
             dm = displacement_bind(fine.vertices, base, coarse.faces)
@@ -578,6 +668,21 @@ def deform_precompute(
                 raise GeometryError("the displacement map belongs to other meshes: bind again")
             dm = dmap
             bound_to = coarse.vertices
+        if coarse_weights is None and s.rebuild == "correction" and s.skinning == "dqs":
+            # The fine skin is the coarse weights interpolated: fitted through that
+            # interpolation they follow the fine weights more closely than the weights
+            # transferred at the coarse vertices (see the module notes; with LBS the fit
+            # measured no better, 29.5 % against 29.4 %).
+            cw = fit_coarse_weights(interpolation_matrix(dm), rig.weights, cw)
+        skin_coarse = factory(coarse.vertices, cw, s.skinning)
+        if s.keep_radius > 0:
+            radius = radius_precompute(base, cw, rig, strength=s.keep_radius)
+            if region is not None:
+                radius = _restrict_radius(radius, taubin.active)
+        refs = tuple(reference_precompute(coarse.vertices, coarse.faces, rig, c)
+                     for c in references)
+        if region is not None:
+            fine_region = np.clip(_region(region, fine), 0.0, 1.0)  # type: ignore[arg-type]
         if s.rebuild == "correction":
             # The binding only supplies interpolation weights here; the frames the normals
             # turn from are those of the smoothed rest coarse mesh, as the solve smooths.
@@ -681,7 +786,12 @@ def _smoothed_coarse(
         skinned = np.asarray(data.skin_coarse(mats))
     smooth = taubin_solve(data.taubin, skinned, iterations=s.iterations, lam=s.lam, mu=s.mu)
     if data.radius is not None:
-        smooth = radius_apply(data.radius, smooth, mats, data.rig)
+        # Dual quaternions keep a joint's volume, so what radius their skin still lacks is
+        # mostly the bone segment not being the axis it turned about; linear blending
+        # collapses joints, and that loss is the artifact the constraint is there to undo.
+        share = SKIN_RADIUS_SHARE if s.skinning == "dqs" else 1.0
+        smooth = radius_apply(data.radius, smooth, mats, data.rig, skinned=skinned,
+                              skin_share=share)
     for ref in data.references:
         smooth = reference_solve(ref, smooth, mats, data.rig)
     return skinned, smooth

@@ -7,11 +7,15 @@ import pytest
 import scipy.sparse as sp
 
 from geometry.deform import (
+    SKIN_RADIUS_SHARE,
     DeformSettings,
     Method,
+    RadiusConstraint,
     deform_precompute,
     deform_solve,
+    fit_coarse_weights,
     prune_weights,
+    radius_apply,
     transfer_weights,
 )
 from geometry.deform_metrics import (
@@ -139,6 +143,49 @@ def test_transferred_weights_are_a_valid_skin(trex) -> None:
     back = transfer_weights(mesh, rig.weights, mesh.vertices[:200])
     ref = prune_weights(sp.csr_array(rig.weights[:200]))
     assert abs(back - ref).max() < 1e-9
+
+
+@pytest.mark.shared_data
+def test_fitted_coarse_weights_interpolate_closer_to_the_fine_weights(trex) -> None:
+    from geometry.displacement import displacement_bind, interpolation_matrix
+    from geometry.smoothing import taubin_precompute, taubin_solve
+
+    mesh, rig, coarse, _ = trex
+    w0 = transfer_weights(mesh, rig.weights, coarse.vertices)
+    base = taubin_solve(taubin_precompute(coarse.faces, coarse.n_vertices), coarse.vertices)
+    interp = interpolation_matrix(displacement_bind(mesh.vertices, base, coarse.faces))
+    w = fit_coarse_weights(interp, rig.weights, w0)
+    assert w.data.min() >= 0.02
+    np.testing.assert_allclose(np.asarray(w.sum(axis=1)).ravel(), 1.0, atol=1e-12)
+    assert np.diff(w.indptr).max() <= 4
+
+    def rms(c: sp.csr_array) -> float:
+        return float(np.sqrt(sp.csr_array(interp @ c - rig.weights).power(2).sum()
+                             / mesh.n_vertices))
+
+    # Measured: 0.146 with the transferred weights, 0.141 fitted.
+    assert rms(w) < 0.98 * rms(w0)
+
+
+def test_the_radius_restores_what_the_smoothing_took_and_part_of_the_skins_loss() -> None:
+    from types import SimpleNamespace
+
+    # One bone along x; three vertices of rest radius 1 around its middle.
+    rig = SimpleNamespace(positions=np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
+    rc = RadiusConstraint(np.arange(3), np.zeros(3, dtype=np.int64), np.ones(3, dtype=np.int64),
+                          np.ones(3), 1.0)
+    mats = np.tile(np.eye(4), (2, 1, 1))
+    skinned = np.array([[0.5, 0.8, 0.0], [0.5, 0.0, 0.9], [0.5, 1.2, 0.0]])
+    smoothed = np.array([[0.5, 0.7, 0.0], [0.5, 0.0, 0.95], [0.5, 1.3, 0.0]])
+    r_plain = np.linalg.norm(radius_apply(rc, smoothed, mats, rig)[:, 1:], axis=1)
+    np.testing.assert_allclose(r_plain, 1.0)
+    out = radius_apply(rc, smoothed, mats, rig, skinned=skinned)
+    r = np.linalg.norm(out[:, 1:], axis=1)
+    share = SKIN_RADIUS_SHARE
+    # Back to the skinned radius plus a share of the skin's own loss; the larger of the
+    # skinned and smoothed radii is the floor; a vertex outside goes back to the rest radius.
+    np.testing.assert_allclose(r, [0.8 + share * 0.2, 0.95 + share * 0.05, 1.0])
+    np.testing.assert_allclose(out[:, 0], 0.5)
 
 
 @pytest.mark.shared_data
