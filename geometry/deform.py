@@ -40,14 +40,14 @@ radius: 26.6 %, 102°, 142 folds, detail 0.458):
   correction (smoothed minus skinned coarse vertex, less its rest offset turned with the pose)
   is interpolated onto it, delta-mush style.  The fine skin is the coarse mesh's skin
   interpolated (weights = the coarse weights blended by the displacement map's barycentrics),
-  with dual quaternions (``skinning="dqs"``): 16.6 %, 20/24, 21/24, 20/24 (mean detail 0.105
-  against full Taubin's 0.458), 69°, 55 folds; without the radius constraint 19.4 %.
+  with dual quaternions (``skinning="dqs"``): 16.3 %, 20/24, 22/24, 20/24 (mean detail 0.104
+  against full Taubin's 0.458), 66°, 49 folds; without the radius constraint 19.4 %.
   Blending dual quaternions moves the skin on arcs rather than chords; the
   interpolated weights are smooth at the fine scale, so the fine mesh creases where the coarse
   one does, not where the fine weights change (the fine mesh's own weights with DQS: 20.0 %,
   but 96° and 93 folds, detail 18/24).  With LBS instead of DQS: 29.4 %, 13/24, 16/24.
-  Two refinements, measured together (before them: 17.1 %, 18/24, 21/24, 19/24, detail 0.111,
-  70°, 60 folds):
+  Three refinements, the first two measured together (before them: 17.1 %, 18/24, 21/24,
+  19/24, detail 0.111, 70°, 60 folds):
 
   * the coarse weights are fitted so that their interpolation follows the fine weights
     (:func:`fit_coarse_weights`, least squares held near the transferred weights; rms weight
@@ -60,21 +60,30 @@ radius: 26.6 %, 102°, 142 folds, detail 0.458):
     measured to the nearest bone segment, which near a joint is not the axis the skin turned
     the vertex about, and restoring all of it inflated the armadillo's twist (+21 % -> +4 %).
     Alone (share 0): 16.7 %, 20/24, 21/24, 20/24, 65°, 51 folds, but the armadillo's elbow of
-    the tests' 1000-face coarse mesh -7 % -> -12 %; with the fit -5 %.
+    the tests' 1000-face coarse mesh -7 % -> -12 %; with the fit -5 % (16.6 %, 20/24,
+    21/24, 20/24, detail 0.105, 69°, 55 folds);
+  * the radius the smoothing took is counted net of what the rest smoothing took (the coarse
+    mesh is skinned unsmoothed, its radii are kept at the smoothed rest shape's:
+    ``RadiusConstraint.skin_offset``) and given back to 70 % (``SMOOTH_RADIUS_SHARE``): the
+    same bone-axis mismatch inflated the trex twist (+8 % -> +4 %) and the fox knee
+    (+18 % -> +14 %); the shark fin drops below LBS's loss (-65.8 % -> -64.9 % against
+    -65.0 %, a hair's margin).  Given back whole, the offset alone: 16.9 %, 18/24, 22/24.
 
   Because the blend is linear in the weights it is made per coarse vertex and carried to the
   fine mesh by the same product as the correction and the normal frames, in float32 and in
   blocks of 16k fine vertices that stay in the cache: 12.4 ms a frame at 110k fine / 5170
   coarse vertices and 10 iterations (load 0.8; 7.0x faster than full-resolution Taubin in the
-  same run; the paper's rebuild 13.9 ms; the capped radius costs ~0.45 ms of it).  The poses
-  still below a floor: trex twist (+8 % against full Taubin's -1 %), fox knee (+18 %), shark
-  neck (+75 % against +67 %), armadillo elbow (-6 % against -1.9 %; its joint patches hold
-  12-29 fine vertices and 3 coarse ones, so they swing by several points with any change),
-  shark fin, the male human's neck and the armadillo's neck (volume not below LBS's: -66 %
-  against -65 %, -5 % against -0.4 %, +27 % against +17 %); fox elbow and knee, shark neck,
-  armadillo twist (detail: the fox's coarse mesh has 419 vertices for 833 fine ones, so its
-  interpolated weights are coarse; the armadillo's twist error sits in two groups that LBS
-  and DQS with the fine weights distort as much).
+  same run; the paper's rebuild 13.9 ms; the capped radius costs ~0.45 ms of it; 12.2-12.9 ms
+  with the third refinement).  The poses still below a floor: trex twist (+4 % against full
+  Taubin's -1 %), fox knee (+14 % against -2 %), shark neck (+75 % against +67 %), armadillo
+  elbow (-7 % against -1.9 %; its joint patches hold 12-29 fine vertices and 3 coarse ones,
+  so they swing by several points with any change), the male human's neck and the
+  armadillo's neck (volume not below LBS's: -6 % against -0.4 %, +27 % against +17 %); fox
+  elbow and knee, shark neck, armadillo twist (detail: the fox's coarse mesh has 419
+  vertices for 833 fine ones, so its interpolated weights are coarse; a coarse ceiling of
+  60-80 % of its faces met both fox detail floors but raised its mean |dV| and left the
+  refit test's residual ratio at 0.91-0.92 against its 0.9; the armadillo's twist error
+  sits in two groups that LBS and DQS with the fine weights distort as much).
 
 The fine normals of ``DUAL_RESOLUTION`` are by default the rest normals turned with the coarse
 surface (``carried_normals``): exact under rigid motion, within 0.5-1° for 99% of the vertices
@@ -88,6 +97,7 @@ Kavan et al. (2007), "Skinning with Dual Quaternions"; Mancewicz et al. (2014), 
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -203,13 +213,26 @@ class DeformSettings:
 FINE_DTYPE: type = np.float32
 
 #: Share of the radius the skin itself lost that :func:`radius_apply` restores after the
-#: smoothing (``DUAL_RESOLUTION``; all of what the smoothing took is restored).  Measured over
+#: smoothing (``DUAL_RESOLUTION``; of what the smoothing took, :data:`SMOOTH_RADIUS_SHARE`).
+#: Measured over
 #: the benchmark's 24 poses: 0 and 0.25 gave the same floor counts (0 the lower creases, 0.25
 #: the lower volume change and a margin on the refit test's residual), 0.5 one pose fewer,
 #: 1 (the full rest radius) two fewer.
 SKIN_RADIUS_SHARE = 0.25
 
-#: Fine vertices per block of that arithmetic (the block's temporaries stay in the cache).
+#: Share of the radius the smoothing took that :func:`radius_apply` gives back after the
+#: smoothing of a dual-quaternion skin (``DUAL_RESOLUTION``).  Like the reference radius, the
+#: loss is measured to the nearest rest bone segment, which near a joint is not the axis the
+#: skin turned about, so giving all of it back inflated joints (trex twist +8 % against full
+#: Taubin's -1 %, fox knee +18 %).  Over the benchmark's 24 poses, with the skinned radius
+#: taken net of the rest smoothing (``RadiusConstraint.skin_offset``; |dV| floors against full
+#: Taubin's / LBS's, detail floor, mean |dV|, mean detail): 1: 18, 22, 20, 16.9 %, 0.106;
+#: 0.8: 20, 22, 20, 16.4 %, 0.105; 0.7: 20, 22, 20, 16.3 %, 0.104; 0.6: 20, 22, 20, 16.3 %;
+#: 0.5: 21, 22, 20, 16.4 %, but the armadillo's elbow of the tests' coarse mesh then loses
+#: 9.5 % (held to 7.9 %), as it does below 0.7.
+SMOOTH_RADIUS_SHARE = 0.7
+
+#: Fine vertices per block of the fine-level arithmetic (the block's temporaries stay in the cache).
 FINE_BLOCK = 16384
 
 #: How ``DUAL_RESOLUTION`` makes the fine mesh (:attr:`DeformSettings.rebuild`).
@@ -359,6 +382,10 @@ class RadiusConstraint:
         The joints at the two ends of the vertex's bone.
     radius : (k,) float64
     strength : float
+    skin_offset : (k,) float64, optional
+        How much farther from the bone the vertex is on the mesh that is skinned than on the
+        reference shape (the unsmoothed against the smoothed rest coarse mesh); subtracted
+        from the skinned distance so that only what the pose took counts as lost.
     """
 
     vertices: IntArray
@@ -366,6 +393,7 @@ class RadiusConstraint:
     bone_b: IntArray
     radius: FloatArray
     strength: float
+    skin_offset: FloatArray | None = None
 
 
 def _segment_distance(
@@ -431,7 +459,8 @@ def radius_precompute(
 
 def radius_apply(rc: RadiusConstraint, vertices: FloatArray, matrices: FloatArray,
                  rig: Rig, *, skinned: FloatArray | None = None,
-                 skin_share: float = SKIN_RADIUS_SHARE) -> FloatArray:
+                 skin_share: float = SKIN_RADIUS_SHARE,
+                 smooth_share: float = 1.0) -> FloatArray:
     """Pull vertices towards their reference distance from their posed bone.
 
     Parameters
@@ -443,12 +472,14 @@ def radius_apply(rc: RadiusConstraint, vertices: FloatArray, matrices: FloatArra
         Skinning matrices of the pose (they carry the joints to their posed positions).
     rig : Rig
     skinned : (n, 3) float64, optional
-        The positions before the smoothing.  When given, a vertex is pushed outwards to the
-        larger of its skinned and its smoothed distance from the bone (the radius the
-        smoothing took) plus ``skin_share`` of what remains to the reference radius (the
+        The positions before the smoothing.  When given, a vertex is pushed outwards to its
+        smoothed distance from the bone plus ``smooth_share`` of what the smoothing took of
+        its skinned distance, plus ``skin_share`` of what remains to the reference radius (the
         radius the skin itself lost); inwards it is still pulled to the reference radius.
     skin_share : float
         See ``skinned``: 1 restores the full reference radius, 0 only what the smoothing took.
+    smooth_share : float
+        See ``skinned``: 1 gives back all the radius the smoothing took, 0 none of it.
 
     Returns
     -------
@@ -467,7 +498,11 @@ def radius_apply(rc: RadiusConstraint, vertices: FloatArray, matrices: FloatArra
         # armadillo's twist).  What the skin itself lost is restored only in part.
         skin_dist, _ = _segment_distance(skinned[rc.vertices], posed[rc.bone_a],
                                          posed[rc.bone_b])
-        kept = np.maximum(skin_dist, dist)
+        if rc.skin_offset is not None:
+            # The skin is of the unsmoothed mesh, the reference radius of the smoothed one:
+            # what the rest smoothing took is no loss of the pose's.
+            skin_dist = skin_dist - rc.skin_offset
+        kept = dist + smooth_share * np.maximum(skin_dist - dist, 0.0)
         radius = np.where(radius > kept, kept + skin_share * (radius - kept), radius)
     scale = np.divide(radius, dist, out=np.ones_like(dist), where=dist > 0)
     target = foot + scale[:, None] * radial
@@ -553,7 +588,8 @@ def _restrict_radius(rc: RadiusConstraint, active: IntArray) -> RadiusConstraint
     leaves alone must stay where skinning puts it."""
     keep = np.isin(rc.vertices, active)
     return RadiusConstraint(rc.vertices[keep], rc.bone_a[keep], rc.bone_b[keep],
-                            rc.radius[keep], rc.strength)
+                            rc.radius[keep], rc.strength,
+                            None if rc.skin_offset is None else rc.skin_offset[keep])
 
 
 def deform_precompute(
@@ -677,6 +713,12 @@ def deform_precompute(
         skin_coarse = factory(coarse.vertices, cw, s.skinning)
         if s.keep_radius > 0:
             radius = radius_precompute(base, cw, rig, strength=s.keep_radius)
+            # The coarse mesh is skinned unsmoothed but its radii are kept at the smoothed
+            # rest shape's: the difference is skinned radius that no pose took.
+            pos = rig.positions
+            d0, _ = _segment_distance(coarse.vertices[radius.vertices], pos[radius.bone_a],
+                                      pos[radius.bone_b])
+            radius = dataclasses.replace(radius, skin_offset=d0 - radius.radius)
             if region is not None:
                 radius = _restrict_radius(radius, taubin.active)
         refs = tuple(reference_precompute(coarse.vertices, coarse.faces, rig, c)
@@ -789,9 +831,12 @@ def _smoothed_coarse(
         # Dual quaternions keep a joint's volume, so what radius their skin still lacks is
         # mostly the bone segment not being the axis it turned about; linear blending
         # collapses joints, and that loss is the artifact the constraint is there to undo.
-        share = SKIN_RADIUS_SHARE if s.skinning == "dqs" else 1.0
+        # The smoothing's loss is measured against the same rest bone segment, so it is given
+        # back in part too (SMOOTH_RADIUS_SHARE); a linear blend's collapse is given back whole.
+        dqs = s.skinning == "dqs"
         smooth = radius_apply(data.radius, smooth, mats, data.rig, skinned=skinned,
-                              skin_share=share)
+                              skin_share=SKIN_RADIUS_SHARE if dqs else 1.0,
+                              smooth_share=SMOOTH_RADIUS_SHARE if dqs else 1.0)
     for ref in data.references:
         smooth = reference_solve(ref, smooth, mats, data.rig)
     return skinned, smooth

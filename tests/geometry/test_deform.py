@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -186,6 +188,16 @@ def test_the_radius_restores_what_the_smoothing_took_and_part_of_the_skins_loss(
     # skinned and smoothed radii is the floor; a vertex outside goes back to the rest radius.
     np.testing.assert_allclose(r, [0.8 + share * 0.2, 0.95 + share * 0.05, 1.0])
     np.testing.assert_allclose(out[:, 0], 0.5)
+    # A share of the smoothing's loss: the first vertex keeps 0.7 + 0.3 * 0.1 = 0.73 before the
+    # skin's share is added; the second lost nothing to the smoothing, the third is outside.
+    part = radius_apply(rc, smoothed, mats, rig, skinned=skinned, smooth_share=0.3)
+    r = np.linalg.norm(part[:, 1:], axis=1)
+    np.testing.assert_allclose(r, [0.73 + share * 0.27, 0.95 + share * 0.05, 1.0])
+    # A skinned mesh 0.05 wider than the reference at rest: the first vertex lost only
+    # 0.75 - 0.7 = 0.05 to the smoothing, the second nothing.
+    wide = dataclasses.replace(rc, skin_offset=np.full(3, 0.05))
+    r = np.linalg.norm(radius_apply(wide, smoothed, mats, rig, skinned=skinned)[:, 1:], axis=1)
+    np.testing.assert_allclose(r, [0.75 + share * 0.25, 0.95 + share * 0.05, 1.0])
 
 
 @pytest.mark.shared_data
