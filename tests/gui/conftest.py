@@ -5,7 +5,9 @@ from tests.gui.harness import (  # noqa: F401 - fixtures
     make_window,
     no_leaked_threads,
     test_settings,
+    trex,
     viewport,
     window,
     x_server,
 )
+

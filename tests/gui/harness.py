@@ -141,3 +141,20 @@ def activate(qtbot, window: QWidget) -> None:
     window.raise_()
     window.windowHandle().requestActivate()
     qtbot.waitUntil(window.isActiveWindow, timeout=3000)
+
+
+@pytest.fixture
+def trex(make_window, shared_data, qtbot):
+    """A window with Quaternius' T-rex (shared data, CC0: 3.5k vertices) bound to its artist rig;
+    the undo stack is empty."""
+    from app.commands.rig_commands import BindSkinCommand
+    from geometry.rignet import read_rignet
+
+    w = make_window()
+    assert w.open_file(shared_data / "meshes" / "m2m_trex.obj")
+    rig = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt",
+                      n_vertices=w.document.state.mesh.n_vertices)
+    w.undo_stack.push(BindSkinCommand(w.document, rig))
+    w.undo_stack.clear()
+    settle(qtbot)
+    return w

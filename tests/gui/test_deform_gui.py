@@ -15,23 +15,10 @@ from app.commands.rig_commands import BindSkinCommand, RotateBoneCommand
 from app.document.document import KeyPose
 from geometry.deform import deform_solve
 from geometry.rig import Pose, skinning_matrices
-from geometry.rignet import read_rignet
 from geometry.skinning import lbs_precompute, lbs_solve
 from tests.gui.harness import settle
 
 BENT = (("Back_Leg_Upper_L", "x", 70.0), ("Spine_4", "z", 40.0))
-
-
-@pytest.fixture
-def trex(make_window, shared_data, qtbot):
-    w = make_window()
-    assert w.open_file(shared_data / "meshes" / "m2m_trex.obj")
-    rig = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt",
-                      n_vertices=w.document.state.mesh.n_vertices)
-    w.undo_stack.push(BindSkinCommand(w.document, rig))
-    w.undo_stack.clear()
-    settle(qtbot)
-    return w
 
 
 def bent_pose(rig) -> Pose:

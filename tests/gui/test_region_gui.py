@@ -15,7 +15,6 @@ from app.commands.deform_commands import SelectRegionCommand
 from geometry.camera import CameraState
 from geometry.reference import limb_assignment, rig_limbs
 from geometry.rig import skinning_matrices
-from geometry.rignet import read_rignet
 from geometry.sketch import resample_polyline
 from geometry.skinning import lbs_precompute, lbs_solve
 from geometry.smoothing import region_falloff
@@ -23,20 +22,6 @@ from tests.gui.harness import settle
 from tests.gui.test_deform_gui import bent_pose, choose, shown
 
 LEFT = Qt.MouseButton.LeftButton
-
-
-@pytest.fixture
-def trex(make_window, shared_data, qtbot):
-    from app.commands.rig_commands import BindSkinCommand
-
-    w = make_window()
-    assert w.open_file(shared_data / "meshes" / "m2m_trex.obj")
-    rig = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt",
-                      n_vertices=w.document.state.mesh.n_vertices)
-    w.undo_stack.push(BindSkinCommand(w.document, rig))
-    w.undo_stack.clear()
-    settle(qtbot)
-    return w
 
 
 def draw(qtbot, widget, points, modifier=Qt.KeyboardModifier.NoModifier) -> None:
