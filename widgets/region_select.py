@@ -24,13 +24,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pyvista as pv
-from PySide6.QtCore import QEvent, QObject, Qt
+from PySide6.QtCore import Qt
 from PySide6.QtGui import QColor, QMouseEvent, QPainter, QPaintEvent, QPen
 from PySide6.QtWidgets import QWidget
 
 from geometry.camera import CameraState
 from geometry.types import FloatArray
-from widgets.sketch_overlay import screen_polygon
+from widgets.sketch_overlay import GeometryFollower, screen_polygon
 from widgets.stroke_capture import STROKE_WIDTH, StrokeCapture
 
 if TYPE_CHECKING:
@@ -70,14 +70,8 @@ class ToolCapture(StrokeCapture):
         #: keyboard modifiers held when the stroke started
         self.modifiers = Qt.KeyboardModifier.NoModifier
         self._follow = follow
-        self.setGeometry(follow.geometry())
-        follow.installEventFilter(self)
+        self._follower = GeometryFollower(self, follow)
         self.hide()
-
-    def eventFilter(self, obj: QObject, event: QEvent) -> bool:
-        if obj is self._follow and event.type() in (QEvent.Type.Resize, QEvent.Type.Move):
-            self.setGeometry(self._follow.geometry())
-        return False
 
     def set_active(self, active: bool) -> None:
         """Shown on top and taking the mouse while the tool is on; hidden otherwise."""
@@ -187,20 +181,13 @@ class CurveOverlay(QWidget):
 
     def __init__(self, under: QWidget) -> None:
         super().__init__(under.parentWidget())
-        self._under = under
         self.setAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents)
         self.setAttribute(Qt.WidgetAttribute.WA_NoSystemBackground)
         self.setAttribute(Qt.WidgetAttribute.WA_TranslucentBackground)
         self.setFocusPolicy(Qt.FocusPolicy.NoFocus)
         self.lines: list[np.ndarray] = []
-        self.setGeometry(under.geometry())
-        under.installEventFilter(self)
+        self._follower = GeometryFollower(self, under)
         self.show()
-
-    def eventFilter(self, obj: QObject, event: QEvent) -> bool:
-        if obj is self._under and event.type() in (QEvent.Type.Resize, QEvent.Type.Move):
-            self.setGeometry(self._under.geometry())
-        return False
 
     def set_lines(self, lines: list[np.ndarray]) -> None:
         """Show these ``(k, 2)`` pixel polylines (NaN points dropped)."""

@@ -36,6 +36,29 @@ MARKER_RADIUS = 5.0
 GUIDES = ("highlight", "predicted", "shadow")
 
 
+class GeometryFollower(QObject):
+    """Keeps an overlay widget on top of another one: same geometry, on every resize or move.
+
+    Parameters
+    ----------
+    widget : QWidget
+        The overlay that follows (it owns the follower).
+    target : QWidget
+        The widget it covers.
+    """
+
+    def __init__(self, widget: QWidget, target: QWidget) -> None:
+        super().__init__(widget)
+        self.widget, self.target = widget, target
+        widget.setGeometry(target.geometry())
+        target.installEventFilter(self)
+
+    def eventFilter(self, obj: QObject, event: QEvent) -> bool:
+        if obj is self.target and event.type() in (QEvent.Type.Resize, QEvent.Type.Move):
+            self.widget.setGeometry(self.target.geometry())
+        return False
+
+
 def screen_polygon(points: np.ndarray) -> QPolygonF:
     """``(k, 2)`` pixel points as a Qt polygon (for ``drawPolyline`` / ``drawPolygon``)."""
     return QPolygonF([QPointF(float(x), float(y)) for x, y in points])
@@ -54,7 +77,6 @@ class SketchGuides(QWidget):
 
     def __init__(self, under: QWidget) -> None:
         super().__init__(under.parentWidget())
-        self._under = under
         self.setAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents)
         self.setAttribute(Qt.WidgetAttribute.WA_NoSystemBackground)
         self.setAttribute(Qt.WidgetAttribute.WA_TranslucentBackground)
@@ -62,15 +84,9 @@ class SketchGuides(QWidget):
         self._lines: dict[str, np.ndarray | None] = dict.fromkeys(GUIDES)
         self._snap: np.ndarray | None = None
         self._end: np.ndarray | None = None
-        self.setGeometry(under.geometry())
-        under.installEventFilter(self)
+        self._follower = GeometryFollower(self, under)
         self.stackUnder(under)
         self.show()
-
-    def eventFilter(self, obj: QObject, event: QEvent) -> bool:
-        if obj is self._under and event.type() in (QEvent.Type.Resize, QEvent.Type.Move):
-            self.setGeometry(self._under.geometry())
-        return False
 
     # -- state -----------------------------------------------------------------------------------
     def line(self, name: str) -> np.ndarray | None:
