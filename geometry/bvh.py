@@ -17,8 +17,6 @@ Meredith, Maddock (2001), "Motion capture file formats explained" (the BVH forma
 from __future__ import annotations
 
 import logging
-import os
-import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +25,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from geometry.animation import Clip
+from geometry.atomic import atomic_file
 from geometry.errors import DualPoseError
 from geometry.rig import STRETCH_RANGE, Rig, forward_kinematics, frames_from_positions
 from geometry.types import FloatArray
@@ -442,16 +441,5 @@ def write_bvh(
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as exc:
-        raise BvhError(f"cannot write {path}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise BvhError(f"cannot write {path}: {exc.strerror or exc}") from None
+    with atomic_file(path, error=BvhError) as fh:
+        fh.write(text.encode("utf-8"))

@@ -29,9 +29,7 @@ from __future__ import annotations
 import base64
 import json
 import logging
-import os
 import struct
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -41,6 +39,7 @@ import scipy.sparse as sp
 from scipy.spatial.transform import Rotation
 
 from geometry.animation import Clip
+from geometry.atomic import atomic_file
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
 from geometry.rig import Rig, local_rest_transforms, skinning_matrices
@@ -397,20 +396,8 @@ def _glb_bytes(doc: dict, blob: bytes) -> bytes:
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as exc:
-        raise ExportError(f"cannot write {path}: {exc.strerror or exc} (choose another folder)"
-                          ) from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise ExportError(f"cannot write {path}: {exc.strerror or exc}") from None
+    with atomic_file(path, error=ExportError, hint=" (choose another folder)") as fh:
+        fh.write(data)
 
 
 def export_gltf(

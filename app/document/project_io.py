@@ -20,7 +20,6 @@ import logging
 import math
 import os
 import sys
-import tempfile
 import zipfile
 import zlib
 from dataclasses import asdict, fields
@@ -37,6 +36,7 @@ from app.document.document import (
     SmoothingSettings,
     Timeline,
 )
+from geometry.atomic import atomic_file
 from geometry.deform import REBUILDS
 from geometry.easing import EASING_NAMES
 from geometry.errors import DualPoseError
@@ -233,25 +233,10 @@ def save_project(path: str | Path, state: DocumentState, *, _extra: dict | None 
         path = path.with_name(path.name + SUFFIX)
     if not path.parent.is_dir():
         raise ProjectError(f"cannot save {path}: the folder {path.parent} does not exist")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as exc:
-        raise ProjectError(f"cannot save {path}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED,
-                                 compresslevel=1) as zf:
-                _encode(state, zf, _extra or {})
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise ProjectError(f"cannot save {path}: {exc.strerror or exc} (the previous file, if "
-                           "any, is unchanged)") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_file(path, error=ProjectError, verb="save",
+                     hint=" (the previous file, if any, is unchanged)") as fh:
+        with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+            _encode(state, zf, _extra or {})
     _fsync_dir(path.parent)
     logger.info("saved project %s", path)
     return path
