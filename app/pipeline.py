@@ -92,6 +92,7 @@ def deform_settings(settings: SmoothingSettings) -> DeformSettings:
         lam=float(settings.lam),
         mu=float(settings.mu),
         rebuild=settings.rebuild,
+        keep_volume=1.0 if settings.keep_volume else 0.0,
     )
 
 
@@ -121,7 +122,8 @@ def pipeline_key(mesh: TriMesh | None, rig: Rig | None,
     region: tuple[Any, ...] = (sm.region,)
     if sm.region != "EVERYWHERE":
         region += (sm.falloff, sm.selection if sm.region == "SELECTION" else None)
-    rebuild = sm.rebuild if sm.method == "DUAL_RESOLUTION" else None
+    dual = sm.method == "DUAL_RESOLUTION"
+    rebuild = (sm.rebuild, sm.keep_volume) if dual else None
     return (mesh, rig, sm.method, sm.iterations, sm.lam, sm.mu, coarse, region, sm.references,
             rebuild)
 

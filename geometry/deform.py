@@ -21,69 +21,36 @@ joint.
 
 How the fine mesh follows the smoothed coarse mesh (``DeformSettings.rebuild``), measured with
 ``tests/bench/bench_dualres.py`` over 6 characters x 4 poses (elbow 90°, knee 120°, twist 90°,
-neck; mean |volume change| of the joint patch, poses with |dV| no worse than full-resolution
-Taubin's / better than LBS's, poses with detail error at most half of full Taubin's, mean
-sharpest new crease, folded faces; LBS: 39.7 %, crease 99°, 96 folds; full Taubin with the
-radius: 26.6 %, 102°, 142 folds, detail 0.458):
+neck; the joint patch's mean |volume change|, its mean sharpest new crease, the detail error
+of the one-rings one bone moves rigidly; see :mod:`geometry.deform_metrics`).  LBS: 27.2 %,
+112°, detail 0.013; full-resolution Taubin with the radius constraint: 18.7 %, 110°, 0.386:
 
 - ``"displacement"``, the paper's rebuild: each fine vertex at its barycentric point of the
-  smoothed coarse face plus its offset along the interpolated normal.  With LBS: 35.2 %, 12/24,
-  14/24, 22/24, 79°, 75 folds (DQS coarse: 31.2 %).  It loses *more* volume than LBS at bent
-  joints (armadillo knee 120°: LBS -56 %, this -95 %; without any smoothing still -98 %): a
-  coarse triangle spanning the joint carries its fine vertices along its chord, which shortens
-  as the joint bends (the collapse of LBS, at the coarse scale), and the offsets along the
-  converging normals of the folded coarse surface cross each other.  Neither the coarse weights
-  (the same loss with coarse vertices placed on the fine LBS) nor the number of Taubin
-  iterations (the same at 0, 2, 5 and 10) explains it; a finer coarse mesh reduces it (4000
-  faces: -69 %) at the cost of detail and speed.
+  smoothed coarse face plus its offset along the interpolated normal.  With LBS 26.2 %, with
+  DQS 20.8 %, detail 0.09.  It loses *more* volume than LBS at bent joints (the armadillo's
+  knee at 120°: LBS -56 %, this -95 %): a coarse triangle spanning the joint carries its fine
+  vertices along its chord, which shortens as the joint bends, and the offsets along the
+  converging normals of the folded coarse surface cross each other.  Neither the coarse
+  weights nor the number of Taubin iterations explains it; a finer coarse mesh reduces it.
 - ``"correction"`` (default): the fine mesh is skinned itself and the coarse mesh's smoothing
   correction (smoothed minus skinned coarse vertex, less its rest offset turned with the pose)
   is interpolated onto it, delta-mush style.  The fine skin is the coarse mesh's skin
   interpolated (weights = the coarse weights blended by the displacement map's barycentrics),
-  with dual quaternions (``skinning="dqs"``): 16.3 %, 20/24, 22/24, 20/24 (mean detail 0.104
-  against full Taubin's 0.458), 66°, 49 folds; without the radius constraint 19.4 %.
-  Blending dual quaternions moves the skin on arcs rather than chords; the
-  interpolated weights are smooth at the fine scale, so the fine mesh creases where the coarse
-  one does, not where the fine weights change (the fine mesh's own weights with DQS: 20.0 %,
-  but 96° and 93 folds, detail 18/24).  With LBS instead of DQS: 29.4 %, 13/24, 16/24.
-  Three refinements, the first two measured together (before them: 17.1 %, 18/24, 21/24,
-  19/24, detail 0.111, 70°, 60 folds):
-
-  * the coarse weights are fitted so that their interpolation follows the fine weights
-    (:func:`fit_coarse_weights`, least squares held near the transferred weights; rms weight
-    error at the fine vertices 0.146 -> 0.141 on the trex).  Alone: 17.1 %, 18/24, 21/24,
-    19/24, detail 0.109, 71°, 60 folds (the armadillo's elbow -3.8 % -> -2.7 %; the male
-    human's knee was torn, detail 0.04 -> 0.54, while the fit's tiny weights on far joints
-    were kept: they are dropped below 0.02);
-  * the radius constraint gives back all of the radius the smoothing took but only a quarter
-    of what the dual-quaternion skin itself lacks (``SKIN_RADIUS_SHARE``): the rest radius is
-    measured to the nearest bone segment, which near a joint is not the axis the skin turned
-    the vertex about, and restoring all of it inflated the armadillo's twist (+21 % -> +4 %).
-    Alone (share 0): 16.7 %, 20/24, 21/24, 20/24, 65°, 51 folds, but the armadillo's elbow of
-    the tests' 1000-face coarse mesh -7 % -> -12 %; with the fit -5 % (16.6 %, 20/24,
-    21/24, 20/24, detail 0.105, 69°, 55 folds);
-  * the radius the smoothing took is counted net of what the rest smoothing took (the coarse
-    mesh is skinned unsmoothed, its radii are kept at the smoothed rest shape's:
-    ``RadiusConstraint.skin_offset``) and given back to 70 % (``SMOOTH_RADIUS_SHARE``): the
-    same bone-axis mismatch inflated the trex twist (+8 % -> +4 %) and the fox knee
-    (+18 % -> +14 %); the shark fin drops below LBS's loss (-65.8 % -> -64.9 % against
-    -65.0 %, a hair's margin).  Given back whole, the offset alone: 16.9 %, 18/24, 22/24.
+  with dual quaternions (``skinning="dqs"``), so the fine mesh creases where the coarse one
+  does, not where the fine weights change; blending dual quaternions moves the skin on arcs
+  rather than chords.  The coarse weights are fitted so that their interpolation follows the
+  fine weights (:func:`fit_coarse_weights`).  After the smoothing the coarse mesh is pulled
+  towards its rest radius about the bones (:func:`radius_apply`, in part: see
+  :data:`SKIN_RADIUS_SHARE`, :data:`SMOOTH_RADIUS_SHARE`, :data:`RADIUS_WITH_VOLUME`) and
+  each joint's patch gets back its rest volume (``keep_volume``, :mod:`geometry.volume`):
+  8.6 %, 81°, detail 0.054; without the volume step 13.1 %; with LBS instead of DQS 22.3 %.
 
   Because the blend is linear in the weights it is made per coarse vertex and carried to the
   fine mesh by the same product as the correction and the normal frames, in float32 and in
-  blocks of 16k fine vertices that stay in the cache: 12.4 ms a frame at 110k fine / 5170
-  coarse vertices and 10 iterations (load 0.8; 7.0x faster than full-resolution Taubin in the
-  same run; the paper's rebuild 13.9 ms; the capped radius costs ~0.45 ms of it; 12.2-12.9 ms
-  with the third refinement).  The poses still below a floor: trex twist (+4 % against full
-  Taubin's -1 %), fox knee (+14 % against -2 %), shark neck (+75 % against +67 %), armadillo
-  elbow (-7 % against -1.9 %; its joint patches hold 12-29 fine vertices and 3 coarse ones,
-  so they swing by several points with any change), the male human's neck and the
-  armadillo's neck (volume not below LBS's: -6 % against -0.4 %, +27 % against +17 %); fox
-  elbow and knee, shark neck, armadillo twist (detail: the fox's coarse mesh has 419
-  vertices for 833 fine ones, so its interpolated weights are coarse; a coarse ceiling of
-  60-80 % of its faces met both fox detail floors but raised its mean |dV| and left the
-  refit test's residual ratio at 0.91-0.92 against its 0.9; the armadillo's twist error
-  sits in two groups that LBS and DQS with the fine weights distort as much).
+  blocks of 16k fine vertices that stay in the cache: 13.3 ms a frame at 110k fine / 5170
+  coarse vertices and 10 iterations, 8.7x faster than full-resolution Taubin in the same run
+  (the volume step costs ~0.5 ms of it).  The benchmark prints the poses still below one of
+  issue 6's floors.
 
 The fine normals of ``DUAL_RESOLUTION`` are by default the rest normals turned with the coarse
 surface (``carried_normals``): exact under rigid motion, within 0.5-1° for 99% of the vertices
@@ -139,6 +106,7 @@ from geometry.smoothing import (
     taubin_solve,
 )
 from geometry.types import FloatArray, IntArray, ProgressFn
+from geometry.volume import VolumeConstraint, volume_apply, volume_precompute
 
 logger = logging.getLogger(__name__)
 
@@ -186,6 +154,9 @@ class DeformSettings:
     skinning : str
         ``DUAL_RESOLUTION`` only: ``"dqs"`` (default) or ``"lbs"``, the skinning of the coarse
         mesh (and of the fine mesh with ``rebuild="correction"``).
+    keep_volume : float
+        ``DUAL_RESOLUTION`` only: share of each joint patch's volume change that the coarse
+        mesh undoes after the smoothing (:mod:`geometry.volume`; 0: none, 1: all of it).
     """
 
     method: Method = Method.DUAL_RESOLUTION
@@ -196,11 +167,14 @@ class DeformSettings:
     carried_normals: bool = True
     rebuild: str = "correction"
     skinning: str = "dqs"
+    keep_volume: float = 1.0
 
     def __post_init__(self) -> None:
         check_parameters(self.lam, self.mu, self.iterations)
         if not 0.0 <= self.keep_radius <= 1.0:
             raise GeometryError(f"keep_radius must lie in [0, 1], got {self.keep_radius}")
+        if not 0.0 <= self.keep_volume <= 1.0:
+            raise GeometryError(f"keep_volume must lie in [0, 1], got {self.keep_volume}")
         if self.rebuild not in REBUILDS:
             raise GeometryError(
                 f"unknown rebuild {self.rebuild!r}: choose one of {', '.join(REBUILDS)}"
@@ -214,23 +188,22 @@ FINE_DTYPE: type = np.float32
 
 #: Share of the radius the skin itself lost that :func:`radius_apply` restores after the
 #: smoothing (``DUAL_RESOLUTION``; of what the smoothing took, :data:`SMOOTH_RADIUS_SHARE`).
-#: Measured over
-#: the benchmark's 24 poses: 0 and 0.25 gave the same floor counts (0 the lower creases, 0.25
-#: the lower volume change and a margin on the refit test's residual), 0.5 one pose fewer,
-#: 1 (the full rest radius) two fewer.
+#: The rest radius is measured to the nearest bone segment, which near a joint is not the axis
+#: the dual-quaternion skin turned the vertex about: restoring all of it inflated the
+#: armadillo's twist (+21 % against +4 % at this share).
 SKIN_RADIUS_SHARE = 0.25
 
 #: Share of the radius the smoothing took that :func:`radius_apply` gives back after the
-#: smoothing of a dual-quaternion skin (``DUAL_RESOLUTION``).  Like the reference radius, the
-#: loss is measured to the nearest rest bone segment, which near a joint is not the axis the
-#: skin turned about, so giving all of it back inflated joints (trex twist +8 % against full
-#: Taubin's -1 %, fox knee +18 %).  Over the benchmark's 24 poses, with the skinned radius
-#: taken net of the rest smoothing (``RadiusConstraint.skin_offset``; |dV| floors against full
-#: Taubin's / LBS's, detail floor, mean |dV|, mean detail): 1: 18, 22, 20, 16.9 %, 0.106;
-#: 0.8: 20, 22, 20, 16.4 %, 0.105; 0.7: 20, 22, 20, 16.3 %, 0.104; 0.6: 20, 22, 20, 16.3 %;
-#: 0.5: 21, 22, 20, 16.4 %, but the armadillo's elbow of the tests' coarse mesh then loses
-#: 9.5 % (held to 7.9 %), as it does below 0.7.
+#: smoothing of a dual-quaternion skin (``DUAL_RESOLUTION``), counted net of what the rest
+#: smoothing took (``RadiusConstraint.skin_offset``).  The same bone-axis mismatch made a full
+#: share inflate joints (trex twist +8 % against +4 %, fox knee +18 % against +14 %).
 SMOOTH_RADIUS_SHARE = 0.7
+
+#: ``DUAL_RESOLUTION`` with the volume held (``keep_volume > 0``): the radius constraint
+#: pulls only this share of the way, since the volume step (:mod:`geometry.volume`) sets how
+#: much the joint keeps and the radius profile is only to shape it.  Both at full strength
+#: inflated twists (the trex's +14 %, the armadillo's +14 %).
+RADIUS_WITH_VOLUME = 0.5
 
 #: Fine vertices per block of the fine-level arithmetic (the block's temporaries stay in the cache).
 FINE_BLOCK = 16384
@@ -550,6 +523,8 @@ class DeformData:
     rest_delta: FloatArray | None = field(default=None, repr=False)
     fine_rows: FloatArray | None = field(default=None, repr=False)
     normal_rows: FloatArray | None = field(default=None, repr=False)
+    #: ``DUAL_RESOLUTION``: the joint patches whose volume the coarse mesh keeps
+    volume: VolumeConstraint | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -671,6 +646,7 @@ def deform_precompute(
     interp = None
     rest_delta = None
     fine_rows = None
+    volume = None
     if s.method == Method.TAUBIN_FULL:
         taubin = taubin_precompute(fine.faces, fine.n_vertices, weights=_region(region, fine))
         if s.keep_radius > 0:
@@ -712,7 +688,8 @@ def deform_precompute(
             cw = fit_coarse_weights(interpolation_matrix(dm), rig.weights, cw)
         skin_coarse = factory(coarse.vertices, cw, s.skinning)
         if s.keep_radius > 0:
-            radius = radius_precompute(base, cw, rig, strength=s.keep_radius)
+            strength = s.keep_radius * (RADIUS_WITH_VOLUME if s.keep_volume > 0 else 1.0)
+            radius = radius_precompute(base, cw, rig, strength=strength)
             # The coarse mesh is skinned unsmoothed but its radii are kept at the smoothed
             # rest shape's: the difference is skinned radius that no pose took.
             pos = rig.positions
@@ -723,6 +700,8 @@ def deform_precompute(
                 radius = _restrict_radius(radius, taubin.active)
         refs = tuple(reference_precompute(coarse.vertices, coarse.faces, rig, c)
                      for c in references)
+        if s.keep_volume > 0:
+            volume = volume_precompute(base, coarse.faces, cw, rig, strength=s.keep_volume)
         if region is not None:
             fine_region = np.clip(_region(region, fine), 0.0, 1.0)  # type: ignore[arg-type]
         if s.rebuild == "correction":
@@ -755,7 +734,7 @@ def deform_precompute(
         progress(1.0, "deformation ready")
     return DeformData(
         fine, rig, s, coarse, cw, dm, skin_fine, skin_coarse, taubin, inc, radius, carried,
-        refs, fine_region, interp, rest_delta, fine_rows, normal_rows,
+        refs, fine_region, interp, rest_delta, fine_rows, normal_rows, volume,
     )
 
 
@@ -801,6 +780,8 @@ def deform_solve(
                                 lam=s.lam, mu=s.mu)
         if data.radius is not None:
             coarse_v = radius_apply(data.radius, coarse_v, mats, data.rig)
+        if data.volume is not None:
+            coarse_v = volume_apply(data.volume, coarse_v, mats, data.rig)
         for ref in data.references:
             coarse_v = reference_solve(ref, coarse_v, mats, data.rig)
         coarse_n = data.dmap.normals(coarse_v)
@@ -837,6 +818,9 @@ def _smoothed_coarse(
         smooth = radius_apply(data.radius, smooth, mats, data.rig, skinned=skinned,
                               skin_share=SKIN_RADIUS_SHARE if dqs else 1.0,
                               smooth_share=SMOOTH_RADIUS_SHARE if dqs else 1.0)
+    # The volume is held before the reference curves, which set a silhouette on purpose.
+    if data.volume is not None:
+        smooth = volume_apply(data.volume, smooth, mats, data.rig)
     for ref in data.references:
         smooth = reference_solve(ref, smooth, mats, data.rig)
     return skinned, smooth

@@ -6,8 +6,9 @@
   between adjacent face normals) and the number of folded faces (adjacent normals more than 90°
   apart: the surface folded over itself).
 - *Detail preservation*: the Laplacian (differential) coordinates of vertices away from the
-  joints, compared with the rest pose's after undoing each region's rigid motion (per-bone
-  Procrustes); full-mesh smoothing erases them, the dual-resolution pipeline should not.
+  joints whose one-ring one bone moves rigidly, compared with the rest pose's after undoing
+  the rigid motion of each vertex's one-ring (Procrustes of its neighbours); full-mesh
+  smoothing erases them, the dual-resolution pipeline should not, and LBS scores zero.
 
 References
 ----------
@@ -59,6 +60,8 @@ def joint_region(
     joint: int,
     *,
     radius_fraction: float = 0.4,
+    faces: IntArray | None = None,
+    min_faces: int = 64,
 ) -> BoolArray:
     """Vertices around a joint: within a fraction of its parent bone's length.
 
@@ -71,6 +74,11 @@ def joint_region(
         Rest positions.
     joint : int
     radius_fraction : float
+    faces : (m, 3) int64, optional
+        With them, the region grows (by steps of a quarter of its radius) until it holds at
+        least ``min_faces`` whole faces: the volume of a patch of a dozen faces swings by
+        several percent when one face turns (the shark's head held 12).
+    min_faces : int
 
     Returns
     -------
@@ -103,6 +111,12 @@ def joint_region(
     # bone: the region reaches at least one and a half times the nearest skin distance.
     radius = max(radius_fraction * length, 1.5 * float(d[infl].min()))
     near = (d <= radius) & infl
+    if faces is not None:
+        f = np.asarray(faces)
+        reach = float(d[infl].max())
+        while radius < reach and int(near[f].all(axis=1).sum()) < min_faces:
+            radius *= 1.25
+            near = (d <= radius) & infl
     if not near.any():
         raise GeometryError(f"no vertex lies around joint {rig.names[joint]}")
     return near
@@ -188,6 +202,7 @@ def rigid_groups(
     min_weight: float = 0.95,
     clearance_fraction: float = 0.35,
     min_size: int = 12,
+    faces: IntArray | None = None,
 ) -> list[IntArray]:
     """Vertices away from every joint, grouped by the bone that moves them.
 
@@ -203,6 +218,13 @@ def rigid_groups(
         ... and it is farther from every *weighted* joint than this fraction of its bone's length.
     min_size : int
         Smaller groups are dropped (Procrustes needs a few points).
+    faces : (m, 3) int64, optional
+        With them, a vertex joins only if its neighbours too are moved by its bone with at
+        least ``min_weight``: a differential coordinate is made of the whole one-ring, and a
+        seam of the skin weights can lie far from any joint (a hard binding switches from one
+        bone to the next along a limb).  Across one, LBS itself, which keeps the groups'
+        shape, scored 0.42 on the armadillo's twisted forearm, 99 % of it from 1 % of the
+        vertices, all on seams.
 
     Returns
     -------
@@ -226,6 +248,11 @@ def rigid_groups(
 
     d_joint, _ = cKDTree(pos[used]).query(vertices)
     ok = (dense_max >= min_weight) & (d_joint >= clearance_fraction * bone_len[dominant])
+    if faces is not None:
+        e = mesh_edges(np.asarray(faces), vertices.shape[0])
+        rigid = dense_max >= min_weight
+        for a, b in ((e[:, 0], e[:, 1]), (e[:, 1], e[:, 0])):
+            ok[a[(dominant[a] != dominant[b]) | ~rigid[b]]] = False
     groups = []
     for j in np.unique(dominant[ok]):
         idx = np.flatnonzero(ok & (dominant == j))
@@ -246,13 +273,25 @@ def differential_coordinates(vertices: FloatArray, faces: IntArray) -> FloatArra
     return vertices - mean
 
 
-def _kabsch(p: FloatArray, q: FloatArray) -> FloatArray:
-    """Rotation ``R`` minimizing ``|R (p - p̄) - (q - q̄)|``."""
-    pc = p - p.mean(axis=0)
-    qc = q - q.mean(axis=0)
-    u, _, vt = np.linalg.svd(pc.T @ qc)
-    d = np.sign(np.linalg.det(vt.T @ u.T))
-    return vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+def _ring_rotations(rest: FloatArray, posed: FloatArray, faces: IntArray) -> FloatArray:
+    """Per vertex, the rotation ``(n, 3, 3)`` that best carries its rest one-ring (about the
+    ring's centroid) onto the posed one (Kabsch, all vertices at once)."""
+    n = rest.shape[0]
+    e = mesh_edges(faces, n)
+    adj = sp.csr_array(
+        (np.ones(2 * len(e)), (e.ravel(), e[:, ::-1].ravel())), shape=(n, n)
+    )
+    deg = np.maximum(np.asarray(adj.sum(axis=1)).ravel(), 1.0)
+    pm = (adj @ rest) / deg[:, None]
+    qm = (adj @ posed) / deg[:, None]
+    # Σ_k p_k q_kᵀ over the ring, less deg · p̄ q̄ᵀ: the ring's cross-covariance.
+    outer = (rest[:, :, None] * posed[:, None, :]).reshape(n, 9)
+    h = (adj @ outer).reshape(n, 3, 3) - deg[:, None, None] * pm[:, :, None] * qm[:, None, :]
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(np.einsum("nij,njk->nik", u, vt)))
+    u[:, :, 2] *= d[:, None]
+    # R = V Uᵀ maps rest offsets onto posed ones: q - q̄ ≈ R (p - p̄).
+    return np.einsum("nji,nkj->nik", vt, u)
 
 
 def detail_error(
@@ -268,26 +307,31 @@ def detail_error(
     rest_vertices, posed_vertices : (n, 3) float64
     faces : (m, 3) int64
     groups : list of (k,) int64
-        From :func:`rigid_groups`.
+        From :func:`rigid_groups`: the vertices measured.
 
     Returns
     -------
     float
-        ``sqrt(Σ_g Σ_i |δ'_i - R_g δ_i|² / Σ_g Σ_i |δ_i|²)`` with ``R_g`` the Procrustes rotation of
-        group ``g`` from rest to pose.
+        ``sqrt(Σ_i |δ'_i - R_i δ_i|² / Σ_i |δ_i|²)`` over the groups' vertices, with ``R_i`` the
+        rotation of vertex ``i``'s one-ring from rest to pose.  The rotation is the ring's own
+        rather than one per bone: skin blended along a limb bends and twists it gently even
+        away from the joints, and a single rotation per bone counted that as lost detail (LBS,
+        which keeps the surface's shape there, scored 0.41 on the armadillo's twisted forearm).
+        A rotation fitted to the neighbours cannot give back a differential coordinate the
+        smoothing shrank, so smoothing still scores as it did.
     """
     if not groups:
         raise GeometryError("no vertex lies away from the joints to measure detail on")
-    d0 = differential_coordinates(np.asarray(rest_vertices), faces)
-    d1 = differential_coordinates(np.asarray(posed_vertices), faces)
-    num = 0.0
-    den = 0.0
-    for idx in groups:
-        r = _kabsch(rest_vertices[idx], posed_vertices[idx])
-        diff = d1[idx] - d0[idx] @ r.T
-        num += float((diff**2).sum())
-        den += float((d0[idx] ** 2).sum())
-    return float(np.sqrt(num / den)) if den > 0 else 0.0
+    rest_vertices = np.asarray(rest_vertices, dtype=np.float64)
+    posed_vertices = np.asarray(posed_vertices, dtype=np.float64)
+    f = np.asarray(faces)
+    idx = np.concatenate(groups)
+    d0 = differential_coordinates(rest_vertices, f)[idx]
+    d1 = differential_coordinates(posed_vertices, f)[idx]
+    r = _ring_rotations(rest_vertices, posed_vertices, f)[idx]
+    diff = d1 - np.einsum("nij,nj->ni", r, d0)
+    den = float((d0**2).sum())
+    return float(np.sqrt((diff**2).sum() / den)) if den > 0 else 0.0
 
 
 def scripted_pose(rig: Rig, joint: int, angle_deg: float, *, twist: bool = False) -> Pose:

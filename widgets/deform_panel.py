@@ -69,8 +69,8 @@ class DeformPanel(QDockWidget):
     -------
     setting_edited(str, object, int)
         A field of the settings (``method``, ``iterations``, ``lam``, ``mu``,
-        ``coarse_fraction``, ``rebuild``), its new value and a gesture id (one per slider drag,
-        0 for a single edit).
+        ``coarse_fraction``, ``rebuild``, ``keep_volume``), its new value and a gesture id
+        (one per slider drag, 0 for a single edit).
     show_coarse_toggled(bool)
     refit_requested()
     region_tool_toggled(bool)
@@ -131,6 +131,12 @@ class DeformPanel(QDockWidget):
             "skin plus the smoothing's correction keeps the joints' volume; the paper's "
             "displacement map rebuilds every fine vertex on the coarse surface")
         form.addRow("Fine mesh", self.rebuild)
+        self.keep_volume = QCheckBox("Hold joint volume", body)
+        self.keep_volume.setToolTip(
+            "Dual resolution: after the smoothing, each joint's patch of the coarse mesh is "
+            "moved along its normals until it has its rest volume (no collapsed elbows, no "
+            "bulging knees)")
+        form.addRow("", self.keep_volume)
 
         self.coarse = QDoubleSpinBox(body)
         self.coarse.setRange(0.5, 50.0)
@@ -204,6 +210,9 @@ class DeformPanel(QDockWidget):
         self.rebuild.currentIndexChanged.connect(
             lambda _i: self.setting_edited.emit("rebuild", self.rebuild.currentData(), 0)
         )
+        self.keep_volume.toggled.connect(
+            lambda on: self.setting_edited.emit("keep_volume", bool(on), 0)
+        )
         self.iterations.sliderPressed.connect(self._start_gesture)
         self.iterations.sliderReleased.connect(self._end_gesture)
         self.iterations.valueChanged.connect(self._on_iterations)
@@ -251,11 +260,11 @@ class DeformPanel(QDockWidget):
     def set_settings(
         self, method: str, iterations: int, lam: float, mu: float, coarse_fraction: float,
         *, region: str = "EVERYWHERE", falloff: int = 3, selected: int = 0, references: int = 0,
-        rebuild: str = "correction",
+        rebuild: str = "correction", keep_volume: bool = True,
     ) -> None:
         """Show the document's settings (emits nothing)."""
         widgets = (self.method, self.iterations, self.iterations_box, self.lam, self.mu,
-                   self.coarse, self.region, self.falloff, self.rebuild)
+                   self.coarse, self.region, self.falloff, self.rebuild, self.keep_volume)
         blockers = [QSignalBlocker(w) for w in widgets]
         i = self.method.findData(method)
         self.method.setCurrentIndex(max(i, 0))
@@ -267,6 +276,7 @@ class DeformPanel(QDockWidget):
         self.region.setCurrentIndex(max(self.region.findData(region), 0))
         self.falloff.setValue(int(falloff))
         self.rebuild.setCurrentIndex(max(self.rebuild.findData(rebuild), 0))
+        self.keep_volume.setChecked(bool(keep_volume))
         del blockers
         self.falloff.setEnabled(region != "EVERYWHERE")
         self.clear_references.setEnabled(references > 0)
@@ -279,6 +289,7 @@ class DeformPanel(QDockWidget):
             w.setEnabled(smooth)
         self.coarse.setEnabled(method == "DUAL_RESOLUTION")
         self.rebuild.setEnabled(method == "DUAL_RESOLUTION")
+        self.keep_volume.setEnabled(method == "DUAL_RESOLUTION")
 
     def set_tool_checked(self, name: str, on: bool) -> None:
         """Show whether a tool (``"region"`` or ``"reference"``) is on.

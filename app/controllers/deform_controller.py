@@ -243,7 +243,7 @@ class DeformController(QObject):
         self.panel.set_settings(sm.method, sm.iterations, sm.lam, sm.mu, sm.coarse_fraction,
                                 region=sm.region, falloff=sm.falloff,
                                 selected=len(sm.selection), references=len(sm.references),
-                                rebuild=sm.rebuild)
+                                rebuild=sm.rebuild, keep_volume=sm.keep_volume)
 
     # -- coarse size, tried before it is applied ------------------------------------------------
     def try_coarse_size(self, cmd: SetSmoothingCommand) -> bool:

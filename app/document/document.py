@@ -86,6 +86,8 @@ class SmoothingSettings:
     #: dual resolution: how the fine mesh follows the smoothed coarse one ("correction": the
     #: coarse skin plus the smoothing's correction; "displacement": the paper's rebuild)
     rebuild: str = "correction"
+    #: dual resolution: hold each joint's volume after the smoothing (geometry.volume)
+    keep_volume: bool = True
 
 
 @dataclass(frozen=True)

@@ -49,7 +49,8 @@ logger = logging.getLogger(__name__)
 FORMAT = "dualpose-project"
 #: 2: the smoothing region (mode, fall-off, selected vertices) and reference curves
 #: 3: bone length factors (Pose.stretch) of the pose and the key-poses; ``smoothing.rebuild``
-#:    is optional (files without it load with the default, "correction")
+#:    and ``smoothing.keep_volume`` are optional (files without them load with the defaults,
+#:    "correction" and true)
 VERSION = 3
 SUFFIX = ".dualpose"
 MANIFEST = "manifest.json"

@@ -85,6 +85,8 @@ def test_deform_settings_map_the_document_names() -> None:
         "displacement")
     with pytest.raises(DualPoseError, match="fine-mesh rebuild"):
         deform_settings(dataclasses.replace(s, rebuild="morph"))
+    assert deform_settings(s).keep_volume == 1.0
+    assert deform_settings(dataclasses.replace(s, keep_volume=False)).keep_volume == 0.0
 
 
 def test_refit_command_replaces_only_the_weights_and_undoes(qapp) -> None:

@@ -78,7 +78,8 @@ def make_state(n_grid: int = 6, seed: int = 0) -> DocumentState:
               (30, KeyPose(pose(), "CUBIC_OUT"))),
         timeline=Timeline(start=1, end=48, fps=30.0, current=7, loop=False),
         smoothing=SmoothingSettings(method="DUAL_RESOLUTION", iterations=4, lam=0.6, mu=-0.63,
-                                    coarse_fraction=0.1, rebuild="displacement"),
+                                    coarse_fraction=0.1, rebuild="displacement",
+                                    keep_volume=False),
         view=((1.0, 2.0, 3.5), (0.0, 1.5, 0.0), (0.0, 1.0, 0.0)),
     )
 
@@ -314,3 +315,15 @@ def test_a_file_without_the_fine_mesh_rebuild_loads_the_default(tmp_path: Path) 
     state = load_project(older)
     assert state.smoothing.rebuild == "correction"
     assert state.smoothing.method == "DUAL_RESOLUTION" and state.smoothing.iterations == 4
+
+
+def test_a_file_without_the_volume_setting_holds_the_joint_volume(tmp_path: Path) -> None:
+    good = save_project(tmp_path / "good.dualpose", make_state())
+    assert load_project(good).smoothing.keep_volume is False
+    older = _rewrite(good, tmp_path / "older.dualpose",
+                     manifest=lambda m: m["smoothing"].pop("keep_volume"))
+    assert load_project(older).smoothing.keep_volume is True
+    bad = _rewrite(good, tmp_path / "bad.dualpose",
+                   manifest=lambda m: m["smoothing"].update(keep_volume="yes"))
+    with pytest.raises(ProjectError, match="keep_volume' must be true or false"):
+        load_project(bad)

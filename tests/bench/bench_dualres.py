@@ -97,7 +97,8 @@ POSES: dict[str, list[tuple[str, str, float, bool]]] = {
 
 #: (label, method, keep_radius, other settings): the four methods, the smoothing ones with and
 #: without the rest-radius constraint, and the dual-resolution variants the module notes of
-#: geometry.deform compare (the paper's displacement rebuild with LBS, and with DQS).
+#: geometry.deform compare (without the joint-volume step, the paper's displacement rebuild
+#: with LBS and with DQS, the correction with LBS).
 CONFIGS: list[tuple[str, Method, float, dict]] = [
     ("lbs", Method.LBS, 0.0, {}),
     ("dqs", Method.DQS, 0.0, {}),
@@ -105,6 +106,7 @@ CONFIGS: list[tuple[str, Method, float, dict]] = [
     ("taubin_full", Method.TAUBIN_FULL, 1.0, {}),
     ("dual_plain", Method.DUAL_RESOLUTION, 0.0, {}),
     ("dual", Method.DUAL_RESOLUTION, 1.0, {}),
+    ("dual_novol", Method.DUAL_RESOLUTION, 1.0, {"keep_volume": 0.0}),
     ("dual_displ_lbs", Method.DUAL_RESOLUTION, 1.0, {"rebuild": "displacement",
                                                      "skinning": "lbs"}),
     ("dual_displ_dqs", Method.DUAL_RESOLUTION, 1.0, {"rebuild": "displacement"}),
@@ -231,8 +233,12 @@ def quality(name: str, mesh: TriMesh, rig: Rig, poses, *, iterations: int) -> li
     dm = datas["dual"].dmap
     assert dm is not None
     print(f"   dual-res rest round trip max error {err:.2e} diag; {dm.n_mls} MLS-bound vertices")
-    groups = rigid_groups(rig, mesh.vertices)
-    print(f"   detail measured on {sum(g.size for g in groups)} vertices in {len(groups)} bones")
+    try:
+        groups = rigid_groups(rig, mesh.vertices, faces=mesh.faces)
+    except GeometryError:
+        groups = []
+    print(f"   detail measured on {sum(g.size for g in groups)} vertices in {len(groups)} bones"
+          + ("" if groups else " (no one-ring one bone moves rigidly: detail not measured)"))
     print(
         f"   {'pose':14s} {'method':16s} {'dV %':>8s} {'crease°':>8s} {'folds':>6s} "
         f"{'detail':>7s} {'ms':>6s}"
@@ -243,14 +249,15 @@ def quality(name: str, mesh: TriMesh, rig: Rig, poses, *, iterations: int) -> li
         pose = scripted_pose(rig, j, angle, twist=twist)
         mats = skinning_matrices(rig, pose)
         fk = forward_kinematics(rig, pose)
-        region = joint_region(rig, mesh.vertices, j)
+        region = joint_region(rig, mesh.vertices, j, faces=mesh.faces)
         for m, d in datas.items():
             res = deform_solve(d, mats)
             ms = median_ms(lambda d=d, mats=mats: deform_solve(d, mats), 5)
             art = joint_artifact(
                 mesh.vertices, res.vertices, mesh.faces, region, rig.positions[j], fk[j, :3, 3]
             )
-            det = detail_error(mesh.vertices, res.vertices, mesh.faces, groups)
+            det = (detail_error(mesh.vertices, res.vertices, mesh.faces, groups) if groups
+                   else float("nan"))
             rows.append(
                 dict(character=name, pose=label, method=m, dv=art.volume_change,
                      crease=art.max_crease_deg, folds=art.folded_faces, detail=det, ms=ms)
@@ -275,7 +282,8 @@ def quality(name: str, mesh: TriMesh, rig: Rig, poses, *, iterations: int) -> li
 
 
 def summary(rows: list[dict]) -> None:
-    print("\n== summary over all characters and poses (mean |dV|, mean crease, folds, detail)")
+    print("\n== summary over all characters and poses (mean |dV|, mean crease, folds, detail "
+          "where measured)")
     for label, *_ in CONFIGS:
         r = [x for x in rows if x["method"] == label]
         if not r:
@@ -283,23 +291,31 @@ def summary(rows: list[dict]) -> None:
         print(
             f"   {label:16s} |dV| {100 * np.mean([abs(x['dv']) for x in r]):6.1f} %  "
             f"crease {np.mean([x['crease'] for x in r]):6.1f}°  folds "
-            f"{sum(x['folds'] for x in r):4d}  detail {np.mean([x['detail'] for x in r]):.3f}"
+            f"{sum(x['folds'] for x in r):4d}  detail {np.nanmean([x['detail'] for x in r]):.3f}"
         )
     by = {(x["character"], x["pose"], x["method"]): x for x in rows}
     keys = sorted({(x["character"], x["pose"]) for x in rows})
-    for dual, full in (("dual", "taubin_full"), ("dual_plain", "taubin_full_plain"),
+    measured = [k for k in keys if not np.isnan(by[(*k, "lbs")]["detail"])]
+    for dual, full in (("dual", "taubin_full"), ("dual_novol", "taubin_full"),
+                       ("dual_plain", "taubin_full_plain"),
                        ("dual_displ_lbs", "taubin_full"), ("dual_displ_dqs", "taubin_full"),
                        ("dual_corr_lbs", "taubin_full")):
-        vol_ok = sum(abs(by[(*k, dual)]["dv"]) <= abs(by[(*k, full)]["dv"]) for k in keys)
-        vol_lbs = sum(abs(by[(*k, dual)]["dv"]) < abs(by[(*k, "lbs")]["dv"]) for k in keys)
-        det_ok = sum(
-            by[(*k, dual)]["detail"] <= 0.5 * by[(*k, full)]["detail"] for k in keys
-        )
+        vol_ok = [k for k in keys if abs(by[(*k, dual)]["dv"]) <= abs(by[(*k, full)]["dv"])]
+        vol_lbs = [k for k in keys if abs(by[(*k, dual)]["dv"]) < abs(by[(*k, "lbs")]["dv"])]
+        det_ok = [k for k in measured
+                  if by[(*k, dual)]["detail"] <= 0.5 * by[(*k, full)]["detail"]]
         print(
-            f"   floors {dual} vs {full}: |dV| <= full Taubin's in {vol_ok}/{len(keys)}, "
-            f"< LBS's in {vol_lbs}/{len(keys)}; detail <= half of full Taubin's in "
-            f"{det_ok}/{len(keys)}"
+            f"   floors {dual} vs {full}: |dV| <= full Taubin's in {len(vol_ok)}/{len(keys)}, "
+            f"< LBS's in {len(vol_lbs)}/{len(keys)}; detail <= half of full Taubin's in "
+            f"{len(det_ok)}/{len(measured)} measured"
         )
+        if dual == "dual":
+            for what, ok, among in (("|dV| > full Taubin's", vol_ok, keys),
+                                    ("|dV| >= LBS's", vol_lbs, keys),
+                                    ("detail > half of full Taubin's", det_ok, measured)):
+                miss = [f"{c} {p}" for c, p in among if (c, p) not in ok]
+                if miss:
+                    print(f"      {what}: {', '.join(miss)}")
 
 
 def speed(iterations: int, repeat: int, *, quick: bool = False) -> None:

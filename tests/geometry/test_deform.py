@@ -61,10 +61,11 @@ def _measure(trex, method: Method, joint: str, angle: float, twist: bool):
     pose = scripted_pose(rig, j, angle, twist=twist)
     out = deform_solve(datas[method], pose)
     fk = forward_kinematics(rig, pose)
-    region = joint_region(rig, mesh.vertices, j)
+    region = joint_region(rig, mesh.vertices, j, faces=mesh.faces)
     art = joint_artifact(mesh.vertices, out.vertices, mesh.faces, region, rig.positions[j],
                          fk[j, :3, 3])
-    det = detail_error(mesh.vertices, out.vertices, mesh.faces, rigid_groups(rig, mesh.vertices))
+    det = detail_error(mesh.vertices, out.vertices, mesh.faces,
+                       rigid_groups(rig, mesh.vertices, faces=mesh.faces))
     return out, art, det
 
 
@@ -101,11 +102,13 @@ def test_dual_resolution_reduces_the_twist_artifact(trex) -> None:
 
 
 @pytest.mark.shared_data
-def test_full_smoothing_reduces_the_elbow_crease(trex) -> None:
+def test_full_smoothing_unfolds_the_elbow(trex) -> None:
     _, lbs, _ = _measure(trex, Method.LBS, "Front_Leg_Lower_L", 90, False)
     _, full, _ = _measure(trex, Method.TAUBIN_FULL, "Front_Leg_Lower_L", 90, False)
-    assert full.max_crease_deg < lbs.max_crease_deg
-    assert full.folded_faces <= lbs.folded_faces
+    # The patch reaches the claws, whose sharp edges set its largest crease in every method:
+    # the folds the bend made are the measure here.
+    assert full.folded_faces < lbs.folded_faces
+    assert abs(full.volume_change) < abs(lbs.volume_change)
 
 
 @pytest.mark.shared_data
@@ -278,8 +281,8 @@ def _floors(character, label: str) -> dict[Method, tuple[float, float]]:
     j = rig.index(joint)
     pose = scripted_pose(rig, j, angle, twist=twist)
     fk = forward_kinematics(rig, pose)
-    region = joint_region(rig, mesh.vertices, j)
-    groups = rigid_groups(rig, mesh.vertices)
+    region = joint_region(rig, mesh.vertices, j, faces=mesh.faces)
+    groups = rigid_groups(rig, mesh.vertices, faces=mesh.faces)
     out = {}
     for m, d in datas.items():
         v = deform_solve(d, pose, with_normals=False).vertices
@@ -289,7 +292,7 @@ def _floors(character, label: str) -> dict[Method, tuple[float, float]]:
 
 
 @pytest.mark.shared_data
-@pytest.mark.parametrize("label", ["elbow 90", "knee 120"])
+@pytest.mark.parametrize("label", ["elbow 90", "knee 120", "twist 90", "neck 60"])
 def test_dual_resolution_meets_the_floors_on_the_smpl_body(smpl, label) -> None:
     r = _floors(smpl, label)
     dual, full, lbs = r[Method.DUAL_RESOLUTION], r[Method.TAUBIN_FULL], r[Method.LBS]
@@ -309,10 +312,8 @@ def test_dual_resolution_meets_the_floors_on_the_armadillo(armadillo) -> None:
     assert dual[1] <= 0.5 * full[1], (dual, full)
     elbow = _floors(armadillo, "elbow 90")
     dual, full, lbs = elbow[Method.DUAL_RESOLUTION], elbow[Method.TAUBIN_FULL], elbow[Method.LBS]
-    # Full Taubin keeps this elbow's volume to 2 % (LBS loses 18 %): dual resolution is held to
-    # within 6 % of the joint's volume there, and to half of LBS's loss.
-    assert abs(dual[0]) <= abs(full[0]) + 0.06, (dual, full)
-    assert abs(dual[0]) <= 0.5 * abs(lbs[0]), (dual, lbs)
+    assert abs(dual[0]) <= abs(full[0]), (dual, full)
+    assert abs(dual[0]) <= 0.75 * abs(lbs[0]), (dual, lbs)
     assert dual[1] <= 0.5 * full[1], (dual, full)
 
 

@@ -332,3 +332,30 @@ def test_the_papers_displacement_rebuild_is_one_choice_away(trex, qtbot):
     np.testing.assert_allclose(shown(w), corrected, atol=1e-6 * diag)
     choose(w, qtbot, "LBS")
     assert not panel.rebuild.isEnabled()  # only dual resolution has a fine-mesh rebuild
+
+
+def test_holding_the_joint_volume_is_one_undoable_click(trex, qtbot):
+    w, dc = trex, trex.deform_controller
+    choose(w, qtbot, "DUAL_RESOLUTION")
+    panel = dc.panel
+    assert panel.keep_volume.isEnabled() and panel.keep_volume.isChecked()
+    assert dc.prepared.data.volume is not None
+    w.undo_stack.push(DocumentCommand(w.document, "pose", pose=bent_pose(w.document.state.rig)))
+    settle(qtbot)
+    held = shown(w).copy()
+    coarse = dc.prepared.coarse
+    panel.keep_volume.click()
+    assert w.document.state.smoothing.keep_volume is False
+    qtbot.waitUntil(lambda: dc.ready and not dc.busy, timeout=20000)
+    settle(qtbot)
+    assert dc.prepared.data.volume is None
+    assert dc.prepared.coarse is coarse  # no new simplification
+    diag = w.document.state.mesh.bbox_diagonal
+    assert np.abs(shown(w) - held).max() > 1e-4 * diag  # the bent joint moved
+    w.undo_stack.undo()
+    qtbot.waitUntil(lambda: dc.ready and not dc.busy, timeout=20000)
+    settle(qtbot)
+    assert panel.keep_volume.isChecked()
+    np.testing.assert_allclose(shown(w), held, atol=1e-6 * diag)
+    choose(w, qtbot, "TAUBIN_FULL")
+    assert not panel.keep_volume.isEnabled()

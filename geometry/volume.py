@@ -1,0 +1,225 @@
+"""Joint volume held after the smoothing: each joint's patch keeps its rest volume.
+
+Skinning changes the volume around a bent or twisted joint (linear blending collapses it, dual
+quaternions bulge it), and Taubin smoothing takes more.  The radius constraint of
+:mod:`geometry.deform` pulls each vertex back towards its distance from the nearest bone, which
+near a joint is not the axis the limb turned about, so it restores the volume only roughly.
+This step holds the volume itself: around each joint a patch of the mesh with a smooth
+fall-off (weight ``(1 - (d/r)²)²`` of the rest distance ``d`` to the joint), whose volume is
+the fan of tetrahedra from the joint to the patch's faces, each face weighted by its
+vertices' fall-off.  After the smoothing, every patch is moved along the vertex normals by
+the fall-off times one height per joint, the heights solved together (patches overlap along
+short bones) from the linearized volumes, so that each patch gets back its rest volume.
+
+A rigid motion keeps every fan volume, so the step does nothing to a joint that does not
+bend, and nothing at all in the rest pose.  It runs on the coarse mesh of the
+dual-resolution pipeline, where a frame costs a few sparse products over some thousand faces.
+
+References
+----------
+Chen, Wu, Lin, Su (2009), section IV-B (constrained smoothing around the skeleton);
+von Funck, Theisel, Seidel (2008), "Volume-preserving mesh skinning" (volume held by a
+displacement along the normals of a region around the joint).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from geometry.errors import GeometryError
+from geometry.rig import Rig
+from geometry.types import FloatArray, IntArray
+
+logger = logging.getLogger(__name__)
+
+#: A joint's patch reaches this fraction of its parent bone's length (at least 1.5 times the
+#: distance to the nearest vertex its family moves, for thick limbs around short bones).
+PATCH_FRACTION = 0.5
+
+#: Joints whose patch holds fewer vertices are left alone (no volume to speak of).
+MIN_PATCH_VERTICES = 4
+
+#: Largest height, as a fraction of the patch radius: a pose that folds a patch through
+#: itself has no meaningful fan volume, and the step must not blow the joint up there.
+MAX_HEIGHT = 0.25
+
+
+@dataclass(frozen=True, eq=False)
+class VolumeConstraint:
+    """Per-joint patches of a mesh and their rest volumes.
+
+    Parameters
+    ----------
+    joints : (k,) int64
+        The constrained joints.
+    falloff : (k, n) csr_array
+        Fall-off of each patch at the mesh's vertices.
+    face_falloff : (k, m) csr_array
+        Mean fall-off of each face's vertices.
+    rest_volume : (k,) float64
+        Fan volume of each patch from its joint, in the reference shape.
+    system : (k, k) float64
+        Inverse of the linearized volume change per unit height (``falloff · area · falloffᵀ``).
+    max_height : (k,) float64
+    faces : (m, 3) int64
+    incidence : (n, m) csr_array
+        Vertex-face incidence (vertex normals as sums of face area normals).
+    strength : float
+        Share of the volume change undone (1: all of it).
+    """
+
+    joints: IntArray
+    falloff: sp.csr_array
+    face_falloff: sp.csr_array
+    rest_volume: FloatArray
+    system: FloatArray
+    max_height: FloatArray
+    faces: IntArray
+    incidence: sp.csr_array
+    strength: float
+
+
+def _face_terms(vertices: FloatArray, faces: IntArray) -> tuple[FloatArray, FloatArray]:
+    """Per face, ``a·(b×c)`` and ``a×b + b×c + c×a`` (twice the area normal): the fan volume
+    from a point ``o`` is ``(det - o·normal2) / 6``."""
+    a = vertices[faces[:, 0]]
+    b = vertices[faces[:, 1]]
+    c = vertices[faces[:, 2]]
+    bc = np.cross(b, c)
+    det = np.einsum("ij,ij->i", a, bc)
+    n2 = np.cross(a, b) + bc + np.cross(c, a)
+    return det, n2
+
+
+def volume_precompute(
+    vertices: FloatArray,
+    faces: IntArray,
+    weights: sp.csr_array,
+    rig: Rig,
+    *,
+    strength: float = 1.0,
+) -> VolumeConstraint | None:
+    """Patches around the joints of ``rig`` on a mesh, and their volumes in ``vertices``.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float64
+        The reference shape whose volumes are kept (the smoothed rest coarse mesh).
+    faces : (m, 3) int64
+    weights : (n, J) sparse
+        Skin weights of the mesh: a patch holds only vertices that the joint, its parent or
+        its children move (an elbow's patch does not reach into the chest).
+    rig : Rig
+    strength : float
+        Share of the volume change undone, in ``[0, 1]``.
+
+    Returns
+    -------
+    VolumeConstraint or None
+        None when no joint has a patch of :data:`MIN_PATCH_VERTICES` vertices.
+
+    References
+    ----------
+    von Funck, Theisel, Seidel (2008), "Volume-preserving mesh skinning".
+    """
+    if not 0.0 <= strength <= 1.0:
+        raise GeometryError(f"the volume strength must lie in [0, 1], got {strength}")
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    n = v.shape[0]
+    w = sp.csc_array(weights)
+    pos = rig.positions
+    rows: list[IntArray] = []
+    vals: list[FloatArray] = []
+    joints: list[int] = []
+    radii: list[float] = []
+    for j in range(rig.n_joints):
+        p = int(rig.parents[j])
+        kids = rig.children(j)
+        family = [j, *([p] if p >= 0 else []), *kids.tolist()]
+        moved = np.unique(np.concatenate([w[:, [k]].indices for k in family]))
+        if moved.size < MIN_PATCH_VERTICES:
+            continue
+        length = float(np.linalg.norm(pos[j] - pos[p])) if p >= 0 else 0.0
+        if length <= 0 and kids.size:
+            length = float(np.linalg.norm(pos[kids] - pos[j], axis=1).max())
+        d = np.linalg.norm(v[moved] - pos[j], axis=1)
+        r = max(PATCH_FRACTION * length, 1.5 * float(d.min()))
+        if r <= 0:
+            continue
+        t = d / r
+        inside = t < 1.0
+        if inside.sum() < MIN_PATCH_VERTICES:
+            continue
+        joints.append(j)
+        radii.append(r)
+        rows.append(moved[inside])
+        vals.append((1.0 - t[inside] ** 2) ** 2)
+    if not joints:
+        return None
+    k = len(joints)
+    falloff = sp.csr_array(
+        (np.concatenate(vals), (np.repeat(np.arange(k), [r.size for r in rows]),
+                                np.concatenate(rows))),
+        shape=(k, n),
+    )
+    m = f.shape[0]
+    incidence = sp.csr_array(
+        (np.ones(3 * m), (f.ravel(), np.repeat(np.arange(m), 3))), shape=(n, m)
+    )
+    face_falloff = sp.csr_array(falloff @ incidence / 3.0)
+    face_falloff.eliminate_zeros()
+    jj = np.asarray(joints, dtype=np.int64)
+    rest, n2 = _volumes_raw(face_falloff, f, v, pos[jj])
+    # d vol_j / d h_k = Σ_v falloff_jv falloff_kv (area normal of v · unit normal of v) / 3,
+    # with the vertex's area normal the sum of its faces' (twice-area normals / 2).
+    area_v = np.linalg.norm(incidence @ n2, axis=1) / 6.0
+    jac = (falloff @ sp.diags_array(area_v) @ falloff.T).toarray()
+    # Tikhonov for patches that overlap almost entirely (joints at one place, a chain of
+    # short bones): their heights are shared rather than opposed.
+    jac += 1e-3 * np.trace(jac) / k * np.eye(k)
+    system = np.linalg.inv(jac)
+    return VolumeConstraint(
+        jj, falloff, face_falloff, rest, system, MAX_HEIGHT * np.asarray(radii), f,
+        incidence, float(strength),
+    )
+
+
+def _volumes_raw(face_falloff: sp.csr_array, faces: IntArray, vertices: FloatArray,
+                 centres: FloatArray) -> tuple[FloatArray, FloatArray]:
+    det, n2 = _face_terms(vertices, faces)
+    vol = (face_falloff @ det - np.einsum("ij,ij->i", centres, face_falloff @ n2)) / 6.0
+    return vol, n2
+
+
+def volume_apply(vc: VolumeConstraint, vertices: FloatArray, matrices: FloatArray,
+                 rig: Rig) -> FloatArray:
+    """Move each joint's patch along the vertex normals until it has its rest volume.
+
+    Parameters
+    ----------
+    vc : VolumeConstraint
+    vertices : (n, 3) float64
+        Posed (skinned and smoothed) positions; not modified.
+    matrices : (J, 4, 4) float64
+        Skinning matrices of the pose (they carry the joints to their posed positions).
+    rig : Rig
+
+    Returns
+    -------
+    (n, 3) float64
+    """
+    pos = rig.positions[vc.joints]
+    m = matrices[vc.joints]
+    centres = np.einsum("jab,jb->ja", m[:, :3, :3], pos) + m[:, :3, 3]
+    vol, n2 = _volumes_raw(vc.face_falloff, vc.faces, vertices, centres)
+    h = vc.strength * (vc.system @ (vc.rest_volume - vol))
+    h = np.clip(h, -vc.max_height, vc.max_height)
+    normal = vc.incidence @ n2
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    normal = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
+    return vertices + (vc.falloff.T @ h)[:, None] * normal

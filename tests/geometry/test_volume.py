@@ -1,0 +1,78 @@
+"""The joint-volume step of the dual-resolution pipeline (geometry.volume)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.spatial.transform import Rotation
+
+from geometry.errors import GeometryError
+from geometry.rig import Pose, Rig, frames_from_positions, skinning_matrices
+from geometry.skinning import lbs_precompute, lbs_solve
+from geometry.volume import _volumes_raw, volume_apply, volume_precompute
+from tests.geometry.test_skinning import closed_cylinder, volume
+
+
+@pytest.fixture(scope="module")
+def bent_arm():
+    """A capped cylinder along z (0..4) with joints at 0, 2 and 4, blended across the middle,
+    and the LBS skin of its middle joint bent 90°."""
+    v, f = closed_cylinder(n_around=32, n_along=41)
+    rig = Rig(("a", "b", "c"), np.array([-1, 0, 1]),
+              frames_from_positions(np.array([[0, 0, 0], [0, 0, 2.0], [0, 0, 4.0]])))
+    t = np.clip((v[:, 2] - 1.5) / 1.0, 0, 1)
+    w = sp.csr_array(np.column_stack([1 - t, t, np.zeros_like(t)]))
+    pose = Pose.identity(3).with_rotation(1, Rotation.from_euler("x", 90, degrees=True).as_quat())
+    mats = skinning_matrices(rig, pose)
+    skinned = lbs_solve(lbs_precompute(v, w), mats)
+    return v, f, rig, w, mats, skinned
+
+
+def _patch_volumes(vc, vertices, mats, rig):
+    m = mats[vc.joints]
+    centres = np.einsum("jab,jb->ja", m[:, :3, :3], rig.positions[vc.joints]) + m[:, :3, 3]
+    return _volumes_raw(vc.face_falloff, vc.faces, vertices, centres)[0]
+
+
+def test_rest_pose_and_rigid_motions_are_left_alone(bent_arm) -> None:
+    v, f, rig, w, _, _ = bent_arm
+    vc = volume_precompute(v, f, w, rig)
+    assert vc is not None
+    ident = np.tile(np.eye(4), (rig.n_joints, 1, 1))
+    np.testing.assert_allclose(volume_apply(vc, v, ident, rig), v, atol=1e-12)
+    r = Rotation.from_euler("xyz", [30, -50, 70], degrees=True).as_matrix()
+    move = np.eye(4)
+    move[:3, :3] = r
+    move[:3, 3] = [0.3, -2.0, 1.0]
+    moved = v @ r.T + move[:3, 3]
+    out = volume_apply(vc, moved, np.tile(move, (rig.n_joints, 1, 1)), rig)
+    np.testing.assert_allclose(out, moved, atol=1e-9)
+
+
+def test_a_collapsed_elbow_gets_its_volume_back(bent_arm) -> None:
+    v, f, rig, w, mats, skinned = bent_arm
+    vc = volume_precompute(v, f, w, rig)
+    b = list(vc.joints).index(1)
+    before = _patch_volumes(vc, skinned, mats, rig)[b] / vc.rest_volume[b] - 1.0
+    out = volume_apply(vc, skinned, mats, rig)
+    after = _patch_volumes(vc, out, mats, rig)[b] / vc.rest_volume[b] - 1.0
+    assert before < -0.05  # LBS collapses the bent elbow
+    assert abs(after) < 0.25 * abs(before), (before, after)
+    # The whole closed tube's volume comes back too, and only the patches moved.
+    v0, v1, v2 = volume(v, f), volume(skinned, f), volume(out, f)
+    assert abs(v2 - v0) < abs(v1 - v0)
+    untouched = np.asarray(vc.falloff.sum(axis=0)).ravel() == 0
+    assert untouched.any()
+    np.testing.assert_array_equal(out[untouched], skinned[untouched])
+
+
+def test_the_strength_sets_the_share_of_the_change_undone(bent_arm) -> None:
+    v, f, rig, w, mats, skinned = bent_arm
+    full = volume_apply(volume_precompute(v, f, w, rig), skinned, mats, rig)
+    half = volume_apply(volume_precompute(v, f, w, rig, strength=0.5), skinned, mats, rig)
+    step_full = np.linalg.norm(full - skinned, axis=1).max()
+    step_half = np.linalg.norm(half - skinned, axis=1).max()
+    assert step_half == pytest.approx(0.5 * step_full, rel=1e-6)
+    with pytest.raises(GeometryError, match="strength"):
+        volume_precompute(v, f, w, rig, strength=1.5)
