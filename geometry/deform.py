@@ -459,18 +459,28 @@ def radius_apply(rc: RadiusConstraint, vertices: FloatArray, matrices: FloatArra
     (n, 3) float64
     """
     pos = rig.positions
-    posed = np.einsum("jab,jb->ja", matrices[:, :3, :3], pos) + matrices[:, :3, 3]
-    v = vertices[rc.vertices]
-    dist, foot = _segment_distance(v, posed[rc.bone_a], posed[rc.bone_b])
-    radial = v - foot
+    posed = (np.einsum("jab,jb->ja", matrices[:, :3, :3], pos) + matrices[:, :3, 3]).T
+    # Coordinate rows (3, k) throughout: a few contiguous passes instead of row gathers and
+    # einsums (this runs every frame on the whole coarse mesh).
+    vt = np.ascontiguousarray(vertices.T)
+    v = vt[:, rc.vertices]
+    a = posed[:, rc.bone_a]
+    ab = posed[:, rc.bone_b] - a
+    inv = 1.0 / np.maximum((ab * ab).sum(axis=0), 1e-300)
+
+    def distance(p: FloatArray) -> tuple[FloatArray, FloatArray]:
+        t = np.clip(((p - a) * ab).sum(axis=0) * inv, 0.0, 1.0)
+        radial = p - (a + t * ab)
+        return np.sqrt((radial * radial).sum(axis=0)), radial
+
+    dist, radial = distance(v)
     radius = rc.radius
     if skinned is not None:
         # The reference radius is measured to the nearest bone segment, which near a joint
         # (a twist turning a curved chain of bones, say) is not the axis the skin turned the
         # vertex about: restoring the full rest radius there inflates the joint (+21 % at the
         # armadillo's twist).  What the skin itself lost is restored only in part.
-        skin_dist, _ = _segment_distance(skinned[rc.vertices], posed[rc.bone_a],
-                                         posed[rc.bone_b])
+        skin_dist, _ = distance(np.ascontiguousarray(skinned.T)[:, rc.vertices])
         if rc.skin_offset is not None:
             # The skin is of the unsmoothed mesh, the reference radius of the smoothed one:
             # what the rest smoothing took is no loss of the pose's.
@@ -478,10 +488,9 @@ def radius_apply(rc: RadiusConstraint, vertices: FloatArray, matrices: FloatArra
         kept = dist + smooth_share * np.maximum(skin_dist - dist, 0.0)
         radius = np.where(radius > kept, kept + skin_share * (radius - kept), radius)
     scale = np.divide(radius, dist, out=np.ones_like(dist), where=dist > 0)
-    target = foot + scale[:, None] * radial
-    out = np.array(vertices, copy=True)
-    out[rc.vertices] = v + rc.strength * (target - v)
-    return out
+    # v + strength (foot + scale radial - v) = v + strength (scale - 1) radial
+    vt[:, rc.vertices] = v + (rc.strength * (scale - 1.0)) * radial
+    return np.ascontiguousarray(vt.T)
 
 
 @dataclass(frozen=True, eq=False)

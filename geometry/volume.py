@@ -66,8 +66,10 @@ class VolumeConstraint:
         Inverse of the linearized volume change per unit height (``falloff · area · falloffᵀ``).
     max_height : (k,) float64
     faces : (m, 3) int64
+        The faces that touch a patch.
     incidence : (n, m) csr_array
-        Vertex-face incidence (vertex normals as sums of face area normals).
+        Vertex-face incidence of those (the patch vertices' normals as sums of face area
+        normals).
     strength : float
         Share of the volume change undone (1: all of it).
     """
@@ -84,14 +86,20 @@ class VolumeConstraint:
 
 
 def _face_terms(vertices: FloatArray, faces: IntArray) -> tuple[FloatArray, FloatArray]:
-    """Per face, ``a·(b×c)`` and ``a×b + b×c + c×a`` (twice the area normal): the fan volume
-    from a point ``o`` is ``(det - o·normal2) / 6``."""
-    a = vertices[faces[:, 0]]
-    b = vertices[faces[:, 1]]
-    c = vertices[faces[:, 2]]
-    bc = np.cross(b, c)
-    det = np.einsum("ij,ij->i", a, bc)
-    n2 = np.cross(a, b) + bc + np.cross(c, a)
+    """Per face ``(a, b, c)``, ``a·(b×c)`` and ``(b-a)×(c-a)`` (twice the area normal; the
+    first is also ``a`` dotted with it): the fan volume from a point ``o`` is
+    ``(det - o·normal2) / 6``."""
+    # Coordinate rows, gathered per corner: contiguous arithmetic below.
+    vt = np.ascontiguousarray(vertices.T)
+    ft = faces.T
+    a = vt[:, ft[0]]
+    u = vt[:, ft[1]] - a
+    w = vt[:, ft[2]] - a
+    n2 = np.empty((faces.shape[0], 3))
+    n2[:, 0] = u[1] * w[2] - u[2] * w[1]
+    n2[:, 1] = u[2] * w[0] - u[0] * w[2]
+    n2[:, 2] = u[0] * w[1] - u[1] * w[0]
+    det = a[0] * n2[:, 0] + a[1] * n2[:, 1] + a[2] * n2[:, 2]
     return det, n2
 
 
@@ -173,6 +181,12 @@ def volume_precompute(
     )
     face_falloff = sp.csr_array(falloff @ incidence / 3.0)
     face_falloff.eliminate_zeros()
+    # Only the faces that touch a patch are needed, per frame: those give the patches'
+    # volumes, and the normals of every patch vertex.
+    used = np.unique(face_falloff.indices)
+    f = np.ascontiguousarray(f[used])
+    face_falloff = sp.csr_array(face_falloff[:, used])
+    incidence = sp.csr_array(incidence[:, used])
     jj = np.asarray(joints, dtype=np.int64)
     rest, n2 = _volumes_raw(face_falloff, f, v, pos[jj])
     # d vol_j / d h_k = Σ_v falloff_jv falloff_kv (area normal of v · unit normal of v) / 3,

@@ -296,7 +296,8 @@ def summary(rows: list[dict]) -> None:
     by = {(x["character"], x["pose"], x["method"]): x for x in rows}
     keys = sorted({(x["character"], x["pose"]) for x in rows})
     measured = [k for k in keys if not np.isnan(by[(*k, "lbs")]["detail"])]
-    for dual, full in (("dual", "taubin_full"), ("dual_novol", "taubin_full"),
+    for dual, full in (("dual", "taubin_full"), ("dual", "taubin_full_plain"),
+                       ("dual_novol", "taubin_full"),
                        ("dual_plain", "taubin_full_plain"),
                        ("dual_displ_lbs", "taubin_full"), ("dual_displ_dqs", "taubin_full"),
                        ("dual_corr_lbs", "taubin_full")):
@@ -342,19 +343,33 @@ def speed(iterations: int, repeat: int, *, quick: bool = False) -> None:
         for j, a, tw in [("lowerarm_l", 90, False), ("calf_l", 120, False),
                          ("hand_l", 90, True), ("neck_01", 60, False)]
     ]
-    times = {}
-    mins = {}
-    cpus = {}
+    datas = {}
     for m in Method:
-        d = deform_precompute(mesh, rig, settings=DeformSettings(method=m, iterations=iterations),
-                              coarse=coarse)
-        deform_solve(d, poses[0])
-        k = iter(range(10**9))
-        times[m] = median_ms(lambda d=d, k=k: deform_solve(d, poses[next(k) % 4]), repeat)
-        mins[m] = LAST_MIN[0]
-        cpus[m] = LAST_CPU[0]
-        if m == Method.DUAL_RESOLUTION:
-            dual = d
+        datas[m] = deform_precompute(mesh, rig, coarse=coarse,
+                                     settings=DeformSettings(method=m, iterations=iterations))
+        deform_solve(datas[m], poses[0])
+    dual = datas[Method.DUAL_RESOLUTION]
+    # Round robin in bursts: every method's frames are spread over the same stretch of time,
+    # so a load spike or the memory manager's work on this shared machine weighs on all of
+    # them alike and the ratios hold (timed one after the other, full Taubin's median moved
+    # from 68 to 115 ms between runs).  Each burst plays the four poses in turn, the first
+    # frame of a burst warms the caches after the other methods and is not counted, as in
+    # playback, where one method runs frame after frame.
+    walls: dict[Method, list[float]] = {m: [] for m in Method}
+    cpu_s: dict[Method, list[float]] = {m: [] for m in Method}
+    burst = 5
+    for _ in range(max(1, repeat // (burst - 1))):
+        for m, d in datas.items():
+            for i in range(burst):
+                c = time.process_time()
+                t0 = time.perf_counter()
+                deform_solve(d, poses[i % 4])
+                if i:
+                    walls[m].append(time.perf_counter() - t0)
+                    cpu_s[m].append(time.process_time() - c)
+    times = {m: 1e3 * float(np.median(v)) for m, v in walls.items()}
+    mins = {m: 1e3 * float(np.min(v)) for m, v in walls.items()}
+    cpus = {m: 1e3 * float(np.median(v)) for m, v in cpu_s.items()}
     d = deform_precompute(mesh, rig, coarse=coarse, settings=DeformSettings(
         method=Method.DUAL_RESOLUTION, iterations=iterations, carried_normals=False))
     exact = deform_solve(d, poses[0])
