@@ -73,16 +73,19 @@ setup() { system_packages; python_packages; }
 
 # The Khronos glTF validator (npm gltf-validator) judges exported files in the tests; it goes into
 # .tools/ (gitignored).  Without npm the export test skips and says why.
+GLTF_VALIDATOR_VERSION=2.0.0-dev.3.10  # the version the export tests were written against
 gltf_validator() {
   local dir="$here/.tools/gltf-validator"
-  [ -d "$dir/node_modules/gltf-validator" ] && return 0
+  grep -qs "\"version\": \"$GLTF_VALIDATOR_VERSION\"" "$dir/node_modules/gltf-validator/package.json" &&
+    return 0
   if ! command -v npm >/dev/null 2>&1 || ! command -v node >/dev/null 2>&1; then
     say "npm/node missing: the glTF export test will skip the Khronos validator (install nodejs npm)"
     return 0
   fi
   say "installing the Khronos glTF validator into .tools/gltf-validator"
   mkdir -p "$dir"
-  npm install --prefix "$dir" --no-audit --no-fund --silent gltf-validator >&2 ||
+  npm install --prefix "$dir" --no-audit --no-fund --silent \
+    "gltf-validator@$GLTF_VALIDATOR_VERSION" >&2 ||
     say "npm install gltf-validator failed: the glTF export test will fail until it is installed"
 }
 
