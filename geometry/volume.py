@@ -188,7 +188,7 @@ def volume_precompute(
     face_falloff = sp.csr_array(face_falloff[:, used])
     incidence = sp.csr_array(incidence[:, used])
     jj = np.asarray(joints, dtype=np.int64)
-    rest, n2 = _volumes_raw(face_falloff, f, v, pos[jj])
+    rest, n2 = _patch_volumes(face_falloff, f, v, pos[jj])
     # d vol_j / d h_k = Σ_v falloff_jv falloff_kv (area normal of v · unit normal of v) / 3,
     # with the vertex's area normal the sum of its faces' (twice-area normals / 2).
     area_v = np.linalg.norm(incidence @ n2, axis=1) / 6.0
@@ -203,7 +203,7 @@ def volume_precompute(
     )
 
 
-def _volumes_raw(face_falloff: sp.csr_array, faces: IntArray, vertices: FloatArray,
+def _patch_volumes(face_falloff: sp.csr_array, faces: IntArray, vertices: FloatArray,
                  centres: FloatArray) -> tuple[FloatArray, FloatArray]:
     det, n2 = _face_terms(vertices, faces)
     vol = (face_falloff @ det - np.einsum("ij,ij->i", centres, face_falloff @ n2)) / 6.0
@@ -230,7 +230,7 @@ def volume_apply(vc: VolumeConstraint, vertices: FloatArray, matrices: FloatArra
     pos = rig.positions[vc.joints]
     m = matrices[vc.joints]
     centres = np.einsum("jab,jb->ja", m[:, :3, :3], pos) + m[:, :3, 3]
-    vol, n2 = _volumes_raw(vc.face_falloff, vc.faces, vertices, centres)
+    vol, n2 = _patch_volumes(vc.face_falloff, vc.faces, vertices, centres)
     h = vc.strength * (vc.system @ (vc.rest_volume - vol))
     h = np.clip(h, -vc.max_height, vc.max_height)
     normal = vc.incidence @ n2

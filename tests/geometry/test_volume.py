@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 from geometry.errors import GeometryError
 from geometry.rig import Pose, Rig, frames_from_positions, skinning_matrices
 from geometry.skinning import lbs_precompute, lbs_solve
-from geometry.volume import _volumes_raw, volume_apply, volume_precompute
+from geometry.volume import _patch_volumes, volume_apply, volume_precompute
 from tests.geometry.test_skinning import closed_cylinder, volume
 
 
@@ -29,10 +29,10 @@ def bent_arm():
     return v, f, rig, w, mats, skinned
 
 
-def _patch_volumes(vc, vertices, mats, rig):
+def volumes_of(vc, vertices, mats, rig):
     m = mats[vc.joints]
     centres = np.einsum("jab,jb->ja", m[:, :3, :3], rig.positions[vc.joints]) + m[:, :3, 3]
-    return _volumes_raw(vc.face_falloff, vc.faces, vertices, centres)[0]
+    return _patch_volumes(vc.face_falloff, vc.faces, vertices, centres)[0]
 
 
 def test_rest_pose_and_rigid_motions_are_left_alone(bent_arm) -> None:
@@ -54,9 +54,9 @@ def test_a_collapsed_elbow_gets_its_volume_back(bent_arm) -> None:
     v, f, rig, w, mats, skinned = bent_arm
     vc = volume_precompute(v, f, w, rig)
     b = list(vc.joints).index(1)
-    before = _patch_volumes(vc, skinned, mats, rig)[b] / vc.rest_volume[b] - 1.0
+    before = volumes_of(vc, skinned, mats, rig)[b] / vc.rest_volume[b] - 1.0
     out = volume_apply(vc, skinned, mats, rig)
-    after = _patch_volumes(vc, out, mats, rig)[b] / vc.rest_volume[b] - 1.0
+    after = volumes_of(vc, out, mats, rig)[b] / vc.rest_volume[b] - 1.0
     assert before < -0.05  # LBS collapses the bent elbow
     assert abs(after) < 0.25 * abs(before), (before, after)
     # The whole closed tube's volume comes back too, and only the patches moved.
