@@ -47,10 +47,10 @@ of the one-rings one bone moves rigidly; see :mod:`geometry.deform_metrics`).  L
 
   Because the blend is linear in the weights it is made per coarse vertex and carried to the
   fine mesh by the same product as the correction and the normal frames, in float32 and in
-  blocks of 16k fine vertices that stay in the cache: 13.3 ms a frame at 110k fine / 5170
-  coarse vertices and 10 iterations, 8.7x faster than full-resolution Taubin in the same run
-  (the volume step costs ~0.5 ms of it).  The benchmark prints the poses still below one of
-  issue 6's floors.
+  blocks of 16k fine vertices that stay in the cache: 14.2-15.0 ms a frame at 110k fine /
+  5170 coarse vertices and 10 iterations, 6.7-7.3x faster than full-resolution Taubin timed
+  in the same bursts (the volume step costs 0.8-1.1 ms of it).  The benchmark prints the
+  poses still below one of issue 6's floors.
 
 The fine normals of ``DUAL_RESOLUTION`` are by default the rest normals turned with the coarse
 surface (``carried_normals``): exact under rigid motion, within 0.5-1° for 99% of the vertices
@@ -710,7 +710,8 @@ def deform_precompute(
         refs = tuple(reference_precompute(coarse.vertices, coarse.faces, rig, c)
                      for c in references)
         if s.keep_volume > 0:
-            volume = volume_precompute(base, coarse.faces, cw, rig, strength=s.keep_volume)
+            volume = volume_precompute(base, coarse.faces, cw, rig, strength=s.keep_volume,
+                                       region=coarse_region)
         if region is not None:
             fine_region = np.clip(_region(region, fine), 0.0, 1.0)  # type: ignore[arg-type]
         if s.rebuild == "correction":

@@ -110,6 +110,7 @@ def volume_precompute(
     rig: Rig,
     *,
     strength: float = 1.0,
+    region: FloatArray | None = None,
 ) -> VolumeConstraint | None:
     """Patches around the joints of ``rig`` on a mesh, and their volumes in ``vertices``.
 
@@ -124,6 +125,9 @@ def volume_precompute(
     rig : Rig
     strength : float
         Share of the volume change undone, in ``[0, 1]``.
+    region : (n,) float64, optional
+        Smoothing strength per vertex (a smoothing region): the patches' fall-off is scaled
+        by it, so that a vertex the region leaves alone stays where skinning puts it.
 
     Returns
     -------
@@ -163,10 +167,16 @@ def volume_precompute(
         inside = t < 1.0
         if inside.sum() < MIN_PATCH_VERTICES:
             continue
+        idx = moved[inside]
+        val = (1.0 - t[inside] ** 2) ** 2
+        if region is not None:
+            val = val * np.asarray(region, dtype=np.float64)[idx]
+            if np.count_nonzero(val) < MIN_PATCH_VERTICES:
+                continue
         joints.append(j)
         radii.append(r)
-        rows.append(moved[inside])
-        vals.append((1.0 - t[inside] ** 2) ** 2)
+        rows.append(idx)
+        vals.append(val)
     if not joints:
         return None
     k = len(joints)

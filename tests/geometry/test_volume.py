@@ -76,3 +76,12 @@ def test_the_strength_sets_the_share_of_the_change_undone(bent_arm) -> None:
     assert step_half == pytest.approx(0.5 * step_full, rel=1e-6)
     with pytest.raises(GeometryError, match="strength"):
         volume_precompute(v, f, w, rig, strength=1.5)
+
+
+def test_a_smoothing_region_limits_what_the_step_moves(bent_arm) -> None:
+    v, f, rig, w, mats, skinned = bent_arm
+    region = np.where(v[:, 0] > 0, 1.0, 0.0)  # one side of the tube
+    vc = volume_precompute(v, f, w, rig, region=region)
+    out = volume_apply(vc, skinned, mats, rig)
+    np.testing.assert_array_equal(out[region == 0], skinned[region == 0])
+    assert np.abs(out[region == 1] - skinned[region == 1]).max() > 1e-3
