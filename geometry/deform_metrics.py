@@ -90,19 +90,12 @@ def joint_region(
         If the region holds no vertex.
     """
     pos = rig.positions
-    p = int(rig.parents[joint])
-    kids = rig.children(joint)
-    # Size by the parent bone (the upper arm for an elbow, the forearm for a wrist); a root joint
-    # by its longest child bone.
-    length = float(np.linalg.norm(pos[joint] - pos[p])) if p >= 0 else 0.0
-    if length <= 0 and kids.size:
-        length = float(np.linalg.norm(pos[kids] - pos[joint], axis=1).max())
+    length = rig.joint_size(joint)
     if length <= 0:
         raise GeometryError(f"joint {rig.names[joint]} has no bone to size its region")
     d = np.linalg.norm(vertices - pos[joint], axis=1)
     if rig.weights is not None:
-        family = [joint, *([p] if p >= 0 else []), *kids.tolist()]
-        infl = np.asarray(rig.weights[:, family].sum(axis=1)).ravel() > 0
+        infl = np.asarray(rig.weights[:, rig.family(joint)].sum(axis=1)).ravel() > 0
     else:
         infl = np.ones(d.shape[0], dtype=bool)
     if not infl.any():

@@ -87,6 +87,24 @@ class Rig:
     def children(self, j: int) -> IntArray:
         return np.flatnonzero(self.parents == j).astype(np.int64)
 
+    def family(self, j: int) -> list[int]:
+        """Joint ``j``, its parent and its children: the joints whose skin meets at ``j``."""
+        p = int(self.parents[j])
+        return [int(j), *([p] if p >= 0 else []), *self.children(j).tolist()]
+
+    def joint_size(self, j: int) -> float:
+        """The length that sizes the region around joint ``j``: its parent bone (the upper arm
+        for an elbow, the forearm for a wrist), or for a root its longest child bone; 0 for a
+        lone joint."""
+        pos = self.positions
+        p = int(self.parents[j])
+        if p >= 0:
+            length = float(np.linalg.norm(pos[j] - pos[p]))
+            if length > 0:
+                return length
+        kids = self.children(j)
+        return float(np.linalg.norm(pos[kids] - pos[j], axis=1).max()) if kids.size else 0.0
+
     def index(self, name: str) -> int:
         try:
             return self.names.index(name)

@@ -150,17 +150,13 @@ def volume_precompute(
     joints: list[int] = []
     radii: list[float] = []
     for j in range(rig.n_joints):
-        p = int(rig.parents[j])
-        kids = rig.children(j)
-        family = [j, *([p] if p >= 0 else []), *kids.tolist()]
-        moved = np.unique(np.concatenate([w[:, [k]].indices for k in family]))
+        moved = np.unique(np.concatenate([w[:, [k]].indices for k in rig.family(j)]))
         if moved.size < MIN_PATCH_VERTICES:
             continue
-        length = float(np.linalg.norm(pos[j] - pos[p])) if p >= 0 else 0.0
-        if length <= 0 and kids.size:
-            length = float(np.linalg.norm(pos[kids] - pos[j], axis=1).max())
         d = np.linalg.norm(v[moved] - pos[j], axis=1)
-        r = max(PATCH_FRACTION * length, 1.5 * float(d.min()))
+        # As around a joint of geometry.deform_metrics: a fraction of the joint's bone, and at
+        # least one and a half times the nearest skin distance for a thick limb.
+        r = max(PATCH_FRACTION * rig.joint_size(j), 1.5 * float(d.min()))
         if r <= 0:
             continue
         t = d / r
