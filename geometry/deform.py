@@ -84,6 +84,8 @@ from geometry.displacement import (
     displacement_bind,
     displacement_rebuild,
     interpolation_matrix,
+    matched_parts,
+    part_groups,
 )
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
@@ -226,7 +228,8 @@ def default_skin_factory(vertices: FloatArray, weights: sp.csr_array, kind: str)
 
 
 def transfer_weights(
-    mesh: TriMesh, weights: sp.csr_array, points: FloatArray, *, max_influences: int = 4
+    mesh: TriMesh, weights: sp.csr_array, points: FloatArray, *, max_influences: int = 4,
+    parts: tuple[IntArray, IntArray] | None = None,
 ) -> sp.csr_array:
     """Skin weights at arbitrary points: interpolated at their closest point on the mesh.
 
@@ -239,6 +242,10 @@ def transfer_weights(
         E.g. the coarse mesh's vertices.
     max_influences : int
         Keep the largest this many per point, renormalized to sum to one.
+    parts : ((n,) int64, (k,) int64), optional
+        Part labels of the mesh's vertices and of the points
+        (:func:`geometry.displacement.matched_parts`): a point takes its weights from the faces
+        of its own part (a coarse finger from its finger, not the next one).
 
     Returns
     -------
@@ -252,19 +259,27 @@ def transfer_weights(
     p = np.asarray(points, dtype=np.float64)
     f = mesh.faces
     v = mesh.vertices
-    kc = int(min(8, f.shape[0]))
-    _, cand = cKDTree(v[f].mean(axis=1)).query(p, k=kc)
-    cand = np.asarray(cand).reshape(p.shape[0], kc)
-    tri = f[cand.ravel()]
-    pp = np.repeat(p, kc, axis=0)
-    q, bary = closest_point_on_triangles(pp, v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]])
-    d = ((pp - q) ** 2).sum(axis=1).reshape(-1, kc)
-    best = np.argmin(d, axis=1)
-    rows = np.arange(p.shape[0])
-    face = cand[rows, best]
+    centroids = v[f].mean(axis=1)
+    face = np.zeros(p.shape[0], dtype=np.int64)
+    b = np.zeros((p.shape[0], 3))
+    groups = part_groups(None if parts is None else parts[1],
+                         None if parts is None else parts[0][f[:, 0]], p.shape[0], f.shape[0])
+    for members, faces_of in groups:
+        kc = int(min(8, faces_of.size))
+        _, cand = cKDTree(centroids[faces_of]).query(p[members], k=kc)
+        cand = faces_of[np.asarray(cand).reshape(members.size, kc)]
+        tri = f[cand.ravel()]
+        pp = np.repeat(p[members], kc, axis=0)
+        q, bary = closest_point_on_triangles(pp, v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]])
+        d = ((pp - q) ** 2).sum(axis=1).reshape(-1, kc)
+        best = np.argmin(d, axis=1)
+        rows = np.arange(members.size)
+        face[members] = cand[rows, best]
+        b[members] = bary.reshape(-1, kc, 3)[rows, best]
     # Round-off can leave a barycentric at -1e-17: weights must stay non-negative.
-    b = np.clip(bary.reshape(-1, kc, 3)[rows, best], 0.0, None)
+    b = np.clip(b, 0.0, None)
     b /= b.sum(axis=1, keepdims=True)
+    rows = np.arange(p.shape[0])
     interp = sp.csr_array(
         (b.ravel(), (np.repeat(rows, 3), f[face].ravel())), shape=(p.shape[0], v.shape[0])
     )
@@ -666,8 +681,10 @@ def deform_precompute(
     elif s.method == Method.DUAL_RESOLUTION:
         if coarse is None:
             raise GeometryError("dual-resolution deformation needs a coarse mesh: simplify first")
+        # Parts: a character modelled in pieces binds piece to piece (see matched_parts).
+        parts = matched_parts(fine.vertices, fine.faces, coarse.vertices, coarse.faces)
         cw = (
-            transfer_weights(fine, rig.weights, coarse.vertices)
+            transfer_weights(fine, rig.weights, coarse.vertices, parts=parts)
             if coarse_weights is None
             else sp.csr_array(coarse_weights)
         )
@@ -683,7 +700,8 @@ def deform_precompute(
         base = taubin_solve(taubin, coarse.vertices, iterations=s.iterations, lam=s.lam, mu=s.mu)
         bound_to = base
         if dmap is None:
-            dm = displacement_bind(fine.vertices, base, coarse.faces)
+            dm = displacement_bind(fine.vertices, base, coarse.faces, fine_parts=parts[0],
+                                   coarse_parts=parts[1])
         else:
             if dmap.n_fine != fine.n_vertices or dmap.n_coarse != coarse.n_vertices:
                 raise GeometryError("the displacement map belongs to other meshes: bind again")

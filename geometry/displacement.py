@@ -26,6 +26,7 @@ moving least-squares".
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,6 +78,10 @@ class DisplacementMap:
         A neighbour of each centre that fixes the in-plane axis.
     mls_local : (q, 3) float64
         Coordinates of the MLS vertices in their plane's frame (tangent, bitangent, normal).
+    mls_closest : (q, 3) csr_array, optional
+        Barycentric weights of each MLS vertex's closest point on the coarse faces of its part
+        (rows over the coarse vertices, ``(q, nc)``): what the interpolation of coarse fields
+        uses for them, continuous over the surface where the nearest plane centre jumps.
     """
 
     n_fine: int
@@ -93,6 +98,7 @@ class DisplacementMap:
     mls_weights: sp.csr_array
     mls_reference: IntArray
     mls_local: FloatArray
+    mls_closest: sp.csr_array | None = None
 
     @property
     def n_mls(self) -> int:
@@ -238,6 +244,111 @@ def _newton(
 
 
 # --------------------------------------------------------------------------------------------
+# parts
+# --------------------------------------------------------------------------------------------
+
+
+def vertex_parts(faces: IntArray, n_vertices: int) -> IntArray:
+    """Connected part of each vertex, ``(n,)`` (``-1`` for a vertex no face uses)."""
+    from scipy.sparse.csgraph import connected_components
+
+    f = np.asarray(faces, dtype=np.int64)
+    g = sp.csr_array(
+        (np.ones(f.size, dtype=np.int8),
+         (f.ravel(), np.roll(f, 1, axis=1).ravel())), shape=(n_vertices, n_vertices)
+    )
+    _, labels = connected_components(g, directed=False)
+    labels = labels.astype(np.int64)
+    used = np.zeros(n_vertices, dtype=bool)
+    used[f.ravel()] = True
+    labels[~used] = -1
+    return labels
+
+
+def matched_parts(
+    fine_vertices: FloatArray,
+    fine_faces: IntArray,
+    coarse_vertices: FloatArray,
+    coarse_faces: IntArray,
+) -> tuple[IntArray, IntArray]:
+    """The parts of a fine mesh, and for each coarse vertex the fine part it was made from.
+
+    A character modelled in pieces (fingers, eyes, teeth, armour plates) simplifies piece by
+    piece, and a fine vertex must follow its own piece's coarse faces, not the nearest ones,
+    which on a hand are often the next finger's.  Each coarse part takes the fine part that
+    most of its vertices are nearest to.
+
+    Parameters
+    ----------
+    fine_vertices : (nf, 3) float64
+    fine_faces : (mf, 3) int64
+    coarse_vertices : (nc, 3) float64
+    coarse_faces : (mc, 3) int64
+
+    Returns
+    -------
+    fine_parts : (nf,) int64
+        ``-1`` for a vertex no face uses.
+    coarse_parts : (nc,) int64
+        A label of ``fine_parts`` (``-1`` for a vertex no coarse face uses).
+    """
+    fine_parts = vertex_parts(fine_faces, fine_vertices.shape[0])
+    own = vertex_parts(coarse_faces, coarse_vertices.shape[0])
+    used = np.flatnonzero(fine_parts >= 0)
+    out = np.full(coarse_vertices.shape[0], -1, dtype=np.int64)
+    if used.size == 0:
+        return fine_parts, out
+    _, near = cKDTree(fine_vertices[used]).query(coarse_vertices)
+    nearest_part = fine_parts[used[np.asarray(near, dtype=np.int64)]]
+    bound = own >= 0
+    if not np.any(bound):
+        return fine_parts, out
+    # Majority vote of each coarse part: count (coarse part, fine part) pairs.
+    pairs = np.unique(np.stack([own[bound], nearest_part[bound]], axis=1), axis=0,
+                      return_counts=True)
+    (cp, fp), count = pairs[0].T, pairs[1]
+    order = np.lexsort((-count, cp))
+    first = np.ones(order.size, dtype=bool)
+    first[1:] = cp[order][1:] != cp[order][:-1]
+    vote = np.full(int(own.max()) + 1, -1, dtype=np.int64)
+    vote[cp[order[first]]] = fp[order[first]]
+    out[bound] = vote[own[bound]]
+    return fine_parts, out
+
+
+def part_groups(
+    point_parts: IntArray | None, face_parts: IntArray | None, n_points: int, n_faces: int
+) -> list[tuple[IntArray, IntArray]]:
+    """``(points, faces)`` index pairs: each part's points with that part's faces.
+
+    Points of a part that no face has (a piece lost in the simplification, or label ``-1``)
+    go with every face.  Without parts: one group of everything.
+    """
+    every = np.arange(n_faces)
+    if point_parts is None or face_parts is None:
+        return [(np.arange(n_points), every)]
+    p_order = np.argsort(point_parts, kind="stable")
+    p_sorted = point_parts[p_order]
+    f_order = np.argsort(face_parts, kind="stable")
+    f_sorted = face_parts[f_order]
+    labels, starts = np.unique(p_sorted, return_index=True)
+    ends = np.append(starts[1:], p_sorted.size)
+    f_lo = np.searchsorted(f_sorted, labels, side="left")
+    f_hi = np.searchsorted(f_sorted, labels, side="right")
+    groups = []
+    orphans = []
+    for label, a, b, lo, hi in zip(labels, starts, ends, f_lo, f_hi):
+        pts = p_order[a:b]
+        if label >= 0 and hi > lo:
+            groups.append((pts, np.sort(f_order[lo:hi])))
+        else:
+            orphans.append(pts)
+    if orphans:
+        groups.append((np.sort(np.concatenate(orphans)), every))
+    return groups
+
+
+# --------------------------------------------------------------------------------------------
 # binding
 # --------------------------------------------------------------------------------------------
 
@@ -257,9 +368,12 @@ def _bind_round(
     *,
     newton_steps: int,
     res_tol: float,
+    face_ids: IntArray,
 ) -> IntArray:
     """Try the ``k`` nearest faces (by centroid) of each pending vertex, nearest first, except
-    the ``skip`` nearest already tried; fill ``face``/``uv``/``off``; return the still pending."""
+    the ``skip`` nearest already tried; fill ``face``/``uv``/``off``; return the still pending.
+
+    ``cf`` and ``tree`` hold one part's faces; ``face_ids`` numbers them in the whole mesh."""
     xs = x[pending]
     _, cand = tree.query(xs, k=k)
     cand = np.asarray(cand, dtype=np.int64).reshape(pending.size, k)[:, skip:]
@@ -292,7 +406,7 @@ def _bind_round(
             & (res <= res_tol)
         )
         ok = pending[local[inside]]
-        face[ok] = fi[inside]
+        face[ok] = face_ids[fi[inside]]
         uv[ok] = sol[inside]
         off[ok] = d[inside]
         local = local[~inside]
@@ -307,6 +421,8 @@ def displacement_bind(
     candidates: int = 16,
     newton_steps: int = 6,
     mls_neighbours: int = 10,
+    fine_parts: IntArray | None = None,
+    coarse_parts: IntArray | None = None,
     progress: ProgressFn | None = None,
 ) -> DisplacementMap:
     """Bind every fine vertex to the coarse mesh.
@@ -325,6 +441,11 @@ def displacement_bind(
         Newton iterations of the ``(u, v, d)`` solve (quadratic convergence: 4-6 reach round-off).
     mls_neighbours : int
         Coarse vertices in each MLS plane's neighbourhood.
+    fine_parts : (nf,) int64, optional
+    coarse_parts : (nc,) int64, optional
+        Part labels (:func:`matched_parts`): a fine vertex binds only to the coarse faces (and
+        MLS planes) of its own part, or to any face when its part has none.  Without them,
+        to the nearest faces of the whole coarse mesh.
     progress : ProgressFn, optional
         ``progress(fraction, message)``; it may raise :class:`CancelledError`.
 
@@ -354,29 +475,54 @@ def displacement_bind(
     inc = normals_precompute(cf, nc)
     cn = inc(cv)
     centroids = cv[cf].mean(axis=1)
-    tree = cKDTree(centroids)
     face = np.full(nf, -1, dtype=np.int64)
     uv = np.zeros((nf, 2))
     off = np.zeros(nf)
     # Converged means round-off level relative to the coarse mesh's size.
     res_tol = 1e-10 * float(np.linalg.norm(np.ptp(cv, axis=0)) or 1.0)
-    pending = np.arange(nf)
-    # Two rounds: a few candidate faces settle almost every vertex; the rest (concave spots,
-    # long offsets) try many more.  Projecting every vertex on many faces would cost most of the
-    # binding time.
-    rounds = sorted({int(min(FIRST_CANDIDATES, candidates, cf.shape[0])),
-                     int(min(candidates, cf.shape[0]))})
-    tried = 0
-    for r_i, k in enumerate(rounds):
-        if pending.size == 0:
-            break
-        pending = _bind_round(
-            x, cv, cf, cn, tree, pending, k, tried, face, uv, off,
-            newton_steps=newton_steps, res_tol=res_tol,
-        )
-        tried = k
+    coarse_face_parts = None if coarse_parts is None else np.asarray(coarse_parts)[cf[:, 0]]
+    groups = part_groups(
+        None if fine_parts is None else np.asarray(fine_parts, dtype=np.int64),
+        coarse_face_parts, nf, cf.shape[0],
+    )
+    unbound: list[IntArray] = []
+    nearest = np.zeros(nf, dtype=np.int64)
+    closest_face = np.zeros(nf, dtype=np.int64)
+    closest_bary = np.zeros((nf, 3))
+    vertex_trees: dict[int, tuple[cKDTree, IntArray]] = {}
+    done = 0
+    for g_i, (members, faces_of) in enumerate(groups):
+        part_faces = cf[faces_of]
+        tree = cKDTree(centroids[faces_of])
+        pending = members
+        # Two rounds: a few candidate faces settle almost every vertex; the rest (concave
+        # spots, long offsets) try many more.  Projecting every vertex on many faces would
+        # cost most of the binding time.
+        rounds = sorted({int(min(FIRST_CANDIDATES, candidates, faces_of.size)),
+                         int(min(candidates, faces_of.size))})
+        tried = 0
+        for k in rounds:
+            if pending.size == 0:
+                break
+            pending = _bind_round(
+                x, cv, part_faces, cn, tree, pending, k, tried, face, uv, off,
+                newton_steps=newton_steps, res_tol=res_tol, face_ids=faces_of,
+            )
+            tried = k
+        if pending.size:
+            # The MLS plane of a vertex no face takes is fitted at the nearest coarse vertex
+            # of its own part, over that part's vertices.
+            ids = np.unique(part_faces)
+            vtree = cKDTree(cv[ids])
+            _, near = vtree.query(x[pending], k=1)
+            nearest[pending] = ids[np.asarray(near, dtype=np.int64)]
+            vertex_trees[g_i] = (vtree, ids)
+            unbound.append(pending)
+            closest_face[pending], closest_bary[pending] = _closest_faces(
+                x[pending], cv, part_faces, tree, min(candidates, faces_of.size), faces_of)
+        done += members.size
         if progress is not None:
-            progress(0.3 + 0.5 * (r_i + 1) / len(rounds), "solving the displacement offsets")
+            progress(0.3 + 0.5 * done / nf, "solving the displacement offsets")
     bound = np.flatnonzero(face >= 0)
     bary = np.zeros((nf, 3))
     bary[bound, 0] = 1.0 - uv[bound, 0] - uv[bound, 1]
@@ -387,17 +533,21 @@ def displacement_bind(
     )
 
     # MLS fallback for the rest.
-    mls_v = pending
+    mls_v = np.sort(np.concatenate(unbound)) if unbound else np.zeros(0, dtype=np.int64)
     centres_of = np.zeros(0, dtype=np.int64)
     anchor = np.zeros(0, dtype=np.int64)
     local = np.zeros((0, 3))
     weights = sp.csr_array((0, nc))
     reference = np.zeros(0, dtype=np.int64)
+    closest = sp.csr_array((0, nc))
     if mls_v.size:
-        vtree = cKDTree(cv)
-        _, nearest = vtree.query(x[mls_v], k=1)
-        centres_of, anchor = np.unique(np.asarray(nearest, dtype=np.int64), return_inverse=True)
-        weights, reference = _mls_setup(cv, centres_of, vtree, mls_neighbours)
+        closest = sp.csr_array(
+            (closest_bary[mls_v].ravel(),
+             (np.repeat(np.arange(mls_v.size), 3), cf[closest_face[mls_v]].ravel())),
+            shape=(mls_v.size, nc),
+        )
+        centres_of, anchor = np.unique(nearest[mls_v], return_inverse=True)
+        weights, reference = _mls_setup(cv, centres_of, vertex_trees.values(), mls_neighbours)
         origin, frame = _mls_frames(weights, reference, cv, cn[centres_of])
         rel = x[mls_v] - origin[anchor]
         local = np.einsum("kij,kj->ki", frame[anchor], rel)
@@ -405,6 +555,7 @@ def displacement_bind(
     dm = DisplacementMap(
         nf, nc, cf.copy(), face, bary, off, blend, inc,
         mls_v.astype(np.int64), anchor.astype(np.int64), centres_of, weights, reference, local,
+        closest,
     )
     for arr in (dm.coarse_faces, dm.face, dm.bary, dm.offset, dm.mls_vertices, dm.mls_anchor,
                 dm.mls_centres, dm.mls_reference, dm.mls_local):
@@ -414,23 +565,59 @@ def displacement_bind(
     return dm
 
 
+def _closest_faces(
+    points: FloatArray, cv: FloatArray, faces: IntArray, tree: cKDTree, k: int,
+    face_ids: IntArray,
+) -> tuple[IntArray, FloatArray]:
+    """Closest of the ``k`` faces nearest by centroid (``tree`` over ``faces``), numbered by
+    ``face_ids``, and the barycentrics of the closest point on it (non-negative)."""
+    _, cand = tree.query(points, k=k)
+    cand = np.asarray(cand, dtype=np.int64).reshape(points.shape[0], k)
+    tri = faces[cand.ravel()]
+    pp = np.repeat(points, k, axis=0)
+    q, bary = closest_point_on_triangles(pp, cv[tri[:, 0]], cv[tri[:, 1]], cv[tri[:, 2]])
+    best = np.argmin(_dot(pp - q, pp - q).reshape(-1, k), axis=1)
+    rows = np.arange(points.shape[0])
+    b = np.clip(bary.reshape(-1, k, 3)[rows, best], 0.0, None)
+    b /= np.maximum(b.sum(axis=1, keepdims=True), 1e-300)
+    return face_ids[cand[rows, best]], b
+
+
 def _mls_setup(
-    cv: FloatArray, centres: IntArray, tree: cKDTree, k: int
+    cv: FloatArray, centres: IntArray, trees: Iterable[tuple[cKDTree, IntArray]], k: int
 ) -> tuple[sp.csr_array, IntArray]:
-    kk = int(min(k, cv.shape[0]))
-    dist, nb = tree.query(cv[centres], k=kk)
-    dist = np.asarray(dist).reshape(centres.size, kk)
-    nb = np.asarray(nb, dtype=np.int64).reshape(centres.size, kk)
-    # Gaussian weights with the width set by the neighbourhood's own spread (Levin's θ).
-    h = np.maximum(dist[:, -1:], 1e-12)
-    w = np.exp(-((dist / h) ** 2) * 2.0)
-    w /= w.sum(axis=1, keepdims=True)
+    """Gaussian neighbourhood weights ``(a, nc)`` of each centre among its own part's coarse
+    vertices (``trees``: a k-d tree over each part's vertices and their indices), and the
+    nearest other vertex of each centre."""
+    rows: list[IntArray] = []
+    cols: list[IntArray] = []
+    vals: list[FloatArray] = []
+    reference = centres.copy()
+    done = np.zeros(centres.size, dtype=bool)
+    for tree, ids in trees:
+        # A centre two groups share takes the first one's neighbourhood (parts come before
+        # the group of vertices whose part has no face).
+        mine = np.flatnonzero(np.isin(centres, ids) & ~done)
+        if mine.size == 0:
+            continue
+        done[mine] = True
+        kk = int(min(k, ids.size))
+        dist, nb = tree.query(cv[centres[mine]], k=kk)
+        dist = np.asarray(dist).reshape(mine.size, kk)
+        nb = ids[np.asarray(nb, dtype=np.int64).reshape(mine.size, kk)]
+        # Gaussian weights with the width set by the neighbourhood's own spread (Levin's θ).
+        h = np.maximum(dist[:, -1:], 1e-12)
+        w = np.exp(-((dist / h) ** 2) * 2.0)
+        w /= w.sum(axis=1, keepdims=True)
+        rows.append(np.repeat(mine, kk))
+        cols.append(nb.ravel())
+        vals.append(w.ravel())
+        # The nearest other vertex fixes the tangent direction; it moves with the mesh.
+        reference[mine] = nb[:, 1] if kk > 1 else nb[:, 0]
     weights = sp.csr_array(
-        (w.ravel(), (np.repeat(np.arange(centres.size), kk), nb.ravel())),
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
         shape=(centres.size, cv.shape[0]),
     )
-    # The nearest other vertex fixes the tangent direction; it moves with the mesh.
-    reference = nb[:, 1] if kk > 1 else nb[:, 0]
     return weights, reference
 
 
@@ -598,16 +785,23 @@ def interpolation_matrix(dmap: DisplacementMap) -> sp.csr_array:
     Returns
     -------
     (nf, nc) scipy.sparse.csr_array
-        Row ``i``: the barycentric weights of fine vertex ``i`` on its coarse face, or 1 at the
-        centre of its MLS plane; rows sum to one (a partition of unity, so a constant field is
-        reproduced exactly).
+        Row ``i``: the barycentric weights of fine vertex ``i`` on its coarse face, or for a
+        vertex bound through an MLS plane those of its closest point on its part's coarse
+        faces (a binding made before these were kept: 1 at the plane's centre); rows sum to
+        one (a partition of unity, so a constant field is reproduced exactly).
 
     References
     ----------
     Chen, Wu, Lin, Su (2009), section IV-D.
     """
     blend = dmap.blend
-    if dmap.n_mls:
+    if dmap.n_mls and dmap.mls_closest is not None:
+        c = dmap.mls_closest.tocoo()
+        extra = sp.csr_array(
+            (c.data, (dmap.mls_vertices[c.row], c.col)), shape=blend.shape
+        )
+        blend = sp.csr_array(blend + extra)
+    elif dmap.n_mls:
         extra = sp.csr_array(
             (np.ones(dmap.n_mls), (dmap.mls_vertices, dmap.mls_centres[dmap.mls_anchor])),
             shape=blend.shape,

@@ -197,7 +197,59 @@ def limb_errors(
     return d.reshape(-1, k).max(axis=1) / thick
 
 
+#: A part of a character modelled in pieces (a finger segment, an eye) keeps at least this
+#: many faces (or all of its own): a global reduction turns small pieces into tetrahedra,
+#: which can carry neither the skin's weights nor the fine vertices bound to them.
+PART_MIN_FACES = 64
+
+
 def _qem(
+    mesh: TriMesh, target: int, quality: FloatArray | None
+) -> TriMesh:
+    """The quadric reduction; for a mesh in several pieces, no piece ends up too small.
+
+    The whole mesh is reduced together (the quadric error spends the faces where the shape
+    needs them); then every part left with fewer than :data:`PART_MIN_FACES` faces (or fewer
+    than its own, for a smaller part) is reduced on its own to that many instead.
+    """
+    from geometry.displacement import matched_parts
+
+    coarse = _qem_part(mesh, target, quality)
+    fine_parts, coarse_parts = matched_parts(mesh.vertices, mesh.faces, coarse.vertices,
+                                             coarse.faces)
+    n_parts = int(fine_parts.max()) + 1
+    if n_parts <= 1:
+        return coarse
+    have = np.bincount(coarse_parts[coarse.faces[:, 0]], minlength=n_parts)
+    counts = np.bincount(fine_parts[mesh.faces[:, 0]], minlength=n_parts)
+    want = np.minimum(counts, PART_MIN_FACES)
+    redo = np.flatnonzero(have < want)
+    if redo.size == 0:
+        return coarse
+    keep = ~np.isin(coarse_parts[coarse.faces[:, 0]], redo)
+    used, inverse = np.unique(coarse.faces[keep], return_inverse=True)
+    pieces = [TriMesh(coarse.vertices[used], inverse.reshape(-1, 3).astype(np.int64))]
+    face_part = fine_parts[mesh.faces[:, 0]]
+    for p in redo:
+        faces_of = np.flatnonzero(face_part == p)
+        used, inverse = np.unique(mesh.faces[faces_of], return_inverse=True)
+        part = TriMesh(mesh.vertices[used], inverse.reshape(-1, 3).astype(np.int64))
+        q = None if quality is None else quality[used]
+        if q is not None and np.ptp(q) <= 0:
+            # vcglib rescales by (max - min): a constant quality would give NaN quadrics.
+            q = None
+        pieces.append(part if want[p] >= part.n_faces else _qem_part(part, int(want[p]), q))
+    offsets = np.cumsum([0] + [p.n_vertices for p in pieces])
+    logger.info("%d small parts reduced on their own to %d faces or fewer", redo.size,
+                PART_MIN_FACES)
+    return TriMesh(
+        np.vstack([p.vertices for p in pieces]),
+        np.vstack([p.faces + o for p, o in zip(pieces, offsets)]),
+        coarse.name,
+    )
+
+
+def _qem_part(
     mesh: TriMesh, target: int, quality: FloatArray | None
 ) -> TriMesh:
     import pymeshlab
@@ -259,7 +311,9 @@ def simplify_with_skeleton(
         The skeleton's end points (limb tips).
     target_faces : int, optional
         Coarse face count.  Default: :func:`default_target`, grown (×1.5, up to 25% of the faces)
-        until every limb survives.  An explicit target is used as given.
+        until every limb survives.  An explicit target is used as given.  Either way, a mesh
+        in several pieces gets more when a piece would keep fewer than
+        :data:`PART_MIN_FACES` faces (it keeps that many, or all of its own).
     w_skeleton, w_ends : float
         ``w2`` and ``w3`` of the cost (``w1 = 1``).
     use_skeleton : bool

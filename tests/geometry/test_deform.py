@@ -344,3 +344,36 @@ def test_the_papers_displacement_rebuild_stays_available(trex) -> None:
         DeformSettings(rebuild="barycentric")
     with pytest.raises(GeometryError, match="skinning"):
         DeformSettings(skinning="cor")
+
+
+@pytest.fixture(scope="module")
+def mannequin(shared_data):
+    """m2m_human_male: modelled in 61 pieces (each finger segment is one)."""
+    mesh = load_mesh(shared_data / "meshes" / "m2m_human_male.obj")
+    rig = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt",
+                      n_vertices=mesh.n_vertices)
+    pts, ends = rig_skeleton_points(rig)
+    coarse = simplify_with_skeleton(mesh, pts, ends).coarse
+    datas = {m: deform_precompute(mesh, rig, settings=DeformSettings(method=m), coarse=coarse)
+             for m in (Method.DQS, Method.DUAL_RESOLUTION)}
+    return mesh, rig, datas
+
+
+@pytest.mark.shared_data
+@pytest.mark.parametrize("joint", ["index_02_l", "middle_02_l", "thumb_02_l"])
+def test_a_bent_finger_of_a_character_in_pieces_folds_no_more_than_its_skin(mannequin,
+                                                                             joint) -> None:
+    # Bound to the nearest coarse faces, fine vertices of one finger followed the next
+    # finger's coarse faces: spikes a finger long and some 60 folded faces per bend.
+    mesh, rig, datas = mannequin
+    j = rig.index(joint)
+    pose = scripted_pose(rig, j, 90.0)
+    fk = forward_kinematics(rig, pose)
+    region = joint_region(rig, mesh.vertices, j, faces=mesh.faces)
+    out = {m: deform_solve(d, pose).vertices for m, d in datas.items()}
+    art = {m: joint_artifact(mesh.vertices, v, mesh.faces, region, rig.positions[j],
+                             fk[j, :3, 3]) for m, v in out.items()}
+    assert art[Method.DUAL_RESOLUTION].folded_faces <= art[Method.DQS].folded_faces
+    bone = np.linalg.norm(rig.positions[j] - rig.positions[rig.parents[j]])
+    gap = np.linalg.norm(out[Method.DUAL_RESOLUTION] - out[Method.DQS], axis=1)
+    assert gap.max() < 0.5 * bone

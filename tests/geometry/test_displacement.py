@@ -78,7 +78,7 @@ def test_vertices_beyond_an_open_coarse_mesh_bind_through_mls_planes() -> None:
     np.testing.assert_allclose(displacement_rebuild(dm, _rigid(cv, 1)), _rigid(fine, 1), atol=1e-9)
 
 
-def test_the_interpolation_reproduces_linear_fields_on_faces_and_holds_mls_centres() -> None:
+def test_the_interpolation_reproduces_linear_fields_on_faces_and_beyond_the_border() -> None:
     g = np.linspace(-1, 1, 9)
     xx, yy = np.meshgrid(g, g)
     cv = np.stack([xx.ravel(), yy.ravel(), np.zeros(81)], axis=1)
@@ -98,9 +98,13 @@ def test_the_interpolation_reproduces_linear_fields_on_faces_and_holds_mls_centr
     on_face = np.setdiff1d(np.arange(300), dm.mls_vertices)
     expect = fine[:, :2] @ np.array([[2.0, -1.0], [0.5, 3.0]]) + np.array([0.2, -0.7])
     np.testing.assert_allclose((b @ field)[on_face], expect[on_face], atol=1e-9)
-    # ... and a vertex beyond the open border takes the value at its MLS plane's centre.
-    centre = dm.mls_centres[dm.mls_anchor]
-    np.testing.assert_allclose((b @ field)[dm.mls_vertices], field[centre], atol=1e-12)
+    # ... and a vertex beyond the open border takes the value at its closest point on the
+    # coarse mesh (on the border), so that the field stays continuous there.
+    foot = np.clip(fine[dm.mls_vertices, :2], -1.0, 1.0)
+    np.testing.assert_allclose(
+        (b @ field)[dm.mls_vertices],
+        foot @ np.array([[2.0, -1.0], [0.5, 3.0]]) + np.array([0.2, -0.7]), atol=1e-9,
+    )
 
 
 def test_fast_normals_match_the_definition() -> None:
@@ -150,3 +154,48 @@ def test_cancelling_the_binding_raises_and_changes_nothing() -> None:
         displacement_bind(fine, cv, cf, progress=cancel)
     assert calls and calls[0] == 0.0
     np.testing.assert_array_equal(fine, before)
+
+
+def _box_part(centre: np.ndarray, subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+    v, f = icosphere(subdivisions)
+    return v * np.array([0.5, 0.2, 0.2]) + centre, f
+
+
+def test_each_part_binds_to_its_own_coarse_faces() -> None:
+    # Two fingers side by side, closer to each other than to their own coarse versions'
+    # far side: the nearest coarse face of many fine vertices is the other finger's.
+    fine_parts, coarse_parts, fine_v, fine_f, coarse_v, coarse_f = [], [], [], [], [], []
+    offset_f = offset_c = 0
+    for k, y in enumerate((0.0, 0.42)):
+        fv, ff = _box_part(np.array([0.0, y, 0.0]), 3)
+        cv, cf = _box_part(np.array([0.0, y, 0.0]), 1)
+        # Coarse fingers that shrank, the first one also off its centre (as a piece
+        # collapsed to a few vertices ends up).
+        cv = (cv - [0.0, y, 0.0]) * 0.5 + [0.0, y - (0.15 if k == 0 else 0.0), 0.0]
+        fine_v.append(fv)
+        fine_f.append(ff + offset_f)
+        coarse_v.append(cv)
+        coarse_f.append(cf + offset_c)
+        fine_parts.append(np.full(len(fv), k))
+        coarse_parts.append(np.full(len(cv), k))
+        offset_f += len(fv)
+        offset_c += len(cv)
+    fv, ff, cv, cf = (np.concatenate(a) for a in (fine_v, fine_f, coarse_v, coarse_f))
+    from geometry.displacement import matched_parts
+
+    fp, cp = matched_parts(fv, ff, cv, cf)
+    np.testing.assert_array_equal(fp, np.concatenate(fine_parts))
+    np.testing.assert_array_equal(cp, np.concatenate(coarse_parts))
+    plain = displacement_bind(fv, cv, cf)
+    wrong = plain.face >= 0
+    wrong &= cp[cf[np.maximum(plain.face, 0), 0]] != fp
+    assert wrong.sum() > 20  # the premise: without parts, vertices cross to the other finger
+    dm = displacement_bind(fv, cv, cf, fine_parts=fp, coarse_parts=cp)
+    b = interpolation_matrix(dm).tocoo()
+    # Every interpolation weight of a fine vertex lies on its own part ...
+    assert np.all(cp[b.col] == fp[b.row])
+    # ... and the rest pose still round-trips, MLS planes included.
+    np.testing.assert_allclose(displacement_rebuild(dm, cv), fv, atol=1e-9)
+    if dm.n_mls:
+        assert np.all(cp[dm.mls_weights.tocoo().col] == cp[dm.mls_centres[
+            dm.mls_weights.tocoo().row]])

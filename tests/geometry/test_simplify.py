@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 
 from geometry.errors import GeometryError
+from geometry.mesh import TriMesh
 from geometry.meshio import load_mesh
 from geometry.rignet import read_rignet
 from geometry.simplify import (
     LIMB_TOLERANCE,
+    PART_MIN_FACES,
     default_target,
     rig_skeleton_points,
     simplify_with_skeleton,
@@ -69,3 +71,37 @@ def test_a_target_too_small_for_the_limbs_is_an_error(trex) -> None:
         simplify_with_skeleton(mesh, pts, ends, target_faces=200)
     with pytest.raises(GeometryError, match="between 4 and"):
         simplify_with_skeleton(mesh, pts, ends, target_faces=mesh.n_faces)
+
+
+def test_small_parts_of_a_character_in_pieces_keep_their_shape() -> None:
+    from geometry.displacement import matched_parts
+    from tests.geometry.test_smoothing import icosphere
+
+    # A body and twelve finger pieces, and a tiny piece below the floor: one global
+    # reduction would leave each piece a tetrahedron.
+    pieces = [(icosphere(4), np.zeros(3), 1.0)]
+    pieces += [(icosphere(2), np.array([1.5 + 0.25 * k, 0.0, 0.0]), 0.1) for k in range(12)]
+    pieces += [(icosphere(0), np.array([0.0, 1.5, 0.0]), 0.1)]
+    verts, faces, n = [], [], 0
+    for (v, f), centre, r in pieces:
+        verts.append(v * r + centre)
+        faces.append(f + n)
+        n += len(v)
+    mesh = TriMesh(np.vstack(verts), np.vstack(faces))
+    skel = np.stack([np.linspace(-1, 4.5, 60), np.zeros(60), np.zeros(60)], axis=1)
+    res = simplify_with_skeleton(mesh, skel, np.zeros((0, 3)), target_faces=600,
+                                 check_limbs=False)
+    fine_parts, coarse_parts = matched_parts(mesh.vertices, mesh.faces, res.coarse.vertices,
+                                             res.coarse.faces)
+    own = np.bincount(fine_parts[mesh.faces[:, 0]])
+    kept = np.bincount(coarse_parts[res.coarse.faces[:, 0]], minlength=own.size)
+    # Every piece is there, with at least the floor's faces (the tiny one whole) ...
+    assert np.all(kept >= np.minimum(own, PART_MIN_FACES))
+    assert kept[-1] == own[-1] == 20
+    # ... and the body still takes most of the budget.
+    assert kept[0] >= 600 - 13 * PART_MIN_FACES - 40
+    # Each finger piece stays round: its coarse vertices lie on the fine sphere.
+    for k in range(1, 13):
+        centre = pieces[k][1]
+        r = np.linalg.norm(res.coarse.vertices[coarse_parts == k] - centre, axis=1)
+        assert r.min() > 0.08
