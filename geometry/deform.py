@@ -27,7 +27,7 @@ of the one-rings one bone moves rigidly; see :mod:`geometry.deform_metrics`).  L
 
 - ``"displacement"``, the paper's rebuild: each fine vertex at its barycentric point of the
   smoothed coarse face plus its offset along the interpolated normal.  With LBS 26.2 %, with
-  DQS 20.8 %, detail 0.09.  It loses *more* volume than LBS at bent joints (the armadillo's
+  DQS 20.8 %, detail 0.045.  It loses *more* volume than LBS at bent joints (the armadillo's
   knee at 120°: LBS -56 %, this -95 %): a coarse triangle spanning the joint carries its fine
   vertices along its chord, which shortens as the joint bends, and the offsets along the
   converging normals of the folded coarse surface cross each other.  Neither the coarse
@@ -43,12 +43,12 @@ of the one-rings one bone moves rigidly; see :mod:`geometry.deform_metrics`).  L
   towards its rest radius about the bones (:func:`radius_apply`, in part: see
   :data:`SKIN_RADIUS_SHARE`, :data:`SMOOTH_RADIUS_SHARE`, :data:`RADIUS_WITH_VOLUME`) and
   each joint's patch gets back its rest volume (``keep_volume``, :mod:`geometry.volume`):
-  8.6 %, 81°, detail 0.054; without the volume step 13.1 %; with LBS instead of DQS 22.3 %.
+  8.8 %, 81°, detail 0.049; without the volume step 13.0 %; with LBS instead of DQS 22.3 %.
 
   Because the blend is linear in the weights it is made per coarse vertex and carried to the
   fine mesh by the same product as the correction and the normal frames, in float32 and in
-  blocks of 16k fine vertices that stay in the cache: 14.2-15.0 ms a frame at 110k fine /
-  5170 coarse vertices and 10 iterations, 6.7-7.3x faster than full-resolution Taubin timed
+  blocks of 16k fine vertices that stay in the cache: 13.5-15.0 ms a frame at 110k fine /
+  5170-5660 coarse vertices and 10 iterations, 6.0-7.3x faster than full-resolution Taubin timed
   in the same bursts (the volume step costs 0.8-1.1 ms of it).  The benchmark prints the
   poses still below one of issue 6's floors.
 

@@ -22,6 +22,14 @@ the price of a larger global Hausdorff distance (0.017 against 0.013: the error 
 the limbs to the robe).  On m2m_trex an automatic target grown from 500 faces until every limb
 tip survives needed 1686 faces with the plain QEM and 1124 with the skeleton terms.
 
+Characters modelled in pieces: m2m_human_male is 61 of them (every finger segment, knuckle
+and eye), and one reduction of the whole mesh to 2000 faces left most finger pieces as 4-vertex
+tetrahedra, which carry neither the skin weights nor the fine vertices bound to them (a bent
+finger folded 51-60 faces under dual resolution, DQS 0-10).  So after the global reduction
+each piece left with fewer than :data:`PART_MIN_FACES` faces is reduced again on its own to that
+many (or kept whole): 5303 faces for the mannequin instead of 2000, and no finger fold.  The
+global reduction stays, so the large pieces get the faces where their shape needs them.
+
 Speed, 100k faces -> 5k (profile): the skeleton quality 0.025 s, the transfer into pymeshlab
 0.012 s, the filter 1.2-1.7 s (90 % of the time), the Hausdorff report 0.09 s, the limb check
 0.02 s.  ``preservenormal`` (vcglib's check that a collapse flips no face normal) cost 20-28 %
