@@ -210,6 +210,9 @@ def limb_errors(
 #: which can carry neither the skin's weights nor the fine vertices bound to them.
 PART_MIN_FACES = 64
 
+#: The faces those small parts may add, at most, as a multiple of the target.
+PART_EXTRA = 2.0
+
 
 def _qem(
     mesh: TriMesh, target: int, quality: FloatArray | None
@@ -218,7 +221,8 @@ def _qem(
 
     The whole mesh is reduced together (the quadric error spends the faces where the shape
     needs them); then every part left with fewer than :data:`PART_MIN_FACES` faces (or fewer
-    than its own, for a smaller part) is reduced on its own to that many instead.
+    than its own, for a smaller part) is reduced on its own to that many instead, the larger
+    parts first, for at most :data:`PART_EXTRA` times ``target`` extra faces in all.
     """
     from geometry.displacement import matched_parts
 
@@ -232,14 +236,22 @@ def _qem(
     counts = np.bincount(fine_parts[mesh.faces[:, 0]], minlength=n_parts)
     want = np.minimum(counts, PART_MIN_FACES)
     redo = np.flatnonzero(have < want)
+    # The larger pieces first (fingers before specks of scan debris), and no more extra faces
+    # than twice the target (the mannequin's 58 small pieces need 1.65 times): a scan in
+    # thousands of specks is not made a copy of itself.
+    redo = redo[np.argsort(-counts[redo], kind="stable")]
+    redo = redo[np.cumsum(want[redo] - have[redo]) <= PART_EXTRA * target]
     if redo.size == 0:
         return coarse
     keep = ~np.isin(coarse_parts[coarse.faces[:, 0]], redo)
     used, inverse = np.unique(coarse.faces[keep], return_inverse=True)
     pieces = [TriMesh(coarse.vertices[used], inverse.reshape(-1, 3).astype(np.int64))]
     face_part = fine_parts[mesh.faces[:, 0]]
-    for p in redo:
-        faces_of = np.flatnonzero(face_part == p)
+    by_part = np.argsort(face_part, kind="stable")
+    starts = np.searchsorted(face_part[by_part], redo, side="left")
+    stops = np.searchsorted(face_part[by_part], redo, side="right")
+    for p, a, b in zip(redo, starts, stops):
+        faces_of = by_part[a:b]
         used, inverse = np.unique(mesh.faces[faces_of], return_inverse=True)
         part = TriMesh(mesh.vertices[used], inverse.reshape(-1, 3).astype(np.int64))
         q = None if quality is None else quality[used]

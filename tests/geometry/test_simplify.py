@@ -105,3 +105,26 @@ def test_small_parts_of_a_character_in_pieces_keep_their_shape() -> None:
         centre = pieces[k][1]
         r = np.linalg.norm(res.coarse.vertices[coarse_parts == k] - centre, axis=1)
         assert r.min() > 0.08
+
+
+def test_specks_of_debris_do_not_blow_up_the_coarse_mesh() -> None:
+    from tests.geometry.test_smoothing import icosphere
+
+    body_v, body_f = icosphere(4)
+    speck_v, speck_f = icosphere(0)
+    rng = np.random.default_rng(2)
+    verts, faces, n = [body_v], [body_f], len(body_v)
+    for centre in rng.uniform(1.5, 3.0, size=(300, 3)):
+        verts.append(speck_v * 0.02 + centre)
+        faces.append(speck_f + n)
+        n += len(speck_v)
+    mesh = TriMesh(np.vstack(verts), np.vstack(faces))
+    skel = np.stack([np.linspace(-1, 1, 20), np.zeros(20), np.zeros(20)], axis=1)
+    res = simplify_with_skeleton(mesh, skel, np.zeros((0, 3)), target_faces=800,
+                                 check_limbs=False)
+    # Kept whole, 300 specks of 20 faces would add up to 4800 faces to what one reduction of
+    # the whole mesh gives; the extra is capped.
+    from geometry.simplify import PART_EXTRA, _qem_part
+
+    once = _qem_part(mesh, 800, None)
+    assert 0 < res.coarse.n_faces - once.n_faces <= PART_EXTRA * 800
