@@ -73,6 +73,16 @@ def test_a_target_too_small_for_the_limbs_is_an_error(trex) -> None:
         simplify_with_skeleton(mesh, pts, ends, target_faces=mesh.n_faces)
 
 
+def _in_pieces(pieces: list) -> TriMesh:
+    """One mesh of ``((vertices, faces), centre, scale)`` pieces."""
+    verts, faces, n = [], [], 0
+    for (v, f), centre, r in pieces:
+        verts.append(v * r + centre)
+        faces.append(f + n)
+        n += len(v)
+    return TriMesh(np.vstack(verts), np.vstack(faces))
+
+
 def test_small_parts_of_a_character_in_pieces_keep_their_shape() -> None:
     from geometry.displacement import matched_parts
     from tests.geometry.test_smoothing import icosphere
@@ -82,12 +92,7 @@ def test_small_parts_of_a_character_in_pieces_keep_their_shape() -> None:
     pieces = [(icosphere(4), np.zeros(3), 1.0)]
     pieces += [(icosphere(2), np.array([1.5 + 0.25 * k, 0.0, 0.0]), 0.1) for k in range(12)]
     pieces += [(icosphere(0), np.array([0.0, 1.5, 0.0]), 0.1)]
-    verts, faces, n = [], [], 0
-    for (v, f), centre, r in pieces:
-        verts.append(v * r + centre)
-        faces.append(f + n)
-        n += len(v)
-    mesh = TriMesh(np.vstack(verts), np.vstack(faces))
+    mesh = _in_pieces(pieces)
     skel = np.stack([np.linspace(-1, 4.5, 60), np.zeros(60), np.zeros(60)], axis=1)
     res = simplify_with_skeleton(mesh, skel, np.zeros((0, 3)), target_faces=600,
                                  check_limbs=False)
@@ -110,15 +115,9 @@ def test_small_parts_of_a_character_in_pieces_keep_their_shape() -> None:
 def test_specks_of_debris_do_not_blow_up_the_coarse_mesh() -> None:
     from tests.geometry.test_smoothing import icosphere
 
-    body_v, body_f = icosphere(4)
-    speck_v, speck_f = icosphere(0)
     rng = np.random.default_rng(2)
-    verts, faces, n = [body_v], [body_f], len(body_v)
-    for centre in rng.uniform(1.5, 3.0, size=(300, 3)):
-        verts.append(speck_v * 0.02 + centre)
-        faces.append(speck_f + n)
-        n += len(speck_v)
-    mesh = TriMesh(np.vstack(verts), np.vstack(faces))
+    mesh = _in_pieces([(icosphere(4), np.zeros(3), 1.0)] + [
+        (icosphere(0), centre, 0.02) for centre in rng.uniform(1.5, 3.0, size=(300, 3))])
     skel = np.stack([np.linspace(-1, 1, 20), np.zeros(20), np.zeros(20)], axis=1)
     res = simplify_with_skeleton(mesh, skel, np.zeros((0, 3)), target_faces=800,
                                  check_limbs=False)
