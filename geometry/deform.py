@@ -80,7 +80,7 @@ from geometry.displacement import (
     carried_normals,
     carried_normals_precompute,
     carried_rotations,
-    closest_point_on_triangles,
+    closest_points,
     displacement_bind,
     displacement_rebuild,
     interpolation_matrix,
@@ -259,26 +259,13 @@ def transfer_weights(
     p = np.asarray(points, dtype=np.float64)
     f = mesh.faces
     v = mesh.vertices
-    centroids = v[f].mean(axis=1)
     face = np.zeros(p.shape[0], dtype=np.int64)
     b = np.zeros((p.shape[0], 3))
     groups = part_groups(None if parts is None else parts[1],
                          None if parts is None else parts[0][f[:, 0]], p.shape[0], f.shape[0])
     for members, faces_of in groups:
-        kc = int(min(8, faces_of.size))
-        _, cand = cKDTree(centroids[faces_of]).query(p[members], k=kc)
-        cand = faces_of[np.asarray(cand).reshape(members.size, kc)]
-        tri = f[cand.ravel()]
-        pp = np.repeat(p[members], kc, axis=0)
-        q, bary = closest_point_on_triangles(pp, v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]])
-        d = ((pp - q) ** 2).sum(axis=1).reshape(-1, kc)
-        best = np.argmin(d, axis=1)
-        rows = np.arange(members.size)
-        face[members] = cand[rows, best]
-        b[members] = bary.reshape(-1, kc, 3)[rows, best]
-    # Round-off can leave a barycentric at -1e-17: weights must stay non-negative.
-    b = np.clip(b, 0.0, None)
-    b /= b.sum(axis=1, keepdims=True)
+        face[members], b[members], _ = closest_points(p[members], v, f[faces_of],
+                                                      face_ids=faces_of)
     rows = np.arange(p.shape[0])
     interp = sp.csr_array(
         (b.ravel(), (np.repeat(rows, 3), f[face].ravel())), shape=(p.shape[0], v.shape[0])

@@ -186,6 +186,58 @@ def closest_point_on_triangles(
     return point, bary
 
 
+def closest_points(
+    points: FloatArray,
+    vertices: FloatArray,
+    faces: IntArray,
+    *,
+    candidates: int = 8,
+    tree: cKDTree | None = None,
+    face_ids: IntArray | None = None,
+) -> tuple[IntArray, FloatArray, FloatArray]:
+    """Closest point of each point on a triangle mesh, among the faces nearest by centroid.
+
+    Parameters
+    ----------
+    points : (k, 3) float64
+    vertices : (n, 3) float64
+    faces : (m, 3) int64
+    candidates : int
+        Faces tried per point (the nearest by centroid); exact projection onto each.
+    tree : cKDTree, optional
+        Over the centroids of ``faces``, when the caller has one.
+    face_ids : (m,) int64, optional
+        Numbers of ``faces`` in a larger mesh (``faces`` being one part of it).
+
+    Returns
+    -------
+    face : (k,) int64
+        The face of each closest point (numbered by ``face_ids`` when given).
+    bary : (k, 3) float64
+        Its barycentrics on that face, non-negative and summing to one.
+    distance : (k,) float64
+    """
+    p = np.asarray(points, dtype=np.float64)
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    if tree is None:
+        tree = cKDTree(v[f].mean(axis=1))
+    k = int(min(candidates, f.shape[0]))
+    _, cand = tree.query(p, k=k)
+    cand = np.asarray(cand, dtype=np.int64).reshape(p.shape[0], k)
+    tri = f[cand.ravel()]
+    pp = np.repeat(p, k, axis=0)
+    q, bary = closest_point_on_triangles(pp, v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]])
+    dist = np.sqrt(_dot(pp - q, pp - q)).reshape(-1, k)
+    best = np.argmin(dist, axis=1)
+    rows = np.arange(p.shape[0])
+    # Round-off can leave a barycentric at -1e-17: weights made from them must stay >= 0.
+    b = np.clip(bary.reshape(-1, k, 3)[rows, best], 0.0, None)
+    b /= np.maximum(b.sum(axis=1, keepdims=True), 1e-300)
+    face = cand[rows, best]
+    return (face if face_ids is None else face_ids[face]), b, dist[rows, best]
+
+
 def _solve3(jac: FloatArray, rhs: FloatArray) -> FloatArray:
     """Solve many 3x3 systems by Cramer's rule (faster than batched LAPACK for tiny systems)."""
     c0, c1, c2 = jac[:, :, 0], jac[:, :, 1], jac[:, :, 2]
@@ -518,8 +570,9 @@ def displacement_bind(
             nearest[pending] = ids[np.asarray(near, dtype=np.int64)]
             vertex_trees[g_i] = (vtree, ids)
             unbound.append(pending)
-            closest_face[pending], closest_bary[pending] = _closest_faces(
-                x[pending], cv, part_faces, tree, min(candidates, faces_of.size), faces_of)
+            closest_face[pending], closest_bary[pending], _ = closest_points(
+                x[pending], cv, part_faces, candidates=candidates, tree=tree,
+                face_ids=faces_of)
         done += members.size
         if progress is not None:
             progress(0.3 + 0.5 * done / nf, "solving the displacement offsets")
@@ -563,24 +616,6 @@ def displacement_bind(
     if progress is not None:
         progress(1.0, "binding done")
     return dm
-
-
-def _closest_faces(
-    points: FloatArray, cv: FloatArray, faces: IntArray, tree: cKDTree, k: int,
-    face_ids: IntArray,
-) -> tuple[IntArray, FloatArray]:
-    """Closest of the ``k`` faces nearest by centroid (``tree`` over ``faces``), numbered by
-    ``face_ids``, and the barycentrics of the closest point on it (non-negative)."""
-    _, cand = tree.query(points, k=k)
-    cand = np.asarray(cand, dtype=np.int64).reshape(points.shape[0], k)
-    tri = faces[cand.ravel()]
-    pp = np.repeat(points, k, axis=0)
-    q, bary = closest_point_on_triangles(pp, cv[tri[:, 0]], cv[tri[:, 1]], cv[tri[:, 2]])
-    best = np.argmin(_dot(pp - q, pp - q).reshape(-1, k), axis=1)
-    rows = np.arange(points.shape[0])
-    b = np.clip(bary.reshape(-1, k, 3)[rows, best], 0.0, None)
-    b /= np.maximum(b.sum(axis=1, keepdims=True), 1e-300)
-    return face_ids[cand[rows, best]], b
 
 
 def _mls_setup(

@@ -56,7 +56,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from geometry.displacement import closest_point_on_triangles
+from geometry.displacement import closest_points
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
 from geometry.rig import Rig
@@ -158,17 +158,7 @@ def surface_distance(
     -------
     (k,) float64
     """
-    p = np.asarray(points, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    k = int(min(candidates, f.shape[0]))
-    cen = vertices[f].mean(axis=1)
-    _, cand = cKDTree(cen).query(p, k=k)
-    cand = np.asarray(cand).reshape(p.shape[0], k)
-    tri = f[cand.ravel()]
-    pp = np.repeat(p, k, axis=0)
-    q, _ = closest_point_on_triangles(pp, vertices[tri[:, 0]], vertices[tri[:, 1]],
-                                      vertices[tri[:, 2]])
-    return np.sqrt(((pp - q) ** 2).sum(axis=1)).reshape(-1, k).min(axis=1)
+    return closest_points(points, vertices, faces, candidates=candidates)[2]
 
 
 def limb_errors(
