@@ -20,9 +20,9 @@ import logging
 from typing import TYPE_CHECKING
 
 import numpy as np
-from PySide6.QtCore import QObject
 
 from app.commands.deform_commands import AddReferenceCurveCommand
+from app.controllers.dock_tool import DockTool
 from app.document.document import ReferenceCurve
 from geometry.camera import CameraState
 from geometry.errors import DualPoseError
@@ -30,7 +30,7 @@ from geometry.reference import lift_to_limbs, reference_from_curve, rig_limbs
 from geometry.rig import Pose, forward_kinematics, skinning_matrices
 from geometry.sketch import resample_polyline, smooth_polyline
 from geometry.types import FloatArray
-from widgets.region_select import REFERENCE_COLOR, CurveOverlay, ToolCapture
+from widgets.region_select import REFERENCE_COLOR, CurveOverlay
 
 if TYPE_CHECKING:
     from app.controllers.deform_controller import DeformController
@@ -41,7 +41,7 @@ logger = logging.getLogger(__name__)
 SPACING_PX = 3.0
 
 
-class ReferenceController(QObject):
+class ReferenceController(DockTool):
     """Reference Curve tool and the overlay of the stored curves.
 
     Parameters
@@ -49,53 +49,35 @@ class ReferenceController(QObject):
     deform : DeformController
     """
 
+    NAME = "reference"
+    SHAPE = "line"
+    CLICK_HINT = "Drag a curve beside a limb; nothing changed."
+    START_HINT = ("Reference Curve: draw a curve beside a limb where its outline should run; "
+                  "click the button again to pose")
+    STATUS_MS = 10000
+
     def __init__(self, deform: DeformController) -> None:
         super().__init__(deform)
-        self.deform = deform
-        self.window = deform.window
-        self.document = deform.document
-        self.viewport = deform.viewport
-        vp = self.viewport
-        self.capture = ToolCapture(vp.camera_state, vp.plotter, vp.strokes, shape="line")
         self.capture.color = REFERENCE_COLOR
-        self.overlay = CurveOverlay(vp.strokes)
-        self.active = False
-        self.last_message = ""
-        self.capture.stroke_finished.connect(self._on_stroke)
-        self.capture.stroke_clicked.connect(
-            lambda _x, _y: self.status("Drag a curve beside a limb; nothing changed.")
-        )
+        self.overlay = CurveOverlay(self.viewport.strokes)
         self.window.mode_changed.connect(self._on_mode_changed)
         d = self.document
         for signal in (d.smoothing_changed, d.pose_changed, d.rig_changed, d.mesh_changed):
             signal.connect(self.refresh_overlay)
-        vp.camera_changed.connect(self.refresh_overlay)
+        self.viewport.camera_changed.connect(self.refresh_overlay)
 
-    def status(self, message: str) -> None:
-        self.last_message = message
-        self.deform.status(message, 10000)
+    # -- the tool (switches to sketch mode; the Select Region tool goes off) ----------------------
+    def refusal(self) -> str | None:
+        rig = self.document.state.rig
+        if rig is None or rig.weights is None:
+            return "Reference curves shape a limb of a bound rig: bind the skin first."
+        return None
 
-    # -- the tool --------------------------------------------------------------------------------
-    def set_tool(self, on: bool) -> None:
-        """Turn the tool on (switching to sketch mode) or off."""
-        on = bool(on)
-        if on and (self.document.state.rig is None or self.document.state.rig.weights is None):
-            self.status("Reference curves shape a limb of a bound rig: bind the skin first.")
-            on = False
-        if on == self.active:
-            self.deform.panel.set_tool_checked("reference", on)
-            return
-        self.active = on
-        if on:
-            self.deform.region_controller.set_tool(False)
-            from app.main_window import Mode
+    def _switch_on(self) -> None:
+        self.deform.region_controller.set_tool(False)
+        from app.main_window import Mode
 
-            self.window.set_mode(Mode.SKETCH)
-        self.capture.set_active(on)
-        self.deform.panel.set_tool_checked("reference", on)
-        if on:
-            self.status("Reference Curve: draw a curve beside a limb where its outline should "
-                        "run; click the button again to pose")
+        self.window.set_mode(Mode.SKETCH)
 
     def _on_mode_changed(self, mode: str) -> None:
         if mode != "sketch" and self.active:

@@ -21,13 +21,14 @@ import logging
 from typing import TYPE_CHECKING
 
 import numpy as np
-from PySide6.QtCore import QObject, Qt
+from PySide6.QtCore import Qt
 
 from app.commands.deform_commands import SelectRegionCommand
+from app.controllers.dock_tool import DockTool
 from geometry.camera import CameraState
 from geometry.errors import DualPoseError
 from geometry.region import region_weights, screen_select
-from widgets.region_select import RegionColors, ToolCapture
+from widgets.region_select import RegionColors
 
 if TYPE_CHECKING:
     from app.controllers.deform_controller import DeformController
@@ -35,7 +36,7 @@ if TYPE_CHECKING:
 logger = logging.getLogger(__name__)
 
 
-class RegionController(QObject):
+class RegionController(DockTool):
     """Select Region tool and the region's vertex colours.
 
     Parameters
@@ -44,49 +45,29 @@ class RegionController(QObject):
         Gives the window, document, viewport and panel, and pushes the commands.
     """
 
+    NAME = "region"
+    SHAPE = "lasso"
+    CLICK_HINT = "Drag a lasso around part of the mesh; nothing changed."
+    START_HINT = ("Select Region: drag a lasso over the mesh (Shift adds, Ctrl removes); "
+                  "click the button again to navigate")
+
     def __init__(self, deform: DeformController) -> None:
         super().__init__(deform)
-        self.deform = deform
-        self.window = deform.window
-        self.document = deform.document
-        self.viewport = deform.viewport
-        vp = self.viewport
-        self.capture = ToolCapture(vp.camera_state, vp.plotter, vp.strokes, shape="lasso")
-        self.colors = RegionColors(vp)
-        self.active = False
-        self.last_message = ""
-        self.capture.stroke_finished.connect(self._on_stroke)
-        self.capture.stroke_clicked.connect(
-            lambda _x, _y: self.status("Drag a lasso around part of the mesh; nothing changed.")
-        )
+        self.colors = RegionColors(self.viewport)
         deform.panel.select_shape.currentIndexChanged.connect(self._on_shape)
         self.document.smoothing_changed.connect(self.refresh_colors)
         self.document.mesh_changed.connect(self._on_mesh_changed)
         self.document.rig_changed.connect(self.refresh_colors)
 
-    def status(self, message: str) -> None:
-        self.last_message = message
-        self.deform.status(message, 8000)
+    # -- the tool (the Reference Curve tool goes off) --------------------------------------------
+    def refusal(self) -> str | None:
+        return "Open a mesh first." if self.document.state.mesh is None else None
 
-    # -- the tool --------------------------------------------------------------------------------
-    def set_tool(self, on: bool) -> None:
-        """Turn the Select Region tool on or off (the Reference Curve tool goes off)."""
-        on = bool(on)
-        if on and self.document.state.mesh is None:
-            self.status("Open a mesh first.")
-            on = False
-        if on == self.active:
-            self.deform.panel.set_tool_checked("region", on)
-            return
-        self.active = on
-        if on:
-            self.deform.reference_controller.set_tool(False)
-        self.capture.set_active(on)
-        self.deform.panel.set_tool_checked("region", on)
+    def _switch_on(self) -> None:
+        self.deform.reference_controller.set_tool(False)
+
+    def _toggled(self) -> None:
         self.refresh_colors()
-        if on:
-            self.status("Select Region: drag a lasso over the mesh (Shift adds, Ctrl removes); "
-                        "click the button again to navigate")
 
     def _on_shape(self, _index: int) -> None:
         self.capture.shape = str(self.deform.panel.select_shape.currentData())
