@@ -30,7 +30,7 @@ from PySide6.QtWidgets import QWidget
 
 from geometry.camera import CameraState
 from geometry.types import FloatArray
-from widgets.sketch_overlay import GeometryFollower, screen_polygon
+from widgets.sketch_overlay import GeometryFollower, passive_overlay, screen_polygon
 from widgets.stroke_capture import STROKE_WIDTH, StrokeCapture
 
 if TYPE_CHECKING:
@@ -181,12 +181,8 @@ class CurveOverlay(QWidget):
 
     def __init__(self, under: QWidget) -> None:
         super().__init__(under.parentWidget())
-        self.setAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents)
-        self.setAttribute(Qt.WidgetAttribute.WA_NoSystemBackground)
-        self.setAttribute(Qt.WidgetAttribute.WA_TranslucentBackground)
-        self.setFocusPolicy(Qt.FocusPolicy.NoFocus)
         self.lines: list[np.ndarray] = []
-        self._follower = GeometryFollower(self, under)
+        self._follower = passive_overlay(self, under)
         self.show()
 
     def set_lines(self, lines: list[np.ndarray]) -> None:

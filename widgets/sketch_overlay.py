@@ -59,6 +59,18 @@ class GeometryFollower(QObject):
         return False
 
 
+def passive_overlay(widget: QWidget, under: QWidget) -> GeometryFollower:
+    """Make ``widget`` a see-through overlay that takes no mouse or focus and covers ``under``.
+
+    Returns the follower that keeps it over ``under`` (keep a reference).
+    """
+    widget.setAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents)
+    widget.setAttribute(Qt.WidgetAttribute.WA_NoSystemBackground)
+    widget.setAttribute(Qt.WidgetAttribute.WA_TranslucentBackground)
+    widget.setFocusPolicy(Qt.FocusPolicy.NoFocus)
+    return GeometryFollower(widget, under)
+
+
 def screen_polygon(points: np.ndarray) -> QPolygonF:
     """``(k, 2)`` pixel points as a Qt polygon (for ``drawPolyline`` / ``drawPolygon``)."""
     return QPolygonF([QPointF(float(x), float(y)) for x, y in points])
@@ -77,14 +89,10 @@ class SketchGuides(QWidget):
 
     def __init__(self, under: QWidget) -> None:
         super().__init__(under.parentWidget())
-        self.setAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents)
-        self.setAttribute(Qt.WidgetAttribute.WA_NoSystemBackground)
-        self.setAttribute(Qt.WidgetAttribute.WA_TranslucentBackground)
-        self.setFocusPolicy(Qt.FocusPolicy.NoFocus)
         self._lines: dict[str, np.ndarray | None] = dict.fromkeys(GUIDES)
         self._snap: np.ndarray | None = None
         self._end: np.ndarray | None = None
-        self._follower = GeometryFollower(self, under)
+        self._follower = passive_overlay(self, under)
         self.stackUnder(under)
         self.show()
 

@@ -143,6 +143,16 @@ def test_refit_gives_valid_weights_a_lower_residual_and_undoes(trex, qtbot):
     qtbot.waitUntil(lambda: dc.ready and not dc.busy, timeout=20000)
 
 
+def cancel_preparation(dc, qtbot) -> None:
+    """Cancel the running preparation worker and check it ended cancelled."""
+    prep = dc.worker
+    assert prep is not None and prep.running
+    prep.cancel()
+    qtbot.waitUntil(lambda: prep.outcome is not None, timeout=20000)
+    settle(qtbot)
+    assert prep.outcome == "cancelled"
+
+
 def test_cancel_leaves_the_document_unchanged(trex, qtbot):
     w, dc = trex, trex.deform_controller
     keyed(w, qtbot)
@@ -160,12 +170,7 @@ def test_cancel_leaves_the_document_unchanged(trex, qtbot):
     # a cancelled coarse-size trial: the settings and the prepared pipeline stay
     before = w.document.state.smoothing
     dc.panel.coarse.setValue(10.0)
-    prep = dc.worker
-    assert prep is not None and prep.running
-    prep.cancel()
-    qtbot.waitUntil(lambda: prep.outcome is not None, timeout=20000)
-    settle(qtbot)
-    assert prep.outcome == "cancelled"
+    cancel_preparation(dc, qtbot)
     assert w.document.state.smoothing is before
     assert dc.ready and not dc.busy
     assert dc.panel.coarse.value() == pytest.approx(100 * before.coarse_fraction)
@@ -173,12 +178,7 @@ def test_cancel_leaves_the_document_unchanged(trex, qtbot):
     choose(w, qtbot, "LBS")
     dc.panel.coarse.setValue(10.0)  # no pipeline to try it on: applied as it is
     dc.panel.method.setCurrentIndex(dc.panel.method.findData("DUAL_RESOLUTION"))
-    prep = dc.worker
-    assert prep is not None and prep.running
-    prep.cancel()
-    qtbot.waitUntil(lambda: prep.outcome is not None, timeout=20000)
-    settle(qtbot)
-    assert prep.outcome == "cancelled"
+    cancel_preparation(dc, qtbot)
     assert not dc.ready and not dc.busy
     s = w.document.state
     assert s.smoothing.coarse_fraction == pytest.approx(0.10)
