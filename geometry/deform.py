@@ -694,12 +694,13 @@ def deform_precompute(
                 raise GeometryError("the displacement map belongs to other meshes: bind again")
             dm = dmap
             bound_to = coarse.vertices
+        blend = interpolation_matrix(dm)
         if coarse_weights is None and s.rebuild == "correction" and s.skinning == "dqs":
             # The fine skin is the coarse weights interpolated: fitted through that
             # interpolation they follow the fine weights more closely than the weights
             # transferred at the coarse vertices (see the module notes; with LBS the fit
             # measured no better, 29.5 % against 29.4 %).
-            cw = fit_coarse_weights(interpolation_matrix(dm), rig.weights, cw)
+            cw = fit_coarse_weights(blend, rig.weights, cw)
         skin_coarse = factory(coarse.vertices, cw, s.skinning)
         if s.keep_radius > 0:
             strength = s.keep_radius * (RADIUS_WITH_VOLUME if s.keep_volume > 0 else 1.0)
@@ -726,7 +727,7 @@ def deform_precompute(
             # float32 at the fine level: half the memory traffic of the per-frame product and
             # arithmetic; the result is added to the float64 rest positions as a displacement
             # that is exactly zero at rest, so the rest pose still round-trips exactly.
-            full = _float32_csr(interpolation_matrix(dm), FINE_DTYPE)
+            full = _float32_csr(blend, FINE_DTYPE)
             interp = tuple(
                 (a, min(a + FINE_BLOCK, fine.n_vertices), sp.csr_array(full[a:a + FINE_BLOCK]))
                 for a in range(0, fine.n_vertices, FINE_BLOCK)
@@ -790,15 +791,8 @@ def deform_solve(
     elif data.interp is not None:
         return _correction_solve(data, mats, with_normals=with_normals)
     else:
-        assert data.taubin is not None and data.skin_coarse is not None and data.dmap is not None
-        coarse_v = taubin_solve(data.taubin, data.skin_coarse(mats), iterations=s.iterations,
-                                lam=s.lam, mu=s.mu)
-        if data.radius is not None:
-            coarse_v = radius_apply(data.radius, coarse_v, mats, data.rig)
-        if data.volume is not None:
-            coarse_v = volume_apply(data.volume, coarse_v, mats, data.rig)
-        for ref in data.references:
-            coarse_v = reference_solve(ref, coarse_v, mats, data.rig)
+        assert data.dmap is not None
+        _, coarse_v = _smoothed_coarse(data, mats)
         coarse_n = data.dmap.normals(coarse_v)
         fine_v = displacement_rebuild(data.dmap, coarse_v, coarse_normals=coarse_n)
         if data.fine_region is not None:
