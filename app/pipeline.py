@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from app.document.document import DocumentState, ReferenceCurve, SmoothingSettings
+from geometry import simplify
 from geometry.deform import REBUILDS, DeformData, DeformSettings, Method, deform_precompute
 from geometry.errors import DualPoseError, GeometryError
 from geometry.mesh import TriMesh
@@ -32,7 +33,7 @@ from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
 from geometry.smoothing import NO_VERTEX, check_parameters
 
 #: small meshes keep at least this many coarse faces (every limb must survive the simplification)
-MIN_COARSE_FACES = 2000
+MIN_COARSE_FACES = simplify.MIN_COARSE_FACES
 
 #: the document's method names and the geometry's
 METHODS: dict[str, Method] = {
@@ -99,7 +100,7 @@ def deform_settings(settings: SmoothingSettings) -> DeformSettings:
 def coarse_target(n_faces: int, fraction: float) -> int:
     """Coarse face count for a fraction of ``n_faces``: at least :data:`MIN_COARSE_FACES`,
     at most half the faces."""
-    return int(min(max(round(fraction * n_faces), MIN_COARSE_FACES), n_faces // 2))
+    return simplify.default_target(n_faces, fraction=fraction, floor=MIN_COARSE_FACES)
 
 
 @dataclasses.dataclass(frozen=True)

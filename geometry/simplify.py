@@ -91,14 +91,22 @@ class SimplifyResult:
     limb_errors: FloatArray
 
 
-def default_target(n_faces: int) -> int:
-    """The default coarse size: 3% of the faces (the paper's 2-5%), at least 2000 faces.
+#: The default coarse size, as a fraction of the faces (the paper's 2-5 %).
+DEFAULT_FRACTION = 0.03
+
+#: Fewest coarse faces of the default size (see :func:`default_target`).
+MIN_COARSE_FACES = 2000
+
+
+def default_target(n_faces: int, *, fraction: float = DEFAULT_FRACTION,
+                   floor: int = MIN_COARSE_FACES) -> int:
+    """A coarse size: ``fraction`` of the faces, at least ``floor`` faces, at most half of them.
 
     The floor matters for low-poly characters: at 500 faces a 7k-face mannequin's hands and feet
     are a few triangles each, the coarse Taubin then shrinks them and the fine detail rides on
-    long offsets (measured in ``tests/bench/bench_dualres.py``).  Never more than half the faces.
+    long offsets (measured in ``tests/bench/bench_dualres.py``).
     """
-    return int(min(max(2000, round(0.03 * n_faces)), n_faces // 2))
+    return int(min(max(round(fraction * n_faces), floor), n_faces // 2))
 
 
 def skeleton_quality(
