@@ -91,8 +91,11 @@ class SimplifyResult:
     limb_errors: FloatArray
 
 
-#: The default coarse size, as a fraction of the faces (the paper's 2-5 %).
-DEFAULT_FRACTION = 0.03
+#: The default coarse size, as a fraction of the faces: the top of the paper's 2-5 %.  Thin
+#: parts of a large scan need it: lucy_100k's thinnest limb (its joint patch holds 95 of 50k
+#: fine vertices) bent 120° lost 69 % of its volume under dual resolution at 3 % (2998 faces)
+#: and 5.5 % at 5 % (4998; LBS: 32 %).  A mesh under 40k faces gets the 2000-face floor anyway.
+DEFAULT_FRACTION = 0.05
 
 #: Fewest coarse faces of the default size (see :func:`default_target`).
 MIN_COARSE_FACES = 2000

@@ -17,6 +17,7 @@ from psygnal import Signal
 
 from geometry.mesh import TriMesh
 from geometry.rig import Pose, Rig
+from geometry.simplify import DEFAULT_FRACTION
 from geometry.skeleton import Skeleton
 
 logger = logging.getLogger(__name__)
@@ -78,7 +79,7 @@ class SmoothingSettings:
     iterations: int = 10
     lam: float = 0.5
     mu: float = -0.526
-    coarse_fraction: float = 0.04
+    coarse_fraction: float = DEFAULT_FRACTION
     region: str = "EVERYWHERE"  # EVERYWHERE | JOINTS | SELECTION
     falloff: int = 3  # edge rings of the region's smooth border
     selection: tuple[int, ...] = ()  # sorted vertex indices of the user's selection
