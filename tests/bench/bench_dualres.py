@@ -9,6 +9,9 @@ time per frame.  Characters with ground-truth rigs (m2m_*), and human_man_smpl a
 armadillo_29k through the skeleton extractor and the skin binder (geometry.binding.bind_skin),
 posed on the limbs the extractor found.
 
+For m2m_human_male, modelled in pieces, three finger bends (90°) are reported apart, with the
+volume change and the folded faces of each method.
+
 Speed: a 110k-vertex fine mesh (m2m_human_male, midpoint-subdivided twice, weights averaged at
 the new vertices, vertices renumbered in surface order) with a ~5k-vertex coarse mesh and 10
 Taubin iterations: median per-frame time of each method, the ratio to full-resolution Taubin, a
@@ -91,6 +94,17 @@ POSES: dict[str, list[tuple[str, str, float, bool]]] = {
         ("tail 60", "tail_4", 60, False),
         ("fin twist 90", "front_fin_1_l", 90, True),
         ("neck 40", "head", 40, False),
+    ],
+}
+
+
+#: Extra poses, reported apart from issue 6's table and floors: the fingers of a character
+#: modelled in pieces (each finger segment its own part; see geometry.simplify's notes).
+FINGER_POSES: dict[str, list[tuple[str, str, float, bool]]] = {
+    "m2m_human_male": [
+        ("index 90", "index_02_l", 90, False),
+        ("middle 90", "middle_02_l", 90, False),
+        ("thumb 90", "thumb_02_l", 90, False),
     ],
 }
 
@@ -279,6 +293,30 @@ def quality(name: str, mesh: TriMesh, rig: Rig, poses, *, iterations: int) -> li
         f"{ref.max_before / mesh.bbox_diagonal:.2e} -> {ref.max_after / mesh.bbox_diagonal:.2e}"
     )
     return rows
+
+
+def fingers(name: str, mesh: TriMesh, rig: Rig, poses, *, iterations: int) -> None:
+    """|dV| and folded faces of :data:`FINGER_POSES` for LBS, DQS, full Taubin and dual."""
+    pts, ends = rig_skeleton_points(rig)
+    coarse = simplify_with_skeleton(mesh, pts, ends).coarse
+    methods = ("lbs", "dqs", "taubin_full", "dual")
+    datas = {label: deform_precompute(
+        mesh, rig, coarse=coarse,
+        settings=DeformSettings(method=m, iterations=iterations, keep_radius=keep, **extra))
+        for label, m, keep, extra in CONFIGS if label in methods}
+    print(f"\n== {name}: fingers (dV % / folded faces of the joint region)")
+    print("   " + f"{'pose':12s}" + "".join(f"{m:>18s}" for m in methods))
+    for label, joint_name, angle, twist in poses:
+        j = rig.index(joint_name)
+        pose = scripted_pose(rig, j, angle, twist=twist)
+        fk = forward_kinematics(rig, pose)
+        region = joint_region(rig, mesh.vertices, j, faces=mesh.faces)
+        cells = []
+        for m in methods:
+            art = joint_artifact(mesh.vertices, deform_solve(datas[m], pose).vertices,
+                                 mesh.faces, region, rig.positions[j], fk[j, :3, 3])
+            cells.append(f"{100 * art.volume_change:+8.1f} / {art.folded_faces:4d}")
+        print(f"   {label:12s}" + "".join(f"{c:>18s}" for c in cells))
 
 
 def summary(rows: list[dict]) -> None:
@@ -494,6 +532,8 @@ def main(argv: list[str] | None = None) -> int:
         if name in POSES:
             mesh, rig = load_gt(name)
             rows += quality(name, mesh, rig, POSES[name], iterations=args.iterations)
+            if name in FINGER_POSES:
+                fingers(name, mesh, rig, FINGER_POSES[name], iterations=args.iterations)
         else:
             loaded = load_extracted(name)
             if loaded is not None:
