@@ -21,11 +21,12 @@ DEB_PACKAGES=(xvfb xauth libxcb-cursor0 libxkbcommon-x11-0 libxcb-icccm4 libxcb-
   libegl1 libgl1 libglx-mesa0 libgl1-mesa-dri libfontconfig1 libdbus-1-3 libxrender1 libxi6
   libsm6 libice6 libxext6 libxt6)
 
-system_packages() {
-  [ "$(uname -s)" = "Linux" ] || return 0
-  command -v dpkg-query >/dev/null 2>&1 || { say "not a Debian-like system: install Xvfb and Qt's xcb libraries with your package manager"; return 0; }
+# Install the Debian packages named that are missing (as root, with apt-get), or print the
+# command that does; fails when some stay missing or this is no Debian-like system.
+apt_packages() {
+  [ "$(uname -s)" = "Linux" ] && command -v dpkg-query >/dev/null 2>&1 || return 1
   local missing=()
-  for p in "${DEB_PACKAGES[@]}"; do
+  for p in "$@"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
   done
   [ ${#missing[@]} -eq 0 ] && return 0
@@ -37,8 +38,14 @@ system_packages() {
   else
     say "missing system packages: ${missing[*]}"
     say "install them with:  sudo apt-get install ${missing[*]}"
-    say "(continuing; the GUI and its tests need them)"
+    return 1
   fi
+}
+
+system_packages() {
+  [ "$(uname -s)" = "Linux" ] || return 0
+  command -v dpkg-query >/dev/null 2>&1 || { say "not a Debian-like system: install Xvfb and Qt's xcb libraries with your package manager"; return 0; }
+  apt_packages "${DEB_PACKAGES[@]}" || say "(continuing; the GUI and its tests need them)"
 }
 
 pick_python() {
@@ -72,12 +79,16 @@ python_packages() {
 setup() { system_packages; python_packages; }
 
 # The Khronos glTF validator (npm gltf-validator) judges exported files in the tests; it goes into
-# .tools/ (gitignored).  Without npm the export test skips and says why.
+# .tools/ (gitignored), with Debian's nodejs and npm when they are missing and we are root;
+# without npm the export test skips and says why.
 GLTF_VALIDATOR_VERSION=2.0.0-dev.3.10  # the version the export tests were written against
 gltf_validator() {
   local dir="$here/.tools/gltf-validator"
   grep -qs "\"version\": \"$GLTF_VALIDATOR_VERSION\"" "$dir/node_modules/gltf-validator/package.json" &&
     return 0
+  if ! command -v npm >/dev/null 2>&1 || ! command -v node >/dev/null 2>&1; then
+    apt_packages nodejs npm || true
+  fi
   if ! command -v npm >/dev/null 2>&1 || ! command -v node >/dev/null 2>&1; then
     say "npm/node missing: the glTF export test will skip the Khronos validator (install nodejs npm)"
     return 0
