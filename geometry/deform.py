@@ -271,6 +271,18 @@ def transfer_weights(
         (b.ravel(), (np.repeat(rows, 3), f[face].ravel())), shape=(p.shape[0], v.shape[0])
     )
     out = sp.csr_array(interp @ w)
+    empty = np.flatnonzero(np.asarray(out.sum(axis=1)).ravel() <= 0)
+    weighted = np.flatnonzero(np.diff(w.indptr) > 0)
+    if empty.size and weighted.size:
+        # A point whose closest face carries no weight (vertices a hole filling added, say,
+        # that the rig file does not know) takes the nearest weighted vertex's: an empty row
+        # would have no skin at all (a zero dual quaternion).
+        _, near = cKDTree(v[weighted]).query(p[empty])
+        fill = sp.csr_array(
+            (np.ones(empty.size), (empty, weighted[np.asarray(near, dtype=np.int64)])),
+            shape=(p.shape[0], v.shape[0]),
+        )
+        out = sp.csr_array(out + fill @ w)
     return prune_weights(out, max_influences=max_influences)
 
 

@@ -151,6 +151,26 @@ def test_transferred_weights_are_a_valid_skin(trex) -> None:
 
 
 @pytest.mark.shared_data
+def test_vertices_a_rig_does_not_weight_still_get_a_dual_resolution_skin(trex) -> None:
+    # A rig file read onto a repaired mesh leaves the vertices the repair added without
+    # weights; a coarse vertex on them took an empty row, a zero dual quaternion and NaN.
+    mesh, rig, coarse, _ = trex
+    near = np.argsort(np.linalg.norm(mesh.vertices - coarse.vertices[0], axis=1))[:12]
+    w = sp.lil_array(rig.weights)
+    w[near] = 0.0
+    bare = rig.with_weights(sp.csr_array(w))
+    data = deform_precompute(mesh, bare, coarse=coarse)
+    sums = np.asarray(data.coarse_weights.sum(axis=1)).ravel()
+    np.testing.assert_allclose(sums, 1.0, atol=1e-12)
+    pose = scripted_pose(rig, rig.index("Hand_L"), 60.0)
+    out = deform_solve(data, pose)
+    assert np.isfinite(out.vertices).all() and np.isfinite(out.normals).all()
+    # the unweighted vertices follow their neighbourhood, not the origin
+    moved = np.linalg.norm(out.vertices[near] - mesh.vertices[near], axis=1)
+    assert moved.max() < 0.1 * mesh.bbox_diagonal
+
+
+@pytest.mark.shared_data
 def test_fitted_coarse_weights_interpolate_closer_to_the_fine_weights(trex) -> None:
     from geometry.displacement import displacement_bind, interpolation_matrix
     from geometry.smoothing import taubin_precompute, taubin_solve
