@@ -22,13 +22,13 @@ joint.
 How the fine mesh follows the smoothed coarse mesh (``DeformSettings.rebuild``), measured with
 ``tests/bench/bench_dualres.py`` over 6 characters x 4 poses (elbow 90°, knee 120°, twist 90°,
 neck; the joint patch's mean |volume change|, its mean sharpest new crease, the detail error
-of the one-rings one bone moves rigidly; see :mod:`geometry.deform_metrics`).  LBS: 27.2 %,
-112°, detail 0.013; full-resolution Taubin with the radius constraint: 18.7 %, 110°, 0.386:
+of the one-rings one bone moves rigidly; see :mod:`geometry.deform_metrics`).  LBS: 25.8 %,
+113°, detail 0.013; full-resolution Taubin with the radius constraint: 18.5 %, 110°, 0.386:
 
 - ``"displacement"``, the paper's rebuild: each fine vertex at its barycentric point of the
-  smoothed coarse face plus its offset along the interpolated normal.  With LBS 26.2 %, with
-  DQS 20.8 %, detail 0.045.  It loses *more* volume than LBS at bent joints (the armadillo's
-  knee at 120°: LBS -56 %, this -95 %): a coarse triangle spanning the joint carries its fine
+  smoothed coarse face plus its offset along the interpolated normal.  With LBS 23.7 %, with
+  DQS 18.1 %, detail 0.045.  It loses *more* volume than LBS at bent joints (the armadillo's
+  knee at 120°: LBS -25 %, this -97 %): a coarse triangle spanning the joint carries its fine
   vertices along its chord, which shortens as the joint bends, and the offsets along the
   converging normals of the folded coarse surface cross each other.  Neither the coarse
   weights nor the number of Taubin iterations explains it; a finer coarse mesh reduces it.
@@ -39,11 +39,14 @@ of the one-rings one bone moves rigidly; see :mod:`geometry.deform_metrics`).  L
   with dual quaternions (``skinning="dqs"``), so the fine mesh creases where the coarse one
   does, not where the fine weights change; blending dual quaternions moves the skin on arcs
   rather than chords.  The coarse weights are fitted so that their interpolation follows the
-  fine weights (:func:`fit_coarse_weights`).  After the smoothing the coarse mesh is pulled
+  fine weights (:func:`fit_coarse_weights`), then averaged over the coarse mesh so that a
+  seam of the fine weights does not kink the fine surface along a coarse edge
+  (:func:`smooth_weights`).  After the smoothing the coarse mesh is pulled
   towards its rest radius about the bones (:func:`radius_apply`, in part: see
   :data:`SKIN_RADIUS_SHARE`, :data:`SMOOTH_RADIUS_SHARE`, :data:`RADIUS_WITH_VOLUME`) and
   each joint's patch gets back its rest volume (``keep_volume``, :mod:`geometry.volume`):
-  8.8 %, 81°, detail 0.049; without the volume step 13.0 %; with LBS instead of DQS 22.3 %.
+  6.8 %, 48°, detail 0.038 (without the averaging 8.0 %, 80°, 0.049); without the volume step
+  10.7 %; with LBS instead of DQS 20.1 %.
 
   Because the blend is linear in the weights it is made per coarse vertex and carried to the
   fine mesh by the same product as the correction and the normal frames, in float32 and in
@@ -337,6 +340,57 @@ def fit_coarse_weights(
     sums = c.sum(axis=1, keepdims=True)
     c = np.divide(c, sums, out=c0, where=sums > 0)
     return prune_weights(sp.csr_array(c), max_influences=max_influences)
+
+
+#: Uniform averaging steps over the coarse mesh applied to the fitted coarse weights
+#: (:func:`smooth_weights`), and the influences each coarse vertex keeps afterwards.
+COARSE_WEIGHT_STEPS = 2
+COARSE_INFLUENCES = 8
+
+
+def smooth_weights(
+    faces: IntArray, weights: sp.csr_array, *, steps: int = COARSE_WEIGHT_STEPS,
+    max_influences: int = COARSE_INFLUENCES,
+) -> sp.csr_array:
+    """Skin weights averaged ``steps`` times over each vertex and its edge neighbours.
+
+    The fine mesh is skinned with the coarse weights interpolated over the coarse triangles,
+    which is continuous but kinked along every coarse edge; where the fine weights switch
+    bones within a fine edge (an automatic binding often does, away from the joints too) the
+    coarse weights fall from one bone to the next across one coarse edge, and the kinks bend
+    the fine surface there in a pose: its detail bends with it (the armadillo's neck lost
+    0.37 of its differential coordinates against full Taubin's 0.47).  Two averaging steps
+    spread each switch over a few coarse edges: 0.23 there, and the creases of the
+    benchmark's joints went from 81° to 53° on average.
+
+    Parameters
+    ----------
+    faces : (m, 3) int64
+        The mesh that carries the weights.
+    weights : (n, J) sparse
+    steps : int
+    max_influences : int
+        The averaging spreads influences; the largest this many are kept, renormalized.
+
+    Returns
+    -------
+    (n, J) scipy.sparse.csr_array
+        Non-negative, rows summing to one.
+    """
+    w = sp.csr_array(weights, dtype=np.float64)
+    if steps <= 0:
+        return w
+    from geometry.smoothing import mesh_edges
+
+    n = w.shape[0]
+    e = mesh_edges(faces, n)
+    adj = sp.csr_array(
+        (np.ones(2 * len(e)), (e.ravel(), e[:, ::-1].ravel())), shape=(n, n)
+    ) + sp.eye_array(n, format="csr")
+    average = sp.csr_array(sp.diags_array(1.0 / np.asarray(adj.sum(axis=1)).ravel()) @ adj)
+    for _ in range(steps):
+        w = sp.csr_array(average @ w)
+    return prune_weights(w, max_influences=max_influences)
 
 
 def prune_weights(weights: sp.csr_array, *, max_influences: int = 4) -> sp.csr_array:
@@ -711,8 +765,9 @@ def deform_precompute(
             # The fine skin is the coarse weights interpolated: fitted through that
             # interpolation they follow the fine weights more closely than the weights
             # transferred at the coarse vertices (see the module notes; with LBS the fit
-            # measured no better, 29.5 % against 29.4 %).
-            cw = fit_coarse_weights(blend, rig.weights, cw)
+            # measured no better, 29.5 % against 29.4 %), then averaged over the coarse mesh
+            # so that the interpolation bends no fine detail (smooth_weights).
+            cw = smooth_weights(coarse.faces, fit_coarse_weights(blend, rig.weights, cw))
         skin_coarse = factory(coarse.vertices, cw, s.skinning)
         if s.keep_radius > 0:
             strength = s.keep_radius * (RADIUS_WITH_VOLUME if s.keep_volume > 0 else 1.0)

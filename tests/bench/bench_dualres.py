@@ -85,7 +85,10 @@ POSES: dict[str, list[tuple[str, str, float, bool]]] = {
     ],
     "m2m_fox": [
         ("elbow 90", "Front_Leg_Lower_L", 90, False),
-        ("knee 120", "Back_Leg_Lower_L", 120, False),
+        # The fox's hind knee is flexed 60° at rest: 60° more is a knee bent 120°.  Bent 120°
+        # more, the shin lies inside the thigh and every method loses 56-90 % of the joint's
+        # volume, which measures the pose, not the skin.
+        ("knee 60", "Back_Leg_Lower_L", 60, False),
         ("twist 90", "Front_Leg_Ankle_L", 90, True),
         ("neck 60", "Head", 60, False),
     ],

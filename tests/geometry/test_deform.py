@@ -18,6 +18,7 @@ from geometry.deform import (
     fit_coarse_weights,
     prune_weights,
     radius_apply,
+    smooth_weights,
     transfer_weights,
 )
 from geometry.deform_metrics import (
@@ -192,6 +193,33 @@ def test_fitted_coarse_weights_interpolate_closer_to_the_fine_weights(trex) -> N
     assert rms(w) < 0.98 * rms(w0)
 
 
+def test_averaged_weights_spread_a_hard_seam_over_a_few_edges() -> None:
+    # A strip of 12 x 2 vertices, weights switching from bone 0 to bone 1 between columns 5
+    # and 6; a few stray influences of bones 2..9 on column 0 test the influence cap.
+    cols = 12
+    faces = np.array([f for c in range(cols - 1)
+                      for f in ((c, c + cols, c + 1), (c + 1, c + cols, c + 1 + cols))])
+    col = np.tile(np.arange(cols), 2)
+    w = np.zeros((2 * cols, 10))
+    w[col <= 5, 0] = 1.0
+    w[col > 5, 1] = 1.0
+    w[col == 0, 0] = 0.2
+    w[col == 0, 2:] = 0.1
+    out = smooth_weights(faces, sp.csr_array(w), steps=2, max_influences=4)
+    dense = out.toarray()
+    assert dense.min() >= 0
+    np.testing.assert_allclose(dense.sum(axis=1), 1.0, atol=1e-12)
+    assert np.diff(out.indptr).max() <= 4
+    # bone 1's share per column: 0 far left, 1 far right, and the switch now takes four
+    # edges (two each side) with nothing but rounding outside them
+    share = np.array([dense[col == c, 1].mean() for c in range(cols)])
+    assert share[:4].max() < 1e-12 and share[8:].min() > 1 - 1e-12
+    assert np.all(np.diff(share[3:9]) > 0.05)
+    assert 0.1 < share[5] < 0.5 < share[6] < 0.9
+    # no step: the weights as they were
+    assert abs(smooth_weights(faces, sp.csr_array(w), steps=0) - sp.csr_array(w)).max() == 0
+
+
 def test_the_radius_restores_what_the_smoothing_took_and_part_of_the_skins_loss() -> None:
     from types import SimpleNamespace
 
@@ -262,8 +290,9 @@ def test_a_smoothing_region_limits_what_moves(trex) -> None:
         deform_precompute(mesh, rig, coarse=coarse, region=np.zeros(mesh.n_vertices))
 
 
-def _extracted_character(shared_data, name: str, target_faces: int):
-    """A mesh with an extracted skeleton, bound skin, a small coarse mesh and its limb poses."""
+def _extracted_character(shared_data, name: str):
+    """A mesh with an extracted skeleton, bound skin, the default coarse mesh and its limb
+    poses."""
     from geometry.binding import bind_skin
     from geometry.deform_metrics import limb_poses
     from geometry.skeleton.extract import extract_skeleton
@@ -278,7 +307,7 @@ def _extracted_character(shared_data, name: str, target_faces: int):
     poses = limb_poses(rig, [n for n, k in kinds.items() if k == NodeKind.END],
                        [n for n, k in kinds.items() if k == NodeKind.JOINT])
     pts, ends = rig_skeleton_points(rig)
-    coarse = simplify_with_skeleton(mesh, pts, ends, target_faces=target_faces).coarse
+    coarse = simplify_with_skeleton(mesh, pts, ends).coarse
     datas = {m: deform_precompute(mesh, rig, settings=DeformSettings(method=m), coarse=coarse)
              for m in (Method.LBS, Method.TAUBIN_FULL, Method.DUAL_RESOLUTION)}
     return mesh, rig, {p[0]: p for p in poses}, datas
@@ -286,12 +315,12 @@ def _extracted_character(shared_data, name: str, target_faces: int):
 
 @pytest.fixture(scope="module")
 def smpl(shared_data):
-    return _extracted_character(shared_data, "human_man_smpl", 1000)
+    return _extracted_character(shared_data, "human_man_smpl")
 
 
 @pytest.fixture(scope="module")
 def armadillo(shared_data):
-    return _extracted_character(shared_data, "armadillo_29k", 1000)
+    return _extracted_character(shared_data, "armadillo_29k")
 
 
 def _floors(character, label: str) -> dict[Method, tuple[float, float]]:
@@ -324,17 +353,18 @@ def test_dual_resolution_meets_the_floors_on_the_smpl_body(smpl, label) -> None:
 
 
 @pytest.mark.shared_data
-def test_dual_resolution_meets_the_floors_on_the_armadillo(armadillo) -> None:
-    knee = _floors(armadillo, "knee 120")
-    dual, full, lbs = knee[Method.DUAL_RESOLUTION], knee[Method.TAUBIN_FULL], knee[Method.LBS]
+@pytest.mark.parametrize("label", ["elbow 90", "knee 120", "twist 90", "neck 60"])
+def test_dual_resolution_meets_the_floors_on_the_armadillo(armadillo, label) -> None:
+    r = _floors(armadillo, label)
+    dual, full, lbs = r[Method.DUAL_RESOLUTION], r[Method.TAUBIN_FULL], r[Method.LBS]
     assert abs(dual[0]) <= abs(full[0]), (dual, full)
-    assert abs(dual[0]) <= 0.75 * abs(lbs[0]), (dual, lbs)
+    # The scan's fine detail, on the one-rings that one bone moves: before the coarse weights
+    # were averaged (smooth_weights) the neck kept 0.37 and the twist 0.26 of it against full
+    # Taubin's 0.47 and 0.43.
     assert dual[1] <= 0.5 * full[1], (dual, full)
-    elbow = _floors(armadillo, "elbow 90")
-    dual, full, lbs = elbow[Method.DUAL_RESOLUTION], elbow[Method.TAUBIN_FULL], elbow[Method.LBS]
-    assert abs(dual[0]) <= abs(full[0]), (dual, full)
-    assert abs(dual[0]) <= 0.75 * abs(lbs[0]), (dual, lbs)
-    assert dual[1] <= 0.5 * full[1], (dual, full)
+    # Bending the neck inflates its patch under every method (LBS +16 %, DQS +29 %, full
+    # Taubin +33 %): there is no collapse to be clearly better than, only LBS's change.
+    assert abs(dual[0]) <= (1.0 if label == "neck 60" else 0.75) * abs(lbs[0]), (dual, lbs)
 
 
 @pytest.mark.shared_data
