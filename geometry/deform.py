@@ -26,8 +26,8 @@ of the one-rings one bone moves rigidly; see :mod:`geometry.deform_metrics`).  L
 113°, detail 0.013; full-resolution Taubin with the radius constraint: 18.5 %, 110°, 0.386:
 
 - ``"displacement"``, the paper's rebuild: each fine vertex at its barycentric point of the
-  smoothed coarse face plus its offset along the interpolated normal.  With LBS 23.7 %, with
-  DQS 18.1 %, detail 0.045.  It loses *more* volume than LBS at bent joints (the armadillo's
+  smoothed coarse face plus its offset along the interpolated normal.  With LBS 23.8 %, with
+  DQS 18.0 %, detail 0.045.  It loses *more* volume than LBS at bent joints (the armadillo's
   knee at 120°: LBS -25 %, this -97 %): a coarse triangle spanning the joint carries its fine
   vertices along its chord, which shortens as the joint bends, and the offsets along the
   converging normals of the folded coarse surface cross each other.  Neither the coarse
@@ -45,8 +45,8 @@ of the one-rings one bone moves rigidly; see :mod:`geometry.deform_metrics`).  L
   towards its rest radius about the bones (:func:`radius_apply`, in part: see
   :data:`SKIN_RADIUS_SHARE`, :data:`SMOOTH_RADIUS_SHARE`, :data:`RADIUS_WITH_VOLUME`) and
   each joint's patch gets back its rest volume (``keep_volume``, :mod:`geometry.volume`):
-  6.8 %, 48°, detail 0.038 (without the averaging 8.0 %, 80°, 0.049); without the volume step
-  10.7 %; with LBS instead of DQS 20.1 %.
+  6.0 %, 46°, detail 0.038 (without the averaging 6.9 %, 78°, 0.049); without the volume step
+  10.7 %; with LBS instead of DQS 20.0 %.
 
   Because the blend is linear in the weights it is made per coarse vertex and carried to the
   fine mesh by the same product as the correction and the normal frames, in float32 and in
@@ -360,8 +360,8 @@ def smooth_weights(
     coarse weights fall from one bone to the next across one coarse edge, and the kinks bend
     the fine surface there in a pose: its detail bends with it (the armadillo's neck lost
     0.37 of its differential coordinates against full Taubin's 0.47).  Two averaging steps
-    spread each switch over a few coarse edges: 0.23 there, and the creases of the
-    benchmark's joints went from 81° to 53° on average.
+    spread each switch over a few coarse edges: 0.23 there, and the sharpest creases of the
+    benchmark's joints went from 78° to 46° on average.
 
     Parameters
     ----------

@@ -11,8 +11,14 @@ vertices' fall-off.  After the smoothing, every patch is moved along the vertex 
 the fall-off times one height per joint, the heights solved together (patches overlap along
 short bones) from the linearized volumes, so that each patch gets back its rest volume.
 
-A rigid motion keeps every fan volume, so the step does nothing to a joint that does not
-bend, and nothing at all in the rest pose.  It runs on the coarse mesh of the
+Each face's tetrahedron reaches from the joint as the face's own skin carries it (the
+joint's rest position under the blend of the face's vertices' skinning matrices), not from
+the joint's posed position: a hip's parent patch holds the top of the thigh, which turns
+about the hip, not about the pelvis, and measured from the posed pelvis its fan volume swung
+with the leg (a leg raised 90° had the step take 31 % of the hip's volume, and lowered 90°
+add 52 %).  So a part of a patch that one bone moves rigidly keeps its fan volume whatever
+the other parts do: the step does nothing to a joint that does not bend, and nothing at all
+in the rest pose.  It runs on the coarse mesh of the
 dual-resolution pipeline, where a frame costs a few sparse products over some thousand faces.
 
 References
@@ -72,6 +78,11 @@ class VolumeConstraint:
         normals).
     strength : float
         Share of the volume change undone (1: all of it).
+    face_weights : (m, J) csr_array
+        Mean skin weights of each face's vertices: they blend the face's skinning matrix,
+        which carries the patch's joint to the apex of the face's tetrahedron.
+    centres : (k, 3) float64
+        Rest positions of the constrained joints.
     """
 
     joints: IntArray
@@ -83,6 +94,8 @@ class VolumeConstraint:
     faces: IntArray
     incidence: sp.csr_array
     strength: float
+    face_weights: sp.csr_array
+    centres: FloatArray
 
 
 def _face_terms(vertices: FloatArray, faces: IntArray) -> tuple[FloatArray, FloatArray]:
@@ -194,7 +207,9 @@ def volume_precompute(
     face_falloff = sp.csr_array(face_falloff[:, used])
     incidence = sp.csr_array(incidence[:, used])
     jj = np.asarray(joints, dtype=np.int64)
-    rest, n2 = _patch_volumes(face_falloff, f, v, pos[jj])
+    face_weights = sp.csr_array(incidence.T @ sp.csr_array(weights, dtype=np.float64) / 3.0)
+    det, n2 = _face_terms(v, f)
+    rest = (face_falloff @ det - np.einsum("ij,ij->i", pos[jj], face_falloff @ n2)) / 6.0
     # d vol_j / d h_k = Σ_v falloff_jv falloff_kv (area normal of v · unit normal of v) / 3,
     # with the vertex's area normal the sum of its faces' (twice-area normals / 2).
     area_v = np.linalg.norm(incidence @ n2, axis=1) / 6.0
@@ -205,14 +220,35 @@ def volume_precompute(
     system = np.linalg.inv(jac)
     return VolumeConstraint(
         jj, falloff, face_falloff, rest, system, MAX_HEIGHT * np.asarray(radii), f,
-        incidence, float(strength),
+        incidence, float(strength), face_weights, np.ascontiguousarray(pos[jj]),
     )
 
 
-def _patch_volumes(face_falloff: sp.csr_array, faces: IntArray, vertices: FloatArray,
-                 centres: FloatArray) -> tuple[FloatArray, FloatArray]:
-    det, n2 = _face_terms(vertices, faces)
-    vol = (face_falloff @ det - np.einsum("ij,ij->i", centres, face_falloff @ n2)) / 6.0
+def patch_volumes(vc: VolumeConstraint, vertices: FloatArray,
+                  matrices: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Fan volume of every patch in a pose, ``(k,)``, and the faces' twice-area normals
+    ``(m, 3)``.
+
+    Parameters
+    ----------
+    vc : VolumeConstraint
+    vertices : (n, 3) float64
+    matrices : (J, 4, 4) float64
+        Skinning matrices of the pose: each face's blend of them carries the patch's joint to
+        the apex of the face's tetrahedron.
+    """
+    det, n2 = _face_terms(vertices, vc.faces)
+    # Face f's apex for joint c is M_f c = R_f c + t_f, so (M_f c)·n2_f = c·(R_fᵀ n2_f) +
+    # t_f·n2_f: two sparse products over the faces for all the patches at once.
+    n_j = matrices.shape[0]
+    mf = vc.face_weights @ np.ascontiguousarray(matrices[:, :3, :]).reshape(n_j, 12)
+    rn = np.empty_like(n2)
+    rn[:, 0] = mf[:, 0] * n2[:, 0] + mf[:, 4] * n2[:, 1] + mf[:, 8] * n2[:, 2]
+    rn[:, 1] = mf[:, 1] * n2[:, 0] + mf[:, 5] * n2[:, 1] + mf[:, 9] * n2[:, 2]
+    rn[:, 2] = mf[:, 2] * n2[:, 0] + mf[:, 6] * n2[:, 1] + mf[:, 10] * n2[:, 2]
+    tn = mf[:, 3] * n2[:, 0] + mf[:, 7] * n2[:, 1] + mf[:, 11] * n2[:, 2]
+    apex = np.einsum("ij,ij->i", vc.centres, vc.face_falloff @ rn) + vc.face_falloff @ tn
+    vol = (vc.face_falloff @ det - apex) / 6.0
     return vol, n2
 
 
@@ -233,10 +269,7 @@ def volume_apply(vc: VolumeConstraint, vertices: FloatArray, matrices: FloatArra
     -------
     (n, 3) float64
     """
-    pos = rig.positions[vc.joints]
-    m = matrices[vc.joints]
-    centres = np.einsum("jab,jb->ja", m[:, :3, :3], pos) + m[:, :3, 3]
-    vol, n2 = _patch_volumes(vc.face_falloff, vc.faces, vertices, centres)
+    vol, n2 = patch_volumes(vc, vertices, matrices)
     h = vc.strength * (vc.system @ (vc.rest_volume - vol))
     h = np.clip(h, -vc.max_height, vc.max_height)
     normal = vc.incidence @ n2

@@ -102,12 +102,20 @@ POSES: dict[str, list[tuple[str, str, float, bool]]] = {
 
 
 #: Extra poses, reported apart from issue 6's table and floors: the fingers of a character
-#: modelled in pieces (each finger segment its own part; see geometry.simplify's notes).
-FINGER_POSES: dict[str, list[tuple[str, str, float, bool]]] = {
+#: modelled in pieces (each finger segment its own part; see geometry.simplify's notes), and
+#: the joints where a patch holds parts that turn about other joints (a hip's holds the top
+#: of the thigh, a shoulder's the top of the arm) or only a few coarse vertices (the thumb's
+#: base).
+EXTRA_POSES: dict[str, list[tuple[str, str, float, bool]]] = {
     "m2m_human_male": [
         ("index 90", "index_02_l", 90, False),
         ("middle 90", "middle_02_l", 90, False),
         ("thumb 90", "thumb_02_l", 90, False),
+        ("thumb base 90", "thumb_01_l", 90, False),
+        ("hip 90", "thigh_l", 90, False),
+        ("hip -90", "thigh_l", -90, False),
+        ("shoulder 90", "upperarm_l", 90, False),
+        ("spine 45", "spine_02", 45, False),
     ],
 }
 
@@ -298,8 +306,8 @@ def quality(name: str, mesh: TriMesh, rig: Rig, poses, *, iterations: int) -> li
     return rows
 
 
-def fingers(name: str, mesh: TriMesh, rig: Rig, poses, *, iterations: int) -> None:
-    """|dV| and folded faces of :data:`FINGER_POSES` for LBS, DQS, full Taubin and dual."""
+def extra(name: str, mesh: TriMesh, rig: Rig, poses, *, iterations: int) -> None:
+    """|dV| and folded faces of :data:`EXTRA_POSES` for LBS, DQS, full Taubin and dual."""
     pts, ends = rig_skeleton_points(rig)
     coarse = simplify_with_skeleton(mesh, pts, ends).coarse
     methods = ("lbs", "dqs", "taubin_full", "dual")
@@ -307,8 +315,8 @@ def fingers(name: str, mesh: TriMesh, rig: Rig, poses, *, iterations: int) -> No
         mesh, rig, coarse=coarse,
         settings=DeformSettings(method=m, iterations=iterations, keep_radius=keep, **extra))
         for label, m, keep, extra in CONFIGS if label in methods}
-    print(f"\n== {name}: fingers (dV % / folded faces of the joint region)")
-    print("   " + f"{'pose':12s}" + "".join(f"{m:>18s}" for m in methods))
+    print(f"\n== {name}: more joints (dV % / folded faces of the joint region)")
+    print("   " + f"{'pose':14s}" + "".join(f"{m:>18s}" for m in methods))
     for label, joint_name, angle, twist in poses:
         j = rig.index(joint_name)
         pose = scripted_pose(rig, j, angle, twist=twist)
@@ -319,7 +327,7 @@ def fingers(name: str, mesh: TriMesh, rig: Rig, poses, *, iterations: int) -> No
             art = joint_artifact(mesh.vertices, deform_solve(datas[m], pose).vertices,
                                  mesh.faces, region, rig.positions[j], fk[j, :3, 3])
             cells.append(f"{100 * art.volume_change:+8.1f} / {art.folded_faces:4d}")
-        print(f"   {label:12s}" + "".join(f"{c:>18s}" for c in cells))
+        print(f"   {label:14s}" + "".join(f"{c:>18s}" for c in cells))
 
 
 def summary(rows: list[dict]) -> None:
@@ -535,8 +543,8 @@ def main(argv: list[str] | None = None) -> int:
         if name in POSES:
             mesh, rig = load_gt(name)
             rows += quality(name, mesh, rig, POSES[name], iterations=args.iterations)
-            if name in FINGER_POSES:
-                fingers(name, mesh, rig, FINGER_POSES[name], iterations=args.iterations)
+            if name in EXTRA_POSES:
+                extra(name, mesh, rig, EXTRA_POSES[name], iterations=args.iterations)
         else:
             loaded = load_extracted(name)
             if loaded is not None:

@@ -427,3 +427,19 @@ def test_a_bent_finger_of_a_character_in_pieces_folds_no_more_than_its_skin(mann
     bone = np.linalg.norm(rig.positions[j] - rig.positions[rig.parents[j]])
     gap = np.linalg.norm(out[Method.DUAL_RESOLUTION] - out[Method.DQS], axis=1)
     assert gap.max() < 0.5 * bone
+
+
+@pytest.mark.shared_data
+@pytest.mark.parametrize("angle", [90.0, -90.0])
+def test_raising_or_lowering_a_leg_keeps_the_hips_volume(mannequin, angle) -> None:
+    # The pelvis's volume patch holds the top of the thigh, which turns about the hip: its
+    # fan volume measured from the posed pelvis swung with the leg, and the volume step took
+    # 31 % of the hip's volume at +90° and added 52 % at -90° (DQS: +0.1 %, -0.3 %).
+    mesh, rig, datas = mannequin
+    j = rig.index("thigh_l")
+    pose = scripted_pose(rig, j, angle)
+    fk = forward_kinematics(rig, pose)
+    region = joint_region(rig, mesh.vertices, j, faces=mesh.faces)
+    v = deform_solve(datas[Method.DUAL_RESOLUTION], pose).vertices
+    art = joint_artifact(mesh.vertices, v, mesh.faces, region, rig.positions[j], fk[j, :3, 3])
+    assert abs(art.volume_change) < 0.06, art

@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 from geometry.errors import GeometryError
 from geometry.rig import Pose, Rig, frames_from_positions, skinning_matrices
 from geometry.skinning import lbs_precompute, lbs_solve
-from geometry.volume import _patch_volumes, volume_apply, volume_precompute
+from geometry.volume import _face_terms, patch_volumes, volume_apply, volume_precompute
 from tests.geometry.test_skinning import closed_cylinder, volume
 
 
@@ -30,9 +30,7 @@ def bent_arm():
 
 
 def volumes_of(vc, vertices, mats, rig):
-    m = mats[vc.joints]
-    centres = np.einsum("jab,jb->ja", m[:, :3, :3], rig.positions[vc.joints]) + m[:, :3, 3]
-    return _patch_volumes(vc.face_falloff, vc.faces, vertices, centres)[0]
+    return patch_volumes(vc, vertices, mats)[0]
 
 
 def test_rest_pose_and_rigid_motions_are_left_alone(bent_arm) -> None:
@@ -85,3 +83,38 @@ def test_a_smoothing_region_limits_what_the_step_moves(bent_arm) -> None:
     out = volume_apply(vc, skinned, mats, rig)
     np.testing.assert_array_equal(out[region == 0], skinned[region == 0])
     assert np.abs(out[region == 1] - skinned[region == 1]).max() > 1e-3
+
+
+def test_a_part_turning_about_another_joint_keeps_the_patch_volume() -> None:
+    # A hip (joint a) whose patch takes in the top of a leg that turns about its own joint b:
+    # two closed pieces, each moved rigidly by one bone.
+    body, fb = closed_cylinder(n_around=24, n_along=7, length=0.6)
+    body = body * [0.3, 0.3, 1.0] - [0.0, 0.0, 0.3]
+    leg, fl = closed_cylinder(n_around=24, n_along=21, length=4.0)
+    leg = leg * [0.45, 0.45, -1.0] + [0.8, 0.0, 0.3]
+    v = np.vstack([body, leg])
+    f = np.vstack([fb, fl + len(body)])
+    rig = Rig(("a", "b", "c"), np.array([-1, 0, 1]),
+              frames_from_positions(np.array([[0, 0, 0], [0.8, 0, 0], [0.8, 0, -4.0]])))
+    w = np.zeros((len(v), 3))
+    w[: len(body), 0] = 1.0
+    w[len(body):, 1] = 1.0
+    w = sp.csr_array(w)
+    vc = volume_precompute(v, f, w, rig)
+    assert vc is not None and 0 in vc.joints
+    a = list(vc.joints).index(0)
+    in_patch = np.asarray(vc.falloff[[a]].toarray()).ravel() > 0
+    assert in_patch[len(body):].any()  # the hip's patch holds some of the leg
+    # the leg swings forward about its own joint (an axis that misses the hip)
+    pose = Pose.identity(3).with_rotation(1, Rotation.from_euler("y", 90, degrees=True).as_quat())
+    mats = skinning_matrices(rig, pose)
+    skinned = lbs_solve(lbs_precompute(v, w), mats)
+    # Measured from the posed hip, the patch's fan volume swings with the leg ...
+    det, n2 = _face_terms(skinned, vc.faces)
+    hip = mats[0, :3, 3] + mats[0, :3, :3] @ rig.positions[0]
+    swung = (vc.face_falloff[[a]] @ det - hip @ (vc.face_falloff[[a]] @ n2).ravel()) / 6.0
+    assert abs(swung[0] / vc.rest_volume[a] - 1.0) > 0.05
+    # ... but from where each face's own bone carries the hip, nothing changed, and the step
+    # leaves both rigid pieces where the skin put them.
+    np.testing.assert_allclose(volumes_of(vc, skinned, mats, rig), vc.rest_volume, rtol=1e-9)
+    np.testing.assert_allclose(volume_apply(vc, skinned, mats, rig), skinned, atol=1e-12)
