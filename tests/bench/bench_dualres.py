@@ -9,8 +9,10 @@ time per frame.  Characters with ground-truth rigs (m2m_*), and human_man_smpl a
 armadillo_29k through the skeleton extractor and the skin binder (geometry.binding.bind_skin),
 posed on the limbs the extractor found.
 
-For m2m_human_male, modelled in pieces, three finger bends (90°) are reported apart, with the
-volume change and the folded faces of each method.
+For m2m_human_male, modelled in pieces, more joints are reported apart (:data:`EXTRA_POSES`:
+three finger bends, the thumb's base, the hip raised and lowered, the shoulder, the spine),
+with the volume change and the folded faces of each method.  The fox's knee is bent 60°, to a
+knee flexed 120° (it rests flexed 60°).
 
 Speed: a 110k-vertex fine mesh (m2m_human_male, midpoint-subdivided twice, weights averaged at
 the new vertices, vertices renumbered in surface order) with a ~5k-vertex coarse mesh and 10
