@@ -368,6 +368,24 @@ def summary(rows: list[dict]) -> None:
                 miss = [f"{c} {p}" for c, p in among if (c, p) not in ok]
                 if miss:
                     print(f"      {what}: {', '.join(miss)}")
+    # The floors on each character's means over its poses, as the table reads them.
+    print("   floors on each character's mean over its poses (dual against full Taubin with the "
+          "radius / the paper's plain full Taubin, and LBS):")
+    for name in sorted({c for c, _ in keys}):
+        own = [k for k in keys if k[0] == name]
+
+        def mean(method: str, what: str, own: list = own) -> float:
+            vals = [abs(by[(*k, method)][what]) for k in own]
+            return float(np.nanmean(vals)) if not np.isnan(vals).all() else float("nan")
+
+        d, t, tp, lb = (mean(m, "dv") for m in ("dual", "taubin_full", "taubin_full_plain",
+                                                 "lbs"))
+        dd, td, tpd = (mean(m, "detail") for m in ("dual", "taubin_full", "taubin_full_plain"))
+        ok = d <= t and d <= tp and d < lb and (np.isnan(dd) or dd <= 0.5 * min(td, tpd))
+        detail = ("not measured" if np.isnan(dd)
+                  else f"detail {dd:.3f} / {td:.3f} / {tpd:.3f}")
+        print(f"      {name:16s} |dV| {100 * d:5.1f} % / {100 * t:5.1f} / {100 * tp:5.1f}, "
+              f"LBS {100 * lb:5.1f}; {detail}: {'all met' if ok else 'NOT MET'}")
 
 
 def speed(iterations: int, repeat: int, *, quick: bool = False) -> None:
