@@ -122,6 +122,23 @@ def test_dual_resolution_keeps_twice_the_detail_of_full_smoothing(trex) -> None:
 
 
 @pytest.mark.shared_data
+def test_dual_resolution_meets_the_floors_over_the_trexs_four_poses(trex) -> None:
+    # The benchmark's poses of the T-rex (elbow, knee, forearm twist, head), their mean |dV|
+    # and detail as issue 6's table reads them.  Measured: |dV| 5.8 % against full Taubin's
+    # 12.1 % and LBS's 29.3 %, detail 0.017 against 0.519.
+    poses = [("Front_Leg_Lower_L", 90, False), ("Back_Leg_Lower_L", 120, False),
+             ("Hand_L", 90, True), ("Head", 60, False)]
+    got = {m: np.array([(abs(art.volume_change), det) for _, art, det in
+                        (_measure(trex, m, *p) for p in poses)])
+           for m in (Method.LBS, Method.TAUBIN_FULL, Method.DUAL_RESOLUTION)}
+    lbs, full, dual = (got[m].mean(axis=0) for m in (Method.LBS, Method.TAUBIN_FULL,
+                                                      Method.DUAL_RESOLUTION))
+    assert dual[0] <= full[0], (dual, full)
+    assert dual[0] <= 0.5 * lbs[0], (dual, lbs)
+    assert dual[1] <= 0.5 * full[1], (dual, full)
+
+
+@pytest.mark.shared_data
 def test_dual_resolution_needs_a_coarse_mesh(trex) -> None:
     mesh, rig, _, _ = trex
     with pytest.raises(GeometryError, match="coarse mesh"):
