@@ -307,13 +307,17 @@ def laplacian_weights(data: TaubinData, vertices: FloatArray) -> sp.csr_array:
 
 def _weight_data(data: TaubinData, vertices: FloatArray) -> FloatArray:
     """The data array of :func:`laplacian_weights` (in ``data.matrix``'s order)."""
-    v = vertices
     act = data.active
     if data.entry_edge is None:
-        d = v[act[data.rows]] - v[data.cols]
+        ends = act[data.rows], data.cols
     else:
-        d = v[data.edge_a] - v[data.edge_b]
-    length = np.sqrt(np.einsum("ij,ij->i", d, d))
+        ends = data.edge_a, data.edge_b
+    # Coordinate rows and np.take: several times faster than gathering (n, 3) rows.
+    sq = np.zeros(ends[0].size)
+    for row in np.ascontiguousarray(np.asarray(vertices).T):
+        d = row.take(ends[0]) - row.take(ends[1])
+        sq += d * d
+    length = np.sqrt(sq)
     # A zero-length edge (welded duplicates, a collapsed skin) must not make an infinite weight.
     w = 1.0 / np.maximum(length, 1e-12 * (1.0 + float(length.max(initial=0.0))))
     if data.entry_edge is not None:
