@@ -880,10 +880,23 @@ def carried_rotations(
     Blended at the fine vertices (``data.blend @ rotations``, possibly stacked with other
     coarse fields into one product) and applied by :func:`carried_apply`.
     """
-    frames = _vertex_frames(coarse_vertices, coarse_normals, data.reference)
-    # R = F_posedᵀ F_rest maps a rest vector to the posed one (batched matmul: several times
-    # faster than the einsum of the same product).
-    return np.matmul(frames.transpose(0, 2, 1), data.rest_frames).reshape(-1, 9)
+    # The posed frame (rows t, b, n) on coordinate rows, as _vertex_frames makes it; then
+    # R = F_posedᵀ F_rest = t_p t_rᵀ + b_p b_rᵀ + n_p n_rᵀ maps a rest vector to the posed one,
+    # entry by entry (three times faster than building the frames and a batched matmul).
+    cv = np.ascontiguousarray(np.asarray(coarse_vertices, dtype=np.float64).T)
+    n = np.ascontiguousarray(np.asarray(coarse_normals, dtype=np.float64).T)
+    t = np.take(cv, data.reference, axis=1) - cv
+    t -= (t * n).sum(axis=0) * n
+    t *= 1.0 / np.sqrt(np.maximum((t * t).sum(axis=0), 1e-300))
+    b = np.stack([n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2],
+                  n[0] * t[1] - n[1] * t[0]])
+    rest = data.rest_frames
+    out = np.empty((cv.shape[1], 9))
+    for i in range(3):
+        for j in range(3):
+            out[:, 3 * i + j] = (t[i] * rest[:, 0, j] + b[i] * rest[:, 1, j]
+                                 + n[i] * rest[:, 2, j])
+    return out
 
 
 def carried_apply(data: CarriedNormals, blended: FloatArray) -> FloatArray:

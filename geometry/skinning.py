@@ -429,10 +429,15 @@ def hierarchy_signed_dual_quaternions(matrices: FloatArray, parents: IntArray) -
     """
     dq = matrices_to_dual_quaternions(np.asarray(matrices, dtype=np.float64))
     q = dq[:, :4]
-    for j, p in enumerate(np.asarray(parents).tolist()):
-        if p >= 0 and float(q[j] @ q[p]) < 0.0:
-            dq[j] *= -1.0
-    return dq
+    par = np.asarray(parents, dtype=np.int64)
+    # Each joint against its parent's unflipped quaternion at once; the flips then follow the
+    # hierarchy (a flipped parent reverses its children's test) in a loop over plain floats.
+    dots = np.einsum("ij,ij->i", q, q[np.maximum(par, 0)]).tolist()
+    flip = [1.0] * len(dots)
+    for j, p in enumerate(par.tolist()):
+        if p >= 0 and flip[p] * dots[j] < 0.0:
+            flip[j] = -1.0
+    return dq * np.asarray(flip)[:, None]
 
 
 #: Skinning methods of :func:`skin_precompute`.
