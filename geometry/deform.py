@@ -903,7 +903,7 @@ def _smoothed_coarse(
                               smooth_share=SMOOTH_RADIUS_SHARE if dqs else 1.0)
     # The volume is held before the reference curves, which set a silhouette on purpose.
     if data.volume is not None:
-        smooth = volume_apply(data.volume, smooth, mats, data.rig)
+        smooth = volume_apply(data.volume, smooth, mats)
     for ref in data.references:
         smooth = reference_solve(ref, smooth, mats, data.rig)
     return skinned, smooth

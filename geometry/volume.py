@@ -253,8 +253,7 @@ def patch_volumes(vc: VolumeConstraint, vertices: FloatArray,
     return vol, n2
 
 
-def volume_apply(vc: VolumeConstraint, vertices: FloatArray, matrices: FloatArray,
-                 rig: Rig) -> FloatArray:
+def volume_apply(vc: VolumeConstraint, vertices: FloatArray, matrices: FloatArray) -> FloatArray:
     """Move each joint's patch along the vertex normals until it has its rest volume.
 
     Parameters
@@ -263,8 +262,7 @@ def volume_apply(vc: VolumeConstraint, vertices: FloatArray, matrices: FloatArra
     vertices : (n, 3) float64
         Posed (skinned and smoothed) positions; not modified.
     matrices : (J, 4, 4) float64
-        Skinning matrices of the pose (they carry the joints to their posed positions).
-    rig : Rig
+        Skinning matrices of the pose (see :func:`patch_volumes`).
 
     Returns
     -------

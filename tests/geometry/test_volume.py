@@ -29,7 +29,7 @@ def bent_arm():
     return v, f, rig, w, mats, skinned
 
 
-def volumes_of(vc, vertices, mats, rig):
+def volumes_of(vc, vertices, mats):
     return patch_volumes(vc, vertices, mats)[0]
 
 
@@ -38,13 +38,13 @@ def test_rest_pose_and_rigid_motions_are_left_alone(bent_arm) -> None:
     vc = volume_precompute(v, f, w, rig)
     assert vc is not None
     ident = np.tile(np.eye(4), (rig.n_joints, 1, 1))
-    np.testing.assert_allclose(volume_apply(vc, v, ident, rig), v, atol=1e-12)
+    np.testing.assert_allclose(volume_apply(vc, v, ident), v, atol=1e-12)
     r = Rotation.from_euler("xyz", [30, -50, 70], degrees=True).as_matrix()
     move = np.eye(4)
     move[:3, :3] = r
     move[:3, 3] = [0.3, -2.0, 1.0]
     moved = v @ r.T + move[:3, 3]
-    out = volume_apply(vc, moved, np.tile(move, (rig.n_joints, 1, 1)), rig)
+    out = volume_apply(vc, moved, np.tile(move, (rig.n_joints, 1, 1)))
     np.testing.assert_allclose(out, moved, atol=1e-9)
 
 
@@ -52,9 +52,9 @@ def test_a_collapsed_elbow_gets_its_volume_back(bent_arm) -> None:
     v, f, rig, w, mats, skinned = bent_arm
     vc = volume_precompute(v, f, w, rig)
     b = list(vc.joints).index(1)
-    before = volumes_of(vc, skinned, mats, rig)[b] / vc.rest_volume[b] - 1.0
-    out = volume_apply(vc, skinned, mats, rig)
-    after = volumes_of(vc, out, mats, rig)[b] / vc.rest_volume[b] - 1.0
+    before = volumes_of(vc, skinned, mats)[b] / vc.rest_volume[b] - 1.0
+    out = volume_apply(vc, skinned, mats)
+    after = volumes_of(vc, out, mats)[b] / vc.rest_volume[b] - 1.0
     assert before < -0.05  # LBS collapses the bent elbow
     assert abs(after) < 0.25 * abs(before), (before, after)
     # The whole closed tube's volume comes back too, and only the patches moved.
@@ -67,8 +67,8 @@ def test_a_collapsed_elbow_gets_its_volume_back(bent_arm) -> None:
 
 def test_the_strength_sets_the_share_of_the_change_undone(bent_arm) -> None:
     v, f, rig, w, mats, skinned = bent_arm
-    full = volume_apply(volume_precompute(v, f, w, rig), skinned, mats, rig)
-    half = volume_apply(volume_precompute(v, f, w, rig, strength=0.5), skinned, mats, rig)
+    full = volume_apply(volume_precompute(v, f, w, rig), skinned, mats)
+    half = volume_apply(volume_precompute(v, f, w, rig, strength=0.5), skinned, mats)
     step_full = np.linalg.norm(full - skinned, axis=1).max()
     step_half = np.linalg.norm(half - skinned, axis=1).max()
     assert step_half == pytest.approx(0.5 * step_full, rel=1e-6)
@@ -80,7 +80,7 @@ def test_a_smoothing_region_limits_what_the_step_moves(bent_arm) -> None:
     v, f, rig, w, mats, skinned = bent_arm
     region = np.where(v[:, 0] > 0, 1.0, 0.0)  # one side of the tube
     vc = volume_precompute(v, f, w, rig, region=region)
-    out = volume_apply(vc, skinned, mats, rig)
+    out = volume_apply(vc, skinned, mats)
     np.testing.assert_array_equal(out[region == 0], skinned[region == 0])
     assert np.abs(out[region == 1] - skinned[region == 1]).max() > 1e-3
 
@@ -116,5 +116,5 @@ def test_a_part_turning_about_another_joint_keeps_the_patch_volume() -> None:
     assert abs(swung[0] / vc.rest_volume[a] - 1.0) > 0.05
     # ... but from where each face's own bone carries the hip, nothing changed, and the step
     # leaves both rigid pieces where the skin put them.
-    np.testing.assert_allclose(volumes_of(vc, skinned, mats, rig), vc.rest_volume, rtol=1e-9)
-    np.testing.assert_allclose(volume_apply(vc, skinned, mats, rig), skinned, atol=1e-12)
+    np.testing.assert_allclose(volumes_of(vc, skinned, mats), vc.rest_volume, rtol=1e-9)
+    np.testing.assert_allclose(volume_apply(vc, skinned, mats), skinned, atol=1e-12)
