@@ -79,8 +79,9 @@ class VolumeConstraint:
     strength : float
         Share of the volume change undone (1: all of it).
     face_weights : (m, J) csr_array
-        Mean skin weights of each face's vertices: they blend the face's skinning matrix,
-        which carries the patch's joint to the apex of the face's tetrahedron.
+        Skin weights of each face's vertices summed, rows normalized: they blend the face's
+        skinning matrix, which carries the patch's joint to the apex of the face's
+        tetrahedron.
     centres : (k, 3) float64
         Rest positions of the constrained joints.
     """
@@ -208,7 +209,13 @@ def volume_precompute(
     face_falloff = sp.csr_array(face_falloff[:, used])
     incidence = sp.csr_array(incidence[:, used])
     jj = np.asarray(joints, dtype=np.int64)
-    face_weights = sp.csr_array(incidence.T @ sp.csr_array(weights, dtype=np.float64) / 3.0)
+    # Rows normalized: a face with an unweighted vertex (a hole filling the rig does not know)
+    # still carries the joint with a rigid blend rather than towards the origin.
+    face_weights = sp.csr_array(incidence.T @ sp.csr_array(weights, dtype=np.float64))
+    sums = np.asarray(face_weights.sum(axis=1)).ravel()
+    face_weights = sp.csr_array(
+        sp.diags_array(np.divide(1.0, sums, out=np.zeros_like(sums), where=sums > 0))
+        @ face_weights)
     det, n2 = _face_terms(v, f)
     rest = (face_falloff @ det - np.einsum("ij,ij->i", pos[jj], face_falloff @ n2)) / 6.0
     # d vol_j / d h_k = Σ_v falloff_jv falloff_kv (area normal of v · unit normal of v) / 3,

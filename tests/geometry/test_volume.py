@@ -118,3 +118,19 @@ def test_a_part_turning_about_another_joint_keeps_the_patch_volume() -> None:
     # leaves both rigid pieces where the skin put them.
     np.testing.assert_allclose(volumes_of(vc, skinned, mats), vc.rest_volume, rtol=1e-9)
     np.testing.assert_allclose(volume_apply(vc, skinned, mats), skinned, atol=1e-12)
+
+
+def test_faces_with_an_unweighted_vertex_leave_the_rest_pose_alone(bent_arm) -> None:
+    # A rig read onto a repaired mesh leaves the vertices the repair added without weights.
+    # The arm is moved off the origin, so that an apex pulled towards it would show.
+    v, f, _, w, _, _ = bent_arm
+    shift = np.array([3.0, 1.0, 0.5])
+    v = v + shift
+    rig = Rig(("a", "b", "c"), np.array([-1, 0, 1]),
+              frames_from_positions(np.array([[0, 0, 0], [0, 0, 2.0], [0, 0, 4.0]]) + shift))
+    bare = sp.lil_array(w)
+    bare[np.flatnonzero((np.abs(v[:, 2] - 2.5) < 0.06) & (v[:, 0] > shift[0]))] = 0.0
+    vc = volume_precompute(v, f, sp.csr_array(bare), rig)
+    ident = np.tile(np.eye(4), (rig.n_joints, 1, 1))
+    np.testing.assert_allclose(volumes_of(vc, v, ident), vc.rest_volume, rtol=1e-12)
+    np.testing.assert_allclose(volume_apply(vc, v, ident), v, atol=1e-12)
