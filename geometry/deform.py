@@ -50,10 +50,10 @@ of the one-rings one bone moves rigidly; see :mod:`geometry.deform_metrics`).  L
 
   Because the blend is linear in the weights it is made per coarse vertex and carried to the
   fine mesh by the same product as the correction and the normal frames, in float32 and in
-  blocks of 16k fine vertices that stay in the cache: 12.3-12.7 ms a frame at 110k fine /
-  5660 coarse vertices and 10 iterations on a quiet machine (16-18 ms under load), 5.7-6.0x
+  blocks of 16k fine vertices that stay in the cache: 11.6-12.5 ms a frame at 110k fine /
+  5660 coarse vertices and 10 iterations on a quiet machine (16-18 ms under load), 5.5x
   faster than full-resolution Taubin timed in the same bursts; of it the coarse level takes
-  4.2-4.6 ms (Taubin 2.1, the volume step 1.0) and the fine level 8.1.  The benchmark prints
+  about 5 ms (Taubin 2.1, the volume step 1.0) and the fine level 6.5.  The benchmark prints
   the poses still below one of issue 6's floors.
 
 The fine normals of ``DUAL_RESOLUTION`` are by default the rest normals turned with the coarse
