@@ -4,6 +4,7 @@
 #   ./dev.sh run [FILE]   install what is missing, then start DualPose (demo character by default)
 #   ./dev.sh test [ARGS]  install what is missing, then ruff, import-linter and the whole pytest suite
 #   ./dev.sh setup        only install
+#   ./dev.sh lock         renew constraints.txt, the pinned versions the two commands install
 #
 # Python packages go into .venv beside this script.  On Debian/Ubuntu the Qt xcb libraries and
 # Xvfb are installed with apt-get when missing and we are root; otherwise the exact command to run
@@ -59,9 +60,29 @@ pick_python() {
   exit 1
 }
 
+# constraints.txt pins every Python package (and pip) to the versions the suite last passed with,
+# so that the same two commands keep working on a later day; pyproject.toml keeps ranges for
+# people who install DualPose into their own environment.  `./dev.sh lock` renews it.
+LOCK="$here/constraints.txt"
+
+# The lock's pins are wheels for the Python versions its header names; another interpreter
+# installs from pyproject's ranges instead (and says so).
+lock_fits() {
+  [ -f "$LOCK" ] || return 1
+  local lo hi
+  lo="$(sed -n 's/^# python: \([0-9.]*\)-\([0-9.]*\)$/\1/p' "$LOCK")"
+  hi="$(sed -n 's/^# python: \([0-9.]*\)-\([0-9.]*\)$/\2/p' "$LOCK")"
+  [ -n "$lo" ] && [ -n "$hi" ] || return 1
+  "$venv/bin/python" - "$lo" "$hi" <<'PY'
+import sys
+lo, hi = (tuple(int(x) for x in a.split(".")) for a in sys.argv[1:3])
+sys.exit(not (lo <= sys.version_info[:2] <= hi))
+PY
+}
+
 python_packages() {
   local stamp="$venv/.dualpose-stamp" want
-  want="$(cat pyproject.toml | sha256sum | cut -d' ' -f1)"
+  want="$(cat pyproject.toml "$LOCK" 2>/dev/null | sha256sum | cut -d' ' -f1)"
   if [ -x "$venv/bin/python" ] && [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
     return 0
   fi
@@ -70,10 +91,35 @@ python_packages() {
     say "creating virtual environment with $py"
     "$py" -m venv "$venv" || { say "python venv failed: on Debian/Ubuntu run  apt-get install python3-venv"; exit 1; }
   fi
+  local pin=()
+  if lock_fits; then
+    pin=(-c "$LOCK")
+  else
+    say "constraints.txt does not cover $("$venv/bin/python" -V): installing the newest versions pyproject.toml allows"
+  fi
   say "installing Python packages (first run takes a minute)"
-  "$venv/bin/python" -m pip install -q --upgrade pip >&2
-  "$venv/bin/python" -m pip install -q -e ".[test]" >&2
+  "$venv/bin/python" -m pip install -q --upgrade "${pin[@]}" pip >&2
+  "$venv/bin/python" -m pip install -q "${pin[@]}" -e ".[test]" >&2
   echo "$want" > "$stamp"
+}
+
+# Resolve the newest versions pyproject.toml allows in a scratch environment and write them to
+# constraints.txt (run the test command afterwards, and commit the file when it passes).
+lock() {
+  local py tmp; py="$(pick_python)"; tmp="$(mktemp -d)"
+  say "resolving the newest allowed versions with $py"
+  "$py" -m venv "$tmp/venv"
+  "$tmp/venv/bin/python" -m pip install -q --upgrade pip >&2
+  "$tmp/venv/bin/python" -m pip install -q ".[test]" >&2
+  {
+    echo "# Versions ./dev.sh installs (pip -c); renew with ./dev.sh lock, then ./dev.sh test."
+    echo "# python: $("$tmp/venv/bin/python" -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')-3.13"
+    "$tmp/venv/bin/python" -m pip freeze --all | grep -i '^pip=='
+    "$tmp/venv/bin/python" -m pip freeze --exclude dualpose
+  } > "$tmp/constraints.txt"
+  mv "$tmp/constraints.txt" "$LOCK"
+  rm -rf "$tmp"
+  say "wrote $LOCK; run ./dev.sh test, and commit it when the suite passes"
 }
 
 setup() { system_packages; python_packages; }
@@ -103,6 +149,7 @@ gltf_validator() {
 cmd="${1:-run}"; [ $# -gt 0 ] && shift
 case "$cmd" in
   setup) setup ;;
+  lock) lock ;;
   run)
     setup
     exec "$venv/bin/dualpose" "$@"
@@ -111,6 +158,8 @@ case "$cmd" in
     setup
     gltf_validator
     export QT_API=pyside6
+    # tells tests/test_constraints.py to check that the installed versions are the pinned ones
+    if lock_fits; then export DUALPOSE_LOCKED=1; fi
     say "ruff"
     "$venv/bin/ruff" check app geometry widgets resources tests
     say "import-linter"
@@ -122,5 +171,5 @@ case "$cmd" in
     set -e
     exit $rc
     ;;
-  *) say "usage: ./dev.sh run [FILE] | ./dev.sh test [PYTEST ARGS] | ./dev.sh setup"; exit 2 ;;
+  *) say "usage: ./dev.sh run [FILE] | ./dev.sh test [PYTEST ARGS] | ./dev.sh setup | ./dev.sh lock"; exit 2 ;;
 esac
