@@ -163,7 +163,7 @@ class RigController(QObject):
 
     def _make_actions(self) -> None:
         a = self._action
-        self.act_extract = a("&Extract Skeleton", self.extract_skeleton, "Ctrl+Shift+E",
+        self.act_extract = a("&Extract Skeleton", self.extract_skeleton, "Ctrl+Shift+K",
                              view_shortcut=False)
         self.act_bind = a("&Bind Skin", self.bind_skin, "Ctrl+Shift+B", view_shortcut=False)
         self.act_import = a("&Import Rigged glTF…", self.import_dialog)
