@@ -118,6 +118,9 @@ class MainWindow(QMainWindow):
         self.setCentralWidget(self.viewport)
         self.timeline_dock = TimelineDock(self)
         self.addDockWidget(Qt.DockWidgetArea.BottomDockWidgetArea, self.timeline_dock)
+        # Enter / Esc in a timeline field: I, Space, ... act on the character again
+        self.timeline_dock.timeline.field_left.connect(
+            lambda: self.viewport.setFocus(Qt.FocusReason.OtherFocusReason))
 
         self.mesh_controller = MeshController(self.document, self.undo_stack)
         self.timeline_controller = TimelineController(

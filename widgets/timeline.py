@@ -3,6 +3,10 @@
 A view with intents: it shows the frame range and keys it is given (``set_*``) and emits what
 the user asks for.  Playback is a QTimer that advances the shown frame and emits
 ``frame_changed``; what a frame shows is decided elsewhere.
+
+The frame, range and rate fields are for typing a number: Enter commits it, Esc drops the typing,
+and either one emits ``field_left`` so that the application hands the keyboard back to its view
+(the single-key shortcuts would otherwise keep landing in the field).
 """
 
 from __future__ import annotations
@@ -12,9 +16,20 @@ import math
 import time
 from collections.abc import Iterable
 
-from PySide6.QtCore import QPointF, QRectF, QSignalBlocker, QSize, Qt, QTimer, Signal
-from PySide6.QtGui import QColor, QMouseEvent, QPainter, QPaintEvent, QPen, QPolygonF
+from PySide6.QtCore import (
+    QEvent,
+    QObject,
+    QPointF,
+    QRectF,
+    QSignalBlocker,
+    QSize,
+    Qt,
+    QTimer,
+    Signal,
+)
+from PySide6.QtGui import QColor, QKeyEvent, QMouseEvent, QPainter, QPaintEvent, QPen, QPolygonF
 from PySide6.QtWidgets import (
+    QAbstractSpinBox,
     QDockWidget,
     QDoubleSpinBox,
     QHBoxLayout,
@@ -137,12 +152,16 @@ class TimelineWidget(QWidget):
         The user changed the start or end frame.
     fps_changed(float)
         The user changed the frame rate.
+    field_left()
+        Enter (after committing the typed number) or Esc (after dropping it) in the frame,
+        start, end or fps field: the keyboard may go back to the application's view.
     """
 
     frame_changed = Signal(int)
     play_toggled = Signal(bool)
     range_changed = Signal(int, int)
     fps_changed = Signal(float)
+    field_left = Signal()
 
     def __init__(self, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -166,6 +185,8 @@ class TimelineWidget(QWidget):
         self.fps_spin.setDecimals(2)
         self.fps_spin.setSuffix(" fps")
         self.fps_spin.setKeyboardTracking(False)
+        for s in self.fields:
+            s.installEventFilter(self)
 
         top = QHBoxLayout()
         top.setContentsMargins(0, 0, 0, 0)
@@ -211,6 +232,26 @@ class TimelineWidget(QWidget):
         self.end_spin.valueChanged.connect(self._on_user_range)
         self.fps_spin.valueChanged.connect(self._on_user_fps)
         self.play_button.toggled.connect(self._on_play_toggled)
+
+    @property
+    def fields(self) -> tuple[QAbstractSpinBox, ...]:
+        """The number fields: frame, start, end, fps."""
+        return (self.frame_spin, self.start_spin, self.end_spin, self.fps_spin)
+
+    def eventFilter(self, obj: QObject, event: QEvent) -> bool:
+        if event.type() != QEvent.Type.KeyPress or obj not in self.fields:
+            return False
+        assert isinstance(obj, QAbstractSpinBox) and isinstance(event, QKeyEvent)
+        key = event.key()
+        if key in (Qt.Key.Key_Return, Qt.Key.Key_Enter):
+            obj.interpretText()  # commits the typed number (valueChanged)
+        elif key == Qt.Key.Key_Escape:
+            with QSignalBlocker(obj):
+                obj.setValue(obj.value())  # shows the committed number again
+        else:
+            return False
+        self.field_left.emit()
+        return True
 
     # -- programmatic setters (no signals) ---------------------------------------------------------
     @property

@@ -1,12 +1,16 @@
-"""Keyboard, mouse wheel and focus as on a desktop: no shortcut bound twice in one scope."""
+"""Keyboard and focus as on a desktop: no shortcut bound twice in one scope, and the timeline's
+fields hand the keys back to the 3D view."""
 
 from __future__ import annotations
 
 from collections.abc import Iterator
 
-from PySide6.QtCore import Qt
+import pytest
+from PySide6.QtCore import QPoint, Qt
 from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import (
+    QAbstractSpinBox,
+    QApplication,
     QDockWidget,
     QMenu,
     QMenuBar,
@@ -15,6 +19,7 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
+from app.commands.key_commands import key_at
 from tests.gui.harness import activate, settle
 
 WINDOW_WIDE = (Qt.ShortcutContext.WindowShortcut, Qt.ShortcutContext.ApplicationShortcut)
@@ -121,3 +126,122 @@ def test_extract_skeleton_and_corrective_export_have_their_own_keys(trex, qtbot)
         qtbot.keyClick(w.viewport, combo.key(), combo.keyboardModifiers())
         settle(qtbot, 5)
     assert seen == ["extract", "corrective"]
+
+
+# -- 2. the timeline's fields give the keys back -------------------------------------------------
+def _focus() -> QWidget | None:
+    return QApplication.focusWidget()
+
+
+def _type(qtbot, text: str) -> None:
+    for ch in text:
+        qtbot.keyClicks(_focus(), ch)
+
+
+def _press(qtbot, key: Qt.Key) -> None:
+    qtbot.keyClick(_focus(), key)
+    settle(qtbot, 5)
+
+
+def _click_into(qtbot, spin: QAbstractSpinBox) -> None:
+    """A click on a spin box's text, then select it all as a double-click would."""
+    edit = spin.lineEdit()
+    qtbot.mouseClick(edit, Qt.MouseButton.LeftButton, pos=QPoint(4, edit.height() // 2))
+    qtbot.keyClick(edit, Qt.Key.Key_A, Qt.KeyboardModifier.ControlModifier)
+    assert spin.hasFocus()
+
+
+@pytest.fixture
+def keyed(trex, qtbot):
+    w = trex
+    w.rig_controller.panel.show()
+    activate(qtbot, w)
+    w.viewport.setFocus()
+    settle(qtbot)
+    return w
+
+
+def test_frame_typed_then_enter_then_i_keys_that_frame(keyed, qtbot) -> None:
+    w = keyed
+    tl = w.timeline_dock.timeline
+    _click_into(qtbot, tl.frame_spin)
+    _type(qtbot, "30")
+    assert tl.frame_spin.lineEdit().text() == "30"  # typing a digit goes into the field
+    assert w.document.state.timeline.current == 1
+    _press(qtbot, Qt.Key.Key_Return)
+    assert w.document.state.timeline.current == 30
+    assert w.viewport.isAncestorOf(_focus()) or _focus() is w.viewport
+    _press(qtbot, Qt.Key.Key_I)
+    assert key_at(w.document.state.keys, 30) is not None
+    assert w.document.state.key_frames() == (30,)
+
+
+def test_escape_in_a_timeline_field_drops_the_typing_and_gives_the_view_the_keys(
+        keyed, qtbot) -> None:
+    w = keyed
+    tl = w.timeline_dock.timeline
+    for spin, typed in ((tl.end_spin, "77"), (tl.fps_spin, "12")):
+        before = w.document.state.timeline
+        _click_into(qtbot, spin)
+        _type(qtbot, typed)
+        _press(qtbot, Qt.Key.Key_Escape)
+        assert w.document.state.timeline == before
+        assert not spin.hasFocus()
+        assert w.viewport.isAncestorOf(_focus()) or _focus() is w.viewport
+    _press(qtbot, Qt.Key.Key_I)
+    assert w.document.state.key_frames() == (1,)
+
+
+def test_start_and_fps_fields_hand_back_on_enter(keyed, qtbot) -> None:
+    w = keyed
+    tl = w.timeline_dock.timeline
+    _click_into(qtbot, tl.start_spin)
+    _type(qtbot, "5")
+    _press(qtbot, Qt.Key.Key_Enter)  # the keypad's Enter
+    assert w.document.state.timeline.start == 5
+    assert not tl.start_spin.hasFocus()
+    _click_into(qtbot, tl.fps_spin)
+    _type(qtbot, "30")
+    _press(qtbot, Qt.Key.Key_Return)
+    assert w.document.state.timeline.fps == 30.0
+    assert w.viewport.isAncestorOf(_focus()) or _focus() is w.viewport
+
+
+def test_a_spin_box_being_typed_in_keeps_its_keys(keyed, qtbot) -> None:
+    w = keyed
+    tl = w.timeline_dock.timeline
+    _click_into(qtbot, tl.frame_spin)
+    _type(qtbot, "4")
+    _press(qtbot, Qt.Key.Key_I)  # typing: the field has the keys (a spin box drops a letter)
+    _press(qtbot, Qt.Key.Key_Space)
+    _type(qtbot, "2")
+    assert tl.frame_spin.lineEdit().text() == "42"
+    assert w.document.state.key_frames() == () and not tl.playing
+    _press(qtbot, Qt.Key.Key_Return)
+    assert w.document.state.timeline.current == 42
+
+
+def test_i_keys_with_the_focus_in_the_bone_list(keyed, qtbot) -> None:
+    w = keyed
+    panel = w.rig_controller.panel
+    lst = panel.bone_list
+    rect = lst.visualItemRect(lst.item(2))
+    qtbot.mouseClick(lst.viewport(), Qt.MouseButton.LeftButton, pos=rect.center())
+    settle(qtbot, 5)
+    assert panel.selected_bone == 2  # a new bone gives the view the keys (arrows turn it) ...
+    qtbot.mouseClick(lst.viewport(), Qt.MouseButton.LeftButton, pos=rect.center())
+    settle(qtbot, 5)
+    assert lst.hasFocus()  # ... a click on the selected one leaves them in the list
+    w.timeline_dock.timeline.slider.setValue(20)
+    settle(qtbot, 5)
+    _press(qtbot, Qt.Key.Key_I)
+    assert w.document.state.key_frames() == (20,)
+    assert lst.hasFocus()
+    _press(qtbot, Qt.Key.Key_Space)
+    assert w.timeline_dock.timeline.playing
+    _press(qtbot, Qt.Key.Key_Space)
+    assert not w.timeline_dock.timeline.playing
+    _press(qtbot, Qt.Key.Key_I)  # again on the key: replaces it, still one key
+    qtbot.keyClick(_focus(), Qt.Key.Key_I, Qt.KeyboardModifier.AltModifier)
+    settle(qtbot, 5)
+    assert w.document.state.key_frames() == ()
