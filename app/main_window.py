@@ -44,6 +44,7 @@ from app.controllers.worker import Worker, run_with_progress
 from app.document.document import Document
 from geometry.errors import DualPoseError
 from geometry.meshio import MESH_SUFFIXES
+from widgets import field_input
 from widgets.timeline import TimelineDock
 from widgets.viewport import Viewport
 
@@ -160,6 +161,8 @@ class MainWindow(QMainWindow):
 
         self.animation_controller = AnimationController(self)
         self.project_controller = ProjectController(self)
+        # the wheel and the keys in combo boxes, spin boxes and sliders, here and in any dialog
+        field_input.install()
         if restore_layout:
             self._restore_layout()
 

@@ -1,21 +1,29 @@
-"""Keyboard and focus as on a desktop: no shortcut bound twice in one scope, and the timeline's
-fields hand the keys back to the 3D view."""
+"""Keyboard, mouse wheel and focus as on a desktop: no shortcut bound twice in one scope, the
+timeline's fields hand the keys back to the 3D view, a spin box lets the letter shortcuts
+through unless it is typed in, and a wheel over a dock scrolls it rather than its fields."""
 
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import replace
 
 import pytest
-from PySide6.QtCore import QPoint, Qt
-from PySide6.QtGui import QAction, QKeySequence
+from PySide6.QtCore import QPoint, QPointF, Qt
+from PySide6.QtGui import QAction, QKeySequence, QWheelEvent
 from PySide6.QtWidgets import (
     QAbstractSpinBox,
     QApplication,
+    QComboBox,
+    QDialog,
     QDockWidget,
     QMenu,
     QMenuBar,
+    QPushButton,
+    QSlider,
+    QSpinBox,
     QToolBar,
     QToolButton,
+    QVBoxLayout,
     QWidget,
 )
 
@@ -221,6 +229,26 @@ def test_a_spin_box_being_typed_in_keeps_its_keys(keyed, qtbot) -> None:
     assert w.document.state.timeline.current == 42
 
 
+def test_a_focused_spin_box_not_being_typed_in_lets_the_shortcuts_through(keyed, qtbot) -> None:
+    w = keyed
+    tl = w.timeline_dock.timeline
+    w.document.apply(timeline=replace(w.document.state.timeline, current=12))
+    spin = w.rig_controller.panel.influences_spin
+    # the up arrow of the spin box: it takes the focus, nobody is typing
+    qtbot.mouseClick(spin, Qt.MouseButton.LeftButton,
+                     pos=QPoint(spin.width() - 6, spin.height() // 4))
+    settle(qtbot, 5)
+    assert spin.hasFocus() and spin.value() == 5
+    _press(qtbot, Qt.Key.Key_I)
+    assert w.document.state.key_frames() == (12,)
+    _press(qtbot, Qt.Key.Key_Up)  # its own keys stay its own
+    assert spin.value() == 6
+    _press(qtbot, Qt.Key.Key_Space)
+    assert tl.playing
+    _press(qtbot, Qt.Key.Key_Space)
+    assert not tl.playing
+
+
 def test_i_keys_with_the_focus_in_the_bone_list(keyed, qtbot) -> None:
     w = keyed
     panel = w.rig_controller.panel
@@ -245,3 +273,101 @@ def test_i_keys_with_the_focus_in_the_bone_list(keyed, qtbot) -> None:
     qtbot.keyClick(_focus(), Qt.Key.Key_I, Qt.KeyboardModifier.AltModifier)
     settle(qtbot, 5)
     assert w.document.state.key_frames() == ()
+
+
+# -- 3. the wheel over a dock scrolls it ----------------------------------------------------------
+def _wheel(widget: QWidget, pos: QPoint, steps: int = -1) -> None:
+    """A mouse wheel turn of ``steps`` notches (negative: towards the user) over ``pos`` of
+    ``widget``, delivered as Qt delivers the window system's: to the widget under the pointer,
+    then to its parents while none accepts it (Qt does not pass on a wheel a program sends)."""
+    glob = widget.mapToGlobal(pos)
+    target = QApplication.widgetAt(glob)
+    assert target is not None and (target is widget or widget.isAncestorOf(target)), target
+    while target is not None:
+        local = target.mapFromGlobal(glob)
+        ev = QWheelEvent(QPointF(local), QPointF(glob), QPoint(), QPoint(0, 120 * steps),
+                         Qt.MouseButton.NoButton, Qt.KeyboardModifier.NoModifier,
+                         Qt.ScrollPhase.NoScrollPhase, False)
+        QApplication.sendEvent(target, ev)
+        if ev.isAccepted() or target.isWindow():
+            return
+        target = target.parentWidget()
+
+
+def _center(w: QWidget) -> QPoint:
+    return QPoint(w.width() // 2, w.height() // 2)
+
+
+def test_wheel_over_the_rig_dock_scrolls_it_and_leaves_its_fields(keyed, qtbot) -> None:
+    w = keyed
+    w.resize(800, 480)  # a dock taller than the window's room: it scrolls
+    settle(qtbot, 50)
+    panel = w.rig_controller.panel
+    bar = panel.widget().verticalScrollBar()
+    assert bar.maximum() > 0
+    combo, spin = panel.method_combo, panel.bones_spin
+    slider = panel.rotation_sliders[0]
+    panel.select_bone(2)
+    before = (combo.currentIndex(), spin.value(), slider.value())
+    # down over the fields at the top, up over a slider at the bottom
+    for field, start, steps in ((combo, 0, -1), (spin, 0, -1), (slider, bar.maximum(), 1)):
+        assert field.focusPolicy() == Qt.FocusPolicy.StrongFocus
+        bar.setValue(start)
+        settle(qtbot, 5)
+        _wheel(field, _center(field), steps)
+        settle(qtbot, 5)
+        assert (bar.value() - start) * steps < 0, field  # the dock scrolled
+        assert not field.hasFocus()
+    assert (combo.currentIndex(), spin.value(), slider.value()) == before
+    assert w.rig_controller.panel.method() == "domain"
+    # with the focus (a click, Tab) the field takes the wheel
+    panel.widget().ensureWidgetVisible(spin)
+    spin.setFocus(Qt.FocusReason.TabFocusReason)
+    settle(qtbot, 5)
+    _wheel(spin, _center(spin), 1)
+    assert spin.value() == before[1] + 1
+
+
+def test_wheel_leaves_the_deformation_dock_and_later_dialogs_alone(keyed, qtbot) -> None:
+    w = keyed
+    deform = w.deform_controller.panel
+    w.tabifyDockWidget(w.rig_controller.panel, deform)
+    deform.show()
+    deform.raise_()
+    settle(qtbot, 30)
+    fields = [deform.method, deform.iterations, deform.lam, deform.coarse, deform.region]
+    before = [f.currentIndex() if isinstance(f, QComboBox) else f.value() for f in fields]
+    for f in fields:
+        _wheel(f, _center(f), 1)
+        _wheel(f, _center(f), -1)
+    settle(qtbot, 5)
+    after = [f.currentIndex() if isinstance(f, QComboBox) else f.value() for f in fields]
+    assert after == before
+    # a dialog made now, after the window
+    dialog = QDialog(w)
+    lay = QVBoxLayout(dialog)
+    combo, spin, slider = QComboBox(dialog), QSpinBox(dialog), QSlider(Qt.Orientation.Horizontal)
+    combo.addItems(["a", "b", "c"])
+    slider.setRange(0, 10)
+    for f in (combo, spin, slider):
+        lay.addWidget(f)
+    lay.addWidget(QPushButton("OK", dialog))
+    dialog.show()
+    qtbot.waitExposed(dialog)
+    for f in (combo, spin, slider):
+        assert f.focusPolicy() == Qt.FocusPolicy.StrongFocus
+        _wheel(f, _center(f), -1)
+    assert (combo.currentIndex(), spin.value(), slider.value()) == (0, 0, 0)
+    dialog.close()
+    dialog.deleteLater()
+
+
+def test_wheel_over_the_view_still_zooms(keyed, qtbot) -> None:
+    w = keyed
+    vp = w.viewport
+    cam = vp.plotter.camera
+    before = cam.distance if not cam.parallel_projection else cam.parallel_scale
+    _wheel(vp, _center(vp), 1)  # away from the user: zoom in
+    settle(qtbot, 20)
+    after = cam.distance if not cam.parallel_projection else cam.parallel_scale
+    assert after < 0.95 * before
