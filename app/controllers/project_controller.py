@@ -35,7 +35,7 @@ from PySide6.QtGui import (
     QGuiApplication,
     QKeySequence,
 )
-from PySide6.QtWidgets import QFileDialog, QInputDialog, QMenu, QMessageBox, QProgressDialog
+from PySide6.QtWidgets import QFileDialog, QInputDialog, QMenu, QMessageBox
 
 from app import settings as st
 from app.commands.key_commands import ReplaceKeysCommand
@@ -51,6 +51,7 @@ from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.retarget import auto_correspondence, prepare_retarget, retarget_keys
 from geometry.types import FloatArray
 from widgets.mapping_dialog import MappingDialog
+from widgets.progress_dialog import ProgressDialog
 
 if TYPE_CHECKING:
     from app.main_window import MainWindow
@@ -103,13 +104,8 @@ class RenderJob(QObject):
         self.done = False
         self.cancelled = False
         self._back_to = window.document.state.timeline.current
-        self.dialog = QProgressDialog(f"Rendering {len(self.frames)} frames…", "Cancel", 0,
-                                      len(self.frames), window)
-        self.dialog.setWindowTitle("Render Animation")
-        self.dialog.setWindowModality(Qt.WindowModality.WindowModal)
-        self.dialog.setMinimumDuration(300)
-        self.dialog.setAutoClose(False)
-        self.dialog.setAutoReset(False)
+        self.dialog = ProgressDialog("Render Animation", len(self.frames), window)
+        self.dialog.setLabelText(f"Rendering {len(self.frames)} frames…")
         self.dialog.canceled.connect(self.cancel)
         self._timer = QTimer(self)
         self._timer.setSingleShot(True)

@@ -21,11 +21,12 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from PySide6.QtCore import QObject, Qt, QTimer, Signal
-from PySide6.QtWidgets import QProgressDialog, QWidget
+from PySide6.QtCore import QObject, QTimer, Signal
+from PySide6.QtWidgets import QWidget
 
 from geometry.errors import CancelledError, DualPoseError
 from geometry.types import ProgressFn
+from widgets.progress_dialog import ProgressDialog
 
 logger = logging.getLogger(__name__)
 
@@ -203,19 +204,15 @@ def run_with_progress(
     min_duration_ms: int = 300,
     busy: bool = False,
 ) -> Worker:
-    """Run ``fn`` in the background with a window-modal progress dialog that has Cancel.
+    """Run ``fn`` in the background with a window-modal progress dialog that has Cancel
+    (:class:`widgets.progress_dialog.ProgressDialog`: its button or Esc, never Enter).
 
     ``on_success(result)`` runs on the GUI thread (push the undo command there); ``on_error``
     gets a failure's message (cancelling is not an error and calls neither).  The dialog appears
     only if the job takes longer than ``min_duration_ms``; ``busy`` shows an indeterminate bar
     (for jobs that report no progress).
     """
-    dialog = QProgressDialog(title, "Cancel", 0, 0 if busy else _STEPS, parent)
-    dialog.setWindowTitle(title)
-    dialog.setWindowModality(Qt.WindowModality.WindowModal)
-    dialog.setMinimumDuration(min_duration_ms)
-    dialog.setAutoClose(False)
-    dialog.setAutoReset(False)
+    dialog = ProgressDialog(title, 0 if busy else _STEPS, parent, min_duration_ms=min_duration_ms)
     dialog.setValue(0)
     worker = Worker(fn, name=title, parent=parent)
     worker.dialog = dialog  # type: ignore[attr-defined]

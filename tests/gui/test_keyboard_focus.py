@@ -1,21 +1,23 @@
 """Keyboard, mouse wheel and focus as on a desktop: no shortcut bound twice in one scope, the
-timeline's fields hand the keys back to the 3D view, a spin box lets the letter shortcuts
-through unless it is typed in, and a wheel over a dock scrolls it rather than its fields."""
+timeline's fields hand the keys back to the 3D view, a wheel over a dock scrolls it, and the
+progress dialog cancels only by its button or Esc and shows its title and label whole."""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from dataclasses import replace
 
 import pytest
 from PySide6.QtCore import QPoint, QPointF, Qt
-from PySide6.QtGui import QAction, QKeySequence, QWheelEvent
+from PySide6.QtGui import QAction, QFont, QFontMetrics, QGuiApplication, QKeySequence, QWheelEvent
 from PySide6.QtWidgets import (
     QAbstractSpinBox,
     QApplication,
     QComboBox,
     QDialog,
     QDockWidget,
+    QLabel,
     QMenu,
     QMenuBar,
     QPushButton,
@@ -28,6 +30,7 @@ from PySide6.QtWidgets import (
 )
 
 from app.commands.key_commands import key_at
+from app.controllers.worker import run_with_progress
 from tests.gui.harness import activate, settle
 
 WINDOW_WIDE = (Qt.ShortcutContext.WindowShortcut, Qt.ShortcutContext.ApplicationShortcut)
@@ -371,3 +374,100 @@ def test_wheel_over_the_view_still_zooms(keyed, qtbot) -> None:
     settle(qtbot, 20)
     after = cam.distance if not cam.parallel_projection else cam.parallel_scale
     assert after < 0.95 * before
+
+
+# -- 4 and 5. progress dialogs -------------------------------------------------------------------
+def _long_job(progress) -> int:
+    for i in range(4000):
+        progress(i / 4000, "computing the weights of the bones")
+        time.sleep(0.002)
+    return 1
+
+
+def _shown_title(dialog: QWidget) -> str:
+    """The title as the window manager draws it (Qt adds the application's display name)."""
+    name = QGuiApplication.applicationDisplayName()
+    title = dialog.windowTitle()
+    return f"{title} — {name}" if name and name not in title else title
+
+
+@pytest.fixture
+def progress(window, qtbot):
+    """Starts :func:`run_with_progress` on a long job; cancels what is left at the end."""
+    workers = []
+
+    def start(title: str, job=_long_job, **kw):
+        worker = run_with_progress(window, title, job, min_duration_ms=0, **kw)
+        workers.append(worker)
+        return worker
+
+    yield start
+    for worker in workers:
+        if worker.running:
+            with qtbot.waitSignal(worker.finished, timeout=5000):
+                worker.cancel()
+
+
+def test_enter_in_a_progress_dialog_does_not_cancel_escape_does(progress, qtbot) -> None:
+    results: list[int] = []
+    worker = progress("Binding skin", on_success=results.append)
+    dialog = worker.dialog
+    qtbot.waitUntil(lambda: dialog.isVisible() and dialog.value() > 0, timeout=3000)
+    activate(qtbot, dialog)
+    (button,) = dialog.findChildren(QPushButton)
+    assert not button.isDefault() and not button.autoDefault()
+    for key in (Qt.Key.Key_Return, Qt.Key.Key_Enter):
+        qtbot.keyClick(_focus() or dialog, key)
+        settle(qtbot, 20)
+    button.setFocus()
+    for key in (Qt.Key.Key_Return, Qt.Key.Key_Enter):
+        qtbot.keyClick(button, key)  # on the button itself too
+        settle(qtbot, 20)
+    assert worker.running and dialog.isVisible() and not dialog.wasCanceled()
+    with qtbot.waitSignal(worker.finished, timeout=5000):
+        qtbot.keyClick(_focus() or dialog, Qt.Key.Key_Escape)
+    assert worker.outcome == "cancelled" and results == []
+
+
+def test_the_cancel_button_of_a_progress_dialog_cancels(progress, qtbot) -> None:
+    worker = progress("Binding skin", on_success=lambda _r: None)
+    dialog = worker.dialog
+    qtbot.waitUntil(lambda: dialog.isVisible() and dialog.value() > 0, timeout=3000)
+    (button,) = dialog.findChildren(QPushButton)
+    assert button.text() == "Cancel"
+    with qtbot.waitSignal(worker.finished, timeout=5000):
+        qtbot.mouseClick(button, Qt.MouseButton.LeftButton)
+    assert worker.outcome == "cancelled"
+
+
+def _quiet_then_talking(progress) -> int:
+    """Reports no message for a while (the dialog shows its title alone), then a long one."""
+    for i in range(4000):
+        progress(i / 4000, "" if i < 300 else "computing the weights of the bones")
+        time.sleep(0.002)
+    return 1
+
+
+@pytest.mark.parametrize("title", ["Binding skin", "Simplifying to the new coarse size",
+                                   "Opening m2m_human_male.glb"])
+def test_progress_dialog_shows_its_title_and_label_whole(progress, qtbot, title) -> None:
+    worker = progress(title, _quiet_then_talking, on_success=lambda _r: None)
+    dialog = worker.dialog
+    bold = QFont(dialog.font())
+    bold.setBold(True)
+    fm = QFontMetrics(bold)
+
+    def fits() -> None:
+        label = next(lb for lb in dialog.findChildren(QLabel) if lb.text() == dialog.labelText())
+        assert QFontMetrics(label.font()).horizontalAdvance(label.text()) <= label.width()
+        # a title bar also holds the window's icon and its buttons (about 4 title heights)
+        title_px = fm.horizontalAdvance(_shown_title(dialog))
+        assert title_px + 4 * fm.height() <= dialog.width(), (title_px, dialog.width())
+
+    qtbot.waitUntil(lambda: dialog.isVisible() and dialog.value() > 0, timeout=3000)
+    settle(qtbot, 30)
+    assert dialog.labelText() == title
+    fits()
+    qtbot.waitUntil(lambda: "weights" in dialog.labelText(), timeout=3000)
+    settle(qtbot, 30)
+    fits()
