@@ -44,6 +44,7 @@ from app.controllers.worker import Worker, run_with_progress
 from app.document.document import Document
 from geometry.errors import DualPoseError
 from geometry.meshio import MESH_SUFFIXES
+from widgets import field_input
 from widgets.timeline import TimelineDock
 from widgets.viewport import Viewport
 
@@ -118,6 +119,9 @@ class MainWindow(QMainWindow):
         self.setCentralWidget(self.viewport)
         self.timeline_dock = TimelineDock(self)
         self.addDockWidget(Qt.DockWidgetArea.BottomDockWidgetArea, self.timeline_dock)
+        # Enter / Esc in a timeline field: I, Space, ... act on the character again
+        self.timeline_dock.timeline.field_left.connect(
+            lambda: self.viewport.setFocus(Qt.FocusReason.OtherFocusReason))
 
         self.mesh_controller = MeshController(self.document, self.undo_stack)
         self.timeline_controller = TimelineController(
@@ -157,6 +161,8 @@ class MainWindow(QMainWindow):
 
         self.animation_controller = AnimationController(self)
         self.project_controller = ProjectController(self)
+        # the wheel and the keys in combo boxes, spin boxes and sliders, here and in any dialog
+        field_input.install()
         if restore_layout:
             self._restore_layout()
 
