@@ -128,12 +128,17 @@ class MainWindow(QMainWindow):
             document=self.document, undo_stack=self.undo_stack, viewport=self.viewport,
         )
 
+        from app.controllers.orientation_controller import OrientationController
+
         self._make_actions()
+        self.orientation_controller = OrientationController(self)
         self._make_menus()
         self._make_toolbar()
         self._make_status_bar()
 
         self.document.mesh_changed.connect(self._on_mesh_changed)
+        self.document.orientation_changed.connect(
+            lambda: self.viewport.set_orientation(self.document.state.orientation))
         self.undo_stack.cleanChanged.connect(self._on_clean_changed)
         self.setAcceptDrops(True)
         self._update_title()
@@ -227,6 +232,8 @@ class MainWindow(QMainWindow):
         m_edit.addAction(self.act_redo)
         m_view = mb.addMenu("&View")
         m_view.addAction(self.act_reset_view)
+        m_view.addMenu(self.orientation_controller.up_menu)
+        m_view.addMenu(self.orientation_controller.facing_menu)
         m_view.addSeparator()
         m_view.addAction(self.act_grid)
         m_view.addAction(self.act_axes)
@@ -410,7 +417,8 @@ class MainWindow(QMainWindow):
         s = self.document.state
         mesh = s.mesh
         self.viewport.set_mesh(
-            None if mesh is None else mesh.vertices, None if mesh is None else mesh.faces
+            None if mesh is None else mesh.vertices, None if mesh is None else mesh.faces,
+            s.orientation,
         )
         if mesh is None:
             self.counts_label.setText("No mesh")

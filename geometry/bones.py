@@ -36,6 +36,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from geometry.errors import GeometryError
+from geometry.orientation import Orientation, detect_orientation
 from geometry.rig import STRETCH_RANGE, Pose, Rig, forward_kinematics, local_rest_transforms
 from geometry.skeleton.curves import LimbCurve, fit_limb_curve
 from geometry.skeleton.graph import NodeKind, Skeleton
@@ -218,12 +219,13 @@ def _linkage_tree(skeleton: Skeleton) -> tuple[list[int], list[int], list[int]]:
     return order, near, far
 
 
-def limb_labels(skeleton: Skeleton) -> tuple[str, ...]:
+def limb_labels(skeleton: Skeleton, orientation: Orientation | None = None) -> tuple[str, ...]:
     """A readable, unique name per linkage, from where it points in the character's frame.
 
-    The character is taken as standing along the up axis of
-    :func:`geometry.camera.guess_up_axis` and facing +z (y-up) or -y (z-up), the conventions of
-    glTF and of Blender, so its left is +x.  A linkage leading to one end point is named by
+    The character stands along ``orientation.up`` and faces ``orientation.forward``, its left
+    is ``up x forward`` (the document's orientation; by default the one
+    :func:`geometry.orientation.detect_orientation` finds for the skeleton's points).  A
+    linkage leading to one end point is named by
     the direction from where its limb leaves the body (the top of its run of one-end linkages)
     to that end: up ``head``, down ``leg``, sideways ``arm``, forward
     ``head``, backward ``tail``; arms and legs get ``_l``/``_r`` by side, and several on one
@@ -235,6 +237,8 @@ def limb_labels(skeleton: Skeleton) -> tuple[str, ...]:
     Parameters
     ----------
     skeleton : Skeleton
+    orientation : Orientation, optional
+        The character's up axis and facing.
 
     Returns
     -------
@@ -245,15 +249,13 @@ def limb_labels(skeleton: Skeleton) -> tuple[str, ...]:
     ----------
     Chen, Wu, Lin, Su (2009), section III-A (end points, joint points and linkages).
     """
-    from geometry.camera import AXES, guess_up_axis
-
     n_links = len(skeleton.linkages)
     order, near, far = _linkage_tree(skeleton)
-    points = np.vstack([lk.points for lk in skeleton.linkages] + [skeleton.nodes])
-    up_axis = AXES[guess_up_axis(points)]
-    up = np.eye(3)[up_axis]
-    side = np.array([1.0, 0.0, 0.0])
-    forward = np.cross(side, up)
+    if orientation is None:
+        points = np.vstack([lk.points for lk in skeleton.linkages] + [skeleton.nodes])
+        orientation = detect_orientation(points)
+    up, side, forward = (orientation.up_vector, orientation.left_vector,
+                         orientation.forward_vector)
     # The end points below each reached linkage, and the parent linkage of each.
     children: dict[int, list[int]] = {}
     parent_link: dict[int, int] = {}
@@ -321,8 +323,14 @@ def build_bones(
     skeleton: Skeleton,
     *,
     bones_per_linkage: int | dict[int, int] | None = None,
+    orientation: Orientation | None = None,
 ) -> SkeletonBones:
     """Sample every skeleton linkage into a chain of bones.
+
+    Joint names come from :func:`limb_labels` with ``orientation``, once, here: the rig keeps
+    them when the document's orientation is corrected later, because key-poses, joint
+    mappings and exported files refer to joints by name; a skeleton is named anew each time
+    it is bound.
 
     Parameters
     ----------
@@ -330,6 +338,8 @@ def build_bones(
     bones_per_linkage : int or dict of int -> int, optional
         Bones per linkage: one count for all, or per linkage index (others get the default).
         Default: from the limb's length and curvature (:func:`default_bone_count`).
+    orientation : Orientation, optional
+        The character's up axis and facing, for the joint names (:func:`limb_labels`).
 
     Returns
     -------
@@ -366,7 +376,7 @@ def build_bones(
         adjacency[lk.start].append((li, lk.end))
         adjacency[lk.end].append((li, lk.start))
 
-    labels = limb_labels(skeleton)
+    labels = limb_labels(skeleton, orientation)
     numbered: dict[str, int] = {}  # joints named so far per limb: a run's linkages continue
     names: list[str] = ["root"]
     parents: list[int] = [-1]
@@ -466,7 +476,10 @@ def build_bones(
 
 
 def rig_from_skeleton(
-    skeleton: Skeleton, *, bones_per_linkage: int | dict[int, int] | None = None
+    skeleton: Skeleton,
+    *,
+    bones_per_linkage: int | dict[int, int] | None = None,
+    orientation: Orientation | None = None,
 ) -> Rig:
     """The rig of :func:`build_bones` (without the correspondence tables).
 
@@ -474,6 +487,8 @@ def rig_from_skeleton(
     ----------
     skeleton : Skeleton
     bones_per_linkage : int or dict of int -> int, optional
+    orientation : Orientation, optional
+        The character's up axis and facing, for the joint names.
 
     Returns
     -------
@@ -483,7 +498,8 @@ def rig_from_skeleton(
     ----------
     Chen, Wu, Lin, Su (2009), sections III-B and IV.
     """
-    return build_bones(skeleton, bones_per_linkage=bones_per_linkage).rig
+    return build_bones(skeleton, bones_per_linkage=bones_per_linkage,
+                       orientation=orientation).rig
 
 
 def pose_from_chain_positions(

@@ -20,10 +20,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from geometry.orientation import Orientation
 from geometry.types import FloatArray
 
-#: Axis index of each up-axis name.
-AXES: dict[str, int] = {"x": 0, "y": 1, "z": 2}
+#: Full vertical field of view of the window's and the render's camera, in degrees.
+VIEW_ANGLE = 30.0
+#: The Home view: this far above and to the left of the character's front (a turntable shot).
+ELEVATION_DEG = 12.0
+AZIMUTH_DEG = 25.0
+#: The Home view leaves this fraction of the half-image free around the character.
+HOME_MARGIN = 0.06
 
 
 @dataclass(frozen=True)
@@ -174,27 +180,63 @@ class CameraState:
         return origins + dirs * t[:, None]
 
 
-def guess_up_axis(vertices: FloatArray) -> str:
-    """Guess which axis a character stands along.
+def home_view(
+    lower: FloatArray,
+    upper: FloatArray,
+    orientation: Orientation,
+    *,
+    aspect: float,
+    view_angle: float = VIEW_ANGLE,
+    elevation: float = ELEVATION_DEG,
+    azimuth: float = AZIMUTH_DEG,
+    margin: float = HOME_MARGIN,
+) -> tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]:
+    """The Home camera: the whole bounding box seen from the character's front.
 
-    Characters are mostly stored Y-up (glTF, OBJ from most tools); Z-up files (Blender, 3ds Max
-    exports) are recognised when Y is the thinnest side of the bounding box and Z clearly
-    exceeds it — a standing or T-posed body is thinnest front to back.
+    The eye looks at the box's centre from in front of the character, ``elevation`` degrees
+    above and ``azimuth`` degrees to its left, with the character's up pointing up on screen.
+    Its distance is the smallest at which every corner of the box lies inside both the vertical
+    and the horizontal field of view, less ``margin`` of the half-extent on each side, so a tall
+    figure fits a wide view and a wide one a tall view.
 
     Parameters
     ----------
-    vertices : (n, 3) float64
-        Vertex positions.
+    lower, upper : (3,) float64
+        The box's corners.
+    orientation : Orientation
+        The character's up axis and facing.
+    aspect : float
+        Viewport width over height.
+    view_angle : float
+        Full vertical field of view in degrees.
+    elevation, azimuth : float
+        Degrees above the character's front and towards its left.
+    margin : float
+        Fraction of the half-extent left free on each side of the image.
 
     Returns
     -------
-    str
-        ``"y"`` or ``"z"``.
+    position, focal_point, view_up : tuple of 3 floats
     """
-    v = np.asarray(vertices, dtype=np.float64)
-    if v.size == 0:
-        return "y"
-    ext = v.max(axis=0) - v.min(axis=0)
-    if ext[1] <= ext[0] and ext[1] <= ext[2] and ext[2] > 1.5 * ext[1]:
-        return "z"
-    return "y"
+    lower, upper = np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64)
+    if not aspect > 0:
+        raise ValueError(f"aspect must be positive, got {aspect}")
+    centre = (lower + upper) / 2.0
+    up, front, left = orientation.up_vector, orientation.forward_vector, orientation.left_vector
+    el, az = np.radians(elevation), np.radians(azimuth)
+    direction = np.cos(el) * (np.cos(az) * front + np.sin(az) * left) + np.sin(el) * up
+    right = np.cross(-direction, up)
+    right /= np.linalg.norm(right)
+    screen_up = np.cross(right, -direction)
+    corners = np.array([[x, y, z] for x in (lower[0], upper[0]) for y in (lower[1], upper[1])
+                        for z in (lower[2], upper[2])]) - centre
+    tan_v = np.tan(np.radians(view_angle) / 2.0) * (1.0 - margin)
+    tan_h = tan_v * aspect
+    towards = corners @ direction  # how far each corner stands out towards the eye
+    radius = max(float(np.linalg.norm(upper - lower)) / 2.0, 1e-6)
+    distance = float(np.max(np.maximum(towards + np.abs(corners @ right) / tan_h,
+                                       towards + np.abs(corners @ screen_up) / tan_v)))
+    distance = max(distance, float(towards.max()) + 0.05 * radius)
+    position = centre + direction * distance
+    return (tuple(float(x) for x in position), tuple(float(x) for x in centre),
+            tuple(float(x) for x in up))

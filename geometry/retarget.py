@@ -8,9 +8,10 @@ each chain, target bones are matched to the source bone they overlap most in nor
 length.  Skeletons that are not bipeds by these rules (a quadruped, a dinosaur with a tail,
 a fish) are matched another way: their leaves (feet, head, tail, ears, fins) pair up by where
 their tips lie in the body's box and where their branches point, both skeletons taken in one
-world frame (glTF and BVH: y up, facing +z), and every bone along the matched hub-to-leaf paths
-takes the source bone it overlaps most in arc length.  The result is a plain
-``{target joint: source joint or None}`` dict the user can edit.
+frame: the motion's as it is (glTF and BVH: y up, facing +z), the character's turned from its
+orientation (the document's :class:`geometry.orientation.Orientation`) into it, and every bone
+along the matched hub-to-leaf paths takes the source bone it overlaps most in arc length.  The
+result is a plain ``{target joint: source joint or None}`` dict the user can edit.
 
 Rotations are transferred as world-space rotation deltas from the rest pose.  In the default
 ``"rest"`` mode each mapped joint's delta is expressed relative to its rest direction (conjugated
@@ -36,8 +37,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from geometry.animation import Clip
-from geometry.camera import AXES, guess_up_axis
 from geometry.errors import DualPoseError
+from geometry.orientation import Orientation
 from geometry.rig import Pose, Rig, forward_kinematics, local_rest_transforms
 from geometry.types import FloatArray, IntArray
 
@@ -248,11 +249,14 @@ class _Body:
     direction: FloatArray  # (L, 3) unit: from where the leaf's branch leaves to its tip
 
 
-def _body(rig: Rig, end_sites: FloatArray | None) -> _Body:
-    """The hub, the size and every leaf's path of a skeleton in its rest pose."""
+def _body(rig: Rig, end_sites: FloatArray | None, frame: FloatArray | None = None) -> _Body:
+    """The hub, the size and every leaf's path of a skeleton in its rest pose, in the
+    coordinates of ``frame``'s columns (left, up, forward; default: the world's)."""
     children = _children(rig)
     pos = rig.positions
     tips = _tip_points(rig, end_sites)
+    if frame is not None:
+        pos, tips = pos @ frame, tips @ frame
     hub = _hub(rig, children, _subtree_sizes(rig))
     every = np.vstack([pos, tips])
     body = max(float(np.linalg.norm(np.ptp(every, axis=0))), 1e-12)
@@ -286,14 +290,16 @@ def _body(rig: Rig, end_sites: FloatArray | None) -> _Body:
                  np.array(direction).reshape(-1, 3))
 
 
-def _generic_correspondence(source: Rig, target: Rig,
-                            source_end_sites: FloatArray | None) -> dict[str, str | None]:
+def _generic_correspondence(source: Rig, target: Rig, source_end_sites: FloatArray | None,
+                            target_orientation: Orientation) -> dict[str, str | None]:
     """Match the skeletons' leaves (feet, head, tail, ears) by where their tips are and where
-    their branches point, both skeletons in one world frame; then map every bone along the
-    matched hub-to-leaf paths by arc length (any animal, not only bipeds)."""
+    their branches point, both skeletons in the motion's frame (the target turned from its
+    orientation); then map every bone along the matched hub-to-leaf paths by arc length (any
+    animal, not only bipeds)."""
     from scipy.optimize import linear_sum_assignment
 
-    bs, bt = _body(source, source_end_sites), _body(target, None)
+    bs = _body(source, source_end_sites)
+    bt = _body(target, None, target_orientation.frame())
     mapping: dict[str, str | None] = dict.fromkeys(target.names)
     mapping[target.names[bt.hub]] = source.names[bs.hub]
     if not bs.leaves or not bt.leaves:
@@ -321,6 +327,7 @@ def auto_correspondence(
     target: Rig,
     *,
     source_end_sites: FloatArray | None = None,
+    target_orientation: Orientation | None = None,
 ) -> dict[str, str | None]:
     """Match the joints of ``target`` to those of ``source`` from their rest poses.
 
@@ -332,6 +339,8 @@ def auto_correspondence(
         The character's rig.
     source_end_sites : (J_source, 3) float64, optional
         End Site offsets of the source's leaves (BVH), the tips of its end bones.
+    target_orientation : Orientation, optional
+        The character's up axis and facing (default: Y up, facing +Z, as the motion).
 
     Returns
     -------
@@ -353,7 +362,8 @@ def auto_correspondence(
         lt = _landmarks(target, None, "character")
     except RetargetError as exc:
         logger.info("retarget: %s; matching limbs by direction instead", exc)
-        return _generic_correspondence(source, target, source_end_sites)
+        return _generic_correspondence(source, target, source_end_sites,
+                                       target_orientation or Orientation())
     mapping: dict[str, str | None] = dict.fromkeys(target.names)
     for key, tj in lt.keys.items():
         if key in ls.keys:
@@ -418,6 +428,7 @@ def prepare_retarget(
     *,
     source_end_sites: FloatArray | None = None,
     mode: str = "rest",
+    target_orientation: Orientation | None = None,
 ) -> Retargeter:
     """Precompute the transfer of ``source`` poses onto ``target``.
 
@@ -433,6 +444,10 @@ def prepare_retarget(
         ``"rest"``: the source's rest pose maps to the target's rest pose, and each mapped
         joint rotates by the source joint's delta expressed relative to its rest direction.
         ``"direction"``: mapped limbs point along the source's limbs.
+    target_orientation : Orientation, optional
+        The character's up axis and facing (default: Y up, facing +Z, as the motion).  A
+        biped's body frame comes from its own hips, chest and feet; for other skeletons this
+        turns the motion into the character's frame and gives its ground.
 
     Returns
     -------
@@ -449,8 +464,10 @@ def prepare_retarget(
     """
     if mode not in MODES:
         raise RetargetError(f"unknown retarget mode {mode!r}: use one of {', '.join(MODES)}")
+    orientation = target_orientation or Orientation()
     if mapping is None:
-        mapping = auto_correspondence(source, target, source_end_sites=source_end_sites)
+        mapping = auto_correspondence(source, target, source_end_sites=source_end_sites,
+                                      target_orientation=orientation)
     unknown_t = [t for t in mapping if t not in target.names]
     unknown_s = [s for s in mapping.values() if s is not None and s not in source.names]
     if unknown_t or unknown_s:
@@ -471,12 +488,13 @@ def prepare_retarget(
         k = int(np.argmax(np.abs(lt.frame[:, 1])))
         up = np.eye(3)[k] * np.sign(lt.frame[k, 1])
     except RetargetError as exc:
-        # Not bipeds: the two skeletons are taken in one world frame (glTF and BVH: y up,
-        # facing +z), the root motion scaled by body size.
-        logger.info("retarget: no biped body frame (%s); axes taken as they are", exc)
+        # Not bipeds: the motion (glTF and BVH: y up, facing +z) is turned into the
+        # character's orientation, the root motion scaled by body size.
+        logger.info("retarget: no biped body frame (%s); the character's orientation (%s) "
+                    "turns the motion", exc, orientation.label())
         bs, bt = _body(source, source_end_sites), _body(target, None)
-        align, scale, source_hips = np.eye(3), bt.size / bs.size, bs.hub
-        up = np.eye(3)[AXES[guess_up_axis(target.positions)]]
+        align, scale, source_hips = orientation.frame(), bt.size / bs.size, bs.hub
+        up = orientation.up_vector
     s_tips = _tip_points(source, source_end_sites)
     t_pos, s_pos = target.positions, source.positions
     offset = np.tile(np.eye(3), (target.n_joints, 1, 1))
@@ -625,7 +643,7 @@ def anchor_keys(
     rig : Rig
     keys : sequence of (frame, Pose)
     up : (3,) float64, optional
-        The rig's up direction; default: the axis :func:`geometry.camera.guess_up_axis` picks.
+        The rig's up direction (the document's ``orientation.up_vector``); default +Y.
 
     Returns
     -------
@@ -639,9 +657,7 @@ def anchor_keys(
     keys = tuple(keys)
     if not keys:
         return keys
-    if up is None:
-        up = np.eye(3)[AXES[guess_up_axis(rig.positions)]]
-    u = np.asarray(up, dtype=np.float64)
+    u = np.asarray(Orientation().up_vector if up is None else up, dtype=np.float64)
     u = u / np.linalg.norm(u)
     rest = rig.positions
     roots = rig.roots

@@ -23,8 +23,9 @@ from PySide6.QtWidgets import QSizePolicy, QWidget
 from pyvistaqt import QtInteractor
 from vtkmodules.vtkInteractionStyle import vtkInteractorStyleUser
 
-from geometry.camera import AXES, CameraState, guess_up_axis
+from geometry.camera import VIEW_ANGLE, CameraState, home_view
 from geometry.normals import NormalsOperator, normals_precompute
+from geometry.orientation import Orientation, axis_index, axis_vector
 from geometry.types import FloatArray, IntArray
 from widgets.stroke_capture import StrokeCapture
 
@@ -34,10 +35,6 @@ MESH_COLOR = (0.80, 0.74, 0.68)  # warm clay: shading reads well, no colour cast
 GRID_COLOR = (0.44, 0.46, 0.50)
 BACKGROUND_BOTTOM = (0.20, 0.21, 0.23)
 BACKGROUND_TOP = (0.47, 0.50, 0.55)
-VIEW_ANGLE = 30.0
-#: default view: slightly above and to the side of the front, as a turntable shot
-ELEVATION_DEG = 12.0
-AZIMUTH_DEG = 25.0
 #: quiet time after the last moving frame before the anti-aliased still frame is drawn
 STILL_DELAY_MS = 250
 
@@ -54,10 +51,12 @@ def nice_step(length: float) -> float:
 def ground_grid(lower: FloatArray, upper: FloatArray, up: str) -> pv.PolyData:
     """Grid lines on the ground plane under a bounding box.
 
-    The plane lies at the box's lowest point along ``up``; it spans twice the box's footprint,
-    in 1-2-5 world-unit steps, centred under the box.
+    The plane lies at the box's lowest point along ``up`` (a signed axis name, ``"+y"``,
+    ``"-z"``, ...); it spans twice the box's footprint, in 1-2-5 world-unit steps, centred
+    under the box.
     """
-    ui = AXES[up]
+    ui = axis_index(up)
+    ground = float(lower[ui] if axis_vector(up)[ui] > 0 else upper[ui])
     a, b = (i for i in range(3) if i != ui)
     centre = (np.asarray(lower) + np.asarray(upper)) / 2.0
     span = float(max(upper[a] - lower[a], upper[b] - lower[b], 1e-9)) * 2.0
@@ -69,7 +68,7 @@ def ground_grid(lower: FloatArray, upper: FloatArray, up: str) -> pv.PolyData:
     for t in ticks:
         for fixed, moving, c_fixed, c_moving in ((a, b, ca, cb), (b, a, cb, ca)):
             p0 = np.zeros(3)
-            p0[ui] = lower[ui]
+            p0[ui] = ground
             p0[fixed] = c_fixed + t
             p1 = p0.copy()
             p0[moving] = c_moving - n * step
@@ -136,7 +135,7 @@ class Viewport(QWidget):
         self._grid_actor = None
         self._grid_visible = True
         self._axes_visible = True
-        self._up = "y"
+        self._orientation = Orientation()
         self._bounds: tuple[FloatArray, FloatArray] | None = None
         self._sketch = False
 
@@ -151,16 +150,20 @@ class Viewport(QWidget):
 
     # -- mesh ------------------------------------------------------------------------------------
     @property
-    def up_axis(self) -> str:
-        return self._up
+    def orientation(self) -> Orientation:
+        """The character's up axis and facing: the ground grid and Home follow it."""
+        return self._orientation
 
     @property
     def mesh_data(self) -> pv.PolyData | None:
         """The rendered polydata (float32 points, ``Normals`` point array), or None."""
         return self._poly
 
-    def set_mesh(self, vertices: FloatArray | None, faces: IntArray | None) -> None:
-        """Show a new mesh (None clears the view) and frame it."""
+    def set_mesh(self, vertices: FloatArray | None, faces: IntArray | None,
+                 orientation: Orientation | None = None) -> None:
+        """Show a new mesh (None clears the view), standing along ``orientation`` (default:
+        Y up, facing +Z), and frame it."""
+        self._orientation = orientation or Orientation()
         self.plotter.remove_actor("mesh", render=False)
         self._remove_grid()
         self._poly = None
@@ -189,7 +192,6 @@ class Viewport(QWidget):
             render=False,
             reset_camera=False,
         )
-        self._up = guess_up_axis(v)
         self._bounds = (v.min(axis=0), v.max(axis=0))
         self._add_grid()
         self.reset_view()
@@ -220,10 +222,19 @@ class Viewport(QWidget):
         self.render()
 
     # -- grid and axes ---------------------------------------------------------------------------
+    def set_orientation(self, orientation: Orientation) -> None:
+        """Stand the character along another up axis or facing: the grid moves, Home frames."""
+        if orientation == self._orientation:
+            return
+        self._orientation = orientation
+        self._remove_grid()
+        self._add_grid()
+        self.reset_view()
+
     def _add_grid(self) -> None:
         if self._bounds is None:
             return
-        grid = ground_grid(*self._bounds, self._up)
+        grid = ground_grid(*self._bounds, self._orientation.up)
         self._grid_actor = self.plotter.add_mesh(
             grid,
             name="ground_grid",
@@ -265,7 +276,9 @@ class Viewport(QWidget):
 
     # -- camera ----------------------------------------------------------------------------------
     def reset_view(self) -> None:
-        """Frame the mesh from the front, a little above and to the side, ``up`` pointing up."""
+        """Home: the whole mesh from the character's front, a little above and to its left,
+        its up pointing up, fitted to the viewport's current shape
+        (:func:`geometry.camera.home_view`)."""
         cam = self.plotter.camera
         cam.view_angle = VIEW_ANGLE
         cam.parallel_projection = False
@@ -273,19 +286,11 @@ class Viewport(QWidget):
             lower, upper = np.full(3, -1.0), np.full(3, 1.0)
         else:
             lower, upper = self._bounds
-        centre = (lower + upper) / 2.0
-        up = np.zeros(3)
-        up[AXES[self._up]] = 1.0
-        # the front of a Y-up character faces +Z; of a Z-up one (Blender's convention) -Y
-        front = np.array([0.0, 0.0, 1.0]) if self._up == "y" else np.array([0.0, -1.0, 0.0])
-        side = np.cross(up, front)
-        el, az = math.radians(ELEVATION_DEG), math.radians(AZIMUTH_DEG)
-        direction = math.cos(el) * (math.cos(az) * front + math.sin(az) * side) + math.sin(el) * up
-        radius = max(float(np.linalg.norm(upper - lower)) / 2.0, 1e-6)
-        distance = radius / math.sin(math.radians(VIEW_ANGLE) / 2.0) * 0.82
-        cam.focal_point = tuple(centre)
-        cam.position = tuple(centre + direction * distance)
-        cam.up = tuple(up)
+        w, h = max(1, self.plotter.width()), max(1, self.plotter.height())
+        position, focal, up = home_view(lower, upper, self._orientation, aspect=w / h)
+        cam.focal_point = focal
+        cam.position = position
+        cam.up = up
         self._renderer.ResetCameraClippingRange()
         self.render()
         self.camera_changed.emit()

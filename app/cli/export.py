@@ -67,10 +67,11 @@ def auto_rig(mesh: TriMesh) -> Rig:
     """Skeleton extraction, bones along the linkages and skin binding (paper III-A, IV-A)."""
     from geometry.binding import bind_skin
     from geometry.bones import rig_from_skeleton
+    from geometry.orientation import detect_orientation
     from geometry.skeleton import extract_skeleton
 
     skeleton = extract_skeleton(mesh)
-    rig = rig_from_skeleton(skeleton)
+    rig = rig_from_skeleton(skeleton, orientation=detect_orientation(mesh.vertices, mesh.faces))
     return rig.with_weights(bind_skin(mesh, rig))
 
 

@@ -6,7 +6,7 @@ the mesh deformed by the project's method (the Deformation dock's: LBS, DQS, ful
 Taubin or dual-resolution, with its region and reference curves; ``--method`` overrides it),
 into a folder of ``frame_NNNN.png`` or, when the output
 ends in a video suffix, one video file at the timeline's frame rate (:mod:`app.media`).  The camera
-is the project's saved view, or the window's default front view.
+is the project's saved view, or the window's Home view (the whole character from its front).
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
-import math
 import time
 from pathlib import Path
 
@@ -25,19 +24,16 @@ from app.document.project_io import load_project
 from app.media import VIDEO_FORMATS, open_sink
 from app.pipeline import METHODS, prepare_state
 from geometry.animation import sample_key_poses
-from geometry.camera import AXES, guess_up_axis
+from geometry.camera import VIEW_ANGLE, home_view
 from geometry.deform import deform_solve
 from geometry.errors import DualPoseError
 from geometry.normals import normals_precompute
 from geometry.rig import Pose, skinning_matrices
 from geometry.skinning import lbs_precompute, lbs_solve
-from geometry.types import FloatArray
 
 logger = logging.getLogger(__name__)
 
 MESH_COLOR = (0.80, 0.74, 0.68)
-VIEW_ANGLE = 30.0
-ELEVATION_DEG, AZIMUTH_DEG = 12.0, 25.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -66,20 +62,13 @@ def frame_poses(state: DocumentState, frames: np.ndarray) -> list[Pose | None]:
                                  [k.easing for _, k in usable], frames))
 
 
-def default_view(vertices: FloatArray) -> tuple[tuple[float, ...], ...]:
-    """The window's default camera (front, a little above and to the side): position, focal, up."""
-    lower, upper = vertices.min(axis=0), vertices.max(axis=0)
-    centre = (lower + upper) / 2.0
-    axis = guess_up_axis(vertices)
-    up = np.zeros(3)
-    up[AXES[axis]] = 1.0
-    front = np.array([0.0, 0.0, 1.0]) if axis == "y" else np.array([0.0, -1.0, 0.0])
-    side = np.cross(up, front)
-    el, az = math.radians(ELEVATION_DEG), math.radians(AZIMUTH_DEG)
-    direction = math.cos(el) * (math.cos(az) * front + math.sin(az) * side) + math.sin(el) * up
-    radius = max(float(np.linalg.norm(upper - lower)) / 2.0, 1e-6)
-    distance = radius / math.sin(math.radians(VIEW_ANGLE) / 2.0) * 0.82
-    return tuple(centre + direction * distance), tuple(centre), tuple(up)
+def default_view(state: DocumentState,
+                 size: tuple[int, int]) -> tuple[tuple[float, ...], ...]:
+    """The window's Home camera for the project's mesh and orientation at this image size
+    (:func:`geometry.camera.home_view`): position, focal point, up."""
+    assert state.mesh is not None
+    lower, upper = state.mesh.bounds
+    return home_view(lower, upper, state.orientation, aspect=size[0] / size[1])
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -130,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
                          specular=0.15, specular_power=20.0, diffuse=0.85, ambient=0.12)
         plotter.camera.view_angle = VIEW_ANGLE
         plotter.camera_position = list(state.view) if state.view is not None else list(
-            default_view(mesh.vertices))
+            default_view(state, size))
         plotter.reset_camera_clipping_range()
         for frame, pose in zip(frames, poses, strict=True):
             pts, nrm = mesh.vertices, None

@@ -17,6 +17,7 @@ from geometry.bones import rig_from_skeleton
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
 from geometry.meshio import load_mesh
+from geometry.orientation import detect_orientation
 from geometry.rig import Rig
 from geometry.rignet import write_rignet
 from geometry.skin_metrics import ground_truth_bindable
@@ -48,19 +49,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _rig_for(args: argparse.Namespace, mesh: TriMesh) -> tuple[Rig, str]:
+    # the joint names follow the character's orientation, detected as the window does
+    orientation = detect_orientation(mesh.vertices, mesh.faces)
     if args.skeleton:
         from app.cli.eval_rig import load_rig_like
 
         loaded = load_rig_like(args.skeleton, n_vertices=mesh.n_vertices)
         if isinstance(loaded, Rig):
             return loaded, f"rig {Path(args.skeleton).name}"
-        return rig_from_skeleton(loaded, bones_per_linkage=args.bones_per_linkage), (
+        return rig_from_skeleton(loaded, bones_per_linkage=args.bones_per_linkage,
+                                 orientation=orientation), (
             f"skeleton {Path(args.skeleton).name}"
         )
     from geometry.skeleton import extract_skeleton
 
     skel = extract_skeleton(mesh)
-    return rig_from_skeleton(skel, bones_per_linkage=args.bones_per_linkage), "extracted skeleton"
+    return rig_from_skeleton(skel, bones_per_linkage=args.bones_per_linkage,
+                             orientation=orientation), "extracted skeleton"
 
 
 def run(args: argparse.Namespace) -> int:

@@ -8,13 +8,15 @@ from typing import Any
 from app.commands.base import DocumentCommand
 from app.document.document import Document
 from geometry.mesh import TriMesh
+from geometry.orientation import Orientation, detect_orientation
 
 
 class OpenMeshCommand(DocumentCommand):
     """Make a freshly read mesh the document's mesh.
 
     The skeleton, rig, pose and key-poses belong to the previous mesh, so they are cleared; undo
-    brings them back with it.
+    brings them back with it.  The character's orientation is detected here, once
+    (:func:`geometry.orientation.detect_orientation`), unless the caller knows it.
     """
 
     def __init__(
@@ -25,7 +27,10 @@ class OpenMeshCommand(DocumentCommand):
         *,
         report: Any = None,
         repairs: tuple[Any, ...] = (),
+        orientation: Orientation | None = None,
     ) -> None:
+        if orientation is None:
+            orientation = detect_orientation(mesh.vertices, mesh.faces)
         name = path.name if path is not None else (mesh.name or "mesh")
         super().__init__(
             document,
@@ -34,6 +39,7 @@ class OpenMeshCommand(DocumentCommand):
             mesh=mesh,
             report=report,
             repairs=tuple(repairs),
+            orientation=orientation,
             skeleton=None,
             rig=None,
             pose=None,

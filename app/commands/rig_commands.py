@@ -20,6 +20,7 @@ from PySide6.QtGui import QUndoCommand
 from app.commands.base import DocumentCommand
 from app.document.document import Document
 from geometry.mesh import TriMesh
+from geometry.orientation import Orientation
 from geometry.rig import Pose, Rig
 from geometry.skeleton import (
     Skeleton,
@@ -146,7 +147,10 @@ class BindSkinCommand(DocumentCommand):
 
 
 class ImportRigCommand(DocumentCommand):
-    """A rigged character from a file: its mesh, its own rig and weights (no extracted skeleton)."""
+    """A rigged character from a file: its mesh, its own rig and weights (no extracted skeleton).
+
+    glTF stands every asset Y up, facing +Z, so that is its orientation (no guess).
+    """
 
     def __init__(self, document: Document, path: Path, mesh: TriMesh, rig: Rig) -> None:
         super().__init__(
@@ -156,6 +160,7 @@ class ImportRigCommand(DocumentCommand):
             mesh=mesh,
             report=None,
             repairs=(),
+            orientation=Orientation(),
             skeleton=None,
             rig=rig,
             pose=Pose.identity(rig.n_joints),

@@ -13,22 +13,26 @@ from app.commands.open_mesh import OpenMeshCommand
 from app.document.document import Document
 from geometry.mesh import TriMesh
 from geometry.meshio import open_mesh
+from geometry.orientation import Orientation, detect_orientation
 
 logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
 class LoadedMesh:
-    """A mesh as read from a file, with the validation report and the repairs made."""
+    """A mesh as read from a file, with the validation report, the repairs made and the
+    character's detected orientation (None: the open command detects it)."""
 
     path: Path
     mesh: TriMesh
     report: Any = None
     repairs: tuple[Any, ...] = ()
+    orientation: Orientation | None = None
 
 
 def read_mesh_file(path: str | Path) -> LoadedMesh:
-    """Read, validate and repair a mesh file.
+    """Read, validate and repair a mesh file, and detect which way the character stands
+    (in the caller's thread: the window reads big files in a worker).
 
     Raises
     ------
@@ -37,7 +41,9 @@ def read_mesh_file(path: str | Path) -> LoadedMesh:
     """
     path = Path(path)
     opened = open_mesh(path, repair=True)
-    return LoadedMesh(path, opened.mesh, opened.final_report, tuple(opened.repairs))
+    mesh = opened.mesh
+    return LoadedMesh(path, mesh, opened.final_report, tuple(opened.repairs),
+                      detect_orientation(mesh.vertices, mesh.faces))
 
 
 def report_summary(report: Any) -> str:
@@ -85,12 +91,14 @@ class MeshController:
             loaded.mesh,
             report=loaded.report,
             repairs=loaded.repairs,
+            orientation=loaded.orientation,
         )
         self.undo_stack.push(cmd)
         logger.info(
-            "opened %s: %d vertices, %d faces",
+            "opened %s: %d vertices, %d faces, %s",
             loaded.path,
             loaded.mesh.n_vertices,
             loaded.mesh.n_faces,
+            self.document.state.orientation.label(),
         )
         return cmd

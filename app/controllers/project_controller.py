@@ -675,7 +675,8 @@ class ProjectController(QObject):
         rig = self.document.state.rig
         assert rig is not None
         try:
-            mapping = auto_correspondence(motion.rig, rig, source_end_sites=motion.end_sites)
+            mapping = auto_correspondence(motion.rig, rig, source_end_sites=motion.end_sites,
+                                          target_orientation=self.document.state.orientation)
         except DualPoseError as exc:
             self._error(title, str(exc))
             return None
@@ -701,7 +702,8 @@ class ProjectController(QObject):
         fps = s.timeline.fps
         try:
             rt = prepare_retarget(motion.rig, s.rig, dialog.mapping(),
-                                  source_end_sites=motion.end_sites, mode=dialog.mode)
+                                  source_end_sites=motion.end_sites, mode=dialog.mode,
+                                  target_orientation=s.orientation)
             idx = sample_indices(motion.clip, step=dialog.step, timeline_fps=fps)
             keys = retarget_keys(rt, motion.clip, idx, timeline_fps=fps, start=dialog.start,
                                  anchor=dialog.anchored)

@@ -300,14 +300,16 @@ class RigController(QObject):
             return None
         if self._busy():
             return None
-        mesh, skeleton, old_rig = s.mesh, s.skeleton, s.rig
+        mesh, skeleton, old_rig, orientation = s.mesh, s.skeleton, s.rig, s.orientation
         method = self.panel.method()
         bones = self.panel.bones_per_limb()
         k = self.panel.max_influences()
 
         def job(progress: Callable[[float, str], None]) -> tuple[Rig, tuple[str, ...]]:
             if skeleton is not None:
-                rig = rig_from_skeleton(skeleton, bones_per_linkage=bones)
+                # named by the document's orientation now; later corrections keep the names
+                rig = rig_from_skeleton(skeleton, bones_per_linkage=bones,
+                                        orientation=orientation)
             else:
                 assert old_rig is not None
                 rig = old_rig.with_weights(None)

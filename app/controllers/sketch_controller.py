@@ -38,7 +38,7 @@ from PySide6.QtGui import QAction, QCursor, QKeyEvent, QUndoStack
 from app.commands.sketch_commands import ResetStretchCommand, SketchPoseCommand, new_stroke_id
 from app.document.document import Document
 from geometry.bones import pose_from_chain_positions
-from geometry.camera import AXES, CameraState
+from geometry.camera import CameraState
 from geometry.errors import DualPoseError
 from geometry.rig import Pose, Rig, forward_kinematics
 from geometry.skeleton import fit_limb_curve
@@ -371,12 +371,12 @@ class SketchController(QObject):
         return self._pos
 
     def _ground(self) -> tuple[FloatArray, float]:
-        """Up vector and height of the ground plane (the grid under the rest mesh)."""
-        axis = AXES[self.viewport.up_axis] if self.viewport is not None else 1
-        up = np.zeros(3)
-        up[axis] = 1.0
-        mesh = self.document.state.mesh if self.document is not None else None
-        height = float(mesh.vertices[:, axis].min()) if mesh is not None else 0.0
+        """Up vector and height of the ground plane (the grid under the rest mesh, along the
+        document's orientation)."""
+        state = self.document.state if self.document is not None else None
+        up = state.orientation.up_vector if state is not None else np.array([0.0, 1.0, 0.0])
+        mesh = state.mesh if state is not None else None
+        height = float((mesh.vertices @ up).min()) if mesh is not None else 0.0
         return up, height
 
     def _camera(self) -> CameraState:

@@ -16,6 +16,7 @@ from typing import Any
 from psygnal import Signal
 
 from geometry.mesh import TriMesh
+from geometry.orientation import Orientation
 from geometry.rig import Pose, Rig
 from geometry.simplify import DEFAULT_FRACTION
 from geometry.skeleton import Skeleton
@@ -106,6 +107,8 @@ class DocumentState:
     timeline: Timeline = field(default_factory=Timeline)
     smoothing: SmoothingSettings = field(default_factory=SmoothingSettings)
     view: tuple[tuple[float, float, float], ...] | None = None  # camera position, focal, up
+    #: the character's up axis and facing (detected when the mesh is opened, View menu fixes)
+    orientation: Orientation = field(default_factory=Orientation)
 
     def key_frames(self) -> tuple[int, ...]:
         return tuple(f for f, _ in self.keys)
@@ -117,6 +120,7 @@ _SIGNAL_OF_FIELD = {
     "mesh": "mesh_changed",
     "report": "mesh_changed",
     "repairs": "mesh_changed",
+    "orientation": "orientation_changed",
     "skeleton": "skeleton_changed",
     "rig": "rig_changed",
     "pose": "pose_changed",
@@ -131,11 +135,12 @@ class Document:
     """The open scene.  Holds a :class:`DocumentState`; emits a signal per changed part.
 
     Signals carry no arguments: a subscriber reads ``document.state``.  They fire in a fixed
-    order (mesh, skeleton, rig, pose, keys, timeline, smoothing, view) so that a view that
-    redraws on ``mesh_changed`` sees a consistent state.
+    order (mesh, orientation, skeleton, rig, pose, keys, timeline, smoothing, view) so that a
+    view that redraws on ``mesh_changed`` sees a consistent state.
     """
 
     mesh_changed = Signal()
+    orientation_changed = Signal()
     skeleton_changed = Signal()
     rig_changed = Signal()
     pose_changed = Signal()

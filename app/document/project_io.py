@@ -41,6 +41,7 @@ from geometry.deform import REBUILDS
 from geometry.easing import EASING_NAMES
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
+from geometry.orientation import Orientation, detect_orientation
 from geometry.rig import Pose, Rig
 from geometry.skeleton import Skeleton
 
@@ -51,12 +52,14 @@ FORMAT = "dualpose-project"
 #: 3: bone length factors (Pose.stretch) of the pose and the key-poses; ``smoothing.rebuild``
 #:    and ``smoothing.keep_volume`` are optional (files without them load with the defaults,
 #:    "correction" and true)
-VERSION = 3
+#: 4: the character's orientation (up axis and facing); files without it get the orientation
+#:    detected from their mesh, as opening the mesh would
+VERSION = 4
 SUFFIX = ".dualpose"
 MANIFEST = "manifest.json"
 #: The fields of DocumentState this version stores (a test checks none is forgotten).
 STORED_FIELDS = ("source_path", "mesh", "report", "repairs", "skeleton", "rig", "pose", "keys",
-                 "timeline", "smoothing", "view")
+                 "timeline", "smoothing", "view", "orientation")
 
 
 class ProjectError(DualPoseError):
@@ -186,6 +189,7 @@ def _encode(state: DocumentState, zf: zipfile.ZipFile, extra: dict[str, Any]) ->
     m["timeline"] = asdict(state.timeline)
     m["smoothing"] = _smoothing_record(w, state.smoothing)
     m["view"] = None if state.view is None else [[float(x) for x in v] for v in state.view]
+    m["orientation"] = {"up": state.orientation.up, "forward": state.orientation.forward}
     m["arrays"] = w.arrays
     try:
         text = json.dumps(m, indent=1, allow_nan=False)
@@ -500,7 +504,18 @@ def _decode(r: _Reader, m: dict) -> DocumentState:
     return DocumentState(
         source_path=None if src is None else Path(src), mesh=mesh, report=report,
         repairs=repairs, skeleton=skeleton, rig=rig, pose=pose, keys=keys, timeline=timeline,
-        smoothing=smoothing, view=view)
+        smoothing=smoothing, view=view, orientation=_orientation(r, m.get("orientation"), mesh))
+
+
+def _orientation(r: _Reader, d: Any, mesh: TriMesh | None) -> Orientation:
+    """The stored orientation; a file before version 4 gets its mesh's detected one."""
+    if d is None:
+        return Orientation() if mesh is None else detect_orientation(mesh.vertices, mesh.faces)
+    od = _obj(r, d, "orientation")
+    try:
+        return Orientation(str(od.get("up")), str(od.get("forward")))
+    except ValueError as exc:
+        raise r.fail(f"'orientation' is invalid: {exc}") from None
 
 
 def _smoothing(r: _Reader, d: Any, n_vertices: int | None, rig: Rig | None) -> SmoothingSettings:

@@ -102,3 +102,28 @@ def test_render_uses_the_projects_deformation_method(tmp_path: Path) -> None:
     # the smoothed methods draw a different surface from plain skinning at a posed key
     assert np.abs(pictures["project"] - pictures["lbs"]).mean() > 0.05
     assert np.abs(pictures["taubin"] - pictures["lbs"]).mean() > 0.05
+
+
+@pytest.mark.parametrize("size", [(960, 720), (400, 900)])
+def test_the_default_camera_is_home_for_the_projects_orientation(size) -> None:
+    from dataclasses import replace
+
+    from app.cli.render import default_view
+    from geometry.camera import CameraState
+    from geometry.mesh import TriMesh
+    from geometry.orientation import Orientation
+
+    state = make_state()
+    # the tube (3 tall along Y) laid down along X and said to stand along -X, facing +Z
+    v = state.mesh.vertices[:, [1, 0, 2]]
+    state = replace(state, mesh=TriMesh(v, state.mesh.faces), view=None,
+                    orientation=Orientation("-x", "+z"))
+    position, focal, up = default_view(state, size)
+    np.testing.assert_allclose(up, [-1.0, 0.0, 0.0])
+    cam = CameraState(position, focal, up, 30.0, *size)
+    lo, hi = state.mesh.bounds
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                        for z in (lo[2], hi[2])])
+    px = cam.project(corners)
+    assert np.all((px >= 0) & (px <= size))
+    assert np.subtract(position, focal)[2] > 0  # in front: the side it faces

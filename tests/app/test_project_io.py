@@ -30,6 +30,7 @@ from app.document.project_io import (
     states_equal,
 )
 from geometry.mesh import TriMesh
+from geometry.orientation import Orientation, detect_orientation
 from geometry.repair import RepairRecord
 from geometry.rig import Pose, Rig
 from geometry.skeleton import Skeleton
@@ -81,6 +82,7 @@ def make_state(n_grid: int = 6, seed: int = 0) -> DocumentState:
                                     coarse_fraction=0.1, rebuild="displacement",
                                     keep_volume=False),
         view=((1.0, 2.0, 3.5), (0.0, 1.5, 0.0), (0.0, 1.0, 0.0)),
+        orientation=Orientation("-x", "+y"),
     )
 
 
@@ -107,7 +109,7 @@ def test_round_trip_is_identical(tmp_path: Path) -> None:
     # the manifest is plain JSON with the format and version.
     with zipfile.ZipFile(out) as zf:
         m = json.loads(zf.read("manifest.json"))
-        assert m["format"] == "dualpose-project" and m["version"] == 3
+        assert m["format"] == "dualpose-project" and m["version"] == 4
         assert all(n == "manifest.json" or n.endswith(".npy") for n in zf.namelist())
 
 
@@ -155,6 +157,8 @@ def _npy(a: np.ndarray) -> bytes:
         (dict(manifest=lambda m: m["smoothing"].update(rebuild="morph")),
          "unknown fine-mesh rebuild 'morph'"),
         (dict(manifest=lambda m: m.update(view=[[0, 0], [0, 0, 0], [0, 1, 0]])), "view"),
+        (dict(manifest=lambda m: m["orientation"].update(forward="+x")), "cannot face"),
+        (dict(manifest=lambda m: m.update(orientation="z up")), "orientation"),
         (dict(manifest=lambda m: m["rig"]["weights"].update(shape=[3, 3])), "rows"),
         (dict(drop="arrays/mesh_faces.npy"), "missing"),
         (dict(replace_member=("arrays/mesh_faces.npy", _npy(np.full((4, 3), 10**6)))),
@@ -327,3 +331,16 @@ def test_a_file_without_the_volume_setting_holds_the_joint_volume(tmp_path: Path
                    manifest=lambda m: m["smoothing"].update(keep_volume="yes"))
     with pytest.raises(ProjectError, match="keep_volume' must be true or false"):
         load_project(bad)
+
+
+def test_a_file_without_the_orientation_gets_its_mesh_detected_one(tmp_path: Path) -> None:
+    state = make_state()
+    good = save_project(tmp_path / "good.dualpose", state)
+    assert load_project(good).orientation == Orientation("-x", "+y")
+    older = _rewrite(good, tmp_path / "older.dualpose",
+                     manifest=lambda m: m.pop("orientation"))
+    detected = detect_orientation(state.mesh.vertices, state.mesh.faces)
+    assert load_project(older).orientation == detected
+    empty = _rewrite(save_project(tmp_path / "empty.dualpose", DocumentState()),
+                     tmp_path / "empty_old.dualpose", manifest=lambda m: m.pop("orientation"))
+    assert load_project(empty).orientation == Orientation()

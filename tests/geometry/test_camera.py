@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from geometry.camera import CameraState, guess_up_axis
+from geometry.camera import CameraState
 
 
 def _front_camera(**kw: object) -> CameraState:
@@ -96,15 +96,3 @@ def test_invalid_cameras_are_rejected() -> None:
         CameraState((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 30.0, 10, 10)
     with pytest.raises(ValueError, match="positive"):
         CameraState((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 30.0, 0, 10)
-
-
-def test_guess_up_axis() -> None:
-    rng = np.random.default_rng(0)
-    box = rng.uniform(0.0, 1.0, size=(200, 3))
-    y_up_tpose = box * [1.7, 1.8, 0.3]
-    z_up_tpose = box * [1.7, 0.3, 1.8]
-    y_up_standing = box * [0.5, 1.8, 0.3]
-    assert guess_up_axis(y_up_tpose) == "y"
-    assert guess_up_axis(y_up_standing) == "y"
-    assert guess_up_axis(z_up_tpose) == "z"
-    assert guess_up_axis(np.zeros((0, 3))) == "y"

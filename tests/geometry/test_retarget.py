@@ -235,3 +235,39 @@ def test_a_fox_clip_onto_an_extracted_fox_rig(shared_data: Path) -> None:
         # every mapped leg bone turns by its source bone's angle (within a degree)
         np.testing.assert_allclose(_angle(t_dirs, rest_t), _angle(s_dirs, s_rest), atol=1.0)
     assert max(turned) > 15.0  # the walk really swings the legs
+
+
+def test_a_z_up_quadruped_takes_the_motion_turned_into_its_orientation(shared_data: Path) -> None:
+    from geometry.bones import build_bones
+    from geometry.meshio import load_mesh
+    from geometry.orientation import Orientation
+    from geometry.skeleton import extract_skeleton
+
+    path = shared_data / "gltf" / "m2m_fox_animations.glb"
+    _, fox = read_gltf_rig(path)
+    walk = next(c for c in read_gltf_animations(path, fox) if c.name == "Walk")
+    ours = build_bones(extract_skeleton(load_mesh(shared_data / "meshes" / "m2m_fox.obj"))).rig
+    # the same rig turned Z-up, facing -Y (Blender's frame)
+    z_up = Orientation("+z", "-y")
+    turn = z_up.frame()
+    frames = ours.rest_frames.copy()
+    frames[:, :3, :] = np.einsum("ij,kjl->kil", turn, frames[:, :3, :])
+    turned = Rig(ours.names, ours.parents, frames)
+    mapping = auto_correspondence(fox, ours)
+    assert auto_correspondence(fox, turned, target_orientation=z_up) == mapping
+    rt = prepare_retarget(fox, ours, mapping)
+    rt_z = prepare_retarget(fox, turned, mapping, target_orientation=z_up)
+    np.testing.assert_allclose(rt_z.target_up, [0.0, 0.0, 1.0])
+    legs = [(ours.index(n), int(ours.children(ours.index(n))[0])) for n in ours.names
+            if n.startswith("leg_") and mapping[n] is not None
+            and ours.children(ours.index(n)).size]
+    legs = [(a, b) for a, b in legs if np.linalg.norm(ours.positions[b] - ours.positions[a]) > 1e-6]
+    rest = _bone_dirs(turned, Pose.identity(turned.n_joints), legs)
+    for i in (0, 7, 15):
+        p, p_z = retarget_pose(rt, walk.pose(i)), retarget_pose(rt_z, walk.pose(i))
+        # the body travels the same way, turned into the character's frame
+        np.testing.assert_allclose(p_z.translation, turn @ p.translation, atol=1e-9)
+        # and each leg bone turns from its rest direction as it does standing Y-up
+        np.testing.assert_allclose(_angle(_bone_dirs(turned, p_z, legs), rest),
+                                   _angle(_bone_dirs(ours, p, legs), _bone_dirs(
+                                       ours, Pose.identity(ours.n_joints), legs)), atol=1.0)

@@ -78,21 +78,27 @@ def test_ground_grid_lies_at_the_lowest_point(viewport, demo_loaded) -> None:
     grid = viewport._grid_actor.mapper.dataset
     low = demo_loaded.mesh.vertices[:, 1].min()
     np.testing.assert_allclose(np.asarray(grid.points)[:, 1], low, atol=1e-6)
-    assert viewport.up_axis == "y"
+    assert viewport.orientation.up == "+y"
     lo, hi = demo_loaded.mesh.bounds
     gl, gh = np.asarray(grid.bounds).reshape(3, 2).T
     assert gl[0] < lo[0] and gh[0] > hi[0] and gl[2] < lo[2] and gh[2] > hi[2]
 
 
 def test_z_up_mesh_gets_a_z_grid_and_a_z_up_camera(viewport, demo_loaded) -> None:
+    from geometry.orientation import Orientation
+
     v = demo_loaded.mesh.vertices[:, [0, 2, 1]] * [1.0, -1.0, 1.0]  # Y-up -> Z-up
-    viewport.set_mesh(v, demo_loaded.mesh.faces)
-    assert viewport.up_axis == "z"
+    viewport.set_mesh(v, demo_loaded.mesh.faces, Orientation("+z", "-y"))
     grid = viewport._grid_actor.mapper.dataset
     np.testing.assert_allclose(np.asarray(grid.points)[:, 2], v[:, 2].min(), atol=1e-6)
     cam = viewport.camera_state()
     _, up, _ = cam.frame()
     assert up[2] > 0.9
+    # standing on its head along -Z: the grid goes to the top of the box, the camera turns
+    viewport.set_orientation(Orientation("-z", "+y"))
+    grid = viewport._grid_actor.mapper.dataset
+    np.testing.assert_allclose(np.asarray(grid.points)[:, 2], v[:, 2].max(), atol=1e-6)
+    assert viewport.camera_state().frame()[1][2] < -0.9
 
 
 def test_grid_and_axes_toggle(viewport, qtbot) -> None:
