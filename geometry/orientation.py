@@ -163,7 +163,8 @@ class OrientationEstimate:
     up_scores : dict of str -> float
         The ground-contact score of every candidate up.
     facing_score : float
-        Toes-and-head evidence along ``orientation.forward`` (fractions of the length).
+        Toes-and-head evidence for ``orientation.forward`` (fractions of the length; negative
+        when the convention overrode weak evidence the other way).
     up_fallback, facing_fallback : bool
         The convention decided (the evidence was weak).
     """
@@ -286,11 +287,12 @@ def _facing(p: FloatArray, up: str, side: int, ext: FloatArray,
     head = float(x[top].mean() - x.mean()) if np.any(top) else 0.0
     score = 2.0 * (toes - ankles) + head
     usual = conventional_forward(up)
-    if abs(score) < MIN_FACING:
-        if axis_index(usual) == f_axis or not side_known:
-            return usual, score if usual[0] == "+" else -score, True
-        return axis_name(f_axis, score), abs(score), True
-    return axis_name(f_axis, score), abs(score), False
+    weak = abs(score) < MIN_FACING
+    forward = axis_name(f_axis, score)
+    if weak and (axis_index(usual) == f_axis or not side_known):
+        forward = usual
+    # the evidence for the facing taken (0 for a usual facing across the measured axis)
+    return forward, score * float(axis_vector(forward)[f_axis]), weak
 
 
 def estimate_orientation(

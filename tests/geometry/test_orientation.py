@@ -34,12 +34,12 @@ STORED: dict[str, tuple[str, str | None]] = {
 }
 #: The up axis detection gets wrong, and why.
 UP_FAILS = {
-    "blub_fish_low": "a fish rests on nothing: its tail fin's end outscores the fin tips",
-    "m2m_shark": "a fish rests on nothing: its tail fin's end outscores the fin tips",
+    "blub_fish_low": "a fish rests on nothing: its blunt face outscores the two fin tips",
+    "m2m_shark": "a fish rests on nothing: its blunt snout outscores the two fin tips",
     "m2m_bird": "the spread wings' flat top outscores the two small feet",
 }
 VARIANTS = ("stored", "z_up_facing_-y", "z_up_facing_+x")
-_NO_EVIDENCE = "no toes or head to go by: the Z-up convention (-Y) is taken"
+_NO_EVIDENCE = "toes and head say little: the Z-up convention (-Y) is taken"
 #: The facings detection gets wrong (of meshes whose up it gets), and why.
 FACING_FAILS = {
     ("cat", "stored"): "stretching: head down at the front, tail and rump up at the back",
@@ -47,7 +47,8 @@ FACING_FAILS = {
     ("scorpion_100k", "stored"): "its tail curls over the back: the top lies behind",
     ("scorpion_100k", "z_up_facing_-y"): "its tail curls over the back: the top lies behind",
     ("scorpion_100k", "z_up_facing_+x"): "its tail curls over the back: the top lies behind",
-    ("panda3d_panda", "z_up_facing_+x"): _NO_EVIDENCE,
+    ("panda3d_panda", "z_up_facing_+x"): "toes and head say little, and the wrong way; the "
+                                         "convention (-Y) is its side axis, so they decide",
     ("teddy_bear_cgal", "z_up_facing_+x"): _NO_EVIDENCE,
 }
 
