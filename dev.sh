@@ -110,7 +110,7 @@ lock() {
   say "resolving the newest allowed versions with $py"
   "$py" -m venv "$tmp/venv"
   "$tmp/venv/bin/python" -m pip install -q --upgrade pip >&2
-  "$tmp/venv/bin/python" -m pip install -q ".[test]" >&2
+  "$tmp/venv/bin/python" -m pip install -q -e ".[test]" >&2  # editable: leaves no build/ here
   {
     echo "# Versions ./dev.sh installs (pip -c); renew with ./dev.sh lock, then ./dev.sh test."
     echo "# python: $("$tmp/venv/bin/python" -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')-3.13"

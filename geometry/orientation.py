@@ -62,9 +62,11 @@ SYMMETRY_RATIO = 0.7
 FLAT_RATIO = 0.35
 #: Below this score no candidate stands on the ground: the conventional up is used.
 MIN_UP_SCORE = 0.005
-#: The best up must beat its opposite by this factor, else its axis is kept with the positive
-#: sign (files stand +Y or +Z up, hardly ever upside down).
-SIGN_MARGIN = 1.5
+#: The up axes detection chooses between: files are stored +Y up (glTF, OBJ from most tools) or
+#: +Z up (Blender, 3ds Max, scanners), hardly ever upside down or on their side.  Weighing only
+#: these keeps a character that rests on nothing (a fish) or on a flat top (a bird's spread
+#: wings) the right way up; any other axis is the user's choice (View > Up Axis).
+DETECTED_UPS: tuple[str, ...] = ("+y", "+z")
 #: Below this toes-and-head evidence (fractions of the length) the conventional facing is used.
 MIN_FACING = 0.2
 
@@ -329,15 +331,12 @@ def estimate_orientation(
     scores: dict[str, float] = {}
     up_fallback = False
     if up is None:
-        candidates = [a for a in AXIS_NAMES if side is None or axis_index(a) != side]
+        candidates = [a for a in DETECTED_UPS if side is None or axis_index(a) != side]
         scores = {a: _up_score(p, normals, a, side, ext, diag) for a in candidates}
         up = max(scores, key=lambda a: scores[a])
         usual = _conventional_up(ext)
-        opposite = ("-" if up[0] == "+" else "+") + up[1]
         if scores[up] < MIN_UP_SCORE and usual in scores:
             up, up_fallback = usual, True
-        elif scores[up] < SIGN_MARGIN * scores.get(opposite, 0.0):
-            up, up_fallback = "+" + up[1], True
     facing_side = side
     if facing_side is None or facing_side == axis_index(up):
         rest = [i for i in range(3) if i != axis_index(up)]

@@ -32,12 +32,15 @@ STORED: dict[str, tuple[str, str | None]] = {
     "m2m_shark": ("+y", "+z"), "m2m_trex": ("+y", "+z"), "panda3d_panda": ("+z", "-y"),
     "scorpion_100k": ("+y", "+z"), "spot": ("+y", "-z"), "teddy_bear_cgal": ("+y", "+z"),
 }
-#: The up axis detection gets wrong, and why.
-UP_FAILS = {
-    "blub_fish_low": "a fish rests on nothing: its blunt face outscores the two fin tips",
-    "m2m_shark": "a fish rests on nothing: its blunt snout outscores the two fin tips",
-    "m2m_bird": "the spread wings' flat top outscores the two small feet",
+#: The up axes detection gets wrong, and why (files are taken as +Y or +Z up:
+#: geometry.orientation.DETECTED_UPS).
+_RESTS_ON_NOTHING = ("a fish rests on nothing: turned Z-up, its flank stands about as well as its "
+                     "belly, and the flank wins")
+UP_FAILS: dict[tuple[str, str], str] = {
+    ("blub_fish_low", "z_up_facing_-y"): _RESTS_ON_NOTHING,
+    ("m2m_shark", "z_up_facing_-y"): _RESTS_ON_NOTHING,
 }
+_FIN_BEHIND = "no feet, and its top (the dorsal fin) lies behind the middle of the body"
 VARIANTS = ("stored", "z_up_facing_-y", "z_up_facing_+x")
 _NO_EVIDENCE = "toes and head say little: the Z-up convention (-Y) is taken"
 #: The facings detection gets wrong (of meshes whose up it gets), and why.
@@ -50,6 +53,11 @@ FACING_FAILS = {
     ("panda3d_panda", "z_up_facing_+x"): "toes and head say little, and the wrong way; the "
                                          "convention (-Y) is its side axis, so they decide",
     ("teddy_bear_cgal", "z_up_facing_+x"): _NO_EVIDENCE,
+    ("m2m_shark", "stored"): _FIN_BEHIND,
+    ("m2m_shark", "z_up_facing_-y"): "its up is wrong (UP_FAILS)",
+    ("m2m_shark", "z_up_facing_+x"): _FIN_BEHIND,
+    ("blub_fish_low", "z_up_facing_-y"): "its up is wrong (UP_FAILS)",
+    ("blub_fish_low", "z_up_facing_+x"): _FIN_BEHIND,
 }
 
 
@@ -82,10 +90,10 @@ def _turned(o: str, r: np.ndarray) -> str:
 def _cases(with_facing: bool) -> list:
     out = []
     for stem, (_up, fwd) in STORED.items():
-        if with_facing and (fwd is None or stem in UP_FAILS):
+        if with_facing and fwd is None:
             continue
         for variant in VARIANTS:
-            why = FACING_FAILS.get((stem, variant)) if with_facing else UP_FAILS.get(stem)
+            why = (FACING_FAILS if with_facing else UP_FAILS).get((stem, variant))
             marks = [pytest.mark.xfail(strict=True, reason=why)] if why else []
             out.append(pytest.param(stem, variant, marks=marks, id=f"{stem}-{variant}"))
     return out
@@ -118,9 +126,12 @@ def test_weak_evidence_falls_back_to_the_conventions() -> None:
     sphere = rng.normal(size=(3000, 3))
     sphere /= np.linalg.norm(sphere, axis=1, keepdims=True)
     e = estimate_orientation(sphere * [0.8, 1.8, 0.5])
-    assert e.orientation == Orientation("+y", "+z") and e.up_fallback and e.facing_fallback
+    assert e.orientation == Orientation("+y", "+z") and e.facing_fallback
     e = estimate_orientation(sphere * [0.8, 0.5, 1.8])
-    assert e.orientation == Orientation("+z", "-y") and e.up_fallback and e.facing_fallback
+    assert e.orientation == Orientation("+z", "-y") and e.facing_fallback
+    # points on a line stand on nothing at all: the box's up, by convention
+    assert estimate_orientation(np.zeros((10, 3)) + np.arange(10)[:, None] * [1, 0, 0]
+                                ).up_fallback
     assert detect_orientation(np.zeros((0, 3))) == Orientation()
     assert detect_orientation(sphere, up="-x").up == "-x"
 
