@@ -44,6 +44,7 @@ from app.controllers.worker import Worker, run_with_progress
 from app.document.document import Document
 from geometry.errors import DualPoseError
 from geometry.meshio import MESH_SUFFIXES
+from widgets.status_line import StatusMessage
 from widgets.timeline import TimelineDock
 from widgets.viewport import Viewport
 
@@ -263,6 +264,8 @@ class MainWindow(QMainWindow):
 
     def _make_status_bar(self) -> None:
         sb = self.statusBar()
+        # the message gets the room the short permanent labels leave, and wraps there
+        self.status_message = StatusMessage(sb)
         self.counts_label = QLabel(self)
         self.problems_label = QLabel(self)
         self.problems_label.setStyleSheet("color: #d08000;")
@@ -414,28 +417,23 @@ class MainWindow(QMainWindow):
         )
         if mesh is None:
             self.counts_label.setText("No mesh")
+            self.counts_label.setToolTip("")
             self.problems_label.clear()
             self.problems_label.setToolTip("")
         else:
-            text = f"{mesh.n_vertices:,} vertices, {mesh.n_faces:,} faces"
-            summary = report_summary(s.report)
-            if summary and f"{mesh.n_vertices:,}" in summary:
-                text = summary  # the report's summary already gives the counts
-            elif summary:
-                text = f"{text} · {summary}"
-            self.counts_label.setText(text)
+            # short: the message beside it needs the room; the whole summary is on hover
+            self.counts_label.setText(f"{mesh.n_vertices:,} vertices, {mesh.n_faces:,} faces")
             repaired = [str(getattr(r, "message", r)) for r in s.repairs]
-            self.counts_label.setToolTip(
-                "Repairs made on loading:\n" + "\n".join(repaired) if repaired else ""
-            )
+            tip = [report_summary(s.report)]
+            if repaired:
+                tip.append("Repairs made on loading:\n" + "\n".join(repaired))
+            self.counts_label.setToolTip("\n\n".join(t for t in tip if t))
             if repaired:
                 self.statusBar().showMessage("Repaired on loading: " + "; ".join(repaired), 10000)
             problems = report_problems(s.report)
             if problems:
                 n = len(problems)
-                self.problems_label.setText(
-                    f"⚠ {n} mesh problem{'s' if n > 1 else ''} (hover for details)"
-                )
+                self.problems_label.setText(f"⚠ {n} mesh problem{'s' if n > 1 else ''}")
                 self.problems_label.setToolTip("\n\n".join(problems))
                 self.statusBar().showMessage(problems[0], 15000)
             else:

@@ -1,0 +1,103 @@
+"""Details of the window a first-time user meets: status messages, pivots, traces, FK angles,
+Mesh > Repair and Help.
+
+The rigged character is the demo (resources/demo) with its extracted skeleton, bound the way
+Rig > Bind Skin binds it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PySide6.QtCore import QPoint, Qt
+from PySide6.QtGui import QFontMetrics
+from PySide6.QtWidgets import QLabel
+
+from app.commands.rig_commands import BindSkinCommand, ExtractSkeletonCommand
+from geometry.binding import bind_skin_result
+from geometry.bones import rig_from_skeleton
+from geometry.rig import Pose, forward_kinematics
+from geometry.skeleton import extract_skeleton
+from tests.gui.harness import grab, settle
+
+LEFT = Qt.MouseButton.LeftButton
+CTRL = Qt.KeyboardModifier.ControlModifier
+SHIFT = Qt.KeyboardModifier.ShiftModifier
+ORANGE = np.array([255, 136, 0])  # widgets/stroke_capture.py STROKE_COLOR
+
+
+@pytest.fixture(scope="module")
+def demo_rig(demo_loaded):
+    """The demo's extracted skeleton and its bound rig (computed once)."""
+    mesh = demo_loaded.mesh
+    skeleton = extract_skeleton(mesh)
+    rig = rig_from_skeleton(skeleton)
+    return skeleton, rig.with_weights(bind_skin_result(mesh, rig).weights)
+
+
+@pytest.fixture
+def rigged(window, demo_rig, qtbot):
+    """The demo in the window with its skeleton and rig, empty undo stack, navigate mode."""
+    skeleton, rig = demo_rig
+    window.undo_stack.push(ExtractSkeletonCommand(window.document, skeleton))
+    window.undo_stack.push(BindSkinCommand(window.document, rig))
+    window.undo_stack.clear()
+    window.sketch_controller.cursor_to_shadow = False
+    settle(qtbot)
+    return window
+
+
+def positions(window) -> np.ndarray:
+    s = window.document.state
+    return forward_kinematics(s.rig, s.pose or Pose.identity(s.rig.n_joints))[:, :3, 3]
+
+
+def leg(window) -> np.ndarray:
+    rig = window.document.state.rig
+    return np.array([j for j, n in enumerate(rig.names) if n.startswith("leg_r_")])
+
+
+def stroke_from(window, start: np.ndarray, *, modifiers=Qt.KeyboardModifier.NoModifier,
+                qtbot) -> None:
+    """A 120-pixel stroke from ``start`` (pixels) to the right and a little down."""
+    overlay = window.viewport.strokes
+    x0, y0 = (round(float(v)) for v in start)
+    qtbot.mouseMove(overlay, pos=QPoint(x0, y0))
+    qtbot.mousePress(overlay, LEFT, modifiers, QPoint(x0, y0))
+    for k in range(1, 25):
+        qtbot.mouseMove(overlay, pos=QPoint(x0 + 5 * k, y0 + 2 * k))
+    qtbot.mouseRelease(overlay, LEFT, modifiers, QPoint(x0 + 120, y0 + 48))
+    settle(qtbot)
+
+
+def orange_pixels(window) -> int:
+    img = grab(window.viewport).astype(int)
+    return int((np.abs(img - ORANGE).max(axis=2) <= 12).sum())
+
+
+# -- status messages ------------------------------------------------------------------------------
+def test_a_long_status_message_is_shown_whole_beside_the_mesh_statistics(rigged, qtbot) -> None:
+    w = rigged
+    message = ("Posed leg_r_0 (6 bones). Draw along its shadow on the ground to set its depth, "
+               "or Ctrl+Z to undo.")
+    w.statusBar().showMessage(message, 4000)
+    settle(qtbot, 60)
+    sb = w.statusBar()
+    label = getattr(w, "status_message", None)
+    if label is None:  # QStatusBar's own message: one line left of the permanent widgets
+        left = min(c.x() for c in sb.findChildren(QLabel) if c.isVisible() and c.text())
+        fm = QFontMetrics(sb.font())
+        assert fm.horizontalAdvance(sb.currentMessage()) <= left - 8, "message cut off"
+    assert label.text() == message
+    assert label.isVisible()
+    fm = QFontMetrics(label.font())
+    rect = label.contentsRect()
+    # whole: the text laid out in the label's width (wrapping where needed) fits its height
+    need = fm.boundingRect(rect.adjusted(0, 0, 0, 10000), int(Qt.TextFlag.TextWordWrap), message)
+    assert need.width() <= rect.width() and need.height() <= rect.height()
+    # the permanent labels leave the message most of the bar, and keep their full text on hover
+    assert label.width() >= 0.5 * sb.width()
+    assert "vertices" in w.counts_label.toolTip()
+    w.statusBar().clearMessage()
+    settle(qtbot)
+    assert label.text() == ""
