@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from PySide6.QtCore import QEvent, QObject, QPoint, Qt
-from PySide6.QtGui import QAction, QCursor, QKeyEvent, QUndoStack
+from PySide6.QtGui import QAction, QCursor, QKeyEvent, QUndoCommand, QUndoStack
 
 from app.commands.sketch_commands import ResetStretchCommand, SketchPoseCommand, new_stroke_id
 from app.document.document import Document
@@ -288,6 +288,7 @@ class SketchController(QObject):
         #: after a view stroke, put the pointer on the limb's shadow (the paper's step to depth)
         self.cursor_to_shadow = True
         self._drag: _Drag | None = None
+        self._pushing = False
         self._shadow: _Shadow | None = None
         self._hover: ScreenPick | None = None
         self._limbs_key: object = None
@@ -343,6 +344,7 @@ class SketchController(QObject):
         self._shadow = None
         self._hover = None
         self.guides.clear()
+        self.capture.clear()
 
     def set_active(self, active: bool) -> None:
         """Sketch mode entered or left: the navigation pop-up shows only in sketch mode."""
@@ -562,8 +564,8 @@ class SketchController(QObject):
         if len(chain) > len(drag.chain):
             name = f"{name}–{rig.names[int(chain[-1])]}"
         cmd = SketchPoseCommand(self.document, new_pose, limb=name, stroke_id=stroke_id)
-        self._shadow = None  # the push below emits pose_changed
-        self.undo_stack.push(cmd)
+        self._shadow = None
+        self._push(cmd)
         self._set_shadow(_Shadow(stroke_id, chain, curve, drag.camera, new_pose, np.zeros((0, 2))))
         self._move_cursor_to_shadow()
         verb = stretch_verb(rig, pose, new_pose, chain) if self.stretch else None
@@ -609,7 +611,7 @@ class SketchController(QObject):
         )
         before = shadow.pose
         self._shadow = None
-        self.undo_stack.push(cmd)
+        self._push(cmd)
         shadow.pose = new_pose
         self._set_shadow(shadow)
         name = rig.names[int(shadow.chain[0])]
@@ -686,11 +688,24 @@ class SketchController(QObject):
         self.status("Stroke cancelled; the pose is unchanged.")
 
     def _on_pose_changed(self) -> None:
-        # an undo, a key-pose or an FK edit: the shadow no longer belongs to the pose
-        if self._shadow is not None and self.document is not None:
-            if self.document.state.pose is not self._shadow.pose:
-                self._shadow = None
-                self.guides.clear("shadow")
+        # an undo, a key-pose or an FK edit: the shadow and the stroke's trace on screen no
+        # longer belong to the pose
+        if self._pushing or self.document is None:
+            return
+        if self._shadow is not None and self.document.state.pose is self._shadow.pose:
+            return
+        self._shadow = None
+        self.guides.clear("shadow")
+        self.capture.clear()
+
+    def _push(self, cmd: QUndoCommand) -> None:
+        """Push a stroke's own command: its trace stays on screen."""
+        assert self.undo_stack is not None
+        self._pushing = True
+        try:
+            self.undo_stack.push(cmd)
+        finally:
+            self._pushing = False
 
     def eventFilter(self, obj: QObject, event: QEvent) -> bool:
         if (

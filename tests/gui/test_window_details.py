@@ -14,11 +14,12 @@ from PySide6.QtGui import QFontMetrics
 from PySide6.QtWidgets import QLabel
 
 from app.commands.rig_commands import BindSkinCommand, ExtractSkeletonCommand
+from app.main_window import Mode
 from geometry.binding import bind_skin_result
 from geometry.bones import rig_from_skeleton
 from geometry.rig import Pose, forward_kinematics
 from geometry.skeleton import extract_skeleton
-from tests.gui.harness import grab, settle
+from tests.gui.harness import activate, grab, settle
 
 LEFT = Qt.MouseButton.LeftButton
 CTRL = Qt.KeyboardModifier.ControlModifier
@@ -101,3 +102,23 @@ def test_a_long_status_message_is_shown_whole_beside_the_mesh_statistics(rigged,
     w.statusBar().clearMessage()
     settle(qtbot)
     assert label.text() == ""
+
+
+# -- the stroke's trace ---------------------------------------------------------------------------
+def test_undo_of_a_stroke_clears_its_trace(rigged, qtbot) -> None:
+    w = rigged
+    w.set_mode(Mode.SKETCH)
+    settle(qtbot)
+    cam = w.viewport.camera_state()
+    chain = leg(w)
+    start = cam.project(positions(w)[chain[:2]]).mean(axis=0)
+    stroke_from(w, start, qtbot=qtbot)
+    assert w.undo_stack.count() == 1
+    assert w.viewport.strokes.shown_points() is not None
+    assert orange_pixels(w) > 50
+    activate(qtbot, w)
+    qtbot.keyClick(w.viewport.strokes, Qt.Key.Key_Z, CTRL)
+    settle(qtbot)
+    assert w.undo_stack.index() == 0
+    assert w.viewport.strokes.shown_points() is None
+    assert orange_pixels(w) == 0
