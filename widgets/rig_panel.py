@@ -15,6 +15,7 @@ from PySide6.QtWidgets import (
     QCheckBox,
     QComboBox,
     QDockWidget,
+    QDoubleSpinBox,
     QFormLayout,
     QGroupBox,
     QHBoxLayout,
@@ -56,7 +57,10 @@ class RigPanel(QDockWidget):
         A joint was picked in the list (``-1``: none).
     weight_view_toggled(bool), rest_pose_toggled(bool)
     rotation_edited(int, float, float, float)
-        The joint and its new local rotation as XYZ Euler angles in degrees (slider gizmo).
+        The joint and its new local rotation as XYZ Euler angles in degrees (slider gizmo: the
+        values of one drag are one edit).
+    rotation_entered(int, float, float, float)
+        The same for an angle typed in a spin box (an edit of its own).
     """
 
     extract_requested = Signal()
@@ -67,6 +71,7 @@ class RigPanel(QDockWidget):
     weight_view_toggled = Signal(bool)
     rest_pose_toggled = Signal(bool)
     rotation_edited = Signal(int, float, float, float)
+    rotation_entered = Signal(int, float, float, float)
 
     def __init__(self, parent: QWidget | None = None) -> None:
         super().__init__("Rig", parent)
@@ -130,14 +135,28 @@ class RigPanel(QDockWidget):
         rot_box = QGroupBox("Rotate bone (local X / Y / Z, degrees)", body)
         rot_form = QFormLayout(rot_box)
         self.rotation_sliders: list[QSlider] = []
+        #: the angles in degrees beside the sliders; a typed angle is one edit of its own
+        self.rotation_spins: list[QDoubleSpinBox] = []
         for axis in "XYZ":
             s = QSlider(Qt.Orientation.Horizontal, rot_box)
             s.setRange(-180, 180)
             s.setSingleStep(5)
             s.setPageStep(15)
             s.valueChanged.connect(self._on_slider)
-            rot_form.addRow(axis, s)
+            spin = QDoubleSpinBox(rot_box)
+            spin.setRange(-180.0, 180.0)
+            spin.setDecimals(1)
+            spin.setSingleStep(1.0)
+            spin.setSuffix("°")
+            spin.setKeyboardTracking(False)  # one value when typing ends, not one per key
+            spin.setToolTip(f"Local {axis} angle of the selected bone: type a value, Enter")
+            spin.valueChanged.connect(self._on_spin)
+            row = QHBoxLayout()
+            row.addWidget(s, 1)
+            row.addWidget(spin)
+            rot_form.addRow(axis, row)
             self.rotation_sliders.append(s)
+            self.rotation_spins.append(spin)
         stretch_row = QHBoxLayout()
         self.stretch_label = QLabel("", rot_box)
         self.stretch_label.setToolTip(
@@ -195,8 +214,8 @@ class RigPanel(QDockWidget):
             self.bone_list.addItems(list(names))
         self._joint = -1
         has = bool(names)
-        for w in (*self.rotation_sliders, self.reset_button, self.reset_stretch_button,
-                  self.weight_check):
+        for w in (*self.rotation_sliders, *self.rotation_spins, self.reset_button,
+                  self.reset_stretch_button, self.weight_check):
             w.setEnabled(has)
         self.set_rotation(None)
 
@@ -206,7 +225,7 @@ class RigPanel(QDockWidget):
         self._joint = j
         with QSignalBlocker(self.bone_list):
             self.bone_list.setCurrentRow(j)
-        for s in self.rotation_sliders:
+        for s in (*self.rotation_sliders, *self.rotation_spins):
             s.setEnabled(j >= 0)
 
     @property
@@ -220,9 +239,10 @@ class RigPanel(QDockWidget):
         and selection change, and so is the length factor.
         """
         vals = (0.0, 0.0, 0.0) if euler_deg is None else tuple(euler_deg)
-        for s, v in zip(self.rotation_sliders, vals, strict=True):
-            with QSignalBlocker(s):
+        for s, spin, v in zip(self.rotation_sliders, self.rotation_spins, vals, strict=True):
+            with QSignalBlocker(s), QSignalBlocker(spin):
                 s.setValue(round(float(v)))
+                spin.setValue(float(v))
         factor = None
         if self.stretch_provider is not None and self._joint >= 0:
             factor = self.stretch_provider(self._joint)
@@ -238,12 +258,25 @@ class RigPanel(QDockWidget):
     # -- intents ---------------------------------------------------------------------------------
     def _on_row(self, row: int) -> None:
         self._joint = row
-        for s in self.rotation_sliders:
+        for s in (*self.rotation_sliders, *self.rotation_spins):
             s.setEnabled(row >= 0)
         self.bone_selected.emit(int(row))
 
     def _on_slider(self, _value: int) -> None:
+        for s, spin in zip(self.rotation_sliders, self.rotation_spins, strict=True):
+            if round(spin.value()) != s.value():  # a typed 12.5 stays 12.5 beside a 12 slider
+                with QSignalBlocker(spin):
+                    spin.setValue(float(s.value()))
         if self._joint < 0:
             return
-        x, y, z = (float(s.value()) for s in self.rotation_sliders)
+        x, y, z = (float(s.value()) for s in self.rotation_spins)
         self.rotation_edited.emit(self._joint, x, y, z)
+
+    def _on_spin(self, _value: float) -> None:
+        for s, spin in zip(self.rotation_sliders, self.rotation_spins, strict=True):
+            with QSignalBlocker(s):
+                s.setValue(round(spin.value()))
+        if self._joint < 0:
+            return
+        x, y, z = (float(s.value()) for s in self.rotation_spins)
+        self.rotation_entered.emit(self._joint, x, y, z)

@@ -166,7 +166,9 @@ class ImportRigCommand(DocumentCommand):
 class RotateBoneCommand(DocumentCommand):
     """Set one joint's local rotation (FK); consecutive rotations of the same joint merge."""
 
-    def __init__(self, document: Document, joint: int, quat: FloatArray) -> None:
+    def __init__(
+        self, document: Document, joint: int, quat: FloatArray, *, merge: bool = True
+    ) -> None:
         rig = document.state.rig
         if rig is None:
             from geometry.errors import GeometryError
@@ -176,12 +178,14 @@ class RotateBoneCommand(DocumentCommand):
         new = pose.with_rotation(int(joint), np.asarray(quat, dtype=np.float64))
         super().__init__(document, f"Rotate {rig.names[int(joint)]}", pose=new)
         self.joint = int(joint)
+        self.merge = bool(merge)
 
     def id(self) -> int:
-        return _ROTATE_BONE_ID
+        # a typed angle (merge=False) is an undo step of its own
+        return _ROTATE_BONE_ID if self.merge else -1
 
     def mergeWith(self, other: QUndoCommand) -> bool:
-        if not isinstance(other, RotateBoneCommand) or other.after is None:
+        if not isinstance(other, RotateBoneCommand) or other.after is None or not other.merge:
             return False
         if other.joint != self.joint:
             return False

@@ -234,6 +234,8 @@ class RigController(QObject):
         p.weight_view_toggled.connect(self.act_weights.setChecked)
         p.rest_pose_toggled.connect(self.act_rest.setChecked)
         p.rotation_edited.connect(self._on_rotation_edited)
+        p.rotation_entered.connect(
+            lambda j, x, y, z: self._on_rotation_edited(j, x, y, z, merge=False))
         self.viewport.plotter.installEventFilter(self)
         self.window.installEventFilter(self)
         self.window.file_opened.connect(self._on_file_opened)
@@ -707,13 +709,16 @@ class RigController(QObject):
             self.set_show_rest(False)
         return self._push(lambda: RotateBoneCommand(self.document, j, q))
 
-    def _on_rotation_edited(self, joint: int, x: float, y: float, z: float) -> None:
+    def _on_rotation_edited(
+        self, joint: int, x: float, y: float, z: float, *, merge: bool = True
+    ) -> None:
+        """The dock's angles: a slider drag merges into one undo step, a typed angle does not."""
         rig = self.document.state.rig
         if rig is None or not 0 <= joint < rig.n_joints:
             return
         self.selected_joint = joint
         q = Rotation.from_euler("xyz", [x, y, z], degrees=True).as_quat()
-        self._push(lambda: RotateBoneCommand(self.document, joint, q))
+        self._push(lambda: RotateBoneCommand(self.document, joint, q, merge=merge))
 
     def reset_pose(self) -> bool:
         if self.document.state.rig is None:

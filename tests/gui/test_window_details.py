@@ -12,6 +12,7 @@ import pytest
 from PySide6.QtCore import QPoint, Qt
 from PySide6.QtGui import QFontMetrics
 from PySide6.QtWidgets import QLabel
+from scipy.spatial.transform import Rotation
 
 from app.commands.rig_commands import BindSkinCommand, ExtractSkeletonCommand
 from app.main_window import Mode
@@ -122,3 +123,34 @@ def test_undo_of_a_stroke_clears_its_trace(rigged, qtbot) -> None:
     assert w.undo_stack.index() == 0
     assert w.viewport.strokes.shown_points() is None
     assert orange_pixels(w) == 0
+
+
+# -- FK angles ------------------------------------------------------------------------------------
+def test_fk_spin_boxes_show_degrees_and_a_typed_angle_is_one_undo_step(rigged, qtbot) -> None:
+    w = rigged
+    panel = w.rig_controller.panel
+    panel.show()
+    chain = leg(w)
+    panel.bone_list.setCurrentRow(int(chain[0]))
+    settle(qtbot)
+    spins = panel.rotation_spins
+    assert [s.suffix() for s in spins] == ["°"] * 3
+    # a slider drag shows its angle in the spin box beside it
+    panel.rotation_sliders[0].setValue(25)
+    assert spins[0].value() == pytest.approx(25.0)
+    count = w.undo_stack.count()
+    # typing an angle: one undo step per value, not merged with the drag before
+    for value, z in (("-37.5", -37.5), ("12", 12.0)):
+        spins[2].setFocus()
+        spins[2].selectAll()
+        qtbot.keyClicks(spins[2], value)
+        qtbot.keyClick(spins[2], Qt.Key.Key_Return)
+        settle(qtbot)
+        q = w.document.state.pose.rotations[int(chain[0])]
+        assert Rotation.from_quat(q).as_euler("xyz", degrees=True)[2] == pytest.approx(z)
+        assert panel.rotation_sliders[2].value() == round(z)
+    assert w.undo_stack.count() == count + 2
+    w.undo_stack.undo()
+    settle(qtbot)
+    assert spins[2].value() == pytest.approx(-37.5)
+    assert spins[0].value() == pytest.approx(25.0)
