@@ -486,6 +486,35 @@ def rig_from_skeleton(
     return build_bones(skeleton, bones_per_linkage=bones_per_linkage).rig
 
 
+def node_joints(rig: Rig, skeleton: Skeleton, *, tolerance: float = 1e-6) -> np.ndarray:
+    """Which joints of a rig sit on a node of the skeleton it was built from.
+
+    :func:`build_bones` puts a joint on a linkage's first node and samples the others along the
+    linkage: those are automatic sub-joints, which the user did not place (a node is, be it
+    extracted or added with *Split Link*).
+
+    Parameters
+    ----------
+    rig : Rig
+    skeleton : Skeleton
+    tolerance : float
+        Distance to a node, as a fraction of the skeleton's bounding-box diagonal, within which a
+        joint's rest position sits on it.
+
+    Returns
+    -------
+    (J,) bool
+        True where the joint's rest position is a node's.
+    """
+    pos = rig.rest_frames[:, :3, 3]
+    nodes = np.asarray(skeleton.nodes, dtype=np.float64).reshape(-1, 3)
+    if nodes.shape[0] == 0:
+        return np.zeros(rig.n_joints, dtype=bool)
+    diag = float(np.linalg.norm(np.ptp(nodes, axis=0)))
+    d = np.linalg.norm(pos[:, None, :] - nodes[None, :, :], axis=2).min(axis=1)
+    return d <= tolerance * max(diag, 1e-300)
+
+
 def pose_from_chain_positions(
     rig: Rig,
     chain_joints: IntArray | list[int],

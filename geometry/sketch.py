@@ -467,6 +467,51 @@ def pick_on_screen(
     return best
 
 
+def stroke_pivot(
+    line: FloatArray,
+    pick: ScreenPick,
+    pivots: np.ndarray,
+    *,
+    snap: float = 7.0,
+) -> int:
+    """The joint of a picked limb that a stroke pressed at ``pick`` turns the limb about.
+
+    The stroke pivots at the last joint allowed to be a pivot at or before the press along the
+    limb on screen, so that a press on a bone never bends the limb at a joint below it, and a
+    press among joints that may not pivot (the automatic sub-joints of a bone, see
+    :func:`geometry.bones.build_bones`) turns the whole run from the joint above them.
+
+    Parameters
+    ----------
+    line : (k, 2) float64
+        The limb's joints on screen, from its start to its tip (NaN points count as zero length).
+    pick : ScreenPick
+        The press snapped onto ``line``.
+    pivots : (k,) bool
+        Joints a stroke may pivot at; the limb's start always may, its tip never does.
+    snap : float
+        A press this many pixels before a pivot joint pivots there (a press on the joint).
+
+    Returns
+    -------
+    int
+        Index into the limb, in ``[0, k - 2]``.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-B: the stroke is the limb's new curve from its start
+    joint.
+    """
+    pts = np.asarray(line, dtype=np.float64).reshape(-1, 2)
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    seg[~np.isfinite(seg)] = 0.0
+    at_joint = np.concatenate([[0.0], np.cumsum(seg)])
+    at_press = at_joint[pick.segment] + pick.t * seg[pick.segment]
+    ok = np.asarray(pivots, dtype=bool).copy()
+    ok[0], ok[-1] = True, False
+    return int(np.flatnonzero(ok & (at_joint <= at_press + snap))[-1])
+
+
 def _signed_angle(a: FloatArray, b: FloatArray, normal: FloatArray) -> float:
     """Angle from ``a`` to ``b`` about ``normal`` (radians, in (-pi, pi])."""
     return float(np.arctan2(np.cross(a, b) @ normal, a @ b))

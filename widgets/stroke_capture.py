@@ -50,7 +50,7 @@ class StrokeCapture(QWidget):
     Signals
     -------
     stroke_started()
-        The left button went down in sketch mode.
+        The left button went down in sketch mode (:meth:`press_modifiers` has the keys held).
     stroke_finished(points, camera)
         ``points`` ``(k, 2) float64`` widget pixels (top-left origin, y down), ``k >= 2``;
         ``camera`` the :class:`CameraState` at the stroke's start.
@@ -77,6 +77,7 @@ class StrokeCapture(QWidget):
         self._points: list[tuple[float, float]] = []
         self._drawing = False
         self._camera: CameraState | None = None
+        self._modifiers = Qt.KeyboardModifier.NoModifier
         #: the last finished stroke stays on screen until the next one starts (or clear())
         self._shown: np.ndarray | None = None
         self.setAttribute(Qt.WidgetAttribute.WA_NoSystemBackground)
@@ -107,6 +108,10 @@ class StrokeCapture(QWidget):
         self.setCursor(Qt.CursorShape.CrossCursor if active else Qt.CursorShape.ArrowCursor)
         if active:
             self.setFocus(Qt.FocusReason.OtherFocusReason)
+
+    def press_modifiers(self) -> Qt.KeyboardModifier:
+        """The keyboard modifiers held when the stroke being drawn (or the last) started."""
+        return self._modifiers
 
     def current_points(self) -> np.ndarray:
         """The stroke being drawn, ``(k, 2) float64`` (empty when not drawing)."""
@@ -147,6 +152,7 @@ class StrokeCapture(QWidget):
         p = event.position()
         self._points = [(p.x(), p.y())]
         self._camera = self._camera_provider()
+        self._modifiers = event.modifiers()
         self._drawing = True
         self._shown = None
         self.update()

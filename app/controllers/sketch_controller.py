@@ -5,7 +5,10 @@ in sketch mode and turns strokes into :class:`app.commands.sketch_commands.Sketc
 
 1. hovering highlights the limb (a run of the current pose's joints, :func:`limb_chains`) under
    the cursor and snaps to the nearest point on it;
-2. pressing there picks the limb and its start joint (the limb's joint nearest the snap);
+2. pressing there picks the limb and the joint it pivots at: the last joint at or above the
+   press that is not an automatic sub-joint (:func:`geometry.sketch.stroke_pivot`; so a stroke
+   from anywhere on an extracted thigh pivots at the hip), or with Shift held at the press the
+   limb's joint nearest it; the status bar names the pivot;
 3. dragging draws on the plane through the start joint parallel to the view plane; the
    predicted limb (:func:`geometry.sketch.predict_chain`) and its end point are drawn live;
    a stroke running on past the limb's tip continues into a child limb (whole-chain strokes);
@@ -37,7 +40,7 @@ from PySide6.QtGui import QAction, QCursor, QKeyEvent, QUndoCommand, QUndoStack
 
 from app.commands.sketch_commands import ResetStretchCommand, SketchPoseCommand, new_stroke_id
 from app.document.document import Document
-from geometry.bones import pose_from_chain_positions
+from geometry.bones import node_joints, pose_from_chain_positions
 from geometry.camera import AXES, CameraState
 from geometry.errors import DualPoseError
 from geometry.rig import Pose, Rig, forward_kinematics
@@ -55,6 +58,7 @@ from geometry.sketch import (
     reconstruct_from_shadow,
     resample_polyline,
     smooth_polyline,
+    stroke_pivot,
 )
 from geometry.types import FloatArray
 from widgets.sketch_overlay import NavigationPopup, SketchGuides
@@ -75,6 +79,10 @@ MAX_CURVE_POINTS = 400
 MAX_KEPT_STROKES = 64
 #: pixels of stroke per NURBS control point: a hand-drawn elbow keeps its bend
 NURBS_SPACING_PX = 10.0
+#: held at the press, a stroke pivots at the limb's joint nearest the press (any sub-joint)
+SUB_JOINT_MODIFIER = Qt.KeyboardModifier.ShiftModifier
+#: a press this many pixels before a joint (on screen, along the limb) pivots at that joint
+PIVOT_SNAP_PX = PICK_RADIUS / 2
 
 
 @dataclass(frozen=True)
@@ -294,6 +302,8 @@ class SketchController(QObject):
         self._limbs_key: object = None
         self._limbs: tuple[np.ndarray, ...] = ()
         self._pos_key: tuple[object, object] | None = None
+        self._pivots_key: tuple[object, object] | None = None
+        self._pivot_mask = np.zeros(0, dtype=bool)
         self._pos: FloatArray | None = None
         capture.setMouseTracking(True)
         capture.installEventFilter(self)
@@ -333,6 +343,24 @@ class SketchController(QObject):
         if self._limbs_key is not rig:
             self._limbs_key, self._limbs = rig, limb_chains(rig.parents)
         return self._limbs
+
+    def _pivots(self) -> np.ndarray:
+        """``(J,)`` bool: joints a stroke pivots at without Shift.
+
+        A rig bound to the document's skeleton pivots at the joints on its nodes (extracted, or
+        added with Split Link); the joints Bind Skin sampled between them are sub-joints
+        (:func:`geometry.bones.node_joints`).  An imported rig's joints are all the artist's.
+        """
+        s = self.document.state if self.document is not None else None
+        rig = None if s is None else s.rig
+        if rig is None:
+            return np.zeros(0, dtype=bool)
+        key = self._pivots_key
+        if key is None or key[0] is not rig or key[1] is not s.skeleton:
+            self._pivots_key = (rig, s.skeleton)
+            self._pivot_mask = (np.ones(rig.n_joints, dtype=bool) if s.skeleton is None
+                                else node_joints(rig, s.skeleton))
+        return self._pivot_mask
 
     def status(self, message: str) -> None:
         self.last_message = message
@@ -458,11 +486,20 @@ class SketchController(QObject):
             self.guides.clear()
             return
         limb = self.limbs[pick.index]
-        start = min(pick.nearest_vertex, len(limb) - 2)
+        rig = self._rig()
+        assert rig is not None
+        if self.capture.press_modifiers() & SUB_JOINT_MODIFIER:
+            start = min(pick.nearest_vertex, len(limb) - 2)
+            how = "the joint nearest the press (Shift)"
+        else:
+            start = stroke_pivot(lines[pick.index], pick, self._pivots()[limb],
+                                 snap=PIVOT_SNAP_PX)
+            how = "hold Shift as you press to pivot at the joint nearest the press"
         chain = limb[start:]
         pos = self._positions()
         assert pos is not None
         self._drag = _Drag(False, camera, chain, pos[chain[0]].copy(), forward)
+        self.status(f"Pivot: {rig.names[int(chain[0])]} ({how}).")
         self.guides.set_line("highlight", lines[pick.index])
         # the last limb's shadow stays until this stroke poses (a rejected one leaves it usable)
         self.guides.set_markers(snap=camera.project(pos[chain[0]])[0])

@@ -10,6 +10,7 @@ import pytest
 from geometry.bones import (
     build_bones,
     minimal_rotation,
+    node_joints,
     pose_from_chain_positions,
     rig_from_skeleton,
 )
@@ -67,6 +68,15 @@ def test_frames_point_along_the_bone_and_roll_without_twist() -> None:
     for a, c in itertools.pairwise(chain[:-1]):
         expected = minimal_rotation(rot[a][:, 1], rot[c][:, 1]) @ rot[a]
         assert np.allclose(rot[c], expected, atol=1e-12)
+
+
+def test_node_joints_are_the_joints_on_skeleton_nodes() -> None:
+    sk = plus_skeleton()
+    b = build_bones(sk, bones_per_linkage=3)
+    on = node_joints(b.rig, sk)
+    for chain in b.chains:
+        # each chain's first joint and its far joint sit on nodes, the two sampled between do not
+        assert on[chain].tolist() == [True, False, False, True]
 
 
 def test_default_bone_count_grows_with_curvature() -> None:

@@ -10,17 +10,35 @@ from geometry.sketch import (
     bone_rotations,
     check_stroke,
     fit_chain_to_curve,
+    pick_on_screen,
     polyline_length,
     predict_chain,
     project_to_ground,
     reconstruct_from_shadow,
     resample_polyline,
     smooth_polyline,
+    stroke_pivot,
 )
 
 
 def straight_chain(k: int = 4, length: float = 1.0) -> np.ndarray:
     return np.column_stack([np.linspace(0, length, k), np.zeros(k), np.zeros(k)])
+
+
+def test_stroke_pivot_is_the_last_pivot_joint_at_or_above_the_press() -> None:
+    line = np.array([[0.0, 0.0], [0.0, 10.0], [0.0, 20.0], [0.0, 30.0], [0.0, 40.0]])
+    every = np.ones(5, dtype=bool)
+    start_only = np.array([True, False, False, True, True])
+
+    def pivot(y: float, pivots: np.ndarray) -> int:
+        pick = pick_on_screen([line], np.array([1.0, y]), radius=5.0)
+        return stroke_pivot(line, pick, pivots, snap=2.0)
+
+    assert pivot(17.0, every) == 1  # the bone's upper joint, not the nearer lower one
+    assert pivot(19.0, every) == 2  # within the snap of a joint: on it
+    assert pivot(17.0, start_only) == 0  # sub-joints 1 and 2 are skipped up to the start
+    assert pivot(29.0, start_only) == 3
+    assert pivot(40.0, every) == 3  # never the tip
 
 
 def test_resample_is_even_and_keeps_ends() -> None:

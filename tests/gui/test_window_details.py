@@ -60,16 +60,19 @@ def leg(window) -> np.ndarray:
 
 
 def stroke_from(window, start: np.ndarray, *, modifiers=Qt.KeyboardModifier.NoModifier,
-                qtbot) -> None:
-    """A 120-pixel stroke from ``start`` (pixels) to the right and a little down."""
+                qtbot) -> str:
+    """A 120-pixel stroke from ``start`` (pixels) to the right and a little down; returns the
+    status message shown at the press."""
     overlay = window.viewport.strokes
     x0, y0 = (round(float(v)) for v in start)
     qtbot.mouseMove(overlay, pos=QPoint(x0, y0))
     qtbot.mousePress(overlay, LEFT, modifiers, QPoint(x0, y0))
+    at_press = window.statusBar().currentMessage()
     for k in range(1, 25):
         qtbot.mouseMove(overlay, pos=QPoint(x0 + 5 * k, y0 + 2 * k))
     qtbot.mouseRelease(overlay, LEFT, modifiers, QPoint(x0 + 120, y0 + 48))
     settle(qtbot)
+    return at_press
 
 
 def orange_pixels(window) -> int:
@@ -103,6 +106,43 @@ def test_a_long_status_message_is_shown_whole_beside_the_mesh_statistics(rigged,
     w.statusBar().clearMessage()
     settle(qtbot)
     assert label.text() == ""
+
+
+# -- the joint a stroke pivots at -----------------------------------------------------------------
+def bend_deg(p: np.ndarray) -> np.ndarray:
+    """Angles (degrees) between consecutive bones of a joint chain ``p`` (k, 3)."""
+    d = np.diff(p, axis=0)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", d[:-1], d[1:]), -1, 1)))
+
+
+def test_a_stroke_from_mid_thigh_pivots_at_the_hip_and_shift_picks_the_sub_joint(
+        rigged, qtbot) -> None:
+    w = rigged
+    w.set_mode(Mode.SKETCH)
+    settle(qtbot)
+    rig = w.document.state.rig
+    chain = leg(w)  # leg_r_0 (hip) .. leg_r_3 (knee, a skeleton node) .. leg_r_tip
+    assert [rig.names[j] for j in chain[[0, 3]]] == ["leg_r_0", "leg_r_3"]
+    cam = w.viewport.camera_state()
+    px = cam.project(positions(w)[chain])
+    mid_thigh = px[1] + 0.7 * (px[2] - px[1])  # on the second bone, nearest the sub-joint leg_r_2
+    at_press = stroke_from(w, mid_thigh, qtbot=qtbot)
+    assert at_press.startswith("Pivot: leg_r_0 ")
+    assert w.sketch_controller.last_message.startswith("Posed leg_r_0 ")
+    thigh = positions(w)[chain[:4]]
+    # the thigh follows the straight stroke in one piece: no kink at its sub-joints
+    assert bend_deg(thigh).max() < 8.0
+    rot = Rotation.from_quat(w.document.state.pose.rotations[chain[0]]).magnitude()
+    assert np.degrees(rot) > 30.0
+    # Shift at the press pivots at the sub-joint nearest it; the joints above it stay put
+    w.undo_stack.undo()
+    settle(qtbot)
+    at_press = stroke_from(w, mid_thigh, modifiers=SHIFT, qtbot=qtbot)
+    assert at_press.startswith("Pivot: leg_r_2 ")
+    rots = Rotation.from_quat(w.document.state.pose.rotations[chain[:3]]).magnitude()
+    np.testing.assert_allclose(rots[:2], 0.0, atol=1e-9)
+    assert np.degrees(rots[2]) > 30.0
 
 
 # -- the stroke's trace ---------------------------------------------------------------------------
