@@ -18,6 +18,7 @@ from PySide6.QtGui import (
     QUndoStack,
 )
 from PySide6.QtWidgets import (
+    QApplication,
     QFileDialog,
     QLabel,
     QMainWindow,
@@ -111,6 +112,7 @@ class MainWindow(QMainWindow):
         self.undo_stack = QUndoStack(self)
         self._mode = Mode.NAVIGATE
         self.error_box: QMessageBox | None = None
+        self.info_box: QMessageBox | None = None
         self._shown_once = False
         self._closing = False
         self.open_worker: Worker | None = None
@@ -210,6 +212,13 @@ class MainWindow(QMainWindow):
         self.act_redo.setIcon(icon(sp.SP_ArrowForward))
         self.act_reset_view.setIcon(icon(sp.SP_BrowserReload))
 
+        self.act_repair = QAction("&Repair", self)
+        self.act_repair.setToolTip(
+            "Weld split seams, drop degenerate and duplicate faces and unreferenced vertices, "
+            "orient the faces and fill small holes (one undo step)"
+        )
+        self.act_repair.triggered.connect(self.repair_mesh)
+
         self.act_about = QAction("&About DualPose", self)
         self.act_about.setMenuRole(QAction.MenuRole.AboutRole)
         self.act_about.triggered.connect(self._about)
@@ -238,6 +247,8 @@ class MainWindow(QMainWindow):
         m_mode.addAction(self.act_sketch)
         m_mode.addAction(self.sketch_controller.act_stretch)
         m_mode.addAction(self.sketch_controller.act_reset_stretch)
+        m_mesh = mb.addMenu("Mes&h")
+        m_mesh.addAction(self.act_repair)
         m_help = mb.addMenu("&Help")
         m_help.addAction(self.act_about)
         self.rebuild_recent_menu()
@@ -408,6 +419,43 @@ class MainWindow(QMainWindow):
     def _forget_error_box(self) -> None:
         self.error_box = None
 
+    def show_info(self, title: str, message: str) -> None:
+        """A window-modal information dialog that does not block the caller."""
+        box = QMessageBox(QMessageBox.Icon.Information, title, message,
+                          QMessageBox.StandardButton.Ok, self)
+        box.setWindowModality(Qt.WindowModality.WindowModal)
+        box.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
+        box.open()
+        self.info_box = box
+        box.finished.connect(self._forget_info_box)
+
+    def _forget_info_box(self) -> None:
+        self.info_box = None
+
+    # -- mesh ------------------------------------------------------------------------------------
+    def repair_mesh(self) -> None:
+        """Mesh > Repair: one undo step, and a dialog saying what was repaired (or that nothing
+        needed it)."""
+        if self.document.state.mesh is None:
+            self.show_error("Cannot repair the mesh", "Open a mesh first (File > Open).")
+            return
+        QApplication.setOverrideCursor(Qt.CursorShape.WaitCursor)
+        try:
+            records = self.mesh_controller.repair()
+        finally:
+            QApplication.restoreOverrideCursor()
+        if not records:
+            message = ("Nothing to repair: no split seams, degenerate or duplicate faces, "
+                       "unreferenced vertices, badly oriented faces or small holes. The mesh is "
+                       "unchanged.")
+            if report_problems(self.document.state.report):
+                message += " The problems left (hover the ⚠ label) need a modeling tool."
+        else:
+            message = ("Repaired the mesh: " + "; ".join(r.message for r in records)
+                       + ". Ctrl+Z undoes it.")
+        self.statusBar().showMessage(message, 10000)
+        self.show_info("Repair mesh", message)
+
     # -- view ------------------------------------------------------------------------------------
     def _on_mesh_changed(self) -> None:
         s = self.document.state
@@ -426,7 +474,7 @@ class MainWindow(QMainWindow):
             repaired = [str(getattr(r, "message", r)) for r in s.repairs]
             tip = [report_summary(s.report)]
             if repaired:
-                tip.append("Repairs made on loading:\n" + "\n".join(repaired))
+                tip.append("Repairs made (on loading, Mesh > Repair):\n" + "\n".join(repaired))
             self.counts_label.setToolTip("\n\n".join(t for t in tip if t))
             if repaired:
                 self.statusBar().showMessage("Repaired on loading: " + "; ".join(repaired), 10000)

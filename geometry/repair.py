@@ -30,7 +30,8 @@ from geometry.validate import (
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["RepairRecord", "RepairResult", "remap_vertex_data", "repair_mesh"]
+__all__ = ["RepairRecord", "RepairResult", "remap_vertex_data", "remap_vertex_weights",
+           "repair_mesh"]
 
 
 @dataclass(frozen=True)
@@ -259,6 +260,55 @@ def remap_vertex_data(data: np.ndarray, vertex_map: IntArray, n_new: int) -> np.
     src = np.flatnonzero(ok)[::-1]  # reversed: the first occurrence is written last and wins
     out[vertex_map[src]] = data[src]
     return out
+
+
+def remap_vertex_weights(
+    weights: sp.csr_array, vertex_map: IntArray, faces: IntArray
+) -> sp.csr_array:
+    """Carry skin weights of the original mesh over to the repaired one.
+
+    A kept vertex takes the row of the first original vertex mapped to it
+    (:func:`remap_vertex_data`); a vertex the repair added (a hole's centre) takes the mean of
+    the rows of the kept vertices it shares an edge with, so every row still sums to one.
+
+    Parameters
+    ----------
+    weights : (n_old, J) scipy.sparse array
+        Skin weights, rows summing to one.
+    vertex_map : (n_old,) int64
+        :attr:`RepairResult.vertex_map`.
+    faces : (m, 3) int64
+        The repaired mesh's faces; their largest index + 1 is its vertex count (or the mapped
+        vertices', whichever is larger).
+
+    Returns
+    -------
+    (n_new, J) scipy.sparse.csr_array
+
+    References
+    ----------
+    Chen et al. 2009, section IV (skin weights indexed to the mesh vertices).
+    """
+    w = sp.csr_array(weights, dtype=np.float64)
+    vmap = np.asarray(vertex_map, dtype=np.int64)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    n_new = int(max(f.max(initial=-1), vmap.max(initial=-1)) + 1)
+    # source row of each new vertex, -1 for the added ones (remap_vertex_data's zeros)
+    src = remap_vertex_data(np.arange(1, w.shape[0] + 1), vmap, n_new) - 1
+    have = src >= 0
+    pick = sp.csr_array((np.ones(int(have.sum())), (np.flatnonzero(have), src[have])),
+                        shape=(n_new, w.shape[0]))
+    out = sp.csr_array(pick @ w)
+    if have.all():
+        return out
+    a, b = f[:, [0, 1, 2]].ravel(), f[:, [1, 2, 0]].ravel()
+    adjacency = sp.csr_array((np.ones(2 * a.size), (np.r_[a, b], np.r_[b, a])),
+                             shape=(n_new, n_new))
+    added = sp.diags_array((~have).astype(np.float64))
+    fill = added @ adjacency @ sp.diags_array(have.astype(np.float64)) @ out
+    total = np.asarray(fill.sum(axis=1)).ravel()
+    fill = sp.diags_array(1.0 / np.where(total > 0, total, 1.0)) @ fill
+    return sp.csr_array(out + fill)
 
 
 def _readonly(a: IntArray) -> IntArray:

@@ -9,10 +9,11 @@ from typing import Any
 
 from PySide6.QtGui import QUndoStack
 
-from app.commands.open_mesh import OpenMeshCommand
+from app.commands.open_mesh import OpenMeshCommand, RepairMeshCommand
 from app.document.document import Document
 from geometry.mesh import TriMesh
 from geometry.meshio import open_mesh
+from geometry.repair import RepairRecord, repair_mesh
 
 logger = logging.getLogger(__name__)
 
@@ -94,3 +95,21 @@ class MeshController:
             loaded.mesh.n_faces,
         )
         return cmd
+
+    def repair(self) -> tuple[RepairRecord, ...] | None:
+        """Mesh > Repair: the repairs of loading (:func:`geometry.repair.repair_mesh`) on the
+        document's mesh, as one undo step.
+
+        Returns the repairs made (``()`` when there was nothing to repair: nothing is pushed),
+        or None without a mesh.  A mesh opened from a file was repaired on loading; a rigged
+        glTF's, or a project's, may not have been.
+        """
+        mesh = self.document.state.mesh
+        if mesh is None:
+            return None
+        result = repair_mesh(mesh)
+        if not result.records:
+            return ()
+        self.undo_stack.push(RepairMeshCommand(self.document, result))
+        logger.info("repaired the mesh: %s", "; ".join(r.message for r in result.records))
+        return result.records

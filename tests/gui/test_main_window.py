@@ -224,5 +224,5 @@ def test_repairs_made_on_loading_are_reported(make_window, tmp_path) -> None:
     assert w.open_file(path)
     assert w.document.state.mesh.n_faces == 4
     assert w.document.state.repairs
-    assert "Repairs made on loading" in w.counts_label.toolTip()
+    assert "Repairs made (on loading" in w.counts_label.toolTip()
     assert "duplicate" in w.counts_label.toolTip().lower()

@@ -194,3 +194,45 @@ def test_fk_spin_boxes_show_degrees_and_a_typed_angle_is_one_undo_step(rigged, q
     settle(qtbot)
     assert spins[2].value() == pytest.approx(-37.5)
     assert spins[0].value() == pytest.approx(25.0)
+
+
+# -- Mesh > Repair --------------------------------------------------------------------------------
+def test_mesh_repair_welds_a_rigged_gltfs_seams_as_one_undo_step(make_window, shared_data,
+                                                                  qtbot) -> None:
+    w = make_window()
+    assert w.rig_controller.import_rigged(shared_data / "gltf" / "m2m_fox.glb")
+    w.undo_stack.clear()
+    before = w.document.state
+    assert before.mesh.n_vertices == 1250
+    w.act_repair.trigger()
+    settle(qtbot)
+    s = w.document.state
+    # the glTF's 417 split-seam vertices are welded; the weights follow their vertices
+    assert s.mesh.n_vertices == 1250 - 417
+    assert w.undo_stack.count() == 1 and w.undo_stack.undoText() == "Repair mesh"
+    assert s.rig.weights.shape == (833, before.rig.n_joints)
+    np.testing.assert_allclose(s.rig.weights.sum(axis=1), 1.0, atol=1e-9)
+    assert w.info_box is not None and "welded 417 duplicate vertices" in w.info_box.text()
+    assert "welded 417" in w.status_message.text()
+    assert "welded 417 duplicate vertices" in w.counts_label.toolTip()
+    assert w.viewport.mesh_data.n_points == 833
+    w.info_box.done(0)
+    # again: nothing to repair, nothing pushed, the same mesh
+    w.act_repair.trigger()
+    settle(qtbot)
+    assert w.undo_stack.count() == 1 and w.document.state.mesh is s.mesh
+    assert w.info_box.text().startswith("Nothing to repair")
+    w.info_box.done(0)
+    w.undo_stack.undo()
+    settle(qtbot)
+    assert w.document.state.mesh is before.mesh and w.document.state.rig is before.rig
+    assert w.viewport.mesh_data.n_points == 1250
+
+
+def test_mesh_repair_of_the_demo_says_there_is_nothing_to_repair(window, qtbot) -> None:
+    mesh = window.document.state.mesh
+    window.act_repair.trigger()
+    settle(qtbot)
+    assert window.document.state.mesh is mesh and window.undo_stack.count() == 0
+    assert window.info_box.text().startswith("Nothing to repair")
+    window.info_box.done(0)
