@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from geometry.mesh import TriMesh
 from geometry.meshio import load_mesh
-from geometry.repair import RepairRecord, remap_vertex_data, repair_mesh
+from geometry.repair import RepairRecord, remap_vertex_data, remap_vertex_weights, repair_mesh
 from geometry.validate import validate_mesh
 from tests.geometry.data.mesh_sources import cube, torus
 
@@ -234,3 +235,13 @@ def test_male_mannequin_small_holes_are_filled(shared_data):
     assert fill.count >= 1 and after.n_holes == before.n_holes - fill.count
     assert after.n_boundary_edges < before.n_boundary_edges
     np.testing.assert_array_equal(res.vertex_map, np.arange(mesh.n_vertices))
+
+
+def test_weights_follow_welded_vertices_and_added_ones_take_their_neighbours() -> None:
+    weights = sp.csr_array(np.array([[1.0, 0.0], [0.0, 1.0], [0.5, 0.5], [1.0, 0.0]]))
+    vertex_map = np.array([0, 1, 2, 0])  # vertex 3 welded onto 0
+    faces = np.array([[0, 1, 3], [1, 2, 3], [2, 0, 3]])  # new vertex 3: a hole's centre
+    out = remap_vertex_weights(weights, vertex_map, faces).toarray()
+    np.testing.assert_allclose(out[:3], weights.toarray()[:3])
+    np.testing.assert_allclose(out[3], [0.5, 0.5])  # the mean of its three neighbours
+    np.testing.assert_allclose(out.sum(axis=1), 1.0)
