@@ -30,6 +30,7 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
+import resources
 from app import __version__
 from app import settings as st
 from app.controllers.mesh_controller import (
@@ -43,8 +44,10 @@ from app.controllers.sketch_controller import SketchController
 from app.controllers.timeline_controller import TimelineController
 from app.controllers.worker import Worker, run_with_progress
 from app.document.document import Document
+from app.help_text import shortcut_reference
 from geometry.errors import DualPoseError
 from geometry.meshio import MESH_SUFFIXES
+from widgets.help_dialog import KEYS_TAB, WALKTHROUGH_TAB, HelpDialog
 from widgets.status_line import StatusMessage
 from widgets.timeline import TimelineDock
 from widgets.viewport import Viewport
@@ -219,6 +222,14 @@ class MainWindow(QMainWindow):
         )
         self.act_repair.triggered.connect(self.repair_mesh)
 
+        self.act_help_keys = QAction("&Keyboard and Mouse", self)
+        self.act_help_keys.setShortcut(QKeySequence.StandardKey.HelpContents)
+        self.act_help_keys.triggered.connect(lambda: self.show_help(KEYS_TAB))
+        self.act_help_walkthrough = QAction("&Walk-through", self)
+        self.act_help_walkthrough.setToolTip("Pose your first character, then animate it")
+        self.act_help_walkthrough.triggered.connect(lambda: self.show_help(WALKTHROUGH_TAB))
+        self.help_dialog: HelpDialog | None = None
+
         self.act_about = QAction("&About DualPose", self)
         self.act_about.setMenuRole(QAction.MenuRole.AboutRole)
         self.act_about.triggered.connect(self._about)
@@ -250,6 +261,9 @@ class MainWindow(QMainWindow):
         m_mesh = mb.addMenu("Mes&h")
         m_mesh.addAction(self.act_repair)
         m_help = mb.addMenu("&Help")
+        m_help.addAction(self.act_help_keys)
+        m_help.addAction(self.act_help_walkthrough)
+        m_help.addSeparator()
         m_help.addAction(self.act_about)
         self.rebuild_recent_menu()
 
@@ -523,6 +537,17 @@ class MainWindow(QMainWindow):
 
     def _update_mode_label(self) -> None:
         self.mode_label.setText(f"Mode: {self._mode.value.capitalize()}")
+
+    def show_help(self, tab: int = KEYS_TAB) -> HelpDialog:
+        """Help: the keys (made from the actions now, so they are the window's) and the mouse,
+        or the walk-through bundled from README.md (resources/help/)."""
+        keys = shortcut_reference(self)
+        if self.help_dialog is None:
+            self.help_dialog = HelpDialog(keys, resources.walkthrough_markdown(), self)
+        else:
+            self.help_dialog.set_keys(keys)
+        self.help_dialog.show_tab(tab)
+        return self.help_dialog
 
     def _about(self) -> None:
         QMessageBox.about(

@@ -7,10 +7,13 @@ Rig > Bind Skin binds it.
 
 from __future__ import annotations
 
+from itertools import pairwise
+from pathlib import Path
+
 import numpy as np
 import pytest
 from PySide6.QtCore import QPoint, Qt
-from PySide6.QtGui import QFontMetrics
+from PySide6.QtGui import QAction, QFontMetrics, QKeySequence, QTextDocument
 from PySide6.QtWidgets import QLabel
 from scipy.spatial.transform import Rotation
 
@@ -236,3 +239,40 @@ def test_mesh_repair_of_the_demo_says_there_is_nothing_to_repair(window, qtbot) 
     assert window.document.state.mesh is mesh and window.undo_stack.count() == 0
     assert window.info_box.text().startswith("Nothing to repair")
     window.info_box.done(0)
+
+
+# -- Help -----------------------------------------------------------------------------------------
+def test_f1_opens_the_keys_and_mouse_reference_made_from_every_shortcut(rigged, qtbot) -> None:
+    w = rigged
+    activate(qtbot, w)
+    qtbot.keyClick(w, Qt.Key.Key_F1)
+    qtbot.waitUntil(lambda: w.help_dialog is not None and w.help_dialog.isVisible(), timeout=3000)
+    dialog = w.help_dialog
+    assert dialog.tabs.currentWidget() is dialog.keys_view
+    text = dialog.keys_view.toPlainText()
+    bound = [(a.text(), s.toString(QKeySequence.SequenceFormat.NativeText))
+             for a in w.findChildren(QAction) for s in a.shortcuts() if not s.isEmpty()]
+    assert len(bound) > 40
+    cells = text.splitlines()  # a table's plain text: one cell a line, keys then command
+    for name, keys in bound:
+        label = name.replace("&", "")
+        assert any(keys in k and c == label for k, c in pairwise(cells)), (label, keys)
+    for gesture in ("left-drag", "middle-drag", "wheel", "Shift held at the press", "Esc"):
+        assert gesture in text
+    dialog.close()
+
+
+def test_help_walkthrough_is_the_readmes(window, qtbot) -> None:
+    import resources
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    expected = QTextDocument()
+    expected.setMarkdown(resources.readme_sections(readme))
+    window.act_help_walkthrough.trigger()
+    dialog = window.help_dialog
+    assert dialog.isVisible() and dialog.tabs.currentWidget() is dialog.walkthrough_view
+    shown = dialog.walkthrough_view.toPlainText()
+    assert "Pose your first character" in shown and "Animate it" in shown
+    # python -m resources writes the bundled copy from README.md
+    assert shown == expected.toPlainText()
+    dialog.close()
