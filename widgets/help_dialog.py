@@ -34,7 +34,7 @@ class HelpDialog(QDialog):
                  parent: QWidget | None = None) -> None:
         super().__init__(parent)
         self.setObjectName("HelpDialog")
-        self.setWindowTitle("DualPose Help")
+        self.setWindowTitle("Help")
         self.setWindowFlag(Qt.WindowType.WindowContextHelpButtonHint, False)
         self.tabs = QTabWidget(self)
         self.keys_view = self._browser(keys_markdown)

@@ -490,16 +490,16 @@ class SketchController(QObject):
         assert rig is not None
         if self.capture.press_modifiers() & SUB_JOINT_MODIFIER:
             start = min(pick.nearest_vertex, len(limb) - 2)
-            how = "the joint nearest the press (Shift)"
+            how = ", the joint nearest the press (Shift held)."
         else:
             start = stroke_pivot(lines[pick.index], pick, self._pivots()[limb],
                                  snap=PIVOT_SNAP_PX)
-            how = "hold Shift as you press to pivot at the joint nearest the press"
+            how = "; hold Shift as you press to pivot at the joint nearest the press."
         chain = limb[start:]
         pos = self._positions()
         assert pos is not None
         self._drag = _Drag(False, camera, chain, pos[chain[0]].copy(), forward)
-        self.status(f"Pivot: {rig.names[int(chain[0])]} ({how}).")
+        self.status(f"Pivot: {rig.names[int(chain[0])]}{how}")
         self.guides.set_line("highlight", lines[pick.index])
         # the last limb's shadow stays until this stroke poses (a rejected one leaves it usable)
         self.guides.set_markers(snap=camera.project(pos[chain[0]])[0])

@@ -131,7 +131,7 @@ def test_a_stroke_from_mid_thigh_pivots_at_the_hip_and_shift_picks_the_sub_joint
     px = cam.project(positions(w)[chain])
     mid_thigh = px[1] + 0.7 * (px[2] - px[1])  # on the second bone, nearest the sub-joint leg_r_2
     at_press = stroke_from(w, mid_thigh, qtbot=qtbot)
-    assert at_press.startswith("Pivot: leg_r_0 ")
+    assert at_press.startswith("Pivot: leg_r_0; hold Shift")
     assert w.sketch_controller.last_message.startswith("Posed leg_r_0 ")
     thigh = positions(w)[chain[:4]]
     # the thigh follows the straight stroke in one piece: no kink at its sub-joints
@@ -142,7 +142,7 @@ def test_a_stroke_from_mid_thigh_pivots_at_the_hip_and_shift_picks_the_sub_joint
     w.undo_stack.undo()
     settle(qtbot)
     at_press = stroke_from(w, mid_thigh, modifiers=SHIFT, qtbot=qtbot)
-    assert at_press.startswith("Pivot: leg_r_2 ")
+    assert at_press.startswith("Pivot: leg_r_2, the joint nearest")
     rots = Rotation.from_quat(w.document.state.pose.rotations[chain[:3]]).magnitude()
     np.testing.assert_allclose(rots[:2], 0.0, atol=1e-9)
     assert np.degrees(rots[2]) > 30.0
