@@ -3,7 +3,8 @@
 :class:`QStatusBar` draws its temporary message on one line in the room its permanent widgets
 leave, and cuts off what does not fit.  :class:`StatusMessage` is a permanent, stretching,
 word-wrapped label that follows the bar's message instead (so ``showMessage`` keeps working
-everywhere); the bar grows a line when a message needs it.
+everywhere).  The bar keeps room for :data:`MIN_LINES` lines, so that the usual message does
+not resize the 3D view above it each time it comes and goes; a longer one grows the bar.
 """
 
 from __future__ import annotations
@@ -11,6 +12,9 @@ from __future__ import annotations
 from PySide6.QtCore import QSize, Qt
 from PySide6.QtGui import QFontMetrics, QResizeEvent
 from PySide6.QtWidgets import QLabel, QSizePolicy, QStatusBar
+
+#: lines of message the bar always has room for
+MIN_LINES = 2
 
 
 class StatusMessage(QLabel):
@@ -31,7 +35,7 @@ class StatusMessage(QLabel):
         self.setAlignment(Qt.AlignmentFlag.AlignLeft | Qt.AlignmentFlag.AlignVCenter)
         self.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)
         self.setMinimumWidth(1)
-        self._height = QFontMetrics(self.font()).height()
+        self._height = self.heightForWidth(0)
         bar.insertPermanentWidget(0, self, 1)
         bar.messageChanged.connect(self._show)
 
@@ -44,12 +48,13 @@ class StatusMessage(QLabel):
         self._fit()
 
     def heightForWidth(self, width: int) -> int:
-        """The wrapped text's height in ``width`` pixels (at least one line)."""
+        """The wrapped text's height in ``width`` pixels (at least :data:`MIN_LINES` lines)."""
         m = self.contentsMargins()
         inner = max(1, width - m.left() - m.right())
         fm = QFontMetrics(self.font())
         rect = fm.boundingRect(0, 0, inner, 100000, int(Qt.TextFlag.TextWordWrap), self.text())
-        return max(fm.height(), rect.height()) + m.top() + m.bottom()
+        least = MIN_LINES * fm.lineSpacing()
+        return max(least, rect.height()) + m.top() + m.bottom()
 
     def _fit(self) -> None:
         height = self.heightForWidth(self.width())

@@ -94,7 +94,8 @@ class Viewport(QWidget):
     Signals
     -------
     camera_changed()
-        The camera moved (user interaction ended, or :meth:`reset_view`).
+        The camera moved (user interaction ended, or :meth:`reset_view`), or the view was
+        resized: what was projected to pixels needs projecting again.
     """
 
     camera_changed = Signal()
@@ -145,6 +146,8 @@ class Viewport(QWidget):
         super().resizeEvent(event)
         self.plotter.setGeometry(self.rect())
         self.strokes.setGeometry(self.plotter.rect())
+        if event.oldSize() != event.size():
+            self.camera_changed.emit()  # the same camera projects to other pixels now
 
     def sizeHint(self) -> QSize:
         return QSize(640, 480)

@@ -23,6 +23,7 @@ from geometry.binding import bind_skin_result
 from geometry.bones import rig_from_skeleton
 from geometry.rig import Pose, forward_kinematics
 from geometry.skeleton import extract_skeleton
+from geometry.sketch import project_to_ground
 from tests.gui.harness import activate, grab, settle
 
 LEFT = Qt.MouseButton.LeftButton
@@ -86,10 +87,15 @@ def orange_pixels(window) -> int:
 # -- status messages ------------------------------------------------------------------------------
 def test_a_long_status_message_is_shown_whole_beside_the_mesh_statistics(rigged, qtbot) -> None:
     w = rigged
+    w.statusBar().showMessage("Opened", 4000)
+    settle(qtbot, 60)
+    view_size = w.viewport.size()
     message = ("Posed leg_r_0 (6 bones). Draw along its shadow on the ground to set its depth, "
                "or Ctrl+Z to undo.")
     w.statusBar().showMessage(message, 4000)
     settle(qtbot, 60)
+    # the bar has room for it already: the 3D view above does not move under the pointer
+    assert w.viewport.size() == view_size
     sb = w.statusBar()
     label = getattr(w, "status_message", None)
     if label is None:  # QStatusBar's own message: one line left of the permanent widgets
@@ -166,6 +172,24 @@ def test_undo_of_a_stroke_clears_its_trace(rigged, qtbot) -> None:
     assert w.undo_stack.index() == 0
     assert w.viewport.strokes.shown_points() is None
     assert orange_pixels(w) == 0
+
+
+def test_the_shadow_follows_a_resized_view(rigged, qtbot) -> None:
+    w = rigged
+    w.set_mode(Mode.SKETCH)
+    settle(qtbot)
+    sc = w.sketch_controller
+    chain = leg(w)
+    stroke_from(w, w.viewport.camera_state().project(positions(w)[chain[:2]]).mean(axis=0),
+                qtbot=qtbot)
+    before = sc.shadow_pixels.copy()
+    w.resize(960, 700)
+    settle(qtbot, 60)
+    up, height = sc._ground()
+    ground = project_to_ground(positions(w)[chain], up=up, height=height)
+    expected = w.viewport.camera_state().project(ground)
+    assert np.abs(sc.shadow_pixels - before).max() > 5
+    np.testing.assert_allclose(sc.shadow_pixels, expected, atol=1e-6)
 
 
 # -- FK angles ------------------------------------------------------------------------------------
