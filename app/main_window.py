@@ -18,6 +18,7 @@ from PySide6.QtGui import (
     QUndoStack,
 )
 from PySide6.QtWidgets import (
+    QApplication,
     QFileDialog,
     QLabel,
     QMainWindow,
@@ -29,6 +30,7 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
+import resources
 from app import __version__
 from app import settings as st
 from app.controllers.mesh_controller import (
@@ -42,9 +44,12 @@ from app.controllers.sketch_controller import SketchController
 from app.controllers.timeline_controller import TimelineController
 from app.controllers.worker import Worker, run_with_progress
 from app.document.document import Document
+from app.help_text import shortcut_reference
 from geometry.errors import DualPoseError
 from geometry.meshio import MESH_SUFFIXES
 from widgets import field_input
+from widgets.help_dialog import KEYS_TAB, WALKTHROUGH_TAB, HelpDialog
+from widgets.status_line import StatusMessage
 from widgets.timeline import TimelineDock
 from widgets.viewport import Viewport
 
@@ -111,6 +116,7 @@ class MainWindow(QMainWindow):
         self.undo_stack = QUndoStack(self)
         self._mode = Mode.NAVIGATE
         self.error_box: QMessageBox | None = None
+        self.info_box: QMessageBox | None = None
         self._shown_once = False
         self._closing = False
         self.open_worker: Worker | None = None
@@ -220,6 +226,21 @@ class MainWindow(QMainWindow):
         self.act_redo.setIcon(icon(sp.SP_ArrowForward))
         self.act_reset_view.setIcon(icon(sp.SP_BrowserReload))
 
+        self.act_repair = QAction("&Repair", self)
+        self.act_repair.setToolTip(
+            "Weld split seams, drop degenerate and duplicate faces and unreferenced vertices, "
+            "orient the faces and fill small holes (one undo step)"
+        )
+        self.act_repair.triggered.connect(self.repair_mesh)
+
+        self.act_help_keys = QAction("&Keyboard and Mouse", self)
+        self.act_help_keys.setShortcut(QKeySequence.StandardKey.HelpContents)
+        self.act_help_keys.triggered.connect(lambda: self.show_help(KEYS_TAB))
+        self.act_help_walkthrough = QAction("&Walk-through", self)
+        self.act_help_walkthrough.setToolTip("Pose your first character, then animate it")
+        self.act_help_walkthrough.triggered.connect(lambda: self.show_help(WALKTHROUGH_TAB))
+        self.help_dialog: HelpDialog | None = None
+
         self.act_about = QAction("&About DualPose", self)
         self.act_about.setMenuRole(QAction.MenuRole.AboutRole)
         self.act_about.triggered.connect(self._about)
@@ -250,7 +271,12 @@ class MainWindow(QMainWindow):
         m_mode.addAction(self.act_sketch)
         m_mode.addAction(self.sketch_controller.act_stretch)
         m_mode.addAction(self.sketch_controller.act_reset_stretch)
+        m_mesh = mb.addMenu("Mes&h")
+        m_mesh.addAction(self.act_repair)
         m_help = mb.addMenu("&Help")
+        m_help.addAction(self.act_help_keys)
+        m_help.addAction(self.act_help_walkthrough)
+        m_help.addSeparator()
         m_help.addAction(self.act_about)
         self.rebuild_recent_menu()
 
@@ -276,6 +302,8 @@ class MainWindow(QMainWindow):
 
     def _make_status_bar(self) -> None:
         sb = self.statusBar()
+        # the message gets the room the short permanent labels leave, and wraps there
+        self.status_message = StatusMessage(sb)
         self.counts_label = QLabel(self)
         self.problems_label = QLabel(self)
         self.problems_label.setStyleSheet("color: #d08000;")
@@ -418,6 +446,43 @@ class MainWindow(QMainWindow):
     def _forget_error_box(self) -> None:
         self.error_box = None
 
+    def show_info(self, title: str, message: str) -> None:
+        """A window-modal information dialog that does not block the caller."""
+        box = QMessageBox(QMessageBox.Icon.Information, title, message,
+                          QMessageBox.StandardButton.Ok, self)
+        box.setWindowModality(Qt.WindowModality.WindowModal)
+        box.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
+        box.open()
+        self.info_box = box
+        box.finished.connect(self._forget_info_box)
+
+    def _forget_info_box(self) -> None:
+        self.info_box = None
+
+    # -- mesh ------------------------------------------------------------------------------------
+    def repair_mesh(self) -> None:
+        """Mesh > Repair: one undo step, and a dialog saying what was repaired (or that nothing
+        needed it)."""
+        if self.document.state.mesh is None:
+            self.show_error("Cannot repair the mesh", "Open a mesh first (File > Open).")
+            return
+        QApplication.setOverrideCursor(Qt.CursorShape.WaitCursor)
+        try:
+            records = self.mesh_controller.repair()
+        finally:
+            QApplication.restoreOverrideCursor()
+        if not records:
+            message = ("Nothing to repair: no split seams, degenerate or duplicate faces, "
+                       "unreferenced vertices, badly oriented faces or small holes. The mesh is "
+                       "unchanged.")
+            if report_problems(self.document.state.report):
+                message += " The problems left (hover the ⚠ label) need a modeling tool."
+        else:
+            message = ("Repaired the mesh: " + "; ".join(r.message for r in records)
+                       + ". Ctrl+Z undoes it.")
+        self.statusBar().showMessage(message, 10000)
+        self.show_info("Repair mesh", message)
+
     # -- view ------------------------------------------------------------------------------------
     def _on_mesh_changed(self) -> None:
         s = self.document.state
@@ -428,28 +493,23 @@ class MainWindow(QMainWindow):
         )
         if mesh is None:
             self.counts_label.setText("No mesh")
+            self.counts_label.setToolTip("")
             self.problems_label.clear()
             self.problems_label.setToolTip("")
         else:
-            text = f"{mesh.n_vertices:,} vertices, {mesh.n_faces:,} faces"
-            summary = report_summary(s.report)
-            if summary and f"{mesh.n_vertices:,}" in summary:
-                text = summary  # the report's summary already gives the counts
-            elif summary:
-                text = f"{text} · {summary}"
-            self.counts_label.setText(text)
+            # short: the message beside it needs the room; the whole summary is on hover
+            self.counts_label.setText(f"{mesh.n_vertices:,} vertices, {mesh.n_faces:,} faces")
             repaired = [str(getattr(r, "message", r)) for r in s.repairs]
-            self.counts_label.setToolTip(
-                "Repairs made on loading:\n" + "\n".join(repaired) if repaired else ""
-            )
+            tip = [report_summary(s.report)]
+            if repaired:
+                tip.append("Repairs made (on loading, Mesh > Repair):\n" + "\n".join(repaired))
+            self.counts_label.setToolTip("\n\n".join(t for t in tip if t))
             if repaired:
                 self.statusBar().showMessage("Repaired on loading: " + "; ".join(repaired), 10000)
             problems = report_problems(s.report)
             if problems:
                 n = len(problems)
-                self.problems_label.setText(
-                    f"⚠ {n} mesh problem{'s' if n > 1 else ''} (hover for details)"
-                )
+                self.problems_label.setText(f"⚠ {n} mesh problem{'s' if n > 1 else ''}")
                 self.problems_label.setToolTip("\n\n".join(problems))
                 self.statusBar().showMessage(problems[0], 15000)
             else:
@@ -491,6 +551,17 @@ class MainWindow(QMainWindow):
 
     def _update_mode_label(self) -> None:
         self.mode_label.setText(f"Mode: {self._mode.value.capitalize()}")
+
+    def show_help(self, tab: int = KEYS_TAB) -> HelpDialog:
+        """Help: the keys (made from the actions now, so they are the window's) and the mouse,
+        or the walk-through bundled from README.md (resources/help/)."""
+        keys = shortcut_reference(self)
+        if self.help_dialog is None:
+            self.help_dialog = HelpDialog(keys, resources.walkthrough_markdown(), self)
+        else:
+            self.help_dialog.set_keys(keys)
+        self.help_dialog.show_tab(tab)
+        return self.help_dialog
 
     def _about(self) -> None:
         QMessageBox.about(
