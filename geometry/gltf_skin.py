@@ -17,11 +17,7 @@ Khronos glTF 2.0 specification, sections 3.7.3 (skins) and 3.11 (animations).
 
 from __future__ import annotations
 
-import base64
-import json
 import logging
-import struct
-import urllib.parse
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,7 +27,15 @@ from scipy.spatial.transform import Rotation
 
 from geometry.animation import Clip, slerp
 from geometry.errors import MeshReadError
-from geometry.gltf_io import read_accessor, read_gltf_mesh
+from geometry.gltf_io import (
+    FLOAT,
+    GltfDocument,
+    load_gltf,
+    read_accessor,
+    read_gltf_mesh,
+    scene_roots,
+    triangle_primitives,
+)
 from geometry.mesh import TriMesh
 from geometry.rig import STRETCH_RANGE, Rig, local_rest_transforms
 from geometry.types import FloatArray, IntArray
@@ -44,87 +48,8 @@ class GltfSkinError(MeshReadError):
 
 
 _NORMALIZED_SCALE = {5121: 255.0, 5123: 65535.0, 5120: 127.0, 5122: 32767.0}
-
-
-class _Obj:
-    """Attribute view of a JSON object: missing keys read as ``None``, as pygltflib's fields."""
-
-    def __init__(self, d: dict) -> None:
-        self.__dict__.update({k: _wrap(v) for k, v in d.items()})
-
-    def __getattr__(self, name: str):
-        return None
-
-
-def _wrap(v):
-    if isinstance(v, dict):
-        return _Obj(v)
-    if isinstance(v, list):
-        return [_wrap(x) for x in v]
-    return v
-
-
-class _Gltf:
-    """The few parts of a glTF document this module reads, parsed with the standard library.
-
-    pygltflib decodes every JSON object into dataclasses, which takes seconds for an animation
-    library with thousands of accessors; plain ``json`` takes milliseconds.  The attribute names
-    are pygltflib's, so :func:`geometry.gltf_io.read_accessor` works on it unchanged.
-    """
-
-    def __init__(self, path: Path) -> None:
-        self._path = path
-        try:
-            raw = path.read_bytes()
-        except OSError as exc:
-            raise MeshReadError(
-                f"{path.name}: cannot read the file ({exc.strerror or exc})"
-            ) from None
-        self._blob: bytes | None = None
-        try:
-            if raw[:4] == b"glTF":
-                _, _, total = struct.unpack_from("<4sII", raw, 0)
-                pos, doc = 12, None
-                while pos + 8 <= min(total, len(raw)):
-                    length, kind = struct.unpack_from("<II", raw, pos)
-                    chunk = raw[pos + 8 : pos + 8 + length]
-                    if kind == 0x4E4F534A:
-                        doc = json.loads(chunk.decode("utf-8"))
-                    elif kind == 0x004E4942:
-                        self._blob = chunk
-                    pos += 8 + length
-                if doc is None:
-                    raise ValueError("no JSON chunk")
-            else:
-                doc = json.loads(raw.decode("utf-8"))
-        except (ValueError, UnicodeDecodeError, struct.error) as exc:
-            raise MeshReadError(f"{path.name}: not a readable glTF file ({exc})") from None
-        for key in ("accessors", "bufferViews", "buffers", "nodes", "meshes", "skins",
-                    "animations", "scenes"):
-            setattr(self, key, _wrap(doc.get(key, [])))
-        self.scene = doc.get("scene")
-        self._cache: dict[str, bytes] = {}
-
-    def binary_blob(self) -> bytes | None:
-        return self._blob
-
-    def get_data_from_buffer_uri(self, uri: str) -> bytes | None:
-        if uri not in self._cache:
-            if uri.startswith("data:"):
-                self._cache[uri] = base64.b64decode(uri.split(",", 1)[1])
-            else:
-                target = self._path.parent / urllib.parse.unquote(uri)
-                try:
-                    self._cache[uri] = target.read_bytes()
-                except OSError as exc:
-                    raise MeshReadError(
-                        f"{self._path.name}: cannot read its buffer {uri!r} ({exc.strerror})"
-                    ) from None
-        return self._cache[uri]
-
-
-def _load(path: Path) -> _Gltf:
-    return _Gltf(path)
+#: most node samples (samples times nodes) an animation may take: about 500 MB of transforms
+MAX_NODE_SAMPLES = 4_000_000
 
 
 def _node_trs(node) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -171,25 +96,20 @@ def gltf_has_skin(path: str | Path) -> bool:
     MeshReadError
         When the file cannot be read as glTF.
     """
-    return bool(_load(Path(path)).skins)
+    return bool(load_gltf(path).skins)
 
 
-def _structure(gltf, path: Path) -> _Structure:
+def _structure(gltf: GltfDocument, path: Path) -> _Structure:
     n = len(gltf.nodes)
-    parent = np.full(n, -1, dtype=np.int64)
-    for i, node in enumerate(gltf.nodes):
-        for c in node.children or []:
-            parent[c] = i
+    parent = np.asarray(gltf.parent, dtype=np.int64).reshape(n)
     if not gltf.skins:
         raise GltfSkinError(
             f"{path.name}: the glTF file has no skin (no skeleton): open it as a plain mesh and "
             "rig it automatically instead"
         )
-    scene_index = gltf.scene if gltf.scene is not None else 0
-    roots = gltf.scenes[scene_index].nodes if gltf.scenes else list(np.flatnonzero(parent < 0))
     order: list[int] = []
-    stack = list(reversed(roots))
-    while stack:
+    stack = list(reversed(scene_roots(gltf)))
+    while stack:  # a checked forest (geometry.gltf_io.load_gltf): every node comes once
         i = stack.pop()
         order.append(i)
         stack.extend(reversed(gltf.nodes[i].children or []))
@@ -197,16 +117,19 @@ def _structure(gltf, path: Path) -> _Structure:
     ibm: dict[int, FloatArray] = {}
     for skin in gltf.skins:
         if skin.inverseBindMatrices is not None:
-            mats = read_accessor(gltf, skin.inverseBindMatrices, path).astype(np.float64)
+            mats = read_accessor(gltf, skin.inverseBindMatrices, path,
+                                 role="inverse bind matrices", types=("MAT4",),
+                                 components=(FLOAT,)).astype(np.float64)
             mats = mats.reshape(-1, 4, 4).transpose(0, 2, 1)  # column-major in the file
+            if not np.all(np.linalg.cond(mats) < 1e12):
+                raise GltfSkinError(f"{path.name}: an inverse bind matrix of a skin is "
+                                    "singular (it cannot be inverted into a joint's rest frame)")
         else:
             mats = np.tile(np.eye(4), (len(skin.joints), 1, 1))
         if mats.shape[0] != len(skin.joints):
             raise GltfSkinError(f"{path.name}: a skin has {len(skin.joints)} joints but "
                                 f"{mats.shape[0]} inverse bind matrices")
         for j, m in zip(skin.joints, mats):
-            if not 0 <= j < n:
-                raise GltfSkinError(f"{path.name}: a skin joint refers to a missing node")
             ibm.setdefault(int(j), m)
     in_scene = set(order)
     joints = [i for i in order if i in ibm] + [i for i in ibm if i not in in_scene]
@@ -233,33 +156,15 @@ def _joint_parents(st: _Structure) -> IntArray:
     return parents
 
 
-def _skinned_primitives(gltf, path: Path):
-    """Yield ``(node_index, world_matrix, primitive)`` in :func:`read_gltf_mesh`'s order.
-
-    ``world_matrix`` places the primitive's vertices as read_gltf_mesh does (identity for a
-    skinned node, whose transform glTF ignores).
-    """
-    scene_index = gltf.scene if gltf.scene is not None else 0
-    roots = gltf.scenes[scene_index].nodes if gltf.scenes else list(range(len(gltf.nodes)))
-    stack = [(r, np.eye(4)) for r in roots]
-    while stack:
-        ni, parent = stack.pop()
-        node = gltf.nodes[ni]
-        world = parent @ _compose(*(x[None] for x in _node_trs(node)))[0]
-        if node.mesh is not None:
-            place = np.eye(4) if node.skin is not None else world
-            for prim in gltf.meshes[node.mesh].primitives:
-                if prim.mode not in (None, 4) or prim.attributes.POSITION is None:
-                    continue
-                yield ni, place, prim
-        stack.extend((c, world) for c in (node.children or []))
-
-
-def _weights_of(gltf, acc_index: int, path: Path) -> FloatArray:
+def _weights_of(gltf: GltfDocument, acc_index: int, path: Path, role: str) -> FloatArray:
     acc = gltf.accessors[acc_index]
-    w = read_accessor(gltf, acc_index, path).astype(np.float64)
+    w = read_accessor(gltf, acc_index, path, role=role, types=("VEC4",),
+                      components=(FLOAT, 5121, 5123)).astype(np.float64)
     if acc.componentType in _NORMALIZED_SCALE:
         w /= _NORMALIZED_SCALE[acc.componentType]
+    if np.any(w < 0):
+        raise GltfSkinError(f"{path.name}: accessor {acc_index} ({role}) holds negative skin "
+                            "weights")
     return w
 
 
@@ -292,21 +197,19 @@ def read_gltf_rig(path: str | Path) -> tuple[TriMesh, Rig]:
     Chen, Wu, Lin, Su (2009), section IV; glTF 2.0 specification 3.7.3.
     """
     path = Path(path)
-    gltf = _load(path)
+    gltf = load_gltf(path)
     st = _structure(gltf, path)
-    mesh = read_gltf_mesh(path)
+    mesh = read_gltf_mesh(path, gltf)
     rest = np.linalg.inv(st.inverse_bind)
     parents = _joint_parents(st)
     joint_of_node = {node: j for j, node in enumerate(st.joint_nodes)}
     rows: list[IntArray] = []
     cols: list[IntArray] = []
     vals: list[FloatArray] = []
-    blocks: list[FloatArray] = []
     offset = 0
-    for ni, place, prim in _skinned_primitives(gltf, path):
+    # The primitives in read_gltf_mesh's order: vertex ids follow the merged mesh.
+    for ni, _place, prim in triangle_primitives(gltf):
         count = gltf.accessors[prim.attributes.POSITION].count
-        block = read_accessor(gltf, prim.attributes.POSITION, path).astype(np.float64)
-        blocks.append(block @ place[:3, :3].T + place[:3, 3])
         skin = gltf.nodes[ni].skin
         vids = np.arange(offset, offset + count)
         got = False
@@ -318,11 +221,12 @@ def read_gltf_rig(path: str | Path) -> tuple[TriMesh, Rig]:
                 wa = getattr(prim.attributes, f"WEIGHTS_{k}", None)
                 if ja is None or wa is None:
                     continue
-                ji = read_accessor(gltf, ja, path).astype(np.int64)
-                wv = _weights_of(gltf, wa, path)
+                ji = read_accessor(gltf, ja, path, role=f"JOINTS_{k}", types=("VEC4",),
+                                   components=(5121, 5123)).astype(np.int64)
+                wv = _weights_of(gltf, wa, path, f"WEIGHTS_{k}")
                 if ji.shape != wv.shape or ji.shape[0] != count:
                     raise GltfSkinError(f"{path.name}: JOINTS_{k} and WEIGHTS_{k} disagree")
-                if ji.size and (ji.min() < 0 or ji.max() >= skin_joints.size):
+                if ji.size and ji.max() >= skin_joints.size:
                     raise GltfSkinError(f"{path.name}: a JOINTS_{k} index is out of range")
                 keep = wv > 0
                 rows.append(np.repeat(vids, ji.shape[1])[keep.ravel()])
@@ -338,10 +242,6 @@ def read_gltf_rig(path: str | Path) -> tuple[TriMesh, Rig]:
             cols.append(np.full(count, j))
             vals.append(np.ones(count))
         offset += count
-    if offset != mesh.n_vertices or not np.allclose(
-            np.concatenate(blocks), mesh.vertices, atol=1e-5 * max(mesh.bbox_diagonal, 1.0)):
-        raise GltfSkinError(f"{path.name}: the skinned primitives do not line up with the "
-                            "merged mesh; the file's layout is not supported")
     w = sp.coo_array(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
         shape=(offset, len(st.joint_nodes)),
@@ -359,6 +259,40 @@ def read_gltf_rig(path: str | Path) -> tuple[TriMesh, Rig]:
     rig = Rig.sorted(list(st.names), parents, rest, w)
     logger.debug("%s: %d joints, %d vertices", path.name, rig.n_joints, mesh.n_vertices)
     return mesh, rig
+
+
+def _keys(gltf: GltfDocument, path: Path, animation: int, sampler: int, what: str
+          ) -> tuple[FloatArray, FloatArray]:
+    """Key times ``(K,)`` and values ``(K or 3K, 3 or 4)`` of one sampler of a TRS channel.
+
+    Raises
+    ------
+    GltfSkinError
+        When the times are not increasing or the values do not fit the times and the path
+        (glTF 2.0 specification 3.11: three values a key for CUBICSPLINE).
+    """
+    smp = gltf.animations[animation].samplers[sampler]
+    where = f"{path.name}: animation {animation} sampler {sampler}"
+    t_in = read_accessor(gltf, smp.input, path, role="key times", types=("SCALAR",),
+                         components=(FLOAT,)).astype(np.float64).ravel()
+    if np.any(np.diff(t_in) <= 0):
+        raise GltfSkinError(f"{where}: its key times do not increase")
+    size = 4 if what == "rotation" else 3
+    acc = gltf.accessors[smp.output]
+    out = read_accessor(gltf, smp.output, path, role=f"{what} keys",
+                        types=(f"VEC{size}",)).astype(np.float64)
+    if acc.componentType != FLOAT and (what != "rotation" or not acc.normalized):
+        raise GltfSkinError(f"{where}: {what} keys must be floats (or normalized rotations)")
+    if acc.componentType in _NORMALIZED_SCALE:
+        out = np.maximum(out / _NORMALIZED_SCALE[acc.componentType], -1.0)
+    per_key = 3 if smp.interpolation == "CUBICSPLINE" else 1
+    if out.shape[0] != per_key * t_in.size:
+        raise GltfSkinError(f"{where}: {out.shape[0]} {what} keys for {t_in.size} key times")
+    if what == "rotation":
+        values = out.reshape(t_in.size, per_key, 4)[:, per_key // 2]
+        if np.any(np.linalg.norm(values, axis=1) < 1e-12):
+            raise GltfSkinError(f"{where}: a rotation key is the zero quaternion")
+    return t_in, out
 
 
 def _sample(interp: str, times: FloatArray, values: FloatArray, at: FloatArray,
@@ -430,7 +364,7 @@ def read_gltf_animations(path: str | Path, rig: Rig, *, fps: float | None = None
     Chen, Wu, Lin, Su (2009), section III-C; glTF 2.0 specification 3.11.
     """
     path = Path(path)
-    gltf = _load(path)
+    gltf = load_gltf(path)
     st = _structure(gltf, path)
     node_of_name = dict(zip(st.names, st.joint_nodes))
     missing = [nm for nm in rig.names if nm not in node_of_name]
@@ -447,17 +381,9 @@ def read_gltf_animations(path: str | Path, rig: Rig, *, fps: float | None = None
             if ch.target is None or ch.target.node is None or ch.target.path not in (
                     "translation", "rotation", "scale"):
                 continue  # morph weights and pointer extensions are not part of a rig pose
-            if not 0 <= ch.target.node < n_nodes:
-                raise GltfSkinError(f"{path.name}: an animation channel targets a missing node")
-            smp = anim.samplers[ch.sampler]
-            t_in = read_accessor(gltf, smp.input, path).astype(np.float64).ravel()
-            out = read_accessor(gltf, smp.output, path).astype(np.float64)
-            acc = gltf.accessors[smp.output]
-            if acc.normalized and acc.componentType in _NORMALIZED_SCALE:
-                out /= _NORMALIZED_SCALE[acc.componentType]
-            if t_in.size == 0:
-                continue
-            samplers.append((ch.target.node, ch.target.path, smp.interpolation or "LINEAR",
+            t_in, out = _keys(gltf, path, ai, ch.sampler, ch.target.path)
+            interp = anim.samplers[ch.sampler].interpolation or "LINEAR"
+            samplers.append((ch.target.node, ch.target.path, interp,
                              t_in, out))
         name = anim.name or f"Animation {ai}"
         if not samplers:
@@ -472,6 +398,10 @@ def read_gltf_animations(path: str | Path, rig: Rig, *, fps: float | None = None
         t0 = min(float(s[3][0]) for s in samplers)
         t1 = max(float(s[3][-1]) for s in samplers)
         count = round((t1 - t0) * rate) + 1
+        if count * n_nodes > MAX_NODE_SAMPLES:
+            raise GltfSkinError(
+                f"{path.name}: animation {name!r} lasts {t1 - t0:.6g} s; at {rate:.6g} samples "
+                f"a second over {n_nodes} nodes it is too long to read")
         at = t0 + np.arange(count) / rate
         trs = {i: [np.tile(x, (count, 1)) for x in rest_trs[i]] for i in range(n_nodes)}
         for node, what, interp, t_in, out in samplers:

@@ -14,7 +14,21 @@ import numpy as np
 import pygltflib
 from scipy.spatial.transform import Rotation
 
-from geometry.gltf_io import read_accessor
+_DTYPES = {5121: np.uint8, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
+_SIZES = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+
+
+def dense_accessor(g: pygltflib.GLTF2, accessor: int) -> np.ndarray:
+    """A dense accessor as ``(count, size)`` rows, decoded from pygltflib's buffer bytes."""
+    acc = g.accessors[accessor]
+    bv = g.bufferViews[acc.bufferView]
+    uri = g.buffers[bv.buffer].uri
+    data = g.get_data_from_buffer_uri(uri) if uri else g.binary_blob()
+    dtype, size = np.dtype(_DTYPES[acc.componentType]), _SIZES[acc.type]
+    stride = bv.byteStride or dtype.itemsize * size
+    start = (bv.byteOffset or 0) + (acc.byteOffset or 0)
+    rows = [np.frombuffer(data, dtype, size, start + i * stride) for i in range(acc.count)]
+    return np.array(rows).reshape(acc.count, size)
 
 
 class GltfEval:
@@ -27,7 +41,7 @@ class GltfEval:
         self.skin = g.skins[0]
         self.joints = list(self.skin.joints)
         self.prim = g.meshes[0].primitives[0]
-        ibm = read_accessor(g, self.skin.inverseBindMatrices, path).reshape(-1, 4, 4)
+        ibm = dense_accessor(g, self.skin.inverseBindMatrices).reshape(-1, 4, 4)
         self.ibm = ibm.transpose(0, 2, 1).astype(float)  # glTF is column-major
         self.positions = self.read(self.prim.attributes.POSITION)
         n = self.positions.shape[0]
@@ -41,7 +55,7 @@ class GltfEval:
         """An accessor as float64 rows; a sparse one is decoded by hand (zeros + entries)."""
         acc = self.g.accessors[accessor]
         if acc.sparse is None:
-            return read_accessor(self.g, accessor, self.path).astype(float)
+            return dense_accessor(self.g, accessor).astype(float)
         assert acc.bufferView is None, "sparse accessors over a base view are not used here"
         blob = self.g.binary_blob()
 

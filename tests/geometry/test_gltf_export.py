@@ -16,11 +16,11 @@ from scipy.spatial.transform import Rotation
 
 from geometry.animation import Clip
 from geometry.gltf_export import ExportError, export_gltf, top_influences
-from geometry.gltf_io import read_accessor, read_gltf_mesh
+from geometry.gltf_io import read_gltf_mesh
 from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.mesh import TriMesh
 from geometry.rig import Rig, skinning_matrices
-from tests.geometry.gltf_eval import GltfEval
+from tests.geometry.gltf_eval import GltfEval, dense_accessor
 
 REPO = Path(__file__).resolve().parents[2]
 VALIDATOR_MODULES = Path(os.environ.get("DUALPOSE_GLTF_VALIDATOR",
@@ -149,14 +149,14 @@ def test_round_trip_through_pygltflib(tmp_path: Path) -> None:
     g = pygltflib.GLTF2().load(str(out))
     skin = g.skins[0]
     assert [g.nodes[j].name for j in skin.joints] == list(rig.names)
-    ibm = read_accessor(g, skin.inverseBindMatrices, out).reshape(-1, 4, 4).transpose(0, 2, 1)
+    ibm = dense_accessor(g, skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1)
     np.testing.assert_allclose(ibm, np.linalg.inv(rig.rest_frames), atol=1e-6)
     prim = g.meshes[0].primitives[0]
-    pos = read_accessor(g, prim.attributes.POSITION, out)
+    pos = dense_accessor(g, prim.attributes.POSITION)
     np.testing.assert_allclose(pos, mesh.vertices, atol=1e-6)
     assert g.accessors[prim.attributes.POSITION].max == pytest.approx(pos.max(axis=0).tolist())
-    ji = read_accessor(g, prim.attributes.JOINTS_0, out).astype(int)
-    wv = read_accessor(g, prim.attributes.WEIGHTS_0, out).astype(float)
+    ji = dense_accessor(g, prim.attributes.JOINTS_0).astype(int)
+    wv = dense_accessor(g, prim.attributes.WEIGHTS_0).astype(float)
     np.testing.assert_allclose(wv.sum(axis=1), 1.0, atol=1e-6)
     dense = np.zeros((mesh.n_vertices, rig.n_joints))
     np.add.at(dense, (np.repeat(np.arange(mesh.n_vertices), 4), ji.ravel()), wv.ravel())

@@ -9,7 +9,7 @@ import pygltflib
 import pytest
 from scipy.spatial.transform import Rotation
 
-from geometry.gltf_io import read_gltf_mesh
+from geometry.gltf_io import GltfDocument, GltfObject, load_gltf, read_gltf_mesh
 from geometry.gltf_skin import GltfSkinError, read_gltf_animations, read_gltf_rig
 from geometry.rig import Pose, Rig, skinning_matrices
 from geometry.rignet import read_rignet
@@ -79,7 +79,7 @@ def test_animation_clips(shared_data: Path, stem: str, clips: dict, fps: float) 
     assert all(c.joint_names == rig.names for c in got)
 
 
-def _reference_skin(gltf: pygltflib.GLTF2, anim: pygltflib.Animation, t: float,
+def _reference_skin(gltf: GltfDocument, anim: GltfObject, t: float,
                     mesh_vertices: np.ndarray, weights_by_node: np.ndarray, skin_nodes: list[int],
                     ibm: np.ndarray, *, translated: tuple[str, ...] | None) -> np.ndarray:
     """glTF skinning at time t, straight from the file's TRS keys (the spec's formula).
@@ -129,7 +129,7 @@ def fox(shared_data: Path):
     path = shared_data / "gltf" / "m2m_fox_animations.glb"
     mesh, rig = read_gltf_rig(path)
     clips = {c.name: c for c in read_gltf_animations(path, rig)}
-    gltf = pygltflib.GLTF2().load(str(path))
+    gltf = load_gltf(path)
     return path, mesh, rig, clips, gltf
 
 

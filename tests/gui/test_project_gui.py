@@ -397,11 +397,9 @@ def test_render_video_is_the_view_of_every_frame_and_cancel_keeps_the_old_file(
 
 def test_export_with_corrective_shapes_bakes_the_smoothed_keys(make_window, human, qtbot,
                                                                tmp_path) -> None:
-    import pygltflib
-
     from geometry.deform import deform_solve
     from geometry.gltf_export import top_influences
-    from geometry.gltf_io import read_accessor
+    from geometry.gltf_io import load_gltf, read_accessor
     from geometry.rig import skinning_matrices
     from tests.gui.test_deform_gui import choose
 
@@ -419,7 +417,7 @@ def test_export_with_corrective_shapes_bakes_the_smoothed_keys(make_window, huma
     assert pc.export_gltf(out, corrective=True)
     assert "2 corrective shapes" in w.statusBar().currentMessage()
     s = w.document.state
-    g = pygltflib.GLTF2().load(str(out))
+    g = load_gltf(out)
     prim = g.meshes[0].primitives[0]
     assert len(prim.targets) == 2  # one per key (frames 1 and 12)
     weights_ch = [c for c in g.animations[0].channels if c.target.path == "weights"]
