@@ -17,6 +17,7 @@ Meredith, Maddock (2001), "Motion capture file formats explained" (the BVH forma
 from __future__ import annotations
 
 import logging
+import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -105,8 +106,9 @@ def read_bvh(path: str | Path) -> BvhMotion:
         raise BvhError(f"{name}: the file must start with HIERARCHY")
 
     names: list[str] = []
+    seen: set[str] = set()
     parents: list[int] = []
-    offsets: list[np.ndarray] = []
+    offsets: list[np.ndarray | None] = []
     channels: list[tuple[str, ...]] = []
     end_sites: dict[int, np.ndarray] = {}
     stack: list[int] = []  # joint index per open brace, -2 for an End Site
@@ -139,11 +141,12 @@ def read_bvh(path: str | Path) -> BvhMotion:
             if key == "JOINT" and (not stack or stack[-1] < 0):
                 raise BvhError(f"{name}, line {lineno}: JOINT outside any joint")
             (jname,) = need(1, tok)
-            if jname in names:
+            if jname in seen:
                 raise BvhError(f"{name}, line {lineno}: joint name {jname!r} used twice")
             names.append(jname)
+            seen.add(jname)
             parents.append(stack[-1] if stack else -1)
-            offsets.append(np.full(3, np.nan))
+            offsets.append(None)
             channels.append(())
             pending = len(names) - 1
         elif key == "END":
@@ -160,12 +163,17 @@ def read_bvh(path: str | Path) -> BvhMotion:
             if not stack:
                 raise BvhError(f"{name}, line {lineno}: unbalanced '}}' (broken hierarchy)")
             j = stack.pop()
-            if j >= 0 and np.isnan(offsets[j][0]):
+            if j >= 0 and offsets[j] is None:
                 raise BvhError(f"{name}: joint {names[j]!r} has no OFFSET")
         elif key == "OFFSET":
             if not stack:
                 raise BvhError(f"{name}, line {lineno}: OFFSET outside any joint")
             vals = np.array([number(v, lineno) for v in need(3, "OFFSET")])
+            if not np.all(np.isfinite(vals)):
+                owner = names[stack[-1] if stack[-1] >= 0 else -2 - stack[-1]]
+                site = "" if stack[-1] >= 0 else "End Site "
+                raise BvhError(f"{name}, line {lineno}: the {site}OFFSET of joint {owner!r} is "
+                               "not finite")
             if stack[-1] >= 0:
                 offsets[stack[-1]] = vals
             else:
@@ -176,6 +184,8 @@ def read_bvh(path: str | Path) -> BvhMotion:
             (count,) = need(1, "CHANNELS")
             try:
                 k = int(count)
+                if k < 0:
+                    raise ValueError
             except ValueError:
                 raise BvhError(f"{name}, line {lineno}: bad channel count {count!r}") from None
             chans = tuple(need(k, "CHANNELS"))
@@ -208,8 +218,11 @@ def read_bvh(path: str | Path) -> BvhMotion:
         raise BvhError(
             f"{name}: MOTION must be followed by 'Frames: N' and 'Frame Time: T'"
         ) from None
-    if frame_time <= 0 or n_frames < 0:
-        raise BvhError(f"{name}: bad frame count {n_frames} or frame time {frame_time}")
+    if n_frames < 0:
+        raise BvhError(f"{name}: bad frame count {n_frames}")
+    if not (math.isfinite(frame_time) and frame_time > 0 and math.isfinite(1.0 / frame_time)):
+        raise BvhError(f"{name}: bad frame time {head[1].split(':', 1)[1].strip()[:40]!r} (a "
+                       "positive number of seconds)")
     n_chan = sum(len(c) for c in channels)
     rows = [ln for ln in lines[motion_line + 3 :] if ln.strip()]
     if len(rows) < n_frames:
@@ -232,13 +245,19 @@ def read_bvh(path: str | Path) -> BvhMotion:
             f"{n_chan} channels"
         )
     data = data.reshape(n_frames, n_chan)
+    if not np.all(np.isfinite(data)):
+        raise BvhError(f"{name}: the MOTION data holds numbers that are not finite (NaN or inf)")
 
     offs = np.array(offsets)
     par = np.array(parents, dtype=np.int64)
     world = offs.copy()
-    for j in range(len(names)):
-        if par[j] >= 0:
-            world[j] += world[par[j]]
+    with np.errstate(over="ignore", invalid="ignore"):
+        for j in range(len(names)):
+            if par[j] >= 0:
+                world[j] += world[par[j]]
+    if not np.all(np.isfinite(world)):
+        raise BvhError(f"{name}: the OFFSETs add up to joint positions too large for floating "
+                       "point")
     rig = Rig(tuple(names), par, frames_from_positions(world))
 
     quats = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (n_frames, len(names), 1))
@@ -247,15 +266,20 @@ def read_bvh(path: str | Path) -> BvhMotion:
     col = 0
     ignored: list[str] = []
     sideways: list[str] = []
-    with warnings.catch_warnings():
+    # Joints with the same rotation order are converted at once (one call per order).
+    by_order: dict[str, tuple[list[int], list[list[int]]]] = {}
+    # Huge position channels overflow in their lengths: such a stretch is limited like any other.
+    with warnings.catch_warnings(), np.errstate(over="ignore", invalid="ignore"):
         warnings.simplefilter("ignore", UserWarning)  # gimbal-lock notes are irrelevant here
         for j, chans in enumerate(channels):
             idx = np.arange(col, col + len(chans))
             col += len(chans)
-            rot_cols = [i for i, c in zip(idx, chans) if c in _ROT]
+            rot_cols = [int(i) for i, c in zip(idx, chans) if c in _ROT]
             if rot_cols:
-                order = "".join(_ROT[c] for c in chans if c in _ROT)
-                quats[:, j] = Rotation.from_euler(order, data[:, rot_cols], degrees=True).as_quat()
+                joints_of, cols_of = by_order.setdefault(
+                    "".join(_ROT[c] for c in chans if c in _ROT), ([], []))
+                joints_of.append(j)
+                cols_of.append(rot_cols)
             pos_cols = [(i, _POS[c]) for i, c in zip(idx, chans) if c in _POS]
             if not pos_cols:
                 continue
@@ -278,6 +302,10 @@ def read_bvh(path: str | Path) -> BvhMotion:
             if np.any(along < 1.0 - 1e-6):
                 sideways.append(names[j])
             stretches[:, j] = np.clip(factor, *STRETCH_RANGE)
+        for order, (joints_of, cols_of) in by_order.items() if n_frames else ():
+            angles = data[:, np.array(cols_of)].reshape(-1, len(order))
+            quats[:, joints_of] = Rotation.from_euler(order, angles, degrees=True).as_quat(
+                ).reshape(n_frames, len(joints_of), 4)
     if ignored:
         logger.warning("%s: position channels of joints at their parent (zero OFFSET) ignored: "
                        "%s", name, ignored)
