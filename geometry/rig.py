@@ -135,12 +135,14 @@ class Rig:
         order: list[int] = []
         depth = np.full(n, -1)
         for j in range(n):
-            chain = []
+            chain: list[int] = []
+            on_chain: set[int] = set()
             k = j
             while k >= 0 and depth[k] < 0:
-                if k in chain:
+                if k in on_chain:
                     raise GeometryError("the joint hierarchy has a cycle")
                 chain.append(k)
+                on_chain.add(k)
                 k = int(parents[k])
             base = depth[k] if k >= 0 else -1
             for i, c in enumerate(reversed(chain)):
@@ -157,6 +159,10 @@ class Rig:
 
 #: Range a bone's length factor (:attr:`Pose.stretch`) may take.
 STRETCH_RANGE = (0.05, 20.0)
+
+#: Largest joint coordinate a rig file may hold: squared distances between joints stay finite
+#: in float64 (the rig readers refuse larger ones rather than measure infinities).
+MAX_COORDINATE = 1e150
 
 
 @dataclass(frozen=True, eq=False)

@@ -12,19 +12,24 @@ Xu, Zhou, Kalogerakis, Landreth, Singh (2020), "RigNet: Neural Rigging for Artic
 from __future__ import annotations
 
 import logging
+import math
 from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
 
 from geometry.errors import DualPoseError
-from geometry.rig import Rig, frames_from_positions
+from geometry.rig import MAX_COORDINATE, Rig, frames_from_positions
 
 logger = logging.getLogger(__name__)
 
 
 class RigReadError(DualPoseError):
     """A rig file could not be read."""
+
+
+#: most rows a skin read without a mesh may have (a larger vertex index is damage)
+_MAX_VERTICES = 2**31
 
 
 def read_rignet(path: str | Path, *, n_vertices: int | None = None) -> Rig:
@@ -45,7 +50,9 @@ def read_rignet(path: str | Path, *, n_vertices: int | None = None) -> Rig:
     Raises
     ------
     RigReadError
-        On a malformed line, an unknown joint name, a cycle, or a vertex index out of range.
+        On a malformed line (a missing field, a coordinate that is not finite or beyond
+        :data:`geometry.rig.MAX_COORDINATE`, a negative weight), an unknown joint or root name, a
+        joint with two parents, a cycle, or a vertex index out of range.
     """
     path = Path(path)
     try:
@@ -54,8 +61,9 @@ def read_rignet(path: str | Path, *, n_vertices: int | None = None) -> Rig:
         raise RigReadError(f"{path.name}: cannot read the rig file ({exc})") from None
     names: list[str] = []
     positions: list[tuple[float, float, float]] = []
-    hier: list[tuple[str, str]] = []
-    skin_rows: list[tuple[int, list[str], list[float]]] = []
+    roots: list[tuple[int, str]] = []
+    hier: list[tuple[int, str, str]] = []
+    skin_rows: list[tuple[int, int, list[str], list[float]]] = []
     for lineno, line in enumerate(text.splitlines(), 1):
         parts = line.split()
         if not parts or parts[0].startswith("#"):
@@ -63,51 +71,99 @@ def read_rignet(path: str | Path, *, n_vertices: int | None = None) -> Rig:
         try:
             tag = parts[0]
             if tag == "joints":
+                if len(parts) != 5:
+                    raise ValueError("'joints' needs a name and three coordinates")
+                xyz = (_number(parts[2]), _number(parts[3]), _number(parts[4]))
+                if not all(abs(c) <= MAX_COORDINATE for c in xyz):  # NaN fails too
+                    what = "not finite" if not all(map(math.isfinite, xyz)) else "too large"
+                    raise ValueError(f"the coordinates of joint {parts[1]!r} are {what} "
+                                     f"(at most {MAX_COORDINATE:g})")
                 names.append(parts[1])
-                positions.append((float(parts[2]), float(parts[3]), float(parts[4])))
+                positions.append(xyz)
             elif tag == "root":
-                _ = parts[1]
+                if len(parts) != 2:
+                    raise ValueError("'root' needs one joint name")
+                roots.append((lineno, parts[1]))
             elif tag == "hier":
-                hier.append((parts[1], parts[2]))
+                if len(parts) != 3:
+                    raise ValueError("'hier' needs a parent and a child joint name")
+                hier.append((lineno, parts[1], parts[2]))
             elif tag == "skin":
                 if len(parts) < 4 or (len(parts) - 2) % 2:
                     raise ValueError("a skin line needs a vertex and joint/weight pairs")
-                skin_rows.append(
-                    (int(parts[1]), parts[2::2], [float(w) for w in parts[3::2]])
-                )
+                try:
+                    vertex = int(parts[1])
+                except ValueError:
+                    raise ValueError(f"vertex index {parts[1]!r} is not a whole number") from None
+                ws = [_number(w) for w in parts[3::2]]
+                if not all(math.isfinite(w) for w in ws):
+                    raise ValueError("a skin weight is not finite")
+                if any(w < 0 for w in ws):
+                    raise ValueError("a skin weight is negative")
+                skin_rows.append((lineno, vertex, parts[2::2], ws))
             else:
                 raise ValueError(f"unknown record {tag!r}")
-        except (IndexError, ValueError) as exc:
-            raise RigReadError(f"{path.name}, line {lineno}: {exc or 'too few fields'}") from None
+        except ValueError as exc:
+            raise RigReadError(f"{path.name}, line {lineno}: {exc}") from None
     if not names:
         raise RigReadError(f"{path.name}: no 'joints' lines; not a RigNet rig file")
     index = {n: i for i, n in enumerate(names)}
     if len(index) != len(names):
-        raise RigReadError(f"{path.name}: a joint name appears twice")
+        twice = next(n for i, n in enumerate(names) if n in names[:i])
+        raise RigReadError(f"{path.name}: the joint name {twice!r} appears twice")
     parents = np.full(len(names), -1, dtype=np.int64)
-    for parent, child in hier:
-        if parent not in index or child not in index:
-            raise RigReadError(f"{path.name}: 'hier {parent} {child}' names an unknown joint")
+    for lineno, parent, child in hier:
+        where = f"{path.name}, line {lineno}"
+        for nm in (parent, child):
+            if nm not in index:
+                raise RigReadError(f"{where}: 'hier {parent} {child}' names the unknown joint "
+                                   f"{nm!r}")
+        if parent == child:
+            raise RigReadError(f"{where}: joint {child!r} cannot be its own parent")
+        if parents[index[child]] >= 0:
+            raise RigReadError(f"{where}: joint {child!r} already has the parent "
+                               f"{names[parents[index[child]]]!r}; a joint has one parent")
         parents[index[child]] = index[parent]
+    for lineno, root in roots:
+        where = f"{path.name}, line {lineno}"
+        if root not in index:
+            raise RigReadError(f"{where}: the root {root!r} is not a joint of the file")
+        if parents[index[root]] >= 0:
+            raise RigReadError(f"{where}: the root {root!r} has a parent "
+                               f"({names[parents[index[root]]]!r}) in the hier lines")
     weights = None
     if skin_rows:
         rows, cols, vals = [], [], []
-        for v, joints, ws in skin_rows:
+        for lineno, v, joints, ws in skin_rows:
             for j, w in zip(joints, ws):
                 if j not in index:
-                    raise RigReadError(f"{path.name}: skin of vertex {v} names unknown joint {j}")
+                    raise RigReadError(f"{path.name}, line {lineno}: skin of vertex {v} names "
+                                       f"the unknown joint {j!r}")
                 rows.append(v)
                 cols.append(index[j])
                 vals.append(w)
-        n = max(rows) + 1 if n_vertices is None else n_vertices
+        n = min(max(rows) + 1, _MAX_VERTICES) if n_vertices is None else n_vertices
         if min(rows) < 0 or max(rows) >= n:
             raise RigReadError(f"{path.name}: a skin vertex index is outside 0..{n - 1}")
         weights = sp.csr_array((vals, (rows, cols)), shape=(n, len(names)))
+        with np.errstate(over="ignore"):
+            sums = np.asarray(weights.sum(axis=1)).ravel()
+        if not np.all(np.isfinite(sums)):
+            v = int(np.flatnonzero(~np.isfinite(sums))[0])
+            raise RigReadError(f"{path.name}: the skin weights of vertex {v} do not add up to a "
+                               "finite number")
     frames = frames_from_positions(np.array(positions))
     try:
         return Rig.sorted(names, parents, frames, weights)
     except DualPoseError as exc:
         raise RigReadError(f"{path.name}: {exc}") from None
+
+
+def _number(token: str) -> float:
+    try:
+        return float(token)
+    except ValueError:
+        raise ValueError(f"{token[:40]!r} is not a number") from None
 
 
 def write_rignet(path: str | Path, rig: Rig, *, precision: int = 8) -> None:

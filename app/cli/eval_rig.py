@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
@@ -43,6 +46,9 @@ def load_rig_like(path: str | Path, *, n_vertices: int | None = None) -> Rig | S
     if suffix == ".json":
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
+        except RecursionError:
+            raise DualPoseError(f"{path.name}: cannot read the skeleton JSON (it is nested too "
+                                "deeply)") from None
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise DualPoseError(f"{path.name}: cannot read the skeleton JSON ({exc})") from None
         return skeleton_from_dict(data)
@@ -92,7 +98,15 @@ def run(args: argparse.Namespace) -> int:
     pred = load_rig_like(args.pred, n_vertices=mesh.n_vertices)
     gt = load_rig_like(args.gt, n_vertices=mesh.n_vertices)
     inp = Inputs(pred, gt, mesh)
-    report: dict[str, dict[str, Any]] = {name: block(inp) for name, block in BLOCKS.items()}
+    # Rigs far from the mesh or from each other may overflow: that is refused below, not warned.
+    with np.errstate(all="ignore"):
+        report: dict[str, dict[str, Any]] = {name: block(inp) for name, block in BLOCKS.items()}
+    bad = [f"{name}.{k}" for name, figures in report.items() for k, v in figures.items()
+           if isinstance(v, float) and not math.isfinite(v)]
+    if bad:
+        raise DualPoseError(f"the rigs cannot be compared: {', '.join(bad[:3])} "
+                            f"{'is' if len(bad) == 1 else 'are'} not finite (are the rigs and "
+                            "the mesh in the same units and place?)")
     if args.json:
         print(json.dumps(report, indent=2))
     else:

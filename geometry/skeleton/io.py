@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from geometry.errors import GeometryError
-from geometry.rig import Rig, frames_from_positions
+from geometry.rig import MAX_COORDINATE, Rig, frames_from_positions
 from geometry.skeleton.graph import Linkage, NodeKind, Skeleton
 from geometry.types import FloatArray
 
@@ -46,6 +46,10 @@ def skeleton_to_dict(skeleton: Skeleton) -> dict[str, Any]:
         "vertex_param": [round(float(x), 6) for x in skeleton.vertex_param],
         "notes": list(skeleton.notes),
     }
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
 
 
 def _fail(msg: str) -> GeometryError:
@@ -83,21 +87,33 @@ def skeleton_from_dict(data: Any) -> Skeleton:
     if not isinstance(raw_links, list):
         raise _fail("'linkages' must be a list")
     for i, lk in enumerate(raw_links):
+        if not isinstance(lk, dict) or not all(_is_int(lk.get(k)) for k in ("start", "end")):
+            raise _fail(f"linkage {i} must be an object with node indices 'start' and 'end'")
         try:
-            links.append(Linkage(int(lk["start"]), int(lk["end"]), np.asarray(lk["points"], float)))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise _fail(f"linkage {i} is malformed ({exc})") from None
+            points = np.asarray(lk["points"], float)
+        except (KeyError, TypeError, ValueError):
+            points = np.zeros(0)
+        if points.ndim != 2 or points.shape[0] < 2 or points.shape[1] != 3:
+            raise _fail(f"linkage {i} needs 'points': a list of at least two [x, y, z]")
+        links.append(Linkage(lk["start"], lk["end"], points))
     root = data.get("root")
-    if not isinstance(root, int):
+    if not _is_int(root):
         raise _fail("'root' must be a node index")
     try:
         vl = np.asarray(data.get("vertex_linkage", []), dtype=np.int64).reshape(-1)
         vp = np.asarray(data.get("vertex_param", []), dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
         raise _fail("'vertex_linkage'/'vertex_param' must be lists of numbers") from None
-    if not np.all(np.isfinite(nodes)) or not all(np.all(np.isfinite(lk.points)) for lk in links):
+    coords = [nodes, *(lk.points for lk in links)]
+    if not all(np.all(np.isfinite(c)) for c in coords):
         raise _fail("coordinates must be finite")
+    if not all(np.all(np.abs(c) <= MAX_COORDINATE) for c in coords):
+        raise _fail(f"coordinates are too large (at most {MAX_COORDINATE:g})")
+    if not np.all(np.isfinite(vp)):
+        raise _fail("'vertex_param' must be finite numbers")
     notes = data.get("notes", [])
+    if not isinstance(notes, list):
+        raise _fail("'notes' must be a list")
     try:
         return Skeleton(nodes, kinds, tuple(links), root, vl, vp, tuple(str(n) for n in notes))
     except GeometryError as exc:
