@@ -412,3 +412,22 @@ def test_gltf_buffer_data_uri_is_accepted_by_the_mesh_reader(tmp_path: Path) -> 
     doc = changed(DOC, ("buffers", 0, "uri"), data_uri(BLOB, "application/gltf-buffer"))
     mesh = read_gltf_mesh(write_gltf(tmp_path / "mime.gltf", doc))
     assert mesh.n_vertices == 30 and mesh.n_faces == 60
+
+
+def test_a_negative_count_is_not_read_as_the_whole_buffer(shared_data: Path,
+                                                          tmp_path: Path) -> None:
+    # The fox's POSITION accessor with count -5 was read as the whole buffer (2,487 vertices
+    # instead of 833) and exported into a valid-looking GLB.
+    raw = (shared_data / "gltf" / "m2m_fox.glb").read_bytes()
+    (length,) = struct.unpack_from("<I", raw, 12)
+    doc = json.loads(raw[20:20 + length])
+    blob = raw[20 + length + 8:]
+    pos = doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+    fox = tmp_path / "fox_count.glb"
+    fox.write_bytes(glb_bytes(changed(doc, ("accessors", pos, "count"), -5), blob))
+    out = tmp_path / "fox_out.glb"
+    outcomes = run_batch([["info", str(fox)], ["export", str(fox), "-o", str(out)]],
+                         cwd=tmp_path)
+    for res in outcomes:
+        assert_clean_rejection(res, mentions=f"accessor {pos} has count '-5'")
+    assert not out.exists()
