@@ -64,11 +64,6 @@ class GltfObject:
     def __getitem__(self, name: str) -> Any:
         return _wrap(self._d[name])
 
-    def get(self, name: str, default: Any = None) -> Any:
-        return _wrap(self._d.get(name, default))
-
-    def keys(self) -> list[str]:
-        return list(self._d)
 
 
 def _wrap(v: Any) -> Any:
@@ -178,11 +173,6 @@ class GltfDocument:
         except (OSError, ValueError) as exc:
             raise MeshReadError(f"{name}: cannot read its buffer {shown!r} "
                                 f"({getattr(exc, 'strerror', None) or exc})") from None
-
-    # -- compatibility with pygltflib's names --------------------------------------------------
-
-    def binary_blob(self) -> bytes | None:
-        return self._blob
 
 
 def _parse(path: Path) -> tuple[Any, bytes | None]:

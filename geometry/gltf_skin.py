@@ -30,6 +30,7 @@ from geometry.errors import MeshReadError
 from geometry.gltf_io import (
     FLOAT,
     GltfDocument,
+    GltfObject,
     load_gltf,
     read_accessor,
     read_gltf_mesh,
@@ -52,7 +53,7 @@ _NORMALIZED_SCALE = {5121: 255.0, 5123: 65535.0, 5120: 127.0, 5122: 32767.0}
 MAX_NODE_SAMPLES = 4_000_000
 
 
-def _node_trs(node) -> tuple[FloatArray, FloatArray, FloatArray]:
+def _node_trs(node: GltfObject) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Translation (3,), rotation quaternion xyzw (4,), scale (3,) of a node's rest transform."""
     if node.matrix:
         m = np.asarray(node.matrix, dtype=np.float64).reshape(4, 4).T
