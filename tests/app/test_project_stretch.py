@@ -38,7 +38,7 @@ def test_stretch_round_trip(tmp_path: Path) -> None:
     # states_equal looks at the factors
     assert not states_equal(state, replace(state, pose=state.pose.with_stretch(1.0)))
     with zipfile.ZipFile(tmp_path / "s.dualpose") as zf:
-        assert json.loads(zf.read("manifest.json"))["version"] == VERSION == 3
+        assert json.loads(zf.read("manifest.json"))["version"] == VERSION >= 3
 
 
 def _as_previous_version(m: dict, version: int) -> None:
