@@ -307,11 +307,8 @@ class MainWindow(QMainWindow):
         self.counts_label = QLabel(self)
         self.problems_label = QLabel(self)
         self.problems_label.setStyleSheet("color: #d08000;")
-        self.mode_label = QLabel(self)
         sb.addPermanentWidget(self.problems_label)
         sb.addPermanentWidget(self.counts_label)
-        sb.addPermanentWidget(self.mode_label)
-        self._update_mode_label()
 
     # -- layout persistence ----------------------------------------------------------------------
     def _restore_layout(self) -> None:
@@ -546,11 +543,8 @@ class MainWindow(QMainWindow):
         (self.act_sketch if mode is Mode.SKETCH else self.act_navigate).setChecked(True)
         self.viewport.set_sketch_mode(mode is Mode.SKETCH)
         self.sketch_controller.set_active(mode is Mode.SKETCH)
-        self._update_mode_label()
         self.mode_changed.emit(mode.value)
 
-    def _update_mode_label(self) -> None:
-        self.mode_label.setText(f"Mode: {self._mode.value.capitalize()}")
 
     def show_help(self, tab: int = KEYS_TAB) -> HelpDialog:
         """Help: the keys (made from the actions now, so they are the window's) and the mouse,

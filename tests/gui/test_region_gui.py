@@ -210,6 +210,7 @@ def test_a_reference_curve_at_1_3x_the_radius_widens_the_limb_to_it(trex, qtbot)
     settle(qtbot)
     w.viewport.set_camera_state(side_camera(w))  # the dock took some of the view's width
     cam = w.viewport.camera_state()
+    px_per_unit = cam.height / (2 * depth * np.tan(np.radians(cam.view_angle) / 2))
     stroke = cam.project(dense) - np.array([0.0, 1.3 * r0 * px_per_unit])
     qtbot.mouseClick(dc.panel.reference_tool, LEFT)
     assert rf.active and w.mode.value == "sketch"

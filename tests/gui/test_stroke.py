@@ -90,4 +90,4 @@ def test_leaving_sketch_mode_cancels_and_restores_navigation(window, qtbot) -> N
         window.act_navigate.trigger()
     assert window.mode is Mode.NAVIGATE and not overlay.active
     assert overlay.testAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents)
-    assert window.mode_label.text() == "Mode: Navigate"
+    assert window.act_navigate.isChecked() and not window.act_sketch.isChecked()

@@ -115,6 +115,17 @@ def test_a_long_status_message_is_shown_whole_beside_the_mesh_statistics(rigged,
     w.statusBar().clearMessage()
     settle(qtbot)
     assert label.text() == ""
+    # a message longer than the bar's two lines keeps the view's size too: it ends with "…"
+    # and the whole text is on hover
+    long_message = " ".join([message] * 4)
+    w.statusBar().showMessage(long_message, 4000)
+    settle(qtbot, 60)
+    assert w.viewport.size() == view_size
+    assert label.text().endswith(" …") and long_message.startswith(label.text()[:-2])
+    assert label.toolTip() == long_message == label.message
+    need = fm.boundingRect(label.contentsRect().adjusted(0, 0, 0, 10000),
+                           int(Qt.TextFlag.TextWordWrap), label.text())
+    assert need.height() <= label.contentsRect().height()
 
 
 # -- the joint a stroke pivots at -----------------------------------------------------------------
@@ -240,7 +251,7 @@ def test_mesh_repair_welds_a_rigged_gltfs_seams_as_one_undo_step(make_window, sh
     assert s.rig.weights.shape == (833, before.rig.n_joints)
     np.testing.assert_allclose(s.rig.weights.sum(axis=1), 1.0, atol=1e-9)
     assert w.info_box is not None and "welded 417 duplicate vertices" in w.info_box.text()
-    assert "welded 417" in w.status_message.text()
+    assert "welded 417" in w.status_message.message
     assert "welded 417 duplicate vertices" in w.counts_label.toolTip()
     assert w.viewport.mesh_data.n_points == 833
     w.info_box.done(0)
