@@ -8,22 +8,23 @@ binary on Linux, Windows and macOS), anything else is a folder of ``frame_NNNN.p
 
 Nothing on disk is damaged by a failed or cancelled render: a video is written to a hidden
 temporary file beside the target and renamed over it only when the last frame is in; PNG frames
-are each written to a temporary name and renamed, so a frame file is never half-written.
+are each written to a temporary name and renamed, so a frame file is never half-written (both
+through :mod:`geometry.atomic`, the writer of every file the program makes).
 
 No Qt and no VTK here, so the command line and the tests use it as they are.
 """
 
 from __future__ import annotations
 
+import io
 import logging
-import os
-import tempfile
 from collections.abc import Generator
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 
+from geometry.atomic import atomic_path, write_atomic
 from geometry.errors import DualPoseError
 
 logger = logging.getLogger(__name__)
@@ -89,14 +90,10 @@ class PngSequence:
     def write(self, frame: int, image: np.ndarray) -> None:
         img = _check_image(image, None)
         path = self.target / f"frame_{int(frame):0{self.digits}d}.png"
-        tmp = path.with_name(f".{path.name}.part")
-        try:
-            self._image.fromarray(img, "RGB").save(tmp, format="PNG")
-            os.replace(tmp, path)
-        except OSError as exc:
-            tmp.unlink(missing_ok=True)
-            raise DualPoseError(f"cannot write {path}: {exc.strerror or exc}; check that the "
-                                "folder is writable and the disk is not full") from None
+        buf = io.BytesIO()
+        self._image.fromarray(img, "RGB").save(buf, format="PNG")
+        write_atomic(path, buf.getvalue(),
+                     hint="; check that the folder is writable and the disk is not full")
         self.written.append(path)
 
     def close(self) -> list[Path]:
@@ -127,17 +124,11 @@ class VideoFile:
         folder = self.target.parent
         if not folder.is_dir():
             raise DualPoseError(f"cannot write {self.target}: the folder {folder} does not exist")
-        try:
-            fd, tmp = tempfile.mkstemp(prefix=f".{self.target.stem}.", suffix=suffix,
-                                       dir=folder)
-        except OSError as exc:
-            raise DualPoseError(f"cannot write {self.target}: {exc.strerror or exc}; check "
-                                "that the folder is writable") from None
-        os.close(fd)
-        self._tmp = Path(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(self._tmp, 0o666 & ~umask)  # mkstemp makes it private; a video is not
+        # ffmpeg picks the container by the name's suffix: the temporary ends in it too
+        self._file = atomic_path(self.target, suffix=suffix,
+                                 hint="; check that the folder is writable and the disk is "
+                                      "not full")
+        self._tmp = self._file.__enter__()
         self._size: tuple[int, int] | None = None
         self._padded: tuple[int, int] | None = None
         self._gen: Generator[None, bytes | None, None] | None = None
@@ -179,11 +170,11 @@ class VideoFile:
                                 "was written")
         try:
             self._gen.close()
-            os.replace(self._tmp, self.target)
         except (OSError, RuntimeError) as exc:
             self.abort()
             raise DualPoseError(f"cannot write {self.target}: {exc}") from None
         self._gen = None
+        self._file.__exit__(None, None, None)  # fsync, rename; a DualPoseError if refused
         return [self.target]
 
     def abort(self) -> None:
@@ -194,7 +185,9 @@ class VideoFile:
             except (OSError, RuntimeError):
                 logger.debug("the video encoder ended with an error while aborting",
                              exc_info=True)
-        self._tmp.unlink(missing_ok=True)
+        if self._tmp.exists():
+            stop = DualPoseError("aborted")
+            self._file.__exit__(DualPoseError, stop, None)  # removes the temporary
 
 
 def open_sink(output: str | Path, *, fps: float, digits: int = 4) -> FrameSink:

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
+from geometry.atomic import write_atomic
 from geometry.errors import DualPoseError
 from geometry.rig import Rig, frames_from_positions
 
@@ -132,4 +133,4 @@ def write_rignet(path: str | Path, rig: Rig, *, precision: int = 8) -> None:
             )
             if pairs:
                 lines.append(f"skin {v} {pairs}")
-    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_atomic(path, "\n".join(lines) + "\n")

@@ -26,6 +26,7 @@ from app.document.document import DocumentState
 from app.document.project_io import SUFFIX, load_project
 from app.pipeline import METHODS, prepare_state
 from geometry.animation import Clip, keys_to_clip
+from geometry.atomic import check_writable
 from geometry.deform import deform_solve
 from geometry.errors import DualPoseError
 from geometry.gltf_export import export_gltf
@@ -96,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
     src, out = Path(args.input), Path(args.output)
     if out.suffix.lower() not in (".glb", ".gltf"):
         raise DualPoseError(f"the output must end in .glb or .gltf, not {out.name!r}")
+    check_writable(out)
     t0 = time.perf_counter()
     clips = []
     morphs: list[tuple[int, np.ndarray]] = []

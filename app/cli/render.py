@@ -22,9 +22,10 @@ import numpy as np
 
 from app.document.document import DocumentState
 from app.document.project_io import load_project
-from app.media import VIDEO_FORMATS, open_sink
+from app.media import VIDEO_FORMATS, is_video, open_sink
 from app.pipeline import METHODS, prepare_state
 from geometry.animation import sample_key_poses
+from geometry.atomic import check_writable
 from geometry.camera import AXES, guess_up_axis
 from geometry.deform import deform_solve
 from geometry.errors import DualPoseError
@@ -92,11 +93,26 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def _check_output(out: Path) -> None:
+    """Refuse an output the render could not write, before any work: a video's folder must
+    take a file; a folder of frames must exist and take files, or be creatable."""
+    if is_video(out):
+        check_writable(out)
+        return
+    folder = out
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise DualPoseError(f"cannot create the output folder {out}: {folder} is not a folder")
+    check_writable(folder / "frame.png", what="the frames in")
+
+
 def run(args: argparse.Namespace) -> int:
     import pyvista as pv
 
     src, out = Path(args.project), Path(args.output)
     size = _size(args.size)
+    _check_output(out)
     state = load_project(src)
     if state.mesh is None:
         raise DualPoseError(f"{src.name} holds no mesh to render")

@@ -12,6 +12,7 @@ import argparse
 import time
 from pathlib import Path
 
+from geometry.atomic import check_writable
 from geometry.binding import METHODS, bind_skin_result
 from geometry.bones import rig_from_skeleton
 from geometry.errors import DualPoseError
@@ -68,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
         raise DualPoseError("--max-influences must be at least 1")
     if args.bones_per_linkage is not None and args.bones_per_linkage < 1:
         raise DualPoseError("--bones-per-linkage must be at least 1")
+    out = check_writable(args.output)
     mesh = load_mesh(args.mesh)
     t0 = time.perf_counter()
     rig, source = _rig_for(args, mesh)
@@ -78,11 +80,7 @@ def run(args: argparse.Namespace) -> int:
     result = bind_skin_result(
         mesh, rig, method=args.method, max_influences=args.max_influences, bindable=bindable
     )
-    out = Path(args.output)
-    try:
-        write_rignet(out, rig.with_weights(result.weights))
-    except OSError as exc:
-        raise DualPoseError(f"cannot write {out} ({exc})") from None
+    write_rignet(out, rig.with_weights(result.weights))
     print(
         f"{Path(args.mesh).name}: {rig.n_joints} joints from {source} ({t_skel:.2f} s), "
         f"{args.method} binding of {mesh.n_vertices} vertices {result.timings['total']:.2f} s "

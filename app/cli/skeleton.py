@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from geometry.atomic import check_writable, write_atomic
 from geometry.errors import DualPoseError
 from geometry.meshio import load_mesh
 from geometry.rignet import write_rignet
@@ -33,19 +34,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    mesh = load_mesh(args.mesh)
     if not 0.0 < args.persistence < 1.0:
         raise DualPoseError("--persistence must be between 0 and 1")
+    out = check_writable(args.output)
+    if args.rig_txt:
+        check_writable(args.rig_txt)
+    mesh = load_mesh(args.mesh)
     t0 = time.perf_counter()
     skel = extract_skeleton(mesh, end_persistence=args.persistence)
     dt = time.perf_counter() - t0
-    out = Path(args.output)
-    try:
-        out.write_text(json.dumps(skeleton_to_dict(skel)), encoding="utf-8")
-        if args.rig_txt:
-            write_rignet(args.rig_txt, skeleton_to_rig(skel))
-    except OSError as exc:
-        raise DualPoseError(f"cannot write the output ({exc})") from None
+    write_atomic(out, json.dumps(skeleton_to_dict(skel)))
+    if args.rig_txt:
+        write_rignet(args.rig_txt, skeleton_to_rig(skel))
     counts = np.bincount(skel.kinds, minlength=3)
     print(
         f"{Path(args.mesh).name}: {skel.n_nodes} nodes ({counts[NodeKind.END]} end, "

@@ -36,7 +36,7 @@ from app.document.document import (
     SmoothingSettings,
     Timeline,
 )
-from geometry.atomic import atomic_file
+from geometry.atomic import atomic_file, remove_stale_temporaries
 from geometry.deform import REBUILDS
 from geometry.easing import EASING_NAMES
 from geometry.errors import DualPoseError
@@ -238,25 +238,8 @@ def save_project(path: str | Path, state: DocumentState, *, _extra: dict | None 
                      hint=" (the previous file, if any, is unchanged)") as fh:
         with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
             _encode(state, zf, _extra or {})
-    _fsync_dir(path.parent)
     logger.info("saved project %s", path)
     return path
-
-
-def _fsync_dir(folder: Path) -> None:
-    # Makes the rename itself durable on POSIX; Windows cannot open folders.
-    if os.name != "posix":
-        return
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
 
 
 # --------------------------------------------------------------------------- loading
@@ -620,6 +603,7 @@ def load_project(path: str | Path) -> DocumentState:
         naming what is wrong.
     """
     path = Path(path)
+    remove_stale_temporaries(path.parent, path.name)  # of a save that was killed
     with _open_zip(path) as zf:
         m = _manifest(zf, path.name)
         r = _Reader(zf, m, path.name)
@@ -706,6 +690,7 @@ def save_recovery(state: DocumentState, *, original: str | Path | None = None) -
 def find_recovery() -> tuple[Path, Path | None] | None:
     """The recovery file left by a previous session and the project it belongs to, if any."""
     target = recovery_path()
+    remove_stale_temporaries(target.parent)  # of autosaves that were killed
     if not target.is_file():
         return None
     try:
