@@ -22,7 +22,8 @@ import os
 import sys
 import zipfile
 import zlib
-from dataclasses import asdict, fields
+from collections.abc import Callable
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -36,13 +37,16 @@ from app.document.document import (
     SmoothingSettings,
     Timeline,
 )
+from app.pipeline import MAX_COARSE_FRACTION, MAX_FALLOFF, METHODS
 from geometry.atomic import atomic_file, remove_stale_temporaries
 from geometry.deform import REBUILDS
 from geometry.easing import EASING_NAMES
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
+from geometry.region import REGION_MODES
 from geometry.rig import Pose, Rig
 from geometry.skeleton import Skeleton
+from geometry.smoothing import check_parameters
 
 logger = logging.getLogger(__name__)
 
@@ -57,6 +61,33 @@ MANIFEST = "manifest.json"
 #: The fields of DocumentState this version stores (a test checks none is forgotten).
 STORED_FIELDS = ("source_path", "mesh", "report", "repairs", "skeleton", "rig", "pose", "keys",
                  "timeline", "smoothing", "view")
+
+
+#: Limits no real project reaches; they bound what a hostile file can make the reader, render
+#: and export allocate or compute.
+#: vertices and faces of the mesh (a 3D scan of 20 million vertices still loads)
+MAX_VERTICES = 20_000_000
+MAX_FACES = 2 * MAX_VERTICES
+#: joints of a rig, key-poses of an animation, points of a reference curve
+MAX_JOINTS = 10_000
+MAX_KEYS = 100_000
+MAX_CURVE_POINTS = 100_000
+#: frame numbers (timeline, key-poses) lie in -MAX_FRAME..MAX_FRAME, as the timeline's boxes
+#: allow (widgets/timeline.py): at most 200,001 frames to render or export
+MAX_FRAME = 100_000
+#: frames per second, as the timeline's box allows
+FPS_RANGE = (1.0, 240.0)
+#: Taubin iterations (the dock offers up to 50; each costs two sparse products per frame)
+MAX_ITERATIONS = 1_000
+#: coordinates (vertices, joints, camera, lengths) lie within this distance of the origin, in
+#: any unit a scene uses; beyond, squared distances lose all precision
+MAX_COORDINATE = 1e9
+#: a weight, and a vertex's sum of weights (which must be 1), may be off by this much
+WEIGHT_TOLERANCE = 1e-3
+#: the manifest (JSON) holds settings, names and skeleton points: a few hundred kilobytes
+MAX_MANIFEST_BYTES = 16 * 1024**2
+#: deflate cannot expand a stream more than 1032 to 1; an entry declaring more lies
+MAX_DEFLATE_RATIO = 1032
 
 
 class ProjectError(DualPoseError):
@@ -255,28 +286,104 @@ class _Reader:
     def fail(self, msg: str) -> ProjectError:
         return ProjectError(f"{self.name} is damaged or was edited by hand: {msg}")
 
-    def array(self, ref: Any, what: str, dtype: str, ndim: int,
-              shape: tuple[int | None, ...] | None = None) -> np.ndarray:
-        if not isinstance(ref, str) or ref not in self.meta:
+    def array(self, ref: Any, what: str, dtype: str, shape: tuple[int | None, ...],
+              limit: int) -> np.ndarray:
+        """The array ``ref``: ``dtype`` kind ("f", "i"), ``shape`` (None: any length up to
+        ``limit``).  Its size is checked against the manifest before a byte is read, and the
+        ``.npy`` header against the data (numpy's own header reader, not ``np.load``)."""
+        info = self.meta.get(ref) if isinstance(ref, str) else None
+        if not isinstance(info, dict):
             raise self.fail(f"{what}: no array recorded")
+        declared = info.get("shape")
         try:
-            raw = self.zf.read(f"arrays/{ref}.npy")
-            a = np.load(io.BytesIO(raw), allow_pickle=False)
+            dt = np.dtype(info.get("dtype"))
+        except (TypeError, ValueError):
+            dt = None
+        if (dt is None or dt.kind != dtype or dt.itemsize > 8 or not isinstance(declared, list)
+                or len(declared) != len(shape)
+                or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0
+                           for s in declared)):
+            raise self.fail(f"{what}: expected a {len(shape)}-d {_KIND[dtype]} array")
+        for want, got in zip(shape, declared):
+            if got != want if want is not None else got > limit:
+                raise self.fail(f"{what}: shape {tuple(declared)} does not fit (expected "
+                                f"{_shape_text(shape, limit)})")
+        nbytes = math.prod(declared) * dt.itemsize
+        try:
+            raw = _member(self.zf, f"arrays/{ref}.npy", nbytes + _NPY_HEADER_MAX)
+            a = _npy(raw, tuple(declared), dt)
         except KeyError:
             raise self.fail(f"{what}: the array file is missing") from None
         except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
             raise self.fail(f"{what}: the array cannot be read ({exc})") from None
-        if a.dtype.kind != dtype or a.ndim != ndim:
-            raise self.fail(f"{what}: expected a {ndim}-d {_KIND[dtype]} array, got "
-                            f"{a.ndim}-d {a.dtype}")
-        if shape is not None and any(s is not None and s != g for s, g in zip(shape, a.shape)):
-            raise self.fail(f"{what}: shape {a.shape} does not fit (expected {shape})")
         if dtype == "f" and not np.all(np.isfinite(a)):
             raise self.fail(f"{what}: holds NaN or infinite values")
         return a.astype(np.float64 if dtype == "f" else np.int64, copy=False)
 
 
 _KIND = {"f": "float", "i": "integer"}
+#: an .npy header is at most this long (numpy's header readers refuse longer ones)
+_NPY_HEADER_MAX = 10_000 + 16
+
+
+def _shape_text(shape: tuple[int | None, ...], limit: int) -> str:
+    return "(" + ", ".join(f"up to {limit}" if s is None else str(s) for s in shape) + ")"
+
+
+def _member(zf: zipfile.ZipFile, name: str, limit: int) -> bytes:
+    """The bytes of one zip entry, at most ``limit`` of them, read in bounded chunks.
+
+    The entry's declared size and compression ratio are checked first; an encrypted entry or
+    one compressed otherwise than the writer does (stored, deflate) is refused, since other
+    methods (bzip2, lzma) expand a few bytes into gigabytes.  ``KeyError`` when missing,
+    ``ValueError`` when refused.
+    """
+    info = zf.getinfo(name)
+    if info.flag_bits & 0x1:
+        raise ValueError(f"{name} is encrypted")
+    if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+        raise ValueError(f"{name} uses an unsupported compression method "
+                         f"({info.compress_type}; DualPose writes stored or deflate)")
+    if info.file_size > limit:
+        raise ValueError(f"{name} declares {info.file_size} bytes, more than the {limit} its "
+                         "manifest allows")
+    if info.file_size > MAX_DEFLATE_RATIO * info.compress_size + 64:
+        raise ValueError(f"{name} declares a compression ratio deflate cannot reach")
+    chunks, total = [], 0
+    with zf.open(info) as fh:
+        while chunk := fh.read(1 << 20):
+            total += len(chunk)
+            if total > min(limit, info.file_size):
+                raise ValueError(f"{name} holds more than it declares")
+            chunks.append(chunk)
+    return b"".join(chunks)
+
+
+def _npy(raw: bytes, shape: tuple[int, ...], dt: np.dtype) -> np.ndarray:
+    """An array from ``.npy`` bytes whose header must say ``shape`` and ``dt`` (the manifest's)
+    and whose data must be exactly that long; no pickle, no allocation from the header."""
+    bio = io.BytesIO(raw)
+    version = np.lib.format.read_magic(bio)
+    if version == (1, 0):
+        got_shape, fortran, got_dt = np.lib.format.read_array_header_1_0(bio)
+    elif version == (2, 0):
+        got_shape, fortran, got_dt = np.lib.format.read_array_header_2_0(bio)
+    else:
+        raise ValueError(f"unsupported .npy version {version}")
+    if got_dt.hasobject or got_dt.kind != dt.kind or got_dt.itemsize != dt.itemsize:
+        raise ValueError(f"its data are {got_dt}, not the manifest's {_KIND.get(dt.kind)} "
+                         f"({dt})")
+    if tuple(got_shape) != shape:
+        raise ValueError(f"its header says shape {tuple(got_shape)}, the manifest {shape}")
+    if fortran and len(shape) > 1:
+        raise ValueError("it is in Fortran order (DualPose writes C order)")
+    count = math.prod(shape)
+    if len(raw) - bio.tell() != count * got_dt.itemsize:
+        raise ValueError(f"it holds {len(raw) - bio.tell()} bytes of data for shape {shape}")
+    return np.frombuffer(raw, dtype=got_dt, count=count, offset=bio.tell()).reshape(shape)
+
+
+# -- field checks: one helper per kind of value; each names the field in its message
 
 
 def _obj(r: _Reader, d: Any, what: str) -> dict:
@@ -292,24 +399,88 @@ def _number(r: _Reader, v: Any, what: str, *, integer: bool = False) -> float | 
     return v
 
 
-def _settings(r: _Reader, d: Any, cls: type, what: str):
+Check = Callable[[_Reader, Any, str], Any]
+
+
+def _integer(lo: int, hi: int) -> Check:
+    """An integer in ``lo..hi``."""
+    def check(r: _Reader, v: Any, what: str) -> int:
+        v = _number(r, v, what, integer=True)
+        if not lo <= v <= hi:
+            raise r.fail(f"'{what}' must lie in {lo}..{hi}, got {v}")
+        return int(v)
+    return check
+
+
+def _real(lo: float, hi: float, *, open_low: bool = False) -> Check:
+    """A finite number in ``[lo, hi]`` (``(lo, hi]`` with ``open_low``)."""
+    def check(r: _Reader, v: Any, what: str) -> float:
+        v = float(_number(r, v, what))
+        if not (lo < v if open_low else lo <= v) or v > hi:
+            raise r.fail(f"'{what}' must lie in {'(' if open_low else '['}{lo:g}, {hi:g}], "
+                         f"got {v:g}")
+        return v
+    return check
+
+
+def _choice(names: Any) -> Check:
+    """One of ``names``."""
+    def check(r: _Reader, v: Any, what: str) -> str:
+        if not isinstance(v, str) or v not in names:
+            raise r.fail(f"'{what}' must be one of {', '.join(names)}, got {v!r:.40}")
+        return v
+    return check
+
+
+def _boolean(r: _Reader, v: Any, what: str) -> bool:
+    if not isinstance(v, bool):
+        raise r.fail(f"'{what}' must be true or false")
+    return v
+
+
+def _text(r: _Reader, v: Any, what: str) -> str:
+    if not isinstance(v, str):
+        raise r.fail(f"'{what}' must be a string")
+    return v
+
+
+def _vec3(r: _Reader, v: Any, what: str) -> np.ndarray:
+    """Three finite numbers within :data:`MAX_COORDINATE`."""
+    if not isinstance(v, list) or len(v) != 3:
+        raise r.fail(f"'{what}' must be three numbers")
+    a = np.array([_number(r, x, what) for x in v], dtype=np.float64)
+    if np.any(np.abs(a) > MAX_COORDINATE):
+        raise r.fail(f"'{what}' lies beyond {MAX_COORDINATE:g} from the origin")
+    return a
+
+
+#: How each stored settings field is checked (adding a field to Timeline or SmoothingSettings
+#: is one line here; a test checks that none is left out).
+TIMELINE_FIELDS: dict[str, Check] = {
+    "start": _integer(-MAX_FRAME, MAX_FRAME),
+    "end": _integer(-MAX_FRAME, MAX_FRAME),
+    "fps": _real(*FPS_RANGE),
+    "current": _integer(-MAX_FRAME, MAX_FRAME),
+    "loop": _boolean,
+}
+SMOOTHING_FIELDS: dict[str, Check] = {
+    "method": _choice(METHODS),
+    "iterations": _integer(0, MAX_ITERATIONS),
+    "lam": _real(0.0, 1.0, open_low=True),
+    "mu": _real(-MAX_COORDINATE, 0.0),
+    "coarse_fraction": _real(0.0, MAX_COARSE_FRACTION, open_low=True),
+    "region": _choice(REGION_MODES),
+    "falloff": _integer(0, MAX_FALLOFF),
+    "rebuild": _choice(REBUILDS),
+    "keep_volume": _boolean,
+}
+
+
+def _settings(r: _Reader, d: Any, cls: type, what: str, checks: dict[str, Check]) -> Any:
     d = _obj(r, d, what)
-    kwargs = {}
-    for f in fields(cls):
-        if f.name not in d:
-            continue  # a field added after this file was written keeps its default
-        v, default = d[f.name], getattr(cls(), f.name)
-        if isinstance(default, bool):
-            if not isinstance(v, bool):
-                raise r.fail(f"'{what}.{f.name}' must be true or false")
-        elif isinstance(default, int):
-            v = _number(r, v, f"{what}.{f.name}", integer=True)
-        elif isinstance(default, float):
-            v = float(_number(r, v, f"{what}.{f.name}"))
-        elif isinstance(default, str) and not isinstance(v, str):
-            raise r.fail(f"'{what}.{f.name}' must be a string")
-        kwargs[f.name] = v
-    unknown = set(d) - {f.name for f in fields(cls)}
+    kwargs = {name: check(r, d[name], f"{what}.{name}") for name, check in checks.items()
+              if name in d}  # a field added after this file was written keeps its default
+    unknown = set(d) - set(checks)
     if unknown:
         logger.warning("project: unknown %s settings ignored: %s", what, sorted(unknown))
     return cls(**kwargs)
@@ -343,15 +514,18 @@ def _decode(r: _Reader, m: dict) -> DocumentState:
     mesh = None
     if m.get("mesh") is not None:
         md = _obj(r, m["mesh"], "mesh")
-        v = r.array(md.get("vertices"), "mesh vertices", "f", 2, (None, 3))
-        f = r.array(md.get("faces"), "mesh faces", "i", 2, (None, 3))
-        if f.size and (f.min() < 0 or f.max() >= v.shape[0]):
+        v = r.array(md.get("vertices"), "mesh vertices", "f", (None, 3), MAX_VERTICES)
+        f = r.array(md.get("faces"), "mesh faces", "i", (None, 3), MAX_FACES)
+        if v.shape[0] < 3 or np.any(np.abs(v) > MAX_COORDINATE):
+            raise r.fail(f"mesh vertices: a mesh needs at least 3 vertices within "
+                         f"{MAX_COORDINATE:g} of the origin (got {v.shape[0]})")
+        if f.shape[0] == 0:
+            raise r.fail("mesh faces: the mesh has no face")
+        if f.min() < 0 or f.max() >= v.shape[0]:
             raise r.fail("mesh faces refer to vertices that do not exist")
-        name = md.get("name", "")
-        if not isinstance(name, str):
-            raise r.fail("'mesh.name' must be a string")
-        mesh = TriMesh(v, f, name)
+        mesh = TriMesh(v, f, _text(r, md.get("name", ""), "mesh.name"))
     n_vertices = None if mesh is None else mesh.n_vertices
+    per_vertex = MAX_VERTICES if n_vertices is None else n_vertices
 
     report = None
     if m.get("report") is not None:
@@ -372,8 +546,10 @@ def _decode(r: _Reader, m: dict) -> DocumentState:
     skeleton = None
     if m.get("skeleton") is not None:
         sd = dict(_obj(r, m["skeleton"], "skeleton"))
-        vl = r.array("skeleton_vertex_linkage", "skeleton vertex_linkage", "i", 1)
-        vp = r.array("skeleton_vertex_param", "skeleton vertex_param", "f", 1, vl.shape)
+        vl = r.array("skeleton_vertex_linkage", "skeleton vertex_linkage", "i", (None,),
+                     per_vertex)
+        vp = r.array("skeleton_vertex_param", "skeleton vertex_param", "f", vl.shape,
+                     per_vertex)
         if n_vertices is not None and vl.size not in (0, n_vertices):
             raise r.fail("the skeleton's vertex correspondence does not fit the mesh")
         sd["vertex_linkage"] = vl.tolist()
@@ -384,6 +560,10 @@ def _decode(r: _Reader, m: dict) -> DocumentState:
             skeleton = skeleton_from_dict(sd)
         except DualPoseError as exc:
             raise r.fail(f"skeleton: {exc}") from None
+        if not np.all(np.abs(skeleton.nodes) <= MAX_COORDINATE) or not all(
+                np.all(np.abs(lk.points) <= MAX_COORDINATE) for lk in skeleton.linkages):
+            raise r.fail(f"skeleton: its points must be finite, within {MAX_COORDINATE:g} of "
+                         "the origin")
         if vp.size:
             # The dict path rounds the parameters; the .npy holds them exactly.
             from dataclasses import replace
@@ -394,29 +574,38 @@ def _decode(r: _Reader, m: dict) -> DocumentState:
     if m.get("rig") is not None:
         rd = _obj(r, m["rig"], "rig")
         names = rd.get("names")
-        if not isinstance(names, list) or not all(isinstance(x, str) for x in names):
-            raise r.fail("'rig.names' must be a list of strings")
+        if (not isinstance(names, list) or not 1 <= len(names) <= MAX_JOINTS
+                or not all(isinstance(x, str) for x in names)):
+            raise r.fail(f"'rig.names' must be a list of 1 to {MAX_JOINTS} strings")
         nj = len(names)
-        parents = r.array(rd.get("parents"), "rig parents", "i", 1, (nj,))
-        frames = r.array(rd.get("rest_frames"), "rig rest frames", "f", 3, (nj, 4, 4))
+        parents = r.array(rd.get("parents"), "rig parents", "i", (nj,), nj)
+        frames = r.array(rd.get("rest_frames"), "rig rest frames", "f", (nj, 4, 4), nj)
+        if np.any(np.abs(frames) > MAX_COORDINATE):
+            raise r.fail(f"rig rest frames: beyond {MAX_COORDINATE:g} from the origin")
         weights = None
         if rd.get("weights") is not None:
             wd = _obj(r, rd["weights"], "rig.weights")
             shape = wd.get("shape")
             if (not isinstance(shape, list) or len(shape) != 2 or shape[1] != nj
-                    or not isinstance(shape[0], int) or shape[0] < 0):
+                    or not isinstance(shape[0], int) or not 0 <= shape[0] <= per_vertex):
                 raise r.fail("'rig.weights.shape' must be [n_vertices, n_joints]")
             if n_vertices is not None and shape[0] != n_vertices:
                 raise r.fail(f"the rig's weights have {shape[0]} rows for {n_vertices} vertices")
-            data = r.array(wd.get("data"), "rig weights", "f", 1)
-            ind = r.array(wd.get("indices"), "rig weight indices", "i", 1, data.shape)
-            ptr = r.array(wd.get("indptr"), "rig weight pointers", "i", 1, (shape[0] + 1,))
+            data = r.array(wd.get("data"), "rig weights", "f", (None,), shape[0] * nj)
+            ind = r.array(wd.get("indices"), "rig weight indices", "i", data.shape, data.size)
+            ptr = r.array(wd.get("indptr"), "rig weight pointers", "i", (shape[0] + 1,),
+                          shape[0] + 1)
             if (ptr[0] != 0 or ptr[-1] != data.size or np.any(np.diff(ptr) < 0)
                     or (ind.size and (ind.min() < 0 or ind.max() >= nj))):
                 raise r.fail("the rig's weight matrix is inconsistent")
-            if np.any(data < 0):
-                raise r.fail("the rig has negative weights")
+            if np.any(data < 0) or np.any(data > 1.0 + WEIGHT_TOLERANCE):
+                raise r.fail("rig weights: each weight must lie in [0, 1]")
             weights = sp.csr_array((data, ind, ptr), shape=tuple(shape))
+            sums = np.asarray(weights.sum(axis=1)).ravel()
+            off = np.flatnonzero(np.abs(sums - 1.0) > WEIGHT_TOLERANCE)
+            if off.size:
+                raise r.fail(f"rig weights: each vertex's weights must sum to 1 (vertex "
+                             f"{off[0]} sums to {sums[off[0]]:.6g})")
         try:
             rig = Rig(tuple(names), parents, frames, weights)
         except DualPoseError as exc:
@@ -432,11 +621,12 @@ def _decode(r: _Reader, m: dict) -> DocumentState:
     pose = None
     if m.get("pose") is not None:
         pd = _obj(r, m["pose"], "pose")
-        q = r.array(pd.get("rotations"), "pose rotations", "f", 2, (joints_of("a pose"), 4))
+        nj = joints_of("a pose")
+        q = r.array(pd.get("rotations"), "pose rotations", "f", (nj, 4), nj)
         _quats(r, q, "pose")
         ps = None
         if pd.get("stretch") is not None:  # version 3 on; before, bones kept their lengths
-            ps = r.array(pd["stretch"], "pose stretch", "f", 1, (q.shape[0],))
+            ps = r.array(pd["stretch"], "pose stretch", "f", (nj,), nj)
         try:
             pose = _exact_pose(q, _vec3(r, pd.get("translation"), "pose.translation"), ps)
         except DualPoseError as exc:
@@ -447,43 +637,59 @@ def _decode(r: _Reader, m: dict) -> DocumentState:
         kd = _obj(r, m["keys"], "keys")
         frames_k = kd.get("frames")
         easings = kd.get("easings")
-        if not isinstance(frames_k, list) or not all(
-                isinstance(f, int) and not isinstance(f, bool) for f in frames_k):
-            raise r.fail("'keys.frames' must be a list of integers")
+        if not isinstance(frames_k, list) or len(frames_k) > MAX_KEYS:
+            raise r.fail(f"'keys.frames' must be a list of at most {MAX_KEYS} frames")
+        frames_k = [_integer(-MAX_FRAME, MAX_FRAME)(r, f, "keys.frames") for f in frames_k]
         if any(b <= a for a, b in itertools.pairwise(frames_k)):
             raise r.fail("'keys.frames' must be sorted and distinct")
         if not isinstance(easings, list) or len(easings) != len(frames_k):
             raise r.fail("'keys.easings' must name one easing per key")
         for e in easings:
-            if e not in EASING_NAMES:
-                raise r.fail(f"unknown easing {e!r} (known: {', '.join(EASING_NAMES)})")
+            if not isinstance(e, str) or e not in EASING_NAMES:
+                raise r.fail(f"unknown easing {e!r:.40} (known: {', '.join(EASING_NAMES)})")
         nk, nj = len(frames_k), joints_of("a key-pose")
-        kq = r.array(kd.get("rotations"), "key rotations", "f", 3, (nk, nj, 4))
-        kt = r.array(kd.get("translations"), "key translations", "f", 2, (nk, 3))
+        kq = r.array(kd.get("rotations"), "key rotations", "f", (nk, nj, 4), max(nk, nj))
+        kt = r.array(kd.get("translations"), "key translations", "f", (nk, 3), nk)
         _quats(r, kq, "key-poses")
+        if np.any(np.abs(kt) > MAX_COORDINATE):
+            raise r.fail(f"key translations: beyond {MAX_COORDINATE:g} from the origin")
         ks = None
         if kd.get("stretches") is not None:  # version 3 on
-            ks = r.array(kd["stretches"], "key stretches", "f", 2, (nk, nj))
+            ks = r.array(kd["stretches"], "key stretches", "f", (nk, nj), max(nk, nj))
         try:
             keys = tuple((f, KeyPose(_exact_pose(kq[i], kt[i], None if ks is None else ks[i]), e))
                          for i, (f, e) in enumerate(zip(frames_k, easings)))
         except DualPoseError as exc:
             raise r.fail(f"key-poses: {exc}") from None
 
-    timeline = _settings(r, m.get("timeline", {}), Timeline, "timeline")
-    if timeline.end < timeline.start or timeline.fps <= 0:
-        raise r.fail("the timeline range or fps is invalid")
+    timeline = _settings(r, m.get("timeline", {}), Timeline, "timeline", TIMELINE_FIELDS)
+    if timeline.end < timeline.start:
+        raise r.fail(f"the timeline ends ('timeline.end' {timeline.end}) before it starts "
+                     f"('timeline.start' {timeline.start})")
     smoothing = _smoothing(r, m.get("smoothing", {}), n_vertices, rig)
     view = None
     if m.get("view") is not None:
-        vw = m["view"]
-        if not isinstance(vw, list) or len(vw) != 3:
-            raise r.fail("'view' must be [position, focal point, up]")
-        view = tuple(tuple(float(x) for x in _vec3(r, v, "view")) for v in vw)
+        view = _view(r, m["view"])
     return DocumentState(
         source_path=None if src is None else Path(src), mesh=mesh, report=report,
         repairs=repairs, skeleton=skeleton, rig=rig, pose=pose, keys=keys, timeline=timeline,
         smoothing=smoothing, view=view)
+
+
+def _view(r: _Reader, vw: Any) -> tuple[tuple[float, float, float], ...]:
+    """The camera: position, focal point and up, which must make a view (a distance between the
+    two points, an up that is not zero nor along the line of sight)."""
+    if not isinstance(vw, list) or len(vw) != 3:
+        raise r.fail("'view' must be [position, focal point, up]")
+    pos, focal, up = (_vec3(r, v, "view") for v in vw)
+    sight = focal - pos
+    span = max(float(np.abs(pos).max()), float(np.abs(focal).max()), 1.0)
+    if np.linalg.norm(sight) <= 1e-9 * span:
+        raise r.fail("'view': the camera's position and focal point coincide")
+    if np.linalg.norm(np.cross(sight / np.linalg.norm(sight), up)) <= 1e-9 * max(
+            float(np.linalg.norm(up)), 1e-300):
+        raise r.fail("'view': the up direction is zero or along the line of sight")
+    return tuple(tuple(float(x) for x in v) for v in (pos, focal, up))
 
 
 def _smoothing(r: _Reader, d: Any, n_vertices: int | None, rig: Rig | None) -> SmoothingSettings:
@@ -493,50 +699,48 @@ def _smoothing(r: _Reader, d: Any, n_vertices: int | None, rig: Rig | None) -> S
     d = dict(_obj(r, d, "smoothing"))
     sel_ref = d.pop("selection", None)
     refs_raw = d.pop("references", [])
-    sm = _settings(r, d, SmoothingSettings, "smoothing")
-    if sm.rebuild not in REBUILDS:
-        raise r.fail(f"unknown fine-mesh rebuild {sm.rebuild!r}")
-    if sm.region not in ("EVERYWHERE", "JOINTS", "SELECTION"):
-        raise r.fail(f"unknown smoothing region {sm.region!r}")
-    if sm.falloff < 0:
-        raise r.fail("'smoothing.falloff' must be >= 0")
+    sm = _settings(r, d, SmoothingSettings, "smoothing", SMOOTHING_FIELDS)
+    try:
+        check_parameters(sm.lam, sm.mu, sm.iterations)
+    except DualPoseError as exc:
+        raise r.fail(f"'smoothing.lam' and 'smoothing.mu' make no Taubin filter: {exc}") from None
     selection: tuple[int, ...] = ()
     if sel_ref is not None:
-        sel = r.array(sel_ref, "smoothing selection", "i", 1)
+        sel = r.array(sel_ref, "smoothing selection", "i", (None,),
+                      MAX_VERTICES if n_vertices is None else n_vertices)
         if sel.size and (sel.min() < 0 or (n_vertices is not None and sel.max() >= n_vertices)):
             raise r.fail("the smoothing selection refers to vertices that do not exist")
         selection = tuple(int(i) for i in np.unique(sel))
-    if not isinstance(refs_raw, list):
+    if not isinstance(refs_raw, list) or len(refs_raw) > MAX_JOINTS:
         raise r.fail("'smoothing.references' must be a list")
+    nj = rig.n_joints if rig is not None else 0
     refs = []
     for c in refs_raw:
         c = _obj(r, c, "smoothing.references[]")
-        try:
-            limb = tuple(int(_number(r, j, "reference limb", integer=True)) for j in c["limb"])
-            params = tuple(float(_number(r, x, "reference params")) for x in c["params"])
-            radii = tuple(float(_number(r, x, "reference radii")) for x in c["radii"])
-            points = tuple(tuple(float(x) for x in _vec3(r, p, "reference points"))
-                           for p in c.get("points", []))
-            anchors = tuple(int(_number(r, j, "reference anchors", integer=True))
-                            for j in c.get("anchors", []))
-        except (KeyError, TypeError):
-            raise r.fail("a reference curve needs limb, params and radii lists") from None
-        nj = rig.n_joints if rig is not None else 0
+        parts = {k: c.get(k, []) for k in ("limb", "params", "radii", "points", "anchors")}
+        if not all(k in c for k in ("limb", "params", "radii")) or not all(
+                isinstance(v, list) and len(v) <= MAX_CURVE_POINTS for v in parts.values()):
+            raise r.fail("a reference curve needs limb, params and radii lists")
+        joints = [_number(r, j, "reference limb", integer=True)
+                  for j in parts["limb"] + parts["anchors"]]
+        if any(not 0 <= j < nj for j in joints):
+            raise r.fail(f"a reference curve does not fit the rig (joints must lie in "
+                         f"0..{nj - 1})")
+        limb = tuple(int(j) for j in parts["limb"])
+        params = tuple(_real(0.0, 1.0)(r, x, "reference params") for x in parts["params"])
+        radii = tuple(_real(0.0, MAX_COORDINATE, open_low=True)(r, x, "reference radii")
+                      for x in parts["radii"])
+        points = tuple(tuple(float(x) for x in _vec3(r, p, "reference points"))
+                       for p in parts["points"])
+        anchors = tuple(int(j) for j in parts["anchors"])
         if (len(limb) < 2 or len(params) < 2 or len(params) != len(radii)
-                or any(not 0 <= j < nj for j in limb + anchors)
                 or (anchors and len(anchors) != len(points))):
             raise r.fail("a reference curve does not fit the rig")
         refs.append(ReferenceCurve(limb, params, radii, points, anchors))
     return replace(sm, selection=selection, references=tuple(refs))
 
 
-def _vec3(r: _Reader, v: Any, what: str) -> np.ndarray:
-    if not isinstance(v, list) or len(v) != 3:
-        raise r.fail(f"'{what}' must be three numbers")
-    return np.array([_number(r, x, what) for x in v], dtype=np.float64)
-
-
-def _repair(r: _Reader, d: Any):
+def _repair(r: _Reader, d: Any) -> Any:
     d = _obj(r, d, "repairs[]")
     try:
         from geometry.repair import RepairRecord
@@ -545,8 +749,7 @@ def _repair(r: _Reader, d: Any):
     name, count, message = d.get("name"), d.get("count"), d.get("message")
     if not isinstance(name, str) or not isinstance(message, str):
         raise r.fail("a repair record needs a name and a message")
-    _number(r, count, "repairs[].count", integer=True)
-    return RepairRecord(name, count, message)
+    return RepairRecord(name, _integer(0, 2**62)(r, count, "repairs[].count"), message)
 
 
 def read_manifest(path: str | Path) -> dict[str, Any]:
@@ -561,16 +764,18 @@ def _open_zip(path: Path) -> zipfile.ZipFile:
         return zipfile.ZipFile(path, "r")
     except FileNotFoundError:
         raise ProjectError(f"{path}: no such project file") from None
-    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as exc:
         raise ProjectError(f"{path.name} is not a DualPose project or is truncated ({exc})"
                            ) from None
 
 
 def _manifest(zf: zipfile.ZipFile, name: str) -> dict[str, Any]:
     try:
-        m = json.loads(zf.read(MANIFEST).decode("utf-8"))
+        m = json.loads(_member(zf, MANIFEST, MAX_MANIFEST_BYTES).decode("utf-8"))
     except KeyError:
         raise ProjectError(f"{name} is not a DualPose project (no {MANIFEST})") from None
+    except RecursionError:
+        raise ProjectError(f"{name} is damaged: its manifest is nested too deeply") from None
     except (ValueError, UnicodeDecodeError, zipfile.BadZipFile, OSError, EOFError,
             zlib.error) as exc:
         raise ProjectError(f"{name} is damaged: its manifest cannot be read ({exc})") from None
@@ -578,7 +783,7 @@ def _manifest(zf: zipfile.ZipFile, name: str) -> dict[str, Any]:
         raise ProjectError(f"{name} is not a DualPose project (format is not {FORMAT!r})")
     v = m.get("version")
     if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-        raise ProjectError(f"{name}: the project version {v!r} is invalid")
+        raise ProjectError(f"{name}: the project version {v!r:.40} is invalid")
     if v > VERSION:
         raise ProjectError(f"{name} was saved by a newer DualPose (project version {v}; this "
                            f"one reads up to {VERSION}): update DualPose to open it")
@@ -613,6 +818,8 @@ def load_project(path: str | Path) -> DocumentState:
             raise
         except (zipfile.BadZipFile, EOFError, OSError, zlib.error) as exc:
             raise ProjectError(f"{path.name} is truncated or damaged ({exc})") from None
+        except RecursionError:
+            raise r.fail("a field is nested too deeply") from None
         except (TypeError, ValueError, KeyError, AttributeError) as exc:
             raise r.fail(f"unexpected content ({type(exc).__name__}: {exc})") from None
     logger.info("loaded project %s", path)

@@ -153,11 +153,11 @@ def _npy(a: np.ndarray) -> bytes:
         (dict(manifest=lambda m: m["rig"].update(names=["a", "b"])), "rig parents"),
         (dict(manifest=lambda m: m["timeline"].update(fps="fast")), "timeline.fps"),
         (dict(manifest=lambda m: m["smoothing"].update(rebuild="morph")),
-         "unknown fine-mesh rebuild 'morph'"),
+         "'smoothing.rebuild' must be one of correction, displacement, got 'morph'"),
         (dict(manifest=lambda m: m.update(view=[[0, 0], [0, 0, 0], [0, 1, 0]])), "view"),
         (dict(manifest=lambda m: m["rig"]["weights"].update(shape=[3, 3])), "rows"),
         (dict(drop="arrays/mesh_faces.npy"), "missing"),
-        (dict(replace_member=("arrays/mesh_faces.npy", _npy(np.full((4, 3), 10**6)))),
+        (dict(replace_member=("arrays/mesh_faces.npy", _npy(np.full((80, 3), 10**6)))),
          "do not exist"),
         (dict(replace_member=("arrays/mesh_vertices.npy", _npy(np.zeros((5, 2))))), "shape"),
         (dict(replace_member=("arrays/mesh_faces.npy", _npy(np.zeros((4, 3))))), "integer"),
@@ -327,3 +327,12 @@ def test_a_file_without_the_volume_setting_holds_the_joint_volume(tmp_path: Path
                    manifest=lambda m: m["smoothing"].update(keep_volume="yes"))
     with pytest.raises(ProjectError, match="keep_volume' must be true or false"):
         load_project(bad)
+
+
+def test_every_settings_field_is_checked_at_load() -> None:
+    """Each stored field of the timeline and the smoothing has its range check."""
+    from app.document.project_io import SMOOTHING_FIELDS, TIMELINE_FIELDS
+
+    assert set(TIMELINE_FIELDS) == {f.name for f in fields(Timeline)}
+    assert set(SMOOTHING_FIELDS) == {f.name for f in fields(SmoothingSettings)} - {
+        "selection", "references"}

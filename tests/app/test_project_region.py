@@ -62,7 +62,7 @@ def test_a_version_1_file_loads_with_no_region(tmp_path) -> None:
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
-        (lambda m: m["smoothing"].update(region="NOWHERE"), "unknown smoothing region"),
+        (lambda m: m["smoothing"].update(region="NOWHERE"), "'smoothing.region' must be one of"),
         (lambda m: m["smoothing"]["references"][0].update(limb=[0, 99]), "does not fit the rig"),
         (lambda m: m["smoothing"]["references"][0].pop("radii"), "needs limb, params and radii"),
     ],
