@@ -193,8 +193,12 @@ class ProjectController(QObject):
         self.document.rig_changed.connect(self._update_actions)
         self.document.keys_changed.connect(self._update_actions)
         self._update_actions()
-        if project_io.find_recovery() is not None:
-            QTimer.singleShot(0, self.offer_recovery)
+        try:
+            if project_io.find_recovery() is not None:
+                QTimer.singleShot(0, self.offer_recovery)
+        except DualPoseError as exc:  # damaged: set aside, told once
+            message = str(exc)
+            QTimer.singleShot(0, lambda: self._error("Cannot restore the unsaved work", message))
 
     # -- construction ----------------------------------------------------------------------------
     def _action(self, text: str, slot, shortcut: str | None = None, tip: str = "") -> QAction:
@@ -461,7 +465,11 @@ class ProjectController(QObject):
 
     def offer_recovery(self) -> QMessageBox | None:
         """Offer the recovery file of a session that did not end cleanly (non-blocking)."""
-        found = project_io.find_recovery()
+        try:
+            found = project_io.find_recovery()
+        except DualPoseError as exc:  # damaged: set aside, told once
+            self._error("Cannot restore the unsaved work", str(exc))
+            return None
         if found is None or self.recovery_box is not None:
             return None
         rec, original = found
@@ -489,7 +497,7 @@ class ProjectController(QObject):
 
     def restore_recovery(self, rec: Path, original: Path | None) -> bool:
         try:
-            state = project_io.load_project(rec)
+            state = project_io.restore_recovery_state(rec)
         except DualPoseError as exc:
             self._error("Cannot restore the unsaved work", str(exc))
             return False

@@ -20,6 +20,7 @@ import logging
 import math
 import os
 import sys
+import time
 import zipfile
 import zlib
 from collections.abc import Callable
@@ -895,17 +896,60 @@ def save_recovery(state: DocumentState, *, original: str | Path | None = None) -
 
 
 def find_recovery() -> tuple[Path, Path | None] | None:
-    """The recovery file left by a previous session and the project it belongs to, if any."""
+    """The recovery file left by a previous session and the project it belongs to, if any.
+
+    Called at start: also removes the temporaries of autosaves that were killed.
+
+    Raises
+    ------
+    ProjectError
+        When the recovery file is there but cannot be read (truncated, damaged); it is first
+        set aside (:func:`set_aside_recovery`), so the user is told once and can inspect it.
+    """
     target = recovery_path()
-    remove_stale_temporaries(target.parent)  # of autosaves that were killed
+    remove_stale_temporaries(target.parent)
     if not target.is_file():
         return None
     try:
         original = read_manifest(target).get("recovery_of")
-    except ProjectError:
-        logger.warning("the recovery file %s is damaged; ignored", target)
-        return None
+    except ProjectError as exc:
+        raise _set_aside_error(exc) from None
     return target, (Path(original) if isinstance(original, str) else None)
+
+
+def set_aside_recovery() -> Path | None:
+    """Rename the recovery file ``autosave.damaged-<date>-<time>.dualpose`` beside it (kept for
+    the user to inspect, never offered again); returns the new name, None if there was none."""
+    target = recovery_path()
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    for n in itertools.count():
+        aside = target.with_name(f"autosave.damaged-{stamp}{f'-{n}' if n else ''}{SUFFIX}")
+        if not aside.exists():
+            break
+    try:
+        os.rename(target, aside)
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        raise ProjectError(f"cannot set the damaged recovery file {target} aside: "
+                           f"{exc.strerror or exc}") from None
+    logger.warning("the damaged recovery file was renamed %s", aside)
+    return aside
+
+
+def _set_aside_error(exc: DualPoseError) -> ProjectError:
+    aside = set_aside_recovery()
+    kept = f"; it was kept as {aside}" if aside is not None else ""
+    return ProjectError(f"The unsaved work of the last session cannot be restored: the "
+                        f"recovery file is damaged ({exc}){kept}")
+
+
+def restore_recovery_state(path: str | Path) -> DocumentState:
+    """Load the recovery file; one that fails to load is set aside, named in the error."""
+    try:
+        return load_project(path)
+    except DualPoseError as exc:
+        raise _set_aside_error(exc) from None
 
 
 def discard_recovery() -> None:

@@ -387,3 +387,31 @@ def test_recovery_in_a_read_only_config_folder_is_a_clean_error(
     monkeypatch.setenv("DUALPOSE_CONFIG_DIR", str(read_only))
     with pytest.raises(DualPoseError, match="Read-only file system"):
         save_recovery(make_state())
+
+
+# --------------------------------------------------------------------------- recovery file
+
+def test_a_truncated_recovery_file_is_reported_once_and_kept_aside(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("DUALPOSE_CONFIG_DIR", str(tmp_path / "cfg"))
+    rec = save_recovery(make_state())
+    data = rec.read_bytes()
+    rec.write_bytes(data[: len(data) // 2])
+    with pytest.raises(project_io.ProjectError, match=r"recovery.*kept as .*autosave\.damaged"):
+        project_io.find_recovery()
+    assert project_io.find_recovery() is None  # told once
+    (aside,) = rec.parent.glob("autosave.damaged-*.dualpose")
+    assert aside.read_bytes() == data[: len(data) // 2] and not rec.exists()
+
+
+def test_a_recovery_file_that_fails_to_load_is_set_aside(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("DUALPOSE_CONFIG_DIR", str(tmp_path / "cfg"))
+    rec = save_recovery(make_state())
+    assert project_io.find_recovery() is not None
+    aside = project_io.set_aside_recovery()
+    assert aside is not None and aside.is_file() and not rec.exists()
+    assert aside.name.startswith("autosave.damaged-") and project_io.find_recovery() is None
+    rec2 = save_recovery(make_state())
+    aside2 = project_io.set_aside_recovery()
+    assert aside2 != aside and aside.is_file() and aside2.is_file() and not rec2.exists()

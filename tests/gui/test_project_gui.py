@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PySide6.QtCore import QTimer
+from PySide6.QtCore import Qt, QTimer
 from PySide6.QtWidgets import QApplication, QMessageBox
 
 from app.document import project_io
@@ -481,3 +481,44 @@ def test_a_gltf_clip_of_another_skeleton_is_retargeted_through_the_mapping_dialo
     assert max(turns) > 10.0
     w.undo_stack.undo()
     assert w.document.state.keys == ()
+
+
+def _damaged_recovery(kind: str) -> Path:
+    from tests.app.test_project_io import _rewrite, make_state
+
+    rec = project_io.save_recovery(make_state())
+    if kind == "truncated":
+        rec.write_bytes(rec.read_bytes()[:300])
+    else:  # the manifest reads, an array does not
+        good = rec.with_name("good.dualpose")
+        rec.rename(good)
+        _rewrite(good, rec, replace_member=("arrays/mesh_vertices.npy", b"\x93NUMPY garbage"))
+        good.unlink()
+    return rec
+
+
+@pytest.mark.parametrize("kind", ["truncated", "damaged"])
+def test_a_damaged_recovery_file_is_reported_once_and_kept(make_window, qtbot, kind) -> None:
+    rec = _damaged_recovery(kind)
+    try:
+        w = make_window()
+        pc = w.project_controller
+        if kind == "damaged":  # offered (its manifest is fine); Restore fails
+            qtbot.waitUntil(lambda: pc.recovery_box is not None, timeout=3000)
+            qtbot.mouseClick(pc.restore_button, Qt.MouseButton.LeftButton)
+            settle(qtbot)
+        qtbot.waitUntil(lambda: w.error_box is not None and w.error_box.isVisible(),
+                        timeout=3000)
+        text = w.error_box.text() + w.error_box.informativeText()
+        assert "autosave.damaged-" in text, text
+        w.error_box.done(0)
+        (aside,) = rec.parent.glob("autosave.damaged-*.dualpose")
+        assert aside.is_file() and not rec.exists()
+        # the next start says nothing more
+        w2 = make_window()
+        qtbot.wait(200)
+        assert w2.project_controller.recovery_box is None
+        assert w2.error_box is None or not w2.error_box.isVisible()
+    finally:
+        for p in rec.parent.glob("autosave*.dualpose"):
+            p.unlink()
