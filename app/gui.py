@@ -261,9 +261,21 @@ def _render_screenshot(loaded: object, size: tuple[int, int], out: Path) -> int:
                 "window is %dx%d, not the requested %dx%d (screen too small?)",
                 image.width(), image.height(), *size,
             )
-        out.parent.mkdir(parents=True, exist_ok=True)
-        if not image.save(str(out), "PNG"):
-            print(f"dualpose --screenshot: cannot write {out}", file=sys.stderr)
+        from PySide6.QtCore import QBuffer, QByteArray, QIODevice
+
+        from geometry.atomic import write_atomic
+        from geometry.errors import DualPoseError
+
+        data = QByteArray()
+        buf = QBuffer(data)
+        buf.open(QIODevice.OpenModeFlag.WriteOnly)
+        try:
+            if not image.save(buf, "PNG"):
+                raise DualPoseError(f"cannot encode {out}")
+            out.parent.mkdir(parents=True, exist_ok=True)
+            write_atomic(out, bytes(data.data()))
+        except (DualPoseError, OSError) as exc:
+            print(f"dualpose --screenshot: cannot write {out}: {exc}", file=sys.stderr)
             return EXIT_FAILED
         vp = window.viewport.screenshot()
         if loaded is not None and float(np.std(vp)) < 1.0:
