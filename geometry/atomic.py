@@ -169,24 +169,29 @@ def check_writable(path: str | Path, *, error: type[DualPoseError] = DualPoseErr
                    what: str = "the output") -> Path:
     """Raise ``error`` unless a file can be written at ``path`` (checked before long work).
 
-    The folder must exist and take a new file (tried with a temporary, which also catches a
-    read-only disk and a folder that the permission bits alone would allow to root), and
-    ``path`` must not be a folder.
+    The folder must exist and take a new file (see :func:`check_folder_writable`), and ``path``
+    must not be a folder.
     """
     path = Path(path)
-    folder = path.parent
-    if not folder.is_dir():
-        raise error(f"cannot write {what} {path}: the folder {folder} does not exist")
+    if not path.parent.is_dir():
+        raise error(f"cannot write {what} {path}: the folder {path.parent} does not exist")
     if path.is_dir():
         raise error(f"cannot write {what} {path}: it is a folder")
+    check_folder_writable(path.parent, error=error, what=f"{what} {path}")
+    return path
+
+
+def check_folder_writable(folder: str | Path, *, error: type[DualPoseError] = DualPoseError,
+                          what: str = "into the folder") -> None:
+    """Raise ``error`` unless ``folder`` takes a new file: tried with a temporary, which also
+    catches a read-only disk and what the permission bits alone would allow to root."""
+    folder = Path(folder)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp",
-                                   dir=folder)
+        fd, tmp = tempfile.mkstemp(prefix=f".probe.{os.getpid()}.", suffix=".tmp", dir=folder)
     except OSError as exc:
-        raise error(f"cannot write {what} {path}: {exc.strerror or exc}") from None
+        raise error(f"cannot write {what}: {exc.strerror or exc}") from None
     os.close(fd)
     _remove_quietly(tmp)
-    return path
 
 
 def _temporary(path: Path, error: type[DualPoseError], verb: str, hint: str) -> tuple[int, str]:

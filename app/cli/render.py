@@ -25,7 +25,7 @@ from app.document.project_io import load_project
 from app.media import VIDEO_FORMATS, is_video, open_sink
 from app.pipeline import METHODS, prepare_state
 from geometry.animation import sample_key_poses
-from geometry.atomic import check_writable
+from geometry.atomic import check_folder_writable, check_writable
 from geometry.camera import AXES, guess_up_axis
 from geometry.deform import deform_solve
 from geometry.errors import DualPoseError
@@ -104,7 +104,7 @@ def _check_output(out: Path) -> None:
         folder = folder.parent
     if not folder.is_dir():
         raise DualPoseError(f"cannot create the output folder {out}: {folder} is not a folder")
-    check_writable(folder / "frame.png", what="the frames in")
+    check_folder_writable(folder, what=f"the frames into {folder}")
 
 
 def run(args: argparse.Namespace) -> int:
