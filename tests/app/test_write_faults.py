@@ -415,3 +415,33 @@ def test_a_recovery_file_that_fails_to_load_is_set_aside(
     rec2 = save_recovery(make_state())
     aside2 = project_io.set_aside_recovery()
     assert aside2 != aside and aside.is_file() and aside2.is_file() and not rec2.exists()
+
+
+def test_a_video_on_a_full_disk_keeps_the_old_file_and_its_mode(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """ffmpeg writes the temporary itself; the disk filling at the final fsync still leaves
+    the previous video and its mode, and no temporary."""
+    from app.media import VideoFile
+
+    path = tmp_path / "walk.mp4"
+    path.write_bytes(b"the previous render")
+    path.chmod(0o640)
+    real_fsync = os.fsync
+
+    def full(fd: int) -> None:
+        if _fd_in(fd, tmp_path):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real_fsync(fd)
+
+    sink = VideoFile(path, fps=24)
+    sink.write(1, np.full((16, 16, 3), 90, dtype=np.uint8))
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(DualPoseError, match="No space left on device"):
+        sink.close()
+    monkeypatch.undo()
+    assert path.read_bytes() == b"the previous render"
+    assert [p.name for p in tmp_path.iterdir()] == ["walk.mp4"]
+    sink = VideoFile(path, fps=24)
+    sink.write(1, np.full((16, 16, 3), 90, dtype=np.uint8))
+    assert sink.close() == [path]
+    assert path.stat().st_size > 100 and oct(path.stat().st_mode & 0o777) == oct(0o640)
