@@ -1,9 +1,13 @@
 """Project files (``.dualpose``): the whole :class:`DocumentState` in a versioned zip, no pickle.
 
 Layout: ``manifest.json`` (format name, version, every scalar and string field) plus one ``.npy``
-file per array (``np.save``/``np.load`` with ``allow_pickle=False``).  Loading checks every field
-(types, shapes, dtypes, index ranges, known version) and raises :class:`ProjectError` naming the
-first bad one, so a corrupt, truncated or hand-edited file gives a clear message and no crash.
+file per array (``np.save``; read back through numpy's ``.npy`` header readers, no pickle).
+Loading checks every field (types, shapes, dtypes, index ranges, value ranges, known version)
+and raises :class:`ProjectError` naming the first bad one, so a corrupt, truncated, hostile or
+hand-edited file gives a clear message and no crash.  Nothing is read on trust: each zip entry's
+declared size is checked against what the manifest's shapes allow (and those against the limits
+below) before it is read, in bounded chunks, so a zip bomb or a lying ``.npy`` header costs
+nothing.
 
 Saving is atomic: the zip is written to a temporary file in the same folder, flushed and fsynced,
 then renamed over the old file (``os.replace``), so a crash or a full disk mid-save leaves the
@@ -80,8 +84,9 @@ MAX_FRAME = 100_000
 FPS_RANGE = (1.0, 240.0)
 #: Taubin iterations (the dock offers up to 50; each costs two sparse products per frame)
 MAX_ITERATIONS = 1_000
-#: coordinates (vertices, joints, camera, lengths) lie within this distance of the origin, in
-#: any unit a scene uses; beyond, squared distances lose all precision
+#: coordinates (vertices, joints, camera, lengths) lie within this distance of the origin: far
+#: beyond any character in any unit (the float32 buffers of rendering and glTF export lose its
+#: shape long before)
 MAX_COORDINATE = 1e9
 #: a weight, and a vertex's sum of weights (which must be 1), may be off by this much
 WEIGHT_TOLERANCE = 1e-3
