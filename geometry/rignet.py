@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
+from geometry.atomic import write_atomic
 from geometry.errors import DualPoseError
 from geometry.rig import MAX_COORDINATE, Rig, frames_from_positions
 
@@ -188,4 +189,4 @@ def write_rignet(path: str | Path, rig: Rig, *, precision: int = 8) -> None:
             )
             if pairs:
                 lines.append(f"skin {v} {pairs}")
-    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_atomic(path, "\n".join(lines) + "\n")
