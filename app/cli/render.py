@@ -24,8 +24,8 @@ from app.document.project_io import load_project
 from app.media import VIDEO_FORMATS, is_video, open_sink
 from app.pipeline import METHODS, prepare_state
 from geometry.animation import sample_key_poses
-from geometry.camera import VIEW_ANGLE, home_view
 from geometry.atomic import check_folder_writable, check_writable
+from geometry.camera import VIEW_ANGLE, home_view
 from geometry.deform import deform_solve
 from geometry.errors import DualPoseError
 from geometry.normals import normals_precompute
