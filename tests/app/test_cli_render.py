@@ -10,8 +10,8 @@ import pytest
 from PIL import Image
 
 from app.cli import main
-from app.cli.render import frame_poses
 from app.document.project_io import save_project
+from app.offscreen import frame_poses
 from geometry.animation import pose_at
 from tests.app.test_media import decode_video
 from tests.app.test_project_io import make_state
