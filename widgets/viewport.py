@@ -17,8 +17,8 @@ import math
 
 import numpy as np
 import pyvista as pv
-from PySide6.QtCore import QSize, Qt, QTimer, Signal
-from PySide6.QtGui import QResizeEvent
+from PySide6.QtCore import QPoint, QSize, Qt, QTimer, Signal
+from PySide6.QtGui import QImage, QPainter, QRegion, QResizeEvent
 from PySide6.QtWidgets import QSizePolicy, QWidget
 from pyvistaqt import QtInteractor
 from vtkmodules.vtkInteractionStyle import vtkInteractorStyleUser
@@ -356,10 +356,42 @@ class Viewport(QWidget):
         self._renderer.SetUseFXAA(True)
         self.plotter.render()
 
-    def screenshot(self) -> np.ndarray:
-        """The 3D image without overlays, ``(h, w, 3) uint8`` (the anti-aliased still frame)."""
-        self.render_still()
-        return np.asarray(self.plotter.screenshot(return_img=True))
+    def screenshot(self, size: tuple[int, int] | None = None, *,
+                   strokes: bool = False) -> np.ndarray:
+        """The 3D image, ``(h, w, 3) uint8`` (the anti-aliased still frame).
+
+        Parameters
+        ----------
+        size : (w, h), optional
+            Render at this size instead of the view's (the camera's vertical angle is kept, so a
+            wider picture shows more at the sides); the view is drawn again at its own size after.
+        strokes : bool
+            Paint the stroke overlay (the last stroke, the sketch guides) over the picture,
+            scaled with it.
+        """
+        self._still_timer.stop()
+        self._renderer.SetUseFXAA(True)
+        with self.plotter.window_size_context(size):
+            self.plotter.render()
+            img = np.asarray(self.plotter.screenshot(return_img=True))
+        if size is not None:
+            self.plotter.render()
+        return self._paint_strokes(img) if strokes else img
+
+    def _paint_strokes(self, img: np.ndarray) -> np.ndarray:
+        h, w = img.shape[:2]
+        pic = QImage(np.ascontiguousarray(img).data, w, h, 3 * w,
+                     QImage.Format.Format_RGB888).copy()
+        ow, oh = max(1, self.strokes.width()), max(1, self.strokes.height())
+        scale = h / oh  # the vertical view angle maps the overlay's height onto the picture's
+        painter = QPainter(pic)
+        painter.translate((w - ow * scale) / 2.0, 0.0)
+        painter.scale(scale, scale)
+        self.strokes.render(painter, QPoint(), QRegion(), QWidget.RenderFlag.DrawChildren)
+        painter.end()
+        pic = pic.convertToFormat(QImage.Format.Format_RGB888)
+        buf = np.frombuffer(pic.constBits(), np.uint8, count=pic.bytesPerLine() * h)
+        return buf.reshape(h, pic.bytesPerLine())[:, : 3 * w].reshape(h, w, 3).copy()
 
     def close_plotter(self) -> None:
         """Release the render window (call once, when the window closes)."""

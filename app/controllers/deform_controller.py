@@ -17,8 +17,8 @@ limb, a message says so and the settings and the coarse mesh stay as they were.
 
 Each pose then costs one :func:`geometry.deform.deform_solve` and an in-place point update.  While
 the pose changes quickly (playback, a slider drag) and the fine mesh takes longer to draw than
-a frame allows, the coarse mesh is drawn instead and the fine one when the motion stops
-(issue 6, "the screen, too").
+a frame allows, the coarse mesh is drawn instead and the fine one when the motion stops; a
+render holds the fine mesh (:meth:`DeformController.hold_fine`) for all its frames.
 """
 
 from __future__ import annotations
@@ -95,6 +95,7 @@ class DeformController(QObject):
         self.solve_ms: float = 0.0
         self.fine_draw_ms: float = 0.0
         self.showing_coarse = False
+        self._hold_fine = False
         self._offered = False
         self._orbiting = False
         self._measured_at = -1e9
@@ -450,7 +451,31 @@ class DeformController(QObject):
         ready coarse mesh can stand in."""
         fps = float(self.document.state.timeline.fps) or 24.0
         return (self.fine_draw_ms > 1e3 / fps and self.wireframe.mesh_data is not None
-                and self.ready and self._key() is not None)
+                and self.ready and self._key() is not None and not self._hold_fine)
+
+    def hold_fine(self, on: bool) -> None:
+        """While on, the fine mesh is drawn however quickly the poses come (a render's frames
+        follow each other faster than a user's drags, and each must be the fine result)."""
+        self._hold_fine = bool(on)
+        if on:
+            self._set_coarse_only(False)
+
+    def render_pipeline(self) -> Prepared | None:
+        """The pipeline a render deforms with: the ready one of the chosen method, or None
+        for LBS (also when the method could not be prepared: the view shows LBS then).
+
+        Raises
+        ------
+        DualPoseError
+            While the chosen method is still being prepared.
+        """
+        key = self._key()
+        if key is None or key == self._given_up_key:
+            return None
+        if not self.ready or self.prepared is None:
+            raise GeometryError("the deformation is still being prepared: render again when the "
+                                "Deformation dock says it is ready")
+        return self.prepared
 
     def _on_orbit_start(self, *_args: object) -> None:
         self._orbiting = True

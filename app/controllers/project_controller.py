@@ -15,12 +15,17 @@
 - *Export glTF…*, *Export BVH…* of the keys sampled at every frame; *Import BVH Motion…* (joint
   mapping dialog, retargeting, keys on the timeline) and *Import glTF Animation…* — each import
   one undo step.
+- *Render Animation…* (PNG frames) and *Render Video…*: a dialog
+  (:class:`widgets.render_dialog.RenderDialog`) chooses the output, the camera, the image size
+  and whether the viewport's overlays are drawn; without them the frames come from the off-screen
+  set-up of ``dualpose render`` (:mod:`app.offscreen`), so they equal the command line's.
 """
 
 from __future__ import annotations
 
 import logging
 import warnings
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -35,22 +40,30 @@ from PySide6.QtGui import (
     QGuiApplication,
     QKeySequence,
 )
-from PySide6.QtWidgets import QFileDialog, QInputDialog, QMenu, QMessageBox, QProgressDialog
+from PySide6.QtWidgets import (
+    QFileDialog,
+    QInputDialog,
+    QMenu,
+    QMessageBox,
+    QProgressDialog,
+)
 
 from app import settings as st
 from app.commands.key_commands import ReplaceKeysCommand
 from app.document import project_io
 from app.document.document import KeyPose
 from app.media import VIDEO_FORMATS, FrameSink, is_video, open_sink
+from app.offscreen import FrameRenderer, document_camera
 from geometry.animation import Clip, keys_to_clip
 from geometry.bvh import BvhMotion, read_bvh, write_bvh
 from geometry.deform import deform_solve
-from geometry.errors import DualPoseError
+from geometry.errors import DualPoseError, GeometryError
 from geometry.gltf_export import export_gltf
 from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.retarget import auto_correspondence, prepare_retarget, retarget_keys
 from geometry.types import FloatArray
 from widgets.mapping_dialog import MappingDialog
+from widgets.render_dialog import RenderDialog
 
 if TYPE_CHECKING:
     from app.main_window import MainWindow
@@ -78,11 +91,13 @@ def sample_indices(clip: Clip, *, step: int, timeline_fps: float) -> list[int]:
 
 
 class RenderJob(QObject):
-    """Render frames ``start..end`` of the window's view to PNGs, one frame per event-loop turn.
+    """Render frames ``start..end`` into a sink, one frame per event-loop turn.
 
-    The plotter belongs to the GUI thread, so the frames are drawn there, each from a zero-delay
-    timer: the window stays responsive and the progress dialog's Cancel stops after the current
-    frame.  The current frame is put back at the end.
+    ``draw(frame)`` makes the picture of one frame: the off-screen renderer
+    (:class:`app.offscreen.FrameRenderer`) of a clean render, or the viewport moved to the frame
+    and captured.  Both belong to the GUI thread, so the frames are drawn there, each from a
+    zero-delay timer: the window stays responsive and the progress dialog's Cancel stops after
+    the current frame.  ``cleanup`` runs once at the end, then the current frame is put back.
 
     Signals
     -------
@@ -92,10 +107,14 @@ class RenderJob(QObject):
 
     finished = Signal(int)
 
-    def __init__(self, window: MainWindow, sink: FrameSink, start: int, end: int) -> None:
+    def __init__(self, window: MainWindow, sink: FrameSink, start: int, end: int,
+                 draw: Callable[[int], np.ndarray],
+                 cleanup: Callable[[], None] | None = None) -> None:
         super().__init__(window)
         self.window = window
         self.sink = sink
+        self.draw = draw
+        self.cleanup = cleanup
         self.frames = list(range(start, end + 1))
         self.written: list[Path] = []
         self.n_done = 0
@@ -128,9 +147,8 @@ class RenderJob(QObject):
             self._finish()
             return
         frame = self.frames[i]
-        self.window.animation_controller.go_to(frame)
         try:
-            self.sink.write(frame, self.window.viewport.screenshot())
+            self.sink.write(frame, self.draw(frame))
         except DualPoseError as exc:
             self.error = str(exc)
             self._finish()
@@ -155,6 +173,8 @@ class RenderJob(QObject):
         self.dialog.canceled.disconnect(self.cancel)  # closing the dialog emits canceled
         self.dialog.close()
         self.dialog.deleteLater()
+        if self.cleanup is not None:
+            self.cleanup()
         self.window.animation_controller.go_to(self._back_to)
         self.finished.emit(self.n_done)
 
@@ -172,6 +192,7 @@ class ProjectController(QObject):
         self.recovery_box: QMessageBox | None = None
         self.mapping_dialog: MappingDialog | None = None
         self.render_job: RenderJob | None = None
+        self.render_dialog_box: RenderDialog | None = None
         self._quitting = False
         self._wrote_recovery = False
         self._autosaved_index: int | None = None
@@ -227,10 +248,12 @@ class ProjectController(QObject):
                                  "The animation clips of a rigged glTF (retargeted when its "
                                  "skeleton is another)")
         self.act_render = a("&Render Animation…", self.render_dialog, "Ctrl+F12",
-                            "Every frame of the range as a PNG, from the current view")
+                            "Every frame of the range as a PNG (camera, size, overlays: in the "
+                            "dialog)")
         self.act_render_video = a("Render &Video…", self.render_video_dialog, "Ctrl+Shift+F12",
                                   "The frame range as a video file (MP4, WebM, MKV, MOV) at "
-                                  "the timeline's frame rate, from the current view")
+                                  "the timeline's frame rate (camera, size, overlays: in the "
+                                  "dialog)")
 
     def _make_menu(self) -> None:
         menus = self.window.menuBar().actions()
@@ -597,37 +620,90 @@ class ProjectController(QObject):
         self.status(f"Exported {Path(path).name} ({clip.n_frames} frames)")
         return True
 
-    def render_dialog(self) -> None:
-        folder = QFileDialog.getExistingDirectory(self.window, "Render animation into folder",
-                                                  self._start_dir())
-        if folder:
-            self.render_animation(folder)
+    def render_dialog(self) -> RenderDialog:
+        """File > Render Animation: the render dialog for a folder of PNG frames."""
+        return self.open_render_dialog(video=False)
 
-    def render_video_dialog(self) -> None:
-        path, _ = QFileDialog.getSaveFileName(self.window, "Render animation as video",
-                                              self._start_dir(), VIDEO_FILTER)
-        if path:
-            if not is_video(path):
-                path = str(Path(path).with_suffix(".mp4"))
-            self.render_animation(path)
+    def render_video_dialog(self) -> RenderDialog:
+        """File > Render Video: the render dialog for one video file."""
+        return self.open_render_dialog(video=True)
+
+    def open_render_dialog(self, *, video: bool) -> RenderDialog:
+        """The render's choices (non-blocking); *Render* starts :meth:`render_animation`."""
+        if self.render_dialog_box is not None:
+            self.render_dialog_box.done(0)
+        stem = self.path.stem if self.path is not None else "character"
+        folder = Path(self._start_dir())
+        cam = self.window.viewport.camera_state()
+        t = self.document.state.timeline
+        dialog = RenderDialog(
+            video=video, output=folder / (f"{stem}.mp4" if video else f"{stem}_frames"),
+            view_size=(cam.width, cam.height), start=t.start, end=t.end,
+            video_filter=VIDEO_FILTER, parent=self.window)
+        dialog.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
+
+        def accepted() -> None:
+            o = dialog.options()
+            output = o.output
+            if video and not is_video(output):
+                output = output.with_suffix(".mp4")
+            self.render_animation(output, start=o.start, end=o.end, size=o.size,
+                                  framed=o.framed, overlays=o.overlays)
+
+        dialog.accepted.connect(accepted)
+        dialog.finished.connect(self._forget_render_dialog)
+        self.render_dialog_box = dialog
+        dialog.open()
+        return dialog
+
+    def _forget_render_dialog(self) -> None:
+        self.render_dialog_box = None
 
     def render_animation(self, output: str | Path, *, start: int | None = None,
-                         end: int | None = None) -> RenderJob | None:
-        """Render the frame range from the current view into a folder of PNGs or, for a name
-        with a video suffix, a video at the timeline's rate (in steps, with Cancel)."""
+                         end: int | None = None, size: tuple[int, int] | None = None,
+                         framed: bool = False, overlays: bool = False) -> RenderJob | None:
+        """Render the frame range into a folder of PNGs or, for a name with a video suffix, a
+        video at the timeline's rate (in steps, with Cancel); a missing folder is created.
+
+        ``size`` ``(w, h)`` defaults to the viewport's; ``framed`` frames the whole character
+        instead of the current view.  Without ``overlays`` the frames are a clean render
+        through the off-screen set-up of ``dualpose render`` (:mod:`app.offscreen`), the same
+        pictures as the command line's; with them, the viewport itself at that size, helpers
+        included.  Either way every frame is the fine mesh's deformation.
+        """
         if self.render_job is not None and not self.render_job.done:
             self.status("Still rendering…")
             return None
-        t = self.document.state.timeline
+        s = self.document.state
+        t = s.timeline
         output = Path(output)
         first, last = t.start if start is None else start, t.end if end is None else end
+        vp = self.window.viewport
+        cam = vp.camera_state()
+        size = (cam.width, cam.height) if size is None else (int(size[0]), int(size[1]))
         try:
+            if s.mesh is None:
+                raise GeometryError("there is no mesh: open one first")
+            prepared = self.window.deform_controller.render_pipeline()
+            if is_video(output):
+                try:
+                    output.parent.mkdir(parents=True, exist_ok=True)
+                except OSError as exc:
+                    raise GeometryError(f"cannot create the folder {output.parent}: "
+                                        f"{exc.strerror or exc}") from None
             sink = open_sink(output, fps=t.fps, digits=max(4, len(str(last))))
         except DualPoseError as exc:
             self._error("Cannot render", str(exc))
             return None
         self.window.timeline_dock.timeline.set_playing(False)
-        job = RenderJob(self.window, sink, first, last)
+        if overlays:
+            draw, cleanup = self._viewport_frames(size, framed)
+        else:
+            camera = (document_camera(s, size, framed=True) if framed
+                      else replace(cam, width=size[0], height=size[1]))
+            renderer = FrameRenderer(s, camera, prepared=prepared)
+            draw, cleanup = renderer.image, renderer.close
+        job = RenderJob(self.window, sink, first, last, draw, cleanup)
 
         def done(n: int) -> None:
             if job.error is not None:
@@ -645,6 +721,26 @@ class ProjectController(QObject):
         self.render_job = job
         job.start()
         return job
+
+    def _viewport_frames(self, size: tuple[int, int], framed: bool,
+                         ) -> tuple[Callable[[int], np.ndarray], Callable[[], None]]:
+        """Frames of the viewport itself (overlays included) at ``size``, the fine mesh held."""
+        vp, dc = self.window.viewport, self.window.deform_controller
+        before = vp.camera_state()
+        if framed:
+            vp.set_camera_state(document_camera(self.document.state, size, framed=True))
+        dc.hold_fine(True)
+
+        def draw(frame: int) -> np.ndarray:
+            self.window.animation_controller.go_to(frame)
+            return vp.screenshot(size, strokes=True)
+
+        def cleanup() -> None:
+            dc.hold_fine(False)
+            if framed:
+                vp.set_camera_state(before)
+
+        return draw, cleanup
 
     # -- import ----------------------------------------------------------------------------------
     def import_bvh_dialog(self) -> None:

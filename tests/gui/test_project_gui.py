@@ -367,7 +367,7 @@ def test_render_video_is_the_view_of_every_frame_and_cancel_keeps_the_old_file(
     pc = w.project_controller
     assert pc.act_render_video.isEnabled()
     video = tmp_path / "arm.mp4"
-    job = pc.render_animation(video, start=3, end=10)
+    job = pc.render_animation(video, start=3, end=10, overlays=True)  # the viewport itself
     assert job is not None
     qtbot.waitUntil(lambda: job.done, timeout=30000)
     assert job.error is None and job.written == [video]
@@ -392,7 +392,11 @@ def test_render_video_is_the_view_of_every_frame_and_cancel_keeps_the_old_file(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["arm.mp4"]
     assert "nothing was written" in w.statusBar().currentMessage()
     # An output folder that cannot exist is a message, not a crash.
-    assert pc.render_animation(tmp_path / "missing" / "x.mp4") is None
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert pc.render_animation(blocker / "sub" / "x.mp4") is None
+    assert "cannot create the folder" in w.error_box.text()
+    w.error_box.done(0)
 
 
 def test_export_with_corrective_shapes_bakes_the_smoothed_keys(make_window, human, qtbot,

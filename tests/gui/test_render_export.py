@@ -1,0 +1,210 @@
+"""What the window renders and exports: every rendered frame is the fine mesh, a clean render
+equals ``dualpose render`` of the same project, and the render dialog's choices.
+
+The character is the Mixamo-style human of the shared data (``gltf/m2m_human_male.glb``: 7.4k
+vertices, 13.8k faces, 66 joints) with two keys on its right arm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+from PySide6.QtCore import QPoint, Qt
+
+from app.cli import main
+from app.controllers import deform_controller as deform_module
+from app.offscreen import FrameRenderer, document_camera, frame_poses
+from geometry.deform import deform_solve
+from geometry.gltf_skin import read_gltf_rig
+from geometry.mesh import TriMesh
+from tests.app.test_media import decode_video
+from tests.gui.harness import activate
+from tests.gui.test_deform_gui import choose
+from tests.gui.test_project_gui import _with_keys
+
+
+@pytest.fixture(scope="module")
+def human(shared_data: Path):
+    return read_gltf_rig(shared_data / "gltf" / "m2m_human_male.glb")
+
+
+def _image(path: Path) -> np.ndarray:
+    return np.asarray(Image.open(path).convert("RGB")).astype(np.int64)
+
+
+def _off(a: np.ndarray, b: np.ndarray) -> float:
+    """The fraction of pixels where two pictures differ by more than OFF_LEVELS."""
+    return float((np.abs(a - b).max(axis=2) > OFF_LEVELS).mean())
+
+
+def _slow_fine_dual(w, human, qtbot, monkeypatch) -> None:
+    """Two keys, the dual-resolution method, and a fine mesh measured slower than a frame: the
+    condition under which quick successive poses draw the coarse proxy in the viewport."""
+    _with_keys(w, human, qtbot)
+    w.document.apply(timeline=type(w.document.state.timeline)(1, 10, 24.0, 1, True))
+    choose(w, qtbot, "DUAL_RESOLUTION")
+    dc = w.deform_controller
+    monkeypatch.setattr(deform_module, "REMEASURE_S", 1e12)  # keep the measured figure
+    dc.fine_draw_ms = 1e3  # a second a fine frame: far above 1/24 s
+    assert dc._fine_too_slow()
+
+
+def _open_dialog(w, qtbot, key_modifiers):
+    """File > Render Animation (Ctrl+F12) or Render Video (Ctrl+Shift+F12) by its shortcut."""
+    activate(qtbot, w)
+    qtbot.keyClick(w, Qt.Key.Key_F12, key_modifiers)
+    qtbot.waitUntil(lambda: w.project_controller.render_dialog_box is not None, timeout=3000)
+    dialog = w.project_controller.render_dialog_box
+    qtbot.waitExposed(dialog)
+    return dialog
+
+
+def _render_from(dialog, qtbot, w, output: Path):
+    """Type the output into the dialog and press Render; wait for the frames."""
+    edit = dialog.output_edit
+    qtbot.mouseClick(edit, Qt.MouseButton.LeftButton)
+    qtbot.keyClick(edit, Qt.Key.Key_A, Qt.KeyboardModifier.ControlModifier)
+    qtbot.keyClicks(edit, str(output))
+    qtbot.mouseClick(dialog.render_button, Qt.MouseButton.LeftButton)
+    job = w.project_controller.render_job
+    assert job is not None
+    qtbot.waitUntil(lambda: job.done, timeout=120000)
+    assert job.error is None and not job.cancelled
+    return job
+
+
+def _pick(qtbot, combo, text: str) -> None:
+    """Choose ``text`` in a combo box by the keyboard, as a user would."""
+    row = combo.findText(text)
+    assert row >= 0, f"{text!r} is not offered"
+    activate(qtbot, combo.window())
+    combo.setFocus()
+    qtbot.keyClick(combo, Qt.Key.Key_Home)
+    for _ in range(row):
+        qtbot.keyClick(combo, Qt.Key.Key_Down)
+    assert combo.currentText() == text
+
+
+#: A clean frame of the window and the command line's come from the same off-screen set-up
+#: (app/offscreen.py) with the same pipeline settings, so they may differ only by a rounding of
+#: the shading: at most 0.1 % of the pixels may be off by more than OFF_LEVELS grey levels (they
+#: are bit-identical on the human; the coarse proxy at the same frame puts 1.6 % of the pixels
+#: off, asserted below, so the comparison can fail).
+CLEAN_TOLERANCE = 0.001
+OFF_LEVELS = 8
+#: A video frame against a PNG frame: the H.264 encoder's loss (tests/app/test_cli_render.py)
+VIDEO_TOLERANCE = 4.0
+
+
+def test_dual_resolution_render_from_the_dialog_equals_the_command_line(
+        make_window, human, qtbot, tmp_path, monkeypatch) -> None:
+    w = make_window()
+    _slow_fine_dual(w, human, qtbot, monkeypatch)
+    pc, dc = w.project_controller, w.deform_controller
+    proj = tmp_path / "arm.dualpose"
+    assert pc.save_to(proj)  # the same project, camera included, for the command line
+    dialog = _open_dialog(w, qtbot, Qt.KeyboardModifier.ControlModifier)
+    cam = w.viewport.camera_state()
+    # a clean render at the viewport's size from the current view by default
+    assert dialog.size_choice.currentText() == f"Viewport ({cam.width} × {cam.height})"
+    assert dialog.camera.currentText() == "Current view" and not dialog.overlays.isChecked()
+    assert (dialog.start_spin.value(), dialog.end_spin.value()) == (1, 10)
+    out = tmp_path / "new" / "frames"  # a folder that does not exist yet is made
+    _render_from(dialog, qtbot, w, out)
+    files = sorted(out.glob("frame_*.png"))
+    assert len(files) == 10
+    size = f"{cam.width}x{cam.height}"
+    assert main(["render", str(proj), "-o", str(tmp_path / "cli"), "--size", size]) == 0
+    cli = sorted((tmp_path / "cli").glob("frame_*.png"))
+    assert [f.name for f in cli] == [f.name for f in files]
+    diffs = [_off(_image(a), _image(b)) for a, b in zip(files, cli, strict=True)]
+    assert max(diffs) < CLEAN_TOLERANCE, diffs
+    # the test can fail: the coarse proxy at the same frame, camera and size is far off
+    s = w.document.state
+    coarse = dc.prepared.coarse
+    pose = frame_poses(s, np.array([10.0]))[0]
+    proxy = deform_solve(dc.prepared.data, pose).coarse_vertices
+    with FrameRenderer(replace(s, mesh=TriMesh(proxy, coarse.faces), rig=None),
+                       document_camera(s, (cam.width, cam.height))) as r:
+        seen = r.draw(proxy).astype(np.int64)
+    assert _off(seen, _image(cli[-1])) > 10 * CLEAN_TOLERANCE
+    # Render Video at a preset size: each frame is the command line's, up to the codec
+    dialog = _open_dialog(w, qtbot, Qt.KeyboardModifier.ControlModifier
+                          | Qt.KeyboardModifier.ShiftModifier)
+    _pick(qtbot, dialog.size_choice, "1280 × 720 (HD)")
+    assert (dialog.width_spin.value(), dialog.height_spin.value()) == (1280, 720)
+    video = tmp_path / "films" / "arm.mp4"
+    job = _render_from(dialog, qtbot, w, video)
+    assert job.written == [video]
+    meta, frames = decode_video(video)
+    assert meta["size"] == (1280, 720) and len(frames) == 10
+    assert main(["render", str(proj), "-o", str(tmp_path / "hd"), "--size", "1280x720"]) == 0
+    hd = sorted((tmp_path / "hd").glob("frame_*.png"))
+    for frame, png in zip(frames, hd, strict=True):
+        assert np.abs(frame.astype(np.int64) - _image(png)).mean() < VIDEO_TOLERANCE
+    assert not dc.showing_coarse
+
+
+def test_render_with_overlays_draws_the_fine_mesh_at_every_frame(make_window, human, qtbot,
+                                                                  tmp_path, monkeypatch) -> None:
+    w = make_window()
+    _slow_fine_dual(w, human, qtbot, monkeypatch)
+    dialog = _open_dialog(w, qtbot, Qt.KeyboardModifier.ControlModifier)
+    qtbot.mouseClick(dialog.overlays, Qt.MouseButton.LeftButton,
+                     pos=QPoint(6, dialog.overlays.height() // 2))  # on the box itself
+    assert dialog.overlays.isChecked()
+    _render_from(dialog, qtbot, w, tmp_path / "frames")
+    files = sorted((tmp_path / "frames").glob("*.png"))
+    assert len(files) == 10
+    assert not w.deform_controller.showing_coarse and not w.deform_controller._hold_fine
+    for k, f in zip(range(1, 11), files, strict=True):
+        w.animation_controller.go_to(k)
+        qtbot.wait(deform_module.STILL_MS + 100)  # still: the viewport shows the fine mesh
+        assert not w.deform_controller.showing_coarse
+        view = w.viewport.screenshot().astype(np.int64)
+        got = _image(f)
+        assert got.shape == view.shape
+        # the same window, camera and mesh: the same picture (the skeleton's X-ray included)
+        assert np.abs(got - view).mean() < 0.05, f"frame {k} is not the fine mesh"
+
+
+def test_framed_camera_ignores_the_zoom_and_overlays_are_off_by_default(
+        make_window, human, qtbot, tmp_path) -> None:
+    w = make_window()
+    _with_keys(w, human, qtbot)
+    pc = w.project_controller
+    cam = w.viewport.camera_state()
+    before = pc.render_animation(tmp_path / "before", start=12, end=12)
+    qtbot.waitUntil(lambda: before.done, timeout=30000)
+    w.viewport.plotter.camera.Dolly(1.8)  # the user zoomed in
+    w.viewport.render()
+    dialog = _open_dialog(w, qtbot, Qt.KeyboardModifier.ControlModifier)
+    _pick(qtbot, dialog.camera, "Framed character")
+    _pick(qtbot, dialog.size_choice, "Custom")
+    for spin, value in ((dialog.width_spin, cam.width), (dialog.height_spin, cam.height),
+                        (dialog.start_spin, 12), (dialog.end_spin, 12)):
+        spin.setFocus()
+        qtbot.keyClick(spin, Qt.Key.Key_A, Qt.KeyboardModifier.ControlModifier)
+        qtbot.keyClicks(spin, str(value))
+        qtbot.keyClick(spin, Qt.Key.Key_Tab)
+    assert dialog.options().size == (cam.width, cam.height)
+    assert (dialog.options().start, dialog.options().end) == (12, 12)
+    framed_out = tmp_path / "framed"
+    _render_from(dialog, qtbot, w, framed_out)
+    framed = sorted(framed_out.glob("*.png"))
+    assert [f.name for f in framed] == ["frame_0012.png"]
+    plain = _image(tmp_path / "before" / "frame_0012.png")
+    # a fresh window's view is the framed character: the zoom does not reach the framed render
+    assert _off(_image(framed[0]), plain) < CLEAN_TOLERANCE
+    zoomed = pc.render_animation(tmp_path / "zoomed", start=12, end=12)
+    qtbot.waitUntil(lambda: zoomed.done, timeout=30000)
+    assert _off(_image(tmp_path / "zoomed" / "frame_0012.png"), plain) > 10 * CLEAN_TOLERANCE
+    # the clean render has no grid, axes or skeleton: the viewport's own picture differs
+    w.viewport.set_camera_state(cam)
+    w.animation_controller.go_to(12)
+    view = w.viewport.screenshot().astype(np.int64)
+    assert _off(view, plain) > 10 * CLEAN_TOLERANCE
