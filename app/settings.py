@@ -26,6 +26,8 @@ KEY_RECENT = "files/recent"
 KEY_LAST_DIR = "files/last_dir"
 KEY_GRID = "view/grid"
 KEY_AXES = "view/axes"
+#: the user asked not to be told again that a plain glTF leaves the smoothing out
+KEY_PLAIN_GLTF_NO_ASK = "export/plain_gltf_no_ask"
 
 
 def settings_path() -> Path | None:

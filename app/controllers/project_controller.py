@@ -41,6 +41,7 @@ from PySide6.QtGui import (
     QKeySequence,
 )
 from PySide6.QtWidgets import (
+    QCheckBox,
     QFileDialog,
     QInputDialog,
     QMenu,
@@ -193,6 +194,7 @@ class ProjectController(QObject):
         self.mapping_dialog: MappingDialog | None = None
         self.render_job: RenderJob | None = None
         self.render_dialog_box: RenderDialog | None = None
+        self.gltf_notice_box: QMessageBox | None = None
         self._quitting = False
         self._wrote_recovery = False
         self._autosaved_index: int | None = None
@@ -235,7 +237,8 @@ class ProjectController(QObject):
         self.act_save = a("&Save Project", self.save, "Ctrl+S", "Save the project (.dualpose)")
         self.act_save_as = a("Save Project &As…", self.save_as, "Ctrl+Shift+S")
         self.act_export_gltf = a("&Export glTF…", self.export_gltf_dialog, "Ctrl+E",
-                                 "The skinned character and its animation as glTF 2.0")
+                                 "The skinned character and its animation as glTF 2.0 (LBS "
+                                 "skinning only: the smoothing needs Corrective Shapes)")
         self.act_export_corrected = a(
             "Export glTF with &Corrective Shapes…", self.export_corrected_dialog, "Ctrl+Shift+E",
             "glTF whose key-poses show the Deformation dock's smoothed result exactly in any "
@@ -546,9 +549,56 @@ class ProjectController(QObject):
         return path
 
     def export_gltf_dialog(self) -> None:
+        """File > Export glTF: first, when the Deformation dock smooths the skin, a note that a
+        plain glTF holds LBS skinning only (:meth:`plain_gltf_notice`)."""
+        if self.plain_gltf_notice() is None:
+            self._export_plain_gltf()
+
+    def _export_plain_gltf(self) -> None:
         path = self._save_name("Export glTF", ".glb", GLTF_FILTER)
         if path:
             self.export_gltf(path)
+
+    def plain_gltf_notice(self) -> QMessageBox | None:
+        """When the chosen method is not plain LBS (and the user did not turn the note off):
+        a window-modal note that the plain glTF leaves the smoothing out, with *Export Plain
+        glTF*, *Export with Corrective Shapes…* and Cancel.  None when there is nothing to say."""
+        method = self.document.state.smoothing.method
+        settings = self.window.settings
+        if method == "LBS" or str(settings.value(st.KEY_PLAIN_GLTF_NO_ASK, "false")) == "true":
+            return None
+        name = method.replace("_", " ").lower().replace("dqs", "DQS")
+        box = QMessageBox(
+            QMessageBox.Icon.Information, "Export glTF",
+            f"A plain glTF carries linear blend skinning only: the Deformation dock's {name} "
+            "smoothing is not in it, so Blender, a game engine or a web viewer shows the LBS "
+            "skin.\n\nFile > Export glTF with Corrective Shapes… keeps the smoothed result at "
+            "every key-pose (a morph target per key).",
+            QMessageBox.StandardButton.Cancel, self.window)
+        plain = box.addButton("Export Plain glTF", QMessageBox.ButtonRole.AcceptRole)
+        corrective = box.addButton("Export with Corrective Shapes…",
+                                   QMessageBox.ButtonRole.ActionRole)
+        corrective.setEnabled(self.act_export_corrected.isEnabled())
+        box.setDefaultButton(plain)
+        no_ask = QCheckBox("Don't ask again")
+        box.setCheckBox(no_ask)
+        box.setWindowModality(Qt.WindowModality.WindowModal)
+        box.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
+
+        def answered() -> None:
+            self.gltf_notice_box = None
+            clicked = box.clickedButton()
+            if (clicked is plain or clicked is corrective) and no_ask.isChecked():
+                settings.setValue(st.KEY_PLAIN_GLTF_NO_ASK, "true")
+            if clicked is plain:
+                self._export_plain_gltf()
+            elif clicked is corrective:
+                self.export_corrected_dialog()
+
+        box.finished.connect(answered)
+        self.gltf_notice_box = box
+        box.open()
+        return box
 
     def export_gltf(self, path: str | Path, *, corrective: bool = False) -> bool:
         """Write the character and its animation; with ``corrective``, a morph target per

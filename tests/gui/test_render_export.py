@@ -1,5 +1,6 @@
 """What the window renders and exports: every rendered frame is the fine mesh, a clean render
-equals ``dualpose render`` of the same project, and the render dialog's choices.
+equals ``dualpose render`` of the same project, the render dialog's choices, and Export glTF
+says when it leaves the smoothing out.
 
 The character is the Mixamo-style human of the shared data (``gltf/m2m_human_male.glb``: 7.4k
 vertices, 13.8k faces, 66 joints) with two keys on its right arm.
@@ -208,3 +209,71 @@ def test_framed_camera_ignores_the_zoom_and_overlays_are_off_by_default(
     w.animation_controller.go_to(12)
     view = w.viewport.screenshot().astype(np.int64)
     assert _off(view, plain) > 10 * CLEAN_TOLERANCE
+
+
+def test_plain_gltf_export_says_it_leaves_the_smoothing_out(make_window, human, qtbot, tmp_path,
+                                                             monkeypatch) -> None:
+    from PySide6.QtWidgets import QMessageBox
+
+    from app.controllers import project_controller as pc_module
+    from geometry.gltf_skin import read_gltf_rig
+
+    w = make_window()
+    _with_keys(w, human, qtbot)
+    pc = w.project_controller
+    asked: list[str] = []
+    out = tmp_path / "plain.glb"
+
+    def save_name(_parent, title, _start, _filter):
+        asked.append(title)
+        return str(out), ""
+
+    monkeypatch.setattr(pc_module.QFileDialog, "getSaveFileName", save_name)
+    activate(qtbot, w)
+    # plain LBS: nothing is left out, so the file chooser comes straight away
+    qtbot.keyClick(w, Qt.Key.Key_E, Qt.KeyboardModifier.ControlModifier)
+    qtbot.waitUntil(lambda: asked == ["Export glTF"], timeout=3000)
+    assert pc.gltf_notice_box is None and out.is_file()
+    out.unlink()
+    choose(w, qtbot, "DUAL_RESOLUTION")
+    activate(qtbot, w)
+    qtbot.keyClick(w, Qt.Key.Key_E, Qt.KeyboardModifier.ControlModifier)
+    qtbot.waitUntil(lambda: pc.gltf_notice_box is not None, timeout=3000)
+    box = pc.gltf_notice_box
+    qtbot.waitExposed(box)
+    text = box.text()
+    assert "linear blend skinning only" in text and "dual resolution" in text
+    assert "Export glTF with Corrective Shapes" in text
+    assert asked == ["Export glTF"] and not out.exists()  # nothing written before the answer
+    # Cancel: no file
+    qtbot.mouseClick(box.button(QMessageBox.StandardButton.Cancel), Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: pc.gltf_notice_box is None, timeout=3000)
+    assert asked == ["Export glTF"] and not out.exists()
+    # The corrective button goes to the export that keeps the smoothing
+    activate(qtbot, w)
+    qtbot.keyClick(w, Qt.Key.Key_E, Qt.KeyboardModifier.ControlModifier)
+    qtbot.waitUntil(lambda: pc.gltf_notice_box is not None, timeout=3000)
+    box = pc.gltf_notice_box
+    corrective = next(b for b in box.buttons() if b.text() == "Export with Corrective Shapes…")
+    qtbot.mouseClick(corrective, Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: out.is_file(), timeout=30000)
+    assert asked[-1] == "Export glTF with corrective shapes"
+    assert "2 corrective shapes" in w.statusBar().currentMessage()
+    out.unlink()
+    # Export Plain glTF with "Don't ask again": the plain file, and no note the next time
+    activate(qtbot, w)
+    qtbot.keyClick(w, Qt.Key.Key_E, Qt.KeyboardModifier.ControlModifier)
+    qtbot.waitUntil(lambda: pc.gltf_notice_box is not None, timeout=3000)
+    box = pc.gltf_notice_box
+    qtbot.mouseClick(box.checkBox(), Qt.MouseButton.LeftButton, pos=QPoint(6, 6))
+    plain = next(b for b in box.buttons() if b.text() == "Export Plain glTF")
+    qtbot.mouseClick(plain, Qt.MouseButton.LeftButton)
+    qtbot.waitUntil(lambda: out.is_file(), timeout=30000)
+    assert asked[-1] == "Export glTF"
+    _, rig = read_gltf_rig(out)
+    assert rig.n_joints == w.document.state.rig.n_joints
+    out.unlink()
+    activate(qtbot, w)
+    qtbot.keyClick(w, Qt.Key.Key_E, Qt.KeyboardModifier.ControlModifier)
+    qtbot.waitUntil(lambda: out.is_file(), timeout=30000)
+    assert pc.gltf_notice_box is None and len(asked) == 4
