@@ -130,3 +130,34 @@ def test_reset_view_frames_the_whole_character(viewport) -> None:
     assert np.all(px[:, 0] > -0.1 * cam.width) and np.all(px[:, 0] < 1.1 * cam.width)
     assert np.all(px[:, 1] > -0.1 * cam.height) and np.all(px[:, 1] < 1.1 * cam.height)
     assert np.ptp(px[:, 1]) > 0.6 * cam.height
+
+
+def test_screenshot_at_another_size_with_the_stroke_painted_in(viewport, qtbot) -> None:
+    from PySide6.QtCore import QPoint, Qt
+
+    own = viewport.screenshot()
+    assert own.shape == (VIEWPORT_SIZE[1], VIEWPORT_SIZE[0], 3)
+    big = viewport.screenshot((2 * VIEWPORT_SIZE[0], 2 * VIEWPORT_SIZE[1]))
+    assert big.shape == (2 * VIEWPORT_SIZE[1], 2 * VIEWPORT_SIZE[0], 3)
+    # the same picture at twice the size (up to the anti-aliasing of the edges)
+    assert np.abs(big[::2, ::2].astype(np.int64) - own).mean() < 3.0
+    assert viewport.screenshot().shape == own.shape  # the view keeps its own size
+    # a stroke drawn in sketch mode is in the picture only when asked, where it was drawn
+    viewport.set_sketch_mode(True)
+    overlay = viewport.strokes
+    qtbot.mousePress(overlay, Qt.MouseButton.LeftButton, pos=QPoint(40, 60))
+    for x in range(40, 200, 10):
+        qtbot.mouseMove(overlay, QPoint(x, 60))
+    qtbot.mouseRelease(overlay, Qt.MouseButton.LeftButton, pos=QPoint(200, 60))
+    settle(qtbot)
+    orange = np.array([255, 136, 0])
+
+    def stroke_pixels(img: np.ndarray) -> np.ndarray:
+        return np.argwhere(np.abs(img.astype(np.int64) - orange).max(axis=2) < 40)
+
+    assert len(stroke_pixels(viewport.screenshot())) == 0
+    doubled = stroke_pixels(viewport.screenshot((2 * VIEWPORT_SIZE[0], 2 * VIEWPORT_SIZE[1]),
+                                                strokes=True))
+    assert len(doubled) > 100
+    rows, cols = doubled[:, 0], doubled[:, 1]
+    assert abs(np.median(rows) - 120) <= 4 and 80 - 4 <= cols.min() and cols.max() <= 400 + 4
