@@ -54,7 +54,7 @@ of the one-rings one bone moves rigidly; see :mod:`geometry.deform_metrics`).  L
   5660 coarse vertices and 10 iterations on a quiet machine (16-18 ms under load), 5.5x
   faster than full-resolution Taubin timed in the same bursts; of it the coarse level takes
   about 5 ms (Taubin 2.1, the volume step 1.0) and the fine level 6.5.  The benchmark prints
-  the poses still below one of issue 6's floors.
+  the poses still below one of its quality floors.
 
 The fine normals of ``DUAL_RESOLUTION`` are by default the rest normals turned with the coarse
 surface (``carried_normals``): exact under rigid motion, within 0.5-1° for 99% of the vertices

@@ -6,7 +6,7 @@ Each fine vertex ``x`` is bound to a coarse face ``(a, b, c)`` with vertex norma
     x = (1-u-v) a + u b + v c + d · normalize((1-u-v) n_a + u n_b + v n_c).
 
 Taking the closest point's barycentrics and the offset along the interpolated normal does not
-satisfy this equation exactly (errors ~1e-3 of the bbox diagonal were measured, DESIGN.md §4), so
+satisfy this equation exactly (errors ~1e-3 of the bbox diagonal for a 4k-face coarse mesh), so
 ``(u, v, d)`` are solved for with a few Newton steps, starting from the exact closest point on the
 nearest face (k-d tree on face centroids, exact projection onto the k candidate triangles).  A
 vertex whose solution lies on no candidate face (outside every triangle) is bound to its nearest

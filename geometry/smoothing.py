@@ -56,7 +56,7 @@ def mesh_edges(faces: IntArray, n_vertices: int) -> IntArray:
     e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     e.sort(axis=1)
     key = e[:, 0] * n_vertices + e[:, 1]
-    # np.sort + a diff mask: several times faster than np.unique on int64 keys (DESIGN.md §4).
+    # np.sort + a diff mask: several times faster than np.unique on int64 keys (numpy 2.4).
     key.sort()
     keep = np.ones(key.shape[0], dtype=bool)
     keep[1:] = key[1:] != key[:-1]

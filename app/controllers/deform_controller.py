@@ -249,7 +249,7 @@ class DeformController(QObject):
     # -- coarse size, tried before it is applied ------------------------------------------------
     def try_coarse_size(self, cmd: SetSmoothingCommand) -> bool:
         """Simplify to the new coarse size in the worker; push ``cmd`` when every limb survived,
-        else say why and keep the settings and the coarse mesh (issue 6, bad input)."""
+        else say why and keep the settings and the coarse mesh."""
         s = self.document.state
         mesh, rig, before = s.mesh, s.rig, s.smoothing
         assert mesh is not None and rig is not None

@@ -10,7 +10,7 @@ Why this core
 -------------
 * Voronoi/medial candidates and force fields are fragile on real meshes (noise spikes, thin fins,
   inward-facing or open pieces).  Laplacian contraction (Au et al. 2008), as measured on these
-  meshes (issue 3): the cotangent Laplacian blows up, the contraction must be stopped by hand
+  meshes: the cotangent Laplacian blows up, the contraction must be stopped by hand
   (area ratio ~0.01) and the connectivity surgery is slow in Python.  Level sets of a geodesic
   distance need none of that: Dijkstra runs and connected-components passes, all in scipy and
   linear in the mesh size.

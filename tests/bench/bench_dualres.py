@@ -103,7 +103,7 @@ POSES: dict[str, list[tuple[str, str, float, bool]]] = {
 }
 
 
-#: Extra poses, reported apart from issue 6's table and floors: the fingers of a character
+#: Extra poses, reported apart from the main table and its floors: the fingers of a character
 #: modelled in pieces (each finger segment its own part; see geometry.simplify's notes), and
 #: the joints where a patch holds parts that turn about other joints (a hip's holds the top
 #: of the thigh, a shoulder's the top of the arm) or only a few coarse vertices (the thumb's

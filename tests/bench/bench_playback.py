@@ -3,7 +3,7 @@
 Run under an X server: ``xvfb-run -a python -m tests.bench.bench_playback`` (needs
 ../shared/data).  The rigged human of ``gltf/m2m_human_male.glb`` (7.4k vertices) is the
 baseline; the same character subdivided twice (each triangle into four, weights averaged onto
-the edge midpoints, ~118k vertices) is the target size of issue 7.  For each, three key-poses
+the edge midpoints, ~118k vertices) is the target size for playback.  For each, three key-poses
 are set and the window plays for a few seconds at 24 fps; the table gives the achieved rate of
 drawn frames, how far the clock moved the timeline (it must keep 24 frames a second whatever is
 drawn), and one frame's parts (interpolation, skinning, point upload + render).  The machine

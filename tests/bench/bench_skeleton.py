@@ -25,7 +25,7 @@ from geometry.skeleton import NodeKind, extract_skeleton, skeleton_to_rig
 from geometry.skeleton.extract import STEPS
 
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
-#: CGAL 5.5 mean-curvature skeleton on the six shared rigs (from issue 3), longest side = 1.
+#: CGAL 5.5 mean-curvature skeleton on the six shared rigs (measured once), longest side = 1.
 CGAL_MEAN = {"cd_b2b": 0.039, "cd_j2b": 0.039}
 FLOOR_B2B, AIM_B2B = 0.035, 0.022
 #: end points we expect per mesh (limbs that read as such), for the table's check column.

@@ -124,7 +124,7 @@ def test_dual_resolution_keeps_twice_the_detail_of_full_smoothing(trex) -> None:
 @pytest.mark.shared_data
 def test_dual_resolution_meets_the_floors_over_the_trexs_four_poses(trex) -> None:
     # The benchmark's poses of the T-rex (elbow, knee, forearm twist, head), their mean |dV|
-    # and detail as issue 6's table reads them.  Measured: |dV| 5.8 % against full Taubin's
+    # and detail as bench_dualres's table reads them.  Measured: |dV| 5.8 % against full Taubin's
     # 12.1 % and LBS's 29.3 %, detail 0.017 against 0.519.
     poses = [("Front_Leg_Lower_L", 90, False), ("Back_Leg_Lower_L", 120, False),
              ("Hand_L", 90, True), ("Head", 60, False)]

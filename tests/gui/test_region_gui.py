@@ -1,4 +1,4 @@
-"""Smoothing region and reference curves through the real window (issue 6, GUI and bad input).
+"""Smoothing region and reference curves through the real window (GUI and bad input).
 
 The character is Quaternius' T-rex with its artist rig (shared data, CC0; the trex fixture of
 test_deform_gui): 3.5k vertices, so every precompute takes a fraction of a second.
