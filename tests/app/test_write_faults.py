@@ -354,7 +354,7 @@ def test_every_output_is_checked_before_the_work(
     for mod, attr in ((app.cli.skeleton, "extract_skeleton"), (app.cli.rig, "_rig_for"),
                       (app.cli.export, "auto_rig"), (app.cli.export, "load_mesh"),
                       (app.cli.rig, "load_mesh"), (app.cli.skeleton, "load_mesh"),
-                      (app.cli.render, "prepare_state"), (app.cli.render, "frame_poses")):
+                      (app.cli.render, "prepare_state"), (app.cli.render, "FrameRenderer")):
         monkeypatch.setattr(mod, attr, _never)
     missing = tmp_path / "no" / "such"
     args = {
