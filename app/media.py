@@ -168,8 +168,9 @@ class VideoFile:
             self._gen.send(img.tobytes())
         except (OSError, RuntimeError) as exc:
             self.abort()
+            logger.debug("the video encoder stopped", exc_info=True)
             raise DualPoseError(f"cannot write {self.target}: the video encoder stopped "
-                                f"({exc}); check the disk space") from None
+                                f"({_first_line(exc)}); check the disk space") from None
         self.frames += 1
 
     def close(self) -> list[Path]:
@@ -182,7 +183,8 @@ class VideoFile:
             os.replace(self._tmp, self.target)
         except (OSError, RuntimeError) as exc:
             self.abort()
-            raise DualPoseError(f"cannot write {self.target}: {exc}") from None
+            logger.debug("the video encoder failed", exc_info=True)
+            raise DualPoseError(f"cannot write {self.target}: {_first_line(exc)}") from None
         self._gen = None
         return [self.target]
 
@@ -195,6 +197,12 @@ class VideoFile:
                 logger.debug("the video encoder ended with an error while aborting",
                              exc_info=True)
         self._tmp.unlink(missing_ok=True)
+
+
+def _first_line(exc: BaseException) -> str:
+    """The first line of an encoder error: imageio-ffmpeg appends ffmpeg's whole log to it."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else exc.__class__.__name__
 
 
 def open_sink(output: str | Path, *, fps: float, digits: int = 4) -> FrameSink:

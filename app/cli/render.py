@@ -92,6 +92,19 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def quiet_vtk(verbose: bool) -> None:
+    """Keep VTK's own log lines (e.g. "bad X server connection" without a display) off stderr.
+
+    VTK writes them from C++, past Python's logging; ``--verbose`` lets them through.
+    """
+    from vtkmodules.vtkCommonCore import vtkLogger, vtkObject
+
+    if verbose:
+        return
+    vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
+    vtkObject.GlobalWarningDisplayOff()
+
+
 def run(args: argparse.Namespace) -> int:
     import pyvista as pv
 
@@ -123,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
     poly.point_data.active_normals_name = "Normals"
     digits = max(4, len(str(int(frames[-1]))))
     sink = open_sink(out, fps=t.fps if args.fps is None else args.fps, digits=digits)
+    quiet_vtk(args.verbose)
     plotter = pv.Plotter(off_screen=True, window_size=size)
     try:
         plotter.set_background((0.20, 0.21, 0.23), top=(0.47, 0.50, 0.55))
