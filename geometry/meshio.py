@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import re
+import stat
 import struct
 import warnings
 from dataclasses import dataclass
@@ -49,6 +50,18 @@ _FOREIGN_MAGIC: tuple[tuple[bytes, str], ...] = (
 )
 
 _FIX_HINT = "export the mesh again or open a different file"
+
+#: Bytes read first, to sniff the format and reject a foreign or binary file without reading it.
+HEAD_BYTES = 1 << 16
+#: Largest text mesh file read (OBJ, OFF, ASCII PLY/STL): parsing takes about 16 times the file
+#: size in memory (measured on lucy_100k.obj, 3.7 MB per 100k faces), so this is about 4 GB
+#: for some 7M faces.
+MAX_TEXT_BYTES = 256 * 1024**2
+#: Largest binary mesh file read (binary PLY/STL: some 20M faces).
+MAX_BINARY_BYTES = 1024**3
+#: Largest vertex coordinate accepted: squared distances and volumes of larger ones overflow
+#: (1e300 squared is inf); 1e12 is a billion kilometres in millimetres.
+MAX_COORDINATE = 1e12
 
 
 class _Bad(Exception):
@@ -98,23 +111,7 @@ def load_mesh(path: str | Path) -> TriMesh:
             f"{where}: unknown mesh type '{suffix or '(no extension)'}'; "
             f"DualPose reads {', '.join(MESH_SUFFIXES)} files"
         )
-    if not path.is_file():
-        raise MeshReadError(f"{where}: no such file; check the path")
-    try:
-        data = path.read_bytes()
-    except (OSError, MemoryError) as exc:
-        raise MeshReadError(f"{where}: cannot be read ({exc.__class__.__name__}: {exc})") from None
-    if data.startswith(b"\xef\xbb\xbf"):  # a UTF-8 byte-order mark would hide the first record
-        data = data[3:]
-    if not data.strip():
-        raise MeshReadError(f"{where}: the file is empty; {_FIX_HINT}")
-    for magic, what in _FOREIGN_MAGIC:
-        if data.startswith(magic):
-            raise MeshReadError(
-                f"{where}: this is {what}, not a mesh (although its name ends in {suffix}); "
-                "open a mesh file"
-            )
-    kind = _sniff(data, suffix)
+    data, kind = _read_bounded(path, suffix)
     try:
         # damaged numbers may overflow or turn NaN in casts: _check_arrays reports them
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
@@ -212,6 +209,113 @@ def open_mesh(path: str | Path, *, repair: bool = True, **repair_options: Any) -
 # shared helpers
 
 
+def _file_kind(mode: int) -> str | None:
+    """What a path that is not a regular file is, for the message (None: a regular file)."""
+    for test, what in ((stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISSOCK, "a socket"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device")):
+        if test(mode):
+            return what
+    return None if stat.S_ISREG(mode) else "not a regular file"
+
+
+def _size_text(n: int) -> str:
+    return f"{n / 1024**3:.1f} GB" if n >= 1024**3 else f"{n / 1024**2:.0f} MB"
+
+
+def _read_bounded(path: Path, suffix: str) -> tuple[bytes, str]:
+    """The bytes of a mesh file and its format, in memory bounded by the file's kind.
+
+    The first :data:`HEAD_BYTES` are read first: an empty file, a foreign file, binary data in a
+    text format and a binary STL whose size does not match its header are rejected from them,
+    without reading the rest; a file larger than its format's limit is rejected from its size.
+    A glTF file is not read here (:mod:`geometry.gltf_io` reads it); its data is the head.
+    """
+    where = str(path)
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise MeshReadError(f"{where}: no such file; check the path") from None
+    except OSError as exc:
+        raise MeshReadError(f"{where}: cannot be read ({exc.strerror or exc})") from None
+    other = _file_kind(st.st_mode)
+    if other is not None:
+        raise MeshReadError(f"{where}: is {other}, not a mesh file; open a mesh file")
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(HEAD_BYTES)
+            bom = 3 if head.startswith(b"\xef\xbb\xbf") else 0  # it would hide the first record
+            head = head[bom:]
+            if not head.strip() and st.st_size <= HEAD_BYTES:
+                raise MeshReadError(f"{where}: the file is empty; {_FIX_HINT}")
+            for magic, what in _FOREIGN_MAGIC:
+                if head.startswith(magic):
+                    raise MeshReadError(
+                        f"{where}: this is {what}, not a mesh (although its name ends in "
+                        f"{suffix}); open a mesh file"
+                    )
+            kind = _sniff(head, suffix)
+            try:
+                _check_head(head, kind, st.st_size - bom)
+            except _Bad as exc:
+                raise MeshReadError(f"{where}: {exc}") from None
+            if kind == "gltf":
+                return head, kind
+            binary = kind == "stl" and _is_binary_stl(head, st.st_size - bom)
+            binary |= kind == "ply" and b"format ascii" not in head[:4096]
+            limit = MAX_BINARY_BYTES if binary else MAX_TEXT_BYTES
+            if st.st_size > limit:
+                raise MeshReadError(
+                    f"{where}: the file is {_size_text(st.st_size)}, larger than DualPose reads "
+                    f"({'binary' if binary else 'text'} {kind.upper()} up to "
+                    f"{_size_text(limit)}); simplify the mesh"
+                    + ("" if binary else " or save it as binary PLY")
+                )
+            data = head + fh.read()
+    except MeshReadError:
+        raise
+    except (OSError, MemoryError) as exc:
+        raise MeshReadError(f"{where}: cannot be read ({exc.__class__.__name__}: "
+                            f"{getattr(exc, 'strerror', None) or exc or 'out of memory'})"
+                            ) from None
+    if not data.strip():
+        raise MeshReadError(f"{where}: the file is empty; {_FIX_HINT}")
+    return data, kind
+
+
+def _is_binary_stl(head: bytes, size: int) -> bool:
+    if len(head) < 84:
+        return False
+    (n,) = struct.unpack_from("<I", head, 80)
+    return size == 84 + 50 * n
+
+
+def _check_head(head: bytes, kind: str, size: int) -> None:
+    """Reject from the first bytes what the whole file would only confirm (see _read_bounded)."""
+    if kind in ("obj", "off"):
+        _check_text(head, kind.upper())
+    elif kind == "stl" and not _is_binary_stl(head, size):
+        ascii_stl = head.lstrip().startswith(b"solid") and _first_control_byte(
+            np.frombuffer(head[:4096], dtype=np.uint8)) < 0
+        if ascii_stl:
+            _check_text(head, "STL")
+        else:
+            raise _Bad(_stl_size_problem(
+                struct.unpack_from("<I", head, 80)[0] if len(head) >= 84 else -1, size))
+    elif kind == "ply":
+        _ply_header(head)
+
+
+def _check_text(data: bytes, fmt: str) -> None:
+    """Raise :class:`_Bad` when ``data`` holds a byte that never occurs in a text file."""
+    pos = _first_control_byte(np.frombuffer(data, dtype=np.uint8))
+    if pos >= 0:
+        line = data.count(b"\n", 0, pos) + 1
+        raise _Bad(
+            f"binary data at byte {pos} (line {line}): this is not a text {fmt} file "
+            f"(damaged or not a mesh); {_FIX_HINT}"
+        )
+
+
 def _read_arrays(path: Path, data: bytes, kind: str) -> tuple[FloatArray, IntArray]:
     if kind == "obj":
         return _parse_obj(data)
@@ -255,6 +359,15 @@ def _check_arrays(vertices: FloatArray, faces: IntArray) -> None:
             f"(first: vertex "
             f"{first + 1}); fix or re-export the mesh"
         )
+    huge = np.abs(vertices).max(axis=1) > MAX_COORDINATE
+    if huge.any():
+        first = int(np.flatnonzero(huge)[0])
+        raise _Bad(
+            f"{_n(int(huge.sum()), 'vertex has', 'vertices have')} coordinates beyond "
+            f"±{MAX_COORDINATE:g} (first: vertex {first + 1}, "
+            f"{np.abs(vertices[first]).max():.3g}): the file is damaged or in absurd units; "
+            "rescale the mesh"
+        )
     if faces.min() < 0:
         raise _Bad(f"a face refers to a negative vertex index ({int(faces.min())}); the file "
                    "is damaged")
@@ -283,14 +396,7 @@ def _normalize_text(data: bytes, fmt: str) -> bytes:
 
     Raises :class:`_Bad` for binary data.
     """
-    buf = np.frombuffer(data, dtype=np.uint8)
-    pos = _first_control_byte(buf)
-    if pos >= 0:
-        line = data.count(b"\n", 0, pos) + 1
-        raise _Bad(
-            f"binary data at byte {pos} (line {line}): this is not a text {fmt} file "
-            f"(damaged or not a mesh); {_FIX_HINT}"
-        )
+    _check_text(data, fmt)
     text = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
     text = text.translate(_BLANKS)
     text = re.sub(rb"#[^\n]*", b"", text)
@@ -589,17 +695,22 @@ def _parse_stl(data: bytes) -> tuple[FloatArray, IntArray]:
         np.frombuffer(data[:4096], dtype=np.uint8)
     ) < 0:
         return _parse_stl_ascii(data)
-    if n >= 0 and len(data) < 84 + 50 * n:
-        raise _Bad(
+    raise _Bad(_stl_size_problem(n, len(data)))
+
+
+def _stl_size_problem(n: int, size: int) -> str:
+    """What is wrong with a binary STL of ``size`` bytes declaring ``n`` triangles (-1: none)."""
+    if n >= 0 and size < 84 + 50 * n:
+        return (
             f"the binary STL header says {n} triangles ({84 + 50 * n} bytes) but the file has "
-            f"{len(data)} bytes: it is truncated or not an STL file; export it again"
+            f"{size} bytes: it is truncated or not an STL file; export it again"
         )
     if n >= 0:
-        raise _Bad(
-            f"not a valid STL file: its size ({len(data)} bytes) does not match the {n} "
+        return (
+            f"not a valid STL file: its size ({size} bytes) does not match the {n} "
             "triangles its header declares; the file is damaged or not a mesh"
         )
-    raise _Bad(f"too short to be an STL file ({len(data)} bytes); {_FIX_HINT}")
+    return f"too short to be an STL file ({size} bytes); {_FIX_HINT}"
 
 
 def _parse_stl_ascii(data: bytes) -> tuple[FloatArray, IntArray]:
