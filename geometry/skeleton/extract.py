@@ -71,6 +71,10 @@ from geometry.types import BoolArray, FloatArray, IntArray, ProgressFn
 
 logger = logging.getLogger(__name__)
 
+#: Most vertices the long-edge refinement may make (see :func:`_refine`): about 400 MB and 10 s
+#: for the rest of the extraction.
+REFINE_MAX_VERTICES = 400_000
+
 #: Names of the steps, in the order they are reported to ``progress``.
 STEPS: tuple[str, ...] = (
     "repair",
@@ -119,6 +123,12 @@ def _check_fit(mesh: TriMesh) -> None:
     v = mesh.vertices
     if not np.all(np.isfinite(v)):
         raise GeometryError("the mesh has non-finite vertex coordinates; repair it first")
+    with np.errstate(over="ignore", invalid="ignore"):
+        size = float(np.ptp(v, axis=0).max())
+        if not np.isfinite(size * size * size):  # distances, areas, volumes would overflow
+            raise GeometryError(
+                f"the mesh is too large to measure (it spans {size:.3g} units): rescale it"
+            )
     if mesh.faces.min() < 0 or mesh.faces.max() >= mesh.n_vertices:
         raise GeometryError("the mesh has faces referring to missing vertices")
     used = v[np.unique(mesh.faces)]
@@ -152,9 +162,22 @@ def _weld(
     return new_v, new_f[good], weld
 
 
+def _long_edges(v: FloatArray, f: IntArray, max_edge: float) -> tuple[IntArray, int]:
+    """The unique edges of ``f`` and how many of them are longer than ``max_edge``."""
+    e = _unique_edges(f)
+    return e, int(np.count_nonzero(np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1) > max_edge))
+
+
 def _refine(vertices: FloatArray, faces: IntArray, max_edge: float) -> tuple[FloatArray, IntArray]:
-    e = _unique_edges(faces)
-    if np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1).max() <= max_edge:
+    """Split the edges longer than ``max_edge``, one pass at a time, up to a vertex budget.
+
+    A pass adds one vertex per long edge, so the count is known before it runs; a pass that
+    would go past :data:`REFINE_MAX_VERTICES` is not run (a long thin face, like the cap of a
+    many-sided prism, would otherwise be split into millions of vertices).
+    """
+    v, f = vertices, faces
+    _, n_long = _long_edges(v, f, max_edge)
+    if n_long == 0:
         return vertices, faces
     import pymeshlab
 
@@ -162,22 +185,17 @@ def _refine(vertices: FloatArray, faces: IntArray, max_edge: float) -> tuple[Flo
     ms.add_mesh(pymeshlab.Mesh(vertex_matrix=vertices, face_matrix=faces.astype(np.int32)))
     # Midpoint subdivision keeps the input vertices first, in order (checked), so the welded
     # indices stay valid in the refined mesh.
-    for _ in range(2):
+    while n_long and v.shape[0] + n_long <= REFINE_MAX_VERTICES:
         try:
             ms.meshing_surface_subdivision_midpoint(
-                iterations=4, threshold=pymeshlab.PureValue(max_edge), selected=False
+                iterations=1, threshold=pymeshlab.PureValue(max_edge), selected=False
             )
         except pymeshlab.PyMeshLabException:
             # Non-manifold input: split every face 1-to-4 instead (same vertex order rule).
             return _split_all(vertices, faces, max_edge)
         m = ms.current_mesh()
         v, f = m.vertex_matrix(), m.face_matrix().astype(np.int64)
-        e = _unique_edges(f)
-        if (
-            v.shape[0] > 400_000
-            or np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1).max() <= max_edge
-        ):
-            break
+        _, n_long = _long_edges(v, f, max_edge)
     return np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)
 
 
@@ -185,9 +203,10 @@ def _split_all(
     vertices: FloatArray, faces: IntArray, max_edge: float
 ) -> tuple[FloatArray, IntArray]:
     v, f = vertices, faces
-    while v.shape[0] < 200_000:
-        e = _unique_edges(f)
-        if np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1).max() <= max_edge:
+    while True:
+        e, n_long = _long_edges(v, f, max_edge)
+        # a pass adds one vertex per edge: stop before it goes past the budget
+        if n_long == 0 or v.shape[0] + e.shape[0] > REFINE_MAX_VERTICES:
             break
         n = v.shape[0]
         key = e[:, 0] * n + e[:, 1]
@@ -237,6 +256,13 @@ def _prepare(
     # Refine before welding: seams of coincident-but-distinct vertices stay manifold for the
     # subdivision, and the midpoints made on both sides of a seam weld together afterwards.
     v, f = _refine(mesh.vertices, f0, 0.75 * band)
+    _, left = _long_edges(v, f, 0.75 * band)
+    if left:
+        raise GeometryError(
+            f"the mesh has long, thin triangles: {left} edges stay longer than a band "
+            f"({0.75 * band:.3g}) after splitting it to {v.shape[0]} vertices (at most "
+            f"{REFINE_MAX_VERTICES}); remesh it with even triangles (isotropic remeshing) first"
+        )
     if v.shape[0] > mesh.n_vertices:
         notes.append(f"split long edges: {mesh.n_vertices} -> {v.shape[0]} vertices")
     n_ref = v.shape[0]
