@@ -112,10 +112,20 @@ HEAT_GROUP_RADII = 8.0
 ATTRIBUTION_CANDIDATES = 4
 #: Precision of the heat factorization and solves (float32 was not faster here).
 HEAT_DTYPE = np.float64
+#: Largest mesh (in faces) whose heat system is factorized directly.  The sparse LU grows
+#: faster than the mesh (measured by ``tests/bench/bench_heat.py``): a larger mesh is solved on
+#: a copy simplified to this many faces (:func:`geometry.simplify.simplify_with_skeleton`,
+#: which keeps the limbs) and each vertex takes the weights of its closest point there.
+HEAT_DIRECT_FACES = 200_000
 
 # Both.
 #: A joint farther than this many bbox diagonals outside the mesh's box is a misplaced rig.
 OUTSIDE_LIMIT = 0.25
+#: Most joints a rig may have, per method.  Memory grows with the square of the joints
+#: (joint-to-joint tables), measured on m2m_fox (833 vertices): domain binding 262 MB and 5 s
+#: at 2007 joints; bone heat 215 MB and 10 s at 327 joints, 1.9 GB and 69 s at 967.  Animation
+#: rigs have tens to a few hundred joints.
+MAX_JOINTS: dict[str, int] = {"domain": 2000, "heat": 400}
 #: Another limb's bone within this factor of a candidate's distance makes the visibility
 #: test sample the segment (see _visible).
 CLEAR_RATIO = 2.5
@@ -456,6 +466,12 @@ def _validate(mesh: TriMesh, rig: Rig | None, method: str, max_influences: int) 
         raise GeometryError("the mesh is empty; load a mesh before binding")
     if rig.n_joints == 0:
         raise GeometryError("the rig has no joints; extract a skeleton first")
+    if rig.n_joints > MAX_JOINTS[method]:
+        raise GeometryError(
+            f"the rig has {rig.n_joints} joints, more than {method} binding handles "
+            f"({MAX_JOINTS[method]}); use a rig with fewer joints (fewer bones per linkage)"
+            + (f" or domain binding (up to {MAX_JOINTS['domain']})" if method == "heat" else "")
+        )
     if not np.all(np.isfinite(rig.positions)):
         raise GeometryError("the rig has joints at non-finite positions")
     lo, hi = mesh.bounds
@@ -984,6 +1000,20 @@ def bind_skin_result(
     """
     _validate(mesh, rig, method, max_influences)
     assert rig is not None
+    if method == "heat" and mesh.n_faces > HEAT_DIRECT_FACES:
+        return _heat_on_simplified(mesh, rig, max_influences, bindable, progress)
+    return _bind(mesh, rig, method, max_influences, bindable, progress)
+
+
+def _bind(
+    mesh: TriMesh,
+    rig: Rig,
+    method: str,
+    max_influences: int,
+    bindable: BoolArray | None,
+    progress: ProgressFn | None,
+) -> BindResult:
+    """:func:`bind_skin_result` on the mesh itself (the input is valid)."""
     t_all = time.perf_counter()
     timings: dict[str, float] = {}
     notes: list[str] = []
@@ -1028,6 +1058,55 @@ def bind_skin_result(
     )
     _report(progress, 1.0, "done")
     return BindResult(w, method, timings, tuple(notes), filled)
+
+
+def _heat_on_simplified(
+    mesh: TriMesh,
+    rig: Rig,
+    max_influences: int,
+    bindable: BoolArray | None,
+    progress: ProgressFn | None,
+) -> BindResult:
+    """Bone heat on the mesh simplified to :data:`HEAT_DIRECT_FACES`, carried to every vertex.
+
+    Each vertex takes the barycentric blend of the weights at its closest point on the
+    simplified surface (then pruned and renormalized as usual).
+    """
+    from geometry.displacement import closest_points
+    from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
+
+    t_all = time.perf_counter()
+    _report(progress, 0.0, f"simplifying to {HEAT_DIRECT_FACES} faces")
+    t0 = time.perf_counter()
+    points, ends = rig_skeleton_points(rig)
+    coarse = simplify_with_skeleton(mesh, points, ends, target_faces=HEAT_DIRECT_FACES,
+                                    check_limbs=False).coarse
+    t_simplify = time.perf_counter() - t0
+
+    def inner_progress(fraction: float, message: str) -> None:
+        _report(progress, 0.1 + 0.8 * fraction, message)
+
+    inner = _bind(coarse, rig, "heat", max_influences, bindable, inner_progress)
+    _report(progress, 0.9, "carrying the weights to every vertex")
+    t0 = time.perf_counter()
+    face, bary, _ = closest_points(mesh.vertices, coarse.vertices, coarse.faces)
+    n = mesh.n_vertices
+    carry = sp.csr_array(
+        (bary.ravel(), (np.repeat(np.arange(n), 3), coarse.faces[face].ravel())),
+        shape=(n, coarse.n_vertices),
+    )
+    w = _prune(carry @ inner.weights, max_influences)
+    timings = {f"coarse {k}": t for k, t in inner.timings.items()}
+    timings.update({"simplify": t_simplify, "carry": time.perf_counter() - t0})
+    timings["total"] = time.perf_counter() - t_all
+    notes = (
+        f"bone heat solved on the mesh simplified to {coarse.n_faces} faces (it has "
+        f"{mesh.n_faces}); every vertex takes the weights of its closest point there",
+        *inner.notes,
+    )
+    logger.info("%s", notes[0])
+    _report(progress, 1.0, "done")
+    return BindResult(w, "heat", timings, notes, inner.filled_vertices)
 
 
 def bind_skin(

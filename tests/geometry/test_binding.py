@@ -332,3 +332,38 @@ def test_synthetic_figure_elbow_moves_the_forearm_rigidly(method) -> None:
     # The torso does not follow the left elbow either.
     torso = np.abs(x) < 0.45
     assert np.abs(moved[torso] - mesh.vertices[torso]).max() <= tol
+
+
+@pytest.mark.shared_data
+def test_heat_above_the_direct_size_solves_on_a_simplified_copy_and_agrees(
+    human, monkeypatch
+) -> None:
+    """A mesh above HEAT_DIRECT_FACES is bound on a simplified copy: the sparse LU of the
+    full system grew faster than the mesh (817 s and 5.4 GB at 1M faces)."""
+    mesh, rig, results = human
+    mask = ground_truth_bindable(rig)
+    monkeypatch.setattr(binding, "HEAT_DIRECT_FACES", mesh.n_faces // 3)
+    factorized: list[int] = []
+    splu = binding.spla.splu
+    monkeypatch.setattr(binding.spla, "splu",
+                        lambda a, **kw: factorized.append(a.shape[0]) or splu(a, **kw))
+    result = bind_skin_result(mesh, rig, method="heat", bindable=mask)
+    assert_valid(result.weights, mesh.n_vertices, rig.n_joints)
+    assert len(factorized) == 1 and factorized[0] < 0.6 * mesh.n_vertices
+    assert "simplified to" in result.notes[0]
+    l1 = np.abs(result.weights - results["heat"].weights).sum(axis=1)
+    assert l1.mean() < 0.15  # a strong reduction of a low-poly mesh; 0.03 for lucy 400k -> 200k
+    precision, recall = influence_precision_recall(result.weights, rig.weights)
+    assert precision >= 0.8 and recall >= 0.7
+
+
+def test_too_many_joints_are_refused_before_binding() -> None:
+    """A 10,000-joint rig asked for 2.23 GiB before any check."""
+    mesh = TriMesh(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]]),
+                   np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]]))
+    n = binding.MAX_JOINTS["domain"] + 1
+    pos = np.random.default_rng(0).random((n, 3)) * 0.3
+    rig = Rig(tuple(f"j{i}" for i in range(n)), np.arange(n) - 1, frames_from_positions(pos))
+    for method in ("domain", "heat"):
+        with pytest.raises(GeometryError, match=f"{n} joints, more than {method} binding"):
+            bind_skin_result(mesh, rig, method=method)
