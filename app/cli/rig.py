@@ -12,13 +12,14 @@ import argparse
 import time
 from pathlib import Path
 
-from geometry.binding import METHODS, bind_skin_result
+from geometry.binding import MAX_JOINTS, METHODS, bind_skin_result
 from geometry.bones import rig_from_skeleton
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
 from geometry.meshio import load_mesh
 from geometry.rig import Rig
 from geometry.rignet import write_rignet
+from geometry.skeleton import Skeleton
 from geometry.skin_metrics import ground_truth_bindable
 
 
@@ -47,6 +48,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _bones_for(skel: Skeleton, args: argparse.Namespace) -> Rig:
+    """The skeleton's rig, refused before it is built when it has too many joints to bind."""
+    k = args.bones_per_linkage
+    limit = MAX_JOINTS[args.method]
+    if k is not None and skel.n_nodes + len(skel.linkages) * (k - 1) > limit:
+        raise DualPoseError(
+            f"--bones-per-linkage {k} gives {skel.n_nodes + len(skel.linkages) * (k - 1)} "
+            f"joints on this skeleton's {len(skel.linkages)} linkages; {args.method} binding "
+            f"handles at most {limit}"
+        )
+    return rig_from_skeleton(skel, bones_per_linkage=k)
+
+
 def _rig_for(args: argparse.Namespace, mesh: TriMesh) -> tuple[Rig, str]:
     if args.skeleton:
         from app.cli.eval_rig import load_rig_like
@@ -54,20 +68,20 @@ def _rig_for(args: argparse.Namespace, mesh: TriMesh) -> tuple[Rig, str]:
         loaded = load_rig_like(args.skeleton, n_vertices=mesh.n_vertices)
         if isinstance(loaded, Rig):
             return loaded, f"rig {Path(args.skeleton).name}"
-        return rig_from_skeleton(loaded, bones_per_linkage=args.bones_per_linkage), (
-            f"skeleton {Path(args.skeleton).name}"
-        )
+        return _bones_for(loaded, args), f"skeleton {Path(args.skeleton).name}"
     from geometry.skeleton import extract_skeleton
 
     skel = extract_skeleton(mesh)
-    return rig_from_skeleton(skel, bones_per_linkage=args.bones_per_linkage), "extracted skeleton"
+    return _bones_for(skel, args), "extracted skeleton"
 
 
 def run(args: argparse.Namespace) -> int:
     if args.max_influences < 1:
         raise DualPoseError("--max-influences must be at least 1")
-    if args.bones_per_linkage is not None and args.bones_per_linkage < 1:
-        raise DualPoseError("--bones-per-linkage must be at least 1")
+    limit = MAX_JOINTS[args.method]
+    if args.bones_per_linkage is not None and not 1 <= args.bones_per_linkage <= limit:
+        raise DualPoseError(f"--bones-per-linkage must be between 1 and {limit} for "
+                            f"{args.method} binding")
     mesh = load_mesh(args.mesh)
     t0 = time.perf_counter()
     rig, source = _rig_for(args, mesh)
