@@ -117,6 +117,8 @@ HEAT_DTYPE = np.float64
 #: a copy simplified to this many faces (:func:`geometry.simplify.simplify_with_skeleton`,
 #: which keeps the limbs) and each vertex takes the weights of its closest point there.
 HEAT_DIRECT_FACES = 200_000
+#: Vertices projected at once onto the simplified mesh.
+CARRY_CHUNK = 65_536
 
 # Both.
 #: A joint farther than this many bbox diagonals outside the mesh's box is a misplaced rig.
@@ -1089,8 +1091,13 @@ def _heat_on_simplified(
     inner = _bind(coarse, rig, "heat", max_influences, bindable, inner_progress)
     _report(progress, 0.9, "carrying the weights to every vertex")
     t0 = time.perf_counter()
-    face, bary, _ = closest_points(mesh.vertices, coarse.vertices, coarse.faces)
     n = mesh.n_vertices
+    tree = cKDTree(coarse.vertices[coarse.faces].mean(axis=1))
+    face, bary = np.empty(n, dtype=np.int64), np.empty((n, 3))
+    for a in range(0, n, CARRY_CHUNK):  # by chunks: the candidate arrays are 8 per vertex
+        b = min(n, a + CARRY_CHUNK)
+        face[a:b], bary[a:b], _ = closest_points(mesh.vertices[a:b], coarse.vertices,
+                                                 coarse.faces, tree=tree)
     carry = sp.csr_array(
         (bary.ravel(), (np.repeat(np.arange(n), 3), coarse.faces[face].ravel())),
         shape=(n, coarse.n_vertices),
