@@ -490,6 +490,13 @@ def validate_mesh(mesh: TriMesh) -> ValidationReport:
     ----------
     Chen et al. 2009, section III: the input is a closed manifold character mesh.
     """
+    # Coordinates near the float limit (which load_mesh refuses) overflow in norms and areas:
+    # they count as degenerate, without a RuntimeWarning line on the way.
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _validate(mesh)
+
+
+def _validate(mesh: TriMesh) -> ValidationReport:
     v = mesh.vertices
     f = mesh.faces
     n, m = mesh.n_vertices, mesh.n_faces

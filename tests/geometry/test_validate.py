@@ -164,3 +164,12 @@ def test_named_facts_from_the_brief(shared_data):
 def test_out_of_range_faces_are_an_error_not_a_crash():
     with pytest.raises(GeometryError, match="refer to vertex 8 but it has 8 vertices"):
         validate_mesh(TriMesh(V, np.concatenate([F, [[0, 1, 8]]])))
+
+
+def test_coordinates_near_the_float_limit_give_a_report_and_no_warning() -> None:
+    """1e300 squared overflows: the norms and areas printed RuntimeWarnings (errors here)."""
+    v = np.array([[1e300, 0, 0], [0, 1e300, 0], [0, 0, 1e300], [1e300, 1e300, 1e300]])
+    f = np.array([[0, 1, 2], [0, 1, 3], [1, 2, 3], [0, 2, 3]])
+    report = validate_mesh(TriMesh(v, f))
+    assert report.n_faces == 4 and report.n_nonfinite_vertices == 0
+    assert report.problems()
