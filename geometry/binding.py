@@ -51,6 +51,14 @@ scorpion_100k's extracted rig; the mean per-vertex L1 difference to one solve pe
 most 0.015 on those and the six GT rigs, though a few vertices where two far bones both reach
 can differ more (``HEAT_GROUP_SEPARATION = 0`` solves per bone, exactly).
 
+The LU's fill grows faster than the mesh, so above :data:`HEAT_DIRECT_FACES` faces the heat is
+solved on a copy simplified to that many faces by :func:`geometry.simplify.simplify_with_skeleton`
+(the limbs kept) and each vertex takes the barycentric blend of the weights at its closest point
+there.  Measured by ``tests/bench/bench_heat.py`` on lucy_100k subdivided and reduced (46
+joints): 29 s and 1.1 GB at 1M faces (the simplification is 24 s of it; domain binding 10 s),
+14 s at 500k; the mean per-vertex L1 difference to the direct solve was 0.03 at 400k faces.
+A rig may have at most :data:`MAX_JOINTS` joints (per method).
+
 Both methods return weights that are non-negative, sum to one per vertex, and have at most
 ``max_influences`` entries per row (the smallest pruned, the rest renormalized).  No vertex is
 left unweighted silently: a vertex with no weight takes its neighbours' (or its nearest bone's)
