@@ -27,11 +27,16 @@ def test_a_missing_file_is_a_clean_rejection_in_a_process_and_in_a_batch(tmp_pat
     assert_clean_rejection(batched, mentions="none.obj")
 
 
-def test_the_batch_reports_usage_blocks_as_more_than_one_line(tmp_path: Path) -> None:
-    (usage,) = run_batch([["info"]], cwd=tmp_path)
-    assert usage.returncode == 2 and "usage" in usage.stderr
+def test_several_stderr_lines_fail_the_check_and_a_usage_error_is_one(tmp_path: Path) -> None:
+    def chatty(_args: list[str]) -> int:
+        print("warning: something\ndualpose info: error: boom", file=sys.stderr)
+        return 2
+
+    result = run_case([], 5.0, main=chatty)
     with pytest.raises(AssertionError):
-        assert_clean_rejection(usage)
+        assert_clean_rejection(Outcome(int(result["returncode"]), "", str(result["stderr"])))
+    (usage,) = run_batch([["info"]], cwd=tmp_path)
+    assert_clean_rejection(usage, mentions="(see dualpose info --help)")
 
 
 def test_a_case_that_hangs_ends_on_its_time_limit() -> None:
