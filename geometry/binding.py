@@ -51,12 +51,16 @@ scorpion_100k's extracted rig; the mean per-vertex L1 difference to one solve pe
 most 0.015 on those and the six GT rigs, though a few vertices where two far bones both reach
 can differ more (``HEAT_GROUP_SEPARATION = 0`` solves per bone, exactly).
 
-The LU's fill grows faster than the mesh, so above :data:`HEAT_DIRECT_FACES` faces the heat is
-solved on a copy simplified to that many faces by :func:`geometry.simplify.simplify_with_skeleton`
-(the limbs kept) and each vertex takes the barycentric blend of the weights at its closest point
-there.  Measured by ``tests/bench/bench_heat.py`` on lucy_100k subdivided and reduced (46
-joints): 29 s and 1.1 GB at 1M faces (the simplification is 24 s of it; domain binding 10 s),
-14 s at 500k; the mean per-vertex L1 difference to the direct solve was 0.03 at 400k faces.
+The LU's fill and time grow faster than the mesh and depend on its structure, so above
+:data:`HEAT_DIRECT_FACES` faces the heat is solved on a copy simplified to that many faces by
+:func:`geometry.simplify.simplify_with_skeleton` (the limbs kept) and each vertex takes the
+barycentric blend of the weights at its closest point there: the factorized system stays
+bounded whatever the mesh.  Measured by ``tests/bench/bench_heat.py`` (lucy_100k subdivided and
+reduced, 46 joints) at 1M faces: 29 s and 1.1 GB (the simplification is 24 s of it), against
+23 s and 1.5 GB factorizing the whole mesh (domain binding 10 s); on m2m_human_male subdivided
+three times (880k faces) 37 s and 1.0 GB against 39 s and 1.6 GB, on a regular 1M-face torus
+38 s and 1.1 GB against 33 s and 1.9 GB.  The mean per-vertex L1 difference to the direct solve
+was 0.03 on lucy at 400k faces.
 A rig may have at most :data:`MAX_JOINTS` joints (per method).
 
 Both methods return weights that are non-negative, sum to one per vertex, and have at most

@@ -1,6 +1,8 @@
 """Bone-heat binding at 100k, 500k and 1M faces: time and peak memory, against domain binding.
 
-Run: ``python -m tests.bench.bench_heat [--sizes 100000 500000 1000000] [--methods heat domain]``.
+Run: ``python -m tests.bench.bench_heat [--sizes 100000 500000 1000000] [--methods ...]
+[--cache DIR]``.  ``heat-direct`` factorizes the whole mesh at every size (the binding before
+:data:`geometry.binding.HEAT_DIRECT_FACES`), for comparison.
 
 The meshes are ``lucy_100k`` (100k faces) as it is, and subdivided twice (4-to-1 midpoint
 split, 1.6M faces, the same surface) then reduced by pymeshlab's quadric edge collapse to each
@@ -33,7 +35,11 @@ SOURCE = "lucy_100k"
 
 _CHILD = """
 import json, pickle, sys, time
+import geometry.binding as binding
 from geometry.binding import bind_skin_result
+method = sys.argv[2]
+if method == "heat-direct":  # the whole mesh factorized, whatever its size
+    binding.HEAT_DIRECT_FACES, method = 1 << 62, "heat"
 with open(sys.argv[1], "rb") as fh:
     mesh, rig = pickle.load(fh)
 def hwm():  # peak resident memory of this process, kB (ru_maxrss would count the parent's)
@@ -41,7 +47,7 @@ def hwm():  # peak resident memory of this process, kB (ru_maxrss would count th
         return next(int(ln.split()[1]) for ln in fh if ln.startswith("VmHWM"))
 base = hwm()
 t = time.perf_counter()
-result = bind_skin_result(mesh, rig, method=sys.argv[2])
+result = bind_skin_result(mesh, rig, method=method)
 dt = time.perf_counter() - t
 print(json.dumps({"seconds": dt, "peak_kb": hwm(), "base_kb": base,
                   "notes": list(result.notes), "timings": result.timings}))
@@ -110,7 +116,8 @@ def run_child(path: Path, method: str) -> dict[str, object]:
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[100_000, 500_000, 1_000_000])
-    ap.add_argument("--methods", nargs="+", default=["heat", "domain"])
+    ap.add_argument("--methods", nargs="+", default=["heat", "heat-direct", "domain"],
+                    choices=["heat", "heat-direct", "domain"])
     ap.add_argument("--cache", type=Path, help="keep the built meshes in this folder")
     args = ap.parse_args(argv)
     if not (DATA / "meshes").is_dir():
@@ -129,7 +136,7 @@ def main(argv: list[str]) -> int:
             path.write_bytes(pickle.dumps((mesh, rig)))
             for method in args.methods:
                 r = run_child(path, method)
-                head = f"{mesh.n_faces:>9,} faces {mesh.n_vertices:>8,} vertices  {method:<6}"
+                head = f"{mesh.n_faces:>9,} faces {mesh.n_vertices:>8,} vertices  {method:<11}"
                 if "error" in r:
                     print(f"{head}  failed: {r['error']}")
                     continue
