@@ -18,7 +18,7 @@ import logging
 import time
 from pathlib import Path
 
-from app.document.project_io import load_project
+from app.document.project_io import MAX_FRAME, load_project
 from app.media import VIDEO_FORMATS, is_video, open_sink
 from app.offscreen import FrameRenderer, document_camera
 from app.pipeline import METHODS, prepare_state
@@ -66,6 +66,19 @@ def _check_output(out: Path) -> None:
     check_folder_writable(folder, what=f"the frames into {folder}")
 
 
+def quiet_vtk(verbose: bool) -> None:
+    """Keep VTK's own log lines (e.g. "bad X server connection" without a display) off stderr.
+
+    VTK writes them from C++, past Python's logging; ``--verbose`` lets them through.
+    """
+    from vtkmodules.vtkCommonCore import vtkLogger, vtkObject
+
+    if verbose:
+        return
+    vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
+    vtkObject.GlobalWarningDisplayOff()
+
+
 def run(args: argparse.Namespace) -> int:
     src, out = Path(args.project), Path(args.output)
     size = _size(args.size)
@@ -78,6 +91,9 @@ def run(args: argparse.Namespace) -> int:
     end = t.end if args.end is None else args.end
     if end < start:
         raise DualPoseError(f"the frame range {start}..{end} is empty")
+    if not -MAX_FRAME <= start <= end <= MAX_FRAME:
+        raise DualPoseError(f"the frame range {start}..{end} must lie within "
+                            f"-{MAX_FRAME}..{MAX_FRAME}, as the timeline's does")
     t0 = time.perf_counter()
     mesh, rig = state.mesh, state.rig
     prepared = None
@@ -89,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
     frames = range(start, end + 1)
     digits = max(4, len(str(end)))
     sink = open_sink(out, fps=t.fps if args.fps is None else args.fps, digits=digits)
+    quiet_vtk(args.verbose)
     try:
         with FrameRenderer(state, document_camera(state, size), prepared=prepared) as renderer:
             for frame in frames:
