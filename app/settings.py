@@ -23,7 +23,8 @@ MAX_RECENT = 10
 KEY_GEOMETRY = "window/geometry"
 KEY_STATE = "window/state"
 KEY_RECENT = "files/recent"
-KEY_LAST_DIR = "files/last_dir"
+KEY_LAST_DIR = "files/last_dir"  # the last folder a file was opened from
+KEY_LAST_SAVE_DIR = "files/last_save_dir"  # the last folder saved or exported to
 KEY_GRID = "view/grid"
 KEY_AXES = "view/axes"
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -65,6 +66,9 @@ class MeshController:
     def __init__(self, document: Document, undo_stack: QUndoStack) -> None:
         self.document = document
         self.undo_stack = undo_stack
+        #: the project file the open replaces (set by the window's project controller; see
+        #: :class:`OpenMeshCommand`)
+        self.swap_project: Callable[[Path | None], Path | None] | None = None
 
     def open_file(self, path: str | Path) -> LoadedMesh:
         """Read ``path`` and make it the document's mesh (one undo step).
@@ -85,6 +89,7 @@ class MeshController:
             loaded.mesh,
             report=loaded.report,
             repairs=loaded.repairs,
+            swap_project=self.swap_project,
         )
         self.undo_stack.push(cmd)
         logger.info(

@@ -190,6 +190,8 @@ class ProjectController(QObject):
         self.autosave_timer.setInterval(AUTOSAVE_MS)
         self.autosave_timer.timeout.connect(self.autosave)
         self.autosave_timer.start()
+        # a mesh opened over a project is an untitled scene (app/commands/open_mesh.py)
+        window.mesh_controller.swap_project = self.swap_path
         self.document.rig_changed.connect(self._update_actions)
         self.document.keys_changed.connect(self._update_actions)
         self._update_actions()
@@ -284,6 +286,20 @@ class ProjectController(QObject):
         self.path = path
         self.window._update_title()
 
+    def swap_path(self, path: Path | None) -> Path | None:
+        """Make ``path`` the project's file and give back the one before (opening a mesh, and
+        its undo, replace it: :class:`app.commands.open_mesh.OpenMeshCommand`)."""
+        before = self.path
+        self._set_path(path)
+        return before
+
+    def _stem(self) -> str:
+        """The name save dialogs propose: the project's, else the opened mesh's."""
+        if self.path is not None:
+            return self.path.stem
+        source = self.document.state.source_path
+        return source.stem if source is not None else "character"
+
     def _remember(self, path: Path) -> None:
         # projects go into Open Recent beside meshes (the shell's open_file routes them here)
         st.add_recent_file(self.window.settings, path)
@@ -299,7 +315,7 @@ class ProjectController(QObject):
     def save_as(self, path: str | Path | None = None) -> bool:
         if path is None:
             start = str(self.path) if self.path is not None else str(
-                Path(self._start_dir()) / f"untitled{project_io.SUFFIX}")
+                Path(self._start_dir()) / f"{self._stem()}{project_io.SUFFIX}")
             path, _ = QFileDialog.getSaveFileName(self.window, "Save project", start,
                                                   PROJECT_FILTER)
             if not path:
@@ -516,10 +532,8 @@ class ProjectController(QObject):
                             name="DualPose", joint_names=s.rig.names)
 
     def _save_name(self, title: str, suffix: str, filt: str) -> str:
-        stem = self.path.stem if self.path is not None else "character"
-        path, _ = QFileDialog.getSaveFileName(self.window, title,
-                                              str(Path(self._start_dir()) / f"{stem}{suffix}"),
-                                              filt)
+        start = Path(self._start_dir()) / f"{self._stem()}{suffix}"
+        path, _ = QFileDialog.getSaveFileName(self.window, title, str(start), filt)
         return path
 
     def export_gltf_dialog(self) -> None:

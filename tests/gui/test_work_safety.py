@@ -1,0 +1,211 @@
+"""Nothing is lost when opening and saving: a newly opened mesh is an untitled scene (Ctrl+S asks
+for a name instead of overwriting the previous project), opening over unsaved work asks first,
+opening is not a modification, and save dialogs start in a folder the user can write.
+
+The file dialogs and prompts are Qt's own widgets, answered with real key and mouse events while
+their local event loop runs (see :func:`_answer`)."""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from PySide6.QtCore import Qt, QTimer
+from PySide6.QtTest import QTest
+from PySide6.QtWidgets import QApplication, QFileDialog, QLineEdit, QMessageBox, QWidget
+
+from app import settings as st
+from app.commands.rig_commands import BindSkinCommand
+from geometry.rignet import read_rignet
+from tests.gui.harness import activate
+from tests.gui.test_main_window import _drop
+
+Ctrl = Qt.KeyboardModifier.ControlModifier
+Shift = Qt.KeyboardModifier.ShiftModifier
+SB = QMessageBox.StandardButton
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _type_file_name(name: str | None) -> Callable[[QWidget], tuple[Path, str]]:
+    """Answer a file dialog: type ``name`` (None: press Escape); gives its folder and name."""
+
+    def act(dialog: QWidget) -> tuple[Path, str]:
+        assert isinstance(dialog, QFileDialog)
+        edit = dialog.findChild(QLineEdit, "fileNameEdit")
+        seen = (Path(dialog.directory().absolutePath()), edit.text())
+        if name is None:
+            QTest.keyClick(edit, Qt.Key.Key_Escape)
+        else:
+            QTest.keyClick(edit, Qt.Key.Key_A, Ctrl)
+            QTest.keyClicks(edit, name)
+            _press_return(dialog, edit)
+        return seen
+
+    return act
+
+
+def _press_return(dialog: QFileDialog, edit: QLineEdit) -> None:
+    # the name completer's popup may be up (it fills in as the folder is read): Return would
+    # pick a completion, so the popup is closed first, and Return pressed again until accepted
+    popup = edit.completer().popup() if edit.completer() is not None else None
+    if popup is not None and popup.isVisible():
+        popup.hide()
+    QTest.keyClick(edit, Qt.Key.Key_Return)
+    if dialog.isVisible():
+        QTimer.singleShot(100, lambda: dialog.isVisible() and _press_return(dialog, edit))
+
+
+def _click(button: QMessageBox.StandardButton) -> Callable[[QWidget], str]:
+    """Answer the unsaved-work prompt by clicking ``button``; gives its text."""
+
+    def act(box: QWidget) -> str:
+        assert isinstance(box, QMessageBox)
+        QTest.mouseClick(box.button(button), Qt.MouseButton.LeftButton)
+        return box.text()
+
+    return act
+
+
+def _answer(*steps: tuple[type, Callable[[QWidget], object]]) -> list[object]:
+    """Answer the modal dialogs that will come up, in order: each step waits for a visible
+    modal dialog of its type and acts on it.  Returns the log the answers fill in."""
+    log: list[object] = []
+    todo = list(steps)
+    deadline = time.monotonic() + 20.0
+    done: set[int] = set()
+    seen: dict[int, float] = {}
+
+    def poll() -> None:
+        if not todo or time.monotonic() > deadline:
+            return
+        kind, act = todo[0]
+        dlg = QApplication.activeModalWidget()
+        if isinstance(dlg, kind) and dlg.isVisible() and id(dlg) not in done:
+            # answered once it has settled (a file dialog fills its name field as it shows)
+            seen.setdefault(id(dlg), time.monotonic())
+            if time.monotonic() - seen[id(dlg)] > 0.15 and QApplication.activeWindow() is dlg:
+                done.add(id(dlg))
+                todo.pop(0)
+                log.append(act(dlg))
+        QTimer.singleShot(20, poll)
+
+    QTimer.singleShot(20, poll)
+    return log
+
+
+def _saved_project(w, qtbot, path: Path) -> str:
+    """Save the window's scene as ``path`` and give the file's sha256."""
+    assert w.project_controller.save_as(path)
+    assert w.project_controller.path == path and not w.isWindowModified()
+    return _sha256(path)
+
+
+def _shown_title(w) -> str:
+    """The title as the window system shows it (``[*]`` replaced by ``*`` or nothing)."""
+    return w.windowHandle().title()
+
+
+def _shortcut(qtbot, w, key: Qt.Key, modifiers: Qt.KeyboardModifier) -> None:
+    """Press a window shortcut (the window is activated first: a dialog closed before leaves no
+    window active without a window manager, and shortcuts fire only in the active window)."""
+    activate(qtbot, w)
+    qtbot.keyClick(w, key, modifiers)
+
+
+def _ctrl_o(w, qtbot, path: Path, *more: tuple[type, Callable]) -> list[object]:
+    """File > Open by its shortcut, the dialog answered with ``path``, then ``more`` dialogs."""
+    log = _answer((QFileDialog, _type_file_name(str(path))), *more)
+    _shortcut(qtbot, w, Qt.Key.Key_O, Ctrl)
+    return log
+
+
+@pytest.fixture
+def spot(shared_data: Path) -> Path:
+    return shared_data / "meshes" / "spot.obj"
+
+
+# -- 1. a newly opened mesh is an untitled scene ----------------------------------------------
+
+
+def test_ctrl_s_after_opening_a_mesh_asks_for_a_name_and_keeps_the_old_project(
+        window, qtbot, tmp_path, spot) -> None:
+    old = tmp_path / "demo_project.dualpose"
+    digest = _saved_project(window, qtbot, old)
+    assert _shown_title(window).startswith("demo_project.dualpose")
+    with qtbot.waitSignal(window.file_opened, timeout=20000):
+        log = _ctrl_o(window, qtbot, spot)
+    assert len(log) == 1
+    pc = window.project_controller
+    assert pc.path is None
+    assert _shown_title(window).startswith("spot.obj") and "dualpose" not in _shown_title(window)
+    # Ctrl+S asks for a name (Escape: not saved) and proposes the mesh's stem
+    asked = _answer((QFileDialog, _type_file_name(None)))
+    _shortcut(qtbot, window, Qt.Key.Key_S, Ctrl)
+    assert len(asked) == 1 and asked[0][1] == "spot.dualpose"
+    assert _sha256(old) == digest
+    # a name given: the new project is written there, the old file still holds the old scene
+    asked = _answer((QFileDialog, _type_file_name(str(tmp_path / "cow"))))
+    _shortcut(qtbot, window, Qt.Key.Key_S, Ctrl)
+    assert len(asked) == 1 and pc.path == tmp_path / "cow.dualpose"
+    assert (tmp_path / "cow.dualpose").is_file() and _sha256(old) == digest
+    assert _shown_title(window).startswith("cow.dualpose")
+
+
+def test_undo_of_an_open_gives_back_the_project_path_and_redo_takes_it_again(
+        window, qtbot, tmp_path, spot) -> None:
+    old = tmp_path / "before.dualpose"
+    _saved_project(window, qtbot, old)
+    pc = window.project_controller
+    assert window.open_file(spot) and pc.path is None
+    _shortcut(qtbot, window, Qt.Key.Key_Z, Ctrl)
+    assert window.document.state.source_path.name != "spot.obj"
+    assert pc.path == old and _shown_title(window).startswith("before.dualpose")
+    _shortcut(qtbot, window, Qt.Key.Key_Z, Ctrl | Shift)
+    assert window.document.state.source_path.name == "spot.obj"
+    assert pc.path is None and _shown_title(window).startswith("spot.obj")
+
+
+@pytest.mark.parametrize("how", ["drop", "recent", "start"])
+def test_drop_recent_and_start_file_open_an_untitled_scene(
+        window, qtbot, tmp_path, spot, how: str) -> None:
+    old = tmp_path / "first.dualpose"
+    digest = _saved_project(window, qtbot, old)
+    st.add_recent_file(window.settings, spot)
+    window.rebuild_recent_menu()
+    with qtbot.waitSignal(window.file_opened, timeout=20000):
+        if how == "drop":
+            assert _drop(window.viewport.strokes, spot) == (True, True)
+        elif how == "recent":
+            [act] = [a for a in window.recent_menu.actions() if a.data() == str(spot.resolve())]
+            act.trigger()
+        else:  # how app/gui.py opens the file given on the command line
+            assert window.open_file(spot, background=True)
+    assert window.project_controller.path is None
+    assert _shown_title(window).startswith("spot.obj")
+    asked = _answer((QFileDialog, _type_file_name(None)))
+    _shortcut(qtbot, window, Qt.Key.Key_S, Ctrl)
+    assert len(asked) == 1 and asked[0][1] == "spot.dualpose" and _sha256(old) == digest
+
+
+def test_quit_prompt_and_export_dialog_name_the_new_mesh(trex, qtbot, tmp_path,
+                                                         shared_data) -> None:
+    w = trex
+    _saved_project(w, qtbot, tmp_path / "dino.dualpose")
+    fox = shared_data / "meshes" / "m2m_fox.obj"
+    assert w.open_file(fox)
+    # rig the new mesh (as Rig > Bind Skin would) so that the exports are enabled
+    rig = read_rignet(shared_data / "rigs" / "m2m_fox_rig.txt",
+                      n_vertices=w.document.state.mesh.n_vertices)
+    w.undo_stack.push(BindSkinCommand(w.document, rig))
+    asked = _answer((QFileDialog, _type_file_name(None)))
+    _shortcut(qtbot, w, Qt.Key.Key_E, Ctrl)  # File > Export glTF
+    assert len(asked) == 1 and asked[0][1] == "m2m_fox.glb"
+    log = _answer((QMessageBox, _click(SB.Cancel)))
+    w.act_quit.trigger()
+    assert len(log) == 1 and "dino" not in log[0] and w.isVisible()
