@@ -61,7 +61,11 @@ def report_problems(report: Any) -> list[str]:
 
 
 class MeshController:
-    """Turns "open this file" into an :class:`OpenMeshCommand` on the undo stack."""
+    """Turns "open this file" into an :class:`OpenMeshCommand` on the undo stack.
+
+    Opening is not an edit: right after it the undo stack is at its clean state (the scene is
+    what the file holds, nothing is unsaved), and undoing the open is an unsaved change.
+    """
 
     def __init__(self, document: Document, undo_stack: QUndoStack) -> None:
         self.document = document
@@ -92,6 +96,7 @@ class MeshController:
             swap_project=self.swap_project,
         )
         self.undo_stack.push(cmd)
+        self.undo_stack.setClean()
         logger.info(
             "opened %s: %d vertices, %d faces",
             loaded.path,

@@ -143,9 +143,10 @@ def test_undo_redo_through_the_edit_actions(window, qtbot, tmp_path) -> None:
         Qt.KeyboardModifier.ControlModifier | Qt.KeyboardModifier.ShiftModifier,
     )
     assert window.document.state.mesh.n_vertices == 4
+    assert window.isWindowModified() is False  # the opened file, as it was read
     window.act_undo.trigger()
     assert window.document.state is demo_state
-    assert window.isWindowModified() is False
+    assert window.isWindowModified() is True  # undoing the open is a change
 
 
 def test_timeline_dock_drives_the_document(window, qtbot) -> None:

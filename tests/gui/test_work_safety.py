@@ -209,3 +209,32 @@ def test_quit_prompt_and_export_dialog_name_the_new_mesh(trex, qtbot, tmp_path,
     log = _answer((QMessageBox, _click(SB.Cancel)))
     w.act_quit.trigger()
     assert len(log) == 1 and "dino" not in log[0] and w.isVisible()
+
+
+# -- 3. opening is not a modification --------------------------------------------------------
+
+
+def test_a_window_started_on_the_demo_is_clean(make_window, qtbot, tmp_path) -> None:
+    import resources
+    from app.document import project_io
+
+    w = make_window()
+    with qtbot.waitSignal(w.file_opened, timeout=20000):  # as app/gui.py starts the window
+        assert w.open_file(resources.demo_character_path(), background=True)
+    assert not w.isWindowModified() and "*" not in _shown_title(w)
+    # opening a project over it does not ask
+    project_io.save_project(tmp_path / "p.dualpose", w.document.state)
+    assert w.project_controller.open_project(tmp_path / "p.dualpose")
+    assert w.project_controller.prompt_box is None and not w.isWindowModified()
+    # opening a mesh is clean too; undoing the open is a modification
+    assert w.open_file(resources.demo_character_path())
+    assert not w.isWindowModified() and "*" not in _shown_title(w)
+    w.act_undo.trigger()
+    assert w.isWindowModified() and "*" in _shown_title(w)
+    w.act_redo.trigger()
+    assert not w.isWindowModified()
+    # File > Quit on the freshly opened scene closes without a prompt
+    log = _answer((QMessageBox, _click(SB.Cancel)))
+    w.act_quit.trigger()
+    qtbot.wait(100)
+    assert not log and not w.isVisible()
