@@ -6,7 +6,7 @@ import enum
 import logging
 from pathlib import Path
 
-from PySide6.QtCore import QByteArray, QSettings, Qt, Signal
+from PySide6.QtCore import QByteArray, QSettings, Qt, QTimer, Signal
 from PySide6.QtGui import (
     QAction,
     QActionGroup,
@@ -307,15 +307,21 @@ class MainWindow(QMainWindow):
         super().closeEvent(event)
 
     # -- files -----------------------------------------------------------------------------------
-    def open_file(self, path: str | Path, *, background: bool = False) -> bool:
+    def open_file(self, path: str | Path, *, background: bool = False, ask: bool = True) -> bool:
         """Open a mesh file as one undoable step; on error show a dialog and keep the document.
 
-        With ``background`` the file is read in a worker thread behind a progress dialog (the
-        window stays responsive for big meshes); the result arrives as ``file_opened`` or
-        ``error_shown``, and the return value only says whether reading started.
+        Over unsaved work it first asks Save / Discard / Cancel (unless ``ask`` is False), as
+        closing does; Cancel, or a save that did not happen, leaves everything as it was and
+        returns False.  With ``background`` the file is read in a worker thread behind a
+        progress dialog (the window stays responsive for big meshes); the result arrives as
+        ``file_opened`` or ``error_shown``, and the return value only says whether reading
+        started.
         """
-        if Path(path).suffix.lower() == ".dualpose" and hasattr(self, "project_controller"):
-            return self.project_controller.open_project(path)
+        pc = getattr(self, "project_controller", None)
+        if Path(path).suffix.lower() == ".dualpose" and pc is not None:
+            return pc.open_project(path, ask=ask)
+        if ask and pc is not None and not pc.maybe_save("opening another file"):
+            return False
         if background:
             return self._open_in_background(Path(path))
         try:
@@ -388,7 +394,8 @@ class MainWindow(QMainWindow):
             event.ignore()
             return
         event.acceptProposedAction()
-        self.open_file(path, background=True)
+        # not inside the drop: opening may ask about unsaved work first
+        QTimer.singleShot(0, lambda: self.open_file(path, background=True))
 
     def show_error(self, title: str, message: str) -> None:
         """A window-modal error dialog that does not block the caller."""

@@ -19,6 +19,7 @@ from PySide6.QtWidgets import QApplication, QFileDialog, QLineEdit, QMessageBox,
 
 from app import settings as st
 from app.commands.rig_commands import BindSkinCommand
+from app.commands.timeline import SetTimelineCommand
 from geometry.rignet import read_rignet
 from tests.gui.harness import activate
 from tests.gui.test_main_window import _drop
@@ -78,7 +79,7 @@ def _answer(*steps: tuple[type, Callable[[QWidget], object]]) -> list[object]:
     log: list[object] = []
     todo = list(steps)
     deadline = time.monotonic() + 20.0
-    done: set[int] = set()
+    done: list[QWidget] = []  # held, so that a new dialog never shares an answered one's id
     seen: dict[int, float] = {}
 
     def poll() -> None:
@@ -86,11 +87,16 @@ def _answer(*steps: tuple[type, Callable[[QWidget], object]]) -> list[object]:
             return
         kind, act = todo[0]
         dlg = QApplication.activeModalWidget()
-        if isinstance(dlg, kind) and dlg.isVisible() and id(dlg) not in done:
+        if isinstance(dlg, kind) and dlg.isVisible() and not any(dlg is d for d in done):
             # answered once it has settled (a file dialog fills its name field as it shows)
-            seen.setdefault(id(dlg), time.monotonic())
-            if time.monotonic() - seen[id(dlg)] > 0.15 and QApplication.activeWindow() is dlg:
-                done.add(id(dlg))
+            # and active (without a window manager, asked for)
+            waited = time.monotonic() - seen.setdefault(id(dlg), time.monotonic())
+            active = QApplication.activeWindow() is dlg
+            if waited > 0.15 and not active:
+                dlg.windowHandle().requestActivate()
+            if waited > 0.15 and (active or waited > 1.5):
+                done.append(dlg)
+                seen.clear()
                 todo.pop(0)
                 log.append(act(dlg))
         QTimer.singleShot(20, poll)
@@ -209,6 +215,70 @@ def test_quit_prompt_and_export_dialog_name_the_new_mesh(trex, qtbot, tmp_path,
     log = _answer((QMessageBox, _click(SB.Cancel)))
     w.act_quit.trigger()
     assert len(log) == 1 and "dino" not in log[0] and w.isVisible()
+
+
+# -- 2. opening over unsaved work asks first --------------------------------------------------
+
+
+def _modify(w) -> None:
+    w.undo_stack.push(SetTimelineCommand(w.document, end=80))
+    assert w.isWindowModified()
+
+
+def test_open_over_unsaved_work_cancel_keeps_everything(window, qtbot, spot) -> None:
+    _modify(window)
+    before, count = window.document.state, window.undo_stack.count()
+    opened: list[str] = []
+    window.file_opened.connect(opened.append)
+    log = _ctrl_o(window, qtbot, spot, (QMessageBox, _click(SB.Cancel)))
+    qtbot.wait(300)
+    assert len(log) == 2 and "unsaved changes" in log[1]
+    assert window.document.state is before and window.undo_stack.count() == count
+    assert not opened and window.isWindowModified()
+
+
+def test_drop_over_unsaved_work_asks_and_cancel_keeps_it(window, qtbot, spot) -> None:
+    _modify(window)
+    before = window.document.state
+    log = _answer((QMessageBox, _click(SB.Cancel)))
+    assert _drop(window.viewport.strokes, spot) == (True, True)
+    qtbot.waitUntil(lambda: len(log) == 1, timeout=5000)
+    qtbot.wait(300)
+    assert window.document.state is before and window.isWindowModified()
+
+
+def test_open_over_unsaved_work_discard_opens_and_undo_brings_the_work_back(
+        window, qtbot, spot) -> None:
+    _modify(window)
+    before = window.document.state
+    with qtbot.waitSignal(window.file_opened, timeout=20000):
+        log = _ctrl_o(window, qtbot, spot, (QMessageBox, _click(SB.Discard)))
+    assert len(log) == 2 and window.document.state.source_path.name == "spot.obj"
+    assert not window.isWindowModified()
+    window.act_undo.trigger()  # Undo Open stays: the discarded work comes back, unsaved
+    assert window.document.state is before and window.isWindowModified()
+
+
+def test_open_over_unsaved_work_save_saves_first_and_a_cancelled_save_stops(
+        window, qtbot, tmp_path, spot) -> None:
+    _modify(window)
+    before = window.document.state
+    # Save, then Escape in the save dialog: nothing saved, nothing opened
+    log = _ctrl_o(window, qtbot, spot, (QMessageBox, _click(SB.Save)),
+                  (QFileDialog, _type_file_name(None)))
+    qtbot.wait(300)
+    assert len(log) == 3 and window.document.state is before and window.isWindowModified()
+    # Save with a name: the work is written, then the mesh opens
+    target = tmp_path / "work"
+    with qtbot.waitSignal(window.file_opened, timeout=20000):
+        log = _ctrl_o(window, qtbot, spot, (QMessageBox, _click(SB.Save)),
+                      (QFileDialog, _type_file_name(str(target))))
+    assert len(log) == 3
+    from app.document import project_io
+
+    assert project_io.load_project(target.with_suffix(".dualpose")).timeline.end == 80
+    assert window.document.state.source_path.name == "spot.obj"
+    assert window.project_controller.path is None and not window.isWindowModified()
 
 
 # -- 3. opening is not a modification --------------------------------------------------------
