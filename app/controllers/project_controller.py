@@ -20,13 +20,14 @@
 from __future__ import annotations
 
 import logging
+import os
 import warnings
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from PySide6.QtCore import QEvent, QObject, Qt, QTimer, Signal
+from PySide6.QtCore import QEvent, QObject, QStandardPaths, Qt, QTimer, Signal
 from PySide6.QtGui import (
     QAction,
     QCloseEvent,
@@ -66,6 +67,11 @@ RIGGED_FILTER = "Rigged glTF (*.glb *.gltf);;All files (*)"
 VIDEO_FILTER = "Videos (" + " ".join(f"*{x}" for x in VIDEO_FORMATS) + ")"
 #: imported motion is dense: straight in-betweens follow it (slow-in/out would stutter)
 IMPORTED_EASING = "LINEAR"
+
+
+def writable_dir(folder: str | Path | None) -> bool:
+    """Whether ``folder`` is an existing folder the user may create files in."""
+    return bool(folder) and Path(folder).is_dir() and os.access(folder, os.W_OK | os.X_OK)
 
 
 def sample_indices(clip: Clip, *, step: int, timeline_fps: float) -> list[int]:
@@ -273,9 +279,24 @@ class ProjectController(QObject):
         self.window.show_error(title, message)
 
     def _start_dir(self) -> str:
+        """Where open-type dialogs start: the project's folder, else the last one opened from."""
         if self.path is not None:
             return str(self.path.parent)
         return str(self.window.settings.value(st.KEY_LAST_DIR) or Path.home())
+
+    def save_dir(self) -> Path:
+        """Where save-type dialogs start: the last folder saved or exported to, else the user's
+        documents folder, else home — the first of them the user can write.  (The folder meshes
+        are opened from is not a candidate: it is often a read-only data set.)"""
+        docs = QStandardPaths.writableLocation(QStandardPaths.StandardLocation.DocumentsLocation)
+        for folder in (self.window.settings.value(st.KEY_LAST_SAVE_DIR), docs, Path.home()):
+            if writable_dir(folder):
+                return Path(folder)
+        return Path.home()
+
+    def _remember_save_dir(self, written: str | Path) -> None:
+        self.window.settings.setValue(st.KEY_LAST_SAVE_DIR, str(Path(written).resolve().parent))
+        self.window.settings.sync()
 
     # -- project files ---------------------------------------------------------------------------
     @property
@@ -314,8 +335,9 @@ class ProjectController(QObject):
 
     def save_as(self, path: str | Path | None = None) -> bool:
         if path is None:
-            start = str(self.path) if self.path is not None else str(
-                Path(self._start_dir()) / f"{self._stem()}{project_io.SUFFIX}")
+            # a titled project proposes its own file, where it can be written
+            start = str(self.path) if self.path is not None and writable_dir(
+                self.path.parent) else str(self.save_dir() / f"{self._stem()}{project_io.SUFFIX}")
             path, _ = QFileDialog.getSaveFileName(self.window, "Save project", start,
                                                   PROJECT_FILTER)
             if not path:
@@ -351,6 +373,7 @@ class ProjectController(QObject):
         self.undo_stack.setClean()
         self._set_path(written)
         self._remember(written)
+        self._remember_save_dir(written)
         self._drop_recovery()
         self.status(f"Saved {written.name}")
         return True
@@ -532,7 +555,7 @@ class ProjectController(QObject):
                             name="DualPose", joint_names=s.rig.names)
 
     def _save_name(self, title: str, suffix: str, filt: str) -> str:
-        start = Path(self._start_dir()) / f"{self._stem()}{suffix}"
+        start = self.save_dir() / f"{self._stem()}{suffix}"
         path, _ = QFileDialog.getSaveFileName(self.window, title, str(start), filt)
         return path
 
@@ -581,6 +604,7 @@ class ProjectController(QObject):
             return False
         finally:
             QGuiApplication.restoreOverrideCursor()
+        self._remember_save_dir(out)
         extra = "" if clip is None else f" ({clip.n_frames} frames"
         if clip is not None:
             extra += f", {len(morphs)} corrective shapes)" if corrective else ")"
@@ -608,6 +632,7 @@ class ProjectController(QObject):
         except DualPoseError as exc:
             self._error("Cannot export BVH", str(exc))
             return False
+        self._remember_save_dir(path)
         self.status(f"Exported {Path(path).name} ({clip.n_frames} frames)")
         return True
 

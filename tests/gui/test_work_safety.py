@@ -8,12 +8,13 @@ their local event loop runs (see :func:`_answer`)."""
 from __future__ import annotations
 
 import hashlib
+import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
-from PySide6.QtCore import Qt, QTimer
+from PySide6.QtCore import QSettings, Qt, QTimer
 from PySide6.QtTest import QTest
 from PySide6.QtWidgets import QApplication, QFileDialog, QLineEdit, QMessageBox, QWidget
 
@@ -73,11 +74,24 @@ def _click(button: QMessageBox.StandardButton) -> Callable[[QWidget], str]:
     return act
 
 
+#: the steps of this test's answerers (emptied at its end, so none answers the next test's)
+_PENDING: list[list] = []
+
+
+@pytest.fixture(autouse=True)
+def _stop_answering() -> Iterator[None]:
+    yield
+    for todo in _PENDING:
+        todo.clear()
+    _PENDING.clear()
+
+
 def _answer(*steps: tuple[type, Callable[[QWidget], object]]) -> list[object]:
     """Answer the modal dialogs that will come up, in order: each step waits for a visible
     modal dialog of its type and acts on it.  Returns the log the answers fill in."""
     log: list[object] = []
     todo = list(steps)
+    _PENDING.append(todo)
     deadline = time.monotonic() + 20.0
     done: list[QWidget] = []  # held, so that a new dialog never shares an answered one's id
     seen: dict[int, float] = {}
@@ -308,3 +322,89 @@ def test_a_window_started_on_the_demo_is_clean(make_window, qtbot, tmp_path) -> 
     w.act_quit.trigger()
     qtbot.wait(100)
     assert not log and not w.isVisible()
+
+
+# -- 4. save dialogs start where the user can write -------------------------------------------
+
+
+@pytest.fixture
+def home(tmp_path, monkeypatch) -> Path:
+    """A home folder with Documents (QStandardPaths.DocumentsLocation follows $HOME)."""
+    h = tmp_path / "home"
+    (h / "Documents").mkdir(parents=True)
+    monkeypatch.setenv("HOME", str(h))
+    return h
+
+
+def _read_only(folder: Path, monkeypatch) -> Path:
+    """A data folder the user cannot write (root may write anywhere: os.access says so)."""
+    folder.chmod(0o555)
+    real = os.access
+
+    def access(path, mode, **kw) -> bool:
+        if mode & os.W_OK and Path(path).resolve() == folder.resolve():
+            return False
+        return real(path, mode, **kw)
+
+    monkeypatch.setattr(os, "access", access)
+    return folder
+
+
+def test_save_as_starts_in_documents_not_in_the_read_only_folder_a_mesh_came_from(
+        window, qtbot, tmp_path, home, monkeypatch) -> None:
+    data = tmp_path / "dataset"
+    data.mkdir()
+    mesh = data / "tetra.obj"
+    mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")
+    _read_only(data, monkeypatch)
+    try:
+        assert window.open_file(mesh)
+        assert Path(window.settings.value(st.KEY_LAST_DIR)) == data
+        asked = _answer((QFileDialog, _type_file_name(None)))
+        _shortcut(qtbot, window, Qt.Key.Key_S, Ctrl | Shift)  # Save Project As
+        assert len(asked) == 1
+        assert asked[0] == (home / "Documents", "tetra.dualpose")
+        assert window.project_controller.save_dir() == home / "Documents"
+        # without a Documents folder: home
+        (home / "Documents").rmdir()
+        assert window.project_controller.save_dir() == home
+    finally:
+        data.chmod(0o755)
+
+
+def test_save_dialogs_start_in_the_last_folder_saved_to_across_sessions(
+        trex, make_window, qtbot, tmp_path, home, monkeypatch, shared_data) -> None:
+    w = trex
+    out = tmp_path / "renders"
+    out.mkdir()
+    # the mesh came from the shared data set: not where saving goes
+    asked = _answer((QFileDialog, _type_file_name(str(out / "dino"))))
+    _shortcut(qtbot, w, Qt.Key.Key_S, Ctrl | Shift)
+    assert asked[0][0] == home / "Documents" and (out / "dino.dualpose").is_file()
+    assert Path(w.settings.value(st.KEY_LAST_SAVE_DIR)) == out
+    # the exports start there too, and remember where they wrote
+    exports = tmp_path / "exports"
+    exports.mkdir()
+    asked = _answer((QFileDialog, _type_file_name(str(exports / "dino.glb"))))
+    _shortcut(qtbot, w, Qt.Key.Key_E, Ctrl)
+    assert asked[0] == (out, "dino.glb") and (exports / "dino.glb").is_file()
+    w.animation_controller.insert_key()  # corrective shapes are made at keys
+    asked = _answer((QFileDialog, _type_file_name(None)))
+    # (its Ctrl+Shift+E is also Rig > Extract Skeleton's, so Qt runs neither: the menu item)
+    w.project_controller.act_export_corrected.trigger()
+    assert asked[0] == (exports, "dino.glb")
+    asked = _answer((QFileDialog, _type_file_name(None)))
+    w.project_controller.act_export_bvh.trigger()
+    assert asked[0] == (exports, "dino.bvh")
+    # opening a mesh elsewhere does not move it; the next session starts there too
+    discard = _answer((QMessageBox, _click(SB.Discard)))
+    assert w.open_file(shared_data / "meshes" / "spot.obj") and len(discard) == 1
+    assert w.project_controller.save_dir() == exports
+    w2 = make_window(settings=QSettings(w.settings.fileName(), QSettings.Format.IniFormat))
+    assert w2.project_controller.save_dir() == exports
+    # a remembered folder the user can no longer write is passed over
+    _read_only(exports, monkeypatch)
+    try:
+        assert w2.project_controller.save_dir() == home / "Documents"
+    finally:
+        exports.chmod(0o755)
