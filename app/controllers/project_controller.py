@@ -7,9 +7,13 @@
   name and ``*`` while the undo stack is not at its saved state.  Saving is atomic
   (:func:`app.document.project_io.save_project`); a failed save or load shows a dialog and keeps
   the document as it was.
-- A Save / Discard / Cancel prompt before opening a project over unsaved work and before the
-  window is closed by the user (title-bar button, File > Quit).  Closing from code (tests,
-  ``--screenshot``) does not ask.
+- A Save / Discard / Cancel prompt before opening a project (or, through the shell's
+  ``open_file``, a mesh) over unsaved work and before the window is closed by the user
+  (title-bar button, File > Quit).  Closing from code (tests, ``--screenshot``) does not ask.
+- A mesh opened over a project makes an untitled scene (the project's file goes with the undo
+  step: :class:`app.commands.open_mesh.OpenMeshCommand`), so Save asks for a name.
+- Save-type dialogs start in :meth:`ProjectController.save_dir`: the last folder saved to, else
+  the documents folder, else home, whichever the user can write first.
 - Autosave every :data:`AUTOSAVE_MS` to the recovery file while there are unsaved changes; at the
   next start the recovery file is offered (Restore / Discard).
 - *Export glTF…*, *Export BVH…* of the keys sampled at every frame; *Import BVH Motion…* (joint
