@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -67,11 +68,18 @@ def report_problems(report: Any) -> list[str]:
 
 
 class MeshController:
-    """Turns "open this file" into an :class:`OpenMeshCommand` on the undo stack."""
+    """Turns "open this file" into an :class:`OpenMeshCommand` on the undo stack.
+
+    Opening is not an edit: right after it the undo stack is at its clean state (the scene is
+    what the file holds, nothing is unsaved), and undoing the open is an unsaved change.
+    """
 
     def __init__(self, document: Document, undo_stack: QUndoStack) -> None:
         self.document = document
         self.undo_stack = undo_stack
+        #: the project file the open replaces (set by the window's project controller; see
+        #: :class:`OpenMeshCommand`)
+        self.swap_project: Callable[[Path | None], Path | None] | None = None
 
     def open_file(self, path: str | Path) -> LoadedMesh:
         """Read ``path`` and make it the document's mesh (one undo step).
@@ -93,8 +101,10 @@ class MeshController:
             report=loaded.report,
             repairs=loaded.repairs,
             orientation=loaded.orientation,
+            swap_project=self.swap_project,
         )
         self.undo_stack.push(cmd)
+        self.undo_stack.setClean()
         logger.info(
             "opened %s: %d vertices, %d faces, %s",
             loaded.path,

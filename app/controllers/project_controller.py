@@ -7,9 +7,13 @@
   name and ``*`` while the undo stack is not at its saved state.  Saving is atomic
   (:func:`app.document.project_io.save_project`); a failed save or load shows a dialog and keeps
   the document as it was.
-- A Save / Discard / Cancel prompt before opening a project over unsaved work and before the
-  window is closed by the user (title-bar button, File > Quit).  Closing from code (tests,
-  ``--screenshot``) does not ask.
+- A Save / Discard / Cancel prompt before opening a project (or, through the shell's
+  ``open_file``, a mesh) over unsaved work and before the window is closed by the user
+  (title-bar button, File > Quit).  Closing from code (tests, ``--screenshot``) does not ask.
+- A mesh opened over a project makes an untitled scene (the project's file goes with the undo
+  step: :class:`app.commands.open_mesh.OpenMeshCommand`), so Save asks for a name.
+- Save-type dialogs start in :meth:`ProjectController.save_dir`: the last folder saved to, else
+  the documents folder, else home, whichever the user can write first.
 - Autosave every :data:`AUTOSAVE_MS` to the recovery file while there are unsaved changes; at the
   next start the recovery file is offered (Restore / Discard).
 - *Export glTF…*, *Export BVH…* of the keys sampled at every frame; *Import BVH Motion…* (joint
@@ -24,6 +28,7 @@
 from __future__ import annotations
 
 import logging
+import os
 import warnings
 from collections.abc import Callable
 from dataclasses import replace
@@ -31,7 +36,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from PySide6.QtCore import QEvent, QObject, Qt, QTimer, Signal
+from PySide6.QtCore import QEvent, QObject, QStandardPaths, Qt, QTimer, Signal
 from PySide6.QtGui import (
     QAction,
     QCloseEvent,
@@ -80,6 +85,11 @@ RIGGED_FILTER = "Rigged glTF (*.glb *.gltf);;All files (*)"
 VIDEO_FILTER = "Videos (" + " ".join(f"*{x}" for x in VIDEO_FORMATS) + ")"
 #: imported motion is dense: straight in-betweens follow it (slow-in/out would stutter)
 IMPORTED_EASING = "LINEAR"
+
+
+def writable_dir(folder: str | Path | None) -> bool:
+    """Whether ``folder`` is an existing folder the user may create files in."""
+    return bool(folder) and Path(folder).is_dir() and os.access(folder, os.W_OK | os.X_OK)
 
 
 def sample_indices(clip: Clip, *, step: int, timeline_fps: float) -> list[int]:
@@ -208,6 +218,8 @@ class ProjectController(QObject):
         self.autosave_timer.setInterval(AUTOSAVE_MS)
         self.autosave_timer.timeout.connect(self.autosave)
         self.autosave_timer.start()
+        # a mesh opened over a project is an untitled scene (app/commands/open_mesh.py)
+        window.mesh_controller.swap_project = self.swap_path
         self.document.rig_changed.connect(self._update_actions)
         self.document.keys_changed.connect(self._update_actions)
         self._update_actions()
@@ -296,9 +308,24 @@ class ProjectController(QObject):
         self.window.show_error(title, message)
 
     def _start_dir(self) -> str:
+        """Where open-type dialogs start: the project's folder, else the last one opened from."""
         if self.path is not None:
             return str(self.path.parent)
         return str(self.window.settings.value(st.KEY_LAST_DIR) or Path.home())
+
+    def save_dir(self) -> Path:
+        """Where save-type dialogs start: the last folder saved or exported to, else the user's
+        documents folder, else home — the first of them the user can write.  (The folder meshes
+        are opened from is not a candidate: it is often a read-only data set.)"""
+        docs = QStandardPaths.writableLocation(QStandardPaths.StandardLocation.DocumentsLocation)
+        for folder in (self.window.settings.value(st.KEY_LAST_SAVE_DIR), docs, Path.home()):
+            if writable_dir(folder):
+                return Path(folder)
+        return Path.home()
+
+    def _remember_save_dir(self, written: str | Path) -> None:
+        self.window.settings.setValue(st.KEY_LAST_SAVE_DIR, str(Path(written).resolve().parent))
+        self.window.settings.sync()
 
     # -- project files ---------------------------------------------------------------------------
     @property
@@ -308,6 +335,20 @@ class ProjectController(QObject):
     def _set_path(self, path: Path | None) -> None:
         self.path = path
         self.window._update_title()
+
+    def swap_path(self, path: Path | None) -> Path | None:
+        """Make ``path`` the project's file and give back the one before (opening a mesh, and
+        its undo, replace it: :class:`app.commands.open_mesh.OpenMeshCommand`)."""
+        before = self.path
+        self._set_path(path)
+        return before
+
+    def _stem(self) -> str:
+        """The name save dialogs propose: the project's, else the opened mesh's."""
+        if self.path is not None:
+            return self.path.stem
+        source = self.document.state.source_path
+        return source.stem if source is not None else "character"
 
     def _remember(self, path: Path) -> None:
         # projects go into Open Recent beside meshes (the shell's open_file routes them here)
@@ -323,8 +364,9 @@ class ProjectController(QObject):
 
     def save_as(self, path: str | Path | None = None) -> bool:
         if path is None:
-            start = str(self.path) if self.path is not None else str(
-                Path(self._start_dir()) / f"untitled{project_io.SUFFIX}")
+            # a titled project proposes its own file, where it can be written
+            start = str(self.path) if self.path is not None and writable_dir(
+                self.path.parent) else str(self.save_dir() / f"{self._stem()}{project_io.SUFFIX}")
             path, _ = QFileDialog.getSaveFileName(self.window, "Save project", start,
                                                   PROJECT_FILTER)
             if not path:
@@ -360,6 +402,7 @@ class ProjectController(QObject):
         self.undo_stack.setClean()
         self._set_path(written)
         self._remember(written)
+        self._remember_save_dir(written)
         self._drop_recovery()
         self.status(f"Saved {written.name}")
         return True
@@ -545,10 +588,8 @@ class ProjectController(QObject):
                             name="DualPose", joint_names=s.rig.names)
 
     def _save_name(self, title: str, suffix: str, filt: str) -> str:
-        stem = self.path.stem if self.path is not None else "character"
-        path, _ = QFileDialog.getSaveFileName(self.window, title,
-                                              str(Path(self._start_dir()) / f"{stem}{suffix}"),
-                                              filt)
+        start = self.save_dir() / f"{self._stem()}{suffix}"
+        path, _ = QFileDialog.getSaveFileName(self.window, title, str(start), filt)
         return path
 
     def export_gltf_dialog(self) -> None:
@@ -643,6 +684,7 @@ class ProjectController(QObject):
             return False
         finally:
             QGuiApplication.restoreOverrideCursor()
+        self._remember_save_dir(out)
         extra = "" if clip is None else f" ({clip.n_frames} frames"
         if clip is not None:
             extra += f", {len(morphs)} corrective shapes)" if corrective else ")"
@@ -670,6 +712,7 @@ class ProjectController(QObject):
         except DualPoseError as exc:
             self._error("Cannot export BVH", str(exc))
             return False
+        self._remember_save_dir(path)
         self.status(f"Exported {Path(path).name} ({clip.n_frames} frames)")
         return True
 
@@ -685,8 +728,8 @@ class ProjectController(QObject):
         """The render's choices (non-blocking); *Render* starts :meth:`render_animation`."""
         if self.render_dialog_box is not None:
             self.render_dialog_box.done(0)
-        stem = self.path.stem if self.path is not None else "character"
-        folder = Path(self._start_dir())
+        stem = self._stem()
+        folder = self.save_dir()
         cam = self.window.viewport.camera_state()
         t = self.document.state.timeline
         dialog = RenderDialog(
@@ -748,6 +791,7 @@ class ProjectController(QObject):
         except DualPoseError as exc:
             self._error("Cannot render", str(exc))
             return None
+        self._remember_save_dir(output if is_video(output) else output / "frame")
         self.window.timeline_dock.timeline.set_playing(False)
         if overlays:
             draw, cleanup = self._viewport_frames(size, framed)
