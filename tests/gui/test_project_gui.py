@@ -389,7 +389,8 @@ def test_render_video_is_the_view_of_every_frame_and_cancel_keeps_the_old_file(
     job.cancel()
     qtbot.waitUntil(lambda: job.done, timeout=10000)
     assert job.cancelled and video.read_bytes() == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["arm.mp4"]
+    # (window.ini is the test's settings file: the render remembers where it saved)
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name != "window.ini") == ["arm.mp4"]
     assert "nothing was written" in w.statusBar().currentMessage()
     # An output folder that cannot exist is a message, not a crash.
     blocker = tmp_path / "file"
