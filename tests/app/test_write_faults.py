@@ -12,9 +12,11 @@ from __future__ import annotations
 import errno
 import io
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -317,21 +319,69 @@ def test_a_read_only_folder_is_a_clean_error_for_every_writer(
     assert list(read_only.iterdir()) == []
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes through permission bits; the "
-                    "read-only case is simulated above (and was tried on a read-only mount)")
+#: the user a root test run drops to in a child process, so that permission bits apply to it
+NOBODY = 65534
+
+
+def _write_as_nobody(write: Callable[[], None]) -> str:
+    """Run ``write`` in a forked child as the unprivileged user: root writes through permission
+    bits, so a test run as root (CI) checks the locked folder with the rights of a user."""
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: drop the rights, write, say what happened, leave at once
+        try:
+            os.close(r)
+            os.setgroups([])
+            os.setgid(NOBODY)
+            os.setuid(NOBODY)
+            try:
+                write()
+                outcome = "wrote"
+            except DualPoseError as exc:
+                outcome = f"error: {exc}"
+            except BaseException as exc:  # reported to the parent, which fails the test
+                outcome = f"escaped: {exc!r}"
+            os.write(w, outcome.encode())
+        finally:
+            os._exit(0)
+    os.close(w)
+    chunks = []
+    while chunk := os.read(r, 65536):
+        chunks.append(chunk)
+    os.close(r)
+    os.waitpid(pid, 0)
+    return b"".join(chunks).decode()
+
+
 @pytest.mark.parametrize("writer", list(WRITERS))
 def test_a_folder_without_write_permission_is_a_clean_error(
-        tmp_path: Path, fast_skeleton: None, writer: str) -> None:
+        fast_skeleton: None, writer: str) -> None:
     name, write = WRITERS[writer]
-    folder = tmp_path / "locked"
-    folder.mkdir()
-    folder.chmod(0o555)
+    # a folder every user can enter and read (the mesh the skeleton writer reads lies there),
+    # holding the locked one
+    base = Path(tempfile.mkdtemp(prefix="dualpose-locked-"))
     try:
-        with pytest.raises(DualPoseError, match="ermission denied"):
-            write(folder / name)
+        base.chmod(0o755)
+        _MESH[:] = [_mesh_file(base)]
+        folder = base / "locked"
+        folder.mkdir()
+        folder.chmod(0o555)
+        if os.geteuid() == 0:
+            # one write where it may: what the writer imports lazily is loaded before the
+            # child drops the rights it may need to read the installation
+            (base / "warm").mkdir()
+            write(base / "warm" / name)
+            outcome = _write_as_nobody(lambda: write(folder / name))
+        else:
+            try:
+                write(folder / name)
+                outcome = "wrote"
+            except DualPoseError as exc:
+                outcome = f"error: {exc}"
+        assert outcome.startswith("error: ") and "ermission denied" in outcome, outcome
         assert list(folder.iterdir()) == []
     finally:
-        folder.chmod(0o755)
+        shutil.rmtree(base, ignore_errors=True)
 
 
 # --------------------------------------------------------------------------- -o checked first
