@@ -1,7 +1,8 @@
 """Sketch posing in the window: hover a limb, draw its new curve, then draw its shadow for depth.
 
 :class:`SketchController` listens to the viewport's :class:`widgets.stroke_capture.StrokeCapture`
-in sketch mode and turns strokes into :class:`app.commands.sketch_commands.SketchPoseCommand`:
+in sketch mode and turns strokes into :class:`app.commands.sketch_commands.SketchPoseCommand`
+(the arithmetic from pixels to a pose is :mod:`geometry.posing`'s):
 
 1. hovering highlights the limb (a run of the current pose's joints, :func:`limb_chains`) under
    the cursor and snaps to the nearest point on it;
@@ -10,14 +11,14 @@ in sketch mode and turns strokes into :class:`app.commands.sketch_commands.Sketc
    from anywhere on an extracted thigh pivots at the hip), or with Shift held at the press the
    limb's joint nearest it; the status bar names the pivot;
 3. dragging draws on the plane through the start joint parallel to the view plane; the
-   predicted limb (:func:`geometry.sketch.predict_chain`) and its end point are drawn live;
+   predicted limb (:func:`geometry.posing.predict_limb`) and its end point are drawn live;
    a stroke running on past the limb's tip continues into a child limb (whole-chain strokes);
 4. release lays the chain along the stroke and pushes one undo command; the skin follows through
    the rig stage's ``pose_changed`` handler (LBS).  Bone lengths are kept, or with the Stretch
    Limbs toggle the bones take the stroke's arc length (:attr:`geometry.rig.Pose.stretch`);
    Reset Stretch gives them back their rest lengths;
 5. the limb's shadow on the ground appears; a stroke starting near it sets the depth
-   (:func:`geometry.sketch.reconstruct_from_shadow`) and merges into the same undo command.
+   (:func:`geometry.posing.shadow_depth_curve`) and merges into the same undo command.
 
 Esc cancels a stroke (and hides the shadow).  A stroke that starts on no limb, a click, a stroke
 that doubles back, or one that leaves the view says why in the status bar and changes nothing.
@@ -40,24 +41,26 @@ from PySide6.QtGui import QAction, QCursor, QKeyEvent, QUndoCommand, QUndoStack
 
 from app.commands.sketch_commands import ResetStretchCommand, SketchPoseCommand, new_stroke_id
 from app.document.document import Document
-from geometry.bones import node_joints, pose_from_chain_positions
+from geometry.bones import node_joints
 from geometry.camera import CameraState
 from geometry.errors import DualPoseError
-from geometry.rig import Pose, Rig, forward_kinematics
-from geometry.skeleton import fit_limb_curve
+from geometry.posing import (
+    chain_length,
+    chain_pose,
+    joint_positions,
+    predict_limb,
+    release_pose,
+    shadow_depth_curve,
+    stroke_curve,
+)
+from geometry.rig import Pose, Rig
 from geometry.sketch import (
     ScreenPick,
     check_stroke,
-    extend_chain,
     fit_chain_to_curve,
     limb_chains,
     pick_on_screen,
-    polyline_length,
-    predict_chain,
     project_to_ground,
-    reconstruct_from_shadow,
-    resample_polyline,
-    smooth_polyline,
     stroke_pivot,
 )
 from geometry.types import FloatArray
@@ -71,14 +74,8 @@ logger = logging.getLogger(__name__)
 
 #: pixels from a limb (or the shadow) within which the cursor snaps to it
 PICK_RADIUS = 14.0
-#: a stroke is resampled to about this many pixels per point before smoothing
-STROKE_SPACING_PX = 2.0
-#: never more points than this in a stroke curve (keeps a move under a millisecond)
-MAX_CURVE_POINTS = 400
 #: recent strokes kept for inspection (:attr:`SketchController.strokes`)
 MAX_KEPT_STROKES = 64
-#: pixels of stroke per NURBS control point: a hand-drawn elbow keeps its bend
-NURBS_SPACING_PX = 10.0
 #: held at the press, a stroke pivots at the limb's joint nearest the press (any sub-joint)
 SUB_JOINT_MODIFIER = Qt.KeyboardModifier.ShiftModifier
 #: a press this many pixels before a joint (on screen, along the limb) pivots at that joint
@@ -93,80 +90,6 @@ class Stroke:
     camera: CameraState
 
 
-# -- pure steps (no widgets): also what the benchmark times ---------------------------------------
-def stroke_curve(
-    pixels: FloatArray,
-    camera: CameraState,
-    *,
-    point: FloatArray,
-    normal: FloatArray,
-    nurbs: bool = False,
-) -> FloatArray:
-    """A pixel stroke as a smooth 3D polyline on the plane through ``point`` normal to ``normal``.
-
-    Parameters
-    ----------
-    pixels : (k, 2) float64
-    camera : CameraState
-    point, normal : (3,) float64
-        The drawing plane.
-    nurbs : bool
-        Also fit the stroke with a least-squares NURBS curve (a control point every
-        :data:`NURBS_SPACING_PX` pixels, :func:`geometry.skeleton.fit_limb_curve`) and sample
-        it: the paper's stroke curve, used for the final pose; the live preview skips it.
-
-    Returns
-    -------
-    (p, 3) float64
-        Resampled about every :data:`STROKE_SPACING_PX` pixels and lightly smoothed (hand
-        jitter); points whose ray misses the plane are dropped.
-
-    References
-    ----------
-    Chen, Wu, Lin, Su (2009), section III-B.
-    """
-    px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
-    length_px = polyline_length(px)
-    n = int(np.clip(length_px / STROKE_SPACING_PX, 2, MAX_CURVE_POINTS))
-    if px.shape[0] >= 2:
-        px = smooth_polyline(resample_polyline(px, n), iterations=2)
-    pts = camera.unproject_to_plane(px, point=point, normal=normal)
-    pts = pts[np.all(np.isfinite(pts), axis=1)]
-    if nurbs and len(pts) >= 4 and length_px > 2 * NURBS_SPACING_PX:
-        spacing = polyline_length(pts) * NURBS_SPACING_PX / length_px
-        pts = fit_limb_curve(pts, ctrl_spacing=spacing).sample(len(pts))
-    return pts
-
-
-def joint_positions(rig: Rig, pose: Pose) -> FloatArray:
-    """``(J, 3)`` world positions of the joints in a pose."""
-    return forward_kinematics(rig, pose)[:, :3, 3]
-
-
-def chain_pose(
-    rig: Rig,
-    pose: Pose,
-    chain: np.ndarray,
-    curve: FloatArray,
-    *,
-    stretch: bool = False,
-) -> tuple[Pose, FloatArray]:
-    """The pose that lays ``chain`` along ``curve`` (and the chain's fitted joint positions).
-
-    With ``stretch`` the joints are spread along the whole curve and the bones take the length
-    factors that put every joint there, so the limb's length becomes the curve's.
-    """
-    pos = joint_positions(rig, pose)
-    fitted = fit_chain_to_curve(pos[chain], curve, stretch=stretch)
-    new = pose_from_chain_positions(rig, chain, fitted, base_pose=pose, stretch=stretch)
-    return new, fitted
-
-
-def chain_length(rig: Rig, pose: Pose, chain: np.ndarray) -> float:
-    """Length of a joint chain (sum of its bones) in a pose."""
-    return polyline_length(joint_positions(rig, pose)[chain])
-
-
 def stretch_verb(rig: Rig, before: Pose, after: Pose, chain: np.ndarray) -> str | None:
     """``"Stretched ... by 1.25x"``-style words for a chain's change of length, or None.
 
@@ -178,47 +101,6 @@ def stretch_verb(rig: Rig, before: Pose, after: Pose, chain: np.ndarray) -> str 
     if abs(ratio - 1.0) < 5e-3:
         return None
     return f"{'Stretched' if ratio > 1 else 'Shortened'} {{}} by {ratio:.2f}x"
-
-
-def predict_limb(
-    rig: Rig,
-    positions: FloatArray,
-    limbs: tuple[np.ndarray, ...],
-    chain: np.ndarray,
-    curve: FloatArray,
-    *,
-    normal: FloatArray,
-    stretch: bool = False,
-) -> FloatArray:
-    """The predicted limb for a partial view-plane stroke (world positions of its joints).
-
-    The chain grows into child limbs when the stroke runs past its tip
-    (:func:`geometry.sketch.extend_chain`); joints the stroke reaches are fitted to it, the rest
-    turn rigidly towards its end (:func:`geometry.sketch.predict_chain`).
-    """
-    full = extend_chain(chain, positions, rig.parents, limbs, curve, normal=normal,
-                        stretch=stretch)
-    if stretch:
-        return fit_chain_to_curve(positions[full], curve, stretch=True)
-    return predict_chain(positions[full], curve)
-
-
-def release_pose(
-    rig: Rig,
-    pose: Pose,
-    positions: FloatArray,
-    limbs: tuple[np.ndarray, ...],
-    chain: np.ndarray,
-    curve: FloatArray,
-    *,
-    normal: FloatArray,
-    stretch: bool = False,
-) -> tuple[Pose, np.ndarray]:
-    """The pose a finished view-plane stroke makes, and the (possibly grown) chain it posed."""
-    full = extend_chain(chain, positions, rig.parents, limbs, curve, normal=normal,
-                        stretch=stretch)
-    new_pose, _ = chain_pose(rig, pose, full, curve, stretch=stretch)
-    return new_pose, full
 
 
 @dataclass
@@ -624,13 +506,8 @@ class SketchController(QObject):
             return None
         up, height = self._ground()
         start = joint_positions(rig, shadow.pose)[shadow.chain[0]]
-        ground = ground - ground[0] + project_to_ground(start[None], up=up, height=height)[0]
-        cam = shadow.camera
-        _, _, forward = cam.frame()
-        return reconstruct_from_shadow(
-            shadow.view_curve, np.asarray(cam.position), ground, up=up, along_rays=True,
-            parallel_direction=forward if cam.parallel_projection else None,
-        )
+        return shadow_depth_curve(shadow.view_curve, shadow.camera, ground, start, up=up,
+                                  height=height)
 
     def _finish_depth(self, drag: _Drag, points: np.ndarray) -> None:
         shadow = self._shadow

@@ -46,15 +46,15 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from app.controllers.sketch_controller import (
+from geometry.camera import CameraState
+from geometry.meshio import load_mesh
+from geometry.normals import normals_precompute
+from geometry.posing import (
     joint_positions,
     predict_limb,
     release_pose,
     stroke_curve,
 )
-from geometry.camera import CameraState
-from geometry.meshio import load_mesh
-from geometry.normals import normals_precompute
 from geometry.rig import Pose, Rig, skinning_matrices
 from geometry.rignet import read_rignet
 from geometry.sketch import limb_chains, resample_polyline
