@@ -329,6 +329,71 @@ def skinning_matrices(rig: Rig, pose: Pose) -> FloatArray:
     return forward_kinematics(rig, pose) @ np.linalg.inv(rig.rest_frames)
 
 
+#: Euler convention of a joint's local angles as the Rig dock shows and takes them: extrinsic
+#: rotations about the rest axes x, then y, then z (scipy's lowercase ``"xyz"``), in degrees.
+EULER_ORDER = "xyz"
+
+
+def local_euler_degrees(quat: FloatArray) -> FloatArray:
+    """A joint's local rotation as Euler angles in :data:`EULER_ORDER`.
+
+    Parameters
+    ----------
+    quat : (4,) float64
+        Unit quaternion ``(x, y, z, w)``, a row of :attr:`Pose.rotations`.
+
+    Returns
+    -------
+    (3,) float64
+        Degrees about x, y and z.
+    """
+    return Rotation.from_quat(quat).as_euler(EULER_ORDER, degrees=True)
+
+
+def quat_from_euler_degrees(angles: FloatArray) -> FloatArray:
+    """The ``(4,)`` quaternion ``(x, y, z, w)`` of ``(3,)`` Euler angles (degrees) in
+    :data:`EULER_ORDER`: the inverse of :func:`local_euler_degrees`."""
+    return Rotation.from_euler(EULER_ORDER, angles, degrees=True).as_quat()
+
+
+def rotated_local(rig: Rig, pose: Pose, joint: int, axis: FloatArray, degrees: float) -> FloatArray:
+    """Joint ``joint``'s new local quaternion after turning it by ``degrees`` about a world axis.
+
+    The joint's world frame is ``M_j = A R_j`` (``A`` from the parent chain and the rest frames,
+    :func:`forward_kinematics`); turning it by ``Δ`` about its own origin gives
+    ``R_j' = A^-1 Δ A R_j``.
+
+    Parameters
+    ----------
+    rig : Rig
+    pose : Pose
+    joint : int
+        The joint turned; its children follow it.
+    axis : (3,) float64
+        World axis, any non-zero length.
+    degrees : float
+        Angle, right-handed about ``axis``.
+
+    Returns
+    -------
+    (4,) float64
+        The joint's new rotation ``(x, y, z, w)`` for :meth:`Pose.with_rotation`.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section IV: the joint frames ``M_i`` of the skinning.
+    """
+    world = forward_kinematics(rig, pose)
+    mj = world[joint, :3, :3]
+    local = Rotation.from_quat(pose.rotations[joint]).as_matrix()
+    a = mj @ local.T
+    ax = np.asarray(axis, dtype=np.float64)
+    ax = ax / np.linalg.norm(ax)
+    delta = Rotation.from_rotvec(np.radians(degrees) * ax).as_matrix()
+    new_local = np.linalg.inv(a) @ delta @ a @ local
+    return Rotation.from_matrix(new_local).as_quat()
+
+
 def frames_from_positions(positions: FloatArray) -> FloatArray:
     """Rest frames with identity rotation at the given joint positions.
 

@@ -31,7 +31,6 @@ import numpy as np
 from PySide6.QtCore import QEvent, QObject, QPointF, QSignalBlocker, Qt
 from PySide6.QtGui import QAction, QKeySequence, QMouseEvent
 from PySide6.QtWidgets import QApplication, QFileDialog, QMenu
-from scipy.spatial.transform import Rotation
 
 from app.commands.rig_commands import (
     BindSkinCommand,
@@ -52,7 +51,15 @@ from geometry.binding import bind_skin_result
 from geometry.bones import rig_from_skeleton
 from geometry.errors import DualPoseError
 from geometry.gltf_skin import gltf_has_skin, read_gltf_rig
-from geometry.rig import Pose, Rig, forward_kinematics, skinning_matrices
+from geometry.rig import (
+    Pose,
+    Rig,
+    forward_kinematics,
+    local_euler_degrees,
+    quat_from_euler_degrees,
+    rotated_local,
+    skinning_matrices,
+)
 from geometry.skeleton import NodeKind, Skeleton, extract_skeleton
 from geometry.skinning import LbsData, lbs_precompute, lbs_solve
 from geometry.types import FloatArray
@@ -71,23 +78,6 @@ CLICK_TOLERANCE = 4.0
 GLTF_FILTER = "Rigged glTF (*.glb *.gltf);;All files (*)"
 ROTATE_HINT = ("←/→ turn about the view's up axis, ↑/↓ about its right axis, "
                f"PgUp/PgDn roll ({ROTATION_STEP_DEG:g}° a step)")
-
-
-def rotated_local(rig: Rig, pose: Pose, joint: int, axis: FloatArray, degrees: float) -> FloatArray:
-    """Joint ``joint``'s new local quaternion after turning it by ``degrees`` about a world axis.
-
-    The joint's world frame is ``M_j = A R_j`` (``A`` from the parent chain and the rest frames);
-    turning it by ``Δ`` about its own origin gives ``R_j' = A^-1 Δ A R_j``.
-    """
-    world = forward_kinematics(rig, pose)
-    mj = world[joint, :3, :3]
-    local = Rotation.from_quat(pose.rotations[joint]).as_matrix()
-    a = mj @ local.T
-    ax = np.asarray(axis, dtype=np.float64)
-    ax = ax / np.linalg.norm(ax)
-    delta = Rotation.from_rotvec(np.radians(degrees) * ax).as_matrix()
-    new_local = np.linalg.inv(a) @ delta @ a @ local
-    return Rotation.from_matrix(new_local).as_quat()
 
 
 def skeleton_summary(skeleton: Skeleton | None) -> str:
@@ -508,8 +498,7 @@ class RigController(QObject):
         if pose is None or j is None:
             self.panel.set_rotation(None)
             return
-        self.panel.set_rotation(Rotation.from_quat(pose.rotations[j]).as_euler("xyz",
-                                                                                 degrees=True))
+        self.panel.set_rotation(local_euler_degrees(pose.rotations[j]))
 
     def _update_weights(self, render: bool = True) -> None:
         rig = self.document.state.rig
@@ -719,7 +708,7 @@ class RigController(QObject):
         if rig is None or not 0 <= joint < rig.n_joints:
             return
         self.selected_joint = joint
-        q = Rotation.from_euler("xyz", [x, y, z], degrees=True).as_quat()
+        q = quat_from_euler_degrees(np.array([x, y, z]))
         self._push(lambda: RotateBoneCommand(self.document, joint, q, merge=merge))
 
     def reset_pose(self) -> bool:

@@ -25,11 +25,10 @@ from app.commands.rig_commands import (
     SplitLinkCommand,
     new_drag_id,
 )
-from app.controllers.rig_controller import rotated_local
 from app.document.document import Document, DocumentState
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
-from geometry.rig import Pose, Rig, forward_kinematics, frames_from_positions
+from geometry.rig import Pose, Rig, frames_from_positions
 from geometry.skeleton import Linkage, NodeKind, Skeleton
 
 
@@ -208,13 +207,3 @@ def test_rotations_of_one_bone_merge_and_of_another_do_not(qapp) -> None:
     stack.undo()
     stack.undo()
     assert doc.state is start
-
-
-def test_rotated_local_turns_the_joint_about_the_world_axis() -> None:
-    rig = _chain_rig()
-    pose = Pose.identity(3).with_rotation(0, Rotation.from_euler("x", 90, degrees=True).as_quat())
-    # turning joint 1 by 90 deg about world z swings joint 2 from (2,0,0) to (1,1,0)
-    q = rotated_local(rig, pose, 1, np.array([0.0, 0.0, 1.0]), 90.0)
-    world = forward_kinematics(rig, pose.with_rotation(1, q))
-    np.testing.assert_allclose(world[2, :3, 3], [1.0, 1.0, 0.0], atol=1e-12)
-    np.testing.assert_allclose(world[1, :3, 3], [1.0, 0.0, 0.0], atol=1e-12)

@@ -1,0 +1,55 @@
+"""Forward-kinematics helpers of :mod:`geometry.rig` for FK posing: turning a joint about a
+world axis, and the Rig dock's Euler angles."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from geometry.rig import (
+    Pose,
+    Rig,
+    forward_kinematics,
+    frames_from_positions,
+    local_euler_degrees,
+    quat_from_euler_degrees,
+    rotated_local,
+)
+
+
+def _chain_rig() -> Rig:
+    """Three joints along +x."""
+    frames = frames_from_positions(np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0]], float))
+    return Rig(("a", "b", "c"), np.array([-1, 0, 1]), frames)
+
+
+def test_rotated_local_turns_the_joint_about_the_world_axis() -> None:
+    rig = _chain_rig()
+    pose = Pose.identity(3).with_rotation(0, Rotation.from_euler("x", 90, degrees=True).as_quat())
+    # turning joint 1 by 90 deg about world z swings joint 2 from (2,0,0) to (1,1,0)
+    q = rotated_local(rig, pose, 1, np.array([0.0, 0.0, 1.0]), 90.0)
+    world = forward_kinematics(rig, pose.with_rotation(1, q))
+    np.testing.assert_allclose(world[2, :3, 3], [1.0, 1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(world[1, :3, 3], [1.0, 0.0, 0.0], atol=1e-12)
+
+
+def test_rotated_local_ignores_the_axis_length_and_composes_with_the_joint_rotation() -> None:
+    rig = _chain_rig()
+    pose = Pose.identity(3)
+    # at rest (no parent turn) the world axis is the local one: 30 + 30 deg about z is 60
+    q1 = rotated_local(rig, pose, 1, np.array([0.0, 0.0, 5.0]), 30.0)
+    q2 = rotated_local(rig, pose.with_rotation(1, q1), 1, np.array([0.0, 0.0, 1.0]), 30.0)
+    want = Rotation.from_euler("z", 60, degrees=True)
+    assert (Rotation.from_quat(q2) * want.inv()).magnitude() == pytest.approx(0.0, abs=1e-12)
+
+
+def test_euler_angles_are_extrinsic_xyz_degrees_and_round_trip() -> None:
+    angles = np.array([10.0, -20.0, 35.0])
+    q = quat_from_euler_degrees(angles)
+    # extrinsic x then y then z: R = Rz Ry Rx
+    rz, ry, rx = (Rotation.from_rotvec(np.radians(a) * e) for a, e in
+                  zip(angles[::-1], np.eye(3)[::-1], strict=True))
+    assert ((rz * ry * rx).inv() * Rotation.from_quat(q)).magnitude() == pytest.approx(
+        0.0, abs=1e-12)
+    np.testing.assert_allclose(local_euler_degrees(q), angles, atol=1e-10)
