@@ -90,6 +90,7 @@ from scipy.spatial import cKDTree
 
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
+from geometry.normals import vertex_normals
 from geometry.rig import Rig
 from geometry.types import BoolArray, FloatArray, IntArray, ProgressFn
 
@@ -148,6 +149,9 @@ RELATIVE_FLOOR = 0.02
 #: Weights below this are dropped (weights are O(1); in the final pruning, relative to the
 #: vertex's largest).
 WEIGHT_FLOOR = 1e-4
+#: The normal :func:`_visible` reads as "none" (a vertex without faces with area has no side
+#: to see a bone from): its normal test passes, and a sample nearest it counts as inside
+NO_NORMAL = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -313,16 +317,6 @@ def vertex_adjacency(n: int, f: IntArray) -> sp.csr_array:
     a = a + a.T
     a.data[:] = 1.0
     return a
-
-
-def vertex_normals(v: FloatArray, f: IntArray) -> FloatArray:
-    """Area-weighted unit vertex normals (zero for vertices without faces)."""
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    out = np.zeros_like(v)
-    for c in range(3):
-        np.add.at(out, f[:, c], fn)
-    norm = np.linalg.norm(out, axis=1, keepdims=True)
-    return np.where(norm > 0, out / np.maximum(norm, 1e-300), 0.0)
 
 
 def _oriented_outward(v: FloatArray, f: IntArray) -> IntArray:
@@ -592,7 +586,7 @@ def _heat(
 ) -> sp.csr_array:
     n = v.shape[0]
     t0 = time.perf_counter()
-    normals = vertex_normals(v, f)
+    normals = vertex_normals(v, f, fill=NO_NORMAL)
     tree = cKDTree(v[used])
     surf, surf_n = v[used], normals[used]
     cand, dist, par = _nearest_bones(v, bones, ATTRIBUTION_CANDIDATES)
@@ -785,7 +779,7 @@ def _domain(
     timings["domain balls"] = time.perf_counter() - t0
     _report(progress, 0.2, "covering ranges")
     t0 = time.perf_counter()
-    vnorm = vertex_normals(v, f)
+    vnorm = vertex_normals(v, f, fill=NO_NORMAL)
     touching = bones_touching(bones)
     covered_v = np.zeros(cand.shape, dtype=bool)
     within = (dist <= (1.0 + COVER_MARGIN) * r_at) & used[:, None]

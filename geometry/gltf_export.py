@@ -42,6 +42,7 @@ from geometry.animation import Clip
 from geometry.atomic import atomic_file
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
+from geometry.normals import vertex_normals
 from geometry.rig import Rig, local_rest_transforms, skinning_matrices
 from geometry.types import FloatArray
 
@@ -54,20 +55,6 @@ MAX_INFLUENCES = 4
 
 class ExportError(DualPoseError):
     """A file could not be exported."""
-
-
-def vertex_normals(mesh: TriMesh) -> FloatArray:
-    """``(n, 3)`` unit area-weighted vertex normals (``(0, 0, 1)`` for isolated vertices)."""
-    v, f = mesh.vertices, mesh.faces
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    n = np.zeros_like(v)
-    for k in range(3):
-        np.add.at(n, f[:, k], fn)
-    length = np.linalg.norm(n, axis=1)
-    bad = length <= 1e-30
-    n[bad] = (0.0, 0.0, 1.0)
-    length[bad] = 1.0
-    return n / length[:, None]
 
 
 def top_influences(weights: sp.csr_array, k: int = MAX_INFLUENCES) -> tuple[np.ndarray, FloatArray]:
@@ -280,7 +267,7 @@ def gltf_document(
     buf = _Buffer(gltf)
     pos = mesh.vertices.astype(np.float32)
     a_pos = buf.add(pos, "VEC3", _FLOAT, target=_ARRAY_BUFFER, bounds=True)
-    a_nrm = buf.add(vertex_normals(mesh).astype(np.float32), "VEC3", _FLOAT,
+    a_nrm = buf.add(vertex_normals(mesh.vertices, mesh.faces).astype(np.float32), "VEC3", _FLOAT,
                     target=_ARRAY_BUFFER)
     idx_type = (np.uint16, _USHORT) if n <= 65535 else (np.uint32, _UINT)
     a_idx = buf.add(mesh.faces.reshape(-1).astype(idx_type[0]), "SCALAR", idx_type[1],

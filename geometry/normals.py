@@ -30,6 +30,11 @@ def cross_rows(a: FloatArray, b: FloatArray) -> FloatArray:
     return out
 
 
+#: The normal of a vertex that has none (in no face, or only in faces without area): a unit
+#: vector, so that renderers and exporters that expect unit normals get one.
+ISOLATED_NORMAL = (0.0, 0.0, 1.0)
+
+
 @dataclass(frozen=True, eq=False)
 class NormalsOperator:
     """Sparse operators that give area-weighted unit vertex normals of one connectivity.
@@ -49,15 +54,19 @@ class NormalsOperator:
     def n_vertices(self) -> int:
         return int(self.incidence.shape[0])
 
-    def __call__(self, vertices: FloatArray) -> FloatArray:
-        """Unit normals ``(n, 3)`` of ``vertices`` ``(n, 3)``; a vertex in no face gets +Z."""
+    def __call__(self, vertices: FloatArray, *, fill: FloatArray = ISOLATED_NORMAL) -> FloatArray:
+        """Unit normals ``(n, 3)`` of ``vertices`` ``(n, 3)``.
+
+        A vertex without a normal (in no face, or only in faces without area, so that its
+        area-weighted sum is zero) gets ``fill``: :data:`ISOLATED_NORMAL` by default.
+        """
         e = self.edges @ np.asarray(vertices, dtype=np.float64)
         m = e.shape[0] // 2
         # The cross product's length is twice the face area: this weights by area for free.
         vn = self.incidence @ cross_rows(e[:m], e[m:])
         length2 = np.einsum("ij,ij->i", vn, vn)
         bad = length2 <= 1e-300
-        vn[bad] = (0.0, 0.0, 1.0)
+        vn[bad] = fill
         length2[bad] = 1.0
         vn /= np.sqrt(length2)[:, None]
         return vn
@@ -95,7 +104,9 @@ def normals_precompute(faces: IntArray, n_vertices: int) -> NormalsOperator:
     return NormalsOperator(edges, inc)
 
 
-def vertex_normals(vertices: FloatArray, faces: IntArray) -> FloatArray:
+def vertex_normals(
+    vertices: FloatArray, faces: IntArray, *, fill: FloatArray = ISOLATED_NORMAL
+) -> FloatArray:
     """Area-weighted unit vertex normals (one-shot form of :func:`normals_precompute`).
 
     Parameters
@@ -104,14 +115,18 @@ def vertex_normals(vertices: FloatArray, faces: IntArray) -> FloatArray:
         Positions.
     faces : (m, 3) int64
         Triangles.
+    fill : (3,) float64
+        The normal of a vertex that has none: in no face (isolated), or only in faces without
+        area.  Default :data:`ISOLATED_NORMAL`, ``(0, 0, 1)``; bone binding passes zeros, which
+        its visibility test reads as "no normal" (:mod:`geometry.binding`).
 
     Returns
     -------
     (n, 3) float64
-        Unit normals; vertices in no face get ``(0, 0, 1)``.
+        Unit normals, and ``fill`` where there is none.
 
     References
     ----------
     Chen, Wu, Lin, Su (2009), section IV.
     """
-    return normals_precompute(faces, len(vertices))(vertices)
+    return normals_precompute(faces, len(vertices))(vertices, fill=fill)

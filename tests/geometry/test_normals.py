@@ -40,3 +40,16 @@ def test_isolated_vertex_gets_a_unit_normal() -> None:
     v = np.vstack([v, [[5.0, 5.0, 5.0]]])
     n = vertex_normals(v, f)
     np.testing.assert_allclose(n[-1], [0.0, 0.0, 1.0])
+
+
+def test_a_vertex_without_a_normal_gets_the_fill_and_the_others_are_unchanged() -> None:
+    v, f = _octahedron()
+    # vertex 6 isolated; vertices 7-9 only in a face without area (on a line)
+    v = np.vstack([v, [[5.0, 5.0, 5.0], [3.0, 0, 0], [4.0, 0, 0], [5.0, 0, 0]]])
+    f = np.vstack([f, [[7, 8, 9]]])
+    plain = vertex_normals(v, f)
+    np.testing.assert_allclose(plain[6:], np.tile([0.0, 0.0, 1.0], (4, 1)))
+    zero = vertex_normals(v, f, fill=(0.0, 0.0, 0.0))
+    np.testing.assert_array_equal(zero[6:], 0.0)
+    np.testing.assert_array_equal(zero[:6], plain[:6])
+    np.testing.assert_allclose(plain[:6], v[:6], atol=1e-12)
