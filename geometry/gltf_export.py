@@ -43,7 +43,7 @@ from geometry.atomic import atomic_file
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
 from geometry.normals import vertex_normals
-from geometry.rig import Rig, local_rest_transforms, skinning_matrices
+from geometry.rig import Rig, local_rest_transforms, quat_multiply, skinning_matrices
 from geometry.types import FloatArray
 
 logger = logging.getLogger(__name__)
@@ -147,10 +147,6 @@ def _decompose(m: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     rot = u @ vt
     q = Rotation.from_matrix(rot).as_quat()
     return m[:, :3, 3].copy(), q, scale
-
-
-def _quat_mul(a: FloatArray, b: FloatArray) -> FloatArray:
-    return (Rotation.from_quat(a) * Rotation.from_quat(b)).as_quat()
 
 
 #: a corrective shape ignores vertex offsets below this fraction of the bounding-box diagonal
@@ -322,8 +318,7 @@ def gltf_document(
         times = clip.times - clip.times[0]
         a_t = buf.add(times.astype(np.float32), "SCALAR", _FLOAT, bounds=True)
         anim = pygltflib.Animation(name=clip.name or "Animation", samplers=[], channels=[])
-        q = _quat_mul(np.repeat(q_rest[None], clip.n_frames, axis=0).reshape(-1, 4),
-                      clip.rotations.reshape(-1, 4)).reshape(clip.n_frames, nj, 4)
+        q = quat_multiply(q_rest[None], clip.rotations)  # (T, J, 4): node TRS D_p^-1 D_j R_j
         # Same hemisphere sample to sample, so engines that lerp quaternions take the short way.
         flip = np.sum(q[1:] * q[:-1], axis=2) < 0
         q[1:] *= np.cumprod(np.where(flip, -1.0, 1.0), axis=0)[..., None]

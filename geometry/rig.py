@@ -270,6 +270,35 @@ class Pose:
         )
 
 
+def quat_multiply(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Hamilton product ``a b`` of quaternions stored ``(x, y, z, w)`` (scipy's and glTF's order).
+
+    For unit quaternions this is the rotation ``b`` followed by ``a``, as scipy's
+    ``Rotation.from_quat(a) * Rotation.from_quat(b)``; nothing is normalized, so it also
+    multiplies the pure and dual parts of dual quaternions (:mod:`geometry.skinning`).
+
+    Parameters
+    ----------
+    a, b : (..., 4) float64
+        Broadcast against each other.
+
+    Returns
+    -------
+    (..., 4) float64
+    """
+    ax, ay, az, aw = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
+    bx, by, bz, bw = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
+
+
 def local_rest_transforms(rig: Rig) -> FloatArray:
     """``(J, 4, 4)`` rest transform of each joint relative to its parent (``D_p^-1 D_j``)."""
     local = rig.rest_frames.copy()

@@ -29,6 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from geometry.errors import GeometryError
+from geometry.rig import quat_multiply
 from geometry.types import FloatArray, IntArray
 
 logger = logging.getLogger(__name__)
@@ -234,21 +235,6 @@ def lbs_reference(vertices: FloatArray, weights: sp.csr_array, matrices: FloatAr
 # --------------------------------------------------------------------------- dual quaternions
 
 
-def _quat_mul(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Hamilton product of ``(..., 4)`` quaternions stored ``(w, x, y, z)``."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
-
-
 def matrices_to_dual_quaternions(matrices: FloatArray) -> FloatArray:
     """Unit dual quaternions of rigid ``(J, 4, 4)`` transforms.
 
@@ -268,10 +254,10 @@ def matrices_to_dual_quaternions(matrices: FloatArray) -> FloatArray:
     if np.any(det < 0):
         raise GeometryError("DQS needs rotations; a skinning matrix is a reflection")
     xyzw = Rotation.from_matrix(r).as_quat()
-    qr = np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
-    t = np.concatenate([np.zeros((m.shape[0], 1)), m[:, :3, 3]], axis=1)
-    qd = 0.5 * _quat_mul(t, qr)
-    return np.concatenate([qr, qd], axis=1)
+    t = np.concatenate([m[:, :3, 3], np.zeros((m.shape[0], 1))], axis=1)
+    dual = 0.5 * quat_multiply(t, xyzw)
+    wxyz = [3, 0, 1, 2]
+    return np.concatenate([xyzw[:, wxyz], dual[:, wxyz]], axis=1)
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,5 +1,5 @@
 """Forward-kinematics helpers of :mod:`geometry.rig` for FK posing: turning a joint about a
-world axis, and the Rig dock's Euler angles."""
+world axis, the Rig dock's Euler angles, and the quaternion product."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from geometry.rig import (
     frames_from_positions,
     local_euler_degrees,
     quat_from_euler_degrees,
+    quat_multiply,
     rotated_local,
 )
 
@@ -53,3 +54,23 @@ def test_euler_angles_are_extrinsic_xyz_degrees_and_round_trip() -> None:
     assert ((rz * ry * rx).inv() * Rotation.from_quat(q)).magnitude() == pytest.approx(
         0.0, abs=1e-12)
     np.testing.assert_allclose(local_euler_degrees(q), angles, atol=1e-10)
+
+
+def test_quat_multiply_composes_like_scipy_in_xyzw_order_and_broadcasts() -> None:
+    a = Rotation.random(50, random_state=1)
+    b = Rotation.random(50, random_state=2)
+    q = quat_multiply(a.as_quat(), b.as_quat())
+    assert q.shape == (50, 4)
+    np.testing.assert_allclose(q, (a * b).as_quat(), atol=1e-15)
+    # (0, 0, 0, 1) is the identity on either side; one quaternion broadcasts over many
+    ident = np.array([0.0, 0.0, 0.0, 1.0])
+    np.testing.assert_array_equal(quat_multiply(ident, b.as_quat()), b.as_quat())
+    np.testing.assert_allclose(quat_multiply(a.as_quat()[:1, None], b.as_quat()[None]),
+                               (a[:1] * b).as_quat()[None], atol=1e-15)
+
+
+def test_quat_multiply_does_not_normalize() -> None:
+    # i j = k, and scaled parts stay scaled (dual quaternions multiply pure ones)
+    i, j = np.array([2.0, 0.0, 0.0, 0.0]), np.array([0.0, 3.0, 0.0, 0.0])
+    np.testing.assert_array_equal(quat_multiply(i, j), [0.0, 0.0, 6.0, 0.0])
+    np.testing.assert_array_equal(quat_multiply(j, i), [0.0, 0.0, -6.0, 0.0])
