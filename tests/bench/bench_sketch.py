@@ -7,10 +7,11 @@ refined by midpoint subdivision (each level splits every triangle in four; a new
 mean weights of its edge's ends), 2 levels = ~110k vertices.  The stroke is a left-arm curve
 projected with a 1280x720 camera, drawn point by point as mouse moves would deliver it.
 
-- **preview** (per mouse move; target <= 16 ms): the controller's own steps — stroke pixels to
-  the view-plane curve (:func:`stroke_curve`), whole-chain growth and the predicted limb
-  (:func:`predict_limb`), projection of the predicted limb to pixels.  Painting the overlay is a
-  QPainter polyline, not a 3D render, so it is left out.
+- **preview** (per mouse move; target <= 16 ms): the steps the controller calls
+  (:mod:`geometry.posing`) — stroke pixels to the view-plane curve (:func:`stroke_curve`),
+  whole-chain growth and the predicted limb (:func:`predict_limb`), projection of the predicted
+  limb to pixels.  Painting the overlay is a QPainter polyline, not a 3D render, so it is left
+  out.
 - **release** (target <= 50 ms, render excluded): the final curve (NURBS fit), the pose
   (:func:`release_pose`: fit with preserved lengths + :func:`pose_from_chain_positions`), the
   skinning matrices and LBS of every vertex (:func:`lbs_solve`); printed again with the vertex
