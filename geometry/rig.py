@@ -270,6 +270,35 @@ class Pose:
         )
 
 
+def quat_multiply(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Hamilton product ``a b`` of quaternions stored ``(x, y, z, w)`` (scipy's and glTF's order).
+
+    For unit quaternions this is the rotation ``b`` followed by ``a``, as scipy's
+    ``Rotation.from_quat(a) * Rotation.from_quat(b)``; nothing is normalized, so it also
+    multiplies the pure and dual parts of dual quaternions (:mod:`geometry.skinning`).
+
+    Parameters
+    ----------
+    a, b : (..., 4) float64
+        Broadcast against each other.
+
+    Returns
+    -------
+    (..., 4) float64
+    """
+    ax, ay, az, aw = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
+    bx, by, bz, bw = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
+    return np.stack(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ],
+        axis=-1,
+    )
+
+
 def local_rest_transforms(rig: Rig) -> FloatArray:
     """``(J, 4, 4)`` rest transform of each joint relative to its parent (``D_p^-1 D_j``)."""
     local = rig.rest_frames.copy()
@@ -327,6 +356,71 @@ def forward_kinematics(rig: Rig, pose: Pose) -> FloatArray:
 def skinning_matrices(rig: Rig, pose: Pose) -> FloatArray:
     """``(J, 4, 4)`` matrices ``M_j D_j^-1`` that move rest-pose points with joint ``j``."""
     return forward_kinematics(rig, pose) @ np.linalg.inv(rig.rest_frames)
+
+
+#: Euler convention of a joint's local angles as the Rig dock shows and takes them: extrinsic
+#: rotations about the rest axes x, then y, then z (scipy's lowercase ``"xyz"``), in degrees.
+EULER_ORDER = "xyz"
+
+
+def local_euler_degrees(quat: FloatArray) -> FloatArray:
+    """A joint's local rotation as Euler angles in :data:`EULER_ORDER`.
+
+    Parameters
+    ----------
+    quat : (4,) float64
+        Unit quaternion ``(x, y, z, w)``, a row of :attr:`Pose.rotations`.
+
+    Returns
+    -------
+    (3,) float64
+        Degrees about x, y and z.
+    """
+    return Rotation.from_quat(quat).as_euler(EULER_ORDER, degrees=True)
+
+
+def quat_from_euler_degrees(angles: FloatArray) -> FloatArray:
+    """The ``(4,)`` quaternion ``(x, y, z, w)`` of ``(3,)`` Euler angles (degrees) in
+    :data:`EULER_ORDER`: the inverse of :func:`local_euler_degrees`."""
+    return Rotation.from_euler(EULER_ORDER, angles, degrees=True).as_quat()
+
+
+def rotated_local(rig: Rig, pose: Pose, joint: int, axis: FloatArray, degrees: float) -> FloatArray:
+    """Joint ``joint``'s new local quaternion after turning it by ``degrees`` about a world axis.
+
+    The joint's world frame is ``M_j = A R_j`` (``A`` from the parent chain and the rest frames,
+    :func:`forward_kinematics`); turning it by ``Δ`` about its own origin gives
+    ``R_j' = A^-1 Δ A R_j``.
+
+    Parameters
+    ----------
+    rig : Rig
+    pose : Pose
+    joint : int
+        The joint turned; its children follow it.
+    axis : (3,) float64
+        World axis, any non-zero length.
+    degrees : float
+        Angle, right-handed about ``axis``.
+
+    Returns
+    -------
+    (4,) float64
+        The joint's new rotation ``(x, y, z, w)`` for :meth:`Pose.with_rotation`.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section IV: the joint frames ``M_i`` of the skinning.
+    """
+    world = forward_kinematics(rig, pose)
+    mj = world[joint, :3, :3]
+    local = Rotation.from_quat(pose.rotations[joint]).as_matrix()
+    a = mj @ local.T
+    ax = np.asarray(axis, dtype=np.float64)
+    ax = ax / np.linalg.norm(ax)
+    delta = Rotation.from_rotvec(np.radians(degrees) * ax).as_matrix()
+    new_local = np.linalg.inv(a) @ delta @ a @ local
+    return Rotation.from_matrix(new_local).as_quat()
 
 
 def frames_from_positions(positions: FloatArray) -> FloatArray:
