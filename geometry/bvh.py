@@ -27,6 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from geometry.animation import Clip
 from geometry.atomic import atomic_file
+from geometry.bounded import MAX_TEXT_BYTES, read_bounded
 from geometry.errors import DualPoseError
 from geometry.rig import STRETCH_RANGE, Rig, forward_kinematics, frames_from_positions
 from geometry.types import FloatArray
@@ -92,10 +93,8 @@ def read_bvh(path: str | Path) -> BvhMotion:
     Chen, Wu, Lin, Su (2009), section III-C.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise BvhError(f"{path.name}: cannot read the BVH file ({exc.strerror or exc})") from None
+    text = read_bounded(path, limit=MAX_TEXT_BYTES, what="BVH file",
+                        error=BvhError).decode("utf-8", errors="replace")
     name = path.name
     lines = text.splitlines()
     motion_line = next((i for i, ln in enumerate(lines) if ln.strip().upper() == "MOTION"), None)

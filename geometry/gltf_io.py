@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from geometry.bounded import MAX_BINARY_BYTES, MAX_TEXT_BYTES, read_bounded
 from geometry.errors import MeshReadError
 from geometry.mesh import TriMesh
 from geometry.types import FloatArray
@@ -169,7 +170,8 @@ class GltfDocument:
                 what = "is a folder" if target.is_dir() else "is missing"
                 raise MeshReadError(f"{name}: the data of buffer {index} ({shown!r}) {what}; "
                                     "keep the .bin file beside the .gltf file")
-            return target.read_bytes()
+            return read_bounded(target, limit=MAX_BINARY_BYTES, what="glTF buffer",
+                                error=MeshReadError)
         except (OSError, ValueError) as exc:
             raise MeshReadError(f"{name}: cannot read its buffer {shown!r} "
                                 f"({getattr(exc, 'strerror', None) or exc})") from None
@@ -178,10 +180,8 @@ class GltfDocument:
 def _parse(path: Path) -> tuple[Any, bytes | None]:
     """The JSON value and the binary chunk of a ``.gltf`` or ``.glb`` file."""
     name = path.name
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise MeshReadError(f"{name}: cannot read the file ({exc.strerror or exc})") from None
+    limit = MAX_BINARY_BYTES if path.suffix.lower() == ".glb" else MAX_TEXT_BYTES
+    raw = read_bounded(path, limit=limit, what="glTF file", error=MeshReadError)
     blob = None
     try:
         if raw[:4] == b"glTF":

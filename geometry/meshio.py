@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import logging
 import re
-import stat
 import struct
 import warnings
 from dataclasses import dataclass
@@ -23,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from geometry.bounded import file_kind, size_text
 from geometry.errors import DualPoseError, MeshReadError
 from geometry.mesh import TriMesh
 from geometry.types import FloatArray, IntArray
@@ -209,19 +209,6 @@ def open_mesh(path: str | Path, *, repair: bool = True, **repair_options: Any) -
 # shared helpers
 
 
-def _file_kind(mode: int) -> str | None:
-    """What a path that is not a regular file is, for the message (None: a regular file)."""
-    for test, what in ((stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISSOCK, "a socket"),
-                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device")):
-        if test(mode):
-            return what
-    return None if stat.S_ISREG(mode) else "not a regular file"
-
-
-def _size_text(n: int) -> str:
-    return f"{n / 1024**3:.1f} GB" if n >= 1024**3 else f"{n / 1024**2:.0f} MB"
-
-
 def _read_bounded(path: Path, suffix: str) -> tuple[bytes, str]:
     """The bytes of a mesh file and its format, in memory bounded by the file's kind.
 
@@ -237,7 +224,7 @@ def _read_bounded(path: Path, suffix: str) -> tuple[bytes, str]:
         raise MeshReadError(f"{where}: no such file; check the path") from None
     except OSError as exc:
         raise MeshReadError(f"{where}: cannot be read ({exc.strerror or exc})") from None
-    other = _file_kind(st.st_mode)
+    other = file_kind(st.st_mode)
     if other is not None:
         raise MeshReadError(f"{where}: is {other}, not a mesh file; open a mesh file")
     try:
@@ -265,9 +252,9 @@ def _read_bounded(path: Path, suffix: str) -> tuple[bytes, str]:
             limit = MAX_BINARY_BYTES if binary else MAX_TEXT_BYTES
             if st.st_size > limit:
                 raise MeshReadError(
-                    f"{where}: the file is {_size_text(st.st_size)}, larger than DualPose reads "
+                    f"{where}: the file is {size_text(st.st_size)}, larger than DualPose reads "
                     f"({'binary' if binary else 'text'} {kind.upper()} up to "
-                    f"{_size_text(limit)}); simplify the mesh"
+                    f"{size_text(limit)}); simplify the mesh"
                     + ("" if binary else " or save it as binary PLY")
                 )
             data = head + fh.read()

@@ -19,6 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from geometry.atomic import write_atomic
+from geometry.bounded import MAX_TEXT_BYTES, read_bounded
 from geometry.errors import DualPoseError
 from geometry.rig import MAX_COORDINATE, Rig, frames_from_positions
 
@@ -57,8 +58,9 @@ def read_rignet(path: str | Path, *, n_vertices: int | None = None) -> Rig:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+        text = read_bounded(path, limit=MAX_TEXT_BYTES, what="rig file",
+                            error=RigReadError).decode("utf-8")
+    except UnicodeDecodeError as exc:
         raise RigReadError(f"{path.name}: cannot read the rig file ({exc})") from None
     names: list[str] = []
     positions: list[tuple[float, float, float]] = []

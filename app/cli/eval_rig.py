@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from geometry.bounded import MAX_TEXT_BYTES, read_bounded
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
 from geometry.meshio import load_mesh
@@ -45,7 +46,8 @@ def load_rig_like(path: str | Path, *, n_vertices: int | None = None) -> Rig | S
         return read_rignet(path, n_vertices=n_vertices)
     if suffix == ".json":
         try:
-            data = json.loads(path.read_text(encoding="utf-8"))
+            data = json.loads(read_bounded(path, limit=MAX_TEXT_BYTES,
+                                           what="skeleton JSON").decode("utf-8"))
         except RecursionError:
             raise DualPoseError(f"{path.name}: cannot read the skeleton JSON (it is nested too "
                                 "deeply)") from None
