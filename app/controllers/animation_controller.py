@@ -18,8 +18,8 @@ right click a marker      the key's easing: Constant, Linear, Sine/Quad/Cubic/Ex
 ========================  =====================================================================
 
 Scrubbing or playing sets the document's pose to the in-between at the current frame
-(:func:`geometry.animation.pose_at`, paper III-C); the rig stage skins the mesh from it
-(:func:`geometry.skinning.lbs_solve` with the rig's precomputed data, in-place point update).
+(:func:`geometry.animation.pose_at`, paper III-C); the rig stage skins the mesh from it, by the
+Deformation dock's method once it is ready and by LBS meanwhile (in-place point update).
 Moving the current frame is navigation, not an edit: it makes no undo step.
 """
 

@@ -14,7 +14,8 @@ in sketch mode and turns strokes into :class:`app.commands.sketch_commands.Sketc
    predicted limb (:func:`geometry.posing.predict_limb`) and its end point are drawn live;
    a stroke running on past the limb's tip continues into a child limb (whole-chain strokes);
 4. release lays the chain along the stroke and pushes one undo command; the skin follows through
-   the rig stage's ``pose_changed`` handler (LBS).  Bone lengths are kept, or with the Stretch
+   the rig stage's ``pose_changed`` handler (the Deformation dock's method once it is ready,
+   LBS meanwhile).  Bone lengths are kept, or with the Stretch
    Limbs toggle the bones take the stroke's arc length (:attr:`geometry.rig.Pose.stretch`);
    Reset Stretch gives them back their rest lengths;
 5. the limb's shadow on the ground appears; a stroke starting near it sets the depth

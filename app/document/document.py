@@ -2,8 +2,9 @@
 
 Every field of the state is immutable (frozen dataclasses over read-only arrays), so an undo
 command keeps the state before and after its edit at the cost of a few references, and
-``undo()`` is ``document.restore(before)``.  Views subscribe to the per-part signals; only
-commands (and loading) call :meth:`Document.apply`.
+``undo()`` is ``document.restore(before)``.  Views subscribe to the per-part signals; edits
+call :meth:`Document.apply` through undo commands, and so do loading and navigation that makes
+no undo step (the current frame, the in-between pose while scrubbing, the stored camera).
 """
 
 from __future__ import annotations
