@@ -9,7 +9,7 @@ from geometry.errors import CancelledError, GeometryError
 from geometry.mesh import TriMesh
 from geometry.rig import Rig, frames_from_positions
 from geometry.rig_metrics import inside_fraction, rig_metrics, topology_metrics
-from geometry.skeleton import NodeKind, extract_skeleton
+from geometry.skeleton import NodeKind, SkeletonOptions, extract_skeleton
 from tests.geometry.test_skeleton_shapes import plus_mesh
 
 
@@ -129,3 +129,21 @@ def _grid_square(n: int = 10) -> TriMesh:
 def test_unfit_meshes_raise_a_clear_error(mesh: TriMesh, words: str) -> None:
     with pytest.raises(GeometryError, match=words):
         extract_skeleton(mesh)
+
+
+def test_options_and_keyword_overrides_give_the_same_skeleton(plus: TriMesh) -> None:
+    # extract_skeleton takes its parameters as a SkeletonOptions, or field by field as keywords
+    opts = SkeletonOptions(end_persistence=0.5, split_straight_limbs=False)
+    by_options = extract_skeleton(plus, opts)
+    by_keywords = extract_skeleton(plus, end_persistence=0.5, split_straight_limbs=False)
+    overridden = extract_skeleton(
+        plus, SkeletonOptions(end_persistence=0.04), end_persistence=0.5, split_straight_limbs=False
+    )
+    for sk in (by_keywords, overridden):
+        assert np.array_equal(sk.nodes, by_options.nodes)
+        assert np.array_equal(sk.vertex_linkage, by_options.vertex_linkage)
+        assert sk.notes == by_options.notes
+    # a persistence of half the diagonal keeps fewer ends than the plus's four arms
+    assert np.sum(by_options.kinds == NodeKind.END) < 4
+    with pytest.raises(TypeError, match="no_such_option"):
+        extract_skeleton(plus, no_such_option=1.0)
