@@ -29,7 +29,7 @@ from geometry.animation import Clip
 from geometry.atomic import atomic_file
 from geometry.errors import DualPoseError
 from geometry.rig import STRETCH_RANGE, Rig, forward_kinematics, frames_from_positions
-from geometry.types import FloatArray
+from geometry.types import FloatArray, IntArray
 
 logger = logging.getLogger(__name__)
 
@@ -64,6 +64,341 @@ class BvhMotion:
     channels: tuple[tuple[str, ...], ...]
 
 
+@dataclass(frozen=True)
+class _Hierarchy:
+    names: tuple[str, ...]
+    parents: IntArray  # (J,) parent joint, -1 at the root
+    offsets: FloatArray  # (J, 3) OFFSET of each joint
+    channels: tuple[tuple[str, ...], ...]
+    end_sites: dict[int, FloatArray]  # joint -> OFFSET of its End Site
+
+
+class _HierarchyParser:
+    """The HIERARCHY section's tokens to joints, one method per keyword.
+
+    ``stack`` holds the joint of each open brace (``-2 - j`` for the End Site of joint ``j``);
+    ``pending`` the joint (or End Site) whose ``{`` is expected next.
+    """
+
+    def __init__(self, name: str, toks: list[tuple[int, str]]) -> None:
+        self.name = name
+        self.toks = toks
+        self.pos = 1
+        self.names: list[str] = []
+        self.seen: set[str] = set()
+        self.parents: list[int] = []
+        self.offsets: list[np.ndarray | None] = []
+        self.channels: list[tuple[str, ...]] = []
+        self.end_sites: dict[int, np.ndarray] = {}
+        self.stack: list[int] = []
+        self.pending: int | None = None
+
+    def parse(self) -> _Hierarchy:
+        handlers = {
+            "ROOT": self._joint,
+            "JOINT": self._joint,
+            "END": self._end_site,
+            "{": self._open,
+            "}": self._close,
+            "OFFSET": self._offset,
+            "CHANNELS": self._channel_list,
+        }
+        while self.pos < len(self.toks):
+            lineno, tok = self.toks[self.pos]
+            self.pos += 1
+            handler = handlers.get(tok.upper())
+            if handler is None:
+                raise BvhError(f"{self.name}, line {lineno}: unexpected {tok!r} in the hierarchy")
+            handler(lineno, tok)
+        if self.stack or self.pending is not None:
+            raise BvhError(f"{self.name}: the hierarchy has unclosed braces (broken hierarchy)")
+        if not self.names:
+            raise BvhError(f"{self.name}: the hierarchy has no ROOT joint")
+        return _Hierarchy(
+            tuple(self.names),
+            np.array(self.parents, dtype=np.int64),
+            np.array(self.offsets),
+            tuple(self.channels),
+            self.end_sites,
+        )
+
+    def _need(self, k: int, what: str) -> list[str]:
+        if self.pos + k > len(self.toks):
+            raise BvhError(f"{self.name}: the hierarchy ends inside {what}")
+        vals = [t for _, t in self.toks[self.pos : self.pos + k]]
+        self.pos += k
+        return vals
+
+    def _number(self, tok: str, lineno: int) -> float:
+        try:
+            return float(tok)
+        except ValueError:
+            raise BvhError(
+                f"{self.name}, line {lineno}: expected a number, got {tok!r}"
+            ) from None
+
+    def _joint(self, lineno: int, tok: str) -> None:
+        key, name, stack = tok.upper(), self.name, self.stack
+        if self.pending is not None:
+            raise BvhError(f"{name}, line {lineno}: '{{' expected before {tok}")
+        if key == "ROOT" and stack:
+            raise BvhError(f"{name}, line {lineno}: ROOT inside another joint")
+        if key == "JOINT" and (not stack or stack[-1] < 0):
+            raise BvhError(f"{name}, line {lineno}: JOINT outside any joint")
+        (jname,) = self._need(1, tok)
+        if jname in self.seen:
+            raise BvhError(f"{name}, line {lineno}: joint name {jname!r} used twice")
+        self.names.append(jname)
+        self.seen.add(jname)
+        self.parents.append(stack[-1] if stack else -1)
+        self.offsets.append(None)
+        self.channels.append(())
+        self.pending = len(self.names) - 1
+
+    def _end_site(self, lineno: int, _tok: str) -> None:
+        (site,) = self._need(1, "End Site")
+        if site.upper() != "SITE" or not self.stack or self.stack[-1] < 0:
+            raise BvhError(f"{self.name}, line {lineno}: misplaced End {site}")
+        self.pending = -2 - self.stack[-1]  # encodes the owning joint
+
+    def _open(self, lineno: int, _tok: str) -> None:
+        if self.pending is None:
+            raise BvhError(f"{self.name}, line {lineno}: '{{' without a joint")
+        self.stack.append(self.pending)
+        self.pending = None
+
+    def _close(self, lineno: int, _tok: str) -> None:
+        if not self.stack:
+            raise BvhError(f"{self.name}, line {lineno}: unbalanced '}}' (broken hierarchy)")
+        j = self.stack.pop()
+        if j >= 0 and self.offsets[j] is None:
+            raise BvhError(f"{self.name}: joint {self.names[j]!r} has no OFFSET")
+
+    def _offset(self, lineno: int, _tok: str) -> None:
+        stack = self.stack
+        if not stack:
+            raise BvhError(f"{self.name}, line {lineno}: OFFSET outside any joint")
+        vals = np.array([self._number(v, lineno) for v in self._need(3, "OFFSET")])
+        if not np.all(np.isfinite(vals)):
+            owner = self.names[stack[-1] if stack[-1] >= 0 else -2 - stack[-1]]
+            site = "" if stack[-1] >= 0 else "End Site "
+            raise BvhError(f"{self.name}, line {lineno}: the {site}OFFSET of joint {owner!r} is "
+                           "not finite")
+        if stack[-1] >= 0:
+            self.offsets[stack[-1]] = vals
+        else:
+            self.end_sites[-2 - stack[-1]] = vals
+
+    def _channel_list(self, lineno: int, _tok: str) -> None:
+        name, stack = self.name, self.stack
+        if not stack or stack[-1] < 0:
+            raise BvhError(f"{name}, line {lineno}: CHANNELS outside a joint")
+        (count,) = self._need(1, "CHANNELS")
+        try:
+            k = int(count)
+            if k < 0:
+                raise ValueError
+        except ValueError:
+            raise BvhError(f"{name}, line {lineno}: bad channel count {count!r}") from None
+        chans = tuple(self._need(k, "CHANNELS"))
+        for c in chans:
+            if c not in _ROT and c not in _POS:
+                raise BvhError(
+                    f"{name}, line {lineno}: unknown channel {c!r} of joint "
+                    f"{self.names[stack[-1]]!r} (BVH channels are X/Y/Z position and rotation)"
+                )
+        if len(set(chans)) != len(chans):
+            raise BvhError(f"{name}, line {lineno}: a channel is listed twice")
+        self.channels[stack[-1]] = chans
+
+
+@dataclass(frozen=True)
+class _Motion:
+    data: FloatArray  # (F, C) channel values per frame, in file order
+    frame_time: float  # seconds
+
+
+@dataclass(frozen=True)
+class _Channels:
+    quats: FloatArray  # (F, J, 4) local rotations
+    translation: FloatArray  # (F, 3) root translation
+    stretches: FloatArray  # (F, J) bone length factors
+    ignored: tuple[str, ...]  # joints at their parent whose position channels were dropped
+    sideways: tuple[str, ...]  # joints whose position channels leave their OFFSET's line
+
+
+def _read_lines(path: Path) -> list[str]:
+    """The file's lines (any line endings)."""
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise BvhError(f"{path.name}: cannot read the BVH file ({exc.strerror or exc})") from None
+    return text.splitlines()
+
+
+def _hierarchy_tokens(name: str, lines: list[str]) -> tuple[list[tuple[int, str]], int]:
+    """The HIERARCHY section's ``(line number, token)`` pairs and the MOTION line's index."""
+    motion_line = next((i for i, ln in enumerate(lines) if ln.strip().upper() == "MOTION"), None)
+    if motion_line is None:
+        raise BvhError(f"{name}: no MOTION section; is this a BVH file?")
+    toks = [(i + 1, t) for i, ln in enumerate(lines[:motion_line]) for t in ln.split()]
+    if not toks or toks[0][1].upper() != "HIERARCHY":
+        raise BvhError(f"{name}: the file must start with HIERARCHY")
+    return toks, motion_line
+
+
+def _motion_header(name: str, lines: list[str], motion_line: int) -> tuple[int, float]:
+    """Frame count and frame time: ``Frames: N`` and ``Frame Time: dt`` after MOTION."""
+    head = [ln.strip() for ln in lines[motion_line + 1 : motion_line + 3]]
+    try:
+        if not head[0].lower().startswith("frames:") or not head[1].lower().startswith(
+            "frame time:"
+        ):
+            raise ValueError
+        n_frames = int(head[0].split(":", 1)[1])
+        frame_time = float(head[1].split(":", 1)[1])
+    except (ValueError, IndexError):
+        raise BvhError(
+            f"{name}: MOTION must be followed by 'Frames: N' and 'Frame Time: T'"
+        ) from None
+    if n_frames < 0:
+        raise BvhError(f"{name}: bad frame count {n_frames}")
+    if not (math.isfinite(frame_time) and frame_time > 0 and math.isfinite(1.0 / frame_time)):
+        raise BvhError(f"{name}: bad frame time {head[1].split(':', 1)[1].strip()[:40]!r} (a "
+                       "positive number of seconds)")
+    return n_frames, frame_time
+
+
+def _read_motion(name: str, lines: list[str], motion_line: int, n_chan: int) -> _Motion:
+    """The MOTION section: its header, then one line of ``n_chan`` numbers per frame."""
+    n_frames, frame_time = _motion_header(name, lines, motion_line)
+    rows = [ln for ln in lines[motion_line + 3 :] if ln.strip()]
+    if len(rows) < n_frames:
+        raise BvhError(
+            f"{name}: truncated MOTION: the header says {n_frames} frames, the file has "
+            f"{len(rows)}"
+        )
+    if len(rows) > n_frames:
+        raise BvhError(
+            f"{name}: frame count mismatch: the header says {n_frames} frames, the file has "
+            f"{len(rows)}"
+        )
+    try:
+        data = np.array(" ".join(rows).split(), dtype=np.float64)
+    except ValueError:
+        raise BvhError(f"{name}: the MOTION data holds something that is not a number") from None
+    if data.size != n_frames * n_chan:
+        raise BvhError(
+            f"{name}: truncated MOTION: {data.size} values for {n_frames} frames of "
+            f"{n_chan} channels"
+        )
+    data = data.reshape(n_frames, n_chan)
+    if not np.all(np.isfinite(data)):
+        raise BvhError(f"{name}: the MOTION data holds numbers that are not finite (NaN or inf)")
+    return _Motion(data, frame_time)
+
+
+def _rest_rig(name: str, h: _Hierarchy) -> Rig:
+    """The rest rig: joints at their summed OFFSETs, axes parallel to the world's."""
+    world = h.offsets.copy()
+    with np.errstate(over="ignore", invalid="ignore"):
+        for j in range(len(h.names)):
+            if h.parents[j] >= 0:
+                world[j] += world[h.parents[j]]
+    if not np.all(np.isfinite(world)):
+        raise BvhError(f"{name}: the OFFSETs add up to joint positions too large for floating "
+                       "point")
+    return Rig(h.names, h.parents, frames_from_positions(world))
+
+
+def _channel_values(h: _Hierarchy, data: FloatArray) -> _Channels:
+    """Rotations, root translation and bone stretches from the channels' columns."""
+    n_frames = data.shape[0]
+    offs, par = h.offsets, h.parents
+    quats = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (n_frames, len(h.names), 1))
+    translation = np.zeros((n_frames, 3))
+    stretches = np.ones((n_frames, len(h.names)))
+    col = 0
+    ignored: list[str] = []
+    sideways: list[str] = []
+    # Joints with the same rotation order are converted at once (one call per order).
+    by_order: dict[str, tuple[list[int], list[list[int]]]] = {}
+    # Huge position channels overflow in their lengths: such a stretch is limited like any other.
+    with warnings.catch_warnings(), np.errstate(over="ignore", invalid="ignore"):
+        warnings.simplefilter("ignore", UserWarning)  # gimbal-lock notes are irrelevant here
+        for j, chans in enumerate(h.channels):
+            idx = np.arange(col, col + len(chans))
+            col += len(chans)
+            rot_cols = [int(i) for i, c in zip(idx, chans) if c in _ROT]
+            if rot_cols:
+                joints_of, cols_of = by_order.setdefault(
+                    "".join(_ROT[c] for c in chans if c in _ROT), ([], []))
+                joints_of.append(j)
+                cols_of.append(rot_cols)
+            pos_cols = [(i, _POS[c]) for i, c in zip(idx, chans) if c in _POS]
+            if not pos_cols:
+                continue
+            local = np.tile(offs[j], (n_frames, 1))
+            for i, axis in pos_cols:
+                local[:, axis] = data[:, i]
+            # Position channels replace the joint's OFFSET (as Blender reads them).
+            if par[j] < 0:
+                translation = local - offs[j]
+                continue
+            factor, along = _stretch(local, offs[j])
+            if factor is None:
+                ignored.append(h.names[j])
+                continue
+            if not along:
+                sideways.append(h.names[j])
+            stretches[:, j] = np.clip(factor, *STRETCH_RANGE)
+        for order, (joints_of, cols_of) in by_order.items() if n_frames else ():
+            angles = data[:, np.array(cols_of)].reshape(-1, len(order))
+            quats[:, joints_of] = Rotation.from_euler(order, angles, degrees=True).as_quat(
+                ).reshape(n_frames, len(joints_of), 4)
+    return _Channels(quats, translation, stretches, tuple(ignored), tuple(sideways))
+
+
+def _stretch(local: FloatArray, offset: FloatArray) -> tuple[FloatArray | None, bool]:
+    """Length factor of ``(F, 3)`` positions over the OFFSET, and whether they lie along it.
+
+    ``None`` for a zero OFFSET (a joint at its parent has no length to stretch).
+    """
+    rest_len = float(np.linalg.norm(offset))
+    if rest_len <= 1e-12:
+        return None, True
+    length = np.linalg.norm(local, axis=1)
+    factor = length / rest_len
+    # The file's numbers are rounded: a factor this near one is the rest length.
+    factor[np.abs(factor - 1.0) < 1e-5] = 1.0
+    along = np.einsum("ij,j->i", local, offset) / np.maximum(length * rest_len, 1e-300)
+    return factor, not np.any(along < 1.0 - 1e-6)
+
+
+def _warn_channels(name: str, ch: _Channels) -> None:
+    """Log what the position channels lost: ignored joints, sideways positions, limits."""
+    if ch.ignored:
+        logger.warning("%s: position channels of joints at their parent (zero OFFSET) ignored: "
+                       "%s", name, list(ch.ignored))
+    if ch.sideways:
+        logger.warning("%s: position channels of %s do not point along the OFFSET; only their "
+                       "length is kept (as the bone's stretch)", name, list(ch.sideways))
+    stretches = ch.stretches
+    if np.any(stretches != 1.0) and np.any(
+            (stretches == STRETCH_RANGE[0]) | (stretches == STRETCH_RANGE[1])):
+        logger.warning("%s: bone stretches beyond [%g, %g] were limited to it", name,
+                       *STRETCH_RANGE)
+
+
+def _fps(frame_time: float) -> float:
+    """Frames per second; files store the frame time rounded (0.008333 for 120 fps): snap to
+    the whole rate meant."""
+    fps = 1.0 / frame_time
+    if abs(fps - round(fps)) < 1e-3 * fps:
+        fps = float(round(fps))
+    return fps
+
+
 def read_bvh(path: str | Path) -> BvhMotion:
     """Read a BVH file.
 
@@ -92,241 +427,23 @@ def read_bvh(path: str | Path) -> BvhMotion:
     Chen, Wu, Lin, Su (2009), section III-C.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise BvhError(f"{path.name}: cannot read the BVH file ({exc.strerror or exc})") from None
     name = path.name
-    lines = text.splitlines()
-    motion_line = next((i for i, ln in enumerate(lines) if ln.strip().upper() == "MOTION"), None)
-    if motion_line is None:
-        raise BvhError(f"{name}: no MOTION section; is this a BVH file?")
-    toks = [(i + 1, t) for i, ln in enumerate(lines[:motion_line]) for t in ln.split()]
-    if not toks or toks[0][1].upper() != "HIERARCHY":
-        raise BvhError(f"{name}: the file must start with HIERARCHY")
-
-    names: list[str] = []
-    seen: set[str] = set()
-    parents: list[int] = []
-    offsets: list[np.ndarray | None] = []
-    channels: list[tuple[str, ...]] = []
-    end_sites: dict[int, np.ndarray] = {}
-    stack: list[int] = []  # joint index per open brace, -2 for an End Site
-    pending: int | None = None  # joint (or -2) whose '{' is expected next
-    pos = 1
-
-    def need(k: int, what: str) -> list[str]:
-        nonlocal pos
-        if pos + k > len(toks):
-            raise BvhError(f"{name}: the hierarchy ends inside {what}")
-        vals = [t for _, t in toks[pos : pos + k]]
-        pos += k
-        return vals
-
-    def number(tok: str, lineno: int) -> float:
-        try:
-            return float(tok)
-        except ValueError:
-            raise BvhError(f"{name}, line {lineno}: expected a number, got {tok!r}") from None
-
-    while pos < len(toks):
-        lineno, tok = toks[pos]
-        pos += 1
-        key = tok.upper()
-        if key in ("ROOT", "JOINT"):
-            if pending is not None:
-                raise BvhError(f"{name}, line {lineno}: '{{' expected before {tok}")
-            if key == "ROOT" and stack:
-                raise BvhError(f"{name}, line {lineno}: ROOT inside another joint")
-            if key == "JOINT" and (not stack or stack[-1] < 0):
-                raise BvhError(f"{name}, line {lineno}: JOINT outside any joint")
-            (jname,) = need(1, tok)
-            if jname in seen:
-                raise BvhError(f"{name}, line {lineno}: joint name {jname!r} used twice")
-            names.append(jname)
-            seen.add(jname)
-            parents.append(stack[-1] if stack else -1)
-            offsets.append(None)
-            channels.append(())
-            pending = len(names) - 1
-        elif key == "END":
-            (site,) = need(1, "End Site")
-            if site.upper() != "SITE" or not stack or stack[-1] < 0:
-                raise BvhError(f"{name}, line {lineno}: misplaced End {site}")
-            pending = -2 - stack[-1]  # encodes the owning joint
-        elif tok == "{":
-            if pending is None:
-                raise BvhError(f"{name}, line {lineno}: '{{' without a joint")
-            stack.append(pending)
-            pending = None
-        elif tok == "}":
-            if not stack:
-                raise BvhError(f"{name}, line {lineno}: unbalanced '}}' (broken hierarchy)")
-            j = stack.pop()
-            if j >= 0 and offsets[j] is None:
-                raise BvhError(f"{name}: joint {names[j]!r} has no OFFSET")
-        elif key == "OFFSET":
-            if not stack:
-                raise BvhError(f"{name}, line {lineno}: OFFSET outside any joint")
-            vals = np.array([number(v, lineno) for v in need(3, "OFFSET")])
-            if not np.all(np.isfinite(vals)):
-                owner = names[stack[-1] if stack[-1] >= 0 else -2 - stack[-1]]
-                site = "" if stack[-1] >= 0 else "End Site "
-                raise BvhError(f"{name}, line {lineno}: the {site}OFFSET of joint {owner!r} is "
-                               "not finite")
-            if stack[-1] >= 0:
-                offsets[stack[-1]] = vals
-            else:
-                end_sites[-2 - stack[-1]] = vals
-        elif key == "CHANNELS":
-            if not stack or stack[-1] < 0:
-                raise BvhError(f"{name}, line {lineno}: CHANNELS outside a joint")
-            (count,) = need(1, "CHANNELS")
-            try:
-                k = int(count)
-                if k < 0:
-                    raise ValueError
-            except ValueError:
-                raise BvhError(f"{name}, line {lineno}: bad channel count {count!r}") from None
-            chans = tuple(need(k, "CHANNELS"))
-            for c in chans:
-                if c not in _ROT and c not in _POS:
-                    raise BvhError(
-                        f"{name}, line {lineno}: unknown channel {c!r} of joint "
-                        f"{names[stack[-1]]!r} (BVH channels are X/Y/Z position and rotation)"
-                    )
-            if len(set(chans)) != len(chans):
-                raise BvhError(f"{name}, line {lineno}: a channel is listed twice")
-            channels[stack[-1]] = chans
-        else:
-            raise BvhError(f"{name}, line {lineno}: unexpected {tok!r} in the hierarchy")
-    if stack or pending is not None:
-        raise BvhError(f"{name}: the hierarchy has unclosed braces (broken hierarchy)")
-    if not names:
-        raise BvhError(f"{name}: the hierarchy has no ROOT joint")
-
-    # MOTION: "Frames: N", "Frame Time: dt", then N lines of numbers.
-    head = [ln.strip() for ln in lines[motion_line + 1 : motion_line + 3]]
-    try:
-        if not head[0].lower().startswith("frames:") or not head[1].lower().startswith(
-            "frame time:"
-        ):
-            raise ValueError
-        n_frames = int(head[0].split(":", 1)[1])
-        frame_time = float(head[1].split(":", 1)[1])
-    except (ValueError, IndexError):
-        raise BvhError(
-            f"{name}: MOTION must be followed by 'Frames: N' and 'Frame Time: T'"
-        ) from None
-    if n_frames < 0:
-        raise BvhError(f"{name}: bad frame count {n_frames}")
-    if not (math.isfinite(frame_time) and frame_time > 0 and math.isfinite(1.0 / frame_time)):
-        raise BvhError(f"{name}: bad frame time {head[1].split(':', 1)[1].strip()[:40]!r} (a "
-                       "positive number of seconds)")
-    n_chan = sum(len(c) for c in channels)
-    rows = [ln for ln in lines[motion_line + 3 :] if ln.strip()]
-    if len(rows) < n_frames:
-        raise BvhError(
-            f"{name}: truncated MOTION: the header says {n_frames} frames, the file has "
-            f"{len(rows)}"
-        )
-    if len(rows) > n_frames:
-        raise BvhError(
-            f"{name}: frame count mismatch: the header says {n_frames} frames, the file has "
-            f"{len(rows)}"
-        )
-    try:
-        data = np.array(" ".join(rows).split(), dtype=np.float64)
-    except ValueError:
-        raise BvhError(f"{name}: the MOTION data holds something that is not a number") from None
-    if data.size != n_frames * n_chan:
-        raise BvhError(
-            f"{name}: truncated MOTION: {data.size} values for {n_frames} frames of "
-            f"{n_chan} channels"
-        )
-    data = data.reshape(n_frames, n_chan)
-    if not np.all(np.isfinite(data)):
-        raise BvhError(f"{name}: the MOTION data holds numbers that are not finite (NaN or inf)")
-
-    offs = np.array(offsets)
-    par = np.array(parents, dtype=np.int64)
-    world = offs.copy()
-    with np.errstate(over="ignore", invalid="ignore"):
-        for j in range(len(names)):
-            if par[j] >= 0:
-                world[j] += world[par[j]]
-    if not np.all(np.isfinite(world)):
-        raise BvhError(f"{name}: the OFFSETs add up to joint positions too large for floating "
-                       "point")
-    rig = Rig(tuple(names), par, frames_from_positions(world))
-
-    quats = np.tile(np.array([0.0, 0.0, 0.0, 1.0]), (n_frames, len(names), 1))
-    translation = np.zeros((n_frames, 3))
-    stretches = np.ones((n_frames, len(names)))
-    col = 0
-    ignored: list[str] = []
-    sideways: list[str] = []
-    # Joints with the same rotation order are converted at once (one call per order).
-    by_order: dict[str, tuple[list[int], list[list[int]]]] = {}
-    # Huge position channels overflow in their lengths: such a stretch is limited like any other.
-    with warnings.catch_warnings(), np.errstate(over="ignore", invalid="ignore"):
-        warnings.simplefilter("ignore", UserWarning)  # gimbal-lock notes are irrelevant here
-        for j, chans in enumerate(channels):
-            idx = np.arange(col, col + len(chans))
-            col += len(chans)
-            rot_cols = [int(i) for i, c in zip(idx, chans) if c in _ROT]
-            if rot_cols:
-                joints_of, cols_of = by_order.setdefault(
-                    "".join(_ROT[c] for c in chans if c in _ROT), ([], []))
-                joints_of.append(j)
-                cols_of.append(rot_cols)
-            pos_cols = [(i, _POS[c]) for i, c in zip(idx, chans) if c in _POS]
-            if not pos_cols:
-                continue
-            local = np.tile(offs[j], (n_frames, 1))
-            for i, axis in pos_cols:
-                local[:, axis] = data[:, i]
-            # Position channels replace the joint's OFFSET (as Blender reads them).
-            if par[j] < 0:
-                translation = local - offs[j]
-                continue
-            rest_len = float(np.linalg.norm(offs[j]))
-            if rest_len <= 1e-12:
-                ignored.append(names[j])
-                continue
-            length = np.linalg.norm(local, axis=1)
-            factor = length / rest_len
-            # The file's numbers are rounded: a factor this near one is the rest length.
-            factor[np.abs(factor - 1.0) < 1e-5] = 1.0
-            along = np.einsum("ij,j->i", local, offs[j]) / np.maximum(length * rest_len, 1e-300)
-            if np.any(along < 1.0 - 1e-6):
-                sideways.append(names[j])
-            stretches[:, j] = np.clip(factor, *STRETCH_RANGE)
-        for order, (joints_of, cols_of) in by_order.items() if n_frames else ():
-            angles = data[:, np.array(cols_of)].reshape(-1, len(order))
-            quats[:, joints_of] = Rotation.from_euler(order, angles, degrees=True).as_quat(
-                ).reshape(n_frames, len(joints_of), 4)
-    if ignored:
-        logger.warning("%s: position channels of joints at their parent (zero OFFSET) ignored: "
-                       "%s", name, ignored)
-    if sideways:
-        logger.warning("%s: position channels of %s do not point along the OFFSET; only their "
-                       "length is kept (as the bone's stretch)", name, sideways)
-    if np.any(stretches != 1.0) and np.any(
-            (stretches == STRETCH_RANGE[0]) | (stretches == STRETCH_RANGE[1])):
-        logger.warning("%s: bone stretches beyond [%g, %g] were limited to it", name,
-                       *STRETCH_RANGE)
-    fps = 1.0 / frame_time
-    # Files store the frame time rounded (0.008333 for 120 fps): snap to the whole rate meant.
-    if abs(fps - round(fps)) < 1e-3 * fps:
-        fps = float(round(fps))
-    clip = Clip(path.stem, fps, np.arange(n_frames) / fps, quats, translation, rig.names,
-                stretches)
-    es = np.full((len(names), 3), np.nan)
-    for j, v in end_sites.items():
+    lines = _read_lines(path)
+    toks, motion_line = _hierarchy_tokens(name, lines)
+    h = _HierarchyParser(name, toks).parse()
+    motion = _read_motion(name, lines, motion_line, sum(len(c) for c in h.channels))
+    rig = _rest_rig(name, h)
+    ch = _channel_values(h, motion.data)
+    _warn_channels(name, ch)
+    fps = _fps(motion.frame_time)
+    n_frames = motion.data.shape[0]
+    clip = Clip(path.stem, fps, np.arange(n_frames) / fps, ch.quats, ch.translation, rig.names,
+                ch.stretches)
+    es = np.full((len(h.names), 3), np.nan)
+    for j, v in h.end_sites.items():
         es[j] = v
-    logger.debug("%s: %d joints, %d frames at %.3g fps", name, len(names), n_frames, fps)
-    return BvhMotion(rig, clip, es, tuple(channels))
+    logger.debug("%s: %d joints, %d frames at %.3g fps", name, len(h.names), n_frames, fps)
+    return BvhMotion(rig, clip, es, h.channels)
 
 
 def _fmt(x: float) -> str:
