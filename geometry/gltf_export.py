@@ -31,6 +31,7 @@ import json
 import logging
 import struct
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -247,14 +248,33 @@ def _target_accessor(buf: _Buffer, offsets: FloatArray, tol: float) -> int:
     return len(gltf.accessors) - 1
 
 
-def gltf_document(
-    mesh: TriMesh,
-    rig: Rig,
-    clips: Sequence[Clip] = (),
-    *,
-    morph_frames: Sequence[tuple[int, FloatArray]] = (),
-) -> tuple[pygltflib.GLTF2, bytes]:
-    """The glTF document and its binary buffer (see :func:`export_gltf`)."""
+@dataclass(frozen=True)
+class _Skinned:
+    """Accessors of the skinned mesh's attributes, and the influences they hold."""
+
+    position: int
+    normal: int
+    indices: int
+    joints_0: int
+    weights_0: int
+    inverse_binds: int
+    joints: np.ndarray  # (N, 4) joint of each influence
+    values: FloatArray  # (N, 4) its weight
+
+
+@dataclass(frozen=True)
+class _RestTRS:
+    """Each joint's rest transform relative to its parent, as TRS."""
+
+    translation: FloatArray  # (J, 3)
+    rotation: FloatArray  # (J, 4) xyzw
+    scale: FloatArray  # (J, 3)
+
+
+def _checked_morph_frames(
+    mesh: TriMesh, rig: Rig, clips: Sequence[Clip], morph_frames: Sequence[tuple[int, FloatArray]]
+) -> list[tuple[int, FloatArray]]:
+    """Check that the rig, clips and corrective shapes fit the mesh; the shapes by sample."""
     n, nj = mesh.n_vertices, rig.n_joints
     if rig.weights is None:
         raise ExportError("the rig has no skin weights: bind the skin before exporting")
@@ -266,18 +286,22 @@ def gltf_document(
     for c in clips:
         if c.n_joints != nj:
             raise ExportError(f"clip {c.name!r} has {c.n_joints} joints, the rig {nj}")
-    morph_frames = sorted(((int(i), np.asarray(e, dtype=np.float64)) for i, e in morph_frames),
-                          key=lambda item: item[0])
-    if morph_frames:
+    frames = sorted(((int(i), np.asarray(e, dtype=np.float64)) for i, e in morph_frames),
+                    key=lambda item: item[0])
+    if frames:
         if not clips or clips[0].n_frames == 0:
             raise ExportError("corrective shapes need an animation: key a pose first (I)")
-        idx = [i for i, _ in morph_frames]
+        idx = [i for i, _ in frames]
         if len(set(idx)) != len(idx) or idx[0] < 0 or idx[-1] >= clips[0].n_frames:
             raise ExportError("corrective shapes must be at distinct samples of the animation")
-        if any(e.shape != (n, 3) or not np.all(np.isfinite(e)) for _, e in morph_frames):
+        if any(e.shape != (n, 3) or not np.all(np.isfinite(e)) for _, e in frames):
             raise ExportError(f"a corrective shape needs {n} finite vertex positions")
-    gltf = pygltflib.GLTF2(asset=pygltflib.Asset(version="2.0", generator="DualPose"))
-    buf = _Buffer(gltf)
+    return frames
+
+
+def _add_skinned_mesh(buf: _Buffer, mesh: TriMesh, rig: Rig) -> _Skinned:
+    """Positions, normals, indices, four influences per vertex and inverse bind matrices."""
+    n, nj = mesh.n_vertices, rig.n_joints
     pos = mesh.vertices.astype(np.float32)
     a_pos = buf.add(pos, "VEC3", _FLOAT, target=_ARRAY_BUFFER, bounds=True)
     a_nrm = buf.add(vertex_normals(mesh).astype(np.float32), "VEC3", _FLOAT,
@@ -293,91 +317,143 @@ def gltf_document(
     # glTF matrices are column-major; the last row must be exactly (0, 0, 0, 1).
     ibm[:, 3, :] = (0.0, 0.0, 0.0, 1.0)
     a_ibm = buf.add(ibm.transpose(0, 2, 1).reshape(nj, 16).astype(np.float32), "MAT4", _FLOAT)
+    return _Skinned(a_pos, a_nrm, a_idx, a_jnt, a_wgt, a_ibm, joints, values)
 
-    local = local_rest_transforms(rig)
-    t_rest, q_rest, s_rest = _decompose(local)
-    for j in range(nj):
+
+def _add_joint_nodes(gltf: pygltflib.GLTF2, rig: Rig) -> _RestTRS:
+    """One node per joint with its rest TRS relative to its parent (node ``j`` = joint ``j``)."""
+    t_rest, q_rest, s_rest = _decompose(local_rest_transforms(rig))
+    for j in range(rig.n_joints):
         node = pygltflib.Node(name=rig.names[j], translation=[float(x) for x in t_rest[j]],
                               rotation=[float(x) for x in q_rest[j]],
                               children=[int(c) for c in rig.children(j)] or None)
         if np.abs(s_rest[j] - 1.0).max() > 1e-6:
             node.scale = [float(x) for x in s_rest[j]]
         gltf.nodes.append(node)
-    mesh_node = nj
-    gltf.nodes.append(pygltflib.Node(name=mesh.name or "mesh", mesh=0, skin=0))
+    return _RestTRS(t_rest, q_rest, s_rest)
+
+
+def _add_morph_targets(
+    buf: _Buffer,
+    mesh: TriMesh,
+    rig: Rig,
+    clip: Clip,
+    morph_frames: list[tuple[int, FloatArray]],
+    skinned: _Skinned,
+) -> list[dict[str, int]]:
+    """One POSITION target per corrective shape: its bind-pose offset (see
+    :func:`corrective_offsets`), with the float32 weights the file carries."""
     targets = []
-    if morph_frames:
-        w32 = _float32_weights(values).astype(np.float64)
-        diag = float(np.linalg.norm(mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)))
-        for i, exact in morph_frames:
-            mats = skinning_matrices(rig, clips[0].pose(i))
-            d = corrective_offsets(mesh.vertices, joints, w32, mats, exact)
-            targets.append({"POSITION": _target_accessor(buf, d, MORPH_TOLERANCE * diag)})
+    w32 = _float32_weights(skinned.values).astype(np.float64)
+    diag = float(np.linalg.norm(mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)))
+    for i, exact in morph_frames:
+        mats = skinning_matrices(rig, clip.pose(i))
+        d = corrective_offsets(mesh.vertices, skinned.joints, w32, mats, exact)
+        targets.append({"POSITION": _target_accessor(buf, d, MORPH_TOLERANCE * diag)})
+    return targets
+
+
+def _add_mesh_and_scene(
+    gltf: pygltflib.GLTF2,
+    mesh: TriMesh,
+    rig: Rig,
+    skinned: _Skinned,
+    targets: list[dict[str, int]],
+    morph_frames: list[tuple[int, FloatArray]],
+) -> None:
+    """The mesh with its primitive, the skin over the joint nodes, the scene."""
+    nj = rig.n_joints
     gltf.meshes.append(pygltflib.Mesh(
         name=mesh.name or "mesh",
         primitives=[pygltflib.Primitive(
-            attributes=pygltflib.Attributes(POSITION=a_pos, NORMAL=a_nrm, JOINTS_0=a_jnt,
-                                            WEIGHTS_0=a_wgt),
-            indices=a_idx, mode=4, targets=targets or None)],
+            attributes=pygltflib.Attributes(POSITION=skinned.position, NORMAL=skinned.normal,
+                                            JOINTS_0=skinned.joints_0,
+                                            WEIGHTS_0=skinned.weights_0),
+            indices=skinned.indices, mode=4, targets=targets or None)],
         weights=[0.0] * len(targets) or None,
         extras={"targetNames": [f"corrective_{i}" for i, _ in morph_frames]} if targets
         else {}))
     roots = [int(r) for r in rig.roots]
     gltf.skins.append(pygltflib.Skin(name="skeleton", joints=list(range(nj)),
-                                     inverseBindMatrices=a_ibm,
+                                     inverseBindMatrices=skinned.inverse_binds,
                                      skeleton=roots[0] if len(roots) == 1 else None))
-    gltf.scenes.append(pygltflib.Scene(name="Scene", nodes=[mesh_node, *roots]))
+    gltf.scenes.append(pygltflib.Scene(name="Scene", nodes=[nj, *roots]))
     gltf.scene = 0
 
+
+def _add_channel(
+    anim: pygltflib.Animation, input_: int, output: int, node: int, path: str
+) -> None:
+    """A LINEAR sampler and the channel that drives ``path`` of ``node`` with it."""
+    anim.samplers.append(pygltflib.AnimationSampler(input=input_, output=output,
+                                                    interpolation="LINEAR"))
+    anim.channels.append(pygltflib.AnimationChannel(
+        sampler=len(anim.samplers) - 1,
+        target=pygltflib.AnimationChannelTarget(node=node, path=path)))
+
+
+def _clip_animation(
+    buf: _Buffer,
+    rig: Rig,
+    clip: Clip,
+    rest: _RestTRS,
+    morph_samples: list[int],
+    mesh_node: int,
+) -> pygltflib.Animation:
+    """The animation of one clip: rotations of every joint, translations of the roots and the
+    stretched joints, and (``morph_samples``) the corrective shapes' weights."""
+    nj = rig.n_joints
+    times = clip.times - clip.times[0]
+    a_t = buf.add(times.astype(np.float32), "SCALAR", _FLOAT, bounds=True)
+    anim = pygltflib.Animation(name=clip.name or "Animation", samplers=[], channels=[])
+    q = _quat_mul(np.repeat(rest.rotation[None], clip.n_frames, axis=0).reshape(-1, 4),
+                  clip.rotations.reshape(-1, 4)).reshape(clip.n_frames, nj, 4)
+    # Same hemisphere sample to sample, so engines that lerp quaternions take the short way.
+    flip = np.sum(q[1:] * q[:-1], axis=2) < 0
+    q[1:] *= np.cumprod(np.where(flip, -1.0, 1.0), axis=0)[..., None]
+    for j in range(nj):
+        _add_channel(anim, a_t, buf.add(q[:, j].astype(np.float32), "VEC4", _FLOAT), j,
+                     "rotation")
+    for r in (int(r) for r in rig.roots):
+        tr = (rest.translation[r][None] + clip.translations).astype(np.float32)
+        _add_channel(anim, a_t, buf.add(tr, "VEC3", _FLOAT), r, "translation")
+    # A stretched bone (Pose.stretch) scales its joint's rest offset from the parent: a
+    # translation channel for each joint stretched in any sample, the rest TRS otherwise.
+    for j in np.flatnonzero((rig.parents >= 0) & np.any(clip.stretches != 1.0, axis=0)):
+        tr = (clip.stretches[:, j, None] * rest.translation[j][None]).astype(np.float32)
+        _add_channel(anim, a_t, buf.add(tr, "VEC3", _FLOAT), int(j), "translation")
+    if morph_samples:
+        # One-hot weights at each shape's sample; LINEAR blends neighbours in between
+        # and glTF holds the first/last values outside.
+        k = len(morph_samples)
+        a_mt = buf.add(times[morph_samples].astype(np.float32), "SCALAR", _FLOAT, bounds=True)
+        a_mw = buf.add(np.eye(k, dtype=np.float32).reshape(-1), "SCALAR", _FLOAT)
+        _add_channel(anim, a_mt, a_mw, mesh_node, "weights")
+    return anim
+
+
+def gltf_document(
+    mesh: TriMesh,
+    rig: Rig,
+    clips: Sequence[Clip] = (),
+    *,
+    morph_frames: Sequence[tuple[int, FloatArray]] = (),
+) -> tuple[pygltflib.GLTF2, bytes]:
+    """The glTF document and its binary buffer (see :func:`export_gltf`)."""
+    frames = _checked_morph_frames(mesh, rig, clips, morph_frames)
+    gltf = pygltflib.GLTF2(asset=pygltflib.Asset(version="2.0", generator="DualPose"))
+    buf = _Buffer(gltf)
+    skinned = _add_skinned_mesh(buf, mesh, rig)
+    rest = _add_joint_nodes(gltf, rig)
+    mesh_node = rig.n_joints
+    gltf.nodes.append(pygltflib.Node(name=mesh.name or "mesh", mesh=0, skin=0))
+    targets = _add_morph_targets(buf, mesh, rig, clips[0], frames, skinned) if frames else []
+    _add_mesh_and_scene(gltf, mesh, rig, skinned, targets, frames)
     for c, clip in enumerate(clips):
         if clip.n_frames == 0:
             continue
-        times = clip.times - clip.times[0]
-        a_t = buf.add(times.astype(np.float32), "SCALAR", _FLOAT, bounds=True)
-        anim = pygltflib.Animation(name=clip.name or "Animation", samplers=[], channels=[])
-        q = _quat_mul(np.repeat(q_rest[None], clip.n_frames, axis=0).reshape(-1, 4),
-                      clip.rotations.reshape(-1, 4)).reshape(clip.n_frames, nj, 4)
-        # Same hemisphere sample to sample, so engines that lerp quaternions take the short way.
-        flip = np.sum(q[1:] * q[:-1], axis=2) < 0
-        q[1:] *= np.cumprod(np.where(flip, -1.0, 1.0), axis=0)[..., None]
-        for j in range(nj):
-            a_q = buf.add(q[:, j].astype(np.float32), "VEC4", _FLOAT)
-            anim.samplers.append(pygltflib.AnimationSampler(input=a_t, output=a_q,
-                                                            interpolation="LINEAR"))
-            anim.channels.append(pygltflib.AnimationChannel(
-                sampler=len(anim.samplers) - 1,
-                target=pygltflib.AnimationChannelTarget(node=j, path="rotation")))
-        for r in roots:
-            tr = (t_rest[r][None] + clip.translations).astype(np.float32)
-            a_tr = buf.add(tr, "VEC3", _FLOAT)
-            anim.samplers.append(pygltflib.AnimationSampler(input=a_t, output=a_tr,
-                                                            interpolation="LINEAR"))
-            anim.channels.append(pygltflib.AnimationChannel(
-                sampler=len(anim.samplers) - 1,
-                target=pygltflib.AnimationChannelTarget(node=r, path="translation")))
-        # A stretched bone (Pose.stretch) scales its joint's rest offset from the parent: a
-        # translation channel for each joint stretched in any sample, the rest TRS otherwise.
-        for j in np.flatnonzero((rig.parents >= 0) & np.any(clip.stretches != 1.0, axis=0)):
-            tr = (clip.stretches[:, j, None] * t_rest[j][None]).astype(np.float32)
-            a_tr = buf.add(tr, "VEC3", _FLOAT)
-            anim.samplers.append(pygltflib.AnimationSampler(input=a_t, output=a_tr,
-                                                            interpolation="LINEAR"))
-            anim.channels.append(pygltflib.AnimationChannel(
-                sampler=len(anim.samplers) - 1,
-                target=pygltflib.AnimationChannelTarget(node=int(j), path="translation")))
-        if c == 0 and targets:
-            # One-hot weights at each shape's sample; LINEAR blends neighbours in between
-            # and glTF holds the first/last values outside.
-            k = len(targets)
-            a_mt = buf.add(times[[i for i, _ in morph_frames]].astype(np.float32), "SCALAR",
-                           _FLOAT, bounds=True)
-            a_mw = buf.add(np.eye(k, dtype=np.float32).reshape(-1), "SCALAR", _FLOAT)
-            anim.samplers.append(pygltflib.AnimationSampler(input=a_mt, output=a_mw,
-                                                            interpolation="LINEAR"))
-            anim.channels.append(pygltflib.AnimationChannel(
-                sampler=len(anim.samplers) - 1,
-                target=pygltflib.AnimationChannelTarget(node=mesh_node, path="weights")))
-        gltf.animations.append(anim)
+        morph_samples = [i for i, _ in frames] if c == 0 and targets else []
+        gltf.animations.append(_clip_animation(buf, rig, clip, rest, morph_samples, mesh_node))
     blob = buf.blob()
     gltf.buffers.append(pygltflib.Buffer(byteLength=len(blob)))
     return gltf, blob
