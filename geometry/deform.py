@@ -70,7 +70,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -78,22 +78,33 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
+from geometry.coarse_weights import COARSE_INFLUENCES as COARSE_INFLUENCES
+from geometry.coarse_weights import COARSE_WEIGHT_STEPS as COARSE_WEIGHT_STEPS
+from geometry.coarse_weights import fit_coarse_weights, smooth_weights, transfer_weights
+from geometry.coarse_weights import prune_weights as prune_weights
 from geometry.displacement import (
     CarriedNormals,
     DisplacementMap,
     carried_normals,
     carried_normals_precompute,
     carried_rotations,
-    closest_points,
     displacement_bind,
     displacement_rebuild,
     interpolation_matrix,
     matched_parts,
-    part_groups,
 )
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
 from geometry.normals import NormalsOperator, normals_precompute
+from geometry.radius import (
+    SKIN_RADIUS_SHARE,
+    SMOOTH_RADIUS_SHARE,
+    RadiusConstraint,
+    radius_apply,
+    radius_precompute,
+    restrict_radius,
+    segment_distance,
+)
 from geometry.reference import (
     ReferenceConstraint,
     ReferenceData,
@@ -192,19 +203,6 @@ class DeformSettings:
 #: Precision of the per-frame fine-level arithmetic of ``rebuild="correction"``.
 FINE_DTYPE: type = np.float32
 
-#: Share of the radius the skin itself lost that :func:`radius_apply` restores after the
-#: smoothing (``DUAL_RESOLUTION``; of what the smoothing took, :data:`SMOOTH_RADIUS_SHARE`).
-#: The rest radius is measured to the nearest bone segment, which near a joint is not the axis
-#: the dual-quaternion skin turned the vertex about: restoring all of it inflated the
-#: armadillo's twist (+21 % against +4 % at this share).
-SKIN_RADIUS_SHARE = 0.25
-
-#: Share of the radius the smoothing took that :func:`radius_apply` gives back after the
-#: smoothing of a dual-quaternion skin (``DUAL_RESOLUTION``), counted net of what the rest
-#: smoothing took (``RadiusConstraint.skin_offset``).  The same bone-axis mismatch made a full
-#: share inflate joints (trex twist +8 % against +4 %, fox knee +18 % against +14 %).
-SMOOTH_RADIUS_SHARE = 0.7
-
 #: ``DUAL_RESOLUTION`` with the volume held (``keep_volume > 0``): the radius constraint
 #: pulls only this share of the way, since the volume step (:mod:`geometry.volume`) sets how
 #: much the joint keeps and the radius profile is only to shape it.  Both at full strength
@@ -233,339 +231,6 @@ def default_skin_factory(vertices: FloatArray, weights: sp.csr_array, kind: str)
         return lambda m: skinning.dqs_solve(dqs, m)
     raise GeometryError(f"unknown skinning kind {kind!r}")
 
-
-def transfer_weights(
-    mesh: TriMesh, weights: sp.csr_array, points: FloatArray, *, max_influences: int = 4,
-    parts: tuple[IntArray, IntArray] | None = None,
-) -> sp.csr_array:
-    """Skin weights at arbitrary points: interpolated at their closest point on the mesh.
-
-    Parameters
-    ----------
-    mesh : TriMesh
-        The mesh that carries ``weights``.
-    weights : (n, J) sparse
-    points : (k, 3) float64
-        E.g. the coarse mesh's vertices.
-    max_influences : int
-        Keep the largest this many per point, renormalized to sum to one.
-    parts : ((n,) int64, (k,) int64), optional
-        Part labels of the mesh's vertices and of the points
-        (:func:`geometry.displacement.matched_parts`): a point takes its weights from the faces
-        of its own part (a coarse finger from its finger, not the next one).
-
-    Returns
-    -------
-    (k, J) scipy.sparse.csr_array
-
-    References
-    ----------
-    Chen, Wu, Lin, Su (2009), section IV-D (the coarse mesh is skinned with the fine mesh's rig).
-    """
-    w = sp.csr_array(weights, dtype=np.float64)
-    p = np.asarray(points, dtype=np.float64)
-    f = mesh.faces
-    v = mesh.vertices
-    face = np.zeros(p.shape[0], dtype=np.int64)
-    b = np.zeros((p.shape[0], 3))
-    groups = part_groups(None if parts is None else parts[1],
-                         None if parts is None else parts[0][f[:, 0]], p.shape[0], f.shape[0])
-    for members, faces_of in groups:
-        face[members], b[members], _ = closest_points(p[members], v, f[faces_of],
-                                                      face_ids=faces_of)
-    rows = np.arange(p.shape[0])
-    interp = sp.csr_array(
-        (b.ravel(), (np.repeat(rows, 3), f[face].ravel())), shape=(p.shape[0], v.shape[0])
-    )
-    out = sp.csr_array(interp @ w)
-    empty = np.flatnonzero(np.asarray(out.sum(axis=1)).ravel() <= 0)
-    weighted = np.flatnonzero(np.diff(w.indptr) > 0)
-    if empty.size and weighted.size:
-        # A point whose closest face carries no weight (vertices a hole filling added, say,
-        # that the rig file does not know) takes the nearest weighted vertex's: an empty row
-        # would have no skin at all (a zero dual quaternion).
-        _, near = cKDTree(v[weighted]).query(p[empty])
-        fill = sp.csr_array(
-            (np.ones(empty.size), (empty, weighted[np.asarray(near, dtype=np.int64)])),
-            shape=(p.shape[0], v.shape[0]),
-        )
-        out = sp.csr_array(out + fill @ w)
-    return prune_weights(out, max_influences=max_influences)
-
-
-def fit_coarse_weights(
-    interp: sp.csr_array,
-    fine_weights: sp.csr_array,
-    initial: sp.csr_array,
-    *,
-    stiffness: float = 30.0,
-    min_weight: float = 0.02,
-    max_influences: int = 4,
-) -> sp.csr_array:
-    """Coarse skin weights whose interpolation at the fine vertices follows the fine weights.
-
-    Minimizes ``|interp C - fine_weights|² + stiffness |C - initial|²`` (one sparse
-    factorization, all joints at once), then drops weights below ``min_weight`` and keeps the
-    ``max_influences`` largest, renormalized.
-
-    Parameters
-    ----------
-    interp : (nf, nc) sparse
-        The coarse-to-fine interpolation (:func:`geometry.displacement.interpolation_matrix`).
-    fine_weights : (nf, J) sparse
-    initial : (nc, J) sparse
-        E.g. :func:`transfer_weights` at the coarse vertices; the fit stays near them.
-    stiffness : float
-        Against the fine-vertex residual; the diagonal of ``interpᵀ interp`` is about the
-        number of fine vertices per coarse vertex times a barycentric squared (~1-5).
-    min_weight : float
-        Fitted weights below this (and the negative ones) are dropped: tiny weights on joints
-        far away turn with those joints and tear the skin in poses that turn them much.
-    max_influences : int
-
-    Returns
-    -------
-    (nc, J) scipy.sparse.csr_array
-        Non-negative, rows summing to one (a row that loses every weight keeps ``initial``'s).
-
-    References
-    ----------
-    Chen, Wu, Lin, Su (2009), section IV-D (the coarse mesh is skinned with the fine mesh's rig).
-    """
-    from scipy.sparse.linalg import splu
-
-    p = sp.csr_array(interp, dtype=np.float64)
-    c0 = sp.csr_array(initial, dtype=np.float64).toarray()
-    nc = p.shape[1]
-    a = sp.csc_array(p.T @ p + stiffness * sp.eye_array(nc))
-    rhs = (p.T @ sp.csr_array(fine_weights, dtype=np.float64)).toarray() + stiffness * c0
-    c = splu(a).solve(rhs)
-    c[c < min_weight] = 0.0
-    sums = c.sum(axis=1, keepdims=True)
-    c = np.divide(c, sums, out=c0, where=sums > 0)
-    return prune_weights(sp.csr_array(c), max_influences=max_influences)
-
-
-#: Uniform averaging steps over the coarse mesh applied to the fitted coarse weights
-#: (:func:`smooth_weights`), and the influences each coarse vertex keeps afterwards.
-COARSE_WEIGHT_STEPS = 2
-COARSE_INFLUENCES = 8
-
-
-def smooth_weights(
-    faces: IntArray, weights: sp.csr_array, *, steps: int = COARSE_WEIGHT_STEPS,
-    max_influences: int = COARSE_INFLUENCES,
-) -> sp.csr_array:
-    """Skin weights averaged ``steps`` times over each vertex and its edge neighbours.
-
-    The fine mesh is skinned with the coarse weights interpolated over the coarse triangles,
-    which is continuous but kinked along every coarse edge; where the fine weights switch
-    bones within a fine edge (an automatic binding often does, away from the joints too) the
-    coarse weights fall from one bone to the next across one coarse edge, and the kinks bend
-    the fine surface there in a pose: its detail bends with it (the armadillo's neck lost
-    0.37 of its differential coordinates against full Taubin's 0.47).  Two averaging steps
-    spread each switch over a few coarse edges: 0.23 there, and the sharpest creases of the
-    benchmark's joints went from 78° to 46° on average.
-
-    Parameters
-    ----------
-    faces : (m, 3) int64
-        The mesh that carries the weights.
-    weights : (n, J) sparse
-    steps : int
-    max_influences : int
-        The averaging spreads influences; the largest this many are kept, renormalized.
-
-    Returns
-    -------
-    (n, J) scipy.sparse.csr_array
-        Non-negative, rows summing to one.
-    """
-    w = sp.csr_array(weights, dtype=np.float64)
-    if steps <= 0:
-        return w
-    from geometry.smoothing import mesh_edges
-
-    n = w.shape[0]
-    e = mesh_edges(faces, n)
-    adj = sp.csr_array(
-        (np.ones(2 * len(e)), (e.ravel(), e[:, ::-1].ravel())), shape=(n, n)
-    ) + sp.eye_array(n, format="csr")
-    average = sp.csr_array(sp.diags_array(1.0 / np.asarray(adj.sum(axis=1)).ravel()) @ adj)
-    for _ in range(steps):
-        w = sp.csr_array(average @ w)
-    return prune_weights(w, max_influences=max_influences)
-
-
-def prune_weights(weights: sp.csr_array, *, max_influences: int = 4) -> sp.csr_array:
-    """Keep the ``max_influences`` largest weights of each row, renormalized to sum to one."""
-    w = sp.csr_array(weights, dtype=np.float64)
-    w.data = np.clip(w.data, 0.0, None)
-    w.eliminate_zeros()
-    n, j = w.shape
-    counts = np.diff(w.indptr)
-    rows = np.repeat(np.arange(n), counts)
-    order = np.lexsort((-w.data, rows))
-    rank = np.arange(w.nnz) - np.repeat(w.indptr[:-1], counts)
-    keep_sorted = rank < max_influences
-    keep = order[keep_sorted]
-    r = rows[keep]
-    out = sp.csr_array((w.data[keep], (r, w.indices[keep])), shape=(n, j))
-    sums = np.asarray(out.sum(axis=1)).ravel()
-    scale = np.divide(1.0, sums, out=np.zeros_like(sums), where=sums > 0)
-    return sp.csr_array(sp.diags_array(scale) @ out)
-
-
-@dataclass(frozen=True, eq=False)
-class RadiusConstraint:
-    """Each constrained vertex's bone segment and its distance from it in the reference pose.
-
-    Parameters
-    ----------
-    vertices : (k,) int64
-    bone_a, bone_b : (k,) int64
-        The joints at the two ends of the vertex's bone.
-    radius : (k,) float64
-    strength : float
-    skin_offset : (k,) float64, optional
-        How much farther from the bone the vertex is on the mesh that is skinned than on the
-        reference shape (the unsmoothed against the smoothed rest coarse mesh); subtracted
-        from the skinned distance so that only what the pose took counts as lost.
-    """
-
-    vertices: IntArray
-    bone_a: IntArray
-    bone_b: IntArray
-    radius: FloatArray
-    strength: float
-    skin_offset: FloatArray | None = None
-
-
-def _segment_distance(
-    p: FloatArray, a: FloatArray, b: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    ab = b - a
-    t = np.einsum("...i,...i->...", p - a, ab) / np.maximum(
-        np.einsum("...i,...i->...", ab, ab), 1e-300
-    )
-    t = np.clip(t, 0.0, 1.0)
-    foot = a + t[..., None] * ab
-    return np.linalg.norm(p - foot, axis=-1), foot
-
-
-def radius_precompute(
-    vertices: FloatArray, weights: sp.csr_array, rig: Rig, *, strength: float = 1.0
-) -> RadiusConstraint:
-    """Bind vertices to the nearest bone among those of their influencing joints.
-
-    Parameters
-    ----------
-    vertices : (n, 3) float64
-        The reference shape whose radii are kept (the smoothed rest coarse mesh, or the rest
-        mesh).
-    weights : (n, J) sparse
-    rig : Rig
-    strength : float
-
-    Returns
-    -------
-    RadiusConstraint
-
-    References
-    ----------
-    Chen, Wu, Lin, Su (2009), section IV-B (domain surface around the skeleton).
-    """
-    pos = rig.positions
-    bones = [(int(p), j) for j, p in enumerate(rig.parents) if p >= 0]
-    if not bones:
-        raise GeometryError("the rig has no bone")
-    ba = np.array([b[0] for b in bones])
-    bb = np.array([b[1] for b in bones])
-    w = sp.csr_array(weights)
-    # A bone is a candidate for a vertex when either end joint moves the vertex.
-    infl = sp.csr_array(w[:, ba]) + sp.csr_array(w[:, bb])
-    coo = infl.tocoo()
-    rows, cols = coo.row, coo.col
-    d, _ = _segment_distance(vertices[rows], pos[ba[cols]], pos[bb[cols]])
-    n = vertices.shape[0]
-    best = np.full(n, np.inf)
-    best_bone = np.full(n, -1, dtype=np.int64)
-    order = np.lexsort((d, rows))
-    first = np.ones(order.size, dtype=bool)
-    first[1:] = rows[order][1:] != rows[order][:-1]
-    pick = order[first]
-    best[rows[pick]] = d[pick]
-    best_bone[rows[pick]] = cols[pick]
-    vid = np.flatnonzero(best_bone >= 0)
-    return RadiusConstraint(
-        vid.astype(np.int64), ba[best_bone[vid]], bb[best_bone[vid]], best[vid], float(strength)
-    )
-
-
-def radius_apply(rc: RadiusConstraint, vertices: FloatArray, matrices: FloatArray,
-                 rig: Rig, *, skinned: FloatArray | None = None,
-                 skin_share: float = SKIN_RADIUS_SHARE,
-                 smooth_share: float = 1.0) -> FloatArray:
-    """Pull vertices towards their reference distance from their posed bone.
-
-    Parameters
-    ----------
-    rc : RadiusConstraint
-    vertices : (n, 3) float64
-        Smoothed posed positions; not modified.
-    matrices : (J, 4, 4) float64
-        Skinning matrices of the pose (they carry the joints to their posed positions).
-    rig : Rig
-    skinned : (n, 3) float64, optional
-        The positions before the smoothing.  When given, a vertex is pushed outwards to its
-        smoothed distance from the bone plus ``smooth_share`` of what the smoothing took of
-        its skinned distance, plus ``skin_share`` of what remains to the reference radius (the
-        radius the skin itself lost); inwards it is still pulled to the reference radius.
-    skin_share : float
-        See ``skinned``: 1 restores the full reference radius, 0 only what the smoothing took.
-    smooth_share : float
-        See ``skinned``: 1 gives back all the radius the smoothing took, 0 none of it.
-
-    Returns
-    -------
-    (n, 3) float64
-    """
-    pos = rig.positions
-    posed = (np.einsum("jab,jb->ja", matrices[:, :3, :3], pos) + matrices[:, :3, 3]).T
-    # Coordinate rows (3, k) throughout: a few contiguous passes instead of row gathers and
-    # einsums (this runs every frame on the whole coarse mesh).
-    # np.take along the rows: five times faster than fancy indexing along the second axis.
-    vt = np.ascontiguousarray(vertices.T)
-    v = np.take(vt, rc.vertices, axis=1)
-    a = np.take(posed, rc.bone_a, axis=1)
-    ab = np.take(posed, rc.bone_b, axis=1) - a
-    inv = 1.0 / np.maximum((ab * ab).sum(axis=0), 1e-300)
-
-    def distance(p: FloatArray) -> tuple[FloatArray, FloatArray]:
-        t = np.clip(((p - a) * ab).sum(axis=0) * inv, 0.0, 1.0)
-        radial = p - (a + t * ab)
-        return np.sqrt((radial * radial).sum(axis=0)), radial
-
-    dist, radial = distance(v)
-    radius = rc.radius
-    if skinned is not None:
-        # The reference radius is measured to the nearest bone segment, which near a joint
-        # (a twist turning a curved chain of bones, say) is not the axis the skin turned the
-        # vertex about: restoring the full rest radius there inflates the joint (+21 % at the
-        # armadillo's twist).  What the skin itself lost is restored only in part.
-        skin_dist, _ = distance(np.take(np.ascontiguousarray(skinned.T), rc.vertices, axis=1))
-        if rc.skin_offset is not None:
-            # The skin is of the unsmoothed mesh, the reference radius of the smoothed one:
-            # what the rest smoothing took is no loss of the pose's.
-            skin_dist = skin_dist - rc.skin_offset
-        kept = dist + smooth_share * np.maximum(skin_dist - dist, 0.0)
-        radius = np.where(radius > kept, kept + skin_share * (radius - kept), radius)
-    scale = np.divide(radius, dist, out=np.ones_like(dist), where=dist > 0)
-    # v + strength (foot + scale radial - v) = v + strength (scale - 1) radial
-    moved = v + (rc.strength * (scale - 1.0)) * radial
-    for row, values in zip(vt, moved, strict=True):
-        row[rc.vertices] = values
-    return np.ascontiguousarray(vt.T)
 
 
 @dataclass(frozen=True, eq=False)
@@ -642,15 +307,6 @@ def _region(region: FloatArray | None, fine: TriMesh) -> FloatArray | None:
     return r
 
 
-def _restrict_radius(rc: RadiusConstraint, active: IntArray) -> RadiusConstraint:
-    """The radius constraint of the smoothed (active) vertices only: a vertex the region
-    leaves alone must stay where skinning puts it."""
-    keep = np.isin(rc.vertices, active)
-    return RadiusConstraint(rc.vertices[keep], rc.bone_a[keep], rc.bone_b[keep],
-                            rc.radius[keep], rc.strength,
-                            None if rc.skin_offset is None else rc.skin_offset[keep])
-
-
 def deform_precompute(
     fine: TriMesh,
     rig: Rig,
@@ -719,113 +375,211 @@ def deform_precompute(
         progress(0.0, "preparing the deformation")
     kind = "dqs" if s.method == Method.DQS else "lbs"
     skin_fine = factory(fine.vertices, rig.weights, kind)
-    taubin: TaubinData | None = None
-    skin_coarse: SkinFn | None = None
-    cw = None
-    dm = None
-    bound_to = fine.vertices
-    radius = None
-    refs: tuple[ReferenceData, ...] = ()
-    fine_region = None
-    interp = None
-    rest_delta = None
-    fine_rows = None
-    volume = None
     if s.method == Method.TAUBIN_FULL:
-        taubin = taubin_precompute(fine.faces, fine.n_vertices, weights=_region(region, fine))
-        if s.keep_radius > 0:
-            radius = radius_precompute(fine.vertices, rig.weights, rig, strength=s.keep_radius)
-            if region is not None:
-                radius = _restrict_radius(radius, taubin.active)
-        refs = tuple(reference_precompute(fine.vertices, fine.faces, rig, c) for c in references)
+        built = _build_taubin_full(fine, rig, s, region, references)
     elif s.method == Method.DUAL_RESOLUTION:
-        if coarse is None:
-            raise GeometryError("dual-resolution deformation needs a coarse mesh: simplify first")
-        # Parts: a character modelled in pieces binds piece to piece (see matched_parts).
-        parts = matched_parts(fine.vertices, fine.faces, coarse.vertices, coarse.faces)
-        cw = (
-            transfer_weights(fine, rig.weights, coarse.vertices, parts=parts)
-            if coarse_weights is None
-            else sp.csr_array(coarse_weights)
+        built = _build_dual_resolution(
+            fine, rig, s, coarse, dmap, coarse_weights, region, references, factory, progress
         )
-        if cw.shape != (coarse.n_vertices, rig.n_joints):
-            raise GeometryError("coarse weights do not match the coarse mesh and the rig")
-        coarse_region = None
-        if region is not None:
-            _, near = cKDTree(fine.vertices).query(coarse.vertices)
-            coarse_region = _region(region, fine)[near]  # type: ignore[index]
-        taubin = taubin_precompute(coarse.faces, coarse.n_vertices, weights=coarse_region)
-        if progress is not None:
-            progress(0.3, "binding the fine mesh to the coarse mesh")
-        base = taubin_solve(taubin, coarse.vertices, iterations=s.iterations, lam=s.lam, mu=s.mu)
-        bound_to = base
-        if dmap is None:
-            dm = displacement_bind(fine.vertices, base, coarse.faces, fine_parts=parts[0],
-                                   coarse_parts=parts[1])
-        else:
-            if dmap.n_fine != fine.n_vertices or dmap.n_coarse != coarse.n_vertices:
-                raise GeometryError("the displacement map belongs to other meshes: bind again")
-            dm = dmap
-            bound_to = coarse.vertices
-        blend = interpolation_matrix(dm)
-        if coarse_weights is None and s.rebuild == "correction" and s.skinning == "dqs":
-            # The fine skin is the coarse weights interpolated: fitted through that
-            # interpolation they follow the fine weights more closely than the weights
-            # transferred at the coarse vertices (see the module notes; with LBS the fit
-            # measured no better, 29.5 % against 29.4 %), then averaged over the coarse mesh
-            # so that the interpolation bends no fine detail (smooth_weights).
-            cw = smooth_weights(coarse.faces, fit_coarse_weights(blend, rig.weights, cw))
-        skin_coarse = factory(coarse.vertices, cw, s.skinning)
-        if s.keep_radius > 0:
-            strength = s.keep_radius * (RADIUS_WITH_VOLUME if s.keep_volume > 0 else 1.0)
-            radius = radius_precompute(base, cw, rig, strength=strength)
-            # The coarse mesh is skinned unsmoothed but its radii are kept at the smoothed
-            # rest shape's: the difference is skinned radius that no pose took.
-            pos = rig.positions
-            d0, _ = _segment_distance(coarse.vertices[radius.vertices], pos[radius.bone_a],
-                                      pos[radius.bone_b])
-            radius = dataclasses.replace(radius, skin_offset=d0 - radius.radius)
-            if region is not None:
-                radius = _restrict_radius(radius, taubin.active)
-        refs = tuple(reference_precompute(coarse.vertices, coarse.faces, rig, c)
-                     for c in references)
-        if s.keep_volume > 0:
-            volume = volume_precompute(base, coarse.faces, cw, rig, strength=s.keep_volume,
-                                       region=coarse_region)
-        if region is not None:
-            fine_region = np.clip(_region(region, fine), 0.0, 1.0)  # type: ignore[arg-type]
-        if s.rebuild == "correction":
-            # The binding only supplies interpolation weights here; the frames the normals
-            # turn from are those of the smoothed rest coarse mesh, as the solve smooths.
-            bound_to = base
-            # float32 at the fine level: half the memory traffic of the per-frame product and
-            # arithmetic; the result is added to the float64 rest positions as a displacement
-            # that is exactly zero at rest, so the rest pose still round-trips exactly.
-            full = _float32_csr(blend, FINE_DTYPE)
-            interp = tuple(
-                (a, min(a + FINE_BLOCK, fine.n_vertices), sp.csr_array(full[a:a + FINE_BLOCK]))
-                for a in range(0, fine.n_vertices, FINE_BLOCK)
-            )
-            rest_delta = base - coarse.vertices
-            fine_rows = np.ascontiguousarray(fine.vertices.T, dtype=FINE_DTYPE)
-            for a in (rest_delta, fine_rows):
-                a.flags.writeable = False
+    else:
+        built = _Built(bound_to=fine.vertices)
     inc = normals_precompute(fine.faces, fine.n_vertices)
-    carried = None
-    normal_rows = None
-    if dm is not None and s.carried_normals:
-        carried = carried_normals_precompute(
-            dm, inc(fine.vertices), bound_to
-        )
-        if interp is not None:
-            normal_rows = np.ascontiguousarray(carried.rest_normals.T, dtype=FINE_DTYPE)
-            normal_rows.flags.writeable = False
+    carried, normal_rows = _carried_normals(built, s, inc(fine.vertices))
     if progress is not None:
         progress(1.0, "deformation ready")
     return DeformData(
-        fine, rig, s, coarse, cw, dm, skin_fine, skin_coarse, taubin, inc, radius, carried,
-        refs, fine_region, interp, rest_delta, fine_rows, normal_rows, volume,
+        fine, rig, s, coarse, built.coarse_weights, built.dmap, skin_fine, built.skin_coarse,
+        built.taubin, inc, built.radius, carried, built.references, built.fine_region,
+        built.interp, built.rest_delta, built.fine_rows, normal_rows, built.volume,
     )
+
+
+@dataclass(frozen=True, eq=False)
+class _Built:
+    """What a method's builder adds to :class:`DeformData` (``None``: the method has none)."""
+
+    bound_to: FloatArray  # (nc or n, 3) the rest shape the carried normals turn from
+    taubin: TaubinData | None = None
+    skin_coarse: SkinFn | None = None
+    coarse_weights: sp.csr_array | None = None
+    dmap: DisplacementMap | None = None
+    radius: RadiusConstraint | None = None
+    references: tuple[ReferenceData, ...] = ()
+    fine_region: FloatArray | None = None
+    interp: tuple[tuple[int, int, sp.csr_array], ...] | None = None
+    rest_delta: FloatArray | None = None
+    fine_rows: FloatArray | None = None
+    volume: VolumeConstraint | None = None
+
+
+def _build_taubin_full(
+    fine: TriMesh,
+    rig: Rig,
+    s: DeformSettings,
+    region: FloatArray | None,
+    references: Sequence[ReferenceConstraint],
+) -> _Built:
+    """``TAUBIN_FULL``: Taubin smoothing of the skinned fine mesh, its radius constraint and
+    reference curves (Chen et al. 2009, section IV-B, at full resolution)."""
+    taubin = taubin_precompute(fine.faces, fine.n_vertices, weights=_region(region, fine))
+    radius = None
+    if s.keep_radius > 0:
+        radius = radius_precompute(fine.vertices, rig.weights, rig, strength=s.keep_radius)
+        if region is not None:
+            radius = restrict_radius(radius, taubin.active)
+    refs = tuple(reference_precompute(fine.vertices, fine.faces, rig, c) for c in references)
+    return _Built(fine.vertices, taubin=taubin, radius=radius, references=refs)
+
+
+def _dual_coarse_weights(
+    fine: TriMesh,
+    rig: Rig,
+    coarse: TriMesh,
+    coarse_weights: sp.csr_array | None,
+    parts: tuple[IntArray, IntArray],
+) -> sp.csr_array:
+    """The coarse mesh's weights: given, or the fine weights transferred (part to part)."""
+    cw = (
+        transfer_weights(fine, rig.weights, coarse.vertices, parts=parts)
+        if coarse_weights is None
+        else sp.csr_array(coarse_weights)
+    )
+    if cw.shape != (coarse.n_vertices, rig.n_joints):
+        raise GeometryError("coarse weights do not match the coarse mesh and the rig")
+    return cw
+
+
+def _dual_binding(
+    fine: TriMesh,
+    coarse: TriMesh,
+    base: FloatArray,
+    dmap: DisplacementMap | None,
+    parts: tuple[IntArray, IntArray],
+) -> tuple[DisplacementMap, FloatArray]:
+    """The displacement map (given, or bound to the smoothed rest coarse mesh ``base``) and
+    the rest coarse shape it is bound to."""
+    if dmap is None:
+        dm = displacement_bind(fine.vertices, base, coarse.faces, fine_parts=parts[0],
+                               coarse_parts=parts[1])
+        return dm, base
+    if dmap.n_fine != fine.n_vertices or dmap.n_coarse != coarse.n_vertices:
+        raise GeometryError("the displacement map belongs to other meshes: bind again")
+    return dmap, coarse.vertices
+
+
+def _dual_radius(
+    rig: Rig,
+    s: DeformSettings,
+    coarse: TriMesh,
+    base: FloatArray,
+    cw: sp.csr_array,
+    taubin: TaubinData,
+    region: FloatArray | None,
+) -> RadiusConstraint:
+    """The coarse mesh's radius constraint, at the smoothed rest shape's radii."""
+    strength = s.keep_radius * (RADIUS_WITH_VOLUME if s.keep_volume > 0 else 1.0)
+    radius = radius_precompute(base, cw, rig, strength=strength)
+    # The coarse mesh is skinned unsmoothed but its radii are kept at the smoothed
+    # rest shape's: the difference is skinned radius that no pose took.
+    pos = rig.positions
+    d0, _ = segment_distance(coarse.vertices[radius.vertices], pos[radius.bone_a],
+                             pos[radius.bone_b])
+    radius = dataclasses.replace(radius, skin_offset=d0 - radius.radius)
+    if region is not None:
+        radius = restrict_radius(radius, taubin.active)
+    return radius
+
+
+def _correction_rows(
+    fine: TriMesh, coarse: TriMesh, base: FloatArray, blend: sp.csr_array
+) -> tuple[tuple[tuple[int, int, sp.csr_array], ...], FloatArray, FloatArray]:
+    """``rebuild="correction"``: the interpolation in float32 blocks of fine rows, the rest
+    smoothing offsets and the fine rest positions as float32 coordinate rows."""
+    # float32 at the fine level: half the memory traffic of the per-frame product and
+    # arithmetic; the result is added to the float64 rest positions as a displacement
+    # that is exactly zero at rest, so the rest pose still round-trips exactly.
+    full = _float32_csr(blend, FINE_DTYPE)
+    interp = tuple(
+        (a, min(a + FINE_BLOCK, fine.n_vertices), sp.csr_array(full[a:a + FINE_BLOCK]))
+        for a in range(0, fine.n_vertices, FINE_BLOCK)
+    )
+    rest_delta = base - coarse.vertices
+    fine_rows = np.ascontiguousarray(fine.vertices.T, dtype=FINE_DTYPE)
+    for a in (rest_delta, fine_rows):
+        a.flags.writeable = False
+    return interp, rest_delta, fine_rows
+
+
+def _build_dual_resolution(
+    fine: TriMesh,
+    rig: Rig,
+    s: DeformSettings,
+    coarse: TriMesh | None,
+    dmap: DisplacementMap | None,
+    coarse_weights: sp.csr_array | None,
+    region: FloatArray | None,
+    references: Sequence[ReferenceConstraint],
+    factory: SkinFactory,
+    progress: ProgressFn | None,
+) -> _Built:
+    """``DUAL_RESOLUTION``: the coarse mesh skinned and smoothed, the fine mesh bound to it
+    (Chen et al. 2009, section IV-D), with the coarse radius, volume and reference curves."""
+    if coarse is None:
+        raise GeometryError("dual-resolution deformation needs a coarse mesh: simplify first")
+    # Parts: a character modelled in pieces binds piece to piece (see matched_parts).
+    parts = matched_parts(fine.vertices, fine.faces, coarse.vertices, coarse.faces)
+    cw = _dual_coarse_weights(fine, rig, coarse, coarse_weights, parts)
+    coarse_region = None
+    if region is not None:
+        _, near = cKDTree(fine.vertices).query(coarse.vertices)
+        coarse_region = _region(region, fine)[near]  # type: ignore[index]
+    taubin = taubin_precompute(coarse.faces, coarse.n_vertices, weights=coarse_region)
+    if progress is not None:
+        progress(0.3, "binding the fine mesh to the coarse mesh")
+    base = taubin_solve(taubin, coarse.vertices, iterations=s.iterations, lam=s.lam, mu=s.mu)
+    dm, bound_to = _dual_binding(fine, coarse, base, dmap, parts)
+    blend = interpolation_matrix(dm)
+    if coarse_weights is None and s.rebuild == "correction" and s.skinning == "dqs":
+        # The fine skin is the coarse weights interpolated: fitted through that
+        # interpolation they follow the fine weights more closely than the weights
+        # transferred at the coarse vertices (see the module notes; with LBS the fit
+        # measured no better, 29.5 % against 29.4 %), then averaged over the coarse mesh
+        # so that the interpolation bends no fine detail (smooth_weights).
+        cw = smooth_weights(coarse.faces, fit_coarse_weights(blend, rig.weights, cw))
+    skin_coarse = factory(coarse.vertices, cw, s.skinning)
+    radius = _dual_radius(rig, s, coarse, base, cw, taubin, region) if s.keep_radius > 0 else None
+    refs = tuple(reference_precompute(coarse.vertices, coarse.faces, rig, c)
+                 for c in references)
+    volume = None
+    if s.keep_volume > 0:
+        volume = volume_precompute(base, coarse.faces, cw, rig, strength=s.keep_volume,
+                                   region=coarse_region)
+    fine_region = None
+    if region is not None:
+        fine_region = np.clip(_region(region, fine), 0.0, 1.0)  # type: ignore[arg-type]
+    interp = rest_delta = fine_rows = None
+    if s.rebuild == "correction":
+        # The binding only supplies interpolation weights here; the frames the normals
+        # turn from are those of the smoothed rest coarse mesh, as the solve smooths.
+        bound_to = base
+        interp, rest_delta, fine_rows = _correction_rows(fine, coarse, base, blend)
+    return _Built(bound_to, taubin, skin_coarse, cw, dm, radius, refs, fine_region, interp,
+                  rest_delta, fine_rows, volume)
+
+
+def _carried_normals(
+    built: _Built, s: DeformSettings, rest_normals: FloatArray
+) -> tuple[CarriedNormals | None, FloatArray | None]:
+    """``carried_normals`` with a displacement map: the rest normals carried by the coarse
+    surface, and with ``rebuild="correction"`` as float32 coordinate rows."""
+    if built.dmap is None or not s.carried_normals:
+        return None, None
+    carried = carried_normals_precompute(built.dmap, rest_normals, built.bound_to)
+    normal_rows = None
+    if built.interp is not None:
+        normal_rows = np.ascontiguousarray(carried.rest_normals.T, dtype=FINE_DTYPE)
+        normal_rows.flags.writeable = False
+    return carried, normal_rows
 
 
 def deform_solve(

@@ -25,7 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import nnls
 
-from geometry.deform import prune_weights
+from geometry.coarse_weights import prune_weights
 from geometry.errors import GeometryError
 from geometry.rig import Rig
 from geometry.types import FloatArray, ProgressFn
