@@ -335,6 +335,118 @@ def _infer_fps(inputs: list[FloatArray]) -> float:
     return float(round(fps)) if abs(fps - round(fps)) < 0.01 * fps else fps
 
 
+@dataclass(frozen=True)
+class _Sampler:
+    """One animation channel of a node: its keys and how to interpolate them."""
+
+    node: int
+    path: str  # "translation", "rotation" or "scale"
+    interpolation: str
+    times: FloatArray  # (K,) key times
+    values: FloatArray  # the keys' values (see _keys)
+
+
+@dataclass(frozen=True)
+class _Solved:
+    """A clip's pose: per sample and joint, the rotation, stretch and resulting world frame."""
+
+    rotations: FloatArray  # (T, J, 4) xyzw
+    stretches: FloatArray  # (T, J)
+    frames: FloatArray  # (J, T, 4, 4) the rig's world frames under that pose
+
+
+def _rig_joint_nodes(path: Path, st: _Structure, rig: Rig) -> IntArray:
+    """``(J,)`` node of each of the rig's joints, matched by name."""
+    node_of_name = dict(zip(st.names, st.joint_nodes))
+    missing = [nm for nm in rig.names if nm not in node_of_name]
+    if missing:
+        raise GltfSkinError(f"{path.name}: the rig's joints {missing[:3]} are not in this file")
+    return np.array([node_of_name[nm] for nm in rig.names])
+
+
+def _node_animations(gltf: GltfDocument, path: Path) -> list[tuple[str, list[_Sampler]]]:
+    """Each animation's name and node samplers (animations without one are skipped)."""
+    parsed = []
+    for ai, anim in enumerate(gltf.animations or []):
+        samplers = []
+        for ch in anim.channels or []:
+            if ch.target is None or ch.target.node is None or ch.target.path not in (
+                    "translation", "rotation", "scale"):
+                continue  # morph weights and pointer extensions are not part of a rig pose
+            t_in, out = _keys(gltf, path, ai, ch.sampler, ch.target.path)
+            interp = anim.samplers[ch.sampler].interpolation or "LINEAR"
+            samplers.append(_Sampler(ch.target.node, ch.target.path, interp, t_in, out))
+        name = anim.name or f"Animation {ai}"
+        if not samplers:
+            logger.warning("%s: animation %r has no node channels; skipped", path.name, name)
+            continue
+        parsed.append((name, samplers))
+    return parsed
+
+
+def _sample_times(
+    path: Path, name: str, samplers: list[_Sampler], rate: float, n_nodes: int
+) -> FloatArray:
+    """``(T,)`` sample times at ``rate`` from the animation's first to its last key."""
+    t0 = min(float(s.times[0]) for s in samplers)
+    t1 = max(float(s.times[-1]) for s in samplers)
+    count = round((t1 - t0) * rate) + 1
+    if count * n_nodes > MAX_NODE_SAMPLES:
+        raise GltfSkinError(
+            f"{path.name}: animation {name!r} lasts {t1 - t0:.6g} s; at {rate:.6g} samples "
+            f"a second over {n_nodes} nodes it is too long to read")
+    return t0 + np.arange(count) / rate
+
+
+def _node_world(
+    st: _Structure,
+    rest_trs: list[tuple[FloatArray, FloatArray, FloatArray]],
+    samplers: list[_Sampler],
+    at: FloatArray,
+) -> FloatArray:
+    """``(n_nodes, T, 4, 4)`` world transform of every node at the sample times."""
+    count, n_nodes = at.size, len(rest_trs)
+    trs = {i: [np.tile(x, (count, 1)) for x in rest_trs[i]] for i in range(n_nodes)}
+    for s in samplers:
+        slot = {"translation": 0, "rotation": 1, "scale": 2}[s.path]
+        trs[s.node][slot] = _sample(s.interpolation, s.times, s.values, at, s.path == "rotation")
+    world = np.zeros((n_nodes, count, 4, 4))
+    for i in st.order:
+        local = _compose(*trs[i])
+        p = st.parent_node[i]
+        world[i] = local if p < 0 else world[p] @ local
+    return world
+
+
+def _solve_pose(rig: Rig, lrest: FloatArray, target: FloatArray) -> _Solved:
+    """Rotations (and stretches) under which the rig's joints, parents first, reach the
+    ``(J, T, 4, 4)`` target frames."""
+    count = target.shape[1]
+    rot = np.zeros((count, rig.n_joints, 4))
+    stretches = np.ones((count, rig.n_joints))
+    ours = np.zeros_like(target)
+    for j in range(rig.n_joints):
+        p = rig.parents[j]
+        if p < 0:
+            base = rig.rest_frames[j]
+        else:
+            local = np.broadcast_to(lrest[j], target[j].shape).copy()
+            factor = _stretch_factor(ours[p], target[j], lrest[j][:3, 3])
+            if factor is not None:
+                stretches[:, j] = factor
+                local[:, :3, 3] *= factor[:, None]
+            base = ours[p] @ local
+        rel = np.linalg.solve(np.broadcast_to(base, target[j].shape), target[j])
+        r = Rotation.from_matrix(_orthonormal(rel[:, :3, :3]))
+        rot[:, j] = r.as_quat()
+        m = np.broadcast_to(base, target[j].shape).copy()
+        m[:, :3, :3] = m[:, :3, :3] @ r.as_matrix()
+        if p < 0:
+            m[:, :3, 3] = target[j][:, :3, 3]
+        ours[j] = m
+    return _Solved(rot, stretches, ours)
+
+
 def read_gltf_animations(path: str | Path, rig: Rig, *, fps: float | None = None) -> list[Clip]:
     """The animations of a glTF file as clips of ``rig``.
 
@@ -367,84 +479,28 @@ def read_gltf_animations(path: str | Path, rig: Rig, *, fps: float | None = None
     path = Path(path)
     gltf = load_gltf(path)
     st = _structure(gltf, path)
-    node_of_name = dict(zip(st.names, st.joint_nodes))
-    missing = [nm for nm in rig.names if nm not in node_of_name]
-    if missing:
-        raise GltfSkinError(f"{path.name}: the rig's joints {missing[:3]} are not in this file")
-    joint_nodes = np.array([node_of_name[nm] for nm in rig.names])
-    n_nodes = len(gltf.nodes)
+    joint_nodes = _rig_joint_nodes(path, st, rig)
     rest_trs = [_node_trs(nd) for nd in gltf.nodes]
     lrest = local_rest_transforms(rig)
-    parsed = []
-    for ai, anim in enumerate(gltf.animations or []):
-        samplers = []
-        for ch in anim.channels or []:
-            if ch.target is None or ch.target.node is None or ch.target.path not in (
-                    "translation", "rotation", "scale"):
-                continue  # morph weights and pointer extensions are not part of a rig pose
-            t_in, out = _keys(gltf, path, ai, ch.sampler, ch.target.path)
-            interp = anim.samplers[ch.sampler].interpolation or "LINEAR"
-            samplers.append((ch.target.node, ch.target.path, interp,
-                             t_in, out))
-        name = anim.name or f"Animation {ai}"
-        if not samplers:
-            logger.warning("%s: animation %r has no node channels; skipped", path.name, name)
-            continue
-        parsed.append((name, samplers))
+    parsed = _node_animations(gltf, path)
     # One rate for the whole file: a two-key clip ("Rest Pose") says nothing about the rate.
-    file_rate = fps or _infer_fps([s[3] for _, smps in parsed for s in smps])
+    rate = fps or _infer_fps([s.times for _, smps in parsed for s in smps])
     clips: list[Clip] = []
     for name, samplers in parsed:
-        rate = file_rate
-        t0 = min(float(s[3][0]) for s in samplers)
-        t1 = max(float(s[3][-1]) for s in samplers)
-        count = round((t1 - t0) * rate) + 1
-        if count * n_nodes > MAX_NODE_SAMPLES:
-            raise GltfSkinError(
-                f"{path.name}: animation {name!r} lasts {t1 - t0:.6g} s; at {rate:.6g} samples "
-                f"a second over {n_nodes} nodes it is too long to read")
-        at = t0 + np.arange(count) / rate
-        trs = {i: [np.tile(x, (count, 1)) for x in rest_trs[i]] for i in range(n_nodes)}
-        for node, what, interp, t_in, out in samplers:
-            slot = {"translation": 0, "rotation": 1, "scale": 2}[what]
-            trs[node][slot] = _sample(interp, t_in, out, at, what == "rotation")
-        world = np.zeros((n_nodes, count, 4, 4))
-        for i in st.order:
-            local = _compose(*trs[i])
-            p = st.parent_node[i]
-            world[i] = local if p < 0 else world[p] @ local
-        target = world[joint_nodes]  # (J, T, 4, 4): M_j must equal the node's world transform
-        rot = np.zeros((count, rig.n_joints, 4))
-        stretches = np.ones((count, rig.n_joints))
-        ours = np.zeros_like(target)
-        for j in range(rig.n_joints):
-            p = rig.parents[j]
-            if p < 0:
-                base = rig.rest_frames[j]
-            else:
-                local = np.broadcast_to(lrest[j], target[j].shape).copy()
-                factor = _stretch_factor(ours[p], target[j], lrest[j][:3, 3])
-                if factor is not None:
-                    stretches[:, j] = factor
-                    local[:, :3, 3] *= factor[:, None]
-                base = ours[p] @ local
-            rel = np.linalg.solve(np.broadcast_to(base, target[j].shape), target[j])
-            r = Rotation.from_matrix(_orthonormal(rel[:, :3, :3]))
-            rot[:, j] = r.as_quat()
-            m = np.broadcast_to(base, target[j].shape).copy()
-            m[:, :3, :3] = m[:, :3, :3] @ r.as_matrix()
-            if p < 0:
-                m[:, :3, 3] = target[j][:, :3, 3]
-            ours[j] = m
+        at = _sample_times(path, name, samplers, rate, len(gltf.nodes))
+        # (J, T, 4, 4): M_j must equal the node's world transform
+        target = _node_world(st, rest_trs, samplers, at)[joint_nodes]
+        pose = _solve_pose(rig, lrest, target)
         root = int(rig.roots[0])
         translation = target[root][:, :3, 3] - rig.rest_frames[root][:3, 3]
-        translation += _moved_joint_offset(rig, target, ours, path.name, name)
+        translation += _moved_joint_offset(rig, target, pose.frames, path.name, name)
         # Keep consecutive quaternions on one hemisphere so sample-to-sample slerps are short.
+        rot = pose.rotations
         flip = np.sum(rot[1:] * rot[:-1], axis=2) < 0
         sign = np.cumprod(np.where(flip, -1.0, 1.0), axis=0)
         rot[1:] *= sign[..., None]
-        clips.append(Clip(name, rate, at - t0, rot, translation, rig.names, stretches))
-        logger.debug("%s: clip %r, %d samples at %g fps", path.name, name, count, rate)
+        clips.append(Clip(name, rate, at - at[0], rot, translation, rig.names, pose.stretches))
+        logger.debug("%s: clip %r, %d samples at %g fps", path.name, name, at.size, rate)
     return clips
 
 
