@@ -219,6 +219,101 @@ def _linkage_tree(skeleton: Skeleton) -> tuple[list[int], list[int], list[int]]:
     return order, near, far
 
 
+@dataclass(frozen=True)
+class _Runs:
+    """The reached linkages, breadth-first from the root, grouped into named runs."""
+
+    order: list[int]  # reached linkages, breadth-first
+    near: list[int]  # node of each linkage on the root side (-1: not reached)
+    ends_below: dict[int, list[int]]  # reached linkage -> end points below it
+    top: dict[int, int]  # reached linkage -> the top linkage of its run
+
+
+def _limb_runs(skeleton: Skeleton) -> _Runs:
+    """Each linkage's run: a spine linkage alone, or the linkages from where a limb leaves the
+    body (a shoulder, a hip) down to its one end."""
+    order, near, far = _linkage_tree(skeleton)
+    # The end points below each reached linkage, and the parent linkage of each.
+    children: dict[int, list[int]] = {}
+    parent_link: dict[int, int] = {}
+    by_far = {far[li]: li for li in order}
+    for li in order:
+        children.setdefault(near[li], []).append(li)
+        if near[li] in by_far:
+            parent_link[li] = by_far[near[li]]
+    ends_below: dict[int, list[int]] = {}
+    for li in reversed(order):
+        below = [e for c in children.get(far[li], []) for e in ends_below[c]]
+        ends_below[li] = below or [far[li]]
+    top: dict[int, int] = {}
+    for li in order:
+        t = li
+        if len(ends_below[li]) == 1:
+            while t in parent_link and len(ends_below[parent_link[t]]) == 1:
+                t = parent_link[t]
+        top[li] = t
+    return _Runs(order, near, ends_below, top)
+
+
+def _direction_label(d: FloatArray, orientation: Orientation) -> str:
+    """``head``, ``leg_l``/``leg_r``, ``arm_l``/``arm_r`` or ``tail`` for a limb along ``d``."""
+    a_up = float(d @ orientation.up_vector)
+    a_side = float(d @ orientation.left_vector)
+    a_fwd = float(d @ orientation.forward_vector)
+    if a_up > max(abs(a_side), abs(a_fwd)):
+        return "head"
+    if -a_up > max(abs(a_side), abs(a_fwd)):
+        return "leg_l" if a_side > 0 else "leg_r"
+    if abs(a_side) >= abs(a_fwd):
+        return "arm_l" if a_side > 0 else "arm_r"
+    return "head" if a_fwd > 0 else "tail"
+
+
+def _run_labels(
+    skeleton: Skeleton, runs: _Runs, orientation: Orientation
+) -> dict[int, tuple[str, float]]:
+    """Run (its top linkage) -> its label and how far forward its end lies."""
+    base: dict[int, tuple[str, float]] = {}
+    for t in dict.fromkeys(runs.top[li] for li in runs.order):
+        ends = runs.ends_below[t]
+        if len(ends) > 1:
+            base[t] = ("spine", 0.0)
+            continue
+        d = skeleton.nodes[ends[0]] - skeleton.nodes[runs.near[t]]
+        base[t] = (_direction_label(d, orientation),
+                   float(skeleton.nodes[ends[0]] @ orientation.forward_vector))
+    return base
+
+
+def _front_to_back(base: dict[int, tuple[str, float]]) -> dict[int, str]:
+    """The runs' labels, several arms or legs on one side told apart front to back."""
+    labels = {t: name for t, (name, _) in base.items()}
+    groups: dict[str, list[int]] = {}
+    for t, (name, _) in base.items():
+        if name[:3] in ("arm", "leg"):
+            groups.setdefault(name, []).append(t)
+    for name, group in groups.items():
+        if len(group) < 2:
+            continue
+        group.sort(key=lambda t: -base[t][1])
+        tags = ("front", "back") if len(group) == 2 else tuple(
+            str(i + 1) for i in range(len(group)))
+        for t, tag in zip(group, tags, strict=True):
+            labels[t] = f"{name}_{tag}"
+    return labels
+
+
+def _numbered(labels: dict[int, str]) -> dict[int, str]:
+    """Repeated labels numbered (``head2``) in the labels' (breadth-first) order: the run
+    nearest the root keeps the plain name."""
+    unique: dict[int, str] = {}
+    used: dict[str, int] = {}
+    for t in labels:
+        used[labels[t]] = used.get(labels[t], 0) + 1
+        unique[t] = labels[t] if used[labels[t]] == 1 else f"{labels[t]}{used[labels[t]]}"
+    return unique
+
+
 def limb_labels(skeleton: Skeleton, orientation: Orientation | None = None) -> tuple[str, ...]:
     """A readable, unique name per linkage, from where it points in the character's frame.
 
@@ -249,73 +344,14 @@ def limb_labels(skeleton: Skeleton, orientation: Orientation | None = None) -> t
     ----------
     Chen, Wu, Lin, Su (2009), section III-A (end points, joint points and linkages).
     """
-    n_links = len(skeleton.linkages)
-    order, near, far = _linkage_tree(skeleton)
     if orientation is None:
         points = np.vstack([lk.points for lk in skeleton.linkages] + [skeleton.nodes])
         orientation = detect_orientation(points)
-    up, side, forward = (orientation.up_vector, orientation.left_vector,
-                         orientation.forward_vector)
-    # The end points below each reached linkage, and the parent linkage of each.
-    children: dict[int, list[int]] = {}
-    parent_link: dict[int, int] = {}
-    by_far = {far[li]: li for li in order}
-    for li in order:
-        children.setdefault(near[li], []).append(li)
-        if near[li] in by_far:
-            parent_link[li] = by_far[near[li]]
-    ends_below: dict[int, list[int]] = {}
-    for li in reversed(order):
-        below = [e for c in children.get(far[li], []) for e in ends_below[c]]
-        ends_below[li] = below or [far[li]]
-    # Each linkage belongs to a run: a spine linkage alone, or the linkages from where a limb
-    # leaves the body (a shoulder, a hip) down to its one end.  A run is named once.
-    top: dict[int, int] = {}
-    for li in order:
-        t = li
-        if len(ends_below[li]) == 1:
-            while t in parent_link and len(ends_below[parent_link[t]]) == 1:
-                t = parent_link[t]
-        top[li] = t
-    base: dict[int, tuple[str, float]] = {}  # run (its top linkage) -> (label, forward)
-    for t in dict.fromkeys(top[li] for li in order):
-        ends = ends_below[t]
-        if len(ends) > 1:
-            base[t] = ("spine", 0.0)
-            continue
-        d = skeleton.nodes[ends[0]] - skeleton.nodes[near[t]]
-        a_up, a_side, a_fwd = float(d @ up), float(d @ side), float(d @ forward)
-        if a_up > max(abs(a_side), abs(a_fwd)):
-            name = "head"
-        elif -a_up > max(abs(a_side), abs(a_fwd)):
-            name = "leg_l" if a_side > 0 else "leg_r"
-        elif abs(a_side) >= abs(a_fwd):
-            name = "arm_l" if a_side > 0 else "arm_r"
-        else:
-            name = "head" if a_fwd > 0 else "tail"
-        base[t] = (name, float(skeleton.nodes[ends[0]] @ forward))
-    # Several arms or legs on one side: front to back.
-    labels = {t: name for t, (name, _) in base.items()}
-    groups: dict[str, list[int]] = {}
-    for t, (name, _) in base.items():
-        if name[:3] in ("arm", "leg"):
-            groups.setdefault(name, []).append(t)
-    for name, group in groups.items():
-        if len(group) < 2:
-            continue
-        group.sort(key=lambda t: -base[t][1])
-        tags = ("front", "back") if len(group) == 2 else tuple(
-            str(i + 1) for i in range(len(group)))
-        for t, tag in zip(group, tags, strict=True):
-            labels[t] = f"{name}_{tag}"
-    unique: dict[int, str] = {}
-    used: dict[str, int] = {}
-    for t in labels:  # breadth-first: the run nearest the root keeps the plain name
-        used[labels[t]] = used.get(labels[t], 0) + 1
-        unique[t] = labels[t] if used[labels[t]] == 1 else f"{labels[t]}{used[labels[t]]}"
-    out = [f"link{li}" for li in range(n_links)]
-    for li in order:
-        out[li] = unique[top[li]]
+    runs = _limb_runs(skeleton)
+    unique = _numbered(_front_to_back(_run_labels(skeleton, runs, orientation)))
+    out = [f"link{li}" for li in range(len(skeleton.linkages))]
+    for li in runs.order:
+        out[li] = unique[runs.top[li]]
     return tuple(out)
 
 
