@@ -56,20 +56,18 @@ def _fail(msg: str) -> GeometryError:
     return GeometryError(f"not a valid skeleton file: {msg}")
 
 
-def skeleton_from_dict(data: Any) -> Skeleton:
-    """Rebuild a skeleton from :func:`skeleton_to_dict` output, validating every field.
-
-    Raises
-    ------
-    GeometryError
-        Naming the first field that is missing or malformed.
-    """
+def _check_header(data: Any) -> None:
+    """The top level is an object of this format, in a version this program reads."""
     if not isinstance(data, dict):
         raise _fail("the top level must be an object")
     if data.get("format") != FORMAT:
         raise _fail(f"'format' must be {FORMAT!r}")
     if not isinstance(data.get("version"), int) or data["version"] > VERSION:
         raise _fail(f"unsupported version {data.get('version')!r} (this program reads {VERSION})")
+
+
+def _nodes_and_kinds(data: dict[str, Any]) -> tuple[FloatArray, np.ndarray]:
+    """``(k, 3)`` node positions and ``(k,)`` :class:`NodeKind` values."""
     try:
         nodes = np.asarray(data["nodes"], dtype=np.float64).reshape(-1, 3)
     except (KeyError, ValueError, TypeError):
@@ -82,6 +80,11 @@ def skeleton_from_dict(data: Any) -> Skeleton:
         kinds = np.array([names[k] if isinstance(k, str) else int(NodeKind(k)) for k in kinds_raw])
     except (KeyError, ValueError):
         raise _fail("'kinds' holds an unknown node kind") from None
+    return nodes, kinds
+
+
+def _linkages(data: dict[str, Any]) -> list[Linkage]:
+    """The linkages: node indices and at least two points each."""
     links = []
     raw_links = data.get("linkages")
     if not isinstance(raw_links, list):
@@ -96,14 +99,21 @@ def skeleton_from_dict(data: Any) -> Skeleton:
         if points.ndim != 2 or points.shape[0] < 2 or points.shape[1] != 3:
             raise _fail(f"linkage {i} needs 'points': a list of at least two [x, y, z]")
         links.append(Linkage(lk["start"], lk["end"], points))
-    root = data.get("root")
-    if not _is_int(root):
-        raise _fail("'root' must be a node index")
+    return links
+
+
+def _vertex_correspondence(data: dict[str, Any]) -> tuple[np.ndarray, FloatArray]:
+    """``vertex_linkage`` and ``vertex_param`` as flat arrays (empty when absent)."""
     try:
         vl = np.asarray(data.get("vertex_linkage", []), dtype=np.int64).reshape(-1)
         vp = np.asarray(data.get("vertex_param", []), dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
         raise _fail("'vertex_linkage'/'vertex_param' must be lists of numbers") from None
+    return vl, vp
+
+
+def _check_numbers(nodes: FloatArray, links: list[Linkage], vp: FloatArray) -> None:
+    """Coordinates finite and within :data:`geometry.rig.MAX_COORDINATE`, params finite."""
     coords = [nodes, *(lk.points for lk in links)]
     if not all(np.all(np.isfinite(c)) for c in coords):
         raise _fail("coordinates must be finite")
@@ -111,6 +121,24 @@ def skeleton_from_dict(data: Any) -> Skeleton:
         raise _fail(f"coordinates are too large (at most {MAX_COORDINATE:g})")
     if not np.all(np.isfinite(vp)):
         raise _fail("'vertex_param' must be finite numbers")
+
+
+def skeleton_from_dict(data: Any) -> Skeleton:
+    """Rebuild a skeleton from :func:`skeleton_to_dict` output, validating every field.
+
+    Raises
+    ------
+    GeometryError
+        Naming the first field that is missing or malformed.
+    """
+    _check_header(data)
+    nodes, kinds = _nodes_and_kinds(data)
+    links = _linkages(data)
+    root = data.get("root")
+    if not _is_int(root):
+        raise _fail("'root' must be a node index")
+    vl, vp = _vertex_correspondence(data)
+    _check_numbers(nodes, links, vp)
     notes = data.get("notes", [])
     if not isinstance(notes, list):
         raise _fail("'notes' must be a list")
