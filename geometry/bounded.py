@@ -9,6 +9,7 @@ it is read cannot take more.
 
 from __future__ import annotations
 
+import os
 import stat
 from pathlib import Path
 
@@ -36,6 +37,25 @@ def size_text(n: int) -> str:
     return f"{n / 1024**3:.1f} GB" if n >= 1024**3 else f"{n / 1024**2:.0f} MB"
 
 
+def stat_regular(path: Path, *, what: str, error: type[DualPoseError],
+                 name: str | None = None) -> os.stat_result:
+    """``path``'s status, refused (``error``) when it is missing or not a regular file.
+
+    ``name`` is how messages call the file (default: its name); ``what`` its kind.
+    """
+    name = path.name if name is None else name
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise error(f"{name}: no such file; check the path") from None
+    except OSError as exc:
+        raise error(f"{name}: cannot read the {what} ({exc.strerror or exc})") from None
+    other = file_kind(st.st_mode)
+    if other is not None:
+        raise error(f"{name}: is {other}, not a {what}; open a {what}")
+    return st
+
+
 def read_bounded(path: str | Path, *, limit: int, what: str,
                  error: type[DualPoseError] = DualPoseError) -> bytes:
     """The bytes of ``path``, refused when it is not a regular file or is over ``limit`` bytes.
@@ -55,15 +75,7 @@ def read_bounded(path: str | Path, *, limit: int, what: str,
     bytes
     """
     path = Path(path)
-    try:
-        st = path.stat()
-    except FileNotFoundError:
-        raise error(f"{path.name}: no such file; check the path") from None
-    except OSError as exc:
-        raise error(f"{path.name}: cannot read the {what} ({exc.strerror or exc})") from None
-    other = file_kind(st.st_mode)
-    if other is not None:
-        raise error(f"{path.name}: is {other}, not a {what}")
+    st = stat_regular(path, what=what, error=error)
     if st.st_size > limit:
         raise error(f"{path.name}: is {size_text(st.st_size)}, more than a {what} can need "
                     f"({size_text(limit)}); the file is damaged or not a {what}")

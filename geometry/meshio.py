@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from geometry.bounded import file_kind, size_text
+from geometry.bounded import size_text, stat_regular
 from geometry.errors import DualPoseError, MeshReadError
 from geometry.mesh import TriMesh
 from geometry.types import FloatArray, IntArray
@@ -218,15 +218,7 @@ def _read_bounded(path: Path, suffix: str) -> tuple[bytes, str]:
     A glTF file is not read here (:mod:`geometry.gltf_io` reads it); its data is the head.
     """
     where = str(path)
-    try:
-        st = path.stat()
-    except FileNotFoundError:
-        raise MeshReadError(f"{where}: no such file; check the path") from None
-    except OSError as exc:
-        raise MeshReadError(f"{where}: cannot be read ({exc.strerror or exc})") from None
-    other = file_kind(st.st_mode)
-    if other is not None:
-        raise MeshReadError(f"{where}: is {other}, not a mesh file; open a mesh file")
+    st = stat_regular(path, what="mesh file", error=MeshReadError, name=where)
     try:
         with path.open("rb") as fh:
             head = fh.read(HEAD_BYTES)
