@@ -46,7 +46,7 @@ from app.controllers.worker import Worker, run_with_progress
 from app.document.document import Document
 from app.help_text import shortcut_reference
 from geometry.errors import DualPoseError
-from geometry.meshio import MESH_SUFFIXES
+from geometry.io.meshio import MESH_SUFFIXES
 from widgets import field_input
 from widgets.help_dialog import KEYS_TAB, WALKTHROUGH_TAB, HelpDialog
 from widgets.status_line import StatusMessage

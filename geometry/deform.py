@@ -22,7 +22,7 @@ joint.
 How the fine mesh follows the smoothed coarse mesh (``DeformSettings.rebuild``), measured with
 ``tests/bench/bench_dualres.py`` over 6 characters x 4 poses (elbow 90°, knee 120°, twist 90°,
 neck; the joint patch's mean |volume change|, its mean sharpest new crease, the detail error
-of the one-rings one bone moves rigidly; see :mod:`geometry.deform_metrics`).  LBS: 25.8 %,
+of the one-rings one bone moves rigidly; see :mod:`geometry.metrics.deform_metrics`).  LBS: 25.8 %,
 113°, detail 0.013; full-resolution Taubin with the radius constraint: 18.5 %, 110°, 0.386:
 
 - ``"displacement"``, the paper's rebuild: each fine vertex at its barycentric point of the

@@ -334,7 +334,7 @@ def auto_correspondence(
     Parameters
     ----------
     source : Rig
-        The motion's skeleton (e.g. :attr:`geometry.bvh.BvhMotion.rig`).
+        The motion's skeleton (e.g. :attr:`geometry.io.bvh.BvhMotion.rig`).
     target : Rig
         The character's rig.
     source_end_sites : (J_source, 3) float64, optional

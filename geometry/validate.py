@@ -471,7 +471,7 @@ def validate_mesh(mesh: TriMesh) -> ValidationReport:
     ----------
     mesh : TriMesh
         Any mesh whose faces index its vertices; NaN/inf positions are counted (a mesh from
-        :func:`geometry.meshio.load_mesh` has none).
+        :func:`geometry.io.meshio.load_mesh` has none).
 
     Returns
     -------

@@ -169,8 +169,8 @@ def volume_precompute(
         if moved.size < MIN_PATCH_VERTICES:
             continue
         d = np.linalg.norm(v[moved] - pos[j], axis=1)
-        # As around a joint of geometry.deform_metrics: a fraction of the joint's bone, and at
-        # least one and a half times the nearest skin distance for a thick limb.
+        # As around a joint of geometry.metrics.deform_metrics: a fraction of the joint's
+        # bone, and at least one and a half times the nearest skin distance for a thick limb.
         r = max(PATCH_FRACTION * rig.joint_size(j), 1.5 * float(d.min()))
         if r <= 0:
             continue

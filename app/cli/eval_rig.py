@@ -19,11 +19,11 @@ import numpy as np
 
 from geometry.bounded import MAX_TEXT_BYTES, read_bounded
 from geometry.errors import DualPoseError
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
 from geometry.mesh import TriMesh
-from geometry.meshio import load_mesh
+from geometry.metrics.rig_metrics import inside_fraction, rig_metrics, topology_metrics
 from geometry.rig import Rig
-from geometry.rig_metrics import inside_fraction, rig_metrics, topology_metrics
-from geometry.rignet import read_rignet
 from geometry.skeleton import Skeleton, skeleton_from_dict
 
 
@@ -55,7 +55,7 @@ def load_rig_like(path: str | Path, *, n_vertices: int | None = None) -> Rig | S
             raise DualPoseError(f"{path.name}: cannot read the skeleton JSON ({exc})") from None
         return skeleton_from_dict(data)
     if suffix in (".glb", ".gltf"):
-        from geometry.gltf_skin import read_gltf_rig
+        from geometry.io.gltf_skin import read_gltf_rig
 
         return read_gltf_rig(path)[1]
     raise DualPoseError(
@@ -73,7 +73,7 @@ def skeleton_block(inp: Inputs) -> dict[str, Any]:
 
 def skin_block(inp: Inputs) -> dict[str, Any]:
     """Skin metrics (influence precision/recall, L1, pose distance) when both rigs have weights."""
-    from geometry.skin_metrics import skin_metrics_report
+    from geometry.metrics.skin_metrics import skin_metrics_report
 
     rigs = (inp.pred, inp.gt)
     if not all(isinstance(r, Rig) and r.weights is not None for r in rigs):

@@ -8,7 +8,7 @@ automatically (skeleton extraction, bones, skin binding) and exported in its res
 
 ``--corrective`` (projects) adds a morph target per key-pose that makes any engine show the
 project's smoothing method (full-resolution Taubin or dual-resolution, :mod:`app.pipeline`)
-exactly at the keys (:func:`geometry.gltf_export.export_gltf`, ``morph_frames``).
+exactly at the keys (:func:`geometry.io.gltf_export.export_gltf`, ``morph_frames``).
 """
 
 from __future__ import annotations
@@ -29,10 +29,10 @@ from geometry.animation import Clip, keys_to_clip
 from geometry.atomic import check_writable
 from geometry.deform import deform_solve
 from geometry.errors import DualPoseError
-from geometry.gltf_export import export_gltf
-from geometry.gltf_skin import gltf_has_skin, read_gltf_animations, read_gltf_rig
+from geometry.io.gltf_export import export_gltf
+from geometry.io.gltf_skin import gltf_has_skin, read_gltf_animations, read_gltf_rig
+from geometry.io.meshio import load_mesh
 from geometry.mesh import TriMesh
-from geometry.meshio import load_mesh
 from geometry.rig import Rig, frames_from_positions
 
 logger = logging.getLogger(__name__)

@@ -90,7 +90,7 @@ def _emit(text: str) -> int:
 
 def collect(path: Path, *, repair_preview: bool = True) -> dict[str, Any]:
     """Everything ``info`` prints, as plain types: file facts, the report, the repair preview."""
-    from geometry.meshio import load_mesh
+    from geometry.io.meshio import load_mesh
     from geometry.repair import repair_mesh
     from geometry.validate import validate_mesh
 

@@ -16,13 +16,13 @@ from geometry.atomic import check_writable
 from geometry.binding import MAX_JOINTS, METHODS, bind_skin_result
 from geometry.bones import rig_from_skeleton
 from geometry.errors import DualPoseError
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import write_rignet
 from geometry.mesh import TriMesh
-from geometry.meshio import load_mesh
+from geometry.metrics.skin_metrics import ground_truth_bindable
 from geometry.orientation import Orientation, detect_orientation
 from geometry.rig import Rig
-from geometry.rignet import write_rignet
 from geometry.skeleton import Skeleton
-from geometry.skin_metrics import ground_truth_bindable
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

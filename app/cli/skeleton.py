@@ -16,8 +16,8 @@ import numpy as np
 
 from geometry.atomic import check_writable, write_atomic
 from geometry.errors import DualPoseError
-from geometry.meshio import load_mesh
-from geometry.rignet import write_rignet
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import write_rignet
 from geometry.skeleton import NodeKind, extract_skeleton, skeleton_to_dict, skeleton_to_rig
 
 

@@ -12,8 +12,8 @@ from PySide6.QtGui import QUndoStack
 
 from app.commands.open_mesh import OpenMeshCommand, RepairMeshCommand
 from app.document.document import Document
+from geometry.io.meshio import open_mesh
 from geometry.mesh import TriMesh
-from geometry.meshio import open_mesh
 from geometry.orientation import Orientation, detect_orientation
 from geometry.repair import RepairRecord, repair_mesh
 

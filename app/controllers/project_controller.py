@@ -60,11 +60,11 @@ from app.document.document import KeyPose
 from app.media import VIDEO_FORMATS, FrameSink, is_video, open_sink
 from app.offscreen import FrameRenderer, document_camera
 from geometry.animation import Clip, keys_to_clip
-from geometry.bvh import BvhMotion, read_bvh, write_bvh
 from geometry.deform import deform_solve
 from geometry.errors import DualPoseError, GeometryError
-from geometry.gltf_export import export_gltf
-from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
+from geometry.io.bvh import BvhMotion, read_bvh, write_bvh
+from geometry.io.gltf_export import export_gltf
+from geometry.io.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.retarget import auto_correspondence, prepare_retarget, retarget_keys
 from geometry.types import FloatArray
 from widgets.mapping_dialog import MappingDialog

@@ -50,7 +50,7 @@ from app.controllers.worker import Worker, run_with_progress
 from geometry.binding import bind_skin_result
 from geometry.bones import rig_from_skeleton
 from geometry.errors import DualPoseError
-from geometry.gltf_skin import gltf_has_skin, read_gltf_rig
+from geometry.io.gltf_skin import gltf_has_skin, read_gltf_rig
 from geometry.rig import (
     Pose,
     Rig,

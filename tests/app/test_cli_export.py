@@ -10,8 +10,8 @@ import pytest
 from app.cli import main
 from app.document.project_io import save_project
 from geometry.animation import pose_at
-from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
-from geometry.meshio import load_mesh
+from geometry.io.gltf_skin import read_gltf_animations, read_gltf_rig
+from geometry.io.meshio import load_mesh
 from geometry.rig import Pose, Rig, skinning_matrices
 from tests.app.test_project_io import make_state
 from tests.geometry.test_gltf_export import validate

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from app.cli import info, main
-from geometry.meshio import load_mesh
+from geometry.io.meshio import load_mesh
 from tests.conftest import REPO
 from tests.geometry.data.mesh_sources import read_mesh_table
 

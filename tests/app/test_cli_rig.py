@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from app.cli import main
-from geometry.meshio import load_mesh
-from geometry.rignet import read_rignet
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
 
 pytestmark = pytest.mark.shared_data
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from app.cli import main
+from geometry.io.rignet import read_rignet, write_rignet
 from geometry.mesh import TriMesh
 from geometry.rig import Rig, frames_from_positions
-from geometry.rignet import read_rignet, write_rignet
 from geometry.skeleton import NodeKind, skeleton_from_dict
 from tests.geometry.test_skeleton_shapes import plus_mesh
 

@@ -166,7 +166,7 @@ def test_failure_reports_through_on_error(qtbot) -> None:
 def test_cancelling_a_real_geometry_stage(qtbot) -> None:
     # skeleton extraction reports each step to its ProgressFn: Cancel stops it at the next one
     import resources
-    from geometry.meshio import load_mesh
+    from geometry.io.meshio import load_mesh
     from geometry.skeleton import extract_skeleton
     from geometry.skeleton.extract import STEPS
 

@@ -30,10 +30,10 @@ from app.document import project_io
 from app.document.project_io import load_project, save_project, save_recovery, states_equal
 from geometry import atomic
 from geometry.animation import Clip
-from geometry.bvh import write_bvh
 from geometry.errors import DualPoseError
-from geometry.gltf_export import export_gltf
-from geometry.rignet import write_rignet
+from geometry.io.bvh import write_bvh
+from geometry.io.gltf_export import export_gltf
+from geometry.io.rignet import write_rignet
 from tests.app.test_project_io import make_state
 
 REPO = Path(__file__).resolve().parents[2]

@@ -25,10 +25,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from geometry.binding import bind_skin_result
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
 from geometry.mesh import TriMesh
-from geometry.meshio import load_mesh
-from geometry.rignet import read_rignet
-from geometry.skin_metrics import ground_truth_bindable, skin_metrics
+from geometry.metrics.skin_metrics import ground_truth_bindable, skin_metrics
 
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 RIGS = ["m2m_human_male", "m2m_fox", "m2m_bird", "m2m_trex", "m2m_shark", "panda3d_panda"]

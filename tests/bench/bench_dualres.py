@@ -47,7 +47,12 @@ from geometry.deform import (
     deform_precompute,
     deform_solve,
 )
-from geometry.deform_metrics import (
+from geometry.displacement import displacement_bind
+from geometry.errors import GeometryError
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
+from geometry.mesh import TriMesh
+from geometry.metrics.deform_metrics import (
     detail_error,
     joint_artifact,
     joint_region,
@@ -55,13 +60,8 @@ from geometry.deform_metrics import (
     rigid_groups,
     scripted_pose,
 )
-from geometry.displacement import displacement_bind
-from geometry.errors import GeometryError
-from geometry.mesh import TriMesh
-from geometry.meshio import load_mesh
 from geometry.refit import refit_weights
 from geometry.rig import Rig, forward_kinematics, skinning_matrices
-from geometry.rignet import read_rignet
 from geometry.simplify import (
     limb_errors,
     rig_skeleton_points,

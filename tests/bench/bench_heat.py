@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from geometry.io.meshio import load_mesh
 from geometry.mesh import TriMesh
-from geometry.meshio import load_mesh
 
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 SOURCE = "lucy_100k"

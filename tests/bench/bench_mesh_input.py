@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from geometry.meshio import load_mesh, open_mesh
+from geometry.io.meshio import load_mesh, open_mesh
 from geometry.repair import repair_mesh
 from geometry.validate import validate_mesh
 

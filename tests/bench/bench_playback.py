@@ -125,7 +125,7 @@ def open_window(ini_name: str):
 
 def human_characters() -> list[tuple[str, object, object]]:
     """The rigged human mannequin and the same subdivided twice (~112k vertices), with rigs."""
-    from geometry.gltf_skin import read_gltf_rig
+    from geometry.io.gltf_skin import read_gltf_rig
     from geometry.mesh import TriMesh
 
     mesh, rig = read_gltf_rig(DATA / "gltf" / "m2m_human_male.glb")

@@ -26,7 +26,7 @@ import numpy as np
 
 from geometry.camera import CameraState
 from geometry.deform import DeformSettings, Method, deform_precompute, deform_solve
-from geometry.deform_metrics import scripted_pose
+from geometry.metrics.deform_metrics import scripted_pose
 from geometry.normals import normals_precompute
 from geometry.reference import limb_assignment, reference_from_curve, rig_limbs
 from geometry.region import region_weights, screen_select

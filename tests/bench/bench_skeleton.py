@@ -18,9 +18,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from geometry.meshio import load_mesh
-from geometry.rig_metrics import inside_fraction, rig_metrics, topology_metrics
-from geometry.rignet import read_rignet
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
+from geometry.metrics.rig_metrics import inside_fraction, rig_metrics, topology_metrics
 from geometry.skeleton import NodeKind, extract_skeleton, skeleton_to_rig
 from geometry.skeleton.extract import STEPS
 

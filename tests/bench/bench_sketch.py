@@ -48,7 +48,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from geometry.camera import CameraState
-from geometry.meshio import load_mesh
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
 from geometry.normals import normals_precompute
 from geometry.posing import (
     joint_positions,
@@ -57,7 +58,6 @@ from geometry.posing import (
     stroke_curve,
 )
 from geometry.rig import Pose, Rig, skinning_matrices
-from geometry.rignet import read_rignet
 from geometry.sketch import limb_chains, resample_polyline
 from geometry.skinning import lbs_precompute, lbs_reference, lbs_solve
 

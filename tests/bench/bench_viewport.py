@@ -34,7 +34,7 @@ def median_ms(fn: Callable[[], object], repeat: int = 7) -> float:
 def bench_one(vp, app, path: Path) -> str:
     import pyvista as pv
 
-    from geometry.meshio import load_mesh
+    from geometry.io.meshio import load_mesh
     from geometry.normals import normals_precompute
 
     mesh = load_mesh(path)

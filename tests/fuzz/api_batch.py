@@ -23,8 +23,8 @@ from tests.fuzz.harness import TIME_LIMIT, Outcome, _child_env, limit_memory
 
 #: reader name -> "module:function" taking a path
 READERS = {
-    "bvh": "geometry.bvh:read_bvh",
-    "rignet": "geometry.rignet:read_rignet",
+    "bvh": "geometry.io.bvh:read_bvh",
+    "rignet": "geometry.io.rignet:read_rignet",
     "rig-like": "app.cli.eval_rig:load_rig_like",
 }
 

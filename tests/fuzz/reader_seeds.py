@@ -16,11 +16,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from geometry.animation import Clip
-from geometry.bvh import bvh_text
-from geometry.gltf_export import gltf_document
+from geometry.io.bvh import bvh_text
+from geometry.io.gltf_export import gltf_document
+from geometry.io.rignet import write_rignet
 from geometry.mesh import TriMesh
 from geometry.rig import Rig, frames_from_positions
-from geometry.rignet import write_rignet
 from tests.geometry.data.mesh_sources import torus
 
 

@@ -1,8 +1,8 @@
-"""BVH motion files that are damaged or hostile, read through :func:`geometry.bvh.read_bvh`.
+"""BVH motion files that are damaged or hostile, read through :func:`geometry.io.bvh.read_bvh`.
 
 BVH files are imported in the window only (no command reads them), so the promise is checked on
 the reader itself, in a child process under the fuzz tier's memory limit: a file it cannot use
-raises :class:`geometry.bvh.BvhError` (one line, naming the problem, with no warning printed
+raises :class:`geometry.io.bvh.BvhError` (one line, naming the problem, with no warning printed
 before it) within the case's time limit; a file it can use reads without a warning.
 """
 

@@ -53,7 +53,7 @@ def many_joint_rig(path: Path, lo: np.ndarray, hi: np.ndarray, n: int) -> Path:
 
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory: pytest.TempPathFactory, shared_data: Path) -> Iterator[dict[str, str]]:
-    from geometry.meshio import load_mesh
+    from geometry.io.meshio import load_mesh
 
     folder = tmp_path_factory.mktemp("cli")
     fox = shared_data / "meshes" / "m2m_fox.obj"

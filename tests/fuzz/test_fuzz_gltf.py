@@ -4,8 +4,8 @@ The promise checked: a glTF file the readers cannot use makes every command exit
 on stderr that names the problem (no traceback, no warning lines), within a few seconds and far
 below the fuzz tier's memory limit, and ``export`` writes no output for it; a glTF file never
 makes a reader open a file outside the glTF file's own folder.  Both readers are exercised:
-``info`` reads meshes (:func:`geometry.gltf_io.read_gltf_mesh`), ``export`` and ``eval-rig``
-read skins and animations (:mod:`geometry.gltf_skin`).
+``info`` reads meshes (:func:`geometry.io.gltf_io.read_gltf_mesh`), ``export`` and ``eval-rig``
+read skins and animations (:mod:`geometry.io.gltf_skin`).
 """
 
 from __future__ import annotations
@@ -407,7 +407,7 @@ def test_shared_characters_survive_mutation(shared_data: Path, tmp_path: Path) -
 
 
 def test_gltf_buffer_data_uri_is_accepted_by_the_mesh_reader(tmp_path: Path) -> None:
-    from geometry.gltf_io import read_gltf_mesh
+    from geometry.io.gltf_io import read_gltf_mesh
 
     doc = changed(DOC, ("buffers", 0, "uri"), data_uri(BLOB, "application/gltf-buffer"))
     mesh = read_gltf_mesh(write_gltf(tmp_path / "mime.gltf", doc))

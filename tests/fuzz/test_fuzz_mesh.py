@@ -2,7 +2,7 @@
 
 Promise checked by every case: a malformed mesh file makes ``dualpose info`` exit 2 with one
 line on stderr naming the problem and no traceback, within a time limit and the tier's
-address-space limit (``tests/fuzz/harness.py``), and makes :func:`geometry.meshio.load_mesh`
+address-space limit (``tests/fuzz/harness.py``), and makes :func:`geometry.io.meshio.load_mesh`
 raise :class:`geometry.errors.MeshReadError`.  The files are real small meshes of
 ``../shared/data/meshes`` written in each format and then damaged by seeded mutations that
 always leave them malformed, plus hand-listed cases (huge sparse files, a named pipe, absurd
@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from geometry.errors import MeshReadError
+from geometry.io.meshio import load_mesh
 from geometry.mesh import TriMesh
-from geometry.meshio import load_mesh
 from tests.fuzz.harness import assert_clean_rejection, run_batch
 
 SMALL_MESHES = ("m2m_fox", "ant_vtk", "m2m_bird")

@@ -10,11 +10,11 @@ from scipy.spatial.transform import Rotation
 import geometry.binding as binding
 from geometry.binding import bind_skin, bind_skin_result, cotangent_stiffness
 from geometry.errors import CancelledError, GeometryError
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
 from geometry.mesh import TriMesh
-from geometry.meshio import load_mesh
+from geometry.metrics.skin_metrics import ground_truth_bindable, influence_precision_recall
 from geometry.rig import Pose, Rig, frames_from_positions, skinning_matrices
-from geometry.rignet import read_rignet
-from geometry.skin_metrics import ground_truth_bindable, influence_precision_recall
 from geometry.skinning import lbs_precompute, lbs_solve
 
 

@@ -146,7 +146,7 @@ def test_limbs_are_named_by_where_they_point(shared_data, name: str) -> None:
 
     import resources
     from geometry.bones import limb_labels
-    from geometry.meshio import load_mesh
+    from geometry.io.meshio import load_mesh
     from geometry.skeleton import extract_skeleton
 
     path = (Path(resources.demo_character_path()) if name == "human_man_smpl"

@@ -11,10 +11,10 @@ from pathlib import Path
 import pytest
 
 from geometry.bounded import MAX_BINARY_BYTES, MAX_TEXT_BYTES, read_bounded
-from geometry.bvh import BvhError, read_bvh
 from geometry.errors import DualPoseError, MeshReadError
-from geometry.gltf_io import load_gltf
-from geometry.rignet import RigReadError, read_rignet
+from geometry.io.bvh import BvhError, read_bvh
+from geometry.io.gltf_io import load_gltf
+from geometry.io.rignet import RigReadError, read_rignet
 
 READERS: dict[str, tuple[str, Callable[[Path], object], type[DualPoseError], int]] = {
     "bvh": (".bvh", read_bvh, BvhError, MAX_TEXT_BYTES),

@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from geometry.animation import Clip
-from geometry.bvh import BvhError, read_bvh, write_bvh
+from geometry.io.bvh import BvhError, read_bvh, write_bvh
 from geometry.rig import Pose, Rig, forward_kinematics
 
 SMALL = """HIERARCHY\r
@@ -164,7 +164,7 @@ def test_sideways_positions_of_inner_joints_keep_only_their_length_with_a_warnin
     text = SMALL.replace("CHANNELS 1 Xrotation", "CHANNELS 4 Xposition Yposition Zposition "
                          "Xrotation").replace("0 0 0 0 0 0\n", "0 0 0 0 0 0 9 9 9\n").replace(
                          "40 50 60\n", "40 50 7 7 7 60\n")
-    with caplog.at_level("WARNING", logger="geometry.bvh"):
+    with caplog.at_level("WARNING", logger="geometry.io.bvh"):
         m = read_bvh(_write(tmp_path, text))
     assert "leg" in caplog.text and "only their length is kept" in caplog.text
     # positions (0, 9, 9) and (7, 7, 7) against the OFFSET (2, -1, 0): the ratio of lengths

@@ -21,17 +21,17 @@ from geometry.deform import (
     smooth_weights,
     transfer_weights,
 )
-from geometry.deform_metrics import (
+from geometry.errors import GeometryError
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
+from geometry.metrics.deform_metrics import (
     detail_error,
     joint_artifact,
     joint_region,
     rigid_groups,
     scripted_pose,
 )
-from geometry.errors import GeometryError
-from geometry.meshio import load_mesh
 from geometry.rig import forward_kinematics, skinning_matrices
-from geometry.rignet import read_rignet
 from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
 
 
@@ -311,7 +311,7 @@ def _extracted_character(shared_data, name: str):
     """A mesh with an extracted skeleton, bound skin, the default coarse mesh and its limb
     poses."""
     from geometry.binding import bind_skin
-    from geometry.deform_metrics import limb_poses
+    from geometry.metrics.deform_metrics import limb_poses
     from geometry.skeleton.extract import extract_skeleton
     from geometry.skeleton.graph import NodeKind
     from geometry.skeleton.io import skeleton_to_rig

@@ -1,4 +1,4 @@
-"""The deformation-quality measures (geometry.deform_metrics) on shapes with known answers."""
+"""The deformation-quality measures (geometry.metrics.deform_metrics) on known shapes."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 import scipy.sparse as sp
 from scipy.spatial.transform import Rotation
 
-from geometry.deform_metrics import detail_error, joint_region, rigid_groups
+from geometry.metrics.deform_metrics import detail_error, joint_region, rigid_groups
 from geometry.rig import Pose, Rig, frames_from_positions, skinning_matrices
 from geometry.skinning import lbs_precompute, lbs_solve
 from geometry.smoothing import taubin_precompute, taubin_solve

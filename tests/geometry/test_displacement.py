@@ -13,9 +13,9 @@ from geometry.displacement import (
     interpolation_matrix,
 )
 from geometry.errors import GeometryError
-from geometry.meshio import load_mesh
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
 from geometry.normals import normals_precompute
-from geometry.rignet import read_rignet
 from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
 from tests.geometry.test_smoothing import icosphere
 

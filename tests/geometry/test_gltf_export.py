@@ -15,9 +15,9 @@ import scipy.sparse as sp
 from scipy.spatial.transform import Rotation
 
 from geometry.animation import Clip
-from geometry.gltf_export import ExportError, export_gltf, top_influences
-from geometry.gltf_io import read_gltf_mesh
-from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
+from geometry.io.gltf_export import ExportError, export_gltf, top_influences
+from geometry.io.gltf_io import read_gltf_mesh
+from geometry.io.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.mesh import TriMesh
 from geometry.rig import Rig, skinning_matrices
 from tests.geometry.gltf_eval import GltfEval, dense_accessor

@@ -9,10 +9,10 @@ import pygltflib
 import pytest
 from scipy.spatial.transform import Rotation
 
-from geometry.gltf_io import GltfDocument, GltfObject, load_gltf, read_gltf_mesh
-from geometry.gltf_skin import GltfSkinError, read_gltf_animations, read_gltf_rig
+from geometry.io.gltf_io import GltfDocument, GltfObject, load_gltf, read_gltf_mesh
+from geometry.io.gltf_skin import GltfSkinError, read_gltf_animations, read_gltf_rig
+from geometry.io.rignet import read_rignet
 from geometry.rig import Pose, Rig, skinning_matrices
-from geometry.rignet import read_rignet
 
 
 def lbs(vertices: np.ndarray, rig: Rig, pose: Pose) -> np.ndarray:
@@ -90,7 +90,7 @@ def _reference_skin(gltf: GltfDocument, anim: GltfObject, t: float,
     for i, nd in enumerate(gltf.nodes):
         trs[i] = [np.array(nd.translation or [0, 0, 0.0]), np.array(nd.rotation or [0, 0, 0, 1.0]),
                   np.array(nd.scale or [1, 1, 1.0])]
-    from geometry.gltf_io import read_accessor
+    from geometry.io.gltf_io import read_accessor
 
     for ch in anim.channels:
         smp = anim.samplers[ch.sampler]
@@ -135,7 +135,7 @@ def fox(shared_data: Path):
 
 @pytest.mark.parametrize(("clip_name", "frame"), [("Walk", 7), ("Jump", 40), ("Bark", 11)])
 def test_animated_frame_matches_gltf_skinning(fox, clip_name: str, frame: int) -> None:
-    from geometry.gltf_io import read_accessor
+    from geometry.io.gltf_io import read_accessor
 
     path, mesh, rig, clips, gltf = fox
     clip = clips[clip_name]
@@ -207,7 +207,7 @@ def test_unskinned_prop_follows_its_parent_joint(tmp_path: Path) -> None:
     """A prop mesh under a joint node (a hat on the head) moves rigidly with that joint."""
     import scipy.sparse as sp
 
-    from geometry.gltf_export import export_gltf
+    from geometry.io.gltf_export import export_gltf
     from geometry.mesh import TriMesh
     from geometry.rig import frames_from_positions
 

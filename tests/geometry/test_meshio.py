@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from geometry.errors import DualPoseError, MeshReadError
-from geometry.meshio import MESH_SUFFIXES, load_mesh, open_mesh
+from geometry.io.meshio import MESH_SUFFIXES, load_mesh, open_mesh
 from geometry.validate import validate_mesh
 from tests.geometry.data.mesh_sources import cube, read_mesh_table, torus
 

@@ -74,7 +74,7 @@ def _rotation(up: str, forward: str | None, variant: str) -> np.ndarray:
 
 @cache
 def _mesh(stem: str) -> tuple[np.ndarray, np.ndarray]:
-    from geometry.meshio import load_mesh
+    from geometry.io.meshio import load_mesh
 
     assert SHARED_DATA is not None
     m = load_mesh(Path(SHARED_DATA) / "meshes" / f"{stem}.obj")

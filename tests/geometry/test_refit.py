@@ -7,12 +7,12 @@ import pytest
 import scipy.sparse as sp
 
 from geometry.deform import DeformSettings, Method, deform_precompute, deform_solve
-from geometry.deform_metrics import scripted_pose
 from geometry.errors import GeometryError
-from geometry.meshio import load_mesh
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
+from geometry.metrics.deform_metrics import scripted_pose
 from geometry.refit import refit_weights
 from geometry.rig import skinning_matrices
-from geometry.rignet import read_rignet
 from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
 from geometry.skinning import lbs_precompute, lbs_solve
 

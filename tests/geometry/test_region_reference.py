@@ -8,7 +8,8 @@ import pytest
 from geometry.camera import CameraState
 from geometry.deform import DeformSettings, Method, deform_precompute, deform_solve
 from geometry.errors import GeometryError
-from geometry.meshio import load_mesh
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
 from geometry.normals import normals_precompute
 from geometry.reference import (
     ReferenceConstraint,
@@ -24,7 +25,6 @@ from geometry.region import (
     screen_select,
 )
 from geometry.rig import Pose, skinning_matrices
-from geometry.rignet import read_rignet
 from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
 from geometry.sketch import resample_polyline
 

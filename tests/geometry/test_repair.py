@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from geometry.io.meshio import load_mesh
 from geometry.mesh import TriMesh
-from geometry.meshio import load_mesh
 from geometry.repair import RepairRecord, remap_vertex_data, remap_vertex_weights, repair_mesh
 from geometry.validate import validate_mesh
 from tests.geometry.data.mesh_sources import cube, torus

@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from geometry.bvh import read_bvh
-from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
+from geometry.io.bvh import read_bvh
+from geometry.io.gltf_skin import read_gltf_animations, read_gltf_rig
+from geometry.io.rignet import read_rignet
 from geometry.retarget import (
     RetargetError,
     auto_correspondence,
@@ -18,7 +19,6 @@ from geometry.retarget import (
     retarget_pose,
 )
 from geometry.rig import Pose, Rig, forward_kinematics, frames_from_positions
-from geometry.rignet import read_rignet
 
 EXPECTED = {
     "cmu_131_01": {"pelvis": "Hips", "thigh_l": "LeftHip", "calf_l": "LeftKnee",
@@ -201,7 +201,7 @@ def test_a_biped_motion_onto_a_dinosaur_maps_limbs_by_place(shared_data: Path,
 
 def test_a_fox_clip_onto_an_extracted_fox_rig(shared_data: Path) -> None:
     from geometry.bones import build_bones
-    from geometry.meshio import load_mesh
+    from geometry.io.meshio import load_mesh
     from geometry.skeleton import extract_skeleton
 
     path = shared_data / "gltf" / "m2m_fox_animations.glb"
@@ -239,7 +239,7 @@ def test_a_fox_clip_onto_an_extracted_fox_rig(shared_data: Path) -> None:
 
 def test_a_z_up_quadruped_takes_the_motion_turned_into_its_orientation(shared_data: Path) -> None:
     from geometry.bones import build_bones
-    from geometry.meshio import load_mesh
+    from geometry.io.meshio import load_mesh
     from geometry.orientation import Orientation
     from geometry.skeleton import extract_skeleton
 

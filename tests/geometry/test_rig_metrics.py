@@ -7,14 +7,14 @@ import pytest
 import scipy.sparse as sp
 
 from geometry.mesh import TriMesh
-from geometry.rig import Rig, frames_from_positions
-from geometry.rig_metrics import (
+from geometry.metrics.rig_metrics import (
     inside_fraction,
     rig_metrics,
     sample_bones,
     topology_metrics,
     winding_number,
 )
+from geometry.rig import Rig, frames_from_positions
 from geometry.skeleton import Linkage, NodeKind, Skeleton
 
 
@@ -128,8 +128,8 @@ def test_sample_bones_spacing() -> None:
 
 
 def test_a_weighted_rig_scored_against_itself_gets_zero(shared_data) -> None:
-    from geometry.meshio import load_mesh
-    from geometry.rignet import read_rignet
+    from geometry.io.meshio import load_mesh
+    from geometry.io.rignet import read_rignet
 
     mesh = load_mesh(shared_data / "meshes" / "m2m_fox.obj")
     gt = read_rignet(shared_data / "rigs" / "m2m_fox_rig.txt", n_vertices=mesh.n_vertices)

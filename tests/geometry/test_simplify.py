@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from geometry.errors import GeometryError
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
 from geometry.mesh import TriMesh
-from geometry.meshio import load_mesh
-from geometry.rignet import read_rignet
 from geometry.simplify import (
     LIMB_TOLERANCE,
     PART_MIN_FACES,

@@ -7,8 +7,8 @@ import pytest
 
 from geometry.errors import CancelledError, GeometryError
 from geometry.mesh import TriMesh
+from geometry.metrics.rig_metrics import inside_fraction, rig_metrics, topology_metrics
 from geometry.rig import Rig, frames_from_positions
-from geometry.rig_metrics import inside_fraction, rig_metrics, topology_metrics
 from geometry.skeleton import NodeKind, SkeletonOptions, extract_skeleton
 from tests.geometry.test_skeleton_shapes import plus_mesh
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from geometry.errors import GeometryError
-from geometry.rig_metrics import topology_metrics
+from geometry.metrics.rig_metrics import topology_metrics
 from geometry.skeleton import (
     Linkage,
     NodeKind,

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from geometry.meshio import load_mesh
-from geometry.rig_metrics import inside_fraction, rig_metrics, topology_metrics
-from geometry.rignet import read_rignet
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
+from geometry.metrics.rig_metrics import inside_fraction, rig_metrics, topology_metrics
 from geometry.skeleton import NodeKind, extract_skeleton, skeleton_to_rig
 
 pytestmark = pytest.mark.shared_data

@@ -7,17 +7,17 @@ import pytest
 import scipy.sparse as sp
 
 from geometry.errors import GeometryError
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
 from geometry.mesh import TriMesh
-from geometry.meshio import load_mesh
-from geometry.rig import Rig, frames_from_positions
-from geometry.rignet import read_rignet
-from geometry.skin_metrics import (
+from geometry.metrics.skin_metrics import (
     influence_precision_recall,
     influence_sets,
     mean_l1_error,
     pose_distance,
     skin_metrics_report,
 )
+from geometry.rig import Rig, frames_from_positions
 
 
 def test_influence_sets_prune_small_and_relative() -> None:

@@ -8,9 +8,9 @@ import scipy.sparse as sp
 from scipy.spatial.transform import Rotation
 
 from geometry.errors import GeometryError
-from geometry.meshio import load_mesh
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
 from geometry.rig import Pose, Rig, frames_from_positions, skinning_matrices
-from geometry.rignet import read_rignet
 from geometry.skinning import (
     apply_dual_quaternions,
     dqs_precompute,
@@ -213,7 +213,7 @@ def test_bad_shapes_raise_clear_errors() -> None:
 
 @pytest.mark.shared_data
 def test_a_rigged_gltf_character_skins_with_its_own_weights(shared_data) -> None:
-    from geometry.gltf_skin import read_gltf_rig
+    from geometry.io.gltf_skin import read_gltf_rig
 
     mesh, rig = read_gltf_rig(shared_data / "gltf" / "m2m_fox.glb")
     tol = 1e-9 * mesh.bbox_diagonal

@@ -10,9 +10,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from geometry.animation import Clip
-from geometry.bvh import bvh_text, read_bvh, write_bvh
-from geometry.gltf_export import export_gltf
-from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
+from geometry.io.bvh import bvh_text, read_bvh, write_bvh
+from geometry.io.gltf_export import export_gltf
+from geometry.io.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.rig import Rig, forward_kinematics, skinning_matrices
 from tests.geometry.gltf_eval import GltfEval
 from tests.geometry.test_gltf_export import _tiny_character, lbs, validate

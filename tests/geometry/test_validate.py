@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from geometry.errors import GeometryError
+from geometry.io.meshio import load_mesh
 from geometry.mesh import TriMesh
-from geometry.meshio import load_mesh
 from geometry.validate import ValidationReport, validate_mesh
 from tests.geometry.data.mesh_sources import cube, read_mesh_table, torus
 

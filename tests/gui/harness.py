@@ -148,7 +148,7 @@ def trex(make_window, shared_data, qtbot):
     """A window with Quaternius' T-rex (shared data, CC0: 3.5k vertices) bound to its artist rig;
     the undo stack is empty."""
     from app.commands.rig_commands import BindSkinCommand
-    from geometry.rignet import read_rignet
+    from geometry.io.rignet import read_rignet
 
     w = make_window()
     assert w.open_file(shared_data / "meshes" / "m2m_trex.obj")

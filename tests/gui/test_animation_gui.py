@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from app.commands.key_commands import key_at
 from geometry.easing import ease
-from geometry.gltf_skin import read_gltf_rig
+from geometry.io.gltf_skin import read_gltf_rig
 from geometry.rig import Pose, forward_kinematics, skinning_matrices
 from geometry.skinning import lbs_reference
 from tests.gui.harness import activate, settle

@@ -26,7 +26,7 @@ def _write_obj(path: Path, vertices: np.ndarray, faces: np.ndarray) -> Path:
 
 @pytest.fixture
 def z_up_man(shared_data, tmp_path) -> Path:
-    from geometry.meshio import load_mesh
+    from geometry.io.meshio import load_mesh
 
     mesh = load_mesh(shared_data / "meshes" / "human_man_smpl.obj")
     return _write_obj(tmp_path / "man_z_up.obj", mesh.vertices @ Z_UP.T, mesh.faces)
@@ -55,7 +55,7 @@ def _assert_whole_in_view(window) -> None:
     ("man", "+x", (800, 600)), ("lucy", "-y", (800, 600)), ("lucy", "-y", (1000, 360))])
 def test_home_shows_a_tall_z_up_figure_whole_and_from_the_front(
         make_window, shared_data, tmp_path, qtbot, figure, facing, size) -> None:
-    from geometry.meshio import load_mesh
+    from geometry.io.meshio import load_mesh
 
     if figure == "man":  # the SMPL man turned Z-up, facing -Y or +X
         mesh = load_mesh(shared_data / "meshes" / "human_man_smpl.obj")

@@ -12,11 +12,11 @@ from PySide6.QtCore import Qt, QTimer
 from PySide6.QtWidgets import QApplication, QMessageBox
 
 from app.document import project_io
-from geometry.gltf_skin import read_gltf_animations, read_gltf_rig
-from geometry.meshio import load_mesh
+from geometry.io.gltf_skin import read_gltf_animations, read_gltf_rig
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
 from geometry.retarget import prepare_retarget, retarget_pose
 from geometry.rig import Pose, forward_kinematics
-from geometry.rignet import read_rignet
 from tests.gui.harness import settle
 
 
@@ -207,7 +207,7 @@ def test_bvh_import_through_the_mapping_dialog(make_window, shared_data, qtbot) 
     settle(qtbot)
     s = w.document.state
     assert w.undo_stack.undoText() == "Import motion cmu_01_01_30fps.bvh"
-    from geometry.bvh import read_bvh
+    from geometry.io.bvh import read_bvh
 
     motion = read_bvh(motion_path)
     frames = s.key_frames()
@@ -296,7 +296,7 @@ def test_gltf_animation_import_and_gltf_export(make_window, shared_data, qtbot,
     np.testing.assert_allclose(np.abs(np.sum(got[0].rotations[k] * walk.rotations[k], axis=1)),
                                1.0, atol=1e-5)
     # File > Export BVH of the same animation
-    from geometry.bvh import read_bvh
+    from geometry.io.bvh import read_bvh
 
     bvh = tmp_path / "fox_walk.bvh"
     assert pc.export_bvh(bvh)
@@ -403,8 +403,8 @@ def test_render_video_is_the_view_of_every_frame_and_cancel_keeps_the_old_file(
 def test_export_with_corrective_shapes_bakes_the_smoothed_keys(make_window, human, qtbot,
                                                                tmp_path) -> None:
     from geometry.deform import deform_solve
-    from geometry.gltf_export import top_influences
-    from geometry.gltf_io import load_gltf, read_accessor
+    from geometry.io.gltf_export import top_influences
+    from geometry.io.gltf_io import load_gltf, read_accessor
     from geometry.rig import skinning_matrices
     from tests.gui.test_deform_gui import choose
 

@@ -20,7 +20,7 @@ from app.cli import main
 from app.controllers import deform_controller as deform_module
 from app.offscreen import FrameRenderer, document_camera, frame_poses
 from geometry.deform import deform_solve
-from geometry.gltf_skin import read_gltf_rig
+from geometry.io.gltf_skin import read_gltf_rig
 from geometry.mesh import TriMesh
 from tests.app.test_media import decode_video
 from tests.gui.harness import activate
@@ -216,7 +216,7 @@ def test_plain_gltf_export_says_it_leaves_the_smoothing_out(make_window, human, 
     from PySide6.QtWidgets import QMessageBox
 
     from app.controllers import project_controller as pc_module
-    from geometry.gltf_skin import read_gltf_rig
+    from geometry.io.gltf_skin import read_gltf_rig
 
     w = make_window()
     _with_keys(w, human, qtbot)

@@ -15,8 +15,8 @@ from app.commands.rig_commands import BindSkinCommand
 from app.main_window import Mode
 from geometry.bones import pose_from_chain_positions
 from geometry.camera import CameraState
+from geometry.io.rignet import read_rignet
 from geometry.rig import Pose, forward_kinematics
-from geometry.rignet import read_rignet
 from geometry.sketch import project_to_ground, resample_polyline
 from tests.gui.harness import settle
 

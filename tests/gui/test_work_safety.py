@@ -21,7 +21,7 @@ from PySide6.QtWidgets import QApplication, QFileDialog, QLineEdit, QMessageBox,
 from app import settings as st
 from app.commands.rig_commands import BindSkinCommand
 from app.commands.timeline import SetTimelineCommand
-from geometry.rignet import read_rignet
+from geometry.io.rignet import read_rignet
 from tests.gui.harness import activate
 from tests.gui.test_main_window import _drop
 

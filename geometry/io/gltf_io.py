@@ -5,7 +5,7 @@ whole document before anything reads from it: every index names an existing obje
 hierarchy is a forest, node transforms are finite, and accessors, buffer views and buffers fit
 into each other and into the bytes the file holds.  :func:`read_accessor` is the only place that
 turns buffer bytes into arrays; the mesh reader here and the skin and animation reader
-(:mod:`geometry.gltf_skin`) both read through it.
+(:mod:`geometry.io.gltf_skin`) both read through it.
 
 A buffer is the GLB binary chunk, a base64 data URI (``application/octet-stream`` or
 ``application/gltf-buffer``) or a file named by a relative URI, resolved (percent-decoded, links

@@ -3,7 +3,7 @@
 The skin's joints become the rig's joints (parent = nearest ancestor node that is also a joint),
 rest frames ``D_j`` are the inverse of the inverse bind matrices, and the weights come from
 ``JOINTS_0``/``WEIGHTS_0`` of every primitive, merged in the vertex order of
-:func:`geometry.gltf_io.read_gltf_mesh`.  Animations are evaluated through the whole node tree
+:func:`geometry.io.gltf_io.read_gltf_mesh`.  Animations are evaluated through the whole node tree
 (TRS channels, ``LINEAR``/``STEP``/``CUBICSPLINE``), sampled at a fixed rate and turned into
 per-joint local rotations in the rest axes plus a root translation (the :class:`Pose` model); a
 joint translated along its rest offset from its parent in every sample becomes a stretched bone
@@ -27,7 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from geometry.animation import Clip, slerp
 from geometry.errors import MeshReadError
-from geometry.gltf_io import (
+from geometry.io.gltf_io import (
     FLOAT,
     GltfDocument,
     GltfObject,
@@ -110,7 +110,7 @@ def _structure(gltf: GltfDocument, path: Path) -> _Structure:
         )
     order: list[int] = []
     stack = list(reversed(scene_roots(gltf)))
-    while stack:  # a checked forest (geometry.gltf_io.load_gltf): every node comes once
+    while stack:  # a checked forest (geometry.io.gltf_io.load_gltf): every node comes once
         i = stack.pop()
         order.append(i)
         stack.extend(reversed(gltf.nodes[i].children or []))
@@ -180,7 +180,7 @@ def read_gltf_rig(path: str | Path) -> tuple[TriMesh, Rig]:
     Returns
     -------
     mesh : TriMesh
-        As :func:`geometry.gltf_io.read_gltf_mesh` returns it (bind pose, all primitives).
+        As :func:`geometry.io.gltf_io.read_gltf_mesh` returns it (bind pose, all primitives).
     rig : Rig
         Skin joints ordered parents-first, ``rest_frames = inverse(inverseBindMatrices)``,
         weights ``(n_vertices, J)`` with rows summing to one.  Vertices of a primitive without

@@ -5,7 +5,7 @@ what is wrong and what to do.  OBJ, OFF and STL are parsed here, strictly and wi
 loop per record: pymeshlab's OBJ and OFF importers silently drop out-of-range faces, accept
 truncated files and skip NaN vertices, and its PLY importer was seen to crash the process in a long
 test session.  PLY is parsed here too (ASCII and binary, fast path for equal-size faces);
-glTF/GLB goes through :mod:`geometry.gltf_io`.
+glTF/GLB goes through :mod:`geometry.io.gltf_io`.
 
 :func:`open_mesh` is what the application calls: read, validate, repair, validate again.
 """
@@ -215,7 +215,7 @@ def _read_bounded(path: Path, suffix: str) -> tuple[bytes, str]:
     The first :data:`HEAD_BYTES` are read first: an empty file, a foreign file, binary data in a
     text format and a binary STL whose size does not match its header are rejected from them,
     without reading the rest; a file larger than its format's limit is rejected from its size.
-    A glTF file is not read here (:mod:`geometry.gltf_io` reads it); its data is the head.
+    A glTF file is not read here (:mod:`geometry.io.gltf_io` reads it); its data is the head.
     """
     where = str(path)
     st = stat_regular(path, what="mesh file", error=MeshReadError, name=where)
@@ -304,7 +304,7 @@ def _read_arrays(path: Path, data: bytes, kind: str) -> tuple[FloatArray, IntArr
         return _parse_stl(data)
     if kind == "ply":
         return _read_ply(path, data)
-    from geometry.gltf_io import read_gltf_mesh
+    from geometry.io.gltf_io import read_gltf_mesh
 
     gm = read_gltf_mesh(path)
     return gm.vertices, gm.faces
