@@ -40,9 +40,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from geometry.bones import minimal_rotation
 from geometry.errors import GeometryError
-from geometry.rig import STRETCH_RANGE, Pose, Rig, forward_kinematics, quat_multiply
+from geometry.rig import (
+    STRETCH_RANGE,
+    Pose,
+    Rig,
+    ancestor_frames,
+    forward_kinematics,
+    quat_multiply,
+)
 from geometry.types import FloatArray, IntArray
 
 logger = logging.getLogger(__name__)
@@ -168,8 +174,8 @@ def two_bone_ik(
     if a < 0:
         raise GeometryError(f"joint {rig.names[end]!r} needs two bones above it for two-bone IK")
     chain = np.array([a, b, int(end)], dtype=np.int64)
-    world = forward_kinematics(rig, pose)
-    p = world[chain, :3, 3]
+    world = ancestor_frames(rig, pose, end)[1][-3:]
+    p = world[:, :3, 3]
     t = _point(target, "target")
     lengths = np.linalg.norm(np.diff(p, axis=0), axis=1)
     factors = pose.stretch[chain[1:]].copy()
@@ -180,7 +186,7 @@ def two_bone_ik(
         factors *= k
         lengths *= k
     l1, l2 = float(lengths[0]), float(lengths[1])
-    u = axis / d if d > _DEGENERATE * (l1 + l2) else _unit(p[2] - p[0], world[b, :3, 0])
+    u = axis / d if d > _DEGENERATE * (l1 + l2) else _unit(p[2] - p[0], world[1, :3, 0])
     v = _bend_direction(rig, chain, p, u, world, pole)
     reach = min(max(d, abs(l1 - l2)), l1 + l2)
     if reach != d:
@@ -250,8 +256,8 @@ def fabrik_ik(
         raise GeometryError(
             f"joint {rig.names[end]!r} starts its limb: choose a start joint above it"
         )
-    world = forward_kinematics(rig, pose)
-    p = world[chain, :3, 3]
+    world = ancestor_frames(rig, pose, end)[1][-chain.size:]
+    p = world[:, :3, 3]
     t = _point(target, "target")
     lengths = np.linalg.norm(np.diff(p, axis=0), axis=1)
     factors = pose.stretch[chain[1:]].copy()
@@ -263,7 +269,7 @@ def fabrik_ik(
         lengths *= k
         total *= k
     if d >= total:
-        u = (t - p[0]) / d if d > 0 else _unit(p[-1] - p[0], world[chain[0], :3, 1])
+        u = (t - p[0]) / d if d > 0 else _unit(p[-1] - p[0], world[0, :3, 1])
         new = p[0] + np.concatenate([[0.0], np.cumsum(lengths)])[:, None] * u
     else:
         new = _fabrik(p, lengths, t, tolerance * total, max_iterations)
@@ -371,11 +377,11 @@ def hold_pins(rig: Rig, pose: Pose, pins: Sequence[Pin], *, stretch: bool = Fals
         j = pin.joint
         _check_joint(rig, j)
         if rig.parents[j] < 0:
-            world = forward_kinematics(rig, pose)
-            pose = Pose(pose.rotations, pose.translation + pin.position - world[j, :3, 3],
+            frame = ancestor_frames(rig, pose, j)[1][-1]
+            pose = Pose(pose.rotations, pose.translation + pin.position - frame[:3, 3],
                         pose.stretch)
             if pin.rotation is not None:
-                pose = _with_world_rotation(rig, pose, world, j, pin.rotation)
+                pose = _with_world_rotation(pose, frame, j, pin.rotation)
             continue
         chain = chain_to(rig, j)
         above = [i for i, k in enumerate(chain[:-1]) if int(k) in pinned]
@@ -383,7 +389,7 @@ def hold_pins(rig: Rig, pose: Pose, pins: Sequence[Pin], *, stretch: bool = Fals
             chain = chain[above[-1] + 1:]
         if chain.size < 2:
             if pin.rotation is not None:
-                pose = _with_world_rotation(rig, pose, forward_kinematics(rig, pose), j,
+                pose = _with_world_rotation(pose, ancestor_frames(rig, pose, j)[1][-1], j,
                                             pin.rotation)
             logger.debug("pin %s starts its limb: nothing above it to turn", rig.names[j])
             continue
@@ -429,15 +435,14 @@ def _stretch_factor(k: float, factors: FloatArray) -> float:
 def _bend_direction(rig: Rig, chain: IntArray, p: FloatArray, u: FloatArray,
                     world: FloatArray, pole: FloatArray | None) -> FloatArray:
     """Unit vector perpendicular to ``u`` on the side the middle joint of the ``(3,)`` chain
-    bends to: the pole's, else the middle joint's now, else its rest side (turned with the
-    joint), else one of the joint's axes."""
-    mid = int(chain[1])
+    (world frames ``(3, 4, 4)``) bends to: the pole's, else the middle joint's now, else its
+    rest side (turned with the joint), else one of the joint's axes."""
+    mid = world[1, :3, :3]
     candidates = [] if pole is None else [_point(pole, "pole") - p[0]]
     candidates.append(p[1] - p[0])
     rest = rig.positions[chain]
-    turn = world[mid, :3, :3] @ rig.rest_frames[mid, :3, :3].T
-    candidates += [turn @ (rest[1] - 0.5 * (rest[0] + rest[2])), world[mid, :3, 0],
-                   world[mid, :3, 2]]
+    turn = mid @ rig.rest_frames[chain[1], :3, :3].T
+    candidates += [turn @ (rest[1] - 0.5 * (rest[0] + rest[2])), mid[:, 0], mid[:, 2]]
     scale = float(np.linalg.norm(p[1] - p[0]) + np.linalg.norm(p[2] - p[1]))
     for c in candidates:
         perp = c - (c @ u) * u
@@ -508,6 +513,19 @@ def _towards_pole(p: FloatArray, pole: FloatArray) -> FloatArray:
     return p[0] + Rotation.from_rotvec(angle * u).apply(rel)
 
 
+def _swing(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``(k, 4)`` quaternions of the minimal rotations taking unit vectors ``a`` to ``b``, no
+    twist about them (as :func:`geometry.bones.minimal_rotation`, in quaternions: the half-way
+    form ``(a x b, 1 + a . b)`` normalised, which an IK solve per mouse move can afford)."""
+    q = np.concatenate([np.cross(a, b), 1.0 + np.einsum("ij,ij->i", a, b)[:, None]], axis=1)
+    anti = q[:, 3] < 1e-12
+    if np.any(anti):  # half a turn about any axis perpendicular to a
+        helper = np.where(np.abs(a[anti, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+        q[anti] = np.concatenate([np.cross(a[anti], helper), np.zeros((int(anti.sum()), 1))],
+                                 axis=1)
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
 def _pose_from_positions(
     rig: Rig,
     pose: Pose,
@@ -519,41 +537,47 @@ def _pose_from_positions(
 ) -> Pose:
     """The pose whose chain joints are at ``new``, each bone turned by the minimal rotation.
 
-    With ``W_i`` joint ``i``'s world rotation and ``S_i`` the minimal rotation of its bone's
-    direction, its new world rotation is ``S_i W_i``; since ``W_i = W_parent L_i R_i`` (the rest
-    offset ``L_i``), its new local rotation is ``R_i W_i^T S_parent^T S_i W_i`` (``S_parent = I``
-    for the chain's start), all bones at once.  The end joint's new world rotation is
-    ``end_rotation`` if given, else it follows its parent (its local rotation is kept).
+    With ``W_i`` joint ``i``'s world rotation (``world``: the chain's ``(k, 4, 4)`` frames) and
+    ``S_i`` the minimal rotation of its bone's direction, its new world rotation is
+    ``S_i W_i``; since ``W_i = W_parent L_i R_i`` (the rest offset ``L_i``), its new local
+    rotation is ``R_i W_i^T (S_parent^T S_i) W_i`` (``S_parent = I`` for the chain's start), all
+    bones at once.  In quaternions the conjugation by ``W_i`` turns the vector part of
+    ``S_parent^T S_i`` by ``W_i^T``.  The end joint's new world rotation is ``end_rotation`` if
+    given, else it follows its parent (its local rotation is kept).
     """
-    w = world[chain, :3, :3]
-    old = np.diff(world[chain, :3, 3], axis=0)
+    w = world[:, :3, :3]
+    old = np.diff(world[:, :3, 3], axis=0)
     dirs = np.diff(new, axis=0)
     n_old = np.linalg.norm(old, axis=1)
     n_new = np.linalg.norm(dirs, axis=1)
     scale = float(n_new.sum()) or 1.0
     ok = (n_old > _DEGENERATE * scale) & (n_new > _DEGENERATE * scale)
-    swing = np.tile(np.eye(3), (chain.size, 1, 1))
+    swing = np.zeros((chain.size, 4))
+    swing[:, 3] = 1.0
     if np.any(ok):
-        swing[:-1][ok] = minimal_rotation(old[ok] / n_old[ok, None], dirs[ok] / n_new[ok, None])
+        swing[:-1][ok] = _swing(old[ok] / n_old[ok, None], dirs[ok] / n_new[ok, None])
     if end_rotation is not None:
         # S_end chosen so that S_end W_end = end_rotation
-        swing[-1] = np.asarray(end_rotation, dtype=np.float64) @ w[-1].T
+        swing[-1] = Rotation.from_matrix(np.asarray(end_rotation, dtype=np.float64)
+                                         @ w[-1].T).as_quat()
     else:
         swing[-1] = swing[-2]
-    parent_swing = np.concatenate([np.eye(3)[None], swing[:-1]])
-    change = np.einsum("kji,klj,klm,kmn->kin", w, parent_swing, swing, w)
+    parent = np.concatenate([[[0.0, 0.0, 0.0, 1.0]], swing[:-1]])
+    relative = quat_multiply(parent * [-1.0, -1.0, -1.0, 1.0], swing)
+    change = np.concatenate([(np.swapaxes(w, 1, 2) @ relative[:, :3, None])[:, :, 0],
+                             relative[:, 3:]], axis=1)
     quats = pose.rotations.copy()
-    quats[chain] = quat_multiply(quats[chain], Rotation.from_matrix(change).as_quat())
+    quats[chain] = quat_multiply(quats[chain], change)
     stretch = pose.stretch.copy()
     stretch[chain[1:]] = factors
     return Pose(quats, pose.translation, stretch)
 
 
-def _with_world_rotation(rig: Rig, pose: Pose, world: FloatArray, joint: int,
+def _with_world_rotation(pose: Pose, frame: FloatArray, joint: int,
                          rotation: FloatArray) -> Pose:
     """``pose`` with joint ``joint``'s local rotation set so that its world rotation is
-    ``rotation`` (its world frame now ``world[joint]``)."""
-    w = world[joint, :3, :3]
+    ``rotation`` (its ``(4, 4)`` world frame now ``frame``)."""
+    w = frame[:3, :3]
     change = w.T @ np.asarray(rotation, dtype=np.float64)
     q = quat_multiply(pose.rotations[joint], Rotation.from_matrix(change).as_quat())
     return pose.with_rotation(joint, q)

@@ -353,6 +353,42 @@ def forward_kinematics(rig: Rig, pose: Pose) -> FloatArray:
     return world
 
 
+def ancestor_frames(rig: Rig, pose: Pose, joint: int) -> tuple[IntArray, FloatArray]:
+    """World frames of a joint and its ancestors only, one product per joint down the path.
+
+    The same frames as :func:`forward_kinematics` gives them, without the rest of the rig: an
+    inverse-kinematics solve (:mod:`geometry.ik`) on a long chain of a big rig needs no more.
+
+    Parameters
+    ----------
+    rig : Rig
+    pose : Pose
+    joint : int
+
+    Returns
+    -------
+    path : (k,) int64
+        The root above ``joint`` first, ``joint`` last, each the parent of the next.
+    frames : (k, 4, 4) float64
+        Their world frames ``M_j``.
+    """
+    path = [int(joint)]
+    while rig.parents[path[-1]] >= 0:
+        path.append(int(rig.parents[path[-1]]))
+    idx = np.asarray(path[::-1], dtype=np.int64)
+    local = rig.rest_frames[idx].copy()
+    if idx.size > 1:
+        local[1:] = np.linalg.inv(rig.rest_frames[idx[:-1]]) @ rig.rest_frames[idx[1:]]
+        local[1:, :3, 3] *= pose.stretch[idx[1:], None]
+    local[:, :3, :3] = local[:, :3, :3] @ Rotation.from_quat(pose.rotations[idx]).as_matrix()
+    local[0, :3, 3] += pose.translation
+    frames = np.empty_like(local)
+    frames[0] = local[0]
+    for i in range(1, idx.size):
+        frames[i] = frames[i - 1] @ local[i]
+    return idx, frames
+
+
 def skinning_matrices(rig: Rig, pose: Pose) -> FloatArray:
     """``(J, 4, 4)`` matrices ``M_j D_j^-1`` that move rest-pose points with joint ``j``."""
     return forward_kinematics(rig, pose) @ np.linalg.inv(rig.rest_frames)

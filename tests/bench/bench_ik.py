@@ -2,7 +2,7 @@
 
     python -m tests.bench.bench_ik [--repeat N]
 
-Median wall time of one solve, forward kinematics and the pose included, for
+Median wall and CPU time of one solve, forward kinematics and the pose included, for
 
 - FABRIK on a ten-joint tail (an 11-joint rig: a root and the tail) towards targets in reach, and
   a target out of reach (the closed-form straight chain);
@@ -35,14 +35,17 @@ from geometry.rig import Pose, Rig, forward_kinematics, frames_from_positions
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
 
 
-def median_ms(fn: Callable[[], object], repeat: int) -> float:
-    fn()  # warm up
-    times = []
+def median_ms(fn: Callable[[], object], repeat: int) -> str:
+    """``"wall W ms, CPU C ms"``: the medians of ``repeat`` calls after a warm-up call (the CPU
+    time leaves out the waits for a core that other processes cause)."""
+    fn()
+    wall, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times))
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return f"wall {1e3 * np.median(wall):.3f} ms, CPU {1e3 * np.median(cpu):.3f} ms"
 
 
 def tail_rig(n: int = 10) -> Rig:
@@ -64,10 +67,10 @@ def main(argv: list[str] | None = None) -> int:
         new = fabrik_ik(rig, pose, 10, t)
         err = np.linalg.norm(forward_kinematics(rig, new)[10, :3, 3] - t)
         ms = median_ms(lambda t=t: fabrik_ik(rig, pose, 10, t), args.repeat)
-        print(f"FABRIK, 10-joint tail, target {target}: {ms:.3f} ms (end {err:.2e} from it)")
+        print(f"FABRIK, 10-joint tail, target {target}: {ms} (end {err:.2e} from it)")
     far = np.array([0.0, 1.5, -1.5])
     print(f"FABRIK, 10-joint tail, out of reach: "
-          f"{median_ms(lambda: fabrik_ik(rig, pose, 10, far), args.repeat):.3f} ms")
+          f"{median_ms(lambda: fabrik_ik(rig, pose, 10, far), args.repeat)}")
     path = DATA / "rigs" / "m2m_human_male_rig.txt"
     if not path.is_file():
         print(f"skipped: shared data not found at {DATA} (the mannequin's rig)")
@@ -79,16 +82,16 @@ def main(argv: list[str] | None = None) -> int:
     end, start = ix("index_02_l"), ix("pelvis")
     t = p0[end] + np.array([-0.2, 0.3, 0.3])
     print(f"FABRIK, mannequin pelvis..index_02_l (10 joints of 66): "
-          f"{median_ms(lambda: fabrik_ik(human, pose, end, t, start=start), args.repeat):.3f} ms")
+          f"{median_ms(lambda: fabrik_ik(human, pose, end, t, start=start), args.repeat)}")
     hand = ix("hand_l")
     t = p0[ix("upperarm_l")] + np.array([0.1, -0.3, 0.25])
     pole = p0[ix("lowerarm_l")] + np.array([0.0, 0.0, -0.5])
     print(f"two-bone IK, mannequin left arm: "
-          f"{median_ms(lambda: two_bone_ik(human, pose, hand, t, pole=pole), args.repeat):.3f} ms")
+          f"{median_ms(lambda: two_bone_ik(human, pose, hand, t, pole=pole), args.repeat)}")
     pins = pins_from_pose(human, pose, [ix("foot_l"), ix("foot_r")])
     moved = Pose(pose.rotations, [0.02, -0.1, 0.05], pose.stretch)
     print(f"hold two pinned feet after a hip move: "
-          f"{median_ms(lambda: hold_pins(human, moved, pins), args.repeat):.3f} ms")
+          f"{median_ms(lambda: hold_pins(human, moved, pins), args.repeat)}")
     return 0
 
 

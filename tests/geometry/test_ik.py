@@ -42,8 +42,7 @@ def angle_to_pole(a: np.ndarray, c: np.ndarray, b: np.ndarray, pole: np.ndarray)
     u = (c - a) / np.linalg.norm(c - a)
     vb = (b - a) - ((b - a) @ u) * u
     vp = (pole - a) - ((pole - a) @ u) * u
-    cos = vb @ vp / (np.linalg.norm(vb) * np.linalg.norm(vp))
-    return float(np.degrees(np.arccos(np.clip(cos, -1, 1))))
+    return float(np.degrees(np.arctan2(np.linalg.norm(np.cross(vb, vp)), vb @ vp)))
 
 
 @pytest.fixture
@@ -239,3 +238,30 @@ def test_bad_input_is_refused(body: Rig) -> None:
         fabrik_ik(body, pose, 1, np.zeros(3))
     with pytest.raises(GeometryError, match="outside the rig"):
         limb_start(body, 99)
+
+
+def test_pinned_feet_of_the_extracted_demo_character() -> None:
+    """The demo character's extracted legs have six and seven bones: FABRIK holds the pins."""
+    import resources
+    from geometry.bones import build_bones
+    from geometry.io.meshio import load_mesh
+    from geometry.skeleton import extract_skeleton
+
+    rig = build_bones(extract_skeleton(load_mesh(resources.demo_character_path()))).rig
+    ix = rig.index
+    feet = [ix("leg_l_5"), ix("leg_r_4")]  # above the toes' tips
+    assert chain_to(rig, feet[0]).size > 3 and chain_to(rig, feet[1]).size > 3
+    pose = Pose.identity(rig.n_joints)
+    pins = pins_from_pose(rig, pose, feet)
+    before = forward_kinematics(rig, pose)
+    root = ix("root")
+    for shift, turn in (([0.0, -0.1, 0.05], 0.0), ([0.05, -0.15, 0.0], 10.0)):
+        edited = Pose(pose.rotations, pose.translation + np.array(shift), pose.stretch)
+        edited = edited.with_rotation(
+            root, rotated_local(rig, edited, root, np.array([0.0, 1.0, 0.0]), turn))
+        held = hold_pins(rig, edited, pins)
+        after = forward_kinematics(rig, held)
+        np.testing.assert_allclose(after[feet, :3, 3], before[feet, :3, 3], atol=1e-6, rtol=0)
+        legs = {int(j) for f in feet for j in chain_to(rig, f)}
+        assert changed_joints(edited, held) <= legs
+        np.testing.assert_allclose(bone_lengths(rig, held), bone_lengths(rig, pose), atol=1e-9)

@@ -1,5 +1,6 @@
 """Forward-kinematics helpers of :mod:`geometry.rig` for FK posing: turning a joint about a
-world axis, the Rig dock's Euler angles, and the quaternion product."""
+world axis, the Rig dock's Euler angles, the quaternion product, and the frames of one joint's
+ancestors."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from scipy.spatial.transform import Rotation
 from geometry.rig import (
     Pose,
     Rig,
+    ancestor_frames,
     forward_kinematics,
     frames_from_positions,
     local_euler_degrees,
@@ -74,3 +76,19 @@ def test_quat_multiply_does_not_normalize() -> None:
     i, j = np.array([2.0, 0.0, 0.0, 0.0]), np.array([0.0, 3.0, 0.0, 0.0])
     np.testing.assert_array_equal(quat_multiply(i, j), [0.0, 0.0, 6.0, 0.0])
     np.testing.assert_array_equal(quat_multiply(j, i), [0.0, 0.0, -6.0, 0.0])
+
+
+def test_ancestor_frames_are_the_forward_kinematics_of_the_path() -> None:
+    # two roots, rest frames turned, a branching joint; every joint turned and stretched
+    rng = np.random.default_rng(4)
+    parents = np.array([-1, -1, 0, 2, 2, 4, 1])
+    frames = frames_from_positions(rng.normal(size=(7, 3)))
+    frames[:, :3, :3] = Rotation.random(7, random_state=5).as_matrix()
+    rig = Rig(tuple("abcdefg"), parents, frames)
+    pose = Pose(Rotation.random(7, random_state=6).as_quat(), [0.3, -0.2, 0.5],
+                rng.uniform(0.5, 2.0, 7))
+    world = forward_kinematics(rig, pose)
+    for joint, path in ((5, [0, 2, 4, 5]), (6, [1, 6]), (0, [0])):
+        idx, got = ancestor_frames(rig, pose, joint)
+        np.testing.assert_array_equal(idx, path)
+        np.testing.assert_allclose(got, world[path], atol=1e-12)
