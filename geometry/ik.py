@@ -168,13 +168,7 @@ def two_bone_ik(
     GeometryError
         If ``end`` has no grandparent.
     """
-    _check_joint(rig, end)
-    b = int(rig.parents[end])
-    a = int(rig.parents[b]) if b >= 0 else -1
-    if a < 0:
-        raise GeometryError(f"joint {rig.names[end]!r} needs two bones above it for two-bone IK")
-    chain = np.array([a, b, int(end)], dtype=np.int64)
-    world = ancestor_frames(rig, pose, end)[1][-3:]
+    chain, world = _two_bones(rig, pose, end)
     p = world[:, :3, 3]
     t = _point(target, "target")
     lengths = np.linalg.norm(np.diff(p, axis=0), axis=1)
@@ -197,6 +191,34 @@ def two_bone_ik(
     new = np.stack([p[0], p[0] + l1 * (cos_a * u + math.sqrt(1 - cos_a * cos_a) * v),
                     p[0] + reach * u])
     return _pose_from_positions(rig, pose, world, chain, new, factors, end_rotation)
+
+
+def pole_position(rig: Rig, pose: Pose, end: int, *, distance: float | None = None) -> FloatArray:
+    """Where a pole target for :func:`two_bone_ik` of ``end`` starts: off the middle joint
+    (elbow, knee) on the side it bends to now (for a straight limb, its rest side).
+
+    A viewport's pole gizmo can start here; passed back as ``pole`` it keeps the limb's bend.
+
+    Parameters
+    ----------
+    rig : Rig
+    pose : Pose
+    end : int
+        The end effector of the two bones.
+    distance : float, optional
+        From the middle joint (default: the two bones' length).
+
+    Returns
+    -------
+    (3,) float64
+        World point.
+    """
+    chain, world = _two_bones(rig, pose, end)
+    p = world[:, :3, 3]
+    length = float(np.linalg.norm(p[1] - p[0]) + np.linalg.norm(p[2] - p[1]))
+    u = _unit(p[2] - p[0], world[1, :3, 0])
+    v = _bend_direction(rig, chain, p, u, world, None)
+    return p[1] + (length if distance is None else float(distance)) * v
 
 
 def fabrik_ik(
@@ -408,6 +430,17 @@ def hold_pins(rig: Rig, pose: Pose, pins: Sequence[Pin], *, stretch: bool = Fals
 def _check_joint(rig: Rig, joint: int) -> None:
     if not 0 <= int(joint) < rig.n_joints:
         raise GeometryError(f"joint index {joint} is outside the rig ({rig.n_joints} joints)")
+
+
+def _two_bones(rig: Rig, pose: Pose, end: int) -> tuple[IntArray, FloatArray]:
+    """``end``'s grandparent, parent and itself, and their ``(3, 4, 4)`` world frames."""
+    _check_joint(rig, end)
+    b = int(rig.parents[end])
+    a = int(rig.parents[b]) if b >= 0 else -1
+    if a < 0:
+        raise GeometryError(f"joint {rig.names[end]!r} needs two bones above it for two-bone IK")
+    return (np.array([a, b, int(end)], dtype=np.int64),
+            ancestor_frames(rig, pose, end)[1][-3:])
 
 
 def _point(value: FloatArray, what: str) -> FloatArray:

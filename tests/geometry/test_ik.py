@@ -14,6 +14,7 @@ from geometry.ik import (
     hold_pins,
     limb_start,
     pins_from_pose,
+    pole_position,
     solve_ik,
     two_bone_ik,
 )
@@ -121,6 +122,27 @@ def test_two_bone_without_pole_keeps_the_bend_plane(body: Rig) -> None:
     p = positions(body, new)
     assert np.linalg.norm(p[5] - [0.7, 2.0, 0.0]) < 1e-12
     assert abs(p[4, 1] - 2.0) < 1e-12 and p[4, 2] > 0.05  # bends more, in the same plane
+
+
+def test_the_default_pole_keeps_the_bend(body: Rig) -> None:
+    pose = two_bone_ik(body, Pose.identity(body.n_joints), 5, np.array([0.6, 2.3, 0.2]),
+                       pole=np.array([0.5, 1.0, -0.5]))
+    pole = pole_position(body, pose, 5)
+    p = positions(body, pose)
+    u = (p[5] - p[3]) / np.linalg.norm(p[5] - p[3])
+    assert abs((pole - p[4]) @ u) < 1e-12  # off the elbow, square to the limb
+    length = np.linalg.norm(p[4] - p[3]) + np.linalg.norm(p[5] - p[4])
+    assert np.linalg.norm(pole - p[4]) == pytest.approx(length, abs=1e-12)
+    assert angle_to_pole(p[3], p[5], p[4], pole) < 1e-6
+    # reaching nearer along the limb, the elbow stays in its plane with or without the pole
+    target = p[3] + 0.9 * (p[5] - p[3])
+    with_pole = two_bone_ik(body, pose, 5, target, pole=pole)
+    assert with_pole.equals(two_bone_ik(body, pose, 5, target), atol=1e-9)
+    target = np.array([0.4, 2.2, 0.35])
+    q = positions(body, two_bone_ik(body, pose, 5, target, pole=pole))
+    assert angle_to_pole(q[3], q[5], q[4], pole) < 1e-6
+    near = pole_position(body, pose, 5, distance=0.1)
+    assert np.linalg.norm(near - p[4]) == pytest.approx(0.1, abs=1e-12)
 
 
 def test_fabrik_reaches_on_a_ten_joint_tail(body: Rig) -> None:
