@@ -126,6 +126,33 @@ def test_flip_pose_mirrors_joint_positions(rigs: dict[str, Rig], name: str) -> N
 
 
 @pytest.mark.shared_data
+def test_flip_pose_with_rest_frames_that_are_not_mirror_images(rigs: dict[str, Rig]) -> None:
+    """Every joint's rest axes turned at random (as a glTF rig's may be): the rotations are
+    mirrored through their world-space meaning, so the positions still mirror."""
+    base = rigs["m2m_human_male"]
+    frames = base.rest_frames.copy()
+    frames[:, :3, :3] = Rotation.random(base.n_joints, random_state=8).as_matrix()
+    rig = Rig(base.names, base.parents, frames)
+    sym = rig_symmetry(rig)
+    pose = random_pose(rig, 9)
+    before = forward_kinematics(rig, pose)[:, :3, 3]
+    after = forward_kinematics(rig, mirror_pose(rig, pose, sym))[:, :3, 3]
+    other = sym.counterpart(rig.n_joints)
+    assert np.linalg.norm(after - sym.mirror_points(before)[other], axis=1).max() <= (
+        1e-6 * diagonal(rig))
+    # copying one bent arm's rotations onto the straight other arm mirrors it
+    arm = [rig.index(n) for n in ("upperarm_l", "lowerarm_l")]
+    quats = np.tile([0.0, 0.0, 0.0, 1.0], (rig.n_joints, 1))
+    quats[arm] = Rotation.random(2, random_state=10).as_quat()
+    copied = copy_pose_to_other_side(rig, Pose(quats), arm, sym)
+    p = forward_kinematics(rig, copied)[:, :3, 3]
+    hands = [rig.index("hand_l"), rig.index("hand_r")]
+    assert np.linalg.norm(p[hands[0]] - rig.positions[hands[0]]) > 0.1  # the arm is bent
+    assert np.linalg.norm(p[hands[1]] - sym.mirror_points(p[hands[:1]])[0]) <= (
+        1e-6 * diagonal(rig))
+
+
+@pytest.mark.shared_data
 def test_flip_turns_a_spine_twist_the_other_way(rigs: dict[str, Rig]) -> None:
     rig = rigs["m2m_human_male"]
     rest = Pose.identity(rig.n_joints)
