@@ -309,19 +309,20 @@ def solve_ik(
     start: int | None = None,
     pole: FloatArray | None = None,
     stretch: bool = False,
+    tolerance: float = TOLERANCE,
     end_rotation: FloatArray | None = None,
 ) -> Pose:
     """Reach a target with the chain from ``start`` (default :func:`limb_start`) to ``end``:
     :func:`two_bone_ik` when the chain has two bones, :func:`fabrik_ik` otherwise.
 
-    Parameters and returns as :func:`fabrik_ik`.
+    Parameters and returns as :func:`fabrik_ik` (``tolerance`` is FABRIK's).
     """
     chain = chain_to(rig, end, start)
     if chain.size == 3:
         return two_bone_ik(rig, pose, end, target, pole=pole, stretch=stretch,
                            end_rotation=end_rotation)
     return fabrik_ik(rig, pose, end, target, start=int(chain[0]), pole=pole, stretch=stretch,
-                     end_rotation=end_rotation)
+                     tolerance=tolerance, end_rotation=end_rotation)
 
 
 @dataclass(frozen=True, eq=False)
@@ -415,12 +416,8 @@ def hold_pins(rig: Rig, pose: Pose, pins: Sequence[Pin], *, stretch: bool = Fals
                                             pin.rotation)
             logger.debug("pin %s starts its limb: nothing above it to turn", rig.names[j])
             continue
-        if chain.size == 3:
-            pose = two_bone_ik(rig, pose, j, pin.position, stretch=stretch,
-                               end_rotation=pin.rotation)
-        else:
-            pose = fabrik_ik(rig, pose, j, pin.position, start=int(chain[0]), stretch=stretch,
-                             tolerance=PIN_TOLERANCE, end_rotation=pin.rotation)
+        pose = solve_ik(rig, pose, j, pin.position, start=int(chain[0]), stretch=stretch,
+                        tolerance=PIN_TOLERANCE, end_rotation=pin.rotation)
     return pose
 
 
