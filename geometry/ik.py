@@ -22,7 +22,9 @@ Pins hold joints in place while the rest of the pose is edited (feet while the h
 ending at each of them after any edit.
 
 Every function takes a :class:`geometry.rig.Rig` and a :class:`geometry.rig.Pose` and returns a
-new pose; none keeps state, so a viewport drag calls one per mouse move.
+new pose; none keeps state.  A viewport drag calls :func:`solve_ik` (which picks the solver) per
+mouse move with the pose at the drag's start, the dragged point as target and, for a pole
+gizmo, a pole that starts at :func:`pole_position`; then :func:`hold_pins` if joints are pinned.
 
 References
 ----------
