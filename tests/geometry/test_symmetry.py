@@ -126,6 +126,17 @@ def test_flip_pose_mirrors_joint_positions(rigs: dict[str, Rig], name: str) -> N
 
 
 @pytest.mark.shared_data
+@pytest.mark.parametrize("name", sorted(RIG_PAIRS))
+def test_flipping_twice_gives_the_pose_back_on_every_shared_rig(rigs: dict[str, Rig],
+                                                                 name: str) -> None:
+    rig = rigs[name]
+    pose = random_pose(rig, 12)
+    flipped = mirror_pose(rig, pose)
+    assert not flipped.equals(pose, atol=1e-3)
+    assert mirror_pose(rig, flipped).equals(pose, atol=1e-9)
+
+
+@pytest.mark.shared_data
 def test_flip_pose_with_rest_frames_that_are_not_mirror_images(rigs: dict[str, Rig]) -> None:
     """Every joint's rest axes turned at random (as a glTF rig's may be): the rotations are
     mirrored through their world-space meaning, so the positions still mirror."""
