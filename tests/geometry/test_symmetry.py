@@ -100,6 +100,16 @@ def test_name_pairs_on_every_shared_rig(rigs: dict[str, Rig], name: str) -> None
 
 
 @pytest.mark.shared_data
+def test_joints_the_names_leave_unpaired_pair_by_geometry(rigs: dict[str, Rig]) -> None:
+    base = rigs["m2m_human_male"]
+    fingers = ("index", "middle", "pinky", "ring", "thumb")
+    names = tuple(f"joint{i}" if n.startswith(fingers) else n for i, n in enumerate(base.names))
+    rig = Rig(names, base.parents, base.rest_frames)
+    assert len(name_pairs(rig.names)) == 29 - 20
+    assert pair_set(rig_symmetry(rig).pairs) == pair_set(name_pairs(base.names))
+
+
+@pytest.mark.shared_data
 def test_rest_symmetry_of_the_shared_rigs(rigs: dict[str, Rig]) -> None:
     """Which shared rigs have a mirror plane to 1e-6 (the bird turns its head, the shark bends
     one tail joint, the panda's helper joints stand anywhere)."""
