@@ -200,6 +200,17 @@ def test_unreachable_straightens_or_stretches(body: Rig) -> None:
     assert new.stretch[4] == pytest.approx(new.stretch[5]) and new.stretch[4] > 1.5
 
 
+def test_a_target_too_near_folds_the_limb(body: Rig) -> None:
+    pose = Pose.identity(body.n_joints)
+    p0 = positions(body, pose)
+    l1, l2 = np.linalg.norm(p0[4] - p0[3]), np.linalg.norm(p0[5] - p0[4])
+    target = p0[3] + np.array([0.0, 0.01, 0.0])  # nearer than |l1 - l2| to the shoulder
+    p = positions(body, two_bone_ik(body, pose, 5, target))
+    np.testing.assert_allclose(p[5], p0[3] + abs(l1 - l2) * np.array([0.0, 1.0, 0.0]),
+                               atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(p[4] - p[3]), l1, atol=1e-12)
+
+
 def test_pinned_feet_stay_while_the_hips_move(mannequin: Rig) -> None:
     ix = mannequin.index
     feet = [ix("foot_l"), ix("foot_r")]
@@ -284,6 +295,7 @@ def test_pinned_feet_of_the_extracted_demo_character() -> None:
         held = hold_pins(rig, edited, pins)
         after = forward_kinematics(rig, held)
         np.testing.assert_allclose(after[feet, :3, 3], before[feet, :3, 3], atol=1e-6, rtol=0)
+        np.testing.assert_allclose(after[feet, :3, :3], before[feet, :3, :3], atol=1e-9, rtol=0)
         legs = {int(j) for f in feet for j in chain_to(rig, f)}
         assert changed_joints(edited, held) <= legs
         np.testing.assert_allclose(bone_lengths(rig, held), bone_lengths(rig, pose), atol=1e-9)
