@@ -1,4 +1,5 @@
-"""Project files: saving a file written before writes the same members again, byte for byte.
+"""Project codecs (app/document/codecs/): the files they write are the ones the single-module
+writer before them wrote, byte for byte, and the container saves only the fields with a codec.
 
 ``data/project_v4.dualpose`` (every field: mesh, report, repairs, skeleton, weighted rig,
 stretched pose and key-poses, timeline, a smoothing selection and reference curve, view,
@@ -8,13 +9,19 @@ were written by app/document/project_io.py as of git 937902a.
 
 from __future__ import annotations
 
+import json
 import zipfile
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import pytest
 
+from app.document import project_io
+from app.document.codecs import CODECS
+from app.document.document import DocumentState
 from app.document.project_io import load_project, read_manifest, save_project, states_equal
 from geometry.orientation import Orientation
+from tests.app.test_project_io import make_state
 
 DATA = Path(__file__).parent / "data"
 
@@ -49,3 +56,36 @@ def test_the_reference_file_holds_every_field() -> None:
     assert empty.mesh is None and empty.orientation == Orientation("+z", "-y")
     assert read_manifest(DATA / "project_v4_empty.dualpose")["recovery_of"] == (
         "/home/user/walk.dualpose")
+
+
+def test_one_codec_per_stored_field_in_manifest_order(tmp_path: Path) -> None:
+    names = [c.field for c in CODECS]
+    assert len(set(names)) == len(names)
+    assert set(names) <= {f.name for f in fields(DocumentState)}
+    with zipfile.ZipFile(save_project(tmp_path / "p", make_state())) as zf:
+        keys = list(json.loads(zf.read("manifest.json")))
+    assert keys == ["format", "version", *names, "arrays"]
+
+
+@dataclass(frozen=True)
+class _WithUnsaved(DocumentState):
+    """A state with fields no codec stores (as a selection or view options would be)."""
+
+    hovered: tuple[int, ...] = ()
+    wireframe: bool = False
+
+
+def test_fields_without_a_codec_are_neither_saved_nor_needed(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    base = make_state()
+    state = _WithUnsaved(**{f.name: getattr(base, f.name) for f in fields(DocumentState)},
+                         hovered=(1, 2), wireframe=True)
+    out = save_project(tmp_path / "p", state)
+    with zipfile.ZipFile(out) as zf:
+        m = json.loads(zf.read("manifest.json"))
+    assert "hovered" not in m and "wireframe" not in m
+    assert states_equal(load_project(out), base)
+    monkeypatch.setattr(project_io, "DocumentState", _WithUnsaved)
+    back = load_project(out)
+    assert isinstance(back, _WithUnsaved) and back.hovered == () and back.wireframe is False
+    assert states_equal(back, base)
