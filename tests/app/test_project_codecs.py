@@ -18,8 +18,9 @@ import pytest
 
 from app.document import project_io
 from app.document.codecs import CODECS
-from app.document.document import DocumentState
+from app.document.document import DocumentState, SmoothingSettings
 from app.document.project_io import load_project, read_manifest, save_project, states_equal
+from geometry.deform import Method
 from geometry.orientation import Orientation
 from tests.app.test_project_io import make_state
 
@@ -89,3 +90,14 @@ def test_fields_without_a_codec_are_neither_saved_nor_needed(
     back = load_project(out)
     assert isinstance(back, _WithUnsaved) and back.hovered == () and back.wireframe is False
     assert states_equal(back, base)
+
+
+def test_the_method_is_stored_by_its_name(tmp_path: Path) -> None:
+    """The smoothing method is on disk as ``Method``'s member name, also when the settings hold
+    the enum."""
+    for method in (Method.DQS, "DQS"):
+        state = DocumentState(smoothing=SmoothingSettings(method=method))
+        out = save_project(tmp_path / "m", state)
+        with zipfile.ZipFile(out) as zf:
+            assert json.loads(zf.read("manifest.json"))["smoothing"]["method"] == "DQS"
+        assert load_project(out).smoothing.method == "DQS"

@@ -3,6 +3,7 @@ selected vertices as an array, the reference curves as lists (a few dozen number
 
 Version 1 files have no region (Everywhere) and no curves; version 3 made ``rebuild`` and
 ``keep_volume`` optional (files without them load with the defaults, "correction" and true).
+The method is stored by its name (``LBS``, ..., the names of :class:`geometry.deform.Method`).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from app.document.codecs.mesh import vertex_limit
 from app.document.codecs.rig import MAX_JOINTS
 from app.document.document import DocumentState, ReferenceCurve, SmoothingSettings
 from app.pipeline import MAX_COARSE_FRACTION, MAX_FALLOFF, METHODS
-from geometry.deform import REBUILDS
+from geometry.deform import REBUILDS, Method
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
 from geometry.region import REGION_MODES
@@ -48,6 +49,8 @@ _CURVE_PARTS = ("limb", "params", "radii", "points", "anchors")
 #: How each stored scalar field is checked (adding a field to SmoothingSettings is one line
 #: here; a test checks that none is left out).
 SMOOTHING_FIELDS: dict[str, Check] = {
+    # stored by name; a SmoothingSettings.method of geometry.deform.Method would read back
+    # through Method[...] of the checked name
     "method": choice(METHODS),
     "iterations": integer(0, MAX_ITERATIONS),
     "lam": real(0.0, 1.0, open_low=True),
@@ -63,6 +66,7 @@ SMOOTHING_FIELDS: dict[str, Check] = {
 def _encode(sm: SmoothingSettings, w: Writer) -> dict[str, Any]:
     d = asdict(sm)
     d.pop("references")
+    d["method"] = sm.method.name if isinstance(sm.method, Method) else sm.method
     d["selection"] = w.array("smoothing_selection", np.asarray(sm.selection, dtype=np.int64))
     d["references"] = [
         {"limb": list(c.limb), "params": list(c.params), "radii": list(c.radii),
