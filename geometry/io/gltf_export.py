@@ -74,7 +74,7 @@ def top_influences(weights: sp.csr_array, k: int = MAX_INFLUENCES) -> tuple[np.n
         Weights, largest first, unused slots 0, rows summing to one (a vertex with no weight
         gets joint 0 with weight 1).
     """
-    w = sp.csr_array(weights)
+    w = sp.csr_array(weights, copy=True)  # summed and sorted here, not in the caller's arrays
     w.sum_duplicates()
     n = w.shape[0]
     counts = np.diff(w.indptr)

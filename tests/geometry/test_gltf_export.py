@@ -181,6 +181,22 @@ def test_top_influences_keeps_largest_and_normalizes() -> None:
     np.testing.assert_allclose(values.sum(axis=1), 1.0)
 
 
+def test_top_influences_of_read_only_unsorted_weights_leaves_them_as_they_are() -> None:
+    """Weights as a loaded project holds them (read-only arrays, column indices in file order,
+    a duplicate entry) are read, not sorted in place."""
+    indptr = np.array([0, 3, 4])
+    indices = np.array([2, 0, 2, 1])
+    data = np.array([0.5, 0.2, 0.1, 1.0])
+    for a in (indptr, indices, data):
+        a.flags.writeable = False
+    w = sp.csr_array((data, indices, indptr), shape=(2, 3))
+    joints, values = top_influences(w)
+    np.testing.assert_array_equal(joints, [[2, 0, 0, 0], [1, 0, 0, 0]])
+    np.testing.assert_allclose(values[0, :2], [0.6 / 0.8, 0.2 / 0.8])
+    np.testing.assert_allclose(values[1], [1, 0, 0, 0])
+    np.testing.assert_array_equal(w.indices, [2, 0, 2, 1])  # the caller's array, untouched
+
+
 def test_export_overwrites_atomically(tmp_path: Path) -> None:
     mesh, rig, clip = _tiny_character()
     out = tmp_path / "x.glb"
