@@ -2,13 +2,13 @@
 
 A ``.dualpose`` project exports its mesh, rig and key-poses (interpolated over the timeline's
 frame range as one animation clip).  A rigged glTF is re-exported with its skin and clips.  A bare
-mesh (OBJ, PLY, STL, OFF, glTF) is rigged
-automatically (skeleton extraction, bones, skin binding) and exported in its rest pose;
-``--rig none`` exports it bound to a single root joint instead.
+mesh (OBJ, PLY, STL, OFF, glTF) is rigged automatically (skeleton extraction, bones, skin
+binding: :func:`app.core.rigging.auto_rig`) and exported in its rest pose; ``--rig none`` exports
+it bound to a single root joint instead.
 
 ``--corrective`` (projects) adds a morph target per key-pose that makes any engine show the
-project's smoothing method (full-resolution Taubin or dual-resolution, :mod:`app.pipeline`)
-exactly at the keys (:func:`geometry.io.gltf_export.export_gltf`, ``morph_frames``).
+project's smoothing method (full-resolution Taubin or dual-resolution) exactly at the keys.  The
+writing is :func:`app.core.export.export_document`'s, as File > Export glTF's in the window.
 """
 
 from __future__ import annotations
@@ -19,23 +19,22 @@ import logging
 import time
 from pathlib import Path
 
-import numpy as np
-import scipy.sparse as sp
-
+from app.core.export import CannotBake, GltfExport, export_document
+from app.core.pipeline import METHODS, with_method
+from app.core.rigging import auto_rig, single_joint_rig, with_skin
 from app.document.document import DocumentState
 from app.document.project_io import SUFFIX, load_project
-from app.pipeline import METHODS, prepare_state
-from geometry.animation import Clip, keys_to_clip
 from geometry.atomic import check_writable
-from geometry.deform import deform_solve
 from geometry.errors import DualPoseError
 from geometry.io.gltf_export import export_gltf
 from geometry.io.gltf_skin import gltf_has_skin, read_gltf_animations, read_gltf_rig
 from geometry.io.meshio import load_mesh
-from geometry.mesh import TriMesh
-from geometry.rig import Rig, frames_from_positions
 
 logger = logging.getLogger(__name__)
+
+#: how to fix what :class:`app.core.export.CannotBake` names, on the command line
+REMEDY = {"smoothing": "pass --method TAUBIN_FULL or DUAL_RESOLUTION",
+          "keys": "key a pose in the window first"}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -55,43 +54,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "the project's)")
 
 
-def single_joint_rig(mesh: TriMesh) -> Rig:
-    """A rig of one root joint at the bounding-box centre carrying every vertex."""
-    lo, hi = mesh.bounds
-    weights = sp.csr_array((np.ones(mesh.n_vertices), (np.arange(mesh.n_vertices),
-                                                       np.zeros(mesh.n_vertices, dtype=int))),
-                           shape=(mesh.n_vertices, 1))
-    return Rig(("root",), np.array([-1]), frames_from_positions(((lo + hi) / 2)[None]), weights)
+def _document(src: Path, args: argparse.Namespace) -> DocumentState:
+    """The project, or the bare mesh, as a document with a skinned rig (bound, or made by
+    ``--rig``: a rig made here has no keys)."""
+    if src.suffix.lower() == SUFFIX:
+        state = load_project(src)
+        if state.mesh is None:
+            raise DualPoseError(f"{src.name} holds no mesh to export")
+    else:
+        state = DocumentState(source_path=src, mesh=load_mesh(src))
+    assert state.mesh is not None
+    if state.rig is None:
+        rig = single_joint_rig(state.mesh) if args.rig == "none" else auto_rig(state.mesh)
+        return dataclasses.replace(state, rig=rig, keys=())
+    return with_skin(state)
 
 
-def auto_rig(mesh: TriMesh) -> Rig:
-    """Skeleton extraction, bones along the linkages and skin binding (paper III-A, IV-A)."""
-    from geometry.binding import bind_skin
-    from geometry.bones import rig_from_skeleton
-    from geometry.orientation import detect_orientation
-    from geometry.skeleton import extract_skeleton
-
-    skeleton = extract_skeleton(mesh)
-    rig = rig_from_skeleton(skeleton, orientation=detect_orientation(mesh.vertices, mesh.faces))
-    return rig.with_weights(bind_skin(mesh, rig))
-
-
-def corrective_frames(state: DocumentState, rig: Rig, clip: Clip | None,
-                      method: str | None) -> list[tuple[int, np.ndarray]]:
-    """``(clip sample, smoothed vertices)`` at every key-pose in the timeline's range."""
-    sm = state.smoothing if method is None else dataclasses.replace(state.smoothing,
-                                                                    method=method)
-    if sm.method == "LBS":
-        raise DualPoseError("the project deforms by plain LBS, so there is no smoothing to "
-                            "bake: pass --method TAUBIN_FULL or DUAL_RESOLUTION")
-    if clip is None:
-        raise DualPoseError("the project has no key-poses: corrective shapes are made at keys")
-    prepared = prepare_state(dataclasses.replace(state, rig=rig, smoothing=sm))
-    assert prepared is not None
-    t = state.timeline
-    return [(f - t.start, deform_solve(prepared.data, clip.pose(f - t.start),
-                                       with_normals=False).vertices)
-            for f in state.key_frames() if t.start <= f <= t.end]
+def _export(src: Path, out: Path, args: argparse.Namespace) -> GltfExport:
+    """A rigged glTF re-exported with its own skin and clips, else the document's export."""
+    if src.suffix.lower() in (".glb", ".gltf") and gltf_has_skin(src):
+        mesh, rig = read_gltf_rig(src)
+        clips = read_gltf_animations(src, rig)
+        path = export_gltf(out, mesh, rig, clips)
+        return GltfExport(path, mesh, rig, tuple(clips))
+    state = with_method(_document(src, args), args.method)
+    try:
+        return export_document(out, state, clip_name=args.clip_name,
+                               corrective=args.corrective)
+    except CannotBake as exc:
+        raise DualPoseError(f"{exc}: {REMEDY[exc.missing]}") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -100,39 +91,14 @@ def run(args: argparse.Namespace) -> int:
         raise DualPoseError(f"the output must end in .glb or .gltf, not {out.name!r}")
     check_writable(out)
     t0 = time.perf_counter()
-    clips = []
-    morphs: list[tuple[int, np.ndarray]] = []
     if args.corrective and src.suffix.lower() != SUFFIX:
         raise DualPoseError("--corrective needs a project: its key-poses and smoothing "
                             "settings say what to bake")
-    if src.suffix.lower() == SUFFIX:
-        state = load_project(src)
-        if state.mesh is None:
-            raise DualPoseError(f"{src.name} holds no mesh to export")
-        mesh, rig = state.mesh, state.rig
-        if rig is not None and rig.weights is None:
-            from geometry.binding import bind_skin
-
-            rig = rig.with_weights(bind_skin(mesh, rig))
-        if rig is not None and state.keys:
-            tl = state.timeline
-            clips.append(keys_to_clip(
-                [f for f, _ in state.keys], [k.pose for _, k in state.keys],
-                [k.easing for _, k in state.keys], start=tl.start, end=tl.end, fps=tl.fps,
-                name=args.clip_name, joint_names=rig.names))
-        if args.corrective:
-            morphs = corrective_frames(state, rig, clips[0] if clips else None, args.method)
-    elif src.suffix.lower() in (".glb", ".gltf") and gltf_has_skin(src):
-        mesh, rig = read_gltf_rig(src)
-        clips = read_gltf_animations(src, rig)
-    else:
-        mesh, rig = load_mesh(src), None
-    if rig is None:
-        rig = single_joint_rig(mesh) if args.rig == "none" else auto_rig(mesh)
-    export_gltf(out, mesh, rig, clips, morph_frames=morphs)
-    frames = clips[0].n_frames if clips else 0
-    shapes = f", {len(morphs)} corrective shapes" if args.corrective else ""
-    print(f"{src.name}: {mesh.n_vertices} vertices, {rig.n_joints} joints, "
-          f"{len(clips)} clip{'s' if len(clips) != 1 else ''} ({frames} frames{shapes}), "
-          f"{time.perf_counter() - t0:.2f} s -> {out}")
+    done = _export(src, out, args)
+    frames = done.clips[0].n_frames if done.clips else 0
+    shapes = f", {done.n_shapes} corrective shapes" if args.corrective else ""
+    n = len(done.clips)
+    print(f"{src.name}: {done.mesh.n_vertices} vertices, {done.rig.n_joints} joints, "
+          f"{n} clip{'s' if n != 1 else ''} ({frames} frames{shapes}), "
+          f"{time.perf_counter() - t0:.2f} s -> {done.path}")
     return 0

@@ -7,21 +7,20 @@ Taubin or dual-resolution, with its region and reference curves; ``--method`` ov
 into a folder of ``frame_NNNN.png`` or, when the output
 ends in a video suffix, one video file at the timeline's frame rate (:mod:`app.media`).  The camera
 is the project's saved view, or the window's Home view (the whole character from its front).
-The drawing is :class:`app.offscreen.FrameRenderer`'s, as in the window's clean render.
+The drawing is :class:`app.core.render.FrameRenderer`'s, as in the window's clean render.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import logging
 import time
 from pathlib import Path
 
+from app.core.pipeline import METHODS, prepare_state, with_method
+from app.core.render import FrameRenderer, document_camera
 from app.document.project_io import MAX_FRAME, load_project
 from app.media import VIDEO_FORMATS, is_video, open_sink
-from app.offscreen import FrameRenderer, document_camera
-from app.pipeline import METHODS, prepare_state
 from geometry.atomic import check_folder_writable, check_writable
 from geometry.errors import DualPoseError
 
@@ -98,9 +97,7 @@ def run(args: argparse.Namespace) -> int:
     mesh, rig = state.mesh, state.rig
     prepared = None
     if rig is not None and rig.weights is not None and rig.weights.shape[0] == mesh.n_vertices:
-        if args.method is not None:
-            state = dataclasses.replace(state, smoothing=dataclasses.replace(
-                state.smoothing, method=args.method))
+        state = with_method(state, args.method)
         prepared = prepare_state(state)
     frames = range(start, end + 1)
     digits = max(4, len(str(end)))

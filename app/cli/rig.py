@@ -12,15 +12,14 @@ import argparse
 import time
 from pathlib import Path
 
+from app.core.rigging import named_bones
 from geometry.atomic import check_writable
 from geometry.binding import MAX_JOINTS, METHODS, bind_skin_result
-from geometry.bones import rig_from_skeleton
 from geometry.errors import DualPoseError
 from geometry.io.meshio import load_mesh
 from geometry.io.rignet import write_rignet
 from geometry.mesh import TriMesh
 from geometry.metrics.skin_metrics import ground_truth_bindable
-from geometry.orientation import Orientation, detect_orientation
 from geometry.rig import Rig
 from geometry.skeleton import Skeleton
 
@@ -50,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _bones_for(skel: Skeleton, args: argparse.Namespace, orientation: Orientation) -> Rig:
+def _bones_for(skel: Skeleton, args: argparse.Namespace, mesh: TriMesh) -> Rig:
     """The skeleton's rig, refused before it is built when it has too many joints to bind."""
     k = args.bones_per_linkage
     limit = MAX_JOINTS[args.method]
@@ -60,23 +59,21 @@ def _bones_for(skel: Skeleton, args: argparse.Namespace, orientation: Orientatio
             f"joints on this skeleton's {len(skel.linkages)} linkages; {args.method} binding "
             f"handles at most {limit}"
         )
-    return rig_from_skeleton(skel, bones_per_linkage=k, orientation=orientation)
+    return named_bones(mesh, skel, bones_per_linkage=k)
 
 
 def _rig_for(args: argparse.Namespace, mesh: TriMesh) -> tuple[Rig, str]:
-    # the joint names follow the character's orientation, detected as the window does
-    orientation = detect_orientation(mesh.vertices, mesh.faces)
     if args.skeleton:
         from app.cli.eval_rig import load_rig_like
 
         loaded = load_rig_like(args.skeleton, n_vertices=mesh.n_vertices)
         if isinstance(loaded, Rig):
             return loaded, f"rig {Path(args.skeleton).name}"
-        return _bones_for(loaded, args, orientation), f"skeleton {Path(args.skeleton).name}"
+        return _bones_for(loaded, args, mesh), f"skeleton {Path(args.skeleton).name}"
     from geometry.skeleton import extract_skeleton
 
     skel = extract_skeleton(mesh)
-    return _bones_for(skel, args, orientation), "extracted skeleton"
+    return _bones_for(skel, args, mesh), "extracted skeleton"
 
 
 def run(args: argparse.Namespace) -> int:

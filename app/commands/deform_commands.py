@@ -14,10 +14,10 @@ import scipy.sparse as sp
 from PySide6.QtGui import QUndoCommand
 
 from app.commands.base import DocumentCommand
-from app.document.document import Document, ReferenceCurve
-from app.pipeline import (
+from app.core.pipeline import (
     validate_smoothing,
 )
+from app.document.document import Document, ReferenceCurve
 from geometry.errors import GeometryError
 
 _SMOOTHING_ID = 6001

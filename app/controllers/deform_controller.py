@@ -38,8 +38,8 @@ from app.commands.deform_commands import (
     SetSmoothingCommand,
 )
 from app.controllers.worker import Worker, run_with_progress
+from app.core.pipeline import Prepared, coarse_target, deform_settings, pipeline_key, prepare
 from app.document.document import SmoothingSettings
-from app.pipeline import Prepared, coarse_target, deform_settings, pipeline_key, prepare
 from geometry.deform import deform_solve
 from geometry.errors import DualPoseError, GeometryError
 from geometry.mesh import TriMesh

@@ -22,7 +22,7 @@
 - *Render Animation…* (PNG frames) and *Render Video…*: a dialog
   (:class:`widgets.render_dialog.RenderDialog`) chooses the output, the camera, the image size
   and whether the viewport's overlays are drawn; without them the frames come from the off-screen
-  set-up of ``dualpose render`` (:mod:`app.offscreen`), so they equal the command line's.
+  set-up of ``dualpose render`` (:mod:`app.core.render`), so they equal the command line's.
 """
 
 from __future__ import annotations
@@ -55,10 +55,10 @@ from PySide6.QtWidgets import (
 
 from app import settings as st
 from app.commands.key_commands import ReplaceKeysCommand
+from app.core.render import FrameRenderer, document_camera
 from app.document import project_io
 from app.document.document import KeyPose
 from app.media import VIDEO_FORMATS, FrameSink, is_video, open_sink
-from app.offscreen import FrameRenderer, document_camera
 from geometry.animation import Clip, keys_to_clip
 from geometry.deform import deform_solve
 from geometry.errors import DualPoseError, GeometryError
@@ -105,7 +105,7 @@ class RenderJob(QObject):
     """Render frames ``start..end`` into a sink, one frame per event-loop turn.
 
     ``draw(frame)`` makes the picture of one frame: the off-screen renderer
-    (:class:`app.offscreen.FrameRenderer`) of a clean render, or the viewport moved to the frame
+    (:class:`app.core.render.FrameRenderer`) of a clean render, or the viewport moved to the frame
     and captured.  Both belong to the GUI thread, so the frames are drawn there, each from a
     zero-delay timer: the window stays responsive and the progress dialog's Cancel stops after
     the current frame.  ``cleanup`` runs once at the end, then the current frame is put back.
@@ -763,7 +763,7 @@ class ProjectController(QObject):
 
         ``size`` ``(w, h)`` defaults to the viewport's; ``framed`` frames the whole character
         instead of the current view.  Without ``overlays`` the frames are a clean render
-        through the off-screen set-up of ``dualpose render`` (:mod:`app.offscreen`), the same
+        through the off-screen set-up of ``dualpose render`` (:mod:`app.core.render`), the same
         pictures as the command line's; with them, the viewport itself at that size, helpers
         included.  Either way every frame is the fine mesh's deformation.
         """

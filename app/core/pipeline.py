@@ -194,3 +194,11 @@ def prepare_state(
     return prepare(mesh, rig, deform_settings(sm),
                    target_faces=coarse_target(mesh.n_faces, sm.coarse_fraction),
                    smoothing=sm, progress=progress)
+
+
+def with_method(state: DocumentState, method: str | None) -> DocumentState:
+    """The document deformed by ``method`` instead of its own (None: as it is)."""
+    if method is None:
+        return state
+    return dataclasses.replace(state, smoothing=dataclasses.replace(state.smoothing,
+                                                                    method=method))

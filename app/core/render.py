@@ -18,8 +18,8 @@ from types import TracebackType
 
 import numpy as np
 
+from app.core.pipeline import Prepared
 from app.document.document import DocumentState
-from app.pipeline import Prepared
 from geometry.animation import sample_key_poses
 from geometry.camera import VIEW_ANGLE, CameraState, home_view
 from geometry.deform import deform_solve
@@ -80,7 +80,7 @@ class FrameRenderer:
     camera : CameraState
         The view; its ``width`` and ``height`` are the image size.
     prepared : Prepared, optional
-        The deformation pipeline (:func:`app.pipeline.prepare_state`, or the window's ready
+        The deformation pipeline (:func:`app.core.pipeline.prepare_state`, or the window's ready
         one); None skins with plain LBS when the rig has weights for the mesh.
     """
 

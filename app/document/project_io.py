@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from app.core.pipeline import MAX_COARSE_FRACTION, MAX_FALLOFF, METHODS
 from app.document.document import (
     DocumentState,
     KeyPose,
@@ -42,7 +43,6 @@ from app.document.document import (
     SmoothingSettings,
     Timeline,
 )
-from app.pipeline import MAX_COARSE_FRACTION, MAX_FALLOFF, METHODS
 from geometry.atomic import atomic_file, remove_stale_temporaries
 from geometry.deform import REBUILDS
 from geometry.easing import EASING_NAMES

@@ -106,7 +106,7 @@ def test_corrective_shapes_bake_the_projects_smoothing(tmp_path: Path,
                                                       capsys: pytest.CaptureFixture) -> None:
     import dataclasses
 
-    from app.pipeline import prepare_state
+    from app.core.pipeline import prepare_state
     from geometry.deform import deform_solve
     from tests.geometry.gltf_eval import GltfEval
 

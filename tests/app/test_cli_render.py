@@ -10,8 +10,8 @@ import pytest
 from PIL import Image
 
 from app.cli import main
+from app.core.render import frame_poses
 from app.document.project_io import save_project
-from app.offscreen import frame_poses
 from geometry.animation import pose_at
 from tests.app.test_media import decode_video
 from tests.app.test_project_io import make_state
@@ -108,7 +108,7 @@ def test_render_uses_the_projects_deformation_method(tmp_path: Path) -> None:
 def test_the_default_camera_is_home_for_the_projects_orientation(size) -> None:
     from dataclasses import replace
 
-    from app.offscreen import default_view
+    from app.core.render import default_view
     from geometry.camera import CameraState
     from geometry.mesh import TriMesh
     from geometry.orientation import Orientation

@@ -10,8 +10,8 @@ import scipy.sparse as sp
 from PySide6.QtGui import QUndoStack
 
 from app.commands.deform_commands import RefitWeightsCommand, SetSmoothingCommand
+from app.core.pipeline import MIN_COARSE_FACES, coarse_target, deform_settings, validate_smoothing
 from app.document.document import Document, DocumentState, SmoothingSettings
-from app.pipeline import MIN_COARSE_FACES, coarse_target, deform_settings, validate_smoothing
 from geometry.deform import Method
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh

@@ -223,7 +223,7 @@ def test_quick_poses_draw_the_coarse_mesh_while_the_fine_one_is_too_slow(trex, q
 
 
 def test_a_failed_precompute_shows_a_message_and_keeps_lbs(trex, qtbot, monkeypatch):
-    import app.pipeline as pipeline
+    import app.core.pipeline as pipeline
     from geometry.errors import GeometryError
 
     def broken(*_args, **_kwargs):

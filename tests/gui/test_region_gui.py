@@ -256,7 +256,7 @@ def test_a_reference_curve_far_from_every_limb_changes_nothing(trex, qtbot):
 
 def test_a_coarse_size_too_small_for_the_limbs_keeps_the_previous_coarse_mesh(trex, qtbot,
                                                                              monkeypatch):
-    import app.pipeline as pipeline
+    import app.core.pipeline as pipeline
 
     w, dc = trex, trex.deform_controller
     choose(w, qtbot, "DUAL_RESOLUTION")

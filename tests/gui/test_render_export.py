@@ -18,7 +18,7 @@ from PySide6.QtCore import QPoint, Qt
 
 from app.cli import main
 from app.controllers import deform_controller as deform_module
-from app.offscreen import FrameRenderer, document_camera, frame_poses
+from app.core.render import FrameRenderer, document_camera, frame_poses
 from geometry.deform import deform_solve
 from geometry.io.gltf_skin import read_gltf_rig
 from geometry.mesh import TriMesh
@@ -91,7 +91,7 @@ def _pick(qtbot, combo, text: str) -> None:
 
 
 #: A clean frame of the window and the command line's come from the same off-screen set-up
-#: (app/offscreen.py) with the same pipeline settings, so they may differ only by a rounding of
+#: (app/core/render.py) with the same pipeline settings, so they may differ only by a rounding of
 #: the shading: at most 0.1 % of the pixels may be off by more than OFF_LEVELS grey levels (they
 #: are bit-identical on the human; the coarse proxy at the same frame puts 1.6 % of the pixels
 #: off, asserted below, so the comparison can fail).
