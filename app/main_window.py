@@ -168,10 +168,12 @@ class MainWindow(QMainWindow):
         self.deform_controller = DeformController(self)
         # keys, playback (Animation menu), project files and motion interchange (File menu)
         from app.controllers.animation_controller import AnimationController
+        from app.controllers.interchange_controller import InterchangeController
         from app.controllers.project_controller import ProjectController
 
         self.animation_controller = AnimationController(self)
         self.project_controller = ProjectController(self)
+        self.interchange_controller = InterchangeController(self)
         # the wheel and the keys in combo boxes, spin boxes and sliders, here and in any dialog
         field_input.install()
         if restore_layout:

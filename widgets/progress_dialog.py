@@ -1,7 +1,7 @@
 """A progress dialog that cancels only when asked to and shows its title and label whole.
 
 :class:`QProgressDialog` as the application's long jobs use it (app/controllers/worker.py and
-the frame renderer in app/controllers/project_controller.py), with two desktop habits:
+the frame renderer in app/controllers/interchange_controller.py), with two desktop habits:
 
 - Cancel by its button or Esc only.  Qt's cancel button is a dialog's auto-default button, so
   Enter (pressed to confirm whatever came before, or out of habit) cancelled the work; here the

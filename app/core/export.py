@@ -66,8 +66,8 @@ def document_clip(state: DocumentState, *, name: str = CLIP_NAME) -> Clip | None
 def check_bakeable(state: DocumentState, clip: Clip | None) -> None:
     """Raise :class:`CannotBake` unless the document has a smoothing and keys to bake."""
     if state.smoothing.method == "LBS":
-        raise CannotBake("smoothing", "corrective shapes hold a smoothed result and the "
-                         "document deforms by plain LBS, so there is no smoothing to bake")
+        raise CannotBake("smoothing", "the character deforms by plain LBS, so there is no "
+                         "smoothing to bake")
     if clip is None:
         raise CannotBake("keys", "corrective shapes are made at key-poses and there are none")
 

@@ -1,7 +1,7 @@
 """The frames of a document drawn off screen: one render set-up for the command line and the window.
 
 ``dualpose render`` (:mod:`app.cli.render`) and the window's clean render (File > Render
-Animation / Render Video with the overlays off, :mod:`app.controllers.project_controller`) both
+Animation / Render Video with the overlays off, :mod:`app.controllers.interchange_controller`) both
 draw through :class:`FrameRenderer`: the key-poses interpolated as in the window (paper III-C,
 :func:`frame_poses`), the fine mesh deformed by the given pipeline (or plain LBS), the clay
 material and the sky gradient of the viewport, and nothing else — no grid, no axes, no skeleton.

@@ -123,13 +123,13 @@ def test_extract_skeleton_and_corrective_export_have_their_own_keys(trex, qtbot)
     w.viewport.setFocus()
     settle(qtbot)
     qtbot.keyClick(w.viewport, Qt.Key.Key_I)  # a key: the corrective export needs one
-    assert w.project_controller.act_export_corrected.isEnabled()
+    assert w.interchange_controller.act_export_corrected.isEnabled()
     extract = w.rig_controller.act_extract.shortcut()
-    corrective = w.project_controller.act_export_corrected.shortcut()
+    corrective = w.interchange_controller.act_export_corrected.shortcut()
     assert not extract.isEmpty() and not corrective.isEmpty() and extract != corrective
     seen: list[str] = []
     for act, name in ((w.rig_controller.act_extract, "extract"),
-                      (w.project_controller.act_export_corrected, "corrective")):
+                      (w.interchange_controller.act_export_corrected, "corrective")):
         act.triggered.disconnect()  # record the trigger instead of extracting / a file dialog
         act.triggered.connect(lambda _checked=False, name=name: seen.append(name))
     for seq in (extract, corrective):

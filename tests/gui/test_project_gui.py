@@ -194,7 +194,7 @@ def test_bvh_import_through_the_mapping_dialog(make_window, shared_data, qtbot) 
     rig = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt", n_vertices=mesh.n_vertices)
     w.document.apply(mesh=mesh, rig=rig, pose=Pose.identity(rig.n_joints))
     w.undo_stack.clear()
-    pc = w.project_controller
+    pc = w.interchange_controller
     motion_path = shared_data / "motion" / "cmu_01_01_30fps.bvh"
     dialog = pc.import_bvh(motion_path)
     assert dialog is not None and dialog.isVisible()
@@ -246,7 +246,7 @@ def test_bvh_import_without_a_rig_broken_or_onto_a_rig_without_limbs_says_why(
     w = make_window()
     messages: list[str] = []
     w.error_shown.connect(messages.append)
-    assert w.project_controller.import_bvh(shared_data / "motion" / "cmu_131_01.bvh") is None
+    assert w.interchange_controller.import_bvh(shared_data / "motion" / "cmu_131_01.bvh") is None
     assert "no rig" in messages[-1]
     w.error_box.done(0)
     human = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt")
@@ -254,7 +254,7 @@ def test_bvh_import_without_a_rig_broken_or_onto_a_rig_without_limbs_says_why(
     broken = tmp_path / "broken.bvh"
     broken.write_text("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Xposition Ypos"
                       "ition Wiggle\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n0 0 0\n")
-    assert w.project_controller.import_bvh(broken) is None
+    assert w.interchange_controller.import_bvh(broken) is None
     assert "broken.bvh" in messages[-1] and w.document.state.keys == ()
     w.error_box.done(0)
     from geometry.rig import Rig, frames_from_positions
@@ -262,7 +262,7 @@ def test_bvh_import_without_a_rig_broken_or_onto_a_rig_without_limbs_says_why(
     stick = Rig(("a", "b", "c"), np.array([-1, 0, 1]),
                 frames_from_positions(np.array([[0, 0, 0], [0, 1, 0], [0, 2, 0.0]])))
     w.document.apply(rig=stick, pose=Pose.identity(stick.n_joints))
-    assert w.project_controller.import_bvh(shared_data / "motion" / "cmu_131_01.bvh") is None
+    assert w.interchange_controller.import_bvh(shared_data / "motion" / "cmu_131_01.bvh") is None
     assert "no limbs" in messages[-1] and w.document.state.keys == ()
     w.error_box.done(0)
 
@@ -274,7 +274,7 @@ def test_gltf_animation_import_and_gltf_export(make_window, shared_data, qtbot,
     mesh, rig = read_gltf_rig(path)
     w.document.apply(mesh=mesh, rig=rig, pose=Pose.identity(rig.n_joints))
     w.undo_stack.clear()
-    pc = w.project_controller
+    pc = w.interchange_controller
     clips = read_gltf_animations(path, rig, fps=w.document.state.timeline.fps)
     i = next(k for k, c in enumerate(clips) if c.name == "Walk")
     assert pc.import_gltf_animation(path, clip_index=i)
@@ -322,7 +322,7 @@ def test_file_menu_lists_project_and_interchange_actions(make_window, qtbot) -> 
     pc = w.project_controller
     assert pc.act_save.shortcut().toString() == "Ctrl+S"
     assert pc.act_save_as.shortcut().toString() == "Ctrl+Shift+S"
-    assert not pc.act_import_bvh.isEnabled()  # no rig yet
+    assert not w.interchange_controller.act_import_bvh.isEnabled()  # no rig yet
     assert QApplication.activeModalWidget() is None
 
 
@@ -335,7 +335,7 @@ def test_render_animation_writes_the_view_of_every_frame(make_window, human, qtb
     w.animation_controller.go_to(7)
     w.document.apply(timeline=type(w.document.state.timeline)(1, 12, 24.0, 7, True))
     w.animation_controller.go_to(3)
-    job = w.project_controller.render_animation(tmp_path / "frames", start=7, end=12)
+    job = w.interchange_controller.render_animation(tmp_path / "frames", start=7, end=12)
     assert job is not None and job.frames == list(range(7, 13))
     qtbot.waitUntil(lambda: job.done, timeout=30000)
     files = sorted((tmp_path / "frames").glob("*.png"))
@@ -351,7 +351,7 @@ def test_render_animation_writes_the_view_of_every_frame(make_window, human, qtb
     assert w.document.state.timeline.current == 3  # back where the user was
     assert "wrote 6 frames" in w.statusBar().currentMessage()
     # Cancel stops after the current frame
-    job = w.project_controller.render_animation(tmp_path / "cut", start=1, end=12)
+    job = w.interchange_controller.render_animation(tmp_path / "cut", start=1, end=12)
     job.cancel()
     qtbot.waitUntil(lambda: job.done, timeout=10000)
     assert len(list((tmp_path / "cut").glob("*.png"))) < 12 and job.cancelled
@@ -364,7 +364,7 @@ def test_render_video_is_the_view_of_every_frame_and_cancel_keeps_the_old_file(
     w = make_window()
     _with_keys(w, human, qtbot)
     w.document.apply(timeline=type(w.document.state.timeline)(1, 12, 12.0, 1, True))
-    pc = w.project_controller
+    pc = w.interchange_controller
     assert pc.act_render_video.isEnabled()
     video = tmp_path / "arm.mp4"
     job = pc.render_animation(video, start=3, end=10, overlays=True)  # the viewport itself
@@ -410,7 +410,7 @@ def test_export_with_corrective_shapes_bakes_the_smoothed_keys(make_window, huma
 
     w = make_window()
     _with_keys(w, human, qtbot)
-    pc, dc = w.project_controller, w.deform_controller
+    pc, dc = w.interchange_controller, w.deform_controller
     errors: list[str] = []
     w.error_shown.connect(errors.append)
     out = tmp_path / "smooth.glb"
@@ -460,7 +460,7 @@ def test_a_gltf_clip_of_another_skeleton_is_retargeted_through_the_mapping_dialo
     _, fox = read_gltf_rig(path)
     clips = read_gltf_animations(path, fox)
     walk = next(i for i, c in enumerate(clips) if c.name == "Walk")
-    pc = w.project_controller
+    pc = w.interchange_controller
     assert pc.import_gltf_animation(path, clip_index=walk)  # opens the mapping dialog
     dialog = pc.mapping_dialog
     assert dialog is not None and dialog.isVisible()

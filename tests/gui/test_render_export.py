@@ -8,6 +8,7 @@ vertices, 13.8k faces, 66 joints) with two keys on its right arm.
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -58,8 +59,8 @@ def _open_dialog(w, qtbot, key_modifiers):
     """File > Render Animation (Ctrl+F12) or Render Video (Ctrl+Shift+F12) by its shortcut."""
     activate(qtbot, w)
     qtbot.keyClick(w, Qt.Key.Key_F12, key_modifiers)
-    qtbot.waitUntil(lambda: w.project_controller.render_dialog_box is not None, timeout=3000)
-    dialog = w.project_controller.render_dialog_box
+    qtbot.waitUntil(lambda: w.interchange_controller.render_dialog_box is not None, timeout=3000)
+    dialog = w.interchange_controller.render_dialog_box
     qtbot.waitExposed(dialog)
     return dialog
 
@@ -71,7 +72,7 @@ def _render_from(dialog, qtbot, w, output: Path):
     qtbot.keyClick(edit, Qt.Key.Key_A, Qt.KeyboardModifier.ControlModifier)
     qtbot.keyClicks(edit, str(output))
     qtbot.mouseClick(dialog.render_button, Qt.MouseButton.LeftButton)
-    job = w.project_controller.render_job
+    job = w.interchange_controller.render_job
     assert job is not None
     qtbot.waitUntil(lambda: job.done, timeout=120000)
     assert job.error is None and not job.cancelled
@@ -177,7 +178,7 @@ def test_framed_camera_ignores_the_zoom_and_overlays_are_off_by_default(
         make_window, human, qtbot, tmp_path) -> None:
     w = make_window()
     _with_keys(w, human, qtbot)
-    pc = w.project_controller
+    pc = w.interchange_controller
     cam = w.viewport.camera_state()
     before = pc.render_animation(tmp_path / "before", start=12, end=12)
     qtbot.waitUntil(lambda: before.done, timeout=30000)
@@ -215,12 +216,12 @@ def test_plain_gltf_export_says_it_leaves_the_smoothing_out(make_window, human, 
                                                              monkeypatch) -> None:
     from PySide6.QtWidgets import QMessageBox
 
-    from app.controllers import project_controller as pc_module
+    from app.controllers import interchange_controller as pc_module
     from geometry.io.gltf_skin import read_gltf_rig
 
     w = make_window()
     _with_keys(w, human, qtbot)
-    pc = w.project_controller
+    pc = w.interchange_controller
     asked: list[str] = []
     out = tmp_path / "plain.glb"
 
@@ -277,3 +278,43 @@ def test_plain_gltf_export_says_it_leaves_the_smoothing_out(make_window, human, 
     qtbot.keyClick(w, Qt.Key.Key_E, Qt.KeyboardModifier.ControlModifier)
     qtbot.waitUntil(lambda: out.is_file(), timeout=30000)
     assert pc.gltf_notice_box is None and len(asked) == 4
+
+
+def _gltf_content(path: Path) -> tuple[dict, list[np.ndarray]]:
+    """A glTF's JSON (every node, skin, mesh, morph target and animation sampler, by index) and
+    the numbers of every accessor, decoded independently of our reader (pygltflib)."""
+    from tests.geometry.gltf_eval import GltfEval
+
+    f = GltfEval(path)
+    return json.loads(f.g.to_json()), [f.read(i) for i in range(len(f.g.accessors))]
+
+
+def test_window_and_command_line_export_the_same_gltf_of_one_document(
+        make_window, human, qtbot, tmp_path) -> None:
+    """File > Export glTF (plain and with corrective shapes) and ``dualpose export`` of the
+    saved project write the same file: the same JSON and the same accessor data, the clip's
+    samplers and the smoothed key shapes included."""
+    from tests.geometry.test_gltf_export import validate
+
+    w = make_window()
+    _with_keys(w, human, qtbot)
+    choose(w, qtbot, "TAUBIN_FULL")
+    proj = tmp_path / "arm.dualpose"
+    assert w.project_controller.save_to(proj)
+    ic = w.interchange_controller
+    for corrective in (False, True):
+        gui, cli = tmp_path / f"gui_{corrective}.glb", tmp_path / f"cli_{corrective}.glb"
+        assert ic.export_gltf(gui, corrective=corrective)
+        args = ["export", str(proj), "-o", str(cli)] + (["--corrective"] if corrective else [])
+        assert main(args) == 0
+        assert validate(gui, tmp_path)["issues"]["numErrors"] == 0
+        gui_json, gui_data = _gltf_content(gui)
+        cli_json, cli_data = _gltf_content(cli)
+        assert gui_json == cli_json
+        anim = gui_json["animations"][0]
+        assert len(anim["samplers"]) > 0
+        prim = gui_json["meshes"][0]["primitives"][0]
+        assert len(prim.get("targets", [])) == (2 if corrective else 0)  # keys 1 and 12
+        assert len(gui_data) == len(cli_data)
+        for i, (a, b) in enumerate(zip(gui_data, cli_data, strict=True)):
+            np.testing.assert_array_equal(a, b, err_msg=f"accessor {i}")

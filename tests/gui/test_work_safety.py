@@ -391,10 +391,10 @@ def test_save_dialogs_start_in_the_last_folder_saved_to_across_sessions(
     w.animation_controller.insert_key()  # corrective shapes are made at keys
     asked = _answer((QFileDialog, _type_file_name(None)))
     # (its Ctrl+Shift+E is also Rig > Extract Skeleton's, so Qt runs neither: the menu item)
-    w.project_controller.act_export_corrected.trigger()
+    w.interchange_controller.act_export_corrected.trigger()
     assert asked[0] == (exports, "dino.glb")
     asked = _answer((QFileDialog, _type_file_name(None)))
-    w.project_controller.act_export_bvh.trigger()
+    w.interchange_controller.act_export_bvh.trigger()
     assert asked[0] == (exports, "dino.bvh")
     # opening a mesh elsewhere does not move it; the next session starts there too
     discard = _answer((QMessageBox, _click(SB.Discard)))
