@@ -19,6 +19,7 @@ from pathlib import Path
 
 from app.core.pipeline import METHODS, prepare_state, with_method
 from app.core.render import FrameRenderer, document_camera
+from app.document.document import Timeline
 from app.document.project_io import MAX_FRAME, load_project
 from app.media import VIDEO_FORMATS, is_video, open_sink
 from geometry.atomic import check_folder_writable, check_writable
@@ -78,6 +79,18 @@ def quiet_vtk(verbose: bool) -> None:
     vtkObject.GlobalWarningDisplayOff()
 
 
+def _frame_range(args: argparse.Namespace, t: Timeline) -> tuple[int, int]:
+    """``--start``/``--end`` (default: the timeline's), checked as the timeline's range is."""
+    start = t.start if args.start is None else args.start
+    end = t.end if args.end is None else args.end
+    if end < start:
+        raise DualPoseError(f"the frame range {start}..{end} is empty")
+    if not -MAX_FRAME <= start <= end <= MAX_FRAME:
+        raise DualPoseError(f"the frame range {start}..{end} must lie within "
+                            f"-{MAX_FRAME}..{MAX_FRAME}, as the timeline's does")
+    return start, end
+
+
 def run(args: argparse.Namespace) -> int:
     src, out = Path(args.project), Path(args.output)
     size = _size(args.size)
@@ -86,13 +99,7 @@ def run(args: argparse.Namespace) -> int:
     if state.mesh is None:
         raise DualPoseError(f"{src.name} holds no mesh to render")
     t = state.timeline
-    start = t.start if args.start is None else args.start
-    end = t.end if args.end is None else args.end
-    if end < start:
-        raise DualPoseError(f"the frame range {start}..{end} is empty")
-    if not -MAX_FRAME <= start <= end <= MAX_FRAME:
-        raise DualPoseError(f"the frame range {start}..{end} must lie within "
-                            f"-{MAX_FRAME}..{MAX_FRAME}, as the timeline's does")
+    start, end = _frame_range(args, t)
     t0 = time.perf_counter()
     mesh, rig = state.mesh, state.rig
     prepared = None

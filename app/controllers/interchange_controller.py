@@ -35,6 +35,7 @@ from app import settings as st
 from app.commands.key_commands import ReplaceKeysCommand
 from app.controllers.project_controller import ProjectController, file_menu_anchor, make_action
 from app.core.export import CannotBake, check_bakeable, document_clip, export_document
+from app.core.pipeline import Prepared
 from app.core.render import FrameRenderer, document_camera
 from app.document.document import KeyPose
 from app.media import VIDEO_FORMATS, FrameSink, is_video, open_sink
@@ -416,50 +417,61 @@ class InterchangeController(QObject):
         t = s.timeline
         output = Path(output)
         first, last = t.start if start is None else start, t.end if end is None else end
-        vp = self.window.viewport
-        cam = vp.camera_state()
+        cam = self.window.viewport.camera_state()
         size = (cam.width, cam.height) if size is None else (int(size[0]), int(size[1]))
         try:
             if s.mesh is None:
                 raise GeometryError("there is no mesh: open one first")
             prepared = self.window.deform_controller.render_pipeline()
-            if is_video(output):
-                try:
-                    output.parent.mkdir(parents=True, exist_ok=True)
-                except OSError as exc:
-                    raise GeometryError(f"cannot create the folder {output.parent}: "
-                                        f"{exc.strerror or exc}") from None
-            sink = open_sink(output, fps=t.fps, digits=max(4, len(str(last))))
+            sink = self._open_sink(output, fps=t.fps, last=last)
         except DualPoseError as exc:
             self._error("Cannot render", str(exc))
             return None
         self.files.remember_save_dir(output if is_video(output) else output / "frame")
         self.window.timeline_dock.timeline.set_playing(False)
-        if overlays:
-            draw, cleanup = self._viewport_frames(size, framed)
-        else:
-            camera = (document_camera(s, size, framed=True) if framed
-                      else replace(cam, width=size[0], height=size[1]))
-            renderer = FrameRenderer(s, camera, prepared=prepared)
-            draw, cleanup = renderer.image, renderer.close
+        draw, cleanup = (self._viewport_frames(size, framed) if overlays
+                         else self._clean_frames(size, framed, prepared))
         job = RenderJob(self.window, sink, first, last, draw, cleanup)
-
-        def done(n: int) -> None:
-            if job.error is not None:
-                self._error("Cannot render", job.error)
-            elif job.cancelled:
-                kept = ("nothing was written" if is_video(output)
-                        else f"{len(job.written)} frames are in {output}")
-                self.status(f"Render cancelled after {n} frames; {kept}", 8000)
-            elif is_video(output):
-                self.status(f"Rendered {n} frames into {output.name} at {t.fps:g} fps", 8000)
-            else:
-                self.status(f"Render wrote {n} frames into {output}", 8000)
-
-        job.finished.connect(done)
+        job.finished.connect(lambda n: self._render_done(job, output, n))
         self.render_job = job
         job.start()
         return job
+
+    @staticmethod
+    def _open_sink(output: Path, *, fps: float, last: int) -> FrameSink:
+        """The PNG folder or the video of a render (a video's missing folder is made)."""
+        if is_video(output):
+            try:
+                output.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise GeometryError(f"cannot create the folder {output.parent}: "
+                                    f"{exc.strerror or exc}") from None
+        return open_sink(output, fps=fps, digits=max(4, len(str(last))))
+
+    def _render_done(self, job: RenderJob, output: Path, n: int) -> None:
+        """What became of a render: a dialog for an error, else a note in the status bar."""
+        if job.error is not None:
+            self._error("Cannot render", job.error)
+        elif job.cancelled:
+            kept = ("nothing was written" if is_video(output)
+                    else f"{len(job.written)} frames are in {output}")
+            self.status(f"Render cancelled after {n} frames; {kept}", 8000)
+        elif is_video(output):
+            fps = self.document.state.timeline.fps
+            self.status(f"Rendered {n} frames into {output.name} at {fps:g} fps", 8000)
+        else:
+            self.status(f"Render wrote {n} frames into {output}", 8000)
+
+    def _clean_frames(self, size: tuple[int, int], framed: bool, prepared: Prepared | None,
+                      ) -> tuple[Callable[[int], np.ndarray], Callable[[], None]]:
+        """Frames of the off-screen set-up of ``dualpose render`` (:mod:`app.core.render`) at
+        ``size``, from the current view or the framed character."""
+        s = self.document.state
+        cam = self.window.viewport.camera_state()
+        camera = (document_camera(s, size, framed=True) if framed
+                  else replace(cam, width=size[0], height=size[1]))
+        renderer = FrameRenderer(s, camera, prepared=prepared)
+        return renderer.image, renderer.close
 
     def _viewport_frames(self, size: tuple[int, int], framed: bool,
                          ) -> tuple[Callable[[int], np.ndarray], Callable[[], None]]:
@@ -584,28 +596,34 @@ class InterchangeController(QObject):
             self._error(title, f"{Path(path).name} has no animations")
             return False
         if clip_index is None:
-            clip_index = 0
-            if len(clips) > 1:
-                names = [f"{c.name} ({c.duration:.2f} s)" for c in clips]
-                item, ok = QInputDialog.getItem(self.window, "Import glTF animation",
-                                                "Animation:", names, 0, False)
-                if not ok:
-                    return False
-                clip_index = names.index(item)
+            clip_index = self._choose_clip(clips)
+            if clip_index is None:
+                return False
+        clip = clips[clip_index]
         if not same:
-            clip = clips[clip_index]
             motion = BvhMotion(own, clip, np.full((own.n_joints, 3), np.nan), ())
             return self._retarget_dialog(motion, f"{clip.name} ({Path(path).name})",
                                          title) is not None
-        clip = clips[clip_index]
-        start = s.timeline.start
-        fps = s.timeline.fps
-        idx = sample_indices(clip, step=step, timeline_fps=fps)
-        keys: dict[int, KeyPose] = {}
-        for i in idx:
-            f = start + round((clip.times[i] - clip.times[0]) * fps)
-            keys.setdefault(int(f), KeyPose(clip.pose(i), IMPORTED_EASING))
+        keys = self._clip_keys(clip, step)
         self.undo_stack.push(ReplaceKeysCommand(self.document, tuple(sorted(keys.items())),
                                                 f"Import animation {clip.name}"))
         self.status(f"Imported {clip.name}: {len(keys)} keys")
         return True
+
+    def _choose_clip(self, clips: list[Clip]) -> int | None:
+        """The clip to import: the only one, else the one the user picks (None: cancelled)."""
+        if len(clips) == 1:
+            return 0
+        names = [f"{c.name} ({c.duration:.2f} s)" for c in clips]
+        item, ok = QInputDialog.getItem(self.window, "Import glTF animation", "Animation:",
+                                        names, 0, False)
+        return names.index(item) if ok else None
+
+    def _clip_keys(self, clip: Clip, step: int) -> dict[int, KeyPose]:
+        """Keys every ``step`` timeline frames of a clip on the rig, from the timeline's start."""
+        t = self.document.state.timeline
+        keys: dict[int, KeyPose] = {}
+        for i in sample_indices(clip, step=step, timeline_fps=t.fps):
+            f = t.start + round((clip.times[i] - clip.times[0]) * t.fps)
+            keys.setdefault(int(f), KeyPose(clip.pose(i), IMPORTED_EASING))
+        return keys

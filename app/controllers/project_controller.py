@@ -324,24 +324,35 @@ class ProjectController(QObject):
         return None
 
     def eventFilter(self, obj: QObject, event: QEvent) -> bool:
-        if obj is self.window and event.type() in (QEvent.Type.DragEnter, QEvent.Type.Drop):
+        if obj is not self.window:
+            return False
+        if event.type() in (QEvent.Type.DragEnter, QEvent.Type.Drop):
             assert isinstance(event, QDragEnterEvent | QDropEvent)
-            path = self._dropped_project(event)
-            if path is None:
-                return False  # meshes: the shell's own drop handling
-            event.acceptProposedAction()
-            if event.type() == QEvent.Type.Drop:
-                QTimer.singleShot(0, lambda: self.open_project(path))  # not inside the drop
-            return True
-        if obj is self.window and event.type() == QEvent.Type.Close:
+            return self._project_drop(event)
+        if event.type() == QEvent.Type.Close:
             assert isinstance(event, QCloseEvent)
-            # only a close the user asked for prompts: code closing windows (tests, screenshots)
-            # must not block on a dialog
-            if (event.spontaneous() or self._quitting) and not self.maybe_save("closing"):
-                event.ignore()
-                return True
-            self.autosave_timer.stop()
-            self._drop_recovery()
+            return self._closing(event)
+        return False
+
+    def _project_drop(self, event: QDragEnterEvent | QDropEvent) -> bool:
+        """Take a dragged ``.dualpose`` file (opened once dropped); True when it is one."""
+        path = self._dropped_project(event)
+        if path is None:
+            return False  # meshes: the shell's own drop handling
+        event.acceptProposedAction()
+        if event.type() == QEvent.Type.Drop:
+            QTimer.singleShot(0, lambda: self.open_project(path))  # not inside the drop
+        return True
+
+    def _closing(self, event: QCloseEvent) -> bool:
+        """The window closes: ask about unsaved work first (True: the close is refused)."""
+        # only a close the user asked for prompts: code closing windows (tests, screenshots)
+        # must not block on a dialog
+        if (event.spontaneous() or self._quitting) and not self.maybe_save("closing"):
+            event.ignore()
+            return True
+        self.autosave_timer.stop()
+        self._drop_recovery()
         return False
 
     # -- autosave and recovery -------------------------------------------------------------------
