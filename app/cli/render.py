@@ -7,21 +7,21 @@ Taubin or dual-resolution, with its region and reference curves; ``--method`` ov
 into a folder of ``frame_NNNN.png`` or, when the output
 ends in a video suffix, one video file at the timeline's frame rate (:mod:`app.media`).  The camera
 is the project's saved view, or the window's Home view (the whole character from its front).
-The drawing is :class:`app.offscreen.FrameRenderer`'s, as in the window's clean render.
+The drawing is :class:`app.core.render.FrameRenderer`'s, as in the window's clean render.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import logging
 import time
 from pathlib import Path
 
+from app.core.pipeline import METHODS, prepare_state, with_method
+from app.core.render import FrameRenderer, document_camera
+from app.document.document import Timeline
 from app.document.project_io import MAX_FRAME, load_project
 from app.media import VIDEO_FORMATS, is_video, open_sink
-from app.offscreen import FrameRenderer, document_camera
-from app.pipeline import METHODS, prepare_state
 from geometry.atomic import check_folder_writable, check_writable
 from geometry.errors import DualPoseError
 
@@ -79,6 +79,18 @@ def quiet_vtk(verbose: bool) -> None:
     vtkObject.GlobalWarningDisplayOff()
 
 
+def _frame_range(args: argparse.Namespace, t: Timeline) -> tuple[int, int]:
+    """``--start``/``--end`` (default: the timeline's), checked as the timeline's range is."""
+    start = t.start if args.start is None else args.start
+    end = t.end if args.end is None else args.end
+    if end < start:
+        raise DualPoseError(f"the frame range {start}..{end} is empty")
+    if not -MAX_FRAME <= start <= end <= MAX_FRAME:
+        raise DualPoseError(f"the frame range {start}..{end} must lie within "
+                            f"-{MAX_FRAME}..{MAX_FRAME}, as the timeline's does")
+    return start, end
+
+
 def run(args: argparse.Namespace) -> int:
     src, out = Path(args.project), Path(args.output)
     size = _size(args.size)
@@ -87,20 +99,12 @@ def run(args: argparse.Namespace) -> int:
     if state.mesh is None:
         raise DualPoseError(f"{src.name} holds no mesh to render")
     t = state.timeline
-    start = t.start if args.start is None else args.start
-    end = t.end if args.end is None else args.end
-    if end < start:
-        raise DualPoseError(f"the frame range {start}..{end} is empty")
-    if not -MAX_FRAME <= start <= end <= MAX_FRAME:
-        raise DualPoseError(f"the frame range {start}..{end} must lie within "
-                            f"-{MAX_FRAME}..{MAX_FRAME}, as the timeline's does")
+    start, end = _frame_range(args, t)
     t0 = time.perf_counter()
     mesh, rig = state.mesh, state.rig
     prepared = None
     if rig is not None and rig.weights is not None and rig.weights.shape[0] == mesh.n_vertices:
-        if args.method is not None:
-            state = dataclasses.replace(state, smoothing=dataclasses.replace(
-                state.smoothing, method=args.method))
+        state = with_method(state, args.method)
         prepared = prepare_state(state)
     frames = range(start, end + 1)
     digits = max(4, len(str(end)))

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from app.core.pipeline import MAX_COARSE_FRACTION, MAX_FALLOFF, METHODS
 from app.document.codecs.base import (
     MAX_COORDINATE,
     Check,
@@ -31,7 +32,6 @@ from app.document.codecs.base import (
 from app.document.codecs.mesh import vertex_limit
 from app.document.codecs.rig import MAX_JOINTS
 from app.document.document import DocumentState, ReferenceCurve, SmoothingSettings
-from app.pipeline import MAX_COARSE_FRACTION, MAX_FALLOFF, METHODS
 from geometry.deform import REBUILDS, Method
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh

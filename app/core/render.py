@@ -1,7 +1,7 @@
 """The frames of a document drawn off screen: one render set-up for the command line and the window.
 
 ``dualpose render`` (:mod:`app.cli.render`) and the window's clean render (File > Render
-Animation / Render Video with the overlays off, :mod:`app.controllers.project_controller`) both
+Animation / Render Video with the overlays off, :mod:`app.controllers.interchange_controller`) both
 draw through :class:`FrameRenderer`: the key-poses interpolated as in the window (paper III-C,
 :func:`frame_poses`), the fine mesh deformed by the given pipeline (or plain LBS), the clay
 material and the sky gradient of the viewport, and nothing else — no grid, no axes, no skeleton.
@@ -18,8 +18,8 @@ from types import TracebackType
 
 import numpy as np
 
+from app.core.pipeline import Prepared
 from app.document.document import DocumentState
-from app.pipeline import Prepared
 from geometry.animation import sample_key_poses
 from geometry.camera import VIEW_ANGLE, CameraState, home_view
 from geometry.deform import deform_solve
@@ -80,7 +80,7 @@ class FrameRenderer:
     camera : CameraState
         The view; its ``width`` and ``height`` are the image size.
     prepared : Prepared, optional
-        The deformation pipeline (:func:`app.pipeline.prepare_state`, or the window's ready
+        The deformation pipeline (:func:`app.core.pipeline.prepare_state`, or the window's ready
         one); None skins with plain LBS when the rig has weights for the mesh.
     """
 
