@@ -287,6 +287,8 @@ BAD_FILES: list[tuple[str, str | bytes, str]] = [
     ("cut_ascii.ply", ply_ascii(V, F)[:-30], "truncated"),
     ("short_face.ply", ply_ascii(V, F).replace("3 0 2 1\n", "3 0 2\n"), "short line"),
     ("bad_header.ply", b"ply\nformat ascii 1.0\nelement vertex x\nend_header\n", "header"),
+    ("bare_property.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty\nend_header\n",
+     "bad PLY header line 'property'"),
     ("nan.ply", ply_ascii(np.array([[0, 0, 0], [np.nan, 0, 0], [0, 1, 0]]),
                           np.array([[0, 1, 2]])), "NaN"),
     ("points.ply", ply_ascii(V, np.zeros((0, 3), int)), "no faces"),
