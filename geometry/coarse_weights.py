@@ -13,8 +13,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from geometry.displacement import closest_points, part_groups
+from geometry.closest import closest_points
 from geometry.mesh import TriMesh
+from geometry.parts import part_groups
 from geometry.types import FloatArray, IntArray
 
 
@@ -35,7 +36,7 @@ def transfer_weights(
         Keep the largest this many per point, renormalized to sum to one.
     parts : ((n,) int64, (k,) int64), optional
         Part labels of the mesh's vertices and of the points
-        (:func:`geometry.displacement.matched_parts`): a point takes its weights from the faces
+        (:func:`geometry.parts.matched_parts`): a point takes its weights from the faces
         of its own part (a coarse finger from its finger, not the next one).
 
     Returns

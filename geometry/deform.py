@@ -78,24 +78,26 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
+from geometry.carried_normals import (
+    CarriedNormals,
+    carried_normals,
+    carried_normals_precompute,
+    carried_rotations,
+)
 from geometry.coarse_weights import COARSE_INFLUENCES as COARSE_INFLUENCES
 from geometry.coarse_weights import COARSE_WEIGHT_STEPS as COARSE_WEIGHT_STEPS
 from geometry.coarse_weights import fit_coarse_weights, smooth_weights, transfer_weights
 from geometry.coarse_weights import prune_weights as prune_weights
 from geometry.displacement import (
-    CarriedNormals,
     DisplacementMap,
-    carried_normals,
-    carried_normals_precompute,
-    carried_rotations,
     displacement_bind,
     displacement_rebuild,
     interpolation_matrix,
-    matched_parts,
 )
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
 from geometry.normals import NormalsOperator, normals_precompute
+from geometry.parts import matched_parts
 from geometry.radius import (
     SKIN_RADIUS_SHARE,
     SMOOTH_RADIUS_SHARE,
@@ -160,7 +162,7 @@ class DeformSettings:
         elbow off and a twist pinches a wrist, both lose volume that this restores.
     carried_normals : bool
         ``DUAL_RESOLUTION`` only: turn the rest normals of the fine mesh with the coarse
-        surface (:func:`geometry.displacement.carried_normals`, faster, approximate where the
+        surface (:func:`geometry.carried_normals.carried_normals`, faster, approximate where the
         coarse mesh stretches) instead of recomputing them from the fine faces.
     rebuild : str
         ``DUAL_RESOLUTION`` only: how the fine mesh follows the smoothed coarse mesh.

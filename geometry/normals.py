@@ -30,6 +30,19 @@ def cross_rows(a: FloatArray, b: FloatArray) -> FloatArray:
     return out
 
 
+def dot_rows(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Dot product over the last axis: ``(..., 3)`` by ``(..., 3)`` gives ``(...)``."""
+    return np.einsum("...i,...i->...", a, b)
+
+
+def unit_rows(a: FloatArray) -> FloatArray:
+    """The vectors of the last axis scaled to unit length; zero vectors stay zero."""
+    length2 = dot_rows(a, a)
+    # Zero vectors stay zero: 1/sqrt(tiny) times 0.
+    inv = 1.0 / np.sqrt(np.maximum(length2, 1e-300))
+    return a * inv[..., None]
+
+
 #: The normal of a vertex that has none (in no face, or only in faces without area): a unit
 #: vector, so that renderers and exporters that expect unit normals get one.
 ISOLATED_NORMAL = (0.0, 0.0, 1.0)

@@ -56,7 +56,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from geometry.displacement import closest_points
+from geometry.closest import closest_points
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
 from geometry.rig import Rig
@@ -225,7 +225,7 @@ def _qem(
     than its own, for a smaller part) is reduced on its own to that many instead, the larger
     parts first, for at most :data:`PART_EXTRA` times ``target`` extra faces in all.
     """
-    from geometry.displacement import matched_parts
+    from geometry.parts import matched_parts
 
     coarse = _qem_part(mesh, target, quality)
     fine_parts, coarse_parts = matched_parts(mesh.vertices, mesh.faces, coarse.vertices,

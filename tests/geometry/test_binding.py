@@ -8,7 +8,8 @@ import scipy.sparse as sp
 from scipy.spatial.transform import Rotation
 
 import geometry.binding as binding
-from geometry.binding import bind_skin, bind_skin_result, cotangent_stiffness
+from geometry.binding import bind_skin, bind_skin_result, heat
+from geometry.binding.heat import cotangent_stiffness
 from geometry.errors import CancelledError, GeometryError
 from geometry.io.meshio import load_mesh
 from geometry.io.rignet import read_rignet
@@ -142,7 +143,7 @@ def test_grouped_heat_solves_agree_with_one_solve_per_bone(shared_data, monkeypa
     mesh, rig = load_pair(shared_data, "m2m_trex")
     mask = ground_truth_bindable(rig)
     grouped = bind_skin_result(mesh, rig, method="heat", bindable=mask)
-    monkeypatch.setattr(binding, "HEAT_GROUP_SEPARATION", 0)
+    monkeypatch.setattr(heat, "HEAT_GROUP_SEPARATION", 0)
     exact = bind_skin_result(mesh, rig, method="heat", bindable=mask)
     assert grouped.timings["solves"] < exact.timings["solves"]
     l1 = np.asarray(abs(grouped.weights - exact.weights).sum(axis=1)).ravel()
@@ -344,8 +345,8 @@ def test_heat_above_the_direct_size_solves_on_a_simplified_copy_and_agrees(
     mask = ground_truth_bindable(rig)
     monkeypatch.setattr(binding, "HEAT_DIRECT_FACES", mesh.n_faces // 3)
     factorized: list[int] = []
-    splu = binding.spla.splu
-    monkeypatch.setattr(binding.spla, "splu",
+    splu = heat.spla.splu
+    monkeypatch.setattr(heat.spla, "splu",
                         lambda a, **kw: factorized.append(a.shape[0]) or splu(a, **kw))
     result = bind_skin_result(mesh, rig, method="heat", bindable=mask)
     assert_valid(result.weights, mesh.n_vertices, rig.n_joints)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from geometry.closest import closest_point_on_triangles
 from geometry.displacement import (
-    closest_point_on_triangles,
     displacement_bind,
     displacement_rebuild,
     interpolation_matrix,
@@ -181,7 +181,7 @@ def test_each_part_binds_to_its_own_coarse_faces() -> None:
         offset_f += len(fv)
         offset_c += len(cv)
     fv, ff, cv, cf = (np.concatenate(a) for a in (fine_v, fine_f, coarse_v, coarse_f))
-    from geometry.displacement import matched_parts
+    from geometry.parts import matched_parts
 
     fp, cp = matched_parts(fv, ff, cv, cf)
     np.testing.assert_array_equal(fp, np.concatenate(fine_parts))

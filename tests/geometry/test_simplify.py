@@ -84,7 +84,7 @@ def _in_pieces(pieces: list) -> TriMesh:
 
 
 def test_small_parts_of_a_character_in_pieces_keep_their_shape() -> None:
-    from geometry.displacement import matched_parts
+    from geometry.parts import matched_parts
     from tests.geometry.test_smoothing import icosphere
 
     # A body and twelve finger pieces, and a tiny piece below the floor: one global
