@@ -148,7 +148,7 @@ def slerp(q0: FloatArray, q1: FloatArray, s: FloatArray | float) -> FloatArray:
     Returns
     -------
     (..., 4) float64
-        Unit quaternions.
+        Unit quaternions ``(x, y, z, w)``.
 
     References
     ----------
@@ -245,7 +245,8 @@ def sample_keys(
     Returns
     -------
     rotations : (F, J, 4) float64
-        Per-joint unit quaternions; at a key frame exactly that key's quaternions.
+        Per-joint unit quaternions ``(x, y, z, w)``; at a key frame exactly that key's
+        quaternions.
     translations : (F, 3) float64
 
     See Also

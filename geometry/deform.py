@@ -675,10 +675,10 @@ def _float32_csr(m: sp.csr_array, dtype: type = np.float32) -> sp.csr_array:
 
 
 def _quaternion_matrices(q: FloatArray) -> FloatArray:
-    """Rotation matrices ``(k, 9)`` (row-major) of non-zero quaternions ``(k, 4)`` ``(w, x, y, z)``
+    """Rotation matrices ``(k, 9)`` (row-major) of non-zero quaternions ``(k, 4)`` ``(x, y, z, w)``
     (normalized here)."""
     q = q / np.sqrt(np.einsum("ij,ij->i", q, q))[:, None]
-    w, x, y, z = q.T
+    x, y, z, w = q.T
     return np.stack([
         1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
         2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
@@ -707,7 +707,7 @@ def _fine_block(
         rows[:, s:s + TRANSPOSE_CHUNK] = product[s:s + TRANSPOSE_CHUNK].T
     x, y, z = rest_rows
     if dqs:
-        rw, rx, ry, rz, dw, dx, dy, dz = rows[3:11]
+        rx, ry, rz, rw, dx, dy, dz, dw = rows[3:11]  # (x, y, z, w) parts, as skinning makes
         # The motion of a unit dual quaternion minus the identity, as a displacement:
         # 2 rv x (rv x v + rw v) + 2 (rw dv - dw rv + rv x dv), exactly zero at rest.  Every
         # term is quadratic in the blend, so the blend is normalized by one factor 2/|r|² at

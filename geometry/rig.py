@@ -235,6 +235,18 @@ class Pose:
         return bool(np.any(self.stretch != 1.0))
 
     def with_rotation(self, joint: int, quat: FloatArray) -> Pose:
+        """The same pose with joint ``joint``'s local rotation replaced.
+
+        Parameters
+        ----------
+        joint : int
+        quat : (4,) float64
+            Unit quaternion ``(x, y, z, w)`` (scipy's and glTF's order).
+
+        Returns
+        -------
+        Pose
+        """
         q = self.rotations.copy()
         q[joint] = quat
         return Pose(q, self.translation, self.stretch)

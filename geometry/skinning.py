@@ -241,8 +241,11 @@ def matrices_to_dual_quaternions(matrices: FloatArray) -> FloatArray:
     Returns
     -------
     (J, 8) float64
-        Real part ``(w, x, y, z)`` then dual part ``(w, x, y, z)``.  Any scale or shear in the
-        matrices is dropped (DQS blends rigid motions only).
+        Real part ``(x, y, z, w)`` then dual part ``(x, y, z, w)``: scipy's and glTF's order,
+        as every quaternion in :mod:`geometry` (the real part is
+        ``Rotation.from_matrix(R).as_quat()``, the dual part ``0.5 (t, 0) r`` by
+        :func:`geometry.rig.quat_multiply`).  Any scale or shear in the matrices is dropped (DQS
+        blends rigid motions only).
     """
     from scipy.spatial.transform import Rotation
 
@@ -253,11 +256,10 @@ def matrices_to_dual_quaternions(matrices: FloatArray) -> FloatArray:
     det = np.linalg.det(r)
     if np.any(det < 0):
         raise GeometryError("DQS needs rotations; a skinning matrix is a reflection")
-    xyzw = Rotation.from_matrix(r).as_quat()
+    real = Rotation.from_matrix(r).as_quat()
     t = np.concatenate([m[:, :3, 3], np.zeros((m.shape[0], 1))], axis=1)
-    dual = 0.5 * quat_multiply(t, xyzw)
-    wxyz = [3, 0, 1, 2]
-    return np.concatenate([xyzw[:, wxyz], dual[:, wxyz]], axis=1)
+    dual = 0.5 * quat_multiply(t, real)
+    return np.concatenate([real, dual], axis=1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -368,7 +370,9 @@ def apply_dual_quaternions(blend: FloatArray, vertices_t: FloatArray) -> FloatAr
     Parameters
     ----------
     blend : (8, n) float64 (or a transposed view of ``(n, 8)``)
-        Unit dual quaternions ``(rw, rx, ry, rz, dw, dx, dy, dz)`` (real part of unit length).
+        Unit dual quaternions ``(rx, ry, rz, rw, dx, dy, dz, dw)``: real part then dual part,
+        each ``(x, y, z, w)`` as :func:`matrices_to_dual_quaternions` makes them (real part of
+        unit length).
     vertices_t : (3, n) float64
         The rest points, coordinate rows.
 
@@ -380,7 +384,7 @@ def apply_dual_quaternions(blend: FloatArray, vertices_t: FloatArray) -> FloatAr
     ----------
     Kavan et al. (2007), "Skinning with Dual Quaternions".
     """
-    rw, rx, ry, rz, dw, dx, dy, dz = blend
+    rx, ry, rz, rw, dx, dy, dz, dw = blend
     vx, vy, vz = vertices_t
     # Rotation of v by unit quaternion r: v + 2 rv x (rv x v + rw v).
     cx = ry * vz - rz * vy + rw * vx
@@ -412,6 +416,8 @@ def hierarchy_signed_dual_quaternions(matrices: FloatArray, parents: IntArray) -
     Returns
     -------
     (J, 8) float64
+        Real part ``(x, y, z, w)`` then dual part ``(x, y, z, w)``, as
+        :func:`matrices_to_dual_quaternions`.
     """
     dq = matrices_to_dual_quaternions(np.asarray(matrices, dtype=np.float64))
     q = dq[:, :4]

@@ -137,7 +137,7 @@ def run(n: int, repeat: int, rng: np.random.Generator) -> None:
             sgn = np.where(np.einsum("ni,ni->n", q[:, :4], first[:, :4]) < 0, -1.0, 1.0)
             acc += (values[:, k] * sgn)[:, None] * q
         acc /= np.linalg.norm(acc[:, :4], axis=1, keepdims=True)
-        rw, rv, dw, dv = acc[:, :1], acc[:, 1:4], acc[:, 4:5], acc[:, 5:]
+        rv, rw, dv, dw = acc[:, :3], acc[:, 3:4], acc[:, 4:7], acc[:, 7:]  # (x, y, z, w)
         rot = v + 2.0 * np.cross(rv, np.cross(rv, v) + rw * v)
         return rot + 2.0 * (rw * dv - dw * rv + np.cross(rv, dv))
 

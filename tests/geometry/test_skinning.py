@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 from geometry.errors import GeometryError
 from geometry.io.meshio import load_mesh
 from geometry.io.rignet import read_rignet
-from geometry.rig import Pose, Rig, frames_from_positions, skinning_matrices
+from geometry.rig import Pose, Rig, frames_from_positions, quat_multiply, skinning_matrices
 from geometry.skinning import (
     apply_dual_quaternions,
     dqs_precompute,
@@ -114,6 +114,23 @@ def test_dqs_takes_the_short_way_round_antipodal_quaternions() -> None:
     m[1, :3, :3] = Rotation.from_euler("z", -170, degrees=True).as_matrix()
     out = dqs_solve(dqs_precompute(v, w), m)
     assert np.allclose(out, [[-1.0, 0.0, 0.0]], atol=1e-12)
+
+
+def test_dual_quaternions_are_stored_x_y_z_w_like_scipy_and_gltf() -> None:
+    # Turned 90° about z and moved by t: the real part is scipy's quaternion (x, y, z, w), the
+    # dual part half of (t, 0) times it in the same order, and applying it moves a point so.
+    rot = Rotation.from_euler("z", 90, degrees=True)
+    t = np.array([1.0, 2.0, 3.0])
+    m = np.eye(4)[None].copy()
+    m[0, :3, :3] = rot.as_matrix()
+    m[0, :3, 3] = t
+    dq = matrices_to_dual_quaternions(m)
+    np.testing.assert_allclose(dq[0, :4], rot.as_quat(), atol=1e-15)
+    np.testing.assert_allclose(dq[0, 4:], 0.5 * quat_multiply(np.append(t, 0.0), rot.as_quat()),
+                               atol=1e-15)
+    assert dq[0, 3] == pytest.approx(np.sqrt(0.5))  # w last
+    p = np.array([[1.0, 0.0, 0.0]])
+    np.testing.assert_allclose(apply_dual_quaternions(dq.T, p.T), [[1.0, 3.0, 3.0]], atol=1e-14)
 
 
 def test_hierarchy_signs_put_each_joint_in_its_parents_hemisphere() -> None:
