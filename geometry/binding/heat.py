@@ -131,28 +131,8 @@ def heat_weights(
 ) -> sp.csr_array:
     """Bone-heat weights: one sparse LU, one solve per group of far-apart bones.
 
-    Parameters
-    ----------
-    v : (n, 3) float64
-    f : (m, 3) int64
-        Faces oriented outward.
-    rig : Rig
-    bones : Bones
-        The segments to bind to (:func:`geometry.binding.segments.rig_bones`).
-    used : (n,) bool
-        Vertices some face uses.
-    comp : (n,) int64
-        Connected part of each vertex.
-    timings : dict of str -> float
-        Seconds per step, filled in.
-    notes : list of str
-        What a user should know, appended to.
-    progress : ProgressFn, optional
-
-    Returns
-    -------
-    (n, J) scipy.sparse.csr_array
-        Raw weights, before :func:`geometry.binding.weights.prune`.
+    The arguments and the result are those of :func:`geometry.binding.domain.domain_weights`,
+    plus ``comp``, ``(n,)`` int64: the connected part of each vertex.
     """
     n = v.shape[0]
     t0 = time.perf_counter()
