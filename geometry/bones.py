@@ -37,6 +37,7 @@ from scipy.spatial.transform import Rotation
 
 from geometry.errors import GeometryError
 from geometry.orientation import Orientation, detect_orientation
+from geometry.polyline import arc_fractions, points_at, segment_lengths
 from geometry.rig import STRETCH_RANGE, Pose, Rig, forward_kinematics, local_rest_transforms
 from geometry.skeleton.curves import LimbCurve, fit_limb_curve
 from geometry.skeleton.graph import NodeKind, Skeleton
@@ -80,23 +81,17 @@ class SkeletonBones:
 
 def _polyline_sample(points: FloatArray, ts: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Positions and unit tangents at arc-length fractions ``ts`` of a polyline."""
-    seg = np.diff(points, axis=0)
-    seg_len = np.linalg.norm(seg, axis=1)
+    seg_len = segment_lengths(points)
     keep = seg_len > 1e-12 * max(float(seg_len.max(initial=0.0)), 1e-300)
     if not np.any(keep):
         raise GeometryError("a skeleton linkage has zero length; merge its two nodes")
     pts = np.vstack([points[:1], points[1:][keep]])
-    seg = np.diff(pts, axis=0)
-    seg_len = np.linalg.norm(seg, axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg_len)])
-    s /= s[-1]
-    pos = np.column_stack([np.interp(ts, s, pts[:, c]) for c in range(3)])
+    s = arc_fractions(pts)
+    pos = points_at(pts, s, ts)
     # Tangent: central difference over a window of a few percent of the length, which smooths
     # the kinks of a raw polyline without needing a fitted curve.
     h = 0.05
-    lo = np.column_stack([np.interp(np.clip(ts - h, 0, 1), s, pts[:, c]) for c in range(3)])
-    hi = np.column_stack([np.interp(np.clip(ts + h, 0, 1), s, pts[:, c]) for c in range(3)])
-    tan = hi - lo
+    tan = points_at(pts, s, np.clip(ts + h, 0, 1)) - points_at(pts, s, np.clip(ts - h, 0, 1))
     tan /= np.maximum(np.linalg.norm(tan, axis=1, keepdims=True), 1e-300)
     return pos, tan
 
@@ -108,7 +103,7 @@ def _sample_linkage(points: FloatArray, ts: FloatArray) -> tuple[FloatArray, Flo
     the chord-length least squares ill-posed), and a curve more than half again as long as
     the polyline is an overshooting fit, so the polyline is used instead (and logged).
     """
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    seg = segment_lengths(points)
     poly_length = float(seg.sum())
     keep = np.concatenate([[True], seg > 1e-9 * max(poly_length, 1e-300)])
     pts = points[keep]

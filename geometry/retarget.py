@@ -39,6 +39,7 @@ from scipy.spatial.transform import Rotation
 from geometry.animation import Clip
 from geometry.errors import DualPoseError
 from geometry.orientation import Orientation
+from geometry.polyline import arc_fractions
 from geometry.rig import Pose, Rig, forward_kinematics, local_rest_transforms
 from geometry.types import FloatArray, IntArray
 
@@ -208,19 +209,13 @@ def _landmarks(rig: Rig, end_sites: FloatArray | None, what: str) -> _Landmarks:
     return _Landmarks(hips, chest, frame, max(leg_height, 1e-12), segments, keys)
 
 
-def _params(nodes: FloatArray) -> FloatArray:
-    seg = np.linalg.norm(np.diff(nodes, axis=0), axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    return cum / cum[-1] if cum[-1] > 0 else cum
-
-
 def _map_segment(mapping: dict[str, str | None], source: Rig, target: Rig,
                  tseg: tuple[list[int], FloatArray], sseg: tuple[list[int], FloatArray]) -> None:
     """Map the bones of a target segment onto the source bones they overlap most, in
     normalized arc length (the segment's first joint is a key joint, mapped elsewhere)."""
     tjoints, tnodes = tseg
     sjoints, snodes = sseg
-    tp, sp_ = _params(tnodes), _params(snodes)
+    tp, sp_ = arc_fractions(tnodes), arc_fractions(snodes)
     for k in range(1, min(len(tjoints), len(tp) - 1)):
         j = tjoints[k]
         if mapping[target.names[j]] is not None:

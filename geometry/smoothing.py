@@ -28,6 +28,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from geometry.errors import GeometryError
+from geometry.polyline import cumulative_length
 from geometry.types import BoolArray, FloatArray, IntArray, ProgressFn
 
 logger = logging.getLogger(__name__)
@@ -448,7 +449,7 @@ def project_to_polyline(points: FloatArray, polyline: FloatArray) -> tuple[Float
     a = pl[:-1]
     seg = pl[1:] - a
     seg_len2 = np.einsum("ij,ij->i", seg, seg)
-    cum = np.concatenate([[0.0], np.cumsum(np.sqrt(seg_len2))])
+    cum = cumulative_length(pl)
     total = max(cum[-1], 1e-300)
     best_d = np.full(pts.shape[0], np.inf)
     foot = np.zeros_like(pts)

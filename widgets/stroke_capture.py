@@ -26,6 +26,7 @@ from PySide6.QtGui import (
 from PySide6.QtWidgets import QWidget
 
 from geometry.camera import CameraState
+from geometry.polyline import polyline_length
 
 logger = logging.getLogger(__name__)
 
@@ -183,7 +184,7 @@ class StrokeCapture(QWidget):
         self._drawing = False
         self._points = []
         self._camera = None
-        length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+        length = polyline_length(points)
         if len(points) < 2 or length < MIN_STROKE_LENGTH or camera is None:
             logger.debug("click without drag (%.1f px): not a stroke", length)
             self.update()

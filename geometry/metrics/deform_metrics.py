@@ -27,6 +27,7 @@ import scipy.sparse as sp
 from scipy.spatial.transform import Rotation
 
 from geometry.errors import GeometryError
+from geometry.polyline import cumulative_length
 from geometry.rig import Pose, Rig
 from geometry.smoothing import mesh_edges
 from geometry.types import BoolArray, FloatArray, IntArray
@@ -410,8 +411,7 @@ def limb_poses(rig: Rig, end_joints: list[str] | tuple[str, ...],
         chain = chain[::-1]
         if len(chain) < 4:
             continue
-        seg = np.linalg.norm(np.diff(pos[chain], axis=0), axis=1)
-        arc = np.concatenate([[0.0], np.cumsum(seg)])
+        arc = cumulative_length(pos[chain])
         limbs.append((float(arc[-1]), chain, arc / arc[-1]))
     if len(limbs) < 2:
         raise GeometryError("fewer than two limbs of four joints or more: no scripted poses")
