@@ -9,8 +9,10 @@ inside the mesh, so without X-ray only what pokes out is visible).  The weight v
 mesh by one bone's weights through the mesh actor's own mapper (no copy of the mesh, so in-place
 point updates of the viewport keep working).
 
-The picking functions are plain numpy over a :class:`geometry.camera.CameraState`: nearest point,
-nearest polyline and front-most vertex under the cursor, all in widget pixels.
+Picking the nearest point, nearest polyline and front-most vertex under the cursor is
+:mod:`geometry.picking` (plain numpy over a :class:`geometry.camera.CameraState`); its three pick
+functions are imported here because ``app/controllers/rig_controller.py`` takes them from this
+module.
 """
 
 from __future__ import annotations
@@ -22,7 +24,9 @@ import numpy as np
 import pyvista as pv
 from vtkmodules.vtkRenderingCore import vtkRenderer
 
-from geometry.camera import CameraState
+from geometry.picking import pick_point as pick_point
+from geometry.picking import pick_polyline as pick_polyline
+from geometry.picking import pick_vertex as pick_vertex
 from geometry.skeleton import NodeKind, Skeleton
 from geometry.types import FloatArray, IntArray
 from widgets.viewport import Viewport
@@ -45,93 +49,6 @@ LINK_WIDTH = 3.0
 XRAY_OPACITY = 0.35
 WEIGHT_ARRAY = "rig_weight"
 WEIGHT_CMAP = "viridis"
-
-
-# --------------------------------------------------------------------------- picking
-
-
-def pick_point(
-    points: FloatArray, camera: CameraState, pixel: Sequence[float], *, radius: float = 10.0
-) -> int | None:
-    """Index of the point whose projection is nearest ``pixel`` (within ``radius`` px), or None."""
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if len(pts) == 0:
-        return None
-    px = camera.project(pts)
-    d = np.linalg.norm(px - np.asarray(pixel, dtype=np.float64), axis=1)
-    d[~np.isfinite(d)] = np.inf
-    i = int(np.argmin(d))
-    return i if d[i] <= radius else None
-
-
-def _segment_distance(
-    px: FloatArray, a: FloatArray, b: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """Distances from a pixel to 2D segments ``a -> b`` and the parameter of the closest point."""
-    ab = b - a
-    ll = np.einsum("ij,ij->i", ab, ab)
-    t = np.where(ll > 0, np.einsum("ij,ij->i", px - a, ab) / np.where(ll > 0, ll, 1.0), 0.0)
-    t = np.clip(t, 0.0, 1.0)
-    d = np.linalg.norm(a + t[:, None] * ab - px, axis=1)
-    d[~np.isfinite(d)] = np.inf
-    return d, t
-
-
-def pick_polyline(
-    polylines: Sequence[FloatArray],
-    camera: CameraState,
-    pixel: Sequence[float],
-    *,
-    radius: float = 8.0,
-) -> tuple[int, float] | None:
-    """The polyline nearest ``pixel`` on screen and the arc fraction of the picked spot.
-
-    Returns
-    -------
-    (index, fraction) or None
-        ``fraction`` in [0, 1] along the 3D polyline's length (by its projected segment), None when
-        no polyline passes within ``radius`` pixels.
-    """
-    best: tuple[float, int, float] | None = None
-    p = np.asarray(pixel, dtype=np.float64)[None]
-    for k, line in enumerate(polylines):
-        pts = np.asarray(line, dtype=np.float64).reshape(-1, 3)
-        if len(pts) < 2:
-            continue
-        px = camera.project(pts)
-        d, t = _segment_distance(p, px[:-1], px[1:])
-        j = int(np.argmin(d))
-        if d[j] <= radius and (best is None or d[j] < best[0]):
-            seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-            s = np.concatenate([[0.0], np.cumsum(seg)])
-            frac = (s[j] + t[j] * seg[j]) / s[-1] if s[-1] > 0 else 0.5
-            best = (float(d[j]), k, float(frac))
-    return None if best is None else (best[1], best[2])
-
-
-def pick_vertex(
-    vertices: FloatArray, camera: CameraState, pixel: Sequence[float], *, radius: float = 6.0
-) -> int | None:
-    """The front-most vertex projecting within ``radius`` px of ``pixel`` (None if none does).
-
-    Among the candidates the one nearest the eye wins, so a click lands on the visible surface,
-    not on the vertex of the back side that happens to project closest.
-    """
-    v = np.asarray(vertices, dtype=np.float64)
-    if len(v) == 0:
-        return None
-    px = camera.project(v)
-    d = np.linalg.norm(px - np.asarray(pixel, dtype=np.float64), axis=1)
-    d[~np.isfinite(d)] = np.inf
-    cand = np.flatnonzero(d <= radius)
-    if cand.size == 0:
-        return None
-    _, _, forward = camera.frame()
-    depth = (v[cand] - np.asarray(camera.position)) @ forward
-    near = depth.min()
-    # a few percent of depth tolerance: the nearest-to-cursor among the front layer
-    front = cand[depth <= near + 0.02 * max(abs(near), 1e-9)]
-    return int(front[np.argmin(d[front])])
 
 
 # --------------------------------------------------------------------------- view
