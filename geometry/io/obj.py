@@ -55,13 +55,7 @@ def parse_obj(data: bytes) -> tuple[FloatArray, IntArray]:
     vbuf = work[np.repeat(is_v, lengths)]
     vcount = token_counts(vbuf, n_v_lines)
     v_line_no = line_no[is_v]
-    short = np.flatnonzero(vcount < 3)
-    if short.size:
-        i = int(short[0])
-        raise MeshParseError(
-            f"line {v_line_no[i]}: a vertex needs 3 coordinates, found {vcount[i]}; "
-            "the file is damaged or truncated"
-        )
+    _too_short(vcount, v_line_no, "a vertex needs 3 coordinates")
     v_first = np.cumsum(vcount) - vcount
     tok_line_v = np.repeat(v_line_no, vcount)
     vals = numbers(vbuf.tobytes(), np.float64, int(vcount.sum()), "vertex coordinate",
@@ -77,13 +71,7 @@ def parse_obj(data: bytes) -> tuple[FloatArray, IntArray]:
     farr = np.frombuffer(fbuf, dtype=np.uint8)
     fcount = token_counts(farr, n_f_lines)
     f_line_no = line_no[is_f]
-    short = np.flatnonzero(fcount < 3)
-    if short.size:
-        i = int(short[0])
-        raise MeshParseError(
-            f"line {f_line_no[i]}: a face needs at least 3 vertices, found {fcount[i]}; "
-            "the file is damaged or truncated"
-        )
+    _too_short(fcount, f_line_no, "a face needs at least 3 vertices")
     tok_line_f = np.repeat(f_line_no, fcount)
     raw = numbers(fbuf, np.int64, int(fcount.sum()), "vertex index",
                    lambda i: f"line {tok_line_f[i]}")
@@ -106,3 +94,14 @@ def parse_obj(data: bytes) -> tuple[FloatArray, IntArray]:
     f_first = np.cumsum(fcount) - fcount
     faces = fan(idx, f_first, fcount)
     return vertices, faces
+
+
+def _too_short(counts: IntArray, line_no: IntArray, need: str) -> None:
+    """Raise for the first record with fewer than 3 values (``counts``, at lines ``line_no``);
+    ``need`` says what a record needs."""
+    short = np.flatnonzero(counts < 3)
+    if short.size:
+        i = int(short[0])
+        raise MeshParseError(
+            f"line {line_no[i]}: {need}, found {counts[i]}; the file is damaged or truncated"
+        )
