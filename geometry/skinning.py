@@ -357,7 +357,8 @@ def dqs_solve(data: DqsData, matrices: FloatArray) -> FloatArray:
     # Component-wise from here: (8, n) rows are contiguous, and explicit cross products avoid
     # np.cross's temporaries (it was half the frame time at 100k vertices).
     b = np.ascontiguousarray(np.asarray(signed @ dq).T)
-    norm2 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2] + b[3] * b[3]
+    rx, ry, rz, rw = b[:4]
+    norm2 = rw * rw + rx * rx + ry * ry + rz * rz
     if np.any(norm2 < 1e-24):
         raise GeometryError("DQS blend vanished at a vertex (opposite rotations of equal weight)")
     b *= 1.0 / np.sqrt(norm2)
