@@ -78,24 +78,26 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
+from geometry.carried_normals import (
+    CarriedNormals,
+    carried_normals,
+    carried_normals_precompute,
+    carried_rotations,
+)
 from geometry.coarse_weights import COARSE_INFLUENCES as COARSE_INFLUENCES
 from geometry.coarse_weights import COARSE_WEIGHT_STEPS as COARSE_WEIGHT_STEPS
 from geometry.coarse_weights import fit_coarse_weights, smooth_weights, transfer_weights
 from geometry.coarse_weights import prune_weights as prune_weights
 from geometry.displacement import (
-    CarriedNormals,
     DisplacementMap,
-    carried_normals,
-    carried_normals_precompute,
-    carried_rotations,
     displacement_bind,
     displacement_rebuild,
     interpolation_matrix,
-    matched_parts,
 )
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
 from geometry.normals import NormalsOperator, normals_precompute
+from geometry.parts import matched_parts
 from geometry.radius import (
     SKIN_RADIUS_SHARE,
     SMOOTH_RADIUS_SHARE,
@@ -160,7 +162,7 @@ class DeformSettings:
         elbow off and a twist pinches a wrist, both lose volume that this restores.
     carried_normals : bool
         ``DUAL_RESOLUTION`` only: turn the rest normals of the fine mesh with the coarse
-        surface (:func:`geometry.displacement.carried_normals`, faster, approximate where the
+        surface (:func:`geometry.carried_normals.carried_normals`, faster, approximate where the
         coarse mesh stretches) instead of recomputing them from the fine faces.
     rebuild : str
         ``DUAL_RESOLUTION`` only: how the fine mesh follows the smoothed coarse mesh.
@@ -673,10 +675,10 @@ def _float32_csr(m: sp.csr_array, dtype: type = np.float32) -> sp.csr_array:
 
 
 def _quaternion_matrices(q: FloatArray) -> FloatArray:
-    """Rotation matrices ``(k, 9)`` (row-major) of non-zero quaternions ``(k, 4)`` ``(w, x, y, z)``
+    """Rotation matrices ``(k, 9)`` (row-major) of non-zero quaternions ``(k, 4)`` ``(x, y, z, w)``
     (normalized here)."""
     q = q / np.sqrt(np.einsum("ij,ij->i", q, q))[:, None]
-    w, x, y, z = q.T
+    x, y, z, w = q.T
     return np.stack([
         1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
         2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
@@ -705,7 +707,7 @@ def _fine_block(
         rows[:, s:s + TRANSPOSE_CHUNK] = product[s:s + TRANSPOSE_CHUNK].T
     x, y, z = rest_rows
     if dqs:
-        rw, rx, ry, rz, dw, dx, dy, dz = rows[3:11]
+        rx, ry, rz, rw, dx, dy, dz, dw = rows[3:11]  # (x, y, z, w) parts, as skinning makes
         # The motion of a unit dual quaternion minus the identity, as a displacement:
         # 2 rv x (rv x v + rw v) + 2 (rw dv - dw rv + rv x dv), exactly zero at rest.  Every
         # term is quadratic in the blend, so the blend is normalized by one factor 2/|r|² at
