@@ -195,6 +195,12 @@ class FCurve:
             keys.append(_shift(k, round(pivot + factor * (k.frame - pivot)) - k.frame, 0.0))
         return self.with_keys(keys)
 
+    def duplicated(self, indices: Sequence[int], d_frame: float) -> FCurve:
+        """Copies of keys ``indices`` added ``d_frame`` later (a copy on a key's frame replaces
+        it); the copies are the keys on the frames ``frame + d_frame``."""
+        copies = [_shift(self.keys[int(i)], d_frame, 0.0) for i in indices]
+        return self.with_keys([*self.keys, *copies])
+
     def without(self, indices: Sequence[int]) -> FCurve:
         chosen = set(int(i) for i in indices)
         return self.with_keys([k for i, k in enumerate(self.keys) if i not in chosen])

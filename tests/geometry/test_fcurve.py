@@ -190,3 +190,12 @@ def test_euler_display_curves_unwrap() -> None:
     q = Rotation.from_rotvec(np.outer(angles, [0, 0, 1])).as_quat()
     deg = euler_degrees(q)
     np.testing.assert_allclose(deg[:, 2], np.linspace(0, 400, 9), atol=1e-9)
+
+
+def test_duplicated_keys_hold_a_timing_value() -> None:
+    c = timing_curve([0, 10, 20])
+    d = c.duplicated([1], 5.0)
+    assert d.frames.tolist() == [0.0, 10.0, 15.0, 20.0]
+    assert d.values.tolist() == [0.0, 1.0, 1.0, 2.0]
+    assert d.evaluate(12.5) == 1.0  # held between the key and its copy
+    assert c.duplicated([1], 0.0) == c
