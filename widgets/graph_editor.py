@@ -124,6 +124,7 @@ class GraphEditor(QGraphicsView):
         self._curves: dict[str, FCurve] = {}
         self._shown: dict[str, FCurve] = {}
         self._colors: dict[str, QColor] = {}
+        self._guides: dict[str, tuple[np.ndarray, np.ndarray, QColor]] = {}
         self._selected: set[tuple[str, int]] = set()
         self._current: float | None = None
         self._press: QPoint | None = None
@@ -163,6 +164,17 @@ class GraphEditor(QGraphicsView):
         self._selected = {(c, i) for c, i in self._selected
                           if c in self._curves and i < len(self._curves[c])}
         self._show(self._curves)
+
+    def set_guides(self, guides: Mapping[str, tuple[np.ndarray, np.ndarray]],
+                   colors: Mapping[str, QColor] | None = None) -> None:
+        """Read-only sampled curves drawn dashed under the editable ones (name -> frames,
+        values), e.g. a joint's Euler angles from :func:`geometry.fcurve.euler_degrees`."""
+        self._guides = {}
+        for i, (name, (xs, ys)) in enumerate(guides.items()):
+            color = QColor(colors[name]) if colors and name in colors else PALETTE[
+                (i + 3) % len(PALETTE)]
+            self._guides[name] = (np.asarray(xs, float), np.asarray(ys, float), color)
+        self._show(self._shown or self._curves)
 
     def set_current_frame(self, frame: float | None) -> None:
         self._current = frame
@@ -226,6 +238,15 @@ class GraphEditor(QGraphicsView):
         self._shown = dict(curves)
         scene = self.scene()
         scene.clear()
+        for xs, ys, color in self._guides.values():
+            path = QPainterPath()
+            if xs.size:
+                path.moveTo(xs[0], -ys[0])
+                for xi, yi in zip(xs[1:], ys[1:]):
+                    path.lineTo(xi, -yi)
+            pen = _pen(color, 1.5)
+            pen.setStyle(Qt.PenStyle.DashLine)
+            scene.addPath(path, pen).setZValue(-1)
         for name, curve in curves.items():
             color = self._colors.get(name, PALETTE[0])
             scene.addItem(self._curve_item(curve, color))

@@ -10,7 +10,8 @@ from scipy.spatial.transform import Rotation
 from geometry.animation import pose_at
 from geometry.errors import GeometryError
 from geometry.fcurve import sample_timed_poses, timing_curve
-from geometry.rig import Pose, Rig, forward_kinematics, frames_from_positions
+from geometry.io.rignet import read_rignet
+from geometry.rig import Pose, Rig, forward_kinematics, frames_from_positions, rotated_local
 from geometry.root_path import path_length, root_path
 from geometry.trail import drag_trail_point, joint_trail
 
@@ -97,3 +98,25 @@ def test_dragged_trail_point_is_reached() -> None:
     assert np.linalg.norm(reached - target) < 0.005 * limb
     before = pose_at(frames, keys, None, 11)
     np.testing.assert_allclose(pose.rotations[:2], before.rotations[:2], atol=1e-12)
+
+
+@pytest.mark.shared_data
+def test_dragged_hand_trail_on_the_mannequin(shared_data) -> None:
+    rig = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt")
+    ix = rig.index
+    hand, elbow, shoulder = ix("hand_l"), ix("lowerarm_l"), ix("upperarm_l")
+    rest = Pose.identity(rig.n_joints)
+    raised = rest.with_rotation(shoulder, rotated_local(rig, rest, shoulder,
+                                                        np.array([0, 0, 1.0]), 60.0))
+    frames = [1, 25]
+    trail = joint_trail(rig, frames, [rest, raised], None, hand, [1, 13, 25])
+    p = forward_kinematics(rig, rest)[:, :3, 3]
+    limb = np.linalg.norm(p[elbow] - p[shoulder]) + np.linalg.norm(p[hand] - p[elbow])
+    # Pull the middle of the trail towards the chest by a fifth of the arm.
+    chest = p[ix("spine_03")] if "spine_03" in rig.names else p[0]
+    pull = (chest - trail[1]) / np.linalg.norm(chest - trail[1]) * 0.2 * limb
+    target = trail[1] + pull
+    pose = drag_trail_point(rig, frames, [rest, raised], None, hand, 13, target)
+    reached = forward_kinematics(rig, pose)[hand, :3, 3]
+    assert np.linalg.norm(reached - target) < 0.005 * limb
+    assert np.linalg.norm(trail[1] - target) > 0.15 * limb  # a real drag

@@ -145,3 +145,21 @@ def test_framing_and_delete(x_server, qtbot) -> None:
         qtbot.keyClick(ed, Qt.Key.Key_X)
     assert sig.args[0]["location x"].frames.tolist() == [1.0, 21.0]
     assert ed.selected == frozenset()
+
+
+def test_guides_are_drawn_and_not_picked(x_server, qtbot) -> None:
+    from PySide6.QtGui import QColor
+
+    ed = _editor(qtbot, _two_curves())
+    xs = np.linspace(0, 40, 81)
+    ed.set_guides({"hips rot x": (xs, np.full(81, 1.5))}, {"hips rot x": QColor(255, 0, 255)})
+    img = ed.viewport().grab().toImage()
+    r = img.devicePixelRatio()
+    hits = 0
+    for f in range(2, 40, 2):
+        p = ed.view_pos(f, 1.5)
+        near = [img.pixelColor(round(p.x() * r), round((p.y() + dy) * r)) for dy in (-1, 0, 1)]
+        hits += any(c.red() > 150 and c.blue() > 150 and c.green() < 120 for c in near)
+    assert hits >= 6  # a dashed magenta line along value 1.5
+    qtbot.mouseClick(ed.viewport(), Qt.MouseButton.LeftButton, pos=ed.view_pos(10, 1.5))
+    assert ed.selected == frozenset()
