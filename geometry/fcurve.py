@@ -252,17 +252,21 @@ def _shift(k: Key, d_frame: float, d_value: float) -> Key:
                    right=move(k.right))
 
 
-def _auto_handles(p1: Point | None, p2: Point, p3: Point | None, flat: bool,
-                  ) -> tuple[Point, Point]:
-    """Blender's auto-clamped handles of key ``p2`` between neighbours ``p1`` and ``p3``
-    (``calchandleNurb_intern`` with ``is_fcurve``, no smoothing); a missing neighbour is
-    mirrored, and an end key or ``flat`` gets level handles."""
-    if p1 is None and p3 is None:
-        return (p2[0] - 1.0, p2[1]), (p2[0] + 1.0, p2[1])
+def _neighbours(p1: Point | None, p2: Point, p3: Point | None) -> tuple[Point, Point]:
+    """Both neighbours of key ``p2``, a missing one mirrored through the key (Blender's
+    ``calchandleNurb_intern``); ``p1`` and ``p3`` are not both None."""
     if p1 is None:
+        assert p3 is not None
         p1 = (2 * p2[0] - p3[0], 2 * p2[1] - p3[1])
     if p3 is None:
         p3 = (2 * p2[0] - p1[0], 2 * p2[1] - p1[1])
+    return p1, p3
+
+
+def _auto_handles(p1: Point, p2: Point, p3: Point, flat: bool) -> tuple[Point, Point]:
+    """Blender's auto-clamped handles of key ``p2`` between neighbours ``p1`` and ``p3``
+    (``calchandleNurb_intern`` with ``is_fcurve``, no smoothing); an end key or ``flat`` gets
+    level handles."""
     dxa, dya = p2[0] - p1[0], p2[1] - p1[1]
     dxb, dyb = p3[0] - p2[0], p3[1] - p2[1]
     len_a = dxa if dxa != 0 else 1.0
@@ -274,26 +278,34 @@ def _auto_handles(p1: Point | None, p2: Point, p3: Point | None, flat: bool,
         return p2, p2
     len_a = min(len_a, 5.0 * len_b)
     len_b = min(len_b, 5.0 * len_a)
-    left = [p2[0] - tx * len_a / length, p2[1] - ty * len_a / length]
-    right = [p2[0] + tx * len_b / length, p2[1] + ty * len_b / length]
+    left = (p2[0] - tx * len_a / length, p2[1] - ty * len_a / length)
+    right = (p2[0] + tx * len_b / length, p2[1] + ty * len_b / length)
     ydiff1, ydiff2 = p1[1] - p2[1], p3[1] - p2[1]
     if flat or (ydiff1 <= 0 and ydiff2 <= 0) or (ydiff1 >= 0 and ydiff2 >= 0):
-        left[1] = right[1] = p2[1]
-        return (left[0], left[1]), (right[0], right[1])
-    # Not an extremum: a handle beyond its neighbour's value is cut back to it, and the other
-    # one turned to stay on the line through the key.
-    left_violate = (ydiff1 <= 0 and p1[1] > left[1]) or (ydiff1 > 0 and p1[1] < left[1])
-    right_violate = (ydiff2 <= 0 and p3[1] > right[1]) or (ydiff2 > 0 and p3[1] < right[1])
-    if left_violate:
-        left[1] = p1[1]
-    if right_violate:
-        right[1] = p3[1]
+        return (left[0], p2[1]), (right[0], p2[1])
+    return _clamped(p1, p2, p3, left, right)
+
+
+def _clamped(p1: Point, p2: Point, p3: Point, left: Point, right: Point,
+             ) -> tuple[Point, Point]:
+    """Auto handles of a key between a lower and a higher neighbour: a handle beyond its
+    neighbour's value is cut back to it, and the other one turned to stay on the line through
+    the key (Blender's ``leftviolate`` / ``rightviolate``)."""
+    up = p3[1] > p2[1]  # the values rise through the key (p1 is then below it)
+    left_violate = p1[1] > left[1] if up else p1[1] < left[1]
+    right_violate = p3[1] < right[1] if up else p3[1] > right[1]
     h1x, h2x = left[0] - p2[0], p2[0] - right[0]
     if left_violate:
-        right[1] = p2[1] + (p2[1] - left[1]) / h1x * h2x
-    elif right_violate:
-        left[1] = p2[1] + (p2[1] - right[1]) / h2x * h1x
-    return (left[0], left[1]), (right[0], right[1])
+        return (left[0], p1[1]), (right[0], p2[1] + (p2[1] - p1[1]) / h1x * h2x)
+    if right_violate:
+        return (left[0], p2[1] + (p2[1] - p3[1]) / h2x * h1x), (right[0], p3[1])
+    return left, right
+
+
+def _vector_handles(p1: Point, p2: Point, p3: Point) -> tuple[Point, Point]:
+    """Handles pointing a third of the way to each neighbour."""
+    return ((p2[0] - (p2[0] - p1[0]) / 3, p2[1] - (p2[1] - p1[1]) / 3),
+            (p2[0] + (p3[0] - p2[0]) / 3, p2[1] + (p3[1] - p2[1]) / 3))
 
 
 def _with_handles(keys: list[Key], timing: bool) -> list[Key]:
@@ -301,20 +313,20 @@ def _with_handles(keys: list[Key], timing: bool) -> list[Key]:
     n = len(keys)
     for i, k in enumerate(keys):
         p2 = (float(k.frame), float(k.value))
-        p1 = (keys[i - 1].frame, keys[i - 1].value) if i > 0 else None
-        p3 = (keys[i + 1].frame, keys[i + 1].value) if i + 1 < n else None
-        left, right = k.left, k.right
-        if k.handle_type == AUTO_CLAMPED or left is None or right is None:
-            end = i == 0 or i == n - 1
-            auto_l, auto_r = _auto_handles(p1, p2, p3, timing or end)
-            left = auto_l if (k.handle_type == AUTO_CLAMPED or left is None) else left
-            right = auto_r if (k.handle_type == AUTO_CLAMPED or right is None) else right
-        if k.handle_type == VECTOR:
-            q1 = p1 if p1 is not None else (2 * p2[0] - p3[0], 2 * p2[1] - p3[1]) if p3 else None
-            q3 = p3 if p3 is not None else (2 * p2[0] - p1[0], 2 * p2[1] - p1[1]) if p1 else None
-            if q1 is not None and q3 is not None:
-                left = (p2[0] - (p2[0] - q1[0]) / 3, p2[1] - (p2[1] - q1[1]) / 3)
-                right = (p2[0] + (q3[0] - p2[0]) / 3, p2[1] + (q3[1] - p2[1]) / 3)
+        if n == 1:
+            auto = (p2[0] - 1.0, p2[1]), (p2[0] + 1.0, p2[1])
+            computed = auto
+        else:
+            p1, p3 = _neighbours((keys[i - 1].frame, keys[i - 1].value)
+                                 if i > 0 else None, p2,
+                                 (keys[i + 1].frame, keys[i + 1].value) if i + 1 < n else None)
+            auto = _auto_handles(p1, p2, p3, timing or i == 0 or i == n - 1)
+            computed = _vector_handles(p1, p2, p3) if k.handle_type == VECTOR else auto
+        if k.handle_type in (AUTO_CLAMPED, VECTOR):
+            left, right = computed
+        else:
+            left = auto[0] if k.left is None else k.left
+            right = auto[1] if k.right is None else k.right
         left, right = _clamp_handle_times(p2, left, right)
         out.append(replace(k, frame=p2[0], value=p2[1], left=left, right=right))
     return out

@@ -218,8 +218,9 @@ class GraphEditor(QGraphicsView):
                 pts += [k.left, k.right]
         xs = np.array([p[0] for p in pts])
         ys = np.array([p[1] for p in pts])
-        w = max(xs.max() - xs.min(), 1.0)
-        h = max(ys.max() - ys.min(), 1e-3 * max(1.0, abs(ys).max()), 1e-6)
+        # One key alone: ten frames and a tenth of its value (at least 0.1) around it.
+        w = max(xs.max() - xs.min(), 10.0)
+        h = max(ys.max() - ys.min(), 0.1 * max(1.0, abs(ys).max()))
         vw = max(self.viewport().width() - 2 * FRAME_MARGIN, 10)
         vh = max(self.viewport().height() - 2 * FRAME_MARGIN, 10)
         sx, sy = vw / w, vh / h
@@ -370,10 +371,10 @@ class GraphEditor(QGraphicsView):
                     self._selected ^= {key}
                 elif key not in self._selected:
                     self._selected = {key}
-            else:
-                if not shift:
-                    self._selected = {key} | {k for k in self._selected if k == key}
+            elif shift:
                 self._selected.add(key)
+            else:
+                self._selected = {key}
             self._show(self._curves)
             self.selection_changed.emit()
             self._press_selection = frozenset(self._selected)

@@ -181,6 +181,9 @@ def test_edits_sort_merge_scale_and_delete() -> None:
     assert list(c.without([1]).frames) == [0.0, 20.0]
     lin = c.with_interpolation([0, 1], "LINEAR")
     assert lin.evaluate(5.0) == pytest.approx(0.5) and lin.evaluate(12.5) == pytest.approx(1.25)
+    one = FCurve((Key(5, 2.0),))
+    assert one.evaluate([0.0, 5.0, 9.0]).tolist() == [2.0, 2.0, 2.0]
+    assert one.keys[0].left == (4.0, 2.0) and one.keys[0].right == (6.0, 2.0)
     with pytest.raises(GeometryError, match="interpolation"):
         Key(0, 0, "SMOOTH")
 
