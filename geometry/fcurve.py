@@ -51,8 +51,9 @@ slow-in/slow-out weight; Blender's F-curve handles (``source/blender/blenkernel/
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -172,6 +173,30 @@ class FCurve:
             sel = seg == i
             out[sel] = _segment(self.keys[i], self.keys[i + 1], flat[sel])
         return out.reshape(a.shape)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data: ``timing`` and ``keys``, each key ``[frame, value, interpolation,
+        handle_type, left, right]`` with the handles as ``[frame, value]`` pairs."""
+        return {"timing": self.timing,
+                "keys": [[k.frame, k.value, k.interpolation, k.handle_type, list(k.left or ()),
+                          list(k.right or ())] for k in self.keys]}
+
+    @staticmethod
+    def from_dict(data: Mapping[str, Any]) -> FCurve:
+        """The inverse of :meth:`to_dict` (:class:`GeometryError` for data that does not fit;
+        auto and vector handles are recomputed)."""
+        if not isinstance(data, Mapping) or not isinstance(data.get("keys"), list):
+            raise GeometryError("an animation curve must be a mapping with a list of keys")
+        keys = []
+        for item in data["keys"]:
+            try:
+                frame, value, interp, kind, left, right = item
+                keys.append(Key(float(frame), float(value), str(interp), str(kind),
+                                (float(left[0]), float(left[1])),
+                                (float(right[0]), float(right[1]))))
+            except (TypeError, ValueError, IndexError) as exc:
+                raise GeometryError(f"an animation curve key does not fit: {item!r}") from exc
+        return FCurve(tuple(keys), bool(data.get("timing", False)))
 
     def with_keys(self, keys: Sequence[Key]) -> FCurve:
         return FCurve(tuple(keys), self.timing)

@@ -3,6 +3,8 @@ in-between at a frame, and timing curves that reproduce today's eased key-pose i
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -202,3 +204,15 @@ def test_duplicated_keys_hold_a_timing_value() -> None:
     assert d.values.tolist() == [0.0, 1.0, 1.0, 2.0]
     assert d.evaluate(12.5) == 1.0  # held between the key and its copy
     assert c.duplicated([1], 0.0) == c
+
+
+def test_plain_dict_round_trip() -> None:
+    c = timing_curve([1, 12, 30], [BEZIER, "LINEAR", BEZIER]).with_handle(0, "right", (5, 0.4))
+    c = c.with_handle_type([2], VECTOR)
+    back = FCurve.from_dict(c.to_dict())
+    assert back == c and back.timing
+    assert FCurve.from_dict(json.loads(json.dumps(c.to_dict()))) == c
+    with pytest.raises(GeometryError, match="does not fit"):
+        FCurve.from_dict({"keys": [[1, 2, "BEZIER"]]})
+    with pytest.raises(GeometryError, match="interpolation"):
+        FCurve.from_dict({"keys": [[1, 2, "SMOOTH", "FREE", [0, 2], [2, 2]]]})

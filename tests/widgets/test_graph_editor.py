@@ -163,3 +163,45 @@ def test_guides_are_drawn_and_not_picked(x_server, qtbot) -> None:
     assert hits >= 6  # a dashed magenta line along value 1.5
     qtbot.mouseClick(ed.viewport(), Qt.MouseButton.LeftButton, pos=ed.view_pos(10, 1.5))
     assert ed.selected == frozenset()
+
+
+def test_wheel_zooms_about_the_cursor_and_middle_drag_pans(x_server, qtbot) -> None:
+    from PySide6.QtCore import QPointF
+    from PySide6.QtGui import QWheelEvent
+    from PySide6.QtWidgets import QApplication
+
+    ed = _editor(qtbot, _two_curves())
+    vp = ed.viewport()
+    at = QPoint(300, 200)
+    under = ed.data_at(at)
+    width = ed.visible_rect().width()
+    wheel = QWheelEvent(QPointF(at), QPointF(vp.mapToGlobal(at)), QPoint(), QPoint(0, 120),
+                        Qt.MouseButton.NoButton, Qt.KeyboardModifier.NoModifier,
+                        Qt.ScrollPhase.NoScrollPhase, False)
+    QApplication.sendEvent(vp, wheel)
+    assert ed.visible_rect().width() == pytest.approx(width / 1.15, rel=1e-6)
+    px, py = width / vp.width(), ed.visible_rect().height() / vp.height()  # one pixel
+    (fx, vx), (f0, v0) = ed.data_at(at), under
+    assert abs(fx - f0) <= px and abs(vx - v0) <= 1.2 * py  # the point under the cursor stays
+    before = ed.data_at(QPoint(400, 250))
+    qtbot.mousePress(vp, Qt.MouseButton.MiddleButton, pos=QPoint(400, 250))
+    qtbot.mouseMove(vp, QPoint(450, 250))
+    qtbot.mouseMove(vp, QPoint(500, 250))
+    qtbot.mouseRelease(vp, Qt.MouseButton.MiddleButton, pos=QPoint(500, 250))
+    after = ed.data_at(QPoint(500, 250))  # the point grabbed follows the cursor
+    assert abs(after[0] - before[0]) <= px and abs(after[1] - before[1]) <= 1.2 * py
+
+
+def test_t_menu_sets_linear_interpolation(x_server, qtbot) -> None:
+    ed = _editor(qtbot, _two_curves())
+    qtbot.mouseClick(ed.viewport(), Qt.MouseButton.LeftButton, pos=ed.view_pos(21, 2.0))
+    qtbot.keyClick(ed, Qt.Key.Key_T)
+    menu = ed.menu
+    qtbot.waitExposed(menu)
+    with qtbot.waitSignal(ed.edited) as sig:
+        for _ in range(2):  # Constant, Linear
+            qtbot.keyClick(menu, Qt.Key.Key_Down)
+        qtbot.keyClick(menu, Qt.Key.Key_Return)
+    curve = sig.args[0]["location x"]
+    assert curve.keys[1].interpolation == "LINEAR"
+    assert curve.evaluate(31.0) == pytest.approx(1.5, abs=1e-12)  # half way from 2 to 1
