@@ -441,8 +441,9 @@ class GraphEditor(QGraphicsView):
                                                       (now.x(), -now.y()))}
         d_frame = now.x() - self._press_scene.x()
         d_value = -(now.y() - self._press_scene.y())
-        if self.snap:
-            d_frame = float(round(d_frame))
+        if self.snap:  # the pressed key lands on a whole frame, the others move with it
+            pressed = self._curves[self._pick.channel].keys[self._pick.index].frame
+            d_frame = float(round(pressed + d_frame)) - pressed
         out: dict[str, FCurve] = {}
         moved: set[tuple[str, int]] = set()
         for name, curve in self._curves.items():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from geometry.animation import sample_key_poses, slerp
+from geometry.animation import pose_at, sample_key_poses, slerp
 from geometry.easing import EASING_NAMES, ease
 from geometry.errors import GeometryError
 from geometry.fcurve import (
@@ -147,6 +147,10 @@ def test_default_timing_reproduces_eased_in_betweens() -> None:
         assert np.abs(g.rotations - w.rotations).max() < 1e-9
         assert np.abs(g.translation - w.translation).max() < 1e-9
         assert np.abs(g.stretch - w.stretch).max() < 1e-9
+    for f in (1.0, 5.0, 9.0, 20.5, 30.25, 54.0):
+        one = pose_at(frames, poses, easings, f)
+        (g,) = sample_timed_poses(poses, [curve] * 6, [f])
+        assert np.abs(g.rotations - one.rotations).max() < 1e-9
     # Default easing: slow-in/slow-out everywhere.
     want = sample_key_poses(frames, poses, None, at)
     got = sample_timed_poses(poses, [timing_curve(frames)] * 6, at)

@@ -205,3 +205,11 @@ def test_t_menu_sets_linear_interpolation(x_server, qtbot) -> None:
     curve = sig.args[0]["location x"]
     assert curve.keys[1].interpolation == "LINEAR"
     assert curve.evaluate(31.0) == pytest.approx(1.5, abs=1e-12)  # half way from 2 to 1
+
+
+def test_snap_puts_the_pressed_key_on_a_whole_frame(x_server, qtbot) -> None:
+    curves = {"c": value_curve([1.4, 20.0], [0.0, 1.0], [BEZIER] * 2)}
+    ed = _editor(qtbot, curves)
+    with qtbot.waitSignal(ed.edited) as sig:
+        _drag(qtbot, ed, ed.view_pos(1.4, 0.0), ed.view_pos(6.3, 0.0))
+    assert sig.args[0]["c"].frames.tolist() == [6.0, 20.0]
