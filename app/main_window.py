@@ -157,8 +157,7 @@ class MainWindow(QMainWindow):
         from app.controllers.rig_controller import RigController
 
         self.rig_controller = RigController(self)
-        # Reset Stretch acts on the limb of the bone selected in the Rig dock (which shows it)
-        self.sketch_controller.selected_joint = lambda: self.rig_controller.selected_joint
+        # the Rig dock shows the stretch of the selected bone; its Reset Stretch resets its limb
         self.rig_controller.panel.stretch_provider = self.sketch_controller.stretch_of
         self.rig_controller.panel.reset_stretch_requested.connect(
             lambda: self.sketch_controller.reset_stretch())

@@ -2,7 +2,9 @@
 
 Views subscribe, never mutate: the panel only emits intents (``extract_requested``,
 ``bone_selected(j)``, ``rotation_edited(j, x, y, z)`` ...) and shows what it is told
-(:meth:`RigPanel.set_bones`, :meth:`RigPanel.set_influences`, ...).
+(:meth:`RigPanel.set_influences`, ...).  Its bone list (:class:`widgets.bone_list.BoneList`) and
+the enabled state of the angles follow the document's rig and joint selection once
+:meth:`RigPanel.observe` is given the document.
 """
 
 from __future__ import annotations
@@ -20,7 +22,6 @@ from PySide6.QtWidgets import (
     QGroupBox,
     QHBoxLayout,
     QLabel,
-    QListWidget,
     QPushButton,
     QScrollArea,
     QSlider,
@@ -30,6 +31,7 @@ from PySide6.QtWidgets import (
 )
 
 from geometry.skeleton import NodeKind
+from widgets.bone_list import BoneList, SelectionModel
 from widgets.skeleton_view import KIND_COLORS
 
 logger = logging.getLogger(__name__)
@@ -111,8 +113,8 @@ class RigPanel(QDockWidget):
         lay.addWidget(bind_box)
 
         lay.addWidget(QLabel("Bones", body))
-        self.bone_list = QListWidget(body)
-        self.bone_list.currentRowChanged.connect(self._on_row)
+        self.bone_list = BoneList(body)
+        self.bone_list.joint_picked.connect(self._on_row)
         lay.addWidget(self.bone_list, 1)
 
         view_row = QHBoxLayout()
@@ -182,7 +184,6 @@ class RigPanel(QDockWidget):
         scroll.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
         scroll.setWidget(body)
         self.setWidget(scroll)
-        self._joint = -1
         #: the selected joint's bone length factor (None: no pose); set by the application
         self.stretch_provider: Callable[[int], float | None] | None = None
         self.set_bones(())
@@ -205,26 +206,41 @@ class RigPanel(QDockWidget):
         return int(self.influences_spin.value())
 
     # -- display ---------------------------------------------------------------------------------
+    def observe(self, model: SelectionModel) -> None:
+        """Follow ``model``'s rig (the bone list, what is enabled) and its joint selection."""
+        self.bone_list.observe(model)
+
+        def on_rig() -> None:
+            rig = model.state.rig
+            self._enable(rig is not None and rig.n_joints > 0)
+
+        model.rig_changed.connect(on_rig)
+        model.selection_changed.connect(lambda: self.select_bone(self.bone_list.currentRow()))
+        on_rig()
+
+    @property
+    def _joint(self) -> int:
+        return self.bone_list.currentRow()
+
     def set_skeleton_text(self, text: str) -> None:
         self.skeleton_label.setText(text)
 
     def set_bones(self, names: Sequence[str]) -> None:
-        with QSignalBlocker(self.bone_list):
-            self.bone_list.clear()
-            self.bone_list.addItems(list(names))
-        self._joint = -1
-        has = bool(names)
+        """Show these joints, none selected (no signal)."""
+        self.bone_list.set_names(names)
+        self._enable(bool(names))
+
+    def _enable(self, has: bool) -> None:
         for w in (*self.rotation_sliders, *self.rotation_spins, self.reset_button,
                   self.reset_stretch_button, self.weight_check):
             w.setEnabled(has)
+        self.select_bone(self._joint)
         self.set_rotation(None)
 
     def select_bone(self, joint: int | None) -> None:
         """Show ``joint`` as selected (no signal)."""
         j = -1 if joint is None else int(joint)
-        self._joint = j
-        with QSignalBlocker(self.bone_list):
-            self.bone_list.setCurrentRow(j)
+        self.bone_list.show_joint(j)
         for s in (*self.rotation_sliders, *self.rotation_spins):
             s.setEnabled(j >= 0)
 
@@ -257,7 +273,6 @@ class RigPanel(QDockWidget):
 
     # -- intents ---------------------------------------------------------------------------------
     def _on_row(self, row: int) -> None:
-        self._joint = row
         for s in (*self.rotation_sliders, *self.rotation_spins):
             s.setEnabled(row >= 0)
         self.bone_selected.emit(int(row))

@@ -32,7 +32,7 @@ from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from PySide6.QtCore import QObject, QPoint, Qt
+from PySide6.QtCore import QObject, QPoint, QSignalBlocker, Qt
 from PySide6.QtGui import QAction, QActionGroup, QKeySequence
 from PySide6.QtWidgets import QLabel, QMenu
 
@@ -123,6 +123,8 @@ class AnimationController(QObject):
         self.document.timeline_changed.connect(self._on_timeline_changed)
         self.document.keys_changed.connect(self.refresh_overlays)
         self.document.pose_changed.connect(self._refresh_trail_later)
+        self.document.selection_changed.connect(self._refresh_trail_later)
+        self.document.view_options_changed.connect(self._on_view_options_changed)
         self.document.mesh_changed.connect(self.refresh_overlays)
         self.document.rig_changed.connect(self.refresh_overlays)
         self.document.keys_changed.connect(self._update_actions)
@@ -174,12 +176,14 @@ class AnimationController(QObject):
         self.act_onion.setToolTip("Ghosts of the previous (red) and next (green) key-poses")
         self.act_onion.setShortcut(QKeySequence("Alt+O"))
         self.window.addAction(self.act_onion)
-        self.act_onion.toggled.connect(lambda _on: self.refresh_overlays())
+        self.act_onion.toggled.connect(
+            lambda on: self.document.set_view_options(onion_skin=bool(on)))
         self.act_trail = QAction("Motion &Trail", self.window, checkable=True)
         self.act_trail.setToolTip("The path of the selected bone's joint over the frame range")
         self.act_trail.setShortcut(QKeySequence("Alt+T"))
         self.window.addAction(self.act_trail)
-        self.act_trail.toggled.connect(lambda _on: self.refresh_overlays())
+        self.act_trail.toggled.connect(
+            lambda on: self.document.set_view_options(motion_trail=bool(on)))
         self.easing_group = QActionGroup(self)
         self.easing_group.setExclusive(True)
         self.easing_actions: dict[str, QAction] = {}
@@ -471,8 +475,7 @@ class AnimationController(QObject):
         return previous_key(keys, self.frame), next_key(keys, self.frame)
 
     def trail_joint(self) -> int | None:
-        rc = getattr(self.window, "rig_controller", None)
-        joint = getattr(rc, "selected_joint", None)
+        joint = self.document.selection.active_joint
         rig = self.document.state.rig
         return joint if rig is not None and joint is not None and joint < rig.n_joints else None
 
@@ -496,9 +499,15 @@ class AnimationController(QObject):
         return out
 
     def _refresh_trail_later(self) -> None:
-        # the bone selection has no signal of its own; a pose redraw follows every selection
-        if self.act_trail.isChecked() and not self._in_frame:
+        if self.document.view_options.motion_trail and not self._in_frame:
             self.refresh_overlays()
+
+    def _on_view_options_changed(self) -> None:
+        vo = self.document.view_options
+        for act, on in ((self.act_onion, vo.onion_skin), (self.act_trail, vo.motion_trail)):
+            with QSignalBlocker(act):
+                act.setChecked(on)
+        self.refresh_overlays()
 
     def refresh_overlays(self, *, render: bool = True) -> bool:
         """Redraw the ghosts and the trail for the current frame (or clear them when off).
@@ -506,7 +515,8 @@ class AnimationController(QObject):
         Returns whether anything was drawn or removed (then the view needs a render).
         """
         s = self.document.state
-        onion, trail_on = self.act_onion.isChecked(), self.act_trail.isChecked()
+        vo = self.document.view_options
+        onion, trail_on = vo.onion_skin, vo.motion_trail
         if not onion and not trail_on:
             if not self.onion.shown:
                 return False  # the playback path: nothing to do, no extra render

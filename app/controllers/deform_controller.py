@@ -29,7 +29,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from PySide6.QtCore import QEvent, QObject, Qt, QTimer
+from PySide6.QtCore import QEvent, QObject, QSignalBlocker, Qt, QTimer
 from PySide6.QtGui import QAction
 
 from app.commands.deform_commands import (
@@ -118,9 +118,11 @@ class DeformController(QObject):
         d.mesh_changed.connect(self._refresh)
         d.rig_changed.connect(self._refresh)
         d.smoothing_changed.connect(self._on_smoothing_changed)
+        d.view_options_changed.connect(self._on_view_options_changed)
         p = self.panel
         p.setting_edited.connect(self.edit_setting)
-        p.show_coarse_toggled.connect(self.set_show_coarse)
+        p.show_coarse_toggled.connect(
+            lambda on: self.document.set_view_options(show_coarse=bool(on)))
         p.refit_requested.connect(self.refit_skin)
         p.region_tool_toggled.connect(self.region_controller.set_tool)
         p.reference_tool_toggled.connect(self.reference_controller.set_tool)
@@ -275,7 +277,7 @@ class DeformController(QObject):
             self._measured_at = -1e9
             assert prepared.coarse is not None
             self.wireframe.set_mesh(prepared.coarse.vertices, prepared.coarse.faces)
-            self.wireframe.set_visible(self.panel.show_coarse.isChecked())
+            self.wireframe.set_visible(self.document.view_options.show_coarse)
             self.panel.set_message("")
             self.undo_stack.push(cmd)  # the key is ready: no second precompute
             self.status(self.panel.state_label.text())
@@ -382,7 +384,7 @@ class DeformController(QObject):
             None if prepared.coarse is None else prepared.coarse.vertices,
             None if prepared.coarse is None else prepared.coarse.faces,
         )
-        self.wireframe.set_visible(self.panel.show_coarse.isChecked())
+        self.wireframe.set_visible(self.document.view_options.show_coarse)
         self.rig_controller.refresh_skin()
         self._update_state_text()
         self.status(self.panel.state_label.text())
@@ -498,7 +500,7 @@ class DeformController(QObject):
         if tint is not None:
             tint.SetVisibility(not on)
         self.wireframe.set_surface(on)
-        self.wireframe.set_visible(on or self.panel.show_coarse.isChecked())
+        self.wireframe.set_visible(on or self.document.view_options.show_coarse)
         logger.debug("drawing the %s mesh", "coarse" if on else "fine")
 
     def _on_still(self) -> None:
@@ -525,14 +527,22 @@ class DeformController(QObject):
             return
         if self.wireframe.mesh_data is None:
             self.wireframe.set_mesh(p.coarse.vertices, p.coarse.faces)
-        self.wireframe.set_visible(self.panel.show_coarse.isChecked())
+        self.wireframe.set_visible(self.document.view_options.show_coarse)
+
+    def _on_view_options_changed(self) -> None:
+        on = self.document.view_options.show_coarse
+        with QSignalBlocker(self.panel.show_coarse):
+            self.panel.show_coarse.setChecked(on)
+        if self.wireframe.visible != on:
+            if on and (self.prepared is None or self.prepared.coarse is None or not self.ready):
+                self.status("The coarse mesh exists for the dual-resolution method once it is "
+                            "ready")
+            self.wireframe.set_visible(on)
+            self.viewport.render()
 
     def set_show_coarse(self, on: bool) -> None:
         """Show the coarse mesh as a wireframe over the fine one (dual-resolution only)."""
-        if on and (self.prepared is None or self.prepared.coarse is None or not self.ready):
-            self.status("The coarse mesh exists for the dual-resolution method once it is ready")
-        self.wireframe.set_visible(on)
-        self.viewport.render()
+        self.document.set_view_options(show_coarse=bool(on))
 
     # -- refit -----------------------------------------------------------------------------------
     def refit_skin(self) -> Worker | None:

@@ -15,6 +15,12 @@ Mouse (navigate mode; sketch mode keeps the mouse for strokes):
 - with *Edit Skeleton* on, a press on a node drags it in the view plane (one undo step per drag);
 - any other drag orbits the camera as usual.
 
+What is selected (joints, nodes, a link, the probed vertex) and how the rig is shown (skeleton,
+edit mode, weights, rest pose, X-ray) live in the document
+(:class:`app.document.document.Selection`, :class:`app.document.document.ViewOptions`): clicks
+and toggles set them, and the skeleton view, the Rig dock and the menu's check marks follow
+``selection_changed`` and ``view_options_changed``.
+
 The skin follows the pose through linear blend skinning: :func:`geometry.skinning.lbs_precompute`
 once per (mesh, rig), :func:`geometry.skinning.lbs_solve` per pose, and an in-place point update
 of the viewport.
@@ -112,12 +118,8 @@ class RigController(QObject):
         # hidden until the rig stage is used (a restored layout may show it), so a window that
         # only views a mesh keeps its whole width for the 3D view
         self.panel.hide()
+        self.panel.observe(self.document)
         self.worker: Worker | None = None
-        self.selected_nodes: list[int] = []
-        self.selected_link: int | None = None
-        self.link_param = 0.5
-        self.selected_joint: int | None = None
-        self.picked_vertex: int | None = None
         self.shown_points: FloatArray | None = None  # what the viewport shows (posed or rest)
         self._lbs: LbsData | None = None
         self._lbs_key: tuple[Any, Any] | None = None
@@ -157,17 +159,21 @@ class RigController(QObject):
                              view_shortcut=False)
         self.act_bind = a("&Bind Skin", self.bind_skin, "Ctrl+Shift+B", view_shortcut=False)
         self.act_import = a("&Import Rigged glTF…", self.import_dialog)
-        self.act_show = a("Show &Skeleton", self._on_show_toggled, "K", checkable=True,
-                          checked=True)
-        self.act_xray = a("&X-Ray", self.set_xray, "X", checkable=True, checked=True)
-        self.act_edit = a("Ed&it Skeleton", self._on_edit_toggled, "E", checkable=True)
+        vo = self.document.view_options
+        self.act_show = a("Show &Skeleton", lambda on: self._set_option("show_skeleton", on), "K",
+                          checkable=True, checked=vo.show_skeleton)
+        self.act_xray = a("&X-Ray", self.set_xray, "X", checkable=True, checked=vo.xray)
+        self.act_edit = a("Ed&it Skeleton", self._on_edit_toggled, "E", checkable=True,
+                          checked=vo.edit_skeleton)
         self.act_edit.setToolTip("Drag skeleton nodes in the view plane; click picks nodes/links")
         self.act_delete = a("&Delete Node/Link", self.delete_selected, "Delete")
         self.act_merge = a("&Merge Nodes", self.merge_selected, "M")
         self.act_split = a("S&plit Link", self.split_selected, "J")
         self.act_root = a("Set &Root", self.set_root_selected, "R")
-        self.act_weights = a("&Weight View", self.set_weight_view, "W", checkable=True)
-        self.act_rest = a("Show Rest P&ose", self.set_show_rest, "P", checkable=True)
+        self.act_weights = a("&Weight View", self.set_weight_view, "W", checkable=True,
+                             checked=vo.weights)
+        self.act_rest = a("Show Rest P&ose", self.set_show_rest, "P", checkable=True,
+                          checked=vo.rest_pose)
         self.act_reset_pose = a("Reset Pose", self.reset_pose)
         self.rotate_actions: dict[str, QAction] = {}
         for key, (label, axis, sign) in {
@@ -216,13 +222,15 @@ class RigController(QObject):
         d.skeleton_changed.connect(self._on_skeleton_changed)
         d.rig_changed.connect(self._on_rig_changed)
         d.pose_changed.connect(self._on_pose_changed)
+        d.selection_changed.connect(self._on_selection_changed)
+        d.view_options_changed.connect(self._on_view_options_changed)
         p = self.panel
         p.extract_requested.connect(self.extract_skeleton)
         p.bind_requested.connect(self.bind_skin)
         p.reset_pose_requested.connect(self.reset_pose)
         p.bone_selected.connect(self._on_list_bone)
-        p.weight_view_toggled.connect(self.act_weights.setChecked)
-        p.rest_pose_toggled.connect(self.act_rest.setChecked)
+        p.weight_view_toggled.connect(self.set_weight_view)
+        p.rest_pose_toggled.connect(self.set_show_rest)
         p.rotation_edited.connect(self._on_rotation_edited)
         p.rotation_entered.connect(
             lambda j, x, y, z: self._on_rotation_edited(j, x, y, z, merge=False))
@@ -371,35 +379,30 @@ class RigController(QObject):
     # -- document -> view ------------------------------------------------------------------------
     def _skeleton_shown(self) -> bool:
         s = self.document.state
-        return self.act_show.isChecked() and (s.rig is None or self.act_edit.isChecked())
+        vo = self.document.view_options
+        return vo.show_skeleton and (s.rig is None or vo.edit_skeleton)
 
     def _bones_shown(self) -> bool:
-        return self.act_show.isChecked() and not (
-            self.act_edit.isChecked() and self.document.state.skeleton is not None
-        )
+        s = self.document.state
+        vo = self.document.view_options
+        return vo.show_skeleton and not (vo.edit_skeleton and s.skeleton is not None)
 
     def _on_mesh_changed(self) -> None:
-        self.picked_vertex = None
-        self.panel.set_influences("")
+        self._show_influences_text()
         self._on_skeleton_changed()
         self._on_rig_changed()
 
     def _on_skeleton_changed(self) -> None:
         sk = self.document.state.skeleton
-        if sk is None:
-            self.selected_nodes, self.selected_link = [], None
-        else:
-            self.selected_nodes = [i for i in self.selected_nodes if i < sk.n_nodes]
-            if self.selected_link is not None and self.selected_link >= len(sk.linkages):
-                self.selected_link = None
         self.panel.set_skeleton_text(skeleton_summary(sk))
         self.panel.skeleton_label.setToolTip("\n".join(sk.notes) if sk is not None else "")
         self._draw_skeleton()
 
     def _draw_skeleton(self, render: bool = True) -> None:
+        s = self.document.state
         self.view.set_skeleton(
-            self.document.state.skeleton, selected_nodes=self.selected_nodes,
-            selected_link=self.selected_link, render=False,
+            s.skeleton, selected_nodes=list(self.document.selection.nodes),
+            selected_link=self.document.selection.link, render=False,
         )
         self.view.set_visible(skeleton=self._skeleton_shown(), bones=self._bones_shown(),
                               render=False)
@@ -410,10 +413,6 @@ class RigController(QObject):
     def _on_rig_changed(self) -> None:
         s = self.document.state
         rig = s.rig
-        self.panel.set_bones(() if rig is None else rig.names)
-        if rig is None or self.selected_joint is None or self.selected_joint >= rig.n_joints:
-            self.selected_joint = None
-        self.panel.select_bone(self.selected_joint)
         if not self._lbs_current():
             self._lbs, self._lbs_key = None, None
             if (
@@ -453,7 +452,7 @@ class RigController(QObject):
             self.view.set_bones(None, None)
             return
         pose = self._current_pose()
-        show_rest = self.act_rest.isChecked()
+        show_rest = self.document.view_options.rest_pose
         points = mesh.vertices
         normals = None
         if rig is not None and pose is not None:
@@ -467,19 +466,18 @@ class RigController(QObject):
                 points, normals = deformed
             elif self._lbs is not None and self._lbs_current() and not show_rest:
                 points = lbs_solve(self._lbs, skinning_matrices(rig, shown_pose))
-            self.view.set_bones(frames[:, :3, 3], rig.parents, selected=self.selected_joint,
-                                render=False)
+            self.view.set_bones(frames[:, :3, 3], rig.parents,
+                                selected=self.document.selection.active_joint, render=False)
         else:
             self.view.set_bones(None, None, render=False)
         self.view.set_visible(skeleton=self._skeleton_shown(), bones=self._bones_shown(),
                               render=False)
         self._sync_sliders()
         self._update_weights(render=False)
-        v = self.picked_vertex
-        self.view.set_marker(
-            points[v] if v is not None and v < len(points) and self.act_weights.isChecked()
-            else None, render=False,
-        )
+        picked = self.document.selection.vertices
+        v = picked[0] if picked else None
+        probe = v is not None and v < len(points) and self.document.view_options.weights
+        self.view.set_marker(points[v] if probe else None, render=False)
         if self.viewport.mesh_data is not None and (
             self.shown_points is not points or rig is not None
         ):
@@ -494,69 +492,71 @@ class RigController(QObject):
 
     def _sync_sliders(self) -> None:
         pose = self._current_pose()
-        j = self.selected_joint
+        j = self.document.selection.active_joint
         if pose is None or j is None:
             self.panel.set_rotation(None)
             return
         self.panel.set_rotation(local_euler_degrees(pose.rotations[j]))
 
     def _update_weights(self, render: bool = True) -> None:
-        rig = self.document.state.rig
-        if not self.act_weights.isChecked() or rig is None or rig.weights is None:
+        s = self.document.state
+        rig, joint = s.rig, self.document.selection.active_joint
+        if not self.document.view_options.weights or rig is None or rig.weights is None:
             self.view.set_weights(None, render=render)
             return
         n = rig.weights.shape[0]
-        if self.selected_joint is None:
+        if joint is None:
             values = np.zeros(n)
         else:
-            values = np.asarray(rig.weights[:, [self.selected_joint]].toarray()).ravel()
+            values = np.asarray(rig.weights[:, [joint]].toarray()).ravel()
         self.view.set_weights(values, render=render)
 
-    # -- toggles ---------------------------------------------------------------------------------
-    def set_xray(self, on: bool) -> None:
-        if self.act_xray.isChecked() != bool(on):
-            self.act_xray.setChecked(bool(on))
-            return
-        self.view.set_xray(on)
+    # -- view options --------------------------------------------------------------------------
+    def _set_option(self, name: str, on: bool) -> None:
+        self.document.set_view_options(**{name: bool(on)})
 
-    def _on_show_toggled(self, _on: bool) -> None:
-        self._draw_skeleton()
-        self.view.refresh_mesh()
+    def set_xray(self, on: bool) -> None:
+        self._set_option("xray", on)
 
     def _on_edit_toggled(self, on: bool) -> None:
-        self._draw_skeleton()
-        self.view.refresh_mesh()
+        self._set_option("edit_skeleton", on)
         if on:
             self.status("Edit skeleton: drag a node to move it; click picks a node or link "
                         "(Shift+click a second node); Delete, M merge, J split, R root", 10000)
 
     def set_weight_view(self, on: bool) -> None:
-        if self.act_weights.isChecked() != bool(on):
-            self.act_weights.setChecked(bool(on))
-            return
-        with QSignalBlocker(self.panel.weight_check):
-            self.panel.weight_check.setChecked(on)
-        self._update_weights()
+        self._set_option("weights", on)
         if on:
             self.status("Weight view: pick a bone (list or click); click the mesh for a "
                         "vertex's influences")
 
     def set_show_rest(self, on: bool) -> None:
-        if self.act_rest.isChecked() != bool(on):
-            self.act_rest.setChecked(bool(on))
-            return
-        with QSignalBlocker(self.panel.rest_check):
-            self.panel.rest_check.setChecked(on)
+        self._set_option("rest_pose", on)
+
+    def _on_view_options_changed(self) -> None:
+        """The menu's check marks, the dock's boxes and the 3D view follow the view options."""
+        vo = self.document.view_options
+        for act, on in ((self.act_show, vo.show_skeleton), (self.act_xray, vo.xray),
+                        (self.act_edit, vo.edit_skeleton), (self.act_weights, vo.weights),
+                        (self.act_rest, vo.rest_pose)):
+            with QSignalBlocker(act):
+                act.setChecked(on)
+        for box, on in ((self.panel.weight_check, vo.weights), (self.panel.rest_check,
+                                                                 vo.rest_pose)):
+            with QSignalBlocker(box):
+                box.setChecked(on)
+        if self.view.xray != vo.xray:
+            self.view.set_xray(vo.xray)
+        self._draw_skeleton(render=False)
         self._on_pose_changed()
 
     # -- selection -------------------------------------------------------------------------------
     def select_joint(self, joint: int | None) -> None:
+        """Make ``joint`` the selection (``None``: no joint)."""
         rig = self.document.state.rig
         if rig is None or joint is None or not 0 <= joint < rig.n_joints:
             joint = None
-        self.selected_joint = joint
-        self.panel.select_bone(joint)
-        self._on_pose_changed()
+        self.document.select(joints=() if joint is None else (int(joint),))
         if joint is not None:
             assert rig is not None
             self.status(f"Bone {rig.names[joint]}: {ROTATE_HINT}", 10000)
@@ -567,10 +567,15 @@ class RigController(QObject):
         self.viewport.setFocus(Qt.FocusReason.OtherFocusReason)
 
     def select_nodes(self, nodes: list[int], link: int | None = None, param: float = 0.5) -> None:
-        self.selected_nodes = list(nodes)[-2:]
-        self.selected_link = link
-        self.link_param = float(param)
-        self._draw_skeleton()
+        self.document.select(nodes=tuple(int(i) for i in nodes)[-2:], link=link,
+                             link_param=float(param))
+
+    def _on_selection_changed(self) -> None:
+        """The skeleton's and the bones' highlight, the weights, the angles and the probed
+        vertex's influences follow the selection."""
+        self._show_influences_text()
+        self._draw_skeleton(render=False)
+        self._on_pose_changed()
 
     def pick(self, x: float, y: float, *, add: bool = False) -> str:
         """What a click at widget pixel ``(x, y)`` selects: ``"node"``, ``"link"``, ``"bone"``,
@@ -582,8 +587,8 @@ class RigController(QObject):
         if sk is not None and self._skeleton_shown():
             node = pick_point(sk.nodes, cam, px)
             if node is not None:
-                nodes = [*self.selected_nodes, node] if add and node not in self.selected_nodes \
-                    else [node]
+                selected = list(self.document.selection.nodes)
+                nodes = [*selected, node] if add and node not in selected else [node]
                 self.select_nodes(nodes)
                 kind = NodeKind(int(sk.kinds[node])).name.lower()
                 self.status(f"Node {node} ({kind}) selected"
@@ -601,12 +606,13 @@ class RigController(QObject):
                 child = np.flatnonzero(rig.parents >= 0)[hit[0]]
                 self.select_joint(int(rig.parents[child]))
                 return "bone"
-        if rig is not None and self.act_weights.isChecked() and self.shown_points is not None:
+        if rig is not None and self.document.view_options.weights and \
+                self.shown_points is not None:
             v = pick_vertex(self.shown_points, cam, px)
             if v is not None:
                 self.show_influences(v)
                 return "vertex"
-        if self.selected_nodes or self.selected_link is not None:
+        if self.document.selection.nodes or self.document.selection.link is not None:
             self.select_nodes([])
         return ""
 
@@ -619,16 +625,20 @@ class RigController(QObject):
         pairs = sorted(zip(w.indices[lo:hi], w.data[lo:hi], strict=True), key=lambda t: -t[1])
         return [(rig.names[int(j)], float(x)) for j, x in pairs if x > 0]
 
-    def show_influences(self, vertex: int) -> None:
-        self.picked_vertex = int(vertex)
+    def _influences_text(self, vertex: int) -> str:
         infl = self.influences(vertex)
-        text = f"Vertex {vertex}: " + (
+        return f"Vertex {vertex}: " + (
             ", ".join(f"{n} {w:.3f}" for n, w in infl) if infl else "no weights"
         )
-        self.panel.set_influences(text)
-        self.status(text)
-        if self.shown_points is not None and vertex < len(self.shown_points):
-            self.view.set_marker(self.shown_points[vertex])
+
+    def _show_influences_text(self) -> None:
+        picked = self.document.selection.vertices
+        self.panel.set_influences(self._influences_text(picked[0]) if picked else "")
+
+    def show_influences(self, vertex: int) -> None:
+        """Probe ``vertex``: its influences in the dock and the status bar, a marker on it."""
+        self.document.select(vertices=(int(vertex),))
+        self.status(self._influences_text(int(vertex)))
 
     # -- skeleton edits --------------------------------------------------------------------------
     def _push(self, make: Callable[[], Any]) -> bool:
@@ -641,11 +651,12 @@ class RigController(QObject):
         return True
 
     def delete_selected(self) -> bool:
-        if self.selected_link is not None:
-            link = self.selected_link
+        sel = self.document.selection
+        if sel.link is not None:
+            link = sel.link
             ok = self._push(lambda: DeleteLinkCommand(self.document, link))
-        elif self.selected_nodes:
-            node = self.selected_nodes[-1]
+        elif sel.nodes:
+            node = sel.nodes[-1]
             ok = self._push(lambda: DeleteNodeCommand(self.document, node))
         else:
             self.status("Select a node or link first (click it with Edit Skeleton on)")
@@ -655,10 +666,11 @@ class RigController(QObject):
         return ok
 
     def merge_selected(self) -> bool:
-        if len(self.selected_nodes) != 2:
+        nodes = self.document.selection.nodes
+        if len(nodes) != 2:
             self.status("Merge needs two nodes: click one, Shift+click the other")
             return False
-        a, b = self.selected_nodes
+        a, b = nodes
         ok = self._push(lambda: MergeNodesCommand(self.document, a, b))
         if ok:
             # nodes after the removed one move down by one
@@ -666,10 +678,11 @@ class RigController(QObject):
         return ok
 
     def split_selected(self) -> bool:
-        if self.selected_link is None:
+        sel = self.document.selection
+        if sel.link is None:
             self.status("Select a link first to split it with a new joint")
             return False
-        link, t = self.selected_link, float(np.clip(self.link_param, 0.05, 0.95))
+        link, t = sel.link, float(np.clip(sel.link_param, 0.05, 0.95))
         ok = self._push(lambda: SplitLinkCommand(self.document, link, t))
         if ok:
             sk = self.document.state.skeleton
@@ -677,17 +690,18 @@ class RigController(QObject):
         return ok
 
     def set_root_selected(self) -> bool:
-        if not self.selected_nodes:
+        nodes = self.document.selection.nodes
+        if not nodes:
             self.status("Select the node to make the root")
             return False
-        node = self.selected_nodes[-1]
+        node = nodes[-1]
         return self._push(lambda: SetRootCommand(self.document, node))
 
     # -- FK posing -------------------------------------------------------------------------------
     def rotate_selected(self, axis: str, sign: float, degrees: float = ROTATION_STEP_DEG) -> bool:
         """Turn the selected bone about the view's ``"up"``, ``"right"`` or ``"forward"`` axis."""
         s = self.document.state
-        rig, j = s.rig, self.selected_joint
+        rig, j = s.rig, self.document.selection.active_joint
         if rig is None or j is None:
             self.status("Select a bone first (in the Rig dock or by clicking it)")
             return False
@@ -696,7 +710,7 @@ class RigController(QObject):
         pose = self._current_pose()
         assert pose is not None
         q = rotated_local(rig, pose, j, world_axis, sign * degrees)
-        if self.act_rest.isChecked():
+        if self.document.view_options.rest_pose:
             self.set_show_rest(False)
         return self._push(lambda: RotateBoneCommand(self.document, j, q))
 
@@ -707,7 +721,8 @@ class RigController(QObject):
         rig = self.document.state.rig
         if rig is None or not 0 <= joint < rig.n_joints:
             return
-        self.selected_joint = joint
+        if self.document.selection.active_joint != joint:
+            self.select_joint(joint)
         q = quat_from_euler_degrees(np.array([x, y, z]))
         self._push(lambda: RotateBoneCommand(self.document, joint, q, merge=merge))
 
@@ -741,7 +756,8 @@ class RigController(QObject):
         pos = event.position()
         self._press = QPointF(pos)
         sk = self.document.state.skeleton
-        if self.act_edit.isChecked() and sk is not None and self._skeleton_shown():
+        if self.document.view_options.edit_skeleton and sk is not None \
+                and self._skeleton_shown():
             cam = self.viewport.camera_state()
             node = pick_point(sk.nodes, cam, (pos.x(), pos.y()))
             if node is not None and event.modifiers() & Qt.KeyboardModifier.ShiftModifier:

@@ -173,8 +173,6 @@ class SketchController(QObject):
             "Give the selected bone's limb (or, with none selected, every bone) its rest length"
         )
         self.act_reset_stretch.triggered.connect(lambda: self.reset_stretch())
-        #: the joint selected elsewhere (the Rig dock), whose limb Reset Stretch resets
-        self.selected_joint: Callable[[], int | None] = lambda: None
         self.last_message = ""
         #: after a view stroke, put the pointer on the limb's shadow (the paper's step to depth)
         self.cursor_to_shadow = True
@@ -550,7 +548,7 @@ class SketchController(QObject):
             self.status("There is no rig to reset: bind the skin (Rig > Bind Skin) first.")
             return False
         if joint is None:
-            joint = self.selected_joint()
+            joint = self.document.selection.active_joint
         joints, limb = None, ""
         if joint is not None and 0 <= joint < rig.n_joints:
             for lb in self.limbs:

@@ -5,6 +5,16 @@ command keeps the state before and after its edit at the cost of a few reference
 ``undo()`` is ``document.restore(before)``.  Views subscribe to the per-part signals; edits
 call :meth:`Document.apply` through undo commands, and so do loading and navigation that makes
 no undo step (the current frame, the in-between pose while scrubbing, the stored camera).
+
+Beside the state the document holds two navigation values: :class:`Selection` (what the user
+picked) and :class:`ViewOptions` (how the scene is shown).  Every view and controller reads them
+from the document and follows ``selection_changed`` / ``view_options_changed``, so that no view
+keeps a copy and a new view of the selection (a graph editor, a gizmo) only subscribes.  They are
+not edits, so they are not fields of :class:`DocumentState`: :meth:`Document.select` and
+:meth:`Document.set_view_options` make no undo step and do not emit ``changed`` (the modified
+marker and autosave follow the undo stack's clean state), undo and redo leave them as they are,
+and project files do not store them.  The selection drops what a new state lacks, and empties
+when the mesh changes (opening a mesh or loading a project).
 """
 
 from __future__ import annotations
@@ -94,6 +104,58 @@ class SmoothingSettings:
 
 
 @dataclass(frozen=True)
+class Selection:
+    """What the user picked: joints of the rig (the first is the active one, which the Rig
+    dock's angles, the weight view and the motion trail show), skeleton nodes (the last two are
+    what *Merge Nodes* joins), a skeleton link with the place along it where a click hit it
+    (for *Split Link*), and mesh vertices (the weight view's probe)."""
+
+    joints: tuple[int, ...] = ()
+    nodes: tuple[int, ...] = ()
+    link: int | None = None
+    link_param: float = 0.5
+    vertices: tuple[int, ...] = ()
+
+    @property
+    def active_joint(self) -> int | None:
+        return self.joints[0] if self.joints else None
+
+    def valid_for(self, state: DocumentState) -> Selection:
+        """This selection less what ``state`` does not have (joints past its rig, nodes and
+        links past its skeleton, vertices past its mesh)."""
+        n_joints = 0 if state.rig is None else state.rig.n_joints
+        sk = state.skeleton
+        n_nodes = 0 if sk is None else sk.n_nodes
+        n_links = 0 if sk is None else len(sk.linkages)
+        n_vertices = 0 if state.mesh is None else state.mesh.n_vertices
+        joints = tuple(j for j in self.joints if 0 <= j < n_joints)
+        nodes = tuple(i for i in self.nodes if 0 <= i < n_nodes)
+        link = self.link if self.link is not None and 0 <= self.link < n_links else None
+        vertices = tuple(v for v in self.vertices if 0 <= v < n_vertices)
+        if (joints, nodes, link, vertices) == (self.joints, self.nodes, self.link, self.vertices):
+            return self
+        return replace(self, joints=joints, nodes=nodes, link=link, vertices=vertices)
+
+
+@dataclass(frozen=True)
+class ViewOptions:
+    """How the scene is shown (the Rig, Animation and Deformation toggles)."""
+
+    show_skeleton: bool = True
+    #: skeleton nodes drag in the view plane; clicks pick nodes and links
+    edit_skeleton: bool = False
+    #: the mesh coloured by the active joint's weights
+    weights: bool = False
+    #: the rest (dress) pose instead of the current pose
+    rest_pose: bool = False
+    xray: bool = True
+    onion_skin: bool = False
+    motion_trail: bool = False
+    #: the dual-resolution coarse mesh as a wireframe over the fine one
+    show_coarse: bool = False
+
+
+@dataclass(frozen=True)
 class DocumentState:
     """Everything a project file stores.  Each field is immutable."""
 
@@ -136,8 +198,10 @@ class Document:
     """The open scene.  Holds a :class:`DocumentState`; emits a signal per changed part.
 
     Signals carry no arguments: a subscriber reads ``document.state``.  They fire in a fixed
-    order (mesh, orientation, skeleton, rig, pose, keys, timeline, smoothing, view) so that a
-    view that redraws on ``mesh_changed`` sees a consistent state.
+    order (mesh, orientation, skeleton, rig, pose, keys, timeline, smoothing, view, selection,
+    view options) so that a view that redraws on ``mesh_changed`` sees a consistent state, and one
+    that follows the selection sees the rig it indexes.  :attr:`selection` and
+    :attr:`view_options` are navigation beside the state (see the module's notes).
     """
 
     mesh_changed = Signal()
@@ -149,15 +213,27 @@ class Document:
     timeline_changed = Signal()
     smoothing_changed = Signal()
     view_changed = Signal()
-    #: any change at all (for the modified marker, autosave)
+    selection_changed = Signal()
+    view_options_changed = Signal()
+    #: any change but of the navigation fields (selection, view options)
     changed = Signal()
 
     def __init__(self, state: DocumentState | None = None) -> None:
         self._state = state or DocumentState()
+        self._selection = Selection()
+        self._view_options = ViewOptions()
 
     @property
     def state(self) -> DocumentState:
         return self._state
+
+    @property
+    def selection(self) -> Selection:
+        return self._selection
+
+    @property
+    def view_options(self) -> ViewOptions:
+        return self._view_options
 
     def apply(self, **changes: Any) -> DocumentState:
         """Replace some fields of the state; returns the state as it was before."""
@@ -165,9 +241,30 @@ class Document:
         self.restore(replace(before, **changes))
         return before
 
+    def select(self, **changes: Any) -> None:
+        """Replace some fields of the :class:`Selection` (navigation: no undo step)."""
+        self._set_selection(replace(self._selection, **changes).valid_for(self._state))
+
+    def set_view_options(self, **changes: Any) -> None:
+        """Replace some fields of the :class:`ViewOptions` (navigation: no undo step)."""
+        options = replace(self._view_options, **changes)
+        if options != self._view_options:
+            self._view_options = options
+            self.view_options_changed.emit()
+
+    def _set_selection(self, selection: Selection) -> None:
+        if selection != self._selection:
+            self._selection = selection
+            self.selection_changed.emit()
+
     def restore(self, state: DocumentState) -> None:
-        """Make ``state`` current and emit the signals of the parts that differ."""
+        """Make ``state`` current and emit the signals of the parts that differ; then the
+        selection drops what ``state`` lacks (all of it with another mesh)."""
         before, self._state = self._state, state
+        # before the signals: a view of the new rig never sees a joint past it
+        old_selection = self._selection
+        self._selection = (Selection() if state.mesh is not before.mesh
+                           else old_selection.valid_for(state))
         emitted: list[str] = []
         for f in fields(DocumentState):
             if getattr(before, f.name) is not getattr(state, f.name):
@@ -177,6 +274,8 @@ class Document:
         order = list(dict.fromkeys(_SIGNAL_OF_FIELD.values()))
         for name in sorted(emitted, key=order.index):
             getattr(self, name).emit()
+        if self._selection != old_selection:
+            self.selection_changed.emit()
         if emitted:
             logger.debug("document changed: %s", ", ".join(emitted))
             self.changed.emit()

@@ -143,7 +143,7 @@ def test_click_picks_a_node_and_a_drag_moves_it_in_the_view_plane(window, qtbot)
     i = int(np.flatnonzero(sk.kinds == NodeKind.END)[0])
     x, y = _projected(window, sk.nodes[[i]])[0]
     _click(window, x, y)
-    assert rc.selected_nodes == [i]
+    assert window.document.selection.nodes == (i,)
     plotter = window.viewport.plotter
     _mouse(plotter, QEvent.Type.MouseButtonPress, x, y)
     for k in range(1, 6):
@@ -183,7 +183,7 @@ def test_edits_from_clicks_and_actions_do_and_undo(window, qtbot) -> None:
     rc.act_show.setChecked(True)
     x, y = _projected(window, mid[None])[0]
     assert rc.pick(x, y) in ("link", "node")
-    if rc.selected_link is None:  # a node sits there: pick the link by hand
+    if window.document.selection.link is None:  # a node sits there: pick the link by hand
         rc.select_nodes([], lk, 0.5)
     rc.act_split.trigger()
     split = window.document.state.skeleton
@@ -194,7 +194,7 @@ def test_edits_from_clicks_and_actions_do_and_undo(window, qtbot) -> None:
     for n, mod in ((a, Qt.KeyboardModifier.NoModifier), (b, Qt.KeyboardModifier.ShiftModifier)):
         x, y = _projected(window, sk.nodes[[n]])[0]
         _click(window, x, y, modifiers=mod)
-    assert rc.selected_nodes == [a, b]
+    assert window.document.selection.nodes == (a, b)
     rc.act_merge.trigger()
     merged = window.document.state.skeleton
     assert merged.n_nodes == sk.n_nodes - 1
@@ -302,7 +302,7 @@ def test_weight_view_colours_a_bone_and_lists_a_clicked_vertex(window, qtbot) ->
     rc = window.rig_controller
     joint = int(np.argmax(np.asarray(rig.weights.sum(axis=0)).ravel()))
     rc.panel.bone_list.setCurrentRow(joint)
-    assert rc.selected_joint == joint
+    assert window.document.selection.active_joint == joint
     rc.panel.weight_check.setChecked(True)
     assert rc.act_weights.isChecked()
     shown = rc.view.weights_shown
@@ -323,13 +323,13 @@ def test_weight_view_colours_a_bone_and_lists_a_clicked_vertex(window, qtbot) ->
     assert far
     x, y = px[far[0]]
     assert rc.pick(x, y) == "vertex"
-    picked = rc.picked_vertex
+    picked = window.document.selection.vertices[0]
     assert np.linalg.norm(px[picked] - [x, y]) <= 6.0
     _, _, forward = cam.frame()
     near = np.linalg.norm(px - [x, y], axis=1) <= 6.0
     depth = (verts - np.asarray(cam.position)) @ forward
     assert depth[picked] <= depth[near].min() + 0.02 * abs(depth[near].min())
-    infl = rc.influences(rc.picked_vertex)
+    infl = rc.influences(window.document.selection.vertices[0])
     assert 1 <= len(infl) <= 4 and sum(w for _, w in infl) == pytest.approx(1.0)
     assert infl[0][0] in rc.panel.influence_label.text()
     marker = rc.view.actor("marker")
