@@ -45,6 +45,7 @@ from app.controllers.timeline_controller import TimelineController
 from app.controllers.worker import Worker, run_with_progress
 from app.document.document import Document
 from app.help_text import shortcut_reference
+from app.skin_model import SkinModel
 from geometry.errors import DualPoseError
 from geometry.io.meshio import MESH_SUFFIXES
 from widgets import field_input
@@ -150,6 +151,9 @@ class MainWindow(QMainWindow):
         self.document.orientation_changed.connect(
             lambda: self.viewport.set_orientation(self.document.state.orientation))
         self.undo_stack.cleanChanged.connect(self._on_clean_changed)
+        # the posed mesh, after the viewport took a new mesh (the connection above comes first)
+        self.skin_model = SkinModel(self.document)
+        self.viewport.show_skin(self.skin_model)
         self.setAcceptDrops(True)
         self._update_title()
         self._on_mesh_changed()

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import Any, Protocol
 
 import numpy as np
 import pyvista as pv
@@ -38,6 +39,15 @@ BACKGROUND_TOP = (0.47, 0.50, 0.55)
 #: quiet time after the last moving frame before the anti-aliased still frame is drawn
 STILL_DELAY_MS = 250
 
+
+
+class SkinSource(Protocol):
+    """What :meth:`Viewport.show_skin` reads (as :class:`app.skin_model.SkinModel` has): the
+    posed ``points`` ``(n, 3)`` or None, their ``normals`` or None, a psygnal ``skin_changed``."""
+
+    skin_changed: Any
+    points: FloatArray | None
+    normals: FloatArray | None
 
 def nice_step(length: float) -> float:
     """A 1-2-5 step that cuts ``length`` into about ten cells."""
@@ -223,6 +233,25 @@ class Viewport(QWidget):
         nrm[:] = normals
         self._poly.GetPointData().GetNormals().Modified()
         self.render()
+
+    def show_skin(self, model: SkinSource) -> None:
+        """Show ``model``'s posed mesh from now on: on each of its ``skin_changed`` the mesh's
+        points move in place (with its normals when it has them) and the view renders.
+
+        The view connects with a lower priority than the default, so the overlays that follow
+        the same signal without rendering (bones, the coarse wireframe) are moved first and a
+        pose costs one render.
+        """
+
+        def on_skin_changed() -> None:
+            points = model.points
+            if points is not None and self._poly is not None and \
+                    len(points) == self._poly.n_points:
+                self.update_points(points, model.normals)  # renders
+            else:
+                self.render()
+
+        model.skin_changed.connect(on_skin_changed, priority=-1)
 
     # -- grid and axes ---------------------------------------------------------------------------
     def set_orientation(self, orientation: Orientation) -> None:

@@ -18,8 +18,9 @@ right click a marker      the key's easing: Constant, Linear, Sine/Quad/Cubic/Ex
 ========================  =====================================================================
 
 Scrubbing or playing sets the document's pose to the in-between at the current frame
-(:func:`geometry.animation.pose_at`, paper III-C); the rig stage skins the mesh from it, by the
-Deformation dock's method once it is ready and by LBS meanwhile (in-place point update).
+(:func:`geometry.animation.pose_at`, paper III-C); the window's skin model
+(:class:`app.skin_model.SkinModel`) skins the mesh from it, by the Deformation dock's method once
+it is ready and by LBS meanwhile (in-place point update); the onion skin's ghosts are its LBS.
 Moving the current frame is navigation, not an edit: it makes no undo step.
 """
 
@@ -49,8 +50,7 @@ from app.commands.key_commands import (
 from geometry.animation import pose_at, sample_key_poses
 from geometry.easing import EASING_NAMES
 from geometry.errors import DualPoseError
-from geometry.rig import Pose, forward_kinematics, skinning_matrices
-from geometry.skinning import LbsData, lbs_precompute, lbs_solve
+from geometry.rig import Pose, forward_kinematics
 from geometry.types import FloatArray
 from widgets.key_editing import KeyTrackEditor
 from widgets.onion import OnionSkin
@@ -88,6 +88,7 @@ class AnimationController(QObject):
         self.window = window
         self.document = window.document
         self.undo_stack = window.undo_stack
+        self.skin = window.skin_model
         self.timeline = window.timeline_dock.timeline
         self.timeline.drop_frames = True
         self.clipboard: Pose | None = None
@@ -113,7 +114,6 @@ class AnimationController(QObject):
         self.fps_label.setVisible(False)
         window.statusBar().addPermanentWidget(self.fps_label)
         self.onion = OnionSkin(window.viewport)
-        self._lbs: tuple[Any, Any, LbsData] | None = None  # (mesh, rig, data)
         self._trail_key: tuple[Any, ...] | None = None
         self._trail: FloatArray | None = None
         self._ghost_key: tuple[Any, ...] | None = None
@@ -460,15 +460,6 @@ class AnimationController(QObject):
                         f"{self.timeline.fps:g}; late frames are dropped)", 0)
 
     # -- onion skin and motion trail ---------------------------------------------------------------
-    def _lbs_data(self) -> LbsData | None:
-        s = self.document.state
-        if s.mesh is None or s.rig is None or s.rig.weights is None or (
-                s.rig.weights.shape[0] != s.mesh.n_vertices):
-            return None
-        if self._lbs is None or self._lbs[0] is not s.mesh or self._lbs[1] is not s.rig:
-            self._lbs = (s.mesh, s.rig, lbs_precompute(s.mesh.vertices, s.rig.weights))
-        return self._lbs[2]
-
     def ghost_frames(self) -> tuple[int | None, int | None]:
         """The key frames whose poses are ghosted: the last before and the first after now."""
         keys = self.document.state.keys
@@ -527,12 +518,10 @@ class AnimationController(QObject):
         if ghost_key != self._ghost_key:
             self._ghost_key = ghost_key
             ghosts: list[FloatArray | None] = [None, None]
-            data = self._lbs_data() if onion else None
-            if data is not None:
-                for i, f in enumerate(self.ghost_frames()):
-                    k = None if f is None else key_at(s.keys, f)
-                    if k is not None and k.pose.rotations.shape[0] == s.rig.n_joints:
-                        ghosts[i] = lbs_solve(data, skinning_matrices(s.rig, k.pose))
+            for i, f in enumerate(self.ghost_frames() if onion else ()):
+                k = None if f is None else key_at(s.keys, f)
+                if k is not None:
+                    ghosts[i] = self.skin.lbs_points(k.pose)
             faces = None if s.mesh is None else s.mesh.faces
             self.onion.set_ghosts(ghosts[0], ghosts[1], faces, render=False)
         joint = self.trail_joint()

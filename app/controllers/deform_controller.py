@@ -5,8 +5,9 @@ and routes the skin through the chosen method.  For a method other than LBS the 
 :mod:`geometry.deform` is precomputed once per (mesh, rig, settings) in a background
 :class:`app.controllers.worker.Worker` (the dual-resolution method first simplifies the mesh with
 :func:`geometry.simplify.simplify_with_skeleton`; the coarse mesh is kept while only the Taubin
-settings change).  Until it is ready, or when it failed or was cancelled, the rig controller's
-LBS shows the pose; the document never changes because of a precompute.
+settings change) and handed to the window's :class:`app.skin_model.SkinModel`, which poses the
+mesh with it.  Until it is ready, or when it failed or was cancelled, the skin model's LBS shows
+the pose; the document never changes because of a precompute.
 
 The pipeline takes the smoothing region (Everywhere, around the joints, or the user's selection,
 with a smooth fall-off; :mod:`geometry.region`) and the reference curves
@@ -45,8 +46,7 @@ from geometry.errors import DualPoseError, GeometryError
 from geometry.mesh import TriMesh
 from geometry.refit import RefitResult, refit_weights
 from geometry.region import region_weights
-from geometry.rig import Pose, skinning_matrices
-from geometry.types import FloatArray
+from geometry.rig import skinning_matrices
 from widgets.deform_panel import CoarseWireframe, DeformPanel
 
 if TYPE_CHECKING:
@@ -79,20 +79,17 @@ class DeformController(QObject):
         self.undo_stack = window.undo_stack
         self.viewport = window.viewport
         self.rig_controller = window.rig_controller
+        self.skin = window.skin_model
         self.panel = DeformPanel(window)
         window.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.panel)
         self.panel.hide()
         self.wireframe = CoarseWireframe(self.viewport)
         self.worker: Worker | None = None
         self.refit_worker: Worker | None = None
-        self.prepared: Prepared | None = None
-        self._prepared_key: tuple[Any, ...] | None = None
         self._job_key: tuple[Any, ...] | None = None
         self._given_up_key: tuple[Any, ...] | None = None  # failed or cancelled: LBS until changed
         self._coarse_cache: tuple[tuple[Any, ...], TriMesh] | None = None
         self.last_refit: RefitResult | None = None
-        #: milliseconds of the last deform_solve (for the status line and benchmarks)
-        self.solve_ms: float = 0.0
         self.fine_draw_ms: float = 0.0
         self.showing_coarse = False
         self._hold_fine = False
@@ -104,7 +101,7 @@ class DeformController(QObject):
         self._still.setSingleShot(True)
         self._still.setInterval(STILL_MS)
         self._still.timeout.connect(self._on_still)
-        self.rig_controller.deform_provider = self.points_for
+        self.skin.skin_changed.connect(self._on_skin_changed)
         from app.controllers.reference_controller import ReferenceController
         from app.controllers.region_controller import RegionController
 
@@ -171,19 +168,26 @@ class DeformController(QObject):
 
     def _key(self) -> tuple[Any, ...] | None:
         """What the pipeline depends on; None when LBS (or nothing to deform)."""
-        s = self.document.state
-        sm = s.smoothing
-        if sm.method == "LBS" or s.mesh is None or s.rig is None or s.rig.weights is None:
-            return None
-        if s.rig.weights.shape[0] != s.mesh.n_vertices:
-            return None
-        return pipeline_key(s.mesh, s.rig, sm)
+        return self.skin.key()
+
+    @property
+    def prepared(self) -> Prepared | None:
+        """The last pipeline made (the skin model holds it)."""
+        return self.skin.prepared
+
+    @property
+    def _prepared_key(self) -> tuple[Any, ...] | None:
+        return self.skin.prepared_key
 
     @property
     def ready(self) -> bool:
         """The chosen method's pipeline is ready (always True for LBS)."""
-        key = self._key()
-        return key is None or (self.prepared is not None and self._prepared_key == key)
+        return self.skin.ready
+
+    @property
+    def solve_ms(self) -> float:
+        """Milliseconds of the last deform_solve (for the status line and benchmarks)."""
+        return self.skin.solve_ms
 
     @property
     def busy(self) -> bool:
@@ -273,7 +277,7 @@ class DeformController(QObject):
                 self.status("The settings changed while the coarse mesh was made; dropped")
                 return
             self._coarse_cache = ((mesh, rig, new.coarse_fraction), prepared.coarse)
-            self.prepared, self._prepared_key = prepared, key
+            self.skin.set_prepared(key, prepared)  # used once the settings below are pushed
             self._measured_at = -1e9
             assert prepared.coarse is not None
             self.wireframe.set_mesh(prepared.coarse.vertices, prepared.coarse.faces)
@@ -310,7 +314,6 @@ class DeformController(QObject):
         self._show_settings()
         self._given_up_key = None
         self._refresh()
-        self.rig_controller.refresh_skin()  # the rig controller does not follow the settings
 
     # -- the pipeline ----------------------------------------------------------------------------
     def _refresh(self) -> None:
@@ -376,16 +379,16 @@ class DeformController(QObject):
     def _done(self, key: tuple[Any, ...], ckey: tuple[Any, ...], prepared: Prepared) -> None:
         if prepared.coarse is not None:
             self._coarse_cache = (ckey, prepared.coarse)
-        self.prepared, self._prepared_key = prepared, key
         self._measured_at = -1e9  # a new mesh or method: time its frame at the next still
+        if self._key() == key:  # else the document moved on; _after_job starts the next one
+            self.wireframe.set_mesh(
+                None if prepared.coarse is None else prepared.coarse.vertices,
+                None if prepared.coarse is None else prepared.coarse.faces,
+            )
+            self.wireframe.set_visible(self.document.view_options.show_coarse)
+        self.skin.set_prepared(key, prepared)  # poses the skin with it when the key holds
         if self._key() != key:
-            return  # the document moved on; _after_job starts the next one
-        self.wireframe.set_mesh(
-            None if prepared.coarse is None else prepared.coarse.vertices,
-            None if prepared.coarse is None else prepared.coarse.faces,
-        )
-        self.wireframe.set_visible(self.document.view_options.show_coarse)
-        self.rig_controller.refresh_skin()
+            return
         self._update_state_text()
         self.status(self.panel.state_label.text())
 
@@ -424,19 +427,12 @@ class DeformController(QObject):
         else:
             self.panel.set_state("Preparing… (LBS meanwhile)")
 
-    def points_for(self, pose: Pose) -> tuple[FloatArray, FloatArray] | None:
-        """The rig controller's hook: the deformed fine mesh of ``pose``, or None (use LBS)."""
-        if self.prepared is None or self._prepared_key is None or not self.ready:
-            return None
-        if self._key() is None:
-            return None
-        t = time.perf_counter()
-        result = deform_solve(self.prepared.data, pose)
-        self.solve_ms = 1e3 * (time.perf_counter() - t)
-        if result.coarse_vertices is not None:
-            self.wireframe.update_points(result.coarse_vertices)
-        self._track_motion()
-        return result.vertices, result.normals
+    def _on_skin_changed(self) -> None:
+        """The coarse wireframe follows the skin; a pose of the pipeline counts as motion."""
+        if self.skin.coarse_points is not None:
+            self.wireframe.update_points(self.skin.coarse_points)
+        if self.skin.deformed:
+            self._track_motion()
 
     # -- coarse while moving ---------------------------------------------------------------------
     def _track_motion(self) -> None:

@@ -21,9 +21,8 @@ edit mode, weights, rest pose, X-ray) live in the document
 and toggles set them, and the skeleton view, the Rig dock and the menu's check marks follow
 ``selection_changed`` and ``view_options_changed``.
 
-The skin follows the pose through linear blend skinning: :func:`geometry.skinning.lbs_precompute`
-once per (mesh, rig), :func:`geometry.skinning.lbs_solve` per pose, and an in-place point update
-of the viewport.
+The skin follows the pose through the window's :class:`app.skin_model.SkinModel`; the bones, the
+weights and the probed vertex's marker are drawn at the pose it shows on its ``skin_changed``.
 """
 
 from __future__ import annotations
@@ -58,16 +57,13 @@ from geometry.bones import rig_from_skeleton
 from geometry.errors import DualPoseError
 from geometry.io.gltf_skin import gltf_has_skin, read_gltf_rig
 from geometry.rig import (
-    Pose,
     Rig,
     forward_kinematics,
     local_euler_degrees,
     quat_from_euler_degrees,
     rotated_local,
-    skinning_matrices,
 )
 from geometry.skeleton import NodeKind, Skeleton, extract_skeleton
-from geometry.skinning import LbsData, lbs_precompute, lbs_solve
 from geometry.types import FloatArray
 from widgets.rig_panel import RigPanel
 from widgets.skeleton_view import SkeletonView, pick_point, pick_polyline, pick_vertex
@@ -112,6 +108,7 @@ class RigController(QObject):
         self.document = window.document
         self.undo_stack = window.undo_stack
         self.viewport = window.viewport
+        self.skin = window.skin_model
         self.view = SkeletonView(self.viewport)
         self.panel = RigPanel(window)
         window.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.panel)
@@ -120,12 +117,6 @@ class RigController(QObject):
         self.panel.hide()
         self.panel.observe(self.document)
         self.worker: Worker | None = None
-        self.shown_points: FloatArray | None = None  # what the viewport shows (posed or rest)
-        self._lbs: LbsData | None = None
-        self._lbs_key: tuple[Any, Any] | None = None
-        #: another deformation than LBS (app/controllers/deform_controller.py): called with the
-        #: pose, returns (points, normals) or None to fall back to LBS
-        self.deform_provider: Callable[[Pose], tuple[FloatArray, FloatArray] | None] | None = None
         self._press: QPointF | None = None
         self._drag: tuple[int, int, FloatArray, FloatArray] | None = None
         self._make_actions()
@@ -221,7 +212,7 @@ class RigController(QObject):
         d.mesh_changed.connect(self._on_mesh_changed)
         d.skeleton_changed.connect(self._on_skeleton_changed)
         d.rig_changed.connect(self._on_rig_changed)
-        d.pose_changed.connect(self._on_pose_changed)
+        self.skin.skin_changed.connect(self._on_skin_changed)
         d.selection_changed.connect(self._on_selection_changed)
         d.view_options_changed.connect(self._on_view_options_changed)
         p = self.panel
@@ -411,61 +402,19 @@ class RigController(QObject):
             self.viewport.render()
 
     def _on_rig_changed(self) -> None:
-        s = self.document.state
-        rig = s.rig
-        if not self._lbs_current():
-            self._lbs, self._lbs_key = None, None
-            if (
-                rig is not None and rig.weights is not None and s.mesh is not None
-                and rig.weights.shape[0] == s.mesh.n_vertices
-            ):
-                # The stacked form: one mat-vec per frame, the fastest measured here (3.5 ms at 100k
-                # vertices, 30 ms at 1M, 4 influences) for 3x the memory of the compact one.
-                self._lbs = lbs_precompute(s.mesh.vertices, rig.weights, stacked=True)
-                self._lbs_key = (s.mesh, rig)
+        rig = self.document.state.rig
         for act in (self.act_weights, self.act_rest, self.act_reset_pose,
                     *self.rotate_actions.values()):
             act.setEnabled(rig is not None)
         self._draw_skeleton(render=False)
-        self._on_pose_changed()
+        self._draw_bones(render=True)
 
-    def _lbs_current(self) -> bool:
+    def _draw_bones(self, *, render: bool) -> None:
+        """Bones, weights, sliders and the probed vertex's marker at the skin's shown pose."""
         s = self.document.state
-        key = self._lbs_key
-        return key is not None and key[0] is s.mesh and key[1] is s.rig
-
-    def _current_pose(self) -> Pose | None:
-        s = self.document.state
-        if s.rig is None:
-            return None
-        pose = s.pose
-        if pose is None or pose.rotations.shape[0] != s.rig.n_joints:
-            return Pose.identity(s.rig.n_joints)
-        return pose
-
-    def _on_pose_changed(self) -> None:
-        """Skin, bones, weights and sliders follow the pose (or the rest pose when asked)."""
-        s = self.document.state
-        mesh, rig = s.mesh, s.rig
-        if mesh is None:
-            self.shown_points = None
-            self.view.set_bones(None, None)
-            return
-        pose = self._current_pose()
-        show_rest = self.document.view_options.rest_pose
-        points = mesh.vertices
-        normals = None
-        if rig is not None and pose is not None:
-            shown_pose = Pose.identity(rig.n_joints) if show_rest else pose
-            frames = forward_kinematics(rig, shown_pose)
-            deformed = (
-                None if self.deform_provider is None or show_rest
-                else self.deform_provider(shown_pose)
-            )
-            if deformed is not None:
-                points, normals = deformed
-            elif self._lbs is not None and self._lbs_current() and not show_rest:
-                points = lbs_solve(self._lbs, skinning_matrices(rig, shown_pose))
+        rig, pose, points = s.rig, self.skin.pose, self.skin.points
+        if rig is not None and pose is not None and points is not None:
+            frames = forward_kinematics(rig, pose)
             self.view.set_bones(frames[:, :3, 3], rig.parents,
                                 selected=self.document.selection.active_joint, render=False)
         else:
@@ -476,22 +425,18 @@ class RigController(QObject):
         self._update_weights(render=False)
         picked = self.document.selection.vertices
         v = picked[0] if picked else None
-        probe = v is not None and v < len(points) and self.document.view_options.weights
+        probe = points is not None and v is not None and v < len(points) and \
+            self.document.view_options.weights
         self.view.set_marker(points[v] if probe else None, render=False)
-        if self.viewport.mesh_data is not None and (
-            self.shown_points is not points or rig is not None
-        ):
-            self.viewport.update_points(points, normals)  # renders
-        else:
+        if render:
             self.viewport.render()
-        self.shown_points = points
 
-    def refresh_skin(self) -> None:
-        """Show the current pose again (after the deformation method changed)."""
-        self._on_pose_changed()
+    def _on_skin_changed(self) -> None:
+        # the viewport's mesh view renders after this (widgets.viewport.Viewport.show_skin)
+        self._draw_bones(render=False)
 
     def _sync_sliders(self) -> None:
-        pose = self._current_pose()
+        pose = self.skin.current_pose()
         j = self.document.selection.active_joint
         if pose is None or j is None:
             self.panel.set_rotation(None)
@@ -548,7 +493,7 @@ class RigController(QObject):
         if self.view.xray != vo.xray:
             self.view.set_xray(vo.xray)
         self._draw_skeleton(render=False)
-        self._on_pose_changed()
+        self._draw_bones(render=True)
 
     # -- selection -------------------------------------------------------------------------------
     def select_joint(self, joint: int | None) -> None:
@@ -575,7 +520,7 @@ class RigController(QObject):
         vertex's influences follow the selection."""
         self._show_influences_text()
         self._draw_skeleton(render=False)
-        self._on_pose_changed()
+        self._draw_bones(render=True)
 
     def pick(self, x: float, y: float, *, add: bool = False) -> str:
         """What a click at widget pixel ``(x, y)`` selects: ``"node"``, ``"link"``, ``"bone"``,
@@ -607,8 +552,8 @@ class RigController(QObject):
                 self.select_joint(int(rig.parents[child]))
                 return "bone"
         if rig is not None and self.document.view_options.weights and \
-                self.shown_points is not None:
-            v = pick_vertex(self.shown_points, cam, px)
+                self.skin.points is not None:
+            v = pick_vertex(self.skin.points, cam, px)
             if v is not None:
                 self.show_influences(v)
                 return "vertex"
@@ -707,7 +652,7 @@ class RigController(QObject):
             return False
         right, up, forward = self.viewport.camera_state().frame()
         world_axis = {"up": up, "right": right, "forward": forward}[axis]
-        pose = self._current_pose()
+        pose = self.skin.current_pose()
         assert pose is not None
         q = rotated_local(rig, pose, j, world_axis, sign * degrees)
         if self.document.view_options.rest_pose:

@@ -58,7 +58,7 @@ def bench(app, window, mesh, rig) -> list[dict[str, float]]:
         for k in range(9):
             ac.go_to(5 + 5 * k)
             t = time.perf_counter()
-            window.rig_controller.refresh_skin()
+            window.skin_model.update()
             times.append(1e3 * (time.perf_counter() - t))
             solves.append(dc.solve_ms if method != "LBS" else float("nan"))
         frames: list[int] = []

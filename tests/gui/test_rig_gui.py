@@ -263,7 +263,7 @@ def test_keyboard_fk_moves_one_hand_and_not_the_other(window, qtbot) -> None:
     settle(qtbot)
     assert window.undo_stack.count() == count + 1  # the six turns merged
     shown = np.asarray(window.viewport.mesh_data.points, dtype=np.float64)
-    np.testing.assert_allclose(shown, rc.shown_points, atol=1e-5)
+    np.testing.assert_allclose(shown, window.skin_model.points, atol=1e-5)
     # vertices weighted only to the joint's subtree turn rigidly about the joint
     rig = state.rig
     subtree = np.zeros(rig.n_joints, dtype=bool)
@@ -443,7 +443,7 @@ def test_panel_options_reach_the_binding_and_the_slider_gizmo_poses(window, qtbo
     q = window.document.state.pose.rotations[joint]
     np.testing.assert_allclose(Rotation.from_quat(q).as_euler("xyz", degrees=True), [0, 0, 40],
                                atol=1e-9)
-    assert np.abs(rc.shown_points - state.mesh.vertices).max() > 0.01
+    assert np.abs(window.skin_model.points - state.mesh.vertices).max() > 0.01
     rc.panel.reset_button.click()
     assert window.document.state.pose.equals(type(state.pose).identity(rig.n_joints))
     assert [s.value() for s in rc.panel.rotation_sliders] == [0, 0, 0]
