@@ -50,7 +50,7 @@ MAX_FALLOFF = 20
 
 def validate_smoothing(settings: SmoothingSettings) -> None:
     """Raise :class:`DualPoseError` with a user-facing message unless ``settings`` is usable."""
-    if settings.method not in METHODS:
+    if settings.method not in METHODS.values():
         raise GeometryError(
             f"unknown deformation method {settings.method!r}: choose one of {', '.join(METHODS)}"
         )
@@ -88,7 +88,7 @@ def deform_settings(settings: SmoothingSettings) -> DeformSettings:
     """The geometry pipeline's options for the document's settings (validated first)."""
     validate_smoothing(settings)
     return DeformSettings(
-        method=METHODS[settings.method],
+        method=settings.method,
         iterations=int(settings.iterations),
         lam=float(settings.lam),
         mu=float(settings.mu),
@@ -115,15 +115,15 @@ class Prepared:
 def pipeline_key(mesh: TriMesh | None, rig: Rig | None,
                  sm: SmoothingSettings) -> tuple[Any, ...] | None:
     """What the pipeline of these settings depends on; None for LBS (or nothing to deform)."""
-    if sm.method == "LBS" or mesh is None or rig is None or rig.weights is None:
+    if sm.method is Method.LBS or mesh is None or rig is None or rig.weights is None:
         return None
     if rig.weights.shape[0] != mesh.n_vertices:
         return None
-    coarse = sm.coarse_fraction if sm.method == "DUAL_RESOLUTION" else None
+    coarse = sm.coarse_fraction if sm.method is Method.DUAL_RESOLUTION else None
     region: tuple[Any, ...] = (sm.region,)
     if sm.region != "EVERYWHERE":
         region += (sm.falloff, sm.selection if sm.region == "SELECTION" else None)
-    dual = sm.method == "DUAL_RESOLUTION"
+    dual = sm.method is Method.DUAL_RESOLUTION
     rebuild = (sm.rebuild, sm.keep_volume) if dual else None
     return (mesh, rig, sm.method, sm.iterations, sm.lam, sm.mu, coarse, region, sm.references,
             rebuild)
@@ -187,7 +187,7 @@ def prepare_state(
     """
     sm = state.smoothing
     mesh, rig = state.mesh, state.rig
-    if sm.method == "LBS" or mesh is None or rig is None:
+    if sm.method is Method.LBS or mesh is None or rig is None:
         return None
     if rig.weights is None or rig.weights.shape[0] != mesh.n_vertices:
         raise GeometryError("the rig has no skin weights for this mesh: bind the skin first")

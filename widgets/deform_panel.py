@@ -30,6 +30,7 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
+from geometry.deform import Method
 from geometry.types import FloatArray, IntArray
 
 if TYPE_CHECKING:
@@ -37,12 +38,12 @@ if TYPE_CHECKING:
 
 logger = logging.getLogger(__name__)
 
-#: (document name, label) of each method, in the order the combo box lists them
-METHOD_LABELS: tuple[tuple[str, str], ...] = (
-    ("LBS", "Linear blend skinning"),
-    ("DQS", "Dual-quaternion skinning"),
-    ("TAUBIN_FULL", "Full-resolution Taubin"),
-    ("DUAL_RESOLUTION", "Dual-resolution (paper)"),
+#: (method, label) of each method, in the order the combo box lists them
+METHOD_LABELS: tuple[tuple[Method, str], ...] = (
+    (Method.LBS, "Linear blend skinning"),
+    (Method.DQS, "Dual-quaternion skinning"),
+    (Method.TAUBIN_FULL, "Full-resolution Taubin"),
+    (Method.DUAL_RESOLUTION, "Dual-resolution (paper)"),
 )
 #: (document name, label) of the dual-resolution fine-mesh rebuilds
 REBUILD_LABELS: tuple[tuple[str, str], ...] = (
@@ -94,7 +95,7 @@ class DeformPanel(QDockWidget):
         form = QFormLayout()
         self.method = QComboBox(body)
         for name, label in METHOD_LABELS:
-            self.method.addItem(label, name)
+            self.method.addItem(label, name.name)  # the name: Qt would keep a plain str
         self.method.setToolTip("How a pose becomes the displayed skin")
         form.addRow("Method", self.method)
 
@@ -205,7 +206,7 @@ class DeformPanel(QDockWidget):
 
         self._gesture = 0
         self.method.currentIndexChanged.connect(
-            lambda _i: self.setting_edited.emit("method", self.method.currentData(), 0)
+            lambda _i: self.setting_edited.emit("method", Method[self.method.currentData()], 0)
         )
         self.rebuild.currentIndexChanged.connect(
             lambda _i: self.setting_edited.emit("rebuild", self.rebuild.currentData(), 0)
@@ -258,7 +259,7 @@ class DeformPanel(QDockWidget):
 
     # -- view ------------------------------------------------------------------------------------
     def set_settings(
-        self, method: str, iterations: int, lam: float, mu: float, coarse_fraction: float,
+        self, method: Method, iterations: int, lam: float, mu: float, coarse_fraction: float,
         *, region: str = "EVERYWHERE", falloff: int = 3, selected: int = 0, references: int = 0,
         rebuild: str = "correction", keep_volume: bool = True,
     ) -> None:
@@ -266,7 +267,7 @@ class DeformPanel(QDockWidget):
         widgets = (self.method, self.iterations, self.iterations_box, self.lam, self.mu,
                    self.coarse, self.region, self.falloff, self.rebuild, self.keep_volume)
         blockers = [QSignalBlocker(w) for w in widgets]
-        i = self.method.findData(method)
+        i = self.method.findData(method.name)
         self.method.setCurrentIndex(max(i, 0))
         self.iterations.setValue(int(iterations))
         self.iterations_box.setValue(int(iterations))
@@ -284,12 +285,13 @@ class DeformPanel(QDockWidget):
             f"{selected:,} vertices selected · {references} reference curve"
             f"{'' if references == 1 else 's'}"
         )
-        smooth = method in ("TAUBIN_FULL", "DUAL_RESOLUTION")
+        smooth = method in (Method.TAUBIN_FULL, Method.DUAL_RESOLUTION)
         for w in (self.iterations, self.iterations_box, self.lam, self.mu):
             w.setEnabled(smooth)
-        self.coarse.setEnabled(method == "DUAL_RESOLUTION")
-        self.rebuild.setEnabled(method == "DUAL_RESOLUTION")
-        self.keep_volume.setEnabled(method == "DUAL_RESOLUTION")
+        dual = method is Method.DUAL_RESOLUTION
+        self.coarse.setEnabled(dual)
+        self.rebuild.setEnabled(dual)
+        self.keep_volume.setEnabled(dual)
 
     def set_tool_checked(self, name: str, on: bool) -> None:
         """Show whether a tool (``"region"`` or ``"reference"``) is on.

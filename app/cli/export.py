@@ -27,7 +27,7 @@ from app.document.project_io import SUFFIX, load_project
 from app.pipeline import METHODS, prepare_state
 from geometry.animation import Clip, keys_to_clip
 from geometry.atomic import check_writable
-from geometry.deform import deform_solve
+from geometry.deform import Method, deform_solve
 from geometry.errors import DualPoseError
 from geometry.io.gltf_export import export_gltf
 from geometry.io.gltf_skin import gltf_has_skin, read_gltf_animations, read_gltf_rig
@@ -81,7 +81,7 @@ def corrective_frames(state: DocumentState, rig: Rig, clip: Clip | None,
     """``(clip sample, smoothed vertices)`` at every key-pose in the timeline's range."""
     sm = state.smoothing if method is None else dataclasses.replace(state.smoothing,
                                                                     method=method)
-    if sm.method == "LBS":
+    if sm.method is Method.LBS:
         raise DualPoseError("the project deforms by plain LBS, so there is no smoothing to "
                             "bake: pass --method TAUBIN_FULL or DUAL_RESOLUTION")
     if clip is None:

@@ -41,7 +41,7 @@ from app.commands.deform_commands import (
 from app.controllers.worker import Worker, run_with_progress
 from app.document.document import SmoothingSettings
 from app.pipeline import Prepared, coarse_target, deform_settings, pipeline_key, prepare
-from geometry.deform import deform_solve
+from geometry.deform import Method, deform_solve
 from geometry.errors import DualPoseError, GeometryError
 from geometry.mesh import TriMesh
 from geometry.refit import RefitResult, refit_weights
@@ -209,7 +209,7 @@ class DeformController(QObject):
             self.reject(str(exc))
             return False
         if name == "coarse_fraction" and self._key() is not None and \
-                cmd.settings.method == "DUAL_RESOLUTION":
+                cmd.settings.method is Method.DUAL_RESOLUTION:
             return self.try_coarse_size(cmd)
         self.panel.set_message("")
         self.undo_stack.push(cmd)
@@ -367,7 +367,7 @@ class DeformController(QObject):
                            smoothing=sm, progress=progress)
 
         self._job_key = key
-        self.panel.set_state(f"Preparing {sm.method.replace('_', ' ').lower()}… (LBS meanwhile)")
+        self.panel.set_state(f"Preparing {sm.method.value.replace('_', ' ')}… (LBS meanwhile)")
         self.worker = run_with_progress(
             self.window, "Preparing the deformation", job,
             on_success=lambda p: self._done(key, ckey, p),
@@ -419,7 +419,7 @@ class DeformController(QObject):
             c = self.prepared.coarse
             extra = f", coarse mesh {c.n_faces:,} faces" if c is not None else ""
             self.panel.set_state(
-                f"Showing: {sm.method.replace('_', ' ').lower()}{extra} "
+                f"Showing: {sm.method.value.replace('_', ' ')}{extra} "
                 f"(prepared in {self.prepared.seconds:.2f} s, {self.solve_ms:.1f} ms a pose)"
             )
         elif key == self._given_up_key:

@@ -60,7 +60,7 @@ from app.document.document import KeyPose
 from app.media import VIDEO_FORMATS, FrameSink, is_video, open_sink
 from app.offscreen import FrameRenderer, document_camera
 from geometry.animation import Clip, keys_to_clip
-from geometry.deform import deform_solve
+from geometry.deform import Method, deform_solve
 from geometry.errors import DualPoseError, GeometryError
 from geometry.io.bvh import BvhMotion, read_bvh, write_bvh
 from geometry.io.gltf_export import export_gltf
@@ -609,7 +609,7 @@ class ProjectController(QObject):
         glTF*, *Export with Corrective Shapes…* and Cancel.  None when there is nothing to say."""
         method = self.document.state.smoothing.method
         settings = self.window.settings
-        if method == "LBS" or str(settings.value(st.KEY_PLAIN_GLTF_NO_ASK, "false")) == "true":
+        if method is Method.LBS or str(settings.value(st.KEY_PLAIN_GLTF_NO_ASK, "false")) == "true":
             return None
         name = method.replace("_", " ").lower().replace("dqs", "DQS")
         box = QMessageBox(
@@ -657,7 +657,7 @@ class ProjectController(QObject):
         morphs: list[tuple[int, FloatArray]] = []
         if corrective:
             dc = self.window.deform_controller
-            if s.smoothing.method == "LBS":
+            if s.smoothing.method is Method.LBS:
                 self._error(title, "corrective shapes hold a smoothed result: choose a "
                             "smoothing method in the Deformation dock first")
                 return False

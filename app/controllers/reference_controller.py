@@ -25,6 +25,7 @@ from app.commands.deform_commands import AddReferenceCurveCommand
 from app.controllers.dock_tool import DockTool
 from app.document.document import ReferenceCurve
 from geometry.camera import CameraState
+from geometry.deform import Method
 from geometry.errors import DualPoseError
 from geometry.reference import lift_to_limbs, reference_from_curve, rig_limbs
 from geometry.rig import Pose, forward_kinematics, skinning_matrices
@@ -130,7 +131,7 @@ class ReferenceController(DockTool):
         self.deform.panel.set_message("")
         self.document_push(AddReferenceCurveCommand(self.document, ref, name))
         note = ""
-        if s.smoothing.method not in ("TAUBIN_FULL", "DUAL_RESOLUTION"):
+        if s.smoothing.method not in (Method.TAUBIN_FULL, Method.DUAL_RESOLUTION):
             note = " It acts with a smoothing method: choose Dual-resolution or Full-resolution."
         self.status(f"Reference curve on {name}: radius {min(ref.radii):.3g}–{max(ref.radii):.3g}"
                     f" along {100 * (ref.params[-1] - ref.params[0]):.0f} % of the limb.{note}")

@@ -26,6 +26,8 @@ from typing import Any
 
 from psygnal import Signal
 
+from geometry.deform import Method
+from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
 from geometry.orientation import Orientation
 from geometry.rig import Pose, Rig
@@ -83,11 +85,26 @@ class ReferenceCurve:
     anchors: tuple[int, ...] = ()
 
 
+def method_named(name: str) -> Method:
+    """The deformation method of a name as project files and the command line spell it
+    (``"LBS"``, ``"DQS"``, ``"TAUBIN_FULL"``, ``"DUAL_RESOLUTION"``: the member's name)."""
+    try:
+        return Method[str(name)]
+    except KeyError:
+        raise GeometryError(
+            f"unknown deformation method {name!r}: choose one of "
+            f"{', '.join(m.name for m in Method)}") from None
+
+
 @dataclass(frozen=True)
 class SmoothingSettings:
-    """Settings of the deformation pipeline (paper IV-B, IV-D)."""
+    """Settings of the deformation pipeline (paper IV-B, IV-D).
 
-    method: str = "LBS"  # LBS | DQS | TAUBIN_FULL | DUAL_RESOLUTION
+    ``method`` is a :class:`geometry.deform.Method`; a method's name (what a project file or the
+    command line holds) is taken too and becomes its member (:func:`method_named`).
+    """
+
+    method: Method = Method.LBS
     iterations: int = 10
     lam: float = 0.5
     mu: float = -0.526
@@ -101,6 +118,10 @@ class SmoothingSettings:
     rebuild: str = "correction"
     #: dual resolution: hold each joint's volume after the smoothing (geometry.volume)
     keep_volume: bool = True
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.method, Method):
+            object.__setattr__(self, "method", method_named(self.method))
 
 
 @dataclass(frozen=True)

@@ -240,6 +240,7 @@ def _smoothing_record(w: _Writer, sm: SmoothingSettings) -> dict[str, Any]:
     """The scalar settings as they are; the selection as an array, the reference curves as lists
     (a few dozen numbers each)."""
     d = asdict(sm)
+    d["method"] = sm.method.name  # the file keeps the method's name ("DUAL_RESOLUTION")
     d.pop("references")
     d["selection"] = w.array("smoothing_selection", np.asarray(sm.selection, dtype=np.int64))
     d["references"] = [

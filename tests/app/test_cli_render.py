@@ -13,6 +13,7 @@ from app.cli import main
 from app.document.project_io import save_project
 from app.offscreen import frame_poses
 from geometry.animation import pose_at
+from geometry.deform import Method
 from tests.app.test_media import decode_video
 from tests.app.test_project_io import make_state
 
@@ -90,7 +91,7 @@ def test_render_to_a_video_file_that_ffmpeg_reads_back(tmp_path: Path,
 
 def test_render_uses_the_projects_deformation_method(tmp_path: Path) -> None:
     state = make_state()
-    assert state.smoothing.method == "DUAL_RESOLUTION"
+    assert state.smoothing.method == Method.DUAL_RESOLUTION
     proj = save_project(tmp_path / "tube.dualpose", state)
     common = ["--size", "96x72", "--start", "12", "--end", "12"]
     pictures = {}

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+import zipfile
 
 import numpy as np
 import pytest
@@ -11,6 +13,7 @@ from PySide6.QtGui import QUndoStack
 
 from app.commands.deform_commands import RefitWeightsCommand, SetSmoothingCommand
 from app.document.document import Document, DocumentState, SmoothingSettings
+from app.document.project_io import MANIFEST, load_project, save_project
 from app.pipeline import MIN_COARSE_FACES, coarse_target, deform_settings, validate_smoothing
 from geometry.deform import Method
 from geometry.errors import DualPoseError
@@ -64,7 +67,7 @@ def test_settings_do_undo_redo_and_drags_merge(qapp) -> None:
     assert doc.state.smoothing == dataclasses.replace(s0.smoothing, iterations=22,
                                                       method="DUAL_RESOLUTION")
     stack.undo()
-    assert doc.state.smoothing.method == "LBS"
+    assert doc.state.smoothing.method == Method.LBS
     for _ in range(4):
         stack.undo()
     assert doc.state is s0
@@ -109,3 +112,15 @@ def test_coarse_target_keeps_a_floor_and_a_ceiling() -> None:
     assert coarse_target(200_000, 0.04) == 8000
     assert coarse_target(7009, 0.04) == MIN_COARSE_FACES
     assert coarse_target(3000, 0.04) == 1500  # never more than half the faces
+
+
+def test_the_method_is_a_method_and_the_project_file_keeps_its_name(tmp_path) -> None:
+    assert SmoothingSettings().method is Method.LBS
+    assert SmoothingSettings(method="DUAL_RESOLUTION").method is Method.DUAL_RESOLUTION
+    with pytest.raises(DualPoseError, match="unknown deformation method 'dual_resolution'"):
+        SmoothingSettings(method="dual_resolution")  # the name, not the geometry's value
+    state = DocumentState(smoothing=SmoothingSettings(method=Method.TAUBIN_FULL))
+    out = save_project(tmp_path / "m", state)
+    with zipfile.ZipFile(out) as zf:
+        assert json.loads(zf.read(MANIFEST))["smoothing"]["method"] == "TAUBIN_FULL"
+    assert load_project(out).smoothing.method is Method.TAUBIN_FULL

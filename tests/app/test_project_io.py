@@ -29,6 +29,7 @@ from app.document.project_io import (
     save_recovery,
     states_equal,
 )
+from geometry.deform import Method
 from geometry.mesh import TriMesh
 from geometry.orientation import Orientation, detect_orientation
 from geometry.repair import RepairRecord
@@ -318,7 +319,7 @@ def test_a_file_without_the_fine_mesh_rebuild_loads_the_default(tmp_path: Path) 
                      manifest=lambda m: m["smoothing"].pop("rebuild"))
     state = load_project(older)
     assert state.smoothing.rebuild == "correction"
-    assert state.smoothing.method == "DUAL_RESOLUTION" and state.smoothing.iterations == 4
+    assert state.smoothing.method == Method.DUAL_RESOLUTION and state.smoothing.iterations == 4
 
 
 def test_a_file_without_the_volume_setting_holds_the_joint_volume(tmp_path: Path) -> None:

@@ -11,6 +11,7 @@ import pytest
 
 from app.document.document import ReferenceCurve
 from app.document.project_io import ProjectError, load_project, save_project, states_equal
+from geometry.deform import Method
 from tests.app.test_project_io import make_state
 
 
@@ -56,7 +57,7 @@ def test_a_version_1_file_loads_with_no_region(tmp_path) -> None:
     back = load_project(out)
     assert back.smoothing.region == "EVERYWHERE"
     assert back.smoothing.selection == () and back.smoothing.references == ()
-    assert back.smoothing.method == "DUAL_RESOLUTION"
+    assert back.smoothing.method == Method.DUAL_RESOLUTION
 
 
 @pytest.mark.parametrize(

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 from app.commands.base import DocumentCommand
 from app.commands.rig_commands import BindSkinCommand, RotateBoneCommand
 from app.document.document import KeyPose
-from geometry.deform import deform_solve
+from geometry.deform import Method, deform_solve
 from geometry.rig import Pose, skinning_matrices
 from geometry.skinning import lbs_precompute, lbs_solve
 from tests.gui.harness import settle
@@ -37,7 +37,7 @@ def choose(w, qtbot, method: str) -> None:
     dc = w.deform_controller
     panel = dc.panel
     panel.method.setCurrentIndex(panel.method.findData(method))
-    assert w.document.state.smoothing.method == method
+    assert w.document.state.smoothing.method is Method[method]
     qtbot.waitUntil(lambda: dc.ready and not dc.busy, timeout=20000)
     settle(qtbot)
 
@@ -182,7 +182,7 @@ def test_cancel_leaves_the_document_unchanged(trex, qtbot):
     assert not dc.ready and not dc.busy
     s = w.document.state
     assert s.smoothing.coarse_fraction == pytest.approx(0.10)
-    assert s.smoothing.method == "DUAL_RESOLUTION"
+    assert s.smoothing.method == Method.DUAL_RESOLUTION
     lbs = lbs_solve(lbs_precompute(s.mesh.vertices, s.rig.weights),
                     skinning_matrices(s.rig, s.pose))
     assert np.abs(shown(w) - lbs).max() < 1e-5 * s.mesh.bbox_diagonal + 1e-5
@@ -242,7 +242,7 @@ def test_a_failed_precompute_shows_a_message_and_keeps_lbs(trex, qtbot, monkeypa
     assert "LBS" in dc.panel.message.text()
     assert not dc.ready and not dc.busy
     s = w.document.state
-    assert s.rig is state_rig and s.smoothing.method == "DUAL_RESOLUTION"
+    assert s.rig is state_rig and s.smoothing.method == Method.DUAL_RESOLUTION
     lbs = lbs_solve(lbs_precompute(s.mesh.vertices, s.rig.weights), skinning_matrices(s.rig, pose))
     assert np.abs(shown(w) - lbs).max() < 1e-5 * s.mesh.bbox_diagonal + 1e-5
     w.error_box.close()
