@@ -18,8 +18,9 @@ right click a marker      the key's easing: Constant, Linear, Sine/Quad/Cubic/Ex
 ========================  =====================================================================
 
 Scrubbing or playing sets the document's pose to the in-between at the current frame
-(:func:`geometry.animation.pose_at`, paper III-C); the rig stage skins the mesh from it, by the
-Deformation dock's method once it is ready and by LBS meanwhile (in-place point update).
+(:func:`geometry.animation.pose_at`, paper III-C); the window's skin model
+(:class:`app.skin_model.SkinModel`) skins the mesh from it, by the Deformation dock's method once
+it is ready and by LBS meanwhile (in-place point update); the onion skin's ghosts are its LBS.
 Moving the current frame is navigation, not an edit: it makes no undo step.
 """
 
@@ -32,7 +33,7 @@ from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from PySide6.QtCore import QObject, QPoint, Qt
+from PySide6.QtCore import QObject, QPoint, QSignalBlocker, Qt
 from PySide6.QtGui import QAction, QActionGroup, QKeySequence
 from PySide6.QtWidgets import QLabel, QMenu
 
@@ -49,8 +50,7 @@ from app.commands.key_commands import (
 from geometry.animation import pose_at, sample_key_poses
 from geometry.easing import EASING_NAMES
 from geometry.errors import DualPoseError
-from geometry.rig import Pose, forward_kinematics, skinning_matrices
-from geometry.skinning import LbsData, lbs_precompute, lbs_solve
+from geometry.rig import Pose, forward_kinematics
 from geometry.types import FloatArray
 from widgets.key_editing import KeyTrackEditor
 from widgets.onion import OnionSkin
@@ -88,6 +88,7 @@ class AnimationController(QObject):
         self.window = window
         self.document = window.document
         self.undo_stack = window.undo_stack
+        self.skin = window.skin_model
         self.timeline = window.timeline_dock.timeline
         self.timeline.drop_frames = True
         self.clipboard: Pose | None = None
@@ -113,7 +114,6 @@ class AnimationController(QObject):
         self.fps_label.setVisible(False)
         window.statusBar().addPermanentWidget(self.fps_label)
         self.onion = OnionSkin(window.viewport)
-        self._lbs: tuple[Any, Any, LbsData] | None = None  # (mesh, rig, data)
         self._trail_key: tuple[Any, ...] | None = None
         self._trail: FloatArray | None = None
         self._ghost_key: tuple[Any, ...] | None = None
@@ -123,6 +123,8 @@ class AnimationController(QObject):
         self.document.timeline_changed.connect(self._on_timeline_changed)
         self.document.keys_changed.connect(self.refresh_overlays)
         self.document.pose_changed.connect(self._refresh_trail_later)
+        self.document.selection_changed.connect(self._refresh_trail_later)
+        self.document.view_options_changed.connect(self._on_view_options_changed)
         self.document.mesh_changed.connect(self.refresh_overlays)
         self.document.rig_changed.connect(self.refresh_overlays)
         self.document.keys_changed.connect(self._update_actions)
@@ -174,12 +176,14 @@ class AnimationController(QObject):
         self.act_onion.setToolTip("Ghosts of the previous (red) and next (green) key-poses")
         self.act_onion.setShortcut(QKeySequence("Alt+O"))
         self.window.addAction(self.act_onion)
-        self.act_onion.toggled.connect(lambda _on: self.refresh_overlays())
+        self.act_onion.toggled.connect(
+            lambda on: self.document.set_view_options(onion_skin=bool(on)))
         self.act_trail = QAction("Motion &Trail", self.window, checkable=True)
         self.act_trail.setToolTip("The path of the selected bone's joint over the frame range")
         self.act_trail.setShortcut(QKeySequence("Alt+T"))
         self.window.addAction(self.act_trail)
-        self.act_trail.toggled.connect(lambda _on: self.refresh_overlays())
+        self.act_trail.toggled.connect(
+            lambda on: self.document.set_view_options(motion_trail=bool(on)))
         self.easing_group = QActionGroup(self)
         self.easing_group.setExclusive(True)
         self.easing_actions: dict[str, QAction] = {}
@@ -456,23 +460,13 @@ class AnimationController(QObject):
                         f"{self.timeline.fps:g}; late frames are dropped)", 0)
 
     # -- onion skin and motion trail ---------------------------------------------------------------
-    def _lbs_data(self) -> LbsData | None:
-        s = self.document.state
-        if s.mesh is None or s.rig is None or s.rig.weights is None or (
-                s.rig.weights.shape[0] != s.mesh.n_vertices):
-            return None
-        if self._lbs is None or self._lbs[0] is not s.mesh or self._lbs[1] is not s.rig:
-            self._lbs = (s.mesh, s.rig, lbs_precompute(s.mesh.vertices, s.rig.weights))
-        return self._lbs[2]
-
     def ghost_frames(self) -> tuple[int | None, int | None]:
         """The key frames whose poses are ghosted: the last before and the first after now."""
         keys = self.document.state.keys
         return previous_key(keys, self.frame), next_key(keys, self.frame)
 
     def trail_joint(self) -> int | None:
-        rc = getattr(self.window, "rig_controller", None)
-        joint = getattr(rc, "selected_joint", None)
+        joint = self.document.selection.active_joint
         rig = self.document.state.rig
         return joint if rig is not None and joint is not None and joint < rig.n_joints else None
 
@@ -496,9 +490,15 @@ class AnimationController(QObject):
         return out
 
     def _refresh_trail_later(self) -> None:
-        # the bone selection has no signal of its own; a pose redraw follows every selection
-        if self.act_trail.isChecked() and not self._in_frame:
+        if self.document.view_options.motion_trail and not self._in_frame:
             self.refresh_overlays()
+
+    def _on_view_options_changed(self) -> None:
+        vo = self.document.view_options
+        for act, on in ((self.act_onion, vo.onion_skin), (self.act_trail, vo.motion_trail)):
+            with QSignalBlocker(act):
+                act.setChecked(on)
+        self.refresh_overlays()
 
     def refresh_overlays(self, *, render: bool = True) -> bool:
         """Redraw the ghosts and the trail for the current frame (or clear them when off).
@@ -506,7 +506,8 @@ class AnimationController(QObject):
         Returns whether anything was drawn or removed (then the view needs a render).
         """
         s = self.document.state
-        onion, trail_on = self.act_onion.isChecked(), self.act_trail.isChecked()
+        vo = self.document.view_options
+        onion, trail_on = vo.onion_skin, vo.motion_trail
         if not onion and not trail_on:
             if not self.onion.shown:
                 return False  # the playback path: nothing to do, no extra render
@@ -517,12 +518,10 @@ class AnimationController(QObject):
         if ghost_key != self._ghost_key:
             self._ghost_key = ghost_key
             ghosts: list[FloatArray | None] = [None, None]
-            data = self._lbs_data() if onion else None
-            if data is not None:
-                for i, f in enumerate(self.ghost_frames()):
-                    k = None if f is None else key_at(s.keys, f)
-                    if k is not None and k.pose.rotations.shape[0] == s.rig.n_joints:
-                        ghosts[i] = lbs_solve(data, skinning_matrices(s.rig, k.pose))
+            for i, f in enumerate(self.ghost_frames() if onion else ()):
+                k = None if f is None else key_at(s.keys, f)
+                if k is not None:
+                    ghosts[i] = self.skin.lbs_points(k.pose)
             faces = None if s.mesh is None else s.mesh.faces
             self.onion.set_ghosts(ghosts[0], ghosts[1], faces, render=False)
         joint = self.trail_joint()

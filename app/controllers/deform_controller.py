@@ -5,8 +5,9 @@ and routes the skin through the chosen method.  For a method other than LBS the 
 :mod:`geometry.deform` is precomputed once per (mesh, rig, settings) in a background
 :class:`app.controllers.worker.Worker` (the dual-resolution method first simplifies the mesh with
 :func:`geometry.simplify.simplify_with_skeleton`; the coarse mesh is kept while only the Taubin
-settings change).  Until it is ready, or when it failed or was cancelled, the rig controller's
-LBS shows the pose; the document never changes because of a precompute.
+settings change) and handed to the window's :class:`app.skin_model.SkinModel`, which poses the
+mesh with it.  Until it is ready, or when it failed or was cancelled, the skin model's LBS shows
+the pose; the document never changes because of a precompute.
 
 The pipeline takes the smoothing region (Everywhere, around the joints, or the user's selection,
 with a smooth fall-off; :mod:`geometry.region`) and the reference curves
@@ -29,7 +30,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from PySide6.QtCore import QEvent, QObject, Qt, QTimer
+from PySide6.QtCore import QEvent, QObject, QSignalBlocker, Qt, QTimer
 from PySide6.QtGui import QAction
 
 from app.commands.deform_commands import (
@@ -40,13 +41,12 @@ from app.commands.deform_commands import (
 from app.controllers.worker import Worker, run_with_progress
 from app.core.pipeline import Prepared, coarse_target, deform_settings, pipeline_key, prepare
 from app.document.document import SmoothingSettings
-from geometry.deform import deform_solve
+from geometry.deform import Method, deform_solve
 from geometry.errors import DualPoseError, GeometryError
 from geometry.mesh import TriMesh
 from geometry.refit import RefitResult, refit_weights
 from geometry.region import region_weights
-from geometry.rig import Pose, skinning_matrices
-from geometry.types import FloatArray
+from geometry.rig import skinning_matrices
 from widgets.deform_panel import CoarseWireframe, DeformPanel
 
 if TYPE_CHECKING:
@@ -79,20 +79,17 @@ class DeformController(QObject):
         self.undo_stack = window.undo_stack
         self.viewport = window.viewport
         self.rig_controller = window.rig_controller
+        self.skin = window.skin_model
         self.panel = DeformPanel(window)
         window.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.panel)
         self.panel.hide()
         self.wireframe = CoarseWireframe(self.viewport)
         self.worker: Worker | None = None
         self.refit_worker: Worker | None = None
-        self.prepared: Prepared | None = None
-        self._prepared_key: tuple[Any, ...] | None = None
         self._job_key: tuple[Any, ...] | None = None
         self._given_up_key: tuple[Any, ...] | None = None  # failed or cancelled: LBS until changed
         self._coarse_cache: tuple[tuple[Any, ...], TriMesh] | None = None
         self.last_refit: RefitResult | None = None
-        #: milliseconds of the last deform_solve (for the status line and benchmarks)
-        self.solve_ms: float = 0.0
         self.fine_draw_ms: float = 0.0
         self.showing_coarse = False
         self._hold_fine = False
@@ -104,7 +101,7 @@ class DeformController(QObject):
         self._still.setSingleShot(True)
         self._still.setInterval(STILL_MS)
         self._still.timeout.connect(self._on_still)
-        self.rig_controller.deform_provider = self.points_for
+        self.skin.skin_changed.connect(self._on_skin_changed)
         from app.controllers.reference_controller import ReferenceController
         from app.controllers.region_controller import RegionController
 
@@ -118,9 +115,11 @@ class DeformController(QObject):
         d.mesh_changed.connect(self._refresh)
         d.rig_changed.connect(self._refresh)
         d.smoothing_changed.connect(self._on_smoothing_changed)
+        d.view_options_changed.connect(self._on_view_options_changed)
         p = self.panel
         p.setting_edited.connect(self.edit_setting)
-        p.show_coarse_toggled.connect(self.set_show_coarse)
+        p.show_coarse_toggled.connect(
+            lambda on: self.document.set_view_options(show_coarse=bool(on)))
         p.refit_requested.connect(self.refit_skin)
         p.region_tool_toggled.connect(self.region_controller.set_tool)
         p.reference_tool_toggled.connect(self.reference_controller.set_tool)
@@ -169,19 +168,26 @@ class DeformController(QObject):
 
     def _key(self) -> tuple[Any, ...] | None:
         """What the pipeline depends on; None when LBS (or nothing to deform)."""
-        s = self.document.state
-        sm = s.smoothing
-        if sm.method == "LBS" or s.mesh is None or s.rig is None or s.rig.weights is None:
-            return None
-        if s.rig.weights.shape[0] != s.mesh.n_vertices:
-            return None
-        return pipeline_key(s.mesh, s.rig, sm)
+        return self.skin.key()
+
+    @property
+    def prepared(self) -> Prepared | None:
+        """The last pipeline made (the skin model holds it)."""
+        return self.skin.prepared
+
+    @property
+    def _prepared_key(self) -> tuple[Any, ...] | None:
+        return self.skin.prepared_key
 
     @property
     def ready(self) -> bool:
         """The chosen method's pipeline is ready (always True for LBS)."""
-        key = self._key()
-        return key is None or (self.prepared is not None and self._prepared_key == key)
+        return self.skin.ready
+
+    @property
+    def solve_ms(self) -> float:
+        """Milliseconds of the last deform_solve (for the status line and benchmarks)."""
+        return self.skin.solve_ms
 
     @property
     def busy(self) -> bool:
@@ -203,7 +209,7 @@ class DeformController(QObject):
             self.reject(str(exc))
             return False
         if name == "coarse_fraction" and self._key() is not None and \
-                cmd.settings.method == "DUAL_RESOLUTION":
+                cmd.settings.method is Method.DUAL_RESOLUTION:
             return self.try_coarse_size(cmd)
         self.panel.set_message("")
         self.undo_stack.push(cmd)
@@ -271,11 +277,11 @@ class DeformController(QObject):
                 self.status("The settings changed while the coarse mesh was made; dropped")
                 return
             self._coarse_cache = ((mesh, rig, new.coarse_fraction), prepared.coarse)
-            self.prepared, self._prepared_key = prepared, key
+            self.skin.set_prepared(key, prepared)  # used once the settings below are pushed
             self._measured_at = -1e9
             assert prepared.coarse is not None
             self.wireframe.set_mesh(prepared.coarse.vertices, prepared.coarse.faces)
-            self.wireframe.set_visible(self.panel.show_coarse.isChecked())
+            self.wireframe.set_visible(self.document.view_options.show_coarse)
             self.panel.set_message("")
             self.undo_stack.push(cmd)  # the key is ready: no second precompute
             self.status(self.panel.state_label.text())
@@ -308,7 +314,6 @@ class DeformController(QObject):
         self._show_settings()
         self._given_up_key = None
         self._refresh()
-        self.rig_controller.refresh_skin()  # the rig controller does not follow the settings
 
     # -- the pipeline ----------------------------------------------------------------------------
     def _refresh(self) -> None:
@@ -362,7 +367,7 @@ class DeformController(QObject):
                            smoothing=sm, progress=progress)
 
         self._job_key = key
-        self.panel.set_state(f"Preparing {sm.method.replace('_', ' ').lower()}… (LBS meanwhile)")
+        self.panel.set_state(f"Preparing {sm.method.value.replace('_', ' ')}… (LBS meanwhile)")
         self.worker = run_with_progress(
             self.window, "Preparing the deformation", job,
             on_success=lambda p: self._done(key, ckey, p),
@@ -374,16 +379,16 @@ class DeformController(QObject):
     def _done(self, key: tuple[Any, ...], ckey: tuple[Any, ...], prepared: Prepared) -> None:
         if prepared.coarse is not None:
             self._coarse_cache = (ckey, prepared.coarse)
-        self.prepared, self._prepared_key = prepared, key
         self._measured_at = -1e9  # a new mesh or method: time its frame at the next still
+        if self._key() == key:  # else the document moved on; _after_job starts the next one
+            self.wireframe.set_mesh(
+                None if prepared.coarse is None else prepared.coarse.vertices,
+                None if prepared.coarse is None else prepared.coarse.faces,
+            )
+            self.wireframe.set_visible(self.document.view_options.show_coarse)
+        self.skin.set_prepared(key, prepared)  # poses the skin with it when the key holds
         if self._key() != key:
-            return  # the document moved on; _after_job starts the next one
-        self.wireframe.set_mesh(
-            None if prepared.coarse is None else prepared.coarse.vertices,
-            None if prepared.coarse is None else prepared.coarse.faces,
-        )
-        self.wireframe.set_visible(self.panel.show_coarse.isChecked())
-        self.rig_controller.refresh_skin()
+            return
         self._update_state_text()
         self.status(self.panel.state_label.text())
 
@@ -414,7 +419,7 @@ class DeformController(QObject):
             c = self.prepared.coarse
             extra = f", coarse mesh {c.n_faces:,} faces" if c is not None else ""
             self.panel.set_state(
-                f"Showing: {sm.method.replace('_', ' ').lower()}{extra} "
+                f"Showing: {sm.method.value.replace('_', ' ')}{extra} "
                 f"(prepared in {self.prepared.seconds:.2f} s, {self.solve_ms:.1f} ms a pose)"
             )
         elif key == self._given_up_key:
@@ -422,19 +427,12 @@ class DeformController(QObject):
         else:
             self.panel.set_state("Preparing… (LBS meanwhile)")
 
-    def points_for(self, pose: Pose) -> tuple[FloatArray, FloatArray] | None:
-        """The rig controller's hook: the deformed fine mesh of ``pose``, or None (use LBS)."""
-        if self.prepared is None or self._prepared_key is None or not self.ready:
-            return None
-        if self._key() is None:
-            return None
-        t = time.perf_counter()
-        result = deform_solve(self.prepared.data, pose)
-        self.solve_ms = 1e3 * (time.perf_counter() - t)
-        if result.coarse_vertices is not None:
-            self.wireframe.update_points(result.coarse_vertices)
-        self._track_motion()
-        return result.vertices, result.normals
+    def _on_skin_changed(self) -> None:
+        """The coarse wireframe follows the skin; a pose of the pipeline counts as motion."""
+        if self.skin.coarse_points is not None:
+            self.wireframe.update_points(self.skin.coarse_points)
+        if self.skin.deformed:
+            self._track_motion()
 
     # -- coarse while moving ---------------------------------------------------------------------
     def _track_motion(self) -> None:
@@ -498,7 +496,7 @@ class DeformController(QObject):
         if tint is not None:
             tint.SetVisibility(not on)
         self.wireframe.set_surface(on)
-        self.wireframe.set_visible(on or self.panel.show_coarse.isChecked())
+        self.wireframe.set_visible(on or self.document.view_options.show_coarse)
         logger.debug("drawing the %s mesh", "coarse" if on else "fine")
 
     def _on_still(self) -> None:
@@ -525,14 +523,22 @@ class DeformController(QObject):
             return
         if self.wireframe.mesh_data is None:
             self.wireframe.set_mesh(p.coarse.vertices, p.coarse.faces)
-        self.wireframe.set_visible(self.panel.show_coarse.isChecked())
+        self.wireframe.set_visible(self.document.view_options.show_coarse)
+
+    def _on_view_options_changed(self) -> None:
+        on = self.document.view_options.show_coarse
+        with QSignalBlocker(self.panel.show_coarse):
+            self.panel.show_coarse.setChecked(on)
+        if self.wireframe.visible != on:
+            if on and (self.prepared is None or self.prepared.coarse is None or not self.ready):
+                self.status("The coarse mesh exists for the dual-resolution method once it is "
+                            "ready")
+            self.wireframe.set_visible(on)
+            self.viewport.render()
 
     def set_show_coarse(self, on: bool) -> None:
         """Show the coarse mesh as a wireframe over the fine one (dual-resolution only)."""
-        if on and (self.prepared is None or self.prepared.coarse is None or not self.ready):
-            self.status("The coarse mesh exists for the dual-resolution method once it is ready")
-        self.wireframe.set_visible(on)
-        self.viewport.render()
+        self.document.set_view_options(show_coarse=bool(on))
 
     # -- refit -----------------------------------------------------------------------------------
     def refit_skin(self) -> Worker | None:

@@ -40,6 +40,7 @@ from app.core.render import FrameRenderer, document_camera
 from app.document.document import KeyPose
 from app.media import VIDEO_FORMATS, FrameSink, is_video, open_sink
 from geometry.animation import Clip
+from geometry.deform import Method
 from geometry.errors import DualPoseError, GeometryError
 from geometry.io.bvh import BvhMotion, read_bvh, write_bvh
 from geometry.io.gltf_skin import read_gltf_animations, read_gltf_rig
@@ -260,9 +261,9 @@ class InterchangeController(QObject):
         glTF*, *Export with Corrective Shapes…* and Cancel.  None when there is nothing to say."""
         method = self.document.state.smoothing.method
         settings = self.window.settings
-        if method == "LBS" or str(settings.value(st.KEY_PLAIN_GLTF_NO_ASK, "false")) == "true":
+        if method is Method.LBS or str(settings.value(st.KEY_PLAIN_GLTF_NO_ASK, "false")) == "true":
             return None
-        name = method.replace("_", " ").lower().replace("dqs", "DQS")
+        name = method.name.replace("_", " ").lower().replace("dqs", "DQS")
         box = QMessageBox(
             QMessageBox.Icon.Information, "Export glTF",
             f"A plain glTF carries linear blend skinning only: the Deformation dock's {name} "

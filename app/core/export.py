@@ -18,7 +18,7 @@ from typing import Literal
 from app.core.pipeline import Prepared, prepare_state
 from app.document.document import DocumentState
 from geometry.animation import Clip, keys_to_clip
-from geometry.deform import deform_solve
+from geometry.deform import Method, deform_solve
 from geometry.errors import GeometryError
 from geometry.io.gltf_export import export_gltf
 from geometry.mesh import TriMesh
@@ -65,7 +65,7 @@ def document_clip(state: DocumentState, *, name: str = CLIP_NAME) -> Clip | None
 
 def check_bakeable(state: DocumentState, clip: Clip | None) -> None:
     """Raise :class:`CannotBake` unless the document has a smoothing and keys to bake."""
-    if state.smoothing.method == "LBS":
+    if state.smoothing.method is Method.LBS:
         raise CannotBake("smoothing", "the character deforms by plain LBS, so there is no "
                          "smoothing to bake")
     if clip is None:
