@@ -2,7 +2,7 @@
 
 :class:`SkinModel` owns what turns a pose into the mesh on screen: the one linear blend skinning
 cache of the (mesh, rig) (:func:`geometry.skinning.lbs_precompute`, stacked), and the prepared
-deformation pipeline of the chosen method (:class:`app.pipeline.Prepared`, which
+deformation pipeline of the chosen method (:class:`app.core.pipeline.Prepared`, which
 :class:`app.controllers.deform_controller.DeformController` builds in a worker and hands over with
 :meth:`SkinModel.set_prepared`).  It follows the document (mesh, rig, pose, smoothing settings,
 the rest-pose view option), poses the mesh and emits :attr:`SkinModel.skin_changed`; the
@@ -21,8 +21,8 @@ from typing import Any
 
 from psygnal import Signal
 
+from app.core.pipeline import Prepared, pipeline_key
 from app.document.document import Document
-from app.pipeline import Prepared, pipeline_key
 from geometry.deform import deform_solve
 from geometry.rig import Pose, skinning_matrices
 from geometry.skinning import LbsData, lbs_precompute, lbs_solve

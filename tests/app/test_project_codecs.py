@@ -100,4 +100,4 @@ def test_the_method_is_stored_by_its_name(tmp_path: Path) -> None:
         out = save_project(tmp_path / "m", state)
         with zipfile.ZipFile(out) as zf:
             assert json.loads(zf.read("manifest.json"))["smoothing"]["method"] == "DQS"
-        assert load_project(out).smoothing.method == "DQS"
+        assert load_project(out).smoothing.method is Method.DQS

@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from app.pipeline import prepare_state
 from scipy.spatial.transform import Rotation
 
+from app.core.pipeline import prepare_state
 from app.document.document import Document, DocumentState
 from app.skin_model import SkinModel
 from geometry.deform import deform_solve

@@ -32,7 +32,7 @@ from app.document.codecs.base import (
 from app.document.codecs.mesh import vertex_limit
 from app.document.codecs.rig import MAX_JOINTS
 from app.document.document import DocumentState, ReferenceCurve, SmoothingSettings
-from geometry.deform import REBUILDS, Method
+from geometry.deform import REBUILDS
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
 from geometry.region import REGION_MODES
@@ -49,8 +49,7 @@ _CURVE_PARTS = ("limb", "params", "radii", "points", "anchors")
 #: How each stored scalar field is checked (adding a field to SmoothingSettings is one line
 #: here; a test checks that none is left out).
 SMOOTHING_FIELDS: dict[str, Check] = {
-    # stored by name; a SmoothingSettings.method of geometry.deform.Method would read back
-    # through Method[...] of the checked name
+    # stored by the member's name; SmoothingSettings turns the checked name into the member
     "method": choice(METHODS),
     "iterations": integer(0, MAX_ITERATIONS),
     "lam": real(0.0, 1.0, open_low=True),
@@ -66,7 +65,7 @@ SMOOTHING_FIELDS: dict[str, Check] = {
 def _encode(sm: SmoothingSettings, w: Writer) -> dict[str, Any]:
     d = asdict(sm)
     d.pop("references")
-    d["method"] = sm.method.name if isinstance(sm.method, Method) else sm.method
+    d["method"] = sm.method.name
     d["selection"] = w.array("smoothing_selection", np.asarray(sm.selection, dtype=np.int64))
     d["references"] = [
         {"limb": list(c.limb), "params": list(c.params), "radii": list(c.radii),
