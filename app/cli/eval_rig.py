@@ -3,6 +3,12 @@
 PRED and GT are RigNet ``.txt`` rigs, our skeleton ``.json`` files or glTF (``.glb``/``.gltf``)
 skins.  The report is built from independent blocks (see :data:`BLOCKS`): each takes the loaded
 inputs and returns a dict of figures; a new block (e.g. skinning metrics) is one more entry.
+
+The chamfer figures are those of :func:`geometry.metrics.rig_metrics.rig_metrics`: PRED is
+scored with every joint and bone it has, so a skeleton scores the same with and without skin
+weights; GT drops its helpers (bones whose parent joint carries no weight: a floor root, IK
+dummies) when it has weights; bones are sampled as RigNet samples them (``round(L / 0.005)``
+intervals per bone, mesh longest side 1).
 """
 
 from __future__ import annotations

@@ -6,10 +6,21 @@ bounding-box side is 1:
 * **CD-J2J**: mean over predicted joints of the distance to the nearest GT joint, and over GT
   joints to the nearest predicted joint, averaged;
 * **CD-J2B**: the same from joints to the other skeleton's bones (segments);
-* **CD-B2B**: the same between points sampled densely (every 0.005) along both sets of bones.
+* **CD-B2B**: the same between points sampled along both sets of bones.
 
-GT joints that carry no skin weight (e.g. a root on the floor, tip "leaf" joints) are ignored
-when the GT has weights, with the bones that touch them.
+Bones are sampled as RigNet's evaluation does (``sample_bone`` in its utilities): a bone of
+length ``L`` (in the normalized frame) gets ``n = round(L / 0.005)`` intervals, points at
+``i L / n`` for ``i = 0 .. n`` (both ends; a bone shorter than half a step gives its start
+only), and the points of all bones are pooled, so a joint shared by several bones counts once
+per bone.
+
+The prediction is scored as it is: every joint and every bone, with or without weights, so a
+skeleton scores the same before and after it is bound.  On the ground-truth side only the
+helpers of the artist's rig are left out when it has weights: a bone counts when its parent
+joint carries weight (in the head-to-tail convention the bone from a joint to its child is the
+part that joint's weight moves), and a joint counts when it carries weight or ends such a bone.
+So a root on the floor and IK dummies (no weight, or children of joints without weight) go,
+and the weightless tip that ends a finger, toe or fin bone stays.
 
 The metrics block is :func:`rig_metrics`; :func:`topology_metrics` and :func:`inside_fraction`
 describe a prediction alone.  Further blocks (e.g. skinning metrics) go beside them and are merged
@@ -62,24 +73,26 @@ class Bones:
     edges: IntArray
 
 
-def bones_of(item: Rig | Skeleton, *, skip_unweighted: bool = False) -> Bones:
+def bones_of(item: Rig | Skeleton, *, skip_helpers: bool = False) -> Bones:
     """Joints and bones of a :class:`Rig` (parent-child segments) or :class:`Skeleton`.
 
     For a skeleton the joints are its nodes and the bones the segments of its linkage chains.
-    With ``skip_unweighted`` and a rig that has weights, joints whose weight column is all zero
-    are dropped with their bones.
+    With ``skip_helpers`` and a rig that has weights, only the bones whose parent joint carries
+    weight are kept, and the joints that carry weight or end one of those bones (see the
+    module's notes: a floor root and IK dummies go, weightless tips stay).
     """
     if isinstance(item, Skeleton):
         segs = [np.stack([lk.points[:-1], lk.points[1:]], axis=1) for lk in item.linkages]
         seg = np.concatenate(segs) if segs else np.zeros((0, 2, 3))
         return Bones(item.nodes.copy(), seg, item.edges())
     pos = item.positions
+    child = np.flatnonzero(item.parents >= 0)
     keep = np.ones(item.n_joints, dtype=bool)
-    if skip_unweighted and item.weights is not None:
-        col = np.asarray(abs(item.weights).sum(axis=0)).reshape(-1)
-        keep = col > 0
-    child = np.flatnonzero((item.parents >= 0) & keep)
-    child = child[keep[item.parents[child]]]
+    if skip_helpers and item.weights is not None:
+        weighted = np.asarray(abs(item.weights).sum(axis=0)).reshape(-1) > 0
+        child = child[weighted[item.parents[child]]]
+        keep = weighted.copy()
+        keep[child] = True
     edges = np.stack([item.parents[child], child], axis=1) if child.size else np.zeros((0, 2), int)
     new = np.cumsum(keep) - 1
     return Bones(
@@ -109,14 +122,18 @@ def _point_segment_distance(p: FloatArray, seg: FloatArray) -> FloatArray:
 
 
 def sample_bones(segments: FloatArray, step: float) -> FloatArray:
-    """Points every ``step`` along each segment, both ends included."""
+    """Points about every ``step`` along each segment, both ends included, as RigNet samples.
+
+    ``round(L / step)`` equal intervals per segment of length ``L``; a segment shorter than
+    half a step gives its start only.
+    """
     if segments.shape[0] == 0:
         return np.zeros((0, 3))
     length = np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1)
-    n = np.maximum(np.ceil(length / step).astype(int), 1) + 1
+    n = np.rint(length / step).astype(int) + 1
     seg_id = np.repeat(np.arange(segments.shape[0]), n)
     start = np.concatenate([[0], np.cumsum(n)[:-1]])
-    t = (np.arange(n.sum()) - np.repeat(start, n)) / np.repeat(n - 1, n)
+    t = (np.arange(n.sum()) - np.repeat(start, n)) / np.maximum(np.repeat(n - 1, n), 1)
     a, b = segments[seg_id, 0], segments[seg_id, 1]
     return a + t[:, None] * (b - a)
 
@@ -136,18 +153,17 @@ def rig_metrics(pred: Rig | Skeleton, gt: Rig | Skeleton, mesh: TriMesh) -> dict
     Returns
     -------
     dict
-        ``cd_j2j``, ``cd_j2b``, ``cd_b2b`` (floats) and the counts ``pred_joints``,
-        ``gt_joints`` (GT joints actually used).
+        ``cd_j2j``, ``cd_j2b``, ``cd_b2b`` (floats) and the counts ``pred_joints`` (all of
+        them) and ``gt_joints`` (GT joints actually used: without the helpers).
 
     References
     ----------
     Xu et al. (2020), RigNet, section 6.
     """
     s = mesh_scale(mesh)
-    # Joints without skin weight (a root on the floor, tip markers) deform nothing: they are left
-    # out on both sides alike, so a rig scored against itself gets zero.
-    p = bones_of(pred, skip_unweighted=True)
-    g = bones_of(gt, skip_unweighted=True)
+    # The prediction as it is; the ground truth without its helpers (see the module's notes).
+    p = bones_of(pred)
+    g = bones_of(gt, skip_helpers=True)
     if p.joints.shape[0] == 0 or g.joints.shape[0] == 0:
         raise GeometryError("both skeletons need at least one joint to be compared")
     pj, gj = p.joints * s, g.joints * s

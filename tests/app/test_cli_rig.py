@@ -59,3 +59,28 @@ def test_rig_errors_exit_2_with_a_message(shared_data, tmp_path, capsys) -> None
     assert main(["rig", str(mesh_path), "-o", str(out), "--skeleton", str(far)]) == 2
     assert "outside the mesh" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_eval_rig_scores_a_rig_the_same_with_and_without_its_weights(
+    shared_data, tmp_path, capsys
+) -> None:
+    """A rig made by ``dualpose rig`` has weightless tips; they are still its bones."""
+    mesh_path = shared_data / "meshes" / "m2m_fox.obj"
+    gt_path = shared_data / "rigs" / "m2m_fox_rig.txt"
+    weighted = tmp_path / "fox.txt"
+    assert main(["rig", str(mesh_path), "-o", str(weighted)]) == 0
+    mesh = load_mesh(mesh_path)
+    rig = read_rignet(weighted, n_vertices=mesh.n_vertices)
+    col = np.asarray(rig.weights.sum(axis=0)).ravel()
+    assert np.any(col == 0)  # the case: joints without weight (the limbs' tips)
+    bare = tmp_path / "fox_bare.txt"
+    lines = weighted.read_text().splitlines()
+    bare.write_text("\n".join(ln for ln in lines if not ln.startswith("skin")) + "\n")
+    scores = []
+    for pred in (weighted, bare):
+        capsys.readouterr()
+        assert main(["eval-rig", str(pred), str(gt_path), "--mesh", str(mesh_path), "--json"]) == 0
+        scores.append(json.loads(capsys.readouterr().out)["skeleton"])
+    for key in ("cd_j2j", "cd_j2b", "cd_b2b", "pred_joints"):
+        assert scores[0][key] == pytest.approx(scores[1][key], abs=1e-12), key
+    assert scores[0]["pred_joints"] == rig.n_joints

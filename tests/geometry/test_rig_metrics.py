@@ -127,12 +127,51 @@ def test_sample_bones_spacing() -> None:
     assert np.allclose(np.diff(s[:, 0]), 0.1)
 
 
-def test_a_weighted_rig_scored_against_itself_gets_zero(shared_data) -> None:
+def test_a_weighted_rig_scored_against_itself_differs_by_its_floor_root_only(
+    shared_data,
+) -> None:
     from geometry.io.meshio import load_mesh
     from geometry.io.rignet import read_rignet
+    from geometry.metrics.rig_metrics import mesh_scale
 
     mesh = load_mesh(shared_data / "meshes" / "m2m_fox.obj")
     gt = read_rignet(shared_data / "rigs" / "m2m_fox_rig.txt", n_vertices=mesh.n_vertices)
     m = rig_metrics(gt, gt, mesh)
-    assert m["cd_j2j"] == 0.0 and m["cd_j2b"] < 1e-12 and m["cd_b2b"] < 1e-12
-    assert m["pred_joints"] == m["gt_joints"] == 44
+    # the prediction keeps all 49 joints; the GT drops its floor root (no weight, and its one
+    # bone's parent has none) and keeps the four weightless leg tips that end the foot bones
+    assert m["pred_joints"] == 49 and m["gt_joints"] == 48
+    root = gt.index("root")
+    others = np.delete(gt.positions, root, axis=0)
+    d_root = np.linalg.norm(others - gt.positions[root], axis=1).min() * mesh_scale(mesh)
+    assert m["cd_j2j"] == pytest.approx(0.5 * d_root / 49)
+
+
+def test_a_predicted_rig_keeps_its_weightless_joints() -> None:
+    mesh = _box([0, -0.5, -0.5], [2, 0.5, 0.5])
+    gt = _chain_rig([[0, 0, 0], [1, 0, 0], [2, 0, 0]])
+    # the prediction's tip carries no weight (as the tips of DualPose's rigs): still a bone
+    w = sp.csr_array(np.array([[1, 0, 0], [0, 1, 0]], dtype=float))
+    pred = _chain_rig([[0, 0, 0], [1, 0, 0], [2, 0, 0]], weights=w)
+    m = rig_metrics(pred, gt, mesh)
+    assert m["pred_joints"] == 3
+    assert m["cd_b2b"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_gt_tips_without_weight_stay_a_floor_root_goes() -> None:
+    mesh = _box([0, -0.5, -0.5], [2, 0.5, 0.5])
+    # GT: floor root (no weight) -> hip -> knee -> tip (no weight: the end of the knee's bone)
+    w = sp.csr_array(np.array([[0, 1, 0, 0], [0, 0, 1, 0]], dtype=float))
+    gt = _chain_rig([[0, -0.4, 0], [0, 0, 0], [1, 0, 0], [2, 0, 0]], weights=w)
+    pred = _chain_rig([[0, 0, 0], [1, 0, 0], [2, 0, 0]])
+    m = rig_metrics(pred, gt, mesh)
+    assert m["gt_joints"] == 3
+    assert m["cd_b2b"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_bones_are_sampled_every_step_rounded_as_rignet() -> None:
+    # a bone of 0.0124 with step 0.005: round(2.48) = 2 intervals -> 3 points 0.0062 apart
+    s = sample_bones(np.array([[[0, 0, 0], [0.0124, 0, 0]]], float), 0.005)
+    assert s.shape == (3, 3)
+    assert np.allclose(np.diff(s[:, 0]), 0.0062)
+    # shorter than half a step: its start only
+    assert sample_bones(np.array([[[0, 0, 0], [0.002, 0, 0]]], float), 0.005).shape == (1, 3)
