@@ -92,10 +92,13 @@ from geometry.skeleton.chains import (
 from geometry.skeleton.graph import Linkage, NodeKind, Skeleton
 from geometry.skeleton.levelsets import (
     Reeb,
+    leaf_branches,
     merge_close_joints,
+    mirror_plane,
     multi_source_tree,
     prune,
     reeb_graph,
+    select_limbs,
     single_source_tree,
 )
 from geometry.types import BoolArray, FloatArray, IntArray, ProgressFn
@@ -152,6 +155,18 @@ class SkeletonOptions:
         vertex (0 = stay, 1 = on the surface).
     thickness_smoothing : float
         Width of the Gaussian smoothing of each linkage, in local inscribed radii (``0``: off).
+    limb_floor : float
+        Least persistence of a short limb that the body's mirror explains (see
+        :func:`~geometry.skeleton.levelsets.select_limbs`): a mirrored pair (ears, fins) at
+        least 1.6 times this on average, the mirror partner of a limb down to this, an
+        elongated branch on the mirror plane (a snout) at least twice this.  ``0`` or above
+        ``end_persistence``: the single threshold alone.
+    limb_elongation : float
+        Persistence over cross-section radius that makes a short branch on the mirror plane a
+        limb rather than a bump.
+    max_mirror_error : float
+        The body counts as mirror-symmetric when its mirror image lies this close to it (mean
+        distance over the diagonal).
     """
 
     band_width: float = 0.015
@@ -165,6 +180,9 @@ class SkeletonOptions:
     smooth_iterations: int = 20
     end_reach: float = 0.75
     thickness_smoothing: float = 2.0
+    limb_floor: float = 0.01
+    limb_elongation: float = 2.0
+    max_mirror_error: float = 0.02
 
 
 def _report(progress: ProgressFn | None, step: int, detail: str = "") -> None:
@@ -319,16 +337,34 @@ def _candidates_step(
 
 
 def _end_points_step(
-    prep: Prepared, geo: _Geodesics, rb: Reeb, parent: IntArray, persistence: float
+    prep: Prepared, geo: _Geodesics, rb: Reeb, parent: IntArray, opts: SkeletonOptions,
+    diag: float,
 ) -> _EndPoints:
     """Step 5a: end points, the geodesic extrema a persistence watershed keeps.
 
     The paper's end points selected by a watershed with a threshold (Chen et al. 2009,
-    section III-A); each kept limb's end is its farthest vertex from the source.
+    section III-A); each kept limb's end is its farthest vertex from the source.  Branches
+    shorter than the threshold are decided one by one (:func:`select_limbs`): mirrored pairs
+    and elongated branches on the mirror plane stay, pairs both or neither.
     """
     k, body_idx, f = rb.k, prep.body_idx, geo.distance
     root_node = int(rb.node_of[geo.source])
-    rep, alive = prune(parent, rb.fmax, rb.fnode, root_node, persistence)
+    tau, floor = opts.end_persistence * diag, opts.limb_floor * diag
+    protect = None
+    if 0 < floor < tau:
+        _, alive_lo = prune(parent, rb.fmax, rb.fnode, root_node, floor)
+        cands = leaf_branches(parent, alive_lo, rb.fmax, rb.fnode, root_node)
+        pts = prep.vertices[body_idx[:: max(1, body_idx.size // 20_000)]]
+        mirror = mirror_plane(pts, diag)
+        radius = component_radius(prep.vertices, rb.node_of, body_idx, rb.cen, k)
+        keep = select_limbs(
+            cands, rb.cen, radius, tau, floor,
+            mirror if mirror.error <= opts.max_mirror_error else None, diag,
+            opts.limb_elongation,
+        )
+        protect = np.zeros(k, dtype=bool)
+        protect[[b.leaf for b, kp in zip(cands, keep) if kp]] = True
+    rep, alive = prune(parent, rb.fmax, rb.fnode, root_node, tau, protect)
     n_leaves_before = int(np.sum(np.bincount(parent[parent >= 0], minlength=k) == 0))
     n_child = np.bincount(parent[alive & (parent >= 0)], minlength=k)
     leaf_comps = np.flatnonzero(alive & (n_child == 0))
@@ -746,7 +782,7 @@ def extract_skeleton(
     area[area <= 0] = 1e-12 * diag * diag
     rb, parent = _candidates_step(prep, geo, area, band)
     _report(progress, 4)
-    ends = _end_points_step(prep, geo, rb, parent, opts.end_persistence * diag)
+    ends = _end_points_step(prep, geo, rb, parent, opts, diag)
     tree = _tree_step(prep, geo, rb, parent, ends, area, band, opts)
     _report(progress, 5)
     topo = _topology_step(tree)

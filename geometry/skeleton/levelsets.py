@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
+from scipy.spatial import cKDTree
 
 from geometry.types import BoolArray, FloatArray, IntArray
 
@@ -151,54 +152,77 @@ def multi_source_tree(
     return parent, rep, alive, n_cut
 
 
+@dataclass(frozen=True)
+class Branch:
+    """A leaf branch of a component tree: from its leaf down to where it joins the rest."""
+
+    leaf: int  # the leaf component (the branch's tip)
+    saddle: int  # the first ancestor with two or more alive children
+    persistence: float  # the tip's distance minus the saddle's
+    path: list[int]  # components from the leaf to the one just above the saddle
+
+
+def leaf_branches(
+    parent: IntArray, alive: BoolArray, fmax: FloatArray, fnode: FloatArray, root: int
+) -> list[Branch]:
+    """The alive tree's leaf branches, each walked up to its saddle; the trunk from the source
+    (a leaf whose walk reaches the root without a fork) is not one."""
+    k = parent.shape[0]
+    n_child_alive = np.zeros(k, dtype=np.int64)
+    np.add.at(n_child_alive, parent[alive & (parent >= 0)], 1)
+    leaves = np.flatnonzero(alive & (n_child_alive == 0))
+    out = []
+    for leaf in leaves[leaves != root]:
+        path = [int(leaf)]
+        a = int(parent[leaf])
+        while a >= 0 and a != root and n_child_alive[a] < 2:
+            path.append(a)
+            a = int(parent[a])
+        if a < 0 or (a == root and n_child_alive[a] < 2):
+            continue
+        out.append(Branch(int(leaf), a, float(fmax[leaf] - fnode[a]), path))
+    return out
+
+
 def prune(
-    parent: IntArray, fmax: FloatArray, fnode: FloatArray, root: int, tau: float
+    parent: IntArray,
+    fmax: FloatArray,
+    fnode: FloatArray,
+    root: int,
+    tau: float,
+    protect: BoolArray | None = None,
 ) -> tuple[IntArray, BoolArray]:
     """Persistence watershed on the component tree.
 
     Returns ``rep`` (each component -> the surviving component its vertices now belong to) and
     the ``alive`` mask.  A leaf branch whose persistence (its tip's distance minus its saddle's)
     is below ``tau`` merges into the saddle; among siblings all below ``tau`` the longest stays.
+    Branches whose leaf is in ``protect`` stay whatever their persistence.
     """
     k = parent.shape[0]
     alive = np.ones(k, dtype=bool)
     rep = np.arange(k)
-    n_child = np.bincount(parent[parent >= 0], minlength=k)
-    # tip distance of the subtree, propagated leaf -> root in decreasing distance order
-    order = np.argsort(-fnode)
+    kept = np.zeros(k, dtype=bool) if protect is None else protect
     while True:
         n_child_alive = np.zeros(k, dtype=np.int64)
-        ap = parent[alive & (parent >= 0)]
-        np.add.at(n_child_alive, ap, 1)
-        leaves = np.flatnonzero(alive & (n_child_alive == 0))
-        leaves = leaves[leaves != root]
-        # walk each leaf up to its saddle (first ancestor with >= 2 alive children)
-        branches: dict[int, list[tuple[float, list[int]]]] = {}
-        for leaf in leaves:
-            path = [int(leaf)]
-            a = int(parent[leaf])
-            while a >= 0 and a != root and n_child_alive[a] < 2:
-                path.append(a)
-                a = int(parent[a])
-            if a < 0 or (a == root and n_child_alive[a] < 2):
-                continue  # the trunk from the source: never pruned
-            pers = float(fmax[leaf] - fnode[a])
-            branches.setdefault(a, []).append((pers, path))
+        np.add.at(n_child_alive, parent[alive & (parent >= 0)], 1)
+        branches: dict[int, list[Branch]] = {}
+        for br in leaf_branches(parent, alive, fmax, fnode, root):
+            branches.setdefault(br.saddle, []).append(br)
         changed = False
         for a, lst in branches.items():
-            short = [(p, path) for p, path in lst if p < tau]
+            short = [br for br in lst if br.persistence < tau and not kept[br.leaf]]
             if not short:
                 continue
             if len(short) == n_child_alive[a]:
-                short.sort(key=lambda t: t[0])
+                short.sort(key=lambda br: br.persistence)
                 short = short[:-1]  # the longest of the siblings continues the limb
-            for _, path in short:
-                alive[path] = False
-                rep[path] = a
+            for br in short:
+                alive[br.path] = False
+                rep[br.path] = a
                 changed = True
         if not changed:
             break
-    del n_child, order
     # resolve chains of representatives
     for _ in range(64):
         nxt = rep[rep]
@@ -261,3 +285,100 @@ def merge_close_joints(
         if not done:
             break
     return parent, rep, alive, cen, merged
+
+
+@dataclass(frozen=True)
+class Mirror:
+    """A mirror plane of the body, perpendicular to a coordinate axis."""
+
+    axis: int  # the side axis (0, 1 or 2)
+    offset: float  # the plane's coordinate on it
+    error: float  # mean distance from the mirrored samples to the samples, over the diagonal
+
+    def reflect(self, points: FloatArray) -> FloatArray:
+        q = np.array(points, dtype=np.float64, copy=True)
+        q[..., self.axis] = 2.0 * self.offset - q[..., self.axis]
+        return q
+
+
+def mirror_plane(points: FloatArray, diag: float) -> Mirror:
+    """The coordinate plane through the centroid that mirrors ``points`` best (characters are
+    modelled left-right symmetric about a coordinate plane, see :mod:`geometry.orientation`)."""
+    from geometry.orientation import _symmetry
+
+    err = _symmetry(points, diag)
+    axis = int(np.argmin(err))
+    return Mirror(axis, float(points[:, axis].mean()), float(err[axis]))
+
+
+def select_limbs(
+    branches: list[Branch],
+    tip: FloatArray,
+    radius: FloatArray,
+    tau: float,
+    floor: float,
+    mirror: Mirror | None,
+    diag: float,
+    elongation: float = 2.0,
+) -> BoolArray:
+    """Which leaf branches are limbs, decided per branch rather than by one threshold.
+
+    A branch at least ``tau`` persistent is a limb, as before.  A shorter one is a limb when the
+    body's mirror explains it: it has a mirror partner and the two together are at least
+    ``3.2 floor`` persistent, each at least ``floor`` (ears, fins: both are kept), or it lies
+    on the mirror plane, is at least ``2 floor`` persistent and long against its own
+    thickness, its persistence at least ``elongation`` times the cross-section radius where
+    it leaves the body (a snout, a dorsal fin, a tail fluke; a dome-shaped bump is about as
+    tall as it is wide).  The mirror partner of a limb is kept down to ``floor``,
+    so mirrored limbs are kept both or neither.  A short branch whose tip has another
+    candidate's nearer than 2.5 times its length (fingers, toes side by side) is not kept
+    this way.  Without a mirror (an asymmetric body) only ``tau`` counts.
+
+    Parameters
+    ----------
+    branches : list of Branch
+        Candidate leaf branches (of a watershed at ``floor``).
+    tip : (k, 3) float array
+        Position of each component (its centroid); a branch is placed by its leaf's.
+    radius : (k,) float array
+        Cross-section radius of each component.
+    tau, floor : float
+        Persistence of a limb by itself, and the least persistence considered (absolute).
+    mirror : Mirror or None
+    diag : float
+        The mesh's bounding-box diagonal (tolerances are fractions of it).
+    elongation : float
+
+    Returns
+    -------
+    (len(branches),) bool array
+    """
+    n = len(branches)
+    pers = np.array([b.persistence for b in branches])
+    keep = pers >= tau
+    if mirror is None or n == 0:
+        return keep
+    pos = tip[[b.leaf for b in branches]]
+    side = np.abs(pos[:, mirror.axis] - mirror.offset)
+    on_plane = side <= 0.02 * diag
+    base = np.array([radius[b.path[-1]] for b in branches])
+    d, partner = cKDTree(pos).query(mirror.reflect(pos), k=2)
+    # the nearest mirrored tip that is another branch, within a few limb widths
+    mate = np.where(partner[:, 0] == np.arange(n), partner[:, 1], partner[:, 0])
+    dist = np.where(partner[:, 0] == np.arange(n), d[:, 1], d[:, 0])
+    paired = (dist <= np.maximum(0.04 * diag, 2.0 * base)) & ~on_plane
+    mutual = paired & paired[mate] & (mate[mate] == np.arange(n))
+    # a pair stands on both its branches: each at least ``floor``, together as two of 1.6 floor
+    # (a pair of eyes or a pair of wrinkles stays below that)
+    pair_ok = mutual & (pers >= floor) & (pers[mate] >= floor) & (pers + pers[mate] >= 3.2 * floor)
+    elongated = on_plane & (pers >= 2.0 * floor) & (pers >= elongation * base)
+    # fingers and toes: short branches side by side, another tip nearer than 2.5 times the
+    # branch's length; the hand or foot is the limb, the watershed keeps its longest branch
+    near = cKDTree(pos).query(pos, k=2)[0][:, 1] if n > 1 else np.full(n, np.inf)
+    alone = near >= 2.5 * pers
+    rescue = np.zeros(n, dtype=bool)
+    rescue |= pair_ok | elongated
+    # a limb's mirror partner goes with it
+    lead = mutual & keep
+    rescue[mate[lead]] |= pers[mate[lead]] >= floor
+    return keep | (rescue & alone)

@@ -1,7 +1,10 @@
 """Benchmark of skeleton extraction on every shared mesh: time per step, topology, centredness,
 and the RigNet chamfer metrics against the shared ground-truth rigs.
 
-Run: ``python -m tests.bench.bench_skeleton [NAME ...]`` (needs ../shared/data).  Timings are
+Run: ``python -m tests.bench.bench_skeleton [--render DIR] [NAME ...]`` (needs ../shared/data);
+``--render`` draws each skeleton (red, end points as balls) inside its translucent mesh, with the
+ground-truth bones (green) where there is a rig, from the front and the side into
+``DIR/NAME.png`` (pyvista off-screen: run it under Xvfb or with EGL).  Timings are
 of a 2-core machine shared with other work: read them as rough, and compare the ``x dijkstra``
 column (time over one scipy Dijkstra sweep of the same mesh, measured in the same run) to see
 our cost independent of the machine's load.
@@ -45,6 +48,19 @@ EXPECTED_ENDS = {
     "m2m_fox": (6, 8),
     "m2m_trex": (5, 8),
 }
+#: the limbs that read as end points on the renders of the six rigged meshes (``--render``);
+#: these meshes' expected count is their sum (it replaces the range above).
+EXPECTED_PARTS: dict[str, dict[str, int]] = {
+    "m2m_human_male": {"arms": 2, "legs": 2, "head": 1},
+    "m2m_fox": {"legs": 4, "tail": 1, "head": 1, "ears": 2},
+    "m2m_bird": {"wings": 2, "legs": 2, "head": 1, "tail": 1},
+    "m2m_trex": {"legs": 2, "arms": 2, "tail": 1, "head": 1, "jaw": 1},
+    "m2m_shark": {"head": 1, "jaw": 1, "tail lobes": 2, "dorsal fin": 1, "pectoral fins": 2,
+                  "pelvic fins": 2},
+    "panda3d_panda": {"legs": 4, "head": 1, "ears": 2},
+}
+for _name, _parts in EXPECTED_PARTS.items():
+    EXPECTED_ENDS[_name] = (sum(_parts.values()),) * 2
 
 
 def _dijkstra_time(mesh) -> float:
@@ -82,6 +98,7 @@ def bench_one(path: Path) -> dict:
         "conn": int(np.sum(skel.kinds == NodeKind.CONNECTION)),
         "tree": topology_metrics(skel)["is_tree"],
         "inside": inside_fraction(skel, mesh)[0],
+        "skeleton": skel,
     }
     rig_path = DATA / "rigs" / f"{path.stem}_rig.txt"
     if rig_path.is_file():
@@ -90,7 +107,53 @@ def bench_one(path: Path) -> dict:
     return row
 
 
+def render(path: Path, skel, out_dir: Path) -> Path:
+    """Two views (front, side) of the skeleton inside the mesh, GT bones beside it."""
+    import pyvista as pv
+
+    from geometry.metrics.rig_metrics import bones_of
+
+    mesh = load_mesh(path)
+    faces = np.hstack([np.full((mesh.n_faces, 1), 3), mesh.faces]).ravel()
+    surf = pv.PolyData(mesh.vertices, faces)
+    diag = mesh.bbox_diagonal
+    rig_path = DATA / "rigs" / f"{path.stem}_rig.txt"
+    gt = None
+    if rig_path.is_file():
+        gt = bones_of(read_rignet(rig_path, n_vertices=mesh.n_vertices), skip_helpers=True)
+    pl = pv.Plotter(off_screen=True, shape=(1, 2), window_size=(1400, 700))
+    for col, view in enumerate(("xy", "zy" if np.ptp(mesh.vertices[:, 2]) > 0 else "xz")):
+        pl.subplot(0, col)
+        pl.add_mesh(surf, color="lightgray", opacity=0.25)
+        for lk in skel.linkages:
+            pl.add_mesh(pv.Spline(lk.points, max(len(lk.points), 2)).tube(radius=0.004 * diag),
+                        color="red")
+        ends = skel.nodes[skel.kinds == NodeKind.END]
+        joints = skel.nodes[skel.kinds != NodeKind.END]
+        pl.add_mesh(pv.PolyData(ends), color="blue", point_size=14,
+                    render_points_as_spheres=True)
+        pl.add_mesh(pv.PolyData(joints), color="orange", point_size=9,
+                    render_points_as_spheres=True)
+        if gt is not None and gt.segments.size:
+            lines = np.hstack([np.full((gt.segments.shape[0], 1), 2),
+                               np.arange(2 * gt.segments.shape[0]).reshape(-1, 2)]).ravel()
+            pl.add_mesh(pv.PolyData(gt.segments.reshape(-1, 3), lines=lines), color="green",
+                        line_width=3)
+        getattr(pl, f"view_{view}")()
+        pl.add_text(f"{path.stem} ({view})", font_size=10)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    out = out_dir / f"{path.stem}.png"
+    pl.screenshot(str(out))
+    pl.close()
+    return out
+
+
 def main(argv: list[str]) -> int:
+    render_dir = None
+    if "--render" in argv:
+        i = argv.index("--render")
+        render_dir = Path(argv[i + 1])
+        argv = argv[:i] + argv[i + 2 :]
     if not (DATA / "meshes").is_dir():
         print(f"skipped: {DATA} is absent (the shared test data sits beside the checkout)")
         return 0
@@ -118,6 +181,8 @@ def main(argv: list[str]) -> int:
     for p in paths:
         r = bench_one(p)
         rows.append(r)
+        if render_dir is not None:
+            render(p, r["skeleton"], render_dir)
         exp = EXPECTED_ENDS.get(r["name"])
         exp_s = f"{exp[0]}-{exp[1]}" if exp else "-"
         limit = 8.0 if r["faces"] > 75_000 else 5.0 if r["faces"] > 30_000 else None
@@ -147,6 +212,11 @@ def main(argv: list[str]) -> int:
         and not EXPECTED_ENDS[r["name"]][0] <= r["ends"] <= EXPECTED_ENDS[r["name"]][1]
     ]
     print(f"end points outside the expected range: {bad}")
+    for r in rows:
+        parts = EXPECTED_PARTS.get(r["name"])
+        if parts:
+            listed = ", ".join(f"{n} {k}" for k, n in parts.items())
+            print(f"  {r['name']:16s} ends {r['ends']}/{sum(parts.values())} expected ({listed})")
     if scored:
         for key in ("cd_j2j", "cd_j2b", "cd_b2b"):
             vals = np.array([r[key] for r in scored])

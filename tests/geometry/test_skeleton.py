@@ -10,7 +10,7 @@ from geometry.mesh import TriMesh
 from geometry.metrics.rig_metrics import inside_fraction, rig_metrics, topology_metrics
 from geometry.rig import Rig, frames_from_positions
 from geometry.skeleton import NodeKind, SkeletonOptions, extract_skeleton
-from tests.geometry.test_skeleton_shapes import plus_mesh
+from tests.geometry.test_skeleton_shapes import eared_body, plus_mesh
 
 
 @pytest.fixture(scope="module")
@@ -147,3 +147,48 @@ def test_options_and_keyword_overrides_give_the_same_skeleton(plus: TriMesh) -> 
     assert np.sum(by_options.kinds == NodeKind.END) < 4
     with pytest.raises(TypeError, match="no_such_option"):
         extract_skeleton(plus, no_such_option=1.0)
+
+
+@pytest.fixture(scope="module")
+def eared() -> TriMesh:
+    return eared_body()
+
+
+def test_both_short_ears_are_end_points_and_the_bumps_are_not(eared: TriMesh) -> None:
+    sk = extract_skeleton(eared)
+    ends = sk.nodes[sk.kinds == NodeKind.END]
+    # tail tip, nose, two ear tips: nothing at the bumps
+    assert ends.shape[0] == 4
+    for ear_tip in ([0.18, 0.44, 0.8], [-0.18, 0.44, 0.8]):
+        assert np.linalg.norm(ends - ear_tip, axis=1).min() < 0.08
+    for bump in ([0.55, 0.0, 0.0], [-0.2, 0.51, -0.5]):
+        assert np.linalg.norm(ends - bump, axis=1).min() > 0.3
+    # the ears are shorter than the single threshold: it alone drops both
+    alone = extract_skeleton(eared, limb_floor=0.0)
+    assert np.sum(alone.kinds == NodeKind.END) == 2
+
+
+def test_a_limbs_mirror_partner_is_kept_with_it() -> None:
+    from geometry.skeleton.levelsets import Branch, Mirror, select_limbs
+
+    diag = 1.0
+    # components: 0, 1 tips of a mirrored pair about x = 0, 2 a tip with no mirror image
+    tip = np.array([[0.3, 0.5, 0.0], [-0.31, 0.5, 0.01], [0.2, -0.4, 0.3]])
+    radius = np.full(3, 0.01)
+    tau, floor = 0.04, 0.01
+
+    def branches(p0: float, p1: float, p2: float) -> list[Branch]:
+        return [Branch(i, 9, p, [i]) for i, p in enumerate((p0, p1, p2))]
+
+    mirror = Mirror(0, 0.0, 0.0)
+    # a limb (0.05) and its short partner (0.012): both; the unmatched 0.03: neither
+    keep = select_limbs(branches(0.05, 0.012, 0.03), tip, radius, tau, floor, mirror, diag)
+    assert keep.tolist() == [True, True, False]
+    # a pair both short, together persistent enough: both; too little: neither
+    assert select_limbs(branches(0.02, 0.017, 0.0), tip, radius, tau, floor, mirror,
+                        diag)[:2].tolist() == [True, True]
+    assert select_limbs(branches(0.015, 0.014, 0.0), tip, radius, tau, floor, mirror,
+                        diag)[:2].tolist() == [False, False]
+    # no mirror (an asymmetric body): the threshold alone
+    assert select_limbs(branches(0.05, 0.012, 0.03), tip, radius, tau, floor, None,
+                        diag).tolist() == [True, False, False]

@@ -60,3 +60,34 @@ def test_plus_mesh_is_closed_with_the_prism_volume() -> None:
     # plus area = 4 arms (L - a) * 2a + centre (2a)^2, times the thickness 2a
     expected = (4 * (1.0 - 0.15) * 0.3 + 0.3**2) * 0.3
     assert abs(vol - expected) < 0.01 * expected
+
+
+def eared_body(left: float = 0.15, right: float = 0.15, *, voxel: float = 0.025) -> TriMesh:
+    """An ellipsoid body (radii 0.5, 0.5, 1.2 along x, y, z) with a thin tail to z = -2.2, two
+    thin ears (radius 0.03) on its back at x = ±0.18, z = 0.8, reaching ``left`` / ``right``
+    above the surface, and two low dome bumps (radius 0.08) that mirror nothing.
+
+    Mirror plane x = 0; the true end points are the tail tip, the nose (z = 1.2) and the two
+    ear tips.  Made by marching cubes over the union of the parts (pymeshlab).
+    """
+
+    def ear(x0: float, h: float) -> str:
+        return (f"(sqrt((x-({x0}))^2+(y-min(max(y,0.25),{0.326 + h - 0.03}))^2+(z-0.8)^2)"
+                "-0.03)")
+
+    parts = [
+        "(sqrt((x/0.5)^2+(y/0.5)^2+(z/1.2)^2)-1)*0.5",
+        "(sqrt(x^2+y^2+(z-min(max(z,-2.2),-1.0))^2)-0.06)",
+        ear(0.18, left),
+        ear(-0.18, right),
+        "(sqrt((x-0.47)^2+y^2+z^2)-0.08)",
+        "(sqrt((x+0.2)^2+(y-0.43)^2+(z+0.5)^2)-0.08)",
+    ]
+    expr = parts[0]
+    for p in parts[1:]:
+        expr = f"min({expr},{p})"
+    ms = pymeshlab.MeshSet()
+    ms.create_implicit_surface(expr=expr, voxelsize=voxel, minx=-0.6, miny=-0.6, minz=-2.3,
+                               maxx=0.6, maxy=0.6, maxz=1.3)
+    m = ms.current_mesh()
+    return TriMesh(m.vertex_matrix(), m.face_matrix().astype(np.int64), "eared")
