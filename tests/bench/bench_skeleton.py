@@ -48,7 +48,8 @@ EXPECTED_ENDS = {
     "m2m_fox": (6, 8),
     "m2m_trex": (5, 8),
 }
-#: the limbs that read as end points on the renders of the six rigged meshes (``--render``);
+#: the limbs that read as end points on the renders (``--render``) of the six rigged meshes and
+#: a few others;
 #: these meshes' expected count is their sum (it replaces the range above).
 EXPECTED_PARTS: dict[str, dict[str, int]] = {
     "m2m_human_male": {"arms": 2, "legs": 2, "head": 1},
@@ -58,6 +59,9 @@ EXPECTED_PARTS: dict[str, dict[str, int]] = {
     "m2m_shark": {"head": 1, "jaw": 1, "tail lobes": 2, "dorsal fin": 1, "pectoral fins": 2,
                   "pelvic fins": 2},
     "panda3d_panda": {"legs": 4, "head": 1, "ears": 2},
+    "camel_cgal": {"legs": 4, "tail": 1, "head": 1, "ears": 2},
+    "armadillo_29k": {"legs": 2, "arms": 2, "tail": 1, "head": 1, "ears": 2},
+    "scorpion_100k": {"legs": 8, "pincer fingers": 4, "tail": 1},
 }
 for _name, _parts in EXPECTED_PARTS.items():
     EXPECTED_ENDS[_name] = (sum(_parts.values()),) * 2
