@@ -242,12 +242,7 @@ def merge_close_joints(
     fnode: FloatArray,
     factor: float,
 ) -> tuple[IntArray, IntArray, BoolArray, FloatArray, int]:
-    """Contract short joint-to-joint chains of the component tree into one joint.
-
-    A chain is short when it is shorter than ``factor`` times its own cross-section radius
-    (the median over its inner components), or than the thinner junction's radius when that
-    is larger or the chain has no inner component: a neck leaving a thick chest stays a link.
-    """
+    """Contract short joint-to-joint chains of the component tree into one joint."""
     parent, rep, alive, cen = parent.copy(), rep.copy(), alive.copy(), cen.copy()
     wsum = wsum.copy()
     k = parent.shape[0]
@@ -273,11 +268,7 @@ def merge_close_joints(
                 a = nxt
             if a < 0 or deg[a] < 3:
                 continue
-            # the scale is the link's own thickness (a neck between the chest and the head is
-            # long for its width however thick the chest is), at least the thinner junction's
-            inner = radius[path[1:]]
-            scale = max(float(np.median(inner)) if inner.size else 0.0, min(radius[a], radius[b]))
-            if length >= factor * scale:
+            if length >= factor * max(radius[a], radius[b]):
                 continue
             group = [a, *path]
             w = wsum[group]

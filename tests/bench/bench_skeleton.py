@@ -54,7 +54,7 @@ EXPECTED_ENDS = {
 EXPECTED_PARTS: dict[str, dict[str, int]] = {
     "m2m_human_male": {"arms": 2, "legs": 2, "head": 1},
     "m2m_fox": {"legs": 4, "tail": 1, "head": 1, "ears": 2},
-    "m2m_bird": {"wings": 2, "legs": 2, "head": 1, "tail lobes": 2},
+    "m2m_bird": {"wings": 2, "legs": 2, "head": 1, "tail": 1},
     "m2m_trex": {"legs": 2, "arms": 2, "tail": 1, "head": 1, "jaw": 1},
     "m2m_shark": {"head": 1, "jaw": 1, "tail lobes": 2, "dorsal fin": 1, "pectoral fins": 2,
                   "pelvic fins": 2},

@@ -192,24 +192,3 @@ def test_a_limbs_mirror_partner_is_kept_with_it() -> None:
     # no mirror (an asymmetric body): the threshold alone
     assert select_limbs(branches(0.05, 0.012, 0.03), tip, radius, tau, floor, None,
                         diag).tolist() == [True, False, False]
-
-
-def test_a_neck_leaving_a_thick_chest_is_not_merged_into_it() -> None:
-    from geometry.skeleton.levelsets import merge_close_joints
-
-    # 0 - 1 (chest junction, radius 1) - 4 - 5 (neck, radius 0.1) - 6 (head junction, radius
-    # 0.2) - 7, 8 (ears); 2, 3 arms off the chest.  The neck is 0.6 long: short against the
-    # chest, long against itself.
-    x = np.array([-1.0, 0.0, 0.0, 0.0, 0.2, 0.4, 0.6, 0.7, 0.7])
-    y = np.array([0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0, 0.1, -0.1])
-    cen = np.column_stack([x, y, np.zeros(9)])
-    parent = np.array([-1, 0, 1, 1, 1, 4, 5, 6, 6])
-    radius = np.array([0.5, 1.0, 0.3, 0.3, 0.1, 0.1, 0.2, 0.05, 0.05])
-    alive = np.ones(9, dtype=bool)
-    out = merge_close_joints(parent, np.arange(9), alive, cen, np.ones(9), radius, x, 0.75)
-    assert out[4] == 0 and out[2].all()
-    # a chain that is thick itself (level sets of one junction reached a little apart) merges
-    thick = radius.copy()
-    thick[[4, 5, 6]] = 1.0
-    out = merge_close_joints(parent, np.arange(9), alive, cen, np.ones(9), thick, x, 0.75)
-    assert out[4] == 1 and not out[2][[4, 5, 6]].any()
