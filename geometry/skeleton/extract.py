@@ -160,7 +160,10 @@ class SkeletonOptions:
         :func:`~geometry.skeleton.levelsets.select_limbs`): a mirrored pair (ears, fins) at
         least 1.6 times this on average, the mirror partner of a limb down to this, an
         elongated branch on the mirror plane (a snout) at least twice this.  ``0`` or above
-        ``end_persistence``: the single threshold alone.
+        ``end_persistence``: the single threshold alone.  Off by default: at 0.01 the shark
+        gains its fins and the camel and armadillo both ears, but the panda's score against
+        its artist rig (which has no ear bones) drops from 0.0616 to 0.0745 CD-B2B
+        (``tests/bench/bench_skeleton.py --limb-floor``).
     limb_elongation : float
         Persistence over cross-section radius that makes a short branch on the mirror plane a
         limb rather than a bump.
@@ -180,7 +183,7 @@ class SkeletonOptions:
     smooth_iterations: int = 20
     end_reach: float = 0.75
     thickness_smoothing: float = 2.0
-    limb_floor: float = 0.01
+    limb_floor: float = 0.0
     limb_elongation: float = 2.0
     max_mirror_error: float = 0.02
 

@@ -1,7 +1,8 @@
 """Benchmark of skeleton extraction on every shared mesh: time per step, topology, centredness,
 and the RigNet chamfer metrics against the shared ground-truth rigs.
 
-Run: ``python -m tests.bench.bench_skeleton [--render DIR] [NAME ...]`` (needs ../shared/data);
+Run: ``python -m tests.bench.bench_skeleton [--render DIR] [--limb-floor F] [NAME ...]``
+(needs ../shared/data);
 ``--render`` draws each skeleton (red, end points as balls) inside its translucent mesh, with the
 ground-truth bones (green) where there is a rig, from the front and the side into
 ``DIR/NAME.png`` (pyvista off-screen: run it under Xvfb or with EGL).  Timings are
@@ -77,7 +78,7 @@ def _dijkstra_time(mesh) -> float:
     return time.perf_counter() - t
 
 
-def bench_one(path: Path) -> dict:
+def bench_one(path: Path, limb_floor: float = 0.0) -> dict:
     mesh = load_mesh(path)
     marks: list[tuple[float, str]] = []
 
@@ -85,7 +86,7 @@ def bench_one(path: Path) -> dict:
         marks.append((time.perf_counter(), msg.split(":")[0]))
 
     t0 = time.perf_counter()
-    skel = extract_skeleton(mesh, progress=progress)
+    skel = extract_skeleton(mesh, progress=progress, limb_floor=limb_floor)
     total = time.perf_counter() - t0
     marks.append((t0 + total, "end"))
     steps: dict[str, float] = dict.fromkeys(STEPS, 0.0)
@@ -154,6 +155,11 @@ def render(path: Path, skel, out_dir: Path) -> Path:
 
 def main(argv: list[str]) -> int:
     render_dir = None
+    limb_floor = 0.0  # --limb-floor F: SkeletonOptions.limb_floor (short limbs per branch)
+    if "--limb-floor" in argv:
+        i = argv.index("--limb-floor")
+        limb_floor = float(argv[i + 1])
+        argv = argv[:i] + argv[i + 2 :]
     if "--render" in argv:
         i = argv.index("--render")
         render_dir = Path(argv[i + 1])
@@ -183,7 +189,7 @@ def main(argv: list[str]) -> int:
     print(head)
     rows = []
     for p in paths:
-        r = bench_one(p)
+        r = bench_one(p, limb_floor)
         rows.append(r)
         if render_dir is not None:
             render(p, r["skeleton"], render_dir)

@@ -155,7 +155,7 @@ def eared() -> TriMesh:
 
 
 def test_both_short_ears_are_end_points_and_the_bumps_are_not(eared: TriMesh) -> None:
-    sk = extract_skeleton(eared)
+    sk = extract_skeleton(eared, limb_floor=0.01)
     ends = sk.nodes[sk.kinds == NodeKind.END]
     # tail tip, nose, two ear tips: nothing at the bumps
     assert ends.shape[0] == 4
@@ -163,8 +163,8 @@ def test_both_short_ears_are_end_points_and_the_bumps_are_not(eared: TriMesh) ->
         assert np.linalg.norm(ends - ear_tip, axis=1).min() < 0.08
     for bump in ([0.55, 0.0, 0.0], [-0.2, 0.51, -0.5]):
         assert np.linalg.norm(ends - bump, axis=1).min() > 0.3
-    # the ears are shorter than the single threshold: it alone drops both
-    alone = extract_skeleton(eared, limb_floor=0.0)
+    # the ears are shorter than the single threshold: it alone (the default) drops both
+    alone = extract_skeleton(eared)
     assert np.sum(alone.kinds == NodeKind.END) == 2
 
 
