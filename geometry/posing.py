@@ -16,6 +16,9 @@ shadow on the ground plane, the limb's rotations from the change of its tangent 
 
 from __future__ import annotations
 
+import logging
+from dataclasses import dataclass
+
 import numpy as np
 
 from geometry.bones import pose_from_chain_positions
@@ -23,6 +26,7 @@ from geometry.camera import CameraState
 from geometry.rig import Pose, Rig, forward_kinematics
 from geometry.skeleton import fit_limb_curve
 from geometry.sketch import (
+    arc_parameters,
     extend_chain,
     fit_chain_to_curve,
     polyline_length,
@@ -32,7 +36,16 @@ from geometry.sketch import (
     resample_polyline,
     smooth_polyline,
 )
+from geometry.stroke_fit import (
+    PlaneProjection,
+    distances_to_polyline,
+    fit_chain_to_stroke,
+    fit_chain_to_strokes,
+    view_projection,
+)
 from geometry.types import FloatArray, IntArray
+
+logger = logging.getLogger(__name__)
 
 #: a stroke is resampled to about this many pixels per point before smoothing
 STROKE_SPACING_PX = 2.0
@@ -86,6 +99,32 @@ def stroke_curve(
     return pts
 
 
+def stroke_polyline(
+    pixels: FloatArray, camera: CameraState, *, point: FloatArray, normal: FloatArray
+) -> FloatArray:
+    """A pixel stroke's own points on the plane through ``point`` normal to ``normal``.
+
+    What the release fits the limb to (:func:`chain_pose`): neither resampled nor smoothed, so
+    its corners stay sharp; the fit averages the hand's jitter out along each bone.
+
+    Parameters
+    ----------
+    pixels : (k, 2) float64
+    camera : CameraState
+    point, normal : (3,) float64
+
+    Returns
+    -------
+    (p, 3) float64, p <= k
+        Repeated pixels and points whose ray misses the plane are dropped.
+    """
+    px = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+    if len(px) > 1:
+        px = px[np.concatenate([[True], np.any(np.diff(px, axis=0) != 0, axis=1)])]
+    pts = camera.unproject_to_plane(px, point=point, normal=normal)
+    return pts[np.all(np.isfinite(pts), axis=1)]
+
+
 def joint_positions(rig: Rig, pose: Pose) -> FloatArray:
     """World positions of the joints in a pose.
 
@@ -121,11 +160,13 @@ def chain_pose(
     chain : (k,) int
         Joints of the limb from its start joint to its tip, each the parent of the next.
     curve : (p, 3) float64
-        The limb's new curve, starting at (or near) the chain's start joint.
+        The limb's new curve, starting at (or near) the chain's start joint: the stroke's own
+        points (:func:`stroke_polyline`) or any polyline.
     stretch : bool
-        ``False``: bone lengths are kept (:func:`geometry.sketch.fit_chain_to_curve`).  ``True``:
-        the joints are spread along the whole curve and the bones take the length factors
-        that put every joint there, so the limb's length becomes the curve's.
+        ``False``: bone lengths are kept and the bones are fitted to the curve's points, its
+        corners kept (:func:`geometry.stroke_fit.fit_chain_to_stroke`).  ``True``: the joints
+        are spread along the whole (lightly smoothed) curve and the bones take the length
+        factors that put every joint there, so the limb's length becomes the curve's.
 
     Returns
     -------
@@ -139,7 +180,11 @@ def chain_pose(
     Chen, Wu, Lin, Su (2009), section III-B.
     """
     pos = joint_positions(rig, pose)
-    fitted = fit_chain_to_curve(pos[chain], curve, stretch=stretch)
+    if stretch:
+        fitted = fit_chain_to_curve(pos[chain], smooth_polyline(curve, iterations=2),
+                                    stretch=True)
+    else:
+        fitted = fit_chain_to_stroke(pos[chain], curve)
     new = pose_from_chain_positions(rig, chain, fitted, base_pose=pose, stretch=stretch)
     return new, fitted
 
@@ -222,7 +267,7 @@ def release_pose(
     chain : (k,) int
         The picked limb from the stroke's start joint to its tip.
     curve : (p, 3) float64
-        The finished stroke on the view plane (:func:`stroke_curve` with ``nurbs=True``).
+        The finished stroke on the view plane (:func:`stroke_polyline`).
     normal : (3,) float64
         The view direction (the drawing plane's normal).
     stretch : bool
@@ -290,3 +335,134 @@ def shadow_depth_curve(
         view_curve, np.asarray(view_camera.position), ground, up=up, along_rays=True,
         parallel_direction=forward if view_camera.parallel_projection else None,
     )
+
+
+#: a view this close to straight down (or up), sin of its angle to the vertical, sees no depth
+#: in a shadow: every point's viewing ray falls on its own shadow
+DEGENERATE_SHADOW_SIN = np.sin(np.radians(20.0))
+
+
+@dataclass(frozen=True)
+class ShadowDepth:
+    """A limb's joints in space from its view stroke and its shadow stroke.
+
+    Attributes
+    ----------
+    positions : (k, 3) float64
+        The chain's joints, its bones at their lengths.
+    from_lengths : bool
+        The shadow could not give the depth (the view looks straight down at it), so the depth
+        along each bone comes from its length and its length on screen alone, the bone pointing
+        away from the view.
+    message : str
+        A sentence for the status bar when ``from_lengths``, else empty.
+    """
+
+    positions: FloatArray
+    from_lengths: bool = False
+    message: str = ""
+
+
+def _depth_from_lengths(
+    proj: PlaneProjection, curve: FloatArray, lengths: FloatArray, root: FloatArray,
+    pick: PlaneProjection | None, other: FloatArray,
+) -> FloatArray:
+    """Joints along a stroke's lines of projection, each at its bone's length from the last.
+
+    The joints' images are put on ``curve`` (seen through ``proj``) at their arc-length
+    fractions of the chain; each joint then slides along its line of projection to the bone's
+    length from the joint before (the depth change along a bone is known from its length and
+    its image up to a sign).  The sign is the one whose image through ``pick`` lies nearer the
+    ``other`` stroke, or, without ``pick``, the one farther along the projection (away from
+    the eye).
+    """
+    arc = arc_parameters(curve)
+    at = np.concatenate([[0.0], np.cumsum(lengths)]) / max(lengths.sum(), 1e-12) * arc[-1]
+    images = np.stack([np.interp(at, arc, curve[:, k]) for k in range(3)], axis=1)
+    origins, dirs = proj.rays(images)
+    out = [np.asarray(root, dtype=np.float64)]
+    for j, length in enumerate(lengths, start=1):
+        rel = origins[j] - out[-1]
+        half = float(dirs[j] @ rel)
+        disc = half * half - float(rel @ rel) + float(length) ** 2
+        roots = -half + np.array([-1.0, 1.0]) * np.sqrt(max(disc, 0.0))
+        cands = origins[j] + roots[:, None] * dirs[j]
+        if pick is None:
+            out.append(cands[1])
+        else:
+            gaps = distances_to_polyline(pick.apply(cands), other)
+            out.append(cands[int(np.argmin(gaps))])
+    return np.array(out)
+
+
+def shadow_depth(
+    view_curve: FloatArray,
+    view_camera: CameraState,
+    ground_curve: FloatArray,
+    chain: FloatArray,
+    *,
+    up: FloatArray,
+    height: float,
+) -> ShadowDepth:
+    """The limb in space from its view stroke and its shadow, its bones kept to their lengths.
+
+    A bone's image on the view plane and its length give its change of depth up to a sign; the
+    shadow stroke picks the signs and the fit refines: the chain's bones are turned so that its
+    image through the view camera lies along the view stroke and its shadow along the ground
+    stroke (:func:`geometry.stroke_fit.fit_chain_to_strokes`, started from the depths the bone
+    lengths give along the view stroke, from the heights they give along the shadow, and from
+    the ray/shadow crossings of :func:`shadow_depth_curve`; the best fit is kept).  Where the
+    shadow says nothing of depth (the view stroke was drawn looking straight down) the depths
+    come from the bone lengths alone and the result says so.
+
+    Parameters
+    ----------
+    view_curve : (p, 3) float64
+        The view stroke on the view plane through the chain's start (:func:`stroke_polyline`),
+        starting at the chain's start joint.
+    view_camera : CameraState
+        The camera the view stroke was drawn with.
+    ground_curve : (q, 3) float64
+        The shadow stroke on the ground plane; it is moved to start at the start joint's shadow.
+    chain : (k, 3) float64
+        The chain's joints now (after the view stroke): its start and its bone lengths.
+    up : (3,) float64
+        The ground plane's normal.
+    height : float
+        The ground plane is ``up . x = height``.
+
+    Returns
+    -------
+    ShadowDepth
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-B and Fig. 2: depth from the shadow on the ground.
+    """
+    chain = np.asarray(chain, dtype=np.float64)
+    view_curve = np.asarray(view_curve, dtype=np.float64)
+    root = chain[0]
+    lengths = np.linalg.norm(np.diff(chain, axis=0), axis=1)
+    u = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
+    anchor = project_to_ground(root[None], up=u, height=height)[0]
+    ground = np.asarray(ground_curve, dtype=np.float64)
+    ground = ground - ground[0] + anchor
+    _, _, forward = view_camera.frame()
+    view = view_projection(view_camera, root)
+    flat = bool(np.linalg.norm(forward - (forward @ u) * u) < DEGENERATE_SHADOW_SIN)
+    if flat or len(view_curve) < 2 or len(ground) < 2:
+        start = _depth_from_lengths(view, view_curve, lengths, root, None, ground)
+        positions = fit_chain_to_strokes(start, [(view, view_curve)]).positions
+        return ShadowDepth(positions, True, (
+            "The view looks straight down on the shadow, which then gives no depth: each "
+            "bone's depth comes from its length, pointing away from the view; draw the limb "
+            "from the side and then its shadow to set it."))
+    shade = PlaneProjection(anchor, u, direction=u)
+    crossing = shadow_depth_curve(view_curve, view_camera, ground_curve, root, up=u,
+                                  height=height)
+    starts = [_depth_from_lengths(view, view_curve, lengths, root, shade, ground),
+              _depth_from_lengths(shade, ground, lengths, root, view, view_curve),
+              fit_chain_to_curve(chain, crossing)]
+    strokes = [(view, view_curve), (shade, ground)]
+    best = min((fit_chain_to_strokes(s, strokes) for s in starts), key=lambda f: f.cost)
+    return ShadowDepth(best.positions)

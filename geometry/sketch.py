@@ -170,29 +170,69 @@ def fit_chain_to_curve(
         s = arc_parameters(curve)
         t = frac * s[-1]
         return np.stack([np.interp(t, s, curve[:, k]) for k in range(3)], axis=1)
-    out = np.empty_like(chain)
-    out[0] = chain[0]
+    placed, _, _ = lay_on_curve(curve, chain[0], lengths)
+    return continue_straight(placed, curve, lengths)
+
+
+def lay_on_curve(
+    curve: FloatArray, first: FloatArray, lengths: FloatArray
+) -> tuple[FloatArray, int, float]:
+    """Joints on a curve, each the first point at its bone's length from the one before.
+
+    Parameters
+    ----------
+    curve : (p, 3) float64
+    first : (3,) float64
+        The first joint.
+    lengths : (b,) float64
+        Bone lengths.
+
+    Returns
+    -------
+    placed : (j + 1, 3) float64
+        ``first`` and the ``j <= b`` joints the curve reaches.
+    j : int
+        How many bones lie on the curve.
+    arc : float
+        Arc length along the curve of the last placed joint.
+    """
+    out = [np.asarray(first, dtype=np.float64)]
     seg, s_on = 0, 0.0
+    for length in lengths:
+        hit = _advance_on_polyline(curve, seg, s_on, out[-1], float(length))
+        if hit is None:
+            break
+        seg, s_on, point = hit
+        out.append(point)
+    arc = 0.0
+    if len(out) > 1:
+        arc = float(arc_parameters(curve)[seg] + s_on * np.linalg.norm(curve[seg + 1] - curve[seg]))
+    return np.array(out), len(out) - 1, arc
+
+
+def continue_straight(placed: FloatArray, curve: FloatArray, lengths: FloatArray) -> FloatArray:
+    """The joints past a curve's reach after :func:`lay_on_curve`'s ``placed`` ones.
+
+    The first joint the curve cannot reach points at the curve's end (a pixel stroke's last
+    segment is too short to give a direction, its end is not), and the chain continues straight
+    from there (along the curve's last direction when its end is too close to give one).
+
+    Returns
+    -------
+    (b + 1, 3) float64
+        The whole chain.
+    """
+    out = [np.asarray(p, dtype=np.float64) for p in placed]
     tail = curve[-1] - curve[-2]
     tail_dir = tail / max(np.linalg.norm(tail), 1e-12)
-    on_curve = True
-    for j, length in enumerate(lengths, start=1):
-        hit = None
-        if on_curve:
-            hit = _advance_on_polyline(curve, seg, s_on, out[j - 1], float(length))
-        if hit is None:
-            if on_curve:
-                # The first joint the curve cannot reach points at the curve's end: a pixel
-                # stroke's last segment is too short to give a direction (its end is not).
-                to_end = curve[-1] - out[j - 1]
-                reach = float(np.linalg.norm(to_end))
-                if reach > 0.25 * length:
-                    tail_dir = to_end / reach
-            on_curve = False
-            out[j] = out[j - 1] + tail_dir * length
-        else:
-            seg, s_on, out[j] = hit
-    return out
+    if len(out) <= len(lengths):
+        to_end = curve[-1] - out[-1]
+        reach = float(np.linalg.norm(to_end))
+        if reach > 0.25 * float(lengths[len(out) - 1]):
+            tail_dir = to_end / reach
+    for length in lengths[len(out) - 1:]:
+        out.append(out[-1] + tail_dir * float(length))
+    return np.array(out)
 
 
 def bone_rotations(old_chain: FloatArray, new_chain: FloatArray) -> Rotation:

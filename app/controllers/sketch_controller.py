@@ -51,8 +51,9 @@ from geometry.posing import (
     joint_positions,
     predict_limb,
     release_pose,
-    shadow_depth_curve,
+    shadow_depth,
     stroke_curve,
+    stroke_polyline,
 )
 from geometry.rig import Pose, Rig
 from geometry.sketch import (
@@ -176,6 +177,7 @@ class SketchController(QObject):
         #: the joint selected elsewhere (the Rig dock), whose limb Reset Stretch resets
         self.selected_joint: Callable[[], int | None] = lambda: None
         self.last_message = ""
+        self._depth_note = ""  # why the last depth stroke's shadow gave no depth, if it did not
         #: after a view stroke, put the pointer on the limb's shadow (the paper's step to depth)
         self.cursor_to_shadow = True
         self._drag: _Drag | None = None
@@ -471,8 +473,8 @@ class SketchController(QObject):
     def _finish_view(self, drag: _Drag, points: np.ndarray) -> None:
         rig, pose, pos = self._rig(), self._pose(), self._positions()
         assert rig is not None and pose is not None and pos is not None
-        curve = stroke_curve(points, drag.camera, point=drag.plane_point, normal=drag.plane_normal,
-                             nurbs=True)
+        curve = stroke_polyline(points, drag.camera, point=drag.plane_point,
+                                normal=drag.plane_normal)
         if len(curve) < 2:
             self.status("The stroke does not meet the drawing plane; the pose is unchanged.")
             return
@@ -506,9 +508,10 @@ class SketchController(QObject):
         if len(ground) < 2:
             return None
         up, height = self._ground()
-        start = joint_positions(rig, shadow.pose)[shadow.chain[0]]
-        return shadow_depth_curve(shadow.view_curve, shadow.camera, ground, start, up=up,
-                                  height=height)
+        depth = shadow_depth(shadow.view_curve, shadow.camera, ground,
+                             joint_positions(rig, shadow.pose)[shadow.chain], up=up, height=height)
+        self._depth_note = depth.message
+        return depth.positions
 
     def _finish_depth(self, drag: _Drag, points: np.ndarray) -> None:
         shadow = self._shadow
@@ -531,7 +534,8 @@ class SketchController(QObject):
         self._set_shadow(shadow)
         name = rig.names[int(shadow.chain[0])]
         verb = stretch_verb(rig, before, new_pose, shadow.chain) if self.stretch else None
-        self.status(f"Set the depth of {name}" + (f"; {verb.format('it')}." if verb else "."))
+        self.status(f"Set the depth of {name}" + (f"; {verb.format('it')}." if verb else ".")
+                    + (f" {self._depth_note}" if self._depth_note else ""))
 
     def stretch_of(self, joint: int) -> float | None:
         """The current pose's length factor of the bone ending at ``joint`` (None: no rig)."""

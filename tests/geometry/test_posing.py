@@ -65,7 +65,8 @@ def test_release_pose_grows_into_an_arm_and_stretch_aims_at_the_stroke_end(rig: 
     assert chain.tolist() == [0, 1, 2, 3, 4]
     np.testing.assert_allclose(joint_positions(rig, new)[[3, 4]], [[1, 2, 0], [1, 3, 0]],
                                atol=1e-9)
-    # one arm bone and a long hooked stroke: kept to length, the bone follows the hook's start;
+    # one arm bone and a long hooked stroke: kept to length, the bone is fitted to the hook's
+    # first bone length of stroke (its tip on the hook, between the hook's two directions);
     # stretched, it reaches the stroke's end (its length factor is the stroke's reach)
     hook = np.array([[1.0, 2, 0], [1.5, 2, 0], [1.5, 4, 0]])
     kept, _ = release_pose(rig, pose, pos, limbs, np.array([3, 4]), hook, normal=normal)
@@ -74,7 +75,7 @@ def test_release_pose_grows_into_an_arm_and_stretch_aims_at_the_stroke_end(rig: 
     d_kept = joint_positions(rig, kept)[4] - [1.0, 2, 0]
     d_spread = joint_positions(rig, spread)[4] - [1.0, 2, 0]
     assert np.linalg.norm(d_kept) == pytest.approx(1.0) and not kept.is_stretched
-    np.testing.assert_allclose(d_kept, [0.5, np.sqrt(0.75), 0], atol=1e-9)
+    assert 0.5 < d_kept[1] < 0.95 and abs(d_kept[0] - 0.5) < 0.1 and abs(d_kept[2]) < 1e-9
     np.testing.assert_allclose(d_spread, [0.5, 2.0, 0], atol=1e-9)
     assert spread.stretch[4] == pytest.approx(np.hypot(0.5, 2.0), rel=1e-12)
 
