@@ -41,6 +41,7 @@ from geometry.stroke_fit import (
     distances_to_polyline,
     fit_chain_to_stroke,
     fit_chain_to_strokes,
+    joints_from_lengths,
     view_projection,
 )
 from geometry.types import FloatArray, IntArray
@@ -403,15 +404,16 @@ def shadow_depth(
     *,
     up: FloatArray,
     height: float,
+    quick: bool = False,
 ) -> ShadowDepth:
     """The limb in space from its view stroke and its shadow, its bones kept to their lengths.
 
     A bone's image on the view plane and its length give its change of depth up to a sign; the
     shadow stroke picks the signs and the fit refines: the chain's bones are turned so that its
     image through the view camera lies along the view stroke and its shadow along the ground
-    stroke (:func:`geometry.stroke_fit.fit_chain_to_strokes`, started from the depths the bone
-    lengths give along the view stroke, from the heights they give along the shadow, and from
-    the ray/shadow crossings of :func:`shadow_depth_curve`; the best fit is kept).  Where the
+    stroke (:func:`geometry.stroke_fit.fit_chain_to_strokes`, started from the joints the bone
+    lengths and the shadow give, :func:`geometry.stroke_fit.joints_from_lengths`, and from the
+    ray/shadow crossings of :func:`shadow_depth_curve`; the better fit is kept).  Where the
     shadow says nothing of depth (the view stroke was drawn looking straight down) the depths
     come from the bone lengths alone and the result says so.
 
@@ -430,6 +432,9 @@ def shadow_depth(
         The ground plane's normal.
     height : float
         The ground plane is ``up . x = height``.
+    quick : bool
+        Only the chain laid along the ray/shadow crossings (the live preview while the shadow
+        stroke is drawn: a few milliseconds).
 
     Returns
     -------
@@ -440,8 +445,9 @@ def shadow_depth(
     Chen, Wu, Lin, Su (2009), section III-B and Fig. 2: depth from the shadow on the ground.
     """
     chain = np.asarray(chain, dtype=np.float64)
-    view_curve = np.asarray(view_curve, dtype=np.float64)
     root = chain[0]
+    view_curve = np.asarray(view_curve, dtype=np.float64)
+    view_curve = view_curve - view_curve[0] + root
     lengths = np.linalg.norm(np.diff(chain, axis=0), axis=1)
     u = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
     anchor = project_to_ground(root[None], up=u, height=height)[0]
@@ -460,9 +466,11 @@ def shadow_depth(
     shade = PlaneProjection(anchor, u, direction=u)
     crossing = shadow_depth_curve(view_curve, view_camera, ground_curve, root, up=u,
                                   height=height)
-    starts = [_depth_from_lengths(view, view_curve, lengths, root, shade, ground),
-              _depth_from_lengths(shade, ground, lengths, root, view, view_curve),
+    if quick:
+        return ShadowDepth(fit_chain_to_curve(chain, crossing))
+    starts = [joints_from_lengths(view, view_curve, shade, ground, lengths),
               fit_chain_to_curve(chain, crossing)]
     strokes = [(view, view_curve), (shade, ground)]
-    best = min((fit_chain_to_strokes(s, strokes) for s in starts), key=lambda f: f.cost)
+    best = min((fit_chain_to_strokes(s, strokes, shift=True) for s in starts),
+               key=lambda f: f.cost)
     return ShadowDepth(best.positions)

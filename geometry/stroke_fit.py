@@ -18,6 +18,7 @@ its depth from the shadow on the ground plane.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,12 +29,18 @@ from geometry.errors import GeometryError
 from geometry.sketch import arc_parameters, continue_straight
 from geometry.types import FloatArray
 
+logger = logging.getLogger(__name__)
+
 #: at most this many points of a stroke enter the fit (a mouse gives one every pixel or two)
-MAX_FIT_POINTS = 160
+MAX_FIT_POINTS = 64
 #: weight of a joint's distance to the stroke against the stroke's distance to the chain
 JOINT_WEIGHT = 1.0
 #: pull of every bone towards its starting direction, for the directions a stroke leaves free
 RIDGE = 1e-3
+#: the fit stops when a step changes the directions (radians) or the cost by less than this
+XTOL = 1e-6
+#: and after this many evaluations (each a Jacobian's worth of them)
+MAX_NFEV = 40
 
 
 @dataclass(frozen=True)
@@ -112,14 +119,24 @@ def _fit_points(stroke: FloatArray) -> FloatArray:
     return pts[np.linspace(0, len(pts) - 1, MAX_FIT_POINTS).round().astype(np.int64)]
 
 
-def _slide_basis(proj: PlaneProjection | None, stroke: FloatArray) -> FloatArray:
+def _slide_basis(
+    proj: PlaneProjection | None, stroke: FloatArray, plane: FloatArray | None
+) -> FloatArray:
     """``(2, 3)`` directions a stroke may slide in: its plane's, or its two main directions."""
-    if proj is not None:
-        n = np.asarray(proj.normal, dtype=np.float64)
+    if proj is not None or plane is not None:
+        n = np.asarray(proj.normal if proj is not None else plane, dtype=np.float64)
         e1, e2 = _tangent_frames((n / np.linalg.norm(n))[None])
         return np.vstack([e1, e2])
     centred = stroke - stroke.mean(axis=0)
     return np.linalg.svd(centred, full_matrices=False)[2][:2]
+
+
+def _plane_normal(points: FloatArray) -> FloatArray | None:
+    """The normal of the plane holding ``(p, 3)`` points, or None (a line, or not flat)."""
+    sv, vt = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)[1:]
+    if len(sv) < 3 or sv[1] <= 1e-9 * sv[0] or sv[2] > 1e-9 * sv[0]:
+        return None
+    return vt[2]
 
 
 def _tangent_frames(directions: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -152,6 +169,7 @@ def fit_chain_to_strokes(
     strokes: list[tuple[PlaneProjection | None, FloatArray]],
     *,
     shift: bool = False,
+    plane: FloatArray | None = None,
 ) -> ChainFit:
     """Turn a chain's bones (lengths kept) so that its images lie along the strokes.
 
@@ -172,6 +190,9 @@ def fit_chain_to_strokes(
         gives only to within the hand's jitter: let it also slide (in its plane, or in the
         plane of its two main directions for a stroke in space), its start counting as one
         more point of the chain's start.
+    plane : (3,) float64, optional
+        Normal of a plane holding the chain and the strokes: the bones turn in it only (and
+        the strokes slide in it).
 
     Returns
     -------
@@ -189,36 +210,49 @@ def fit_chain_to_strokes(
     total = max(float(lengths.sum()), 1e-12)
     nb = len(lengths)
     d0 = bones / np.maximum(lengths, 1e-300)[:, None]
-    e1, e2 = _tangent_frames(d0)
-    samples = [(proj, _fit_points(s), np.asarray(s, dtype=np.float64)) for proj, s in strokes]
-    slides = [_slide_basis(proj, full) if shift else np.zeros((0, 3))
-              for proj, _, full in samples]
+    if plane is None:
+        e1, e2 = _tangent_frames(d0)
+        frames = np.stack([e1, e2], axis=1)  # (b, 2, 3)
+    else:
+        n = np.asarray(plane, dtype=np.float64) / np.linalg.norm(plane)
+        e1 = np.cross(n, d0)
+        frames = (e1 / np.maximum(np.linalg.norm(e1, axis=1, keepdims=True), 1e-300))[:, None]
+    per = frames.shape[1]
+    samples = [(proj, _fit_points(s)) for proj, s in strokes]
+    slides = [_slide_basis(proj, pts, plane) if shift else np.zeros((0, 3))
+              for proj, pts in samples]
     n_slide = sum(len(b) for b in slides)
+    root = init[0]
 
     def positions(x: FloatArray) -> FloatArray:
-        ab = x[:2 * nb].reshape(-1, 2)
-        d = d0 + ab[:, :1] * e1 + ab[:, 1:] * e2
-        d /= np.linalg.norm(d, axis=1, keepdims=True)
-        return np.vstack([init[:1], init[0] + np.cumsum(lengths[:, None] * d, axis=0)])
+        d = d0 + np.einsum("bk,bkd->bd", x[:per * nb].reshape(nb, per), frames)
+        d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
+        out = np.empty_like(init)
+        out[0] = root
+        np.cumsum(lengths[:, None] * d, axis=0, out=out[1:])
+        out[1:] += root
+        return out
 
     def residuals(x: FloatArray) -> FloatArray:
         pos = positions(x)
-        out = [RIDGE * x[:2 * nb]]
-        at = 2 * nb
-        for (proj, pts, full), basis in zip(samples, slides, strict=True):
+        out = [RIDGE * x[:per * nb]]
+        at = per * nb
+        for (proj, pts), basis in zip(samples, slides, strict=True):
             move = x[at:at + len(basis)] @ basis
             at += len(basis)
             image = pos if proj is None else proj.apply(pos)
             scale = total * np.sqrt(len(pts))
             out.append(distances_to_polyline(pts + move, image) / scale)
             out.append(np.linalg.norm(move, keepdims=True) / scale)
-            out.append(JOINT_WEIGHT * distances_to_polyline(image[1:], full + move)
+            out.append(JOINT_WEIGHT * distances_to_polyline(image[1:], pts + move)
                        / (total * np.sqrt(len(image) - 1)))
         return np.concatenate(out)
 
-    x = least_squares(residuals, np.zeros(2 * nb + n_slide), method="trf", xtol=1e-10,
-                      ftol=1e-12, gtol=1e-12, max_nfev=60 * nb + 20 * n_slide).x
-    r = residuals(x)[2 * nb:]
+    fit = least_squares(residuals, np.zeros(per * nb + n_slide), method="trf", xtol=XTOL,
+                        ftol=XTOL, gtol=XTOL, max_nfev=MAX_NFEV)
+    logger.debug("chain fit: %d bones, %d evaluations, %s", nb, fit.nfev, fit.message)
+    x = fit.x
+    r = residuals(x)[per * nb:]
     return ChainFit(positions(x), float(np.sqrt(r @ r / max(len(samples), 1))))
 
 
@@ -359,5 +393,104 @@ def fit_chain_to_stroke(chain: FloatArray, stroke: FloatArray) -> FloatArray:
             curve_part = truncate_polyline(curve, arc)
         else:
             curve_part = curve  # the stroke ends at the chain's tip
-        placed = fit_chain_to_strokes(start, [(None, curve_part)], shift=False).positions
+        placed = fit_chain_to_strokes(start, [(None, curve_part)], shift=False,
+                                      plane=_plane_normal(curve)).positions
     return continue_straight(placed, curve, lengths)
+
+
+#: at most this many points of the view stroke in the search for the joints in space
+MAX_SPACE_POINTS = 150
+
+
+def joints_from_lengths(
+    view: PlaneProjection,
+    view_curve: FloatArray,
+    shade: PlaneProjection,
+    ground: FloatArray,
+    lengths: FloatArray,
+) -> FloatArray:
+    """A chain's joints in space from its view stroke, its bone lengths and its shadow.
+
+    A bone whose image runs between two points of the view stroke has its far joint on the
+    viewing ray through the second point at the bone's length from the first joint: one of two
+    depths (its change of depth is known up to a sign).  Dynamic programming over where each
+    joint's image is on the view stroke and which of the two depths it takes keeps the chain
+    whose images run straight along the stroke, whose bones' images are no longer than the
+    bones, and whose joints' shadows lie on the shadow stroke (the tip's at its end).
+
+    Parameters
+    ----------
+    view : PlaneProjection
+        The view camera's projection onto the view plane through the chain's start.
+    view_curve : (p, 3) float64
+        The view stroke on that plane, starting at the chain's start.
+    shade : PlaneProjection
+        The projection onto the ground.
+    ground : (q, 3) float64
+        The shadow stroke, starting under the chain's start.
+    lengths : (b,) float64
+        Bone lengths.
+
+    Returns
+    -------
+    (b + 1, 3) float64
+        The joints, ``[0]`` the view curve's start.
+
+    References
+    ----------
+    Chen, Wu, Lin, Su (2009), section III-B and Fig. 2: depth from the shadow on the ground.
+    """
+    curve = np.asarray(view_curve, dtype=np.float64)
+    s = arc_parameters(curve)
+    total = float(s[-1])
+    h = max(float(lengths.min()) / SEARCH_PER_BONE, total / MAX_SPACE_POINTS, 1e-12)
+    m = int(np.clip(np.ceil(total / h), 2, MAX_SPACE_POINTS)) + 1
+    arc = np.linspace(0.0, total, m)
+    pts = np.stack([np.interp(arc, s, curve[:, k]) for k in range(3)], axis=1)
+    step = max(total / (m - 1), 1e-12)
+    width = int(min(np.ceil(1.2 * float(lengths.max()) / step) + 1, m - 1))
+    dev = _line_deviations(pts, width)
+    origins, dirs = view.rays(pts)
+    shadow = _fit_points(np.asarray(ground, dtype=np.float64))
+    cost = np.full((2, m), np.inf)
+    cost[:, 0] = 0.0
+    pos = np.repeat(pts[None, :1], 2, axis=0).repeat(m, axis=1)
+    history = []
+    for length in lengths:
+        weight = SEARCH_PER_BONE * float(length) / step
+        new_cost = np.full((2, m), np.inf)
+        new_pos = np.zeros((2, m, 3))
+        back = np.zeros((2, m, 2), dtype=np.int64)
+        for w in range(1, width + 1):
+            i = np.arange(m - w)
+            to = i + w
+            for bp in (0, 1):
+                prev = pos[bp, i]
+                rel = origins[to] - prev
+                half = np.einsum("ij,ij->i", dirs[to], rel)
+                off = np.sqrt(np.maximum(np.einsum("ij,ij->i", rel, rel) - half * half, 0.0))
+                root = np.sqrt(np.maximum(length * length - off * off, 0.0))
+                over = np.maximum(off - length, 0.0)  # the image is longer than the bone
+                base = cost[bp, i] + dev[w, i] + weight * over * over
+                for b, sign in ((0, -1.0), (1, 1.0)):
+                    x = origins[to] + (-half + sign * root)[:, None] * dirs[to]
+                    gap = distances_to_polyline(shade.apply(x), shadow)
+                    c = base + w * gap * gap
+                    better = c < new_cost[b, to]
+                    new_cost[b, to[better]] = c[better]
+                    new_pos[b, to[better]] = x[better]
+                    back[b, to[better]] = np.stack([np.full(better.sum(), bp), i[better]], 1)
+        cost, pos = new_cost, new_pos
+        history.append((pos, back))
+    end_gap = np.linalg.norm(shade.apply(pos[:, -1]) - shadow[-1], axis=1)
+    final = cost[:, -1] + width * end_gap ** 2
+    if not np.any(np.isfinite(final)):
+        final = cost.min(axis=1)
+        b, i = int(np.argmin(final)), int(np.argmin(cost[int(np.argmin(final))]))
+    else:
+        b, i = int(np.argmin(final)), m - 1
+    out = []
+    for pos_j, back_j in reversed(history):
+        out.append(pos_j[b, i])
+        b, i = (int(v) for v in back_j[b, i])
+    return np.vstack([pts[:1], out[::-1]])

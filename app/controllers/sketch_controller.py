@@ -503,13 +503,14 @@ class SketchController(QObject):
         rig = self._rig()
         if shadow is None or rig is None:
             return None
-        ground = stroke_curve(pixels, drag.camera, point=drag.plane_point,
-                              normal=drag.plane_normal, nurbs=nurbs)
+        ground = (stroke_polyline if nurbs else stroke_curve)(
+            pixels, drag.camera, point=drag.plane_point, normal=drag.plane_normal)
         if len(ground) < 2:
             return None
         up, height = self._ground()
         depth = shadow_depth(shadow.view_curve, shadow.camera, ground,
-                             joint_positions(rig, shadow.pose)[shadow.chain], up=up, height=height)
+                             joint_positions(rig, shadow.pose)[shadow.chain], up=up, height=height,
+                             quick=not nurbs)
         self._depth_note = depth.message
         return depth.positions
 

@@ -20,9 +20,9 @@ the chain would not fit), sampled every 2.5 px along the path as mouse moves del
 hand jitter (a smoothed random offset of about 1 px, then rounded to whole pixels).  Each stroke
 goes through the controller's steps (:mod:`app.controllers.sketch_controller`): the view stroke
 through :func:`geometry.posing.stroke_polyline` and :func:`geometry.posing.release_pose`, the
-shadow stroke through :func:`geometry.posing.shadow_depth` and
-:func:`geometry.posing.chain_pose`.  The error of a chain is the mean distance of its joints to
-the target over the chain's length.
+shadow stroke through :func:`geometry.posing.stroke_polyline`,
+:func:`geometry.posing.shadow_depth` and :func:`geometry.posing.chain_pose`.  The error of a
+chain is the mean distance of its joints to the target over the chain's length.
 
 ``before`` is the path the controller took until the corner-keeping fit and the depth from
 bone lengths: the NURBS stroke curve with the first-crossing fit
@@ -195,8 +195,8 @@ def pose_after(rig: Rig, case: Case) -> Pose:
     if case.shadow_px is None or case.shadow_camera is None:
         return pose
     view_curve = curve - curve[0] + start
-    ground = stroke_curve(case.shadow_px, case.shadow_camera, point=UP * case.height, normal=UP,
-                          nurbs=True)
+    ground = stroke_polyline(case.shadow_px, case.shadow_camera, point=UP * case.height,
+                             normal=UP)
     depth = shadow_depth(view_curve, case.view_camera, ground,
                          joint_positions(rig, pose)[full], up=UP, height=case.height)
     pose, _ = chain_pose(rig, pose, full, depth.positions)

@@ -13,8 +13,10 @@ from geometry.posing import (
     joint_positions,
     predict_limb,
     release_pose,
+    shadow_depth,
     shadow_depth_curve,
     stroke_curve,
+    stroke_polyline,
 )
 from geometry.rig import Pose, Rig, frames_from_positions
 from geometry.sketch import limb_chains
@@ -135,3 +137,110 @@ def test_the_depth_curve_from_a_shadow_drawn_right_is_the_limb_in_space() -> Non
                                height=0.0)
     assert depth.shape == limb.shape
     np.testing.assert_allclose(depth, limb, atol=1e-9)
+
+
+# -- drawn as a user would: mouse strokes with hand jitter (tests/bench/bench_posing.py) ---------
+
+#: the T-rex's left hind leg (shared/data rigs/m2m_trex_rig.txt): thigh, shin, metatarsus, foot
+TREX_LEG = np.array([
+    [0.226800429, 1.00000933, -0.359571205], [0.274423199, 0.620351957, -0.0520061735],
+    [0.259429589, 0.432037345, -0.339075658], [0.256757277, 0.211498954, -0.244783374],
+    [0.270208315, 0.0877577806, -0.18249719],
+])
+
+
+@pytest.fixture
+def leg() -> Rig:
+    return Rig(tuple(f"leg{i}" for i in range(5)), np.arange(-1, 4),
+               frames_from_positions(TREX_LEG))
+
+
+def leg_target(directions: list[list[float]]) -> np.ndarray:
+    d = np.asarray(directions, dtype=float)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    lengths = np.linalg.norm(np.diff(TREX_LEG, axis=0), axis=1)
+    return np.vstack([TREX_LEG[:1], TREX_LEG[0] + np.cumsum(lengths[:, None] * d, axis=0)])
+
+
+def leg_error(rig: Rig, pose: Pose, target: np.ndarray) -> float:
+    got = joint_positions(rig, pose)
+    return float(np.linalg.norm(got - target, axis=1).mean()
+                 / np.linalg.norm(np.diff(target, axis=0), axis=1).sum())
+
+
+def px_per_unit() -> float:
+    """The leg's shortest bone (the foot) is 40 px on screen."""
+    return 40.0 / np.linalg.norm(np.diff(TREX_LEG, axis=0), axis=1).min()
+
+
+def test_a_z_shaped_leg_drawn_with_sharp_corners_is_posed_where_it_was_drawn(leg: Rig) -> None:
+    from tests.bench.bench_posing import camera_looking, mouse_stroke
+
+    # seen from the side (along -x), the leg zig-zags down: every joint turns 120 degrees
+    ang = np.radians([-30.0, -150.0, -30.0, -150.0])
+    target = leg_target([[0.0, np.sin(a), np.cos(a)] for a in ang])
+    cam = camera_looking(target.mean(axis=0), np.array([-1.0, 0, 0]), px_per_unit())
+    _, _, forward = cam.frame()
+    pose = Pose.identity(leg.n_joints)
+    pos = joint_positions(leg, pose)
+    for seed in range(3):
+        px = mouse_stroke(cam, target, np.random.default_rng(seed))
+        curve = stroke_polyline(px, cam, point=pos[0], normal=forward)
+        new, chain = release_pose(leg, pose, pos, limb_chains(leg.parents), np.arange(5), curve,
+                                  normal=forward)
+        assert chain.tolist() == [0, 1, 2, 3, 4]
+        assert leg_error(leg, new, target) < 0.01
+
+
+def test_a_leg_turned_in_space_takes_its_depth_from_the_shadow(leg: Rig) -> None:
+    from tests.bench.bench_posing import camera_looking, mouse_stroke
+
+    # the thigh and the metatarsus turn towards the side view: short on screen, the shadow
+    # running along the viewing rays
+    target = leg_target([[0.8, -0.4, 0.3], [-0.3, -0.7, -0.6], [0.9, -0.3, 0.2],
+                         [0.2, -0.3, 0.9]])
+    up, height = np.array([0.0, 1.0, 0.0]), -0.05
+    side = camera_looking(target.mean(axis=0), np.array([-1.0, 0, 0]), px_per_unit())
+    shadow = target * [1, 0, 1] + [0, height, 0]
+    top = camera_looking(shadow.mean(axis=0), -up, px_per_unit(), np.array([0.0, 0, -1]))
+    _, _, forward = side.frame()
+    pose = Pose.identity(leg.n_joints)
+    pos = joint_positions(leg, pose)
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        view = stroke_polyline(mouse_stroke(side, target, rng), side, point=pos[0],
+                               normal=forward)
+        pose1, _ = chain_pose(leg, pose, np.arange(5), view)
+        ground = stroke_polyline(mouse_stroke(top, shadow, rng), top, point=up * height,
+                                 normal=up)
+        depth = shadow_depth(view, side, ground, joint_positions(leg, pose1), up=up,
+                             height=height)
+        assert not depth.from_lengths and depth.message == ""
+        new, _ = chain_pose(leg, pose1, np.arange(5), depth.positions)
+        assert leg_error(leg, new, target) < 0.02
+
+
+def test_a_view_from_straight_above_takes_depth_from_the_bone_lengths_and_says_so(
+    leg: Rig,
+) -> None:
+    from tests.bench.bench_posing import camera_looking, mouse_stroke
+
+    # the leg points down, away from a view looking straight down at it: its shadow is its
+    # image, no depth in it
+    target = leg_target([[0.3, -0.9, 0.3], [-0.5, -0.8, 0.2], [0.4, -0.9, -0.3],
+                         [0.6, -0.5, 0.7]])
+    up, height = np.array([0.0, 1.0, 0.0]), -0.05
+    top = camera_looking(target.mean(axis=0), -up, px_per_unit(), np.array([0.0, 0, -1]))
+    _, _, forward = top.frame()
+    pose = Pose.identity(leg.n_joints)
+    pos = joint_positions(leg, pose)
+    rng = np.random.default_rng(3)
+    view = stroke_polyline(mouse_stroke(top, target, rng), top, point=pos[0], normal=forward)
+    pose1, _ = chain_pose(leg, pose, np.arange(5), view)
+    shadow = target * [1, 0, 1] + [0, height, 0]
+    ground = stroke_polyline(mouse_stroke(top, shadow, rng), top, point=up * height, normal=up)
+    depth = shadow_depth(view, top, ground, joint_positions(leg, pose1), up=up, height=height)
+    assert depth.from_lengths and "depth comes from its length" in depth.message
+    new, _ = chain_pose(leg, pose1, np.arange(5), depth.positions)
+    # lengths kept, each bone's depth from its length, pointing away from the view: the leg
+    assert leg_error(leg, new, target) < 0.02
