@@ -38,7 +38,6 @@ from geometry.sketch import (
 )
 from geometry.stroke_fit import (
     PlaneProjection,
-    distances_to_polyline,
     fit_chain_to_stroke,
     fit_chain_to_strokes,
     joints_from_lengths,
@@ -365,34 +364,25 @@ class ShadowDepth:
 
 
 def _depth_from_lengths(
-    proj: PlaneProjection, curve: FloatArray, lengths: FloatArray, root: FloatArray,
-    pick: PlaneProjection | None, other: FloatArray,
+    view: PlaneProjection, view_curve: FloatArray, lengths: FloatArray, root: FloatArray
 ) -> FloatArray:
-    """Joints along a stroke's lines of projection, each at its bone's length from the last.
+    """Joints along the view stroke's rays, each at its bone's length from the one before.
 
-    The joints' images are put on ``curve`` (seen through ``proj``) at their arc-length
-    fractions of the chain; each joint then slides along its line of projection to the bone's
-    length from the joint before (the depth change along a bone is known from its length and
-    its image up to a sign).  The sign is the one whose image through ``pick`` lies nearer the
-    ``other`` stroke, or, without ``pick``, the one farther along the projection (away from
-    the eye).
+    The joints' images are put on the view curve at their arc-length fractions of the chain;
+    each joint then slides along its viewing ray to the bone's length from the joint before
+    (the depth change along a bone is known from its length and its image up to a sign), on
+    the side away from the eye.
     """
-    arc = arc_parameters(curve)
+    arc = arc_parameters(view_curve)
     at = np.concatenate([[0.0], np.cumsum(lengths)]) / max(lengths.sum(), 1e-12) * arc[-1]
-    images = np.stack([np.interp(at, arc, curve[:, k]) for k in range(3)], axis=1)
-    origins, dirs = proj.rays(images)
+    images = np.stack([np.interp(at, arc, view_curve[:, k]) for k in range(3)], axis=1)
+    origins, dirs = view.rays(images)
     out = [np.asarray(root, dtype=np.float64)]
     for j, length in enumerate(lengths, start=1):
         rel = origins[j] - out[-1]
         half = float(dirs[j] @ rel)
         disc = half * half - float(rel @ rel) + float(length) ** 2
-        roots = -half + np.array([-1.0, 1.0]) * np.sqrt(max(disc, 0.0))
-        cands = origins[j] + roots[:, None] * dirs[j]
-        if pick is None:
-            out.append(cands[1])
-        else:
-            gaps = distances_to_polyline(pick.apply(cands), other)
-            out.append(cands[int(np.argmin(gaps))])
+        out.append(origins[j] + (-half + np.sqrt(max(disc, 0.0))) * dirs[j])
     return np.array(out)
 
 
@@ -457,7 +447,7 @@ def shadow_depth(
     view = view_projection(view_camera, root)
     flat = bool(np.linalg.norm(forward - (forward @ u) * u) < DEGENERATE_SHADOW_SIN)
     if flat or len(view_curve) < 2 or len(ground) < 2:
-        start = _depth_from_lengths(view, view_curve, lengths, root, None, ground)
+        start = _depth_from_lengths(view, view_curve, lengths, root)
         positions = fit_chain_to_strokes(start, [(view, view_curve)]).positions
         return ShadowDepth(positions, True, (
             "The view looks straight down on the shadow, which then gives no depth: each "
