@@ -284,7 +284,7 @@ def release_pose(
     Chen, Wu, Lin, Su (2009), section III-B.
     """
     full = extend_chain(chain, positions, rig.parents, limbs, curve, normal=normal,
-                        stretch=stretch)
+                        stretch=stretch, fit=fit_chain_to_stroke)
     new_pose, _ = chain_pose(rig, pose, full, curve, stretch=stretch)
     return new_pose, full
 

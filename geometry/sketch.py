@@ -16,6 +16,7 @@ rotation at each point from the change of tangent direction.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -584,6 +585,7 @@ def extend_chain(
     normal: FloatArray,
     margin: float = 0.3,
     stretch: bool = False,
+    fit: Callable[[FloatArray, FloatArray], FloatArray] = fit_chain_to_curve,
 ) -> np.ndarray:
     """Grow a chain into child limbs while a stroke runs on past its end (whole-chain strokes).
 
@@ -611,6 +613,11 @@ def extend_chain(
         Fraction of a child limb's length the stroke must run past the tip to take it.
     stretch : bool
         Never grows a stretched chain (the stroke's length is then the limb's).
+    fit : callable
+        Lays the chain's ``(k, 3)`` joints along the curve (default
+        :func:`fit_chain_to_curve`; the release passes the corner-keeping
+        :func:`geometry.stroke_fit.fit_chain_to_stroke`, so that a stroke folded by its
+        depth is not mistaken for one running past the tip).
 
     Returns
     -------
@@ -635,7 +642,7 @@ def extend_chain(
         kids = [lb for lb in limbs if par[lb[0]] == out[-1]]
         if not kids:
             return out
-        fitted = fit_chain_to_curve(pos[out], crv)
+        fitted = fit(pos[out], crv)
         s_tip = _fitted_arc_end(crv, fitted[-1])
         left = total - s_tip
         last_old = pos[out[-1]] - pos[out[-2]]
