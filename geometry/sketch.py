@@ -644,7 +644,9 @@ def extend_chain(
             return out
         fitted = fit(pos[out], crv)
         s_tip = _fitted_arc_end(crv, fitted[-1])
-        left = total - s_tip
+        # a stroke no longer than the chain does not run past its tip, however the fit
+        # ended (a limb turned towards the viewer folds its stroke back)
+        left = min(total - s_tip, total - polyline_length(pos[out]))
         last_old = pos[out[-1]] - pos[out[-2]]
         last_new = fitted[-1] - fitted[-2]
         best, best_err = None, np.inf

@@ -225,8 +225,8 @@ def fit_chain_to_strokes(
     root = init[0]
 
     def positions(x: FloatArray) -> FloatArray:
-        d = d0 + np.einsum("bk,bkd->bd", x[:per * nb].reshape(nb, per), frames)
-        d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
+        d = d0 + (x[:per * nb].reshape(nb, per, 1) * frames).sum(axis=1)
+        d /= np.sqrt((d * d).sum(axis=1))[:, None]
         out = np.empty_like(init)
         out[0] = root
         np.cumsum(lengths[:, None] * d, axis=0, out=out[1:])

@@ -244,3 +244,18 @@ def test_a_view_from_straight_above_takes_depth_from_the_bone_lengths_and_says_s
     new, _ = chain_pose(leg, pose1, np.arange(5), depth.positions)
     # lengths kept, each bone's depth from its length, pointing away from the view: the leg
     assert leg_error(leg, new, target) < 0.02
+
+
+def test_a_stroke_folded_by_its_depth_does_not_grow_the_chain() -> None:
+    # a limb 0-1-2-3 that forks at its tip into 4-5 and 6-7
+    pts = np.array([[0, 0, 0], [0, 1, 0], [0, 2, 0], [0, 3, 0], [0.1, 3.15, 0], [0.1, 3.3, 0],
+                    [-0.1, 3.15, 0], [-0.1, 3.3, 0]], float)
+    rig = Rig(tuple(f"j{i}" for i in range(8)), np.array([-1, 0, 1, 2, 3, 4, 3, 6]),
+              frames_from_positions(pts))
+    pose = Pose.identity(rig.n_joints)
+    pos = joint_positions(rig, pose)
+    # the limb turned towards the viewer: its image is short and folds back at the end
+    curve = np.array([[0.0, 0, 0], [0, 1, 0], [0, 1.5, 0], [0.15, 1.35, 0]])
+    _, chain = release_pose(rig, pose, pos, limb_chains(rig.parents), np.arange(4), curve,
+                            normal=np.array([0.0, 0, -1]))
+    assert chain.tolist() == [0, 1, 2, 3]
