@@ -159,13 +159,7 @@ def fit_chain_to_curve(
     (k, 3) float64
         New joint positions; ``[0]`` stays at ``chain[0]``.
     """
-    chain = np.asarray(chain, dtype=np.float64)
-    curve = np.asarray(curve, dtype=np.float64)
-    if chain.shape[0] < 2 or curve.shape[0] < 2:
-        raise GeometryError("fitting a limb needs a chain and a curve of at least two points")
-    # The stroke starts where the user pressed, which is on the limb; move it to the chain root.
-    curve = curve - curve[0] + chain[0]
-    lengths = np.linalg.norm(np.diff(chain, axis=0), axis=1)
+    chain, curve, lengths = chain_and_curve(chain, curve)
     if stretch:
         frac = arc_parameters(chain) / max(lengths.sum(), 1e-12)
         s = arc_parameters(curve)
@@ -173,6 +167,22 @@ def fit_chain_to_curve(
         return np.stack([np.interp(t, s, curve[:, k]) for k in range(3)], axis=1)
     placed, _, _ = lay_on_curve(curve, chain[0], lengths)
     return continue_straight(placed, curve, lengths)
+
+
+def chain_and_curve(
+    chain: FloatArray, curve: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """A fit's inputs checked: the ``(k, 3)`` chain, the curve moved to start at its start, and
+    its ``(k - 1,)`` bone lengths.
+
+    The stroke starts where the user pressed, which is on the limb: it is moved to the chain's
+    start joint.
+    """
+    chain = np.asarray(chain, dtype=np.float64)
+    curve = np.asarray(curve, dtype=np.float64)
+    if chain.shape[0] < 2 or curve.shape[0] < 2:
+        raise GeometryError("fitting a limb needs a chain and a curve of at least two points")
+    return chain, curve - curve[0] + chain[0], np.linalg.norm(np.diff(chain, axis=0), axis=1)
 
 
 def lay_on_curve(

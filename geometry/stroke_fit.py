@@ -26,7 +26,7 @@ from scipy.optimize import least_squares
 
 from geometry.camera import CameraState
 from geometry.errors import GeometryError
-from geometry.sketch import arc_parameters, continue_straight
+from geometry.sketch import arc_parameters, chain_and_curve, continue_straight
 from geometry.types import FloatArray
 
 logger = logging.getLogger(__name__)
@@ -374,12 +374,7 @@ def fit_chain_to_stroke(chain: FloatArray, stroke: FloatArray) -> FloatArray:
     ----------
     Chen, Wu, Lin, Su (2009), section III-B.
     """
-    chain = np.asarray(chain, dtype=np.float64)
-    curve = np.asarray(stroke, dtype=np.float64)
-    if chain.shape[0] < 2 or curve.shape[0] < 2:
-        raise GeometryError("fitting a limb needs a chain and a curve of at least two points")
-    curve = curve - curve[0] + chain[0]
-    lengths = np.linalg.norm(np.diff(chain, axis=0), axis=1)
+    chain, curve, lengths = chain_and_curve(chain, stroke)
     total = arc_parameters(curve)[-1]
     # the bones the stroke is long enough for (a corner cut by the mouse shortens it a little)
     reached = int(np.searchsorted(np.cumsum(lengths), total * REACH_SLACK, side="right"))
