@@ -283,9 +283,20 @@ def release_pose(
     ----------
     Chen, Wu, Lin, Su (2009), section III-B.
     """
-    full = extend_chain(chain, positions, rig.parents, limbs, curve, normal=normal,
-                        stretch=stretch, fit=fit_chain_to_stroke)
-    new_pose, _ = chain_pose(rig, pose, full, curve, stretch=stretch)
+    if stretch:
+        full = extend_chain(chain, positions, rig.parents, limbs, curve, normal=normal,
+                            stretch=True)
+        return chain_pose(rig, pose, full, curve, stretch=True)[0], full
+    fits: dict[int, FloatArray] = {}  # the last growth step's fit is the pose's: fit it once
+
+    def fit(joints: FloatArray, stroke: FloatArray) -> FloatArray:
+        if len(joints) not in fits:
+            fits[len(joints)] = fit_chain_to_stroke(joints, stroke)
+        return fits[len(joints)]
+
+    full = extend_chain(chain, positions, rig.parents, limbs, curve, normal=normal, fit=fit)
+    fitted = fit(np.asarray(positions)[full], curve)
+    new_pose = pose_from_chain_positions(rig, full, fitted, base_pose=pose)
     return new_pose, full
 
 
