@@ -16,6 +16,7 @@ rotation at each point from the change of tangent direction.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -158,41 +159,91 @@ def fit_chain_to_curve(
     (k, 3) float64
         New joint positions; ``[0]`` stays at ``chain[0]``.
     """
-    chain = np.asarray(chain, dtype=np.float64)
-    curve = np.asarray(curve, dtype=np.float64)
-    if chain.shape[0] < 2 or curve.shape[0] < 2:
-        raise GeometryError("fitting a limb needs a chain and a curve of at least two points")
-    # The stroke starts where the user pressed, which is on the limb; move it to the chain root.
-    curve = curve - curve[0] + chain[0]
-    lengths = np.linalg.norm(np.diff(chain, axis=0), axis=1)
+    chain, curve, lengths = chain_and_curve(chain, curve)
     if stretch:
         frac = arc_parameters(chain) / max(lengths.sum(), 1e-12)
         s = arc_parameters(curve)
         t = frac * s[-1]
         return np.stack([np.interp(t, s, curve[:, k]) for k in range(3)], axis=1)
-    out = np.empty_like(chain)
-    out[0] = chain[0]
+    placed, _, _ = lay_on_curve(curve, chain[0], lengths)
+    return continue_straight(placed, curve, lengths)
+
+
+def chain_and_curve(
+    chain: FloatArray, curve: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """A fit's inputs checked: the ``(k, 3)`` chain, the curve moved to start at its start, and
+    its ``(k - 1,)`` bone lengths.
+
+    The stroke starts where the user pressed, which is on the limb: it is moved to the chain's
+    start joint.
+    """
+    chain = np.asarray(chain, dtype=np.float64)
+    curve = np.asarray(curve, dtype=np.float64)
+    if chain.shape[0] < 2 or curve.shape[0] < 2:
+        raise GeometryError("fitting a limb needs a chain and a curve of at least two points")
+    return chain, curve - curve[0] + chain[0], np.linalg.norm(np.diff(chain, axis=0), axis=1)
+
+
+def lay_on_curve(
+    curve: FloatArray, first: FloatArray, lengths: FloatArray
+) -> tuple[FloatArray, int, float]:
+    """Joints on a curve, each the first point at its bone's length from the one before.
+
+    Parameters
+    ----------
+    curve : (p, 3) float64
+    first : (3,) float64
+        The first joint.
+    lengths : (b,) float64
+        Bone lengths.
+
+    Returns
+    -------
+    placed : (j + 1, 3) float64
+        ``first`` and the ``j <= b`` joints the curve reaches.
+    j : int
+        How many bones lie on the curve.
+    arc : float
+        Arc length along the curve of the last placed joint.
+    """
+    out = [np.asarray(first, dtype=np.float64)]
     seg, s_on = 0, 0.0
+    for length in lengths:
+        hit = _advance_on_polyline(curve, seg, s_on, out[-1], float(length))
+        if hit is None:
+            break
+        seg, s_on, point = hit
+        out.append(point)
+    arc = 0.0
+    if len(out) > 1:
+        arc = float(arc_parameters(curve)[seg] + s_on * np.linalg.norm(curve[seg + 1] - curve[seg]))
+    return np.array(out), len(out) - 1, arc
+
+
+def continue_straight(placed: FloatArray, curve: FloatArray, lengths: FloatArray) -> FloatArray:
+    """The joints past a curve's reach after :func:`lay_on_curve`'s ``placed`` ones.
+
+    The first joint the curve cannot reach points at the curve's end (a pixel stroke's last
+    segment is too short to give a direction, its end is not), and the chain continues straight
+    from there (along the curve's last direction when its end is too close to give one).
+
+    Returns
+    -------
+    (b + 1, 3) float64
+        The whole chain.
+    """
+    out = [np.asarray(p, dtype=np.float64) for p in placed]
     tail = curve[-1] - curve[-2]
     tail_dir = tail / max(np.linalg.norm(tail), 1e-12)
-    on_curve = True
-    for j, length in enumerate(lengths, start=1):
-        hit = None
-        if on_curve:
-            hit = _advance_on_polyline(curve, seg, s_on, out[j - 1], float(length))
-        if hit is None:
-            if on_curve:
-                # The first joint the curve cannot reach points at the curve's end: a pixel
-                # stroke's last segment is too short to give a direction (its end is not).
-                to_end = curve[-1] - out[j - 1]
-                reach = float(np.linalg.norm(to_end))
-                if reach > 0.25 * length:
-                    tail_dir = to_end / reach
-            on_curve = False
-            out[j] = out[j - 1] + tail_dir * length
-        else:
-            seg, s_on, out[j] = hit
-    return out
+    if len(out) <= len(lengths):
+        to_end = curve[-1] - out[-1]
+        reach = float(np.linalg.norm(to_end))
+        if reach > 0.25 * float(lengths[len(out) - 1]):
+            tail_dir = to_end / reach
+    for length in lengths[len(out) - 1:]:
+        out.append(out[-1] + tail_dir * float(length))
+    return np.array(out)
 
 
 def bone_rotations(old_chain: FloatArray, new_chain: FloatArray) -> Rotation:
@@ -544,6 +595,7 @@ def extend_chain(
     normal: FloatArray,
     margin: float = 0.3,
     stretch: bool = False,
+    fit: Callable[[FloatArray, FloatArray], FloatArray] = fit_chain_to_curve,
 ) -> np.ndarray:
     """Grow a chain into child limbs while a stroke runs on past its end (whole-chain strokes).
 
@@ -571,6 +623,11 @@ def extend_chain(
         Fraction of a child limb's length the stroke must run past the tip to take it.
     stretch : bool
         Never grows a stretched chain (the stroke's length is then the limb's).
+    fit : callable
+        Lays the chain's ``(k, 3)`` joints along the curve (default
+        :func:`fit_chain_to_curve`; the release passes the corner-keeping
+        :func:`geometry.stroke_fit.fit_chain_to_stroke`, so that a stroke folded by its
+        depth is not mistaken for one running past the tip).
 
     Returns
     -------
@@ -595,9 +652,11 @@ def extend_chain(
         kids = [lb for lb in limbs if par[lb[0]] == out[-1]]
         if not kids:
             return out
-        fitted = fit_chain_to_curve(pos[out], crv)
+        fitted = fit(pos[out], crv)
         s_tip = _fitted_arc_end(crv, fitted[-1])
-        left = total - s_tip
+        # a stroke no longer than the chain does not run past its tip, however the fit
+        # ended (a limb turned towards the viewer folds its stroke back)
+        left = min(total - s_tip, total - polyline_length(pos[out]))
         last_old = pos[out[-1]] - pos[out[-2]]
         last_new = fitted[-1] - fitted[-2]
         best, best_err = None, np.inf
