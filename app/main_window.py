@@ -33,6 +33,10 @@ from PySide6.QtWidgets import (
 import resources
 from app import __version__
 from app import settings as st
+from app.controllers.animation_controller import AnimationController
+from app.controllers.binding_controller import BindingController
+from app.controllers.context import ControllerContext
+from app.controllers.deform_controller import DeformController
 from app.controllers.mesh_controller import (
     LoadedMesh,
     MeshController,
@@ -40,6 +44,11 @@ from app.controllers.mesh_controller import (
     report_problems,
     report_summary,
 )
+from app.controllers.orientation_controller import OrientationController
+from app.controllers.posing_controller import PosingController
+from app.controllers.reference_controller import ReferenceController
+from app.controllers.region_controller import RegionController
+from app.controllers.skeleton_controller import SkeletonController
 from app.controllers.sketch_controller import SketchController
 from app.controllers.timeline_controller import TimelineController
 from app.controllers.worker import Worker, run_with_progress
@@ -50,6 +59,8 @@ from geometry.errors import DualPoseError
 from geometry.io.meshio import MESH_SUFFIXES
 from widgets import field_input
 from widgets.help_dialog import KEYS_TAB, WALKTHROUGH_TAB, HelpDialog
+from widgets.rig_panel import RigPanel
+from widgets.skeleton_view import SkeletonView
 from widgets.status_line import StatusMessage
 from widgets.timeline import TimelineDock
 from widgets.viewport import Viewport
@@ -139,41 +150,39 @@ class MainWindow(QMainWindow):
             document=self.document, undo_stack=self.undo_stack, viewport=self.viewport,
         )
 
-        from app.controllers.orientation_controller import OrientationController
+        # the posed mesh; it follows a new mesh after the viewport took it (connected first)
+        self.document.mesh_changed.connect(self._on_mesh_changed)
+        self.skin_model = SkinModel(self.document)
+        self.viewport.show_skin(self.skin_model)
+        #: what every controller is given instead of the window
+        self.context = ControllerContext(
+            document=self.document, undo_stack=self.undo_stack, skin=self.skin_model,
+            settings=self.settings, reporter=self, host=self, viewport=self.viewport)
+        ctx = self.context
 
         self._make_actions()
-        self.orientation_controller = OrientationController(self)
+        self.orientation_controller = OrientationController(ctx)
         self._make_menus()
         self._make_toolbar()
         self._make_status_bar()
 
-        self.document.mesh_changed.connect(self._on_mesh_changed)
         self.document.orientation_changed.connect(
             lambda: self.viewport.set_orientation(self.document.state.orientation))
         self.undo_stack.cleanChanged.connect(self._on_clean_changed)
-        # the posed mesh, after the viewport took a new mesh (the connection above comes first)
-        self.skin_model = SkinModel(self.document)
-        self.viewport.show_skin(self.skin_model)
         self.setAcceptDrops(True)
         self._update_title()
         self._on_mesh_changed()
-        # the rig stage installs its own Rig menu and dock (app/controllers/rig_controller.py)
-        from app.controllers.rig_controller import RigController
-
-        self.rig_controller = RigController(self)
-        # the Rig dock shows the stretch of the selected bone; its Reset Stretch resets its limb
-        self.rig_controller.panel.stretch_provider = self.sketch_controller.stretch_of
-        self.rig_controller.panel.reset_stretch_requested.connect(
-            lambda: self.sketch_controller.reset_stretch())
-        # method, Taubin settings, coarse mesh and skin refit (the Deformation dock)
-        from app.controllers.deform_controller import DeformController
-
-        self.deform_controller = DeformController(self)
+        self._make_rig_stage(ctx)
         # keys, playback (Animation menu), project files and motion interchange (File menu)
-        from app.controllers.animation_controller import AnimationController
+        self.animation_controller = AnimationController(ctx, self.timeline_dock)
+        self._install_menu(self.animation_controller.menu, before=self.rig_menu)
+        view_menu = self.menu_named("View")
+        assert view_menu is not None
+        view_menu.addSeparator()
+        for act in self.animation_controller.view_actions:
+            view_menu.addAction(act)
         from app.controllers.project_controller import ProjectController
 
-        self.animation_controller = AnimationController(self)
         self.project_controller = ProjectController(self)
         # the wheel and the keys in combo boxes, spin boxes and sliders, here and in any dialog
         field_input.install()
@@ -181,6 +190,75 @@ class MainWindow(QMainWindow):
             self._restore_layout()
 
     # -- construction ----------------------------------------------------------------------------
+    def _make_rig_stage(self, ctx: ControllerContext) -> None:
+        """The Rig dock and the skeleton view, the skeleton, binding and posing controllers,
+        the Deformation dock's controller and its two tools, and the Rig menu."""
+        self.rig_panel = RigPanel(self)
+        self.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.rig_panel)
+        # hidden until the rig stage is used (a restored layout may show it), so a window that
+        # only views a mesh keeps its whole width for the 3D view
+        self.rig_panel.hide()
+        self.rig_panel.observe(self.document)
+        self.skeleton_view = SkeletonView(self.viewport)
+        self.skeleton_controller = SkeletonController(ctx, self.rig_panel, self.skeleton_view)
+        self.binding_controller = BindingController(ctx, self.rig_panel)
+        self.posing_controller = PosingController(ctx, self.rig_panel, self.skeleton_view)
+        self.file_opened.connect(self.binding_controller.on_file_opened)
+        # the Rig dock shows the stretch of the selected bone; its Reset Stretch resets its limb
+        self.rig_panel.stretch_provider = self.sketch_controller.stretch_of
+        self.rig_panel.reset_stretch_requested.connect(
+            lambda: self.sketch_controller.reset_stretch())
+        # method, Taubin settings, coarse mesh and skin refit (the Deformation dock), its tools
+        dc = self.deform_controller = DeformController(ctx, self.rig_panel)
+        region = self.region_controller = RegionController(ctx, dc.panel)
+        reference = self.reference_controller = ReferenceController(ctx, dc.panel)
+        dc.panel.region_tool_toggled.connect(region.set_tool)
+        dc.panel.reference_tool_toggled.connect(reference.set_tool)
+        region.switched_on.connect(lambda: reference.set_tool(False))
+        reference.switched_on.connect(lambda: region.set_tool(False))
+        reference.switched_on.connect(lambda: self.set_mode(Mode.SKETCH))
+        self.mode_changed.connect(reference.on_mode_changed)
+        mode_menu = self.menu_named("Mode")
+        assert mode_menu is not None
+        mode_menu.addSeparator()
+        for act in dc.tool_actions:
+            mode_menu.addAction(act)
+
+        sk, bind, pose = self.skeleton_controller, self.binding_controller, self.posing_controller
+        menu = QMenu("&Rig", self)
+        for act in (sk.act_extract, bind.act_bind, bind.act_import):
+            menu.addAction(act)
+        menu.addSeparator()
+        for act in (*sk.view_actions, *pose.view_actions):
+            menu.addAction(act)
+        menu.addSeparator()
+        for act in sk.edit_actions:
+            menu.addAction(act)
+        menu.addSeparator()
+        rot = menu.addMenu("Rotate Selected &Bone")
+        for act in pose.rotate_actions.values():
+            rot.addAction(act)
+        menu.addAction(pose.act_reset_pose)
+        menu.addSeparator()
+        menu.addAction(self.rig_panel.toggleViewAction())
+        menu.addAction(dc.panel.toggleViewAction())
+        self.rig_menu = menu
+        self._install_menu(menu, before=self.menu_named("Help"))
+
+    def _install_menu(self, menu: QMenu, *, before: QMenu | None) -> None:
+        mb = self.menuBar()
+        if before is None:
+            mb.addMenu(menu)
+        else:
+            mb.insertMenu(before.menuAction(), menu)
+
+    def menu_named(self, title: str) -> QMenu | None:
+        """The menu bar's menu of this title (``&`` ignored)."""
+        for act in self.menuBar().actions():
+            if act.menu() is not None and act.text().replace("&", "") == title:
+                return act.menu()
+        return None
+
     def _make_actions(self) -> None:
         self.act_open = QAction("&Open…", self)
         self.act_open.setShortcut(QKeySequence.StandardKey.Open)
@@ -437,6 +515,10 @@ class MainWindow(QMainWindow):
         event.acceptProposedAction()
         # not inside the drop: opening may ask about unsaved work first
         QTimer.singleShot(0, lambda: self.open_file(path, background=True))
+
+    def status(self, message: str, ms: int = 6000) -> None:
+        """A message in the status bar for ``ms`` milliseconds (0: until the next one)."""
+        self.statusBar().showMessage(message, ms)
 
     def show_error(self, title: str, message: str) -> None:
         """A window-modal error dialog that does not block the caller."""

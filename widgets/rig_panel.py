@@ -12,6 +12,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Sequence
 
+import numpy as np
 from PySide6.QtCore import QSignalBlocker, Qt, Signal
 from PySide6.QtWidgets import (
     QCheckBox,
@@ -30,7 +31,7 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
-from geometry.skeleton import NodeKind
+from geometry.skeleton import NodeKind, Skeleton
 from widgets.bone_list import BoneList, SelectionModel
 from widgets.skeleton_view import KIND_COLORS
 
@@ -38,6 +39,18 @@ logger = logging.getLogger(__name__)
 
 #: binding methods offered (the geometry names and what the user reads)
 METHODS: tuple[tuple[str, str], ...] = (("domain", "Domain balls (paper)"), ("heat", "Bone heat"))
+
+
+def skeleton_summary(skeleton: Skeleton | None) -> str:
+    """The skeleton's line of the dock: its nodes by kind, links and root."""
+    if skeleton is None:
+        return "No skeleton"
+    counts = np.bincount(skeleton.kinds, minlength=3)
+    return (
+        f"Skeleton: {skeleton.n_nodes} nodes ({counts[NodeKind.END]} end, "
+        f"{counts[NodeKind.JOINT]} joint, {counts[NodeKind.CONNECTION]} connection), "
+        f"{len(skeleton.linkages)} links, root node {skeleton.root}"
+    )
 
 
 def _legend_html() -> str:

@@ -1,6 +1,6 @@
 """Key-poses on the timeline, eased in-betweens on the skinned mesh, and playback.
 
-:class:`AnimationController` installs an *Animation* menu into a :class:`app.main_window.MainWindow`
+:class:`AnimationController` makes an *Animation* menu (the window puts it in its menu bar)
 and gives the timeline dock its behaviour, with Blender's keys (each also in the menu and in the
 key track's tooltip):
 
@@ -30,7 +30,7 @@ import logging
 import time
 from collections.abc import Callable
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from PySide6.QtCore import QObject, QPoint, QSignalBlocker, Qt
@@ -47,6 +47,7 @@ from app.commands.key_commands import (
     next_key,
     previous_key,
 )
+from app.controllers.context import ControllerContext
 from geometry.animation import pose_at, sample_key_poses
 from geometry.easing import EASING_NAMES
 from geometry.errors import DualPoseError
@@ -54,9 +55,7 @@ from geometry.rig import Pose, forward_kinematics
 from geometry.types import FloatArray
 from widgets.key_editing import KeyTrackEditor
 from widgets.onion import OnionSkin
-
-if TYPE_CHECKING:
-    from app.main_window import MainWindow
+from widgets.timeline import TimelineDock
 
 logger = logging.getLogger(__name__)
 
@@ -81,15 +80,23 @@ def easing_label(name: str) -> str:
 
 
 class AnimationController(QObject):
-    """Keys, in-betweens and playback in the main window.  Construct once per window."""
+    """Keys, in-betweens and playback in the main window.  Construct once per window.
 
-    def __init__(self, window: MainWindow) -> None:
-        super().__init__(window)
-        self.window = window
-        self.document = window.document
-        self.undo_stack = window.undo_stack
-        self.skin = window.skin_model
-        self.timeline = window.timeline_dock.timeline
+    Parameters
+    ----------
+    ctx : ControllerContext
+    timeline_dock : TimelineDock
+        Its timeline's slider, key track and play button are what this controller drives.
+    """
+
+    def __init__(self, ctx: ControllerContext, timeline_dock: TimelineDock) -> None:
+        super().__init__(ctx.parent)
+        self.ctx = ctx
+        self.document = ctx.document
+        self.undo_stack = ctx.undo_stack
+        self.skin = ctx.skin
+        self.timeline_dock = timeline_dock
+        self.timeline = timeline_dock.timeline
         self.timeline.drop_frames = True
         self.clipboard: Pose | None = None
         self._shown_frame = self.document.state.timeline.current
@@ -108,12 +115,12 @@ class AnimationController(QObject):
             "Scrub: drag to show any frame · ←/→ a frame · ↑/↓ next / previous key · "
             "Shift+←/→ first / last frame")
         self.timeline.play_toggled.connect(self._on_play_toggled)
-        self.fps_label = QLabel(window)
+        self.fps_label = QLabel(ctx.parent)
         self.fps_label.setToolTip("Frames drawn per second during playback (the timeline keeps "
                                   "its own rate: frames that cannot be drawn in time are skipped)")
         self.fps_label.setVisible(False)
-        window.statusBar().addPermanentWidget(self.fps_label)
-        self.onion = OnionSkin(window.viewport)
+        ctx.host.statusBar().addPermanentWidget(self.fps_label)
+        self.onion = OnionSkin(ctx.viewport)
         self._trail_key: tuple[Any, ...] | None = None
         self._trail: FloatArray | None = None
         self._ghost_key: tuple[Any, ...] | None = None
@@ -135,7 +142,7 @@ class AnimationController(QObject):
     # -- construction ----------------------------------------------------------------------------
     def _action(self, text: str, slot: Callable[[], Any], shortcuts: tuple[str, ...] = (),
                 tip: str = "", *, timeline_only: bool = False) -> QAction:
-        act = QAction(text, self.window)
+        act = QAction(text, self.ctx.parent)
         act.triggered.connect(lambda _checked=False: slot())
         if shortcuts:
             act.setShortcuts([QKeySequence(s) for s in shortcuts])
@@ -143,9 +150,9 @@ class AnimationController(QObject):
             # keys the rig stage uses in the 3D view (X, Delete, arrows) act on keys only while
             # the timeline dock has the focus
             act.setShortcutContext(Qt.ShortcutContext.WidgetWithChildrenShortcut)
-            self.window.timeline_dock.addAction(act)
+            self.timeline_dock.addAction(act)
         else:
-            self.window.addAction(act)
+            self.ctx.host.addAction(act)
         keys = " / ".join(shortcuts)
         act.setToolTip(f"{tip or text} ({keys})" if keys else (tip or text))
         act.setStatusTip(act.toolTip())
@@ -169,33 +176,33 @@ class AnimationController(QObject):
         self.act_paste = a("&Paste Pose", self.paste_pose, ("Ctrl+V",),
                            "Paste the copied pose (into the key at this frame too)")
         self.act_play = a("P&lay / Pause", self.toggle_play, ("Space",))
-        self.act_loop = QAction("&Loop", self.window, checkable=True)
+        self.act_loop = QAction("&Loop", self.ctx.parent, checkable=True)
         self.act_loop.setChecked(self.document.state.timeline.loop)
         self.act_loop.toggled.connect(self.set_loop)
-        self.act_onion = QAction("&Onion Skin", self.window, checkable=True)
+        self.act_onion = QAction("&Onion Skin", self.ctx.parent, checkable=True)
         self.act_onion.setToolTip("Ghosts of the previous (red) and next (green) key-poses")
         self.act_onion.setShortcut(QKeySequence("Alt+O"))
-        self.window.addAction(self.act_onion)
+        self.ctx.host.addAction(self.act_onion)
         self.act_onion.toggled.connect(
             lambda on: self.document.set_view_options(onion_skin=bool(on)))
-        self.act_trail = QAction("Motion &Trail", self.window, checkable=True)
+        self.act_trail = QAction("Motion &Trail", self.ctx.parent, checkable=True)
         self.act_trail.setToolTip("The path of the selected bone's joint over the frame range")
         self.act_trail.setShortcut(QKeySequence("Alt+T"))
-        self.window.addAction(self.act_trail)
+        self.ctx.host.addAction(self.act_trail)
         self.act_trail.toggled.connect(
             lambda on: self.document.set_view_options(motion_trail=bool(on)))
         self.easing_group = QActionGroup(self)
         self.easing_group.setExclusive(True)
         self.easing_actions: dict[str, QAction] = {}
         for name in EASING_NAMES:
-            act = QAction(easing_label(name), self.window, checkable=True)
+            act = QAction(easing_label(name), self.ctx.parent, checkable=True)
             act.setData(name)
             act.triggered.connect(lambda _checked=False, name=name: self.set_easing(name))
             self.easing_group.addAction(act)
             self.easing_actions[name] = act
 
     def _make_menu(self) -> None:
-        menu = QMenu("&Animation", self.window)
+        menu = QMenu("&Animation", self.ctx.parent)
         for act in (self.act_insert, self.act_delete):
             menu.addAction(act)
         self.easing_menu = menu.addMenu("Key &Easing")
@@ -213,20 +220,10 @@ class AnimationController(QObject):
         menu.addAction(self.act_play)
         menu.addAction(self.act_loop)
         menu.setToolTipsVisible(True)
-        mb = self.window.menuBar()
-        # before the stage menus (Rig stays next to Help), else before Help
-        titles = {m.text(): m for m in mb.actions()}
-        anchor = titles.get("&Rig") or titles.get("&Help")
-        if anchor is not None:
-            mb.insertMenu(anchor, menu)
-        else:
-            mb.addMenu(menu)
+        #: the Animation menu; the window puts it in its menu bar, and the onion skin and the
+        #: motion trail (:attr:`view_actions`) in its View menu
         self.menu = menu
-        view = titles.get("&View")
-        if view is not None and view.menu() is not None:
-            view.menu().addSeparator()
-            view.menu().addAction(self.act_onion)
-            view.menu().addAction(self.act_trail)
+        self.view_actions = (self.act_onion, self.act_trail)
 
     # -- state -----------------------------------------------------------------------------------
     @property
@@ -259,7 +256,7 @@ class AnimationController(QObject):
             act.setChecked(key is not None and key.easing == name)
 
     def status(self, message: str, ms: int = 4000) -> None:
-        self.window.statusBar().showMessage(message, ms)
+        self.ctx.status(message, ms)
 
     # -- key edits (each one undo step) ----------------------------------------------------------
     def insert_key(self) -> bool:
@@ -309,7 +306,7 @@ class AnimationController(QObject):
         if pose is None:
             return False
         if s.rig is not None and pose.rotations.shape[0] != s.rig.n_joints:
-            self.window.show_error("Cannot paste the pose",
+            self.ctx.show_error("Cannot paste the pose",
                                    f"the copied pose has {pose.rotations.shape[0]} joints but the "
                                    f"rig has {s.rig.n_joints}: copy a pose of this rig")
             return False
@@ -386,7 +383,7 @@ class AnimationController(QObject):
             finally:
                 self._in_frame = False
             if drawn and not posed:
-                self.window.viewport.render()
+                self.ctx.viewport.render()
             if self.timeline.playing:
                 self._count_played_frame()
         self._update_actions()
@@ -528,5 +525,5 @@ class AnimationController(QObject):
         trail = self.joint_trail(joint) if trail_on and joint is not None else None
         self.onion.set_trail(trail, self.frame - s.timeline.start, render=False)
         if render:
-            self.window.viewport.render()
+            self.ctx.viewport.render()
         return True

@@ -27,17 +27,19 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from PySide6.QtCore import QEvent, QObject, QSignalBlocker, Qt, QTimer
 from PySide6.QtGui import QAction
+from PySide6.QtWidgets import QDockWidget
 
 from app.commands.deform_commands import (
     ClearReferenceCurvesCommand,
     RefitWeightsCommand,
     SetSmoothingCommand,
 )
+from app.controllers.context import ControllerContext
 from app.controllers.worker import Worker, run_with_progress
 from app.document.document import SmoothingSettings
 from app.pipeline import Prepared, coarse_target, deform_settings, pipeline_key, prepare
@@ -48,9 +50,7 @@ from geometry.refit import RefitResult, refit_weights
 from geometry.region import region_weights
 from geometry.rig import skinning_matrices
 from widgets.deform_panel import CoarseWireframe, DeformPanel
-
-if TYPE_CHECKING:
-    from app.main_window import MainWindow
+from widgets.region_select import RegionColors
 
 logger = logging.getLogger(__name__)
 
@@ -67,21 +67,25 @@ class DeformController(QObject):
 
     Parameters
     ----------
-    window : MainWindow
-        Provides ``document``, ``undo_stack``, ``viewport``, ``rig_controller`` and
-        ``show_error``.
+    ctx : ControllerContext
+    rig_dock : QDockWidget
+        The Rig dock: this one comes as a tab behind it once the skin is bound.
+
+    The Select Region and Reference Curve tools are controllers of their own; the window
+    connects the dock's tool buttons (``panel.region_tool_toggled``, ...) to them and puts
+    :attr:`tool_actions` in its Mode menu.
     """
 
-    def __init__(self, window: MainWindow) -> None:
-        super().__init__(window)
-        self.window = window
-        self.document = window.document
-        self.undo_stack = window.undo_stack
-        self.viewport = window.viewport
-        self.rig_controller = window.rig_controller
-        self.skin = window.skin_model
-        self.panel = DeformPanel(window)
-        window.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.panel)
+    def __init__(self, ctx: ControllerContext, rig_dock: QDockWidget) -> None:
+        super().__init__(ctx.parent)
+        self.ctx = ctx
+        self.document = ctx.document
+        self.undo_stack = ctx.undo_stack
+        self.viewport = ctx.viewport
+        self.skin = ctx.skin
+        self.rig_dock = rig_dock
+        self.panel = DeformPanel(ctx.parent)
+        ctx.host.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.panel)
         self.panel.hide()
         self.wireframe = CoarseWireframe(self.viewport)
         self.worker: Worker | None = None
@@ -102,11 +106,6 @@ class DeformController(QObject):
         self._still.setInterval(STILL_MS)
         self._still.timeout.connect(self._on_still)
         self.skin.skin_changed.connect(self._on_skin_changed)
-        from app.controllers.reference_controller import ReferenceController
-        from app.controllers.region_controller import RegionController
-
-        self.region_controller = RegionController(self)
-        self.reference_controller = ReferenceController(self)
         self._connect()
         self._show_settings()
 
@@ -121,12 +120,9 @@ class DeformController(QObject):
         p.show_coarse_toggled.connect(
             lambda on: self.document.set_view_options(show_coarse=bool(on)))
         p.refit_requested.connect(self.refit_skin)
-        p.region_tool_toggled.connect(self.region_controller.set_tool)
-        p.reference_tool_toggled.connect(self.reference_controller.set_tool)
         p.clear_references_requested.connect(self.clear_references)
         self._make_tool_actions()
-        self.rig_controller.menu.addAction(p.toggleViewAction())
-        self.window.installEventFilter(self)
+        self.ctx.host.installEventFilter(self)
         # a camera drag is motion too: the coarse mesh stands in while the fine one is too slow
         iren = self.viewport.plotter.iren.interactor
         iren.AddObserver("StartInteractionEvent", self._on_orbit_start)
@@ -146,15 +142,12 @@ class DeformController(QObject):
         p.reference_tool.toggled.connect(self.act_reference.setChecked)
         self.act_clear_references = QAction("C&lear Reference Curves", self)
         self.act_clear_references.triggered.connect(self.clear_references)
-        menus = [a.menu() for a in self.window.menuBar().actions() if a.menu() is not None]
-        mode = next((m for m in menus if m.title().replace("&", "") == "Mode"), None)
-        target = mode if mode is not None else self.rig_controller.menu
-        target.addSeparator()
-        for act in (self.act_select_region, self.act_reference, self.act_clear_references):
-            target.addAction(act)
+        #: for the window's Mode menu
+        self.tool_actions = (self.act_select_region, self.act_reference,
+                             self.act_clear_references)
 
     def eventFilter(self, obj: QObject, event: QEvent) -> bool:
-        if obj is self.window and event.type() == QEvent.Type.Close:
+        if obj is self.ctx.host and event.type() == QEvent.Type.Close:
             # a closing window leaves no job behind (their results would land on a dead view)
             for worker in (self.worker, self.refit_worker):
                 if worker is not None and worker.running:
@@ -164,7 +157,7 @@ class DeformController(QObject):
 
     # -- helpers ---------------------------------------------------------------------------------
     def status(self, message: str, ms: int = 8000) -> None:
-        self.window.statusBar().showMessage(message, ms)
+        self.ctx.status(message, ms)
 
     def _key(self) -> tuple[Any, ...] | None:
         """What the pipeline depends on; None when LBS (or nothing to deform)."""
@@ -230,11 +223,6 @@ class DeformController(QObject):
             region_weights("JOINTS", s.mesh.faces, s.mesh.vertices, rig=s.rig,
                            falloff=sm.falloff)
 
-    def push(self, cmd: SetSmoothingCommand) -> None:
-        """Push a region or settings command made elsewhere (the region tool)."""
-        self.panel.set_message("")
-        self.undo_stack.push(cmd)
-
     def clear_references(self) -> None:
         """Clear Reference Curves: one undo step; nothing to clear says so."""
         try:
@@ -290,7 +278,7 @@ class DeformController(QObject):
             self._show_settings()
             self.panel.set_message(f"Coarse size not applied: {message}. The previous coarse "
                                    "mesh is kept.", error=True)
-            self.window.show_error(
+            self.ctx.show_error(
                 "Coarse size not applied",
                 f"{message}.\n\nThe coarse size stays at {100 * before.coarse_fraction:g} % and "
                 "the previous coarse mesh is kept.")
@@ -303,7 +291,7 @@ class DeformController(QObject):
         self._job_key = key
         self.panel.set_state(f"Trying a coarse mesh of {target:,} faces…")
         self.worker = run_with_progress(
-            self.window, "Simplifying to the new coarse size", job,
+            self.ctx.parent, "Simplifying to the new coarse size", job,
             on_success=done, on_error=failed,
         )
         self.worker.cancelled.connect(cancelled)
@@ -340,11 +328,11 @@ class DeformController(QObject):
     def _offer_panel(self) -> None:
         """Once, when the Rig dock shows a bound rig: the Deformation dock as a tab behind it
         (the 3D view keeps its size; the user may close the dock for good)."""
-        rig_panel = self.rig_controller.panel
+        rig_panel = self.rig_dock
         if self._offered or not rig_panel.isVisible() or self.panel.isVisible():
             return
         self._offered = True
-        self.window.tabifyDockWidget(rig_panel, self.panel)
+        self.ctx.host.tabifyDockWidget(rig_panel, self.panel)
         self.panel.show()
         rig_panel.raise_()
 
@@ -369,7 +357,7 @@ class DeformController(QObject):
         self._job_key = key
         self.panel.set_state(f"Preparing {sm.method.value.replace('_', ' ')}… (LBS meanwhile)")
         self.worker = run_with_progress(
-            self.window, "Preparing the deformation", job,
+            self.ctx.parent, "Preparing the deformation", job,
             on_success=lambda p: self._done(key, ckey, p),
             on_error=lambda msg: self._failed(key, msg),
         )
@@ -395,7 +383,7 @@ class DeformController(QObject):
     def _failed(self, key: tuple[Any, ...], message: str) -> None:
         self._given_up_key = key
         self.panel.set_message(f"{message}. Showing LBS instead.", error=True)
-        self.window.show_error("Cannot prepare the deformation",
+        self.ctx.show_error("Cannot prepare the deformation",
                                f"{message}.\n\nThe skin is shown with plain LBS meanwhile.")
         self._update_state_text()
 
@@ -492,7 +480,8 @@ class DeformController(QObject):
         actor = self.viewport.plotter.actors.get("mesh")
         if actor is not None:
             actor.SetVisibility(not on)
-        tint = self.region_controller.colors.actor  # the region's tint lies on the fine mesh
+        # the region's tint lies on the fine mesh
+        tint = self.viewport.plotter.actors.get(RegionColors.NAME)
         if tint is not None:
             tint.SetVisibility(not on)
         self.wireframe.set_surface(on)
@@ -547,13 +536,13 @@ class DeformController(QObject):
         s = self.document.state
         title = "Cannot refit the skin"
         if s.mesh is None or s.rig is None or s.rig.weights is None:
-            self.window.show_error(title, "Bind the skin first (Rig > Bind Skin).")
+            self.ctx.show_error(title, "Bind the skin first (Rig > Bind Skin).")
             return None
         if not s.keys:
-            self.window.show_error(title, "There are no key-poses: set keys on the timeline first.")
+            self.ctx.show_error(title, "There are no key-poses: set keys on the timeline first.")
             return None
         if self._key() is None or not self.ready or self.prepared is None:
-            self.window.show_error(
+            self.ctx.show_error(
                 title, "Choose a smoothing method (full-resolution Taubin or dual-resolution) and "
                 "wait until it is ready: the key-poses as it deforms them are the targets.")
             return None
@@ -588,8 +577,8 @@ class DeformController(QObject):
                 "diagonal. Choose LBS to see the baked skin.", 20000)
 
         self.refit_worker = run_with_progress(
-            self.window, "Refitting the skin", job, on_success=done,
-            on_error=lambda msg: self.window.show_error(title, msg),
+            self.ctx.parent, "Refitting the skin", job, on_success=done,
+            on_error=lambda msg: self.ctx.show_error(title, msg),
         )
         self.refit_worker.cancelled.connect(
             lambda: self.status("Skin refit cancelled; nothing was changed")

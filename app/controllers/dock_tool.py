@@ -3,34 +3,41 @@
 The Select Region and Reference Curve tools (:mod:`app.controllers.region_controller`,
 :mod:`app.controllers.reference_controller`) take the mouse through a
 :class:`widgets.region_select.ToolCapture` while they are on; one at a time, and the dock's
-button follows the state.
+button follows the state.  Each emits ``switched_on`` as it goes on; the window turns the other
+tool off then (the tools do not know each other).
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
-from PySide6.QtCore import QObject
+from PySide6.QtCore import QObject, Signal
+from PySide6.QtGui import QUndoCommand
 
+from app.controllers.context import ControllerContext
 from geometry.camera import CameraState
+from widgets.deform_panel import DeformPanel
 from widgets.region_select import ToolCapture
-
-if TYPE_CHECKING:
-    from app.controllers.deform_controller import DeformController
 
 
 class DockTool(QObject):
     """One tool of the Deformation dock.
 
-    Subclasses set the class attributes and :meth:`_on_stroke`; :meth:`refusal`,
-    :meth:`_switch_on` and :meth:`_toggled` are their hooks.
+    Subclasses set the class attributes and :meth:`_on_stroke`; :meth:`refusal` and
+    :meth:`_toggled` are their hooks.
 
     Parameters
     ----------
-    deform : DeformController
-        Gives the window, document, viewport and panel, and pushes the commands.
+    ctx : ControllerContext
+    panel : DeformPanel
+        The Deformation dock: its tool button and message line.
+
+    Signals
+    -------
+    switched_on()
+        The tool is going on (before it takes the mouse).
     """
+
+    switched_on = Signal()
 
     #: the dock's key of the tool's button
     NAME = ""
@@ -43,12 +50,12 @@ class DockTool(QObject):
     #: how long a status message stays, in ms
     STATUS_MS = 8000
 
-    def __init__(self, deform: DeformController) -> None:
-        super().__init__(deform)
-        self.deform = deform
-        self.window = deform.window
-        self.document = deform.document
-        self.viewport = deform.viewport
+    def __init__(self, ctx: ControllerContext, panel: DeformPanel) -> None:
+        super().__init__(ctx.parent)
+        self.ctx = ctx
+        self.panel = panel
+        self.document = ctx.document
+        self.viewport = ctx.viewport
         vp = self.viewport
         self.capture = ToolCapture(vp.camera_state, vp.plotter, vp.strokes, shape=self.SHAPE)
         self.active = False
@@ -58,14 +65,21 @@ class DockTool(QObject):
 
     def status(self, message: str) -> None:
         self.last_message = message
-        self.deform.status(message, self.STATUS_MS)
+        self.ctx.status(message, self.STATUS_MS)
+
+    def push(self, cmd: QUndoCommand) -> None:
+        """The tool's edit: one undo step; the dock's message line clears."""
+        self.panel.set_message("")
+        self.ctx.undo_stack.push(cmd)
+
+    def refuse(self, message: str) -> None:
+        """A refused edit: the message in the dock and the status bar."""
+        self.panel.set_message(f"Not applied: {message}", error=True)
+        self.ctx.status(f"Deformation settings not applied: {message}", 10000)
 
     def refusal(self) -> str | None:
         """Why the tool cannot go on now (None: it can)."""
         return None
-
-    def _switch_on(self) -> None:
-        """Just before the capture takes the mouse (e.g. the other tool goes off)."""
 
     def _toggled(self) -> None:
         """After the tool went on or off."""
@@ -79,13 +93,13 @@ class DockTool(QObject):
                 self.status(why)
                 on = False
         if on == self.active:
-            self.deform.panel.set_tool_checked(self.NAME, on)
+            self.panel.set_tool_checked(self.NAME, on)
             return
         self.active = on
         if on:
-            self._switch_on()
+            self.switched_on.emit()
         self.capture.set_active(on)
-        self.deform.panel.set_tool_checked(self.NAME, on)
+        self.panel.set_tool_checked(self.NAME, on)
         self._toggled()
         if on:
             self.status(self.START_HINT)

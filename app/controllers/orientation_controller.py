@@ -8,25 +8,22 @@ The viewport follows the document (ground grid, Home view).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from PySide6.QtGui import QAction, QActionGroup
 from PySide6.QtWidgets import QLabel, QMenu
 
 from app.commands.orientation import SetOrientationCommand
+from app.controllers.context import ControllerContext
 from geometry.orientation import AXIS_NAMES, Orientation, detect_orientation, facings
-
-if TYPE_CHECKING:
-    from app.main_window import MainWindow
 
 
 class OrientationController:
     """Owns the Up Axis and Facing submenus and the status-bar label of the orientation."""
 
-    def __init__(self, window: MainWindow) -> None:
-        self.window = window
-        self.document = window.document
-        self.undo_stack = window.undo_stack
+    def __init__(self, ctx: ControllerContext) -> None:
+        self.ctx = ctx
+        window = ctx.parent
+        self.document = ctx.document
+        self.undo_stack = ctx.undo_stack
         self.up_menu = QMenu("&Up Axis", window)
         self.facing_menu = QMenu("&Facing", window)
         self.up_group = QActionGroup(window)
@@ -44,7 +41,7 @@ class OrientationController:
         self.label = QLabel(window)
         self.label.setToolTip("The character's up axis and facing (View > Up Axis, "
                               "View > Facing to correct them)")
-        window.statusBar().addPermanentWidget(self.label)
+        ctx.host.statusBar().addPermanentWidget(self.label)
         self.document.orientation_changed.connect(self.refresh)
         self.document.mesh_changed.connect(self.refresh)
         self.refresh()
@@ -85,7 +82,7 @@ class OrientationController:
                 act.deleteLater()
             self.facing_actions = {}
             for axis in facings(o.up):
-                act = QAction(axis.upper(), self.window, checkable=True)
+                act = QAction(axis.upper(), self.ctx.parent, checkable=True)
                 act.setToolTip(f"The character faces {axis.upper()}")
                 act.triggered.connect(lambda _checked=False, a=axis: self.set_facing(a))
                 self.facing_group.addAction(act)

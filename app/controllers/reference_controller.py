@@ -17,11 +17,11 @@ Chen, Wu, Lin, Su (2009), section IV-B (constrained smoothing with a reference c
 from __future__ import annotations
 
 import logging
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from app.commands.deform_commands import AddReferenceCurveCommand
+from app.controllers.context import ControllerContext
 from app.controllers.dock_tool import DockTool
 from app.document.document import ReferenceCurve
 from geometry.camera import CameraState
@@ -31,10 +31,8 @@ from geometry.reference import lift_to_limbs, reference_from_curve, rig_limbs
 from geometry.rig import Pose, forward_kinematics, skinning_matrices
 from geometry.sketch import resample_polyline, smooth_polyline
 from geometry.types import FloatArray
+from widgets.deform_panel import DeformPanel
 from widgets.region_select import REFERENCE_COLOR, CurveOverlay
-
-if TYPE_CHECKING:
-    from app.controllers.deform_controller import DeformController
 
 logger = logging.getLogger(__name__)
 
@@ -45,9 +43,13 @@ SPACING_PX = 3.0
 class ReferenceController(DockTool):
     """Reference Curve tool and the overlay of the stored curves.
 
+    The tool draws in sketch mode: the window switches to it on ``switched_on`` and calls
+    :meth:`on_mode_changed` when the mode changes.
+
     Parameters
     ----------
-    deform : DeformController
+    ctx : ControllerContext
+    panel : DeformPanel
     """
 
     NAME = "reference"
@@ -57,11 +59,10 @@ class ReferenceController(DockTool):
                   "click the button again to pose")
     STATUS_MS = 10000
 
-    def __init__(self, deform: DeformController) -> None:
-        super().__init__(deform)
+    def __init__(self, ctx: ControllerContext, panel: DeformPanel) -> None:
+        super().__init__(ctx, panel)
         self.capture.color = REFERENCE_COLOR
         self.overlay = CurveOverlay(self.viewport.strokes)
-        self.window.mode_changed.connect(self._on_mode_changed)
         d = self.document
         for signal in (d.smoothing_changed, d.pose_changed, d.rig_changed, d.mesh_changed):
             signal.connect(self.refresh_overlay)
@@ -74,13 +75,9 @@ class ReferenceController(DockTool):
             return "Reference curves shape a limb of a bound rig: bind the skin first."
         return None
 
-    def _switch_on(self) -> None:
-        self.deform.region_controller.set_tool(False)
-        from app.main_window import Mode
-
-        self.window.set_mode(Mode.SKETCH)
-
-    def _on_mode_changed(self, mode: str) -> None:
+    def on_mode_changed(self, mode: str) -> None:
+        """The window's mode (``"navigate"`` or ``"sketch"``): the tool goes off out of sketch
+        mode."""
         if mode != "sketch" and self.active:
             self.set_tool(False)
 
@@ -111,7 +108,7 @@ class ReferenceController(DockTool):
                 curve, rig, joints, np.asarray(poly.points, dtype=np.float64))
         except DualPoseError as exc:
             message = f"No reference curve added: {exc}."
-            self.deform.panel.set_message(message, error=True)
+            self.panel.set_message(message, error=True)
             self.status(message)
             return
         mats = skinning_matrices(rig, pose)
@@ -128,16 +125,13 @@ class ReferenceController(DockTool):
             anchors=tuple(int(j) for j in anchors),
         )
         name = f"{rig.names[int(limb[0])]}–{rig.names[int(limb[-1])]}"
-        self.deform.panel.set_message("")
-        self.document_push(AddReferenceCurveCommand(self.document, ref, name))
+        self.panel.set_message("")
+        self.ctx.undo_stack.push(AddReferenceCurveCommand(self.document, ref, name))
         note = ""
         if s.smoothing.method not in (Method.TAUBIN_FULL, Method.DUAL_RESOLUTION):
             note = " It acts with a smoothing method: choose Dual-resolution or Full-resolution."
         self.status(f"Reference curve on {name}: radius {min(ref.radii):.3g}–{max(ref.radii):.3g}"
                     f" along {100 * (ref.params[-1] - ref.params[0]):.0f} % of the limb.{note}")
-
-    def document_push(self, cmd: AddReferenceCurveCommand) -> None:
-        self.deform.undo_stack.push(cmd)
 
     # -- overlay ---------------------------------------------------------------------------------
     def screen_lines(self) -> list[FloatArray]:

@@ -18,20 +18,18 @@ Chen, Wu, Lin, Su (2009), section IV-B (smoothing restricted to a region).
 from __future__ import annotations
 
 import logging
-from typing import TYPE_CHECKING
 
 import numpy as np
 from PySide6.QtCore import Qt
 
 from app.commands.deform_commands import SelectRegionCommand
+from app.controllers.context import ControllerContext
 from app.controllers.dock_tool import DockTool
 from geometry.camera import CameraState
 from geometry.errors import DualPoseError
 from geometry.region import region_weights, screen_select
+from widgets.deform_panel import DeformPanel
 from widgets.region_select import RegionColors
-
-if TYPE_CHECKING:
-    from app.controllers.deform_controller import DeformController
 
 logger = logging.getLogger(__name__)
 
@@ -41,8 +39,9 @@ class RegionController(DockTool):
 
     Parameters
     ----------
-    deform : DeformController
-        Gives the window, document, viewport and panel, and pushes the commands.
+    ctx : ControllerContext
+    panel : DeformPanel
+        The Deformation dock: the tool's button, its lasso or brush, the message line.
     """
 
     NAME = "region"
@@ -51,10 +50,10 @@ class RegionController(DockTool):
     START_HINT = ("Select Region: drag a lasso over the mesh (Shift adds, Ctrl removes); "
                   "click the button again to navigate")
 
-    def __init__(self, deform: DeformController) -> None:
-        super().__init__(deform)
+    def __init__(self, ctx: ControllerContext, panel: DeformPanel) -> None:
+        super().__init__(ctx, panel)
         self.colors = RegionColors(self.viewport)
-        deform.panel.select_shape.currentIndexChanged.connect(self._on_shape)
+        panel.select_shape.currentIndexChanged.connect(self._on_shape)
         self.document.smoothing_changed.connect(self.refresh_colors)
         self.document.mesh_changed.connect(self._on_mesh_changed)
         self.document.rig_changed.connect(self.refresh_colors)
@@ -63,14 +62,11 @@ class RegionController(DockTool):
     def refusal(self) -> str | None:
         return "Open a mesh first." if self.document.state.mesh is None else None
 
-    def _switch_on(self) -> None:
-        self.deform.reference_controller.set_tool(False)
-
     def _toggled(self) -> None:
         self.refresh_colors()
 
     def _on_shape(self, _index: int) -> None:
-        self.capture.shape = str(self.deform.panel.select_shape.currentData())
+        self.capture.shape = str(self.panel.select_shape.currentData())
 
     def _on_stroke(self, points: np.ndarray, camera: CameraState) -> None:
         poly = self.viewport.mesh_data
@@ -101,7 +97,7 @@ class RegionController(DockTool):
             what = "would leave no vertex" if op == "remove" else "holds no vertex of the mesh"
             message = (f"The stroke {what} (only front-facing vertices count): the smoothing "
                        "region is unchanged.")
-            self.deform.panel.set_message(message, error=True)
+            self.panel.set_message(message, error=True)
             self.status(message)
             return
         text = {"replace": "Select", "add": "Add to selection", "remove": "Remove from selection"}
@@ -109,9 +105,9 @@ class RegionController(DockTool):
             cmd = SelectRegionCommand(self.document, selection,
                                       f"{text[op]} ({len(selection):,} vertices)")
         except DualPoseError as exc:
-            self.deform.reject(str(exc))
+            self.refuse(str(exc))
             return
-        self.deform.push(cmd)
+        self.push(cmd)
         self.status(f"{len(selection):,} vertices selected for smoothing")
 
     # -- colours ---------------------------------------------------------------------------------

@@ -175,6 +175,15 @@ class ViewOptions:
     #: the dual-resolution coarse mesh as a wireframe over the fine one
     show_coarse: bool = False
 
+    def skeleton_shown(self, state: DocumentState) -> bool:
+        """The skeleton's nodes and links are drawn (and picked): without a rig, or in edit
+        mode."""
+        return self.show_skeleton and (state.rig is None or self.edit_skeleton)
+
+    def bones_shown(self, state: DocumentState) -> bool:
+        """The rig's bones are drawn (and picked): unless the skeleton is being edited."""
+        return self.show_skeleton and not (self.edit_skeleton and state.skeleton is not None)
+
 
 @dataclass(frozen=True)
 class DocumentState:

@@ -275,7 +275,7 @@ def test_onion_skin_ghosts_the_neighbour_keys_and_the_trail_follows_a_joint(rigg
     assert "onion_next" not in ac.onion.shown and "onion_previous" in ac.onion.shown
 
     hand = rig.index("hand_l")
-    w.rig_controller.select_joint(hand)
+    w.posing_controller.select_joint(hand)
     ac.act_trail.setChecked(True)
     trail = ac.onion.shown["onion_trail"]
     t = w.document.state.timeline

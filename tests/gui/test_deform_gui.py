@@ -294,7 +294,7 @@ def test_show_coarse_mesh_and_coarse_size(trex, qtbot):
 
 def test_the_dock_comes_as_a_tab_behind_the_rig_dock(trex, qtbot):
     w, dc = trex, trex.deform_controller
-    rig_panel = w.rig_controller.panel
+    rig_panel = w.rig_panel
     rig_panel.show()
     assert not dc.panel.isVisible()  # the fixture's rig came while the Rig dock was hidden
     rig = w.document.state.rig
@@ -302,7 +302,7 @@ def test_the_dock_comes_as_a_tab_behind_the_rig_dock(trex, qtbot):
     settle(qtbot)
     assert dc.panel in w.tabifiedDockWidgets(rig_panel)
     assert rig_panel.isVisible()  # the Rig dock stays in front
-    assert dc.panel.toggleViewAction() in w.rig_controller.menu.actions()
+    assert dc.panel.toggleViewAction() in w.rig_menu.actions()
 
 
 def test_the_papers_displacement_rebuild_is_one_choice_away(trex, qtbot):

@@ -92,7 +92,7 @@ def _overlap(a: QAction, b: QAction) -> bool:
 
 def test_no_two_actions_share_a_shortcut_where_both_can_fire(trex, qtbot) -> None:
     w = trex
-    w.rig_controller.panel.show()  # the rig stage's dock, as Rig > Bind Skin shows it
+    w.rig_panel.show()  # the rig stage's dock, as Rig > Bind Skin shows it
     settle(qtbot)
     actions = _every_action(w)
     names = {a.text().replace("&", "") for a in actions}
@@ -114,7 +114,7 @@ def test_no_two_actions_share_a_shortcut_where_both_can_fire(trex, qtbot) -> Non
     w.addAction(extra)
     assert _overlap(extra, w.project_controller.act_save)
     # ... and keys shared by the 3D view and the timeline dock are not one
-    assert not _overlap(w.rig_controller.act_xray, w.animation_controller.act_delete_tl)
+    assert not _overlap(w.skeleton_controller.act_xray, w.animation_controller.act_delete_tl)
 
 
 def test_extract_skeleton_and_corrective_export_have_their_own_keys(trex, qtbot) -> None:
@@ -124,11 +124,11 @@ def test_extract_skeleton_and_corrective_export_have_their_own_keys(trex, qtbot)
     settle(qtbot)
     qtbot.keyClick(w.viewport, Qt.Key.Key_I)  # a key: the corrective export needs one
     assert w.project_controller.act_export_corrected.isEnabled()
-    extract = w.rig_controller.act_extract.shortcut()
+    extract = w.skeleton_controller.act_extract.shortcut()
     corrective = w.project_controller.act_export_corrected.shortcut()
     assert not extract.isEmpty() and not corrective.isEmpty() and extract != corrective
     seen: list[str] = []
-    for act, name in ((w.rig_controller.act_extract, "extract"),
+    for act, name in ((w.skeleton_controller.act_extract, "extract"),
                       (w.project_controller.act_export_corrected, "corrective")):
         act.triggered.disconnect()  # record the trigger instead of extracting / a file dialog
         act.triggered.connect(lambda _checked=False, name=name: seen.append(name))
@@ -165,7 +165,7 @@ def _click_into(qtbot, spin: QAbstractSpinBox) -> None:
 @pytest.fixture
 def keyed(trex, qtbot):
     w = trex
-    w.rig_controller.panel.show()
+    w.rig_panel.show()
     activate(qtbot, w)
     w.viewport.setFocus()
     settle(qtbot)
@@ -236,7 +236,7 @@ def test_a_focused_spin_box_not_being_typed_in_lets_the_shortcuts_through(keyed,
     w = keyed
     tl = w.timeline_dock.timeline
     w.document.apply(timeline=replace(w.document.state.timeline, current=12))
-    spin = w.rig_controller.panel.influences_spin
+    spin = w.rig_panel.influences_spin
     # the up arrow of the spin box: it takes the focus, nobody is typing
     qtbot.mouseClick(spin, Qt.MouseButton.LeftButton,
                      pos=QPoint(spin.width() - 6, spin.height() // 4))
@@ -254,7 +254,7 @@ def test_a_focused_spin_box_not_being_typed_in_lets_the_shortcuts_through(keyed,
 
 def test_i_keys_with_the_focus_in_the_bone_list(keyed, qtbot) -> None:
     w = keyed
-    panel = w.rig_controller.panel
+    panel = w.rig_panel
     lst = panel.bone_list
     rect = lst.visualItemRect(lst.item(2))
     qtbot.mouseClick(lst.viewport(), Qt.MouseButton.LeftButton, pos=rect.center())
@@ -305,7 +305,7 @@ def test_wheel_over_the_rig_dock_scrolls_it_and_leaves_its_fields(keyed, qtbot) 
     w = keyed
     w.resize(800, 480)  # a dock taller than the window's room: it scrolls
     settle(qtbot, 50)
-    panel = w.rig_controller.panel
+    panel = w.rig_panel
     bar = panel.widget().verticalScrollBar()
     assert bar.maximum() > 0
     combo, spin = panel.method_combo, panel.bones_spin
@@ -322,7 +322,7 @@ def test_wheel_over_the_rig_dock_scrolls_it_and_leaves_its_fields(keyed, qtbot) 
         assert (bar.value() - start) * steps < 0, field  # the dock scrolled
         assert not field.hasFocus()
     assert (combo.currentIndex(), spin.value(), slider.value()) == before
-    assert w.rig_controller.panel.method() == "domain"
+    assert w.rig_panel.method() == "domain"
     # with the focus (a click, Tab) the field takes the wheel
     panel.widget().ensureWidgetVisible(spin)
     spin.setFocus(Qt.FocusReason.TabFocusReason)
@@ -334,7 +334,7 @@ def test_wheel_over_the_rig_dock_scrolls_it_and_leaves_its_fields(keyed, qtbot) 
 def test_wheel_leaves_the_deformation_dock_and_later_dialogs_alone(keyed, qtbot) -> None:
     w = keyed
     deform = w.deform_controller.panel
-    w.tabifyDockWidget(w.rig_controller.panel, deform)
+    w.tabifyDockWidget(w.rig_panel, deform)
     deform.show()
     deform.raise_()
     settle(qtbot, 30)

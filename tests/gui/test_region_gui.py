@@ -49,7 +49,7 @@ def expected_selection(w, lasso: np.ndarray) -> set[int]:
 
 def test_a_lasso_selects_what_lies_inside_it_and_each_stroke_undoes(trex, qtbot):
     w, dc = trex, trex.deform_controller
-    rc = dc.region_controller
+    rc = w.region_controller
     dc.panel.show()
     settle(qtbot)
     qtbot.mouseClick(dc.panel.select_tool, LEFT)
@@ -154,7 +154,7 @@ def test_a_region_with_no_vertex_gives_a_message_and_changes_nothing(trex, qtbot
     assert "holds no vertex" in dc.panel.message.text()
     assert dc.panel.region.currentData() == "EVERYWHERE"  # the dock shows the document
     # removing every selected vertex with Ctrl would empty the region: refused too
-    rc = dc.region_controller
+    rc = w.region_controller
     rc.set_tool(True)
     cx, cy = w.viewport.plotter.width() / 2, w.viewport.plotter.height() / 2
     lasso = [(cx - 40, cy - 40), (cx + 40, cy - 40), (cx + 40, cy + 40), (cx - 40, cy + 40)]
@@ -205,7 +205,7 @@ def test_a_reference_curve_at_1_3x_the_radius_widens_the_limb_to_it(trex, qtbot)
     depth = float(np.mean((dense - np.asarray(cam.position)) @ forward))
     px_per_unit = cam.height / (2 * depth * np.tan(np.radians(cam.view_angle) / 2))
     stroke = cam.project(dense) - np.array([0.0, 1.3 * r0 * px_per_unit])
-    rf = dc.reference_controller
+    rf = w.reference_controller
     dc.panel.show()
     settle(qtbot)
     w.viewport.set_camera_state(side_camera(w))  # the dock took some of the view's width
@@ -245,7 +245,7 @@ def test_a_reference_curve_at_1_3x_the_radius_widens_the_limb_to_it(trex, qtbot)
 def test_a_reference_curve_far_from_every_limb_changes_nothing(trex, qtbot):
     w, dc = trex, trex.deform_controller
     w.viewport.set_camera_state(side_camera(w))
-    rf = dc.reference_controller
+    rf = w.reference_controller
     rf.set_tool(True)
     state, count = w.document.state, w.undo_stack.count()
     draw(qtbot, rf.capture, [(8, 8), (40, 10), (80, 12)])  # an empty corner of the view
@@ -295,8 +295,8 @@ def test_region_and_reference_curves_survive_a_project_round_trip(trex, qtbot, t
     k, lines = tail(w)
     cam = w.viewport.camera_state()
     stroke = cam.project(resample_polyline(lines[k], 60)[18:36]) - np.array([0.0, 12.0])
-    dc.reference_controller.set_tool(True)
-    draw(qtbot, dc.reference_controller.capture, stroke)
+    w.reference_controller.set_tool(True)
+    draw(qtbot, w.reference_controller.capture, stroke)
     qtbot.waitUntil(lambda: dc.ready and not dc.busy, timeout=20000)
     sm = w.document.state.smoothing
     assert sm.region == "SELECTION" and sm.falloff == 5 and len(sm.references) == 1
@@ -308,7 +308,7 @@ def test_region_and_reference_curves_survive_a_project_round_trip(trex, qtbot, t
     assert back == sm
     assert dc.panel.region.currentData() == "SELECTION" and dc.panel.falloff.value() == 5
     assert "1 reference curve" in dc.panel.region_label.text()
-    assert len(dc.reference_controller.overlay.lines) == 1
+    assert len(w.reference_controller.overlay.lines) == 1
 
 
 def test_the_joints_region_smooths_around_the_joints_only(trex, qtbot):
@@ -333,6 +333,6 @@ def test_the_joints_region_smooths_around_the_joints_only(trex, qtbot):
     np.testing.assert_array_equal(out[outside], lbs[outside].astype(np.float32))
     assert np.abs(out[core] - lbs[core]).max() > 1e-3 * s.mesh.bbox_diagonal
     # the region is tinted on the mesh: full colour on the core, none outside the fall-off
-    colors = dc.region_controller.colors.colors()
+    colors = w.region_controller.colors.colors()
     assert colors is not None and len({tuple(c) for c in colors[core]}) == 1
     assert not np.array_equal(colors[core][0], colors[outside][0])

@@ -30,18 +30,18 @@ def _finish(qtbot, worker, timeout: int = 60000) -> str:
 
 
 def _extracted(window, qtbot):
-    rc = window.rig_controller
-    rc.act_extract.trigger()
-    assert _finish(qtbot, rc.worker) == "succeeded", rc.worker.error
+    window.skeleton_controller.act_extract.trigger()
+    worker = window.skeleton_controller.worker
+    assert _finish(qtbot, worker) == "succeeded", worker.error
     return window.document.state.skeleton
 
 
 def _bound(window, qtbot, method: str = "domain"):
     _extracted(window, qtbot)
-    rc = window.rig_controller
-    rc.panel.set_method(method)
-    rc.act_bind.trigger()
-    assert _finish(qtbot, rc.worker) == "succeeded", rc.worker.error
+    window.rig_panel.set_method(method)
+    window.binding_controller.act_bind.trigger()
+    worker = window.binding_controller.worker
+    assert _finish(qtbot, worker) == "succeeded", worker.error
     return window.document.state.rig
 
 
@@ -67,18 +67,19 @@ def _projected(window, points: np.ndarray) -> np.ndarray:
 def test_rig_menu_and_dock(window, qtbot) -> None:
     titles = [a.text().replace("&", "") for a in window.menuBar().actions()]
     assert titles.index("Mode") < titles.index("Rig") < titles.index("Help")
-    rc = window.rig_controller
-    items = {a.text().replace("&", "") for a in rc.menu.actions()}
+    items = {a.text().replace("&", "") for a in window.rig_menu.actions()}
     assert {"Extract Skeleton", "Bind Skin", "Import Rigged glTF…", "X-Ray", "Edit Skeleton",
             "Delete Node/Link", "Merge Nodes", "Split Link", "Set Root", "Weight View",
             "Show Rest Pose"} <= items
-    assert rc.act_xray.isChecked() and not rc.panel.isVisible()  # until the stage is used
+    # until the stage is used
+    assert window.skeleton_controller.act_xray.isChecked() and not window.rig_panel.isVisible()
     # no rig yet: nothing to pose
-    assert not rc.rotate_actions["Left"].isEnabled() and not rc.act_weights.isEnabled()
-    rc.panel.extract_button.click()
-    assert _finish(qtbot, rc.worker) == "succeeded"
-    assert rc.panel.isVisible() and window.document.state.skeleton is not None
-    assert rc.panel.skeleton_label.text().startswith("Skeleton:")
+    pc = window.posing_controller
+    assert not pc.rotate_actions["Left"].isEnabled() and not pc.act_weights.isEnabled()
+    window.rig_panel.extract_button.click()
+    assert _finish(qtbot, window.skeleton_controller.worker) == "succeeded"
+    assert window.rig_panel.isVisible() and window.document.state.skeleton is not None
+    assert window.rig_panel.skeleton_label.text().startswith("Skeleton:")
 
 
 def test_extraction_sets_a_skeleton_shown_by_kind_and_undo_removes_it(window, qtbot) -> None:
@@ -90,7 +91,7 @@ def test_extraction_sets_a_skeleton_shown_by_kind_and_undo_removes_it(window, qt
     assert sk.vertex_linkage.shape == (mesh.n_vertices,)
     kinds = np.bincount(sk.kinds, minlength=3)
     assert kinds[NodeKind.END] >= 5  # head, two hands, two feet
-    view = window.rig_controller.view
+    view = window.skeleton_view
     nodes = view.actor("nodes")
     assert nodes is not None and nodes.mapper.dataset.n_points == sk.n_nodes
     rgb = np.asarray(nodes.mapper.dataset.point_data["rgb"])
@@ -104,7 +105,7 @@ def test_extraction_sets_a_skeleton_shown_by_kind_and_undo_removes_it(window, qt
         r, g, b = img[y - 1:y + 2, x - 1:x + 2].reshape(-1, 3).astype(int).mean(axis=0)
         assert r > g + 60 and r > b + 60, (i, (r, g, b))
     # X-ray off: the skeleton is inside the body and the hidden nodes are no longer red
-    window.rig_controller.act_xray.setChecked(False)
+    window.skeleton_controller.act_xray.setChecked(False)
     assert window.viewport.plotter.renderer.actors["mesh"].prop.opacity == 1.0
     window.undo_stack.undo()
     assert window.document.state is before
@@ -113,13 +114,12 @@ def test_extraction_sets_a_skeleton_shown_by_kind_and_undo_removes_it(window, qt
 
 def test_cancelled_extraction_changes_nothing_and_says_so(window, qtbot) -> None:
     before = window.document.state
-    rc = window.rig_controller
-    worker = rc.extract_skeleton()
+    worker = window.skeleton_controller.extract_skeleton()
     worker.cancel()
     assert _finish(qtbot, worker) == "cancelled"
     assert window.document.state is before and window.undo_stack.count() == 0
     assert "cancelled" in window.statusBar().currentMessage()
-    assert rc.view.actor("nodes") is None
+    assert window.skeleton_view.actor("nodes") is None
 
 
 def test_failed_extraction_of_a_flat_square_shows_why(make_window, qtbot, tmp_path: Path) -> None:
@@ -129,7 +129,7 @@ def test_failed_extraction_of_a_flat_square_shows_why(make_window, qtbot, tmp_pa
     assert w.open_file(path)
     before, count = w.document.state, w.undo_stack.count()
     with qtbot.waitSignal(w.error_shown, timeout=30000) as sig:
-        worker = w.rig_controller.extract_skeleton()
+        worker = w.skeleton_controller.extract_skeleton()
     assert _finish(qtbot, worker) == "failed"
     assert sig.args[0] and sig.args[0] == worker.error
     assert "skeleton" in w.statusBar().currentMessage().lower()
@@ -138,8 +138,7 @@ def test_failed_extraction_of_a_flat_square_shows_why(make_window, qtbot, tmp_pa
 
 def test_click_picks_a_node_and_a_drag_moves_it_in_the_view_plane(window, qtbot) -> None:
     sk = _extracted(window, qtbot)
-    rc = window.rig_controller
-    rc.act_edit.setChecked(True)
+    window.skeleton_controller.act_edit.setChecked(True)
     i = int(np.flatnonzero(sk.kinds == NodeKind.END)[0])
     x, y = _projected(window, sk.nodes[[i]])[0]
     _click(window, x, y)
@@ -165,14 +164,13 @@ def test_click_picks_a_node_and_a_drag_moves_it_in_the_view_plane(window, qtbot)
 
 def test_edits_from_clicks_and_actions_do_and_undo(window, qtbot) -> None:
     sk = _extracted(window, qtbot)
-    rc = window.rig_controller
-    rc.act_edit.setChecked(True)
+    window.skeleton_controller.act_edit.setChecked(True)
     stack = window.undo_stack
     ends = np.flatnonzero(sk.kinds == NodeKind.END)
     # delete an end node: its limb goes
     x, y = _projected(window, sk.nodes[[ends[0]]])[0]
     _click(window, x, y)
-    rc.act_delete.trigger()
+    window.skeleton_controller.act_delete.trigger()
     assert len(window.document.state.skeleton.linkages) == len(sk.linkages) - 1
     stack.undo()
     assert window.document.state.skeleton is sk
@@ -180,12 +178,12 @@ def test_edits_from_clicks_and_actions_do_and_undo(window, qtbot) -> None:
     lk = max(range(len(sk.linkages)), key=lambda j: sk.linkages[j].length)
     pts = sk.linkages[lk].points
     mid = pts[len(pts) // 2]
-    rc.act_show.setChecked(True)
+    window.skeleton_controller.act_show.setChecked(True)
     x, y = _projected(window, mid[None])[0]
-    assert rc.pick(x, y) in ("link", "node")
+    assert window.skeleton_controller.pick(x, y) in ("link", "node")
     if window.document.selection.link is None:  # a node sits there: pick the link by hand
-        rc.select_nodes([], lk, 0.5)
-    rc.act_split.trigger()
+        window.skeleton_controller.select_nodes([], lk, 0.5)
+    window.skeleton_controller.act_split.trigger()
     split = window.document.state.skeleton
     assert split.n_nodes == sk.n_nodes + 1 and len(split.linkages) == len(sk.linkages) + 1
     stack.undo()
@@ -195,14 +193,14 @@ def test_edits_from_clicks_and_actions_do_and_undo(window, qtbot) -> None:
         x, y = _projected(window, sk.nodes[[n]])[0]
         _click(window, x, y, modifiers=mod)
     assert window.document.selection.nodes == (a, b)
-    rc.act_merge.trigger()
+    window.skeleton_controller.act_merge.trigger()
     merged = window.document.state.skeleton
     assert merged.n_nodes == sk.n_nodes - 1
     np.testing.assert_allclose(merged.nodes[a - (b < a)], (sk.nodes[a] + sk.nodes[b]) / 2)
     stack.undo()
     # set the root
-    rc.select_nodes([a])
-    rc.act_root.trigger()
+    window.skeleton_controller.select_nodes([a])
+    window.skeleton_controller.act_root.trigger()
     assert window.document.state.skeleton.root == a
     stack.undo()
     assert window.document.state.skeleton is sk and stack.index() == 1
@@ -215,18 +213,18 @@ def test_bind_skin_gives_valid_weights_and_undoes(window, qtbot) -> None:
     assert w.shape == (mesh.n_vertices, rig.n_joints)
     assert w.data.min() >= 0.0
     np.testing.assert_allclose(np.asarray(w.sum(axis=1)).ravel(), 1.0, atol=1e-9)
-    assert np.diff(w.indptr).max() <= window.rig_controller.panel.max_influences()
+    assert np.diff(w.indptr).max() <= window.rig_panel.max_influences()
     assert window.undo_stack.undoText() == "Bind skin (heat)"
-    assert window.rig_controller.panel.bone_list.count() == rig.n_joints
+    assert window.rig_panel.bone_list.count() == rig.n_joints
     window.undo_stack.undo()
     assert window.document.state.rig is None
-    assert window.rig_controller.panel.bone_list.count() == 0
+    assert window.rig_panel.bone_list.count() == 0
 
 
 def test_bind_without_skeleton_says_why_and_changes_nothing(window, qtbot) -> None:
     before = window.document.state
     with qtbot.waitSignal(window.error_shown, timeout=5000) as sig:
-        assert window.rig_controller.bind_skin() is None
+        assert window.binding_controller.bind_skin() is None
     assert "Extract Skeleton" in sig.args[0]
     assert window.document.state is before and window.undo_stack.count() == 0
 
@@ -248,11 +246,10 @@ def _arm_root_joint(state, side: float) -> tuple[int, np.ndarray]:
 def test_keyboard_fk_moves_one_hand_and_not_the_other(window, qtbot) -> None:
     _bound(window, qtbot)
     state = window.document.state
-    rc = window.rig_controller
     joint, right_hand = _arm_root_joint(state, +1.0)
     _, left_hand = _arm_root_joint(state, -1.0)
     rest = state.mesh.vertices
-    rc.select_joint(joint)
+    window.posing_controller.select_joint(joint)
     assert "PgUp/PgDn" in window.statusBar().currentMessage()
     count = window.undo_stack.count()
     activate(qtbot, window)
@@ -283,36 +280,35 @@ def test_keyboard_fk_moves_one_hand_and_not_the_other(window, qtbot) -> None:
     assert moved[right_hand].mean() > 0.05 * state.mesh.bbox_diagonal
     # the drawn bones are at the posed joints (moved in place, key after key)
     posed = forward_kinematics(rig, window.document.state.pose)[:, :3, 3]
-    drawn = np.asarray(rc.view.actor("bones").mapper.dataset.points).reshape(-1, 2, 3)
+    drawn = np.asarray(window.skeleton_view.actor("bones").mapper.dataset.points).reshape(-1, 2, 3)
     np.testing.assert_allclose(drawn[:, 1], posed[rig.parents >= 0], atol=1e-5)
     np.testing.assert_allclose(drawn[:, 0], posed[rig.parents[rig.parents >= 0]], atol=1e-5)
     assert moved[left_hand].max() < 1e-5
     # the bone list and sliders follow, and the rest-pose toggle shows the rest pose
-    assert rc.panel.bone_list.currentRow() == joint
-    assert any(s.value() != 0 for s in rc.panel.rotation_sliders)
-    rc.act_rest.setChecked(True)
+    assert window.rig_panel.bone_list.currentRow() == joint
+    assert any(s.value() != 0 for s in window.rig_panel.rotation_sliders)
+    window.posing_controller.act_rest.setChecked(True)
     np.testing.assert_allclose(window.viewport.mesh_data.points, rest, atol=1e-5)
-    rc.act_rest.setChecked(False)
+    window.posing_controller.act_rest.setChecked(False)
     window.undo_stack.undo()
     np.testing.assert_allclose(window.viewport.mesh_data.points, rest, atol=1e-5)
 
 
 def test_weight_view_colours_a_bone_and_lists_a_clicked_vertex(window, qtbot) -> None:
     rig = _bound(window, qtbot)
-    rc = window.rig_controller
     joint = int(np.argmax(np.asarray(rig.weights.sum(axis=0)).ravel()))
-    rc.panel.bone_list.setCurrentRow(joint)
+    window.rig_panel.bone_list.setCurrentRow(joint)
     assert window.document.selection.active_joint == joint
-    rc.panel.weight_check.setChecked(True)
-    assert rc.act_weights.isChecked()
-    shown = rc.view.weights_shown
+    window.rig_panel.weight_check.setChecked(True)
+    assert window.posing_controller.act_weights.isChecked()
+    shown = window.skeleton_view.weights_shown
     np.testing.assert_allclose(shown, rig.weights[:, [joint]].toarray().ravel(), atol=1e-6)
     assert window.viewport.plotter.renderer.actors["mesh"].mapper.GetScalarVisibility()
     # click the mesh away from the bones: the front-most vertex under the cursor is picked
     cam = window.viewport.camera_state()
     verts = window.document.state.mesh.vertices
     px = cam.project(verts)
-    seg = cam.project(rc.view.bone_segments.reshape(-1, 3)).reshape(-1, 2, 2)
+    seg = cam.project(window.skeleton_view.bone_segments.reshape(-1, 3)).reshape(-1, 2, 2)
     a, b = seg[:, 0], seg[:, 1]
     cand = np.flatnonzero(rig.weights[:, [joint]].toarray().ravel() > 0.5)
     far = [int(v) for v in cand
@@ -322,19 +318,19 @@ def test_weight_view_colours_a_bone_and_lists_a_clicked_vertex(window, qtbot) ->
                                     + a - px[v], axis=1)) > 12]
     assert far
     x, y = px[far[0]]
-    assert rc.pick(x, y) == "vertex"
+    assert window.posing_controller.pick(x, y) == "vertex"
     picked = window.document.selection.vertices[0]
     assert np.linalg.norm(px[picked] - [x, y]) <= 6.0
     _, _, forward = cam.frame()
     near = np.linalg.norm(px - [x, y], axis=1) <= 6.0
     depth = (verts - np.asarray(cam.position)) @ forward
     assert depth[picked] <= depth[near].min() + 0.02 * abs(depth[near].min())
-    infl = rc.influences(window.document.selection.vertices[0])
+    infl = window.posing_controller.influences(window.document.selection.vertices[0])
     assert 1 <= len(infl) <= 4 and sum(w for _, w in infl) == pytest.approx(1.0)
-    assert infl[0][0] in rc.panel.influence_label.text()
-    marker = rc.view.actor("marker")
+    assert infl[0][0] in window.rig_panel.influence_label.text()
+    marker = window.skeleton_view.actor("marker")
     np.testing.assert_allclose(marker.mapper.dataset.points[0], verts[picked], atol=1e-6)
-    rc.act_weights.setChecked(False)
+    window.posing_controller.act_weights.setChecked(False)
     assert not window.viewport.plotter.renderer.actors["mesh"].mapper.GetScalarVisibility()
 
 
@@ -351,10 +347,9 @@ def test_rigged_gltf_opens_with_its_own_rig_and_poses(make_window, qtbot, shared
     assert state.rig is not None and state.rig.n_joints == n_skin == 49
     assert state.rig.weights.shape[0] == state.mesh.n_vertices
     assert w.undo_stack.undoText() == "Import rigged m2m_fox.glb"
-    rc = w.rig_controller
     joint = state.rig.index("Tail_Base")
-    rc.select_joint(joint)
-    rc.rotate_selected("up", 1.0, 30.0)
+    w.posing_controller.select_joint(joint)
+    w.posing_controller.rotate_selected("up", 1.0, 30.0)
     moved = np.linalg.norm(
         np.asarray(w.viewport.mesh_data.points, dtype=np.float64) - state.mesh.vertices, axis=1
     )
@@ -364,13 +359,14 @@ def test_rigged_gltf_opens_with_its_own_rig_and_poses(make_window, qtbot, shared
     assert moved[tail].max() > 0.01 * state.mesh.bbox_diagonal
     assert moved[head].max() < 1e-6
     # and the same through Rig > Import Rigged glTF (the dialog-free path)
-    assert rc.import_rigged(path)
+    assert w.binding_controller.import_rigged(path)
     imported = w.document.state.rig
     assert imported.n_joints == 49 and w.document.state.pose.equals(
         type(state.pose).identity(49))
     # Bind Skin with no extracted skeleton re-binds the file's own joints with our binding
-    rc.act_bind.trigger()
-    assert _finish(qtbot, rc.worker) == "succeeded", rc.worker.error
+    w.binding_controller.act_bind.trigger()
+    worker = w.binding_controller.worker
+    assert _finish(qtbot, worker) == "succeeded", worker.error
     rebound = w.document.state.rig
     assert rebound.names == imported.names
     np.testing.assert_array_equal(rebound.rest_frames, imported.rest_frames)
@@ -381,8 +377,7 @@ def test_rigged_gltf_opens_with_its_own_rig_and_poses(make_window, qtbot, shared
 def test_cancelled_binding_changes_nothing(window, qtbot) -> None:
     _extracted(window, qtbot)
     before = window.document.state
-    rc = window.rig_controller
-    worker = rc.bind_skin()
+    worker = window.binding_controller.bind_skin()
     worker.cancel()
     assert _finish(qtbot, worker) == "cancelled"
     assert window.document.state is before and window.document.state.rig is None
@@ -401,7 +396,7 @@ def test_binding_a_skeleton_outside_the_mesh_says_why(window, qtbot) -> None:
     window.undo_stack.push(SetSkeletonCommand(window.document, away, "Move skeleton away"))
     before, count = window.document.state, window.undo_stack.count()
     with qtbot.waitSignal(window.error_shown, timeout=30000) as sig:
-        worker = window.rig_controller.bind_skin()
+        worker = window.binding_controller.bind_skin()
     assert _finish(qtbot, worker) == "failed"
     assert "outside the mesh" in sig.args[0]
     assert window.document.state is before and window.undo_stack.count() == count
@@ -420,11 +415,11 @@ def test_binding_a_mesh_of_several_parts_says_what_was_done(make_window, qtbot,
 
 def test_panel_options_reach_the_binding_and_the_slider_gizmo_poses(window, qtbot) -> None:
     _extracted(window, qtbot)
-    rc = window.rig_controller
-    rc.panel.bones_spin.setValue(2)
-    rc.panel.influences_spin.setValue(2)
-    rc.panel.bind_button.click()
-    assert _finish(qtbot, rc.worker) == "succeeded", rc.worker.error
+    window.rig_panel.bones_spin.setValue(2)
+    window.rig_panel.influences_spin.setValue(2)
+    window.rig_panel.bind_button.click()
+    worker = window.binding_controller.worker
+    assert _finish(qtbot, worker) == "succeeded", worker.error
     state = window.document.state
     rig = state.rig
     labels = limb_labels(state.skeleton)
@@ -435,25 +430,24 @@ def test_panel_options_reach_the_binding_and_the_slider_gizmo_poses(window, qtbo
     assert np.diff(rig.weights.indptr).max() <= 2
     # the sliders set the selected joint's local rotation; a slider drag is one undo step
     joint, _ = _arm_root_joint(state, +1.0)
-    rc.panel.bone_list.setCurrentRow(joint)
+    window.rig_panel.bone_list.setCurrentRow(joint)
     count = window.undo_stack.count()
     for v in (10, 20, 40):
-        rc.panel.rotation_sliders[2].setValue(v)
+        window.rig_panel.rotation_sliders[2].setValue(v)
     assert window.undo_stack.count() == count + 1
     q = window.document.state.pose.rotations[joint]
     np.testing.assert_allclose(Rotation.from_quat(q).as_euler("xyz", degrees=True), [0, 0, 40],
                                atol=1e-9)
     assert np.abs(window.skin_model.points - state.mesh.vertices).max() > 0.01
-    rc.panel.reset_button.click()
+    window.rig_panel.reset_button.click()
     assert window.document.state.pose.equals(type(state.pose).identity(rig.n_joints))
-    assert [s.value() for s in rc.panel.rotation_sliders] == [0, 0, 0]
+    assert [s.value() for s in window.rig_panel.rotation_sliders] == [0, 0, 0]
 
 
 def test_delete_key_in_the_view_deletes_the_selected_link(window, qtbot) -> None:
     sk = _extracted(window, qtbot)
-    rc = window.rig_controller
-    rc.act_edit.setChecked(True)
-    rc.select_nodes([], 0, 0.5)
+    window.skeleton_controller.act_edit.setChecked(True)
+    window.skeleton_controller.select_nodes([], 0, 0.5)
     activate(qtbot, window)
     window.viewport.setFocus()
     settle(qtbot)

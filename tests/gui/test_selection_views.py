@@ -1,7 +1,7 @@
 """Two views of one selection: the Rig dock's bone list and the viewport's bone highlight.
 
 Neither view knows the other: the list (widgets/bone_list.py) and the skeleton view's highlight
-(drawn by app/controllers/rig_controller.py) each follow ``Document.selection_changed``; a click
+(drawn by app/controllers/posing_controller.py) each follow ``Document.selection_changed``; a click
 in either only asks the document to select.
 """
 
@@ -53,8 +53,7 @@ def _lone_bone(window, rig) -> tuple[int, np.ndarray]:
 
 def test_bone_list_and_viewport_follow_one_selection(window, qtbot) -> None:
     rig = _bound(window, qtbot)
-    rc = window.rig_controller
-    rc.panel.show()
+    window.rig_panel.show()
     settle(qtbot)
     steps = window.undo_stack.count()
     joint, mid = _lone_bone(window, rig)
@@ -62,7 +61,7 @@ def test_bone_list_and_viewport_follow_one_selection(window, qtbot) -> None:
     assert not _highlighted_near(window, mid)
 
     # 1. a click on the joint's row in the Rig dock: the viewport highlights its bone
-    lst = rc.panel.bone_list
+    lst = window.rig_panel.bone_list
     lst.scrollToItem(lst.item(joint))
     rect = lst.visualItemRect(lst.item(joint))
     qtbot.mouseClick(lst.viewport(), Qt.MouseButton.LeftButton, pos=rect.center())
@@ -70,7 +69,7 @@ def test_bone_list_and_viewport_follow_one_selection(window, qtbot) -> None:
     assert window.document.selection.active_joint == joint
     pos = forward_kinematics(rig, window.document.state.pose)[:, :3, 3]
     child = int(np.flatnonzero(rig.parents == joint)[0])
-    drawn = np.asarray(rc.view.actor("sel_bone").mapper.dataset.points)
+    drawn = np.asarray(window.skeleton_view.actor("sel_bone").mapper.dataset.points)
     np.testing.assert_allclose(drawn, pos[[joint, child]], atol=1e-5)
     assert _highlighted_near(window, mid)
 
@@ -88,6 +87,6 @@ def test_bone_list_and_viewport_follow_one_selection(window, qtbot) -> None:
     assert _highlighted_near(window, mid)
 
     # 3. selecting is navigation: no undo step
-    rc.select_joint(None)
+    window.posing_controller.select_joint(None)
     assert lst.currentRow() == -1 and not _highlighted_near(window, mid)
     assert window.undo_stack.count() == steps

@@ -111,7 +111,7 @@ def test_reset_stretch_gives_the_selected_limb_its_rest_length(stretching, qtbot
     act = sc.act_reset_stretch
     assert act in w.menuBar().actions()[[a.text() for a in w.menuBar().actions()].index(
         "&Mode")].menu().actions()
-    w.rig_controller.select_joint(int(chain[1]))
+    w.posing_controller.select_joint(int(chain[1]))
     act.trigger()
     pose = w.document.state.pose
     assert not pose.is_stretched
@@ -123,7 +123,7 @@ def test_reset_stretch_gives_the_selected_limb_its_rest_length(stretching, qtbot
     assert w.undo_stack.count() == 2 and "nothing to reset" in sc.last_message
     w.undo_stack.undo()
     assert w.document.state.pose is stretched
-    w.rig_controller.select_joint(None)
+    w.posing_controller.select_joint(None)
     act.trigger()  # no bone selected: every bone
     assert w.undo_stack.undoText() == "Reset stretch" and not w.document.state.pose.is_stretched
 
@@ -132,16 +132,16 @@ def test_the_rig_dock_shows_the_selected_bones_stretch_and_resets_it(stretching,
     w = stretching
     cam = look(w, elevation=10.0, azimuth=15.0)
     chain = joints(w, ARM)
-    panel = w.rig_controller.panel
-    w.rig_controller.select_joint(int(chain[2]))
+    panel = w.rig_panel
+    w.posing_controller.select_joint(int(chain[2]))
     assert panel.stretch_label.text() == "1.00×"
     draw(qtbot, w.viewport.strokes, screen_path(cam, long_stroke(w, chain, 1.4, 70.0)))
     factor = float(w.document.state.pose.stretch[chain[2]])
     assert factor > 1.3
     assert panel.stretch_label.text() == f"{factor:.2f}×"  # follows the pose, no reselect
-    w.rig_controller.select_joint(0)
+    w.posing_controller.select_joint(0)
     assert panel.stretch_label.text() == "1.00×"
-    w.rig_controller.select_joint(int(chain[2]))
+    w.posing_controller.select_joint(int(chain[2]))
     qtbot.mouseClick(panel.reset_stretch_button, LEFT)
     assert not w.document.state.pose.is_stretched and panel.stretch_label.text() == "1.00×"
     assert w.undo_stack.undoText() == "Reset stretch of clavicle_l"

@@ -23,6 +23,6 @@ def test_a_pose_moves_skin_bones_and_mesh_in_one_render(window, qtbot, monkeypat
     np.testing.assert_allclose(window.viewport.mesh_data.points, skin.points, atol=1e-5)
     assert np.abs(skin.points - window.document.state.mesh.vertices).max() > 0.01
     posed = forward_kinematics(rig, window.document.state.pose)[:, :3, 3]
-    drawn = np.asarray(window.rig_controller.view.actor("bones").mapper.dataset.points)
+    drawn = np.asarray(window.skeleton_view.actor("bones").mapper.dataset.points)
     np.testing.assert_allclose(drawn.reshape(-1, 2, 3)[:, 1], posed[rig.parents >= 0], atol=1e-5)
     settle(qtbot)

@@ -206,7 +206,7 @@ def test_the_shadow_follows_a_resized_view(rigged, qtbot) -> None:
 # -- FK angles ------------------------------------------------------------------------------------
 def test_fk_spin_boxes_show_degrees_and_a_typed_angle_is_one_undo_step(rigged, qtbot) -> None:
     w = rigged
-    panel = w.rig_controller.panel
+    panel = w.rig_panel
     panel.show()
     chain = leg(w)
     panel.bone_list.setCurrentRow(int(chain[0]))
@@ -238,7 +238,7 @@ def test_fk_spin_boxes_show_degrees_and_a_typed_angle_is_one_undo_step(rigged, q
 def test_mesh_repair_welds_a_rigged_gltfs_seams_as_one_undo_step(make_window, shared_data,
                                                                   qtbot) -> None:
     w = make_window()
-    assert w.rig_controller.import_rigged(shared_data / "gltf" / "m2m_fox.glb")
+    assert w.binding_controller.import_rigged(shared_data / "gltf" / "m2m_fox.glb")
     w.undo_stack.clear()
     before = w.document.state
     assert before.mesh.n_vertices == 1250
