@@ -14,11 +14,12 @@ from dataclasses import dataclass
 from typing import Any, Protocol, cast
 
 from PySide6.QtCore import QObject, QSettings, Qt
-from PySide6.QtGui import QAction, QKeySequence, QUndoStack
+from PySide6.QtGui import QAction, QKeySequence, QUndoCommand, QUndoStack
 from PySide6.QtWidgets import QDockWidget, QStatusBar, QWidget
 
 from app.document.document import Document
 from app.skin_model import SkinModel
+from geometry.errors import DualPoseError
 from widgets.viewport import Viewport
 
 #: a press and release closer than this (pixels) is a click
@@ -72,6 +73,17 @@ class ControllerContext:
 
     def show_error(self, title: str, message: str) -> None:
         self.reporter.show_error(title, message)
+
+    def push(self, make: Callable[[], QUndoCommand]) -> bool:
+        """Make an edit's command and push it; a refused edit (the command raises a
+        :class:`geometry.errors.DualPoseError`) says why in the status bar instead."""
+        try:
+            cmd = make()
+        except DualPoseError as exc:
+            self.status(str(exc), 8000)
+            return False
+        self.undo_stack.push(cmd)
+        return True
 
 
 def view_action(

@@ -14,8 +14,6 @@ editor) follows ``Document.selection_changed`` as this one does.
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 from PySide6.QtCore import QEvent, QObject, QPointF, QSignalBlocker, Qt
@@ -23,7 +21,6 @@ from PySide6.QtGui import QAction
 
 from app.commands.rig_commands import ResetPoseCommand, RotateBoneCommand
 from app.controllers.context import ControllerContext, is_click, view_action
-from geometry.errors import DualPoseError
 from geometry.rig import (
     forward_kinematics,
     local_euler_degrees,
@@ -258,15 +255,6 @@ class PosingController(QObject):
         self.ctx.status(self._influences_text(int(vertex)))
 
     # -- FK posing -------------------------------------------------------------------------------
-    def _push(self, make: Callable[[], Any]) -> bool:
-        try:
-            cmd = make()
-        except DualPoseError as exc:
-            self.ctx.status(str(exc), 8000)
-            return False
-        self.undo_stack.push(cmd)
-        return True
-
     def rotate_selected(self, axis: str, sign: float, degrees: float = ROTATION_STEP_DEG) -> bool:
         """Turn the selected bone about the view's ``"up"``, ``"right"`` or ``"forward"`` axis."""
         rig, j = self.document.state.rig, self.document.selection.active_joint
@@ -280,7 +268,7 @@ class PosingController(QObject):
         q = rotated_local(rig, pose, j, world_axis, sign * degrees)
         if self.document.view_options.rest_pose:
             self.set_show_rest(False)
-        return self._push(lambda: RotateBoneCommand(self.document, j, q))
+        return self.ctx.push(lambda: RotateBoneCommand(self.document, j, q))
 
     def _on_rotation_edited(
         self, joint: int, x: float, y: float, z: float, *, merge: bool = True
@@ -292,12 +280,12 @@ class PosingController(QObject):
         if self.document.selection.active_joint != joint:
             self.select_joint(joint)
         q = quat_from_euler_degrees(np.array([x, y, z]))
-        self._push(lambda: RotateBoneCommand(self.document, joint, q, merge=merge))
+        self.ctx.push(lambda: RotateBoneCommand(self.document, joint, q, merge=merge))
 
     def reset_pose(self) -> bool:
         if self.document.state.rig is None:
             return False
-        return self._push(lambda: ResetPoseCommand(self.document))
+        return self.ctx.push(lambda: ResetPoseCommand(self.document))
 
     # -- mouse -----------------------------------------------------------------------------------
     def eventFilter(self, obj: QObject, event: QEvent) -> bool:

@@ -20,8 +20,6 @@ so are *Show Skeleton*, *X-Ray* and *Edit Skeleton* (:class:`app.document.docume
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 from PySide6.QtCore import QEvent, QObject, QPointF, QSignalBlocker, Qt
@@ -39,7 +37,6 @@ from app.commands.rig_commands import (
 )
 from app.controllers.context import ControllerContext, is_click, view_action
 from app.controllers.worker import Worker, run_with_progress
-from geometry.errors import DualPoseError
 from geometry.skeleton import NodeKind, Skeleton, extract_skeleton
 from geometry.types import FloatArray
 from widgets.rig_panel import RigPanel, skeleton_summary
@@ -214,23 +211,14 @@ class SkeletonController(QObject):
         return ""
 
     # -- edits -----------------------------------------------------------------------------------
-    def _push(self, make: Callable[[], Any]) -> bool:
-        try:
-            cmd = make()
-        except DualPoseError as exc:
-            self.ctx.status(str(exc), 8000)
-            return False
-        self.undo_stack.push(cmd)
-        return True
-
     def delete_selected(self) -> bool:
         sel = self.document.selection
         if sel.link is not None:
             link = sel.link
-            ok = self._push(lambda: DeleteLinkCommand(self.document, link))
+            ok = self.ctx.push(lambda: DeleteLinkCommand(self.document, link))
         elif sel.nodes:
             node = sel.nodes[-1]
-            ok = self._push(lambda: DeleteNodeCommand(self.document, node))
+            ok = self.ctx.push(lambda: DeleteNodeCommand(self.document, node))
         else:
             self.ctx.status("Select a node or link first (click it with Edit Skeleton on)")
             return False
@@ -244,7 +232,7 @@ class SkeletonController(QObject):
             self.ctx.status("Merge needs two nodes: click one, Shift+click the other")
             return False
         a, b = nodes
-        ok = self._push(lambda: MergeNodesCommand(self.document, a, b))
+        ok = self.ctx.push(lambda: MergeNodesCommand(self.document, a, b))
         if ok:
             # nodes after the removed one move down by one
             self.select_nodes([a - 1 if b < a else a])
@@ -256,7 +244,7 @@ class SkeletonController(QObject):
             self.ctx.status("Select a link first to split it with a new joint")
             return False
         link, t = sel.link, float(np.clip(sel.link_param, 0.05, 0.95))
-        ok = self._push(lambda: SplitLinkCommand(self.document, link, t))
+        ok = self.ctx.push(lambda: SplitLinkCommand(self.document, link, t))
         if ok:
             sk = self.document.state.skeleton
             self.select_nodes([] if sk is None else [sk.n_nodes - 1])
@@ -268,7 +256,7 @@ class SkeletonController(QObject):
             self.ctx.status("Select the node to make the root")
             return False
         node = nodes[-1]
-        return self._push(lambda: SetRootCommand(self.document, node))
+        return self.ctx.push(lambda: SetRootCommand(self.document, node))
 
     # -- mouse -----------------------------------------------------------------------------------
     def eventFilter(self, obj: QObject, event: QEvent) -> bool:
@@ -336,7 +324,7 @@ class SkeletonController(QObject):
         cam = self.viewport.camera_state()
         p = cam.unproject_to_plane(np.array([[x, y]]), point=origin, normal=normal)[0]
         if np.all(np.isfinite(p)):
-            self._push(lambda: MoveNodeCommand(self.document, node, p, drag_id=drag_id))
+            self.ctx.push(lambda: MoveNodeCommand(self.document, node, p, drag_id=drag_id))
 
     def end_drag(self) -> None:
         if self._drag is not None:
