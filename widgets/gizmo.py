@@ -222,7 +222,7 @@ class RotateGizmo(DragTool):
         self._centre = np.asarray(centre, dtype=np.float64).reshape(3).copy()
         self._axes = _frame_axes(axes)
         if self.visible:
-            self.viewport.render()
+            self.layer.request_render()
         else:
             self.set_visible(True)
 
@@ -454,7 +454,7 @@ class MoveGizmo(DragTool):
         self._axes = _frame_axes(axes)
         self._up = None if up is None else _unit(np.asarray(up, dtype=np.float64))
         if self.visible:
-            self.viewport.render()
+            self.layer.request_render()
         else:
             self.set_visible(True)
 

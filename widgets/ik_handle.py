@@ -113,7 +113,7 @@ class IKHandle(DragTool):
         self._candidates = np.arange(n) if candidates is None else \
             np.asarray([c for c in candidates if 0 <= c < n], dtype=np.int64)
         if self.visible:
-            self.viewport.render()
+            self.layer.request_render()
         else:
             self.set_visible(True)
 

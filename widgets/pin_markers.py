@@ -71,7 +71,7 @@ class PinMarkers:
                 self._actor = self.layer.add(actor)
         self._positions = pts.copy()
         self.layer.set_shown(len(pts) > 0)
-        self.viewport.render()
+        self.layer.request_render()
 
     def _update(self, camera: CameraState) -> None:
         if self._actor is None or len(self._positions) == 0:

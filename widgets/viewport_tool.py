@@ -5,7 +5,10 @@ mouse and keys of a drag.
   skeleton's X-ray layer (:class:`widgets.skeleton_view.SkeletonView`), sharing the viewport's
   camera and clearing depth, so a gizmo is never hidden inside the mesh.  Before each frame it
   calls back, so that handles keep a constant size in pixels and face the camera while the view
-  orbits or zooms.
+  orbits or zooms.  A tool's own changes ask for a frame once control returns to the event
+  loop, and none when something else drew one meanwhile: a controller that answers a drag's
+  live signal by updating the tools first and then the mesh (which renders) draws one frame per
+  mouse move.
 - :class:`DragTool` watches the viewport's render widget (an event filter, as
   :class:`app.controllers.rig_controller.RigController` does for node drags): a left press on one
   of its handles starts a drag and takes the mouse from the camera; a press anywhere else goes on
@@ -24,7 +27,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pyvista as pv
-from PySide6.QtCore import QCoreApplication, QEvent, QObject, QPointF, Qt, Signal
+from PySide6.QtCore import QCoreApplication, QEvent, QObject, QPointF, Qt, QTimer, Signal
 from PySide6.QtGui import QKeyEvent, QMouseEvent
 from vtkmodules.vtkRenderingCore import vtkRenderer
 
@@ -170,6 +173,7 @@ class ToolLayer:
         ren_win.AddRenderer(self.renderer)
         self.renderer.AddObserver("StartEvent", self._on_start)
         self._shown = False
+        self._stale = False  # changed since the last frame
         self.renderer.DrawOff()
 
     @property
@@ -177,20 +181,42 @@ class ToolLayer:
         return self._shown
 
     def set_shown(self, shown: bool) -> None:
-        self._shown = bool(shown)
-        self.renderer.SetDraw(self._shown)
+        if bool(shown) != self._shown:
+            self._shown = bool(shown)
+            self.renderer.SetDraw(self._shown)
+            self.request_render()
+
+    def request_render(self) -> None:
+        """Draw a frame when the event loop next runs, unless one is drawn before."""
+        if not self._stale:
+            self._stale = True
+            QTimer.singleShot(0, self.viewport, self._flush)
+
+    def _flush(self) -> None:
+        if self._stale:
+            self._stale = False  # a hidden layer's renderer sees no frame start
+            self.viewport.render()
 
     def add(self, actor: pv.Actor) -> pv.Actor:
         self.renderer.AddActor(actor)
         return actor
 
     def _on_start(self, *_args: object) -> None:
-        if self._shown:
-            self._before_render(self.viewport.camera_state())
+        self._stale = False
+        if not self._shown:
+            return
+        try:
+            camera = self.viewport.camera_state()
+        except ValueError:  # a degenerate camera for a moment (up along the view): keep as is
+            return
+        self._before_render(camera)
 
     def close(self) -> None:
+        """Remove the actors and the renderer (nothing left to remove after the plotter closed)."""
         self.renderer.RemoveAllViewProps()
-        self.viewport.plotter.ren_win.RemoveRenderer(self.renderer)
+        ren_win = getattr(self.viewport.plotter, "ren_win", None)
+        if ren_win is not None:
+            ren_win.RemoveRenderer(self.renderer)
 
 
 class _KeyWatch(QObject):
@@ -284,7 +310,7 @@ class DragTool(QObject):
         if visible != self.layer.shown:
             self.layer.set_shown(visible)
             self._restyle()
-            self.viewport.render()
+            self.layer.request_render()
 
     def cancel(self) -> None:
         """Abandon the drag (emits ``cancelled`` if one runs)."""
@@ -337,7 +363,7 @@ class DragTool(QObject):
         if app is not None:
             app.installEventFilter(self._keys)
         self._restyle()
-        self.viewport.render()
+        self.layer.request_render()
         logger.debug("%s drag of %s started", type(self).__name__, handle)
         self.drag_started.emit(handle)
 
@@ -348,15 +374,15 @@ class DragTool(QObject):
         if app is not None:
             app.removeEventFilter(self._keys)
         self._restyle()
-        self.viewport.render()
+        self.layer.request_render()
 
     def _set_snap(self, snap: bool) -> None:
         if snap == self._snap:
             return
         self._snap = snap
         if self._active is not None and self._last is not None and self._moved:
+            self.layer.request_render()  # first: a handler that renders makes it moot
             self._drag_to(np.asarray(self._last), snap)
-            self.viewport.render()
 
     # -- events ----------------------------------------------------------------------------------
     def eventFilter(self, obj: QObject, event: QEvent) -> bool:
@@ -375,7 +401,7 @@ class DragTool(QObject):
         if kind == QEvent.Type.Leave and self._active is None and self._hover is not None:
             self._hover = None
             self._restyle()
-            self.viewport.render()
+            self.layer.request_render()
         return False
 
     @staticmethod
@@ -405,8 +431,8 @@ class DragTool(QObject):
             if (float(pixel[0]), float(pixel[1])) != self._last:
                 self._moved = True
                 self._last = (float(pixel[0]), float(pixel[1]))
+                self.layer.request_render()
                 self._drag_to(pixel, self._snap)
-                self.viewport.render()
             return True
         if (self.layer.shown and not self.viewport.sketch_mode
                 and event.buttons() == Qt.MouseButton.NoButton):
@@ -414,7 +440,7 @@ class DragTool(QObject):
             if hover != self._hover:
                 self._hover = hover
                 self._restyle()
-                self.viewport.render()
+                self.layer.request_render()
         return False
 
     def _release(self, event: QMouseEvent) -> bool:

@@ -294,3 +294,28 @@ def test_an_arrow_pointing_at_the_eye_is_hidden_and_not_picked(move, viewport, q
     assert not move._shafts["z"].GetVisibility() and move._shafts["x"].GetVisibility()
     px = viewport.camera_state().project(c[None])[0]
     assert move._hit(px, viewport.camera_state()) is None
+
+
+def test_a_controller_that_renders_on_each_update_draws_one_frame_per_move(rotate, viewport,
+                                                                           qtbot) -> None:
+    """The gizmo's own frame requests wait for the event loop and lapse when the controller's
+    handler drew one (the gizmo updated first, as a controller does before the mesh)."""
+    frames = []
+    viewport.plotter.renderer.AddObserver("StartEvent", lambda *_: frames.append(1))
+
+    def controller(axis: np.ndarray, angle: float) -> None:
+        rotate.set_frame(rotate.centre, Rotation.from_rotvec(axis * angle).as_matrix())
+        viewport.render()  # as Viewport.update_points does
+
+    rotate.rotating.connect(controller)
+    c_px, a0, r = _ring_start(rotate, viewport, "view")
+    path = arc(c_px, r, a0, 40.0, steps=20)
+    qtbot.mousePress(viewport.plotter, LEFT, NONE, QPoint(round(path[0][0]), round(path[0][1])))
+    qtbot.wait(1)
+    frames.clear()
+    for x, y in path[1:]:
+        qtbot.mouseMove(viewport.plotter, QPoint(round(x), round(y)))
+        qtbot.wait(1)  # the event loop runs between mouse moves
+    assert len(frames) == 20
+    qtbot.mouseRelease(viewport.plotter, LEFT, NONE, QPoint(round(path[-1][0]),
+                                                           round(path[-1][1])))
