@@ -84,6 +84,9 @@ PLANE_OPACITY = 0.45
 #: ill-conditioned; so is the square when the ground plane is this close to edge on
 HIDE_ALONG_VIEW = 0.97
 HIDE_PLANE_EDGE_ON = 0.12
+#: the line along the dragged arrow's axis reaches this many arrow lengths either way (short of
+#: the eye: a line through the near plane is drawn as a wide band)
+GUIDE_REACH = 6.0
 #: the white dot on the moved point (no handle: the arrows and the square move it)
 CENTRE_DOT_PX = 8.0
 
@@ -506,7 +509,7 @@ class MoveGizmo(DragTool):
         set_points(self._plane, self.square)
         set_points(self._plane_edge, self.square)
         if shift is not None and shift.handle != "plane":
-            reach = 1e3 * self._scale
+            reach = GUIDE_REACH * self._scale
             set_points(self._guide, np.stack([shift.centre - reach * shift.direction,
                                               shift.centre + reach * shift.direction]))
         self._restyle_visibility()

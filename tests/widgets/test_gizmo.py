@@ -319,3 +319,17 @@ def test_a_controller_that_renders_on_each_update_draws_one_frame_per_move(rotat
     assert len(frames) == 20
     qtbot.mouseRelease(viewport.plotter, LEFT, NONE, QPoint(round(path[-1][0]),
                                                            round(path[-1][1])))
+
+
+def test_the_guide_along_a_dragged_arrow_is_a_thin_line(move, viewport, qtbot) -> None:
+    cam = viewport.camera_state()
+    a, b = move.arrows["x"]
+    pa, pb = cam.project(np.stack([(a + b) / 2, b]))
+    d = (pb - pa) / np.linalg.norm(pb - pa)
+    drag(qtbot, viewport.plotter, [pa + k * 6.0 * d for k in range(6)], release=False)
+    img = viewport.screenshot().astype(int)
+    red = np.abs(img - np.asarray(AXIS_COLORS[0]) * 255).max(axis=2) < 60
+    cols = red.sum(axis=0)
+    assert (cols > 0).sum() > 0.6 * img.shape[1]  # the guide crosses the view
+    assert np.median(cols[cols > 0]) <= 4  # a line, not a band
+    qtbot.keyClick(viewport, Qt.Key.Key_Escape)
