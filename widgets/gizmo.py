@@ -133,6 +133,35 @@ def _fan_poly(n: int) -> pv.PolyData:
     return pv.PolyData(np.zeros((n + 1, 3), dtype=np.float32), faces=tri)
 
 
+class _Gizmo(DragTool):
+    """A gizmo on a point, with three axes."""
+
+    def __init__(self, viewport: Viewport) -> None:
+        super().__init__(viewport)
+        self._centre: FloatArray | None = None
+        self._axes = np.eye(3)
+
+    @property
+    def centre(self) -> FloatArray | None:
+        return None if self._centre is None else self._centre.copy()
+
+    @property
+    def axes(self) -> FloatArray:
+        """``(3, 3)``: the gizmo's axes as columns (world units, unit length)."""
+        return self._axes.copy()
+
+    def _place(self, centre: FloatArray | None, axes: FloatArray | None) -> None:
+        """Show the gizmo at ``centre`` along ``axes`` (the world's when None); None hides it."""
+        if centre is None:
+            self._centre = None
+            self.set_visible(False)
+            return
+        self._centre = np.asarray(centre, dtype=np.float64).reshape(3).copy()
+        self._axes = _frame_axes(axes)
+        self.set_visible(True)
+        self.layer.request_render()
+
+
 # --------------------------------------------------------------------------- rotate
 
 
@@ -154,7 +183,7 @@ class _Turn:
     angle: float = 0.0  # the value emitted last
 
 
-class RotateGizmo(DragTool):
+class RotateGizmo(_Gizmo):
     """Axis rings and a view ring on a joint; a drag turns about the ring's axis.
 
     Parameters
@@ -183,8 +212,6 @@ class RotateGizmo(DragTool):
         super().__init__(viewport)
         self.radius_px = float(radius)
         self.snap_degrees = SNAP_DEGREES
-        self._centre: FloatArray | None = None
-        self._axes = np.eye(3)
         self._colors = {**dict(zip(AXES, AXIS_COLORS)), "view": VIEW_COLOR}
         self._rings = {name: self.layer.add(flat_actor(line_poly(RING_SAMPLES), color))
                        for name, color in self._colors.items()}
@@ -197,15 +224,6 @@ class RotateGizmo(DragTool):
         self._restyle()
 
     # -- state -----------------------------------------------------------------------------------
-    @property
-    def centre(self) -> FloatArray | None:
-        return None if self._centre is None else self._centre.copy()
-
-    @property
-    def axes(self) -> FloatArray:
-        """``(3, 3)``: the rings' axes as columns (world units, unit length)."""
-        return self._axes.copy()
-
     def set_frame(self, centre: FloatArray | None, axes: FloatArray | None = None) -> None:
         """Put the gizmo on a joint (None hides it).
 
@@ -218,16 +236,7 @@ class RotateGizmo(DragTool):
             matrix); the world's axes when omitted.  A drag under way keeps the axis it
             started with.
         """
-        if centre is None:
-            self._centre = None
-            self.set_visible(False)
-            return
-        self._centre = np.asarray(centre, dtype=np.float64).reshape(3).copy()
-        self._axes = _frame_axes(axes)
-        if self.visible:
-            self.layer.request_render()
-        else:
-            self.set_visible(True)
+        self._place(centre, axes)
 
     # -- geometry --------------------------------------------------------------------------------
     def ring(self, handle: str, camera: CameraState) -> FloatArray:
@@ -368,7 +377,7 @@ def _axis_parameter(camera: CameraState, pixel: FloatArray, point: FloatArray,
     return (b * float(d @ w0) - float(axis @ w0)) / denom
 
 
-class MoveGizmo(DragTool):
+class MoveGizmo(_Gizmo):
     """Three axis arrows and a ground-plane square on the root; a drag gives a translation.
 
     Parameters
@@ -400,8 +409,6 @@ class MoveGizmo(DragTool):
         self.length_px = float(length)
         #: Ctrl snaps the distance along an arrow, and both ground coordinates, to this step
         self.snap_step = 0.0
-        self._centre: FloatArray | None = None
-        self._axes = np.eye(3)
         self._up: FloatArray | None = None
         cone = pv.Cone(center=(0.5, 0.0, 0.0), direction=(1.0, 0.0, 0.0), height=1.0,
                        radius=1.0, resolution=20, capping=True).triangulate()
@@ -428,10 +435,6 @@ class MoveGizmo(DragTool):
         self._restyle()
 
     # -- state -----------------------------------------------------------------------------------
-    @property
-    def centre(self) -> FloatArray | None:
-        return None if self._centre is None else self._centre.copy()
-
     def ground_normal(self) -> FloatArray:
         return self._up.copy() if self._up is not None else \
             self.viewport.orientation.up_vector.astype(np.float64)
@@ -449,17 +452,8 @@ class MoveGizmo(DragTool):
         up : (3,) float64, optional
             The ground plane's normal (the viewport's up axis when omitted).
         """
-        if centre is None:
-            self._centre = None
-            self.set_visible(False)
-            return
-        self._centre = np.asarray(centre, dtype=np.float64).reshape(3).copy()
-        self._axes = _frame_axes(axes)
         self._up = None if up is None else _unit(np.asarray(up, dtype=np.float64))
-        if self.visible:
-            self.layer.request_render()
-        else:
-            self.set_visible(True)
+        self._place(centre, axes)
 
     def _ground_axes(self) -> tuple[FloatArray, FloatArray, int]:
         """Two unit axes spanning the ground plane, and the index of the frame axis nearest up."""

@@ -333,3 +333,19 @@ def test_the_guide_along_a_dragged_arrow_is_a_thin_line(move, viewport, qtbot) -
     assert (cols > 0).sum() > 0.6 * img.shape[1]  # the guide crosses the view
     assert np.median(cols[cols > 0]) <= 4  # a line, not a band
     qtbot.keyClick(viewport, Qt.Key.Key_Escape)
+
+
+def test_a_hidden_gizmo_lets_every_press_through(rotate, viewport, centre, qtbot) -> None:
+    rec = Recorder(rotate, "rotated")
+    c_px, a0, r = _ring_start(rotate, viewport, "view")
+    path = arc(c_px, r, a0, 30.0, steps=8)
+    rotate.set_frame(None)
+    assert not rotate.visible and rotate.centre is None
+    before = viewport.camera_state()
+    drag(qtbot, viewport.plotter, path)
+    assert not rec["drag_started"] and viewport.camera_state() != before  # the camera turned
+    viewport.set_camera_state(before)
+    rotate.set_frame(centre)
+    drag(qtbot, viewport.plotter, path)
+    assert rec["drag_started"] == [("view",)] and len(rec["rotated"]) == 1
+    assert viewport.camera_state() == before
