@@ -349,3 +349,14 @@ def test_a_hidden_gizmo_lets_every_press_through(rotate, viewport, centre, qtbot
     drag(qtbot, viewport.plotter, path)
     assert rec["drag_started"] == [("view",)] and len(rec["rotated"]) == 1
     assert viewport.camera_state() == before
+
+
+def test_ctrl_snaps_both_ground_coordinates_of_a_square_drag(move, viewport, qtbot) -> None:
+    move.snap_step = 0.05
+    rec = Recorder(move, "moved")
+    start = viewport.camera_state().project(move.square).mean(axis=0)
+    drag(qtbot, viewport.plotter, [start + k * np.array([-7.0, 5.0]) for k in range(11)],
+         release_modifier=CTRL)
+    (t,) = rec["moved"][0]
+    assert t[1] == 0.0 and np.linalg.norm(t) > 0.05
+    np.testing.assert_allclose(t[[0, 2]] / 0.05, np.round(t[[0, 2]] / 0.05), atol=1e-9)
