@@ -427,6 +427,9 @@ class DragTool(QObject):
     def _move(self, event: QMouseEvent) -> bool:
         pixel = self._pixel(event.position())
         if self._active is not None:
+            if not event.buttons() & Qt.MouseButton.LeftButton:
+                self.cancel()  # the release went elsewhere: no drag may outlive its button
+                return False
             self._snap = bool(event.modifiers() & Qt.KeyboardModifier.ControlModifier)
             if (float(pixel[0]), float(pixel[1])) != self._last:
                 self._moved = True

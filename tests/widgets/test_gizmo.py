@@ -360,3 +360,25 @@ def test_ctrl_snaps_both_ground_coordinates_of_a_square_drag(move, viewport, qtb
     (t,) = rec["moved"][0]
     assert t[1] == 0.0 and np.linalg.norm(t) > 0.05
     np.testing.assert_allclose(t[[0, 2]] / 0.05, np.round(t[[0, 2]] / 0.05), atol=1e-9)
+
+
+def test_a_drag_whose_release_was_lost_ends_at_the_next_move(rotate, viewport, qtbot) -> None:
+    """The button came up elsewhere (another window took the mouse): the next plain move
+    cancels the drag, so that the presses that follow reach the camera again."""
+    from PySide6.QtCore import QEvent, QPointF
+    from PySide6.QtGui import QMouseEvent
+    from PySide6.QtWidgets import QApplication
+
+    rec = Recorder(rotate, "rotated")
+    c_px, a0, r = _ring_start(rotate, viewport, "view")
+    drag(qtbot, viewport.plotter, arc(c_px, r, a0, 20.0, steps=4), release=False)
+    assert rotate.dragging == "view"
+    pos = QPointF(30.0, 40.0)
+    plain = QMouseEvent(QEvent.Type.MouseMove, pos, viewport.plotter.mapToGlobal(pos),
+                        Qt.MouseButton.NoButton, Qt.MouseButton.NoButton, NONE)
+    QApplication.sendEvent(viewport.plotter, plain)
+    assert rotate.dragging is None and rec["cancelled"] == [()] and not rec["rotated"]
+    qtbot.mouseRelease(viewport.plotter, LEFT, NONE, QPoint(30, 40))  # QTest's own state
+    before = viewport.camera_state()
+    drag(qtbot, viewport.plotter, [(30 + 10 * k, 40) for k in range(10)])
+    assert viewport.camera_state().position != before.position

@@ -62,11 +62,23 @@ def test_only_the_candidates_are_picked(ik, viewport, joints, qtbot) -> None:
 
 
 def test_a_drag_the_caller_starts_and_esc(ik, viewport, joints, qtbot) -> None:
-    """A controller that picked the head itself starts the drag; Esc cancels it."""
+    """A controller that picked the head itself on a press starts the drag; Esc cancels it."""
+    from PySide6.QtCore import QEvent, QObject
+
+    class Controller(QObject):
+        def eventFilter(self, obj: QObject, event: QEvent) -> bool:
+            if event.type() == QEvent.Type.MouseButtonPress and ik.dragging is None:
+                ik.start_drag(2, (event.position().x(), event.position().y()))
+                return True
+            return False
+
+    controller = Controller()
+    viewport.plotter.installEventFilter(controller)  # runs before the handle's own filter
     rec = Recorder(ik, "target_moved", "target_released")
     cam = viewport.camera_state()
     head = cam.project(joints[[2]])[0]
-    ik.start_drag(2, head)
+    qtbot.mousePress(viewport.plotter, LEFT, NONE, QPoint(round(head[0]), round(head[1])))
+    viewport.plotter.removeEventFilter(controller)
     assert rec["drag_started"] == [(2,)] and ik.dragging == 2
     for k in range(1, 5):
         qtbot.mouseMove(viewport.plotter, QPoint(round(head[0]) + 8 * k, round(head[1])))
