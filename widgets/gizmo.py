@@ -7,9 +7,10 @@
   45°), or, for a ring seen nearly edge on (a line on screen), by the pointer's travel along
   that line over the ring's radius, as if rolling the ring's front point.  Ctrl snaps to
   :attr:`RotateGizmo.snap_degrees`.
-- :class:`MoveGizmo` sits on the root: three axis arrows and a square on the ground plane.
-  An arrow drag moves along its axis to the point of the axis nearest the pointer's ray; the
-  square drag moves in the ground plane to the point under the pointer.  Ctrl snaps to
+- :class:`MoveGizmo` sits on the root: three axis arrows, a square on the ground plane and a
+  dot on the root.  An arrow drag moves along its axis to the point of the axis nearest the
+  pointer's ray; the square drag moves in the ground plane, the dot's in the view plane, to the
+  point under the pointer.  Ctrl snaps an arrow's or the square's move to
   :attr:`MoveGizmo.snap_step` (off while it is 0).
 
 Both keep a constant size on screen and draw over the mesh (:class:`widgets.viewport_tool.
@@ -87,8 +88,9 @@ HIDE_PLANE_EDGE_ON = 0.12
 #: the line along the dragged arrow's axis reaches this many arrow lengths either way (short of
 #: the eye: a line through the near plane is drawn as a wide band)
 GUIDE_REACH = 6.0
-#: the white dot on the moved point (no handle: the arrows and the square move it)
+#: the white dot on the moved point: dragged, it moves in the view plane
 CENTRE_DOT_PX = 8.0
+CENTRE_DOT_HOT_PX = 13.0
 
 
 def _unit(v: FloatArray) -> FloatArray:
@@ -358,7 +360,7 @@ class _Shift:
 
     handle: str
     centre: FloatArray
-    direction: FloatArray  # the axis (arrow) or the plane's normal (square)
+    direction: FloatArray  # the axis (arrow) or the plane's normal (square, dot)
     start: float | FloatArray  # the axis parameter, or the plane point, under the press
     translation: FloatArray
 
@@ -378,7 +380,8 @@ def _axis_parameter(camera: CameraState, pixel: FloatArray, point: FloatArray,
 
 
 class MoveGizmo(_Gizmo):
-    """Three axis arrows and a ground-plane square on the root; a drag gives a translation.
+    """Three axis arrows, a ground-plane square and a view-plane dot on the root; a drag gives
+    a translation.
 
     Parameters
     ----------
@@ -391,10 +394,11 @@ class MoveGizmo(_Gizmo):
     Signals
     -------
     drag_started(handle)
-        ``"x"``, ``"y"``, ``"z"`` (an arrow) or ``"plane"`` (the ground square).
+        ``"x"``, ``"y"``, ``"z"`` (an arrow), ``"plane"`` (the ground square) or ``"view"``
+        (the dot).
     moving(translation)
         Live: ``(3,) float64`` world vector since the press (snapped while Ctrl is held and
-        :attr:`snap_step` is positive).
+        :attr:`snap_step` is positive; the dot does not snap).
     moved(translation)
         At the release, once per drag.
     cancelled()
@@ -502,7 +506,7 @@ class MoveGizmo(_Gizmo):
         assert self.square is not None
         set_points(self._plane, self.square)
         set_points(self._plane_edge, self.square)
-        if shift is not None and shift.handle != "plane":
+        if shift is not None and shift.handle in AXES:
             reach = GUIDE_REACH * self._scale
             set_points(self._guide, np.stack([shift.centre - reach * shift.direction,
                                               shift.centre + reach * shift.direction]))
@@ -524,6 +528,8 @@ class MoveGizmo(_Gizmo):
             self._shafts[name].prop.line_width = HIGHLIGHT_WIDTH if hot else LINE_WIDTH
         if self._active in self._colors:
             self._guide.prop.color = self._colors[self._active]
+        hot = "view" in (self._hover, self._active)
+        self._dot.prop.point_size = CENTRE_DOT_HOT_PX if hot else CENTRE_DOT_PX
         self._restyle_visibility()
 
     def _restyle_visibility(self) -> None:
@@ -540,6 +546,9 @@ class MoveGizmo(_Gizmo):
         if self._centre is None:
             return None
         self._layout(camera, self._centre)
+        dot = camera.project(self._centre[None])[0]
+        if np.linalg.norm(pixel - dot) <= PICK_RADIUS:
+            return "view"
         names = [n for n in AXES if n not in self._hidden]
         hit = pick_polyline([self.arrows[n] for n in names], camera, pixel, radius=PICK_RADIUS)
         if hit is not None:
@@ -557,8 +566,8 @@ class MoveGizmo(_Gizmo):
         assert self._centre is not None
         c = self._centre.copy()
         start: float | FloatArray
-        if handle == "plane":
-            direction = self.ground_normal()
+        if handle in ("plane", "view"):
+            direction = self.ground_normal() if handle == "plane" else camera.frame()[2]
             start = camera.unproject_to_plane(pixel[None], point=c, normal=direction)[0]
         else:
             direction = self._axes[:, AXES.index(handle)].copy()
@@ -571,13 +580,13 @@ class MoveGizmo(_Gizmo):
         assert shift is not None
         camera = self.viewport.camera_state()
         step = self.snap_step if snap else 0.0
-        if shift.handle == "plane":
+        if shift.handle in ("plane", "view"):
             assert isinstance(shift.start, np.ndarray)
             p = camera.unproject_to_plane(pixel[None], point=shift.centre,
                                           normal=shift.direction)[0]
             if np.all(np.isfinite(p)):
                 t = p - shift.start
-                if step > 0:
+                if step > 0 and shift.handle == "plane":
                     ga, gb, _ = self._ground_axes()
                     t = (round(float(t @ ga) / step) * ga + round(float(t @ gb) / step) * gb) \
                         * step

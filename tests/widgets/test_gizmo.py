@@ -292,8 +292,9 @@ def test_an_arrow_pointing_at_the_eye_is_hidden_and_not_picked(move, viewport, q
     viewport.render()
     settle(qtbot)
     assert not move._shafts["z"].GetVisibility() and move._shafts["x"].GetVisibility()
-    px = viewport.camera_state().project(c[None])[0]
-    assert move._hit(px, viewport.camera_state()) is None
+    cam2 = viewport.camera_state()
+    for p in move.arrows["z"]:
+        assert move._hit(cam2.project(p[None])[0], cam2) != "z"
 
 
 def test_a_controller_that_renders_on_each_update_draws_one_frame_per_move(rotate, viewport,
@@ -382,3 +383,22 @@ def test_a_drag_whose_release_was_lost_ends_at_the_next_move(rotate, viewport, q
     before = viewport.camera_state()
     drag(qtbot, viewport.plotter, [(30 + 10 * k, 40) for k in range(10)])
     assert viewport.camera_state().position != before.position
+
+
+def test_the_dot_moves_the_root_in_the_view_plane_under_the_pointer(move, viewport,
+                                                                    qtbot) -> None:
+    rec = Recorder(move, "moved")
+    cam = viewport.camera_state()
+    c = move.centre
+    start = np.round(cam.project(c[None])[0]) + np.array([1.0, -1.0])
+    path = [start + k * np.array([8.0, -5.0]) for k in range(11)]
+    qtbot.mouseMove(viewport.plotter, QPoint(round(start[0]), round(start[1])))
+    qtbot.waitUntil(lambda: move.hovered == "view", timeout=2000)
+    assert move._dot.prop.point_size > 8.0  # the hovered dot grows
+    drag(qtbot, viewport.plotter, path)
+    assert rec["drag_started"] == [("view",)]
+    (t,) = rec["moved"][0]
+    _, _, forward = cam.frame()
+    assert abs(float(t @ forward)) < 1e-9
+    p0 = cam.unproject_to_plane(start[None], point=c, normal=forward)[0]
+    np.testing.assert_allclose(cam.project((p0 + t)[None])[0], path[-1], atol=1.0)
