@@ -28,6 +28,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "rig": ("app.cli.rig", "bind a mesh's skin to its skeleton, write a RigNet rig"),
     "export": ("app.cli.export", "export a project or a mesh (rigged automatically) as glTF"),
     "render": ("app.cli.render", "render a project's animation to a PNG sequence"),
+    "batch": ("app.cli.batch", "rig a folder of meshes on a Dask cluster, with a manifest"),
 }
 
 EXIT_USAGE = 2
