@@ -41,6 +41,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resume", action="store_true",
                         help="skip the meshes whose manifest row in OUT is ok")
     parser.add_argument("--repair", action="store_true", help="repair each mesh before rigging")
+    parser.add_argument("--dashboard-address", default=":8787", metavar="[HOST]:PORT",
+                        help="where a local cluster serves its dashboard (default :8787; :0 "
+                        "picks a free port)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -65,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
                        workers=args.workers, scheduler=args.scheduler,
                        memory_limit=args.memory_limit, resume=args.resume,
                        progress=not args.no_progress,
+                       dashboard_address=args.dashboard_address,
                        say=lambda line: print(line, file=sys.stderr, flush=True))
     if not rows:
         raise DualPoseError(f"no mesh matches {args.glob!r} in {args.src}")
