@@ -7,6 +7,8 @@
 - :mod:`app.core.rigging`: a rig for a mesh that has none (skeleton, bones, skin binding).
 - :mod:`app.core.export`: a document written as glTF (``dualpose export`` and File > Export
   glTF), with its keys' clip and the corrective shapes of its smoothing.
+- :mod:`app.core.batch`: a folder of meshes rigged on a Dask cluster (``dualpose batch``,
+  :func:`app.core.batch.rig_library`), with a manifest row per mesh.
 
 VTK is allowed here (the off-screen render), Qt is not: an import-linter contract in
 ``pyproject.toml`` ("The application core has no Qt") keeps it so.
