@@ -209,3 +209,21 @@ def test_command_line_runs_a_local_cluster_and_prints_the_summary(
     assert printed.out.splitlines()[-1] == "1 of 2 meshes rigged, 1 failed"
     ok = next(r for r in rows if r["status"] == "ok")
     assert f"{ok['mesh']}  ok" in printed.out and str(ok["vertices"]) in printed.out
+
+
+def test_repair_rigs_the_repaired_mesh_and_keeps_the_report_of_the_file(
+        cluster: distributed.LocalCluster, library: Path, tmp_path: Path) -> None:
+    for p in library.iterdir():
+        if p.name != "blub_fish_low.obj":
+            p.unlink()
+    mesh = library / "blub_fish_low.obj"
+    mesh.write_text(mesh.read_text() + "v 9 9 9\n")  # a vertex of no face
+    n = load_mesh(mesh).n_vertices
+    [row] = rig_library(library, tmp_path / "out", scheduler=cluster.scheduler_address,
+                        options=BatchOptions(repair=True, export="txt"))
+    assert row["status"] == "ok" and set(row["times"]) >= {"validate", "repair"}
+    assert "1 vertex belongs to no face: repair drops them." in row["validation"]["problems"]
+    assert row["repairs"] == ["dropped 1 unreferenced vertex"]
+    assert row["vertices"] == n - 1
+    rig = read_rignet(row["outputs"]["txt"], n_vertices=n - 1)
+    assert rig.weights.shape == (n - 1, row["joints"])
