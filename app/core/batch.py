@@ -177,7 +177,7 @@ def new_row(key: str, path: str | Path) -> Row:
     return {"mesh": key, "path": str(path), "status": "failed", "stage": None, "error": None,
             "times": {}, "vertices": None, "faces": None, "joints": None, "validation": None,
             "repairs": [], "notes": [], "outputs": {}, "ground_truth": None, "metrics": None,
-            "worker": None, "finished": None}
+            "cpu_seconds": None, "worker": None, "finished": None}
 
 
 def rig_mesh(path: str, out_dir: str, key: str, options: BatchOptions) -> Row:
@@ -197,7 +197,8 @@ def rig_mesh(path: str, out_dir: str, key: str, options: BatchOptions) -> Row:
     -------
     dict
         ``status`` ``"ok"`` or ``"failed"`` (then ``stage`` and ``error`` say where and why),
-        ``times`` (seconds per stage and ``total``), ``vertices``/``faces`` of the mesh rigged
+        ``times`` (seconds per stage and ``total``), ``cpu_seconds`` (the worker's CPU time
+        meanwhile), ``vertices``/``faces`` of the mesh rigged
         (after the repair), ``joints``, the ``validation`` summary and problems of the mesh as
         read, ``outputs``, ``metrics`` (with a ground truth) and the ``worker``.
     """
@@ -211,7 +212,7 @@ def rig_mesh(path: str, out_dir: str, key: str, options: BatchOptions) -> Row:
     row = new_row(key, path)
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     stage = _Stages()
-    t_all = time.perf_counter()
+    t_all, cpu_all = time.perf_counter(), time.process_time()
     try:
         with stage("load"):
             mesh = load_mesh(path)
@@ -248,6 +249,8 @@ def rig_mesh(path: str, out_dir: str, key: str, options: BatchOptions) -> Row:
         logger.debug("%s failed at %s", key, stage.current, exc_info=True)
         row["stage"], row["error"] = stage.current, _error_text(exc)
     row["times"] = {**stage.times, "total": time.perf_counter() - t_all}
+    # the worker's CPU time meanwhile: below ``total`` when the mesh waited for a core
+    row["cpu_seconds"] = time.process_time() - cpu_all
     row["finished"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
     return _finite(row)
 

@@ -91,6 +91,7 @@ def test_rows_hold_real_counts_and_metrics_and_bad_meshes_fail_alone(
         assert set(times) == {"load", "validate", "skeleton", "bind", "write", "total"} | (
             {"evaluate"} if row["ground_truth"] else set())
         assert all(t > 0 for t in times.values()) and times["total"] >= times["skeleton"]
+        assert 0 < row["cpu_seconds"] < 2 * times["total"] + 1
         assert row["validation"]["n_components"] >= 1
     # a ground truth only for the bird and the panda; the figures are eval-rig's, recomputed
     # here from the written rig (8 digits in the RigNet text)

@@ -29,6 +29,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -65,7 +66,7 @@ def free_port() -> int:
 
 
 @contextmanager
-def two_nodes(root: Path) -> Any:
+def two_nodes(root: Path) -> Iterator[str]:
     """``dask scheduler`` and two ``dask worker`` processes, as a user starts them on two
     hosts (one process of one thread each, a local folder each); yields the address."""
     port = free_port()
@@ -144,10 +145,12 @@ def main(argv: list[str] | None = None) -> int:
             runs[workers] = (rows, seconds)
             ok = sum(r["status"] == "ok" for r in rows)
             busy = sum(r["times"]["total"] for r in rows)
+            cpu = sum(r["cpu_seconds"] or 0.0 for r in rows)
             print(f"{workers} worker{'s' if workers > 1 else ''}: {seconds:.1f} s, "
                   f"{60 * n / seconds:.1f} meshes/min ({ok} ok); the meshes' own seconds add up "
                   f"to {busy:.1f} ({100 * busy / (workers * seconds):.0f} % of the workers' "
-                  f"time)  load average {os.getloadavg()}")
+                  f"time), of which a core ran them {100 * cpu / busy:.0f} %  "
+                  f"load average {os.getloadavg()}")
         slower = (sum(r["times"]["total"] for r in runs[2][0])
                   / sum(r["times"]["total"] for r in runs[1][0]))
         print(f"scaling 2 workers / 1 worker: {runs[1][1] / runs[2][1]:.2f}x (noisy: the two "
