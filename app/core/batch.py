@@ -371,7 +371,14 @@ def connect(scheduler: str | None = None, *, workers: int | None = None,
 
     with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
         if scheduler:
-            with Client(scheduler) as client:
+            try:
+                client = Client(scheduler)
+            except (OSError, ValueError) as exc:  # unreachable, or not an address
+                from geometry.errors import DualPoseError
+
+                raise DualPoseError(f"cannot reach the Dask scheduler {scheduler}: "
+                                    f"{_error_text(exc)}") from None
+            with client:
                 client.register_plugin(_warm_up_plugin())
                 yield client
             return
