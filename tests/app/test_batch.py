@@ -228,3 +228,12 @@ def test_repair_rigs_the_repaired_mesh_and_keeps_the_report_of_the_file(
     assert row["vertices"] == n - 1
     rig = read_rignet(row["outputs"]["txt"], n_vertices=n - 1)
     assert rig.weights.shape == (n - 1, row["joints"])
+
+
+def test_a_scheduler_address_that_is_none_is_one_error_line(library: Path,
+                                                           tmp_path: Path) -> None:
+    from geometry.errors import DualPoseError
+
+    with pytest.raises(DualPoseError, match=r"^cannot reach the Dask scheduler nonsense: "
+                       r"ValueError: missing port number"):
+        rig_library(library, tmp_path / "out", scheduler="nonsense")
