@@ -56,12 +56,20 @@ def _quiet_dask(verbose: bool) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    _quiet_dask(args.verbose)  # before dask is imported: it reads its settings then
     if args.workers is not None and args.workers < 1:
         raise DualPoseError("--workers must be at least 1")
     if args.scheduler and (args.workers is not None or args.memory_limit):
         raise DualPoseError("--workers and --memory-limit are for a local cluster; a cluster "
                             "of your own has them on its dask worker command lines")
-    _quiet_dask(args.verbose)
+    if args.memory_limit:
+        from dask.utils import parse_bytes
+
+        try:
+            parse_bytes(args.memory_limit)
+        except ValueError:
+            raise DualPoseError(f"--memory-limit {args.memory_limit!r} is not a size; write "
+                                'e.g. "4GiB" or "1500MB"') from None
     options = BatchOptions(method=args.method, export=args.export, repair=args.repair,
                            ground_truth=args.ground_truth)
     rows = rig_library(args.src, args.output, pattern=args.glob, options=options,

@@ -237,3 +237,19 @@ def test_a_scheduler_address_that_is_none_is_one_error_line(library: Path,
     with pytest.raises(DualPoseError, match=r"^cannot reach the Dask scheduler nonsense: "
                        r"ValueError: missing port number"):
         rig_library(library, tmp_path / "out", scheduler="nonsense")
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--memory-limit", "lots"], "--memory-limit 'lots' is not a size"),
+    (["--workers", "0"], "--workers must be at least 1"),
+    (["--scheduler", "tcp://127.0.0.1:8786", "--workers", "2"], "are for a local cluster"),
+])
+def test_bad_options_are_one_line_before_any_work(
+        library: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], extra: list[str],
+        message: str) -> None:
+    from app.cli import main
+
+    assert main(["batch", str(library), "-o", str(tmp_path / "out"), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("dualpose batch: error: ") and message in err[0]
+    assert not (tmp_path / "out").exists()
