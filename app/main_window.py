@@ -45,6 +45,7 @@ from app.controllers.mesh_controller import (
     report_summary,
 )
 from app.controllers.orientation_controller import OrientationController
+from app.controllers.pose_tools_controller import PoseToolsController
 from app.controllers.posing_controller import PosingController
 from app.controllers.reference_controller import ReferenceController
 from app.controllers.region_controller import RegionController
@@ -59,6 +60,7 @@ from geometry.errors import DualPoseError
 from geometry.io.meshio import MESH_SUFFIXES
 from widgets import field_input
 from widgets.help_dialog import KEYS_TAB, WALKTHROUGH_TAB, HelpDialog
+from widgets.pose_panel import PosePanel
 from widgets.rig_panel import RigPanel
 from widgets.skeleton_view import SkeletonView
 from widgets.status_line import StatusMessage
@@ -246,6 +248,20 @@ class MainWindow(QMainWindow):
         menu.addAction(dc.panel.toggleViewAction())
         self.rig_menu = menu
         self._install_menu(menu, before=self.menu_named("Help"))
+        self._make_pose_tools(ctx)
+
+    def _make_pose_tools(self, ctx: ControllerContext) -> None:
+        """The Pose dock (a tab behind the Rig dock), the posing tools' controller and the
+        Pose menu."""
+        self.pose_panel = PosePanel(self)
+        self.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.pose_panel)
+        self.tabifyDockWidget(self.rig_panel, self.pose_panel)
+        self.pose_panel.hide()
+        tools = self.pose_tools_controller = PoseToolsController(ctx, self.pose_panel)
+        tools.stretch_provider = lambda: self.sketch_controller.stretch
+        # presses on joints are the IK handle's in navigate mode (a sketch takes them otherwise)
+        tools.act_ik.toggled.connect(lambda on: on and self.set_mode(Mode.NAVIGATE))
+        self._install_menu(tools.menu, before=self.menu_named("Help"))
 
     def _install_menu(self, menu: QMenu, *, before: QMenu | None) -> None:
         mb = self.menuBar()

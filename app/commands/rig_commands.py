@@ -5,8 +5,9 @@ is pushed and the document stays as it was) and applies it in ``redo()`` through
 :class:`app.commands.base.DocumentCommand`, which keeps the states before and after.
 
 A skeleton edit makes a bound rig stale (its bones were sampled from the old linkages), so every
-command that sets the skeleton clears the rig, its pose and the key-poses made with it; undo brings
-them back.
+command that sets the skeleton clears the rig, its pose, the key-poses made with it and the pins;
+undo brings them back.  An FK rotation keeps the pinned joints in place and, with X-Mirror on,
+turns the joint's pair too (:func:`app.commands.pose_commands.constrained`).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 from PySide6.QtGui import QUndoCommand
 
 from app.commands.base import DocumentCommand
+from app.commands.pose_commands import constrained
 from app.document.document import Document
 from geometry.mesh import TriMesh
 from geometry.orientation import Orientation
@@ -49,7 +51,8 @@ class SetSkeletonCommand(DocumentCommand):
     """Make ``skeleton`` the document's skeleton; the rig built on the old one is cleared."""
 
     def __init__(self, document: Document, skeleton: Skeleton | None, text: str) -> None:
-        super().__init__(document, text, skeleton=skeleton, rig=None, pose=None, keys=())
+        super().__init__(document, text, skeleton=skeleton, rig=None, pose=None, keys=(),
+                         pins=())
         self.skeleton = skeleton
 
 
@@ -142,7 +145,8 @@ class BindSkinCommand(DocumentCommand):
     """Store a bound rig; the pose starts at rest and old key-poses (of another rig) go."""
 
     def __init__(self, document: Document, rig: Rig, text: str = "Bind skin") -> None:
-        super().__init__(document, text, rig=rig, pose=Pose.identity(rig.n_joints), keys=())
+        super().__init__(document, text, rig=rig, pose=Pose.identity(rig.n_joints), keys=(),
+                         pins=())
         self.rig = rig
 
 
@@ -165,6 +169,7 @@ class ImportRigCommand(DocumentCommand):
             rig=rig,
             pose=Pose.identity(rig.n_joints),
             keys=(),
+            pins=(),
         )
 
 
@@ -181,6 +186,7 @@ class RotateBoneCommand(DocumentCommand):
             raise GeometryError("there is no rig to pose: run Rig > Bind Skin first")
         pose = document.state.pose or Pose.identity(rig.n_joints)
         new = pose.with_rotation(int(joint), np.asarray(quat, dtype=np.float64))
+        new = constrained(document, pose, new)  # X-Mirror, pins
         super().__init__(document, f"Rotate {rig.names[int(joint)]}", pose=new)
         self.joint = int(joint)
         self.merge = bool(merge)

@@ -40,6 +40,7 @@ import numpy as np
 from PySide6.QtCore import QEvent, QObject, QPoint, Qt
 from PySide6.QtGui import QAction, QCursor, QKeyEvent, QUndoCommand, QUndoStack
 
+from app.commands.pose_commands import constrained
 from app.commands.sketch_commands import ResetStretchCommand, SketchPoseCommand, new_stroke_id
 from app.document.document import Document
 from geometry.bones import node_joints
@@ -478,6 +479,8 @@ class SketchController(QObject):
             return
         new_pose, chain = release_pose(rig, pose, pos, self.limbs, drag.chain, curve,
                                        normal=drag.plane_normal, stretch=self.stretch)
+        # X-Mirror and pins (Pose menu), as every pose edit
+        new_pose = constrained(self.document, pose, new_pose, stretch=self.stretch)
         curve = curve - curve[0] + pos[chain[0]]
         stroke_id = new_stroke_id()
         name = rig.names[int(chain[0])]
@@ -522,6 +525,7 @@ class SketchController(QObject):
             self._restore_shadow()
             return
         new_pose, _ = chain_pose(rig, shadow.pose, shadow.chain, curve, stretch=self.stretch)
+        new_pose = constrained(self.document, shadow.pose, new_pose, stretch=self.stretch)
         cmd = SketchPoseCommand(
             self.document, new_pose, limb=rig.names[int(shadow.chain[0])],
             stroke_id=shadow.stroke_id, depth=True,

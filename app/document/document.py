@@ -30,6 +30,7 @@ from geometry.deform import Method
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
 from geometry.orientation import Orientation
+from geometry.pose_library import PoseLibrary
 from geometry.rig import Pose, Rig
 from geometry.simplify import DEFAULT_FRACTION
 from geometry.skeleton import Skeleton
@@ -174,6 +175,8 @@ class ViewOptions:
     motion_trail: bool = False
     #: the dual-resolution coarse mesh as a wireframe over the fine one
     show_coarse: bool = False
+    #: Pose > X-Mirror: every pose edit of a joint is applied mirrored to its pair too
+    x_mirror: bool = False
 
     def skeleton_shown(self, state: DocumentState) -> bool:
         """The skeleton's nodes and links are drawn (and picked): without a rig, or in edit
@@ -197,6 +200,10 @@ class DocumentState:
     rig: Rig | None = None
     pose: Pose | None = None
     keys: tuple[tuple[int, KeyPose], ...] = ()  # sorted by frame
+    #: joints every pose edit holds in place (geometry.ik.hold_pins), sorted, distinct
+    pins: tuple[int, ...] = ()
+    #: the named poses of Pose > Save Pose… (geometry.pose_library)
+    pose_library: PoseLibrary = field(default_factory=PoseLibrary)
     timeline: Timeline = field(default_factory=Timeline)
     smoothing: SmoothingSettings = field(default_factory=SmoothingSettings)
     view: tuple[tuple[float, float, float], ...] | None = None  # camera position, focal, up
@@ -218,6 +225,8 @@ _SIGNAL_OF_FIELD = {
     "rig": "rig_changed",
     "pose": "pose_changed",
     "keys": "keys_changed",
+    "pins": "pins_changed",
+    "pose_library": "pose_library_changed",
     "timeline": "timeline_changed",
     "smoothing": "smoothing_changed",
     "view": "view_changed",
@@ -228,10 +237,11 @@ class Document:
     """The open scene.  Holds a :class:`DocumentState`; emits a signal per changed part.
 
     Signals carry no arguments: a subscriber reads ``document.state``.  They fire in a fixed
-    order (mesh, orientation, skeleton, rig, pose, keys, timeline, smoothing, view, selection,
-    view options) so that a view that redraws on ``mesh_changed`` sees a consistent state, and one
-    that follows the selection sees the rig it indexes.  :attr:`selection` and
-    :attr:`view_options` are navigation beside the state (see the module's notes).
+    order (mesh, orientation, skeleton, rig, pose, keys, pins, pose library, timeline,
+    smoothing, view, selection, view options) so that a view that redraws on ``mesh_changed``
+    sees a consistent state, and one that follows the selection sees the rig it indexes.
+    :attr:`selection` and :attr:`view_options` are navigation beside the state (see the
+    module's notes).
     """
 
     mesh_changed = Signal()
@@ -240,6 +250,8 @@ class Document:
     rig_changed = Signal()
     pose_changed = Signal()
     keys_changed = Signal()
+    pins_changed = Signal()
+    pose_library_changed = Signal()
     timeline_changed = Signal()
     smoothing_changed = Signal()
     view_changed = Signal()

@@ -42,6 +42,7 @@ from app.document.document import DocumentState, KeyPose
 from geometry.atomic import atomic_file, remove_stale_temporaries
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
+from geometry.pose_library import PoseLibrary
 from geometry.rig import Pose, Rig
 from geometry.skeleton import Skeleton
 
@@ -85,7 +86,9 @@ def _encode(state: DocumentState, zf: zipfile.ZipFile, extra: dict[str, Any]) ->
     w = Writer(zf)
     m: dict[str, Any] = {"format": FORMAT, "version": VERSION, **extra}
     for codec in CODECS:
-        m[codec.field] = codec.encode(getattr(state, codec.field), w)
+        entry = codec.encode(getattr(state, codec.field), w)
+        if entry is not None or not codec.optional:
+            m[codec.field] = entry
     m["arrays"] = w.arrays
     try:
         text = json.dumps(m, indent=1, allow_nan=False)
@@ -271,6 +274,8 @@ def states_equal(a: DocumentState, b: DocumentState) -> bool:
                     and x.notes == y.notes)
         if isinstance(x, KeyPose):
             return x.easing == y.easing and same(x.pose, y.pose)
+        if isinstance(x, PoseLibrary):
+            return isinstance(y, PoseLibrary) and x.to_dict() == y.to_dict()
         if isinstance(x, tuple) and isinstance(y, tuple):
             return len(x) == len(y) and all(same(p, q) for p, q in zip(x, y))
         return bool(x == y)

@@ -65,7 +65,8 @@ def test_one_codec_per_stored_field_in_manifest_order(tmp_path: Path) -> None:
     assert set(names) <= {f.name for f in fields(DocumentState)}
     with zipfile.ZipFile(save_project(tmp_path / "p", make_state())) as zf:
         keys = list(json.loads(zf.read("manifest.json")))
-    assert keys == ["format", "version", *names, "arrays"]
+    # an optional codec's entry is left out while its field is empty (files as before it)
+    assert keys == ["format", "version", *(c.field for c in CODECS if not c.optional), "arrays"]
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,7 @@
 from tests.gui.harness import (  # noqa: F401 - fixtures
     demo_loaded,
     make_window,
+    mannequin,
     no_leaked_threads,
     test_settings,
     trex,

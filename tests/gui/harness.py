@@ -158,3 +158,20 @@ def trex(make_window, shared_data, qtbot):
     w.undo_stack.clear()
     settle(qtbot)
     return w
+
+
+@pytest.fixture
+def mannequin(make_window, shared_data, qtbot):
+    """A window with the Quaternius male mannequin (shared data ``m2m_human_male``, CC0) bound to
+    its artist rig, navigate mode; the undo stack is empty."""
+    from app.commands.rig_commands import BindSkinCommand
+    from geometry.io.rignet import read_rignet
+
+    w = make_window()
+    assert w.open_file(shared_data / "meshes" / "m2m_human_male.obj")
+    rig = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt",
+                      n_vertices=w.document.state.mesh.n_vertices)
+    w.undo_stack.push(BindSkinCommand(w.document, rig))
+    w.undo_stack.clear()
+    settle(qtbot)
+    return w

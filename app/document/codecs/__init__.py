@@ -11,6 +11,7 @@ from app.document.codecs.base import Codec, ProjectError
 from app.document.codecs.mesh import MESH, REPAIRS, REPORT, SOURCE_PATH
 from app.document.codecs.orientation import ORIENTATION
 from app.document.codecs.pose import KEYS, POSE
+from app.document.codecs.posing import PINS, POSE_LIBRARY
 from app.document.codecs.rig import RIG
 from app.document.codecs.skeleton import SKELETON
 from app.document.codecs.smoothing import SMOOTHING
@@ -18,6 +19,7 @@ from app.document.codecs.timeline import TIMELINE
 from app.document.codecs.view import VIEW
 
 CODECS: tuple[Codec, ...] = (SOURCE_PATH, MESH, REPORT, REPAIRS, SKELETON, RIG, POSE, KEYS,
-                             TIMELINE, SMOOTHING, VIEW, ORIENTATION)
+                             TIMELINE, SMOOTHING, VIEW, ORIENTATION,
+                             PINS, POSE_LIBRARY)
 
 __all__ = ["CODECS", "Codec", "ProjectError"]

@@ -157,13 +157,16 @@ class Codec:
     value; ``loaded`` holds the fields decoded before it (in the order of
     ``app.document.codecs.CODECS``), e.g. the mesh whose vertex count a rig's weights must fit.
     ``absent()`` is the entry read for a file without it (a version before the field; None
-    when not given: it reads as null).
+    when not given: it reads as null).  An ``optional`` field's entry is left out of the
+    manifest when it encodes to None (a field newer than the files before it: a project that
+    does not use it is written as before).
     """
 
     field: str
     encode: Callable[[Any, Writer], Any]
     decode: Callable[[Reader, Any, DocumentState], Any]
     absent: Callable[[], Any] | None = None
+    optional: bool = False
 
 
 # -- field checks: one helper per kind of value; each names the field in its message
