@@ -259,6 +259,8 @@ class MainWindow(QMainWindow):
         self.pose_panel.hide()
         tools = self.pose_tools_controller = PoseToolsController(ctx, self.pose_panel)
         tools.stretch_provider = lambda: self.sketch_controller.stretch
+        # the coarse mesh stands in during a drag (when the fine one is slow), the fine one after
+        tools.drag_finished.connect(self.deform_controller.end_motion)
         # presses on joints are the IK handle's in navigate mode (a sketch takes them otherwise)
         tools.act_ik.toggled.connect(lambda on: on and self.set_mode(Mode.NAVIGATE))
         self._install_menu(tools.menu, before=self.menu_named("Help"))

@@ -488,6 +488,12 @@ class DeformController(QObject):
         self.wireframe.set_visible(on or self.document.view_options.show_coarse)
         logger.debug("drawing the %s mesh", "coarse" if on else "fine")
 
+    def end_motion(self) -> None:
+        """A drag of the pose ended: the fine mesh now, without waiting for the pause that
+        ends other motion (a slider, playback)."""
+        self._still.stop()
+        self._on_still()
+
     def _on_still(self) -> None:
         if self._orbiting:
             return  # the end of the camera drag restarts the timer

@@ -21,8 +21,9 @@ the solvers of geometry/:
 Each drag is one undo step: its live updates push :class:`app.commands.pose_commands.
 PoseEditCommand` with the drag's id, which merge; a cancelled drag (Esc, right click) takes its
 command back.  The live poses go through the document, so the Deformation dock's controller
-draws the coarse mesh while a drag moves faster than the fine mesh can be drawn, and the fine one
-once it stops (:meth:`app.controllers.deform_controller.DeformController._track_motion`).
+draws the coarse mesh while a drag moves faster than the fine mesh can be drawn
+(:meth:`app.controllers.deform_controller.DeformController._track_motion`), and the fine one at
+the release (``drag_finished``, which the window connects to its ``end_motion``).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from PySide6.QtCore import QObject, QSignalBlocker
+from PySide6.QtCore import QObject, QSignalBlocker, Signal
 from PySide6.QtWidgets import QInputDialog, QMenu
 
 from app.commands.pose_commands import (
@@ -96,7 +97,14 @@ class PoseToolsController(QObject):
     stretch_provider : callable
         Whether Mode > Stretch Limbs is on (the window wires it): IK and pins then lengthen
         bones to reach.
+
+    Signals
+    -------
+    drag_finished()
+        A drag's release set its final pose (the window shows the fine mesh then).
     """
+
+    drag_finished = Signal()
 
     def __init__(self, ctx: ControllerContext, panel: PosePanel) -> None:
         super().__init__(ctx.parent)
@@ -349,11 +357,15 @@ class PoseToolsController(QObject):
         """The release: the final value (as a live one), then the drag is over."""
         live(*args)
         self._drag = None
+        self.drag_finished.emit()
 
     def _on_cancelled(self) -> None:
         """Esc or a right click: the drag's command is taken back (and off the stack)."""
         drag, self._drag = self._drag, None
-        if drag is None or not drag.pushed:
+        if drag is None:
+            return
+        self.drag_finished.emit()
+        if not drag.pushed:
             return
         stack = self.ctx.undo_stack
         cmd = stack.command(stack.index() - 1)

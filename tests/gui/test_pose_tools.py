@@ -245,3 +245,31 @@ def test_a_saved_pose_applies_from_the_dock_with_a_blend(mannequin, qtbot) -> No
     assert d.state.pose_library.names == () and w.pose_panel.poses.count() == 0
     w.undo_stack.undo()
     assert w.pose_panel.poses.count() == 1
+
+
+def test_a_drag_draws_the_coarse_mesh_while_the_fine_one_is_too_slow_and_the_fine_on_release(
+        trex, qtbot) -> None:
+    from tests.gui.test_deform_gui import choose
+
+    w, dc = trex, trex.deform_controller
+    choose(w, qtbot, "DUAL_RESOLUTION")
+    rig = w.document.state.rig
+    w.pose_tools_controller.act_ik.setChecked(True)
+    settle(qtbot)
+    cam = w.viewport.camera_state()
+    px = cam.project(world(w)[:, :3, 3])
+    # the joint farthest on screen from every other (a press there picks it alone)
+    gaps = np.linalg.norm(px[:, None] - px[None], axis=2) + 1e9 * np.eye(len(px))
+    gaps[rig.parents < 0] = 0.0
+    j = int(np.argmax(gaps.min(axis=1)))
+    fine = w.viewport.plotter.actors["mesh"]
+    qtbot.wait(300)  # no motion before
+    dc.fine_draw_ms = 1000.0  # slower than a frame at the timeline's fps
+    path = [px[j] + k * np.array([-4.0, -3.0]) for k in range(10)]
+    n = w.undo_stack.count()  # the method's choice
+    drag(qtbot, w.viewport.plotter, path, release=False)
+    assert w.pose_tools_controller._drag is not None
+    assert dc.showing_coarse and not fine.GetVisibility()
+    qtbot.mouseRelease(w.viewport.plotter, LEFT, NONE, QPoint(*np.round(path[-1]).astype(int)))
+    assert not dc.showing_coarse and fine.GetVisibility()  # at once, not when a timer says
+    assert w.undo_stack.count() == n + 1
