@@ -273,3 +273,45 @@ def test_a_drag_draws_the_coarse_mesh_while_the_fine_one_is_too_slow_and_the_fin
     qtbot.mouseRelease(w.viewport.plotter, LEFT, NONE, QPoint(*np.round(path[-1]).astype(int)))
     assert not dc.showing_coarse and fine.GetVisibility()  # at once, not when a timer says
     assert w.undo_stack.count() == n + 1
+
+
+def test_with_stretch_limbs_an_ik_drag_out_of_reach_lengthens_the_arm_to_the_target(
+        mannequin, qtbot) -> None:
+    w = mannequin
+    rig = w.document.state.rig
+    hand, shoulder = rig.index("hand_l"), rig.index("upperarm_l")
+    cam = look(w)
+    w.sketch_controller.act_stretch.setChecked(True)
+    w.pose_tools_controller.act_ik.setChecked(True)
+    settle(qtbot)
+    p0 = world(w)[:, :3, 3]
+    px = cam.project(p0[[hand]])[0]
+    away = px - cam.project(p0[[shoulder]])[0]
+    path = [px + k * 0.06 * away for k in range(11)]  # on along the arm: 60 % further out
+    drag(qtbot, w.viewport.plotter, path)
+    _, _, forward = cam.frame()
+    target = cam.unproject_to_plane(np.round(path[-1])[None], point=p0[hand],
+                                    normal=forward)[0]
+    limb = float(np.linalg.norm(p0[hand] - p0[shoulder]))
+    assert np.linalg.norm(target - p0[shoulder]) > 1.3 * limb  # out of reach
+    p1 = world(w)[:, :3, 3]
+    assert np.linalg.norm(p1[hand] - target) < 1e-3 * limb
+    assert w.document.state.pose.stretch[[rig.index("lowerarm_l"), hand]].max() > 1.2
+
+
+def test_a_pinned_foot_stays_while_fk_keys_turn_the_pelvis(mannequin, qtbot) -> None:
+    w = mannequin
+    rig = w.document.state.rig
+    foot = rig.index("foot_r")
+    look(w)
+    activate(qtbot, w)
+    w.viewport.setFocus()
+    w.document.select(joints=(foot,))
+    w.pose_tools_controller.toggle_pins()
+    p0 = world(w)
+    w.document.select(joints=(rig.index("pelvis"),))
+    for _ in range(3):
+        qtbot.keyClick(w.viewport, Qt.Key.Key_PageUp)  # roll the hips 5° a press
+    p1 = world(w)
+    assert np.linalg.norm(p1[rig.index("foot_l"), :3, 3] - p0[rig.index("foot_l"), :3, 3]) > 0.01
+    assert np.linalg.norm(p1[foot, :3, 3] - p0[foot, :3, 3]) < 1e-6
