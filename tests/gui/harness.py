@@ -143,35 +143,31 @@ def activate(qtbot, window: QWidget) -> None:
     qtbot.waitUntil(window.isActiveWindow, timeout=3000)
 
 
-@pytest.fixture
-def trex(make_window, shared_data, qtbot):
-    """A window with Quaternius' T-rex (shared data, CC0: 3.5k vertices) bound to its artist rig;
-    the undo stack is empty."""
+def bound_window(make_window, qtbot, mesh: Path, rig_txt: Path):
+    """A window showing ``mesh`` bound to the RigNet rig ``rig_txt``; the undo stack is empty."""
     from app.commands.rig_commands import BindSkinCommand
     from geometry.io.rignet import read_rignet
 
     w = make_window()
-    assert w.open_file(shared_data / "meshes" / "m2m_trex.obj")
-    rig = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt",
-                      n_vertices=w.document.state.mesh.n_vertices)
+    assert w.open_file(mesh)
+    rig = read_rignet(rig_txt, n_vertices=w.document.state.mesh.n_vertices)
     w.undo_stack.push(BindSkinCommand(w.document, rig))
     w.undo_stack.clear()
     settle(qtbot)
     return w
+
+
+@pytest.fixture
+def trex(make_window, shared_data, qtbot):
+    """A window with Quaternius' T-rex (shared data, CC0: 3.5k vertices) bound to its artist rig;
+    the undo stack is empty."""
+    return bound_window(make_window, qtbot, shared_data / "meshes" / "m2m_trex.obj",
+                        shared_data / "rigs" / "m2m_trex_rig.txt")
 
 
 @pytest.fixture
 def mannequin(make_window, shared_data, qtbot):
     """A window with the Quaternius male mannequin (shared data ``m2m_human_male``, CC0) bound to
     its artist rig, navigate mode; the undo stack is empty."""
-    from app.commands.rig_commands import BindSkinCommand
-    from geometry.io.rignet import read_rignet
-
-    w = make_window()
-    assert w.open_file(shared_data / "meshes" / "m2m_human_male.obj")
-    rig = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt",
-                      n_vertices=w.document.state.mesh.n_vertices)
-    w.undo_stack.push(BindSkinCommand(w.document, rig))
-    w.undo_stack.clear()
-    settle(qtbot)
-    return w
+    return bound_window(make_window, qtbot, shared_data / "meshes" / "m2m_human_male.obj",
+                        shared_data / "rigs" / "m2m_human_male_rig.txt")
