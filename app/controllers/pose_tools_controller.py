@@ -277,10 +277,11 @@ class PoseToolsController(QObject):
         self.chain_bones = max(0, int(bones))
         self.panel.set_chain(self.chain_bones)
 
-    def _on_ik_started(self, joint: object) -> None:
+    def _on_ik_started(self, handle: object) -> None:
         rig = self.document.state.rig
-        if rig is None or not isinstance(joint, int):
+        if rig is None or not isinstance(handle, int | np.integer):
             return
+        joint = int(handle)
         self.document.select(joints=(joint,))
         drag = self._begin("ik", joint)
         drag.origin = forward_kinematics(rig, drag.start)[joint, :3, 3].copy()
