@@ -14,14 +14,16 @@ from app.document.document import Document
 from geometry.mesh import TriMesh
 from geometry.orientation import Orientation, detect_orientation
 from geometry.repair import RepairResult, remap_vertex_weights
+from geometry.rig import Pose, Rig
 from geometry.validate import validate_mesh
 
 
 class OpenMeshCommand(DocumentCommand):
     """Make a freshly read mesh the document's mesh.
 
-    The skeleton, rig, pose and key-poses belong to the previous mesh, so they are cleared; undo
-    brings them back with it.  The character's orientation is detected here, once
+    The skeleton, rig, pose, key-poses and pins belong to the previous mesh, so they are cleared
+    (a skinned glTF's own ``rig`` takes the rig's place, in its rest pose); undo brings them back
+    with it.  The character's orientation is detected here, once
     (:func:`geometry.orientation.detect_orientation`), unless the caller knows it.
 
     The project file the scene was saved as is replaced too: the new mesh is an untitled scene,
@@ -44,6 +46,7 @@ class OpenMeshCommand(DocumentCommand):
         report: Any = None,
         repairs: tuple[Any, ...] = (),
         orientation: Orientation | None = None,
+        rig: Rig | None = None,
         swap_project: Callable[[Path | None], Path | None] | None = None,
     ) -> None:
         if orientation is None:
@@ -58,9 +61,10 @@ class OpenMeshCommand(DocumentCommand):
             repairs=tuple(repairs),
             orientation=orientation,
             skeleton=None,
-            rig=None,
-            pose=None,
+            rig=rig,
+            pose=None if rig is None else Pose.identity(rig.n_joints),
             keys=(),
+            pins=(),
         )
         self.path = path
         self._swap_project = swap_project

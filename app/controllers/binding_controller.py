@@ -21,7 +21,7 @@ from app.controllers.worker import Worker, run_with_progress
 from geometry.binding import bind_skin_result
 from geometry.bones import rig_from_skeleton
 from geometry.errors import DualPoseError
-from geometry.io.gltf_skin import gltf_has_skin, read_gltf_rig
+from geometry.io.gltf_skin import read_gltf_rig
 from geometry.rig import Rig
 from widgets.rig_panel import RigPanel, skeleton_summary
 
@@ -148,13 +148,10 @@ class BindingController(QObject):
         return True
 
     def on_file_opened(self, path: str) -> None:
-        """After File > Open: the shell reads meshes only; a skinned glTF brings its own rig."""
-        p = Path(path)
-        if p.suffix.lower() not in (".glb", ".gltf"):
+        """After File > Open of a skinned glTF, which brings its own rig: show the Rig dock."""
+        s = self.document.state
+        if s.rig is None or s.skeleton is not None or s.mesh is None:
             return
-        try:
-            skinned = gltf_has_skin(p)
-        except DualPoseError:
-            return
-        if skinned:
-            self.import_rigged(p)
+        self.panel.show()
+        self.ctx.status(f"Loaded {Path(path).name} with its own rig: {s.rig.n_joints} joints, "
+                        f"{s.mesh.n_vertices:,} weighted vertices", 10000)

@@ -12,10 +12,13 @@ from PySide6.QtGui import QUndoStack
 
 from app.commands.open_mesh import OpenMeshCommand, RepairMeshCommand
 from app.document.document import Document
+from geometry.errors import DualPoseError
+from geometry.io.gltf_skin import gltf_has_skin, read_gltf_rig
 from geometry.io.meshio import open_mesh
 from geometry.mesh import TriMesh
 from geometry.orientation import Orientation, detect_orientation
 from geometry.repair import RepairRecord, repair_mesh
+from geometry.rig import Rig
 
 logger = logging.getLogger(__name__)
 
@@ -23,13 +26,16 @@ logger = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class LoadedMesh:
     """A mesh as read from a file, with the validation report, the repairs made and the
-    character's detected orientation (None: the open command detects it)."""
+    character's detected orientation (None: the open command detects it); a skinned glTF also
+    brings its own ``rig``, which is part of what the file holds (so the open is one step and
+    leaves the scene unmodified)."""
 
     path: Path
     mesh: TriMesh
     report: Any = None
     repairs: tuple[Any, ...] = ()
     orientation: Orientation | None = None
+    rig: Rig | None = None
 
 
 def read_mesh_file(path: str | Path) -> LoadedMesh:
@@ -42,10 +48,23 @@ def read_mesh_file(path: str | Path) -> LoadedMesh:
         With a message naming the file and the problem.
     """
     path = Path(path)
+    if path.suffix.lower() in (".glb", ".gltf") and _skinned(path):
+        # glTF stands every asset Y up, facing +Z: that is its orientation (no guess)
+        mesh, rig = read_gltf_rig(path)
+        return LoadedMesh(path, mesh, None, (), Orientation(), rig)
     opened = open_mesh(path, repair=True)
     mesh = opened.mesh
     return LoadedMesh(path, mesh, opened.final_report, tuple(opened.repairs),
                       detect_orientation(mesh.vertices, mesh.faces))
+
+
+def _skinned(path: Path) -> bool:
+    """Whether a glTF has a skin (a file that cannot say is read as a plain mesh, whose reader
+    then names what is wrong with it)."""
+    try:
+        return gltf_has_skin(path)
+    except DualPoseError:
+        return False
 
 
 def report_summary(report: Any) -> str:
@@ -101,6 +120,7 @@ class MeshController:
             report=loaded.report,
             repairs=loaded.repairs,
             orientation=loaded.orientation,
+            rig=loaded.rig,
             swap_project=self.swap_project,
         )
         self.undo_stack.push(cmd)

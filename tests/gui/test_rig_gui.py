@@ -346,7 +346,7 @@ def test_rigged_gltf_opens_with_its_own_rig_and_poses(make_window, qtbot, shared
     state = w.document.state
     assert state.rig is not None and state.rig.n_joints == n_skin == 49
     assert state.rig.weights.shape[0] == state.mesh.n_vertices
-    assert w.undo_stack.undoText() == "Import rigged m2m_fox.glb"
+    assert w.undo_stack.undoText() == "Open m2m_fox.glb" and w.undo_stack.isClean()  # one step
     joint = state.rig.index("Tail_Base")
     w.posing_controller.select_joint(joint)
     w.posing_controller.rotate_selected("up", 1.0, 30.0)

@@ -324,6 +324,21 @@ def test_a_window_started_on_the_demo_is_clean(make_window, qtbot, tmp_path) -> 
     assert not log and not w.isVisible()
 
 
+@pytest.mark.shared_data
+def test_opening_a_rigged_gltf_is_clean(make_window, qtbot, shared_data) -> None:
+    """The glTF's own rig comes with the file: adopting it is part of the open, not an edit."""
+    w = make_window()
+    with qtbot.waitSignal(w.file_opened, timeout=30000):
+        assert w.open_file(shared_data / "gltf" / "m2m_fox.glb", background=True)
+    qtbot.waitUntil(lambda: w.document.state.rig is not None, timeout=30000)
+    qtbot.wait(200)
+    assert w.document.state.rig.weights is not None
+    assert not w.isWindowModified() and "*" not in _shown_title(w)
+    assert w.undo_stack.count() == 1  # the open, which undo takes back whole
+    w.act_undo.trigger()
+    assert w.document.state.rig is None and w.isWindowModified()
+
+
 # -- 4. save dialogs start where the user can write -------------------------------------------
 
 
