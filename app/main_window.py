@@ -37,6 +37,7 @@ from app.controllers.animation_controller import AnimationController
 from app.controllers.binding_controller import BindingController
 from app.controllers.context import ControllerContext
 from app.controllers.deform_controller import DeformController
+from app.controllers.interchange_controller import InterchangeController
 from app.controllers.mesh_controller import (
     LoadedMesh,
     MeshController,
@@ -46,6 +47,7 @@ from app.controllers.mesh_controller import (
 )
 from app.controllers.orientation_controller import OrientationController
 from app.controllers.posing_controller import PosingController
+from app.controllers.project_controller import ProjectController
 from app.controllers.reference_controller import ReferenceController
 from app.controllers.region_controller import RegionController
 from app.controllers.skeleton_controller import SkeletonController
@@ -181,11 +183,7 @@ class MainWindow(QMainWindow):
         view_menu.addSeparator()
         for act in self.animation_controller.view_actions:
             view_menu.addAction(act)
-        from app.controllers.interchange_controller import InterchangeController
-        from app.controllers.project_controller import ProjectController
-
-        self.project_controller = ProjectController(self)
-        self.interchange_controller = InterchangeController(self)
+        self._make_file_stage(ctx)
         # the wheel and the keys in combo boxes, spin boxes and sliders, here and in any dialog
         field_input.install()
         if restore_layout:
@@ -247,6 +245,31 @@ class MainWindow(QMainWindow):
         self.rig_menu = menu
         self._install_menu(menu, before=self.menu_named("Help"))
 
+    def _make_file_stage(self, ctx: ControllerContext) -> None:
+        """The project and interchange controllers, wired to their neighbours, and their
+        entries in the File menu (File > Quit asks about unsaved work through the project's)."""
+        pc = self.project_controller = ProjectController(ctx)
+        pc.path_changed.connect(self._update_title)
+        pc.recent_changed.connect(self.rebuild_recent_menu)
+        pc.stop_playback_requested.connect(lambda: self.timeline_dock.timeline.set_playing(False))
+        pc.adopt_frame_requested.connect(self.animation_controller.adopt_frame)
+        # a mesh opened over a project is an untitled scene (app/commands/open_mesh.py)
+        self.mesh_controller.swap_project = pc.swap_path
+        self.act_quit.triggered.connect(pc.quit)
+        ic = self.interchange_controller = InterchangeController(
+            ctx, pc, self.deform_controller.render_pipeline)
+        ic.stop_playback_requested.connect(lambda: self.timeline_dock.timeline.set_playing(False))
+        ic.go_to_requested.connect(self.animation_controller.go_to)
+        ic.hold_fine_requested.connect(self.deform_controller.hold_fine)
+        m_file = self.menu_named("File")
+        assert m_file is not None
+        m_file.insertAction(self.recent_menu.menuAction(), pc.act_open)
+        for group in (pc.save_actions, ic.import_actions, ic.export_actions):
+            for act in group:
+                m_file.insertAction(self.file_tail, act)
+            m_file.insertSeparator(self.file_tail)
+        m_file.setToolTipsVisible(True)
+
     def _install_menu(self, menu: QMenu, *, before: QMenu | None) -> None:
         mb = self.menuBar()
         if before is None:
@@ -268,7 +291,6 @@ class MainWindow(QMainWindow):
         self.act_quit = QAction("&Quit", self)
         self.act_quit.setShortcut(QKeySequence.StandardKey.Quit)
         self.act_quit.setMenuRole(QAction.MenuRole.QuitRole)
-        self.act_quit.triggered.connect(self.close)
 
         self.act_undo = self.undo_stack.createUndoAction(self, "&Undo")
         self.act_undo.setShortcut(QKeySequence("Ctrl+Z"))
@@ -335,7 +357,8 @@ class MainWindow(QMainWindow):
         self.recent_menu = QMenu("Open &Recent", self)
         self.recent_menu.aboutToShow.connect(self.rebuild_recent_menu)
         m_file.addMenu(self.recent_menu)
-        m_file.addSeparator()
+        #: the File menu's entries of the project and interchange go above this separator
+        self.file_tail = m_file.addSeparator()
         m_file.addAction(self.act_quit)
         m_edit = mb.addMenu("&Edit")
         m_edit.addAction(self.act_undo)

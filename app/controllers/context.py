@@ -106,6 +106,20 @@ def view_action(
     return act
 
 
+def window_action(ctx: ControllerContext, text: str, slot: Callable[[], object],
+                  shortcut: str | None = None, tip: str = "") -> QAction:
+    """An action of the window that calls ``slot()`` (a File-menu entry: the window composes
+    the menu); its shortcut works anywhere in the window."""
+    act = QAction(text, ctx.parent)
+    act.triggered.connect(lambda _checked=False: slot())
+    if shortcut:
+        act.setShortcut(QKeySequence(shortcut))
+        ctx.host.addAction(act)
+    act.setToolTip(tip or text)
+    act.setStatusTip(tip or text)
+    return act
+
+
 def is_click(press: Any, release: Any) -> bool:
     """A press and release (``QPointF``) within :data:`CLICK_TOLERANCE` pixels of each other."""
     return press is not None and (release - press).manhattanLength() <= CLICK_TOLERANCE

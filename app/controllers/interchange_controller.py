@@ -1,6 +1,6 @@
-"""Motion interchange and renders in the main window: glTF and BVH in and out, frames and videos.
+"""Motion interchange and renders: glTF and BVH in and out, frames and videos.
 
-:class:`InterchangeController` adds to the *File* menu:
+:class:`InterchangeController` offers the window's *File* menu (the window composes it):
 
 - *Import BVH Motion…* (joint mapping dialog, retargeting, keys on the timeline) and *Import
   glTF Animation…* — each import one undo step.
@@ -24,16 +24,16 @@ from collections.abc import Callable
 from dataclasses import replace
 from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from PySide6.QtCore import QObject, Qt, QTimer, Signal
 from PySide6.QtGui import QGuiApplication
-from PySide6.QtWidgets import QCheckBox, QFileDialog, QInputDialog, QMessageBox
+from PySide6.QtWidgets import QCheckBox, QFileDialog, QInputDialog, QMessageBox, QWidget
 
 from app import settings as st
 from app.commands.key_commands import ReplaceKeysCommand
-from app.controllers.project_controller import ProjectController, file_menu_anchor, make_action
+from app.controllers.context import ControllerContext, window_action
 from app.core.export import CannotBake, check_bakeable, document_clip, export_document
 from app.core.pipeline import Prepared
 from app.core.render import FrameRenderer, document_camera
@@ -48,9 +48,6 @@ from geometry.retarget import auto_correspondence, prepare_retarget, retarget_ke
 from widgets.mapping_dialog import MappingDialog
 from widgets.progress_dialog import ProgressDialog
 from widgets.render_dialog import RenderDialog
-
-if TYPE_CHECKING:
-    from app.main_window import MainWindow
 
 logger = logging.getLogger(__name__)
 
@@ -80,7 +77,7 @@ class RenderJob(QObject):
     (:class:`app.core.render.FrameRenderer`) of a clean render, or the viewport moved to the frame
     and captured.  Both belong to the GUI thread, so the frames are drawn there, each from a
     zero-delay timer: the window stays responsive and the progress dialog's Cancel stops after
-    the current frame.  ``cleanup`` runs once at the end, then the current frame is put back.
+    the current frame.  ``cleanup`` runs once at the end (it puts the current frame back).
 
     Signals
     -------
@@ -90,11 +87,10 @@ class RenderJob(QObject):
 
     finished = Signal(int)
 
-    def __init__(self, window: MainWindow, sink: FrameSink, start: int, end: int,
+    def __init__(self, parent: QWidget, sink: FrameSink, start: int, end: int,
                  draw: Callable[[int], np.ndarray],
                  cleanup: Callable[[], None] | None = None) -> None:
-        super().__init__(window)
-        self.window = window
+        super().__init__(parent)
         self.sink = sink
         self.draw = draw
         self.cleanup = cleanup
@@ -104,8 +100,7 @@ class RenderJob(QObject):
         self.error: str | None = None
         self.done = False
         self.cancelled = False
-        self._back_to = window.document.state.timeline.current
-        self.dialog = ProgressDialog("Render Animation", len(self.frames), window)
+        self.dialog = ProgressDialog("Render Animation", len(self.frames), parent)
         self.dialog.setLabelText(f"Rendering {len(self.frames)} frames…")
         self.dialog.canceled.connect(self.cancel)
         self._timer = QTimer(self)
@@ -153,32 +148,63 @@ class RenderJob(QObject):
         self.dialog.deleteLater()
         if self.cleanup is not None:
             self.cleanup()
-        self.window.animation_controller.go_to(self._back_to)
         self.finished.emit(self.n_done)
 
 
-class InterchangeController(QObject):
-    """File > import, export and render.  One per main window, after its
-    :class:`app.controllers.project_controller.ProjectController`."""
+class ProjectFiles(Protocol):
+    """Where the dialogs start and the name they propose: the project's files
+    (:class:`app.controllers.project_controller.ProjectController`)."""
 
-    def __init__(self, window: MainWindow) -> None:
-        super().__init__(window)
-        self.window = window
-        self.document = window.document
-        self.undo_stack = window.undo_stack
+    def start_dir(self) -> str: ...
+
+    def save_dir(self) -> Path: ...
+
+    def remember_save_dir(self, written: str | Path) -> None: ...
+
+    def stem(self) -> str: ...
+
+
+class InterchangeController(QObject):
+    """File > import, export and render.  One per main window.
+
+    The window puts :attr:`import_actions` and :attr:`export_actions` into its File menu.
+    ``files`` says where the dialogs start; ``render_pipeline()`` is the pipeline a render
+    deforms with (:meth:`app.controllers.deform_controller.DeformController.render_pipeline`).
+
+    Signals
+    -------
+    go_to_requested(int)
+        Show this frame (a viewport render steps through the frames, then goes back).
+    stop_playback_requested()
+        A render starts: playback stops.
+    hold_fine_requested(bool)
+        While on, the viewport draws the fine mesh however quickly the frames come.
+    """
+
+    go_to_requested = Signal(int)
+    stop_playback_requested = Signal()
+    hold_fine_requested = Signal(bool)
+
+    def __init__(self, ctx: ControllerContext, files: ProjectFiles,
+                 render_pipeline: Callable[[], Prepared | None]) -> None:
+        super().__init__(ctx.parent)
+        self.ctx = ctx
+        self.files = files
+        self.render_pipeline = render_pipeline
+        self.document = ctx.document
+        self.undo_stack = ctx.undo_stack
         self.mapping_dialog: MappingDialog | None = None
         self.render_job: RenderJob | None = None
         self.render_dialog_box: RenderDialog | None = None
         self.gltf_notice_box: QMessageBox | None = None
         self._make_actions()
-        self._make_menu()
         self.document.rig_changed.connect(self._update_actions)
         self.document.keys_changed.connect(self._update_actions)
         self._update_actions()
 
     # -- construction ----------------------------------------------------------------------------
     def _make_actions(self) -> None:
-        a = partial(make_action, self.window)
+        a = partial(window_action, self.ctx)
         self.act_export_gltf = a("&Export glTF…", self.export_gltf_dialog, "Ctrl+E",
                                  "The skinned character and its animation as glTF 2.0 (LBS "
                                  "skinning only: the smoothing needs Corrective Shapes)")
@@ -200,17 +226,10 @@ class InterchangeController(QObject):
                                   "The frame range as a video file (MP4, WebM, MKV, MOV) at "
                                   "the timeline's frame rate (camera, size, overlays: in the "
                                   "dialog)")
-
-    def _make_menu(self) -> None:
-        m_file, anchor = file_menu_anchor(self.window)
-        for act in (self.act_import_bvh, self.act_import_gltf):
-            m_file.insertAction(anchor, act)
-        m_file.insertSeparator(anchor)
-        for act in (self.act_export_gltf, self.act_export_corrected, self.act_export_bvh,
-                    self.act_render, self.act_render_video):
-            m_file.insertAction(anchor, act)
-        m_file.insertSeparator(anchor)
-        self.file_menu = m_file
+        #: the File menu's import group and its export and render group
+        self.import_actions = (self.act_import_bvh, self.act_import_gltf)
+        self.export_actions = (self.act_export_gltf, self.act_export_corrected,
+                               self.act_export_bvh, self.act_render, self.act_render_video)
 
     def _update_actions(self) -> None:
         rig = self.document.state.rig
@@ -222,16 +241,11 @@ class InterchangeController(QObject):
         self.act_render.setEnabled(self.document.state.mesh is not None)
         self.act_render_video.setEnabled(self.document.state.mesh is not None)
 
-    @property
-    def files(self) -> ProjectController:
-        """The window's project files: where the dialogs start, the name they propose."""
-        return self.window.project_controller
-
     def status(self, message: str, ms: int = 5000) -> None:
-        self.window.statusBar().showMessage(message, ms)
+        self.ctx.status(message, ms)
 
     def _error(self, title: str, message: str) -> None:
-        self.window.show_error(title, message)
+        self.ctx.show_error(title, message)
 
     # -- export ----------------------------------------------------------------------------------
     def animation_clip(self) -> Clip | None:
@@ -241,7 +255,7 @@ class InterchangeController(QObject):
 
     def _save_name(self, title: str, suffix: str, filt: str) -> str:
         start = self.files.save_dir() / f"{self.files.stem()}{suffix}"
-        path, _ = QFileDialog.getSaveFileName(self.window, title, str(start), filt)
+        path, _ = QFileDialog.getSaveFileName(self.ctx.parent, title, str(start), filt)
         return path
 
     def export_gltf_dialog(self) -> None:
@@ -260,7 +274,7 @@ class InterchangeController(QObject):
         a window-modal note that the plain glTF leaves the smoothing out, with *Export Plain
         glTF*, *Export with Corrective Shapes…* and Cancel.  None when there is nothing to say."""
         method = self.document.state.smoothing.method
-        settings = self.window.settings
+        settings = self.ctx.settings
         if method is Method.LBS or str(settings.value(st.KEY_PLAIN_GLTF_NO_ASK, "false")) == "true":
             return None
         name = method.name.replace("_", " ").lower().replace("dqs", "DQS")
@@ -270,7 +284,7 @@ class InterchangeController(QObject):
             "smoothing is not in it, so Blender, a game engine or a web viewer shows the LBS "
             "skin.\n\nFile > Export glTF with Corrective Shapes… keeps the smoothed result at "
             "every key-pose (a morph target per key).",
-            QMessageBox.StandardButton.Cancel, self.window)
+            QMessageBox.StandardButton.Cancel, self.ctx.parent)
         plain = box.addButton("Export Plain glTF", QMessageBox.ButtonRole.AcceptRole)
         corrective = box.addButton("Export with Corrective Shapes…",
                                    QMessageBox.ButtonRole.ActionRole)
@@ -308,17 +322,17 @@ class InterchangeController(QObject):
             return False
         prepared = None
         if corrective:
-            dc = self.window.deform_controller
+            skin = self.ctx.skin
             try:
                 check_bakeable(s, self.animation_clip())
             except CannotBake as exc:
                 self._error(title, f"{exc}: {REMEDY[exc.missing]}")
                 return False
-            if not dc.ready or dc.prepared is None:
+            if not skin.ready or skin.prepared is None:
                 self._error(title, "the deformation is still being prepared: export again "
                             "when the Deformation dock says it is ready")
                 return False
-            prepared = dc.prepared
+            prepared = skin.prepared
         QGuiApplication.setOverrideCursor(Qt.CursorShape.WaitCursor)
         try:
             done = export_document(path, s, corrective=corrective, prepared=prepared)
@@ -374,12 +388,12 @@ class InterchangeController(QObject):
             self.render_dialog_box.done(0)
         stem = self.files.stem()
         folder = self.files.save_dir()
-        cam = self.window.viewport.camera_state()
+        cam = self.ctx.viewport.camera_state()
         t = self.document.state.timeline
         dialog = RenderDialog(
             video=video, output=folder / (f"{stem}.mp4" if video else f"{stem}_frames"),
             view_size=(cam.width, cam.height), start=t.start, end=t.end,
-            video_filter=VIDEO_FILTER, parent=self.window)
+            video_filter=VIDEO_FILTER, parent=self.ctx.parent)
         dialog.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
 
         def accepted() -> None:
@@ -418,21 +432,27 @@ class InterchangeController(QObject):
         t = s.timeline
         output = Path(output)
         first, last = t.start if start is None else start, t.end if end is None else end
-        cam = self.window.viewport.camera_state()
+        cam = self.ctx.viewport.camera_state()
         size = (cam.width, cam.height) if size is None else (int(size[0]), int(size[1]))
         try:
             if s.mesh is None:
                 raise GeometryError("there is no mesh: open one first")
-            prepared = self.window.deform_controller.render_pipeline()
+            prepared = self.render_pipeline()
             sink = self._open_sink(output, fps=t.fps, last=last)
         except DualPoseError as exc:
             self._error("Cannot render", str(exc))
             return None
         self.files.remember_save_dir(output if is_video(output) else output / "frame")
-        self.window.timeline_dock.timeline.set_playing(False)
+        self.stop_playback_requested.emit()
         draw, cleanup = (self._viewport_frames(size, framed) if overlays
                          else self._clean_frames(size, framed, prepared))
-        job = RenderJob(self.window, sink, first, last, draw, cleanup)
+        back_to = self.document.state.timeline.current
+
+        def finish() -> None:
+            cleanup()
+            self.go_to_requested.emit(back_to)
+
+        job = RenderJob(self.ctx.parent, sink, first, last, draw, finish)
         job.finished.connect(lambda n: self._render_done(job, output, n))
         self.render_job = job
         job.start()
@@ -468,7 +488,7 @@ class InterchangeController(QObject):
         """Frames of the off-screen set-up of ``dualpose render`` (:mod:`app.core.render`) at
         ``size``, from the current view or the framed character."""
         s = self.document.state
-        cam = self.window.viewport.camera_state()
+        cam = self.ctx.viewport.camera_state()
         camera = (document_camera(s, size, framed=True) if framed
                   else replace(cam, width=size[0], height=size[1]))
         renderer = FrameRenderer(s, camera, prepared=prepared)
@@ -477,18 +497,18 @@ class InterchangeController(QObject):
     def _viewport_frames(self, size: tuple[int, int], framed: bool,
                          ) -> tuple[Callable[[int], np.ndarray], Callable[[], None]]:
         """Frames of the viewport itself (overlays included) at ``size``, the fine mesh held."""
-        vp, dc = self.window.viewport, self.window.deform_controller
+        vp = self.ctx.viewport
         before = vp.camera_state()
         if framed:
             vp.set_camera_state(document_camera(self.document.state, size, framed=True))
-        dc.hold_fine(True)
+        self.hold_fine_requested.emit(True)
 
         def draw(frame: int) -> np.ndarray:
-            self.window.animation_controller.go_to(frame)
+            self.go_to_requested.emit(frame)
             return vp.screenshot(size, strokes=True)
 
         def cleanup() -> None:
-            dc.hold_fine(False)
+            self.hold_fine_requested.emit(False)
             if framed:
                 vp.set_camera_state(before)
 
@@ -496,7 +516,7 @@ class InterchangeController(QObject):
 
     # -- import ----------------------------------------------------------------------------------
     def import_bvh_dialog(self) -> None:
-        path, _ = QFileDialog.getOpenFileName(self.window, "Import BVH motion",
+        path, _ = QFileDialog.getOpenFileName(self.ctx.parent, "Import BVH motion",
                                               self.files.start_dir(), BVH_FILTER)
         if path:
             self.import_bvh(path)
@@ -530,7 +550,7 @@ class InterchangeController(QObject):
             return None
         dialog = MappingDialog(rig.names, motion.rig.names, mapping,
                                motion_frames=motion.clip.n_frames, motion_fps=motion.clip.fps,
-                               parent=self.window)
+                               parent=self.ctx.parent)
         dialog.start_spin.setValue(self.document.state.timeline.start)
         dialog.setAttribute(Qt.WidgetAttribute.WA_DeleteOnClose)
         dialog.accepted.connect(lambda: self.finish_bvh_import(motion, dialog, name, title=title))
@@ -566,7 +586,7 @@ class InterchangeController(QObject):
         return True
 
     def import_gltf_dialog(self) -> None:
-        path, _ = QFileDialog.getOpenFileName(self.window, "Import glTF animation",
+        path, _ = QFileDialog.getOpenFileName(self.ctx.parent, "Import glTF animation",
                                               self.files.start_dir(), RIGGED_FILTER)
         if path:
             self.import_gltf_animation(path)
@@ -616,7 +636,7 @@ class InterchangeController(QObject):
         if len(clips) == 1:
             return 0
         names = [f"{c.name} ({c.duration:.2f} s)" for c in clips]
-        item, ok = QInputDialog.getItem(self.window, "Import glTF animation", "Animation:",
+        item, ok = QInputDialog.getItem(self.ctx.parent, "Import glTF animation", "Animation:",
                                         names, 0, False)
         return names.index(item) if ok else None
 

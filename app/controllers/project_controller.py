@@ -1,6 +1,6 @@
-"""Project files, autosave and recovery in the main window.
+"""Project files, autosave and recovery.
 
-:class:`ProjectController` adds to the *File* menu:
+:class:`ProjectController` offers the window's *File* menu (the window composes it):
 
 - *Open Project…* (Ctrl+Shift+O; ``.dualpose`` files given to the shell's File > Open come here
   too), *Save Project* (Ctrl+S), *Save Project As…* (Ctrl+Shift+S).  The title shows the project's
@@ -25,30 +25,18 @@ from __future__ import annotations
 
 import logging
 import os
-import warnings
-from collections.abc import Callable
 from dataclasses import replace
 from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-from PySide6.QtCore import QEvent, QObject, QStandardPaths, Qt, QTimer
-from PySide6.QtGui import (
-    QAction,
-    QCloseEvent,
-    QDragEnterEvent,
-    QDropEvent,
-    QGuiApplication,
-    QKeySequence,
-)
-from PySide6.QtWidgets import QFileDialog, QMenu, QMessageBox
+from PySide6.QtCore import QEvent, QObject, QStandardPaths, Qt, QTimer, Signal
+from PySide6.QtGui import QCloseEvent, QDragEnterEvent, QDropEvent, QGuiApplication
+from PySide6.QtWidgets import QFileDialog, QMessageBox
 
 from app import settings as st
+from app.controllers.context import ControllerContext, window_action
 from app.document import project_io
 from geometry.errors import DualPoseError
-
-if TYPE_CHECKING:
-    from app.main_window import MainWindow
 
 logger = logging.getLogger(__name__)
 
@@ -62,37 +50,34 @@ def writable_dir(folder: str | Path | None) -> bool:
     return bool(folder) and Path(folder).is_dir() and os.access(folder, os.W_OK | os.X_OK)
 
 
-def make_action(window: MainWindow, text: str, slot: Callable[[], object],
-                shortcut: str | None = None, tip: str = "") -> QAction:
-    """A File-menu action of ``window`` that calls ``slot()``; its shortcut works anywhere in
-    the window."""
-    act = QAction(text, window)
-    act.triggered.connect(lambda _checked=False: slot())
-    if shortcut:
-        act.setShortcut(QKeySequence(shortcut))
-        window.addAction(act)
-    act.setToolTip(tip or text)
-    act.setStatusTip(tip or text)
-    return act
-
-
-def file_menu_anchor(window: MainWindow) -> tuple[QMenu, QAction]:
-    """The window's File menu and the action to insert before: the separator above Quit."""
-    menus = window.menuBar().actions()
-    m_file: QMenu = next((m.menu() for m in menus if m.text() == "&File"), menus[0].menu())
-    acts = m_file.actions()
-    i = acts.index(window.act_quit)
-    return m_file, acts[i - 1] if i > 0 and acts[i - 1].isSeparator() else window.act_quit
-
-
 class ProjectController(QObject):
-    """File > project, autosave and recovery.  One per main window."""
+    """File > project, autosave and recovery.  One per main window.
 
-    def __init__(self, window: MainWindow) -> None:
-        super().__init__(window)
-        self.window = window
-        self.document = window.document
-        self.undo_stack = window.undo_stack
+    The window puts :attr:`act_open` and :attr:`save_actions` into its File menu, connects
+    File > Quit to :meth:`quit` and gives :meth:`swap_path` to the mesh controller.
+
+    Signals
+    -------
+    path_changed()
+        The project's file changed (the window's title shows it).
+    recent_changed()
+        A project went into the recent files (the window's Open Recent shows them).
+    stop_playback_requested()
+        A document is about to replace the current one: playback stops first.
+    adopt_frame_requested(int)
+        The replacing document's current frame is shown as it is (not posed from the keys).
+    """
+
+    path_changed = Signal()
+    recent_changed = Signal()
+    stop_playback_requested = Signal()
+    adopt_frame_requested = Signal(int)
+
+    def __init__(self, ctx: ControllerContext) -> None:
+        super().__init__(ctx.parent)
+        self.ctx = ctx
+        self.document = ctx.document
+        self.undo_stack = ctx.undo_stack
         self.path: Path | None = None
         self.prompt_box: QMessageBox | None = None
         self.recovery_box: QMessageBox | None = None
@@ -100,22 +85,12 @@ class ProjectController(QObject):
         self._wrote_recovery = False
         self._autosaved_index: int | None = None
         self._make_actions()
-        self._make_menu()
-        # File > Quit asks before closing (a close from code does not: see eventFilter)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # PySide6 warns when not connected
-            try:
-                window.act_quit.triggered.disconnect(window.close)
-            except (RuntimeError, TypeError):
-                logger.warning("File > Quit is not connected to close(); it will not ask first")
-        window.act_quit.triggered.connect(self.quit)
-        window.installEventFilter(self)
+        # the window's close asks first (a close from code does not: see eventFilter)
+        ctx.host.installEventFilter(self)
         self.autosave_timer = QTimer(self)
         self.autosave_timer.setInterval(AUTOSAVE_MS)
         self.autosave_timer.timeout.connect(self.autosave)
         self.autosave_timer.start()
-        # a mesh opened over a project is an untitled scene (app/commands/open_mesh.py)
-        window.mesh_controller.swap_project = self.swap_path
         try:
             if project_io.find_recovery() is not None:
                 QTimer.singleShot(0, self.offer_recovery)
@@ -125,48 +100,40 @@ class ProjectController(QObject):
 
     # -- construction ----------------------------------------------------------------------------
     def _make_actions(self) -> None:
-        a = partial(make_action, self.window)
+        a = partial(window_action, self.ctx)
         self.act_open = a("Open &Project…", self.open_dialog, "Ctrl+Shift+O",
                           "Open a .dualpose project")
         self.act_save = a("&Save Project", self.save, "Ctrl+S", "Save the project (.dualpose)")
         self.act_save_as = a("Save Project &As…", self.save_as, "Ctrl+Shift+S")
-
-    def _make_menu(self) -> None:
-        m_file, anchor = file_menu_anchor(self.window)
-        acts = m_file.actions()
-        m_file.insertAction(acts[1] if len(acts) > 1 else anchor, self.act_open)
-        for act in (self.act_save, self.act_save_as):
-            m_file.insertAction(anchor, act)
-        m_file.insertSeparator(anchor)
-        m_file.setToolTipsVisible(True)
-        self.file_menu = m_file
+        #: the File menu's save group
+        self.save_actions = (self.act_save, self.act_save_as)
 
     def status(self, message: str, ms: int = 5000) -> None:
-        self.window.statusBar().showMessage(message, ms)
+        self.ctx.status(message, ms)
 
     def _error(self, title: str, message: str) -> None:
-        self.window.show_error(title, message)
+        self.ctx.show_error(title, message)
 
     def start_dir(self) -> str:
         """Where open-type dialogs start: the project's folder, else the last one opened from."""
         if self.path is not None:
             return str(self.path.parent)
-        return str(self.window.settings.value(st.KEY_LAST_DIR) or Path.home())
+        return str(self.ctx.settings.value(st.KEY_LAST_DIR) or Path.home())
 
     def save_dir(self) -> Path:
         """Where save-type dialogs start: the last folder saved or exported to, else the user's
         documents folder, else home — the first of them the user can write.  (The folder meshes
         are opened from is not a candidate: it is often a read-only data set.)"""
         docs = QStandardPaths.writableLocation(QStandardPaths.StandardLocation.DocumentsLocation)
-        for folder in (self.window.settings.value(st.KEY_LAST_SAVE_DIR), docs, Path.home()):
+        for folder in (self.ctx.settings.value(st.KEY_LAST_SAVE_DIR), docs, Path.home()):
             if writable_dir(folder):
                 return Path(folder)
         return Path.home()
 
     def remember_save_dir(self, written: str | Path) -> None:
         """The folder of ``written`` is where the next save-type dialog starts."""
-        self.window.settings.setValue(st.KEY_LAST_SAVE_DIR, str(Path(written).resolve().parent))
-        self.window.settings.sync()
+        self.ctx.settings.setValue(st.KEY_LAST_SAVE_DIR, str(Path(written).resolve().parent))
+        self.ctx.settings.sync()
 
     # -- project files ---------------------------------------------------------------------------
     @property
@@ -175,7 +142,7 @@ class ProjectController(QObject):
 
     def _set_path(self, path: Path | None) -> None:
         self.path = path
-        self.window._update_title()
+        self.path_changed.emit()
 
     def swap_path(self, path: Path | None) -> Path | None:
         """Make ``path`` the project's file and give back the one before (opening a mesh, and
@@ -193,9 +160,9 @@ class ProjectController(QObject):
 
     def _remember(self, path: Path) -> None:
         # projects go into Open Recent beside meshes (the shell's open_file routes them here)
-        st.add_recent_file(self.window.settings, path)
-        self.window.settings.setValue(st.KEY_LAST_DIR, str(path.resolve().parent))
-        self.window.rebuild_recent_menu()
+        st.add_recent_file(self.ctx.settings, path)
+        self.ctx.settings.setValue(st.KEY_LAST_DIR, str(path.resolve().parent))
+        self.recent_changed.emit()
 
     def save(self) -> bool:
         """Save to the project's file (asks for one the first time); False if not saved."""
@@ -208,7 +175,7 @@ class ProjectController(QObject):
             # a titled project proposes its own file, where it can be written
             start = str(self.path) if self.path is not None and writable_dir(
                 self.path.parent) else str(self.save_dir() / f"{self.stem()}{project_io.SUFFIX}")
-            path, _ = QFileDialog.getSaveFileName(self.window, "Save project", start,
+            path, _ = QFileDialog.getSaveFileName(self.ctx.parent, "Save project", start,
                                                   PROJECT_FILTER)
             if not path:
                 return False
@@ -217,17 +184,17 @@ class ProjectController(QObject):
     def _store_view(self) -> None:
         # the camera is saved with the project; keeping it in the document is navigation, not an
         # edit (no undo step, the saved state stays clean)
-        cam = self.window.viewport.camera_state()
+        cam = self.ctx.viewport.camera_state()
         view = (cam.position, cam.focal_point, cam.view_up)
-        if self.window.viewport.mesh_data is not None and view != self.document.state.view:
+        if self.ctx.viewport.mesh_data is not None and view != self.document.state.view:
             self.document.apply(view=view)
 
     def _restore_view(self) -> None:
         view = self.document.state.view
-        if view is None or self.window.viewport.mesh_data is None:
+        if view is None or self.ctx.viewport.mesh_data is None:
             return
-        cam = self.window.viewport.camera_state()
-        self.window.viewport.set_camera_state(replace(
+        cam = self.ctx.viewport.camera_state()
+        self.ctx.viewport.set_camera_state(replace(
             cam, position=tuple(view[0]), focal_point=tuple(view[1]), view_up=tuple(view[2])))
 
     def save_to(self, path: Path) -> bool:
@@ -249,7 +216,7 @@ class ProjectController(QObject):
         return True
 
     def open_dialog(self) -> None:
-        path, _ = QFileDialog.getOpenFileName(self.window, "Open project", self.start_dir(),
+        path, _ = QFileDialog.getOpenFileName(self.ctx.parent, "Open project", self.start_dir(),
                                               PROJECT_FILTER)
         if path:
             self.open_project(path)
@@ -279,9 +246,9 @@ class ProjectController(QObject):
         return True
 
     def _replace_document(self, state: project_io.DocumentState) -> None:
-        self.window.timeline_dock.timeline.set_playing(False)
+        self.stop_playback_requested.emit()
         self.undo_stack.clear()  # the old edits belong to the old document
-        self.window.animation_controller.adopt_frame(state.timeline.current)
+        self.adopt_frame_requested.emit(state.timeline.current)
         self.document.restore(state)
 
     def maybe_save(self, doing: str = "closing") -> bool:
@@ -292,7 +259,7 @@ class ProjectController(QObject):
         box = QMessageBox(QMessageBox.Icon.Warning, "Unsaved changes",
                           f"{name} has unsaved changes. Save them before {doing}?",
                           QMessageBox.StandardButton.Save | QMessageBox.StandardButton.Discard
-                          | QMessageBox.StandardButton.Cancel, self.window)
+                          | QMessageBox.StandardButton.Cancel, self.ctx.parent)
         box.setDefaultButton(QMessageBox.StandardButton.Save)
         self.prompt_box = box
         try:
@@ -308,7 +275,7 @@ class ProjectController(QObject):
         """File > Quit: close the window, asking about unsaved work first."""
         self._quitting = True
         try:
-            self.window.close()
+            self.ctx.parent.close()
         finally:
             self._quitting = False
 
@@ -324,7 +291,7 @@ class ProjectController(QObject):
         return None
 
     def eventFilter(self, obj: QObject, event: QEvent) -> bool:
-        if obj is not self.window:
+        if obj is not self.ctx.host:
             return False
         if event.type() in (QEvent.Type.DragEnter, QEvent.Type.Drop):
             assert isinstance(event, QDragEnterEvent | QDropEvent)
@@ -393,7 +360,7 @@ class ProjectController(QObject):
         box = QMessageBox(QMessageBox.Icon.Question, "Recover unsaved work",
                           f"DualPose found unsaved work{of} from a session that did not end "
                           "cleanly. Restore it?", QMessageBox.StandardButton.NoButton,
-                          self.window)
+                          self.ctx.parent)
         self.restore_button = box.addButton("Restore", QMessageBox.ButtonRole.AcceptRole)
         self.discard_button = box.addButton("Discard", QMessageBox.ButtonRole.DestructiveRole)
         box.setWindowModality(Qt.WindowModality.WindowModal)

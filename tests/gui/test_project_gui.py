@@ -314,7 +314,7 @@ def test_gltf_animation_import_and_gltf_export(make_window, shared_data, qtbot,
 
 def test_file_menu_lists_project_and_interchange_actions(make_window, qtbot) -> None:
     w = make_window()
-    texts = [a.text() for a in w.project_controller.file_menu.actions() if not a.isSeparator()]
+    texts = [a.text() for a in w.menu_named("File").actions() if not a.isSeparator()]
     for t in ("Open &Project…", "&Save Project", "Save Project &As…", "Import BVH &Motion…",
               "Import glTF A&nimation…", "&Export glTF…", "Export &BVH…", "&Quit"):
         assert t in texts
