@@ -34,8 +34,8 @@ from PySide6.QtGui import QPolygonF
 from scipy.spatial.transform import Rotation
 
 from geometry.camera import CameraState
+from geometry.picking import pick_polyline
 from geometry.types import FloatArray
-from widgets.skeleton_view import pick_polyline
 from widgets.viewport import Viewport
 from widgets.viewport_tool import (
     AXIS_COLORS,

@@ -19,8 +19,8 @@ import pyvista as pv
 from PySide6.QtCore import Signal
 
 from geometry.camera import CameraState
+from geometry.picking import pick_point
 from geometry.types import FloatArray
-from widgets.skeleton_view import pick_point
 from widgets.viewport import Viewport
 from widgets.viewport_tool import (
     HIGHLIGHT_WIDTH,

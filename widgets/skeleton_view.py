@@ -24,9 +24,6 @@ import numpy as np
 import pyvista as pv
 from vtkmodules.vtkRenderingCore import vtkRenderer
 
-from geometry.picking import pick_point as pick_point
-from geometry.picking import pick_polyline as pick_polyline
-from geometry.picking import pick_vertex as pick_vertex
 from geometry.skeleton import NodeKind, Skeleton
 from geometry.types import FloatArray, IntArray
 from widgets.viewport import Viewport

@@ -21,6 +21,7 @@ from PySide6.QtGui import QAction
 
 from app.commands.rig_commands import ResetPoseCommand, RotateBoneCommand
 from app.controllers.context import ControllerContext, is_click, view_action
+from geometry.picking import pick_point, pick_polyline, pick_vertex
 from geometry.rig import (
     forward_kinematics,
     local_euler_degrees,
@@ -28,7 +29,7 @@ from geometry.rig import (
     rotated_local,
 )
 from widgets.rig_panel import RigPanel
-from widgets.skeleton_view import SkeletonView, pick_point, pick_polyline, pick_vertex
+from widgets.skeleton_view import SkeletonView
 
 logger = logging.getLogger(__name__)
 

@@ -37,10 +37,11 @@ from app.commands.rig_commands import (
 )
 from app.controllers.context import ControllerContext, is_click, view_action
 from app.controllers.worker import Worker, run_with_progress
+from geometry.picking import pick_point, pick_polyline
 from geometry.skeleton import NodeKind, Skeleton, extract_skeleton
 from geometry.types import FloatArray
 from widgets.rig_panel import RigPanel, skeleton_summary
-from widgets.skeleton_view import SkeletonView, pick_point, pick_polyline
+from widgets.skeleton_view import SkeletonView
 
 logger = logging.getLogger(__name__)
 
