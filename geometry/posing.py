@@ -23,17 +23,21 @@ import numpy as np
 
 from geometry.bones import pose_from_chain_positions
 from geometry.camera import CameraState
+from geometry.polyline import (
+    cumulative_length,
+    points_at,
+    polyline_length,
+    resample_polyline,
+    segment_lengths,
+)
 from geometry.rig import Pose, Rig, forward_kinematics
 from geometry.skeleton import fit_limb_curve
 from geometry.sketch import (
-    arc_parameters,
     extend_chain,
     fit_chain_to_curve,
-    polyline_length,
     predict_chain,
     project_to_ground,
     reconstruct_from_shadow,
-    resample_polyline,
     smooth_polyline,
 )
 from geometry.stroke_fit import (
@@ -384,9 +388,9 @@ def _depth_from_lengths(
     (the depth change along a bone is known from its length and its image up to a sign), on
     the side away from the eye.
     """
-    arc = arc_parameters(view_curve)
+    arc = cumulative_length(view_curve)
     at = np.concatenate([[0.0], np.cumsum(lengths)]) / max(lengths.sum(), 1e-12) * arc[-1]
-    images = np.stack([np.interp(at, arc, view_curve[:, k]) for k in range(3)], axis=1)
+    images = points_at(view_curve, arc, at)
     origins, dirs = view.rays(images)
     out = [np.asarray(root, dtype=np.float64)]
     for j, length in enumerate(lengths, start=1):
@@ -449,7 +453,7 @@ def shadow_depth(
     root = chain[0]
     view_curve = np.asarray(view_curve, dtype=np.float64)
     view_curve = view_curve - view_curve[0] + root
-    lengths = np.linalg.norm(np.diff(chain, axis=0), axis=1)
+    lengths = segment_lengths(chain)
     u = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
     anchor = project_to_ground(root[None], up=u, height=height)[0]
     ground = np.asarray(ground_curve, dtype=np.float64)

@@ -23,42 +23,17 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from geometry.errors import GeometryError
+from geometry.picking import segment_distances
+from geometry.polyline import (
+    cumulative_length,
+    points_at,
+    polyline_length,
+    resample_polyline,
+    segment_lengths,
+)
 from geometry.types import FloatArray, IntArray
 
 logger = logging.getLogger(__name__)
-
-
-def polyline_length(points: FloatArray) -> float:
-    """Total length of a ``(p, d)`` polyline."""
-    pts = np.asarray(points, dtype=np.float64)
-    if pts.shape[0] < 2:
-        return 0.0
-    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
-
-
-def arc_parameters(points: FloatArray) -> FloatArray:
-    """``(p,)`` cumulative arc length of each point, from 0."""
-    pts = np.asarray(points, dtype=np.float64)
-    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    return np.concatenate([[0.0], np.cumsum(seg)])
-
-
-def resample_polyline(points: FloatArray, n: int) -> FloatArray:
-    """``n`` points evenly spaced by arc length along a ``(p, d)`` polyline (ends kept).
-
-    >>> resample_polyline(np.array([[0.0, 0.0], [2.0, 0.0]]), 3)[:, 0].tolist()
-    [0.0, 1.0, 2.0]
-    """
-    pts = np.asarray(points, dtype=np.float64)
-    if n < 2:
-        raise ValueError("resampling needs at least two points")
-    s = arc_parameters(pts)
-    if s[-1] <= 0.0:
-        return np.repeat(pts[:1], n, axis=0)
-    keep = np.concatenate([[True], np.diff(s) > 0])
-    s, pts = s[keep], pts[keep]
-    t = np.linspace(0.0, s[-1], n)
-    return np.stack([np.interp(t, s, pts[:, k]) for k in range(pts.shape[1])], axis=1)
 
 
 def smooth_polyline(points: FloatArray, *, iterations: int = 3, weight: float = 0.5) -> FloatArray:
@@ -161,10 +136,9 @@ def fit_chain_to_curve(
     """
     chain, curve, lengths = chain_and_curve(chain, curve)
     if stretch:
-        frac = arc_parameters(chain) / max(lengths.sum(), 1e-12)
-        s = arc_parameters(curve)
-        t = frac * s[-1]
-        return np.stack([np.interp(t, s, curve[:, k]) for k in range(3)], axis=1)
+        frac = cumulative_length(chain) / max(lengths.sum(), 1e-12)
+        s = cumulative_length(curve)
+        return points_at(curve, s, frac * s[-1])
     placed, _, _ = lay_on_curve(curve, chain[0], lengths)
     return continue_straight(placed, curve, lengths)
 
@@ -182,7 +156,7 @@ def chain_and_curve(
     curve = np.asarray(curve, dtype=np.float64)
     if chain.shape[0] < 2 or curve.shape[0] < 2:
         raise GeometryError("fitting a limb needs a chain and a curve of at least two points")
-    return chain, curve - curve[0] + chain[0], np.linalg.norm(np.diff(chain, axis=0), axis=1)
+    return chain, curve - curve[0] + chain[0], segment_lengths(chain)
 
 
 def lay_on_curve(
@@ -217,7 +191,8 @@ def lay_on_curve(
         out.append(point)
     arc = 0.0
     if len(out) > 1:
-        arc = float(arc_parameters(curve)[seg] + s_on * np.linalg.norm(curve[seg + 1] - curve[seg]))
+        arc = float(cumulative_length(curve)[seg]
+                    + s_on * np.linalg.norm(curve[seg + 1] - curve[seg]))
     return np.array(out), len(out) - 1, arc
 
 
@@ -292,7 +267,7 @@ def predict_chain(chain: FloatArray, partial_curve: FloatArray) -> FloatArray:
     if curve.shape[0] < 2 or polyline_length(curve) <= 0.0:
         return chain.copy()
     curve = curve - curve[0] + chain[0]
-    lengths = np.linalg.norm(np.diff(chain, axis=0), axis=1)
+    lengths = segment_lengths(chain)
     out = chain.copy()
     seg, s_on = 0, 0.0
     reached = 0
@@ -505,16 +480,11 @@ def pick_on_screen(
         if pts.shape[0] < 2:
             continue
         a, b = pts[:-1], pts[1:]
-        ab = b - a
-        den = np.einsum("ij,ij->i", ab, ab)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(den > 0, den, 1.0), 0, 1)
-        q = a + t[:, None] * ab
-        d = np.linalg.norm(q - p, axis=1)
-        d[~np.isfinite(d)] = np.inf
+        d, t = segment_distances(p, a, b)
         i = int(np.argmin(d))
         if d[i] <= radius and (best is None or d[i] < best.distance):
-            best = ScreenPick(k, i, float(t[i]), q[i].copy(), float(d[i]))
+            q = a[i] + t[i] * (b[i] - a[i])
+            best = ScreenPick(k, i, float(t[i]), q, float(d[i]))
     return best
 
 
@@ -554,7 +524,7 @@ def stroke_pivot(
     joint.
     """
     pts = np.asarray(line, dtype=np.float64).reshape(-1, 2)
-    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    seg = segment_lengths(pts)
     seg[~np.isfinite(seg)] = 0.0
     at_joint = np.concatenate([[0.0], np.cumsum(seg)])
     at_press = at_joint[pick.segment] + pick.t * seg[pick.segment]
@@ -569,20 +539,15 @@ def _signed_angle(a: FloatArray, b: FloatArray, normal: FloatArray) -> float:
 
 
 def _point_at_arc(curve: FloatArray, s: float) -> FloatArray:
-    arc = arc_parameters(curve)
-    s = float(np.clip(s, 0.0, arc[-1]))
-    return np.array([np.interp(s, arc, curve[:, k]) for k in range(curve.shape[1])])
+    arc = cumulative_length(curve)
+    return points_at(curve, arc, np.array([np.clip(s, 0.0, arc[-1])]))[0]
 
 
 def _fitted_arc_end(curve: FloatArray, point: FloatArray) -> float:
     """Arc length along ``curve`` of its point nearest ``point``."""
-    a, b = curve[:-1], curve[1:]
-    ab = b - a
-    den = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-    t = np.clip(np.einsum("ij,ij->i", point - a, ab) / den, 0, 1)
-    d = np.linalg.norm(a + t[:, None] * ab - point, axis=1)
+    d, t = segment_distances(point, curve[:-1], curve[1:])
     i = int(np.argmin(d))
-    return float(arc_parameters(curve)[i] + t[i] * np.sqrt(den[i]))
+    return float(cumulative_length(curve)[i] + t[i] * segment_lengths(curve)[i])
 
 
 def extend_chain(

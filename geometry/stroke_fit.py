@@ -26,7 +26,8 @@ from scipy.optimize import least_squares
 
 from geometry.camera import CameraState
 from geometry.errors import GeometryError
-from geometry.sketch import arc_parameters, chain_and_curve, continue_straight
+from geometry.polyline import cumulative_length, points_at
+from geometry.sketch import chain_and_curve, continue_straight
 from geometry.types import FloatArray
 
 logger = logging.getLogger(__name__)
@@ -259,11 +260,11 @@ def fit_chain_to_strokes(
 def truncate_polyline(points: FloatArray, arc: float) -> FloatArray:
     """The first ``arc`` of a ``(p, d)`` polyline's length (its points before, and the cut)."""
     pts = np.asarray(points, dtype=np.float64)
-    s = arc_parameters(pts)
+    s = cumulative_length(pts)
     keep = int(np.searchsorted(s, arc, side="right"))
     if keep >= len(pts):
         return pts
-    cut = np.array([np.interp(arc, s, pts[:, k]) for k in range(pts.shape[1])])
+    cut = points_at(pts, s, np.array([arc]))[0]
     return np.vstack([pts[:keep], cut[None]])
 
 
@@ -318,12 +319,12 @@ def _joints_on_stroke(curve: FloatArray, lengths: FloatArray) -> tuple[FloatArra
     arc : float
         Arc length along the stroke of the last one.
     """
-    total = arc_parameters(curve)[-1]
+    s = cumulative_length(curve)
+    total = s[-1]
     h = max(float(lengths.min()) / SEARCH_PER_BONE, total / MAX_SEARCH_POINTS, 1e-12)
     m = int(np.clip(np.ceil(total / h), 2, MAX_SEARCH_POINTS)) + 1
     arc = np.linspace(0.0, total, m)
-    pts = np.stack([np.interp(arc, arc_parameters(curve), curve[:, k]) for k in range(3)],
-                   axis=1)
+    pts = points_at(curve, s, arc)
     step = total / (m - 1)
     width = int(min(np.ceil(1.6 * float(lengths.max()) / step) + 1, m - 1))
     dev = _line_deviations(pts, width)
@@ -375,7 +376,7 @@ def fit_chain_to_stroke(chain: FloatArray, stroke: FloatArray) -> FloatArray:
     Chen, Wu, Lin, Su (2009), section III-B.
     """
     chain, curve, lengths = chain_and_curve(chain, stroke)
-    total = arc_parameters(curve)[-1]
+    total = cumulative_length(curve)[-1]
     # the bones the stroke is long enough for (a corner cut by the mouse shortens it a little)
     reached = int(np.searchsorted(np.cumsum(lengths), total * REACH_SLACK, side="right"))
     placed = chain[:1]
@@ -436,12 +437,12 @@ def joints_from_lengths(
     Chen, Wu, Lin, Su (2009), section III-B and Fig. 2: depth from the shadow on the ground.
     """
     curve = np.asarray(view_curve, dtype=np.float64)
-    s = arc_parameters(curve)
+    s = cumulative_length(curve)
     total = float(s[-1])
     h = max(float(lengths.min()) / SEARCH_PER_BONE, total / MAX_SPACE_POINTS, 1e-12)
     m = int(np.clip(np.ceil(total / h), 2, MAX_SPACE_POINTS)) + 1
     arc = np.linspace(0.0, total, m)
-    pts = np.stack([np.interp(arc, s, curve[:, k]) for k in range(3)], axis=1)
+    pts = points_at(curve, s, arc)
     step = max(total / (m - 1), 1e-12)
     width = int(min(np.ceil(1.2 * float(lengths.max()) / step) + 1, m - 1))
     dev = _line_deviations(pts, width)

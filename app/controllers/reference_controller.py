@@ -27,9 +27,10 @@ from app.document.document import ReferenceCurve
 from geometry.camera import CameraState
 from geometry.deform import Method
 from geometry.errors import DualPoseError
+from geometry.polyline import polyline_length, resample_polyline
 from geometry.reference import lift_to_limbs, reference_from_curve, rig_limbs
 from geometry.rig import Pose, forward_kinematics, skinning_matrices
-from geometry.sketch import resample_polyline, smooth_polyline
+from geometry.sketch import smooth_polyline
 from geometry.types import FloatArray
 from widgets.deform_panel import DeformPanel
 from widgets.region_select import REFERENCE_COLOR, CurveOverlay
@@ -95,7 +96,7 @@ class ReferenceController(DockTool):
         if rig is None or pose is None or poly is None:
             return
         px = np.asarray(points, dtype=np.float64)
-        length = float(np.linalg.norm(np.diff(px, axis=0), axis=1).sum())
+        length = polyline_length(px)
         px = smooth_polyline(resample_polyline(px, max(2, int(length / SPACING_PX))),
                              iterations=2)
         frames = forward_kinematics(rig, pose)

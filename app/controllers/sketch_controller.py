@@ -45,6 +45,7 @@ from app.document.document import Document
 from geometry.bones import node_joints
 from geometry.camera import CameraState
 from geometry.errors import DualPoseError
+from geometry.polyline import polyline_length
 from geometry.posing import (
     chain_length,
     chain_pose,
@@ -435,7 +436,7 @@ class SketchController(QObject):
         self.guides.clear("predicted", "highlight")  # the limb lit at the press has moved
         self.guides.set_markers()
         if self.document is None or self.undo_stack is None:
-            length = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+            length = polyline_length(points)
             self.status(f"Stroke captured: {len(points)} points, {length:.0f} px")
             return
         if drag is None:

@@ -44,6 +44,7 @@ from scipy.spatial import cKDTree
 
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
+from geometry.picking import segment_distances
 from geometry.rig import Rig
 from geometry.skeleton.graph import Skeleton
 from geometry.types import BoolArray, FloatArray, IntArray
@@ -105,20 +106,11 @@ def bones_of(item: Rig | Skeleton, *, skip_helpers: bool = False) -> Bones:
 
 
 def _point_segment_distance(p: FloatArray, seg: FloatArray) -> FloatArray:
-    """``(P,)`` distance of each point to the nearest of the segments (chunked)."""
+    """``(P,)`` distance of each point to the nearest of the segments ``(S, 2, 3)``."""
     if seg.shape[0] == 0:
         raise GeometryError("a skeleton with no bones cannot be scored")
     a, b = seg[:, 0], seg[:, 1]
-    ab = b - a
-    L2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-    out = np.empty(p.shape[0])
-    step = max(1, 2_000_000 // max(seg.shape[0], 1))
-    for i in range(0, p.shape[0], step):
-        q = p[i : i + step, None, :]
-        t = np.clip(np.einsum("pbj,bj->pb", q - a[None], ab) / L2, 0.0, 1.0)
-        d = q - (a[None] + t[..., None] * ab[None])
-        out[i : i + step] = np.sqrt(np.einsum("pbj,pbj->pb", d, d).min(axis=1))
-    return out
+    return np.array([segment_distances(q, a, b)[0].min() for q in p], dtype=np.float64)
 
 
 def sample_bones(segments: FloatArray, step: float) -> FloatArray:

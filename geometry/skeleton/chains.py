@@ -11,17 +11,17 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from geometry.polyline import cumulative_length, points_at, segment_lengths
 from geometry.types import FloatArray, IntArray
 
 
 def resample(points: FloatArray, spacing: float) -> FloatArray:
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
+    s = cumulative_length(points)
     if s[-1] <= 0:
         return points[[0, -1]]
     m = max(2, int(np.ceil(s[-1] / spacing)) + 1)
     t = np.linspace(0.0, s[-1], m)
-    return np.stack([np.interp(t, s, points[:, k]) for k in range(3)], axis=1)
+    return points_at(points, s, t)
 
 
 def smooth(points: FloatArray, iterations: int) -> FloatArray:
@@ -39,8 +39,7 @@ def axes_meeting_point(x0: FloatArray, chains: list[FloatArray], r: float) -> Fl
     a = 0.1 * len(chains) * np.eye(3)
     b = a @ x0
     for pts in chains:
-        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        s = np.concatenate([[0.0], np.cumsum(seg)])
+        s = cumulative_length(pts)
         sel = (s >= r) & (s <= 4.0 * r)
         if sel.sum() < 2:
             continue
@@ -105,7 +104,7 @@ def thick_smooth(points: FloatArray, tree: cKDTree, factor: float) -> FloatArray
     if m < 4:
         return points
     r, _ = tree.query(points)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    s = cumulative_length(points)
     sigma = np.maximum(factor * r, 1e-12)
     w = np.exp(-0.5 * ((s[:, None] - s[None, :]) / sigma[:, None]) ** 2)
     sm = (w @ points) / w.sum(axis=1, keepdims=True)
@@ -119,7 +118,7 @@ def clean_chain(points: FloatArray, spacing: float) -> FloatArray:
     120 degrees), then resample evenly; the two ends stay where they are."""
     p = points
     for _ in range(8):
-        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+        seg = segment_lengths(p)
         keep = np.ones(p.shape[0], dtype=bool)
         keep[1:-1] = seg[:-1] > 1e-9 * max(float(seg.sum()), 1e-300)
         p = p[keep]
@@ -203,8 +202,7 @@ def connection_cuts(
     to_end: bool,
 ) -> list[int]:
     m = pts.shape[0]
-    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
+    s = cumulative_length(pts)
     length = s[-1]
     if m < 7 or length < 0.08 * diag:
         return []

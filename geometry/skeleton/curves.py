@@ -22,6 +22,7 @@ import numpy as np
 from scipy.interpolate import BSpline, make_lsq_spline
 
 from geometry.errors import GeometryError
+from geometry.polyline import cumulative_length, polyline_length, segment_lengths
 from geometry.skeleton.graph import Skeleton
 from geometry.types import FloatArray
 
@@ -196,8 +197,7 @@ def _binom(n: int, k: int) -> float:
 
 def chord_length_params(points: FloatArray) -> FloatArray:
     """``(p,)`` chord-length parameters in ``[0, 1]`` of a polyline."""
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
+    s = cumulative_length(points)
     if s[-1] <= 0:
         raise GeometryError("cannot fit a curve to points that all coincide")
     return s / s[-1]
@@ -241,7 +241,7 @@ def fit_limb_curve(
     if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2 or not np.all(np.isfinite(pts)):
         raise GeometryError(f"a limb curve needs at least two finite 3D points, got {pts.shape}")
     keep = np.ones(pts.shape[0], dtype=bool)
-    keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 0
+    keep[1:] = segment_lengths(pts) > 0
     if params is None:
         pts = pts[keep]
         u = chord_length_params(pts)
@@ -254,7 +254,7 @@ def fit_limb_curve(
     k = int(min(degree, p - 1))
     auto = n_ctrl is None
     if n_ctrl is None:
-        length = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        length = polyline_length(pts)
         spacing = ctrl_spacing if ctrl_spacing and ctrl_spacing > 0 else length / 6.0
         n_ctrl = k + 1 + int(length // spacing) - 1 if length > spacing else k + 1
         # a least-squares fit, not an interpolation: at most one control point per two data
@@ -265,7 +265,7 @@ def fit_limb_curve(
     if auto:
         # Guard: a fit longer than the polyline (or leaving its bounding box) overshoots;
         # fewer control points give a stiffer curve.
-        poly_len = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+        poly_len = polyline_length(pts)
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         slack = 0.05 * float(np.linalg.norm(hi - lo))
         while c > k + 1:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from geometry.errors import GeometryError
+from geometry.polyline import cumulative_length
 from geometry.skeleton.graph import Linkage, NodeKind, Skeleton
 from geometry.types import FloatArray, IntArray
 
@@ -46,7 +47,7 @@ def _kinds_from_degree(n: int, links: tuple[Linkage, ...], old: IntArray) -> Int
 
 
 def _arc(points: FloatArray) -> FloatArray:
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    s = cumulative_length(points)
     return s / s[-1] if s[-1] > 0 else np.linspace(0.0, 1.0, points.shape[0])
 
 

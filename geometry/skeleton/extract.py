@@ -68,6 +68,7 @@ from scipy.spatial import cKDTree
 
 from geometry.errors import GeometryError
 from geometry.mesh import TriMesh
+from geometry.polyline import arc_fractions, cumulative_length
 from geometry.repair import RepairResult, repair_mesh
 from geometry.skeleton.body import (
     REFINE_MAX_VERTICES,
@@ -204,13 +205,6 @@ def _centre_of_mass(mesh: TriMesh) -> FloatArray:
     # Open or badly oriented: fall back to the surface centroid.
     fa = np.linalg.norm(np.cross(b - a, c - a), axis=1)
     return ((a + b + c) / 3.0 * fa[:, None]).sum(axis=0) / max(fa.sum(), 1e-300)
-
-
-def _arc_fraction(points: FloatArray) -> FloatArray:
-    """``(M,)`` arc length along ``(M, 3)`` points as a fraction of the total (zeros if none)."""
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    return s / s[-1] if s[-1] > 0 else np.zeros_like(s)
 
 
 # --------------------------------------------------------------------------------------------
@@ -466,8 +460,7 @@ def _chain_params(tree: _Tree, topo: _Topology) -> tuple[IntArray, FloatArray]:
     comp_s = np.zeros(k)
     for ci, chain in enumerate(topo.chains):
         pts = tree.cen[chain]
-        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        s = np.concatenate([[0.0], np.cumsum(seg)])
+        s = cumulative_length(pts)
         frac = s / s[-1] if s[-1] > 0 else np.linspace(0, 1, len(chain))
         inner = np.asarray(chain[1:-1], dtype=np.int64)
         comp_chain[inner] = ci
@@ -510,8 +503,7 @@ def _joints_at_axes(
         node_pos[jn] = new_pos
         for i, at_start in inc:
             pts = link_pts[i] if at_start else link_pts[i][::-1]
-            seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-            sa = np.concatenate([[0.0], np.cumsum(seg)])
+            sa = cumulative_length(pts)
             fall = np.clip(1.0 - sa / (3.0 * r), 0.0, 1.0)
             if fall[-1] > 0:
                 fall = 1.0 - sa / sa[-1] if sa[-1] > 0 else fall
@@ -630,8 +622,7 @@ def _connection_points_step(
             opts.split_straight_limbs,
             NodeKind.END in (kinds_list[node_index[chain[-1]]], kinds_list[node_index[chain[0]]]),
         )
-        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        s = np.concatenate([[0.0], np.cumsum(seg)])
+        s = cumulative_length(pts)
         total = s[-1] if s[-1] > 0 else 1.0
         bounds = [0, *cuts, pts.shape[0] - 1]
         ends = [int(node_index[chain[0]])]
@@ -657,7 +648,7 @@ def _nearest_link(links: tuple[Linkage, ...], points: FloatArray) -> tuple[IntAr
     """The linkage and arc fraction of the linkage point nearest each of ``(P, 3)`` points."""
     samples = np.concatenate([lk.points for lk in links])
     s_link = np.concatenate([np.full(lk.points.shape[0], i) for i, lk in enumerate(links)])
-    s_par = np.concatenate([_arc_fraction(lk.points) for lk in links])
+    s_par = np.concatenate([arc_fractions(lk.points) for lk in links])
     _, idx = cKDTree(samples).query(points)
     return s_link[idx], s_par[idx]
 

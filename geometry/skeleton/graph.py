@@ -13,6 +13,7 @@ from enum import IntEnum
 import numpy as np
 
 from geometry.errors import GeometryError
+from geometry.polyline import polyline_length
 from geometry.types import FloatArray, IntArray
 
 
@@ -50,7 +51,7 @@ class Linkage:
 
     @property
     def length(self) -> float:
-        return float(np.linalg.norm(np.diff(self.points, axis=0), axis=1).sum())
+        return polyline_length(self.points)
 
 
 @dataclass(frozen=True, eq=False)

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from geometry.errors import GeometryError
+from geometry.polyline import cumulative_length, points_at
 from geometry.rig import MAX_COORDINATE, Rig, frames_from_positions
 from geometry.skeleton.graph import Linkage, NodeKind, Skeleton
 from geometry.types import FloatArray
@@ -152,13 +153,12 @@ def _chain_points(points: FloatArray, spacing: float | None) -> FloatArray:
     """Interior points of a chain chosen as joints: about one per ``spacing`` of length."""
     if spacing is None or spacing <= 0:
         return np.zeros((0, 3))
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
+    s = cumulative_length(points)
     n_bones = int(np.ceil(s[-1] / spacing - 1e-9)) if s[-1] > 0 else 1
     if n_bones < 2:
         return np.zeros((0, 3))
     t = np.linspace(0, s[-1], n_bones + 1)[1:-1]
-    return np.stack([np.interp(t, s, points[:, k]) for k in range(3)], axis=1)
+    return points_at(points, s, t)
 
 
 def skeleton_to_rig(skeleton: Skeleton, *, joint_spacing: float | None = None) -> Rig:

@@ -44,6 +44,7 @@ from scipy.spatial.transform import Rotation
 from geometry.bones import pose_from_chain_positions
 from geometry.camera import CameraState
 from geometry.io.rignet import read_rignet
+from geometry.polyline import polyline_length, resample_polyline
 from geometry.posing import (
     chain_pose,
     joint_positions,
@@ -54,13 +55,7 @@ from geometry.posing import (
     stroke_polyline,
 )
 from geometry.rig import Pose, Rig, frames_from_positions
-from geometry.sketch import (
-    extend_chain,
-    fit_chain_to_curve,
-    limb_chains,
-    polyline_length,
-    resample_polyline,
-)
+from geometry.sketch import extend_chain, fit_chain_to_curve, limb_chains
 
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
 WIDTH, HEIGHT = 1200, 900

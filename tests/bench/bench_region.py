@@ -28,11 +28,11 @@ from geometry.camera import CameraState
 from geometry.deform import DeformSettings, Method, deform_precompute, deform_solve
 from geometry.metrics.deform_metrics import scripted_pose
 from geometry.normals import normals_precompute
+from geometry.polyline import resample_polyline
 from geometry.reference import limb_assignment, reference_from_curve, rig_limbs
 from geometry.region import region_weights, screen_select
 from geometry.rig import skinning_matrices
 from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
-from geometry.sketch import resample_polyline
 from tests.bench.bench_dualres import LAST_CPU, load_gt, median_ms, subdivide
 
 

@@ -51,6 +51,7 @@ from geometry.camera import CameraState
 from geometry.io.meshio import load_mesh
 from geometry.io.rignet import read_rignet
 from geometry.normals import normals_precompute
+from geometry.polyline import resample_polyline
 from geometry.posing import (
     joint_positions,
     predict_limb,
@@ -58,7 +59,7 @@ from geometry.posing import (
     stroke_curve,
 )
 from geometry.rig import Pose, Rig, skinning_matrices
-from geometry.sketch import limb_chains, resample_polyline
+from geometry.sketch import limb_chains
 from geometry.skinning import lbs_precompute, lbs_reference, lbs_solve
 
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data"

@@ -13,7 +13,6 @@ from geometry.polyline import (
     resample_polyline,
     segment_lengths,
 )
-from geometry.sketch import resample_polyline as sketch_resample_polyline
 
 L_SHAPE = np.array([[0.0, 0.0, 0.0], [3.0, 4.0, 0.0], [3.0, 4.0, 0.0], [3.0, 4.0, 2.0]])
 
@@ -48,11 +47,3 @@ def test_resampling_spaces_points_evenly_and_keeps_the_ends() -> None:
     np.testing.assert_array_equal(out[[0, -1]], L_SHAPE[[0, -1]])
     with pytest.raises(ValueError, match="at least two"):
         resample_polyline(L_SHAPE, 1)
-
-
-def test_resampling_gives_what_the_sketch_module_gives() -> None:
-    rng = np.random.default_rng(5)
-    for dim in (2, 3):
-        pts = np.cumsum(rng.normal(size=(40, dim)), axis=0)
-        pts[7] = pts[6]
-        np.testing.assert_array_equal(resample_polyline(pts, 25), sketch_resample_polyline(pts, 25))

@@ -11,6 +11,7 @@ from geometry.errors import GeometryError
 from geometry.io.meshio import load_mesh
 from geometry.io.rignet import read_rignet
 from geometry.normals import normals_precompute
+from geometry.polyline import resample_polyline
 from geometry.reference import (
     ReferenceConstraint,
     limb_assignment,
@@ -26,7 +27,6 @@ from geometry.region import (
 )
 from geometry.rig import Pose, skinning_matrices
 from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
-from geometry.sketch import resample_polyline
 
 
 def test_points_in_polygon_matches_a_box_and_a_concave_notch() -> None:

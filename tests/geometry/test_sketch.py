@@ -6,16 +6,15 @@ import numpy as np
 import pytest
 
 from geometry.errors import GeometryError
+from geometry.polyline import polyline_length, resample_polyline
 from geometry.sketch import (
     bone_rotations,
     check_stroke,
     fit_chain_to_curve,
     pick_on_screen,
-    polyline_length,
     predict_chain,
     project_to_ground,
     reconstruct_from_shadow,
-    resample_polyline,
     smooth_polyline,
     stroke_pivot,
 )

@@ -13,9 +13,9 @@ from PySide6.QtCore import QPoint, Qt
 from app.commands.base import DocumentCommand
 from app.commands.deform_commands import SelectRegionCommand
 from geometry.camera import CameraState
+from geometry.polyline import resample_polyline
 from geometry.reference import limb_assignment, rig_limbs
 from geometry.rig import skinning_matrices
-from geometry.sketch import resample_polyline
 from geometry.skinning import lbs_precompute, lbs_solve
 from geometry.smoothing import region_falloff
 from tests.gui.harness import settle

@@ -16,8 +16,9 @@ from app.main_window import Mode
 from geometry.bones import pose_from_chain_positions
 from geometry.camera import CameraState
 from geometry.io.rignet import read_rignet
+from geometry.polyline import resample_polyline
 from geometry.rig import Pose, forward_kinematics
-from geometry.sketch import project_to_ground, resample_polyline
+from geometry.sketch import project_to_ground
 from tests.gui.harness import settle
 
 LEFT = Qt.MouseButton.LeftButton
