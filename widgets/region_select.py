@@ -88,25 +88,18 @@ class ToolCapture(StrokeCapture):
             self.modifiers = event.modifiers()
         super().mousePressEvent(event)
 
-    def paintEvent(self, event: QPaintEvent) -> None:
-        pts = self.shown_points()
-        if pts is None or len(pts) < 2:
-            return
-        painter = QPainter(self)
-        painter.setRenderHint(QPainter.RenderHint.Antialiasing)
+    def stroke_pen(self) -> QPen:
         width = 2 * self.brush_radius if self.shape == "brush" else STROKE_WIDTH
         color = QColor(self.color)
         if self.shape == "brush":
             color.setAlpha(90)
-        pen = QPen(color, width)
-        pen.setCapStyle(Qt.PenCapStyle.RoundCap)
-        pen.setJoinStyle(Qt.PenJoinStyle.RoundJoin)
-        painter.setPen(pen)
+        return QPen(color, width)
+
+    def draw_stroke(self, painter: QPainter, pts: np.ndarray) -> None:
         if self.shape == "lasso":
             painter.drawPolygon(screen_polygon(pts))
         else:
             painter.drawPolyline(screen_polygon(pts))
-        painter.end()
 
 
 class RegionColors:

@@ -12,7 +12,7 @@ import logging
 from collections.abc import Callable
 
 import numpy as np
-from PySide6.QtCore import QPointF, Qt, Signal
+from PySide6.QtCore import Qt, Signal
 from PySide6.QtGui import (
     QColor,
     QKeyEvent,
@@ -20,13 +20,13 @@ from PySide6.QtGui import (
     QPainter,
     QPaintEvent,
     QPen,
-    QPolygonF,
     QWheelEvent,
 )
 from PySide6.QtWidgets import QWidget
 
 from geometry.camera import CameraState
 from geometry.polyline import polyline_length
+from widgets.sketch_overlay import screen_polygon
 
 logger = logging.getLogger(__name__)
 
@@ -212,9 +212,17 @@ class StrokeCapture(QWidget):
             return
         painter = QPainter(self)
         painter.setRenderHint(QPainter.RenderHint.Antialiasing)
-        pen = QPen(STROKE_COLOR, STROKE_WIDTH)
+        pen = self.stroke_pen()
         pen.setCapStyle(Qt.PenCapStyle.RoundCap)
         pen.setJoinStyle(Qt.PenJoinStyle.RoundJoin)
         painter.setPen(pen)
-        painter.drawPolyline(QPolygonF([QPointF(x, y) for x, y in pts]))
+        self.draw_stroke(painter, pts)
         painter.end()
+
+    def stroke_pen(self) -> QPen:
+        """The pen the shown stroke is drawn with (round caps and joins are added)."""
+        return QPen(STROKE_COLOR, STROKE_WIDTH)
+
+    def draw_stroke(self, painter: QPainter, pts: np.ndarray) -> None:
+        """Draw the shown stroke's ``(k, 2)`` pixel points with the painter's pen."""
+        painter.drawPolyline(screen_polygon(pts))
