@@ -12,15 +12,9 @@ from app.document.project_io import save_project
 from geometry.animation import pose_at
 from geometry.io.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.io.meshio import load_mesh
-from geometry.rig import Pose, Rig, skinning_matrices
 from tests.app.test_project_io import make_state
 from tests.geometry.test_gltf_export import validate
-
-
-def _lbs(vertices: np.ndarray, rig: Rig, pose: Pose) -> np.ndarray:
-    s = skinning_matrices(rig, pose)
-    moved = np.einsum("jab,nb->nja", s[:, :3, :3], vertices) + s[None, :, :3, 3]
-    return np.einsum("nj,nja->na", rig.weights.toarray(), moved)
+from tests.rigs import posed_lbs
 
 
 def test_project_exports_rig_and_keys(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
@@ -39,8 +33,8 @@ def test_project_exports_rig_and_keys(tmp_path: Path, capsys: pytest.CaptureFixt
     easings = [k.easing for _, k in state.keys]
     diag = state.mesh.bbox_diagonal
     for f in (1, 12, 20, 30, 40):  # keys and in-betweens, as the timeline shows them
-        want = _lbs(state.mesh.vertices, state.rig, pose_at(frames, poses, easings, f))
-        got = _lbs(mesh.vertices, rig, clip.pose(f - tl.start))
+        want = posed_lbs(state.mesh.vertices, state.rig, pose_at(frames, poses, easings, f))
+        got = posed_lbs(mesh.vertices, rig, clip.pose(f - tl.start))
         assert np.abs(got - want).max() < 1e-5 * diag
 
 
@@ -97,8 +91,8 @@ def test_rigged_gltf_keeps_its_skin_and_clips(shared_data: Path, tmp_path: Path)
     clips = {c.name: c for c in read_gltf_animations(out, rig)}
     assert {k: c.n_frames for k, c in clips.items()} == {k: c.n_frames for k, c in clips0.items()}
     f = clips["Flap"].n_frames // 2
-    a = _lbs(mesh0.vertices, rig0, clips0["Flap"].pose(f))
-    b = _lbs(mesh.vertices, rig, clips["Flap"].pose(f))
+    a = posed_lbs(mesh0.vertices, rig0, clips0["Flap"].pose(f))
+    b = posed_lbs(mesh.vertices, rig, clips["Flap"].pose(f))
     assert np.abs(a - b).max() < 1e-5 * mesh0.bbox_diagonal
 
 

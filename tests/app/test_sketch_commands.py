@@ -11,18 +11,13 @@ from app.commands.sketch_commands import SketchPoseCommand, new_stroke_id
 from app.document.document import Document, DocumentState
 from geometry.errors import GeometryError
 from geometry.posing import chain_pose
-from geometry.rig import Pose, Rig, frames_from_positions
-
-#: a body (0-1-2) with two arms off joint 2 (3-4, 5-6)
-POSITIONS = np.array(
-    [[0, 0, 0], [0, 1, 0], [0, 2, 0], [1, 2, 0], [2, 2, 0], [-1, 2, 0], [-2, 2, 0]], float
-)
-PARENTS = np.array([-1, 0, 1, 2, 3, 2, 5])
+from geometry.rig import Pose, Rig
+from tests.rigs import t_rig
 
 
 @pytest.fixture
 def rig() -> Rig:
-    return Rig(tuple(f"j{i}" for i in range(7)), PARENTS, frames_from_positions(POSITIONS))
+    return t_rig()
 
 
 @pytest.fixture

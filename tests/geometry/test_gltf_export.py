@@ -21,6 +21,7 @@ from geometry.io.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.mesh import TriMesh
 from geometry.rig import Rig, skinning_matrices
 from tests.geometry.gltf_eval import GltfEval, dense_accessor
+from tests.rigs import dense_lbs, posed_lbs
 
 REPO = Path(__file__).resolve().parents[2]
 VALIDATOR_MODULES = Path(os.environ.get("DUALPOSE_GLTF_VALIDATOR",
@@ -56,11 +57,6 @@ def validate(path: Path, tmp_path: Path) -> dict:
                          check=False)
     assert run.returncode == 0, run.stderr
     return json.loads(run.stdout)
-
-
-def lbs(vertices: np.ndarray, weights: np.ndarray, skin: np.ndarray) -> np.ndarray:
-    moved = np.einsum("jab,nb->nja", skin[:, :3, :3], vertices) + skin[None, :, :3, 3]
-    return np.einsum("nj,nja->na", weights, moved)
 
 
 @pytest.fixture(scope="module")
@@ -136,9 +132,8 @@ def test_round_trip_through_our_reader(fox, tmp_path: Path) -> None:
         c2 = back[clip.name]
         assert c2.n_frames == clip.n_frames and c2.fps == clip.fps
         for k in (0, clip.n_frames // 2, clip.n_frames - 1):
-            a = lbs(mesh.vertices, rig.weights.toarray(), skinning_matrices(rig, clip.pose(k)))
-            b = lbs(mesh2.vertices, rig2.weights.toarray(),
-                    skinning_matrices(rig2, c2.pose(k)))
+            a = posed_lbs(mesh.vertices, rig, clip.pose(k))
+            b = posed_lbs(mesh2.vertices, rig2, c2.pose(k))
             assert np.abs(a - b).max() < 1e-5 * diag
 
 
@@ -165,7 +160,7 @@ def test_round_trip_through_pygltflib(tmp_path: Path) -> None:
     np.testing.assert_allclose(np.sort(dense, axis=1)[:, ::-1][:, :3], top[:, :3], atol=1e-6)
     # An animated frame, evaluated from the file's node TRS with the glTF formulas.
     k = 3
-    ours = lbs(mesh.vertices, dense, skinning_matrices(rig, clip.pose(k)))
+    ours = dense_lbs(mesh.vertices, dense, skinning_matrices(rig, clip.pose(k)))
     theirs = GltfEval(out).vertices(k)
     assert np.abs(ours - theirs).max() < 1e-5
     assert np.abs(ours - mesh.vertices).max() > 0.1  # really posed

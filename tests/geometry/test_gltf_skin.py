@@ -12,13 +12,8 @@ from scipy.spatial.transform import Rotation
 from geometry.io.gltf_io import GltfDocument, GltfObject, load_gltf, read_gltf_mesh
 from geometry.io.gltf_skin import GltfSkinError, read_gltf_animations, read_gltf_rig
 from geometry.io.rignet import read_rignet
-from geometry.rig import Pose, Rig, skinning_matrices
-
-
-def lbs(vertices: np.ndarray, rig: Rig, pose: Pose) -> np.ndarray:
-    s = skinning_matrices(rig, pose)
-    moved = np.einsum("jab,nb->nja", s[:, :3, :3], vertices) + s[None, :, :3, 3]
-    return np.einsum("nj,nja->na", rig.weights.toarray(), moved)
+from geometry.rig import Pose, Rig
+from tests.rigs import dense_lbs, posed_lbs
 
 
 @pytest.mark.parametrize(
@@ -46,7 +41,7 @@ def test_rig_of_shared_characters(shared_data: Path, stem: str, joints: int) -> 
     ours = {rig.names[c]: rig.names[p] for c, p in enumerate(rig.parents) if p >= 0}
     assert ours == gt_parent
     # The rest pose of the rig skins the mesh onto itself.
-    np.testing.assert_allclose(lbs(mesh.vertices, rig, Pose.identity(joints)), mesh.vertices,
+    np.testing.assert_allclose(posed_lbs(mesh.vertices, rig, Pose.identity(joints)), mesh.vertices,
                                atol=1e-9 * diag)
 
 
@@ -120,8 +115,7 @@ def _reference_skin(gltf: GltfDocument, anim: GltfObject, t: float,
         return m if i not in parent else world(parent[i]) @ m
 
     skin = np.stack([world(n) @ ibm[k] for k, n in enumerate(skin_nodes)])
-    moved = np.einsum("jab,nb->nja", skin[:, :3, :3], mesh_vertices) + skin[None, :, :3, 3]
-    return np.einsum("nj,nja->na", weights_by_node, moved)
+    return dense_lbs(mesh_vertices, weights_by_node, skin)
 
 
 @pytest.fixture(scope="module")
@@ -150,7 +144,7 @@ def test_animated_frame_matches_gltf_skinning(fox, clip_name: str, frame: int) -
     dense /= dense.sum(axis=1, keepdims=True)
     t0 = min(float(read_accessor(gltf, s.input, path).min()) for s in anim.samplers)
     t = t0 + clip.times[frame]
-    got = lbs(mesh.vertices, rig, clip.pose(frame))
+    got = posed_lbs(mesh.vertices, rig, clip.pose(frame))
     diag = mesh.bbox_diagonal
     # The pose model keeps bone lengths: the file's rotations and its root and hips translations
     # are reproduced exactly...

@@ -20,17 +20,15 @@ from geometry.posing import (
 )
 from geometry.rig import Pose, Rig, frames_from_positions
 from geometry.sketch import limb_chains
+from tests.rigs import T_POSITIONS, t_rig
 
 #: a body (0-1-2) with two arms off joint 2 (3-4, 5-6)
-POSITIONS = np.array(
-    [[0, 0, 0], [0, 1, 0], [0, 2, 0], [1, 2, 0], [2, 2, 0], [-1, 2, 0], [-2, 2, 0]], float
-)
-PARENTS = np.array([-1, 0, 1, 2, 3, 2, 5])
+POSITIONS = T_POSITIONS
 
 
 @pytest.fixture
 def rig() -> Rig:
-    return Rig(tuple(f"j{i}" for i in range(7)), PARENTS, frames_from_positions(POSITIONS))
+    return t_rig()
 
 
 def front_camera() -> CameraState:
