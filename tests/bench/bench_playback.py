@@ -12,13 +12,14 @@ has 2 shared cores and software GL: read the ratios, not the milliseconds.
 
 from __future__ import annotations
 
-import statistics
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
+
+from tests.bench.timing import median_ms
 
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
 SIZE = (1280, 720)
@@ -45,13 +46,8 @@ def subdivide(vertices: np.ndarray, faces: np.ndarray, weights: sp.csr_array
     return v, f, w
 
 
-def median_ms(fn, repeat: int = 9) -> float:
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t) * 1000.0)
-    return statistics.median(times)
+#: timed calls of each per-frame step
+REPEAT = 9
 
 
 def key_three_poses(window, mesh, rig) -> None:
@@ -97,11 +93,11 @@ def bench(app, window, mesh, rig) -> dict[str, float]:
     keys = doc.state.keys
     f, kp, ke = [k for k, _ in keys], [k.pose for _, k in keys], [k.easing for _, k in keys]
     lbs = lbs_precompute(mesh.vertices, rig.weights)
-    interp = median_ms(lambda: pose_at(f, kp, ke, 17.5))
+    interp = median_ms(lambda: pose_at(f, kp, ke, 17.5), REPEAT)
     pose = pose_at(f, kp, ke, 17.5)
-    skin = median_ms(lambda: lbs_solve(lbs, skinning_matrices(rig, pose)))
+    skin = median_ms(lambda: lbs_solve(lbs, skinning_matrices(rig, pose)), REPEAT)
     pts = lbs_solve(lbs, skinning_matrices(rig, pose))
-    draw = median_ms(lambda: window.viewport.update_points(pts))
+    draw = median_ms(lambda: window.viewport.update_points(pts), REPEAT)
     return {"drawn_fps": len(frames) / elapsed, "clock_fps": advanced / elapsed,
             "interp_ms": interp, "skin_ms": skin, "draw_ms": draw}
 

@@ -43,6 +43,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
@@ -61,6 +62,10 @@ from geometry.posing import (
 from geometry.rig import Pose, Rig, skinning_matrices
 from geometry.sketch import limb_chains
 from geometry.skinning import lbs_precompute, lbs_reference, lbs_solve
+
+if TYPE_CHECKING:
+    from PySide6.QtCore import QPoint
+    from PySide6.QtWidgets import QApplication, QWidget
 
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
 PREVIEW_BUDGET_MS = 16.0
@@ -105,6 +110,22 @@ def timed(fn: Callable[[int], object], repeat: int) -> tuple[float, float]:
         fn(i)
         ts.append(time.perf_counter() - t0)
     return float(np.median(ts)) * 1e3, float(np.min(ts)) * 1e3
+
+
+def press_and_move(app: QApplication, overlay: QWidget, path: list[QPoint]) -> list[float]:
+    """Press the left button at ``path[0]`` and move through the rest of the ``QPoint`` path:
+    the seconds of each move, its events processed."""
+    from PySide6.QtCore import Qt
+    from PySide6.QtTest import QTest
+
+    times = []
+    QTest.mousePress(overlay, Qt.MouseButton.LeftButton, Qt.KeyboardModifier.NoModifier, path[0])
+    for p in path[1:]:
+        t0 = time.perf_counter()
+        QTest.mouseMove(overlay, p)
+        app.processEvents()
+        times.append(time.perf_counter() - t0)
+    return times
 
 
 def window_bench(v: np.ndarray, f: np.ndarray, rig: Rig, repeat: int) -> bool:
@@ -153,12 +174,7 @@ def window_bench(v: np.ndarray, f: np.ndarray, rig: Rig, repeat: int) -> bool:
         for i in range(repeat):
             win.undo_stack.undo() if win.undo_stack.canUndo() and i else None
             app.processEvents()
-            QTest.mousePress(overlay, left, Qt.KeyboardModifier.NoModifier, path[0])
-            for p in path[1:]:
-                t0 = time.perf_counter()
-                QTest.mouseMove(overlay, p)
-                app.processEvents()
-                moves.append(time.perf_counter() - t0)
+            moves += press_and_move(app, overlay, path)
             with_render = i % 2 == 1
             if not with_render:
                 vp.render = lambda: None  # type: ignore[method-assign]
@@ -172,14 +188,8 @@ def window_bench(v: np.ndarray, f: np.ndarray, rig: Rig, repeat: int) -> bool:
         # alone repaints: Qt composites the GL view under it every time)
         sc = win.sketch_controller
         overlay.stroke_moved.disconnect(sc._on_moved)
-        base: list[float] = []
         handler: list[float] = []
-        QTest.mousePress(overlay, left, Qt.KeyboardModifier.NoModifier, path[0])
-        for p in path[1:]:
-            t0 = time.perf_counter()
-            QTest.mouseMove(overlay, p)
-            app.processEvents()
-            base.append(time.perf_counter() - t0)
+        base = press_and_move(app, overlay, path)
         overlay.cancel()
         overlay.stroke_moved.connect(sc._on_moved)
         QTest.mousePress(overlay, left, Qt.KeyboardModifier.NoModifier, path[0])

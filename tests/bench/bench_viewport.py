@@ -9,26 +9,18 @@ of ``Viewport.update_points`` + render against replacing the mesh actor (what a 
 
 from __future__ import annotations
 
-import statistics
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from tests.bench.timing import median_ms
+
 DATA = Path(__file__).resolve().parents[3] / "shared" / "data" / "meshes"
 DEFAULT = ["scorpion_100k.obj", "lucy_100k.obj", "human_man_smpl.obj"]
 SIZE = (1280, 720)
-
-
-def median_ms(fn: Callable[[], object], repeat: int = 7) -> float:
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t) * 1000.0)
-    return statistics.median(times)
+#: timed calls of each step
+REPEAT = 7
 
 
 def bench_one(vp, app, path: Path) -> str:
@@ -40,9 +32,10 @@ def bench_one(vp, app, path: Path) -> str:
     mesh = load_mesh(path)
     v, f = mesh.vertices, mesh.faces
     op = normals_precompute(f, len(v))
-    ours = median_ms(lambda: op(v))
+    ours = median_ms(lambda: op(v), REPEAT)
     poly = pv.PolyData.from_regular_faces(v, f)
-    vtk = median_ms(lambda: poly.compute_normals(cell_normals=False, split_vertices=False))
+    vtk = median_ms(lambda: poly.compute_normals(cell_normals=False, split_vertices=False),
+                    REPEAT)
     vp.set_mesh(v, f)
     app.processEvents()
     rng = np.random.default_rng(0)
@@ -60,8 +53,8 @@ def bench_one(vp, app, path: Path) -> str:
                             reset_camera=False)
         vp.plotter._render_now()
 
-    up = median_ms(update)
-    re = median_ms(readd)
+    up = median_ms(update, REPEAT)
+    re = median_ms(readd, REPEAT)
     vp.set_mesh(None, None)
     return (f"{path.stem:<22}{len(v):>8}  {ours:>7.1f}ms {vtk:>7.1f}ms {vtk / ours:>5.1f}  "
             f"{up:>7.1f}ms {re:>7.1f}ms {re / up:>5.1f}")
