@@ -3,12 +3,15 @@ reach, pinned joints, on small rigs and on the mannequin's artist rig (shared da
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from geometry.errors import GeometryError
 from geometry.ik import (
+    Pin,
     chain_to,
     fabrik_ik,
     hold_pins,
@@ -36,6 +39,16 @@ def changed_joints(before: Pose, after: Pose) -> set[int]:
     d = np.minimum(np.abs(before.rotations - after.rotations).max(axis=1),
                    np.abs(before.rotations + after.rotations).max(axis=1))
     return set(np.flatnonzero(d > 1e-12).tolist())
+
+
+def moved_and_held(rig: Rig, pose: Pose, shift: list[float], joint: int, axis: np.ndarray,
+                   turn: float, pins: Sequence[Pin]) -> tuple[Pose, Pose, np.ndarray]:
+    """``pose`` shifted and turned about ``axis`` at ``joint`` (the edit), the pins held on it,
+    and the held pose's joint frames."""
+    edited = Pose(pose.rotations, pose.translation + np.array(shift), pose.stretch)
+    edited = edited.with_rotation(joint, rotated_local(rig, edited, joint, axis, turn))
+    held = hold_pins(rig, edited, pins)
+    return edited, held, forward_kinematics(rig, held)
 
 
 def angle_to_pole(a: np.ndarray, c: np.ndarray, b: np.ndarray, pole: np.ndarray) -> float:
@@ -222,12 +235,8 @@ def test_pinned_feet_stay_while_the_hips_move(mannequin: Rig) -> None:
     legs = {ix(n) for n in ("thigh_l", "calf_l", "thigh_r", "calf_r", "foot_l", "foot_r")}
     for shift, turn in (([0.0, -0.12, 0.05], 0.0), ([0.04, -0.08, -0.02], 15.0),
                         ([0.0, -0.2, 0.0], -25.0)):
-        edited = Pose(pose.rotations, pose.translation + shift, pose.stretch)
-        pelvis = ix("pelvis")
-        edited = edited.with_rotation(
-            pelvis, rotated_local(mannequin, edited, pelvis, np.array([0, 1.0, 0.2]), turn))
-        held = hold_pins(mannequin, edited, pins)
-        after = forward_kinematics(mannequin, held)
+        edited, held, after = moved_and_held(mannequin, pose, shift, ix("pelvis"),
+                                             np.array([0, 1.0, 0.2]), turn, pins)
         np.testing.assert_allclose(after[feet, :3, 3], before[feet, :3, 3], atol=1e-6, rtol=0)
         np.testing.assert_allclose(after[feet, :3, :3], before[feet, :3, :3], atol=1e-6, rtol=0)
         toes = [ix("ball_l"), ix("ball_r")]
@@ -289,11 +298,8 @@ def test_pinned_feet_of_the_extracted_demo_character() -> None:
     before = forward_kinematics(rig, pose)
     root = ix("root")
     for shift, turn in (([0.0, -0.1, 0.05], 0.0), ([0.05, -0.15, 0.0], 10.0)):
-        edited = Pose(pose.rotations, pose.translation + np.array(shift), pose.stretch)
-        edited = edited.with_rotation(
-            root, rotated_local(rig, edited, root, np.array([0.0, 1.0, 0.0]), turn))
-        held = hold_pins(rig, edited, pins)
-        after = forward_kinematics(rig, held)
+        edited, held, after = moved_and_held(rig, pose, shift, root, np.array([0.0, 1.0, 0.0]),
+                                             turn, pins)
         np.testing.assert_allclose(after[feet, :3, 3], before[feet, :3, 3], atol=1e-6, rtol=0)
         np.testing.assert_allclose(after[feet, :3, :3], before[feet, :3, :3], atol=1e-9, rtol=0)
         legs = {int(j) for f in feet for j in chain_to(rig, f)}

@@ -10,6 +10,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 import pytest
@@ -20,6 +21,8 @@ from PySide6.QtWidgets import QApplication, QWidget
 #: fixed sizes: small enough to render fast in software GL, large enough to see the character
 WINDOW_SIZE = (800, 600)
 VIEWPORT_SIZE = (480, 360)
+
+W = TypeVar("W", bound=QWidget)
 
 
 def _require_x_server() -> None:
@@ -57,6 +60,20 @@ def demo_loaded():
 @pytest.fixture
 def test_settings(tmp_path: Path) -> QSettings:
     return QSettings(str(tmp_path / "window.ini"), QSettings.Format.IniFormat)
+
+
+#: the widget :func:`shown` showed last (qtbot.addWidget keeps no strong reference)
+_shown: list[QWidget] = []
+
+
+def shown(qtbot, widget: W, size: tuple[int, int]) -> W:
+    """``widget`` shown at ``size`` and exposed, closed by qtbot at the end of the test."""
+    _shown[:] = [widget]
+    qtbot.addWidget(widget)
+    widget.resize(*size)
+    widget.show()
+    qtbot.waitExposed(widget)
+    return widget
 
 
 def settle(qtbot, ms: int = 30) -> None:

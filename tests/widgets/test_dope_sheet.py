@@ -8,21 +8,16 @@ from PySide6.QtCore import QPoint, Qt
 from PySide6.QtGui import QColor
 
 from geometry.fcurve import BEZIER, timing_curve
+from tests.gui.harness import shown
 from widgets.dope_sheet import KEY_COLOR, SUMMARY, DopeSheet, key_shape
 
-_keep: list[DopeSheet] = []
 ROWS = {"hips": timing_curve([1, 21, 41], ["SINE_IN_OUT", "LINEAR", "CONSTANT"]),
         "spine": timing_curve([1, 21, 41], [BEZIER, "CUBIC_IN", "QUAD_OUT"]),
         "hand": timing_curve([1, 21, 41])}
 
 
 def _sheet(qtbot) -> DopeSheet:
-    ds = DopeSheet()
-    _keep[:] = [ds]
-    qtbot.addWidget(ds)
-    ds.resize(800, 120)
-    ds.show()
-    qtbot.waitExposed(ds)
+    ds = shown(qtbot, DopeSheet(), (800, 120))
     ds.set_rows(ROWS)
     ds.set_range(0, 50)
     ds.set_current_frame(1)

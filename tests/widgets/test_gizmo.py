@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from typing import TypeVar
 
 import numpy as np
 import pytest
@@ -15,6 +16,8 @@ from tests.gui.harness import settle
 from tests.widgets.tool_events import CTRL, LEFT, NONE, Recorder, drag
 from widgets.gizmo import RING_RADIUS_PX, VIEW_RING_SCALE, MoveGizmo, RotateGizmo
 from widgets.viewport_tool import AXIS_COLORS, HIGHLIGHT_WIDTH, VIEW_COLOR, towards_eye
+
+G = TypeVar("G", RotateGizmo, MoveGizmo)
 
 
 def arc(centre_px: np.ndarray, radius: float, start_deg: float, sweep_deg: float,
@@ -34,22 +37,22 @@ def centre(demo_loaded) -> np.ndarray:
     return (np.asarray(lo) + np.asarray(hi)) / 2.0
 
 
-@pytest.fixture
-def rotate(viewport, centre, qtbot) -> Iterator[RotateGizmo]:
-    g = RotateGizmo(viewport)
+def _placed(kind: type[G], viewport, centre: np.ndarray, qtbot) -> Iterator[G]:
+    g = kind(viewport)
     g.set_frame(centre)
     settle(qtbot)
     yield g
     g.close()
+
+
+@pytest.fixture
+def rotate(viewport, centre, qtbot) -> Iterator[RotateGizmo]:
+    yield from _placed(RotateGizmo, viewport, centre, qtbot)
 
 
 @pytest.fixture
 def move(viewport, centre, qtbot) -> Iterator[MoveGizmo]:
-    g = MoveGizmo(viewport)
-    g.set_frame(centre)
-    settle(qtbot)
-    yield g
-    g.close()
+    yield from _placed(MoveGizmo, viewport, centre, qtbot)
 
 
 def _ring_start(gizmo: RotateGizmo, viewport, handle: str) -> tuple[np.ndarray, float, float]:

@@ -8,18 +8,12 @@ import pytest
 from PySide6.QtCore import QPoint, Qt
 
 from geometry.fcurve import BEZIER, VECTOR, FCurve, timing_curve, value_curve
+from tests.gui.harness import shown
 from widgets.graph_editor import GraphEditor
-
-_keep: list[GraphEditor] = []
 
 
 def _editor(qtbot, curves: dict[str, FCurve]) -> GraphEditor:
-    ed = GraphEditor()
-    _keep[:] = [ed]
-    qtbot.addWidget(ed)
-    ed.resize(800, 500)
-    ed.show()
-    qtbot.waitExposed(ed)
+    ed = shown(qtbot, GraphEditor(), (800, 500))
     ed.set_curves(curves)
     ed.frame_all()
     return ed

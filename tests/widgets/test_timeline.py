@@ -4,19 +4,12 @@ from __future__ import annotations
 
 from PySide6.QtCore import QPoint, Qt
 
+from tests.gui.harness import shown
 from widgets.timeline import TimelineDock, TimelineWidget
-
-_keep: list[TimelineDock] = []
 
 
 def _widget(qtbot) -> TimelineWidget:
-    dock = TimelineDock()
-    _keep[:] = [dock]  # qtbot.addWidget keeps no strong reference
-    qtbot.addWidget(dock)
-    dock.resize(700, 80)
-    dock.show()
-    qtbot.waitExposed(dock)
-    return dock.timeline
+    return shown(qtbot, TimelineDock(), (700, 80)).timeline
 
 
 def test_slider_and_spin_box_emit_frame_changed(x_server, qtbot) -> None:
