@@ -57,6 +57,16 @@ def failures(cases: list[tuple[str, list[str], str | None]], outcomes: list[Outc
     return bad
 
 
+def check_all(cases: list[tuple[str, list[str], str | None]], cwd: Path,
+              check: Callable[[Outcome, str | None], None] = assert_clean_rejection,
+              ) -> list[Outcome]:
+    """Run the cases' commands in one batch; every outcome must pass ``check``."""
+    outcomes = run_batch([args for _, args, _ in cases], cwd=cwd, case_timeout=CASE_TIMEOUT)
+    bad = failures(cases, outcomes, check)
+    assert not bad, "\n".join(bad)
+    return outcomes
+
+
 def _ibm_accessor() -> int:
     return DOC["skins"][0]["inverseBindMatrices"]
 
@@ -299,10 +309,7 @@ def test_buffer_uris_outside_the_files_folder_are_refused(tmp_path: Path) -> Non
         for cmd, args in _commands(path, inside, mesh):
             word = "folder" if name != "http" else "http"
             cases.append((f"{name} [{cmd}]", args, word))
-    outcomes = run_batch([args for _, args, _ in cases], cwd=tmp_path,
-                         case_timeout=CASE_TIMEOUT)
-    bad = failures(cases, outcomes)
-    assert not bad, "\n".join(bad)
+    check_all(cases, tmp_path)
     assert not list(inside.glob("*_out.glb"))
     # a buffer in a subfolder is inside
     ok = write_gltf(inside / "sub_ok.gltf", changed(DOC, ("buffers", 0, "uri"), "sub/ok.bin"))
@@ -372,10 +379,7 @@ def test_generated_damage_is_read_or_refused_cleanly(tmp_path: Path) -> None:
         path.write_bytes(bytes(b))
         for cmd, args in _commands(path, tmp_path, mesh)[:2]:
             cases.append((f"bytes{k} [{cmd}]", args, None))
-    outcomes = run_batch([args for _, args, _ in cases], cwd=tmp_path,
-                         case_timeout=CASE_TIMEOUT)
-    bad = failures(cases, outcomes, _read_or_refused)
-    assert not bad, "\n".join(bad)
+    outcomes = check_all(cases, tmp_path, _read_or_refused)
     refused = sum(out.returncode == 2 for out in outcomes)
     assert refused >= len(cases) // 4, f"only {refused} of {len(cases)} mutants refused"
 
@@ -400,10 +404,7 @@ def test_shared_characters_survive_mutation(shared_data: Path, tmp_path: Path) -
             f.write_bytes(glb_bytes(mutant, blob))
             for cmd, args in _commands(f, tmp_path, mesh)[:2]:
                 cases.append((f"{f.name} [{cmd}]", args, None))
-    outcomes = run_batch([args for _, args, _ in cases], cwd=tmp_path,
-                         case_timeout=CASE_TIMEOUT)
-    bad = failures(cases, outcomes, _read_or_refused)
-    assert not bad, "\n".join(bad)
+    check_all(cases, tmp_path, _read_or_refused)
 
 
 def test_gltf_buffer_data_uri_is_accepted_by_the_mesh_reader(tmp_path: Path) -> None:
