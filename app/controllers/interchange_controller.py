@@ -198,8 +198,10 @@ class InterchangeController(QObject):
         self.render_dialog_box: RenderDialog | None = None
         self.gltf_notice_box: QMessageBox | None = None
         self._make_actions()
-        self.document.rig_changed.connect(self._update_actions)
-        self.document.keys_changed.connect(self._update_actions)
+        # what is enabled depends on the mesh (render, export), the rig and the keys
+        for changed in (self.document.mesh_changed, self.document.rig_changed,
+                        self.document.keys_changed):
+            changed.connect(self._update_actions)
         self._update_actions()
 
     # -- construction ----------------------------------------------------------------------------

@@ -11,13 +11,14 @@ import pytest
 from PySide6.QtCore import Qt, QTimer
 from PySide6.QtWidgets import QApplication, QMessageBox
 
+import resources
 from app.document import project_io
 from geometry.io.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.io.meshio import load_mesh
 from geometry.io.rignet import read_rignet
 from geometry.retarget import prepare_retarget, retarget_pose
 from geometry.rig import Pose, forward_kinematics
-from tests.gui.harness import settle
+from tests.gui.harness import activate, settle
 
 
 @pytest.fixture(scope="module")
@@ -324,6 +325,21 @@ def test_file_menu_lists_project_and_interchange_actions(make_window, qtbot) -> 
     assert pc.act_save_as.shortcut().toString() == "Ctrl+Shift+S"
     assert not w.interchange_controller.act_import_bvh.isEnabled()  # no rig yet
     assert QApplication.activeModalWidget() is None
+
+
+def test_render_is_offered_as_soon_as_a_mesh_is_open(make_window, qtbot) -> None:
+    # a mesh without a rig can be rendered: File > Render Animation must not wait for a rig
+    w = make_window()
+    ic = w.interchange_controller
+    assert not ic.act_render.isEnabled() and not ic.act_render_video.isEnabled()
+    assert w.open_file(resources.demo_character_path())
+    assert w.document.state.rig is None
+    assert ic.act_render.isEnabled() and ic.act_render_video.isEnabled()
+    activate(qtbot, w)
+    qtbot.keyClick(w, Qt.Key.Key_F12, Qt.KeyboardModifier.ControlModifier)
+    qtbot.waitUntil(lambda: ic.render_dialog_box is not None, timeout=3000)
+    assert ic.render_dialog_box.isVisible()
+    ic.render_dialog_box.done(0)
 
 
 def test_render_animation_writes_the_view_of_every_frame(make_window, human, qtbot,
