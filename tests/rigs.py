@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
+from geometry.io.meshio import load_mesh
+from geometry.io.rignet import read_rignet
+from geometry.mesh import TriMesh
 from geometry.rig import Pose, Rig, frames_from_positions, skinning_matrices
 
 #: a body (0-1-2) with two arms off joint 2 (3-4, 5-6)
@@ -29,3 +34,9 @@ def dense_lbs(vertices: np.ndarray, weights: np.ndarray, skin: np.ndarray) -> np
 def posed_lbs(vertices: np.ndarray, rig: Rig, pose: Pose) -> np.ndarray:
     """:func:`dense_lbs` of a rig's weights in a pose."""
     return dense_lbs(vertices, rig.weights.toarray(), skinning_matrices(rig, pose))
+
+
+def rigged(shared_data: Path, stem: str) -> tuple[TriMesh, Rig]:
+    """A mesh of the shared data and its RigNet rig: ``meshes/STEM.obj``, ``rigs/STEM_rig.txt``."""
+    mesh = load_mesh(shared_data / "meshes" / f"{stem}.obj")
+    return mesh, read_rignet(shared_data / "rigs" / f"{stem}_rig.txt", n_vertices=mesh.n_vertices)

@@ -33,12 +33,12 @@ from geometry.metrics.deform_metrics import (
 )
 from geometry.rig import forward_kinematics, skinning_matrices
 from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
+from tests.rigs import rigged
 
 
 @pytest.fixture(scope="module")
 def trex(shared_data):
-    mesh = load_mesh(shared_data / "meshes" / "m2m_trex.obj")
-    rig = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt", n_vertices=mesh.n_vertices)
+    mesh, rig = rigged(shared_data, "m2m_trex")
     pts, ends = rig_skeleton_points(rig)
     coarse = simplify_with_skeleton(mesh, pts, ends).coarse
     datas = {

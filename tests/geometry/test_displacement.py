@@ -13,11 +13,10 @@ from geometry.displacement import (
     interpolation_matrix,
 )
 from geometry.errors import GeometryError
-from geometry.io.meshio import load_mesh
-from geometry.io.rignet import read_rignet
 from geometry.normals import normals_precompute
 from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
 from tests.geometry.test_smoothing import icosphere
+from tests.rigs import rigged
 
 
 def _rigid(points: np.ndarray, seed: int = 0) -> np.ndarray:
@@ -126,8 +125,7 @@ def test_wrong_inputs_are_refused() -> None:
 
 @pytest.mark.shared_data
 def test_real_character_round_trips_within_1e_6_of_the_diagonal(shared_data) -> None:
-    mesh = load_mesh(shared_data / "meshes" / "m2m_trex.obj")
-    rig = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt", n_vertices=mesh.n_vertices)
+    mesh, rig = rigged(shared_data, "m2m_trex")
     pts, ends = rig_skeleton_points(rig)
     coarse = simplify_with_skeleton(mesh, pts, ends).coarse
     dm = displacement_bind(mesh.vertices, coarse.vertices, coarse.faces)

@@ -8,19 +8,17 @@ import scipy.sparse as sp
 
 from geometry.deform import DeformSettings, Method, deform_precompute, deform_solve
 from geometry.errors import GeometryError
-from geometry.io.meshio import load_mesh
-from geometry.io.rignet import read_rignet
 from geometry.metrics.deform_metrics import scripted_pose
 from geometry.refit import refit_weights
 from geometry.rig import skinning_matrices
 from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
 from geometry.skinning import lbs_precompute, lbs_solve
+from tests.rigs import rigged
 
 
 @pytest.fixture(scope="module")
 def fox(shared_data):
-    mesh = load_mesh(shared_data / "meshes" / "m2m_fox.obj")
-    rig = read_rignet(shared_data / "rigs" / "m2m_fox_rig.txt", n_vertices=mesh.n_vertices)
+    mesh, rig = rigged(shared_data, "m2m_fox")
     poses = [
         scripted_pose(rig, rig.index(j), a)
         for j, a in [("Front_Leg_Lower_L", 80), ("Back_Leg_Lower_L", 100), ("Head", 40)]

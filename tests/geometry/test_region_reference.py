@@ -8,8 +8,6 @@ import pytest
 from geometry.camera import CameraState
 from geometry.deform import DeformSettings, Method, deform_precompute, deform_solve
 from geometry.errors import GeometryError
-from geometry.io.meshio import load_mesh
-from geometry.io.rignet import read_rignet
 from geometry.normals import normals_precompute
 from geometry.polyline import resample_polyline
 from geometry.reference import (
@@ -27,6 +25,7 @@ from geometry.region import (
 )
 from geometry.rig import Pose, skinning_matrices
 from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
+from tests.rigs import rigged
 
 
 def test_points_in_polygon_matches_a_box_and_a_concave_notch() -> None:
@@ -47,8 +46,7 @@ def test_points_in_polygon_matches_a_box_and_a_concave_notch() -> None:
 
 @pytest.fixture(scope="module")
 def trex(shared_data):
-    mesh = load_mesh(shared_data / "meshes" / "m2m_trex.obj")
-    rig = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt", n_vertices=mesh.n_vertices)
+    mesh, rig = rigged(shared_data, "m2m_trex")
     pts, ends = rig_skeleton_points(rig)
     coarse = simplify_with_skeleton(mesh, pts, ends, target_faces=2000).coarse
     return mesh, rig, coarse

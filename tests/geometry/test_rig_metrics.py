@@ -16,6 +16,7 @@ from geometry.metrics.rig_metrics import (
 )
 from geometry.rig import Rig, frames_from_positions
 from geometry.skeleton import Linkage, NodeKind, Skeleton
+from tests.rigs import rigged
 
 
 def _box(lo, hi) -> TriMesh:
@@ -130,12 +131,9 @@ def test_sample_bones_spacing() -> None:
 def test_a_weighted_rig_scored_against_itself_differs_by_its_floor_root_only(
     shared_data,
 ) -> None:
-    from geometry.io.meshio import load_mesh
-    from geometry.io.rignet import read_rignet
     from geometry.metrics.rig_metrics import mesh_scale
 
-    mesh = load_mesh(shared_data / "meshes" / "m2m_fox.obj")
-    gt = read_rignet(shared_data / "rigs" / "m2m_fox_rig.txt", n_vertices=mesh.n_vertices)
+    mesh, gt = rigged(shared_data, "m2m_fox")
     m = rig_metrics(gt, gt, mesh)
     # the prediction keeps all 49 joints; the GT drops its floor root (no weight, and its one
     # bone's parent has none) and keeps the four weightless leg tips that end the foot bones

@@ -6,8 +6,6 @@ import numpy as np
 import pytest
 
 from geometry.errors import GeometryError
-from geometry.io.meshio import load_mesh
-from geometry.io.rignet import read_rignet
 from geometry.mesh import TriMesh
 from geometry.simplify import (
     LIMB_TOLERANCE,
@@ -18,12 +16,12 @@ from geometry.simplify import (
     skeleton_quality,
     surface_distance,
 )
+from tests.rigs import rigged
 
 
 @pytest.fixture(scope="module")
 def trex(shared_data):
-    mesh = load_mesh(shared_data / "meshes" / "m2m_trex.obj")
-    rig = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt", n_vertices=mesh.n_vertices)
+    mesh, rig = rigged(shared_data, "m2m_trex")
     return mesh, rig
 
 

@@ -7,8 +7,6 @@ import pytest
 import scipy.sparse as sp
 
 from geometry.errors import GeometryError
-from geometry.io.meshio import load_mesh
-from geometry.io.rignet import read_rignet
 from geometry.mesh import TriMesh
 from geometry.metrics.skin_metrics import (
     influence_precision_recall,
@@ -18,6 +16,7 @@ from geometry.metrics.skin_metrics import (
     skin_metrics_report,
 )
 from geometry.rig import Rig, frames_from_positions
+from tests.rigs import rigged
 
 
 def test_influence_sets_prune_small_and_relative() -> None:
@@ -61,8 +60,7 @@ def test_pose_distance_is_zero_for_equal_skins_and_positive_otherwise() -> None:
 
 @pytest.mark.shared_data
 def test_report_of_gt_against_itself_and_a_renamed_copy(shared_data) -> None:
-    mesh = load_mesh(shared_data / "meshes" / "m2m_fox.obj")
-    gt = read_rignet(shared_data / "rigs" / "m2m_fox_rig.txt", n_vertices=mesh.n_vertices)
+    mesh, gt = rigged(shared_data, "m2m_fox")
     same = skin_metrics_report(gt, gt, mesh)
     assert same["precision"] == 1.0 and same["recall"] == 1.0
     assert same["l1"] == 0.0 and same["pose_max"] == 0.0 and same["joint_mapping"] == 1.0

@@ -8,8 +8,6 @@ import scipy.sparse as sp
 from scipy.spatial.transform import Rotation
 
 from geometry.errors import GeometryError
-from geometry.io.meshio import load_mesh
-from geometry.io.rignet import read_rignet
 from geometry.rig import Pose, Rig, frames_from_positions, quat_multiply, skinning_matrices
 from geometry.skinning import (
     apply_dual_quaternions,
@@ -26,6 +24,7 @@ from geometry.skinning import (
     skin_solve,
     vertex_influences,
 )
+from tests.rigs import rigged
 
 
 def random_weights(rng: np.random.Generator, n: int, n_joints: int, k: int) -> sp.csr_array:
@@ -70,8 +69,7 @@ def test_padded_influences_sorted_largest_first() -> None:
 
 @pytest.fixture(scope="module")
 def trex(shared_data):
-    mesh = load_mesh(shared_data / "meshes" / "m2m_trex.obj")
-    rig = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt", n_vertices=mesh.n_vertices)
+    mesh, rig = rigged(shared_data, "m2m_trex")
     return mesh, rig
 
 

@@ -19,6 +19,7 @@ from geometry.io.rignet import read_rignet
 from geometry.retarget import prepare_retarget, retarget_pose
 from geometry.rig import Pose, forward_kinematics
 from tests.gui.harness import activate, settle
+from tests.rigs import rigged
 
 
 @pytest.fixture(scope="module")
@@ -191,8 +192,7 @@ def test_autosave_and_recovery_offer(make_window, human, qtbot, tmp_path) -> Non
 
 def test_bvh_import_through_the_mapping_dialog(make_window, shared_data, qtbot) -> None:
     w = make_window()
-    mesh = load_mesh(shared_data / "meshes" / "m2m_human_male.obj")
-    rig = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt", n_vertices=mesh.n_vertices)
+    mesh, rig = rigged(shared_data, "m2m_human_male")
     w.document.apply(mesh=mesh, rig=rig, pose=Pose.identity(rig.n_joints))
     w.undo_stack.clear()
     pc = w.interchange_controller
