@@ -186,14 +186,20 @@ def _frame_from_axis(y: FloatArray, parent_rot: FloatArray | None) -> FloatArray
     return minimal_rotation(parent_rot[:, 1], y) @ parent_rot
 
 
-def _linkage_tree(skeleton: Skeleton) -> tuple[list[int], list[int], list[int]]:
-    """Breadth-first from the root: linkage order, the near and the far node of each (-1 when
-    the linkage is not reached or closes a cycle)."""
-    n_links = len(skeleton.linkages)
+def _adjacency(skeleton: Skeleton) -> list[list[tuple[int, int]]]:
+    """Per node, its ``(linkage, other node)`` pairs."""
     adjacency: list[list[tuple[int, int]]] = [[] for _ in range(skeleton.n_nodes)]
     for li, lk in enumerate(skeleton.linkages):
         adjacency[lk.start].append((li, lk.end))
         adjacency[lk.end].append((li, lk.start))
+    return adjacency
+
+
+def _linkage_tree(skeleton: Skeleton) -> tuple[list[int], list[int], list[int]]:
+    """Breadth-first from the root: linkage order, the near and the far node of each (-1 when
+    the linkage is not reached or closes a cycle)."""
+    n_links = len(skeleton.linkages)
+    adjacency = _adjacency(skeleton)
     near, far = [-1] * n_links, [-1] * n_links
     order: list[int] = []
     seen = {skeleton.root}
@@ -402,10 +408,12 @@ def build_bones(
             raise GeometryError(f"linkage {link} needs at least one bone, got {k}")
         return k
 
-    adjacency: list[list[tuple[int, int]]] = [[] for _ in range(skeleton.n_nodes)]
+    degree = [len(a) for a in _adjacency(skeleton)]
+    order, near, far = _linkage_tree(skeleton)
+    reached = {skeleton.root, *(far[li] for li in order)}
     for li, lk in enumerate(skeleton.linkages):
-        adjacency[lk.start].append((li, lk.end))
-        adjacency[lk.end].append((li, lk.start))
+        if near[li] < 0 and lk.start in reached:
+            logger.warning("skeleton linkage %d closes a cycle; it gets no bones", li)
 
     labels = limb_labels(skeleton, orientation)
     numbered: dict[str, int] = {}  # joints named so far per limb: a run's linkages continue
@@ -419,56 +427,44 @@ def build_bones(
     reversed_link = np.zeros(n_links, dtype=bool)
     # The joint whose bone ends at each node (the hub for the root).
     node_joint = {skeleton.root: 0}
-    visited_link = np.zeros(n_links, dtype=bool)
-    queue = deque([skeleton.root])
-    seen_node = {skeleton.root}
     root_rot: FloatArray | None = None
     pending_tip: list[tuple[int, int]] = []  # (linkage, node) of ends to close
-    while queue:
-        node = queue.popleft()
-        for li, other in sorted(adjacency[node]):
-            if visited_link[li]:
-                continue
-            visited_link[li] = True
-            if other in seen_node:
-                logger.warning("skeleton linkage %d closes a cycle; it gets no bones", li)
-                continue
-            lk = skeleton.linkages[li]
-            rev = lk.start != node
-            reversed_link[li] = rev
-            pts = lk.points[::-1] if rev else lk.points
-            k = count(li)
-            ts = np.linspace(0.0, 1.0, k + 1)
-            p, _ = _sample_linkage(pts, ts)
-            p[0] = skeleton.nodes[node]
-            p[-1] = skeleton.nodes[other]
-            # Bone axis = chord direction: then a joint's +y points exactly at its child, which
-            # makes posing by positions and the bind-time bone segments agree.
-            chord = np.diff(p, axis=0)
-            chord /= np.maximum(np.linalg.norm(chord, axis=1, keepdims=True), 1e-300)
-            parent = node_joint[node]
-            chain = []
-            prot = rots[parent - 1] if parent > 0 else root_rot
-            for b in range(k):
-                rot = _frame_from_axis(chord[b], prot)
-                if parent == 0 and root_rot is None:
-                    root_rot = rot
-                names.append(f"{labels[li]}_{numbered.get(labels[li], 0)}")
-                numbered[labels[li]] = numbered.get(labels[li], 0) + 1
-                parents.append(parent)
-                rots.append(rot)
-                pos.append(p[b])
-                j_link.append(li)
-                j_param.append(float(1.0 - ts[b]) if rev else float(ts[b]))
-                parent = len(names) - 1
-                chain.append(parent)
-                prot = rot
-            chains[li] = np.array(chain, dtype=np.int64)
-            node_joint[other] = parent
-            seen_node.add(other)
-            queue.append(other)
-            if skeleton.kinds[other] == NodeKind.END or len(adjacency[other]) == 1:
-                pending_tip.append((li, other))
+    for li in order:  # breadth-first from the root, as _linkage_tree found them
+        node, other = near[li], far[li]
+        lk = skeleton.linkages[li]
+        rev = lk.start != node
+        reversed_link[li] = rev
+        pts = lk.points[::-1] if rev else lk.points
+        k = count(li)
+        ts = np.linspace(0.0, 1.0, k + 1)
+        p, _ = _sample_linkage(pts, ts)
+        p[0] = skeleton.nodes[node]
+        p[-1] = skeleton.nodes[other]
+        # Bone axis = chord direction: then a joint's +y points exactly at its child, which
+        # makes posing by positions and the bind-time bone segments agree.
+        chord = np.diff(p, axis=0)
+        chord /= np.maximum(np.linalg.norm(chord, axis=1, keepdims=True), 1e-300)
+        parent = node_joint[node]
+        chain = []
+        prot = rots[parent - 1] if parent > 0 else root_rot
+        for b in range(k):
+            rot = _frame_from_axis(chord[b], prot)
+            if parent == 0 and root_rot is None:
+                root_rot = rot
+            names.append(f"{labels[li]}_{numbered.get(labels[li], 0)}")
+            numbered[labels[li]] = numbered.get(labels[li], 0) + 1
+            parents.append(parent)
+            rots.append(rot)
+            pos.append(p[b])
+            j_link.append(li)
+            j_param.append(float(1.0 - ts[b]) if rev else float(ts[b]))
+            parent = len(names) - 1
+            chain.append(parent)
+            prot = rot
+        chains[li] = np.array(chain, dtype=np.int64)
+        node_joint[other] = parent
+        if skeleton.kinds[other] == NodeKind.END or degree[other] == 1:
+            pending_tip.append((li, other))
     for li, node in pending_tip:
         last = int(chains[li][-1])
         names.append(f"{labels[li]}_tip")
@@ -491,7 +487,8 @@ def build_bones(
     frames[0, :3, :3] = root_rot if root_rot is not None else np.eye(3)
     frames[1:, :3, :3] = np.array(rots)
     frames[:, :3, 3] = np.array(pos)
-    unreached = int((~visited_link).sum())
+    unreached = sum(near[li] < 0 and lk.start not in reached
+                    for li, lk in enumerate(skeleton.linkages))
     if unreached:
         logger.warning(
             "%d skeleton linkages are not connected to the root; they get no bones", unreached
