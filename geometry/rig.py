@@ -87,6 +87,14 @@ class Rig:
     def children(self, j: int) -> IntArray:
         return np.flatnonzero(self.parents == j).astype(np.int64)
 
+    def is_below(self, j: int, k: int) -> bool:
+        """Whether joint ``j`` is ``k`` or one of its descendants."""
+        while j >= 0:
+            if j == k:
+                return True
+            j = int(self.parents[j])
+        return False
+
     def family(self, j: int) -> list[int]:
         """Joint ``j``, its parent and its children: the joints whose skin meets at ``j``."""
         p = int(self.parents[j])

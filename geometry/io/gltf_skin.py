@@ -548,20 +548,12 @@ def _moved_joint_offset(rig: Rig, target: FloatArray, ours: FloatArray, file: st
         p = int(rig.parents[p])
     simple = chain and chain[-1] == int(rig.roots[0]) and all(
         rig.children(c).size == 1 for c in chain)
-    others = [int(m) for m in moved if m != k and not _is_below(rig, int(m), k)]
+    others = [int(m) for m in moved if m != k and not rig.is_below(int(m), k)]
     if not simple or others:
         logger.warning("%s: clip %r translates joints below the root; those translations are "
                        "dropped", file, clip)
         return np.zeros((*target.shape[1:2], 3))
     return residual[k]
-
-
-def _is_below(rig: Rig, j: int, k: int) -> bool:
-    while j >= 0:
-        if j == k:
-            return True
-        j = int(rig.parents[j])
-    return False
 
 
 def _orthonormal(m: FloatArray) -> FloatArray:

@@ -202,7 +202,7 @@ def test_copy_pose_to_the_other_side(rigs: dict[str, Rig]) -> None:
     assert [rig.names[j] for j in right] == ["upperarm_r", "lowerarm_r", "hand_r"]
     p = forward_kinematics(rig, copied)[:, :3, 3]
     # the right arm and hand, and the fingers under them, mirror the left ones
-    below = [k for k in range(rig.n_joints) if _is_below(rig, k, right[0])]
+    below = [k for k in range(rig.n_joints) if rig.is_below(k, right[0])]
     assert len(below) == 23  # upper arm, forearm, hand, 5 fingers of 4 joints
     err = np.linalg.norm(p[below] - sym.mirror_points(p[other[below]]), axis=1).max()
     assert err <= 1e-6 * diagonal(rig)
@@ -210,14 +210,6 @@ def test_copy_pose_to_the_other_side(rigs: dict[str, Rig]) -> None:
     changed = np.flatnonzero(np.abs(copied.rotations - pose.rotations).max(axis=1) > 1e-12)
     assert set(changed.tolist()) <= set(right)
     np.testing.assert_allclose(p[arm], forward_kinematics(rig, pose)[arm, :3, 3])
-
-
-def _is_below(rig: Rig, k: int, a: int) -> bool:
-    while k >= 0:
-        if k == a:
-            return True
-        k = int(rig.parents[k])
-    return False
 
 
 def test_demo_character_skeleton_pairs_by_geometry_as_by_names(demo_skeleton) -> None:
