@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import re
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -118,36 +119,37 @@ def numbers(text: bytes, dtype: type, expected: int, what: str, where: Any) -> n
     return to_float(tokens, what, where) if dtype is np.float64 else to_int(tokens, what, where)
 
 
-def to_float(tokens: list[bytes], what: str, where: Any) -> FloatArray:
+def _to_array(tokens: list[bytes], dtype: type, where: Any, parse: Callable[[bytes], object],
+              expected: str) -> np.ndarray:
+    """``tokens`` as an array of ``dtype``; the first token ``parse`` refuses is named (at
+    ``where(i)``) as not being ``expected``."""
     try:
-        return np.array(tokens).astype(np.float64)
+        return np.array(tokens).astype(dtype)
     except (ValueError, OverflowError):
         for i, t in enumerate(tokens):
             try:
-                float(t)
+                parse(t)
             except ValueError:
                 raise MeshParseError(
                     f"{where(i)}: '{t[:30].decode('utf-8', 'replace')}' is not a "
-                    f"number ({what}); the file is damaged or not a mesh"
+                    f"{expected}; the file is damaged or not a mesh"
                 ) from None
         raise
+
+
+def _index(token: bytes) -> int:
+    v = int(token)
+    if abs(v) >= 2**62:
+        raise ValueError
+    return v
+
+
+def to_float(tokens: list[bytes], what: str, where: Any) -> FloatArray:
+    return _to_array(tokens, np.float64, where, float, f"number ({what})")
 
 
 def to_int(tokens: list[bytes], what: str, where: Any) -> IntArray:
-    try:
-        return np.array(tokens).astype(np.int64)
-    except (ValueError, OverflowError):
-        for i, t in enumerate(tokens):
-            try:
-                v = int(t)
-                if abs(v) >= 2**62:
-                    raise ValueError
-            except ValueError:
-                raise MeshParseError(
-                    f"{where(i)}: '{t[:30].decode('utf-8', 'replace')}' is not a "
-                    f"valid {what}; the file is damaged or not a mesh"
-                ) from None
-        raise
+    return _to_array(tokens, np.int64, where, _index, f"valid {what}")
 
 
 def fan(flat: IntArray, first: IntArray, k: IntArray) -> IntArray:
