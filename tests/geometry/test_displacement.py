@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
@@ -58,15 +60,21 @@ def test_sphere_round_trips_and_moves_rigidly_with_the_coarse_mesh() -> None:
     assert np.abs(dm.offset).max() > 1e-3
 
 
-def test_vertices_beyond_an_open_coarse_mesh_bind_through_mls_planes() -> None:
+def _grid(height: Callable[[np.ndarray], np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """An open 9 x 9 grid over ``[-1, 1]^2`` at ``z = height(x)``: vertices, triangles."""
     g = np.linspace(-1, 1, 9)
     xx, yy = np.meshgrid(g, g)
-    cv = np.stack([xx.ravel(), yy.ravel(), 0.05 * np.sin(3 * xx.ravel())], axis=1)
+    cv = np.stack([xx.ravel(), yy.ravel(), height(xx.ravel())], axis=1)
     idx = np.arange(81).reshape(9, 9)
     cf = np.concatenate([
         np.stack([idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:]], -1).reshape(-1, 3),
         np.stack([idx[:-1, :-1], idx[1:, 1:], idx[1:, :-1]], -1).reshape(-1, 3),
     ])
+    return cv, cf
+
+
+def test_vertices_beyond_an_open_coarse_mesh_bind_through_mls_planes() -> None:
+    cv, cf = _grid(lambda x: 0.05 * np.sin(3 * x))
     rng = np.random.default_rng(5)
     fine = rng.uniform(-1.4, 1.4, size=(400, 3)) * np.array([1, 1, 0.1])
     dm = displacement_bind(fine, cv, cf)
@@ -78,14 +86,7 @@ def test_vertices_beyond_an_open_coarse_mesh_bind_through_mls_planes() -> None:
 
 
 def test_the_interpolation_reproduces_linear_fields_on_faces_and_beyond_the_border() -> None:
-    g = np.linspace(-1, 1, 9)
-    xx, yy = np.meshgrid(g, g)
-    cv = np.stack([xx.ravel(), yy.ravel(), np.zeros(81)], axis=1)
-    idx = np.arange(81).reshape(9, 9)
-    cf = np.concatenate([
-        np.stack([idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:]], -1).reshape(-1, 3),
-        np.stack([idx[:-1, :-1], idx[1:, 1:], idx[1:, :-1]], -1).reshape(-1, 3),
-    ])
+    cv, cf = _grid(np.zeros_like)
     rng = np.random.default_rng(8)
     fine = rng.uniform(-1.3, 1.3, size=(300, 3)) * np.array([1, 1, 0.05])
     dm = displacement_bind(fine, cv, cf)
