@@ -11,13 +11,15 @@ import pytest
 from PySide6.QtCore import Qt, QTimer
 from PySide6.QtWidgets import QApplication, QMessageBox
 
+import resources
 from app.document import project_io
 from geometry.io.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.io.meshio import load_mesh
 from geometry.io.rignet import read_rignet
 from geometry.retarget import prepare_retarget, retarget_pose
 from geometry.rig import Pose, forward_kinematics
-from tests.gui.harness import settle
+from tests.gui.harness import activate, settle
+from tests.rigs import rigged
 
 
 @pytest.fixture(scope="module")
@@ -190,8 +192,7 @@ def test_autosave_and_recovery_offer(make_window, human, qtbot, tmp_path) -> Non
 
 def test_bvh_import_through_the_mapping_dialog(make_window, shared_data, qtbot) -> None:
     w = make_window()
-    mesh = load_mesh(shared_data / "meshes" / "m2m_human_male.obj")
-    rig = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt", n_vertices=mesh.n_vertices)
+    mesh, rig = rigged(shared_data, "m2m_human_male")
     w.document.apply(mesh=mesh, rig=rig, pose=Pose.identity(rig.n_joints))
     w.undo_stack.clear()
     pc = w.interchange_controller
@@ -314,7 +315,7 @@ def test_gltf_animation_import_and_gltf_export(make_window, shared_data, qtbot,
 
 def test_file_menu_lists_project_and_interchange_actions(make_window, qtbot) -> None:
     w = make_window()
-    texts = [a.text() for a in w.project_controller.file_menu.actions() if not a.isSeparator()]
+    texts = [a.text() for a in w.menu_named("File").actions() if not a.isSeparator()]
     for t in ("Open &Project…", "&Save Project", "Save Project &As…", "Import BVH &Motion…",
               "Import glTF A&nimation…", "&Export glTF…", "Export &BVH…", "&Quit"):
         assert t in texts
@@ -324,6 +325,21 @@ def test_file_menu_lists_project_and_interchange_actions(make_window, qtbot) -> 
     assert pc.act_save_as.shortcut().toString() == "Ctrl+Shift+S"
     assert not w.interchange_controller.act_import_bvh.isEnabled()  # no rig yet
     assert QApplication.activeModalWidget() is None
+
+
+def test_render_is_offered_as_soon_as_a_mesh_is_open(make_window, qtbot) -> None:
+    # a mesh without a rig can be rendered: File > Render Animation must not wait for a rig
+    w = make_window()
+    ic = w.interchange_controller
+    assert not ic.act_render.isEnabled() and not ic.act_render_video.isEnabled()
+    assert w.open_file(resources.demo_character_path())
+    assert w.document.state.rig is None
+    assert ic.act_render.isEnabled() and ic.act_render_video.isEnabled()
+    activate(qtbot, w)
+    qtbot.keyClick(w, Qt.Key.Key_F12, Qt.KeyboardModifier.ControlModifier)
+    qtbot.waitUntil(lambda: ic.render_dialog_box is not None, timeout=3000)
+    assert ic.render_dialog_box.isVisible()
+    ic.render_dialog_box.done(0)
 
 
 def test_render_animation_writes_the_view_of_every_frame(make_window, human, qtbot,
