@@ -45,7 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rig", choices=("auto", "none"), default="auto",
                         help="for a bare mesh (or a project without a rig): rig it "
                         "automatically (default) or bind everything to one root joint")
-    parser.add_argument("--clip-name", default="Animation", help="name of the exported clip")
+    parser.add_argument("--clip-name", default=None,
+                        help="name of the active action's clip (default: the action's name)")
     parser.add_argument("--corrective", action="store_true",
                         help="(projects) add a morph target per key-pose holding the "
                         "smoothed result of the project's deformation method")

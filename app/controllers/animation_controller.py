@@ -47,7 +47,7 @@ from app.commands.key_commands import (
     next_key,
     previous_key,
 )
-from geometry.animation import pose_at, sample_key_poses
+from app.core.playback import pose_at_frame, sample_action, usable_keys
 from geometry.easing import EASING_NAMES
 from geometry.errors import DualPoseError
 from geometry.rig import Pose, forward_kinematics
@@ -400,12 +400,10 @@ class AnimationController(QObject):
         s = self.document.state
         if not s.keys or s.rig is None:
             return None
-        frames = [f for f, _ in s.keys]
-        poses = [k.pose for _, k in s.keys]
-        if any(p.rotations.shape[0] != s.rig.n_joints for p in poses):
+        if not usable_keys(s):
             return None  # keys of another rig (the rig was rebuilt): leave the pose alone
         try:
-            return pose_at(frames, poses, [k.easing for _, k in s.keys], frame)
+            return pose_at_frame(s.keys, s.timing, frame)
         except DualPoseError as exc:
             logger.warning("cannot interpolate the keys: %s", exc)
             return None
@@ -476,15 +474,14 @@ class AnimationController(QObject):
         if not s.keys or s.rig is None:
             return None
         t = s.timeline
-        key = (s.keys, s.rig, t.start, t.end, joint)
+        key = (s.keys, s.timing, s.rig, t.start, t.end, joint)
         if self._trail_key == key:
             return self._trail
         poses = [k.pose for _, k in s.keys]
         if any(p.rotations.shape[0] != s.rig.n_joints for p in poses):
             return None
         frames = np.arange(t.start, t.end + 1, dtype=np.float64)
-        sampled = sample_key_poses([f for f, _ in s.keys], poses, [k.easing for _, k in s.keys],
-                                   frames)
+        sampled = sample_action(s.keys, s.timing, frames)
         out = np.array([forward_kinematics(s.rig, p)[joint, :3, 3] for p in sampled])
         self._trail_key, self._trail = key, out
         return out

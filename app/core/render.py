@@ -19,8 +19,8 @@ from types import TracebackType
 import numpy as np
 
 from app.core.pipeline import Prepared
+from app.core.playback import sample_action, usable_keys
 from app.document.document import DocumentState
-from geometry.animation import sample_key_poses
 from geometry.camera import VIEW_ANGLE, CameraState, home_view
 from geometry.deform import deform_solve
 from geometry.errors import DualPoseError
@@ -42,11 +42,10 @@ def frame_poses(state: DocumentState, frames: np.ndarray) -> list[Pose | None]:
     rig = state.rig
     if rig is None:
         return [None] * len(frames)
-    usable = [k for k in state.keys if k[1].pose.rotations.shape[0] == rig.n_joints]
+    usable = usable_keys(state)
     if not usable:
         return [state.pose] * len(frames)
-    return list(sample_key_poses([f for f, _ in usable], [k.pose for _, k in usable],
-                                 [k.easing for _, k in usable], frames))
+    return list(sample_action(usable, state.timing, frames))
 
 
 def default_view(state: DocumentState,

@@ -28,6 +28,7 @@ from psygnal import Signal
 
 from geometry.deform import Method
 from geometry.errors import GeometryError
+from geometry.fcurve import FCurve
 from geometry.mesh import TriMesh
 from geometry.orientation import Orientation
 from geometry.rig import Pose, Rig
@@ -56,6 +57,32 @@ class KeyPose:
 
     pose: Pose
     easing: str = DEFAULT_EASING
+
+
+#: the name of a project's first action (and of every action of a file before version 5)
+DEFAULT_ACTION = "Animation"
+
+
+@dataclass(frozen=True)
+class Action:
+    """A named clip that is not the one being edited: its key-poses (each a whole
+    :class:`~geometry.rig.Pose`, so the root's translation and facing too) and its per-joint
+    timing curves (``()``: the ones its keys' easings give, see :class:`DocumentState`)."""
+
+    name: str
+    keys: tuple[tuple[int, KeyPose], ...] = ()
+    timing: tuple[FCurve, ...] = ()
+
+
+@dataclass(frozen=True)
+class Actions:
+    """The actions of a project beside the active one, whose keys and curves are the state's
+    ``keys`` and ``timing``: its ``active`` name, the ``others`` in order, and the ``index``
+    the active one takes among them all (``app/document/actions.py`` edits them)."""
+
+    active: str = DEFAULT_ACTION
+    others: tuple[Action, ...] = ()
+    index: int = 0
 
 
 @dataclass(frozen=True)
@@ -187,7 +214,13 @@ class DocumentState:
     skeleton: Skeleton | None = None
     rig: Rig | None = None
     pose: Pose | None = None
-    keys: tuple[tuple[int, KeyPose], ...] = ()  # sorted by frame
+    keys: tuple[tuple[int, KeyPose], ...] = ()  # sorted by frame: the active action's
+    #: the active action's per-joint timing curves (geometry.fcurve.timing_curve), one per rig
+    #: joint; ``()`` (or curves that no longer fit the keys): the keys' easings give them
+    #: (app/core/playback.py), so a project that never shaped a curve plays as its easings say
+    timing: tuple[FCurve, ...] = ()
+    #: the other actions (Walk, Idle...) and the active one's name
+    actions: Actions = field(default_factory=Actions)
     timeline: Timeline = field(default_factory=Timeline)
     smoothing: SmoothingSettings = field(default_factory=SmoothingSettings)
     view: tuple[tuple[float, float, float], ...] | None = None  # camera position, focal, up
@@ -209,6 +242,8 @@ _SIGNAL_OF_FIELD = {
     "rig": "rig_changed",
     "pose": "pose_changed",
     "keys": "keys_changed",
+    "timing": "keys_changed",
+    "actions": "keys_changed",
     "timeline": "timeline_changed",
     "smoothing": "smoothing_changed",
     "view": "view_changed",

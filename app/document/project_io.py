@@ -27,7 +27,7 @@ import sys
 import time
 import zipfile
 import zlib
-from dataclasses import replace
+from dataclasses import fields, replace
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -38,7 +38,7 @@ from app.document.codecs import CODECS
 from app.document.codecs.base import READ_ERRORS, ProjectError, Reader, Writer
 from app.document.codecs.smoothing import SMOOTHING_FIELDS
 from app.document.codecs.timeline import MAX_FRAME, TIMELINE_FIELDS
-from app.document.document import DocumentState, KeyPose
+from app.document.document import Action, Actions, DocumentState, KeyPose
 from geometry.atomic import atomic_file, remove_stale_temporaries
 from geometry.errors import DualPoseError
 from geometry.mesh import TriMesh
@@ -61,9 +61,11 @@ FORMAT = "dualpose-project"
 #:    "correction" and true)
 #: 4: the character's orientation (up axis and facing); files without it get the orientation
 #:    detected from their mesh, as opening the mesh would
+#: 5: actions (named clips beside the active one) and the per-joint timing curves; files
+#:    without them hold one action, "Animation", whose curves its keys' easings give
 #: A file of an older version loads through each codec's default for what it lacks
 #: (``Codec.absent`` and the optional entries, app/document/codecs/).
-VERSION = 4
+VERSION = 5
 SUFFIX = ".dualpose"
 MANIFEST = "manifest.json"
 #: The fields of DocumentState this version stores: those with a codec (a test checks none is
@@ -271,6 +273,9 @@ def states_equal(a: DocumentState, b: DocumentState) -> bool:
                     and x.notes == y.notes)
         if isinstance(x, KeyPose):
             return x.easing == y.easing and same(x.pose, y.pose)
+        if isinstance(x, (Action, Actions)):
+            return type(x) is type(y) and all(same(getattr(x, f.name), getattr(y, f.name))
+                                              for f in fields(x))
         if isinstance(x, tuple) and isinstance(y, tuple):
             return len(x) == len(y) and all(same(p, q) for p, q in zip(x, y))
         return bool(x == y)

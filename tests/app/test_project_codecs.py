@@ -41,8 +41,19 @@ def test_saving_again_writes_the_same_members(tmp_path: Path, name: str) -> None
     want, got = _members(reference), _members(again)
     assert [(n, c) for n, c, _ in got] == [(n, c) for n, c, _ in want]
     for (n, _, a), (_, _, b) in zip(got, want, strict=True):
+        if n == "manifest.json":
+            b = _as_v5(b)
         assert a == b, f"{n} differs"
     assert states_equal(load_project(again), state)
+
+
+def _as_v5(manifest: bytes) -> bytes:
+    """A version 4 manifest as version 5 writes it: the version, and no timing curves and no
+    other action (null) before the arrays; every other byte the same."""
+    m = json.loads(manifest)
+    arrays = m.pop("arrays")
+    m.update(version=5, timing=None, actions=None, arrays=arrays)
+    return json.dumps(m, indent=1, allow_nan=False).encode()
 
 
 def test_the_reference_file_holds_every_field() -> None:

@@ -110,7 +110,7 @@ def test_round_trip_is_identical(tmp_path: Path) -> None:
     # the manifest is plain JSON with the format and version.
     with zipfile.ZipFile(out) as zf:
         m = json.loads(zf.read("manifest.json"))
-        assert m["format"] == "dualpose-project" and m["version"] == 4
+        assert m["format"] == "dualpose-project" and m["version"] == 5
         assert all(n == "manifest.json" or n.endswith(".npy") for n in zf.namelist())
 
 

@@ -7,6 +7,7 @@ per-vertex arrays against the mesh, the poses and curves their joints against th
 field of the state without a codec here is not saved, and loads with its default.
 """
 
+from app.document.codecs.actions import ACTIONS, TIMING
 from app.document.codecs.base import Codec, ProjectError
 from app.document.codecs.mesh import MESH, REPAIRS, REPORT, SOURCE_PATH
 from app.document.codecs.orientation import ORIENTATION
@@ -18,6 +19,6 @@ from app.document.codecs.timeline import TIMELINE
 from app.document.codecs.view import VIEW
 
 CODECS: tuple[Codec, ...] = (SOURCE_PATH, MESH, REPORT, REPAIRS, SKELETON, RIG, POSE, KEYS,
-                             TIMELINE, SMOOTHING, VIEW, ORIENTATION)
+                             TIMELINE, SMOOTHING, VIEW, ORIENTATION, TIMING, ACTIONS)
 
 __all__ = ["CODECS", "Codec", "ProjectError"]

@@ -71,50 +71,65 @@ def _decode_pose(r: Reader, d: Any, loaded: DocumentState) -> Pose | None:
         raise r.fail(f"pose: {exc}") from None
 
 
-def _encode_keys(keys: tuple[tuple[int, KeyPose], ...], w: Writer) -> dict[str, Any] | None:
+def encode_keys(keys: tuple[tuple[int, KeyPose], ...], w: Writer, prefix: str = "key"
+                ) -> dict[str, Any] | None:
+    """The manifest entry of key-poses; their arrays are named ``<prefix>_rotations``..."""
     if not keys:
         return None
     return {
         "frames": [int(f) for f, _ in keys],
         "easings": [k.easing for _, k in keys],
-        "rotations": w.array("key_rotations", np.stack([k.pose.rotations for _, k in keys])),
-        "translations": w.array("key_translations",
+        "rotations": w.array(f"{prefix}_rotations",
+                             np.stack([k.pose.rotations for _, k in keys])),
+        "translations": w.array(f"{prefix}_translations",
                                 np.stack([k.pose.translation for _, k in keys])),
-        "stretches": w.array("key_stretches", np.stack([k.pose.stretch for _, k in keys])),
+        "stretches": w.array(f"{prefix}_stretches", np.stack([k.pose.stretch for _, k in keys])),
     }
 
 
+def _encode_keys(keys: tuple[tuple[int, KeyPose], ...], w: Writer) -> dict[str, Any] | None:
+    return encode_keys(keys, w)
+
+
 def _decode_keys(r: Reader, d: Any, loaded: DocumentState) -> tuple[tuple[int, KeyPose], ...]:
+    return decode_keys(r, d, loaded, "keys")
+
+
+def decode_keys(r: Reader, d: Any, loaded: DocumentState, what: str
+                ) -> tuple[tuple[int, KeyPose], ...]:
+    """Key-poses from their manifest entry (``what`` names it in messages)."""
     if d is None:
         return ()
-    kd = obj(r, d, "keys")
-    frames, easings = _frames_and_easings(r, kd)
+    kd = obj(r, d, what)
+    frames, easings = _frames_and_easings(r, kd, what)
+    label = "key" if what == "keys" else f"{what} key"
     nk, nj = len(frames), _joints_of(r, loaded.rig, "a key-pose")
-    kq = r.array(kd.get("rotations"), "key rotations", "f", (nk, nj, 4), max(nk, nj))
-    kt = r.array(kd.get("translations"), "key translations", "f", (nk, 3), nk)
-    _quats(r, kq, "key-poses")
+    kq = r.array(kd.get("rotations"), f"{label} rotations", "f", (nk, nj, 4), max(nk, nj))
+    kt = r.array(kd.get("translations"), f"{label} translations", "f", (nk, 3), nk)
+    _quats(r, kq, f"{label}-poses")
     if np.any(np.abs(kt) > MAX_COORDINATE):
-        raise r.fail(f"key translations: beyond {MAX_COORDINATE:g} from the origin")
+        raise r.fail(f"{label} translations: beyond {MAX_COORDINATE:g} from the origin")
     ks = None
     if kd.get("stretches") is not None:  # version 3 on
-        ks = r.array(kd["stretches"], "key stretches", "f", (nk, nj), max(nk, nj))
+        ks = r.array(kd["stretches"], f"{label} stretches", "f", (nk, nj), max(nk, nj))
     try:
         return tuple((f, KeyPose(_exact_pose(kq[i], kt[i], None if ks is None else ks[i]), e))
                      for i, (f, e) in enumerate(zip(frames, easings)))
     except DualPoseError as exc:
-        raise r.fail(f"key-poses: {exc}") from None
+        raise r.fail(f"{label}-poses: {exc}") from None
 
 
-def _frames_and_easings(r: Reader, kd: dict) -> tuple[list[int], list[str]]:
+def _frames_and_easings(r: Reader, kd: dict, what: str = "keys"
+                        ) -> tuple[list[int], list[str]]:
     """The key frames (sorted, distinct, in the timeline's range) and one easing per key."""
     frames, easings = kd.get("frames"), kd.get("easings")
     if not isinstance(frames, list) or len(frames) > MAX_KEYS:
-        raise r.fail(f"'keys.frames' must be a list of at most {MAX_KEYS} frames")
-    frames = [FRAME(r, f, "keys.frames") for f in frames]
+        raise r.fail(f"'{what}.frames' must be a list of at most {MAX_KEYS} frames")
+    frames = [FRAME(r, f, f"{what}.frames") for f in frames]
     if any(b <= a for a, b in itertools.pairwise(frames)):
-        raise r.fail("'keys.frames' must be sorted and distinct")
+        raise r.fail(f"'{what}.frames' must be sorted and distinct")
     if not isinstance(easings, list) or len(easings) != len(frames):
-        raise r.fail("'keys.easings' must name one easing per key")
+        raise r.fail(f"'{what}.easings' must name one easing per key")
     for e in easings:
         if not isinstance(e, str) or e not in EASING_NAMES:
             raise r.fail(f"unknown easing {e!r:.40} (known: {', '.join(EASING_NAMES)})")
