@@ -663,6 +663,41 @@ def anchor_keys(
     return tuple((f, replace(p, translation=p.translation + offset)) for f, p in keys)
 
 
+def in_place_keys(
+    keys: Sequence[tuple[int, Pose]],
+    *,
+    up: FloatArray | None = None,
+) -> tuple[tuple[int, Pose], ...]:
+    """A motion's keys walking on the spot: the root translation's travel along the ground
+    (across ``up``) is removed, so every key keeps the first key's ground position; its height
+    along ``up`` (the bounce of a walk) and every rotation, the root's facing too, are kept.
+    A walk cycle imported this way loops in place, as game engines take them (root motion
+    driven by the game).
+
+    Parameters
+    ----------
+    keys : sequence of (frame, Pose)
+    up : (3,) float64, optional
+        The rig's up direction (the document's ``orientation.up_vector``); default +Y.
+
+    Returns
+    -------
+    tuple of (frame, Pose)
+        The same frames and rotations.
+    """
+    keys = tuple(keys)
+    if not keys:
+        return keys
+    u = np.asarray(Orientation().up_vector if up is None else up, dtype=np.float64)
+    u = u / np.linalg.norm(u)
+    t0 = keys[0][1].translation
+    out = []
+    for f, p in keys:
+        travel = p.translation - t0
+        out.append((f, replace(p, translation=p.translation - (travel - u * float(travel @ u)))))
+    return tuple(out)
+
+
 def retarget_keys(
     rt: Retargeter,
     clip: Clip,

@@ -32,19 +32,20 @@ from PySide6.QtGui import QGuiApplication
 from PySide6.QtWidgets import QCheckBox, QFileDialog, QInputDialog, QMessageBox
 
 from app import settings as st
-from app.commands.key_commands import ReplaceKeysCommand
+from app.commands.action_commands import ImportActionsCommand
 from app.controllers.project_controller import ProjectController, file_menu_anchor, make_action
 from app.core.export import CannotBake, check_bakeable, document_clip, export_document
 from app.core.pipeline import Prepared
 from app.core.render import FrameRenderer, document_camera
-from app.document.document import KeyPose
+from app.document.document import Action, KeyPose
 from app.media import VIDEO_FORMATS, FrameSink, is_video, open_sink
 from geometry.animation import Clip
 from geometry.deform import Method
 from geometry.errors import DualPoseError, GeometryError
 from geometry.io.bvh import BvhMotion, read_bvh, write_bvh
 from geometry.io.gltf_skin import read_gltf_animations, read_gltf_rig
-from geometry.retarget import auto_correspondence, prepare_retarget, retarget_keys
+from geometry.retarget import auto_correspondence, in_place_keys, prepare_retarget, retarget_keys
+from geometry.rig import Pose
 from widgets.mapping_dialog import MappingDialog
 from widgets.progress_dialog import ProgressDialog
 from widgets.render_dialog import RenderDialog
@@ -193,6 +194,10 @@ class InterchangeController(QObject):
         self.act_import_gltf = a("Import glTF A&nimation…", self.import_gltf_dialog, None,
                                  "The animation clips of a rigged glTF (retargeted when its "
                                  "skeleton is another)")
+        self.act_in_place = a("Import Motion In &Place", lambda: None, None,
+                              "Imported motion walks on the spot: the root's travel along the "
+                              "ground is removed (its height and facing are kept)")
+        self.act_in_place.setCheckable(True)
         self.act_render = a("&Render Animation…", self.render_dialog, "Ctrl+F12",
                             "Every frame of the range as a PNG (camera, size, overlays: in the "
                             "dialog)")
@@ -203,7 +208,7 @@ class InterchangeController(QObject):
 
     def _make_menu(self) -> None:
         m_file, anchor = file_menu_anchor(self.window)
-        for act in (self.act_import_bvh, self.act_import_gltf):
+        for act in (self.act_import_bvh, self.act_import_gltf, self.act_in_place):
             m_file.insertAction(anchor, act)
         m_file.insertSeparator(anchor)
         for act in (self.act_export_gltf, self.act_export_corrected, self.act_export_bvh,
@@ -559,8 +564,10 @@ class InterchangeController(QObject):
             self._error(title, str(exc))
             return False
         self.retargeter = rt
-        self.undo_stack.push(ReplaceKeysCommand(
-            self.document, tuple((f, KeyPose(p, IMPORTED_EASING)) for f, p in keys),
+        keys = self._placed(keys)
+        self.undo_stack.push(ImportActionsCommand(
+            self.document, [Action(motion.clip.name, tuple((f, KeyPose(p, IMPORTED_EASING))
+                                                           for f, p in keys))],
             f"Import motion {name}"))
         self.status(f"Imported {name}: {len(keys)} keys, frames {keys[0][0]}–{keys[-1][0]}")
         return True
@@ -573,11 +580,12 @@ class InterchangeController(QObject):
 
     def import_gltf_animation(self, path: str | Path, *, clip_index: int | None = None,
                               step: int = 1) -> bool:
-        """Keys from an animation of a rigged glTF.
+        """Actions from the animations of a rigged glTF.
 
-        When the file's skeleton has the rig's joints (by name) its clip becomes keys directly;
-        otherwise the clip is retargeted onto the rig through the joint-mapping dialog, as a
-        BVH motion is (:mod:`geometry.retarget`), and True means the dialog is open.
+        When the file's skeleton has the rig's joints (by name) each animation (or the one
+        ``clip_index`` names) becomes an action directly, the first one active; otherwise the
+        chosen clip is retargeted onto the rig through the joint-mapping dialog, as a BVH
+        motion is (:mod:`geometry.retarget`), and True means the dialog is open.
         """
         s = self.document.state
         title = "Cannot import the animation"
@@ -596,20 +604,24 @@ class InterchangeController(QObject):
         if not clips:
             self._error(title, f"{Path(path).name} has no animations")
             return False
+        if same:
+            chosen = clips if clip_index is None else [clips[clip_index]]
+            acts = [Action(c.name, tuple(sorted(self._clip_keys(c, step).items())))
+                    for c in chosen]
+            text = (f"Import animation {chosen[0].name}" if len(chosen) == 1
+                    else f"Import {len(chosen)} animations from {Path(path).name}")
+            self.undo_stack.push(ImportActionsCommand(self.document, acts, text))
+            self.status(f"Imported {', '.join(a.name for a in acts)}: "
+                        f"{sum(len(a.keys) for a in acts)} keys")
+            return True
         if clip_index is None:
             clip_index = self._choose_clip(clips)
             if clip_index is None:
                 return False
         clip = clips[clip_index]
-        if not same:
-            motion = BvhMotion(own, clip, np.full((own.n_joints, 3), np.nan), ())
-            return self._retarget_dialog(motion, f"{clip.name} ({Path(path).name})",
-                                         title) is not None
-        keys = self._clip_keys(clip, step)
-        self.undo_stack.push(ReplaceKeysCommand(self.document, tuple(sorted(keys.items())),
-                                                f"Import animation {clip.name}"))
-        self.status(f"Imported {clip.name}: {len(keys)} keys")
-        return True
+        motion = BvhMotion(own, clip, np.full((own.n_joints, 3), np.nan), ())
+        return self._retarget_dialog(motion, f"{clip.name} ({Path(path).name})",
+                                     title) is not None
 
     def _choose_clip(self, clips: list[Clip]) -> int | None:
         """The clip to import: the only one, else the one the user picks (None: cancelled)."""
@@ -623,8 +635,14 @@ class InterchangeController(QObject):
     def _clip_keys(self, clip: Clip, step: int) -> dict[int, KeyPose]:
         """Keys every ``step`` timeline frames of a clip on the rig, from the timeline's start."""
         t = self.document.state.timeline
-        keys: dict[int, KeyPose] = {}
+        keys: dict[int, Pose] = {}
         for i in sample_indices(clip, step=step, timeline_fps=t.fps):
             f = t.start + round((clip.times[i] - clip.times[0]) * t.fps)
-            keys.setdefault(int(f), KeyPose(clip.pose(i), IMPORTED_EASING))
-        return keys
+            keys.setdefault(int(f), clip.pose(i))
+        return {f: KeyPose(p, IMPORTED_EASING) for f, p in self._placed(tuple(keys.items()))}
+
+    def _placed(self, keys: tuple[tuple[int, Pose], ...]) -> tuple[tuple[int, Pose], ...]:
+        """The imported keys, in place when File > Import Motion In Place is on."""
+        if not self.act_in_place.isChecked():
+            return keys
+        return in_place_keys(keys, up=self.document.state.orientation.up_vector)

@@ -5,15 +5,19 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pygltflib
 import pytest
 
 from app.cli import main
+from app.core.export import document_clips
 from app.document.project_io import save_project
 from geometry.animation import pose_at
 from geometry.io.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.io.meshio import load_mesh
 from geometry.rig import Pose, Rig, skinning_matrices
+from tests.app.test_project_actions import three_actions
 from tests.app.test_project_io import make_state
+from tests.geometry.gltf_eval import dense_accessor
 from tests.geometry.test_gltf_export import validate
 
 
@@ -141,3 +145,40 @@ def test_corrective_shapes_need_a_project_and_a_smoothing(shared_data: Path, tmp
     assert main(["export", str(mesh), "-o", str(out), "--corrective"]) == 2
     assert "--corrective needs a project" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_every_action_is_an_animation(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """A project with three actions (one with a shaped timing curve, one moving its root)
+    exports a .glb of three animations that the validator accepts and that reads back, through
+    our reader and pygltflib, with the same key times and values."""
+    state = three_actions()
+    proj = save_project(tmp_path / "acts.dualpose", state)
+    out = tmp_path / "acts.glb"
+    assert main(["export", str(proj), "-o", str(out)]) == 0
+    assert "3 clips (48 frames)" in capsys.readouterr().out
+    report = validate(out, tmp_path)
+    assert report["issues"]["numErrors"] == 0, report["issues"]["messages"][:5]
+    want = document_clips(state)
+    assert [c.name for c in want] == ["Walk", "Idle", "Run"]
+    assert [c.n_frames for c in want] == [48, 40, 16]
+    _, rig = read_gltf_rig(out)
+    got = read_gltf_animations(out, rig, fps=state.timeline.fps)
+    assert [c.name for c in got] == ["Walk", "Idle", "Run"]
+    for w, g in zip(want, got, strict=True):
+        assert np.allclose(g.times, w.times, atol=1e-6, rtol=0)
+        dots = np.abs(np.sum(g.rotations * w.rotations, axis=-1))  # q and -q: one rotation
+        assert np.all(dots > 1 - 1e-6)
+        assert np.allclose(g.translations, w.translations, atol=1e-6, rtol=0)
+    # pygltflib: the animations' names, and each one's root translation channel's samples
+    gltf = pygltflib.GLTF2().load(str(out))
+    assert [a.name for a in gltf.animations] == ["Walk", "Idle", "Run"]
+    root = next(i for i, n in enumerate(gltf.nodes) if n.name == "root")
+    for anim, w in zip(gltf.animations, want, strict=True):
+        ch = next(c for c in anim.channels
+                  if c.target.node == root and c.target.path == "translation")
+        sampler = anim.samplers[ch.sampler]
+        times = dense_accessor(gltf, sampler.input)
+        values = dense_accessor(gltf, sampler.output)
+        assert np.allclose(times.reshape(-1), w.times, atol=1e-6, rtol=0)
+        rest = np.array(gltf.nodes[root].translation)
+        assert np.allclose(values - rest, w.translations, atol=1e-6, rtol=0)

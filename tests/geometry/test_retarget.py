@@ -13,6 +13,7 @@ from geometry.io.rignet import read_rignet
 from geometry.retarget import (
     RetargetError,
     auto_correspondence,
+    in_place_keys,
     prepare_retarget,
     retarget_clip,
     retarget_keys,
@@ -155,6 +156,27 @@ def test_keys_start_where_the_character_stands(shared_data: Path, motions: dict,
     np.testing.assert_allclose(shift, np.broadcast_to(shift[0, 0], shift.shape), atol=1e-9)
     for (_, a), (_, b) in zip(keys, free, strict=True):
         np.testing.assert_allclose(a.rotations, b.rotations, rtol=0, atol=1e-15)
+
+
+def test_a_walk_in_place_keeps_its_bounce_and_turns(shared_data: Path, motions: dict) -> None:
+    """cmu_01_01 walks: in place its root's ground travel is gone (from metres to none), its
+    height and every rotation (the facing too) are the walk's."""
+    m = motions["cmu_01_01_30fps"]
+    human = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt")
+    rt = prepare_retarget(m.rig, human, source_end_sites=m.end_sites)
+    keys = retarget_keys(rt, m.clip, list(range(0, m.clip.n_frames, 10)), timeline_fps=24.0)
+    still = in_place_keys(keys, up=np.array([0.0, 1.0, 0.0]))
+    tr = np.array([p.translation for _, p in keys])
+    st = np.array([p.translation for _, p in still])
+    assert np.ptp(tr[:, [0, 2]], axis=0).max() > 1.0  # it walks more than a metre
+    np.testing.assert_allclose(st[:, [0, 2]], np.broadcast_to(tr[0, [0, 2]], st[:, [0, 2]].shape),
+                               atol=1e-12)
+    np.testing.assert_allclose(st[:, 1], tr[:, 1], atol=0)
+    assert np.ptp(st[:, 1]) > 0.005  # the bounce stays
+    for (f, a), (g, b) in zip(keys, still, strict=True):
+        assert f == g and np.array_equal(a.rotations, b.rotations)
+    z_up = in_place_keys(keys, up=np.array([0.0, 0.0, 1.0]))  # the other plane is the ground
+    np.testing.assert_allclose(np.array([p.translation for _, p in z_up])[:, 2], tr[:, 2])
 
 
 def test_edited_mapping_and_bad_mappings(shared_data: Path, motions: dict) -> None:

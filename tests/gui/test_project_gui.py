@@ -267,6 +267,49 @@ def test_bvh_import_without_a_rig_broken_or_onto_a_rig_without_limbs_says_why(
     w.error_box.done(0)
 
 
+def test_every_gltf_animation_becomes_an_action_and_exports_again(make_window, shared_data,
+                                                                 tmp_path) -> None:
+    """The fox's animations become one action each (the empty first action gives way), one
+    undo step; File > Import Motion In Place takes the walk's travel out; File > Export glTF
+    writes every action as an animation."""
+    from app.document.actions import action_names, all_actions
+
+    w = make_window()
+    path = shared_data / "gltf" / "m2m_fox_animations.glb"
+    mesh, rig = read_gltf_rig(path)
+    w.document.apply(mesh=mesh, rig=rig, pose=Pose.identity(rig.n_joints))
+    w.undo_stack.clear()
+    pc = w.interchange_controller
+    fps = w.document.state.timeline.fps
+    clips = read_gltf_animations(path, rig, fps=fps)
+    names = tuple(c.name for c in clips)
+    assert len(names) == 14 and "Walk" in names
+    assert pc.import_gltf_animation(path)
+    s = w.document.state
+    assert action_names(s) == names and s.actions.active == names[0]
+    assert w.undo_stack.count() == 1 and w.undo_stack.undoText().startswith("Import 14 anim")
+    for act, clip in zip(all_actions(s), clips, strict=True):
+        assert len(act.keys) == clip.n_frames and act.keys[2][1].pose.equals(clip.pose(2))
+    out = tmp_path / "fox_all.glb"
+    assert pc.export_gltf(out)
+    assert [c.name for c in read_gltf_animations(out, read_gltf_rig(out)[1])] == list(names)
+    w.undo_stack.undo()
+    assert action_names(w.document.state) == ("Animation",) and w.document.state.keys == ()
+    # in place: the walk's root stays over its first key's ground point
+    walk = names.index("Walk")
+    pc.act_in_place.trigger()
+    assert pc.act_in_place.isChecked()
+    assert pc.import_gltf_animation(path, clip_index=walk)
+    s = w.document.state
+    tr = np.array([k.pose.translation for _, k in s.keys])
+    moving = np.array([clips[walk].translations[0], clips[walk].translations[-1]])
+    up = s.orientation.up_vector
+    ground = np.eye(3)[np.abs(up) < 0.5]
+    assert np.ptp(moving @ ground.T, axis=0).max() > 1e-3  # the glTF walk travels
+    assert np.ptp(tr @ ground.T, axis=0).max() < 1e-9
+    np.testing.assert_allclose(tr @ up, clips[walk].translations[:len(tr)] @ up, atol=1e-9)
+
+
 def test_gltf_animation_import_and_gltf_export(make_window, shared_data, qtbot,
                                                tmp_path) -> None:
     w = make_window()
