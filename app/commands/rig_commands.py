@@ -12,13 +12,15 @@ them back.
 from __future__ import annotations
 
 import itertools
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from PySide6.QtGui import QUndoCommand
 
 from app.commands.base import DocumentCommand
-from app.document.document import Document
+from app.document.document import Actions, Document
+from geometry.deform import Method
 from geometry.mesh import TriMesh
 from geometry.orientation import Orientation
 from geometry.rig import Pose, Rig
@@ -138,11 +140,24 @@ class SetRootCommand(SetSkeletonCommand):
         )
 
 
+#: the deformation a character shows once first bound: the paper's (the Deformation dock
+#: prepares it in the background and shows LBS meanwhile)
+BOUND_METHOD = Method.DUAL_RESOLUTION
+
+
 class BindSkinCommand(DocumentCommand):
-    """Store a bound rig; the pose starts at rest and old key-poses (of another rig) go."""
+    """Store a bound rig; the pose starts at rest and old key-poses and actions (of another rig)
+    go.  The first binding (no rig before) of a document still on the default LBS turns it to
+    :data:`BOUND_METHOD`; another method chosen before it, any chosen after it and that of a
+    bound project are kept (a re-binding keeps the method)."""
 
     def __init__(self, document: Document, rig: Rig, text: str = "Bind skin") -> None:
-        super().__init__(document, text, rig=rig, pose=Pose.identity(rig.n_joints), keys=())
+        s = document.state
+        changes = {}
+        if s.rig is None and s.smoothing.method is Method.LBS:
+            changes["smoothing"] = replace(s.smoothing, method=BOUND_METHOD)
+        super().__init__(document, text, rig=rig, pose=Pose.identity(rig.n_joints), keys=(),
+                         timing=(), actions=Actions(), **changes)
         self.rig = rig
 
 
@@ -165,6 +180,8 @@ class ImportRigCommand(DocumentCommand):
             rig=rig,
             pose=Pose.identity(rig.n_joints),
             keys=(),
+            timing=(),
+            actions=Actions(),
         )
 
 

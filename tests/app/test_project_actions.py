@@ -177,6 +177,20 @@ def test_a_shaped_curve_drives_its_joint_only() -> None:
     assert action_timing(fewer.keys, fewer.timing, 3)[2] is not s.timing[2]
 
 
+def test_the_exported_clip_is_what_the_window_plays() -> None:
+    """app.core.export.document_clip samples the active action through its shaped curves,
+    as the window's playback does (app.core.playback), frame for frame."""
+    from app.core.export import document_clip
+
+    s = three_actions()
+    clip = document_clip(s)
+    assert clip.name == "Walk" and clip.n_frames == 48
+    played = [pose_at_frame(s.keys, s.timing, f) for f in range(1, 49)]
+    # (a clip normalizes its quaternions again: an ulp)
+    assert np.allclose(clip.rotations, np.stack([p.rotations for p in played]), atol=1e-12)
+    assert np.array_equal(clip.translations, np.stack([p.translation for p in played]))
+
+
 def test_the_root_translation_follows_the_roots_curve() -> None:
     s = make_state()
     at = np.array([4.5, 20.0])

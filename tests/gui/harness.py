@@ -59,6 +59,13 @@ def test_settings(tmp_path: Path) -> QSettings:
     return QSettings(str(tmp_path / "window.ini"), QSettings.Format.IniFormat)
 
 
+def prepared(qtbot, window, timeout: int = 60000) -> None:
+    """Wait until the Deformation dock has prepared its method (a binding turns on the dual
+    resolution, prepared in the background behind a progress dialog)."""
+    qtbot.waitUntil(lambda: not window.deform_controller.busy, timeout=timeout)
+    settle(qtbot)
+
+
 def settle(qtbot, ms: int = 30) -> None:
     """Let Qt process layout and paint events."""
     qtbot.wait(ms)
@@ -145,16 +152,17 @@ def activate(qtbot, window: QWidget) -> None:
 
 @pytest.fixture
 def trex(make_window, shared_data, qtbot):
-    """A window with Quaternius' T-rex (shared data, CC0: 3.5k vertices) bound to its artist rig;
-    the undo stack is empty."""
-    from app.commands.rig_commands import BindSkinCommand
+    """A window with Quaternius' T-rex (shared data, CC0: 3.5k vertices) given its artist rig,
+    shown by LBS (not bound through BindSkinCommand, which turns on the dual resolution: each
+    test chooses its method); the undo stack is empty."""
     from geometry.io.rignet import read_rignet
+    from geometry.rig import Pose
 
     w = make_window()
     assert w.open_file(shared_data / "meshes" / "m2m_trex.obj")
     rig = read_rignet(shared_data / "rigs" / "m2m_trex_rig.txt",
                       n_vertices=w.document.state.mesh.n_vertices)
-    w.undo_stack.push(BindSkinCommand(w.document, rig))
+    w.document.apply(rig=rig, pose=Pose.identity(rig.n_joints), keys=())
     w.undo_stack.clear()
     settle(qtbot)
     return w

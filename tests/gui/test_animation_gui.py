@@ -309,3 +309,39 @@ def test_loop_off_stops_at_the_last_frame_and_space_toggles(rigged, qtbot) -> No
     qtbot.waitUntil(lambda: w.document.state.timeline.current < 8, timeout=5000)  # wrapped
     ac.act_play.trigger()
     assert not tl.playing
+
+
+def test_scrubbing_follows_a_shaped_timing_curve_of_the_active_action(rigged, qtbot) -> None:
+    """With the left upper arm's timing curve shaped (it reaches key 11 three frames late), a
+    scrub shows that curve's in-between for the arm and the easings' for the rest; switching
+    to another action puts its keys on the track, one undo step."""
+    from app.commands.action_commands import NewActionCommand, SwitchActionCommand
+    from app.core.playback import default_timing, sample_action
+    from geometry.fcurve import timing_curve
+
+    w = rigged
+    _key_three(w, qtbot)
+    s = w.document.state
+    rig = s.rig
+    arm = rig.index("upperarm_l")
+    late = timing_curve([1, 11, 31]).moved([1], 3.0)
+    curves = [default_timing(s.keys)] * rig.n_joints
+    curves[arm] = late
+    w.document.apply(timing=tuple(curves))
+    for frame in (6, 13):
+        _scrub(w, frame, qtbot)
+        want = sample_action(s.keys, tuple(curves), [frame])[0]
+        plain = sample_action(s.keys, (), [frame])[0]
+        got = w.document.state.pose.rotations
+        assert _same_rotations(got, want.rotations) < 1e-12
+        assert _same_rotations(got[arm:arm + 1], plain.rotations[arm:arm + 1]) > 1e-3
+        others = np.delete(np.arange(rig.n_joints), arm)
+        assert _same_rotations(got[others], plain.rotations[others]) < 1e-12
+    count = w.undo_stack.count()
+    w.undo_stack.push(NewActionCommand(w.document, "Idle"))
+    settle(qtbot)
+    assert w.timeline_dock.timeline.key_track.keys == ()
+    w.undo_stack.push(SwitchActionCommand(w.document, "Animation"))
+    settle(qtbot)
+    assert w.timeline_dock.timeline.key_track.keys == (1, 11, 31)
+    assert w.document.state.timing == tuple(curves) and w.undo_stack.count() == count + 2

@@ -223,6 +223,29 @@ def test_bind_skin_gives_valid_weights_and_undoes(window, qtbot) -> None:
     assert window.rig_controller.panel.bone_list.count() == 0
 
 
+def test_binding_shows_the_dual_resolution_unless_another_method_was_chosen(window, qtbot):
+    """The first binding turns the default LBS into the paper's dual resolution (prepared in
+    the background, LBS meanwhile), one undo step with the binding; a method chosen after it
+    (LBS too) stays through a re-binding."""
+    from geometry.deform import Method
+
+    _bound(window, qtbot)
+    dc = window.deform_controller
+    assert window.document.state.smoothing.method is Method.DUAL_RESOLUTION
+    assert dc.panel.method.currentData() == "DUAL_RESOLUTION"
+    qtbot.waitUntil(lambda: dc.ready and not dc.busy, timeout=60000)
+    assert dc.prepared is not None and dc.prepared.coarse is not None
+    window.undo_stack.undo()
+    assert window.document.state.rig is None
+    assert window.document.state.smoothing.method is Method.LBS
+    window.undo_stack.redo()
+    dc.panel.method.setCurrentIndex(dc.panel.method.findData("LBS"))
+    assert window.document.state.smoothing.method is Method.LBS
+    window.rig_controller.act_bind.trigger()
+    assert _finish(qtbot, window.rig_controller.worker) == "succeeded"
+    assert window.document.state.smoothing.method is Method.LBS
+
+
 def test_bind_without_skeleton_says_why_and_changes_nothing(window, qtbot) -> None:
     before = window.document.state
     with qtbot.waitSignal(window.error_shown, timeout=5000) as sig:
@@ -247,6 +270,10 @@ def _arm_root_joint(state, side: float) -> tuple[int, np.ndarray]:
 
 def test_keyboard_fk_moves_one_hand_and_not_the_other(window, qtbot) -> None:
     _bound(window, qtbot)
+    # the rigid turn below is LBS's: choose it over the dual resolution a binding shows
+    dc = window.deform_controller
+    dc.panel.method.setCurrentIndex(dc.panel.method.findData("LBS"))
+    qtbot.waitUntil(lambda: not dc.busy, timeout=60000)
     state = window.document.state
     rc = window.rig_controller
     joint, right_hand = _arm_root_joint(state, +1.0)
@@ -415,7 +442,9 @@ def test_binding_a_mesh_of_several_parts_says_what_was_done(make_window, qtbot,
     assert parts > 1
     rig = _bound(w, qtbot)
     assert rig is not None and rig.weights.shape[0] == w.document.state.mesh.n_vertices
-    assert f"{parts} separate parts" in w.statusBar().currentMessage()
+    # the Rig dock keeps the binding's note (the status bar moves on to the Deformation dock's
+    # "Showing: dual resolution" once that is prepared)
+    assert f"{parts} separate parts" in w.rig_controller.panel.skeleton_label.text()
 
 
 def test_panel_options_reach_the_binding_and_the_slider_gizmo_poses(window, qtbot) -> None:

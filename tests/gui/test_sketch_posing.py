@@ -18,7 +18,7 @@ from geometry.camera import CameraState
 from geometry.io.rignet import read_rignet
 from geometry.rig import Pose, forward_kinematics
 from geometry.sketch import project_to_ground, resample_polyline
-from tests.gui.harness import settle
+from tests.gui.harness import prepared, settle
 
 LEFT = Qt.MouseButton.LeftButton
 ARM = ("upperarm_l", "lowerarm_l", "hand_l")
@@ -36,6 +36,7 @@ def human(make_window, shared_data, qtbot):
     rig = read_rignet(shared_data / "rigs" / "m2m_human_male_rig.txt",
                       n_vertices=w.document.state.mesh.n_vertices)
     w.undo_stack.push(BindSkinCommand(w.document, rig))
+    prepared(qtbot, w)
     w.undo_stack.clear()
     w.set_mode(Mode.SKETCH)
     # a real pointer moved over the window would mix its events into the synthetic strokes

@@ -24,7 +24,7 @@ from geometry.bones import rig_from_skeleton
 from geometry.rig import Pose, forward_kinematics
 from geometry.skeleton import extract_skeleton
 from geometry.sketch import project_to_ground
-from tests.gui.harness import activate, grab, settle
+from tests.gui.harness import activate, grab, prepared, settle
 
 LEFT = Qt.MouseButton.LeftButton
 CTRL = Qt.KeyboardModifier.ControlModifier
@@ -47,6 +47,7 @@ def rigged(window, demo_rig, qtbot):
     skeleton, rig = demo_rig
     window.undo_stack.push(ExtractSkeletonCommand(window.document, skeleton))
     window.undo_stack.push(BindSkinCommand(window.document, rig))
+    prepared(qtbot, window)
     window.undo_stack.clear()
     window.sketch_controller.cursor_to_shadow = False
     settle(qtbot)

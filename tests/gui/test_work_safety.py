@@ -21,8 +21,9 @@ from PySide6.QtWidgets import QApplication, QFileDialog, QLineEdit, QMessageBox,
 from app import settings as st
 from app.commands.rig_commands import BindSkinCommand
 from app.commands.timeline import SetTimelineCommand
+from app.settings import KEY_PLAIN_GLTF_NO_ASK
 from geometry.io.rignet import read_rignet
-from tests.gui.harness import activate
+from tests.gui.harness import activate, prepared
 from tests.gui.test_main_window import _drop
 
 Ctrl = Qt.KeyboardModifier.ControlModifier
@@ -223,6 +224,11 @@ def test_quit_prompt_and_export_dialog_name_the_new_mesh(trex, qtbot, tmp_path,
     rig = read_rignet(shared_data / "rigs" / "m2m_fox_rig.txt",
                       n_vertices=w.document.state.mesh.n_vertices)
     w.undo_stack.push(BindSkinCommand(w.document, rig))
+    prepared(qtbot, w)
+    # the binding shows the dual resolution, whose note that a plain glTF is LBS's is turned off
+    assert w.interchange_controller.plain_gltf_notice() is not None
+    w.interchange_controller.gltf_notice_box.done(0)
+    w.settings.setValue(KEY_PLAIN_GLTF_NO_ASK, "true")
     asked = _answer((QFileDialog, _type_file_name(None)))
     _shortcut(qtbot, w, Qt.Key.Key_E, Ctrl)  # File > Export glTF
     assert len(asked) == 1 and asked[0][1] == "m2m_fox.glb"
