@@ -292,3 +292,31 @@ def test_older_versions_load_with_one_action(tmp_path: Path, version: int) -> No
     s = load_project(path)
     assert s.timing == () and action_names(s) == ("Animation",)
     assert [f for f, _ in s.keys] == [1, 12, 30]
+
+
+def test_binding_shows_the_dual_resolution_once_and_drops_the_old_rigs_actions(qapp) -> None:
+    """BindSkinCommand: a character bound for the first time on the default LBS shows the dual
+    resolution; a bound LBS project re-bound, or another method chosen first, keeps its method;
+    the old rig's keys, curves and actions go (undo brings them back)."""
+    from app.commands.rig_commands import BindSkinCommand
+    from app.document.document import SmoothingSettings
+    from geometry.deform import Method
+
+    s = three_actions()
+    rig = s.rig
+    stack = QUndoStack()
+    lbs_project = Document(replace(s, smoothing=SmoothingSettings(method=Method.LBS)))
+    stack.push(BindSkinCommand(lbs_project, rig))
+    assert lbs_project.state.smoothing.method is Method.LBS
+    assert lbs_project.state.keys == () and lbs_project.state.timing == ()
+    assert action_names(lbs_project.state) == ("Animation",)
+    stack.undo()
+    assert action_names(lbs_project.state) == ("Idle", "Walk", "Run")
+    fresh = Document(DocumentState(mesh=s.mesh))
+    stack.push(BindSkinCommand(fresh, rig))
+    assert fresh.state.smoothing.method is Method.DUAL_RESOLUTION
+    stack.undo()
+    assert fresh.state.smoothing.method is Method.LBS and fresh.state.rig is None
+    dqs = Document(DocumentState(mesh=s.mesh, smoothing=SmoothingSettings(method=Method.DQS)))
+    stack.push(BindSkinCommand(dqs, rig))
+    assert dqs.state.smoothing.method is Method.DQS
