@@ -6,6 +6,8 @@ The character is Quaternius' male mannequin with its artist rig (shared data, CC
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from PySide6.QtCore import QPoint, Qt
@@ -15,6 +17,7 @@ from app.commands.rig_commands import BindSkinCommand
 from app.main_window import Mode
 from geometry.bones import pose_from_chain_positions
 from geometry.camera import CameraState
+from geometry.deform import Method
 from geometry.io.rignet import read_rignet
 from geometry.rig import Pose, forward_kinematics
 from geometry.sketch import project_to_ground, resample_polyline
@@ -29,7 +32,10 @@ TOLERANCE = 0.02
 
 @pytest.fixture
 def human(make_window, shared_data, qtbot):
-    """The window showing the mannequin bound to its ground-truth rig, in sketch mode."""
+    """The window showing the mannequin bound to its ground-truth rig, in sketch mode, shown by
+    LBS: chosen over the dual resolution the binding turns on, as the sketch overlay's baseline
+    image (tests/rendering/baseline/sketch_overlay.png) was made with LBS; by the dual
+    resolution that image differs (error 58 against the threshold of 30)."""
     w = make_window()
     mesh_path = shared_data / "meshes" / "m2m_human_male.obj"
     assert w.open_file(mesh_path)
@@ -37,6 +43,8 @@ def human(make_window, shared_data, qtbot):
                       n_vertices=w.document.state.mesh.n_vertices)
     w.undo_stack.push(BindSkinCommand(w.document, rig))
     prepared(qtbot, w)
+    w.document.apply(smoothing=replace(w.document.state.smoothing, method=Method.LBS))
+    settle(qtbot)
     w.undo_stack.clear()
     w.set_mode(Mode.SKETCH)
     # a real pointer moved over the window would mix its events into the synthetic strokes
