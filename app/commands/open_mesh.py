@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from app.commands.base import DocumentCommand
-from app.document.document import Document
+from app.document.document import Actions, Document
 from geometry.mesh import TriMesh
 from geometry.orientation import Orientation, detect_orientation
 from geometry.repair import RepairResult, remap_vertex_weights
@@ -21,7 +21,7 @@ from geometry.validate import validate_mesh
 class OpenMeshCommand(DocumentCommand):
     """Make a freshly read mesh the document's mesh.
 
-    The skeleton, rig, pose, key-poses and pins belong to the previous mesh, so they are cleared
+    The skeleton, rig, pose, key-poses, actions and pins belong to the previous mesh, so they are cleared
     (a skinned glTF's own ``rig`` takes the rig's place, in its rest pose); undo brings them back
     with it.  The character's orientation is detected here, once
     (:func:`geometry.orientation.detect_orientation`), unless the caller knows it.
@@ -64,6 +64,8 @@ class OpenMeshCommand(DocumentCommand):
             rig=rig,
             pose=None if rig is None else Pose.identity(rig.n_joints),
             keys=(),
+            timing=(),
+            actions=Actions(),
             pins=(),
         )
         self.path = path

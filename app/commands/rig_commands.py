@@ -13,6 +13,7 @@ turns the joint's pair too (:func:`app.commands.pose_commands.constrained`).
 from __future__ import annotations
 
 import itertools
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +21,8 @@ from PySide6.QtGui import QUndoCommand
 
 from app.commands.base import DocumentCommand
 from app.commands.pose_commands import constrained
-from app.document.document import Document
+from app.document.document import Actions, Document
+from geometry.deform import Method
 from geometry.mesh import TriMesh
 from geometry.orientation import Orientation
 from geometry.rig import Pose, Rig
@@ -141,12 +143,24 @@ class SetRootCommand(SetSkeletonCommand):
         )
 
 
+#: the deformation a character shows once first bound: the paper's (the Deformation dock
+#: prepares it in the background and shows LBS meanwhile)
+BOUND_METHOD = Method.DUAL_RESOLUTION
+
+
 class BindSkinCommand(DocumentCommand):
-    """Store a bound rig; the pose starts at rest and old key-poses (of another rig) go."""
+    """Store a bound rig; the pose starts at rest and old key-poses and actions (of another rig)
+    go.  The first binding (no rig before) of a document still on the default LBS turns it to
+    :data:`BOUND_METHOD`; another method chosen before it, any chosen after it and that of a
+    bound project are kept (a re-binding keeps the method)."""
 
     def __init__(self, document: Document, rig: Rig, text: str = "Bind skin") -> None:
+        s = document.state
+        changes = {}
+        if s.rig is None and s.smoothing.method is Method.LBS:
+            changes["smoothing"] = replace(s.smoothing, method=BOUND_METHOD)
         super().__init__(document, text, rig=rig, pose=Pose.identity(rig.n_joints), keys=(),
-                         pins=())
+                         timing=(), actions=Actions(), pins=(), **changes)
         self.rig = rig
 
 
@@ -170,6 +184,8 @@ class ImportRigCommand(DocumentCommand):
             pose=Pose.identity(rig.n_joints),
             keys=(),
             pins=(),
+            timing=(),
+            actions=Actions(),
         )
 
 

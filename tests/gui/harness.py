@@ -76,6 +76,13 @@ def shown(qtbot, widget: W, size: tuple[int, int]) -> W:
     return widget
 
 
+def prepared(qtbot, window, timeout: int = 60000) -> None:
+    """Wait until the Deformation dock has prepared its method (a binding turns on the dual
+    resolution, prepared in the background behind a progress dialog)."""
+    qtbot.waitUntil(lambda: not window.deform_controller.busy, timeout=timeout)
+    settle(qtbot)
+
+
 def settle(qtbot, ms: int = 30) -> None:
     """Let Qt process layout and paint events."""
     qtbot.wait(ms)
@@ -161,14 +168,16 @@ def activate(qtbot, window: QWidget) -> None:
 
 
 def bound_window(make_window, qtbot, mesh: Path, rig_txt: Path):
-    """A window showing ``mesh`` bound to the RigNet rig ``rig_txt``; the undo stack is empty."""
-    from app.commands.rig_commands import BindSkinCommand
+    """A window showing ``mesh`` with the RigNet rig ``rig_txt``, shown by LBS (not bound
+    through BindSkinCommand, which turns on the dual resolution: each test chooses its method);
+    the undo stack is empty."""
     from geometry.io.rignet import read_rignet
+    from geometry.rig import Pose
 
     w = make_window()
     assert w.open_file(mesh)
     rig = read_rignet(rig_txt, n_vertices=w.document.state.mesh.n_vertices)
-    w.undo_stack.push(BindSkinCommand(w.document, rig))
+    w.document.apply(rig=rig, pose=Pose.identity(rig.n_joints), keys=())
     w.undo_stack.clear()
     settle(qtbot)
     return w
