@@ -21,9 +21,9 @@ from geometry.validate import validate_mesh
 class OpenMeshCommand(DocumentCommand):
     """Make a freshly read mesh the document's mesh.
 
-    The skeleton, rig, pose, key-poses, actions and pins belong to the previous mesh, so they are cleared
-    (a skinned glTF's own ``rig`` takes the rig's place, in its rest pose); undo brings them back
-    with it.  The character's orientation is detected here, once
+    The skeleton, rig, pose, key-poses, actions and pins belong to the previous mesh, so they
+    are cleared (a skinned glTF's own ``rig`` takes the rig's place, in its rest pose); undo
+    brings them back with it.  The character's orientation is detected here, once
     (:func:`geometry.orientation.detect_orientation`), unless the caller knows it.
 
     The project file the scene was saved as is replaced too: the new mesh is an untitled scene,
