@@ -78,6 +78,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
+from geometry import kernels
 from geometry.carried_normals import (
     CarriedNormals,
     carried_normals,
@@ -276,6 +277,9 @@ class DeformData:
     normal_rows: FloatArray | None = field(default=None, repr=False)
     #: ``DUAL_RESOLUTION``: the joint patches whose volume the coarse mesh keeps
     volume: VolumeConstraint | None = field(default=None, repr=False)
+    #: ``rebuild="correction"``: the whole interpolation as CSR arrays (indptr, indices,
+    #: data) for the compiled fine level (:func:`geometry.kernels.fine_level_kernel`)
+    interp_csr: tuple[IntArray, IntArray, FloatArray] | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -393,6 +397,7 @@ def deform_precompute(
         fine, rig, s, coarse, built.coarse_weights, built.dmap, skin_fine, built.skin_coarse,
         built.taubin, inc, built.radius, carried, built.references, built.fine_region,
         built.interp, built.rest_delta, built.fine_rows, normal_rows, built.volume,
+        built.interp_csr,
     )
 
 
@@ -412,6 +417,7 @@ class _Built:
     rest_delta: FloatArray | None = None
     fine_rows: FloatArray | None = None
     volume: VolumeConstraint | None = None
+    interp_csr: tuple[IntArray, IntArray, FloatArray] | None = None
 
 
 def _build_taubin_full(
@@ -494,9 +500,11 @@ def _dual_radius(
 
 def _correction_rows(
     fine: TriMesh, coarse: TriMesh, base: FloatArray, blend: sp.csr_array
-) -> tuple[tuple[tuple[int, int, sp.csr_array], ...], FloatArray, FloatArray]:
+) -> tuple[tuple[tuple[int, int, sp.csr_array], ...], FloatArray, FloatArray,
+           tuple[IntArray, IntArray, FloatArray]]:
     """``rebuild="correction"``: the interpolation in float32 blocks of fine rows, the rest
-    smoothing offsets and the fine rest positions as float32 coordinate rows."""
+    smoothing offsets, the fine rest positions as float32 coordinate rows and the whole
+    interpolation's CSR arrays."""
     # float32 at the fine level: half the memory traffic of the per-frame product and
     # arithmetic; the result is added to the float64 rest positions as a displacement
     # that is exactly zero at rest, so the rest pose still round-trips exactly.
@@ -507,9 +515,11 @@ def _correction_rows(
     )
     rest_delta = base - coarse.vertices
     fine_rows = np.ascontiguousarray(fine.vertices.T, dtype=FINE_DTYPE)
-    for a in (rest_delta, fine_rows):
+    csr = (full.indptr, full.indices, full.data)
+    for a in (rest_delta, fine_rows, *csr):
         a.flags.writeable = False
-    return interp, rest_delta, fine_rows
+    kernels.warm_up()  # compiled (or loaded) here, in the precompute, not on the first frame
+    return interp, rest_delta, fine_rows, csr
 
 
 def _build_dual_resolution(
@@ -559,14 +569,14 @@ def _build_dual_resolution(
     fine_region = None
     if region is not None:
         fine_region = np.clip(_region(region, fine), 0.0, 1.0)  # type: ignore[arg-type]
-    interp = rest_delta = fine_rows = None
+    interp = rest_delta = fine_rows = csr = None
     if s.rebuild == "correction":
         # The binding only supplies interpolation weights here; the frames the normals
         # turn from are those of the smoothed rest coarse mesh, as the solve smooths.
         bound_to = base
-        interp, rest_delta, fine_rows = _correction_rows(fine, coarse, base, blend)
+        interp, rest_delta, fine_rows, csr = _correction_rows(fine, coarse, base, blend)
     return _Built(bound_to, taubin, skin_coarse, cw, dm, radius, refs, fine_region, interp,
-                  rest_delta, fine_rows, volume)
+                  rest_delta, fine_rows, volume, csr)
 
 
 def _carried_normals(
@@ -585,7 +595,8 @@ def _carried_normals(
 
 
 def deform_solve(
-    data: DeformData, pose: Pose | FloatArray, *, with_normals: bool = True
+    data: DeformData, pose: Pose | FloatArray, *, with_normals: bool = True,
+    reference: bool = False,
 ) -> DeformResult:
     """One frame of the pipeline.
 
@@ -596,6 +607,10 @@ def deform_solve(
         A pose, or the skinning matrices ``M_j D_j^-1`` directly.
     with_normals : bool
         Compute the fine normals (False leaves zeros, e.g. for metrics).
+    reference : bool
+        Make the fine normals and the dual-resolution fine level with the numpy forms instead
+        of the compiled kernels (:mod:`geometry.kernels`): the cross-check of the tests and the
+        benchmarks' baseline.
 
     Returns
     -------
@@ -619,7 +634,7 @@ def deform_solve(
         for ref in data.references:
             fine_v = reference_solve(ref, fine_v, mats, data.rig)
     elif data.interp is not None:
-        return _correction_solve(data, mats, with_normals=with_normals)
+        return _correction_solve(data, mats, with_normals=with_normals, reference=reference)
     else:
         assert data.dmap is not None
         _, coarse_v = _smoothed_coarse(data, mats)
@@ -632,7 +647,7 @@ def deform_solve(
             fine_n = carried_normals(data.carried, coarse_v, coarse_n)
             return DeformResult(fine_v, fine_n, coarse_v)
     if with_normals:
-        normals = data.fine_normals(fine_v)
+        normals = (data.fine_normals.reference if reference else data.fine_normals)(fine_v)
     else:
         normals = np.zeros_like(fine_v)
     return DeformResult(fine_v, normals, coarse_v)
@@ -741,7 +756,9 @@ def _fine_block(
         out_n[:, 2] = nz * inv
 
 
-def _correction_solve(data: DeformData, mats: FloatArray, *, with_normals: bool) -> DeformResult:
+def _correction_solve(
+    data: DeformData, mats: FloatArray, *, with_normals: bool, reference: bool = False
+) -> DeformResult:
     """``DUAL_RESOLUTION`` with ``rebuild="correction"`` (see the module notes)."""
     assert data.interp is not None and data.rest_delta is not None
     assert data.fine_rows is not None and data.coarse_weights is not None
@@ -786,15 +803,22 @@ def _correction_solve(data: DeformData, mats: FloatArray, *, with_normals: bool)
     n = data.fine.n_vertices
     fine_v = np.empty((n, 3))
     fine_n = np.empty((n, 3)) if carried else None
-    # Block by block, so that the product's rows, their transpose and the arithmetic stay in
-    # the cache (whole-mesh temporaries of 110k vertices do not: half the time went to memory).
-    for a, b, block in data.interp:
-        _fine_block(coarse_fields, block, data.fine_rows[:, a:b], data.fine.vertices[a:b],
-                    None if fine_n is None else data.normal_rows[:, a:b],  # type: ignore[index]
-                    dqs, k, fine_v[a:b], None if fine_n is None else fine_n[a:b])
+    if data.interp_csr is not None and not reference:
+        # One compiled pass: each fine vertex's row of the product, its skin and its normal.
+        kernels.fine_level_kernel(data.interp_csr, coarse_fields, data.fine_rows,
+                                  data.fine.vertices, data.normal_rows, dqs, k, fine_v, fine_n)
+    else:
+        # Block by block, so that the product's rows, their transpose and the arithmetic stay
+        # in the cache (whole-mesh temporaries of 110k vertices do not: half the time went to
+        # memory).
+        for a, b, block in data.interp:
+            _fine_block(coarse_fields, block, data.fine_rows[:, a:b], data.fine.vertices[a:b],
+                        None if fine_n is None else data.normal_rows[:, a:b],  # type: ignore[index]
+                        dqs, k, fine_v[a:b], None if fine_n is None else fine_n[a:b])
     if data.fine_region is not None:
         lbs = np.asarray(data.skin_fine(mats))
         fine_v = lbs + data.fine_region[:, None] * (fine_v - lbs)
     if fine_n is None:
-        fine_n = data.fine_normals(fine_v) if with_normals else np.zeros_like(fine_v)
+        normals = data.fine_normals.reference if reference else data.fine_normals
+        fine_n = normals(fine_v) if with_normals else np.zeros_like(fine_v)
     return DeformResult(fine_v, fine_n, skinned + delta)

@@ -1,9 +1,12 @@
 """Per-vertex normals, split into a precompute (connectivity) and a cheap per-frame solve.
 
 A deforming character needs fresh normals every frame; ``vtkPolyDataNormals`` takes ~25 ms at
-100k vertices here.  The operator below gets both edge vectors of every face from one sparse
-product (faster than three fancy-index gathers and two subtractions), writes the cross product
-out, and sums the area-weighted face normals at the vertices with a second sparse product.
+100k vertices here.  The operator below runs one compiled kernel (:mod:`geometry.kernels`):
+the cross product of every face's edges, then at each vertex the sum of its faces' normals read
+through a vertex -> face CSR in face order, and the normalization, split over the cores.  Its
+reference (:meth:`NormalsOperator.reference`) is the numpy form: both edge vectors of every
+face from one sparse product and the area-weighted sum at the vertices by a second one; its
+incidence product scatters over the whole face array and grew 37x from 50k to 800k vertices.
 
 References
 ----------
@@ -17,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from geometry import kernels
 from geometry.types import FloatArray, IntArray
 
 
@@ -58,10 +62,18 @@ class NormalsOperator:
         Rows ``f`` and ``m + f`` give the edge vectors ``v1 - v0`` and ``v2 - v0`` of face ``f``.
     incidence : (n, m) scipy.sparse.csr_array
         Face -> vertex incidence.
+    faces : (m, 3) int32
+        The triangles, for the kernel.
+    vf_indptr : (n + 1,) int64
+    vf_faces : (3m,) int32
+        The faces of each vertex in face order (CSR), for the kernel.
     """
 
     edges: sp.csr_array
     incidence: sp.csr_array
+    faces: IntArray
+    vf_indptr: IntArray
+    vf_faces: IntArray
 
     @property
     def n_vertices(self) -> int:
@@ -73,6 +85,15 @@ class NormalsOperator:
         A vertex without a normal (in no face, or only in faces without area, so that its
         area-weighted sum is zero) gets ``fill``: :data:`ISOLATED_NORMAL` by default.
         """
+        return kernels.vertex_normals_kernel(
+            vertices, self.faces, self.vf_indptr, self.vf_faces,
+            np.asarray(fill, dtype=np.float64).reshape(3),
+        )
+
+    def reference(
+        self, vertices: FloatArray, *, fill: FloatArray = ISOLATED_NORMAL
+    ) -> FloatArray:
+        """The numpy form of :meth:`__call__` (two sparse products): the kernel's cross-check."""
         e = self.edges @ np.asarray(vertices, dtype=np.float64)
         m = e.shape[0] // 2
         # The cross product's length is twice the face area: this weights by area for free.
@@ -114,7 +135,13 @@ def normals_precompute(faces: IntArray, n_vertices: int) -> NormalsOperator:
         [np.stack([f[:, 1], f[:, 0]], axis=1).ravel(), np.stack([f[:, 2], f[:, 0]], axis=1).ravel()]
     )
     edges = sp.csr_array((np.tile([1.0, -1.0], 2 * m), (rows, cols)), shape=(2 * m, n_vertices))
-    return NormalsOperator(edges, inc)
+    # The vertex -> face CSR of the kernel, faces in increasing order within each vertex.
+    flat = f.ravel()
+    order = np.argsort(flat, kind="stable")
+    vf_indptr = np.zeros(n_vertices + 1, dtype=np.int64)
+    np.cumsum(np.bincount(flat, minlength=n_vertices), out=vf_indptr[1:])
+    vf_faces = (order // 3).astype(np.int32)
+    return NormalsOperator(edges, inc, f.astype(np.int32), vf_indptr, vf_faces)
 
 
 def vertex_normals(

@@ -3,9 +3,11 @@
 Both methods move rest-pose (dress-pose) vertices with the per-joint matrices
 ``S_j = M_j D_j^-1`` of :func:`geometry.rig.skinning_matrices`.
 
-- LBS: ``v' = sum_j w_j S_j v``.  The precompute folds weights and homogeneous rest positions into
-  one sparse ``(n, 4J)`` matrix ``A`` (``A[i, 4j+b] = w_ij vh_i[b]``); a frame is then one sparse
-  product ``A @ S`` with the ``(4J, 3)`` stack of the transposed top rows of the ``S_j``.
+- LBS: ``v' = sum_j w_j S_j v``.  By default a frame is one compiled pass over the vertices
+  (:func:`geometry.kernels.lbs_kernel`) over fixed-width influence slots.  The sparse layouts
+  stay as options: the precompute folds weights and homogeneous rest positions into one sparse
+  ``(n, 4J)`` matrix ``A`` (``A[i, 4j+b] = w_ij vh_i[b]``); a frame is then one sparse product
+  ``A @ S`` with the ``(4J, 3)`` stack of the transposed top rows of the ``S_j``.
 - DQS (Kavan et al. 2007): each ``S_j`` becomes a unit dual quaternion; a vertex blends its joints'
   dual quaternions, each sign-aligned with the vertex's dominant joint (antipodality), normalizes
   and applies the result.  The signs depend on the frame but only through the pairs (dominant
@@ -28,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from geometry import kernels
 from geometry.errors import GeometryError
 from geometry.rig import quat_multiply
 from geometry.types import FloatArray, IntArray
@@ -105,27 +108,40 @@ class LbsData:
 
     Attributes
     ----------
-    blend : scipy.sparse.csr_array
-        ``(n, 4J)`` (default, ``compact``): columns ``4j..4j+3`` hold ``w_ij vh_i`` (``vh`` the
-        homogeneous rest position); a frame is its product with the ``(4J, 3)`` stack of
-        :func:`stack_matrices`.  ``(3n, 12J)`` when precomputed ``stacked``: row ``3i+a``,
-        column ``3(4j+b)+a`` holds ``w_ij vh_i[b]``; a frame is one mat-vec with the flattened
-        stack.
+    blend : scipy.sparse.csr_array or None
+        ``None`` for the default ``kernel`` layout.  ``(n, 4J)`` (``compact``): columns
+        ``4j..4j+3`` hold ``w_ij vh_i`` (``vh`` the homogeneous rest position); a frame is
+        its product with the ``(4J, 3)`` stack of :func:`stack_matrices`.  ``(3n, 12J)`` when
+        precomputed ``stacked``: row ``3i+a``, column ``3(4j+b)+a`` holds ``w_ij vh_i[b]``; a
+        frame is one mat-vec with the flattened stack.
     n_joints : int
     compact : bool
+    rest : (n, 3) float64 or None
+        ``kernel`` layout: the rest positions, with ``joints`` ``(n, k)`` int32 and ``values``
+        ``(n, k)`` float64, the influence slots of :func:`padded_influences`.
     """
 
-    blend: sp.csr_array
+    blend: sp.csr_array | None
     n_joints: int
     compact: bool = True
+    rest: FloatArray | None = None
+    joints: IntArray | None = None
+    values: FloatArray | None = None
 
     @property
     def n_vertices(self) -> int:
+        if self.rest is not None:
+            return int(self.rest.shape[0])
+        assert self.blend is not None
         return int(self.blend.shape[0] // (1 if self.compact else 3))
 
 
+#: Layouts of :func:`lbs_precompute`.
+LBS_LAYOUTS = ("kernel", "compact", "stacked")
+
+
 def lbs_precompute(
-    vertices: FloatArray, weights: sp.csr_array, *, stacked: bool = False
+    vertices: FloatArray, weights: sp.csr_array, *, stacked: bool = False, layout: str = "kernel"
 ) -> LbsData:
     """Precompute linear blend skinning.
 
@@ -136,10 +152,15 @@ def lbs_precompute(
     weights : (n, J) sparse
         Non-negative skin weights; each non-empty row is rescaled to sum to one.
     stacked : bool
-        Store the ``(3n, 12J)`` form instead of ``(n, 4J)`` (see :class:`LbsData`): one plain
-        mat-vec per frame, with 3x the memory and a slower precompute.  Measured on a quiet
-        2-core machine (median per frame, 4 influences): compact 4.4 ms at 100k vertices and
-        44 ms at 1M, stacked 3.5 ms and 30 ms.  The GUI uses the stacked form.
+        Same as ``layout="stacked"``.
+    layout : str
+        ``"kernel"`` (default): influence slots for the compiled pass
+        (:func:`geometry.kernels.lbs_kernel`).  ``"compact"``: the ``(n, 4J)`` CSR;
+        ``"stacked"``: the ``(3n, 12J)`` CSR (see :class:`LbsData`): one plain mat-vec per
+        frame, with 3x the memory and a slower precompute.  Measured on a quiet 2-core machine
+        (median per frame, 4 influences): compact 4.4 ms at 100k vertices and 44 ms at 1M,
+        stacked 3.5 ms and 30 ms; ``tests/bench/bench_skinning.py`` and
+        ``tests/bench/bench_scaling.py`` time the kernel beside them.
 
     Returns
     -------
@@ -149,8 +170,20 @@ def lbs_precompute(
     ----------
     Chen, Wu, Lin, Su (2009), section IV.
     """
+    layout = "stacked" if stacked else layout
+    if layout not in LBS_LAYOUTS:
+        raise GeometryError(
+            f"unknown LBS layout {layout!r}: choose one of {', '.join(LBS_LAYOUTS)}"
+        )
     v, w = _check_inputs(vertices, weights)
     n, n_joints = w.shape
+    if layout == "kernel":
+        joints, values = padded_influences(w)
+        rest, slots = v.copy(), joints.astype(np.int32)
+        for a in (rest, slots, values):
+            a.flags.writeable = False
+        kernels.warm_up()  # compiled (or loaded) here, in the precompute, not on the first frame
+        return LbsData(None, n_joints, rest=rest, joints=slots, values=values)
     counts = np.diff(w.indptr)
     rows = np.repeat(np.arange(n), counts)
     vh = np.hstack([v, np.ones((n, 1))])
@@ -158,7 +191,7 @@ def lbs_precompute(
     cols = (4 * w.indices[:, None] + np.arange(4)[None, :]).ravel()
     indptr = np.concatenate([[0], np.cumsum(4 * counts)])
     blend = _csr_int32(data, cols, indptr, (n, 4 * n_joints))
-    if not stacked:
+    if layout == "compact":
         return LbsData(blend=blend, n_joints=n_joints, compact=True)
     # Row 3i+a repeats row i of the compact form with columns 3c+a (blend kron I3), so a frame
     # is one mat-vec with the flattened (4J, 3) stack of stack_matrices.  Three re-indexed
@@ -204,6 +237,10 @@ def lbs_solve(data: LbsData, matrices: FloatArray) -> FloatArray:
         Deformed positions.
     """
     m = _check_matrices(matrices, data.n_joints)
+    if data.rest is not None:
+        assert data.joints is not None and data.values is not None
+        return kernels.lbs_kernel(data.rest, data.joints, data.values, m)
+    assert data.blend is not None
     if data.compact:
         return np.asarray(data.blend @ stack_matrices(m))
     return np.asarray(data.blend @ stack_matrices(m).reshape(-1)).reshape(-1, 3)

@@ -6,19 +6,25 @@ Variants (all give the same positions; checked in the run):
 
 - ``loop``: numpy loop over the 4 influence slots, gathering each vertex's matrix (the baseline);
 - ``einsum``: gather all slots, blend the matrices per vertex with einsum, apply;
-- ``csr``: :func:`geometry.skinning.lbs_solve` as shipped — the precomputed ``(n, 4J)`` CSR
-  times the ``(4J, 3)`` stack of matrices;
+- ``kernel``: :func:`geometry.skinning.lbs_solve` as shipped — one compiled pass over the
+  vertices and their influence slots (:func:`geometry.kernels.lbs_kernel`);
+- ``csr``: ``lbs_precompute(..., layout="compact")`` — the precomputed ``(n, 4J)`` CSR
+  times the ``(4J, 3)`` stack of matrices (the default before the kernel);
 - ``csr-stacked``: ``lbs_precompute(..., stacked=True)`` — the ``(3n, 12J)`` CSR times the
   flattened ``(12J,)`` stack (one mat-vec; 3x the memory);
 - ``csr-f32``: the default product in float32.
 
 Times are the minimum and median of ``--repeat`` frames with fresh random poses.  The machine is
-shared and noisy: the minimum is the fairer figure of what the code costs.
+shared and noisy: the minimum is the fairer figure of what the code costs; the load average is
+printed with each size.  ``copy floor`` is a numpy copy of as many bytes as the kernel reads
+(rest positions and influence slots) into a buffer of that size: the memory-bandwidth floor of
+a frame.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from collections.abc import Callable
 
@@ -88,14 +94,29 @@ def run(n: int, repeat: int, rng: np.random.Generator) -> None:
         return np.einsum("nab,nb->na", blended, vh)
 
     t0 = time.perf_counter()
-    data = lbs_precompute(v, w)
+    data = lbs_precompute(v, w, layout="compact")
     t_pre = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    kdata = lbs_precompute(v, w)
+    t_pre_kernel = time.perf_counter() - t0
     t0 = time.perf_counter()
     stacked = lbs_precompute(v, w, stacked=True)
     t_pre_stacked = time.perf_counter() - t0
 
     def csr(m: np.ndarray) -> np.ndarray:
         return lbs_solve(data, m)
+
+    def kernel(m: np.ndarray) -> np.ndarray:
+        return lbs_solve(kdata, m)
+
+    assert kdata.rest is not None and kdata.joints is not None and kdata.values is not None
+    nbytes = kdata.rest.nbytes + kdata.joints.nbytes + kdata.values.nbytes + 3 * 8 * n
+    src = np.ones(nbytes // 8)
+    dst = np.empty_like(src)
+
+    def copy_floor(m: np.ndarray) -> np.ndarray:
+        np.copyto(dst, src)
+        return dst
 
     def csr_stacked(m: np.ndarray) -> np.ndarray:
         return lbs_solve(stacked, m)
@@ -106,7 +127,8 @@ def run(n: int, repeat: int, rng: np.random.Generator) -> None:
         return blend32 @ stack_matrices(m).astype(np.float32)
 
     ref = loop(mats[0])
-    for name, fn in (("einsum", einsum), ("csr", csr), ("csr-stacked", csr_stacked)):
+    for name, fn in (("einsum", einsum), ("csr", csr), ("csr-stacked", csr_stacked),
+                     ("kernel", kernel)):
         err = np.abs(fn(mats[0]) - ref).max()
         assert err < 1e-9, f"{name} disagrees with the loop by {err}"
     assert np.abs(csr32(mats[0]) - ref).max() < 1e-3 * np.abs(ref).max()
@@ -116,14 +138,23 @@ def run(n: int, repeat: int, rng: np.random.Generator) -> None:
     mbs = (stacked.blend.data.nbytes + stacked.blend.indices.nbytes) / 2**20
     print(
         f"\nLBS, {n:,} vertices, {N_JOINTS} joints, {K} influences (precompute {t_pre:.2f} s, "
-        f"{mb:.0f} MB; stacked {t_pre_stacked:.2f} s, {mbs:.0f} MB)"
+        f"{mb:.0f} MB; stacked {t_pre_stacked:.2f} s, {mbs:.0f} MB; kernel "
+        f"{t_pre_kernel:.2f} s, {nbytes / 2**20:.0f} MB a frame)"
     )
     print(f"  {'variant':12s} {'min ms':>9s} {'median ms':>10s} {'loop/variant':>13s}")
     print(f"  {'loop':12s} {base_min:9.2f} {base_med:10.2f} {1.0:13.1f}")
-    variants = (("einsum", einsum), ("csr", csr), ("csr-stacked", csr_stacked), ("csr-f32", csr32))
+    variants = (("einsum", einsum), ("csr", csr), ("csr-stacked", csr_stacked), ("csr-f32", csr32),
+                ("kernel", kernel), ("copy floor", copy_floor))
+    got = {}
     for name, fn in variants:
         tmin, tmed = timed(fn, mats)
+        got[name] = tmin
         print(f"  {name:12s} {tmin:9.2f} {tmed:10.2f} {base_min / tmin:13.1f}")
+    print(f"  kernel: {got['csr'] / got['kernel']:.1f}x csr, "
+          f"{got['csr-stacked'] / got['kernel']:.1f}x csr-stacked, "
+          f"{got['kernel'] / got['copy floor']:.1f}x the copy floor "
+          f"({nbytes / got['copy floor'] / 1e6:.1f} GB/s copied); load average "
+          f"{os.getloadavg()[0]:.2f}")
 
     # DQS: slot loop baseline vs the sparse sign-gather form.
     ddata = dqs_precompute(v, w)
@@ -158,7 +189,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=15)
     args = parser.parse_args()
     rng = np.random.default_rng(0)
-    print("targets: LBS <= 4 ms at 100k, <= 50 ms at 1M (machine shared: noisy)")
+    print("targets: LBS positions <= 1.5 ms at 100k, <= 12 ms at 1M (machine shared: noisy)")
     for n in args.sizes:
         run(n, args.repeat, rng)
 
