@@ -608,9 +608,9 @@ def deform_solve(
     with_normals : bool
         Compute the fine normals (False leaves zeros, e.g. for metrics).
     reference : bool
-        Make the fine normals and the dual-resolution fine level with the numpy forms instead
-        of the compiled kernels (:mod:`geometry.kernels`): the cross-check of the tests and the
-        benchmarks' baseline.
+        Make the fine normals, the Taubin steps and the dual-resolution fine level with the
+        numpy forms instead of the compiled kernels (:mod:`geometry.kernels`): the
+        cross-check of the tests and the benchmarks' baseline.
 
     Returns
     -------
@@ -628,7 +628,7 @@ def deform_solve(
     elif s.method == Method.TAUBIN_FULL:
         assert data.taubin is not None
         fine_v = taubin_solve(data.taubin, data.skin_fine(mats), iterations=s.iterations,
-                              lam=s.lam, mu=s.mu)
+                              lam=s.lam, mu=s.mu, reference=reference)
         if data.radius is not None:
             fine_v = radius_apply(data.radius, fine_v, mats, data.rig)
         for ref in data.references:
@@ -637,7 +637,7 @@ def deform_solve(
         return _correction_solve(data, mats, with_normals=with_normals, reference=reference)
     else:
         assert data.dmap is not None
-        _, coarse_v = _smoothed_coarse(data, mats)
+        _, coarse_v = _smoothed_coarse(data, mats, reference=reference)
         coarse_n = data.dmap.normals(coarse_v)
         fine_v = displacement_rebuild(data.dmap, coarse_v, coarse_normals=coarse_n)
         if data.fine_region is not None:
@@ -654,14 +654,16 @@ def deform_solve(
 
 
 def _smoothed_coarse(
-    data: DeformData, mats: FloatArray, skinned: FloatArray | None = None
+    data: DeformData, mats: FloatArray, skinned: FloatArray | None = None, *,
+    reference: bool = False,
 ) -> tuple[FloatArray, FloatArray]:
     """Skinned and smoothed (radius, reference curves held) coarse vertices, both ``(nc, 3)``."""
     assert data.taubin is not None and data.skin_coarse is not None
     s = data.settings
     if skinned is None:
         skinned = np.asarray(data.skin_coarse(mats))
-    smooth = taubin_solve(data.taubin, skinned, iterations=s.iterations, lam=s.lam, mu=s.mu)
+    smooth = taubin_solve(data.taubin, skinned, iterations=s.iterations, lam=s.lam, mu=s.mu,
+                          reference=reference)
     if data.radius is not None:
         # Dual quaternions keep a joint's volume, so what radius their skin still lacks is
         # mostly the bone segment not being the axis it turned about; linear blending
@@ -779,7 +781,7 @@ def _correction_solve(
         m34 = skin.reshape(-1, 3, 4)
         skinned = np.einsum("kab,kb->ka", m34[:, :, :3], cv) + m34[:, :, 3]
         lin = m34[:, :, :3].reshape(-1, 9)
-    skinned, smooth = _smoothed_coarse(data, mats, skinned)
+    skinned, smooth = _smoothed_coarse(data, mats, skinned, reference=reference)
     # The rest pose's smoothing offset, turned by each coarse vertex's blended skinning
     # matrix: what the filter takes from the unposed shape (detail, not artifact) is given
     # back, so only what the pose changed stays smoothed and the rest pose is exact.

@@ -37,6 +37,9 @@ if "NUMBA_THREADING_LAYER" not in os.environ:
     # its probe warns when the installed TBB is older than numba supports.
     numba.config.THREADING_LAYER_PRIORITY = ["workqueue", "omp", "tbb"]
 
+#: Vertices per chunk of a parallel loop that needs a scratch array.
+CHUNK = 2048
+
 #: One parallel region at a time (see the module notes).
 _LOCK = threading.RLock()
 
@@ -148,46 +151,59 @@ def _fine_kernel(indptr: IntArray, indices: IntArray, data: FloatArray, fields: 
                  k: int, with_normals: bool, out_v: FloatArray, out_n: FloatArray) -> None:
     n = out_v.shape[0]
     nf = fields.shape[1]
-    for i in prange(n):
-        acc = np.empty(nf, dtype=fields.dtype)  # np.empty: hoisted out of the loop by numba
+    # Chunks of vertices: one accumulator per chunk, not an allocation per vertex.
+    for chunk in prange((n + CHUNK - 1) // CHUNK):
+        acc = np.empty(nf, dtype=fields.dtype)
+        for i in range(chunk * CHUNK, min(n, (chunk + 1) * CHUNK)):
+            _fine_vertex(i, indptr, indices, data, fields, rest_rows, rest, normal_rows, dqs, k,
+                         with_normals, out_v, out_n, acc)
+
+
+@njit(cache=True, inline="always")
+def _fine_vertex(i: int, indptr: IntArray, indices: IntArray, data: FloatArray,
+                 fields: FloatArray, rest_rows: FloatArray, rest: FloatArray,
+                 normal_rows: FloatArray, dqs: bool, k: int, with_normals: bool,
+                 out_v: FloatArray, out_n: FloatArray, acc: FloatArray) -> None:
+    """Fine vertex ``i`` of :func:`_fine_kernel` (``acc``: its scratch row)."""
+    nf = fields.shape[1]
+    for q in range(nf):
+        acc[q] = 0.0
+    for p in range(indptr[i], indptr[i + 1]):
+        c = indices[p]
+        w = data[p]
         for q in range(nf):
-            acc[q] = 0.0
-        for p in range(indptr[i], indptr[i + 1]):
-            c = indices[p]
-            w = data[p]
-            for q in range(nf):
-                acc[q] += w * fields[c, q]
-        x = rest_rows[0, i]
-        y = rest_rows[1, i]
-        z = rest_rows[2, i]
-        if dqs:
-            rx, ry, rz, rw = acc[3], acc[4], acc[5], acc[6]
-            dx, dy, dz, dw = acc[7], acc[8], acc[9], acc[10]
-            two = 2.0 / (rw * rw + rx * rx + ry * ry + rz * rz)
-            cx = ry * z - rz * y + rw * x
-            cy = rz * x - rx * z + rw * y
-            cz = rx * y - ry * x + rw * z
-            mx = two * (ry * cz - rz * cy + rw * dx - dw * rx + ry * dz - rz * dy) + acc[0]
-            my = two * (rz * cx - rx * cz + rw * dy - dw * ry + rz * dx - rx * dz) + acc[1]
-            mz = two * (rx * cy - ry * cx + rw * dz - dw * rz + rx * dy - ry * dx) + acc[2]
-        else:
-            mx = (acc[3] - 1.0) * x + acc[4] * y + acc[5] * z + acc[6] + acc[0]
-            my = acc[7] * x + (acc[8] - 1.0) * y + acc[9] * z + acc[10] + acc[1]
-            mz = acc[11] * x + acc[12] * y + (acc[13] - 1.0) * z + acc[14] + acc[2]
-        out_v[i, 0] = rest[i, 0] + mx
-        out_v[i, 1] = rest[i, 1] + my
-        out_v[i, 2] = rest[i, 2] + mz
-        if with_normals:
-            p0 = normal_rows[0, i]
-            p1 = normal_rows[1, i]
-            p2 = normal_rows[2, i]
-            nx = acc[k] * p0 + acc[k + 1] * p1 + acc[k + 2] * p2
-            ny = acc[k + 3] * p0 + acc[k + 4] * p1 + acc[k + 5] * p2
-            nz = acc[k + 6] * p0 + acc[k + 7] * p1 + acc[k + 8] * p2
-            inv = 1.0 / np.sqrt(max(nx * nx + ny * ny + nz * nz, 1e-30))
-            out_n[i, 0] = nx * inv
-            out_n[i, 1] = ny * inv
-            out_n[i, 2] = nz * inv
+            acc[q] += w * fields[c, q]
+    x = rest_rows[0, i]
+    y = rest_rows[1, i]
+    z = rest_rows[2, i]
+    if dqs:
+        rx, ry, rz, rw = acc[3], acc[4], acc[5], acc[6]
+        dx, dy, dz, dw = acc[7], acc[8], acc[9], acc[10]
+        two = 2.0 / (rw * rw + rx * rx + ry * ry + rz * rz)
+        cx = ry * z - rz * y + rw * x
+        cy = rz * x - rx * z + rw * y
+        cz = rx * y - ry * x + rw * z
+        mx = two * (ry * cz - rz * cy + rw * dx - dw * rx + ry * dz - rz * dy) + acc[0]
+        my = two * (rz * cx - rx * cz + rw * dy - dw * ry + rz * dx - rx * dz) + acc[1]
+        mz = two * (rx * cy - ry * cx + rw * dz - dw * rz + rx * dy - ry * dx) + acc[2]
+    else:
+        mx = (acc[3] - 1.0) * x + acc[4] * y + acc[5] * z + acc[6] + acc[0]
+        my = acc[7] * x + (acc[8] - 1.0) * y + acc[9] * z + acc[10] + acc[1]
+        mz = acc[11] * x + acc[12] * y + (acc[13] - 1.0) * z + acc[14] + acc[2]
+    out_v[i, 0] = rest[i, 0] + mx
+    out_v[i, 1] = rest[i, 1] + my
+    out_v[i, 2] = rest[i, 2] + mz
+    if with_normals:
+        p0 = normal_rows[0, i]
+        p1 = normal_rows[1, i]
+        p2 = normal_rows[2, i]
+        nx = acc[k] * p0 + acc[k + 1] * p1 + acc[k + 2] * p2
+        ny = acc[k + 3] * p0 + acc[k + 4] * p1 + acc[k + 5] * p2
+        nz = acc[k + 6] * p0 + acc[k + 7] * p1 + acc[k + 8] * p2
+        inv = 1.0 / np.sqrt(max(nx * nx + ny * ny + nz * nz, 1e-30))
+        out_n[i, 0] = nx * inv
+        out_n[i, 1] = ny * inv
+        out_n[i, 2] = nz * inv
 
 
 def fine_level_kernel(
@@ -230,6 +246,53 @@ def fine_level_kernel(
                      with_normals, out_v, on)
 
 
+@njit(cache=True, parallel=True)
+def _csr_step(indptr: IntArray, indices: IntArray, data: FloatArray, src: FloatArray,
+              dst: FloatArray) -> None:
+    for i in prange(dst.shape[0]):
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        for p in range(indptr[i], indptr[i + 1]):
+            c = indices[p]
+            w = data[p]
+            sx += w * src[c, 0]
+            sy += w * src[c, 1]
+            sz += w * src[c, 2]
+        dst[i, 0] = sx
+        dst[i, 1] = sy
+        dst[i, 2] = sz
+
+
+def alternating_products(
+    indptr: IntArray, indices: IntArray, first: FloatArray, second: FloatArray,
+    vertices: FloatArray, iterations: int,
+) -> FloatArray:
+    """``(B (A (... B (A v))))``: ``iterations`` pairs of products with two square CSR matrices
+    of one pattern (``indptr``, ``indices``; values ``first`` for ``A``, ``second`` for ``B``),
+    in one compiled call: the λ and μ steps of :func:`geometry.smoothing.taubin_solve`.
+
+    Parameters
+    ----------
+    indptr : (n + 1,) int
+    indices : (nnz,) int
+    first, second : (nnz,) float64
+    vertices : (n, 3) float64
+    iterations : int
+
+    Returns
+    -------
+    (n, 3) float64
+    """
+    v = np.array(vertices, dtype=np.float64, copy=True)
+    scratch = np.empty_like(v)
+    with _LOCK:
+        for _ in range(iterations):
+            _csr_step(indptr, indices, first, v, scratch)
+            _csr_step(indptr, indices, second, scratch, v)
+    return v
+
+
 def warm_up() -> None:
     """Compile (or load from the on-disk cache) every kernel, on a two-triangle input."""
     v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]])
@@ -239,6 +302,7 @@ def warm_up() -> None:
     vertex_normals_kernel(v, f, indptr, vf, np.array([0.0, 0.0, 1.0]))
     lbs_kernel(v, np.zeros((4, 1), dtype=np.int32), np.ones((4, 1)), np.eye(4)[None])
     ip = np.arange(5, dtype=np.int32)
+    alternating_products(ip, ip[:4], np.ones(4), np.ones(4), v, 1)
     rows = np.ascontiguousarray(v.T, dtype=np.float32)
     for dqs, k in ((True, 11), (False, 15)):
         fine_level_kernel((ip, ip[:4], np.ones(4, dtype=np.float32)),

@@ -27,6 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from geometry import kernels
 from geometry.errors import GeometryError
 from geometry.polyline import cumulative_length
 from geometry.types import BoolArray, FloatArray, IntArray, ProgressFn
@@ -344,6 +345,7 @@ def taubin_solve(
     iterations: int = 10,
     lam: float = PAPER_LAMBDA,
     mu: float = PAPER_MU,
+    reference: bool = False,
 ) -> FloatArray:
     """Run ``iterations`` Taubin λ/μ passes on the current positions.
 
@@ -357,6 +359,9 @@ def taubin_solve(
         Number of λ/μ pairs.
     lam, mu : float
         Step sizes, ``λ > 0 > μ`` with pass band ``1/λ + 1/μ`` in ``(0, 2)``.
+    reference : bool
+        Make the steps as scipy products even when every vertex is active (the cross-check of
+        the compiled steps, :func:`geometry.kernels.alternating_products`).
 
     The 1/edge-length weights are computed from ``vertices`` (the edge lengths change with the
     pose) and kept for all iterations of one call.
@@ -387,6 +392,10 @@ def taubin_solve(
     # (1 - t s_i) I + t s_i W, no elementwise passes over the vertices.
     a_lam = _step_matrix(data, w, lam * data.strength)
     a_mu = _step_matrix(data, w, mu * data.strength)
+    if act.size == data.n_vertices and not reference:
+        # Every step in one compiled call: no scipy product's set-up per step.
+        return kernels.alternating_products(a_lam.indptr, a_lam.indices, a_lam.data,
+                                            a_mu.data, v, iterations)
     if act.size == data.n_vertices:
         for _ in range(iterations):
             v = a_mu @ (a_lam @ v)

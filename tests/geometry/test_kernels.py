@@ -1,8 +1,8 @@
 """The compiled per-frame kernels (geometry.kernels) give the numpy forms' results.
 
 On every shared character with a rig (../shared/data/rigs) in four poses: LBS, the vertex
-normals and the dual-resolution frame (fine positions and carried normals) within 1e-6 of the
-bounding-box diagonal of the numpy reference paths.
+normals, full-resolution Taubin and the dual-resolution frame (fine positions and carried
+normals) within 1e-6 of the bounding-box diagonal of the numpy reference paths.
 """
 
 from __future__ import annotations
@@ -95,12 +95,12 @@ def test_dual_resolution_fine_level_kernel_equals_the_numpy_blocks(character, sk
         assert np.abs(fast.vertices - ref.vertices).max() < TOL * diag
         # float32 frames at the fine level, as the numpy form: unit normals to 1e-6.
         assert np.abs(fast.normals - ref.normals).max() < 1e-5
-        assert np.array_equal(fast.coarse_vertices, ref.coarse_vertices)
+        assert np.abs(fast.coarse_vertices - ref.coarse_vertices).max() < TOL * diag
 
 
 @pytest.mark.shared_data
-@pytest.mark.parametrize("method", [Method.LBS, Method.DQS])
-def test_skinning_methods_normals_equal_the_reference(character, method) -> None:
+@pytest.mark.parametrize("method", [Method.LBS, Method.DQS, Method.TAUBIN_FULL])
+def test_fine_methods_equal_the_reference(character, method) -> None:
     mesh, rig = character
     data = deform_precompute(mesh, rig, settings=DeformSettings(method=method))
     for pose in _poses(rig.n_joints):
