@@ -379,6 +379,9 @@ def deform_precompute(
     factory = skin_factory or default_skin_factory
     if progress is not None:
         progress(0.0, "preparing the deformation")
+    # The compiled kernels (geometry.kernels) are made here, in the precompute, which the
+    # application runs in a worker thread: the frames then never wait for a compile.
+    kernels.warm_up()
     kind = "dqs" if s.method == Method.DQS else "lbs"
     skin_fine = factory(fine.vertices, rig.weights, kind)
     if s.method == Method.TAUBIN_FULL:
@@ -518,7 +521,6 @@ def _correction_rows(
     csr = (full.indptr, full.indices, full.data)
     for a in (rest_delta, fine_rows, *csr):
         a.flags.writeable = False
-    kernels.warm_up()  # compiled (or loaded) here, in the precompute, not on the first frame
     return interp, rest_delta, fine_rows, csr
 
 
@@ -805,7 +807,7 @@ def _correction_solve(
     n = data.fine.n_vertices
     fine_v = np.empty((n, 3))
     fine_n = np.empty((n, 3)) if carried else None
-    if data.interp_csr is not None and not reference:
+    if data.interp_csr is not None and not reference and kernels.ready():
         # One compiled pass: each fine vertex's row of the product, its skin and its normal.
         kernels.fine_level_kernel(data.interp_csr, coarse_fields, data.fine_rows,
                                   data.fine.vertices, data.normal_rows, dqs, k, fine_v, fine_n)

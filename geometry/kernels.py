@@ -8,7 +8,10 @@ stay as the reference the tests compare with (:class:`geometry.normals.NormalsOp
 ``.reference``, :func:`geometry.skinning.lbs_reference`, :func:`geometry.deform._fine_block`).
 
 Compiled code is cached on disk (``cache=True``); :func:`warm_up` compiles (or loads) every
-kernel on a tiny input, which the precomputes call so that the first frame does not wait.
+kernel on a tiny input (7.7 s cold on this loaded 2-core machine, 0.7 s from the cache).
+:func:`geometry.deform.deform_precompute`, which the application runs in a worker thread,
+calls it; until it has run, :func:`ready` is False and the callers take their numpy forms, so
+that a frame made in the GUI thread never waits for a compile.
 
 numba's default threading layer runs one parallel region at a time in a process: the calls go
 through :data:`_LOCK`, since frames are made in the GUI thread while a precompute runs in a
@@ -42,6 +45,14 @@ CHUNK = 2048
 
 #: One parallel region at a time (see the module notes).
 _LOCK = threading.RLock()
+
+#: Set once :func:`warm_up` has compiled (or loaded) every kernel.
+_READY = threading.Event()
+
+
+def ready() -> bool:
+    """Whether the kernels are compiled: until then the callers use their numpy forms."""
+    return _READY.is_set()
 
 
 @njit(cache=True, parallel=True)
@@ -294,7 +305,10 @@ def alternating_products(
 
 
 def warm_up() -> None:
-    """Compile (or load from the on-disk cache) every kernel, on a two-triangle input."""
+    """Compile (or load from the on-disk cache) every kernel, on a two-triangle input; then
+    :func:`ready` is True."""
+    if _READY.is_set():
+        return
     v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]])
     f = np.array([[0, 1, 2], [1, 3, 2]], dtype=np.int32)
     indptr = np.array([0, 1, 3, 5, 6], dtype=np.int64)
@@ -308,3 +322,4 @@ def warm_up() -> None:
         fine_level_kernel((ip, ip[:4], np.ones(4, dtype=np.float32)),
                           np.zeros((4, k + 9), dtype=np.float32), rows, v, rows, dqs, k,
                           np.empty((4, 3)), np.empty((4, 3)))
+    _READY.set()

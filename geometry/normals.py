@@ -84,7 +84,10 @@ class NormalsOperator:
 
         A vertex without a normal (in no face, or only in faces without area, so that its
         area-weighted sum is zero) gets ``fill``: :data:`ISOLATED_NORMAL` by default.
+        The numpy form until the kernels are compiled (:func:`geometry.kernels.ready`).
         """
+        if not kernels.ready():
+            return self.reference(vertices, fill=fill)
         return kernels.vertex_normals_kernel(
             vertices, self.faces, self.vf_indptr, self.vf_faces,
             np.asarray(fill, dtype=np.float64).reshape(3),

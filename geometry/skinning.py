@@ -182,7 +182,6 @@ def lbs_precompute(
         rest, slots = v.copy(), joints.astype(np.int32)
         for a in (rest, slots, values):
             a.flags.writeable = False
-        kernels.warm_up()  # compiled (or loaded) here, in the precompute, not on the first frame
         return LbsData(None, n_joints, rest=rest, joints=slots, values=values)
     counts = np.diff(w.indptr)
     rows = np.repeat(np.arange(n), counts)
@@ -239,7 +238,9 @@ def lbs_solve(data: LbsData, matrices: FloatArray) -> FloatArray:
     m = _check_matrices(matrices, data.n_joints)
     if data.rest is not None:
         assert data.joints is not None and data.values is not None
-        return kernels.lbs_kernel(data.rest, data.joints, data.values, m)
+        if kernels.ready():
+            return kernels.lbs_kernel(data.rest, data.joints, data.values, m)
+        return _slot_blend(data.rest, data.joints, data.values, m)
     assert data.blend is not None
     if data.compact:
         return np.asarray(data.blend @ stack_matrices(m))
@@ -262,6 +263,13 @@ def lbs_reference(vertices: FloatArray, weights: sp.csr_array, matrices: FloatAr
     v, w = _check_inputs(vertices, weights)
     m = _check_matrices(matrices, w.shape[1])
     joints, values = padded_influences(w)
+    return _slot_blend(v, joints, values, m)
+
+
+def _slot_blend(
+    v: FloatArray, joints: IntArray, values: FloatArray, m: FloatArray
+) -> FloatArray:
+    """``sum_k values[:, k] (M_joints[:, k] v)`` by a numpy loop over the slots."""
     out = np.zeros_like(v)
     for k in range(joints.shape[1]):
         mk = m[joints[:, k]]

@@ -392,7 +392,7 @@ def taubin_solve(
     # (1 - t s_i) I + t s_i W, no elementwise passes over the vertices.
     a_lam = _step_matrix(data, w, lam * data.strength)
     a_mu = _step_matrix(data, w, mu * data.strength)
-    if act.size == data.n_vertices and not reference:
+    if act.size == data.n_vertices and not reference and kernels.ready():
         # Every step in one compiled call: no scipy product's set-up per step.
         return kernels.alternating_products(a_lam.indptr, a_lam.indices, a_lam.data,
                                             a_mu.data, v, iterations)

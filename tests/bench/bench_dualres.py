@@ -455,6 +455,24 @@ def speed(iterations: int, repeat: int, *, quick: bool = False) -> None:
         print(f"   {m.value:16s} {ms:7.1f} ms/frame median wall ({mins[m]:6.1f} min, "
               f"{cpus[m]:6.1f} CPU median)   full-res Taubin / this = {full / ms:5.1f}x "
               f"(CPU: {cpus[Method.TAUBIN_FULL] / cpus[m]:5.1f}x)")
+    # The numpy forms of the compiled steps (deform_solve(..., reference=True): the fine
+    # level in blocks, the sparse normal products, scipy's Taubin steps) against the
+    # kernels, round robin in the same bursts.
+    pairs = {f"{m.value}{tag}": partial(deform_solve, datas[m], reference=ref)
+             for m in Method for tag, ref in (("", False), (" numpy", True))}
+    walls2: dict[str, list[float]] = {k: [] for k in pairs}
+    for _ in range(max(1, repeat // (burst - 1))):
+        for label, fn in pairs.items():
+            for i in range(burst):
+                t0 = time.perf_counter()
+                fn(poses[i % 4])
+                if i:
+                    walls2[label].append(time.perf_counter() - t0)
+    med2 = {k: 1e3 * float(np.median(v)) for k, v in walls2.items()}
+    for m in Method:
+        fast, slow = med2[m.value], med2[f"{m.value} numpy"]
+        print(f"   {m.value:16s} compiled kernels {fast:7.2f} ms, numpy forms {slow:7.2f} ms: "
+              f"{slow / fast:4.1f}x")
     mats = poses[0]
     t_dual = times[Method.DUAL_RESOLUTION]
     t_coarse = median_ms(lambda: _smoothed_coarse(dual, mats), repeat)
@@ -474,6 +492,9 @@ def speed(iterations: int, repeat: int, *, quick: bool = False) -> None:
         ms = median_ms(lambda d=d, k3=k3: deform_solve(d, poses[next(k3) % 4]), repeat)
         print(f"   dual-resolution, {label}: {ms:.1f} ms/frame median ({LAST_CPU[0]:.1f} CPU)")
     print(f"   load average while measuring: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    ok6 = times[Method.DUAL_RESOLUTION] <= 6.0
+    print(f"   target: dual-res <= 6 ms at 110k (median wall): "
+          f"{'yes' if ok6 else 'NO'} ({times[Method.DUAL_RESOLUTION]:.1f} ms)")
     ok16 = min(times[Method.DUAL_RESOLUTION], cpus[Method.DUAL_RESOLUTION]) <= 16.0
     ok5 = full / times[Method.DUAL_RESOLUTION] >= 5.0
     print(f"   floors: dual-res <= 16 ms (wall or CPU median): {'yes' if ok16 else 'NO'}; "

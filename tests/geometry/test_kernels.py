@@ -11,15 +11,26 @@ import threading
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from scipy.spatial.transform import Rotation
 
+from geometry import kernels
 from geometry.deform import DeformSettings, Method, deform_precompute, deform_solve
 from geometry.io.meshio import load_mesh
 from geometry.io.rignet import read_rignet
+from geometry.mesh import TriMesh
 from geometry.normals import normals_precompute
-from geometry.rig import Pose, skinning_matrices
+from geometry.rig import Pose, Rig, frames_from_positions, skinning_matrices
 from geometry.simplify import rig_skeleton_points, simplify_with_skeleton
 from geometry.skinning import lbs_precompute, lbs_reference, lbs_solve
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _compiled() -> None:
+    """The kernels compiled, so that the fast paths are the kernels, not the numpy fallbacks."""
+    kernels.warm_up()
+    assert kernels.ready()
+
 
 CHARACTERS = ("m2m_human_male", "m2m_fox", "m2m_bird", "m2m_trex", "m2m_shark", "panda3d_panda")
 TOL = 1e-6
@@ -129,3 +140,25 @@ def test_kernels_called_from_two_threads_give_the_same_normals() -> None:
         t.join()
     assert len(got) == 40
     assert all(np.abs(g - want).max() < 1e-12 for g in got)
+
+
+def test_the_numpy_forms_serve_until_a_deformation_precompute_compiles_the_kernels(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    rng = np.random.default_rng(5)
+    v = rng.normal(size=(200, 3))
+    f = rng.integers(0, 200, size=(400, 3))
+    op = normals_precompute(f, 200)
+    calls: list[int] = []
+    monkeypatch.setattr(kernels, "vertex_normals_kernel", lambda *a: calls.append(1))
+    monkeypatch.setattr(kernels, "_READY", threading.Event())
+    assert not kernels.ready()
+    assert np.array_equal(op(v), op.reference(v)) and not calls
+    mesh = TriMesh(np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]]), "tri")
+    rig = Rig(("a",), np.array([-1]), frames_from_positions(np.zeros((1, 3))),
+              weights=sp.csr_array(np.ones((3, 1))))
+    deform_precompute(mesh, rig, settings=DeformSettings(method=Method.LBS))
+    assert kernels.ready()
+    before = len(calls)
+    op(v)
+    assert len(calls) == before + 1
