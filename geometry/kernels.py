@@ -275,6 +275,14 @@ def _csr_step(indptr: IntArray, indices: IntArray, data: FloatArray, src: FloatA
         dst[i, 2] = sz
 
 
+#: The same step on one core: a mesh this small (a coarse mesh) costs less than the threads'
+#: hand-over of 20 parallel regions a frame, which on a loaded machine waits for both cores.
+_csr_step_serial = njit(cache=True)(_csr_step.py_func)
+
+#: Rows below which :func:`alternating_products` runs on one core.
+PARALLEL_ROWS = 32768
+
+
 def alternating_products(
     indptr: IntArray, indices: IntArray, first: FloatArray, second: FloatArray,
     vertices: FloatArray, iterations: int,
@@ -297,10 +305,11 @@ def alternating_products(
     """
     v = np.array(vertices, dtype=np.float64, copy=True)
     scratch = np.empty_like(v)
+    step = _csr_step if v.shape[0] >= PARALLEL_ROWS else _csr_step_serial
     with _LOCK:
         for _ in range(iterations):
-            _csr_step(indptr, indices, first, v, scratch)
-            _csr_step(indptr, indices, second, scratch, v)
+            step(indptr, indices, first, v, scratch)
+            step(indptr, indices, second, scratch, v)
     return v
 
 
@@ -317,6 +326,7 @@ def warm_up() -> None:
     lbs_kernel(v, np.zeros((4, 1), dtype=np.int32), np.ones((4, 1)), np.eye(4)[None])
     ip = np.arange(5, dtype=np.int32)
     alternating_products(ip, ip[:4], np.ones(4), np.ones(4), v, 1)
+    _csr_step(ip, ip[:4], np.ones(4), v, np.empty_like(v))
     rows = np.ascontiguousarray(v.T, dtype=np.float32)
     for dqs, k in ((True, 11), (False, 15)):
         fine_level_kernel((ip, ip[:4], np.ones(4, dtype=np.float32)),
