@@ -54,7 +54,11 @@ of the one-rings one bone moves rigidly; see :mod:`geometry.metrics.deform_metri
   5660 coarse vertices and 10 iterations on a quiet machine (16-18 ms under load), 5.5x
   faster than full-resolution Taubin timed in the same bursts; of it the coarse level takes
   about 5 ms (Taubin 2.1, the volume step 1.0) and the fine level 6.5.  The benchmark prints
-  the poses still below one of its quality floors.
+  the poses still below one of its quality floors.  The fine level, the vertex normals, LBS and the
+  Taubin steps now run as compiled kernels (:mod:`geometry.kernels`); ``tests/bench/
+  bench_scaling.py`` times them against these numpy forms (``deform_solve(...,
+  reference=True)``) in the same run: at 100k vertices under a load average of 4.5 on the 2
+  cores, 16.3 against 19.3 ms a frame, at 1M 72 against 88 ms.
 
 The fine normals of ``DUAL_RESOLUTION`` are by default the rest normals turned with the coarse
 surface (``carried_normals``): exact under rigid motion, within 0.5-1° for 99% of the vertices
