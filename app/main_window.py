@@ -36,6 +36,7 @@ from app import settings as st
 from app.controllers.animation_controller import AnimationController
 from app.controllers.binding_controller import BindingController
 from app.controllers.context import ControllerContext
+from app.controllers.curves_controller import CurvesController
 from app.controllers.deform_controller import DeformController
 from app.controllers.interchange_controller import InterchangeController
 from app.controllers.mesh_controller import (
@@ -185,6 +186,12 @@ class MainWindow(QMainWindow):
         view_menu.addSeparator()
         for act in self.animation_controller.view_actions:
             view_menu.addAction(act)
+        # the Graph Editor and Dope Sheet docks (with the action selector), tabs of the timeline's
+        self.curves_controller = CurvesController(ctx, self.timeline_dock)
+        anim_menu = self.animation_controller.menu
+        anim_menu.addSeparator()
+        for act in self.curves_controller.view_actions:
+            anim_menu.addAction(act)
         self._make_file_stage(ctx)
         # the wheel and the keys in combo boxes, spin boxes and sliders, here and in any dialog
         field_input.install()
