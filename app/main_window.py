@@ -192,6 +192,10 @@ class MainWindow(QMainWindow):
         anim_menu.addSeparator()
         for act in self.curves_controller.view_actions:
             anim_menu.addAction(act)
+        for act in self.curves_controller.edit_actions:
+            anim_menu.addAction(act)
+        self.curves_controller.trail_provider = self.animation_controller.joint_trail
+        self.curves_controller.refresh_trail()
         self._make_file_stage(ctx)
         # the wheel and the keys in combo boxes, spin boxes and sliders, here and in any dialog
         field_input.install()

@@ -46,6 +46,7 @@ def drag_trail_point(
     *,
     start: int | None = None,
     stretch: bool = False,
+    in_between: Pose | None = None,
 ) -> Pose:
     """The pose to key at ``frame`` so that ``joint`` reaches ``target``.
 
@@ -64,12 +65,16 @@ def drag_trail_point(
         First joint of the chain (default :func:`geometry.ik.limb_start`).
     stretch : bool
         Lengthen the bones to reach a target out of reach.
+    in_between : Pose, optional
+        The pose at ``frame`` to start from, when the keys are played otherwise than by their
+        easings (per-joint timing curves, :func:`geometry.fcurve.sample_timed_poses`); default
+        :func:`geometry.animation.pose_at` of the keys.
 
     Returns
     -------
     Pose
         The in-between at ``frame`` with the chain re-solved; only the chain's joints change.
     """
-    pose = pose_at(frames, key_poses, easings, frame)
+    pose = pose_at(frames, key_poses, easings, frame) if in_between is None else in_between
     return solve_ik(rig, pose, joint, np.asarray(target, dtype=np.float64), start=start,
                     stretch=stretch)

@@ -10,16 +10,23 @@ the summary), and the actions in a :class:`widgets.action_bar.ActionBar` over th
 (:mod:`app.commands.curve_commands`, the fields from :mod:`app.core.curve_edits`); a drag shows
 its in-between at the current frame live, as navigation (no undo step).  Playback, the trail,
 render and export read the curves through :func:`app.core.playback.sample_action`.
+
+Trajectories: with the motion trail on and a joint selected, a press on a trail point drags it
+(an :class:`widgets.ik_handle.IKHandle` over the trail's points) and the release keys the pose
+that reaches it at that frame; *Animation > Draw Root Path* takes the next stroke, drawn on the
+ground, as the root's path over the frame range (:func:`app.core.curve_edits.root_path_edit`).
+Each is one undo step.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
-from PySide6.QtCore import QObject, QSize, Qt
+from PySide6.QtCore import QObject, QSignalBlocker, QSize, Qt
+from PySide6.QtGui import QAction
 from PySide6.QtWidgets import (
     QDockWidget,
     QFrame,
@@ -37,16 +44,20 @@ from app.commands.action_commands import (
     SwitchActionCommand,
 )
 from app.commands.curve_commands import AnimationEditCommand
-from app.controllers.context import ControllerContext
+from app.controllers.context import ControllerContext, view_action
 from app.core import curve_edits
 from app.core.playback import sample_action, usable_keys
 from app.document.actions import action_names
+from geometry.camera import CameraState
 from geometry.errors import DualPoseError
 from geometry.fcurve import FCurve, euler_degrees
 from geometry.rig import Pose
+from geometry.types import FloatArray
 from widgets.action_bar import ActionBar
 from widgets.dope_sheet import DopeSheet
 from widgets.graph_editor import GraphEditor
+from widgets.ik_handle import IKHandle
+from widgets.region_select import ToolCapture
 
 logger = logging.getLogger(__name__)
 
@@ -118,12 +129,35 @@ class CurvesController(QObject):
         ab.rename_requested.connect(self.ask_rename)
         ab.delete_requested.connect(lambda: self.ctx.push(
             lambda: DeleteActionCommand(self.document, self.document.state.actions.active)))
+        #: the motion trail of a joint, ``(F, 3)`` over the frame range (the window gives the
+        #: animation controller's, which draws it)
+        self.trail_provider: Callable[[int], FloatArray | None] | None = None
+        self.trail_handle = IKHandle(ctx.viewport)
+        self.trail_handle.set_joints(None)
+        self.trail_handle.target_released.connect(self._on_trail_released)
+        self._trail_key: tuple[Any, ...] | None = None
+        vp = ctx.viewport
+        self.path_capture = ToolCapture(vp.camera_state, vp.plotter, vp.strokes, shape="line")
+        self.path_capture.stroke_finished.connect(self._on_path_stroke)
+        self.path_capture.stroke_cancelled.connect(lambda: self.set_root_path_tool(False))
+        self.act_root_path = view_action(ctx, "Draw &Root Path", self.set_root_path_tool,
+                                         checkable=True)
+        self.act_root_path.setToolTip("Draw the root's path on the ground: the clip walks it "
+                                      "over the frame range (a key per frame)")
+        self.act_face_path = QAction("Root Path &Faces Along It", ctx.parent, checkable=True)
+        self.act_face_path.setChecked(True)
+        self.act_face_path.setToolTip("The character turns to face along the drawn path")
+        self.edit_actions = (self.act_root_path, self.act_face_path)
         d = self.document
         for signal in (d.keys_changed, d.rig_changed, d.selection_changed, d.timeline_changed):
             signal.connect(self.refresh)
+        for signal in (d.keys_changed, d.rig_changed, d.selection_changed, d.timeline_changed,
+                       d.view_options_changed):
+            signal.connect(self.refresh_trail)
         for dock in (self.graph_dock, self.sheet_dock):
             dock.visibilityChanged.connect(lambda _v: self.refresh())
         self.refresh()
+        self.refresh_trail()
 
     def _dock(self, title: str, name: str, widget: QWidget, beside: QDockWidget) -> QDockWidget:
         dock = QDockWidget(title, self.ctx.parent)
@@ -277,3 +311,49 @@ class CurvesController(QObject):
         if new.strip() == old:
             return False
         return self.ctx.push(lambda: RenameActionCommand(self.document, old, new))
+
+    # -- trajectories ----------------------------------------------------------------------------
+    def refresh_trail(self) -> None:
+        """The trail's points take presses while the motion trail shows a joint's."""
+        s = self.document.state
+        joint = self.document.selection.active_joint
+        on = (self.document.view_options.motion_trail and joint is not None
+              and self.trail_provider is not None and bool(usable_keys(s)))
+        key = (on, s.keys, s.timing, s.rig, s.timeline.start, s.timeline.end, joint)
+        if key == self._trail_key:
+            return
+        self._trail_key = key
+        trail = self.trail_provider(joint) if on and self.trail_provider is not None \
+            and joint is not None else None
+        self.trail_handle.set_joints(trail)
+
+    def _on_trail_released(self, index: int, target: FloatArray) -> None:
+        joint = self.document.selection.active_joint
+        if joint is None:
+            return
+        frame = self.document.state.timeline.start + int(index)
+        if self._push(f"Drag the trail at frame {frame}", lambda: curve_edits.trail_edit(
+                self.document.state, joint, frame, target)):
+            self.ctx.status(f"Keyed frame {frame}: the joint reaches the dragged point")
+
+    def set_root_path_tool(self, on: bool) -> None:
+        """Animation > Draw Root Path: the next stroke in the 3D view is the root's path."""
+        on = bool(on) and self.document.state.rig is not None
+        with QSignalBlocker(self.act_root_path):
+            self.act_root_path.setChecked(on)
+        self.path_capture.set_active(on)
+        if on:
+            self.ctx.status("Draw the root's path on the ground (Esc cancels)", 0)
+        elif self.document.state.rig is None:
+            self.ctx.status("Bind a rig first (Rig menu): the root path moves its root")
+
+    def _on_path_stroke(self, points: np.ndarray, camera: CameraState) -> None:
+        self.set_root_path_tool(False)
+        px = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        up, height = curve_edits.ground_of(self.document.state)
+        ground = camera.unproject_to_plane(px, point=up * height, normal=up)
+        ground = ground[np.all(np.isfinite(ground), axis=1)]
+        face = self.act_face_path.isChecked()
+        if self._push("Draw root path", lambda: curve_edits.root_path_edit(
+                self.document.state, ground, face_path=face)):
+            self.ctx.status("The clip walks the drawn path (Ctrl+Z undoes it)")

@@ -13,6 +13,12 @@ module turns them into the document fields one undo command sets:
   the curves are renumbered to the new key-poses; curves that are just the new keys' easings
   are stored as ``()``, the document's rule for "no shaped curve".
 
+Trajectory edits key poses too: a motion trail's point dragged to a place keys the pose whose
+joint reaches it at that frame (:func:`trail_edit`, :func:`geometry.trail.drag_trail_point`), and
+a stroke drawn on the ground bakes the clip into a key per frame of the range carried along it
+(:func:`root_path_edit`, :func:`geometry.root_path.root_path`).  A key added where there was
+none makes stored timing curves stop fitting: they give way to the easings' (``()``).
+
 No Qt: the controller (``app/controllers/curves_controller.py``) calls these.
 """
 
@@ -24,10 +30,21 @@ from typing import Any
 
 import numpy as np
 
-from app.core.playback import action_timing, default_timing, pose_at_frame, usable_keys
-from app.document.document import DocumentState
+from app.core.playback import (
+    action_timing,
+    default_timing,
+    pose_at_frame,
+    sample_action,
+    usable_keys,
+)
+from app.document.document import DEFAULT_EASING, DocumentState, KeyPose
 from geometry.errors import GeometryError
 from geometry.fcurve import FCurve
+from geometry.rig import Pose
+from geometry.root_path import root_path
+from geometry.sketch import project_to_ground
+from geometry.trail import drag_trail_point
+from geometry.types import FloatArray
 
 #: below this (quaternion components, stretch, translation) a joint counts as not animated
 STILL = 1e-9
@@ -140,3 +157,59 @@ def timing_edit(state: DocumentState, changed: Mapping[int, FCurve]) -> dict[str
     return {"timing": timing,
             "pose": pose_at_frame(state.keys, timing, state.timeline.current)}
 
+
+
+def _keyed(state: DocumentState, new: dict[int, KeyPose]) -> dict[str, Any]:
+    """The fields of ``state``'s keys with ``new`` (frame -> key-pose) set; the timing kept
+    when it still fits (no key added), and the pose the in-between at the current frame."""
+    keys = tuple(sorted({**dict(state.keys), **new}.items()))
+    timing = state.timing if len(keys) == len(state.keys) else ()
+    return {"keys": keys, "timing": timing,
+            "pose": pose_at_frame(keys, timing, state.timeline.current)}
+
+
+def trail_edit(state: DocumentState, joint: int, frame: int,
+               target: FloatArray) -> dict[str, Any]:
+    """The fields (``keys``, ``timing``, ``pose``) of the trail of ``joint`` dragged at
+    ``frame`` to ``target`` ``(3,)``: the action's in-between there with the joint's limb
+    re-solved to reach it, keyed at ``frame`` (a key there keeps its easing)."""
+    keys = usable_keys(state)
+    if not keys or state.rig is None:
+        raise GeometryError("no keys to edit: key a pose first (I)")
+    frame = int(frame)
+    pose = drag_trail_point(state.rig, [f for f, _ in keys], [k.pose for _, k in keys],
+                            [k.easing for _, k in keys], joint, frame, target,
+                            in_between=pose_at_frame(keys, state.timing, frame))
+    old = dict(keys).get(frame)
+    return _keyed(state, {frame: KeyPose(pose, DEFAULT_EASING if old is None else old.easing)})
+
+
+def ground_of(state: DocumentState) -> tuple[FloatArray, float]:
+    """The ground plane ``up . x = height``: the character's up axis, under its rest mesh."""
+    up = np.asarray(state.orientation.up_vector, dtype=np.float64)
+    height = 0.0 if state.mesh is None else float((state.mesh.vertices @ up).min())
+    return up, height
+
+
+def root_path_edit(state: DocumentState, points: FloatArray, *,
+                   face_path: bool = True) -> dict[str, Any]:
+    """The fields of a root path drawn on the ground (``points`` ``(N, 3)`` world points,
+    projected onto it): the clip over the timeline's range, a linear key per frame, each frame's
+    in-between carried along the path (facing its tangent with ``face_path``)."""
+    keys = usable_keys(state)
+    if state.rig is None:
+        raise GeometryError("no rig to move: bind a rig first (Rig menu)")
+    t = state.timeline
+    up, height = ground_of(state)
+    path = root_path(project_to_ground(points, up=up, height=height), t.start, t.end, up=up,
+                     forward=state.orientation.forward_vector, face_path=face_path)
+    if keys:
+        poses = sample_action(keys, state.timing, path.frames)
+    else:  # no keys yet: the pose shown walks the path
+        poses = [state.pose or Pose.identity(state.rig.n_joints)] * len(path.frames)
+    new = tuple((int(f), KeyPose(path.pose(state.rig, p, i), "LINEAR"))
+                for i, (f, p) in enumerate(zip(path.frames, poses, strict=True)))
+    out_of_range = tuple((f, k) for f, k in state.keys if not t.start <= f <= t.end)
+    keys_all = tuple(sorted((*out_of_range, *new), key=lambda fk: fk[0]))
+    return {"keys": keys_all, "timing": (),
+            "pose": pose_at_frame(keys_all, (), t.current)}

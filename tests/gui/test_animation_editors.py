@@ -207,3 +207,66 @@ def test_action_selector_new_switch_rename_with_undo(keyed, qtbot):
     settle(qtbot)
     assert w.document.state.actions.active == "Action"
     assert w.timeline_dock.timeline.key_track.keys == ()
+
+
+def test_a_dragged_trail_point_keys_the_pose_that_reaches_it(keyed, qtbot):
+    from geometry.rig import forward_kinematics
+    from tests.gui.test_pose_tools import drag, look
+
+    w = keyed
+    rig = w.document.state.rig
+    hand, elbow, shoulder = (rig.index(n) for n in ("hand_l", "lowerarm_l", "upperarm_l"))
+    w.document.select(joints=(hand,))
+    cam = look(w, distance=3.0, height=1.3)
+    activate(qtbot, w)
+    w.viewport.setFocus()
+    qtbot.keyClick(w.viewport, Qt.Key.Key_T, Qt.KeyboardModifier.AltModifier)
+    settle(qtbot)
+    assert w.document.view_options.motion_trail
+    trail = w.animation_controller.joint_trail(hand)
+    px = cam.project(trail[[5]])[0]  # frame 6
+    path = [px + k * np.array([-3.0, -4.0]) for k in range(7)]
+    drag(qtbot, w.viewport.plotter, path)
+    settle(qtbot)
+    _, _, forward = cam.frame()
+    target = cam.unproject_to_plane(np.round(path[-1])[None], point=trail[5], normal=forward)[0]
+    s = w.document.state
+    assert s.key_frames() == (1, 6, 11, 31) and w.undo_stack.count() == 1
+    p = forward_kinematics(rig, dict(s.keys)[6].pose)[:, :3, 3]
+    p0 = forward_kinematics(rig, Pose.identity(rig.n_joints))[:, :3, 3]
+    limb = float(np.linalg.norm(p0[elbow] - p0[shoulder]) + np.linalg.norm(p0[hand] - p0[elbow]))
+    assert np.linalg.norm(trail[5] - target) > 0.05 * limb  # it moved
+    assert np.linalg.norm(p[hand] - target) < 0.005 * limb
+    w.viewport.setFocus()
+    qtbot.keyClick(w.viewport, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    settle(qtbot)
+    assert w.timeline_dock.timeline.key_track.keys == (1, 11, 31)
+
+
+def test_a_root_path_drawn_on_the_ground_moves_the_root_its_length(keyed, qtbot):
+    from geometry.root_path import path_length
+    from tests.gui.test_pose_tools import drag, look
+
+    w = keyed
+    cc = w.curves_controller
+    cam = look(w, elevation=35.0, distance=5.0, height=0.5)
+    cc.act_root_path.trigger()
+    assert cc.path_capture.isVisible()
+    c = np.array([cam.width / 2, cam.height * 0.75])
+    pixels = [c + np.array([-200.0 + 40.0 * k, -30.0 * np.sin(k / 3.0)]) for k in range(11)]
+    drag(qtbot, cc.path_capture, pixels)
+    settle(qtbot)
+    assert not cc.act_root_path.isChecked()
+    up, height = np.array([0.0, 1.0, 0.0]), float(w.document.state.mesh.vertices[:, 1].min())
+    ground = cam.unproject_to_plane(np.round(pixels), point=up * height, normal=up)
+    length = path_length(ground)
+    s = w.document.state
+    t = s.timeline
+    assert s.key_frames() == tuple(range(t.start, t.end + 1)) and w.undo_stack.count() == 1
+    roots = np.array([k.pose.translation for _, k in s.keys])
+    walked = float(np.linalg.norm(np.diff(roots, axis=0), axis=1).sum())
+    assert abs(walked - length) < 0.01 * length and length > 0.5
+    w.viewport.setFocus()
+    qtbot.keyClick(w.viewport, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
+    settle(qtbot)
+    assert w.document.state.key_frames() == (1, 11, 31)
