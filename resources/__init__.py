@@ -9,7 +9,7 @@ from pathlib import Path
 DEMO_CHARACTER = "demo/human_man_smpl.obj"
 #: README's walk-through, bundled for Help (written by ``python -m resources`` from README.md)
 WALKTHROUGH = "help/walkthrough.md"
-WALKTHROUGH_SECTIONS = ("Pose your first character", "Animate it")
+WALKTHROUGH_SECTIONS = ("Pose your first character", "Animate it", "Shape the animation")
 #: the mouse in the window, for Help (widgets/viewport.py, widgets/stroke_capture.py,
 #: app/controllers/sketch_controller.py, app/controllers/rig_controller.py, widgets/timeline.py)
 MOUSE = "help/mouse.md"
