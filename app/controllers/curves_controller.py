@@ -107,7 +107,6 @@ class CurvesController(QObject):
         lay.addWidget(self.action_bar)
         lay.addWidget(rows, 1)
         self.sheet_dock = self._dock("Dope Sheet", "DopeSheetDock", body, beside)
-        beside.raise_()
         self.rename_dialog: QInputDialog | None = None
         #: graph channel name -> joint; the dope sheet's rows -> joint
         self._channels: dict[str, int] = {}
@@ -173,6 +172,9 @@ class CurvesController(QObject):
                              | Qt.DockWidgetArea.TopDockWidgetArea)
         self.ctx.host.addDockWidget(Qt.DockWidgetArea.BottomDockWidgetArea, dock)
         self.ctx.host.tabifyDockWidget(beside, dock)
+        # closed until asked for (Animation menu; a restored layout may show it), so that the
+        # default window is the timeline's alone, without a tab bar under it
+        dock.hide()
         return dock
 
     # -- what is shown ---------------------------------------------------------------------------

@@ -42,6 +42,7 @@ from PySide6.QtGui import QAction, QCursor, QKeyEvent, QUndoCommand, QUndoStack
 
 from app.commands.pose_commands import constrained
 from app.commands.sketch_commands import ResetStretchCommand, SketchPoseCommand, new_stroke_id
+from app.core.curve_edits import ground_of
 from app.document.document import Document
 from geometry.bones import node_joints
 from geometry.camera import CameraState
@@ -288,11 +289,9 @@ class SketchController(QObject):
     def _ground(self) -> tuple[FloatArray, float]:
         """Up vector and height of the ground plane (the grid under the rest mesh, along the
         document's orientation)."""
-        state = self.document.state if self.document is not None else None
-        up = state.orientation.up_vector if state is not None else np.array([0.0, 1.0, 0.0])
-        mesh = state.mesh if state is not None else None
-        height = float((mesh.vertices @ up).min()) if mesh is not None else 0.0
-        return up, height
+        if self.document is None:
+            return np.array([0.0, 1.0, 0.0]), 0.0
+        return ground_of(self.document.state)
 
     def _camera(self) -> CameraState:
         if self.viewport is not None:
