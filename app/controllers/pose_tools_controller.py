@@ -151,14 +151,19 @@ class PoseToolsController(QObject):
                                         checked=self.document.view_options.x_mirror)
         self.act_x_mirror.setToolTip("Every edit of a joint is applied mirrored to its pair")
         self.act_save_pose = view_action(c, "&Save Pose…", self.save_pose)
+        self.act_save_selected = view_action(c, "Save Pose of Selected &Joints…",
+                                             lambda: self.save_pose(selected=True))
+        self.act_save_selected.setToolTip("Store the selected joints' rotations only: applying "
+                                          "it turns those joints and leaves the others")
         self.rig_actions = (self.act_ik, self.act_rotate, self.act_move, self.act_pin,
                             self.act_unpin_all, self.act_flip, self.act_copy_side,
-                            self.act_x_mirror, self.act_save_pose)
+                            self.act_x_mirror, self.act_save_pose, self.act_save_selected)
         menu = QMenu("&Pose", c.parent)
         for group in ((self.act_ik, self.act_rotate, self.act_move),
                       (self.act_pin, self.act_unpin_all),
                       (self.act_flip, self.act_copy_side, self.act_x_mirror),
-                      (self.act_save_pose, self.panel.toggleViewAction())):
+                      (self.act_save_pose, self.act_save_selected,
+                       self.panel.toggleViewAction())):
             for act in group:
                 menu.addAction(act)
             menu.addSeparator()
@@ -424,11 +429,16 @@ class PoseToolsController(QObject):
                                                      "Copy pose to other side"))
 
     # -- pose library ----------------------------------------------------------------------------
-    def save_pose(self, name: str | None = None) -> bool:
+    def save_pose(self, name: str | None = None, *, selected: bool = False) -> bool:
         """Store the current pose in the library under ``name`` (asked for when None); a pose
-        of that name is replaced."""
+        of that name is replaced.  With ``selected``, only the selected joints' rotations (and
+        no root translation): applying it poses those joints and leaves the rest."""
         rig = self.document.state.rig
         if rig is None:
+            return False
+        joints = self.document.selection.joints if selected else None
+        if selected and not joints:
+            self.ctx.status("Select the joints whose pose to store first")
             return False
         lib = self.document.state.pose_library
         if name is None:
@@ -440,7 +450,7 @@ class PoseToolsController(QObject):
         if not name:
             self.ctx.status("A pose needs a name")
             return False
-        named = capture_pose(name, rig, current_pose(self.document))
+        named = capture_pose(name, rig, current_pose(self.document), joints)
         return self.ctx.push(lambda: SetPoseLibraryCommand(self.document, lib.with_pose(named),
                                                            f"Save pose {name}"))
 

@@ -247,6 +247,31 @@ def test_a_saved_pose_applies_from_the_dock_with_a_blend(mannequin, qtbot) -> No
     assert w.pose_panel.poses.count() == 1
 
 
+def test_a_pose_of_the_selected_joints_turns_only_them(mannequin, qtbot) -> None:
+    w = mannequin
+    d = w.document
+    rig = d.state.rig
+    tools = w.pose_tools_controller
+    arm, leg = rig.index("upperarm_r"), rig.index("thigh_l")
+    w.undo_stack.push(RotateBoneCommand(d, arm, quat_from_euler_degrees(np.array([0, 0, 60.0]))))
+    w.undo_stack.push(RotateBoneCommand(d, leg, quat_from_euler_degrees(np.array([30.0, 0, 0]))))
+    assert not tools.save_pose("arm", selected=True)  # nothing selected: nothing stored
+    d.select(joints=(arm,))
+    assert tools.save_pose("arm", selected=True)
+    named = d.state.pose_library.get("arm")
+    assert named.joints == ("upperarm_r",) and named.translation is None
+    posed = d.state.pose
+    w.posing_controller.reset_pose()
+    w.undo_stack.push(RotateBoneCommand(d, leg, quat_from_euler_degrees(np.array([-20.0, 0, 0]))))
+    before = d.state.pose
+    assert tools.apply_library_pose("arm")
+    after = d.state.pose
+    np.testing.assert_allclose(np.abs(after.rotations[arm] @ posed.rotations[arm]), 1.0,
+                               atol=1e-12)
+    others = np.arange(rig.n_joints) != arm
+    np.testing.assert_array_equal(after.rotations[others], before.rotations[others])
+
+
 def test_a_drag_draws_the_coarse_mesh_while_the_fine_one_is_too_slow_and_the_fine_on_release(
         trex, qtbot) -> None:
     from tests.gui.test_deform_gui import choose
