@@ -15,7 +15,8 @@ from geometry.io.gltf_export import export_gltf
 from geometry.io.gltf_skin import read_gltf_animations, read_gltf_rig
 from geometry.rig import Rig, forward_kinematics, skinning_matrices
 from tests.geometry.gltf_eval import GltfEval
-from tests.geometry.test_gltf_export import _tiny_character, lbs, validate
+from tests.geometry.test_gltf_export import _tiny_character, validate
+from tests.rigs import dense_lbs
 
 #: length factors of the tiny character's joints per sample (root, mid, tip)
 STRETCHES = np.array([[1.0, 1.0, 1.0], [1.0, 1.6, 1.0], [1.0, 2.0, 0.5], [1.0, 1.3, 0.8],
@@ -49,8 +50,8 @@ def test_gltf_export_of_a_stretched_clip_is_valid_and_reads_back(tmp_path: Path)
         a = forward_kinematics(rig, clip.pose(k))[:, :3, 3]
         b = forward_kinematics(rig2, back.pose(k))[:, :3, 3]
         np.testing.assert_allclose(b, a, atol=1e-5)
-        va = lbs(mesh.vertices, dense, skinning_matrices(rig, clip.pose(k)))
-        vb = lbs(mesh2.vertices, rig2.weights.toarray(), skinning_matrices(rig2, back.pose(k)))
+        va = dense_lbs(mesh.vertices, dense, skinning_matrices(rig, clip.pose(k)))
+        vb = dense_lbs(mesh2.vertices, rig2.weights.toarray(), skinning_matrices(rig2, back.pose(k)))
         assert np.abs(va - vb).max() < 1e-5
     # sample 2 read back: the mid bone twice its rest length, the tip bone half of it
     p = forward_kinematics(rig2, back.pose(2))[:, :3, 3]
@@ -76,7 +77,7 @@ def test_gltf_stretch_channels_evaluated_by_pygltflib(tmp_path: Path) -> None:
             np.testing.assert_allclose(trs[j][0], STRETCHES[k, j] * rest_t, rtol=1e-6)
         ours_pos = forward_kinematics(rig, clip.pose(k))[:, :3, 3]
         np.testing.assert_allclose(f.world(k)[:, :3, 3], ours_pos, atol=1e-5)
-        ours = lbs(mesh.vertices, f.weights, skinning_matrices(rig, clip.pose(k)))
+        ours = dense_lbs(mesh.vertices, f.weights, skinning_matrices(rig, clip.pose(k)))
         theirs = f.vertices(k)
         assert np.abs(ours - theirs).max() < 1e-5
 
