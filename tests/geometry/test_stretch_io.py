@@ -51,7 +51,8 @@ def test_gltf_export_of_a_stretched_clip_is_valid_and_reads_back(tmp_path: Path)
         b = forward_kinematics(rig2, back.pose(k))[:, :3, 3]
         np.testing.assert_allclose(b, a, atol=1e-5)
         va = dense_lbs(mesh.vertices, dense, skinning_matrices(rig, clip.pose(k)))
-        vb = dense_lbs(mesh2.vertices, rig2.weights.toarray(), skinning_matrices(rig2, back.pose(k)))
+        vb = dense_lbs(mesh2.vertices, rig2.weights.toarray(),
+                       skinning_matrices(rig2, back.pose(k)))
         assert np.abs(va - vb).max() < 1e-5
     # sample 2 read back: the mid bone twice its rest length, the tip bone half of it
     p = forward_kinematics(rig2, back.pose(2))[:, :3, 3]
