@@ -5,7 +5,7 @@ sparse product, a transpose, the arithmetic of each coordinate row) into one pas
 vertices, split over the cores with ``prange``.  fastmath stays off, so results are the float64
 (or float32) arithmetic of the numpy forms, only in another order of summation; the numpy forms
 stay as the reference the tests compare with (:class:`geometry.normals.NormalsOperator`
-``.reference``, :func:`geometry.skinning.lbs_reference`, :func:`geometry.deform._fine_block`).
+``.reference``, :func:`geometry.skinning.lbs_reference`, :func:`geometry.fine_level.fine_block`).
 
 Compiled code is cached on disk (``cache=True``); :func:`warm_up` compiles (or loads) every
 kernel on a tiny input (7.7 s cold on this loaded 2-core machine, 0.7 s from the cache).
@@ -228,7 +228,7 @@ def fine_level_kernel(
     out_v: FloatArray,
     out_n: FloatArray | None,
 ) -> None:
-    """The dual-resolution fine level of :func:`geometry.deform._fine_block`, all fine vertices
+    """The dual-resolution fine level of :func:`geometry.fine_level.fine_block`, all fine vertices
     in one pass: each fine row of the interpolation times the coarse fields, then the skin's
     displacement and the carried normal of that vertex, written into ``out_v`` (and ``out_n``).
 
