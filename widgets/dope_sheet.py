@@ -27,6 +27,7 @@ from collections.abc import Mapping
 from PySide6.QtCore import QEvent, QPoint, QPointF, QRect, QRectF, QSize, Qt, Signal
 from PySide6.QtGui import (
     QColor,
+    QCursor,
     QHelpEvent,
     QKeyEvent,
     QMouseEvent,
@@ -395,7 +396,10 @@ class DopeSheet(QWidget):
 
     def keyPressEvent(self, event: QKeyEvent) -> None:
         key, mods = event.key(), event.modifiers()
-        x = self._last_x
+        # A key carries no position: where the pointer is now (its last move event may not have
+        # been delivered yet), else where it was last seen over the sheet.
+        here = self.mapFromGlobal(QCursor.pos())
+        x = float(here.x()) if self.rect().contains(here) else self._last_x
         if self._mode is not None:
             if key in (Qt.Key.Key_Return, Qt.Key.Key_Enter):
                 self._finish_mode(x)

@@ -239,8 +239,8 @@ def test_binding_shows_the_dual_resolution_unless_another_method_was_chosen(wind
     window.undo_stack.redo()
     dc.panel.method.setCurrentIndex(dc.panel.method.findData("LBS"))
     assert window.document.state.smoothing.method is Method.LBS
-    window.rig_controller.act_bind.trigger()
-    assert _finish(qtbot, window.rig_controller.worker) == "succeeded"
+    window.binding_controller.act_bind.trigger()
+    assert _finish(qtbot, window.binding_controller.worker) == "succeeded"
     assert window.document.state.smoothing.method is Method.LBS
 
 
@@ -439,7 +439,7 @@ def test_binding_a_mesh_of_several_parts_says_what_was_done(make_window, qtbot,
     assert rig is not None and rig.weights.shape[0] == w.document.state.mesh.n_vertices
     # the Rig dock keeps the binding's note (the status bar moves on to the Deformation dock's
     # "Showing: dual resolution" once that is prepared)
-    assert f"{parts} separate parts" in w.rig_controller.panel.skeleton_label.text()
+    assert f"{parts} separate parts" in w.rig_panel.skeleton_label.text()
 
 
 def test_panel_options_reach_the_binding_and_the_slider_gizmo_poses(window, qtbot) -> None:
