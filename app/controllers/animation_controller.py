@@ -33,7 +33,7 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
-from PySide6.QtCore import QObject, QPoint, QSignalBlocker, Qt
+from PySide6.QtCore import QPoint, QSignalBlocker, Qt
 from PySide6.QtGui import QAction, QActionGroup, QKeySequence
 from PySide6.QtWidgets import QLabel, QMenu
 
@@ -47,7 +47,7 @@ from app.commands.key_commands import (
     next_key,
     previous_key,
 )
-from app.controllers.context import ControllerContext
+from app.controllers.context import Controller, ControllerContext
 from app.core.playback import pose_at_frame, sample_action, usable_keys
 from geometry.easing import EASING_NAMES
 from geometry.errors import DualPoseError
@@ -79,7 +79,7 @@ def easing_label(name: str) -> str:
     return f"{kind} {rest}"
 
 
-class AnimationController(QObject):
+class AnimationController(Controller):
     """Keys, in-betweens and playback in the main window.  Construct once per window.
 
     Parameters
@@ -90,11 +90,7 @@ class AnimationController(QObject):
     """
 
     def __init__(self, ctx: ControllerContext, timeline_dock: TimelineDock) -> None:
-        super().__init__(ctx.parent)
-        self.ctx = ctx
-        self.document = ctx.document
-        self.undo_stack = ctx.undo_stack
-        self.skin = ctx.skin
+        super().__init__(ctx)
         self.timeline_dock = timeline_dock
         self.timeline = timeline_dock.timeline
         self.timeline.drop_frames = True

@@ -16,7 +16,7 @@ from PySide6.QtCore import QEvent, QObject, Qt
 from PySide6.QtWidgets import QApplication, QFileDialog
 
 from app.commands.rig_commands import BindSkinCommand, ImportRigCommand
-from app.controllers.context import ControllerContext, view_action
+from app.controllers.context import Controller, ControllerContext, view_action
 from app.controllers.worker import Worker, run_with_progress
 from geometry.binding import bind_skin_result
 from geometry.bones import rig_from_skeleton
@@ -30,7 +30,7 @@ logger = logging.getLogger(__name__)
 GLTF_FILTER = "Rigged glTF (*.glb *.gltf);;All files (*)"
 
 
-class BindingController(QObject):
+class BindingController(Controller):
     """Bind Skin and Import Rigged glTF.  One per main window.
 
     Parameters
@@ -41,10 +41,7 @@ class BindingController(QObject):
     """
 
     def __init__(self, ctx: ControllerContext, panel: RigPanel) -> None:
-        super().__init__(ctx.parent)
-        self.ctx = ctx
-        self.document = ctx.document
-        self.undo_stack = ctx.undo_stack
+        super().__init__(ctx)
         self.panel = panel
         self.worker: Worker | None = None
         self.act_bind = view_action(ctx, "&Bind Skin", self.bind_skin, "Ctrl+Shift+B",

@@ -86,6 +86,19 @@ class ControllerContext:
         return True
 
 
+class Controller(QObject):
+    """The base of the window's controllers: the context and the parts of it every controller
+    uses, as attributes (``document``, ``undo_stack``, ``viewport``, ``skin``)."""
+
+    def __init__(self, ctx: ControllerContext) -> None:
+        super().__init__(ctx.parent)
+        self.ctx = ctx
+        self.document = ctx.document
+        self.undo_stack = ctx.undo_stack
+        self.viewport = ctx.viewport
+        self.skin = ctx.skin
+
+
 def view_action(
     ctx: ControllerContext, text: str, slot: Callable[..., Any], shortcut: str | None = None,
     *, checkable: bool = False, checked: bool = False, view_shortcut: bool = True,

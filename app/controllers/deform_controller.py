@@ -39,7 +39,7 @@ from app.commands.deform_commands import (
     RefitWeightsCommand,
     SetSmoothingCommand,
 )
-from app.controllers.context import ControllerContext
+from app.controllers.context import Controller, ControllerContext
 from app.controllers.worker import Worker, run_with_progress
 from app.core.pipeline import Prepared, coarse_target, deform_settings, pipeline_key, prepare
 from app.document.document import SmoothingSettings
@@ -62,7 +62,7 @@ MOTION_GAP_S = 0.2
 REMEASURE_S = 5.0
 
 
-class DeformController(QObject):
+class DeformController(Controller):
     """Deformation dock, deformation pipeline, coarse wireframe, skin refit.
 
     Parameters
@@ -77,12 +77,7 @@ class DeformController(QObject):
     """
 
     def __init__(self, ctx: ControllerContext, rig_dock: QDockWidget) -> None:
-        super().__init__(ctx.parent)
-        self.ctx = ctx
-        self.document = ctx.document
-        self.undo_stack = ctx.undo_stack
-        self.viewport = ctx.viewport
-        self.skin = ctx.skin
+        super().__init__(ctx)
         self.rig_dock = rig_dock
         self.panel = DeformPanel(ctx.parent)
         ctx.host.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.panel)

@@ -33,7 +33,7 @@ from PySide6.QtWidgets import QCheckBox, QFileDialog, QInputDialog, QMessageBox,
 
 from app import settings as st
 from app.commands.action_commands import ImportActionsCommand
-from app.controllers.context import ControllerContext, window_action
+from app.controllers.context import Controller, ControllerContext, window_action
 from app.core.export import CannotBake, check_bakeable, document_clip, export_document
 from app.core.pipeline import Prepared
 from app.core.render import FrameRenderer, document_camera
@@ -165,7 +165,7 @@ class ProjectFiles(Protocol):
     def stem(self) -> str: ...
 
 
-class InterchangeController(QObject):
+class InterchangeController(Controller):
     """File > import, export and render.  One per main window.
 
     The window puts :attr:`import_actions` and :attr:`export_actions` into its File menu.
@@ -188,12 +188,9 @@ class InterchangeController(QObject):
 
     def __init__(self, ctx: ControllerContext, files: ProjectFiles,
                  render_pipeline: Callable[[], Prepared | None]) -> None:
-        super().__init__(ctx.parent)
-        self.ctx = ctx
+        super().__init__(ctx)
         self.files = files
         self.render_pipeline = render_pipeline
-        self.document = ctx.document
-        self.undo_stack = ctx.undo_stack
         self.mapping_dialog: MappingDialog | None = None
         self.render_job: RenderJob | None = None
         self.render_dialog_box: RenderDialog | None = None

@@ -34,7 +34,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from PySide6.QtCore import QObject, QSignalBlocker, Signal
+from PySide6.QtCore import QSignalBlocker, Signal
 from PySide6.QtWidgets import QInputDialog, QMenu
 
 from app.commands.pose_commands import (
@@ -46,7 +46,7 @@ from app.commands.pose_commands import (
     new_pose_drag_id,
     symmetry_of,
 )
-from app.controllers.context import ControllerContext, view_action
+from app.controllers.context import Controller, ControllerContext, view_action
 from geometry.errors import DualPoseError
 from geometry.ik import chain_to, limb_start, pole_position, solve_ik
 from geometry.pose_library import apply_pose, capture_pose
@@ -83,7 +83,7 @@ def root_joint(rig: Rig) -> int:
     return int(np.flatnonzero(rig.parents < 0)[0])
 
 
-class PoseToolsController(QObject):
+class PoseToolsController(Controller):
     """IK drag, gizmos, pins, X-Mirror, Flip Pose, the pose library.  One per main window.
 
     Parameters
@@ -107,11 +107,7 @@ class PoseToolsController(QObject):
     drag_finished = Signal()
 
     def __init__(self, ctx: ControllerContext, panel: PosePanel) -> None:
-        super().__init__(ctx.parent)
-        self.ctx = ctx
-        self.document = ctx.document
-        self.viewport = ctx.viewport
-        self.skin = ctx.skin
+        super().__init__(ctx)
         self.panel = panel
         self.stretch_provider: Callable[[], bool] = lambda: False
         #: bones of an IK chain (0: Auto)

@@ -20,7 +20,7 @@ from PySide6.QtCore import QEvent, QObject, QPointF, QSignalBlocker, Qt
 from PySide6.QtGui import QAction
 
 from app.commands.rig_commands import ResetPoseCommand, RotateBoneCommand
-from app.controllers.context import ControllerContext, is_click, view_action
+from app.controllers.context import Controller, ControllerContext, is_click, view_action
 from geometry.picking import pick_point, pick_polyline, pick_vertex
 from geometry.rig import (
     forward_kinematics,
@@ -39,7 +39,7 @@ ROTATE_HINT = ("←/→ turn about the view's up axis, ↑/↓ about its right a
                f"PgUp/PgDn roll ({ROTATION_STEP_DEG:g}° a step)")
 
 
-class PosingController(QObject):
+class PosingController(Controller):
     """Bones, joint selection, FK rotation, weight view and rest pose.  One per main window.
 
     Parameters
@@ -52,12 +52,7 @@ class PosingController(QObject):
     """
 
     def __init__(self, ctx: ControllerContext, panel: RigPanel, view: SkeletonView) -> None:
-        super().__init__(ctx.parent)
-        self.ctx = ctx
-        self.document = ctx.document
-        self.undo_stack = ctx.undo_stack
-        self.viewport = ctx.viewport
-        self.skin = ctx.skin
+        super().__init__(ctx)
         self.panel = panel
         self.view = view
         self._press: QPointF | None = None

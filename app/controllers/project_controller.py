@@ -34,7 +34,7 @@ from PySide6.QtGui import QCloseEvent, QDragEnterEvent, QDropEvent, QGuiApplicat
 from PySide6.QtWidgets import QFileDialog, QMessageBox
 
 from app import settings as st
-from app.controllers.context import ControllerContext, window_action
+from app.controllers.context import Controller, ControllerContext, window_action
 from app.document import project_io
 from geometry.errors import DualPoseError
 
@@ -50,7 +50,7 @@ def writable_dir(folder: str | Path | None) -> bool:
     return bool(folder) and Path(folder).is_dir() and os.access(folder, os.W_OK | os.X_OK)
 
 
-class ProjectController(QObject):
+class ProjectController(Controller):
     """File > project, autosave and recovery.  One per main window.
 
     The window puts :attr:`act_open` and :attr:`save_actions` into its File menu, connects
@@ -74,10 +74,7 @@ class ProjectController(QObject):
     adopt_frame_requested = Signal(int)
 
     def __init__(self, ctx: ControllerContext) -> None:
-        super().__init__(ctx.parent)
-        self.ctx = ctx
-        self.document = ctx.document
-        self.undo_stack = ctx.undo_stack
+        super().__init__(ctx)
         self.path: Path | None = None
         self.prompt_box: QMessageBox | None = None
         self.recovery_box: QMessageBox | None = None

@@ -35,7 +35,7 @@ from app.commands.rig_commands import (
     SplitLinkCommand,
     new_drag_id,
 )
-from app.controllers.context import ControllerContext, is_click, view_action
+from app.controllers.context import Controller, ControllerContext, is_click, view_action
 from app.controllers.worker import Worker, run_with_progress
 from geometry.picking import pick_point, pick_polyline
 from geometry.skeleton import NodeKind, Skeleton, extract_skeleton
@@ -46,7 +46,7 @@ from widgets.skeleton_view import SkeletonView
 logger = logging.getLogger(__name__)
 
 
-class SkeletonController(QObject):
+class SkeletonController(Controller):
     """Extract Skeleton, the skeleton edits and their mouse.  One per main window.
 
     Parameters
@@ -59,11 +59,7 @@ class SkeletonController(QObject):
     """
 
     def __init__(self, ctx: ControllerContext, panel: RigPanel, view: SkeletonView) -> None:
-        super().__init__(ctx.parent)
-        self.ctx = ctx
-        self.document = ctx.document
-        self.undo_stack = ctx.undo_stack
-        self.viewport = ctx.viewport
+        super().__init__(ctx)
         self.panel = panel
         self.view = view
         self.worker: Worker | None = None
