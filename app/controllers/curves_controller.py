@@ -25,7 +25,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
-from PySide6.QtCore import QObject, QSignalBlocker, QSize, Qt
+from PySide6.QtCore import QSignalBlocker, QSize, Qt
 from PySide6.QtGui import QAction
 from PySide6.QtWidgets import (
     QDockWidget,
@@ -44,7 +44,7 @@ from app.commands.action_commands import (
     SwitchActionCommand,
 )
 from app.commands.curve_commands import AnimationEditCommand
-from app.controllers.context import ControllerContext, view_action
+from app.controllers.context import Controller, ControllerContext, view_action
 from app.core import curve_edits
 from app.core.playback import sample_action, usable_keys
 from app.document.actions import action_names
@@ -77,7 +77,7 @@ class _Body(QWidget):
         return QSize(200, 60)
 
 
-class CurvesController(QObject):
+class CurvesController(Controller):
     """The Graph Editor and Dope Sheet docks, tabified beside the timeline dock.
 
     Parameters
@@ -88,9 +88,7 @@ class CurvesController(QObject):
     """
 
     def __init__(self, ctx: ControllerContext, beside: QDockWidget) -> None:
-        super().__init__(ctx.parent)
-        self.ctx = ctx
-        self.document = ctx.document
+        super().__init__(ctx)
         self.graph = GraphEditor()
         self.graph.setMinimumSize(200, 60)
         self.graph_dock = self._dock("Graph Editor", "GraphEditorDock", self.graph, beside)
@@ -131,11 +129,11 @@ class CurvesController(QObject):
         #: the motion trail of a joint, ``(F, 3)`` over the frame range (the window gives the
         #: animation controller's, which draws it)
         self.trail_provider: Callable[[int], FloatArray | None] | None = None
-        self.trail_handle = IKHandle(ctx.viewport)
+        self.trail_handle = IKHandle(self.viewport)
         self.trail_handle.set_joints(None)
         self.trail_handle.target_released.connect(self._on_trail_released)
         self._trail_key: tuple[Any, ...] | None = None
-        vp = ctx.viewport
+        vp = self.viewport
         self.path_capture = ToolCapture(vp.camera_state, vp.plotter, vp.strokes, shape="line")
         self.path_capture.stroke_finished.connect(self._on_path_stroke)
         self.path_capture.stroke_cancelled.connect(lambda: self.set_root_path_tool(False))
@@ -250,7 +248,7 @@ class CurvesController(QObject):
             self.refresh()
             return False
         self._undo_preview()  # the command's undo puts back the pose from before the drag
-        self.ctx.undo_stack.push(AnimationEditCommand(self.document, text, fields))
+        self.undo_stack.push(AnimationEditCommand(self.document, text, fields))
         return True
 
     def _undo_preview(self) -> None:
