@@ -208,7 +208,10 @@ class CurvesController(Controller):
         self.graph.set_guides(self._guides(joints) if self.graph_dock.isVisible() else {})
 
     def _guides(self, joints: tuple[int, ...]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Euler angles (degrees) of the shown joints and the root translation over the range."""
+        """Euler angles of the shown joints and the root translation over the range, each
+        normalized (as Blender's Graph Editor *Normalize* does) onto the timing curves' value
+        range ``0 .. keys - 1``: degrees and metres drawn on the timing axis would run off it.
+        The names say the guide's own range, e.g. ``"upperarm_l X° (-12..85)"``."""
         s = self.document.state
         keys = usable_keys(s)
         if not keys or not joints:
@@ -217,13 +220,21 @@ class CurvesController(Controller):
         frames = np.arange(t.start, t.end + 1, dtype=np.float64)
         poses = sample_action(keys, s.timing, frames)
         out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        top = float(max(len(keys) - 1, 1))
+
+        def guide(name: str, values: np.ndarray, unit: str) -> None:
+            lo, hi = float(values.min()), float(values.max())
+            span = hi - lo
+            y = np.full_like(values, top / 2) if span <= 1e-9 else (values - lo) / span * top
+            out[f"{name} ({lo:.3g}..{hi:.3g}{unit})"] = (frames, y)
+
         for j in joints:
             deg = euler_degrees(np.array([p.rotations[j] for p in poses]))
             for a, axis in enumerate(AXES):
-                out[f"{s.rig.names[j]} {axis}°"] = (frames, deg[:, a])
+                guide(f"{s.rig.names[j]} {axis}°", deg[:, a], "°")
         tr = np.array([p.translation for p in poses])
         for a, axis in enumerate(AXES):
-            out[f"Root {axis}"] = (frames, tr[:, a])
+            guide(f"Root {axis}", tr[:, a], "")
         return out
 
     # -- gestures --------------------------------------------------------------------------------

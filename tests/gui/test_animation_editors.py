@@ -79,7 +79,12 @@ def test_graph_editor_handle_drag_shapes_the_in_between_by_the_bezier_formula(ke
     _show(w, cc.graph_dock, qtbot)
     g = cc.graph
     assert list(g.curves) == ["upperarm_l"]
-    assert {"upperarm_l X°", "upperarm_l Z°", "Root X"} <= set(g._guides)
+    names = {n.split(" (")[0] for n in g._guides}
+    assert {"upperarm_l X°", "upperarm_l Z°", "Root X"} <= names
+    # every guide drawn on the timing curve's own range (0 .. keys - 1), its range in its name
+    top = len(w.document.state.keys) - 1
+    for _xs, ys, _color in g._guides.values():
+        assert ys.min() >= -1e-9 and ys.max() <= top + 1e-9
     w.timeline_dock.timeline.slider.setValue(6)
     settle(qtbot, 5)
     g.setFocus()
