@@ -85,6 +85,7 @@ class DeformController(Controller):
         self.wireframe = CoarseWireframe(self.viewport)
         self.worker: Worker | None = None
         self.refit_worker: Worker | None = None
+        self._closed = False  # the window closed: no new job
         self._job_key: tuple[Any, ...] | None = None
         self._given_up_key: tuple[Any, ...] | None = None  # failed or cancelled: LBS until changed
         self._coarse_cache: tuple[tuple[Any, ...], TriMesh] | None = None
@@ -143,7 +144,9 @@ class DeformController(Controller):
 
     def eventFilter(self, obj: QObject, event: QEvent) -> bool:
         if obj is self.ctx.host and event.type() == QEvent.Type.Close:
-            # a closing window leaves no job behind (their results would land on a dead view)
+            # a closing window leaves no job behind (their results would land on a dead view),
+            # and starts none: a cancelled job's finish would start the next key's
+            self._closed = True
             for worker in (self.worker, self.refit_worker):
                 if worker is not None and worker.running:
                     worker.cancel()
@@ -332,6 +335,8 @@ class DeformController(Controller):
         rig_panel.raise_()
 
     def _start(self, key: tuple[Any, ...]) -> None:
+        if self._closed:
+            return
         s = self.document.state
         mesh, rig, sm = s.mesh, s.rig, s.smoothing
         assert mesh is not None and rig is not None
