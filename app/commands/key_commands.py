@@ -77,7 +77,9 @@ class InsertKeyCommand(FieldsCommand):
             easing = old.easing if old is not None else DEFAULT_EASING
         new = with_key(keys, frame, KeyPose(pose, check_easing(easing)))
         verb = "Replace" if old is not None else "Insert"
-        super().__init__(document, f"{verb} key at frame {frame}", keys=new)
+        # a new key-pose: shaped timing curves (a key per key-pose) give way to the easings
+        extra = {"timing": ()} if old is None and document.state.timing else {}
+        super().__init__(document, f"{verb} key at frame {frame}", keys=new, **extra)
 
 
 class DeleteKeyCommand(FieldsCommand):
@@ -86,20 +88,32 @@ class DeleteKeyCommand(FieldsCommand):
     def __init__(self, document: Document, frame: int) -> None:
         if key_at(document.state.keys, frame) is None:
             raise ValueError(f"no key at frame {frame}")
+        extra = {"timing": ()} if document.state.timing else {}
         super().__init__(document, f"Delete key at frame {frame}",
-                         keys=without_key(document.state.keys, frame))
+                         keys=without_key(document.state.keys, frame), **extra)
 
 
 class MoveKeyCommand(FieldsCommand):
-    """Move the key at ``source`` to ``target`` (a drag); a key at ``target`` is replaced."""
+    """Move the key at ``source`` to ``target`` (a drag); a key at ``target`` is replaced.
+
+    Shaped timing curves (``DocumentState.timing``) move their key with it when the keys keep
+    their order, so the in-betweens keep their shape; otherwise they give way to the keys'
+    easings (a curve's keys are the key-poses in order)."""
 
     def __init__(self, document: Document, source: int, target: int) -> None:
-        keys = document.state.keys
+        s = document.state
+        keys = s.keys
         key = key_at(keys, source)
         if key is None:
             raise ValueError(f"no key at frame {source}")
-        super().__init__(document, f"Move key {source} → {target}",
-                         keys=with_key(without_key(keys, source), target, key))
+        new = with_key(without_key(keys, source), target, key)
+        changes: dict[str, Any] = {"keys": new}
+        if s.timing:
+            old_index = [f for f, _ in keys].index(source)
+            same_order = len(new) == len(keys) and [f for f, _ in new].index(target) == old_index
+            changes["timing"] = (tuple(c.moved([old_index], float(target - source))
+                                       for c in s.timing) if same_order else ())
+        super().__init__(document, f"Move key {source} → {target}", **changes)
 
 
 class SetKeyEasingCommand(FieldsCommand):

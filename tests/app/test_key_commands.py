@@ -146,3 +146,35 @@ def test_keys_and_pastes_keep_bone_stretch(doc_stack) -> None:
     stack.undo()
     assert not key_at(doc.state.keys, 20).pose.is_stretched
     assert not doc.state.pose.is_stretched
+
+
+def test_moving_a_key_moves_it_on_the_shaped_timing_curves(doc_stack) -> None:
+    from app.core.playback import pose_at_frame
+    from geometry.fcurve import timing_curve
+
+    doc, stack = doc_stack
+    keys = tuple((f, KeyPose(_pose(d))) for f, d in ((1, 0.0), (11, 40.0), (31, 80.0)))
+    shaped = timing_curve([1, 11, 31], ["BEZIER", "BEZIER", "LINEAR"])
+    shaped = shaped.with_handle(0, "right", (4.0, 0.6))
+    doc.restore(replace(doc.state, keys=keys, timing=(shaped,) * 3))
+    stack.push(MoveKeyCommand(doc, 11, 16))
+    s = doc.state
+    assert [f for f, _ in s.keys] == [1, 16, 31]
+    assert all(list(c.frames) == [1.0, 16.0, 31.0] for c in s.timing)
+    assert s.timing[0].keys[0].right == shaped.keys[0].right  # the pulled handle kept
+    np.testing.assert_allclose(pose_at_frame(s.keys, s.timing, 16).rotations,
+                               s.keys[1][1].pose.rotations, atol=1e-12)
+    stack.undo()
+    assert doc.state.timing == (shaped,) * 3
+    # past another key the order changes: the easings drive again
+    stack.push(MoveKeyCommand(doc, 11, 40))
+    assert [f for f, _ in doc.state.keys] == [1, 31, 40] and doc.state.timing == ()
+    stack.undo()
+    # a key inserted or deleted: the curves no longer have a key per key-pose, and go
+    stack.push(DeleteKeyCommand(doc, 11))
+    assert doc.state.timing == ()
+    stack.undo()
+    stack.push(InsertKeyCommand(doc, 20, _pose(10.0)))
+    assert doc.state.timing == ()
+    stack.undo()
+    assert doc.state.timing == (shaped,) * 3
