@@ -208,9 +208,10 @@ class CurvesController(Controller):
         self.graph.set_guides(self._guides(joints) if self.graph_dock.isVisible() else {})
 
     def _guides(self, joints: tuple[int, ...]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Euler angles of the shown joints and the root translation over the range, each
-        normalized (as Blender's Graph Editor *Normalize* does) onto the timing curves' value
-        range ``0 .. keys - 1``: degrees and metres drawn on the timing axis would run off it.
+        """Euler angles (and bone stretch, where a bone is stretched) of the shown joints and
+        the root translation over the range, each normalized (as Blender's Graph Editor
+        *Normalize* does) onto the timing curves' value range ``0 .. keys - 1``: degrees and
+        metres drawn on the timing axis would run off it.
         The names say the guide's own range, e.g. ``"upperarm_l X° (-12..85)"``."""
         s = self.document.state
         keys = usable_keys(s)
@@ -232,6 +233,9 @@ class CurvesController(Controller):
             deg = euler_degrees(np.array([p.rotations[j] for p in poses]))
             for a, axis in enumerate(AXES):
                 guide(f"{s.rig.names[j]} {axis}°", deg[:, a], "°")
+            stretch = np.array([p.stretch[j] for p in poses])
+            if np.ptp(stretch) > 1e-9 or abs(stretch[0] - 1.0) > 1e-9:  # a stretched bone
+                guide(f"{s.rig.names[j]} stretch", stretch, "×")
         tr = np.array([p.translation for p in poses])
         for a, axis in enumerate(AXES):
             guide(f"Root {axis}", tr[:, a], "")

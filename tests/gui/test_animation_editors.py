@@ -275,3 +275,27 @@ def test_a_root_path_drawn_on_the_ground_moves_the_root_its_length(keyed, qtbot)
     qtbot.keyClick(w.viewport, Qt.Key.Key_Z, Qt.KeyboardModifier.ControlModifier)
     settle(qtbot)
     assert w.document.state.key_frames() == (1, 11, 31)
+
+
+def test_the_graph_editor_shows_a_stretched_bones_length_as_a_guide(keyed, qtbot):
+    from dataclasses import replace as dc_replace
+
+    w = keyed
+    d = w.document
+    arm = d.state.rig.index("upperarm_l")
+    (f0, k0), (f1, k1), rest = d.state.keys[0], d.state.keys[1], d.state.keys[2:]
+    stretch = np.ones(d.state.rig.n_joints)
+    stretch[arm] = 1.5
+    longer = dc_replace(k1, pose=dc_replace(k1.pose, stretch=stretch))
+    d.apply(keys=((f0, k0), (f1, longer), *rest))
+    d.select(joints=(arm,))
+    _show(w, w.curves_controller.graph_dock, qtbot)
+    guides = w.curves_controller.graph._guides
+    name = next(n for n in guides if n.startswith("upperarm_l stretch"))
+    assert name == "upperarm_l stretch (1..1.5×)"
+    frames, ys, _color = guides[name]
+    top = len(d.state.keys) - 1
+    assert ys.min() == pytest.approx(0.0) and ys.max() == pytest.approx(top)
+    assert ys[list(frames).index(float(f1))] == pytest.approx(top)  # the stretched key
+    # a bone at its own length has no stretch guide
+    assert not any(n.startswith("lowerarm_l stretch") for n in guides)
