@@ -110,7 +110,7 @@ class SkinModel:
                 rig.weights.shape[0] == mesh.n_vertices:
             # The stacked form: one mat-vec per frame, the fastest measured here (3.5 ms at 100k
             # vertices, 30 ms at 1M, 4 influences) for 3x the memory of the compact one.
-            self._lbs = lbs_precompute(mesh.vertices, rig.weights, stacked=True)
+            self._lbs = lbs_precompute(mesh.vertices, rig.weights, layout="stacked")
         return self._lbs
 
     def lbs_points(self, pose: Pose) -> FloatArray | None:

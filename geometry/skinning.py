@@ -141,7 +141,7 @@ LBS_LAYOUTS = ("kernel", "compact", "stacked")
 
 
 def lbs_precompute(
-    vertices: FloatArray, weights: sp.csr_array, *, stacked: bool = False, layout: str = "kernel"
+    vertices: FloatArray, weights: sp.csr_array, *, layout: str = "kernel"
 ) -> LbsData:
     """Precompute linear blend skinning.
 
@@ -151,8 +151,6 @@ def lbs_precompute(
         Rest-pose positions.
     weights : (n, J) sparse
         Non-negative skin weights; each non-empty row is rescaled to sum to one.
-    stacked : bool
-        Same as ``layout="stacked"``.
     layout : str
         ``"kernel"`` (default): influence slots for the compiled pass
         (:func:`geometry.kernels.lbs_kernel`).  ``"compact"``: the ``(n, 4J)`` CSR;
@@ -170,7 +168,6 @@ def lbs_precompute(
     ----------
     Chen, Wu, Lin, Su (2009), section IV.
     """
-    layout = "stacked" if stacked else layout
     if layout not in LBS_LAYOUTS:
         raise GeometryError(
             f"unknown LBS layout {layout!r}: choose one of {', '.join(LBS_LAYOUTS)}"

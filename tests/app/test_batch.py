@@ -18,6 +18,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import distributed
 import numpy as np
 import pytest
 
@@ -26,8 +27,6 @@ from app.core.batch import MANIFEST, BatchOptions, read_manifest, rig_library, s
 from geometry.io.gltf_skin import read_gltf_rig
 from geometry.io.meshio import load_mesh
 from geometry.io.rignet import read_rignet
-
-distributed = pytest.importorskip("distributed")
 
 REPO = Path(__file__).resolve().parents[2]
 GOOD = ("m2m_bird", "panda3d_panda", "blub_fish_low")

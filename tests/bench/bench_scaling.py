@@ -92,7 +92,7 @@ def run(n: int, repeat: int, *, dual: bool) -> dict[str, float]:
     lbs_data = deform_precompute(mesh, rig, settings=DeformSettings(method=Method.LBS))
     kernel = lbs_precompute(mesh.vertices, rig.weights)
     compact = lbs_precompute(mesh.vertices, rig.weights, layout="compact")
-    stacked = lbs_precompute(mesh.vertices, rig.weights, stacked=True)
+    stacked = lbs_precompute(mesh.vertices, rig.weights, layout="stacked")
     normals = normals_precompute(mesh.faces, mesh.n_vertices)
     t_pre = time.perf_counter() - t0
     assert kernel.rest is not None and kernel.joints is not None and kernel.values is not None

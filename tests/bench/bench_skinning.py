@@ -10,7 +10,7 @@ Variants (all give the same positions; checked in the run):
   vertices and their influence slots (:func:`geometry.kernels.lbs_kernel`);
 - ``csr``: ``lbs_precompute(..., layout="compact")`` — the precomputed ``(n, 4J)`` CSR
   times the ``(4J, 3)`` stack of matrices (the default before the kernel);
-- ``csr-stacked``: ``lbs_precompute(..., stacked=True)`` — the ``(3n, 12J)`` CSR times the
+- ``csr-stacked``: ``lbs_precompute(..., layout="stacked")`` — the ``(3n, 12J)`` CSR times the
   flattened ``(12J,)`` stack (one mat-vec; 3x the memory);
 - ``csr-f32``: the default product in float32.
 
@@ -100,7 +100,7 @@ def run(n: int, repeat: int, rng: np.random.Generator) -> None:
     kdata = lbs_precompute(v, w)
     t_pre_kernel = time.perf_counter() - t0
     t0 = time.perf_counter()
-    stacked = lbs_precompute(v, w, stacked=True)
+    stacked = lbs_precompute(v, w, layout="stacked")
     t_pre_stacked = time.perf_counter() - t0
 
     def csr(m: np.ndarray) -> np.ndarray:

@@ -48,7 +48,7 @@ def test_lbs_matches_the_loop_over_influences() -> None:
     m = random_rigid(rng, 7)
     ref = lbs_reference(v, w, m)
     assert np.abs(lbs_solve(lbs_precompute(v, w), m) - ref).max() < 1e-12
-    assert np.abs(lbs_solve(lbs_precompute(v, w, stacked=True), m) - ref).max() < 1e-12
+    assert np.abs(lbs_solve(lbs_precompute(v, w, layout="stacked"), m) - ref).max() < 1e-12
 
 
 def test_weight_view_helpers() -> None:
